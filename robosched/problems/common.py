@@ -1,0 +1,92 @@
+"""Checks shared by the problem kinds' constructors.
+
+Time is integral everywhere in robosched (durations, deadlines, travel times are ``int``):
+the papers' instances are integral and CP-SAT needs integers. Ids are non-empty strings.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+
+from robosched.errors import InputError, require
+
+
+def check_id(value: object, field: str) -> str:
+    require(isinstance(value, str) and value != "", field, "must be a non-empty string id")
+    return value  # type: ignore[return-value]
+
+
+def check_unique(ids: Iterable[str], field: str) -> None:
+    seen: set[str] = set()
+    for i in ids:
+        if i in seen:
+            raise InputError(field, f"duplicate id {i!r}")
+        seen.add(i)
+
+
+def check_int(value: object, field: str, *, minimum: int | None = 0) -> int:
+    """An integer (bools refused) at least ``minimum`` (``None``: any sign)."""
+    require(
+        isinstance(value, int) and not isinstance(value, bool),
+        field,
+        f"must be an integer, got {value!r}",
+    )
+    if minimum is not None and value < minimum:  # type: ignore[operator]
+        raise InputError(field, f"must be >= {minimum}, got {value}")
+    return value  # type: ignore[return-value]
+
+
+def check_known(value: str, known: Mapping[str, object] | set[str], field: str, what: str) -> None:
+    if value not in known:
+        raise InputError(field, f"unknown {what} id {value!r}")
+
+
+def find_cycle(nodes: Iterable[str], edges: Iterable[tuple[str, str]]) -> list[str] | None:
+    """A directed cycle as a list of nodes (first repeated at the end), or ``None``.
+
+    Used to reject precedence graphs that no schedule can satisfy.
+    """
+    succ: dict[str, list[str]] = {n: [] for n in nodes}
+    for a, b in edges:
+        succ.setdefault(a, []).append(b)
+        succ.setdefault(b, [])
+    colour = dict.fromkeys(succ, 0)  # 0 new, 1 on stack, 2 done
+    for root in succ:
+        if colour[root]:
+            continue
+        stack = [(root, iter(succ[root]))]
+        path = [root]
+        colour[root] = 1
+        while stack:
+            node, it = stack[-1]
+            nxt = next(it, None)
+            if nxt is None:
+                colour[node] = 2
+                stack.pop()
+                path.pop()
+            elif colour[nxt] == 1:
+                return [*path[path.index(nxt) :], nxt]
+            elif colour[nxt] == 0:
+                colour[nxt] = 1
+                stack.append((nxt, iter(succ[nxt])))
+                path.append(nxt)
+    return None
+
+
+def topological_order(nodes: list[str], edges: Iterable[tuple[str, str]]) -> list[str]:
+    """Nodes in an order where every edge points forward (the graph must be acyclic)."""
+    indeg = dict.fromkeys(nodes, 0)
+    succ: dict[str, list[str]] = {n: [] for n in nodes}
+    for a, b in edges:
+        succ[a].append(b)
+        indeg[b] += 1
+    ready = [n for n in nodes if indeg[n] == 0]
+    order: list[str] = []
+    while ready:
+        n = ready.pop(0)
+        order.append(n)
+        for m in succ[n]:
+            indeg[m] -= 1
+            if indeg[m] == 0:
+                ready.append(m)
+    return order

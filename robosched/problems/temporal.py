@@ -1,0 +1,295 @@
+"""The temporal problem kind (RoboGNN / ScheduleNet).
+
+Robots execute tasks one at a time; a task's duration may depend on the robot. Tasks may
+have release times and deadlines (finish <= deadline), wait constraints (``second`` starts
+at least ``wait`` after ``first`` finishes) and general simple-temporal-network edges
+``X_target - X_source <= bound`` over task start/finish events and the time origin.
+Tasks with locations closer than the proximity threshold may not overlap in time (even on
+different robots). Objective: makespan. All times are integers.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from functools import cached_property
+from types import MappingProxyType
+from typing import Any, Literal
+
+from robosched.errors import InputError, require
+from robosched.problems.common import (
+    check_id,
+    check_int,
+    check_known,
+    check_unique,
+    find_cycle,
+)
+
+KIND = "temporal"
+ORIGIN = "origin"
+Point = Literal["start", "finish"]
+
+
+@dataclass(frozen=True, slots=True)
+class Event:
+    """A time point of the STN: a task's start or finish, or the origin (time 0)."""
+
+    task: str | None  # None is the origin
+    point: Point = "start"
+
+    @staticmethod
+    def parse(text: str, field_name: str = "event") -> Event:
+        """Parse ``"origin"``, ``"T:start"`` or ``"T:finish"``."""
+        if text == ORIGIN:
+            return Event(None, "start")
+        task, sep, point = str(text).rpartition(":")
+        require(
+            sep == ":" and task != "" and point in ("start", "finish"),
+            field_name,
+            f"expected 'origin', 'TASK:start' or 'TASK:finish', got {text!r}",
+        )
+        return Event(task, point)  # type: ignore[arg-type]
+
+    def __str__(self) -> str:
+        return ORIGIN if self.task is None else f"{self.task}:{self.point}"
+
+
+@dataclass(frozen=True, slots=True)
+class TemporalTask:
+    """A task: its duration on each robot able to do it, optional release and deadline."""
+
+    id: str
+    durations: Mapping[str, int]
+    deadline: int | None = None
+    release: int | None = None
+    location: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "durations", MappingProxyType(dict(self.durations)))
+        if self.location is not None:
+            object.__setattr__(self, "location", tuple(float(c) for c in self.location))
+
+    @property
+    def min_duration(self) -> int:
+        return min(self.durations.values())
+
+    @property
+    def mean_duration(self) -> float:
+        return sum(self.durations.values()) / len(self.durations)
+
+
+@dataclass(frozen=True, slots=True)
+class Wait:
+    """``second`` starts at least ``wait`` time units after ``first`` finishes."""
+
+    first: str
+    second: str
+    wait: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class STNEdge:
+    """General STN constraint ``X_target - X_source <= bound``."""
+
+    source: Event
+    target: Event
+    bound: int
+
+
+@dataclass(frozen=True, slots=True)
+class Proximity:
+    """Two located tasks within ``threshold`` (by ``metric``) may not overlap in time."""
+
+    threshold: float = 1.0
+    metric: Literal["manhattan", "euclidean", "chebyshev"] = "manhattan"
+
+    def distance(self, a: tuple[float, ...], b: tuple[float, ...]) -> float:
+        d = [abs(x - y) for x, y in zip(a, b, strict=True)]
+        if self.metric == "manhattan":
+            return sum(d)
+        if self.metric == "chebyshev":
+            return max(d)
+        return math.sqrt(sum(x * x for x in d))
+
+
+@dataclass(frozen=True)
+class TemporalProblem:
+    """A temporal multi-robot scheduling instance; validated on construction."""
+
+    robots: tuple[str, ...]
+    tasks: tuple[TemporalTask, ...]
+    waits: tuple[Wait, ...] = ()
+    stn_edges: tuple[STNEdge, ...] = ()
+    proximity: Proximity | None = field(default_factory=Proximity)
+    name: str = "temporal"
+
+    kind = KIND
+
+    def __post_init__(self) -> None:
+        for attr in ("robots", "tasks", "waits", "stn_edges"):
+            object.__setattr__(self, attr, tuple(getattr(self, attr)))
+        self._validate()
+
+    # ------------------------------------------------------------------ validation
+    def _validate(self) -> None:
+        require(len(self.robots) > 0, "robots", "an instance needs at least one robot")
+        require(len(self.tasks) > 0, "tasks", "an instance needs at least one task")
+        for i, r in enumerate(self.robots):
+            check_id(r, f"robots[{i}]")
+        check_unique(self.robots, "robots")
+        robots = set(self.robots)
+        for i, t in enumerate(self.tasks):
+            where = f"tasks[{i}]"
+            check_id(t.id, f"{where}.id")
+            require(len(t.durations) > 0, f"{where}.durations", f"no robot can do task {t.id!r}")
+            for r, d in t.durations.items():
+                check_known(r, robots, f"{where}.durations", "robot")
+                check_int(d, f"{where}.durations.{r}")
+            if t.release is not None:
+                check_int(t.release, f"{where}.release")
+            if t.deadline is not None:
+                check_int(t.deadline, f"{where}.deadline")
+                earliest = (t.release or 0) + t.min_duration
+                if t.deadline < earliest:
+                    raise InputError(
+                        f"{where}.deadline",
+                        f"deadline {t.deadline} of task {t.id!r} is before its shortest possible finish {earliest}",
+                    )
+        check_unique((t.id for t in self.tasks), "tasks")
+        ids = {t.id for t in self.tasks}
+        for i, w in enumerate(self.waits):
+            check_known(w.first, ids, f"waits[{i}].first", "task")
+            check_known(w.second, ids, f"waits[{i}].second", "task")
+            require(w.first != w.second, f"waits[{i}]", "a task cannot wait for itself")
+            check_int(w.wait, f"waits[{i}].wait")
+        cycle = find_cycle(ids, ((w.first, w.second) for w in self.waits))
+        if cycle:
+            raise InputError("waits", "precedence cycle " + " -> ".join(cycle))
+        for i, e in enumerate(self.stn_edges):
+            for end in ("source", "target"):
+                ev = getattr(e, end)
+                if ev.task is not None:
+                    check_known(ev.task, ids, f"stn_edges[{i}].{end}", "task")
+            check_int(e.bound, f"stn_edges[{i}].bound", minimum=None)
+        if self.proximity is not None:
+            require(
+                self.proximity.metric in ("manhattan", "euclidean", "chebyshev"),
+                "proximity.metric",
+                f"unknown metric {self.proximity.metric!r}",
+            )
+            require(self.proximity.threshold >= 0, "proximity.threshold", "must be >= 0")
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def task_ids(self) -> tuple[str, ...]:
+        return tuple(t.id for t in self.tasks)
+
+    def task(self, task_id: str) -> TemporalTask:
+        return self._index[task_id]
+
+    @cached_property
+    def _index(self) -> dict[str, TemporalTask]:
+        return {t.id: t for t in self.tasks}
+
+    def conflicting_pairs(self) -> list[tuple[str, str]]:
+        """Pairs of located tasks that the proximity rule forbids to overlap."""
+        if self.proximity is None:
+            return []
+        located = [t for t in self.tasks if t.location is not None]
+        pairs = []
+        for a in range(len(located)):
+            for b in range(a + 1, len(located)):
+                ta, tb = located[a], located[b]
+                if self.proximity.distance(ta.location, tb.location) <= self.proximity.threshold:  # type: ignore[arg-type]
+                    pairs.append((ta.id, tb.id))
+        return pairs
+
+    def horizon(self) -> int:
+        """A makespan no optimal schedule exceeds unless forced by waits or releases."""
+        total = sum(max(t.durations.values()) for t in self.tasks)
+        total += sum(max(w.wait, 0) for w in self.waits)
+        total += max((t.release or 0) for t in self.tasks)
+        total += sum(max(e.bound, 0) for e in self.stn_edges if e.source.task is not None)
+        return max(total, max((t.deadline or 0) for t in self.tasks))
+
+    # ------------------------------------------------------------------ files
+    def to_dict(self) -> dict[str, Any]:
+        tasks = []
+        for t in self.tasks:
+            d: dict[str, Any] = {"id": t.id, "durations": dict(t.durations)}
+            if t.release is not None:
+                d["release"] = t.release
+            if t.deadline is not None:
+                d["deadline"] = t.deadline
+            if t.location is not None:
+                d["location"] = list(t.location)
+            tasks.append(d)
+        return {
+            "kind": KIND,
+            "name": self.name,
+            "robots": list(self.robots),
+            "tasks": tasks,
+            "waits": [{"first": w.first, "second": w.second, "wait": w.wait} for w in self.waits],
+            "stn_edges": [{"source": str(e.source), "target": str(e.target), "bound": e.bound} for e in self.stn_edges],
+            "proximity": None
+            if self.proximity is None
+            else {"threshold": self.proximity.threshold, "metric": self.proximity.metric},
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> TemporalProblem:
+        from robosched.problems.parse import get, get_list, get_opt
+
+        robots_raw = get_list(data, "robots")
+        robots = tuple(check_id(r, f"robots[{i}]") for i, r in enumerate(robots_raw))
+        tasks = []
+        for i, t in enumerate(get_list(data, "tasks")):
+            where = f"tasks[{i}]"
+            durations = get(t, "durations", where)
+            if isinstance(durations, (int, float)) and not isinstance(durations, bool):
+                durations = dict.fromkeys(robots, durations)  # homogeneous robots
+            require(isinstance(durations, dict), f"{where}.durations", "must be an object or a number")
+            loc = get_opt(t, "location", where)
+            if loc is not None:
+                require(
+                    isinstance(loc, list) and len(loc) in (2, 3) and all(isinstance(c, (int, float)) for c in loc),
+                    f"{where}.location",
+                    "must be a list of 2 or 3 numbers",
+                )
+            tasks.append(
+                TemporalTask(
+                    id=check_id(get(t, "id", where), f"{where}.id"),
+                    durations=durations,
+                    deadline=get_opt(t, "deadline", where),
+                    release=get_opt(t, "release", where),
+                    location=tuple(loc) if loc is not None else None,
+                )
+            )
+        waits = []
+        for i, w in enumerate(get_opt(data, "waits", "") or []):
+            where = f"waits[{i}]"
+            waits.append(Wait(get(w, "first", where), get(w, "second", where), get_opt(w, "wait", where) or 0))
+        edges = []
+        for i, e in enumerate(get_opt(data, "stn_edges", "") or []):
+            where = f"stn_edges[{i}]"
+            edges.append(
+                STNEdge(
+                    Event.parse(get(e, "source", where), f"{where}.source"),
+                    Event.parse(get(e, "target", where), f"{where}.target"),
+                    get(e, "bound", where),
+                )
+            )
+        prox_raw = data.get("proximity", {})
+        prox = None
+        if prox_raw is not None:
+            require(isinstance(prox_raw, dict), "proximity", "must be an object or null")
+            prox = Proximity(threshold=prox_raw.get("threshold", 1.0), metric=prox_raw.get("metric", "manhattan"))
+        return cls(
+            robots=robots,
+            tasks=tuple(tasks),
+            waits=tuple(waits),
+            stn_edges=tuple(edges),
+            proximity=prox,
+            name=str(data.get("name", "temporal")),
+        )

@@ -1,0 +1,346 @@
+"""The transport problem kind (job shop served by transport robots; IFAC DQN paper,
+Bilge & Ulusoy AGV benchmark).
+
+Stations are machines (capacity 1, a set-up time after each job arrives), buffers (a
+capacity) and trays (unlimited: start and end trays, or the L/U station). A job is a
+sequence of operations, each with its eligible machines and a processing time; it starts
+at its ``start`` station and, when ``return_to_end`` is set, must be carried to its ``end``
+station after its last operation.
+
+Robots carry one job at a time. A *move* takes a job from station ``a`` to ``b`` and lasts
+at least ``loaded[a][b]``; a robot drives empty from where it dropped its last job to the
+next pick-up (``empty[x][a]``), starting at its ``start`` station. Jobs may rest at buffers
+between operations.
+
+* ``blocking``: a job occupies its machine from its arrival until a robot picks it up;
+  otherwise (non-blocking) the machine is busy only for set-up + processing and jobs wait
+  in unlimited machine-side buffers.
+* ``zones``: sets of stations; moves of *different* robots that pick up or drop off in the
+  same zone may not overlap in time (e.g. the paper's shared tray).
+* ``move_conflicts``: pairs of moves (a->b, c->d) that two robots may not make at once
+  (e.g. the two outer stations reached from opposite sides).
+
+A classic job shop is a transport instance without robots: operations then follow each
+other directly and nothing is carried. Objective: makespan, the end of the last operation
+(or of the last delivery to an end station when ``return_to_end``). Integer times.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any, Literal
+
+from robosched.errors import InputError, require
+from robosched.problems.common import check_id, check_int, check_known, check_unique
+
+KIND = "transport"
+StationKind = Literal["machine", "buffer", "tray"]
+
+
+@dataclass(frozen=True, slots=True)
+class Station:
+    id: str
+    kind: StationKind = "machine"
+    capacity: int | None = None  # machines: 1; trays: None (unlimited); buffers: given
+    setup: int = 0  # set-up time on a machine after a job arrives
+
+    @property
+    def effective_capacity(self) -> int | None:
+        if self.kind == "machine":
+            return 1
+        return self.capacity
+
+
+@dataclass(frozen=True, slots=True)
+class Operation:
+    machines: tuple[str, ...]
+    processing: int
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "machines", tuple(self.machines))
+
+
+@dataclass(frozen=True, slots=True)
+class Job:
+    id: str
+    operations: tuple[Operation, ...]
+    start: str | None = None  # station where the job waits at time 0
+    end: str | None = None  # station it must reach when return_to_end
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "operations", tuple(self.operations))
+
+
+@dataclass(frozen=True, slots=True)
+class TransportRobot:
+    id: str
+    start: str
+
+
+@dataclass(frozen=True, slots=True)
+class Zone:
+    id: str
+    stations: frozenset[str]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "stations", frozenset(self.stations))
+
+
+@dataclass(frozen=True, slots=True)
+class MoveConflict:
+    first: tuple[str, str]
+    second: tuple[str, str]
+
+
+@dataclass(frozen=True)
+class TransportProblem:
+    """A job shop with transport robots; validated on construction."""
+
+    stations: tuple[Station, ...]
+    jobs: tuple[Job, ...]
+    robots: tuple[TransportRobot, ...] = ()
+    loaded: tuple[tuple[int, ...], ...] = ()  # loaded[i][j], stations' order
+    empty: tuple[tuple[int, ...], ...] = ()
+    blocking: bool = False
+    return_to_end: bool = False
+    zones: tuple[Zone, ...] = ()
+    move_conflicts: tuple[MoveConflict, ...] = ()
+    name: str = "transport"
+
+    kind = KIND
+
+    def __post_init__(self) -> None:
+        for attr in ("stations", "jobs", "robots", "zones", "move_conflicts"):
+            object.__setattr__(self, attr, tuple(getattr(self, attr)))
+        for attr in ("loaded", "empty"):
+            object.__setattr__(self, attr, tuple(tuple(row) for row in getattr(self, attr)))
+        self._validate()
+
+    def _validate(self) -> None:
+        require(len(self.stations) > 0, "stations", "an instance needs at least one station")
+        require(len(self.jobs) > 0, "jobs", "an instance needs at least one job")
+        for i, s in enumerate(self.stations):
+            check_id(s.id, f"stations[{i}].id")
+            require(s.kind in ("machine", "buffer", "tray"), f"stations[{i}].kind", f"unknown kind {s.kind!r}")
+            check_int(s.setup, f"stations[{i}].setup")
+            if s.capacity is not None:
+                check_int(s.capacity, f"stations[{i}].capacity", minimum=1)
+            if s.kind == "buffer":
+                require(s.capacity is not None, f"stations[{i}].capacity", "a buffer needs a capacity")
+        check_unique((s.id for s in self.stations), "stations")
+        by_id = self._station_index
+        machines = {s.id for s in self.stations if s.kind == "machine"}
+        for j, job in enumerate(self.jobs):
+            where = f"jobs[{j}]"
+            check_id(job.id, f"{where}.id")
+            require(len(job.operations) > 0, f"{where}.operations", f"job {job.id!r} has no operations")
+            for o, op in enumerate(job.operations):
+                ow = f"{where}.operations[{o}]"
+                require(len(op.machines) > 0, f"{ow}.machines", "an operation needs an eligible machine")
+                for m in op.machines:
+                    check_known(m, by_id, f"{ow}.machines", "station")
+                    require(m in machines, f"{ow}.machines", f"station {m!r} is not a machine")
+                check_int(op.processing, f"{ow}.processing")
+            for end in ("start", "end"):
+                sid = getattr(job, end)
+                if sid is not None:
+                    check_known(sid, by_id, f"{where}.{end}", "station")
+            if self.robots:
+                require(job.start is not None, f"{where}.start", "jobs need a start station when robots carry them")
+            if self.robots and self.return_to_end:
+                require(job.end is not None, f"{where}.end", "jobs need an end station when return_to_end")
+        check_unique((j.id for j in self.jobs), "jobs")
+        for i, r in enumerate(self.robots):
+            check_id(r.id, f"robots[{i}].id")
+            check_known(r.start, by_id, f"robots[{i}].start", "station")
+        check_unique((r.id for r in self.robots), "robots")
+        n = len(self.stations)
+        if self.robots:
+            for name in ("loaded", "empty"):
+                mat = getattr(self, name)
+                require(len(mat) == n, name, f"must be a {n}x{n} matrix in the order of stations")
+                for a, row in enumerate(mat):
+                    require(len(row) == n, f"{name}[{a}]", f"must have {n} entries")
+                    for b, v in enumerate(row):
+                        check_int(v, f"{name}[{a}][{b}]")
+        for i, z in enumerate(self.zones):
+            check_id(z.id, f"zones[{i}].id")
+            for s in z.stations:
+                check_known(s, by_id, f"zones[{i}].stations", "station")
+        for i, c in enumerate(self.move_conflicts):
+            for part in ("first", "second"):
+                mv = getattr(c, part)
+                require(len(mv) == 2, f"move_conflicts[{i}].{part}", "must be a pair [from, to]")
+                for s in mv:
+                    check_known(s, by_id, f"move_conflicts[{i}].{part}", "station")
+
+    # ------------------------------------------------------------------ helpers
+    @cached_property
+    def _station_index(self) -> dict[str, Station]:
+        return {s.id: s for s in self.stations}
+
+    @cached_property
+    def _position(self) -> dict[str, int]:
+        return {s.id: i for i, s in enumerate(self.stations)}
+
+    def station(self, station_id: str) -> Station:
+        return self._station_index[station_id]
+
+    def job(self, job_id: str) -> Job:
+        return self._job_index[job_id]
+
+    @cached_property
+    def _job_index(self) -> dict[str, Job]:
+        return {j.id: j for j in self.jobs}
+
+    def loaded_time(self, a: str, b: str) -> int:
+        return self.loaded[self._position[a]][self._position[b]]
+
+    def empty_time(self, a: str, b: str) -> int:
+        return self.empty[self._position[a]][self._position[b]]
+
+    @property
+    def has_transport(self) -> bool:
+        return len(self.robots) > 0
+
+    @property
+    def machines(self) -> tuple[Station, ...]:
+        return tuple(s for s in self.stations if s.kind == "machine")
+
+    @property
+    def buffers(self) -> tuple[Station, ...]:
+        return tuple(s for s in self.stations if s.kind == "buffer")
+
+    def horizon(self) -> int:
+        """A safe upper bound on the makespan of a sequential (one job at a time) plan."""
+        total = 0
+        longest_loaded = max((max(r) for r in self.loaded), default=0)
+        longest_empty = max((max(r) for r in self.empty), default=0)
+        for job in self.jobs:
+            for op in job.operations:
+                setup = max(self.station(m).setup for m in op.machines)
+                total += op.processing + setup
+                if self.robots:
+                    total += longest_loaded + longest_empty
+            if self.robots:
+                total += longest_loaded + longest_empty
+        return total
+
+    # ------------------------------------------------------------------ files
+    def to_dict(self) -> dict[str, Any]:
+        def station(s: Station) -> dict[str, Any]:
+            d: dict[str, Any] = {"id": s.id, "kind": s.kind}
+            if s.capacity is not None:
+                d["capacity"] = s.capacity
+            if s.setup:
+                d["setup"] = s.setup
+            return d
+
+        def job(j: Job) -> dict[str, Any]:
+            d: dict[str, Any] = {
+                "id": j.id,
+                "operations": [{"machines": list(o.machines), "processing": o.processing} for o in j.operations],
+            }
+            if j.start is not None:
+                d["start"] = j.start
+            if j.end is not None:
+                d["end"] = j.end
+            return d
+
+        return {
+            "kind": KIND,
+            "name": self.name,
+            "stations": [station(s) for s in self.stations],
+            "jobs": [job(j) for j in self.jobs],
+            "robots": [{"id": r.id, "start": r.start} for r in self.robots],
+            "loaded": [list(r) for r in self.loaded],
+            "empty": [list(r) for r in self.empty],
+            "blocking": self.blocking,
+            "return_to_end": self.return_to_end,
+            "zones": [{"id": z.id, "stations": sorted(z.stations)} for z in self.zones],
+            "move_conflicts": [[list(c.first), list(c.second)] for c in self.move_conflicts],
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> TransportProblem:
+        from robosched.problems.parse import get, get_list, get_opt
+
+        stations = [
+            Station(
+                get(s, "id", f"stations[{i}]"),
+                get_opt(s, "kind", f"stations[{i}]", "machine"),
+                get_opt(s, "capacity", f"stations[{i}]"),
+                get_opt(s, "setup", f"stations[{i}]", 0),
+            )
+            for i, s in enumerate(get_list(data, "stations"))
+        ]
+        jobs = []
+        for j, jd in enumerate(get_list(data, "jobs")):
+            where = f"jobs[{j}]"
+            ops = []
+            for o, od in enumerate(get_list(jd, "operations", where)):
+                ow = f"{where}.operations[{o}]"
+                machines = get(od, "machines", ow)
+                if isinstance(machines, str):
+                    machines = [machines]
+                require(isinstance(machines, list), f"{ow}.machines", "must be a list of station ids")
+                ops.append(Operation(tuple(machines), get(od, "processing", ow)))
+            jobs.append(Job(get(jd, "id", where), tuple(ops), get_opt(jd, "start", where), get_opt(jd, "end", where)))
+        robots = [
+            TransportRobot(get(r, "id", f"robots[{i}]"), get(r, "start", f"robots[{i}]"))
+            for i, r in enumerate(get_opt(data, "robots", "", []) or [])
+        ]
+        zones = [
+            Zone(get(z, "id", f"zones[{i}]"), frozenset(get_list(z, "stations", f"zones[{i}]")))
+            for i, z in enumerate(get_opt(data, "zones", "", []) or [])
+        ]
+        conflicts = []
+        for i, c in enumerate(get_opt(data, "move_conflicts", "", []) or []):
+            require(
+                isinstance(c, list) and len(c) == 2 and all(isinstance(m, list) for m in c),
+                f"move_conflicts[{i}]",
+                "must be [[from, to], [from, to]]",
+            )
+            conflicts.append(MoveConflict(tuple(c[0]), tuple(c[1])))
+
+        def matrix(name: str) -> tuple[tuple[int, ...], ...]:
+            raw = get_opt(data, name, "", []) or []
+            require(isinstance(raw, list) and all(isinstance(r, list) for r in raw), name, "must be a matrix")
+            return tuple(tuple(r) for r in raw)
+
+        blocking = get_opt(data, "blocking", "", False)
+        require(isinstance(blocking, bool), "blocking", "must be true or false")
+        ret = get_opt(data, "return_to_end", "", False)
+        require(isinstance(ret, bool), "return_to_end", "must be true or false")
+        return cls(
+            stations=tuple(stations),
+            jobs=tuple(jobs),
+            robots=tuple(robots),
+            loaded=matrix("loaded"),
+            empty=matrix("empty"),
+            blocking=blocking,
+            return_to_end=ret,
+            zones=tuple(zones),
+            move_conflicts=tuple(conflicts),
+            name=str(data.get("name", "transport")),
+        )
+
+
+def zone_of(problem: TransportProblem, station_id: str) -> list[str]:
+    """Ids of the zones that contain ``station_id``."""
+    return [z.id for z in problem.zones if station_id in z.stations]
+
+
+__all__ = [
+    "InputError",
+    "Job",
+    "MoveConflict",
+    "Operation",
+    "Station",
+    "TransportProblem",
+    "TransportRobot",
+    "Zone",
+    "zone_of",
+]

@@ -1,0 +1,109 @@
+"""The one result type every method returns (exact, heuristic or learned).
+
+The contract (see README): ``instance, kind, method, status, objective, bound, gap,
+runtime_s, schedule``. ``status`` is ours (``optimal``/``feasible``/``infeasible``/
+``unknown``); ``solver_status`` keeps the backend's own termination word beside it, and
+``bound`` is kept even when no schedule was found.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from robosched.problems.schedule import Schedule
+
+
+class Status(enum.StrEnum):
+    OPTIMAL = "optimal"
+    FEASIBLE = "feasible"
+    INFEASIBLE = "infeasible"
+    UNKNOWN = "unknown"
+
+    @property
+    def has_schedule(self) -> bool:
+        return self in (Status.OPTIMAL, Status.FEASIBLE)
+
+
+@dataclass(frozen=True, slots=True)
+class TracePoint:
+    """An anytime improvement: at ``time`` s the incumbent was ``objective``, bound ``bound``."""
+
+    time: float
+    objective: float | None
+    bound: float | None
+    stage: str = ""
+
+
+def relative_gap(objective: float | None, bound: float | None) -> float | None:
+    """(objective - bound) / |objective|, 0 when both are 0; ``None`` if either is missing."""
+    if objective is None or bound is None or math.isnan(objective) or math.isnan(bound):
+        return None
+    if objective == bound:
+        return 0.0
+    if objective == 0:
+        return None
+    return max(0.0, (objective - bound) / abs(objective))
+
+
+@dataclass(frozen=True)
+class Result:
+    method: str
+    status: Status
+    kind: str = ""
+    instance: str = ""
+    objective: float | None = None
+    bound: float | None = None
+    runtime_s: float = 0.0
+    schedule: Schedule | None = None
+    solver_status: str = ""
+    message: str = ""
+    trace: tuple[TracePoint, ...] = ()
+    metrics: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def gap(self) -> float | None:
+        return relative_gap(self.objective, self.bound)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "instance": self.instance,
+            "kind": self.kind,
+            "method": self.method,
+            "status": str(self.status),
+            "objective": self.objective,
+            "bound": self.bound,
+            "gap": self.gap,
+            "runtime_s": self.runtime_s,
+            "solver_status": self.solver_status,
+            "message": self.message,
+            "metrics": dict(self.metrics),
+            "trace": [
+                {"time": p.time, "objective": p.objective, "bound": p.bound, "stage": p.stage} for p in self.trace
+            ],
+            "schedule": None if self.schedule is None else self.schedule.to_dict(),
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Result:
+        sched = data.get("schedule")
+        return cls(
+            method=str(data.get("method", "")),
+            status=Status(data.get("status", "unknown")),
+            kind=str(data.get("kind", "")),
+            instance=str(data.get("instance", "")),
+            objective=data.get("objective"),
+            bound=data.get("bound"),
+            runtime_s=float(data.get("runtime_s", 0.0)),
+            schedule=None if sched is None else Schedule.from_dict(sched),
+            solver_status=str(data.get("solver_status", "")),
+            message=str(data.get("message", "")),
+            trace=tuple(
+                TracePoint(p["time"], p.get("objective"), p.get("bound"), p.get("stage", ""))
+                for p in data.get("trace", [])
+            ),
+            metrics=dict(data.get("metrics", {})),
+        )

@@ -1,0 +1,98 @@
+"""The one entry point: ``solve(problem, method, ...) -> Result``.
+
+Methods live in their own modules and are looked up here by (kind, name), imported only
+when used (so ``robosched validate`` never pays for torch). ``solve`` runs the method,
+then *always* checks its schedule with the kind's independent validator: a schedule the
+validator rejects is never returned as feasible; the result becomes ``unknown`` with the
+violations in ``message`` (a bug the tests are there to catch).
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from typing import Any
+
+from robosched.errors import InputError
+from robosched.problems import Problem, Schedule
+from robosched.result import Result, Status
+
+# (kind, method) -> "module:function". Each function has the signature
+#   fn(problem, *, time_limit: float, warm_start: Schedule | None, seed: int,
+#      threads: int | None, log: bool, **options) -> Result
+METHODS: dict[tuple[str, str], str] = {
+    ("temporal", "cpsat"): "robosched.formulations.cpsat.temporal:solve",
+    ("temporal", "milp"): "robosched.formulations.milp.temporal:solve",
+    ("temporal", "edf"): "robosched.heuristics.edf:solve",
+    ("temporal", "tercio"): "robosched.heuristics.tercio:solve",
+    ("temporal", "priority"): "robosched.heuristics.temporal_priority:solve",
+    ("temporal", "gnn"): "robosched.learning.policy:solve",
+    ("temporal", "gnn+cpsat"): "robosched.learning.pipeline:solve",
+    ("coalition", "cpsat"): "robosched.formulations.cpsat.coalition:solve",
+    ("coalition", "milp"): "robosched.formulations.milp.coalition:solve",
+    ("coalition", "rand"): "robosched.heuristics.rand:solve",
+    ("coalition", "grp"): "robosched.heuristics.grp:solve",
+    ("coalition", "priority"): "robosched.heuristics.coalition_priority:solve",
+    ("transport", "cpsat"): "robosched.formulations.cpsat.transport:solve",
+    ("transport", "milp"): "robosched.formulations.milp.transport:solve",
+    ("transport", "fifo"): "robosched.heuristics.fifo:solve",
+    ("transport", "priority"): "robosched.heuristics.transport_priority:solve",
+}
+
+
+def methods_for(kind: str) -> list[str]:
+    """Names of the methods registered for ``kind``, in registration order."""
+    return [m for (k, m) in METHODS if k == kind]
+
+
+def resolve(kind: str, method: str) -> Callable[..., Result]:
+    target = METHODS.get((kind, method))
+    if target is None:
+        raise InputError(
+            "method", f"unknown method {method!r} for kind {kind!r} (one of {', '.join(methods_for(kind))})"
+        )
+    module_name, func_name = target.split(":")
+    return getattr(importlib.import_module(module_name), func_name)
+
+
+def checked(problem: Problem, result: Result) -> Result:
+    """Validate ``result``'s schedule; fill metrics; demote a rejected schedule to unknown."""
+    from robosched.validate import metrics, validate
+
+    if result.schedule is None or not result.status.has_schedule:
+        return result
+    violations = validate(problem, result.schedule)
+    if violations:
+        listed = "; ".join(str(v) for v in violations[:10])
+        more = f" (+{len(violations) - 10} more)" if len(violations) > 10 else ""
+        return replace(
+            result,
+            status=Status.UNKNOWN,
+            schedule=None,
+            objective=None,
+            message=f"schedule rejected by the validator: {listed}{more}",
+        )
+    return replace(result, metrics={**metrics(problem, result.schedule), **dict(result.metrics)})
+
+
+def solve(
+    problem: Problem,
+    method: str = "cpsat",
+    time_limit: float = 10.0,
+    warm_start: Schedule | None = None,
+    seed: int = 0,
+    threads: int | None = None,
+    log: bool = False,
+    **options: Any,
+) -> Result:
+    """Solve ``problem`` with ``method``; the returned schedule has passed the validator."""
+    fn = resolve(problem.kind, method)
+    t0 = time.perf_counter()
+    result = fn(problem, time_limit=time_limit, warm_start=warm_start, seed=seed, threads=threads, log=log, **options)
+    runtime = result.runtime_s or (time.perf_counter() - t0)
+    result = replace(
+        result, kind=problem.kind, instance=result.instance or problem.name, method=method, runtime_s=runtime
+    )
+    return checked(problem, result)

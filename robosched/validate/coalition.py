@@ -1,0 +1,153 @@
+"""Independent checker and metrics for coalition schedules (DBGM).
+
+Checks every task once, team size, capabilities and payload of the team, durations,
+precedence, robots in one task at a time, and failures. The metrics follow the paper:
+MS (makespan), RC (resource cost: excess payload of the teams used; also the paper's
+normalised Eq. (7) ratio), IR (idle rate: share of available robot-time spent idle).
+"""
+
+from __future__ import annotations
+
+from robosched.problems.coalition import CoalitionProblem
+from robosched.problems.schedule import Schedule
+from robosched.validate.violation import Violation, overlaps
+
+
+def validate_coalition(problem: CoalitionProblem, schedule: Schedule) -> list[Violation]:
+    out: list[Violation] = []
+    tasks = {t.id: t for t in problem.tasks}
+    robots = {r.id: r for r in problem.robots}
+    rows: dict[str, tuple[tuple[str, ...], int, int]] = {}
+    if schedule.operations or schedule.moves:
+        out.append(Violation("structure", (), "coalition schedules have no operations or moves"))
+    for a in schedule.assignments:
+        if a.task not in tasks:
+            out.append(Violation("unknown_task", (a.task,), f"task {a.task!r} is not in the instance"))
+            continue
+        if a.task in rows:
+            out.append(Violation("duplicate_task", (a.task,), f"task {a.task!r} is scheduled more than once"))
+            continue
+        t = tasks[a.task]
+        team = tuple(a.robots)
+        unknown = [r for r in team if r not in robots]
+        if unknown:
+            out.append(
+                Violation(
+                    "unknown_robot", (a.task, *unknown), f"robots {unknown} of task {a.task!r} are not in the instance"
+                )
+            )
+            continue
+        if not team:
+            out.append(Violation("team_size", (a.task,), f"task {a.task!r} has no robot"))
+            continue
+        if len(set(team)) != len(team):
+            out.append(Violation("team_size", (a.task, *team), f"task {a.task!r} lists a robot twice"))
+        if len(set(team)) > problem.max_team_size:
+            out.append(
+                Violation(
+                    "team_size",
+                    (a.task, *team),
+                    f"task {a.task!r} has a team of {len(set(team))} > max_team_size {problem.max_team_size}",
+                )
+            )
+        members = [robots[r] for r in dict.fromkeys(team)]
+        caps: set[str] = set()
+        for m in members:
+            caps |= m.capabilities
+        missing = sorted(set(t.capabilities) - caps)
+        if missing:
+            out.append(
+                Violation(
+                    "capability", (a.task, *team), f"team {list(team)} of task {a.task!r} lacks capabilities {missing}"
+                )
+            )
+        payload = sum(m.payload for m in members)
+        if payload < t.payload:
+            out.append(
+                Violation(
+                    "payload", (a.task, *team), f"team {list(team)} of task {a.task!r} carries {payload} < {t.payload}"
+                )
+            )
+        if a.end - a.start != t.duration:
+            out.append(
+                Violation(
+                    "duration", (a.task,), f"task {a.task!r} lasts {a.end - a.start}, its duration is {t.duration}"
+                )
+            )
+        if a.start < 0:
+            out.append(Violation("start", (a.task,), f"task {a.task!r} starts at {a.start} < 0"))
+        rows[a.task] = (team, a.start, a.end)
+    for tid in tasks:
+        if tid not in rows and not any(v.ids[:1] == (tid,) for v in out):
+            out.append(Violation("missing_task", (tid,), f"task {tid!r} is not scheduled"))
+
+    for before, after in problem.precedence:
+        if before in rows and after in rows and rows[after][1] < rows[before][2]:
+            out.append(
+                Violation(
+                    "precedence",
+                    (before, after),
+                    f"task {after!r} starts at {rows[after][1]} before its predecessor {before!r} ends at {rows[before][2]}",
+                )
+            )
+
+    busy: dict[str, list[tuple[int, int, str]]] = {}
+    for tid, (team, s, f) in rows.items():
+        for r in dict.fromkeys(team):
+            busy.setdefault(r, []).append((s, f, tid))
+    for r, items in busy.items():
+        items.sort()
+        for i in range(len(items)):
+            for j in range(i + 1, len(items)):
+                if items[j][0] >= items[i][1]:
+                    break
+                if overlaps(items[i][0], items[i][1], items[j][0], items[j][1]):
+                    out.append(
+                        Violation(
+                            "robot_overlap",
+                            (r, items[i][2], items[j][2]),
+                            f"robot {r!r} is in tasks {items[i][2]!r} and {items[j][2]!r} at the same time",
+                        )
+                    )
+    failed_at: dict[str, int] = {}
+    for fl in problem.failures:
+        failed_at[fl.robot] = min(fl.time, failed_at.get(fl.robot, fl.time))
+    for r, t_fail in failed_at.items():
+        for _start, f, tid in busy.get(r, []):
+            if f > t_fail:
+                out.append(
+                    Violation("failure", (r, tid), f"robot {r!r} fails at {t_fail} but works on {tid!r} until {f}")
+                )
+    return out
+
+
+def coalition_metrics(problem: CoalitionProblem, schedule: Schedule) -> dict[str, float]:
+    """MS, RC (absolute and the paper's normalised ratio), IR, and the weighted objective."""
+    payload = {r.id: r.payload for r in problem.robots}
+    need = {t.id: t.payload for t in problem.tasks}
+    makespan = max((a.end for a in schedule.assignments), default=0)
+    excess = 0
+    used_plus_need = 0
+    busy: dict[str, int] = dict.fromkeys(payload, 0)
+    for a in schedule.assignments:
+        team = list(dict.fromkeys(a.robots))
+        cap = sum(payload.get(r, 0) for r in team)
+        excess += cap - need.get(a.task, 0)
+        used_plus_need += cap + need.get(a.task, 0)
+        for r in team:
+            if r in busy:
+                busy[r] += a.end - a.start
+    fail = {}
+    for fl in problem.failures:
+        fail[fl.robot] = min(fl.time, fail.get(fl.robot, fl.time))
+    available = {r: min(makespan, fail.get(r, makespan)) for r in payload}
+    total_available = sum(available.values())
+    idle_time = sum(max(0, available[r] - busy[r]) for r in payload)
+    return {
+        "makespan": makespan,
+        "resource_cost": excess,
+        "resource_cost_normalized": excess / used_plus_need if used_plus_need else 0.0,
+        "idle_time": idle_time,
+        "idle_rate": idle_time / total_available if total_available else 0.0,
+        "weighted": makespan + problem.resource_weight * excess,
+    }

@@ -1,0 +1,151 @@
+"""Independent checker for temporal schedules, written from the problem definition alone.
+
+It shares no code with any solver: durations, deadlines, waits, STN edges, robot
+overlaps and the proximity rule are all re-derived here from the instance fields.
+"""
+
+from __future__ import annotations
+
+import math
+
+from robosched.problems.schedule import Schedule
+from robosched.problems.temporal import TemporalProblem
+from robosched.validate.violation import Violation, overlaps
+
+
+def _distance(metric: str, a: tuple[float, ...], b: tuple[float, ...]) -> float:
+    diffs = [abs(x - y) for x, y in zip(a, b, strict=True)]
+    if metric == "manhattan":
+        return sum(diffs)
+    if metric == "chebyshev":
+        return max(diffs)
+    return math.sqrt(sum(d * d for d in diffs))
+
+
+def validate_temporal(problem: TemporalProblem, schedule: Schedule) -> list[Violation]:
+    out: list[Violation] = []
+    tasks = {t.id: t for t in problem.tasks}
+    robots = set(problem.robots)
+    rows: dict[str, tuple[str, int, int]] = {}
+    if schedule.operations or schedule.moves:
+        out.append(Violation("structure", (), "temporal schedules have no operations or moves"))
+    for a in schedule.assignments:
+        if a.task not in tasks:
+            out.append(Violation("unknown_task", (a.task,), f"task {a.task!r} is not in the instance"))
+            continue
+        if a.task in rows:
+            out.append(Violation("duplicate_task", (a.task,), f"task {a.task!r} is scheduled more than once"))
+            continue
+        if len(a.robots) != 1:
+            out.append(
+                Violation(
+                    "robot_count", (a.task, *a.robots), f"task {a.task!r} needs exactly one robot, got {list(a.robots)}"
+                )
+            )
+            continue
+        r = a.robots[0]
+        if r not in robots:
+            out.append(
+                Violation("unknown_robot", (a.task, r), f"robot {r!r} of task {a.task!r} is not in the instance")
+            )
+            continue
+        t = tasks[a.task]
+        if r not in t.durations:
+            out.append(Violation("eligibility", (a.task, r), f"robot {r!r} cannot do task {a.task!r}"))
+            continue
+        if a.end - a.start != t.durations[r]:
+            out.append(
+                Violation(
+                    "duration",
+                    (a.task, r),
+                    f"task {a.task!r} on robot {r!r} lasts {a.end - a.start}, its duration is {t.durations[r]}",
+                )
+            )
+        if a.start < 0:
+            out.append(Violation("start", (a.task,), f"task {a.task!r} starts at {a.start} < 0"))
+        if t.release is not None and a.start < t.release:
+            out.append(
+                Violation("release", (a.task,), f"task {a.task!r} starts at {a.start} before its release {t.release}")
+            )
+        if t.deadline is not None and a.end > t.deadline:
+            out.append(
+                Violation("deadline", (a.task,), f"task {a.task!r} ends at {a.end} after its deadline {t.deadline}")
+            )
+        rows[a.task] = (r, a.start, a.end)
+    for tid in tasks:
+        if tid not in rows and not any(v.ids[:1] == (tid,) for v in out):
+            out.append(Violation("missing_task", (tid,), f"task {tid!r} is not scheduled"))
+
+    for w in problem.waits:
+        if w.first in rows and w.second in rows:
+            earliest = rows[w.first][2] + w.wait
+            if rows[w.second][1] < earliest:
+                out.append(
+                    Violation(
+                        "wait",
+                        (w.first, w.second),
+                        f"task {w.second!r} starts at {rows[w.second][1]} but must wait {w.wait} after "
+                        f"{w.first!r} ends at {rows[w.first][2]}",
+                    )
+                )
+
+    def event_time(task: str | None, point: str) -> int | None:
+        if task is None:
+            return 0
+        if task not in rows:
+            return None
+        return rows[task][1] if point == "start" else rows[task][2]
+
+    for e in problem.stn_edges:
+        xs = event_time(e.source.task, e.source.point)
+        xt = event_time(e.target.task, e.target.point)
+        if xs is not None and xt is not None and xt - xs > e.bound:
+            out.append(
+                Violation(
+                    "stn_edge",
+                    tuple(x for x in (e.source.task, e.target.task) if x is not None),
+                    f"{e.target} - {e.source} = {xt - xs} exceeds {e.bound}",
+                )
+            )
+
+    by_robot: dict[str, list[tuple[int, int, str]]] = {}
+    for tid, (r, s, f) in rows.items():
+        by_robot.setdefault(r, []).append((s, f, tid))
+    for r, items in by_robot.items():
+        items.sort()
+        for i in range(len(items)):
+            for j in range(i + 1, len(items)):
+                if items[j][0] >= items[i][1]:
+                    break
+                if overlaps(items[i][0], items[i][1], items[j][0], items[j][1]):
+                    out.append(
+                        Violation(
+                            "robot_overlap",
+                            (r, items[i][2], items[j][2]),
+                            f"robot {r!r} does {items[i][2]!r} and {items[j][2]!r} at the same time",
+                        )
+                    )
+
+    prox = problem.proximity
+    if prox is not None:
+        located = [(tid, tasks[tid].location) for tid in rows if tasks[tid].location is not None]
+        for i in range(len(located)):
+            for j in range(i + 1, len(located)):
+                (ta, la), (tb, lb) = located[i], located[j]
+                if _distance(prox.metric, la, lb) <= prox.threshold:  # type: ignore[arg-type]
+                    _, sa, fa = rows[ta]
+                    _, sb, fb = rows[tb]
+                    if overlaps(sa, fa, sb, fb):
+                        out.append(
+                            Violation(
+                                "proximity",
+                                (ta, tb),
+                                f"tasks {ta!r} and {tb!r} are within {prox.threshold} of each other and overlap in time",
+                            )
+                        )
+    return out
+
+
+def temporal_metrics(problem: TemporalProblem, schedule: Schedule) -> dict[str, float]:
+    ends = [a.end for a in schedule.assignments]
+    return {"makespan": max(ends, default=0)}
