@@ -63,7 +63,7 @@ def problem_from_dict(data: Any) -> Problem:
     if not isinstance(data, dict):
         raise InputError("(top level)", "an instance file must hold a JSON object")
     kind = data.get("kind")
-    if kind not in KINDS:
+    if not isinstance(kind, str) or kind not in KINDS:
         raise InputError("kind", f"unknown or missing kind {kind!r} (one of {', '.join(KINDS)})")
     version = data.get("format_version", FORMAT_VERSION)
     if version != FORMAT_VERSION:

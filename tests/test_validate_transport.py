@@ -168,3 +168,28 @@ def test_classic_job_shop_without_robots() -> None:
     assert [v.constraint for v in found] == ["machine_capacity"]
     moved = Schedule(operations=good.operations, moves=(Move("U", "A", "M0", "M1", 3, 4),))
     assert any(v.constraint == "structure" for v in validate(p, moved))
+
+
+def test_one_robot_cannot_swap_jobs_on_a_blocking_machine() -> None:
+    # U1 brings J2 to M2 at 12 and takes J1 off M2 at 12: the gripper is full, so M2
+    # would hold both jobs at that instant. Another robot doing the pick-up is fine.
+    p = problem(
+        jobs=(
+            Job("J1", (Operation(("M2",), 3),), start="IN", end="OUT"),
+            Job("J2", (Operation(("M2",), 3),), start="IN", end="OUT"),
+        )
+    )
+    ops = [OperationRun("J1", 0, "M2", 3, 6), OperationRun("J2", 0, "M2", 12, 15)]
+    swap_moves = [
+        Move("U1", "J1", "IN", "M2", 0, 3),
+        Move("U2", "J2", "IN", "B1", 3, 6),
+        Move("U1", "J2", "B1", "M2", 9, 12),
+        Move("U1", "J1", "M2", "OUT", 12, 15),
+        Move("U2", "J2", "M2", "OUT", 15, 18),
+    ]
+    found = validate(p, sched(ops, swap_moves))
+    assert [(v.constraint, v.ids) for v in found] == [("robot_swap", ("U1", "M2", "J2", "J1"))]
+    assert validate(replace(p, blocking=False), sched(ops, swap_moves)) == []
+    handed = [*swap_moves[:3], Move("U2", "J1", "M2", "OUT", 12, 15), Move("U1", "J2", "M2", "OUT", 15, 18)]
+    assert validate(p, sched(ops, handed)) == []
+    assert validate(p, sched(ops, handed)) == []

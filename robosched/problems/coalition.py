@@ -204,10 +204,14 @@ class CoalitionProblem:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> CoalitionProblem:
-        from robosched.problems.parse import get, get_list, get_opt
+        from robosched.problems.parse import get, get_list, get_opt, get_opt_list
 
         def names(value: Any, field: str) -> list[str]:
-            require(isinstance(value, list), field, "must be a list of capability names")
+            require(
+                isinstance(value, list) and all(isinstance(v, str) for v in value),
+                field,
+                "must be a list of capability names",
+            )
             return value
 
         robots = [
@@ -228,12 +232,12 @@ class CoalitionProblem:
             for i, t in enumerate(get_list(data, "tasks"))
         ]
         precedence = []
-        for i, p in enumerate(get_opt(data, "precedence", "", []) or []):
+        for i, p in enumerate(get_opt_list(data, "precedence")):
             require(isinstance(p, list) and len(p) == 2, f"precedence[{i}]", "must be a pair [before, after]")
             precedence.append((p[0], p[1]))
         failures = [
             RobotFailure(get(f, "robot", f"failures[{i}]"), get(f, "time", f"failures[{i}]"))
-            for i, f in enumerate(get_opt(data, "failures", "", []) or [])
+            for i, f in enumerate(get_opt_list(data, "failures"))
         ]
         return cls(
             capabilities=tuple(get_list(data, "capabilities")),

@@ -37,7 +37,7 @@ def check_int(value: object, field: str, *, minimum: int | None = 0) -> int:
 
 
 def check_known(value: str, known: Mapping[str, object] | set[str], field: str, what: str) -> None:
-    if value not in known:
+    if not isinstance(value, str) or value not in known:
         raise InputError(field, f"unknown {what} id {value!r}")
 
 

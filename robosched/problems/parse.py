@@ -35,3 +35,13 @@ def get_list(data: Any, key: str, where: str = "") -> list[Any]:
     if not isinstance(value, list):
         raise InputError(_join(where, key), "must be a list")
     return value
+
+
+def get_opt_list(data: Any, key: str, where: str = "") -> list[Any]:
+    """``data[key]`` as a list; missing or ``null`` gives ``[]``; anything else names the field."""
+    value = get_opt(data, key, where)
+    if value is None:
+        return []
+    if not isinstance(value, list):
+        raise InputError(_join(where, key), "must be a list")
+    return value

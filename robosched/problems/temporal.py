@@ -178,7 +178,12 @@ class TemporalProblem:
                 "proximity.metric",
                 f"unknown metric {self.proximity.metric!r}",
             )
-            require(self.proximity.threshold >= 0, "proximity.threshold", "must be >= 0")
+            threshold = self.proximity.threshold
+            require(
+                isinstance(threshold, (int, float)) and not isinstance(threshold, bool) and threshold >= 0,
+                "proximity.threshold",
+                f"must be a number >= 0, got {threshold!r}",
+            )
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -239,7 +244,7 @@ class TemporalProblem:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> TemporalProblem:
-        from robosched.problems.parse import get, get_list, get_opt
+        from robosched.problems.parse import get, get_list, get_opt, get_opt_list
 
         robots_raw = get_list(data, "robots")
         robots = tuple(check_id(r, f"robots[{i}]") for i, r in enumerate(robots_raw))
@@ -267,11 +272,11 @@ class TemporalProblem:
                 )
             )
         waits = []
-        for i, w in enumerate(get_opt(data, "waits", "") or []):
+        for i, w in enumerate(get_opt_list(data, "waits")):
             where = f"waits[{i}]"
             waits.append(Wait(get(w, "first", where), get(w, "second", where), get_opt(w, "wait", where) or 0))
         edges = []
-        for i, e in enumerate(get_opt(data, "stn_edges", "") or []):
+        for i, e in enumerate(get_opt_list(data, "stn_edges")):
             where = f"stn_edges[{i}]"
             edges.append(
                 STNEdge(

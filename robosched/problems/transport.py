@@ -265,7 +265,7 @@ class TransportProblem:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> TransportProblem:
-        from robosched.problems.parse import get, get_list, get_opt
+        from robosched.problems.parse import get, get_list, get_opt, get_opt_list
 
         stations = [
             Station(
@@ -290,14 +290,14 @@ class TransportProblem:
             jobs.append(Job(get(jd, "id", where), tuple(ops), get_opt(jd, "start", where), get_opt(jd, "end", where)))
         robots = [
             TransportRobot(get(r, "id", f"robots[{i}]"), get(r, "start", f"robots[{i}]"))
-            for i, r in enumerate(get_opt(data, "robots", "", []) or [])
+            for i, r in enumerate(get_opt_list(data, "robots"))
         ]
         zones = [
-            Zone(get(z, "id", f"zones[{i}]"), frozenset(get_list(z, "stations", f"zones[{i}]")))
-            for i, z in enumerate(get_opt(data, "zones", "", []) or [])
+            Zone(get(z, "id", f"zones[{i}]"), frozenset(map(str, get_list(z, "stations", f"zones[{i}]"))))
+            for i, z in enumerate(get_opt_list(data, "zones"))
         ]
         conflicts = []
-        for i, c in enumerate(get_opt(data, "move_conflicts", "", []) or []):
+        for i, c in enumerate(get_opt_list(data, "move_conflicts")):
             require(
                 isinstance(c, list) and len(c) == 2 and all(isinstance(m, list) for m in c),
                 f"move_conflicts[{i}]",

@@ -11,6 +11,8 @@ move conflicts. Without robots it is a classic job-shop check.
 
 from __future__ import annotations
 
+import itertools
+
 from robosched.problems.schedule import Move, OperationRun, Schedule
 from robosched.problems.transport import TransportProblem
 from robosched.validate.violation import Violation, overlaps
@@ -321,12 +323,47 @@ def validate_transport(problem: TransportProblem, schedule: Schedule) -> list[Vi
                         )
                     )
                 here, free = m.destination, max(free, m.end)
+        _check_swaps(problem, by_robot, machine_stays, buffer_stays, out)
         _check_zones(problem, good_moves, out)
 
     capacity = {s.id: s.effective_capacity for s in problem.stations}
     _check_capacity(machine_stays, capacity, "machine", out)
     _check_capacity(buffer_stays, capacity, "buffer", out)
     return out
+
+
+def _check_swaps(
+    problem: TransportProblem,
+    by_robot: dict[str, list[Move]],
+    machine_stays: dict[str, list[Stay]],
+    buffer_stays: dict[str, list[Stay]],
+    out: list[Violation],
+) -> None:
+    """A one-gripper robot cannot drop a job at a full station and take another away at the
+    same instant: it drops first, so for that instant the station holds both. Half-open
+    stays would let that swap through, hence this check."""
+    kinds = {s.id: s for s in problem.stations}
+    for rid, items in by_robot.items():
+        for prev, m in itertools.pairwise(items):
+            station = kinds.get(m.origin)
+            if prev.destination != m.origin or prev.job == m.job or m.start != prev.end or station is None:
+                continue
+            if station.kind == "machine" and problem.blocking:
+                stays = machine_stays.get(station.id, [])
+            elif station.kind == "buffer":
+                stays = buffer_stays.get(station.id, [])
+            else:
+                continue
+            cap = station.effective_capacity
+            present = {job for s, f, job in stays if s <= m.start < f} | {m.job, prev.job}
+            if cap is not None and len(present) > cap:
+                out.append(
+                    Violation(
+                        "robot_swap",
+                        (rid, station.id, prev.job, m.job),
+                        f"robot {rid!r} drops {prev.job!r} at full {station.id!r} at {m.start} and only then picks up {m.job!r}",
+                    )
+                )
 
 
 def _check_zones(problem: TransportProblem, moves: list[Move], out: list[Violation]) -> None:

@@ -1,0 +1,5 @@
+"""``python -m robosched`` runs the command line."""
+
+from robosched.cli import main
+
+main()

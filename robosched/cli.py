@@ -1,0 +1,391 @@
+"""The ``robosched`` command line (typer + rich).
+
+Commands: ``generate``, ``import``, ``info``, ``validate``, ``solve``, ``methods`` (and
+``report`` / ``train`` when those packages register themselves, see the end of the file).
+
+Error contract: any bad input (:class:`~robosched.errors.InputError`) becomes ONE line on
+stderr, ``robosched: error: <file>: <field>: <message>``, and exit code 2, with no
+traceback and no output file: every command computes everything first and writes last
+(atomically). ``validate`` exits 0 for a feasible schedule and 1 with every violation.
+Heavy modules (solvers, torch, matplotlib) are imported only by the commands that use them.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib
+import importlib.util
+import sys
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from robosched.errors import InputError
+
+app = typer.Typer(
+    name="robosched",
+    help=(
+        "Optimisation-first scheduling for teams of robots. Three problem kinds: temporal "
+        "(ScheduleNet STN scheduling), coalition (heterogeneous robots, subteams, failures) and "
+        "transport (job shop with transport robots). Try:\n\n"
+        "  robosched info instances/temporal/schedulenet-00374.json\n\n"
+        "  robosched solve instances/temporal/schedulenet-00374.json --method cpsat --time-limit 10"
+    ),
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+)
+
+DEFAULT_PRESETS = {"temporal": "small-r5", "coalition": "6r-18t", "transport": "ifac-random"}
+
+
+def _console() -> Any:
+    from rich.console import Console
+
+    return Console(highlight=False, soft_wrap=True)
+
+
+# ---------------------------------------------------------------------------- generate
+@app.command()
+def generate(
+    kind: Annotated[str, typer.Argument(help="Problem kind: temporal, coalition or transport.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Directory to write <name>.json files into.")],
+    preset: Annotated[
+        str | None,
+        typer.Option(
+            help="Distribution preset. temporal: small|medium|large[-r2|-r5|-r10]; coalition: "
+            "tiny, 6r-18t, 6r-100t, 10r-100t, failure; transport: ifac-random, ifac-fixed, tiny. "
+            "Default: small-r5 / 6r-18t / ifac-random."
+        ),
+    ] = None,
+    count: Annotated[int, typer.Option(help="How many instances.")] = 1,
+    seed: Annotated[int, typer.Option(help="Random seed; the same seed gives the same files.")] = 0,
+) -> None:
+    """Generate random instances from a paper's distribution into OUT/<preset>-NNNN.json.
+
+    \b
+    Example:
+      robosched generate temporal --preset small-r5 --count 10 --seed 1 --out data/
+    """
+    from robosched.generators import generate as gen
+    from robosched.io import save_problem
+
+    problems = gen(kind, preset or DEFAULT_PRESETS.get(kind, ""), count, seed)
+    paths = []
+    for p in problems:  # all drawn before the first write: no partial output on errors
+        path = out / f"{p.name}.json"
+        save_problem(p, path)
+        paths.append(path)
+    for path in paths:
+        typer.echo(str(path))
+
+
+# ---------------------------------------------------------------------------- import
+@app.command("import")
+def import_(
+    format: Annotated[str, typer.Argument(help="Peer format: schedulenet, jssp or bilge-ulusoy.")],
+    path: Annotated[
+        str,
+        typer.Argument(
+            help="schedulenet: the four files' common prefix (e.g. .../00374); jssp: the instance file; "
+            "bilge-ulusoy: the benchmark file jobsets_and_layouts.txt."
+        ),
+    ],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Instance file (JSON) to write.")],
+    instance: Annotated[
+        str | None, typer.Option(help="bilge-ulusoy only: EXij = job set i (1..10) with layout j (1..4).")
+    ] = None,
+    return_to_end: Annotated[
+        bool, typer.Option("--return-to-end", help="bilge-ulusoy only: jobs must be carried back to L/U.")
+    ] = False,
+) -> None:
+    """Convert an instance from a peer format into robosched's JSON.
+
+    \b
+    Examples:
+      robosched import schedulenet ../shared/benchmarks/schedulenet-r5t17-00374/00374 --out 00374.json
+      robosched import jssp ../shared/benchmarks/jssp/ft06.txt --out ft06.json
+      robosched import bilge-ulusoy ../shared/benchmarks/bilge-ulusoy/jobsets_and_layouts.txt \\
+          --instance EX11 --out ex11.json
+    """
+    from robosched.importers import FORMATS
+    from robosched.io import save_problem
+
+    if format not in FORMATS:
+        raise InputError("FORMAT", f"unknown format {format!r} (one of {', '.join(FORMATS)})")
+    if format == "bilge-ulusoy":
+        problem = FORMATS[format](path, instance=instance or "EX11", return_to_end=return_to_end)
+    else:
+        if instance is not None or return_to_end:
+            raise InputError("--instance", "--instance and --return-to-end apply to bilge-ulusoy only")
+        problem = FORMATS[format](path)
+    save_problem(problem, out)
+    typer.echo(f"{out}: {problem.kind} instance {problem.name!r}")
+
+
+# ---------------------------------------------------------------------------- info
+def _summary(problem: Any) -> list[tuple[str, str]]:
+    rows: list[tuple[str, str]] = [("kind", problem.kind), ("name", problem.name)]
+    if problem.kind == "temporal":
+        durations = [d for t in problem.tasks for d in t.durations.values()]
+        rows += [
+            ("robots", f"{len(problem.robots)}: {', '.join(problem.robots)}"),
+            ("tasks", str(len(problem.tasks))),
+            ("durations", f"{min(durations)}..{max(durations)}"),
+            ("deadlines", str(sum(t.deadline is not None for t in problem.tasks))),
+            ("releases", str(sum(t.release is not None for t in problem.tasks))),
+            ("waits", str(len(problem.waits))),
+            ("stn edges", str(len(problem.stn_edges))),
+            ("located tasks", str(sum(t.location is not None for t in problem.tasks))),
+            (
+                "proximity",
+                "none"
+                if problem.proximity is None
+                else f"{problem.proximity.metric} <= {problem.proximity.threshold:g}: "
+                f"{len(problem.conflicting_pairs())} pairs may not overlap",
+            ),
+        ]
+    elif problem.kind == "coalition":
+        needs_team = sum(all(len(team) > 1 for team in problem.feasible_teams(t.id)) for t in problem.tasks)
+        rows += [
+            ("capabilities", ", ".join(problem.capabilities)),
+            (
+                "robots",
+                f"{len(problem.robots)}: "
+                + ", ".join(f"{r.id}[{'+'.join(sorted(r.capabilities))}; {r.payload}]" for r in problem.robots),
+            ),
+            ("tasks", f"{len(problem.tasks)} ({needs_team} need a subteam)"),
+            ("durations", f"{min(t.duration for t in problem.tasks)}..{max(t.duration for t in problem.tasks)}"),
+            ("precedence", str(len(problem.precedence))),
+            ("max team size", str(problem.max_team_size)),
+            ("failures", ", ".join(f"{f.robot} at {f.time}" for f in problem.failures) or "none"),
+            ("objective", f"{problem.objective} (resource weight {problem.resource_weight:g})"),
+        ]
+    else:
+        by_kind: dict[str, list[str]] = {}
+        for s in problem.stations:
+            extra = [f"setup {s.setup}"] if s.setup else []
+            if s.kind != "machine" and s.capacity is not None:
+                extra.append(f"capacity {s.capacity}")
+            by_kind.setdefault(s.kind, []).append(s.id + (f"({', '.join(extra)})" if extra else ""))
+        n_ops = sum(len(j.operations) for j in problem.jobs)
+        rows += [
+            ("stations", "; ".join(f"{k}: {', '.join(v)}" for k, v in by_kind.items())),
+            ("jobs", f"{len(problem.jobs)} with {n_ops} operations"),
+            ("robots", ", ".join(f"{r.id}@{r.start}" for r in problem.robots) or "none (classic job shop)"),
+            ("blocking", str(problem.blocking)),
+            ("return to end", str(problem.return_to_end)),
+            ("zones", ", ".join(f"{z.id}={{{','.join(sorted(z.stations))}}}" for z in problem.zones) or "none"),
+            (
+                "move conflicts",
+                ", ".join(f"{'->'.join(c.first)} vs {'->'.join(c.second)}" for c in problem.move_conflicts) or "none",
+            ),
+        ]
+    rows.append(("horizon", str(problem.horizon())))
+    return rows
+
+
+@app.command()
+def info(instance: Annotated[Path, typer.Argument(help="Instance file (JSON).")]) -> None:
+    """Summarise an instance: kind, sizes, robots, constraint counts, horizon."""
+    from rich.table import Table
+
+    from robosched.io import load_problem
+
+    problem = load_problem(instance)
+    table = Table(title=str(instance), show_header=False)
+    table.add_column("field", style="bold")
+    table.add_column("value")
+    for k, v in _summary(problem):
+        table.add_row(k, v)
+    _console().print(table)
+
+
+# ---------------------------------------------------------------------------- validate
+@app.command()
+def validate(
+    instance: Annotated[Path, typer.Argument(help="Instance file (JSON).")],
+    schedule: Annotated[Path, typer.Argument(help="Schedule file, or a result file from `robosched solve --out`.")],
+) -> None:
+    """Check a schedule with the kind's independent validator.
+
+    Exit 0: feasible (prints its metrics); 1: infeasible, one violation per line; 2: unreadable input.
+    """
+    from robosched.io import load_problem, load_schedule
+    from robosched.validate import metrics
+    from robosched.validate import validate as check
+
+    problem = load_problem(instance)
+    sched, result = load_schedule(schedule)
+    if sched is None:
+        status = result.status if result is not None else "unknown"
+        typer.echo(f"no schedule in {schedule} (result status {status})")
+        raise typer.Exit(1)
+    violations = check(problem, sched)
+    if violations:
+        for v in violations:
+            typer.echo(str(v).replace("\n", " "))
+        typer.echo(f"infeasible: {len(violations)} violation(s)", err=True)
+        raise typer.Exit(1)
+    m = metrics(problem, sched)
+    typer.echo("feasible: " + ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in m.items()))
+
+
+# ---------------------------------------------------------------------------- solve
+def _method_error(method: str, kind: str, exc: ModuleNotFoundError) -> InputError:
+    return InputError(
+        "--method", f"method {method!r} for {kind} is registered but not available (module {exc.name!r} is missing)"
+    )
+
+
+def parse_options(pairs: list[str]) -> dict[str, object]:
+    """``["rule=spt", "num_workers=2"]`` -> ``{"rule": "spt", "num_workers": 2}``."""
+    import json
+
+    options: dict[str, object] = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key.strip():
+            raise InputError("--option", f"expected KEY=VALUE, got {pair!r}")
+        try:
+            options[key.strip()] = json.loads(value)
+        except json.JSONDecodeError:
+            options[key.strip()] = value
+    return options
+
+
+@app.command()
+def solve(
+    instance: Annotated[Path, typer.Argument(help="Instance file (JSON).")],
+    method: Annotated[str, typer.Option("--method", "-m", help="Method name; see `robosched methods KIND`.")] = "cpsat",
+    time_limit: Annotated[float, typer.Option(help="Time limit in seconds.")] = 10.0,
+    warm_start: Annotated[
+        Path | None, typer.Option(help="Schedule or result file to start from (exact methods use it as a hint).")
+    ] = None,
+    seed: Annotated[int, typer.Option(help="Random seed of the method.")] = 0,
+    threads: Annotated[int | None, typer.Option(help="Solver threads (default: the method's choice).")] = None,
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="Write the result JSON here.")] = None,
+    gantt: Annotated[Path | None, typer.Option(help="Draw the schedule as a Gantt chart (PNG) here.")] = None,
+    log: Annotated[bool, typer.Option("--log", help="Show the solver's log.")] = False,
+    option: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--option",
+            "-O",
+            help="Method option KEY=VALUE, repeatable (e.g. -O rule=spt for priority, -O solver=cbc for milp, "
+            "-O relative_gap_limit=0.01 for cpsat). Values are read as JSON where they parse, else as text.",
+        ),
+    ] = None,
+) -> None:
+    """Solve an instance and print status, objective, bound, gap and runtime.
+
+    Every schedule returned has passed the independent validator. Exit 0 whenever the method
+    ran, whatever the status (an infeasible instance is a result, not an error).
+
+    \b
+    Example:
+      robosched solve instances/temporal/schedulenet-00374.json --method cpsat \\
+          --time-limit 10 --out r.json --gantt r.png
+    """
+    from robosched import solve as solving
+    from robosched.io import load_problem, load_schedule, save_result
+
+    problem = load_problem(instance)
+    warm = None
+    if warm_start is not None:
+        warm, _ = load_schedule(warm_start)
+        if warm is None:
+            raise InputError("schedule", "holds no schedule to warm-start from", file=str(warm_start))
+    try:
+        solving.resolve(problem.kind, method)
+        result = solving.solve(
+            problem,
+            method,
+            time_limit=time_limit,
+            warm_start=warm,
+            seed=seed,
+            threads=threads,
+            log=log,
+            **parse_options(option or []),
+        )
+    except ModuleNotFoundError as exc:
+        raise _method_error(method, problem.kind, exc) from None
+
+    def fmt(x: float | None) -> str:
+        return "-" if x is None else f"{x:g}"
+
+    gap = result.gap
+    typer.echo(f"instance   {result.instance} ({result.kind})")
+    typer.echo(f"method     {result.method}")
+    typer.echo(f"status     {result.status}" + (f" ({result.solver_status})" if result.solver_status else ""))
+    typer.echo(f"objective  {fmt(result.objective)}")
+    typer.echo(f"bound      {fmt(result.bound)}")
+    typer.echo(f"gap        {'-' if gap is None else f'{100 * gap:.2f}%'}")
+    typer.echo(f"runtime_s  {result.runtime_s:.3f}")
+    if result.message:
+        typer.echo(f"message    {result.message}")
+    if out is not None:
+        save_result(result, out)
+        typer.echo(f"wrote {out}")
+    if gantt is not None:
+        if result.schedule is None:
+            typer.echo("no schedule to draw; --gantt skipped", err=True)
+        else:
+            from robosched.plotting import gantt as draw
+
+            draw(problem, result.schedule, gantt, title=f"{problem.name}: {method}, {result.status}")
+            typer.echo(f"wrote {gantt}")
+
+
+# ---------------------------------------------------------------------------- methods
+@app.command()
+def methods(kind: Annotated[str | None, typer.Argument(help="Only this kind (temporal, coalition, transport).")] = None) -> None:
+    """List the registered methods per kind and whether each is installed."""
+    from rich.table import Table
+
+    from robosched.problems import KINDS
+    from robosched.solve import METHODS
+
+    if kind is not None and kind not in KINDS:
+        raise InputError("KIND", f"unknown kind {kind!r} (one of {', '.join(KINDS)})")
+    table = Table("kind", "method", "available", "module")
+    for (k, m), target in METHODS.items():
+        if kind is not None and k != kind:
+            continue
+        module = target.split(":")[0]
+        try:
+            available = importlib.util.find_spec(module) is not None
+        except ModuleNotFoundError:
+            available = False
+        table.add_row(k, m, "yes" if available else "no", module)
+    _console().print(table)
+
+
+# ---------------------------------------------------------------------------- entry point
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console entry point: runs the app; bad input -> one line on stderr, exit 2."""
+    try:
+        app(args=argv, prog_name="robosched")
+    except InputError as exc:
+        sys.stderr.write(f"robosched: error: {_one_line(str(exc))}\n")
+        sys.exit(2)
+    except OSError as exc:  # an output path that cannot be written (a file where a folder should be, ...)
+        where = f"{exc.filename}: " if exc.filename else ""
+        sys.stderr.write(f"robosched: error: {where}{_one_line(exc.strerror or str(exc))}\n")
+        sys.exit(2)
+
+
+# Extension hook: colleagues' packages add `report` and `train` commands when present.
+for _mod in ("robosched.report.command", "robosched.learning.command"):
+    with contextlib.suppress(ModuleNotFoundError):  # not written yet, or its dependencies are absent
+        importlib.import_module(_mod).register(app)
+
+
+if __name__ == "__main__":
+    main()

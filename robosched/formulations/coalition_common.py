@@ -1,0 +1,259 @@
+"""Pieces the coalition exact models (CP-SAT, MILP) and failure adaptation share.
+
+Kept apart from either backend so both read a schedule, scale the objective, explain an
+infeasibility and re-time a solution in exactly the same way, which is what lets the
+tests compare the two models' optima.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from fractions import Fraction
+
+from robosched.errors import InputError
+from robosched.problems.coalition import CoalitionProblem
+from robosched.problems.common import topological_order
+from robosched.problems.schedule import Assignment, Schedule
+
+Team = tuple[str, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class ObjectiveScale:
+    """The objective as integers: ``(ms * makespan + rc * resource_cost) / divisor``.
+
+    CP-SAT needs integral coefficients; a decimal ``resource_weight`` such as 0.1 becomes
+    ``10 * makespan + 1 * rc`` over 10, exactly (no rounding of the weight). The divisor
+    is also the objective's lattice step, which lets a MILP prove optimality with an
+    absolute gap below one step.
+    """
+
+    ms: int
+    rc: int
+    divisor: int
+
+    def value(self, makespan: float, resource_cost: float) -> float:
+        return (self.ms * makespan + self.rc * resource_cost) / self.divisor
+
+
+def objective_scale(problem: CoalitionProblem) -> ObjectiveScale:
+    if problem.objective == "makespan":
+        return ObjectiveScale(1, 0, 1)
+    if problem.objective == "resource_cost":
+        return ObjectiveScale(0, 1, 1)
+    # repr() gives the shortest decimal that round-trips, so 0.1 -> 1/10, not 3602879701896397/2**55.
+    w = Fraction(repr(float(problem.resource_weight)))
+    if w.denominator > 10**6:
+        raise InputError(
+            "resource_weight",
+            f"{problem.resource_weight!r} needs more than 6 decimal places; the exact models scale it to an integer",
+        )
+    return ObjectiveScale(w.denominator, w.numerator, w.denominator)
+
+
+def objective_value(problem: CoalitionProblem, schedule: Schedule) -> float:
+    """The problem's objective for ``schedule`` (same arithmetic as the models)."""
+    ms = max((a.end for a in schedule.assignments), default=0)
+    rc = 0
+    for a in schedule.assignments:
+        team = tuple(dict.fromkeys(a.robots))
+        rc += problem.team_excess(team, a.task)
+    return objective_scale(problem).value(ms, rc)
+
+
+def team_for(problem: CoalitionProblem, task: str, robots: tuple[str, ...]) -> Team | None:
+    """The minimal team (one of ``feasible_teams``) a schedule row means.
+
+    A row may list a non-minimal team (a heuristic or a file may add a helper): dropping
+    the extra robots keeps the schedule feasible and cheaper, so the cheapest minimal
+    team inside the row's robots is used. ``None`` if no minimal team fits inside.
+    """
+    given = set(robots)
+    inside = [t for t in problem.feasible_teams(task) if set(t) <= given]
+    if not inside:
+        return None
+    return min(inside, key=lambda t: (problem.team_excess(t, task), len(t), t))
+
+
+def failure_times(problem: CoalitionProblem) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for f in problem.failures:
+        out[f.robot] = min(f.time, out.get(f.robot, f.time))
+    return out
+
+
+def team_can_finish_by(problem: CoalitionProblem, team: Team, finish: int) -> bool:
+    fail = failure_times(problem)
+    return all(finish <= fail.get(r, finish) for r in team)
+
+
+def earliest_starts(problem: CoalitionProblem) -> dict[str, int]:
+    """Earliest start of every task from precedence alone (a lower bound on any start)."""
+    ids = [t.id for t in problem.tasks]
+    est = dict.fromkeys(ids, 0)
+    succ: dict[str, list[str]] = {i: [] for i in ids}
+    for a, b in problem.precedence:
+        succ[a].append(b)
+    for tid in topological_order(ids, problem.precedence):
+        end = est[tid] + problem.task(tid).duration
+        for nxt in succ[tid]:
+            est[nxt] = max(est[nxt], end)
+    return est
+
+
+def usable_teams(problem: CoalitionProblem, task: str, earliest: int = 0) -> list[Team]:
+    """Minimal teams none of whose members fails before ``task`` could finish."""
+    finish = earliest + problem.task(task).duration
+    return [t for t in problem.feasible_teams(task) if team_can_finish_by(problem, t, finish)]
+
+
+def explain_infeasible(problem: CoalitionProblem) -> str | None:
+    """A one-line reason the instance is infeasible, when a cheap one exists.
+
+    The checks: a task every one of whose covering teams contains a robot that fails
+    before the task could finish even if started as early as precedence allows; a
+    failing robot that every team of some tasks needs, whose work on them alone
+    cannot end by its failure time.
+    """
+    est = earliest_starts(problem)
+    fail = failure_times(problem)
+    for t in problem.tasks:
+        if usable_teams(problem, t.id, est[t.id]):
+            continue
+        finish = est[t.id] + t.duration
+        failed = sorted({r for team in problem.feasible_teams(t.id) for r in team if fail.get(r, finish) < finish})
+        detail = ", ".join(f"{r} at {fail[r]}" for r in failed)
+        return (
+            f"task {t.id!r} (capabilities {sorted(t.capabilities)}, payload {t.payload}) can finish at {finish} "
+            f"at the earliest, but every robot or subteam able to do it includes a robot that fails before "
+            f"then ({detail})"
+        )
+    for r, t_fail in sorted(fail.items()):
+        needed = [t for t in problem.tasks if all(r in team for team in usable_teams(problem, t.id, est[t.id]))]
+        load = sum(t.duration for t in needed)
+        if load > t_fail:
+            return (
+                f"robot {r!r} fails at {t_fail}, but tasks {[t.id for t in needed]} can only be done by teams "
+                f"including it and take {load} time units together"
+            )
+    return None
+
+
+def left_shift(
+    problem: CoalitionProblem,
+    teams: dict[str, Team],
+    keys: dict[str, float],
+    fixed: dict[str, int] | None = None,
+    release: int = 0,
+) -> dict[str, int]:
+    """Integral earliest starts that keep the solution's team choice and robot orders.
+
+    A MILP returns continuous starts with slack anywhere in its window; rounding them can
+    break a precedence. Re-timing along the orders the solution implies (each robot's
+    tasks sorted by ``keys``, plus precedence) gives integer starts that are never later,
+    so the makespan cannot grow and failure deadlines still hold. ``fixed`` tasks keep
+    their starts (failure adaptation's frozen part); the others start at ``release`` or
+    later.
+    """
+    fixed = fixed or {}
+    ids = [t.id for t in problem.tasks]
+    topo = {tid: i for i, tid in enumerate(topological_order(ids, problem.precedence))}
+    dur = {t.id: t.duration for t in problem.tasks}
+    order = sorted(ids, key=lambda t: (keys[t], keys[t] + dur[t], topo[t]))
+    rank = {t: i for i, t in enumerate(order)}
+    preds: dict[str, set[str]] = {t: set() for t in ids}
+    for a, b in problem.precedence:
+        preds[b].add(a)
+    last_on: dict[str, str] = {}
+    for t in order:
+        for r in teams[t]:
+            if r in last_on:
+                preds[t].add(last_on[r])
+            last_on[r] = t
+    start: dict[str, int] = {}
+    for t in order:  # every predecessor has a smaller rank, so it is already timed
+        assert all(rank[p] < rank[t] for p in preds[t])
+        if t in fixed:
+            start[t] = fixed[t]
+        else:
+            start[t] = max([release] + [start[p] + dur[p] for p in preds[t]])
+    return start
+
+
+def make_schedule(
+    problem: CoalitionProblem, teams: dict[str, Team], starts: dict[str, int], **metadata: object
+) -> Schedule:
+    rows = [
+        Assignment(t.id, teams[t.id], int(starts[t.id]), int(starts[t.id]) + t.duration)
+        for t in sorted(problem.tasks, key=lambda t: (starts[t.id], t.id))
+    ]
+    return Schedule(assignments=tuple(rows), metadata=dict(metadata))
+
+
+def greedy(
+    problem: CoalitionProblem,
+    fixed: dict[str, tuple[tuple[str, ...], int]] | None = None,
+    release: int = 0,
+) -> tuple[dict[str, Team], dict[str, int]] | None:
+    """A quick feasible solution (big-M, default MIP start, adaptation hint), or ``None``.
+
+    Tasks in precedence order; each takes the team that finishes it earliest (ties: least
+    excess payload), after every member is free and within every member's failure time.
+    ``fixed`` tasks (robots, start) are kept as they are; the others start at ``release``
+    or later. Returned teams of fixed tasks are their robots as given.
+    """
+    fixed = fixed or {}
+    ids = [t.id for t in problem.tasks]
+    preds: dict[str, list[str]] = {t: [] for t in ids}
+    for a, b in problem.precedence:
+        preds[b].append(a)
+    free = {r.id: 0 for r in problem.robots}
+    teams: dict[str, Team] = {}
+    starts: dict[str, int] = {}
+    for tid, (robots, s) in fixed.items():
+        teams[tid], starts[tid] = tuple(robots), s
+        for r in robots:
+            free[r] = max(free[r], s + problem.task(tid).duration)
+    for tid in topological_order(ids, problem.precedence):
+        if tid in fixed:
+            continue
+        d = problem.task(tid).duration
+        ready = max([release] + [starts[p] + problem.task(p).duration for p in preds[tid]])
+        best: tuple[int, int, Team] | None = None
+        for team in problem.feasible_teams(tid):
+            s = max([ready] + [free[r] for r in team])
+            if not team_can_finish_by(problem, team, s + d):
+                continue
+            cand = (s + d, problem.team_excess(team, tid), team)
+            if best is None or cand < best:
+                best = cand
+        if best is None:
+            return None
+        teams[tid] = best[2]
+        starts[tid] = best[0] - d
+        for r in best[2]:
+            free[r] = best[0]
+    return teams, starts
+
+
+def solution_from_schedule(
+    problem: CoalitionProblem, schedule: Schedule
+) -> tuple[dict[str, Team], dict[str, int], list[str]]:
+    """Teams and starts a warm-start schedule gives, and notes on what could not be used."""
+    teams: dict[str, Team] = {}
+    starts: dict[str, int] = {}
+    notes: list[str] = []
+    known = {t.id for t in problem.tasks}
+    for a in schedule.assignments:
+        if a.task not in known:
+            notes.append(f"warm start: unknown task {a.task!r} ignored")
+            continue
+        team = team_for(problem, a.task, tuple(a.robots))
+        if team is None:
+            notes.append(f"warm start: robots {list(a.robots)} cannot do task {a.task!r}; team left free")
+        else:
+            teams[a.task] = team
+        starts[a.task] = a.start
+    for t in known - set(starts):
+        notes.append(f"warm start: task {t!r} missing")
+    return teams, starts, notes

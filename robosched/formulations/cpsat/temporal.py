@@ -1,0 +1,463 @@
+"""CP-SAT model of the temporal kind (per-robot durations, waits, deadlines, STN, proximity).
+
+Why this shape: a master interval per task plus one optional fixed-size interval per
+eligible robot (exactly one present) lets CP-SAT reason on robots with ``NoOverlap`` and
+on proximity with ``NoOverlap`` over cliques of the conflict graph, while waits, releases,
+deadlines and general STN edges are plain linear constraints on the master start/end.
+Redundant constraints (a cumulative of capacity |robots|, per-robot load, per-clique
+work, STN-derived windows) give the strong lower bounds that prove optimality quickly.
+
+Custom formulations: :func:`build` returns every variable, so a user can add constraints
+or change the objective before solving, e.g. "robot 2 may not do task 7 before time 10"
+and "minimise makespan plus total finish time"::
+
+    from ortools.sat.python import cp_model
+    from robosched.formulations.cpsat.temporal import build, solve_model
+
+    m = build(problem)
+    m.model.add(m.start["7"] >= 10).only_enforce_if(m.presence["7", "2"])
+    m.model.minimize(10 * m.makespan + sum(m.end.values()))
+    result = solve_model(m, time_limit=10, threads=2)   # a Result; objective = makespan
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from ortools.sat.python import cp_model
+
+from robosched.errors import InputError
+from robosched.formulations.temporal_common import (
+    explain_infeasibility,
+    heuristic_horizon,
+    proximity_cliques,
+    remaining,
+    safe_horizon,
+    temporal_bounds,
+    with_setup_time,
+)
+from robosched.problems.schedule import Assignment, Schedule
+from robosched.problems.temporal import TemporalProblem
+from robosched.result import Result, Status, TracePoint
+
+METHOD = "cpsat"
+
+
+@dataclass
+class TemporalCpModel:
+    """A built CP-SAT model and all its variables, keyed by task id / (task id, robot id)."""
+
+    problem: TemporalProblem
+    model: cp_model.CpModel
+    horizon: int
+    start: dict[str, cp_model.IntVar]
+    end: dict[str, cp_model.IntVar]
+    duration: dict[str, cp_model.IntVar]
+    interval: dict[str, cp_model.IntervalVar]
+    presence: dict[tuple[str, str], cp_model.IntVar]
+    robot_interval: dict[tuple[str, str], cp_model.IntervalVar]
+    makespan: cp_model.IntVar
+    proximity_cliques: list[tuple[str, ...]] = field(default_factory=list)
+    makespan_lb: int = 0
+    # (a, b, robot or None for proximity) -> "a ends before b starts"; only for pairs with
+    # a possibly zero-length task (NoOverlap handles all others)
+    order: dict[tuple[str, str, str | None], cp_model.IntVar] = field(default_factory=dict)
+
+    def hint(self, schedule: Schedule) -> int:
+        """Replace the hints with ``schedule`` (every variable hinted); returns tasks hinted.
+
+        Tasks missing from ``schedule`` (or on a robot that cannot do them) stay unhinted,
+        so the hint is then partial and CP-SAT completes it.
+        """
+        self.model.clear_hints()
+        rows = schedule.by_task()
+        hinted = 0
+        ends = []
+        for t in self.problem.tasks:
+            a = rows.get(t.id)
+            if a is None or len(a.robots) != 1 or a.robots[0] not in t.durations:
+                continue
+            r = a.robots[0]
+            self.model.add_hint(self.start[t.id], a.start)
+            self.model.add_hint(self.end[t.id], a.start + t.durations[r])
+            self.model.add_hint(self.duration[t.id], t.durations[r])
+            for rr in t.durations:
+                self.model.add_hint(self.presence[t.id, rr], rr == r)
+            ends.append(a.start + t.durations[r])
+            hinted += 1
+        if hinted == len(self.problem.tasks):
+            self.model.add_hint(self.makespan, max(ends))
+            for (a, b, _), lit in self.order.items():
+                ra, rb = rows[a], rows[b]
+                end_a = ra.start + self.problem.task(a).durations[ra.robots[0]]
+                self.model.add_hint(lit, end_a <= rb.start)
+        return hinted
+
+    def schedule(self, solver: cp_model.CpSolver) -> Schedule:
+        """The solver's current solution as a :class:`Schedule`."""
+        rows = []
+        for t in self.problem.tasks:
+            robot = next(r for r in t.durations if solver.boolean_value(self.presence[t.id, r]))
+            rows.append(Assignment(t.id, (robot,), solver.value(self.start[t.id]), solver.value(self.end[t.id])))
+        return Schedule(tuple(rows), metadata={"method": METHOD})
+
+
+def build(problem: TemporalProblem, horizon: int | None = None) -> TemporalCpModel:
+    """Build the CP-SAT model; ``horizon`` caps every time (default: a provably safe one).
+
+    With a ``horizon`` smaller than :func:`safe_horizon`, "infeasible" only means "no
+    schedule within that horizon".
+    """
+    if not isinstance(problem, TemporalProblem):
+        raise InputError("problem", f"expected a temporal problem, got {getattr(problem, 'kind', type(problem).__name__)}")
+    h = safe_horizon(problem) if horizon is None else int(horizon)
+    if h < 0:
+        raise InputError("horizon", f"must be >= 0, got {h}")
+    bounds = temporal_bounds(problem)
+    m = cp_model.CpModel()
+    m.name = problem.name
+    start, end, dur, itv = {}, {}, {}, {}
+    presence: dict[tuple[str, str], cp_model.IntVar] = {}
+    ritv: dict[tuple[str, str], cp_model.IntervalVar] = {}
+    for t in problem.tasks:
+        lo_s = max(t.release or 0, bounds.earliest_start[t.id] if bounds else 0)
+        hi_e = h if t.deadline is None else min(h, t.deadline)
+        if bounds and bounds.latest_finish[t.id] is not None:
+            hi_e = min(hi_e, bounds.latest_finish[t.id])  # type: ignore[type-var]
+        lo_e = lo_s + t.min_duration
+        # an empty window (lo_e > hi_e) keeps non-empty domains; "end <= hi_e" makes it infeasible
+        start[t.id] = m.new_int_var(lo_s, max(lo_s, hi_e - t.min_duration), f"start[{t.id}]")
+        end[t.id] = m.new_int_var(lo_e, max(lo_e, hi_e), f"end[{t.id}]")
+        values = sorted(set(t.durations.values()))
+        dur[t.id] = m.new_int_var_from_domain(cp_model.Domain.from_values(values), f"dur[{t.id}]")
+        m.add(end[t.id] <= hi_e)
+        itv[t.id] = m.new_interval_var(start[t.id], dur[t.id], end[t.id], f"itv[{t.id}]")
+        lits = []
+        for r, d in t.durations.items():
+            p = m.new_bool_var(f"x[{t.id},{r}]")
+            presence[t.id, r] = p
+            ritv[t.id, r] = m.new_optional_fixed_size_interval_var(start[t.id], d, p, f"itv[{t.id},{r}]")
+            m.add(dur[t.id] == d).only_enforce_if(p)
+            lits.append(p)
+        m.add_exactly_one(lits)
+        if len(values) == 1:
+            m.add(dur[t.id] == values[0])
+    for r in problem.robots:
+        mine = [ritv[t.id, r] for t in problem.tasks if r in t.durations]
+        if len(mine) > 1:
+            m.add_no_overlap(mine)
+    cliques = proximity_cliques(problem)
+    for c in cliques:
+        m.add_no_overlap([itv[t] for t in c])
+    # NoOverlap lets a zero-length interval sit inside another; robosched's semantics
+    # (half-open [start, end) clash if start_a < end_b and start_b < end_a) do not, so
+    # pairs with a possibly zero-length task get an explicit ordering literal.
+    order: dict[tuple[str, str, str | None], cp_model.IntVar] = {}
+    zero = {t.id for t in problem.tasks if t.min_duration == 0}
+    if zero:
+        prox = {frozenset(p) for p in problem.conflicting_pairs()}
+        ids = list(problem.task_ids)
+        for i, a in enumerate(ids):
+            for b in ids[i + 1 :]:
+                if a not in zero and b not in zero:
+                    continue
+                keys: list[tuple[str | None, list[Any]]] = []
+                if frozenset((a, b)) in prox:
+                    keys.append((None, []))
+                else:
+                    common = [r for r in problem.robots if r in problem.task(a).durations and r in problem.task(b).durations]
+                    keys += [(r, [presence[a, r], presence[b, r]]) for r in common]
+                for r, cond in keys:
+                    lit = m.new_bool_var(f"before[{a},{b},{r}]")
+                    order[a, b, r] = lit
+                    m.add(end[a] <= start[b]).only_enforce_if([lit, *cond])
+                    m.add(end[b] <= start[a]).only_enforce_if([~lit, *cond])
+    for w in problem.waits:
+        m.add(start[w.second] >= end[w.first] + w.wait)
+
+    def ev(task: str | None, point: str) -> Any:
+        if task is None:
+            return 0
+        return start[task] if point == "start" else end[task]
+
+    for e in problem.stn_edges:
+        if e.source.task is None and e.target.task is None:
+            if e.bound < 0:  # "0 - 0 <= negative": no schedule at all
+                m.add_bool_or([])
+            continue
+        m.add(ev(e.target.task, e.target.point) - ev(e.source.task, e.source.point) <= e.bound)
+    lb = bounds.makespan_lb if bounds else 0
+    makespan = m.new_int_var(min(lb, h), max(h, 0), "makespan")
+    m.add_max_equality(makespan, list(end.values()))
+    # Redundant constraints: they only cut off non-solutions but tighten the bound fast.
+    n_r = len(problem.robots)
+    if len(problem.tasks) > 1:
+        m.add_cumulative(list(itv.values()), [1] * len(itv), n_r)
+    m.add(sum(dur.values()) <= n_r * makespan)
+    for r in problem.robots:
+        load = [t.durations[r] * presence[t.id, r] for t in problem.tasks if r in t.durations]
+        if len(load) > 1:
+            m.add(sum(load) <= makespan)
+    for c in cliques:
+        m.add(sum(dur[t] for t in c) <= makespan)
+    m.minimize(makespan)
+    return TemporalCpModel(problem, m, h, start, end, dur, itv, presence, ritv, makespan, cliques, lb, order)
+
+
+class _Trace(cp_model.CpSolverSolutionCallback):
+    """Records (time, objective, bound) at every improving solution."""
+
+    def __init__(self, t0: float) -> None:
+        super().__init__()
+        self.t0 = t0
+        self.points: list[TracePoint] = []
+
+    def on_solution_callback(self) -> None:
+        self.points.append(
+            TracePoint(time.perf_counter() - self.t0, self.objective_value, self.best_objective_bound, "solution")
+        )
+
+
+def _merge_trace(solutions: list[TracePoint], bounds: list[TracePoint]) -> list[TracePoint]:
+    """One time-ordered trace where every point carries the incumbent and the bound then."""
+    out: list[TracePoint] = []
+    obj: float | None = None
+    bound: float | None = None
+    for p in sorted([*solutions, *bounds], key=lambda p: p.time):
+        if p.stage == "solution":
+            obj = p.objective
+        if p.bound is not None and (bound is None or p.bound > bound):
+            bound = p.bound
+        out.append(TracePoint(p.time, obj, bound, p.stage))
+    return out
+
+
+def _set_parameters(solver: cp_model.CpSolver, options: dict[str, Any]) -> None:
+    params = solver.parameters
+    for key, value in options.items():
+        if not hasattr(params, key) or key.startswith("_"):
+            raise InputError(f"solver_options.{key}", "not a CP-SAT parameter")
+        try:
+            setattr(params, key, value)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"solver_options.{key}", f"bad value {value!r}: {exc}") from None
+
+
+def solve_model(
+    built: TemporalCpModel,
+    *,
+    time_limit: float = 10.0,
+    seed: int = 0,
+    threads: int | None = None,
+    log: bool = False,
+    log_callback: Any = None,
+    warm_start: Schedule | None = None,
+    **options: Any,
+) -> Result:
+    """Solve a (possibly user-modified) built model; objective and bound are the model's own.
+
+    Status is ``optimal`` only when CP-SAT proved optimality of *its* objective with no
+    gap left; ``solver_status`` is CP-SAT's own status name.
+    """
+    solver = cp_model.CpSolver()
+    solver.parameters.max_time_in_seconds = float(time_limit)
+    solver.parameters.random_seed = int(seed)
+    if threads is not None:
+        solver.parameters.num_workers = max(1, int(threads))
+    solver.parameters.log_search_progress = bool(log or log_callback)
+    if log_callback is not None:
+        solver.parameters.log_to_stdout = False
+        solver.log_callback = log_callback
+    _set_parameters(solver, options)
+    t0 = time.perf_counter()
+    trace = _Trace(t0)
+    bound_points: list[TracePoint] = []
+
+    def on_bound(b: float) -> None:
+        bound_points.append(TracePoint(time.perf_counter() - t0, None, b, "bound"))
+
+    solver.best_bound_callback = on_bound
+    code = solver.solve(built.model, trace)
+    runtime = time.perf_counter() - t0
+    name = solver.status_name(code)
+    points = _merge_trace(trace.points, bound_points)
+    has_solution = code in (cp_model.OPTIMAL, cp_model.FEASIBLE)
+    bound = float(solver.best_objective_bound) if code != cp_model.MODEL_INVALID else None
+    if code == cp_model.INFEASIBLE:
+        bound = None
+    schedule = built.schedule(solver) if has_solution else None
+    if has_solution or bound is not None:
+        last = points[-1] if points else None
+        final_obj = float(solver.objective_value) if has_solution else None
+        if last is None or last.objective != final_obj or last.bound != bound:
+            points.append(TracePoint(runtime, final_obj, bound, "final"))
+    # objective and bound are the *model's* objective (the makespan unless a user changed it)
+    own_objective = float(solver.objective_value) if has_solution else None
+    objective = own_objective
+    message = ""
+    if code == cp_model.OPTIMAL and own_objective is not None and bound is not None and own_objective - bound > 1e-9:
+        status = Status.FEASIBLE
+        message = f"stopped at a gap limit (objective {own_objective:g}, bound {bound:g})"
+    elif code == cp_model.OPTIMAL:
+        status = Status.OPTIMAL
+    elif code == cp_model.FEASIBLE:
+        status = Status.FEASIBLE
+        message = "time limit reached before optimality was proved"
+    elif code == cp_model.INFEASIBLE:
+        status = Status.INFEASIBLE
+        message = (
+            "CP-SAT proved that no schedule satisfies all constraints "
+            "(robot capacity and proximity included)"
+            + ("" if built.horizon >= safe_horizon(built.problem) else f" within horizon {built.horizon}")
+        )
+    elif code == cp_model.MODEL_INVALID:
+        status = Status.UNKNOWN
+        message = f"CP-SAT rejected the model: {built.model.validate()}"
+    else:
+        status = Status.UNKNOWN
+        message = "no schedule found and infeasibility not proved within the time limit"
+    if schedule is None and warm_start is not None and status is Status.UNKNOWN:
+        from robosched.validate import validate
+
+        if not validate(built.problem, warm_start):
+            schedule = warm_start
+            objective = float(max(a.end for a in warm_start.assignments))
+            status = Status.FEASIBLE
+            message += "; returning the warm start"
+    return Result(
+        method=METHOD,
+        status=status,
+        kind="temporal",
+        instance=built.problem.name,
+        objective=objective,
+        bound=bound,
+        runtime_s=runtime,
+        schedule=schedule,
+        solver_status=name,
+        message=message,
+        trace=tuple(points),
+        metrics={"conflicts": solver.num_conflicts, "branches": solver.num_branches, "wall_time": solver.wall_time},
+    )
+
+
+def solve(
+    problem: TemporalProblem,
+    *,
+    time_limit: float = 10.0,
+    warm_start: Schedule | None = None,
+    seed: int = 0,
+    threads: int | None = None,
+    log: bool = False,
+    horizon: int | None = None,
+    log_callback: Any = None,
+    explain: bool = True,
+    **solver_options: Any,
+) -> Result:
+    """Minimise the makespan with CP-SAT; ``solver_options`` are CP-SAT parameters.
+
+    A cheap check first: an inconsistent STN (a deadline below a chain's earliest finish,
+    a negative cycle) gives ``infeasible`` with the reason, without searching. When the
+    search proves infeasibility instead (robots, proximity) and ``explain`` is on, the
+    message names a small set of deadlines that cannot all be met (:func:`deadline_core`).
+    """
+    t0 = time.perf_counter()
+    reason = explain_infeasibility(problem)
+    if reason is not None:
+        return Result(
+            method=METHOD,
+            status=Status.INFEASIBLE,
+            kind="temporal",
+            instance=problem.name,
+            runtime_s=time.perf_counter() - t0,
+            solver_status="PRESOLVE_STN",
+            message=reason,
+        )
+    if horizon is None and warm_start is not None:
+        horizon = heuristic_horizon(problem, warm_start)
+    built = build(problem, horizon)
+    if warm_start is not None:
+        built.hint(warm_start)
+    t_solver = time.perf_counter()
+    result = solve_model(
+        built,
+        time_limit=remaining(time_limit, t0),
+        seed=seed,
+        threads=threads,
+        log=log,
+        log_callback=log_callback,
+        warm_start=warm_start,
+        **solver_options,
+    )
+    if result.status is not Status.INFEASIBLE and result.bound is not None and built.makespan_lb > result.bound:
+        # a stop before presolve ends can leave CP-SAT's bound at 0; the model's own is valid
+        result = replace(result, bound=float(built.makespan_lb))
+    if result.status is Status.INFEASIBLE and horizon is None and explain:
+        core = deadline_core(problem, time_limit=min(3.0, remaining(time_limit, t0)))
+        if core:
+            listed = ", ".join(f"{t} <= {problem.task(t).deadline}" for t in core)
+            result = replace(
+                result,
+                message=f"{result.message}; already these deadlines cannot all be met together: {listed}",
+            )
+    return with_setup_time(result, t0, t_solver)
+
+
+def deadline_core(problem: TemporalProblem, time_limit: float = 3.0) -> list[str] | None:
+    """A small set of tasks whose deadlines alone make ``problem`` infeasible, or ``None``.
+
+    Why: when robots or proximity (not the STN) make an instance infeasible, the question
+    a user asks is "which deadlines must I relax?". Deadlines become assumption literals
+    of a CP-SAT model built without them; the solver's sufficient assumptions are then
+    shrunk by deletion while the time budget lasts (so the set is small, not always
+    minimum). ``None`` if the instance is infeasible even without deadlines, or if
+    nothing was proved in time.
+    """
+    deadlined = [t.id for t in problem.tasks if t.deadline is not None]
+    if not deadlined:
+        return None
+    t0 = time.perf_counter()
+    relaxed = TemporalProblem(
+        problem.robots,
+        tuple(replace(t, deadline=None) for t in problem.tasks),
+        problem.waits,
+        problem.stn_edges,
+        problem.proximity,
+        problem.name,
+    )
+
+    def infeasible_with(subset: list[str]) -> list[str] | None:
+        """The sufficient subset of ``subset`` if infeasible, [] if feasible, None if unknown."""
+        built = build(relaxed)
+        lits = {}
+        for t in subset:
+            lit = built.model.new_bool_var(f"deadline[{t}]")
+            built.model.add(built.end[t] <= problem.task(t).deadline).only_enforce_if(lit)  # type: ignore[operator]
+            lits[t] = lit
+        built.model.clear_objective()
+        built.model.add_assumptions(list(lits.values()))
+        solver = cp_model.CpSolver()
+        solver.parameters.num_workers = 1
+        solver.parameters.max_time_in_seconds = max(0.05, time_limit - (time.perf_counter() - t0))
+        code = solver.solve(built.model)
+        if code == cp_model.INFEASIBLE:
+            index = {lit.index: t for t, lit in lits.items()}
+            # empty: infeasible even without these deadlines, so they explain nothing
+            return [index[i] for i in solver.sufficient_assumptions_for_infeasibility() if i in index] or None
+        return [] if code in (cp_model.FEASIBLE, cp_model.OPTIMAL) else None
+
+    core = infeasible_with(deadlined)
+    if not core:
+        return None
+    for t in list(core):  # deletion: drop every deadline the rest still cannot meet without
+        if time.perf_counter() - t0 > time_limit or len(core) == 1:
+            break
+        rest = [x for x in core if x != t]
+        smaller = infeasible_with(rest)
+        if smaller:  # still infeasible without t's deadline: t is not needed
+            core = [x for x in rest if x in smaller] or rest
+    return core
+
+
+__all__ = ["TemporalCpModel", "build", "deadline_core", "solve", "solve_model"]

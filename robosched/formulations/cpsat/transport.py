@@ -1,0 +1,815 @@
+"""CP-SAT model of the transport kind: a (flexible) job shop whose jobs robots carry.
+
+Why this shape: each operation is a fixed-size master interval with one presence literal
+per eligible machine (the OR-Tools flexible job-shop pattern); each machine's *occupancy*
+(non-blocking: ``[start - setup, end]``; blocking: from the job's arrival to its pick-up)
+is an optional interval in that machine's ``NoOverlap``. With robots, every job has a fixed
+chain of moves (see :mod:`robosched.formulations.transport_chain`); a move is an interval
+``[pick-up, drop-off]`` at least as long as the loaded travel, with one literal per robot.
+Each robot's moves form an ``AddCircuit`` through a depot node (its start station) whose
+arc literals carry the sequence-dependent empty travel, so a schedule fixes every literal
+and a warm start becomes a *complete* hint. Zones are a ``NoOverlap`` over the moves that
+touch them (a robot's own moves never overlap, so only other robots' moves are affected);
+move conflicts are pairwise ``NoOverlap``.
+
+Buffers: with ``buffers=True`` a job may rest in one buffer between two consecutive
+operations (an optional pair of moves instead of the direct one, the stay in a
+``Cumulative`` of the buffer's capacity). Off by default: on the IFAC cell (ifac-fixed,
+1 thread, 30 s, hinted with the no-buffer optimum 425) the first solution came after 17 s
+and nothing better than 425 was found; the model has ~4x the robot-circuit nodes.
+Either way, where an instance has buffers the model is a restriction, so the result is
+``optimal`` only when it meets a bound valid for the instance itself (robot-free
+relaxation and robot workload, :mod:`robosched.formulations.cpsat.transport_relax`, added
+as a redundant constraint by :func:`solve`).
+
+Warm start: the default hint is the always-feasible serial plan
+(:func:`~robosched.formulations.transport_chain.serial_schedule`); with blocking, CP-SAT
+alone may find no schedule at all in 20 s on the IFAC cell.
+
+Custom formulations::
+
+    cm = build(problem)                          # every variable is in cm
+    cm.model.add(cm.start[(0, 0)] >= 20)         # job 0 may not start before 20
+    result = solve_model(cm, time_limit=10)      # or change cm.model's objective first
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from dataclasses import dataclass, field
+from typing import Any
+
+from ortools.sat.python import cp_model, cp_model_helper
+
+from robosched.errors import InputError
+from robosched.formulations.transport_chain import (
+    MoveSpec,
+    handover_gap,
+    job_moves,
+    merged,
+    restriction,
+    serial_schedule,
+    shared_machines,
+    trivial_lower_bound,
+)
+from robosched.problems.schedule import Move, OperationRun, Schedule
+from robosched.problems.transport import TransportProblem
+from robosched.result import Result, Status, TracePoint
+
+OpKey = tuple[int, int]  # (job index, operation index)
+MoveKey = tuple[int, int]  # (job index, move index)
+
+DEPOT = 0
+SlotKey = tuple[int, int, int, str]  # (job, transition, leg, buffer or "")
+
+
+@dataclass(frozen=True, slots=True)
+class Slot:
+    """One move a robot may make for a job's transition: the direct move (leg 0), or the
+    legs to (1) and from (2) a buffer. Same attributes as :class:`MoveSpec`, so station
+    literals and travel rules treat both alike."""
+
+    job: int
+    index: int
+    leg: int
+    buffer: str | None
+    origin_op: int | None
+    dest_op: int | None
+    origins: tuple[str, ...]
+    destinations: tuple[str, ...]
+
+    @property
+    def key(self) -> SlotKey:
+        return (self.job, self.index, self.leg, self.buffer or "")
+
+
+def _follows(s1: Slot, s2: Slot) -> bool:
+    """Whether a robot may make ``s2`` right after ``s1`` (a job's moves happen in order)."""
+    if s1.job != s2.job:
+        return True
+    if (s2.index, s2.leg) <= (s1.index, s1.leg):
+        return False
+    if s1.index == s2.index:  # the same transition: only to-buffer then from the same buffer
+        return s1.leg == 1 and s2.leg == 2 and s1.buffer == s2.buffer
+    return True
+
+
+@dataclass
+class TransportCpModel:
+    """The CP-SAT model and every variable, keyed by job / operation / move / robot index."""
+
+    problem: TransportProblem
+    model: cp_model.CpModel
+    horizon: int
+    start: dict[OpKey, cp_model.IntVar] = field(default_factory=dict)  # processing start
+    assign: dict[OpKey, dict[str, cp_model.IntVar]] = field(default_factory=dict)  # machine literals
+    op_interval: dict[OpKey, cp_model.IntervalVar] = field(default_factory=dict)
+    occupancy: dict[OpKey, dict[str, cp_model.IntervalVar]] = field(default_factory=dict)
+    departure: dict[OpKey, cp_model.IntVar] = field(default_factory=dict)  # blocking without robots
+    moves: list[list[MoveSpec]] = field(default_factory=list)
+    pickup: dict[MoveKey, cp_model.IntVar] = field(default_factory=dict)
+    dropoff: dict[MoveKey, cp_model.IntVar] = field(default_factory=dict)
+    move_interval: dict[MoveKey, cp_model.IntervalVar] = field(default_factory=dict)
+    # the moves robots make: one direct slot per transition, plus buffer legs where allowed
+    slots: list[Slot] = field(default_factory=list)
+    slot_pickup: dict[SlotKey, cp_model.IntVar] = field(default_factory=dict)
+    slot_dropoff: dict[SlotKey, cp_model.IntVar] = field(default_factory=dict)
+    slot_interval: dict[SlotKey, cp_model.IntervalVar] = field(default_factory=dict)
+    present: dict[SlotKey, cp_model.IntVar] = field(default_factory=dict)  # optional slots only
+    visit: dict[tuple[int, int, str], cp_model.IntVar] = field(default_factory=dict)  # (job, transition, buffer)
+    carrier: dict[SlotKey, dict[int, cp_model.IntVar]] = field(default_factory=dict)  # robot literals
+    robot_interval: dict[SlotKey, dict[int, cp_model.IntervalVar]] = field(default_factory=dict)
+    # per robot: node index of each slot (depot = 0), arcs (tail, head) -> literal, "unused" literal
+    node: dict[SlotKey, int] = field(default_factory=dict)
+    arcs: dict[int, dict[tuple[int, int], cp_model.IntVar]] = field(default_factory=dict)
+    unused: dict[int, cp_model.IntVar] = field(default_factory=dict)
+    # derived booleans: a move touches a zone / matches a conflict pattern (only where not fixed)
+    zone_touch: dict[tuple[str, SlotKey], cp_model.IntVar] = field(default_factory=dict)
+    pattern_match: dict[tuple[tuple[str, str], SlotKey], cp_model.IntVar] = field(default_factory=dict)
+    # how derived booleans are defined, in creation order: (var, "and"|"or", literals)
+    derived: list[tuple[cp_model.IntVar, str, list[Any]]] = field(default_factory=list)
+    # size variables of variable-length intervals: (size, start expression, end expression)
+    sizes: list[tuple[cp_model.IntVar, Any, Any]] = field(default_factory=list)
+    makespan: cp_model.IntVar | None = None
+    buffer_visits: bool = False  # built with optional buffer visits
+
+    # ------------------------------------------------------------------ helpers
+    def station_literals(self, spec: MoveSpec | Slot, end: str, station: str) -> list[cp_model.IntVar] | None:
+        """Literals meaning "the move's origin (end='origin') / destination is ``station``":
+        ``[]`` when that is certain, ``None`` when impossible."""
+        op = spec.origin_op if end == "origin" else spec.dest_op
+        candidates = spec.origins if end == "origin" else spec.destinations
+        if station not in candidates:
+            return None
+        if op is None or len(candidates) == 1:
+            return []
+        return [self.assign[(spec.job, op)][station]]
+
+
+def _interval(cm: TransportCpModel, lo: Any, hi: Any, presence: Any, name: str) -> cp_model.IntervalVar:
+    """An interval [lo, hi] of variable length (CP-SAT wants the size as one variable)."""
+    size = cm.model.new_int_var(0, cm.horizon, f"{name}_size")
+    cm.sizes.append((size, lo, hi))
+    if presence is None:
+        return cm.model.new_interval_var(lo, size, hi, name)
+    return cm.model.new_optional_interval_var(lo, size, hi, presence, name)
+
+
+def _occupancy_bounds(cm: TransportCpModel, j: int, o: int, machine: str) -> tuple[Any, Any]:
+    """(start, end) expressions of op (j, o)'s occupancy of ``machine``."""
+    p = cm.problem
+    job = p.jobs[j]
+    setup = p.station(machine).setup
+    s = cm.start[(j, o)]
+    proc = job.operations[o].processing
+    stays = merged(p, j, o)  # continues on the machine of op o - 1: no set-up, no arrival
+    if not p.blocking:
+        return (s if stays else s - setup), s + proc
+    n = len(job.operations)
+    if p.has_transport:
+        arrival: Any = s if stays else cm.dropoff[(j, o)]
+        departure: Any = cm.pickup[(j, o + 1)] if (j, o + 1) in cm.pickup else s + proc
+    else:
+        arrival = s - setup  # the validator's rule: a job arrives when its set-up begins
+        departure = cm.departure[(j, o)] if o < n - 1 else s + proc
+    return arrival, departure
+
+
+def build(problem: TransportProblem, *, buffers: bool = False) -> TransportCpModel:
+    """The CP-SAT model with makespan minimisation set; add constraints before solving.
+
+    ``buffers``: let a job rest in one buffer between two consecutive operations (an
+    optional pair of moves machine -> buffer -> machine instead of the direct move)."""
+    m = cp_model.CpModel()
+    H = problem.horizon()
+    cm = TransportCpModel(problem, m, H)
+    cm.buffer_visits = buffers and problem.has_transport and bool(problem.buffers)
+    cm.moves = job_moves(problem)
+    robots = problem.robots
+
+    # operations, machine choice, flow without robots
+    for j, job in enumerate(problem.jobs):
+        n = len(job.operations)
+        for o, op in enumerate(job.operations):
+            key = (j, o)
+            s = m.new_int_var(0, H, f"start_{j}_{o}")
+            cm.start[key] = s
+            cm.op_interval[key] = m.new_fixed_size_interval_var(s, op.processing, f"op_{j}_{o}")
+            lits = {mach: m.new_bool_var(f"on_{j}_{o}_{mach}") for mach in op.machines}
+            cm.assign[key] = lits
+            m.add_exactly_one(lits.values())
+            for mach, lit in lits.items():
+                m.add(s >= problem.station(mach).setup).only_enforce_if(lit)
+        for o in range(1, n):
+            if merged(problem, j, o):  # WLOG at once: the machine is held in between anyway
+                m.add(cm.start[(j, o)] == cm.start[(j, o - 1)] + job.operations[o - 1].processing)
+            for mach in shared_machines(problem, j, o):  # restriction, see transport_chain
+                m.add_bool_or([~cm.assign[(j, o - 1)][mach], ~cm.assign[(j, o)][mach]])
+        if problem.blocking and not problem.has_transport:
+            for o in range(n - 1):
+                d = m.new_int_var(0, H, f"depart_{j}_{o}")
+                cm.departure[(j, o)] = d
+                m.add(d >= cm.start[(j, o)] + job.operations[o].processing)
+        if not problem.has_transport:
+            for o in range(1, n):
+                prev_end = cm.start[(j, o - 1)] + job.operations[o - 1].processing
+                arrival = cm.departure[(j, o - 1)] if problem.blocking else prev_end
+                for mach, lit in cm.assign[(j, o)].items():
+                    ready = cm.start[(j, o)] - problem.station(mach).setup
+                    if problem.blocking:  # it leaves its machine exactly when the next set-up begins
+                        m.add(ready == arrival).only_enforce_if(lit)
+                    else:
+                        m.add(ready >= arrival).only_enforce_if(lit)
+
+    # moves: intervals, loaded travel, job flow
+    if problem.has_transport:
+        for j, specs in enumerate(cm.moves):
+            job = problem.jobs[j]
+            n = len(job.operations)
+            for spec in specs:
+                k = spec.index
+                key = spec.key
+                a = m.new_int_var(0, H, f"pick_{j}_{k}")
+                b = m.new_int_var(0, H, f"drop_{j}_{k}")
+                cm.pickup[key], cm.dropoff[key] = a, b
+                cm.move_interval[key] = _interval(cm, a, b, None, f"move_{j}_{k}")
+                least = min(problem.loaded_time(x, y) for x in spec.origins for y in spec.destinations)
+                m.add(b - a >= least)
+                for x in spec.origins:
+                    for y in spec.destinations:
+                        t = problem.loaded_time(x, y)
+                        if t > least:
+                            enf = cm.station_literals(spec, "origin", x) + cm.station_literals(spec, "dest", y)
+                            m.add(b - a >= t).only_enforce_if(enf)
+                if k < n:  # brings the job to op k: set-up then processing after arrival
+                    for mach, lit in cm.assign[(j, k)].items():
+                        m.add(cm.start[(j, k)] - problem.station(mach).setup >= b).only_enforce_if(lit)
+                if spec.origin_op is not None:  # picks the job up after the op there ends
+                    o = spec.origin_op
+                    m.add(a >= cm.start[(j, o)] + job.operations[o].processing)
+                _add_slots(cm, spec, buffers and buffer_visits_allowed(problem, spec))
+        _buffer_capacity(cm)
+
+    # machine occupancy
+    by_machine: dict[str, list[cp_model.IntervalVar]] = defaultdict(list)
+    for j, job in enumerate(problem.jobs):
+        for o, op in enumerate(job.operations):
+            key = (j, o)
+            cm.occupancy[key] = {}
+            for mach in op.machines:
+                lo, hi = _occupancy_bounds(cm, j, o, mach)
+                if problem.blocking:
+                    iv = _interval(cm, lo, hi, cm.assign[key][mach], f"occ_{j}_{o}_{mach}")
+                else:  # [start - setup, end]: fixed length (no set-up when the job stays on)
+                    setup = 0 if merged(problem, j, o) else problem.station(mach).setup
+                    iv = m.new_optional_fixed_size_interval_var(
+                        lo, op.processing + setup, cm.assign[key][mach], f"occ_{j}_{o}_{mach}"
+                    )
+                cm.occupancy[key][mach] = iv
+                by_machine[mach].append(iv)
+    for ivs in by_machine.values():
+        if len(ivs) > 1:
+            m.add_no_overlap(ivs)
+
+    # robots: assignment, per-robot no-overlap, circuits with empty travel, over slots
+    if problem.has_transport:
+        slots = cm.slots
+        for idx, sl in enumerate(slots, start=1):
+            cm.node[sl.key] = idx
+        for sl in slots:
+            key = sl.key
+            lits = {r: m.new_bool_var(f"carry_{key[0]}_{key[1]}_{key[2]}{key[3]}_{r}") for r in range(len(robots))}
+            cm.carrier[key] = lits
+            if key in cm.present:
+                m.add(sum(lits.values()) == cm.present[key])
+            else:
+                m.add_exactly_one(lits.values())
+            a, b = cm.slot_pickup[key], cm.slot_dropoff[key]
+            cm.robot_interval[key] = {r: _interval(cm, a, b, lit, f"rmove_{key}_{r}") for r, lit in lits.items()}
+        # redundant: at most |robots| moves at once; identical robots (same start) are
+        # interchangeable, so the first move (never optional) may go to robot 0
+        if len(robots) > 1:
+            m.add_cumulative([cm.slot_interval[sl.key] for sl in slots], [1] * len(slots), len(robots))
+            if len({r.start for r in robots}) == 1 and slots and slots[0].key not in cm.present:
+                m.add(cm.carrier[slots[0].key][0] == 1)
+        for r, robot in enumerate(robots):
+            m.add_no_overlap([cm.robot_interval[sl.key][r] for sl in slots])
+            arcs: dict[tuple[int, int], cp_model.IntVar] = {}
+            unused = m.new_bool_var(f"unused_{r}")
+            cm.unused[r] = unused
+            arcs[(DEPOT, DEPOT)] = unused
+            for sl in slots:
+                u = cm.node[sl.key]
+                lit = cm.carrier[sl.key][r]
+                arcs[(u, u)] = ~lit
+                m.add_implication(unused, ~lit)
+                first = m.new_bool_var(f"first_{r}_{u}")
+                arcs[(DEPOT, u)] = first
+                _travel(cm, first, None, robot.start, sl)
+                arcs[(u, DEPOT)] = m.new_bool_var(f"last_{r}_{u}")
+            for s1 in slots:
+                for s2 in slots:
+                    if s1 is s2 or not _follows(s1, s2):
+                        continue
+                    lit = m.new_bool_var(f"arc_{r}_{cm.node[s1.key]}_{cm.node[s2.key]}")
+                    arcs[(cm.node[s1.key], cm.node[s2.key])] = lit
+                    _travel(cm, lit, s1, None, s2)
+            m.add_circuit([(u, v, lit) for (u, v), lit in arcs.items()])
+            cm.arcs[r] = {k: v for k, v in arcs.items() if k[0] != k[1]}
+
+        # zones: moves touching a zone never overlap (a robot's own moves never do anyway)
+        for zone in problem.zones:
+            ivs = []
+            pats: list[tuple[str | None, str | None]] = [(x, None) for x in zone.stations]
+            pats += [(None, y) for y in zone.stations]
+            for sl in slots:
+                iv = _conditional_interval(cm, sl, pats, cm.zone_touch, zone.id, f"zone_{zone.id}")
+                if iv is not None:
+                    ivs.append(iv)
+            if len(ivs) > 1:
+                m.add_no_overlap(ivs)
+
+        # move conflicts: two moves matching the pair's patterns never overlap
+        for c in problem.move_conflicts:
+            firsts = _matching(cm, slots, c.first)
+            seconds = _matching(cm, slots, c.second)
+            done: set[frozenset[SlotKey]] = set()
+            for k1, iv1 in firsts:
+                for k2, iv2 in seconds:
+                    pair = frozenset((k1, k2))
+                    if k1[0] == k2[0] or pair in done:
+                        continue
+                    done.add(pair)
+                    m.add_no_overlap([iv1, iv2])
+
+    # objective
+    ends: list[Any] = []
+    for j, job in enumerate(problem.jobs):
+        last = len(job.operations) - 1
+        ends.append(cm.start[(j, last)] + job.operations[last].processing)
+        if problem.has_transport and problem.return_to_end:
+            ends.append(cm.dropoff[(j, last + 1)])
+    cm.makespan = m.new_int_var(0, H, "makespan")
+    m.add_max_equality(cm.makespan, ends)
+    m.add(cm.makespan >= trivial_lower_bound(problem))
+    m.minimize(cm.makespan)
+    return cm
+
+
+def buffer_visits_allowed(problem: TransportProblem, spec: MoveSpec) -> bool:
+    """Buffer visits are offered between two operations (not from the start station nor
+    to the end station: trays hold any number of jobs, so resting there is free)."""
+    return bool(problem.buffers) and spec.origin_op is not None and spec.dest_op is not None
+
+
+def _add_slots(cm: TransportCpModel, spec: MoveSpec, with_buffers: bool) -> None:
+    """The robot moves of transition ``spec``: the direct move, or via one buffer."""
+    p, m, H = cm.problem, cm.model, cm.horizon
+    key = spec.key
+    direct = Slot(spec.job, spec.index, 0, None, spec.origin_op, spec.dest_op, spec.origins, spec.destinations)
+    cm.slots.append(direct)
+    if not with_buffers:  # the transition's own variables are the move's
+        cm.slot_pickup[direct.key], cm.slot_dropoff[direct.key] = cm.pickup[key], cm.dropoff[key]
+        cm.slot_interval[direct.key] = cm.move_interval[key]
+        return
+    tp, td = cm.pickup[key], cm.dropoff[key]
+    options = [m.new_bool_var(f"direct_{key[0]}_{key[1]}")]
+    legs: list[tuple[Slot, Any]] = [(direct, options[0])]
+    for buf in p.buffers:
+        v = m.new_bool_var(f"visit_{key[0]}_{key[1]}_{buf.id}")
+        cm.visit[(key[0], key[1], buf.id)] = v
+        options.append(v)
+        to_b = Slot(spec.job, spec.index, 1, buf.id, spec.origin_op, None, spec.origins, (buf.id,))
+        from_b = Slot(spec.job, spec.index, 2, buf.id, None, spec.dest_op, (buf.id,), spec.destinations)
+        cm.slots.extend([to_b, from_b])
+        legs += [(to_b, v), (from_b, v)]
+    m.add_exactly_one(options)
+    for sl, lit in legs:
+        k = sl.key
+        a = m.new_int_var(0, H, f"spick_{k}")
+        b = m.new_int_var(0, H, f"sdrop_{k}")
+        cm.slot_pickup[k], cm.slot_dropoff[k], cm.present[k] = a, b, lit
+        cm.slot_interval[k] = _interval(cm, a, b, lit, f"slot_{k}")
+        for x in sl.origins:
+            for y in sl.destinations:
+                enf = [lit, *(cm.station_literals(sl, "origin", x) or []), *(cm.station_literals(sl, "dest", y) or [])]
+                m.add(b - a >= p.loaded_time(x, y)).only_enforce_if(enf)
+        if sl.leg in (0, 1):
+            m.add(a == tp).only_enforce_if(lit)
+        if sl.leg in (0, 2):
+            m.add(b == td).only_enforce_if(lit)
+    for buf in p.buffers:  # the job rests in the buffer between the two legs
+        k1, k2 = (key[0], key[1], 1, buf.id), (key[0], key[1], 2, buf.id)
+        m.add(cm.slot_pickup[k2] >= cm.slot_dropoff[k1]).only_enforce_if(cm.present[k1])
+
+
+def _buffer_capacity(cm: TransportCpModel) -> None:
+    """Jobs resting in a buffer, from the drop-off of the leg in to the pick-up of the leg out."""
+    stays: dict[str, list[cp_model.IntervalVar]] = defaultdict(list)
+    for (j, k, buf), v in cm.visit.items():
+        lo, hi = cm.slot_dropoff[(j, k, 1, buf)], cm.slot_pickup[(j, k, 2, buf)]
+        stays[buf].append(_interval(cm, lo, hi, v, f"stay_{j}_{k}_{buf}"))
+    for buf, ivs in stays.items():
+        cap = cm.problem.station(buf).effective_capacity
+        if cap is not None and len(ivs) > cap:
+            cm.model.add_cumulative(ivs, [1] * len(ivs), cap)
+
+
+def _travel(cm: TransportCpModel, arc: cp_model.IntVar, before: Slot | None, depot: str | None, after: Slot) -> None:
+    """Arc literal ``arc`` => ``after`` is picked up no earlier than the empty drive allows."""
+    p, m = cm.problem, cm.model
+    pick = cm.slot_pickup[after.key]
+    froms: list[tuple[str, list[cp_model.IntVar]]]
+    if before is None:
+        assert depot is not None
+        froms = [(depot, [])]
+        ready: Any = 0
+    else:
+        froms = [(x, cm.station_literals(before, "dest", x) or []) for x in before.destinations]
+        ready = cm.slot_dropoff[before.key]
+    tos = [(y, cm.station_literals(after, "origin", y) or []) for y in after.origins]
+    same_job = before is not None and before.job == after.job
+
+    def gap(x: str, y: str) -> int:
+        return p.empty_time(x, y) if before is None else handover_gap(p, x, y, same_job)
+
+    least = min(gap(x, y) for x, _ in froms for y, _ in tos)
+    m.add(pick >= ready + least).only_enforce_if(arc)
+    for x, lx in froms:
+        for y, ly in tos:
+            t = gap(x, y)
+            if t > least:
+                m.add(pick >= ready + t).only_enforce_if([arc, *lx, *ly])
+
+
+def _condition(cm: TransportCpModel, slot: Slot, patterns: list[tuple[str | None, str | None]]) -> list[list[Any]] | None:
+    """Conjunctions of literals (one list per pattern that can hold) under which ``slot``
+    is made and matches any of ``patterns`` (origin, destination; None = any); ``None``
+    if none can."""
+    out: list[list[Any]] = []
+    presence = cm.present.get(slot.key)
+    for x, y in patterns:
+        lx = [] if x is None else cm.station_literals(slot, "origin", x)
+        ly = [] if y is None else cm.station_literals(slot, "dest", y)
+        if lx is None or ly is None:
+            continue
+        out.append([*lx, *ly, *([] if presence is None else [presence])])
+    return out or None
+
+
+def _conditional_interval(
+    cm: TransportCpModel,
+    slot: Slot,
+    patterns: list[tuple[str | None, str | None]],
+    store: dict,
+    tag: Any,
+    name: str,
+) -> cp_model.IntervalVar | None:
+    """The move's interval, optional on "it is made and matches a pattern" (plain when certain)."""
+    conj = _condition(cm, slot, patterns)
+    if conj is None:
+        return None
+    if any(len(c) == 0 for c in conj):
+        return cm.slot_interval[slot.key]
+    m = cm.model
+    label = "_".join(map(str, slot.key))
+    terms = []
+    for c in conj:
+        if len(c) == 1:
+            terms.append(c[0])
+        else:
+            t = m.new_bool_var(f"{name}_and_{label}_{len(terms)}")
+            m.add_bool_and(c).only_enforce_if(t)
+            m.add_bool_or([~lit for lit in c] + [t])
+            cm.derived.append((t, "and", list(c)))
+            terms.append(t)
+    b = m.new_bool_var(f"{name}_{label}")
+    m.add_max_equality(b, terms)
+    cm.derived.append((b, "or", terms))
+    store[(tag, slot.key)] = b
+    a, e = cm.slot_pickup[slot.key], cm.slot_dropoff[slot.key]
+    return _interval(cm, a, e, b, f"{name}_iv_{label}")
+
+
+def _matching(cm: TransportCpModel, slots: list[Slot], pattern: tuple[str, str]) -> list[tuple[SlotKey, cp_model.IntervalVar]]:
+    out = []
+    for sl in slots:
+        iv = _conditional_interval(cm, sl, [pattern], cm.pattern_match, pattern, f"conf_{pattern[0]}_{pattern[1]}")
+        if iv is not None:
+            out.append((sl.key, iv))
+    return out
+
+
+# ---------------------------------------------------------------------- warm start
+def schedule_values(cm: TransportCpModel, schedule: Schedule) -> dict[int, int]:
+    """Every model variable's value in ``schedule``, keyed by variable index: a complete
+    hint (raises KeyError/ValueError if the schedule does not fit the model's structure,
+    e.g. a buffer visit the model does not offer, or a missing move)."""
+    p = cm.problem
+    jidx = {job.id: j for j, job in enumerate(p.jobs)}
+    ridx = {r.id: i for i, r in enumerate(p.robots)}
+    vals: dict[int, int] = {}
+    machine_of: dict[OpKey, str] = {}
+    for run in schedule.operations:
+        key = (jidx[run.job], run.operation)
+        if key not in cm.start:
+            raise KeyError(f"operation {run.job}/{run.operation}")
+        if run.machine not in cm.assign[key]:
+            raise ValueError(f"operation {run.job}/{run.operation} runs on ineligible {run.machine}")
+        vals[cm.start[key].index] = run.start
+        machine_of[key] = run.machine
+        for mach, lit in cm.assign[key].items():
+            vals[lit.index] = int(mach == run.machine)
+    if set(machine_of) != set(cm.start):
+        raise ValueError("the schedule does not run every operation once")
+    # moves: per job in time order, must match the fixed chain (a buffer visit: two moves)
+    per_job: dict[int, list[Move]] = defaultdict(list)
+    for mv in schedule.moves:
+        per_job[jidx[mv.job]].append(mv)
+    kinds = {st.id: st.kind for st in p.stations}
+    made: dict[SlotKey, Move] = {}
+    for j, specs in enumerate(cm.moves):
+        got = sorted(per_job.get(j, []), key=lambda mv: (mv.start, mv.end))
+        pos = 0
+        for spec in specs:
+            want_from = p.jobs[j].start if spec.origin_op is None else machine_of[(j, spec.origin_op)]
+            want_to = p.jobs[j].end if spec.dest_op is None else machine_of[(j, spec.dest_op)]
+            if pos >= len(got):
+                raise ValueError(f"job {p.jobs[j].id} has too few moves for the model's chain")
+            mv = got[pos]
+            if kinds.get(mv.destination) == "buffer" and mv.destination != want_to:
+                buf = mv.destination
+                if (j, spec.index, buf) not in cm.visit or pos + 1 >= len(got):
+                    raise ValueError(f"move {mv} is a buffer visit the model does not offer")
+                back = got[pos + 1]
+                if (mv.origin, back.origin, back.destination) != (want_from, buf, want_to):
+                    raise ValueError(f"moves {mv}, {back} are not the model's visit {want_from}->{buf}->{want_to}")
+                made[(j, spec.index, 1, buf)], made[(j, spec.index, 2, buf)] = mv, back
+                tp, td, pos = mv.start, back.end, pos + 2
+            else:
+                if (mv.origin, mv.destination) != (want_from, want_to):
+                    raise ValueError(f"move {mv} is not the model's move {want_from}->{want_to}")
+                made[(j, spec.index, 0, "")] = mv
+                tp, td, pos = mv.start, mv.end, pos + 1
+            vals[cm.pickup[spec.key].index] = tp
+            vals[cm.dropoff[spec.key].index] = td
+        if pos != len(got):
+            raise ValueError(f"job {p.jobs[j].id} has {len(got)} moves, more than the model's chain")
+    robot_moves: dict[int, list[tuple[int, int, SlotKey]]] = defaultdict(list)
+    for sl in cm.slots:
+        k = sl.key
+        mv = made.get(k)
+        if k in cm.present:
+            vals[cm.present[k].index] = int(mv is not None)
+        tp, td = vals[cm.pickup[(sl.job, sl.index)].index], vals[cm.dropoff[(sl.job, sl.index)].index]
+        if mv is not None:
+            a, b = mv.start, mv.end
+        else:  # an absent slot: any consistent times
+            a, b = {0: (tp, td), 1: (tp, tp), 2: (td, td)}[sl.leg]
+        vals[cm.slot_pickup[k].index], vals[cm.slot_dropoff[k].index] = a, b
+        r = None if mv is None else ridx[mv.robot]
+        for rr, lit in cm.carrier[k].items():
+            vals[lit.index] = int(rr == r)
+        if mv is not None and r is not None:
+            robot_moves[r].append((mv.start, mv.end, k))
+    for r in range(len(p.robots)):
+        seq = [key for _, _, key in sorted(robot_moves.get(r, []))]
+        vals[cm.unused[r].index] = int(not seq)
+        on = set()
+        prev = DEPOT
+        if seq:
+            for key in seq:
+                on.add((prev, cm.node[key]))
+                prev = cm.node[key]
+            on.add((prev, DEPOT))
+        for arc, lit in cm.arcs[r].items():
+            vals[lit.index] = int(arc in on)
+    # departures (blocking without robots): as late as the next operation allows
+    for (j, o), d in cm.departure.items():
+        nxt = (j, o + 1)
+        vals[d.index] = vals[cm.start[nxt].index] - p.station(machine_of[nxt]).setup
+    for size, lo, hi in cm.sizes:
+        vals[size.index] = max(0, _expr_value(vals, hi) - _expr_value(vals, lo))
+    # derived booleans, in creation order (an "or" may use earlier "and"s)
+    for var, how, lits in cm.derived:
+        got = [_literal_value(vals, lit) for lit in lits]
+        vals[var.index] = int(all(got) if how == "and" else any(got))
+    ends = []
+    for j, job in enumerate(p.jobs):
+        last = len(job.operations) - 1
+        ends.append(vals[cm.start[(j, last)].index] + job.operations[last].processing)
+        if p.has_transport and p.return_to_end:
+            ends.append(vals[cm.dropoff[(j, last + 1)].index])
+    assert cm.makespan is not None
+    vals[cm.makespan.index] = max(ends)
+    return vals
+
+
+def _expr_value(vals: dict[int, int], expr: Any) -> int:
+    if isinstance(expr, int):
+        return expr
+    flat = cp_model_helper.FlatIntExpr(expr)
+    return int(flat.offset + sum(c * vals[v.index] for v, c in zip(flat.vars, flat.coeffs)))
+
+
+def _literal_value(vals: dict[int, int], lit: Any) -> int:
+    i = lit.index
+    return vals[i] if i >= 0 else 1 - vals[-i - 1]
+
+
+def add_hint(cm: TransportCpModel, schedule: Schedule) -> str:
+    """Replace the model's hint by ``schedule``; returns "" or why it could not be used."""
+    cm.model.clear_hints()
+    try:
+        vals = schedule_values(cm, schedule)
+    except (KeyError, ValueError) as exc:
+        return f"warm start not usable as a hint: {exc}"
+    for index, v in sorted(vals.items()):
+        cm.model.add_hint(cm.model.get_int_var_from_proto_index(index), v)
+    return ""
+
+
+# ---------------------------------------------------------------------- solving
+class _Trace(cp_model.CpSolverSolutionCallback):
+    """Records (time, incumbent, bound) at every improvement: the anytime trace."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.points: list[TracePoint] = []
+        self._t0 = time.perf_counter()
+
+    def on_solution_callback(self) -> None:
+        self.points.append(
+            TracePoint(time.perf_counter() - self._t0, float(self.objective_value), float(self.best_objective_bound), "cpsat")
+        )
+
+
+def extract(cm: TransportCpModel, solver: cp_model.CpSolver) -> Schedule:
+    """The solver's incumbent as a Schedule (operations and moves)."""
+    p = cm.problem
+    ops = []
+    for (j, o), s in cm.start.items():
+        mach = next(mm for mm, lit in cm.assign[(j, o)].items() if solver.boolean_value(lit))
+        st = solver.value(s)
+        ops.append(OperationRun(p.jobs[j].id, o, mach, st, st + p.jobs[j].operations[o].processing))
+    machine_of = {(r.job, r.operation): r.machine for r in ops}
+    moves = []
+    for sl in cm.slots:
+        k = sl.key
+        if k in cm.present and not solver.boolean_value(cm.present[k]):
+            continue
+        job = p.jobs[sl.job]
+        origin = (sl.buffer if sl.leg == 2 else job.start) if sl.origin_op is None else machine_of[(job.id, sl.origin_op)]
+        dest = (sl.buffer if sl.leg == 1 else job.end) if sl.dest_op is None else machine_of[(job.id, sl.dest_op)]
+        r = next(rr for rr, lit in cm.carrier[k].items() if solver.boolean_value(lit))
+        moves.append(
+            Move(p.robots[r].id, job.id, str(origin), str(dest), solver.value(cm.slot_pickup[k]), solver.value(cm.slot_dropoff[k]))
+        )
+    ops.sort(key=lambda r: (r.start, r.job, r.operation))
+    moves.sort(key=lambda mv: (mv.start, mv.robot))
+    return Schedule(operations=tuple(ops), moves=tuple(moves), metadata={"method": "cpsat"})
+
+
+def solve_model(
+    cm: TransportCpModel,
+    *,
+    time_limit: float = 10.0,
+    seed: int = 0,
+    threads: int | None = None,
+    log: bool = False,
+    log_callback: Any = None,
+    lower_bound: int | None = None,
+    **options: Any,
+) -> Result:
+    """Solve a built (possibly user-modified) model; the status is honest about the bound.
+
+    ``lower_bound``: a makespan bound valid for the *instance* (e.g. from
+    :func:`~robosched.formulations.cpsat.transport_relax.relaxation_bound`); it is added to
+    the model as a redundant constraint and is the reported bound where the model is a
+    restriction (then a schedule that meets it is still proven optimal).
+    """
+    p = cm.problem
+    assert cm.makespan is not None
+    instance_lb = trivial_lower_bound(p)
+    if lower_bound is not None:
+        instance_lb = max(instance_lb, int(lower_bound))
+        cm.model.add(cm.makespan >= instance_lb)
+    solver = cp_model.CpSolver()
+    prm = solver.parameters
+    prm.max_time_in_seconds = float(time_limit)
+    prm.random_seed = int(seed)
+    prm.num_workers = int(threads) if threads else 2
+    if log or log_callback is not None:
+        prm.log_search_progress = True
+        prm.log_to_stdout = log and log_callback is None
+        if log_callback is not None:
+            solver.log_callback = log_callback
+    for name, value in options.items():
+        try:
+            setattr(prm, name, value)
+        except (AttributeError, TypeError, ValueError) as exc:
+            raise InputError(name, f"not a CP-SAT parameter or a bad value: {exc}") from None
+    assert cm.makespan is not None
+    tracer = _Trace()
+    t0 = time.perf_counter()
+    code = solver.solve(cm.model, tracer)
+    runtime = time.perf_counter() - t0
+    name = solver.status_name(code)
+    bound: float | None = float(solver.best_objective_bound) if code != cp_model.MODEL_INVALID else None
+    restricted = restriction(p, cm.buffer_visits)
+    note = ""
+    if code in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+        sched = extract(cm, solver)
+        obj = float(solver.objective_value)
+        status = Status.OPTIMAL if (code == cp_model.OPTIMAL and bound is not None and bound >= obj) else Status.FEASIBLE
+        if restricted:
+            bound = float(instance_lb)
+            status = Status.OPTIMAL if obj <= bound else Status.FEASIBLE
+            if status is Status.FEASIBLE:
+                note = f"{restricted}: its optimum is an upper bound only; bound from the robot-free relaxation"
+        trace = (*tracer.points, TracePoint(runtime, obj, bound, "cpsat-final"))
+        return Result("cpsat", status, objective=obj, bound=bound, runtime_s=runtime, schedule=sched,
+                      solver_status=name, message=note, trace=trace)
+    if code == cp_model.INFEASIBLE:
+        if restricted:
+            return Result("cpsat", Status.UNKNOWN, bound=float(instance_lb), runtime_s=runtime,
+                          solver_status=name,
+                          message=f"no schedule found in the restricted model ({restricted})")
+        return Result("cpsat", Status.INFEASIBLE, runtime_s=runtime, solver_status=name,
+                      message=_infeasibility_reason(p))
+    if code == cp_model.MODEL_INVALID:
+        return Result("cpsat", Status.UNKNOWN, runtime_s=runtime, solver_status=name,
+                      message=f"CP-SAT rejected the model: {cm.model.validate()}")
+    if restricted:
+        bound = float(instance_lb)
+    return Result("cpsat", Status.UNKNOWN, bound=bound, runtime_s=runtime, solver_status=name,
+                  message=f"no schedule found within {time_limit:g} s")
+
+
+def _infeasibility_reason(p: TransportProblem) -> str:
+    if p.blocking:
+        return "blocking deadlock: no order of jobs on the machines lets every job move on (proven by CP-SAT)"
+    return "proven infeasible by CP-SAT"
+
+
+def solve(
+    problem: TransportProblem,
+    *,
+    time_limit: float = 10.0,
+    warm_start: Schedule | None = None,
+    seed: int = 0,
+    threads: int | None = None,
+    log: bool = False,
+    **options: Any,
+) -> Result:
+    """Build, hint from ``warm_start`` (complete hint; default: the serial plan of
+    :func:`~robosched.formulations.transport_chain.serial_schedule`), solve; see
+    :func:`solve_model`. Options ``relaxation=False`` and ``buffers=False`` switch off the
+    instance bound and the buffer visits; other options are CP-SAT parameters.
+
+    Unless ``relaxation=False``, a robot-free relaxation and the robots' workload first give
+    a valid lower bound (at most a tenth of the time limit, 2 s at most), added as a
+    redundant constraint: it often closes the gap early.
+    """
+    from dataclasses import replace
+
+    t0 = time.perf_counter()
+    lb = None
+    if options.pop("relaxation", True):
+        from robosched.formulations.cpsat.transport_relax import instance_lower_bound
+
+        lb = instance_lower_bound(problem, time_limit=min(2.0, 0.1 * time_limit), threads=1, seed=seed)
+    cm = build(problem, buffers=bool(options.pop("buffers", False)))
+    start = warm_start
+    note = add_hint(cm, warm_start) if warm_start is not None else "unused"
+    if note:  # no usable warm start: the serial plan, always feasible
+        start = serial_schedule(problem)
+        add_hint(cm, start)
+        note = "" if warm_start is None else note
+    left = max(0.01, time_limit - (time.perf_counter() - t0))
+    res = solve_model(cm, time_limit=left, seed=seed, threads=threads, log=log, lower_bound=lb, **options)
+    if res.status is Status.UNKNOWN and start is not None and _valid(problem, start):
+        # out of time before CP-SAT's first solution: the hinted schedule is still one
+        obj = float(max([o.end for o in start.operations] + [mv.end for mv in start.moves]))
+        res = replace(
+            res,
+            status=Status.OPTIMAL if res.bound is not None and obj <= res.bound else Status.FEASIBLE,
+            objective=obj,
+            schedule=start,
+            message=f"time limit before CP-SAT's first solution: returning the {'warm start' if start is warm_start else 'serial plan'}",
+            trace=(TracePoint(time.perf_counter() - t0, obj, res.bound, "hint"),),
+        )
+    res = replace(res, runtime_s=time.perf_counter() - t0)
+    if note:
+        res = replace(res, message="; ".join(x for x in (res.message, note) if x))
+    return res
+
+
+def _valid(problem: TransportProblem, schedule: Schedule) -> bool:
+    from robosched.validate import validate
+
+    return not validate(problem, schedule)
+
+
+__all__ = ["Slot", "TransportCpModel", "add_hint", "build", "extract", "schedule_values", "solve", "solve_model"]

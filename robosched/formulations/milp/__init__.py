@@ -1,0 +1,1 @@
+"""formulations/milp."""

@@ -1,0 +1,297 @@
+"""MILP (Pyomo) for the coalition kind: DBGM Eq. 7-14 with teams and a linear objective.
+
+Variables: ``z[t, k]`` binary, task ``t`` done by its ``k``-th minimal covering team
+(``problem.feasible_teams(t)[k]``, so capability and payload hold by construction);
+``s[t]`` start; ``cmax``; ``y[i, j]`` binary ordering (1: ``i`` before ``j``) for each
+pair of tasks that could share a robot and are not ordered by precedence already. The
+expression ``b[t, r]`` (sum of ``z`` over the teams with robot ``r``) says whether ``r``
+works on ``t``. For each such pair and each shared robot ``r``:
+
+    s_j >= s_i + d_i - M (1 - y_ij) - M (2 - b_ir - b_jr)
+    s_i >= s_j + d_j - M y_ij       - M (2 - b_ir - b_jr)
+
+A robot failing at ``f`` bounds ``s_t + d_t <= f + (M - f)(1 - b_tr)``. ``M`` is a
+horizon that some optimum respects: the sum of durations, tightened for the makespan
+and weighted objectives by a greedy schedule's value. Each robot's total work is also
+bounded by ``cmax`` (a valid cut that strengthens the LP relaxation).
+
+Starts are continuous; the solution is re-timed to integral earliest starts along the
+chosen teams and robot orders (never later, so never worse; see ``left_shift``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+from typing import Any
+
+import pyomo.environ as pyo
+
+from robosched.errors import InputError
+from robosched.formulations.coalition_common import (
+    Team,
+    explain_infeasible,
+    failure_times,
+    greedy,
+    left_shift,
+    make_schedule,
+    objective_scale,
+    objective_value,
+    solution_from_schedule,
+)
+from robosched.formulations.milp.common import solve_pyomo
+from robosched.problems.coalition import CoalitionProblem
+from robosched.problems.schedule import Schedule
+from robosched.result import Result, Status, TracePoint
+
+
+def _precedence_closure(problem: CoalitionProblem) -> set[tuple[str, str]]:
+    succ: dict[str, set[str]] = {t.id: set() for t in problem.tasks}
+    for a, b in problem.precedence:
+        succ[a].add(b)
+    closure: set[tuple[str, str]] = set()
+    for root in succ:
+        stack = list(succ[root])
+        seen: set[str] = set()
+        while stack:
+            n = stack.pop()
+            if n in seen:
+                continue
+            seen.add(n)
+            closure.add((root, n))
+            stack.extend(succ[n])
+    return closure
+
+
+def horizon(problem: CoalitionProblem) -> int:
+    """An upper bound on the makespan of some optimal schedule (the big-M)."""
+    h = problem.horizon()
+    if problem.objective == "resource_cost":
+        return h
+    g = greedy(problem)
+    if g is None:
+        return h
+    teams, starts = g
+    ms = max(starts[t.id] + t.duration for t in problem.tasks)
+    sc = objective_scale(problem)
+    rc = sum(problem.team_excess(teams[t.id], t.id) for t in problem.tasks)
+    rc_min = sum(min(problem.team_excess(tm, t.id) for tm in problem.feasible_teams(t.id)) for t in problem.tasks)
+    # ms_opt * a + rc_opt * b <= ms_g * a + rc_g * b and rc_opt >= rc_min
+    bound = (sc.ms * ms + sc.rc * (rc - rc_min)) // sc.ms
+    return max(0, min(h, bound))
+
+
+def build(problem: CoalitionProblem, horizon_: int | None = None) -> pyo.ConcreteModel:
+    """The Pyomo model; ``model.teams[t]`` lists task ``t``'s teams in ``z`` index order."""
+    if not isinstance(problem, CoalitionProblem):
+        raise InputError("problem", f"expected a coalition problem, got {type(problem).__name__}")
+    H = horizon(problem) if horizon_ is None else horizon_
+    m = pyo.ConcreteModel(name=problem.name)
+    m.problem = problem
+    m.horizon = H
+    ids = [t.id for t in problem.tasks]
+    dur = {t.id: t.duration for t in problem.tasks}
+    m.teams = {t: list(problem.feasible_teams(t)) for t in ids}
+    zidx = [(t, k) for t in ids for k in range(len(m.teams[t]))]
+    m.T = pyo.Set(initialize=ids, ordered=True)
+    m.Z = pyo.Set(initialize=zidx, dimen=2, ordered=True)
+    m.z = pyo.Var(m.Z, within=pyo.Binary)
+    m.s = pyo.Var(m.T, bounds=lambda _m, t: (0, max(0, H - dur[t])))
+    m.cmax = pyo.Var(bounds=(0, H))
+
+    robots_of = {t: sorted({r for team in m.teams[t] for r in team}) for t in ids}
+    bidx = [(t, r) for t in ids for r in robots_of[t]]
+    m.B = pyo.Set(initialize=bidx, dimen=2, ordered=True)
+    m.b = pyo.Expression(
+        m.B, rule=lambda _m, t, r: sum(_m.z[t, k] for k, team in enumerate(_m.teams[t]) if r in team)
+    )
+    m.one_team = pyo.Constraint(m.T, rule=lambda _m, t: sum(_m.z[t, k] for k in range(len(_m.teams[t]))) == 1)
+    m.prec = pyo.Constraint(
+        range(len(problem.precedence)),
+        rule=lambda _m, i: _m.s[problem.precedence[i][1]] >= _m.s[problem.precedence[i][0]] + dur[problem.precedence[i][0]],
+    )
+    m.makespan = pyo.Constraint(m.T, rule=lambda _m, t: _m.cmax >= _m.s[t] + dur[t])
+    robots = [r.id for r in problem.robots]
+    m.robot_load = pyo.Constraint(
+        robots,
+        rule=lambda _m, r: sum(dur[t] * _m.b[t, r] for t in ids if (t, r) in bidx) <= _m.cmax
+        if any((t, r) in bidx for t in ids)
+        else pyo.Constraint.Skip,
+    )
+
+    fail = failure_times(problem)
+    fidx = [(t, r) for (t, r) in bidx if r in fail]
+
+    def fail_rule(_m: Any, t: str, r: str) -> Any:
+        f = fail[r]
+        if dur[t] > f:
+            return _m.b[t, r] == 0
+        if f >= H:
+            return pyo.Constraint.Skip
+        return _m.s[t] + dur[t] <= f + (H - f) * (1 - _m.b[t, r])
+
+    m.failure = pyo.Constraint(pyo.Set(initialize=fidx, dimen=2), rule=fail_rule)
+
+    ordered = _precedence_closure(problem)
+    pairs = [
+        (i, j)
+        for a, i in enumerate(ids)
+        for j in ids[a + 1 :]
+        if set(robots_of[i]) & set(robots_of[j]) and (i, j) not in ordered and (j, i) not in ordered
+    ]
+    m.P = pyo.Set(initialize=pairs, dimen=2, ordered=True)
+    m.y = pyo.Var(m.P, within=pyo.Binary)
+    didx = [(i, j, r) for (i, j) in pairs for r in sorted(set(robots_of[i]) & set(robots_of[j]))]
+    m.D = pyo.Set(initialize=didx, dimen=3, ordered=True)
+    m.i_before_j = pyo.Constraint(
+        m.D,
+        rule=lambda _m, i, j, r: _m.s[j]
+        >= _m.s[i] + dur[i] - H * (1 - _m.y[i, j]) - H * (2 - _m.b[i, r] - _m.b[j, r]),
+    )
+    m.j_before_i = pyo.Constraint(
+        m.D,
+        rule=lambda _m, i, j, r: _m.s[i] >= _m.s[j] + dur[j] - H * _m.y[i, j] - H * (2 - _m.b[i, r] - _m.b[j, r]),
+    )
+
+    excess = {(t, k): problem.team_excess(team, t) for t in ids for k, team in enumerate(m.teams[t])}
+    m.resource_cost = pyo.Expression(expr=sum(excess[tk] * m.z[tk] for tk in zidx))
+    sc = objective_scale(problem)
+    m.scale = sc
+    m.obj = pyo.Objective(expr=(sc.ms * m.cmax + sc.rc * m.resource_cost) / sc.divisor, sense=pyo.minimize)
+    return m
+
+
+def set_start(m: pyo.ConcreteModel, teams: dict[str, Team], starts: dict[str, int]) -> None:
+    """Set every variable from a solution (a MIP start); teams/starts must cover all tasks."""
+    problem: CoalitionProblem = m.problem
+    dur = {t.id: t.duration for t in problem.tasks}
+    for t, k in m.Z:
+        m.z[t, k].set_value(int(m.teams[t][k] == teams.get(t)))
+    for t in m.T:
+        m.s[t].set_value(min(max(0, starts[t]), m.s[t].ub))
+    m.cmax.set_value(min(m.horizon, max(starts[t] + dur[t] for t in m.T)))
+    for i, j in m.P:
+        key_i = (starts[i], starts[i] + dur[i])
+        key_j = (starts[j], starts[j] + dur[j])
+        m.y[i, j].set_value(int(key_i <= key_j))
+
+
+def solve(
+    problem: CoalitionProblem,
+    *,
+    time_limit: float = 10.0,
+    warm_start: Schedule | None = None,
+    seed: int = 0,
+    threads: int | None = None,
+    log: bool = False,
+    solver: str = "highs",
+    **options: Any,
+) -> Result:
+    """Build, MIP-start (from ``warm_start``, else a greedy schedule) and solve.
+
+    ``time_limit`` covers building the Pyomo model too. ``solver`` names any Pyomo solver; ``options`` are passed to it as solver options.
+    """
+    t0 = time.perf_counter()
+    reason = explain_infeasible(problem)
+    if reason is not None:
+        return Result(
+            method="milp", status=Status.INFEASIBLE, kind=problem.kind, instance=problem.name,
+            solver_status="presolve", message=reason,
+        )
+    m = build(problem)
+    notes: list[str] = []
+    start = None
+    if warm_start is not None:
+        teams, starts, notes = solution_from_schedule(problem, warm_start)
+        if len(teams) == len(problem.tasks) and len(starts) == len(problem.tasks):
+            start = (teams, starts)
+        else:
+            notes.append("warm start incomplete; greedy MIP start used instead")
+    if start is None:
+        start = greedy(problem)
+    remaining = max(0.5, time_limit - (time.perf_counter() - t0))  # the limit covers building the model
+    result = solve_model(
+        m, start=start, time_limit=remaining, seed=seed, threads=threads, log=log, solver=solver, **options
+    )
+    return replace(
+        result,
+        runtime_s=time.perf_counter() - t0,
+        message="; ".join(x for x in [result.message, *notes] if x),
+    )
+
+
+def solve_model(
+    m: pyo.ConcreteModel,
+    *,
+    start: tuple[dict[str, Team], dict[str, int]] | None = None,
+    time_limit: float = 10.0,
+    seed: int = 0,
+    threads: int | None = None,
+    log: bool = False,
+    solver: str = "highs",
+    method: str = "milp",
+    **options: Any,
+) -> Result:
+    """Solve a (possibly user-modified) built model; ``start`` (teams, starts for every
+    task) becomes a MIP start setting every variable. The objective's lattice step
+    (``m.scale``) sets the absolute gap that proves optimality; a user objective that
+    leaves the lattice should set ``m.scale`` to ``ObjectiveScale(1, 0, 10**6)`` or so."""
+    problem: CoalitionProblem = m.problem
+    t0 = time.perf_counter()
+    if start is not None:
+        set_start(m, *start)
+    sc = m.scale
+    out = solve_pyomo(
+        m,
+        solver=solver,
+        time_limit=time_limit,
+        threads=threads,
+        seed=seed,
+        warm_start=start is not None,
+        log=log,
+        abs_gap=0.5 / sc.divisor,  # objective values lie on a lattice of step 1/divisor
+        rel_gap=0.0,
+        options=options,
+    )
+    # The objective is a multiple of 1/divisor, so a bound rounds up to the lattice.
+    bound = None if out.bound is None else math.ceil(out.bound * sc.divisor - 1e-6) / sc.divisor
+    schedule = None
+    objective = None
+    message = out.message
+    if out.has_solution:
+        teams: dict[str, Team] = {}
+        for t, k in m.Z:
+            if pyo.value(m.z[t, k]) > 0.5:
+                teams[t] = m.teams[t][k]
+        fixed: dict[str, tuple[tuple[str, ...], int]] = getattr(m, "fixed", {})
+        teams.update({t: robots for t, (robots, _) in fixed.items()})
+        keys = {t: float(pyo.value(m.s[t])) for t in m.T}
+        starts = left_shift(
+            problem, teams, keys, fixed={t: s for t, (_, s) in fixed.items()}, release=getattr(m, "release", 0)
+        )
+        schedule = make_schedule(problem, teams, starts, method=method, solver_status=out.solver_status)
+        objective = objective_value(problem, schedule)
+        if out.status is Status.OPTIMAL:
+            bound = objective
+    elif out.status is Status.INFEASIBLE:
+        message = explain_infeasible(problem) or "the MILP solver proved that no schedule meets every constraint"
+    else:
+        message = message or f"no schedule found within {time_limit:g} s"
+    runtime = time.perf_counter() - t0
+    return Result(
+        method=method,
+        status=out.status,
+        kind=problem.kind,
+        instance=problem.name,
+        objective=objective,
+        bound=bound,
+        runtime_s=runtime,
+        schedule=schedule,
+        solver_status=out.solver_status,
+        message=message,
+        trace=(
+            *(TracePoint(t, o, b, "highs") for t, o, b in out.trace),
+            TracePoint(runtime, objective, bound, "final"),
+        ),
+    )

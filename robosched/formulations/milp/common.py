@@ -1,0 +1,233 @@
+"""Solve a Pyomo model with a named solver and report honestly.
+
+HiGHS (through highspy) is the default and goes through Pyomo's ``appsi_highs``
+interface: it is the one in Pyomo 6.10 that takes a MIP start (``warmstart``) and reports
+the MIP dual bound even without an incumbent (``pyomo.contrib.solver``'s ``highs`` has no
+warm start). Any other Pyomo solver is reached by name through ``SolverFactory``
+(``cbc``, ``gurobi``, ``cplex``, ``glpk``, ``scip``...); its time and thread limits are
+passed under the solver's own option names where we know them.
+
+Termination and solution are kept apart: a time limit with an incumbent is ``feasible``,
+without one ``unknown``; ``optimal`` only when the solver proved it (callers set the gap
+tolerances: robosched asks for a zero relative gap and an absolute gap below the
+objective's lattice step, so ``optimal`` is a proof, not HiGHS's default 0.01 %).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import pyomo.environ as pyo
+
+from robosched.errors import InputError
+from robosched.result import Status
+
+HIGHS_NAMES = ("highs", "appsi_highs")
+
+# Per-solver option names for a time limit and a thread count (legacy SolverFactory path).
+_TIME_OPTION = {
+    "cbc": "seconds",
+    "gurobi": "TimeLimit",
+    "gurobi_direct": "TimeLimit",
+    "gurobi_persistent": "TimeLimit",
+    "cplex": "timelimit",
+    "cplex_direct": "timelimit",
+    "glpk": "tmlim",
+    "scip": "limits/time",
+    "xpress": "maxtime",
+}
+_THREAD_OPTION = {
+    "cbc": "threads",
+    "gurobi": "Threads",
+    "gurobi_direct": "Threads",
+    "gurobi_persistent": "Threads",
+    "cplex": "threads",
+    "cplex_direct": "threads",
+    "scip": "parallel/maxnthreads",
+}
+# Relative and absolute MIP gap option names, where known.
+_GAP_OPTIONS = {
+    "cbc": ("ratioGap", "allowableGap"),
+    "gurobi": ("MIPGap", "MIPGapAbs"),
+    "gurobi_direct": ("MIPGap", "MIPGapAbs"),
+    "gurobi_persistent": ("MIPGap", "MIPGapAbs"),
+    "cplex": ("mip_tolerances_mipgap", "mip_tolerances_absmipgap"),
+    "scip": ("limits/gap", "limits/absgap"),
+}
+
+
+@dataclass(frozen=True, slots=True)
+class MilpOutcome:
+    """What a MILP solve established. Variable values are loaded into the model when
+    ``has_solution`` is true."""
+
+    status: Status
+    solver_status: str
+    objective: float | None
+    bound: float | None
+    runtime_s: float
+    has_solution: bool
+    message: str = ""
+    # (seconds, incumbent, bound) at each improving solution, where the solver reports them
+    trace: tuple[tuple[float, float | None, float | None], ...] = ()
+
+
+def solve_pyomo(
+    model: pyo.ConcreteModel,
+    *,
+    solver: str = "highs",
+    time_limit: float = 10.0,
+    threads: int | None = None,
+    seed: int = 0,
+    warm_start: bool = False,
+    log: bool = False,
+    abs_gap: float | None = None,
+    rel_gap: float = 0.0,
+    bounded: bool = True,
+    options: dict[str, Any] | None = None,
+) -> MilpOutcome:
+    """Solve ``model`` (one minimised objective) with ``solver``.
+
+    ``warm_start``: the model's current variable values are a MIP start (set them all).
+    ``bounded``: the objective is known to be bounded, so "infeasible or unbounded"
+    means infeasible. ``options``: passed to the solver as its own options.
+    ``time_limit`` includes handing the model to HiGHS (at least 0.5 s stay for solving).
+    """
+    if solver.lower() in HIGHS_NAMES:
+        return _solve_highs(model, time_limit, threads, seed, warm_start, log, abs_gap, rel_gap, bounded, options or {})
+    return _solve_legacy(model, solver, time_limit, threads, warm_start, log, abs_gap, rel_gap, bounded, options or {})
+
+
+def _solve_highs(
+    model: pyo.ConcreteModel,
+    time_limit: float,
+    threads: int | None,
+    seed: int,
+    warm_start: bool,
+    log: bool,
+    abs_gap: float | None,
+    rel_gap: float,
+    bounded: bool,
+    options: dict[str, Any],
+) -> MilpOutcome:
+    from pyomo.contrib.appsi.base import TerminationCondition as TC
+    from pyomo.contrib.appsi.solvers import Highs
+
+    t_call = time.perf_counter()
+    opt = Highs()
+    if not opt.available():
+        raise InputError("solver", "HiGHS (highspy) is not available to Pyomo")
+    opt.set_instance(model)  # translation to HiGHS counts against the time limit
+    opt.config.time_limit = max(0.5, float(time_limit) - (time.perf_counter() - t_call))
+    opt.config.load_solution = False
+    opt.config.warmstart = bool(warm_start)
+    opt.config.stream_solver = bool(log)
+    opt.config.mip_gap = float(rel_gap)
+    hopts: dict[str, Any] = {"random_seed": int(seed), "mip_rel_gap": float(rel_gap)}
+    if abs_gap is not None:
+        hopts["mip_abs_gap"] = float(abs_gap)
+    if threads is not None:
+        hopts["threads"] = int(threads)
+    hopts.update(options)
+    opt.highs_options = hopts
+    trace: list[tuple[float, float | None, float | None]] = []
+    t0 = time.perf_counter()
+
+    def improving(event: Any) -> None:  # HiGHS calls this at every improving MIP solution
+        out = event.data_out
+        trace.append((time.perf_counter() - t0, _finite(out.objective_function_value), _finite(out.mip_dual_bound)))
+
+    with contextlib.suppress(Exception):  # highspy without the callback API: no trace
+        opt._solver_model.cbMipImprovingSolution.subscribe(improving)
+    res = opt.solve(model)
+    runtime = time.perf_counter() - t0
+    tc = res.termination_condition
+    incumbent = res.best_feasible_objective
+    has = incumbent is not None
+    if has:
+        res.solution_loader.load_vars()
+    bound = res.best_objective_bound
+    if tc == TC.optimal and has:
+        status = Status.OPTIMAL
+    elif tc == TC.infeasible or (tc == TC.infeasibleOrUnbounded and bounded and not has):
+        status, bound = Status.INFEASIBLE, None
+    elif has:
+        status = Status.FEASIBLE
+    else:
+        status = Status.UNKNOWN
+    return MilpOutcome(status, f"highs:{tc.name}", incumbent, _finite(bound), runtime, has, trace=tuple(trace))
+
+
+def _solve_legacy(
+    model: pyo.ConcreteModel,
+    solver: str,
+    time_limit: float,
+    threads: int | None,
+    warm_start: bool,
+    log: bool,
+    abs_gap: float | None,
+    rel_gap: float,
+    bounded: bool,
+    options: dict[str, Any],
+) -> MilpOutcome:
+    from pyomo.opt import SolutionStatus, TerminationCondition
+
+    try:
+        opt = pyo.SolverFactory(solver)
+    except Exception as exc:  # pragma: no cover - depends on the plugin
+        raise InputError("solver", f"Pyomo has no solver {solver!r}: {exc}") from exc
+    if opt is None or not opt.available(exception_flag=False):
+        raise InputError("solver", f"MILP solver {solver!r} is not installed or not licensed")
+    name = solver.lower()
+    if name in _TIME_OPTION:
+        opt.options[_TIME_OPTION[name]] = time_limit
+    if threads is not None and name in _THREAD_OPTION:
+        opt.options[_THREAD_OPTION[name]] = threads
+    if name in _GAP_OPTIONS:
+        rel_name, abs_name = _GAP_OPTIONS[name]
+        opt.options[rel_name] = rel_gap
+        if abs_gap is not None:
+            opt.options[abs_name] = abs_gap
+    for k, v in options.items():
+        opt.options[k] = v
+    kwargs: dict[str, Any] = {"tee": log, "load_solutions": False}
+    if warm_start and getattr(opt, "warm_start_capable", lambda: False)():
+        kwargs["warmstart"] = True
+    t0 = time.perf_counter()
+    res = opt.solve(model, **kwargs)
+    runtime = time.perf_counter() - t0
+    tc = res.solver.termination_condition
+    has = len(res.solution) > 0 and res.solution(0).status in (
+        SolutionStatus.optimal,
+        SolutionStatus.feasible,
+        SolutionStatus.globallyOptimal,
+        SolutionStatus.locallyOptimal,
+        SolutionStatus.bestSoFar,
+    )
+    objective = None
+    if has:
+        model.solutions.load_from(res)
+        objective = pyo.value(next(model.component_data_objects(pyo.Objective, active=True)))
+    bound = _finite(getattr(res.problem, "lower_bound", None))
+    if tc == TerminationCondition.optimal and has:
+        status = Status.OPTIMAL
+    elif tc == TerminationCondition.infeasible or (
+        tc == TerminationCondition.infeasibleOrUnbounded and bounded and not has
+    ):
+        status, bound = Status.INFEASIBLE, None
+    elif has:
+        status = Status.FEASIBLE
+    else:
+        status = Status.UNKNOWN
+    return MilpOutcome(status, f"{name}:{tc}", objective, bound, runtime, has)
+
+
+def _finite(x: Any) -> float | None:
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return None
+    return v if abs(v) != float("inf") and v == v else None

@@ -1,0 +1,497 @@
+"""MILP (Pyomo) model of the temporal kind, solved by HiGHS through highspy by default.
+
+Why this shape: an assignment binary ``x[t, r]`` per eligible robot, continuous start/end
+``s[t]``/``e[t]``, one ordering binary ``y[t, u]`` (1: t before u) per pair of tasks that
+may clash (they share an eligible robot, or the proximity rule applies) and whose order is
+not already forced by the STN, and a continuous "same robot" indicator ``z[t, u]``
+(>= x[t, r] + x[u, r] - 1) so each pair needs two big-M rows instead of two per robot.
+Big-Ms are per pair from the STN windows inside a tight horizon (a valid warm start's
+makespan when given). Redundant rows (total work <= |robots| Cmax, per-robot load, per-
+clique work, STN windows) tighten the LP bound.
+
+Components: ``x``, ``s``, ``e``, ``y`` (``m.Y_PAIRS``), ``z`` (``m.Z_PAIRS``), ``Cmax``,
+``makespan_obj``. Custom formulation example (robot "2" may not do task "7", minimise
+makespan plus total finish time)::
+
+    import pyomo.environ as pyo
+    from robosched.formulations.milp.temporal import build, solve_model
+
+    m = build(problem)
+    m.x["7", "2"].fix(0)
+    m.makespan_obj.deactivate()
+    m.custom = pyo.Objective(expr=10 * m.Cmax + sum(m.e[t] for t in m.TASKS))
+    result = solve_model(m, problem, time_limit=10)
+
+Solvers: ``solver="highs"`` (default; Pyomo's appsi HiGHS interface: MIP start, best
+bound, highspy callbacks for the anytime trace) or any Pyomo ``SolverFactory`` name
+(``"cbc"``, ``"gurobi"``, ...) where installed.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import pyomo.environ as pyo
+
+from robosched.errors import InputError
+from robosched.formulations.temporal_common import (
+    explain_infeasibility,
+    heuristic_horizon,
+    proximity_cliques,
+    remaining,
+    safe_horizon,
+    with_setup_time,
+)
+from robosched.problems.schedule import Assignment, Schedule
+from robosched.problems.temporal import TemporalProblem
+from robosched.result import Result, Status, TracePoint
+from robosched.stn import TemporalSTN
+
+METHOD = "milp"
+
+
+def _windows(problem: TemporalProblem, horizon: int) -> tuple[TemporalSTN, dict[str, int], dict[str, int]]:
+    """The problem's STN (min durations) with the horizon added, and each task's window."""
+    stn = TemporalSTN.from_problem(problem)
+    es: dict[str, int] = {}
+    lf: dict[str, int] = {}
+    if stn.is_consistent():
+        for t in problem.tasks:
+            stn.add_constraint("origin", f"{t.id}:finish", horizon, "horizon")
+    if not stn.is_consistent() or any(
+        stn.distance(f"{t.id}:finish", "origin") + horizon < 0 for t in problem.tasks
+    ):
+        return stn, {t.id: 0 for t in problem.tasks}, {t.id: horizon for t in problem.tasks}
+    for t in problem.tasks:
+        es[t.id] = math.ceil(stn.earliest(f"{t.id}:start") - 1e-9)
+        lf[t.id] = math.floor(stn.latest(f"{t.id}:finish") + 1e-9)
+    return stn, es, lf
+
+
+def build(problem: TemporalProblem, horizon: int | None = None) -> pyo.ConcreteModel:
+    """Build the Pyomo model (see the module docstring for its components)."""
+    if not isinstance(problem, TemporalProblem):
+        raise InputError("problem", f"expected a temporal problem, got {getattr(problem, 'kind', type(problem).__name__)}")
+    h = safe_horizon(problem) if horizon is None else int(horizon)
+    if h < 0:
+        raise InputError("horizon", f"must be >= 0, got {h}")
+    stn, es, lf = _windows(problem, h)
+    tasks = list(problem.task_ids)
+    dur = {(t.id, r): d for t in problem.tasks for r, d in t.durations.items()}
+    prox = {frozenset(p) for p in problem.conflicting_pairs()}
+
+    def forced(a: str, b: str) -> bool:
+        """a always finishes before b starts (the STN implies f_a - s_b <= 0)."""
+        return stn.is_consistent() and stn.distance(f"{b}:start", f"{a}:finish") <= 0
+
+    y_pairs, z_pairs = [], []
+    for i, a in enumerate(tasks):
+        for b in tasks[i + 1 :]:
+            common = set(problem.task(a).durations) & set(problem.task(b).durations)
+            if not common and frozenset((a, b)) not in prox:
+                continue
+            if forced(a, b) or forced(b, a):
+                continue
+            if lf[a] <= es[b] or lf[b] <= es[a]:
+                continue  # windows cannot overlap
+            y_pairs.append((a, b))
+            if common and frozenset((a, b)) not in prox:
+                z_pairs.append((a, b))
+
+    m = pyo.ConcreteModel(name=problem.name)
+    m.horizon = h
+    m.TASKS = pyo.Set(initialize=tasks, ordered=True)
+    m.ROBOTS = pyo.Set(initialize=list(problem.robots), ordered=True)
+    m.ELIGIBLE = pyo.Set(dimen=2, initialize=list(dur), ordered=True)
+    m.Y_PAIRS = pyo.Set(dimen=2, initialize=y_pairs, ordered=True)
+    m.Z_PAIRS = pyo.Set(dimen=2, initialize=z_pairs, ordered=True)
+    m.x = pyo.Var(m.ELIGIBLE, within=pyo.Binary)
+    m.s = pyo.Var(m.TASKS, bounds=lambda _, t: (es[t], max(es[t], lf[t] - problem.task(t).min_duration)))
+    m.e = pyo.Var(m.TASKS, bounds=lambda _, t: (es[t] + problem.task(t).min_duration, max(lf[t], es[t])))
+    m.y = pyo.Var(m.Y_PAIRS, within=pyo.Binary)
+    m.z = pyo.Var(m.Z_PAIRS, bounds=(0, 1))
+    m.Cmax = pyo.Var(bounds=(0, h))
+
+    m.assign = pyo.Constraint(m.TASKS, rule=lambda m, t: sum(m.x[t, r] for r in problem.task(t).durations) == 1)
+    m.duration = pyo.Constraint(
+        m.TASKS, rule=lambda m, t: m.e[t] == m.s[t] + sum(d * m.x[t, r] for r, d in problem.task(t).durations.items())
+    )
+    m.deadline = pyo.Constraint(
+        m.TASKS, rule=lambda m, t: m.e[t] <= problem.task(t).deadline if problem.task(t).deadline is not None else pyo.Constraint.Skip
+    )
+    m.release = pyo.Constraint(
+        m.TASKS, rule=lambda m, t: m.s[t] >= problem.task(t).release if problem.task(t).release else pyo.Constraint.Skip
+    )
+    m.WAITS = pyo.RangeSet(0, len(problem.waits) - 1) if problem.waits else pyo.Set(initialize=[])
+    m.wait = pyo.Constraint(
+        m.WAITS, rule=lambda m, k: m.s[problem.waits[k].second] >= m.e[problem.waits[k].first] + problem.waits[k].wait
+    )
+
+    def ev(task: str | None, point: str) -> Any:
+        if task is None:
+            return 0
+        return m.s[task] if point == "start" else m.e[task]
+
+    m.EDGES = pyo.RangeSet(0, len(problem.stn_edges) - 1) if problem.stn_edges else pyo.Set(initialize=[])
+
+    def edge_rule(m: pyo.ConcreteModel, k: int) -> Any:
+        e = problem.stn_edges[k]
+        lhs = ev(e.target.task, e.target.point) - ev(e.source.task, e.source.point)
+        if isinstance(lhs, int):
+            return pyo.Constraint.Feasible if lhs <= e.bound else pyo.Constraint.Infeasible
+        return lhs <= e.bound
+
+    m.stn_edge = pyo.Constraint(m.EDGES, rule=edge_rule)
+    m.makespan = pyo.Constraint(m.TASKS, rule=lambda m, t: m.Cmax >= m.e[t])
+
+    def big_m(a: str, b: str) -> int:
+        """A valid M for "b starts after a ends": e_a - s_b never exceeds lf[a] - es[b]."""
+        return max(0, lf[a] - es[b])
+
+    def same_robot(m: pyo.ConcreteModel, a: str, b: str) -> Any:
+        return 0 if (a, b) not in m.Z_PAIRS else 1 - m.z[a, b]
+
+    m.before = pyo.Constraint(
+        m.Y_PAIRS, rule=lambda m, a, b: m.s[b] >= m.e[a] - big_m(a, b) * (1 - m.y[a, b] + same_robot(m, a, b))
+    )
+    m.after = pyo.Constraint(
+        m.Y_PAIRS, rule=lambda m, a, b: m.s[a] >= m.e[b] - big_m(b, a) * (m.y[a, b] + same_robot(m, a, b))
+    )
+    m.Z_ROWS = pyo.Set(
+        dimen=3,
+        initialize=[
+            (a, b, r)
+            for a, b in z_pairs
+            for r in problem.robots
+            if r in problem.task(a).durations and r in problem.task(b).durations
+        ],
+    )
+    m.same = pyo.Constraint(m.Z_ROWS, rule=lambda m, a, b, r: m.z[a, b] >= m.x[a, r] + m.x[b, r] - 1)
+    # Redundant rows: valid for every schedule, they lift the LP bound.
+    n_r = len(problem.robots)
+    m.work = pyo.Constraint(expr=sum(d * m.x[t, r] for (t, r), d in dur.items()) <= n_r * m.Cmax)
+
+    def load_rule(m: pyo.ConcreteModel, r: str) -> Any:
+        mine = [(t, d) for (t, rr), d in dur.items() if rr == r]
+        if not mine:
+            return pyo.Constraint.Skip
+        return sum(d * m.x[t, r] for t, d in mine) <= m.Cmax
+
+    m.robot_load = pyo.Constraint(m.ROBOTS, rule=load_rule)
+    cliques = [c for c in proximity_cliques(problem) if len(c) > 1]
+    m.CLIQUES = pyo.RangeSet(0, len(cliques) - 1) if cliques else pyo.Set(initialize=[])
+    m.clique_work = pyo.Constraint(
+        m.CLIQUES,
+        rule=lambda m, k: sum(d * m.x[t, r] for t in cliques[k] for r, d in problem.task(t).durations.items())
+        <= m.Cmax - min(es[t] for t in cliques[k]),
+    )
+    m.chain = pyo.Constraint(expr=m.Cmax >= max((es[t] + problem.task(t).min_duration for t in tasks), default=0))
+    m.makespan_obj = pyo.Objective(expr=m.Cmax, sense=pyo.minimize)
+    return m
+
+
+def set_start(m: pyo.ConcreteModel, problem: TemporalProblem, schedule: Schedule) -> bool:
+    """Set every variable from ``schedule`` (a complete MIP start); False if it is incomplete.
+
+    Ordering binaries come from the schedule's order (y = 1 when a starts no later than b
+    and ends before b starts, or when a ends first); "same robot" indicators from x.
+    """
+    rows = schedule.by_task()
+    if any(t not in rows or len(rows[t].robots) != 1 or rows[t].robots[0] not in problem.task(t).durations for t in problem.task_ids):
+        return False
+    robot = {t: rows[t].robots[0] for t in problem.task_ids}
+    start = {t: rows[t].start for t in problem.task_ids}
+    end = {t: rows[t].start + problem.task(t).durations[robot[t]] for t in problem.task_ids}
+    for t, r in m.ELIGIBLE:
+        m.x[t, r].set_value(1 if robot[t] == r else 0)
+    for t in m.TASKS:
+        m.s[t].set_value(start[t])
+        m.e[t].set_value(end[t])
+    for a, b in m.Y_PAIRS:
+        if end[a] <= start[b]:
+            a_first = True
+        elif end[b] <= start[a]:
+            a_first = False
+        else:  # they overlap (allowed: different robots, no proximity)
+            a_first = start[a] <= start[b]
+        m.y[a, b].set_value(1 if a_first else 0)
+    for a, b in m.Z_PAIRS:
+        m.z[a, b].set_value(1 if robot[a] == robot[b] else 0)
+    m.Cmax.set_value(max(end.values()))
+    return True
+
+
+def _extract(m: pyo.ConcreteModel, problem: TemporalProblem) -> Schedule:
+    """The model's solution as a schedule; times re-derived by the STN if rounding is off.
+
+    A MIP solution's continuous times are only feasible within tolerances; the robot
+    choice and pair orders are exact, so the earliest-time schedule of that STN is a
+    valid schedule no longer than the MIP's.
+    """
+    robot = {}
+    for t in problem.task_ids:
+        robot[t] = max(problem.task(t).durations, key=lambda r: pyo.value(m.x[t, r]))
+    rows = [
+        Assignment(t, (robot[t],), round(pyo.value(m.s[t])), round(pyo.value(m.s[t])) + problem.task(t).durations[robot[t]])
+        for t in problem.task_ids
+    ]
+    sched = Schedule(tuple(rows), metadata={"method": METHOD})
+    from robosched.validate import validate
+
+    if not validate(problem, sched):
+        return sched
+    return repair_times(problem, robot, {t: pyo.value(m.s[t]) for t in problem.task_ids}) or sched
+
+
+def repair_times(problem: TemporalProblem, robot: dict[str, str], start: dict[str, float]) -> Schedule | None:
+    """Earliest-time schedule keeping ``robot`` and the order implied by ``start``."""
+    stn = TemporalSTN.from_problem(problem, robot)
+    if not stn.is_consistent():
+        return None
+    prox = {frozenset(p) for p in problem.conflicting_pairs()}
+    ids = sorted(problem.task_ids, key=lambda t: (start[t], start[t] + problem.task(t).durations[robot[t]], t))
+    for i, a in enumerate(ids):
+        for b in ids[i + 1 :]:
+            if (robot[a] == robot[b] or frozenset((a, b)) in prox) and not stn.add_precedence(a, b):
+                return None
+    times = stn.earliest_times()
+    rows = [
+        Assignment(t, (robot[t],), round(times[f"{t}:start"]), round(times[f"{t}:finish"]))
+        for t in problem.task_ids
+    ]
+    return Schedule(tuple(rows), metadata={"method": METHOD, "repaired": True})
+
+
+def _status_from(term: str, has_solution: bool, objective: float | None, bound: float | None) -> Status:
+    if "infeasible" in term.lower():
+        # every variable of the model is bounded, so "infeasible or unbounded" is infeasible
+        return Status.INFEASIBLE
+    if not has_solution:
+        return Status.UNKNOWN
+    if term.lower() in ("optimal", "convergencecriteriasatisfied") and objective is not None and bound is not None:
+        return Status.OPTIMAL if objective - bound < 1e-6 else Status.FEASIBLE
+    return Status.FEASIBLE
+
+
+def _solve_highs(
+    m: pyo.ConcreteModel,
+    *,
+    time_limit: float,
+    seed: int,
+    threads: int | None,
+    log: bool,
+    warm: bool,
+    options: dict[str, Any],
+    trace_bounds: bool = True,
+) -> tuple[str, bool, float | None, float | None, list[TracePoint]]:
+    from pyomo.contrib.appsi.solvers.highs import Highs
+
+    opt = Highs()
+    opt.config.time_limit = float(time_limit)
+    opt.config.stream_solver = bool(log)
+    opt.config.load_solution = False
+    opt.config.warmstart = warm
+    opt.highs_options = {"random_seed": int(seed), "threads": int(threads) if threads else 1, **options}
+    opt.set_instance(m)
+    trace: list[TracePoint] = []
+    t0 = time.perf_counter()
+    h = opt._solver_model  # the highspy.Highs object
+
+    def improving(event: Any) -> None:
+        out = event.data_out
+        bound = float(out.mip_dual_bound)
+        obj = float(out.objective_function_value)
+        trace.append(
+            TracePoint(
+                time.perf_counter() - t0,
+                float(round(obj)) if abs(obj - round(obj)) < 1e-5 else obj,
+                None if math.isinf(bound) else bound,
+                "solution",
+            )
+        )
+
+    last_bound = [-math.inf]
+
+    def progress(event: Any) -> None:
+        """Record dual-bound improvements between solutions (HiGHS polls this often)."""
+        b = float(event.data_out.mip_dual_bound)
+        if not math.isinf(b) and b > last_bound[0] + 1e-6:
+            last_bound[0] = b
+            obj = float(event.data_out.objective_function_value)
+            obj_or_none = None if math.isinf(obj) else (float(round(obj)) if abs(obj - round(obj)) < 1e-5 else obj)
+            trace.append(TracePoint(time.perf_counter() - t0, obj_or_none, b, "bound"))
+
+    try:
+        h.cbMipImprovingSolution.subscribe(improving)
+        if trace_bounds:
+            h.cbMipInterrupt.subscribe(progress)
+    except Exception:  # pragma: no cover - older highspy without the callback API
+        pass
+    res = opt.solve(m)
+    term = res.termination_condition.name
+    has_solution = res.best_feasible_objective is not None
+    if has_solution:
+        res.solution_loader.load_vars()
+    obj = res.best_feasible_objective
+    bound = res.best_objective_bound
+    bound = None if bound is None or math.isinf(bound) else float(bound)
+    return term, has_solution, None if obj is None else float(obj), bound, trace
+
+
+def _solve_other(
+    m: pyo.ConcreteModel, solver: str, *, time_limit: float, log: bool, warm: bool, options: dict[str, Any]
+) -> tuple[str, bool, float | None, float | None, list[TracePoint]]:
+    opt = pyo.SolverFactory(solver)
+    if opt is None or not opt.available(exception_flag=False):
+        raise InputError("solver", f"Pyomo solver {solver!r} is not installed")
+    kwargs: dict[str, Any] = {"tee": log, "load_solutions": False}
+    if warm and getattr(opt, "warm_start_capable", lambda: False)():
+        kwargs["warmstart"] = True
+    opt.options.update(options)
+    limit_names = {"cbc": "seconds", "glpk": "tmlim", "gurobi": "TimeLimit", "cplex": "timelimit", "scip": "limits/time"}
+    for key, name in limit_names.items():
+        if key in solver:
+            opt.options[name] = time_limit
+    res = opt.solve(m, **kwargs)
+    term = str(res.solver.termination_condition)
+    has_solution = len(res.solution) > 0
+    if has_solution:
+        m.solutions.load_from(res)
+    obj = pyo.value(m.makespan_obj) if has_solution and m.makespan_obj.active else None
+    lb = res.problem.lower_bound
+    bound = None if lb is None or not isinstance(lb, (int, float)) or math.isinf(lb) else float(lb)
+    return term, has_solution, obj, bound, []
+
+
+def solve_model(
+    m: pyo.ConcreteModel,
+    problem: TemporalProblem,
+    *,
+    time_limit: float = 10.0,
+    seed: int = 0,
+    threads: int | None = None,
+    log: bool = False,
+    solver: str = "highs",
+    warm: bool = False,
+    trace_bounds: bool = True,
+    **options: Any,
+) -> Result:
+    """Solve a (possibly user-modified) model; objective and bound are the active objective's.
+
+    ``trace_bounds`` records dual-bound improvements between solutions in the trace
+    (through HiGHS's interrupt callback); ``options`` are HiGHS options (or the named
+    solver's).
+    """
+    t0 = time.perf_counter()
+    if solver in ("highs", "appsi_highs"):
+        # "optimal" must be a proof: no relative slack, and with the makespan objective an
+        # absolute gap below 1 (makespans are integers), not HiGHS's default 0.01 %.
+        options = {"mip_rel_gap": 0.0, "mip_abs_gap": 0.999 if m.makespan_obj.active else 1e-6, **options}
+        term, has_solution, obj, bound, trace = _solve_highs(
+            m,
+            time_limit=time_limit,
+            seed=seed,
+            threads=threads,
+            log=log,
+            warm=warm,
+            options=options,
+            trace_bounds=trace_bounds,
+        )
+    else:
+        term, has_solution, obj, bound, trace = _solve_other(m, solver, time_limit=time_limit, log=log, warm=warm, options=options)
+    runtime = time.perf_counter() - t0
+    schedule = _extract(m, problem) if has_solution else None
+    standard = m.makespan_obj.active
+    if standard and bound is not None:
+        bound = float(math.ceil(bound - 1e-6))  # the makespan is an integer
+    if standard and schedule is not None:
+        obj = float(max(a.end for a in schedule.assignments))  # after an exact re-timing
+    status = _status_from(term, has_solution, obj, bound)
+    if status is Status.INFEASIBLE:
+        bound = None
+    message = {
+        Status.OPTIMAL: "",
+        Status.FEASIBLE: "time limit reached before optimality was proved",
+        Status.INFEASIBLE: "the MILP proved that no schedule satisfies all constraints",
+        Status.UNKNOWN: "no schedule found and infeasibility not proved within the time limit",
+    }[status]
+    if not trace or trace[-1].objective != obj or trace[-1].bound != bound:
+        trace.append(TracePoint(runtime, obj, bound, "final"))
+    return Result(
+        method=METHOD,
+        status=status,
+        kind="temporal",
+        instance=problem.name,
+        objective=obj,
+        bound=bound,
+        runtime_s=runtime,
+        schedule=schedule,
+        solver_status=term,
+        message=message,
+        trace=tuple(trace),
+        metrics={"binaries": len(m.x) + len(m.y), "ordering_pairs": len(m.y)},
+    )
+
+
+def solve(
+    problem: TemporalProblem,
+    *,
+    time_limit: float = 10.0,
+    warm_start: Schedule | None = None,
+    seed: int = 0,
+    threads: int | None = None,
+    log: bool = False,
+    solver: str = "highs",
+    horizon: int | None = None,
+    start_heuristic: str | None = None,
+    **solver_options: Any,
+) -> Result:
+    """Minimise the makespan with the MILP; ``solver_options`` go to the solver (HiGHS options).
+
+    ``start_heuristic`` (e.g. ``"priority"`` or ``"tercio"``, any registered temporal
+    method): when no ``warm_start`` is given, run it first (within a tenth of the time
+    limit, at most 5 s) and use its validated schedule as MIP start and horizon. HiGHS
+    often proves a tight bound early but struggles to find incumbents on this model, so
+    this helps a lot; it is off by default so that "milp" measures the formulation alone.
+    """
+    t0 = time.perf_counter()
+    if warm_start is None and start_heuristic:
+        from robosched.solve import solve as run_method
+
+        budget = min(5.0, 0.1 * float(time_limit))
+        h = run_method(problem, start_heuristic, time_limit=budget, seed=seed, threads=1)
+        if h.schedule is not None and h.status.has_schedule:
+            warm_start = h.schedule
+    reason = explain_infeasibility(problem)
+    if reason is not None:
+        return Result(
+            method=METHOD,
+            status=Status.INFEASIBLE,
+            kind="temporal",
+            instance=problem.name,
+            runtime_s=time.perf_counter() - t0,
+            solver_status="PRESOLVE_STN",
+            message=reason,
+        )
+    if horizon is None:
+        horizon = heuristic_horizon(problem, warm_start)
+    m = build(problem, horizon)
+    warm = warm_start is not None and set_start(m, problem, warm_start)
+    t_solver = time.perf_counter()
+    result = solve_model(
+        m,
+        problem,
+        time_limit=remaining(time_limit, t0),
+        seed=seed,
+        threads=threads,
+        log=log,
+        solver=solver,
+        warm=warm,
+        **solver_options,
+    )
+    return with_setup_time(result, t0, t_solver)
+
+
+__all__ = ["build", "repair_times", "set_start", "solve", "solve_model"]

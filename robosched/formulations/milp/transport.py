@@ -1,0 +1,444 @@
+"""MILP (Pyomo) of the transport kind, solved by HiGHS by default.
+
+The same semantics as the CP-SAT model (:mod:`robosched.formulations.cpsat.transport`),
+as a disjunctive big-M model, so the two can check each other:
+
+* ``x[j,o,m]``: operation ``(j, o)`` runs on machine ``m``; ``S[j,o]`` its processing start.
+* machines: for every pair of operations of different jobs that may share machine ``m``,
+  an ordering binary ``u`` and two big-M disjunctions on their occupancy intervals
+  (non-blocking ``[S - setup, S + p]``, blocking arrival to pick-up), relaxed unless both
+  run on ``m``.
+* robots: ``w[i,r]`` assigns move ``i`` to robot ``r``; the robots' routes are successor
+  arcs (``first[r,i]`` from robot ``r``'s start, ``succ[i,k]`` between moves) that carry
+  the sequence-dependent empty travel, exactly like the CP-SAT circuit (pairwise ordering
+  would silently add empty travel between non-consecutive moves when travel times break
+  the triangle inequality).
+* zones and move conflicts: pairwise ordering binaries on the move intervals.
+
+Why a MILP at all: it is the formulation users can hand to Gurobi/CPLEX by name, and it
+cross-checks CP-SAT's optima. Its LP bound is weak (big-M), so it falls far behind CP-SAT
+beyond tiny instances; see ``benchmarks/transport_exact.py``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from itertools import combinations, pairwise
+from typing import Any
+
+import pyomo.environ as pyo
+
+from robosched.formulations.milp.common import solve_pyomo
+from robosched.formulations.transport_chain import (
+    MoveSpec,
+    handover_gap,
+    job_moves,
+    merged,
+    restriction,
+    serial_schedule,
+    serial_upper_bound,
+    shared_machines,
+    trivial_lower_bound,
+)
+from robosched.problems.schedule import Move, OperationRun, Schedule
+from robosched.problems.transport import TransportProblem
+from robosched.result import Result, Status, TracePoint
+
+
+def _station_terms(m: pyo.ConcreteModel, spec: MoveSpec, end: str, station: str) -> list[Any] | None:
+    """Binaries whose product means "the move's origin/destination is ``station``":
+    ``[]`` when certain, ``None`` when impossible."""
+    op = spec.origin_op if end == "origin" else spec.dest_op
+    candidates = spec.origins if end == "origin" else spec.destinations
+    if station not in candidates:
+        return None
+    if op is None or len(candidates) == 1:
+        return []
+    return [m.x[spec.job, op, station]]
+
+
+def _relax(M: int, terms: list[Any]) -> Any:
+    """Big-M slack that switches a constraint off unless every binary in ``terms`` is 1."""
+    return M * sum(1 - t for t in terms) if terms else 0
+
+
+def build(problem: TransportProblem) -> pyo.ConcreteModel:
+    """The Pyomo model (minimise ``m.makespan``); add constraints before :func:`solve_model`.
+
+    Components: ``x, S, D`` (operations; ``D`` departures for blocking without robots),
+    ``P, Q`` (move pick-up / drop-off), ``w, first, last, succ`` (robot routes), ``u, v``
+    (machine / zone-or-conflict ordering), ``touch`` (a move touches a zone or matches a
+    conflict pattern), ``makespan``. ``m._meta`` keeps the index structures.
+    """
+    p = problem
+    H = serial_upper_bound(p)  # bounds every event of an optimal schedule (far below horizon())
+    M = H + max((max(r) for r in p.loaded), default=0) + max((max(r) for r in p.empty), default=0) + 1
+    m = pyo.ConcreteModel(name=p.name)
+    ops = [(j, o) for j, job in enumerate(p.jobs) for o in range(len(job.operations))]
+    xidx = [(j, o, mach) for j, o in ops for mach in p.jobs[j].operations[o].machines]
+    moves = job_moves(p)
+    specs = [s for ss in moves for s in ss]
+    keys = [s.key for s in specs]
+    spec_of = {s.key: s for s in specs}
+    R = list(range(len(p.robots)))
+
+    m.x = pyo.Var(xidx, within=pyo.Binary)
+    m.S = pyo.Var(ops, bounds=(0, H))
+    dep = [(j, o) for j, o in ops if p.blocking and not p.has_transport and o < len(p.jobs[j].operations) - 1]
+    m.D = pyo.Var(dep, bounds=(0, H))
+    m.P = pyo.Var(keys, bounds=(0, H))
+    m.Q = pyo.Var(keys, bounds=(0, H))
+    m.makespan = pyo.Var(bounds=(0, H))
+
+    def proc(j: int, o: int) -> int:
+        return p.jobs[j].operations[o].processing
+
+    def setup_of(j: int, o: int) -> Any:
+        return sum(p.station(mach).setup * m.x[j, o, mach] for mach in p.jobs[j].operations[o].machines)
+
+    m.c_ops = pyo.ConstraintList()
+    for j, o in ops:
+        m.c_ops.add(sum(m.x[j, o, mach] for mach in p.jobs[j].operations[o].machines) == 1)
+        m.c_ops.add(m.S[j, o] >= setup_of(j, o))
+        if o > 0:
+            if merged(p, j, o):
+                m.c_ops.add(m.S[j, o] == m.S[j, o - 1] + proc(j, o - 1))
+            for mach in shared_machines(p, j, o):
+                m.c_ops.add(m.x[j, o - 1, mach] + m.x[j, o, mach] <= 1)
+            if not p.has_transport:
+                if p.blocking:
+                    m.c_ops.add(m.S[j, o] - setup_of(j, o) == m.D[j, o - 1])
+                    m.c_ops.add(m.D[j, o - 1] >= m.S[j, o - 1] + proc(j, o - 1))
+                else:
+                    m.c_ops.add(m.S[j, o] - setup_of(j, o) >= m.S[j, o - 1] + proc(j, o - 1))
+
+    # moves: loaded travel and job flow
+    m.c_moves = pyo.ConstraintList()
+    for s in specs:
+        key = s.key
+        least = min(p.loaded_time(a, b) for a in s.origins for b in s.destinations)
+        m.c_moves.add(m.Q[key] - m.P[key] >= least)
+        for a in s.origins:
+            for b in s.destinations:
+                t = p.loaded_time(a, b)
+                if t > least:
+                    terms = (_station_terms(m, s, "origin", a) or []) + (_station_terms(m, s, "dest", b) or [])
+                    m.c_moves.add(m.Q[key] - m.P[key] >= t - _relax(M, terms))
+        if s.dest_op is not None:
+            m.c_moves.add(m.S[s.job, s.dest_op] - setup_of(s.job, s.dest_op) >= m.Q[key])
+        if s.origin_op is not None:
+            m.c_moves.add(m.P[key] >= m.S[s.job, s.origin_op] + proc(s.job, s.origin_op))
+
+    # machine occupancy
+    def occupancy(j: int, o: int, mach: str) -> tuple[Any, Any]:
+        setup = p.station(mach).setup
+        stays = merged(p, j, o)
+        end = m.S[j, o] + proc(j, o)
+        if not p.blocking:
+            return (m.S[j, o] if stays else m.S[j, o] - setup), end
+        n = len(p.jobs[j].operations)
+        if p.has_transport:
+            lo = m.S[j, o] if stays else m.Q[j, o]
+            hi = m.P[j, o + 1] if (j, o + 1) in spec_of else end
+            return lo, hi
+        return m.S[j, o] - setup, (m.D[j, o] if o < n - 1 else end)
+
+    on_machine: dict[str, list[tuple[int, int]]] = defaultdict(list)
+    for j, o, mach in xidx:
+        on_machine[mach].append((j, o))
+    uidx = [
+        (a[0], a[1], b[0], b[1], mach)
+        for mach, items in on_machine.items()
+        for a, b in combinations(items, 2)
+        if a[0] != b[0]  # a job's own stays are ordered by its route
+    ]
+    m.u = pyo.Var(uidx, within=pyo.Binary)
+    m.c_machines = pyo.ConstraintList()
+    for ja, oa, jb, ob, mach in uidx:
+        lo_a, hi_a = occupancy(ja, oa, mach)
+        lo_b, hi_b = occupancy(jb, ob, mach)
+        both = M * (2 - m.x[ja, oa, mach] - m.x[jb, ob, mach])
+        u = m.u[ja, oa, jb, ob, mach]
+        m.c_machines.add(lo_b >= hi_a - M * (1 - u) - both)
+        m.c_machines.add(lo_a >= hi_b - M * u - both)
+
+    # robots: assignment and successor routes with empty travel
+    m.w = pyo.Var(keys, R, within=pyo.Binary)
+    arcs = [(a.key, b.key) for a in specs for b in specs if a is not b and not (a.job == b.job and b.index <= a.index)]
+    m.first = pyo.Var(R, keys, within=pyo.Binary)
+    m.last = pyo.Var(R, keys, within=pyo.Binary)
+    m.succ = pyo.Var(arcs, within=pyo.Binary)
+    m.c_robots = pyo.ConstraintList()
+    preds: dict[Any, list[Any]] = defaultdict(list)
+    succs: dict[Any, list[Any]] = defaultdict(list)
+    for a, b in arcs:
+        succs[a].append(m.succ[a, b])
+        preds[b].append(m.succ[a, b])
+    for key in keys:
+        s = spec_of[key]
+        m.c_robots.add(sum(m.w[key, r] for r in R) == 1)
+        m.c_robots.add(sum(preds[key]) + sum(m.first[r, key] for r in R) == 1)
+        m.c_robots.add(sum(succs[key]) + sum(m.last[r, key] for r in R) == 1)
+        for r in R:
+            m.c_robots.add(m.first[r, key] <= m.w[key, r])
+            m.c_robots.add(m.last[r, key] <= m.w[key, r])
+            home = p.robots[r].start
+            for o_st in s.origins:
+                t = p.empty_time(home, o_st)
+                if t > 0:
+                    terms = [m.first[r, key], *(_station_terms(m, s, "origin", o_st) or [])]
+                    m.c_robots.add(m.P[key] >= t - _relax(M, terms))
+    for r in R:
+        m.c_robots.add(sum(m.first[r, key] for key in keys) <= 1)
+        m.c_robots.add(sum(m.last[r, key] for key in keys) <= 1)
+    for a, b in arcs:
+        sa, sb = spec_of[a], spec_of[b]
+        arc = m.succ[a, b]
+        for r in R:  # consecutive moves are on the same robot
+            m.c_robots.add(m.w[b, r] >= m.w[a, r] + arc - 1)
+            m.c_robots.add(m.w[a, r] >= m.w[b, r] + arc - 1)
+        pairs = [(d, o_st) for d in sa.destinations for o_st in sb.origins]
+        same_job = sa.job == sb.job
+        least = min(handover_gap(p, d, o_st, same_job) for d, o_st in pairs)
+        m.c_robots.add(m.P[b] >= m.Q[a] + least - M * (1 - arc))
+        for d, o_st in pairs:
+            t = handover_gap(p, d, o_st, same_job)
+            if t > least:
+                terms = [arc, *(_station_terms(m, sa, "dest", d) or []), *(_station_terms(m, sb, "origin", o_st) or [])]
+                m.c_robots.add(m.P[b] >= m.Q[a] + t - _relax(M, terms))
+
+    # zones and move conflicts: pairwise ordering when both moves are concerned
+    groups: list[tuple[str, list[tuple[Any, list[list[Any]]]], list[tuple[Any, list[list[Any]]]]]] = []
+    for z in p.zones:
+        pats = [(st, None) for st in z.stations] + [(None, st) for st in z.stations]
+        inside = [(s.key, c) for s in specs if (c := _conditions(m, s, pats)) is not None]
+        groups.append((f"zone:{z.id}", inside, inside))
+    for c in p.move_conflicts:
+        f = [(s.key, cc) for s in specs if (cc := _conditions(m, s, [c.first])) is not None]
+        g = [(s.key, cc) for s in specs if (cc := _conditions(m, s, [c.second])) is not None]
+        groups.append((f"conflict:{c.first[0]}>{c.first[1]}|{c.second[0]}>{c.second[1]}", f, g))
+    touch_idx: list[tuple[str, Any, Any]] = []
+    pair_idx: list[tuple[Any, Any]] = []
+    pair_rows: list[tuple[Any, Any, str]] = []
+    touch_def: dict[tuple[str, Any, Any], list[list[Any]]] = {}
+    seen_pairs: set[tuple[Any, Any]] = set()
+    seen_rows: set[tuple[Any, str]] = set()
+    for tag, left, right in groups:
+        for key, conds in {**dict(left), **dict(right)}.items():
+            if not any(len(cc) == 0 for cc in conds):
+                touch_idx.append((tag, key[0], key[1]))
+                touch_def[(tag, key[0], key[1])] = conds
+        for ka, _ in left:
+            for kb, _ in right:
+                if ka[0] == kb[0]:
+                    continue  # a job's moves never overlap
+                pair = (ka, kb) if ka < kb else (kb, ka)
+                if (pair, tag) in seen_rows:
+                    continue
+                seen_rows.add((pair, tag))
+                pair_rows.append((pair[0], pair[1], tag))
+                if pair not in seen_pairs:
+                    seen_pairs.add(pair)
+                    pair_idx.append(pair)
+    m.touch = pyo.Var(touch_idx, within=pyo.Binary)
+    m.v = pyo.Var([(a[0], a[1], b[0], b[1]) for a, b in pair_idx], within=pyo.Binary)
+    m.c_zones = pyo.ConstraintList()
+    for (tag, j, k), conds in touch_def.items():
+        for cc in conds:  # touch >= AND(cc)
+            m.c_zones.add(m.touch[tag, j, k] >= sum(cc) - (len(cc) - 1))
+    for a, b, tag in pair_rows:
+        off = 0
+        for key in (a, b):
+            if (tag, key[0], key[1]) in touch_def:
+                off = off + M * (1 - m.touch[tag, key[0], key[1]])
+        v = m.v[a[0], a[1], b[0], b[1]]
+        m.c_zones.add(m.P[b] >= m.Q[a] - M * (1 - v) - off)
+        m.c_zones.add(m.P[a] >= m.Q[b] - M * v - off)
+
+    # objective
+    m.c_makespan = pyo.ConstraintList()
+    for j, job in enumerate(p.jobs):
+        last = len(job.operations) - 1
+        m.c_makespan.add(m.makespan >= m.S[j, last] + job.operations[last].processing)
+        if p.has_transport and p.return_to_end:
+            m.c_makespan.add(m.makespan >= m.Q[j, last + 1])
+    m.c_makespan.add(m.makespan >= trivial_lower_bound(p))
+    m.obj = pyo.Objective(expr=m.makespan, sense=pyo.minimize)
+    m._meta = {"problem": p, "moves": moves, "specs": specs, "arcs": arcs, "uidx": uidx,
+               "touch_def": touch_def, "pairs": pair_idx, "dep": dep}
+    return m
+
+
+def _conditions(m: pyo.ConcreteModel, spec: MoveSpec, patterns: list[tuple[str | None, str | None]]) -> list[list[Any]] | None:
+    out = []
+    for a, b in patterns:
+        la = [] if a is None else _station_terms(m, spec, "origin", a)
+        lb = [] if b is None else _station_terms(m, spec, "dest", b)
+        if la is None or lb is None:
+            continue
+        out.append([*la, *lb])
+    return out or None
+
+
+# ---------------------------------------------------------------------- MIP start
+def set_start(m: pyo.ConcreteModel, schedule: Schedule) -> str:
+    """Set *every* variable from ``schedule`` (a complete MIP start); "" or why not."""
+    meta = m._meta
+    p: TransportProblem = meta["problem"]
+    jidx = {job.id: j for j, job in enumerate(p.jobs)}
+    ridx = {r.id: i for i, r in enumerate(p.robots)}
+    try:
+        machine_of: dict[tuple[int, int], str] = {}
+        for run in schedule.operations:
+            key = (jidx[run.job], run.operation)
+            machine_of[key] = run.machine
+            m.S[key].set_value(run.start)
+        for j, o, mach in m.x:
+            m.x[j, o, mach].set_value(int(machine_of[(j, o)] == mach))
+        for j, o in meta["dep"]:
+            m.D[j, o].set_value(m.S[j, o + 1].value - p.station(machine_of[(j, o + 1)]).setup)
+        per_job: dict[int, list[Move]] = defaultdict(list)
+        for mv in schedule.moves:
+            per_job[jidx[mv.job]].append(mv)
+        robot_of: dict[Any, int] = {}
+        seq: dict[int, list[tuple[int, int, Any]]] = defaultdict(list)
+        for j, specs in enumerate(meta["moves"]):
+            got = sorted(per_job.get(j, []), key=lambda mv: (mv.start, mv.end))
+            if len(got) != len(specs):
+                return f"warm start not usable: job {p.jobs[j].id} has {len(got)} moves, the model expects {len(specs)}"
+            for s, mv in zip(specs, got):
+                m.P[s.key].set_value(mv.start)
+                m.Q[s.key].set_value(mv.end)
+                robot_of[s.key] = ridx[mv.robot]
+                seq[ridx[mv.robot]].append((mv.start, mv.end, s.key))
+    except (KeyError, ValueError) as exc:
+        return f"warm start not usable: {exc}"
+    for key in m.P:
+        for r in range(len(p.robots)):
+            m.w[key, r].set_value(int(robot_of[key] == r))
+            m.first[r, key].set_value(0)
+            m.last[r, key].set_value(0)
+    on = set()
+    for r, items in seq.items():
+        order = [k for _, _, k in sorted(items)]
+        m.first[r, order[0]].set_value(1)
+        m.last[r, order[-1]].set_value(1)
+        on.update(pairwise(order))
+    for a, b in meta["arcs"]:
+        m.succ[a, b].set_value(int((a, b) in on))
+    for ja, oa, jb, ob, mach in meta["uidx"]:
+        m.u[ja, oa, jb, ob, mach].set_value(int(m.S[ja, oa].value <= m.S[jb, ob].value))
+    for tag, j, k in meta["touch_def"]:
+        conds = meta["touch_def"][(tag, j, k)]
+        m.touch[tag, j, k].set_value(int(any(all(round(t.value) == 1 for t in cc) for cc in conds)))
+    for a, b in meta["pairs"]:
+        m.v[a[0], a[1], b[0], b[1]].set_value(int(m.P[a].value <= m.P[b].value))
+    ends = [pyo.value(m.S[j, len(job.operations) - 1]) + job.operations[-1].processing for j, job in enumerate(p.jobs)]
+    if p.has_transport and p.return_to_end:
+        ends += [m.Q[j, len(job.operations)].value for j, job in enumerate(p.jobs)]
+    m.makespan.set_value(max([*ends, trivial_lower_bound(p)]))
+    return ""
+
+
+def extract(m: pyo.ConcreteModel) -> Schedule:
+    """The loaded solution as a Schedule (times rounded to the integers they are)."""
+    meta = m._meta
+    p: TransportProblem = meta["problem"]
+    ops = []
+    machine_of = {}
+    for j, o in m.S:
+        mach = max(p.jobs[j].operations[o].machines, key=lambda mm: m.x[j, o, mm].value or 0)
+        st = round(m.S[j, o].value)
+        machine_of[(j, o)] = mach
+        ops.append(OperationRun(p.jobs[j].id, o, mach, st, st + p.jobs[j].operations[o].processing))
+    moves = []
+    for s in meta["specs"]:
+        job = p.jobs[s.job]
+        origin = job.start if s.origin_op is None else machine_of[(s.job, s.origin_op)]
+        dest = job.end if s.dest_op is None else machine_of[(s.job, s.dest_op)]
+        r = max(range(len(p.robots)), key=lambda rr: m.w[s.key, rr].value or 0)
+        moves.append(Move(p.robots[r].id, job.id, str(origin), str(dest), round(m.P[s.key].value), round(m.Q[s.key].value)))
+    ops.sort(key=lambda r: (r.start, r.job, r.operation))
+    moves.sort(key=lambda mv: (mv.start, mv.robot))
+    return Schedule(operations=tuple(ops), moves=tuple(moves), metadata={"method": "milp"})
+
+
+def solve_model(
+    m: pyo.ConcreteModel,
+    *,
+    time_limit: float = 10.0,
+    seed: int = 0,
+    threads: int | None = None,
+    log: bool = False,
+    solver: str = "highs",
+    warm_start: bool = False,
+    lower_bound: int | None = None,
+    **options: Any,
+) -> Result:
+    """Solve a built (possibly user-modified) model with ``solver`` (any Pyomo name).
+
+    ``lower_bound``: a bound valid for the instance, reported where the model is a
+    restriction (it is not added to the model: the MILP stays an independent check)."""
+    p: TransportProblem = m._meta["problem"]
+    out = solve_pyomo(m, solver=solver, time_limit=time_limit, threads=threads, seed=seed, warm_start=warm_start,
+                      log=log, abs_gap=0.999, rel_gap=0.0, options=options or None)
+    status, bound, obj = out.status, out.bound, out.objective
+    restricted = restriction(p)
+    message = out.message
+    if restricted:
+        bound = float(max(trivial_lower_bound(p), lower_bound or 0))
+        if status == Status.OPTIMAL and obj is not None and round(obj) > bound:
+            status = Status.FEASIBLE
+        elif status == Status.INFEASIBLE:
+            status = Status.UNKNOWN
+        if status != Status.OPTIMAL:
+            message = "; ".join(x for x in (message, f"{restricted}: its optimum is an upper bound only") if x)
+    if status == Status.INFEASIBLE and not message:
+        message = "proven infeasible by the MILP" + (" (blocking deadlock)" if p.blocking else "")
+    schedule = extract(m) if out.has_solution and status.has_schedule else None
+    if obj is not None:
+        obj = float(round(obj))
+    if status == Status.OPTIMAL:
+        bound = obj  # proven with an absolute gap below 1 on an integral objective
+    elif bound is not None and not restricted:
+        bound = float(math.ceil(bound - 1e-6))  # the makespan is integral
+    if status == Status.UNKNOWN and not message:
+        message = f"no schedule found within {time_limit:g} s"
+    trace = (TracePoint(out.runtime_s, obj, bound, "milp-final"),)
+    return Result("milp", status, objective=obj, bound=bound, runtime_s=out.runtime_s, schedule=schedule,
+                  solver_status=out.solver_status, message=message, trace=trace)
+
+
+def solve(
+    problem: TransportProblem,
+    *,
+    time_limit: float = 10.0,
+    warm_start: Schedule | None = None,
+    seed: int = 0,
+    threads: int | None = None,
+    log: bool = False,
+    solver: str = "highs",
+    **options: Any,
+) -> Result:
+    """Build, set a complete MIP start from ``warm_start`` (default, or when it does not
+    fit: the serial plan), solve with ``solver``."""
+    from dataclasses import replace
+
+    lb = None
+    if restriction(problem):  # the model's own bound is not valid for the instance then
+        from robosched.formulations.cpsat.transport_relax import instance_lower_bound
+
+        lb = instance_lower_bound(problem, time_limit=min(2.0, 0.1 * time_limit), threads=1, seed=seed)
+    m = build(problem)
+    note = set_start(m, warm_start) if warm_start is not None else ""
+    if warm_start is None or note:  # start from the always-feasible serial plan
+        set_start(m, serial_schedule(problem))
+    res = solve_model(m, time_limit=time_limit, seed=seed, threads=threads, log=log, solver=solver,
+                      warm_start=True, lower_bound=lb, **options)
+    if note:
+        res = replace(res, message="; ".join(x for x in (res.message, note) if x))
+    return res
+
+
+__all__ = ["build", "extract", "set_start", "solve", "solve_model"]

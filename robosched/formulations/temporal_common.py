@@ -1,0 +1,179 @@
+"""What the temporal CP-SAT and MILP models share: horizon, bounds, cliques, explanations.
+
+Why one module: both exact models must agree on the horizon (so neither declares a
+feasible instance infeasible), use the same valid lower bounds, and give the same cheap
+infeasibility explanation before any search starts.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+from robosched.problems.common import topological_order
+from robosched.problems.schedule import Schedule
+from robosched.problems.temporal import TemporalProblem
+from robosched.result import Result
+from robosched.stn import TemporalSTN
+
+
+def remaining(time_limit: float, t0: float, floor: float = 0.05) -> float:
+    """What is left of ``time_limit`` since ``t0`` (checks and model building count too)."""
+    return max(floor, float(time_limit) - (time.perf_counter() - t0))
+
+
+def with_setup_time(result: Result, t0: float, solver_started: float) -> Result:
+    """Runtime from ``t0`` (model building included); trace times shifted to match."""
+    offset = solver_started - t0
+    trace = tuple(replace(p, time=p.time + offset) for p in result.trace)
+    return replace(result, runtime_s=time.perf_counter() - t0, trace=trace)
+
+
+def safe_horizon(problem: TemporalProblem) -> int:
+    """An upper bound on the makespan of *some* optimal schedule, if any schedule exists.
+
+    Fix the robots and the order of every disjunctive pair of a feasible schedule; the
+    earliest-time solution of that STN is feasible too, and each event's earliest time is
+    minus a shortest path to the origin. Along a simple path only negative edges push
+    it later: task durations (at most the longest duration each), waits, one release (the
+    path ends at the origin) and negative STN bounds. So their sum bounds the makespan.
+    """
+    total = sum(max(t.durations.values()) for t in problem.tasks)
+    total += sum(max(w.wait, 0) for w in problem.waits)
+    total += max((t.release or 0) for t in problem.tasks)
+    total += sum(-e.bound for e in problem.stn_edges if e.bound < 0)
+    return max(int(total), 1)
+
+
+def heuristic_horizon(problem: TemporalProblem, schedule: Schedule | None) -> int:
+    """``schedule``'s makespan when it passes the validator (a tighter horizon), else :func:`safe_horizon`.
+
+    An invalid schedule proves nothing about the optimum, so it never narrows the horizon.
+    """
+    if schedule is not None and schedule.assignments:
+        from robosched.validate import validate
+
+        if not validate(problem, schedule):
+            return max(1, min(safe_horizon(problem), max(a.end for a in schedule.assignments)))
+    return safe_horizon(problem)
+
+
+def greedy_cliques(nodes: list[str], pairs: list[tuple[str, str]]) -> list[tuple[str, ...]]:
+    """Cliques of the conflict graph covering every pair (greedy: grow each uncovered edge).
+
+    A no-overlap over a clique propagates (and relaxes) far better than one per pair.
+    """
+    adj: dict[str, set[str]] = {n: set() for n in nodes}
+    for a, b in pairs:
+        adj[a].add(b)
+        adj[b].add(a)
+    order = {n: i for i, n in enumerate(nodes)}
+    covered: set[frozenset[str]] = set()
+    cliques: list[tuple[str, ...]] = []
+    for a, b in sorted(pairs, key=lambda p: -(len(adj[p[0]] & adj[p[1]]))):
+        if frozenset((a, b)) in covered:
+            continue
+        clique = [a, b]
+        cands = sorted(adj[a] & adj[b], key=lambda n: (-len(adj[n]), order[n]))
+        for c in cands:
+            if all(c in adj[m] for m in clique):
+                clique.append(c)
+        clique.sort(key=order.__getitem__)
+        for i in range(len(clique)):
+            for j in range(i + 1, len(clique)):
+                covered.add(frozenset((clique[i], clique[j])))
+        cliques.append(tuple(clique))
+    return cliques
+
+
+def proximity_cliques(problem: TemporalProblem) -> list[tuple[str, ...]]:
+    return greedy_cliques(list(problem.task_ids), problem.conflicting_pairs())
+
+
+@dataclass(frozen=True)
+class TemporalBounds:
+    """Event windows implied by the STN (with min durations) and simple makespan bounds."""
+
+    earliest_start: dict[str, int]
+    latest_finish: dict[str, int | None]  # None: unbounded by the STN
+    makespan_lb: int
+
+
+def temporal_bounds(problem: TemporalProblem) -> TemporalBounds | None:
+    """Windows and a makespan lower bound; ``None`` if the STN alone is inconsistent.
+
+    Lower bounds: the longest chain (earliest finish through waits/edges/releases), the
+    total minimal work spread over all robots, each proximity clique's total minimal work.
+    """
+    stn = TemporalSTN.from_problem(problem)
+    if not stn.is_consistent():
+        return None
+    es = {t.id: math.ceil(stn.earliest(f"{t.id}:start") - 1e-9) for t in problem.tasks}
+    lf: dict[str, int | None] = {}
+    chain = 0
+    for t in problem.tasks:
+        late = stn.latest(f"{t.id}:finish")
+        lf[t.id] = None if math.isinf(late) else math.floor(late + 1e-9)
+        chain = max(chain, math.ceil(stn.earliest(f"{t.id}:finish") - 1e-9))
+    work = sum(t.min_duration for t in problem.tasks)
+    lb = max(chain, math.ceil(work / len(problem.robots)))
+    for clique in proximity_cliques(problem):
+        lb = max(lb, sum(problem.task(t).min_duration for t in clique))
+    return TemporalBounds(es, lf, lb)
+
+
+def explain_infeasibility(problem: TemporalProblem) -> str | None:
+    """A cheap, human-readable reason why no schedule exists, or ``None`` if none found.
+
+    1. A deadline below the earliest possible finish through a chain of waits (longest
+       path over min durations, waits and releases; the chain is named).
+    2. Otherwise a negative cycle of the STN (waits, deadlines, releases, STN edges, min
+       durations), listing the constraints on it.
+    Robots' capacity and proximity are not checked here (the exact models prove those).
+    """
+    ids = list(problem.task_ids)
+    order = topological_order(ids, [(w.first, w.second) for w in problem.waits])
+    preds: dict[str, list[tuple[str, int]]] = {t: [] for t in ids}
+    for w in problem.waits:
+        preds[w.second].append((w.first, w.wait))
+    finish: dict[str, int] = {}
+    via: dict[str, str | None] = {}
+    for t in order:
+        task = problem.task(t)
+        start, best = task.release or 0, None
+        for p, w in preds[t]:
+            if finish[p] + w > start:
+                start, best = finish[p] + w, p
+        finish[t], via[t] = start + task.min_duration, best
+    for t in order:
+        d = problem.task(t).deadline
+        if d is not None and finish[t] > d:
+            chain = [t]
+            while via[chain[-1]] is not None:
+                chain.append(via[chain[-1]])  # type: ignore[arg-type]
+            chain.reverse()
+            release = problem.task(chain[0]).release
+            since = f", from the release {release} of {chain[0]!r}" if release else ""
+            return (
+                f"deadline {d} of task {t!r} is below its earliest possible finish {finish[t]} "
+                f"through the chain {' -> '.join(chain)} (shortest durations plus waits{since})"
+            )
+    stn = TemporalSTN.from_problem(problem)
+    if not stn.is_consistent():
+        cycle = stn.negative_cycle() or []
+        return "the temporal constraints are inconsistent (negative cycle in the STN): " + "; ".join(cycle)
+    return None
+
+
+__all__ = [
+    "TemporalBounds",
+    "explain_infeasibility",
+    "greedy_cliques",
+    "heuristic_horizon",
+    "proximity_cliques",
+    "remaining",
+    "safe_horizon",
+    "temporal_bounds",
+    "with_setup_time",
+]

@@ -1,0 +1,181 @@
+"""The fixed chain of moves each transport job needs, shared by the CP-SAT and MILP models.
+
+With robots, a job is carried start station -> machine of op 0 -> machine of op 1 -> ...
+(-> end station when ``return_to_end``). Move ``k < n_ops`` brings the job to operation
+``k``; the return move (``k == n_ops``) takes it from the last machine to ``job.end``.
+Origins and destinations are *candidate* station lists because an operation may have
+several eligible machines (flexible job shop); both models pick one with a literal per
+(operation, machine) and key loaded / empty travel on those literals.
+
+Buffers: the MILP never visits them; the CP-SAT model offers at most one buffer visit
+between two consecutive operations. Both are restrictions where an instance has buffers
+(with blocking a buffer frees a machine; even without, a job can be staged nearer its next
+machine while a robot is idle), so :func:`restriction` says so and the models then report
+only bounds that are valid for the instance itself.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from robosched.problems.schedule import Move, OperationRun, Schedule
+from robosched.problems.transport import TransportProblem
+
+
+@dataclass(frozen=True, slots=True)
+class MoveSpec:
+    """Move ``index`` of job ``job`` (indices into ``problem.jobs``)."""
+
+    job: int
+    index: int
+    origin_op: int | None  # operation whose machine is the origin; None: the job's start station
+    dest_op: int | None  # operation whose machine is the destination; None: the job's end station
+    origins: tuple[str, ...]
+    destinations: tuple[str, ...]
+
+    @property
+    def key(self) -> tuple[int, int]:
+        return (self.job, self.index)
+
+
+def job_moves(problem: TransportProblem) -> list[list[MoveSpec]]:
+    """Per job, its moves in order (empty lists when the instance has no robots)."""
+    out: list[list[MoveSpec]] = []
+    for j, job in enumerate(problem.jobs):
+        moves: list[MoveSpec] = []
+        if problem.has_transport:
+            n = len(job.operations)
+            assert job.start is not None
+            for k in range(n):
+                if merged(problem, j, k):
+                    continue  # the job stays on the machine: no move
+                origins = (job.start,) if k == 0 else tuple(job.operations[k - 1].machines)
+                moves.append(
+                    MoveSpec(j, k, None if k == 0 else k - 1, k, origins, tuple(job.operations[k].machines))
+                )
+            if problem.return_to_end:
+                assert job.end is not None
+                moves.append(MoveSpec(j, n, n - 1, None, tuple(job.operations[n - 1].machines), (job.end,)))
+        out.append(moves)
+    return out
+
+
+def merged(problem: TransportProblem, j: int, k: int) -> bool:
+    """Whether operation ``k`` of job ``j`` must follow ``k - 1`` on the same machine
+    (both have that one machine): with robots the job then stays there, nothing is
+    carried, and no set-up is needed (the validator's rule)."""
+    if k == 0 or not problem.has_transport:
+        return False
+    a, b = problem.jobs[j].operations[k - 1], problem.jobs[j].operations[k]
+    return len(a.machines) == 1 and a.machines == b.machines
+
+
+def shared_machines(problem: TransportProblem, j: int, k: int) -> set[str]:
+    """Machines that operations ``k - 1`` and ``k`` of job ``j`` could share by choice
+    (empty when they are :func:`merged` or cannot meet)."""
+    if k == 0 or not problem.has_transport or merged(problem, j, k):
+        return set()
+    a, b = problem.jobs[j].operations[k - 1], problem.jobs[j].operations[k]
+    return set(a.machines) & set(b.machines)
+
+
+def handover_gap(problem: TransportProblem, x: str, y: str, same_job: bool) -> int:
+    """The least time between a robot's drop-off at ``x`` and its next pick-up at ``y``.
+
+    The empty drive, and at least 1 when the robot would drop one job at a station that
+    holds one job (a blocking machine, or a buffer) and take another job away from it at
+    the same instant: with one gripper it drops first, so the station would hold two
+    (the validator's ``robot_swap`` rule; conservative for buffers of capacity above 1).
+    """
+    t = problem.empty_time(x, y)
+    if x == y and not same_job:
+        kind = problem.station(x).kind
+        if kind == "buffer" or (kind == "machine" and problem.blocking):
+            t = max(t, 1)
+    return t
+
+
+def restriction(problem: TransportProblem, buffer_visits: bool = False) -> str:
+    """Why the exact models may miss schedules of ``problem`` ("" when they are exact).
+
+    Buffers: a model without buffer visits (``buffer_visits=False``, the MILP) or with at
+    most one visit between consecutive operations (the CP-SAT model) may miss schedules
+    that rest jobs in buffers. Flexible machines: when two consecutive operations of a job
+    *may* run on the same machine by choice, the models forbid that choice (when both
+    must, they handle it exactly: the job stays). Then a model's optimum is only an upper
+    bound and its lower bound is not valid for the instance.
+    """
+    reasons = []
+    if problem.has_transport and problem.buffers:
+        if buffer_visits:
+            reasons.append("the CP-SAT model offers at most one buffer visit between consecutive operations")
+        else:
+            reasons.append("the model does not visit buffers")
+    if any(shared_machines(problem, j, k) for j, job in enumerate(problem.jobs) for k in range(len(job.operations))):
+        reasons.append("the exact models never choose one machine for consecutive operations of a job")
+    return "; ".join(reasons)
+
+
+def serial_schedule(problem: TransportProblem) -> Schedule:
+    """A plan that runs the jobs one after another, robot 0 carrying all of them (machine
+    choices: the first eligible one that differs from the previous operation's).
+
+    Why: with blocking, finding *any* schedule can be hard for a solver (deadlocks); this
+    one is always feasible for the exact models (one job in the system at a time, one
+    robot, no buffers), so it is their default warm start, and its makespan bounds every
+    event of an optimal schedule (the MILP's big-M)."""
+    ops: list[OperationRun] = []
+    moves: list[Move] = []
+    t = 0
+    robot = problem.robots[0] if problem.has_transport else None
+    robot_at = robot.start if robot else ""
+    for j, job in enumerate(problem.jobs):
+        where, prev = job.start, None
+        for k, op in enumerate(job.operations):
+            if merged(problem, j, k):
+                ops.append(OperationRun(job.id, k, prev or op.machines[0], t, t + op.processing))
+                t += op.processing
+                continue
+            machine = next((m for m in op.machines if m != prev), op.machines[0])
+            if robot is not None:
+                assert where is not None
+                pick = t + problem.empty_time(robot_at, where)
+                drop = pick + problem.loaded_time(where, machine)
+                moves.append(Move(robot.id, job.id, where, machine, pick, drop))
+                t = drop
+            start = t + problem.station(machine).setup
+            ops.append(OperationRun(job.id, k, machine, start, start + op.processing))
+            t = start + op.processing
+            robot_at = where = prev = machine
+        if robot is not None and problem.return_to_end:
+            assert job.end is not None and where is not None
+            pick = t + problem.empty_time(robot_at, where)
+            drop = pick + problem.loaded_time(where, job.end)
+            moves.append(Move(robot.id, job.id, where, job.end, pick, drop))
+            t, robot_at = drop, job.end
+    return Schedule(operations=tuple(ops), moves=tuple(moves), metadata={"method": "serial"})
+
+
+def serial_upper_bound(problem: TransportProblem) -> int:
+    """The makespan of :func:`serial_schedule`."""
+    sched = serial_schedule(problem)
+    return max([o.end for o in sched.operations] + [m.end for m in sched.moves])
+
+
+def trivial_lower_bound(problem: TransportProblem) -> int:
+    """A bound valid for every feasible schedule: the longest job's processing + least set-up,
+    and the busiest machine among operations that have no alternative."""
+    best = 0
+    load: dict[str, int] = {}
+    for job in problem.jobs:
+        total = 0
+        for op in job.operations:
+            setup = min(problem.station(m).setup for m in op.machines)
+            total += op.processing + setup
+            if len(op.machines) == 1:
+                load[op.machines[0]] = load.get(op.machines[0], 0) + op.processing + setup
+        best = max(best, total)
+    return max([best, *load.values()])
+
+
+__all__ = ["MoveSpec", "handover_gap", "job_moves", "merged", "restriction", "serial_schedule", "serial_upper_bound", "shared_machines", "trivial_lower_bound"]

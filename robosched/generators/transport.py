@@ -1,0 +1,118 @@
+"""Transport instances: the IFAC paper's robot cell, and a tiny one for exact tests.
+
+The IFAC cell (dqn-jobshop-robot-transport, section 4): stations ``IN`` (start tray),
+``M1..M5`` (machines, set-up 20 after each arrival), ``B1``, ``B2`` (buffers of capacity
+1) and ``OUT`` (end tray); two robots ``U1`` (starts at ``IN``) and ``U2`` (starts at
+``OUT``); 5 jobs of 4-5 operations, each on one machine in a random machine sequence
+(distinct machines per job), processing ~ U{20..50}; jobs go from ``IN`` to ``OUT``
+(``return_to_end``); blocking (a finished job holds its machine until it is picked up).
+
+Transport: the paper gives a pick (empty approach) and a place (loaded move) of constant
+12 time steps each, so ``empty`` and ``loaded`` are 12 between distinct stations and 0 to
+the same station. Its "20 under collision avoidance" is the cost of one robot detouring
+above the other; robosched does not model detours but forbids the situations that cause
+them, as the paper's text states the constraints: only one robot at the trays at a time
+(zone ``tray`` = {IN, OUT}), and the two outer stations next to the trays (M1, M5) may
+not be reached from opposite sides at once (a move conflict M1->M5 against M5->M1).
+So a schedule of ours never needs the 20-step detour; its moves are all 12.
+
+``ifac-fixed``: the paper does not list its fixed instance's data, so we fix one draw of
+``ifac-random`` (seed 2021, the year of the paper) and ship it; ``count`` must be 1.
+
+``tiny``: 3 jobs of 2-3 operations on 2 machines (``M1``, ``M2``; set-up 1), one robot,
+a start tray ``IN``, an end tray ``OUT`` and a buffer ``B1`` (capacity 1); processing
+~ U{2..9}, symmetric travel ~ U{1..4} (0 on the diagonal), blocking, return to ``OUT``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from robosched.problems.transport import Job, MoveConflict, Operation, Station, TransportProblem, TransportRobot, Zone
+
+IFAC_MACHINES = tuple(f"M{i}" for i in range(1, 6))
+IFAC_SETUP = 20
+IFAC_TRANSPORT = 12
+IFAC_FIXED_SEED = 2021
+
+
+def presets() -> dict[str, str]:
+    return {
+        "ifac-random": "IFAC cell: 5 machines (set-up 20), 2 buffers, trays, 2 robots; 5 jobs of 4-5 ops, 20-50",
+        "ifac-fixed": f"IFAC cell with one fixed job set (seed {IFAC_FIXED_SEED}); count must be 1",
+        "tiny": "3 jobs x 2-3 ops, 2 machines, 1 robot, blocking; for exact-vs-exact tests",
+    }
+
+
+def _constant_matrix(n: int, value: int) -> tuple[tuple[int, ...], ...]:
+    return tuple(tuple(0 if a == b else value for b in range(n)) for a in range(n))
+
+
+def ifac_instance(rng: np.random.Generator, name: str) -> TransportProblem:
+    stations = (
+        Station("IN", "tray"),
+        *(Station(m, "machine", setup=IFAC_SETUP) for m in IFAC_MACHINES),
+        Station("B1", "buffer", capacity=1),
+        Station("B2", "buffer", capacity=1),
+        Station("OUT", "tray"),
+    )
+    jobs = []
+    for j in range(5):
+        n_ops = int(rng.integers(4, 6))
+        sequence = rng.permutation(len(IFAC_MACHINES))[:n_ops]
+        ops = tuple(Operation((IFAC_MACHINES[int(m)],), int(rng.integers(20, 51))) for m in sequence)
+        jobs.append(Job(f"J{j + 1}", ops, start="IN", end="OUT"))
+    n = len(stations)
+    return TransportProblem(
+        stations=stations,
+        jobs=tuple(jobs),
+        robots=(TransportRobot("U1", "IN"), TransportRobot("U2", "OUT")),
+        loaded=_constant_matrix(n, IFAC_TRANSPORT),
+        empty=_constant_matrix(n, IFAC_TRANSPORT),
+        blocking=True,
+        return_to_end=True,
+        zones=(Zone("tray", frozenset({"IN", "OUT"})),),
+        move_conflicts=(MoveConflict(("M1", "M5"), ("M5", "M1")),),
+        name=name,
+    )
+
+
+def tiny_instance(rng: np.random.Generator, name: str) -> TransportProblem:
+    stations = (
+        Station("IN", "tray"),
+        Station("M1", "machine", setup=1),
+        Station("M2", "machine", setup=1),
+        Station("B1", "buffer", capacity=1),
+        Station("OUT", "tray"),
+    )
+    n = len(stations)
+    travel = [[0] * n for _ in range(n)]
+    for a in range(n):
+        for b in range(a + 1, n):
+            travel[a][b] = travel[b][a] = int(rng.integers(1, 5))
+    jobs = []
+    for j in range(3):
+        n_ops = int(rng.integers(2, 4))
+        first = int(rng.integers(0, 2))
+        machines = [("M1", "M2")[(first + k) % 2] for k in range(n_ops)]  # alternate: no self-loop
+        ops = tuple(Operation((m,), int(rng.integers(2, 10))) for m in machines)
+        jobs.append(Job(f"J{j + 1}", ops, start="IN", end="OUT"))
+    matrix = tuple(tuple(r) for r in travel)
+    return TransportProblem(
+        stations=stations,
+        jobs=tuple(jobs),
+        robots=(TransportRobot("U1", "IN"),),
+        loaded=matrix,
+        empty=matrix,
+        blocking=True,
+        return_to_end=True,
+        name=name,
+    )
+
+
+def generate_one(preset: str, rng: np.random.Generator, name: str) -> TransportProblem:
+    if preset == "ifac-fixed":
+        return ifac_instance(np.random.default_rng(IFAC_FIXED_SEED), "ifac-fixed")
+    if preset == "ifac-random":
+        return ifac_instance(rng, name)
+    return tiny_instance(rng, name)

@@ -1,0 +1,52 @@
+"""A priority-rule list scheduler for coalition problems, an honest fast baseline.
+
+Task rule (option ``rule``): ``"cp"`` (default) longest path first — the task with the
+longest chain of successor work; ``"spt"`` shortest duration first; ``"lpt"`` longest
+first. Team: the one with the least excess payload, then the fewest robots (every
+available team starts now, so they all finish at the same time).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from robosched.errors import InputError
+from robosched.heuristics.coalition_list import Option, critical_tail, run
+from robosched.heuristics.common import heuristic_result
+from robosched.problems import CoalitionProblem, Schedule
+from robosched.result import Result
+
+RULES = ("cp", "spt", "lpt")
+
+
+def solve(
+    problem: CoalitionProblem,
+    *,
+    time_limit: float = 10.0,
+    warm_start: Schedule | None = None,
+    seed: int = 0,
+    threads: int | None = None,
+    log: bool = False,
+    rule: str = "cp",
+    **options: Any,
+) -> Result:
+    if rule not in RULES:
+        raise InputError("rule", f"unknown priority rule {rule!r} (one of {', '.join(RULES)})")
+    t0 = time.perf_counter()
+    order = {t.id: i for i, t in enumerate(problem.tasks)}
+    robot_pos = {r.id: i for i, r in enumerate(problem.robots)}
+    tail = critical_tail(problem)
+
+    def task_key(o: Option) -> tuple:
+        if rule == "cp":
+            return (-tail[o.task], order[o.task])
+        if rule == "spt":
+            return (o.duration, order[o.task])
+        return (-o.duration, order[o.task])
+
+    def policy(opts: list[Option]) -> Option:
+        return min(opts, key=lambda o: (*task_key(o), o.excess, len(o.team), [robot_pos[r] for r in o.team]))
+
+    out = run(problem, policy)
+    return heuristic_result(problem, "priority", out.schedule, t0, message=out.message, metrics={"rule": rule})

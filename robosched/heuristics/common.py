@@ -1,0 +1,73 @@
+"""What every heuristic hands back: one way to turn a schedule (or a failure) into a Result.
+
+Why here: all baselines must report the same way — status ``feasible`` (a heuristic never
+proves optimality), the kind's objective computed by the independent validator module,
+one trace point, and an explicit ``unknown`` with the reason when it finds no schedule.
+The schedule is checked with :func:`robosched.validate.validate` before it is labelled
+feasible, so even a direct call (outside :func:`robosched.solve.solve`) never returns an
+infeasible schedule as feasible.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from robosched.problems import Problem, Schedule
+from robosched.result import Result, Status, TracePoint
+
+
+def heuristic_result(
+    problem: Problem,
+    method: str,
+    schedule: Schedule | None,
+    started: float,
+    *,
+    message: str = "",
+    bound: float | None = None,
+    metrics: dict[str, Any] | None = None,
+) -> Result:
+    """A ``feasible`` Result for a validated ``schedule``, else ``unknown`` with ``message``.
+
+    ``started`` is the :func:`time.perf_counter` value when the heuristic began.
+    """
+    from robosched.validate import objective_value, validate
+
+    elapsed = time.perf_counter() - started
+    extra = dict(metrics or {})
+    if schedule is None:
+        return Result(
+            method=method,
+            status=Status.UNKNOWN,
+            kind=problem.kind,
+            instance=problem.name,
+            bound=bound,
+            runtime_s=elapsed,
+            solver_status="no_schedule",
+            message=message or "the heuristic found no schedule",
+            trace=(TracePoint(elapsed, None, bound, method),),
+            metrics=extra,
+        )
+    violations = validate(problem, schedule)
+    if violations:  # a bug in the heuristic: never label it feasible
+        listed = "; ".join(str(v) for v in violations[:5])
+        return heuristic_result(
+            problem, method, None, started, message=f"internal error, schedule rejected: {listed}", bound=bound
+        )
+    value = objective_value(problem, schedule)
+    if bound is not None and bound > value:
+        bound = None  # a heuristic's cheap bound must never contradict its own schedule
+    return Result(
+        method=method,
+        status=Status.FEASIBLE,
+        kind=problem.kind,
+        instance=problem.name,
+        objective=value,
+        bound=bound,
+        runtime_s=elapsed,
+        schedule=schedule,
+        solver_status="heuristic",
+        message=message,
+        trace=(TracePoint(elapsed, value, bound, method),),
+        metrics=extra,
+    )

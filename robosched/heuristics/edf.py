@@ -1,0 +1,56 @@
+"""Earliest Deadline First, as ScheduleNet's benchmark runs it (RoboGNN's EDF baseline).
+
+At each step the *available* robot (the one whose last task finishes first; ties go to
+the robot with the lowest mean duration) takes the valid task (its wait-predecessors
+scheduled) with the earliest deadline in the STN distance graph, ``D[origin, finish]``,
+the latest finish the network still allows, which waits and other tasks' deadlines
+tighten (``key="deadline"``, the default, as the RoboGNN paper describes EDF); ties go to
+the earliest possible finish, then the instance order. ``key="finish"`` ranks by the
+earliest possible finish first (deadline as the tie-break): its makespans are shorter but
+it solves far fewer instances, because deadline tasks are left until too late (see
+``benchmarks/heuristics_temporal.py``). A choice that makes the STN inconsistent is
+skipped for the next-ranked pair; when none is left the run fails with the reason.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from robosched.errors import InputError
+from robosched.heuristics.common import heuristic_result
+from robosched.heuristics.temporal_list import (
+    Candidate,
+    TemporalListScheduler,
+    by_key,
+    lower_bound,
+    robot_mean_durations,
+)
+from robosched.problems import Schedule, TemporalProblem
+from robosched.result import Result
+
+
+def solve(
+    problem: TemporalProblem,
+    *,
+    time_limit: float = 10.0,
+    warm_start: Schedule | None = None,
+    seed: int = 0,
+    threads: int | None = None,
+    log: bool = False,
+    key: str = "deadline",
+    **options: Any,
+) -> Result:
+    """EDF list scheduling; deterministic (``seed`` unused), no warm start."""
+    if key not in ("finish", "deadline"):
+        raise InputError("key", f"unknown EDF key {key!r} (finish or deadline)")
+    t0 = time.perf_counter()
+    mean = robot_mean_durations(problem)
+    order = {t: i for i, t in enumerate(problem.task_ids)}
+
+    def rank(c: Candidate) -> tuple:
+        task_key = (c.est_finish, c.deadline) if key == "finish" else (c.deadline, c.est_finish)
+        return (c.robot_free, mean[c.robot], c.robot, *task_key, order[c.task])
+
+    out = TemporalListScheduler(problem).run(by_key(rank))
+    return heuristic_result(problem, "edf", out.schedule, t0, message=out.message, bound=lower_bound(problem))

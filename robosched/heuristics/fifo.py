@@ -1,0 +1,37 @@
+"""FIFO for transport problems (the IFAC paper's baseline), made executable.
+
+First in, first out: among the hops that can start earliest (see
+:mod:`robosched.heuristics.transport_dispatch`), the job that has waited longest in its
+current queue goes first — without robots, earliest arrival first at each machine. Unlike
+the paper's FIFO it respects robots, empty and loaded travel, blocking, buffers, zones and
+move conflicts, so its schedules pass the validator (the paper's could not be executed).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from robosched.heuristics.common import heuristic_result
+from robosched.heuristics.transport_dispatch import Hop, dispatch, lower_bound
+from robosched.problems import Schedule, TransportProblem
+from robosched.result import Result
+
+
+def first_in(hop: Hop) -> tuple:
+    return (hop.waiting_since,)
+
+
+def solve(
+    problem: TransportProblem,
+    *,
+    time_limit: float = 10.0,
+    warm_start: Schedule | None = None,
+    seed: int = 0,
+    threads: int | None = None,
+    log: bool = False,
+    **options: Any,
+) -> Result:
+    t0 = time.perf_counter()
+    out = dispatch(problem, first_in)
+    return heuristic_result(problem, "fifo", out.schedule, t0, message=out.message, bound=lower_bound(problem))

@@ -1,0 +1,42 @@
+"""GRP, the greedy resource policy (DBGM, section IV-A).
+
+Schedules a task to the available robot/subteam that satisfies its requirement with the
+minimum resource (team payload). Like the paper's GRP it ignores task dependencies beyond
+readiness and robot heterogeneity when choosing: ready tasks are taken in instance order;
+ties in payload go to the smaller team, then the robots' order.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from robosched.heuristics.coalition_list import Option, run
+from robosched.heuristics.common import heuristic_result
+from robosched.problems import CoalitionProblem, Schedule
+from robosched.result import Result
+
+
+def solve(
+    problem: CoalitionProblem,
+    *,
+    time_limit: float = 10.0,
+    warm_start: Schedule | None = None,
+    seed: int = 0,
+    threads: int | None = None,
+    log: bool = False,
+    **options: Any,
+) -> Result:
+    t0 = time.perf_counter()
+    order = {t.id: i for i, t in enumerate(problem.tasks)}
+    robot_pos = {r.id: i for i, r in enumerate(problem.robots)}
+
+    def policy(opts: list[Option]) -> Option:
+        first = min(order[o.task] for o in opts)
+        return min(
+            (o for o in opts if order[o.task] == first),
+            key=lambda o: (o.payload, len(o.team), [robot_pos[r] for r in o.team]),
+        )
+
+    out = run(problem, policy)
+    return heuristic_result(problem, "grp", out.schedule, t0, message=out.message)

@@ -1,0 +1,38 @@
+"""RAND (DBGM, section IV-A): random tasks to random available robots/subteams.
+
+At every event the policy picks a uniformly random ready task among those that some
+available team can do, then a uniformly random such team (capability and payload
+satisfied, minimal). Reproducible through ``seed``.
+"""
+
+from __future__ import annotations
+
+import random
+import time
+from typing import Any
+
+from robosched.heuristics.coalition_list import Option, run
+from robosched.heuristics.common import heuristic_result
+from robosched.problems import CoalitionProblem, Schedule
+from robosched.result import Result
+
+
+def solve(
+    problem: CoalitionProblem,
+    *,
+    time_limit: float = 10.0,
+    warm_start: Schedule | None = None,
+    seed: int = 0,
+    threads: int | None = None,
+    log: bool = False,
+    **options: Any,
+) -> Result:
+    t0 = time.perf_counter()
+    rng = random.Random(seed)
+
+    def policy(opts: list[Option]) -> Option:
+        task = rng.choice(sorted({o.task for o in opts}))
+        return rng.choice([o for o in opts if o.task == task])
+
+    out = run(problem, policy)
+    return heuristic_result(problem, "rand", out.schedule, t0, message=out.message, metrics={"seed": seed})

@@ -1,0 +1,68 @@
+"""A general priority-rule list scheduler for temporal problems, an honest fast baseline.
+
+Rules (option ``rule``):
+
+* ``"est"`` (default): the pair that can start earliest (then finish earliest);
+* ``"spt"``: shortest processing time among the pairs that can start earliest;
+* ``"mwkr"``: most work remaining (mean duration plus the longest chain of wait-successors)
+  among the pairs that can start earliest;
+* ``"edd"``: earliest STN deadline (latest allowed finish) among the pairs that can start
+  earliest.
+
+``spt``, ``mwkr`` and ``edd`` follow Giffler-Thompson: the rule picks among the pairs whose
+estimated start is the earliest of all, so a high-priority task never leaves robots idle
+that another task could use; later-starting pairs are tried only if none of those fits.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+from robosched.errors import InputError
+from robosched.heuristics.common import heuristic_result
+from robosched.heuristics.temporal_list import Candidate, TemporalListScheduler, lower_bound, tail_work
+from robosched.problems import Schedule, TemporalProblem
+from robosched.result import Result
+
+RULES = ("est", "spt", "mwkr", "edd")
+
+
+def solve(
+    problem: TemporalProblem,
+    *,
+    time_limit: float = 10.0,
+    warm_start: Schedule | None = None,
+    seed: int = 0,
+    threads: int | None = None,
+    log: bool = False,
+    rule: str = "est",
+    **options: Any,
+) -> Result:
+    """List scheduling by ``rule``; deterministic."""
+    if rule not in RULES:
+        raise InputError("rule", f"unknown priority rule {rule!r} (one of {', '.join(RULES)})")
+    t0 = time.perf_counter()
+    order = {t: i for i, t in enumerate(problem.task_ids)}
+    tail = tail_work(problem)
+
+    def rank(cands: list[Candidate]) -> list[Candidate]:
+        earliest = min((c.est_start for c in cands), default=math.inf)
+
+        def key(c: Candidate) -> tuple:
+            late = c.est_start > earliest
+            if rule == "est":
+                return (c.est_start, c.est_finish, order[c.task], c.robot)
+            if rule == "spt":
+                return (late, c.duration, c.est_start, order[c.task], c.robot)
+            if rule == "edd":
+                return (late, c.deadline, c.est_start, c.est_finish, order[c.task], c.robot)
+            return (late, -tail[c.task], c.est_start, c.duration, order[c.task], c.robot)
+
+        return sorted(cands, key=key)
+
+    out = TemporalListScheduler(problem).run(rank)
+    return heuristic_result(
+        problem, "priority", out.schedule, t0, message=out.message, bound=lower_bound(problem), metrics={"rule": rule}
+    )

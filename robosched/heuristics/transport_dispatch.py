@@ -1,0 +1,403 @@
+"""The one dispatcher shared by the transport heuristics (FIFO and the priority rules).
+
+Why one module: FIFO and the priority rules differ only in which job moves next; the
+semantics of :mod:`robosched.problems.transport` (robots, empty and loaded travel,
+blocking, set-up, buffers, zones, move conflicts, return to the end station) are handled
+here once, and every schedule it builds is the one the validator re-derives.
+
+How it works (serial schedule generation, one *hop* of one job per step):
+
+* A hop takes a job from where it is to an eligible machine of its next operation (then
+  runs every consecutive operation on that machine), to a buffer slot, or, after its last
+  operation, to its end station. With robots a hop is a :class:`Move`: the chosen robot
+  drives empty from its last drop-off, picks the job up no earlier than it is free, and
+  drives loaded; the pick-up is delayed past any move of another robot it would overlap in
+  a shared zone or in a move-conflict pair. Without robots a hop is instantaneous.
+* Every resource is used in time order (robots, machines, buffer slots), so a committed hop
+  never invalidates an earlier one. A blocking machine is *held* by its job until the job
+  is picked up; a non-blocking machine is busy for set-up + processing only.
+* Each step lists the possible hops, keeps those after which the system is still
+  deadlock-free (see :func:`_flushable`), keeps those that can start earliest (non-delay,
+  as Giffler-Thompson), and lets the rule pick among them.
+* Deadlock avoidance (blocking): a hop is allowed only if, from the state it leads to,
+  the jobs inside the system could still all leave by a simple abstract plan — advance a
+  job to a free machine of its next operation, or park a job in a free buffer slot to free
+  a machine another job needs. The empty system is safe and the first step of such a plan
+  is always on offer, so the dispatcher cannot deadlock; should it ever find no hop, it
+  fails with the reason instead of returning a partial schedule.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from robosched.problems import Move, OperationRun, Schedule, TransportProblem
+from robosched.validate.violation import overlaps
+
+
+@dataclass
+class JobState:
+    id: str
+    index: int
+    loc: str | None
+    ready: int = 0  # when the job may leave ``loc``
+    k: int = 0  # next operation
+    holds: str | None = None  # machine id or buffer slot ("B1#0") held (blocking)
+    done: bool = False
+    waiting_since: int = 0  # when it joined its current queue (FIFO's arrival)
+
+
+@dataclass(frozen=True, slots=True)
+class Hop:
+    """One candidate step: ``job`` goes to ``dest`` (by ``robot``) starting at ``start``."""
+
+    job: str
+    dest: str
+    slot: str | None  # buffer slot id, or None
+    robot: str | None
+    start: int  # pick-up (robots) or arrival (no robots)
+    arrival: int
+    finish: int  # drop-off (robots) or end of the operation served (no robots)
+    next_work: int  # processing time of the operation the hop serves (0 for end/buffer)
+    remaining_work: int  # processing left for the job, this operation included
+    waiting_since: int
+    job_index: int
+
+
+Rule = Callable[[Hop], tuple]
+
+
+@dataclass(frozen=True, slots=True)
+class DispatchOutcome:
+    schedule: Schedule | None
+    message: str = ""
+
+
+@dataclass
+class _State:
+    jobs: dict[str, JobState]
+    machine_free: dict[str, int]
+    machine_holder: dict[str, str | None]
+    slot_free: dict[str, int]
+    slot_holder: dict[str, str | None]
+    robot_pos: dict[str, str]
+    robot_free: dict[str, int]
+    moves: list[Move] = field(default_factory=list)
+    runs: list[OperationRun] = field(default_factory=list)
+
+
+class Dispatcher:
+    """Builds one schedule for ``problem``, picking each step's hop with ``rule``."""
+
+    def __init__(self, problem: TransportProblem) -> None:
+        self.p = problem
+        self.kind = {s.id: s.kind for s in problem.stations}
+        self.setup = {s.id: s.setup for s in problem.stations}
+        self.zones = {s.id: {z.id for z in problem.zones if s.id in z.stations} for s in problem.stations}
+        self.conflict_pairs: set[tuple[tuple[str, str], tuple[str, str]]] = set()
+        for c in problem.move_conflicts:
+            self.conflict_pairs.add((tuple(c.first), tuple(c.second)))  # type: ignore[arg-type]
+            self.conflict_pairs.add((tuple(c.second), tuple(c.first)))  # type: ignore[arg-type]
+        self.slots = (
+            {f"{b.id}#{i}": b.id for b in problem.buffers for i in range(b.capacity or 0)}
+            if problem.has_transport and problem.blocking
+            else {}
+        )
+        self.work_left = {
+            j.id: [sum(op.processing for op in j.operations[k:]) for k in range(len(j.operations) + 1)]
+            for j in problem.jobs
+        }
+
+    # ------------------------------------------------------------------ state
+    def _initial(self) -> _State:
+        p = self.p
+        return _State(
+            jobs={j.id: JobState(j.id, i, j.start) for i, j in enumerate(p.jobs)},
+            machine_free={m.id: 0 for m in p.machines},
+            machine_holder={m.id: None for m in p.machines},
+            slot_free=dict.fromkeys(self.slots, 0),
+            slot_holder=dict.fromkeys(self.slots),
+            robot_pos={r.id: r.start for r in p.robots},
+            robot_free={r.id: 0 for r in p.robots},
+        )
+
+    def _finished(self, js: JobState) -> bool:
+        n = len(self.p.job(js.id).operations)
+        if js.k < n:
+            return False
+        return not (self.p.has_transport and self.p.return_to_end) or js.loc == self.p.job(js.id).end
+
+    # ------------------------------------------------------------------ deadlock test
+    def _served(self, job: str, k: int, machine: str) -> int:
+        """The next operation index once ``job`` arrives at ``machine`` before operation ``k``:
+        with robots it runs every consecutive operation that may use that machine."""
+        ops = self.p.job(job).operations
+        k += 1
+        while self.p.has_transport and k < len(ops) and machine in ops[k].machines:
+            k += 1
+        return k
+
+    def _holds_after_last(self) -> bool:
+        """Whether a blocking job keeps its machine after its last operation (until it is
+        carried to its end station)."""
+        return self.p.has_transport and self.p.return_to_end
+
+    def _flushable(self, holds: dict[str, str], ks: dict[str, int]) -> bool:
+        """Whether the jobs inside (``holds``: job -> machine or slot; ``ks``: their next
+        operation) can all leave.
+
+        A deterministic abstract plan, ignoring time: the first job (in instance order)
+        that can, leaves (nothing left) or moves to a free eligible machine of its next
+        operation; if none can, the first job on a machine that another job needs next
+        parks in the first free buffer slot. Success proves the state deadlock-free. The
+        plan uses exactly the dispatcher's own transitions, so its first step is always
+        one of the dispatcher's hops and leads to a state the plan also clears: the
+        dispatcher can always move.
+        """
+        holds = dict(holds)
+        ks = dict(ks)
+        budget = 4 * sum(len(self.p.job(j).operations) + 1 for j in holds) + 4
+        while holds and budget > 0:
+            budget -= 1
+            held = set(holds.values())
+            moved = False
+            for j in list(holds):
+                ops = self.p.job(j).operations
+                if ks[j] >= len(ops):
+                    del holds[j]
+                    moved = True
+                    break
+                free = [m for m in ops[ks[j]].machines if m not in held or holds[j] == m]
+                if free:
+                    ks[j] = self._served(j, ks[j], free[0])
+                    if ks[j] >= len(ops) and not self._holds_after_last():
+                        del holds[j]
+                    else:
+                        holds[j] = free[0]
+                    moved = True
+                    break
+            if moved:
+                continue
+            free_slots = [s for s in self.slots if s not in held]
+            if not free_slots:
+                return False
+            park = next(
+                (
+                    j
+                    for j in holds
+                    if holds[j] not in self.slots
+                    and any(
+                        holds[j] in self.p.job(o).operations[ks[o]].machines
+                        for o in holds
+                        if o != j and ks[o] < len(self.p.job(o).operations)
+                    )
+                ),
+                None,
+            )
+            if park is None:
+                return False
+            holds[park] = free_slots[0]
+        return not holds
+
+    def _safe_after(self, st: _State, job: str, dest: str, slot: str | None) -> bool:
+        if not self.p.blocking:
+            return True
+        holds: dict[str, str] = {}
+        ks: dict[str, int] = {}
+        for j in st.jobs.values():
+            if j.id == job:
+                if slot is not None:
+                    holds[job], ks[job] = slot, j.k
+                elif self.kind.get(dest) == "machine":
+                    k = self._served(job, j.k, dest)
+                    if k < len(self.p.job(job).operations) or self._holds_after_last():
+                        holds[job], ks[job] = dest, k
+                # else: it leaves for its end station
+            elif j.holds is not None:
+                holds[j.id], ks[j.id] = j.holds, j.k
+        return self._flushable(holds, ks)
+
+    # ------------------------------------------------------------------ hops
+    def _slot_start(self, robot: str, origin: str, dest: str, start: int, length: int, moves: list[Move]) -> int:
+        """Earliest pick-up >= ``start`` whose move overlaps no conflicting move of another robot."""
+        zones = self.zones.get(origin, set()) | self.zones.get(dest, set())
+        blocked = [
+            (m.start, m.end)
+            for m in moves
+            if m.robot != robot
+            and (
+                zones & (self.zones.get(m.origin, set()) | self.zones.get(m.destination, set()))
+                or ((origin, dest), (m.origin, m.destination)) in self.conflict_pairs
+            )
+        ]
+        changed = True
+        while changed:
+            changed = False
+            for s, e in blocked:
+                if overlaps(start, start + length, s, e):
+                    start = e
+                    changed = True
+        return start
+
+    def _destinations(self, st: _State, js: JobState) -> list[tuple[str, str | None, int]]:
+        """(station, slot, processing served) the job may go to next."""
+        job = self.p.job(js.id)
+        n = len(job.operations)
+        if js.k >= n:
+            if self.p.has_transport and self.p.return_to_end and js.loc != job.end:
+                return [(job.end, None, 0)]  # type: ignore[list-item]
+            return []
+        op = job.operations[js.k]
+        out = [(m, None, op.processing) for m in op.machines if st.machine_holder[m] in (None, js.id)]
+        if not out and js.holds is not None and js.holds in st.machine_holder:
+            needed = any(
+                js.holds in self.p.job(o.id).operations[o.k].machines
+                for o in st.jobs.values()
+                if o.id != js.id and not o.done and o.k < len(self.p.job(o.id).operations)
+            )
+            if needed:
+                free = [s for s in self.slots if st.slot_holder[s] is None]
+                by_buffer: dict[str, str] = {}
+                for s in free:
+                    by_buffer.setdefault(self.slots[s], s)
+                out += [(b, s, 0) for b, s in by_buffer.items()]
+        return out
+
+    def _hops(self, st: _State, js: JobState) -> list[Hop]:
+        hops: list[Hop] = []
+        left = self.work_left[js.id][js.k]
+        for dest, slot, work in self._destinations(st, js):
+            if not self._safe_after(st, js.id, dest, slot):
+                continue
+            ready = js.ready
+            if slot is not None:
+                ready_at_dest = st.slot_free[slot]
+            elif self.kind.get(dest) == "machine" and (self.p.blocking or not self.p.has_transport):
+                ready_at_dest = st.machine_free[dest]
+            else:
+                ready_at_dest = 0
+            if not self.p.has_transport:
+                arrival = max(ready, ready_at_dest)
+                done = arrival + self.setup[dest] + work
+                hops.append(
+                    Hop(js.id, dest, slot, None, arrival, arrival, done, work, left, js.waiting_since, js.index)
+                )
+                continue
+            assert js.loc is not None
+            length = self.p.loaded_time(js.loc, dest)
+            for r in self.p.robots:
+                reach = st.robot_free[r.id] + self.p.empty_time(st.robot_pos[r.id], js.loc)
+                start = max(ready, reach, ready_at_dest - length)
+                start = self._slot_start(r.id, js.loc, dest, start, length, st.moves)
+                arrival = start + length
+                hops.append(
+                    Hop(js.id, dest, slot, r.id, start, arrival, arrival, work, left, js.waiting_since, js.index)
+                )
+        return hops
+
+    def _commit(self, st: _State, hop: Hop) -> None:
+        js = st.jobs[hop.job]
+        origin = js.loc
+        if hop.robot is not None:
+            assert origin is not None
+            st.moves.append(Move(hop.robot, hop.job, origin, hop.dest, hop.start, hop.arrival))
+            st.robot_pos[hop.robot] = hop.dest
+            st.robot_free[hop.robot] = hop.arrival
+        leave = hop.start  # the job leaves its station at pick-up (or at once without robots)
+        if js.holds is not None:
+            if js.holds in st.machine_holder:
+                st.machine_holder[js.holds] = None
+                st.machine_free[js.holds] = max(st.machine_free[js.holds], leave)
+            else:
+                st.slot_holder[js.holds] = None
+                st.slot_free[js.holds] = leave
+            js.holds = None
+        js.loc = hop.dest
+        js.waiting_since = hop.arrival
+        if hop.slot is not None:
+            st.slot_holder[hop.slot] = js.id
+            js.holds = hop.slot
+            js.ready = hop.arrival
+        elif self.kind.get(hop.dest) == "machine":
+            self._process(st, js, hop.dest, hop.arrival)
+        else:
+            js.ready = hop.arrival
+        js.done = self._finished(js)
+
+    def _process(self, st: _State, js: JobState, machine: str, arrival: int) -> None:
+        ops = self.p.job(js.id).operations
+        t = max(arrival, st.machine_free[machine]) + self.setup[machine]
+        last = self._served(js.id, js.k, machine)  # without robots: one operation per hop
+        for k in range(js.k, last):
+            end = t + ops[k].processing
+            st.runs.append(OperationRun(js.id, k, machine, t, end))
+            t = end
+        js.k = last
+        js.ready = t
+        js.waiting_since = t
+        holds_machine = self.p.blocking and (js.k < len(ops) or self._holds_after_last())
+        if holds_machine:
+            st.machine_holder[machine] = js.id
+            js.holds = machine
+        else:
+            st.machine_free[machine] = t
+
+    # ------------------------------------------------------------------ driver
+    def run(self, rule: Rule) -> DispatchOutcome:
+        st = self._initial()
+        if not self.p.has_transport:
+            for js in st.jobs.values():
+                js.loc = None
+        total = sum(len(j.operations) for j in self.p.jobs) + len(self.p.jobs) * 2 + 1
+        steps = 0
+        while not all(js.done for js in st.jobs.values()):
+            steps += 1
+            hops = [h for js in st.jobs.values() if not js.done for h in self._hops(st, js)]
+            if not hops or steps > 4 * total + 4 * len(self.slots) * total:
+                stuck = sorted(js.id for js in st.jobs.values() if not js.done)
+                held = {m: j for m, j in st.machine_holder.items() if j is not None}
+                return DispatchOutcome(
+                    None, f"deadlock: jobs {stuck} cannot move (machines held: {held}, buffers all full or none)"
+                )
+            # Giffler-Thompson conflict set: hops that could start before the earliest finish
+            first_finish = min(h.finish for h in hops)
+            first_start = min(h.start for h in hops)
+            conflict = [h for h in hops if h.start < first_finish or h.start == first_start]
+            pick = min(conflict, key=lambda h: (*rule(h), h.start, h.job_index, h.robot or ""))
+            self._commit(st, pick)
+        return DispatchOutcome(Schedule(operations=tuple(st.runs), moves=tuple(st.moves)))
+
+
+def dispatch(problem: TransportProblem, rule: Rule) -> DispatchOutcome:
+    """Build a schedule for ``problem``, choosing each hop by ``rule`` (smaller key first)."""
+    return Dispatcher(problem).run(rule)
+
+
+def lower_bound(problem: TransportProblem) -> int:
+    """A valid makespan lower bound: the longest job (processing, set-ups that are certain
+    and, with robots, the shortest loaded hops) or the busiest machine's certain work."""
+    best = 0
+    machine_load: dict[str, int] = {}
+    for j in problem.jobs:
+        total = 0
+        loc = j.start
+        for op in j.operations:
+            # a certain new stay on a machine: set-up (and, with robots, a loaded hop)
+            stays = not problem.has_transport or (loc is not None and loc not in op.machines)
+            if stays:
+                total += min(problem.station(m).setup for m in op.machines)
+                if problem.has_transport and loc is not None:
+                    total += min(problem.loaded_time(loc, m) for m in op.machines)
+            total += op.processing
+            if len(op.machines) == 1:
+                m = op.machines[0]
+                machine_load[m] = machine_load.get(m, 0) + op.processing + (problem.station(m).setup if stays else 0)
+            loc = op.machines[0] if len(op.machines) == 1 else None
+        if problem.has_transport and problem.return_to_end and j.end is not None and loc is not None:
+            total += problem.loaded_time(loc, j.end)
+        best = max(best, total)
+    return max([best, *machine_load.values()])
+
+
+__all__ = ["DispatchOutcome", "Dispatcher", "Hop", "dispatch", "lower_bound"]

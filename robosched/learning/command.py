@@ -1,0 +1,93 @@
+"""``robosched train temporal``: expert generation + imitation training, from the CLI.
+
+``register(app)`` adds the ``train`` group (or reuses one another module registered) with
+the ``temporal`` command; the CLI module calls it, so torch is imported only when the
+command runs.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+DEFAULT_CACHE = ".robosched-cache/experts"
+
+
+def train_temporal(
+    instances: int,
+    epochs: int,
+    out: str | Path,
+    *,
+    seed: int = 0,
+    cache: str | Path = DEFAULT_CACHE,
+    expert_time: float = 5.0,
+    workers: int = 2,
+    lr: float = 1e-4,
+    batch_size: int = 8,
+    show_progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Generate (or reuse) ``instances`` CP-SAT experts, train, write ``out`` and its PNG."""
+    from robosched.errors import InputError
+    from robosched.learning.experts import expert_dataset
+    from robosched.learning.train import TrainSettings, train
+
+    if instances < 1:
+        raise InputError("instances", f"must be >= 1, got {instances}")
+    if epochs < 1:
+        raise InputError("epochs", f"must be >= 1, got {epochs}")
+    if expert_time <= 0:
+        raise InputError("expert_time", f"must be > 0, got {expert_time}")
+    from rich.console import Console
+
+    console = Console(stderr=True, quiet=not show_progress)
+    with console.status("solving expert instances with CP-SAT") as status:
+
+        def progress(done: int, total: int) -> None:
+            status.update(f"solving expert instances with CP-SAT: {done}/{total}")
+
+        experts = expert_dataset(
+            instances, seed=seed, cache_dir=cache, time_limit=expert_time, workers=workers, progress=progress
+        )
+    console.print(f"{len(experts)} of {instances} instances have an expert schedule")
+    if not experts:
+        raise InputError("instances", "CP-SAT found no schedule for any generated instance")
+    settings = TrainSettings(
+        epochs=epochs, lr=lr, batch_size=batch_size, seed=seed,
+        extra={
+            "instances": instances, "expert_time": expert_time, "preset": "small", "expert_seed": seed,
+            "mask": "stn-exact+ready+lookahead",
+        },
+    )
+    _, history = train(experts, out, settings, show_progress=show_progress)
+    last = history[-1]
+    console.print(
+        f"wrote {out} and {Path(out).with_suffix('.png')}: best epoch {settings.extra.get('best_epoch')}, "
+        f"last loss {last['loss']:.4g}, validation solved {last['val_solved']:.2f}"
+    )
+    return history
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``train temporal`` to ``app`` (creating the ``train`` group if needed)."""
+    group = next(
+        (g.typer_instance for g in app.registered_groups if g.name == "train" and g.typer_instance is not None), None
+    )
+    if group is None:
+        group = typer.Typer(help="Train learned policies.", no_args_is_help=True)
+        app.add_typer(group, name="train")
+
+    @group.command("temporal")
+    def temporal(
+        instances: int = typer.Option(300, "--instances", help="Generated small instances solved by CP-SAT."),
+        epochs: int = typer.Option(20, "--epochs", help="Passes over the expert state-action pairs."),
+        out: Annotated[Path, typer.Option("--out", help="Checkpoint to write (and OUT.png).")] = Path("temporal_gnn.pt"),
+        seed: int = typer.Option(0, "--seed", help="Seeds instances, initialisation and shuffling."),
+        cache: Annotated[Path, typer.Option("--cache", help="Folder for cached expert schedules.")] = Path(DEFAULT_CACHE),
+        expert_time: float = typer.Option(5.0, "--expert-time", help="CP-SAT deterministic time per instance."),
+        workers: int = typer.Option(2, "--workers", help="Parallel processes solving experts."),
+        lr: float = typer.Option(1e-4, "--lr", help="Adam learning rate."),
+    ) -> None:
+        """Train the temporal RoboGNN policy by imitation of CP-SAT schedules."""
+        train_temporal(instances, epochs, out, seed=seed, cache=cache, expert_time=expert_time, workers=workers, lr=lr)

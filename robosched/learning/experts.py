@@ -1,0 +1,168 @@
+"""Expert schedules for imitation: CP-SAT on generated small instances, cached on disk.
+
+Why a cache: CP-SAT is the expensive part of training; each instance's expert solution is
+written to its own JSON file (problem, status, schedule), so an interrupted run resumes
+and a second training run with other settings reuses the same experts. Instances are
+solved in parallel processes (``concurrent.futures``); CP-SAT runs with one worker and a
+*deterministic* time limit, so the experts (and hence training) are the same on every
+run with the same seed.
+
+:func:`decompose` turns one expert schedule into the state-action pairs of the policy's
+own generation process: tasks sorted by start time are appended one by one with
+:class:`~robosched.learning.graphs.ScheduleState`; each step records the state graph,
+the expert's (task, robot) among the valid pairs, and the discounted return
+``R_t = sum_k gamma^k r_{t+k}`` with ``r = -(increase of the partial makespan) / unit``.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import json
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from robosched.generators import rng_for
+from robosched.generators import temporal as temporal_generator
+from robosched.io import write_json
+from robosched.learning.graphs import ScheduleState, StateGraph
+from robosched.problems.schedule import Schedule
+from robosched.problems.temporal import TemporalProblem
+
+DEFAULT_PRESET = "small"  # 16-20 tasks, 2-5 robots: the paper's training size
+
+
+@dataclass(frozen=True)
+class Expert:
+    problem: TemporalProblem
+    schedule: Schedule
+    makespan: float
+    optimal: bool
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One state-action pair: the state, the expert's row in ``graph.pairs``, the return."""
+
+    graph: StateGraph
+    expert: int
+    ret: float
+
+
+def _cache_folder(cache_dir: str | os.PathLike[str], preset: str, seed: int, time_limit: float) -> Path:
+    return Path(cache_dir) / f"temporal-{preset}-seed{seed}-dt{time_limit:g}"
+
+
+def _solve_one(preset: str, seed: int, index: int, time_limit: float, path: str) -> str:
+    """Generate instance ``index`` and solve it with CP-SAT; write the cache file."""
+    from robosched.formulations.cpsat.temporal import solve
+
+    problem = temporal_generator.generate_one(preset, rng_for(seed, index), f"{preset}-{index:04d}")
+    result = solve(
+        problem,
+        time_limit=4.0 * time_limit,  # wall-clock safety net; the deterministic limit decides
+        seed=0,
+        threads=1,
+        max_deterministic_time=float(time_limit),
+    )
+    write_json(
+        path,
+        {
+            "problem": problem.to_dict(),
+            "status": str(result.status),
+            "objective": result.objective,
+            "schedule": None if result.schedule is None else result.schedule.to_dict(),
+        },
+    )
+    return str(result.status)
+
+
+def expert_dataset(
+    count: int,
+    *,
+    seed: int = 0,
+    cache_dir: str | os.PathLike[str] = ".robosched-cache/experts",
+    preset: str = DEFAULT_PRESET,
+    time_limit: float = 5.0,
+    workers: int = 2,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[Expert]:
+    """CP-SAT expert schedules for instances ``0..count-1`` of ``preset`` under ``seed``.
+
+    Instances CP-SAT finds infeasible (or without a schedule in time) are skipped.
+    ``progress(done, total)`` is called as instances finish.
+    """
+    folder = _cache_folder(cache_dir, preset, seed, time_limit)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = [folder / f"{i:05d}.json" for i in range(count)]
+    todo = [i for i, p in enumerate(paths) if not p.exists()]
+    done = count - len(todo)
+    if progress:
+        progress(done, count)
+    if todo:
+        if workers <= 1:
+            for i in todo:
+                _solve_one(preset, seed, i, time_limit, str(paths[i]))
+                done += 1
+                if progress:
+                    progress(done, count)
+        else:
+            with cf.ProcessPoolExecutor(max_workers=workers) as pool:
+                futures = [pool.submit(_solve_one, preset, seed, i, time_limit, str(paths[i])) for i in todo]
+                for fut in cf.as_completed(futures):
+                    fut.result()
+                    done += 1
+                    if progress:
+                        progress(done, count)
+    return [e for e in (load_expert(p) for p in paths) if e is not None]
+
+
+def load_expert(path: str | os.PathLike[str]) -> Expert | None:
+    """The cached expert of ``path``; ``None`` when CP-SAT found no schedule."""
+    data = json.loads(Path(path).read_text(encoding="utf-8"))
+    if data.get("schedule") is None or data.get("status") not in ("optimal", "feasible"):
+        return None
+    return Expert(
+        problem=TemporalProblem.from_dict(data["problem"]),
+        schedule=Schedule.from_dict(data["schedule"]),
+        makespan=float(data["objective"]),
+        optimal=data["status"] == "optimal",
+    )
+
+
+def decompose(problem: TemporalProblem, schedule: Schedule, gamma: float = 0.99) -> list[Sample]:
+    """The expert's state-action pairs, by start time, with discounted returns.
+
+    Raises ``ValueError`` if an expert step is not a valid action of the rollout (it would
+    mean the rollout's rules exclude a feasible schedule, which they must not).
+    """
+    state = ScheduleState(problem)
+    pos = {t: i for i, t in enumerate(state.task_ids)}
+    rpos = {r: j for j, r in enumerate(state.robots)}
+    rows = sorted(schedule.assignments, key=lambda a: (a.start, a.end, pos[a.task]))
+    graphs: list[StateGraph] = []
+    chosen: list[int] = []
+    rewards: list[float] = []
+    ms = 0.0
+    for a in rows:
+        t, r = pos[a.task], rpos[a.robots[0]]
+        mask = state.valid_mask()
+        if not mask[t, r]:
+            raise ValueError(f"expert step ({a.task}, {a.robots[0]}) of {problem.name} is not a valid rollout action")
+        g = state.graph(mask)
+        k = int(np.flatnonzero((g.pairs[:, 0] == t) & (g.pairs[:, 1] == r))[0])
+        state.commit(t, r)
+        new_ms = state.makespan()
+        graphs.append(g)
+        chosen.append(k)
+        rewards.append(-(new_ms - ms) / state.unit)
+        ms = new_ms
+    returns = np.zeros(len(rewards))
+    acc = 0.0
+    for i in range(len(rewards) - 1, -1, -1):
+        acc = rewards[i] + gamma * acc
+        returns[i] = acc
+    return [Sample(g, k, float(R)) for g, k, R in zip(graphs, chosen, returns)]

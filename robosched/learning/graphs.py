@@ -1,0 +1,387 @@
+"""The scheduling state the RoboGNN policy sees: the problem's STN plus a partial schedule.
+
+Why one class for state *and* transitions: the rollout, the expert decomposition and the
+features must agree exactly on what "appending task t to robot r" means, or the policy
+would be trained on states it never meets. :class:`ScheduleState` keeps
+
+* the :class:`~robosched.stn.TemporalSTN` of the problem, updated incrementally with every
+  decision (the chosen robot's duration, the robot's sequence edge ``s_t >= f_last``, and
+  one ordering edge ``s_t >= f_c`` for every already scheduled task ``c`` within the
+  proximity threshold of ``t``), so the earliest-time solution of the STN is always a
+  schedule that satisfies every constraint of the problem for the scheduled tasks;
+* the same edges as arrays (the STN's constraint graph, on which the GNN runs), and
+* an exact, vectorised validity test for every (unscheduled task, robot) pair.
+
+Validity (exact, derived from the reduced graph on ``{s_t, f_t}``): appending ``t`` with
+duration ``d`` after the events ``X`` (the robot's last finish and the finishes of the
+scheduled tasks close to ``t``) keeps the STN consistent iff
+
+    d + D[f, s] >= 0,  D[s, f] - d >= 0,  min_x D[x, s] >= 0,  min_x D[x, f] >= d,
+
+where ``D`` is the current all-pairs distance matrix: any negative cycle through the new
+edges ``s->f (d)``, ``f->s (-d)``, ``s->x (0)`` is a cycle of that two-node graph. So a
+pair that would make the STN inconsistent is never offered to the policy.
+Besides, a task is offered only once every unscheduled task that must start strictly
+before it (``D[s_t, s_u] < 0``, e.g. its wait predecessors) is scheduled: appending it
+first would put its predecessor after it in the append order, which can only end in a
+dead end. Expert schedules decomposed by start time always satisfy this rule, and some
+task always satisfies it (strict precedences have no cycle in a consistent STN).
+
+Lookahead (on by default): a pair after which some unscheduled task surely has no place
+left (its earliest possible start would pass its latest start on every robot, see
+:meth:`ScheduleState._prune_doomed`) is not offered either. The test is a necessary
+condition of success, so it never removes an expert's step; on small instances it turns
+most of the greedy policy's dead ends into completed schedules.
+
+Features (per robot "view" r, per STN node): node type, whether the task is scheduled to
+r / to another robot / unscheduled, location, r's duration for the task and whether r can
+do it, the mean duration, deadline flag, earliest time relative to r's ready time, slack
+(latest - earliest), whether the node is r's last task, whether (task, r) is a valid
+action now, and for unscheduled tasks what appending to r now implies (r's idle time
+before the task, the slack left to its latest start, the makespan's growth), with the
+slack also divided by the remaining work per robot and ranked among the unscheduled
+tasks, and the share of tasks already scheduled (scale-free: they read the same on small
+and large instances, which matters because training sees small ones only). All times are divided by a per-instance unit so that the features do not
+depend on the size of the instance.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from robosched.problems.schedule import Assignment, Schedule
+from robosched.problems.temporal import TemporalProblem
+from robosched.stn import TemporalSTN
+
+NODE_FEATURES = 23
+#: the mean duration of ScheduleNet's generator; times are measured in units of
+#: ``mean duration / REFERENCE_MEAN_DURATION`` so its instances keep their raw times
+REFERENCE_MEAN_DURATION = 5.5
+_CLIP = 5.0
+
+
+def time_unit(problem: TemporalProblem) -> float:
+    """The time unit of rewards and features (1 for ScheduleNet-like instances)."""
+    mean = float(np.mean([t.mean_duration for t in problem.tasks]))
+    return max(1.0, mean / REFERENCE_MEAN_DURATION)
+
+
+def edge_feature(weights: np.ndarray, unit: float) -> np.ndarray:
+    """Signed log of the edge bound in time units: bounded, keeps sign and order."""
+    w = np.asarray(weights, dtype=np.float64) / unit
+    return (np.sign(w) * np.log1p(np.abs(w)) / 3.0).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class StateGraph:
+    """One state for the network: per-robot node features over a shared edge list.
+
+    ``x`` is ``(robots, nodes, NODE_FEATURES)``; ``src -> dst`` are STN edges (messages
+    follow the edge direction) with feature ``w``; ``pairs`` are the candidate actions
+    as ``(task index, robot index)`` rows.
+    """
+
+    x: np.ndarray
+    src: np.ndarray
+    dst: np.ndarray
+    w: np.ndarray
+    pairs: np.ndarray
+
+    @property
+    def n_robots(self) -> int:
+        return int(self.x.shape[0])
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self.x.shape[1])
+
+
+class DeadEnd(Exception):
+    """No valid (task, robot) pair remains although tasks are unscheduled."""
+
+
+class ScheduleState:
+    """A partial schedule built by appending tasks to robots, with its STN."""
+
+    def __init__(self, problem: TemporalProblem, stn: TemporalSTN | None = None, lookahead: bool = True) -> None:
+        self.problem = problem
+        self.lookahead = lookahead
+        self.stn = stn if stn is not None else TemporalSTN.from_problem(problem)
+        self.consistent = self.stn.is_consistent()
+        self.task_ids = list(problem.task_ids)
+        self.robots = list(problem.robots)
+        T, R = len(self.task_ids), len(self.robots)
+        self.unit = time_unit(problem)
+        self.s_idx = np.array([self.stn.index[f"{t}:start"] for t in self.task_ids])
+        self.f_idx = np.array([self.stn.index[f"{t}:finish"] for t in self.task_ids])
+        dur = np.full((T, R), np.nan)
+        for i, t in enumerate(problem.tasks):
+            for j, r in enumerate(self.robots):
+                if r in t.durations:
+                    dur[i, j] = t.durations[r]
+        self.durations = dur
+        self.can = ~np.isnan(dur)
+        self.conflict = np.zeros((T, T), dtype=bool)
+        pos = {t: i for i, t in enumerate(self.task_ids)}
+        for a, b in problem.conflicting_pairs():
+            self.conflict[pos[a], pos[b]] = self.conflict[pos[b], pos[a]] = True
+        self.robot_of = np.full(T, -1)  # robot index per task, -1: unscheduled
+        self.last = np.full(R, -1)  # last task index per robot
+        self.order: list[tuple[int, int]] = []
+        # the STN constraint graph as arrays; duration edges are updated in place
+        edges = self.stn.edges
+        self._src = [e.source for e in edges]
+        self._dst = [e.target for e in edges]
+        self._wt = [float(e.weight) for e in edges]
+        self._dur_edge: dict[int, tuple[int, int]] = {}
+        for k, e in enumerate(edges):
+            if e.label.startswith("duration of "):
+                task = (e.source - 1) // 2
+                hi, lo = self._dur_edge.get(task, (-1, -1))
+                if e.target == e.source + 1:
+                    hi = k
+                else:
+                    lo = k
+                self._dur_edge[task] = (hi, lo)
+        self._static = self._static_features()
+
+    # ------------------------------------------------------------------ queries
+    @property
+    def n_tasks(self) -> int:
+        return len(self.task_ids)
+
+    @property
+    def done(self) -> bool:
+        return len(self.order) == self.n_tasks
+
+    def valid_mask(self) -> np.ndarray:
+        """``(tasks, robots)`` bool: appending the task to the robot keeps the STN consistent."""
+        T, R = self.durations.shape
+        mask = np.zeros((T, R), dtype=bool)
+        if not self.consistent:
+            return mask
+        D = self.stn.distances
+        un = self.robot_of < 0
+        if not un.any():
+            return mask
+        s, f = self.s_idx, self.f_idx
+        d_fs = D[f, s]  # per task: D[f_t, s_t]
+        d_sf = D[s, f]
+        # proximity: min over scheduled close tasks c of D[f_c, s_t], D[f_c, f_t]
+        close = self.conflict & (~un)[:, None]  # rows c (scheduled), cols t
+        px_s = np.where(close, D[np.ix_(f, s)], np.inf).min(axis=0)
+        px_f = np.where(close, D[np.ix_(f, f)], np.inf).min(axis=0)
+        # a task that must start strictly after another unscheduled task's start
+        # (D[s_t, s_u] < 0) waits for it: appending it first could only dead-end later
+        ui = np.flatnonzero(un)
+        ready = un.copy()
+        ready[ui] = ~(D[np.ix_(s[ui], s[ui])] < 0).any(axis=1)
+        for j in range(R):
+            d = self.durations[:, j]
+            ok = ready & self.can[:, j]
+            if self.last[j] >= 0:
+                fl = f[self.last[j]]
+                xs = np.minimum(px_s, D[fl, s])
+                xf = np.minimum(px_f, D[fl, f])
+            else:
+                xs, xf = px_s, px_f
+            with np.errstate(invalid="ignore"):
+                ok &= (d + d_fs >= 0) & (d_sf - d >= 0) & (xs >= 0) & (xf >= d)
+            mask[:, j] = ok
+        if self.lookahead and mask.any():
+            self._prune_doomed(mask, D, close, ui)
+        return mask
+
+    def _prune_doomed(self, mask: np.ndarray, D: np.ndarray, close: np.ndarray, ui: np.ndarray) -> None:
+        """Drop pairs after which some unscheduled task surely has no valid place left.
+
+        After appending ``t`` to ``j``, ``f_t >= F`` (F: a lower bound from the current
+        earliest times) and so ``s_u >= F - D[s_u, f_t]`` for every other task ``u``, and
+        ``s_u >= F`` when ``u`` is close to ``t`` or only ``j`` can do it. If that exceeds
+        the latest start ``u`` has on any robot, no completion exists: the pair is a sure
+        dead end. Expert schedules never take such a pair (their continuation is a
+        solution), so pruning loses nothing the policy could learn from.
+        """
+        s, f = self.s_idx, self.f_idx
+        earliest, latest = -D[:, 0], D[0, :]
+        es, ef, ls, lf = earliest[s], earliest[f], latest[s], latest[f]
+        close_f = np.where(close, ef[:, None], -np.inf).max(axis=0)
+        pairs = np.argwhere(mask)
+        tp, jp = pairs[:, 0], pairs[:, 1]
+        d = self.durations[tp, jp]
+        ready = np.where(self.last[jp] >= 0, ef[np.maximum(self.last[jp], 0)], 0.0)
+        F = np.maximum.reduce([es[tp], close_f[tp], ready, ef[tp] - d]) + d  # (P,)
+        with np.errstate(invalid="ignore"):
+            best_latest = np.nanmax(np.minimum(ls[:, None], lf[:, None] - self.durations), axis=1)  # (T,)
+        lb = F[:, None] - D[np.ix_(s[ui], f[tp])].T  # (P, U): F - D[s_u, f_t]
+        single = self.can.sum(axis=1) == 1
+        forced = self.conflict[np.ix_(tp, ui)] | (single[ui][None, :] & self.can[np.ix_(ui, jp)].T)
+        lb = np.where(forced, np.maximum(lb, F[:, None]), lb)
+        doomed = (lb > best_latest[ui][None, :]) & (ui[None, :] != tp[:, None])
+        bad = doomed.any(axis=1)
+        mask[tp[bad], jp[bad]] = False
+
+    def earliest(self) -> np.ndarray:
+        """Earliest time of every STN event (index order of the STN)."""
+        return -np.asarray(self.stn.distances[:, 0])
+
+    def makespan(self) -> float:
+        """The earliest-time makespan of the scheduled tasks (0 when none)."""
+        sched = self.robot_of >= 0
+        if not sched.any():
+            return 0.0
+        return float(self.earliest()[self.f_idx[sched]].max())
+
+    # ------------------------------------------------------------------ transition
+    def commit(self, task: int, robot: int) -> None:
+        """Append ``task`` to ``robot``'s schedule; the pair must be valid."""
+        if self.robot_of[task] >= 0:
+            raise ValueError(f"task {self.task_ids[task]!r} is already scheduled")
+        d = self.durations[task, robot]
+        if np.isnan(d):
+            raise ValueError(f"robot {self.robots[robot]!r} cannot do task {self.task_ids[task]!r}")
+        s, f = int(self.s_idx[task]), int(self.f_idx[task])
+        ev = self.stn.events
+        new: list[tuple[int, int, float]] = [(s, f, float(d)), (f, s, -float(d))]
+        before = [int(self.last[robot])] if self.last[robot] >= 0 else []
+        before += [int(c) for c in np.flatnonzero(self.conflict[task] & (self.robot_of >= 0))]
+        trial = self.stn.copy()
+        for u, v, b in new:
+            if not trial.add_constraint(ev[u], ev[v], b):
+                raise ValueError(f"appending {self.task_ids[task]!r} to {self.robots[robot]!r} is inconsistent")
+        seq: list[tuple[int, int, float]] = []
+        for c in before:
+            fc = int(self.f_idx[c])
+            if trial.distances[s, fc] <= 0:  # f_c <= s_t already implied
+                continue
+            if not trial.add_constraint(ev[s], ev[fc], 0.0, f"order {self.task_ids[c]}->{self.task_ids[task]}"):
+                raise ValueError(f"appending {self.task_ids[task]!r} to {self.robots[robot]!r} is inconsistent")
+            seq.append((s, fc, 0.0))
+        self.stn = trial
+        hi, lo = self._dur_edge.get(task, (-1, -1))
+        if hi >= 0:
+            self._wt[hi] = float(d)
+        if lo >= 0:
+            self._wt[lo] = -float(d)
+        for u, v, b in seq:
+            self._src.append(u)
+            self._dst.append(v)
+            self._wt.append(b)
+        self.robot_of[task] = robot
+        self.last[robot] = task
+        self.order.append((task, robot))
+
+    def schedule(self, **metadata: object) -> Schedule:
+        """The earliest-time schedule of the scheduled tasks (integer times)."""
+        e = self.earliest()
+        rows = []
+        for task, robot in sorted(self.order, key=lambda p: (e[self.s_idx[p[0]]], p[0])):
+            start = round(float(e[self.s_idx[task]]))
+            rows.append(
+                Assignment(self.task_ids[task], (self.robots[robot],), start, start + int(self.durations[task, robot]))
+            )
+        return Schedule(assignments=tuple(rows), metadata=dict(metadata))
+
+    # ------------------------------------------------------------------ features
+    def _static_features(self) -> np.ndarray:
+        """The features that never change during a rollout, ``(robots, nodes, F)``."""
+        R = self.durations.shape[1]
+        n = len(self.stn.events)
+        x = np.zeros((R, n, NODE_FEATURES), dtype=np.float32)
+        U = 10.0 * self.unit
+        x[:, 0, 0] = 1.0
+        x[:, self.s_idx, 1] = 1.0
+        x[:, self.f_idx, 2] = 1.0
+        locs = [t.location for t in self.problem.tasks]
+        located = [loc for loc in locs if loc is not None]
+        scale = max((max(abs(c) for c in loc) for loc in located), default=1.0) or 1.0
+        mean_d = np.array([t.mean_duration for t in self.problem.tasks]) / U
+        has_ddl = np.array([t.deadline is not None for t in self.problem.tasks], dtype=np.float32)
+        for i, loc in enumerate(locs):
+            for k in (self.s_idx[i], self.f_idx[i]):
+                if loc is not None:
+                    x[:, k, 6] = 1.0
+                    x[:, k, 7] = loc[0] / scale
+                    x[:, k, 8] = loc[1] / scale
+                x[:, k, 11] = mean_d[i]
+                x[:, k, 12] = has_ddl[i]
+        for j in range(R):
+            can = self.can[:, j].astype(np.float32)
+            dur = np.nan_to_num(self.durations[:, j], nan=0.0) / U
+            for idx in (self.s_idx, self.f_idx):
+                x[j, idx, 9] = can
+                x[j, idx, 10] = dur
+        return x
+
+    def graph(self, mask: np.ndarray | None = None) -> StateGraph:
+        """The network's view of this state; ``pairs`` are the valid actions."""
+        if mask is None:
+            mask = self.valid_mask()
+        x = self._static.copy()
+        R = x.shape[0]
+        U = 10.0 * self.unit
+        D = self.stn.distances
+        earliest = -np.asarray(D[:, 0])
+        latest = np.asarray(D[0, :])
+        slack = np.clip(np.nan_to_num((latest - earliest) / U, posinf=_CLIP), 0.0, _CLIP)
+        sched = self.robot_of >= 0
+        for j in range(R):
+            mine = (self.robot_of == j).astype(np.float32)
+            other = (sched & (self.robot_of != j)).astype(np.float32)
+            unsched = (~sched).astype(np.float32)
+            valid = mask[:, j].astype(np.float32)
+            ready = float(earliest[self.f_idx[self.last[j]]]) if self.last[j] >= 0 else 0.0
+            for idx in (self.s_idx, self.f_idx):
+                x[j, idx, 3] = mine
+                x[j, idx, 4] = other
+                x[j, idx, 5] = unsched
+                x[j, idx, 16] = valid
+            if self.last[j] >= 0:
+                x[j, self.s_idx[self.last[j]], 15] = 1.0
+                x[j, self.f_idx[self.last[j]], 15] = 1.0
+            x[j, :, 13] = np.clip((earliest - ready) / U, -_CLIP, _CLIP)
+        x[:, :, 14] = slack
+        # what appending t to r now would mean: r's idle time before t, the slack left to
+        # t's latest start, and the growth of the makespan (robot-specific, relative times)
+        es, ef = earliest[self.s_idx], earliest[self.f_idx]
+        ls, lf = latest[self.s_idx], latest[self.f_idx]
+        close = self.conflict & sched[:, None]
+        close_f = np.where(close, ef[:, None], -np.inf).max(axis=0)
+        span = float(ef[sched].max()) if sched.any() else 0.0
+        min_d = np.nanmin(self.durations, axis=1)
+        remaining = max(self.unit, float(min_d[~sched].sum()) / R)
+        progress = float(sched.mean())
+        for j in range(R):
+            d = np.nan_to_num(self.durations[:, j], nan=0.0)
+            ready = float(ef[self.last[j]]) if self.last[j] >= 0 else 0.0
+            start = np.maximum.reduce([es, close_f, np.full_like(es, ready), ef - d])
+            late = np.minimum(ls, lf - d)
+            feats = (
+                np.clip((start - ready) / U, 0.0, _CLIP),
+                np.clip(np.nan_to_num((late - start) / U, posinf=_CLIP), -_CLIP, _CLIP),
+                np.clip((start + d - span) / U, -_CLIP, _CLIP),
+            )
+            # scale-free versions, so that urgency reads the same on 20 and 100 tasks:
+            # slack over the remaining work per robot, and the slack's rank among the
+            # unscheduled tasks (0: most urgent), and the share of tasks scheduled
+            with np.errstate(invalid="ignore"):
+                room = np.nan_to_num((late - start) / remaining, nan=_CLIP, posinf=_CLIP)
+            slack_now = np.where(sched | ~self.can[:, j], np.inf, late - start)
+            rank = np.empty(len(slack_now))
+            rank[np.argsort(slack_now, kind="stable")] = np.arange(len(slack_now))
+            feats += (
+                np.clip(room, -_CLIP, _CLIP),
+                rank / max(1, int((~sched).sum()) - 1),
+                np.full(len(start), progress),
+            )
+            for k, v in enumerate(feats):
+                v = np.where(sched, 0.0, v)
+                x[j, self.s_idx, 17 + k] = v
+                x[j, self.f_idx, 17 + k] = v
+        pairs = np.argwhere(mask)
+        src = np.asarray(self._src, dtype=np.int64)
+        dst = np.asarray(self._dst, dtype=np.int64)
+        w = edge_feature(np.asarray(self._wt), self.unit)
+        return StateGraph(x=x, src=src, dst=dst, w=w, pairs=pairs.astype(np.int64))

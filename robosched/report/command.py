@@ -1,0 +1,117 @@
+"""The ``robosched report`` command (registered on the CLI's typer app by ``register``)."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from robosched.errors import InputError
+
+HELP = (
+    "Run methods on instances and write a comparison report (report.md, report.html, runs.csv, PNGs). "
+    "Instances: directories of instance JSON files, single files, or presets kind:preset:count. "
+    "Resumable: finished runs are kept in OUT/rows.jsonl and not recomputed."
+)
+
+
+def split_specs(values: list[str]) -> list[str]:
+    """Flatten repeated and comma-separated values, dropping empty pieces."""
+    return [p.strip() for v in values for p in v.split(",") if p.strip()]
+
+
+def _progress_runner(total_hint: bool) -> tuple[Any, Any]:
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    progress = Progress(
+        TextColumn("[bold]report"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TextColumn("{task.description}"),
+        console=Console(stderr=True),
+        disable=not total_hint,
+    )
+    task = progress.add_task("", total=None)
+
+    def on_row(row: dict[str, Any], done: int, total: int) -> None:
+        progress.update(task, total=total, completed=done)
+        if row:
+            progress.update(task, description=f"{row.get('instance')} / {row.get('method')}: {row.get('status')}")
+
+    return progress, on_row
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``report`` command to ``app``."""
+
+    @app.command("report", help=HELP)
+    def report(
+        instances: Annotated[
+            list[str],
+            typer.Option(
+                "--instances",
+                "-i",
+                help="Directory, instance file or preset kind:preset:count (repeatable, or comma-separated).",
+            ),
+        ],
+        out: Annotated[Path, typer.Option("--out", "-o", help="Output folder, e.g. reports/NAME/.")],
+        more: Annotated[
+            list[str] | None, typer.Argument(help="More instance specs (so --instances A B works).")
+        ] = None,
+        methods: Annotated[
+            str | None,
+            typer.Option("--methods", "-m", help="Comma-separated methods; default: every available method per kind."),
+        ] = None,
+        time_limit: Annotated[float, typer.Option("--time-limit", "-t", help="Seconds per run.")] = 10.0,
+        jobs: Annotated[
+            int, typer.Option("--jobs", "-j", help="Runs in parallel (processes); 0 = one by one in this process.")
+        ] = 2,
+        seed: Annotated[int, typer.Option("--seed", help="Seed for presets and methods.")] = 0,
+        threads: Annotated[int, typer.Option("--threads", help="Solver threads per run.")] = 1,
+        fresh: Annotated[bool, typer.Option("--fresh", help="Forget earlier rows and recompute everything.")] = False,
+        title: Annotated[str | None, typer.Option("--title", help="Report title.")] = None,
+        progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar.")] = True,
+    ) -> None:
+        from robosched.report.pipeline import make_report
+
+        specs = split_specs(list(instances) + list(more or []))
+        method_list = split_specs([methods]) if methods else None
+        if method_list is not None and not method_list:
+            raise InputError("methods", "empty method list")
+        bar, on_row = _progress_runner(progress and sys.stderr.isatty())
+        argv = sys.argv
+        command = None
+        if "report" in argv:
+            command = "robosched report " + " ".join(shlex.quote(a) for a in argv[argv.index("report") + 1 :])
+        try:
+            with bar:
+                outcome = make_report(
+                    specs,
+                    out,
+                    methods=method_list,
+                    time_limit=time_limit,
+                    jobs=jobs,
+                    seed=seed,
+                    threads=threads,
+                    fresh=fresh,
+                    on_row=on_row,
+                    title=title,
+                    command=command,
+                )
+        except KeyboardInterrupt:
+            typer.echo(
+                f"interrupted: finished runs are kept in {Path(out) / 'rows.jsonl'}; "
+                "run the same command again to continue",
+                err=True,
+            )
+            raise typer.Exit(130) from None
+        s = outcome.summary
+        typer.echo(
+            f"{len(s.computed)} runs computed, {len(s.skipped)} already done, {len(s.errors)} errors; "
+            f"report: {Path(out) / 'report.md'} and {Path(out) / 'report.html'}"
+        )

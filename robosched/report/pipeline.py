@@ -1,0 +1,147 @@
+"""The whole report: instances -> runs (parallel, resumable) -> table -> report files.
+
+Output folder layout::
+
+    rows.jsonl        one JSON line per finished (instance, method), appended as it finishes
+    instances.json    the instances of this run (name, kind, group, size, source, fingerprint)
+    instances/        generated (preset) instances as JSON, so the report can be re-read
+    runs.csv          the table of runs (runs.parquet too when pyarrow is importable)
+    report.md         Markdown, linking the PNGs beside it
+    report.html       one self-contained page (PNGs embedded), opens offline
+    *.png             figures
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from robosched.errors import InputError, require
+from robosched.io import write_json
+from robosched.report import table as tb
+from robosched.report import writer
+from robosched.report.instances import ReportInstance, collect
+from robosched.report.runner import Job, RunSummary, hard_limit_for, read_rows, run_jobs
+
+ROWS_FILE = "rows.jsonl"
+
+
+@dataclass
+class ReportOutcome:
+    summary: RunSummary
+    files: list[Path]
+    skipped_pairs: list[tuple[str, str]]  # (instance, method) with the method not for that kind
+
+
+def available_methods(kind: str) -> list[str]:
+    """Registered methods for ``kind`` whose module can be imported here."""
+    import importlib.util
+
+    from robosched.solve import METHODS, methods_for
+
+    out = []
+    for m in methods_for(kind):
+        module = METHODS[(kind, m)].split(":")[0]
+        try:
+            if importlib.util.find_spec(module) is not None:
+                out.append(m)
+        except (ImportError, ValueError):
+            continue
+    return out
+
+
+def plan(
+    instances: list[ReportInstance],
+    methods: list[str] | None,
+    time_limit: float,
+    seed: int,
+    threads: int | None,
+    options: dict[str, Any] | None = None,
+) -> tuple[list[Job], list[tuple[str, str]]]:
+    """Jobs for every (instance, method) the method is registered for; the rest skipped.
+
+    ``methods=None`` means every method available for each instance's kind.
+    """
+    from robosched.solve import METHODS
+
+    if methods is not None:
+        known = {m for (_, m) in METHODS}
+        unknown = [m for m in methods if m not in known]
+        require(not unknown, "methods", f"unknown method(s) {', '.join(unknown)} (known: {', '.join(sorted(known))})")
+    jobs, skipped = [], []
+    avail: dict[str, list[str]] = {}
+    for inst in instances:
+        if methods is None:
+            chosen = avail.setdefault(inst.kind, available_methods(inst.kind))
+        else:
+            chosen = methods
+        for m in chosen:
+            if (inst.kind, m) in METHODS:
+                jobs.append(
+                    Job(inst, m, float(time_limit), int(seed), threads, hard_limit_for(time_limit), options or {})
+                )
+            else:
+                skipped.append((inst.name, m))
+    return jobs, skipped
+
+
+def make_report(
+    specs: list[str],
+    out: str | os.PathLike[str],
+    methods: list[str] | None = None,
+    time_limit: float = 10.0,
+    jobs: int = 2,
+    seed: int = 0,
+    threads: int | None = 1,
+    fresh: bool = False,
+    on_row: Callable[[dict[str, Any], int, int], None] | None = None,
+    title: str | None = None,
+    command: str | None = None,
+) -> ReportOutcome:
+    """Run what is missing and write the report into ``out`` (see the module docstring)."""
+    require(time_limit > 0, "time-limit", f"must be > 0, got {time_limit}")
+    require(jobs >= 0, "jobs", f"must be >= 0 (0 = in this process), got {jobs}")
+    require(threads is None or threads >= 1, "threads", f"must be >= 1, got {threads}")
+    folder = Path(out)
+    if folder.exists() and not folder.is_dir():
+        raise InputError("out", f"{folder} exists and is not a directory")
+    instances = collect(list(specs), seed)
+    job_list, skipped = plan(instances, methods, time_limit, seed, threads)
+    require(bool(job_list), "methods", "no (instance, method) pair to run: no method is registered for these kinds")
+    folder.mkdir(parents=True, exist_ok=True)
+    rows_path = folder / ROWS_FILE
+    if fresh and rows_path.exists():
+        rows_path.unlink()
+    (folder / "instances").mkdir(exist_ok=True)
+    for inst in instances:
+        if inst.path is None:
+            write_json(folder / "instances" / f"{inst.name}.json", inst.data)
+    index = [inst.index_entry() for inst in instances]
+    write_json(folder / "instances.json", index)
+
+    summary = run_jobs(job_list, rows_path, workers=jobs, on_row=on_row)
+
+    wanted = {j.key for j in job_list}
+    rows = [r for r in read_rows(rows_path) if (r["instance"], r["method"]) in wanted]
+    df = tb.frame(rows)
+    files = tb.save(df, folder)
+    from robosched.solve import METHODS
+
+    method_order = list(methods) if methods is not None else list(dict.fromkeys(m for (_, m) in METHODS))
+    config = {
+        "title": title,
+        "instances": list(specs),
+        "methods": method_order,
+        "time_limit": time_limit,
+        "seed": seed,
+        "threads": threads,
+        "jobs": jobs,
+        "cpus": os.cpu_count(),
+        "command": command,
+    }
+    files.extend(writer.write(rows, df, index, folder, config))
+    files.extend(sorted(folder.glob("*.png")))
+    return ReportOutcome(summary, files, skipped)

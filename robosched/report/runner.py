@@ -1,0 +1,315 @@
+"""Running every (instance, method) pair, in parallel processes, resumably.
+
+Each finished pair becomes one *row* (a flat dict) appended to ``rows.jsonl`` in the output
+folder as soon as it arrives, by the parent process only (one writer, one line per row,
+flushed), so an interrupted run loses at most the rows in flight. A re-run skips pairs
+whose row is already there for the same problem content, time limit and seed; rows whose
+worker failed (status ``error``) are retried. A failing worker never sinks the report: its
+exception becomes a row with status ``error`` and the message.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import signal
+import time
+import traceback
+from collections.abc import Callable, Iterable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from robosched.report.instances import ReportInstance
+
+ERROR = "error"
+ROW_FIELDS = (
+    "instance",
+    "kind",
+    "group",
+    "n_tasks",
+    "n_robots",
+    "method",
+    "status",
+    "objective",
+    "bound",
+    "gap",
+    "runtime_s",
+    "makespan",
+    "resource_cost",
+    "resource_cost_normalized",
+    "idle_rate",
+    "weighted",
+    "solver_status",
+    "message",
+    "time_limit",
+    "seed",
+    "fingerprint",
+    "finished_at",
+    "trace",
+)
+
+
+@dataclass(frozen=True)
+class Job:
+    """One (instance, method) pair to run, with everything a worker process needs."""
+
+    instance: ReportInstance
+    method: str
+    time_limit: float
+    seed: int
+    threads: int | None
+    hard_limit: float
+    options: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def key(self) -> tuple[str, str]:
+        return (self.instance.name, self.method)
+
+
+@dataclass
+class RunSummary:
+    """What a run did: pairs computed now, pairs found already done, and errors."""
+
+    computed: list[tuple[str, str]] = field(default_factory=list)
+    skipped: list[tuple[str, str]] = field(default_factory=list)
+    errors: list[tuple[str, str]] = field(default_factory=list)
+
+
+def hard_limit_for(time_limit: float) -> float:
+    """Wall-clock cap for one worker call: generous, only there to stop a hung method."""
+    return 3.0 * time_limit + 60.0
+
+
+class _HardTimeout(Exception):
+    pass
+
+
+def _on_alarm(signum: int, frame: Any) -> None:
+    raise _HardTimeout()
+
+
+def _worker_init() -> None:
+    """Workers ignore Ctrl-C: the parent decides, and terminates them (rows already kept)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _base_row(job: Job) -> dict[str, Any]:
+    inst = job.instance
+    return {
+        "instance": inst.name,
+        "kind": inst.kind,
+        "group": inst.group,
+        "n_tasks": inst.n_tasks,
+        "n_robots": inst.n_robots,
+        "method": job.method,
+        "time_limit": job.time_limit,
+        "seed": job.seed,
+        "fingerprint": inst.fingerprint,
+    }
+
+
+def run_job(job: Job) -> dict[str, Any]:
+    """Solve one pair and flatten the result into a row (never raises)."""
+    from robosched.io import problem_from_dict
+    from robosched.solve import solve
+
+    row = _base_row(job)
+    t0 = time.perf_counter()
+    use_alarm = hasattr(signal, "setitimer") and job.hard_limit > 0
+    previous = None
+    try:
+        if use_alarm:
+            try:
+                previous = signal.signal(signal.SIGALRM, _on_alarm)
+                signal.setitimer(signal.ITIMER_REAL, job.hard_limit)
+            except ValueError:  # not the main thread: run without the cap
+                use_alarm = False
+        problem = problem_from_dict(job.instance.data)
+        result = solve(
+            problem,
+            job.method,
+            time_limit=job.time_limit,
+            seed=job.seed,
+            threads=job.threads,
+            log=False,
+            **job.options,
+        )
+    except _HardTimeout:
+        row.update(
+            status=ERROR,
+            runtime_s=time.perf_counter() - t0,
+            message=f"worker exceeded the hard limit of {job.hard_limit:g} s (time limit {job.time_limit:g} s)",
+        )
+        return _finish(row)
+    except Exception as exc:  # a failing method must not sink the report
+        ours = [f for f in traceback.extract_tb(exc.__traceback__) if "robosched" in f.filename]
+        where = f" (at {ours[-1].filename.rsplit('/', 1)[-1]}:{ours[-1].lineno})" if ours else ""
+        row.update(
+            status=ERROR,
+            runtime_s=time.perf_counter() - t0,
+            message=f"{type(exc).__name__}: {exc}{where}",
+        )
+        return _finish(row)
+    finally:
+        if use_alarm:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            if previous is not None:
+                signal.signal(signal.SIGALRM, previous)
+    m = dict(result.metrics)
+    row.update(
+        status=str(result.status),
+        objective=result.objective,
+        bound=result.bound,
+        gap=result.gap,
+        runtime_s=result.runtime_s,
+        makespan=m.get("makespan"),
+        resource_cost=m.get("resource_cost"),
+        resource_cost_normalized=m.get("resource_cost_normalized"),
+        idle_rate=m.get("idle_rate"),
+        weighted=m.get("weighted"),
+        solver_status=result.solver_status,
+        message=result.message,
+        trace=[{"time": p.time, "objective": p.objective, "bound": p.bound, "stage": p.stage} for p in result.trace],
+        schedule=None if result.schedule is None else result.schedule.to_dict(),
+    )
+    return _finish(row)
+
+
+def _finish(row: dict[str, Any]) -> dict[str, Any]:
+    row.setdefault("trace", [])
+    row.setdefault("schedule", None)
+    row["finished_at"] = datetime.now(UTC).isoformat(timespec="microseconds")
+    for k in ROW_FIELDS:
+        row.setdefault(k, None)
+    return row
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, float) and value != value:  # NaN is not JSON
+        return None
+    return value
+
+
+def append_row(path: Path, row: dict[str, Any]) -> None:
+    """Append one row as a JSON line, flushed to disk before returning."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    line = json.dumps({k: _jsonable(v) for k, v in row.items()}, default=str)
+    with open(path, "a+b") as f:
+        # a run killed mid-line left a fragment: end it, so this row starts a line of its own
+        if f.tell() > 0:
+            f.seek(-1, os.SEEK_END)
+            if f.read(1) != b"\n":
+                f.write(b"\n")
+        f.write((line + "\n").encode("utf-8"))
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def read_rows(path: Path) -> list[dict[str, Any]]:
+    """All rows of a rows file, later rows replacing earlier ones with the same key.
+
+    A truncated last line (a run killed while writing) is ignored.
+    """
+    if not path.exists():
+        return []
+    latest: dict[tuple[str, str], dict[str, Any]] = {}
+    with open(path, encoding="utf-8") as f:
+        for line in f:
+            line = line.strip()
+            if not line:
+                continue
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if isinstance(row, dict) and "instance" in row and "method" in row:
+                latest[(str(row["instance"]), str(row["method"]))] = row
+    return list(latest.values())
+
+
+def is_done(row: dict[str, Any] | None, job: Job) -> bool:
+    """Whether ``row`` already answers ``job`` (same content, limit and seed, no error)."""
+    return (
+        row is not None
+        and row.get("status") != ERROR
+        and row.get("fingerprint") == job.instance.fingerprint
+        and row.get("time_limit") == job.time_limit
+        and row.get("seed") == job.seed
+    )
+
+
+def run_jobs(
+    jobs: Iterable[Job],
+    rows_path: Path,
+    workers: int = 2,
+    on_row: Callable[[dict[str, Any], int, int], None] | None = None,
+) -> RunSummary:
+    """Run the pairs not yet in ``rows_path``; append each row there as it finishes.
+
+    ``workers`` processes run at once (spawned, so no state is shared with the parent;
+    ``workers=0`` runs the pairs one by one in this process instead);
+    ``on_row(row, done, total)`` is called after each row is stored (for a progress bar).
+    """
+    jobs = list(jobs)
+    existing = {(r["instance"], r["method"]): r for r in read_rows(rows_path)}
+    summary = RunSummary()
+    todo = []
+    for job in jobs:
+        if is_done(existing.get(job.key), job):
+            summary.skipped.append(job.key)
+        else:
+            todo.append(job)
+    total = len(todo)
+    if on_row is not None:
+        on_row({}, 0, total)
+    if not todo:
+        return summary
+
+    def record(row: dict[str, Any], done: int) -> None:
+        append_row(rows_path, row)
+        key = (row["instance"], row["method"])
+        summary.computed.append(key)
+        if row.get("status") == ERROR:
+            summary.errors.append(key)
+        if on_row is not None:
+            on_row(row, done, total)
+
+    if workers <= 0:  # in this process: no isolation, no start-up cost (tests, debugging)
+        for i, job in enumerate(todo, 1):
+            record(run_job(job), i)
+        return summary
+
+    ctx = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(max_workers=max(1, min(workers, total)), mp_context=ctx, initializer=_worker_init)
+    pending: dict[Future[dict[str, Any]], Job] = {}
+    try:
+        for job in todo:
+            pending[pool.submit(run_job, job)] = job
+        done_count = 0
+        while pending:
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                job = pending.pop(fut)
+                try:
+                    row = fut.result()
+                except Exception as exc:  # the worker process itself died
+                    row = _finish(
+                        {
+                            **_base_row(job),
+                            "status": ERROR,
+                            "message": f"worker process failed: {type(exc).__name__}: {exc}",
+                        }
+                    )
+                done_count += 1
+                record(row, done_count)
+    except BaseException:  # Ctrl-C or a failure here: stop the workers now, keep the rows written
+        for proc in list((getattr(pool, "_processes", None) or {}).values()):
+            proc.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+    return summary

@@ -1,0 +1,313 @@
+"""The simple temporal network (STN) of a temporal problem, as an all-pairs distance matrix.
+
+Why: heuristics, learned policies and the exact models all need to ask "how early can this
+task start?" and "is this partial schedule still consistent?" quickly and the same way.
+The STN answers both. Its events are the time ``origin`` (time 0) and each task's
+``T:start`` and ``T:finish``. An edge ``u -> v`` with weight ``w`` encodes
+``X_v - X_u <= w``; the network is consistent iff the distance graph has no negative cycle,
+and then ``D[u, v]`` (shortest path) is the tightest implied bound on ``X_v - X_u``:
+
+* earliest time of ``e`` = ``-D[e, origin]``, latest time = ``D[origin, e]``;
+* adding ``X_v - X_u <= b`` keeps consistency iff ``D[v, u] + b >= 0``, and the new matrix
+  is ``min(D, D[:, u] + b + D[v, :])`` (an O(n^2) numpy update, :meth:`add_constraint`).
+
+Edges built by :meth:`TemporalSTN.from_problem`:
+
+* duration: ``f - s == d`` when the task is assigned to a robot with duration ``d``, else
+  ``min_r d_r <= f - s <= max_r d_r`` over its eligible robots;
+* wait ``Wait(first, second, w)``: ``s_second - f_first >= w``;
+* release ``r``: ``s >= r``; deadline ``d``: ``f <= d``; every start ``s >= 0``;
+* the problem's general STN edges, verbatim.
+
+Robots' one-task-at-a-time and proximity are *not* STN constraints (they are disjunctions);
+callers add the ordering they choose with :meth:`add_precedence`.
+
+Example::
+
+    stn = TemporalSTN.from_problem(problem)
+    if not stn.is_consistent():
+        print(stn.negative_cycle())        # e.g. ['wait 3->5 >= 4', 'deadline of 5 <= 12', ...]
+    stn.earliest("3:start"), stn.latest("3:finish")
+    ok = stn.add_precedence("3", "5")      # 5 starts after 3 finishes; False if impossible
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import NegativeCycleError, shortest_path
+
+from robosched.errors import InputError
+from robosched.problems.temporal import ORIGIN, Event, TemporalProblem
+
+INF = np.inf
+EventLike = str | Event
+
+
+class InconsistentSTNError(ValueError):
+    """Asked for times of an STN that has no solution (see :meth:`TemporalSTN.negative_cycle`)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Edge:
+    """``X_target - X_source <= weight``, with the human-readable constraint it came from."""
+
+    source: int
+    target: int
+    weight: float
+    label: str
+
+
+def _event_name(e: EventLike) -> str:
+    return str(e)
+
+
+class TemporalSTN:
+    """An STN over ``origin`` and the start/finish events of a problem's tasks.
+
+    Build with :meth:`from_problem` (or the constructor with explicit events and edges).
+    The all-pairs matrix is computed once; :meth:`add_constraint` updates it incrementally.
+    """
+
+    def __init__(self, events: Iterable[str], edges: Iterable[Edge] = ()) -> None:
+        self.events: list[str] = list(events)
+        if not self.events or self.events[0] != ORIGIN:
+            raise ValueError("the first event must be 'origin'")
+        self.index: dict[str, int] = {e: i for i, e in enumerate(self.events)}
+        if len(self.index) != len(self.events):
+            raise ValueError("duplicate event names")
+        self.edges: list[Edge] = list(edges)
+        self._dist: np.ndarray | None = None
+        self._consistent: bool | None = None
+        self._recompute()
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_problem(
+        cls,
+        problem: TemporalProblem,
+        assignment: Mapping[str, str] | None = None,
+    ) -> TemporalSTN:
+        """The STN of ``problem``; tasks in ``assignment`` get their robot's exact duration.
+
+        Unassigned tasks get the ``[min, max]`` duration bounds over their eligible robots.
+        Raises :class:`InputError` for an assignment naming an unknown task or a robot that
+        cannot do the task.
+        """
+        assignment = dict(assignment or {})
+        events = [ORIGIN]
+        for t in problem.tasks:
+            events += [f"{t.id}:start", f"{t.id}:finish"]
+        idx = {e: i for i, e in enumerate(events)}
+        edges: list[Edge] = []
+
+        def add(u: str, v: str, w: float, label: str) -> None:
+            edges.append(Edge(idx[u], idx[v], w, label))
+
+        ids = set(problem.task_ids)
+        for task_id, robot in assignment.items():
+            if task_id not in ids:
+                raise InputError("assignment", f"unknown task id {task_id!r}")
+            if robot not in problem.task(task_id).durations:
+                raise InputError(f"assignment.{task_id}", f"robot {robot!r} cannot do task {task_id!r}")
+        for t in problem.tasks:
+            s, f = f"{t.id}:start", f"{t.id}:finish"
+            if t.id in assignment:
+                r = assignment[t.id]
+                d = t.durations[r]
+                add(s, f, d, f"duration of {t.id} on {r} = {d}")
+                add(f, s, -d, f"duration of {t.id} on {r} = {d}")
+            else:
+                lo, hi = min(t.durations.values()), max(t.durations.values())
+                add(s, f, hi, f"duration of {t.id} <= {hi}")
+                add(f, s, -lo, f"duration of {t.id} >= {lo}")
+            release_label = f"release of {t.id} >= {t.release}" if t.release else f"start of {t.id} >= 0"
+            add(s, ORIGIN, -(t.release or 0), release_label)
+            if t.deadline is not None:
+                add(ORIGIN, f, t.deadline, f"deadline of {t.id} <= {t.deadline}")
+        for w in problem.waits:
+            # s_second - f_first >= w  <=>  f_first - s_second <= -w
+            add(f"{w.second}:start", f"{w.first}:finish", -w.wait, f"wait {w.first}->{w.second} >= {w.wait}")
+        for e in problem.stn_edges:
+            add(str(e.source), str(e.target), e.bound, f"stn {e.target} - {e.source} <= {e.bound}")
+        return cls(events, edges)
+
+    def copy(self) -> TemporalSTN:
+        """An independent copy (the matrix is copied, not recomputed)."""
+        new = object.__new__(TemporalSTN)
+        new.events = list(self.events)
+        new.index = dict(self.index)
+        new.edges = list(self.edges)
+        new._dist = None if self._dist is None else self._dist.copy()
+        new._consistent = self._consistent
+        return new
+
+    # ------------------------------------------------------------------ queries
+    def _i(self, event: EventLike) -> int:
+        name = _event_name(event)
+        try:
+            return self.index[name]
+        except KeyError:
+            raise InputError("event", f"unknown event {name!r} (expected 'origin', 'T:start' or 'T:finish')") from None
+
+    def is_consistent(self) -> bool:
+        """True iff some assignment of times satisfies every edge."""
+        return bool(self._consistent)
+
+    @property
+    def distances(self) -> np.ndarray:
+        """The all-pairs shortest-path matrix ``D`` (read-only view; ``inf`` = unbounded)."""
+        d = self._require()
+        view = d.view()
+        view.flags.writeable = False
+        return view
+
+    def _require(self) -> np.ndarray:
+        if not self._consistent or self._dist is None:
+            cycle = self.negative_cycle() or []
+            raise InconsistentSTNError("the STN is inconsistent: " + "; ".join(cycle))
+        return self._dist
+
+    def earliest(self, event: EventLike) -> float:
+        """Earliest time of ``event`` in any solution (``-D[event, origin]``)."""
+        return 0.0 - float(self._require()[self._i(event), 0])
+
+    def latest(self, event: EventLike) -> float:
+        """Latest time of ``event`` in any solution (``D[origin, event]``; ``inf`` if unbounded)."""
+        return float(self._require()[0, self._i(event)])
+
+    def distance(self, u: EventLike, v: EventLike) -> float:
+        """Tightest implied bound on ``X_v - X_u``."""
+        return float(self._require()[self._i(u), self._i(v)])
+
+    def earliest_times(self) -> dict[str, float]:
+        """Earliest time of every event (a consistent, minimal schedule of the STN)."""
+        d = self._require()
+        return {e: 0.0 - float(d[i, 0]) for i, e in enumerate(self.events)}
+
+    def latest_times(self) -> dict[str, float]:
+        d = self._require()
+        return {e: float(d[0, i]) for i, e in enumerate(self.events)}
+
+    # ------------------------------------------------------------------ updates
+    def can_add(self, u: EventLike, v: EventLike, bound: float) -> bool:
+        """Whether ``X_v - X_u <= bound`` keeps the network consistent (no change made)."""
+        d = self._require()
+        return bool(d[self._i(v), self._i(u)] + bound >= 0)
+
+    def add_constraint(self, u: EventLike, v: EventLike, bound: float, label: str | None = None) -> bool:
+        """Add ``X_v - X_u <= bound``; False (network unchanged) if it makes a negative cycle."""
+        d = self._require()
+        iu, iv = self._i(u), self._i(v)
+        if d[iv, iu] + bound < 0:
+            return False
+        if d[iu, iv] > bound:  # otherwise already implied: nothing changes
+            np.minimum(d, d[:, iu][:, None] + bound + d[iv, :][None, :], out=d)
+        self.edges.append(Edge(iu, iv, bound, label or f"added {_event_name(v)} - {_event_name(u)} <= {bound}"))
+        return True
+
+    def add_constraints(self, constraints: Iterable[tuple[EventLike, EventLike, float]]) -> bool:
+        """Add several ``(u, v, bound)`` at once; all or nothing."""
+        trial = self.copy()
+        for u, v, b in constraints:
+            if not trial.add_constraint(u, v, b):
+                return False
+        self.edges, self._dist = trial.edges, trial._dist
+        return True
+
+    def add_precedence(self, first: str, second: str, gap: float = 0) -> bool:
+        """Task ``second`` starts at least ``gap`` after task ``first`` finishes."""
+        return self.add_constraint(f"{second}:start", f"{first}:finish", -gap, f"order {first}->{second} (+{gap})")
+
+    def fix_duration(self, task: str, duration: float) -> bool:
+        """Set ``finish - start == duration`` (e.g. once the task's robot is chosen)."""
+        return self.add_constraints(
+            [(f"{task}:start", f"{task}:finish", duration), (f"{task}:finish", f"{task}:start", -duration)]
+        )
+
+    # ------------------------------------------------------------------ full computation
+    def _weight_matrix(self) -> tuple[np.ndarray, dict[tuple[int, int], Edge]]:
+        """Dense matrix of the tightest edge per ordered pair (``inf``: none), with its edge."""
+        n = len(self.events)
+        w = np.full((n, n), INF)
+        best: dict[tuple[int, int], Edge] = {}
+        for e in self.edges:
+            key = (e.source, e.target)
+            if e.source == e.target:
+                if e.weight < 0:
+                    best[key] = e  # a self-loop with negative weight is a cycle on its own
+                continue
+            if e.weight < w[key]:
+                w[key] = e.weight
+                best[key] = e
+        return w, best
+
+    def _recompute(self) -> None:
+        w, best = self._weight_matrix()
+        if any(k[0] == k[1] for k in best):
+            self._dist, self._consistent = None, False
+            return
+        n = len(self.events)
+        rows, cols = np.nonzero(np.isfinite(w))
+        # csr_matrix keeps explicit zero-weight edges (a dense input would drop them).
+        graph = csr_matrix((w[rows, cols], (rows, cols)), shape=(n, n))
+        method = "FW" if n <= 400 else "J"
+        try:
+            dist = shortest_path(graph, method=method, directed=True)
+        except NegativeCycleError:
+            self._dist, self._consistent = None, False
+            return
+        np.fill_diagonal(dist, np.minimum(np.diag(dist), 0.0))
+        self._dist, self._consistent = dist, True
+
+    def negative_cycle(self) -> list[str] | None:
+        """The constraints on one negative cycle (human readable), or ``None`` if consistent.
+
+        Found by Bellman-Ford from a virtual source and a predecessor walk, so the cycle
+        names the actual constraints (waits, deadlines, durations, ...) that conflict.
+        """
+        if self._consistent:
+            return None
+        _, best = self._weight_matrix()
+        for (a, b), e in best.items():
+            if a == b:
+                return [e.label]
+        n = len(self.events)
+        arcs = list(best.values())
+        dist = np.zeros(n)
+        pred: list[Edge | None] = [None] * n
+        last = -1
+        for _ in range(n + 1):
+            last = -1
+            for e in arcs:
+                nd = dist[e.source] + e.weight
+                if nd < dist[e.target]:
+                    dist[e.target] = nd
+                    pred[e.target] = e
+                    last = e.target
+            if last < 0:
+                return None  # no negative cycle after all
+        v = last
+        for _ in range(n):  # walk back into the cycle
+            v = pred[v].source  # type: ignore[union-attr]
+        cycle: list[Edge] = []
+        u = v
+        while True:
+            e = pred[u]
+            assert e is not None
+            cycle.append(e)
+            u = e.source
+            if u == v:
+                break
+        cycle.reverse()
+        labels: list[str] = []
+        for e in cycle:
+            if e.label not in labels:
+                labels.append(e.label)
+        return labels
+
+
+__all__ = ["Edge", "InconsistentSTNError", "TemporalSTN"]

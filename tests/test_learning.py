@@ -1,0 +1,265 @@
+"""The temporal RoboGNN scheduler: state, network, rollout, checkpoint, training, methods."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+import torch
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from robosched.generators import rng_for
+from robosched.generators import temporal as temporal_generator
+from robosched.learning import policy
+from robosched.learning.experts import Expert, decompose, expert_dataset
+from robosched.learning.graphs import NODE_FEATURES, ScheduleState
+from robosched.learning.model import RoboGNN, collate
+from robosched.learning.rollout import greedy_rollout
+from robosched.learning.train import TrainSettings, load_checkpoint, train
+from robosched.problems import Proximity, TemporalProblem, TemporalTask, Wait
+from robosched.problems.schedule import Assignment, Schedule
+from robosched.result import Status
+from robosched.solve import solve
+from robosched.validate import validate
+
+
+def generated(n_tasks: int, n_robots: int, seed: int) -> TemporalProblem:
+    return temporal_generator.sample(rng_for(seed, 0), n_tasks, n_robots, f"t{n_tasks}r{n_robots}s{seed}")
+
+
+@pytest.fixture(scope="module")
+def random_model() -> RoboGNN:
+    torch.manual_seed(0)
+    return RoboGNN()
+
+
+def test_same_weights_score_instances_of_any_size(random_model: RoboGNN) -> None:
+    for n, r in ((10, 2), (30, 5)):
+        state = ScheduleState(generated(n, r, seed=3))
+        g = state.graph()
+        assert g.x.shape == (r, 2 * n + 1, NODE_FEATURES)
+        q = random_model(collate([g]))
+        assert q.shape == (len(g.pairs),) and torch.isfinite(q).all()
+
+
+def test_batching_does_not_change_q_values(random_model: RoboGNN) -> None:
+    g1 = ScheduleState(generated(10, 2, seed=1)).graph()
+    g2 = ScheduleState(generated(14, 4, seed=2)).graph()
+    with torch.no_grad():
+        q1, q2 = random_model(collate([g1])), random_model(collate([g2]))
+        both = random_model(collate([g1, g2]))
+    torch.testing.assert_close(both, torch.cat([q1, q2]), rtol=1e-4, atol=1e-4)
+
+
+def test_robot_features_change_the_scores(random_model: RoboGNN) -> None:
+    """Robot-specific features matter: the same task scores differently on two robots."""
+    state = ScheduleState(generated(12, 3, seed=5))
+    state.commit(0, 0)
+    g = state.graph()
+    with torch.no_grad():
+        q = random_model(collate([g])).numpy()
+    by_task: dict[int, list[float]] = {}
+    for (t, _r), v in zip(g.pairs, q):
+        by_task.setdefault(int(t), []).append(float(v))
+    assert any(len(v) > 1 and max(v) - min(v) > 1e-6 for v in by_task.values())
+
+
+def _brute_force_valid(state: ScheduleState, t: int, r: int) -> bool:
+    """Appending via the STN's own incremental updates (no shortcut formula)."""
+    if state.robot_of[t] >= 0 or not state.can[t, r]:
+        return False
+    d = float(state.durations[t, r])
+    ev = state.stn.events
+    s, f = ev[state.s_idx[t]], ev[state.f_idx[t]]
+    cons = [(s, f, d), (f, s, -d)]
+    before = [state.last[r]] if state.last[r] >= 0 else []
+    before += list(np.flatnonzero(state.conflict[t] & (state.robot_of >= 0)))
+    cons += [(s, ev[state.f_idx[c]], 0.0) for c in before]
+    return state.stn.copy().add_constraints(cons)
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), n=st.integers(4, 12), r=st.integers(1, 4), steps=st.integers(0, 6))
+def test_valid_mask_is_exactly_the_consistent_appends(seed: int, n: int, r: int, steps: int) -> None:
+    state = ScheduleState(generated(n, r, seed), lookahead=False)
+    rng = np.random.default_rng(seed)
+    for _ in range(steps):
+        mask = state.valid_mask()
+        if not mask.any():
+            break
+        t, j = map(int, np.argwhere(mask)[rng.integers(mask.sum())])
+        state.commit(t, j)
+    mask = state.valid_mask()
+    D = state.stn.distances
+    un = np.flatnonzero(state.robot_of < 0)
+    for t, j in itertools.product(un, range(r)):
+        # the mask also waits for strict start predecessors; apart from that it is exact
+        ready = not any(D[state.s_idx[t], state.s_idx[u]] < 0 for u in un if u != t)
+        assert mask[t, j] == (ready and _brute_force_valid(state, t, j)), (t, j)
+    # the lookahead only removes pairs
+    state.lookahead = True
+    assert not (state.valid_mask() & ~mask).any()
+
+
+def test_lookahead_prunes_a_sure_dead_end() -> None:
+    # A (deadline 5) and B are close: after B, A could only start at 5 and end at 10
+    problem = TemporalProblem(
+        robots=("0", "1"),
+        tasks=(
+            TemporalTask("B", {"0": 5, "1": 5}, location=(1, 1)),
+            TemporalTask("A", {"0": 5, "1": 5}, deadline=5, location=(1, 2)),
+        ),
+        proximity=Proximity(1.0),
+    )
+    plain = ScheduleState(problem, lookahead=False).valid_mask()
+    pruned = ScheduleState(problem).valid_mask()
+    assert plain[0].all() and not pruned[0].any()  # B first is consistent now, doomed later
+    assert pruned[1].all()
+    out = greedy_rollout(problem, _FirstPair())
+    assert out.schedule is not None and validate(problem, out.schedule) == []
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), n=st.integers(3, 14), r=st.integers(1, 4))
+def test_rollout_schedules_always_pass_the_validator(random_model: RoboGNN, seed: int, n: int, r: int) -> None:
+    problem = generated(n, r, seed)
+    out = greedy_rollout(problem, random_model)
+    if out.schedule is None:
+        assert out.message
+    else:
+        assert validate(problem, out.schedule) == []
+        assert out.makespan == max(a.end for a in out.schedule.assignments)
+
+
+class _FirstPair(torch.nn.Module):
+    """A stand-in policy that always prefers the first valid pair (lowest task index)."""
+
+    def forward(self, batch) -> torch.Tensor:  # type: ignore[no-untyped-def]
+        return -torch.arange(batch.act_s.shape[0], dtype=torch.float32)
+
+
+def test_dead_end_is_reported_not_an_infeasible_schedule() -> None:
+    # two close tasks that must both end by 5: consistent as an STN, impossible to order
+    problem = TemporalProblem(
+        robots=("0", "1"),
+        tasks=(
+            TemporalTask("A", {"0": 5, "1": 5}, deadline=5, location=(1, 1)),
+            TemporalTask("B", {"0": 5, "1": 5}, deadline=5, location=(1, 1)),
+        ),
+        proximity=Proximity(1.0),
+    )
+    out = greedy_rollout(problem, _FirstPair())
+    assert out.schedule is None and "dead end" in out.message and "A" in out.message
+    res = solve(problem, "gnn")
+    assert res.status is Status.UNKNOWN and res.schedule is None and "dead end" in res.message
+
+
+def test_inconsistent_temporal_constraints_are_infeasible() -> None:
+    problem = TemporalProblem(
+        robots=("0", "1"),
+        tasks=(TemporalTask("1", {"0": 4, "1": 4}), TemporalTask("2", {"0": 3, "1": 3}, deadline=6)),
+        waits=(Wait("1", "2", 1),),
+        proximity=None,
+    )
+    res = solve(problem, "gnn")
+    assert res.status is Status.INFEASIBLE and "wait" in res.message
+
+
+def test_decompose_replays_the_expert_with_returns() -> None:
+    problem = TemporalProblem(
+        robots=("0", "1"),
+        tasks=(
+            TemporalTask("1", {"0": 3, "1": 4}, location=(1, 1)),
+            TemporalTask("2", {"0": 2, "1": 2}, location=(1, 2)),
+            TemporalTask("3", {"0": 5, "1": 1}, location=(3, 3)),
+        ),
+        waits=(Wait("1", "3", 1),),
+        proximity=Proximity(1.0),
+    )
+    expert = Schedule(
+        (Assignment("1", ("0",), 0, 3), Assignment("2", ("1",), 3, 5), Assignment("3", ("1",), 5, 6))
+    )
+    assert validate(problem, expert) == []
+    samples = decompose(problem, expert, gamma=1.0)
+    assert len(samples) == 3
+    chosen = [tuple(s.graph.pairs[s.expert]) for s in samples]
+    assert chosen == [(0, 0), (1, 1), (2, 1)]
+    assert samples[0].ret == pytest.approx(-6.0)  # undiscounted return = -final makespan
+    assert [s.ret for s in samples] == sorted(s.ret for s in samples)
+
+
+def test_shipped_checkpoint_loads_safely_and_records_settings() -> None:
+    data = torch.load(policy.CHECKPOINT, map_location="cpu", weights_only=True)
+    assert data["format"] == "robosched-temporal-gnn" and data["version"] >= 1
+    s = data["settings"]
+    assert (s["hidden"], s["heads"], s["q_o"], s["alt_weight"]) == (64, 8, 5.0, 0.9)
+    assert s["extra"]["train_instances"] > 0 and data["history"]
+    assert policy.CHECKPOINT.stat().st_size < 5 * 2**20
+
+
+def test_gnn_method_on_a_fresh_load() -> None:
+    policy._load.cache_clear()
+    problem = generated(18, 3, seed=11)
+    res = solve(problem, "gnn")
+    assert res.method == "gnn" and res.kind == "temporal"
+    if res.status is Status.FEASIBLE:
+        assert validate(problem, res.schedule) == [] and res.objective == res.metrics["makespan"]
+        assert res.trace and res.trace[0].stage == "gnn"
+    else:
+        assert res.status is Status.UNKNOWN and res.message
+
+
+def test_gnn_plus_cpsat_trace_has_both_stages() -> None:
+    # pick an instance the shipped policy completes, so the GNN stage has a schedule
+    for seed in range(20):
+        problem = generated(16, 2, seed=100 + seed)
+        if solve(problem, "gnn").status is Status.FEASIBLE:
+            break
+    else:
+        pytest.fail("the shipped policy solved none of 20 small instances")
+    res = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1)
+    assert res.status.has_schedule and validate(problem, res.schedule) == []
+    stages = [p.stage for p in res.trace]
+    assert stages[0] == "gnn" and "cpsat" in stages
+    times = [p.time for p in res.trace]
+    assert times == sorted(times)
+    assert res.objective <= res.trace[0].objective
+
+
+def test_training_one_epoch_on_three_instances_is_deterministic(tmp_path) -> None:
+    experts = expert_dataset(3, seed=7, cache_dir=tmp_path / "cache", time_limit=1.0, workers=1)
+    assert experts and all(isinstance(e, Expert) for e in experts)
+    assert len(list((tmp_path / "cache").rglob("*.json"))) == 3  # cached on disk
+    s = TrainSettings(epochs=1, seed=3, batch_size=4)
+    m1, h1 = train(experts, tmp_path / "a.pt", s, show_progress=False)
+    m2, _ = train(experts, tmp_path / "b.pt", TrainSettings(epochs=1, seed=3, batch_size=4), show_progress=False)
+    for (k, v1), v2 in zip(m1.state_dict().items(), m2.state_dict().values()):
+        torch.testing.assert_close(v1, v2, rtol=0, atol=0, msg=k)
+    assert (tmp_path / "a.png").stat().st_size > 0
+    data = load_checkpoint(tmp_path / "a.pt")
+    assert data["settings"]["seed"] == 3 and len(data["history"]) == 1 == len(h1)
+    assert np.isfinite(h1[0]["loss"])
+
+
+def test_cli_train_temporal(tmp_path) -> None:
+    import typer
+    from typer.testing import CliRunner
+
+    from robosched.learning.command import register
+
+    app = typer.Typer()
+
+    @app.command()
+    def other() -> None:  # a second command keeps typer from collapsing the group
+        pass
+
+    register(app)
+    out = tmp_path / "m.pt"
+    args = ["train", "temporal", "--instances", "3", "--epochs", "1", "--out", str(out)]
+    args += ["--cache", str(tmp_path / "c"), "--workers", "1", "--expert-time", "1"]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    assert out.exists() and out.with_suffix(".png").exists()
+    assert load_checkpoint(out)["settings"]["extra"]["instances"] == 3
