@@ -260,7 +260,7 @@ def parse_options(pairs: list[str]) -> dict[str, object]:
 def solve(
     instance: Annotated[Path, typer.Argument(help="Instance file (JSON).")],
     method: Annotated[str, typer.Option("--method", "-m", help="Method name; see `robosched methods KIND`.")] = "cpsat",
-    time_limit: Annotated[float, typer.Option(help="Time limit in seconds.")] = 10.0,
+    time_limit: Annotated[float, typer.Option("--time-limit", "-t", help="Time limit in seconds.")] = 10.0,
     warm_start: Annotated[
         Path | None, typer.Option(help="Schedule or result file to start from (exact methods use it as a hint).")
     ] = None,
@@ -337,6 +337,61 @@ def solve(
 
             draw(problem, result.schedule, gantt, title=f"{problem.name}: {method}, {result.status}")
             typer.echo(f"wrote {gantt}")
+
+
+# ---------------------------------------------------------------------------- adapt
+@app.command()
+def adapt(
+    instance: Annotated[Path, typer.Argument(help="Coalition instance file (JSON).")],
+    schedule: Annotated[Path, typer.Argument(help="The plan being executed: a schedule or result file.")],
+    robot: Annotated[str, typer.Option(help="Id of the robot that fails.")],
+    at: Annotated[int, typer.Option("--at", help="Time of the failure.")],
+    method: Annotated[str, typer.Option("--method", "-m", help="Exact model that re-plans: cpsat or milp.")] = "cpsat",
+    time_limit: Annotated[float, typer.Option("--time-limit", "-t", help="Time limit in seconds.")] = 10.0,
+    threads: Annotated[int | None, typer.Option(help="Solver threads.")] = None,
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="Write the adapted result JSON here.")] = None,
+    gantt: Annotated[Path | None, typer.Option(help="Draw the adapted schedule (PNG) here.")] = None,
+) -> None:
+    """Re-plan a coalition schedule after a robot fails (DBGM failure adaptation).
+
+    Tasks finished by the failure stay; tasks running on other robots keep running; a task
+    running on the failed robot restarts; everything else is re-planned from the failure
+    time on, with subteams where no single remaining robot suffices. The adapted schedule
+    is validated against the instance with the failure added.
+
+    \b
+    Example:
+      robosched solve instances/coalition/failure-0000.json -o plan.json
+      robosched adapt instances/coalition/failure-0000.json plan.json --robot R1 --at 5
+    """
+    from robosched.formulations.coalition_adapt import adapt as replan
+    from robosched.formulations.coalition_adapt import with_failure
+    from robosched.io import load_problem, load_schedule, save_result
+    from robosched.problems import CoalitionProblem, RobotFailure
+    from robosched.solve import checked
+
+    problem = load_problem(instance)
+    if not isinstance(problem, CoalitionProblem):
+        raise InputError("kind", f"adapt needs a coalition instance, got {problem.kind!r}", file=str(instance))
+    plan, _ = load_schedule(schedule)
+    if plan is None:
+        raise InputError("schedule", "holds no schedule to adapt", file=str(schedule))
+    failure = RobotFailure(robot, at)
+    result = replan(problem, plan, failure, method=method, time_limit=time_limit, threads=threads)
+    adapted_problem = with_failure(problem, failure)
+    result = checked(adapted_problem, result)
+    typer.echo(f"status     {result.status}" + (f" ({result.solver_status})" if result.solver_status else ""))
+    typer.echo(f"objective  {'-' if result.objective is None else f'{result.objective:g}'}")
+    if result.message:
+        typer.echo(f"message    {result.message}")
+    if out is not None:
+        save_result(result, out)
+        typer.echo(f"wrote {out}")
+    if gantt is not None and result.schedule is not None:
+        from robosched.plotting import gantt as draw
+
+        draw(adapted_problem, result.schedule, gantt, title=f"{problem.name}: {robot} fails at {at}")
+        typer.echo(f"wrote {gantt}")
 
 
 # ---------------------------------------------------------------------------- methods

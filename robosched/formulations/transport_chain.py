@@ -7,8 +7,8 @@ Origins and destinations are *candidate* station lists because an operation may 
 several eligible machines (flexible job shop); both models pick one with a literal per
 (operation, machine) and key loaded / empty travel on those literals.
 
-Buffers: the MILP never visits them; the CP-SAT model offers at most one buffer visit
-between two consecutive operations. Both are restrictions where an instance has buffers
+Buffers: the MILP never visits them; the CP-SAT model (with ``buffers=True``) offers at
+most one buffer visit between two consecutive operations. Both are restrictions where an instance has buffers
 (with blocking a buffer frees a machine; even without, a job can be staged nearer its next
 machine while a robot is idle), so :func:`restriction` says so and the models then report
 only bounds that are valid for the instance itself.

@@ -2,12 +2,14 @@
 
 Rules (option ``rule``):
 
-* ``"est"`` (default): the pair that can start earliest (then finish earliest);
+* ``"est"``: the pair that can start earliest (then finish earliest);
 * ``"spt"``: shortest processing time among the pairs that can start earliest;
 * ``"mwkr"``: most work remaining (mean duration plus the longest chain of wait-successors)
   among the pairs that can start earliest;
-* ``"edd"``: earliest STN deadline (latest allowed finish) among the pairs that can start
-  earliest.
+* ``"edd"`` (default): earliest STN deadline (latest allowed finish) among the pairs that
+  can start earliest. The default because, on ScheduleNet-style instances, deadlines are
+  what list schedulers get stuck on: it solved 60-95% of the presets where ``est`` solved
+  0-35% (``benchmarks/heuristics_temporal.py``).
 
 ``spt``, ``mwkr`` and ``edd`` follow Giffler-Thompson: the rule picks among the pairs whose
 estimated start is the earliest of all, so a high-priority task never leaves robots idle
@@ -37,7 +39,7 @@ def solve(
     seed: int = 0,
     threads: int | None = None,
     log: bool = False,
-    rule: str = "est",
+    rule: str = "edd",
     **options: Any,
 ) -> Result:
     """List scheduling by ``rule``; deterministic."""

@@ -1,6 +1,6 @@
 """Tercio (Gombolay, Wilcox & Shah, RSS 2013): allocate by MILP, sequence analytically, retry.
 
-1. **Allocation MILP** (HiGHS through ``highspy``): binary ``x[t, r]`` for
+1. **Allocation MILP** (stated in cvxpy, solved by HiGHS): binary ``x[t, r]`` for
    each robot able to do task ``t``; each task goes to one robot; minimise the largest
    robot workload ``W >= sum_t d[t, r] x[t, r]``. Its optimum ``W*`` is a valid makespan
    lower bound (any schedule's allocation has a workload <= its makespan).
@@ -28,7 +28,7 @@ import time
 from collections.abc import Iterator
 from typing import Any
 
-import highspy
+import cvxpy as cp
 import numpy as np
 
 from robosched.errors import require
@@ -58,48 +58,54 @@ def _quiet_stdout() -> Iterator[None]:
 
 
 class AllocationMILP:
-    """The min-max-workload allocation model, with no-good cuts added between solves."""
+    """The min-max-workload allocation model, with no-good cuts added between solves.
+
+    A small assignment MILP is exactly what cvxpy states most plainly (one matrix row per
+    task, one per robot); it is solved by HiGHS (``mip_rel_gap=0``, so the reported bound
+    is the proven one) and rebuilt with the cuts at each retry, which costs milliseconds.
+    """
 
     def __init__(self, problem: TemporalProblem, threads: int | None = None, seed: int = 0) -> None:
         self.pairs = [(t.id, r) for t in problem.tasks for r in t.durations]
         n = self.n = len(self.pairs)
-        with _quiet_stdout():  # highspy prints its banner on construction
-            h = self.highs = highspy.Highs()
-        h.setOptionValue("output_flag", False)
-        h.setOptionValue("threads", int(threads or 1))
-        h.setOptionValue("random_seed", int(seed))
-        inf = highspy.kHighsInf
-        h.addVars(n + 1, np.zeros(n + 1), np.array([1.0] * n + [inf]))
-        h.changeColsIntegrality(n, np.arange(n, dtype=np.int32), np.array([highspy.HighsVarType.kInteger] * n))
-        h.changeColCost(n, 1.0)
-        for t in problem.task_ids:  # each task to exactly one robot
-            cols = [k for k, (task, _) in enumerate(self.pairs) if task == t]
-            h.addRow(1.0, 1.0, len(cols), np.array(cols, dtype=np.int32), np.ones(len(cols)))
-        for r in problem.robots:  # sum of durations on r <= W
-            cols = [k for k, (_, robot) in enumerate(self.pairs) if robot == r]
-            vals = [float(problem.task(self.pairs[k][0]).durations[r]) for k in cols] + [-1.0]
-            h.addRow(-inf, 0.0, len(cols) + 1, np.array([*cols, n], dtype=np.int32), np.array(vals))
+        self.threads, self.seed = int(threads or 1), int(seed)
+        tasks = {t: i for i, t in enumerate(problem.task_ids)}
+        robots = {r: i for i, r in enumerate(problem.robots)}
+        one_robot = np.zeros((len(tasks), n))
+        workload = np.zeros((len(robots), n))
+        for k, (t, r) in enumerate(self.pairs):
+            one_robot[tasks[t], k] = 1.0
+            workload[robots[r], k] = problem.task(t).durations[r]
+        self.x = cp.Variable(n, boolean=True)
+        self.w = cp.Variable()
+        self.constraints: list[Any] = [one_robot @ self.x == 1, workload @ self.x <= self.w]
 
     def solve(self, time_limit: float) -> tuple[dict[str, str] | None, float | None, bool]:
         """(allocation, proven lower bound on the max workload, solved to optimality);
         ``None`` when no allocation is left."""
-        h = self.highs
-        h.setOptionValue("time_limit", max(float(time_limit), 0.01))
-        h.run()
-        status = h.getModelStatus()
-        if status == highspy.HighsModelStatus.kInfeasible or h.getInfo().primal_solution_status != 2:
-            return None, None, False  # 2 = a feasible solution is available
-        x = h.getSolution().col_value
-        alloc = {t: r for (t, r), v in zip(self.pairs, x[: self.n]) if v > 0.5}
-        # the dual bound, not the incumbent: HiGHS stops within a small relative gap
-        return alloc, float(h.getInfo().mip_dual_bound), status == highspy.HighsModelStatus.kOptimal
+        model = cp.Problem(cp.Minimize(self.w), self.constraints)
+        with _quiet_stdout():  # HiGHS prints its banner on construction
+            try:
+                model.solve(
+                    solver=cp.HIGHS,
+                    time_limit=max(float(time_limit), 0.01),
+                    mip_rel_gap=0.0,
+                    threads=self.threads,
+                    random_seed=self.seed,
+                )
+            except cp.SolverError:
+                return None, None, False
+        if self.x.value is None or model.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+            return None, None, False
+        alloc = {t: r for (t, r), v in zip(self.pairs, self.x.value) if v > 0.5}
+        info = model.solver_stats.extra_stats
+        bound = float(info.mip_dual_bound) if info is not None else None
+        return alloc, bound, model.status == cp.OPTIMAL
 
     def exclude(self, alloc: dict[str, str]) -> None:
         """No-good cut: the next solve may not return ``alloc`` again."""
-        cols = [k for k, (t, r) in enumerate(self.pairs) if alloc.get(t) == r]
-        self.highs.addRow(
-            -highspy.kHighsInf, len(alloc) - 1.0, len(cols), np.array(cols, dtype=np.int32), np.ones(len(cols))
-        )
+        chosen = [k for k, (t, r) in enumerate(self.pairs) if alloc.get(t) == r]
+        self.constraints.append(cp.sum(self.x[chosen]) <= len(alloc) - 1)
 
 
 def sequence(problem: TemporalProblem, alloc: dict[str, str]) -> tuple[Schedule | None, str]:

@@ -4,24 +4,38 @@
 (instance, method) pairs in parallel processes (resumable through ``out/rows.jsonl``),
 tabulates them (``runs.csv``/``runs.parquet``) and writes ``report.md`` and a
 self-contained ``report.html`` with PNG figures. ``robosched report`` is its CLI.
+
+Names are loaded lazily: the CLI registers the ``report`` command on every start, and
+importing pandas and matplotlib for that would slow every other command down.
 """
 
-from robosched.report.instances import ReportInstance, collect, expand
-from robosched.report.pipeline import ReportOutcome, available_methods, make_report, plan
-from robosched.report.runner import ERROR, Job, RunSummary, read_rows, run_job, run_jobs
+from __future__ import annotations
 
-__all__ = [
-    "ERROR",
-    "Job",
-    "ReportInstance",
-    "ReportOutcome",
-    "RunSummary",
-    "available_methods",
-    "collect",
-    "expand",
-    "make_report",
-    "plan",
-    "read_rows",
-    "run_job",
-    "run_jobs",
-]
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "ReportInstance": "robosched.report.instances",
+    "collect": "robosched.report.instances",
+    "expand": "robosched.report.instances",
+    "ReportOutcome": "robosched.report.pipeline",
+    "available_methods": "robosched.report.pipeline",
+    "make_report": "robosched.report.pipeline",
+    "plan": "robosched.report.pipeline",
+    "ERROR": "robosched.report.runner",
+    "Job": "robosched.report.runner",
+    "RunSummary": "robosched.report.runner",
+    "read_rows": "robosched.report.runner",
+    "run_job": "robosched.report.runner",
+    "run_jobs": "robosched.report.runner",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'robosched.report' has no attribute {name!r}")
+    return getattr(importlib.import_module(module), name)
+
+
+__all__ = sorted(_EXPORTS)

@@ -1,21 +1,26 @@
-"""Solve a Pyomo model with a named solver and report honestly.
+"""Solve a Pyomo model with a named solver and report honestly (every robosched MILP).
 
 HiGHS (through highspy) is the default and goes through Pyomo's ``appsi_highs``
-interface: it is the one in Pyomo 6.10 that takes a MIP start (``warmstart``) and reports
-the MIP dual bound even without an incumbent (``pyomo.contrib.solver``'s ``highs`` has no
-warm start). Any other Pyomo solver is reached by name through ``SolverFactory``
-(``cbc``, ``gurobi``, ``cplex``, ``glpk``, ``scip``...); its time and thread limits are
-passed under the solver's own option names where we know them.
+interface: it is the one in Pyomo 6.10 that takes a MIP start (``warmstart``), reports
+the MIP dual bound even without an incumbent and exposes highspy's callbacks (improving
+solutions, and the MIP interrupt poll for bound improvements) for the anytime trace
+(``pyomo.contrib.solver``'s ``highs`` has no warm start). Any other Pyomo solver is
+reached by name through ``SolverFactory`` (``cbc``, ``gurobi``, ``cplex``, ``glpk``,
+``scip``...); its time, thread and gap limits are passed under the solver's own option
+names where we know them. A solver Pyomo cannot run raises ``InputError("solver", ...)``.
 
 Termination and solution are kept apart: a time limit with an incumbent is ``feasible``,
-without one ``unknown``; ``optimal`` only when the solver proved it (callers set the gap
-tolerances: robosched asks for a zero relative gap and an absolute gap below the
-objective's lattice step, so ``optimal`` is a proof, not HiGHS's default 0.01 %).
+without one ``unknown`` (the best bound is kept either way); ``optimal`` only when the
+solver says so *and* its incumbent and bound are within the absolute gap the caller
+declared a proof (robosched asks for a zero relative gap and an absolute gap below the
+objective's lattice step, so ``optimal`` is a proof, not HiGHS's default 0.01 %; a user
+option that loosens the gap then gives ``feasible`` with "stopped at a gap limit").
 """
 
 from __future__ import annotations
 
 import contextlib
+import math
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -23,7 +28,7 @@ from typing import Any
 import pyomo.environ as pyo
 
 from robosched.errors import InputError
-from robosched.result import Status
+from robosched.result import Status, TracePoint
 
 HIGHS_NAMES = ("highs", "appsi_highs")
 
@@ -57,6 +62,8 @@ _GAP_OPTIONS = {
     "cplex": ("mip_tolerances_mipgap", "mip_tolerances_absmipgap"),
     "scip": ("limits/gap", "limits/absgap"),
 }
+# Without a declared absolute gap, "optimal" needs incumbent and bound this close.
+_PROOF_TOL = 1e-6
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,6 +80,10 @@ class MilpOutcome:
     message: str = ""
     # (seconds, incumbent, bound) at each improving solution, where the solver reports them
     trace: tuple[tuple[float, float | None, float | None], ...] = ()
+    # The whole anytime trace in time order: stage "solution" at each improving solution,
+    # "bound" at each dual-bound improvement (with ``trace_bounds``); times since the
+    # solver started, like ``trace``.
+    points: tuple[TracePoint, ...] = ()
 
 
 def solve_pyomo(
@@ -88,17 +99,31 @@ def solve_pyomo(
     rel_gap: float = 0.0,
     bounded: bool = True,
     options: dict[str, Any] | None = None,
+    trace_bounds: bool = False,
+    divisor: int | None = None,
+    min_time: float = 0.5,
 ) -> MilpOutcome:
     """Solve ``model`` (one minimised objective) with ``solver``.
 
     ``warm_start``: the model's current variable values are a MIP start (set them all).
+    ``abs_gap``: the absolute gap that proves optimality (below the objective's lattice
+    step); ``None``: the solver's default, and ``optimal`` needs a gap of at most 1e-6.
     ``bounded``: the objective is known to be bounded, so "infeasible or unbounded"
-    means infeasible. ``options``: passed to the solver as its own options.
-    ``time_limit`` includes handing the model to HiGHS (at least 0.5 s stay for solving).
+    means infeasible. ``options``: passed to the solver as its own options (they win
+    over the settings above). ``trace_bounds``: also record dual-bound improvements
+    between solutions (HiGHS's MIP interrupt callback; it polls often, so off by
+    default). ``divisor``: objective values are multiples of ``1 / divisor``, so trace
+    incumbents within float noise of that lattice are snapped onto it.
+    ``time_limit`` includes handing the model to HiGHS (at least ``min_time`` s stay for
+    solving).
     """
+    opts = dict(options or {})
     if solver.lower() in HIGHS_NAMES:
-        return _solve_highs(model, time_limit, threads, seed, warm_start, log, abs_gap, rel_gap, bounded, options or {})
-    return _solve_legacy(model, solver, time_limit, threads, warm_start, log, abs_gap, rel_gap, bounded, options or {})
+        return _solve_highs(
+            model, time_limit, threads, seed, warm_start, log, abs_gap, rel_gap, bounded, opts, trace_bounds, divisor,
+            min_time,
+        )
+    return _solve_legacy(model, solver, time_limit, threads, warm_start, log, abs_gap, rel_gap, bounded, opts)
 
 
 def _solve_highs(
@@ -112,6 +137,9 @@ def _solve_highs(
     rel_gap: float,
     bounded: bool,
     options: dict[str, Any],
+    trace_bounds: bool,
+    divisor: int | None,
+    min_time: float,
 ) -> MilpOutcome:
     from pyomo.contrib.appsi.base import TerminationCondition as TC
     from pyomo.contrib.appsi.solvers import Highs
@@ -121,7 +149,7 @@ def _solve_highs(
     if not opt.available():
         raise InputError("solver", "HiGHS (highspy) is not available to Pyomo")
     opt.set_instance(model)  # translation to HiGHS counts against the time limit
-    opt.config.time_limit = max(0.5, float(time_limit) - (time.perf_counter() - t_call))
+    opt.config.time_limit = max(float(min_time), float(time_limit) - (time.perf_counter() - t_call))
     opt.config.load_solution = False
     opt.config.warmstart = bool(warm_start)
     opt.config.stream_solver = bool(log)
@@ -133,32 +161,53 @@ def _solve_highs(
         hopts["threads"] = int(threads)
     hopts.update(options)
     opt.highs_options = hopts
-    trace: list[tuple[float, float | None, float | None]] = []
+    points: list[TracePoint] = []
     t0 = time.perf_counter()
 
     def improving(event: Any) -> None:  # HiGHS calls this at every improving MIP solution
         out = event.data_out
-        trace.append((time.perf_counter() - t0, _finite(out.objective_function_value), _finite(out.mip_dual_bound)))
+        points.append(
+            TracePoint(
+                time.perf_counter() - t0,
+                _snap(out.objective_function_value, divisor),
+                _finite(out.mip_dual_bound),
+                "solution",
+            )
+        )
+
+    last_bound = [-math.inf]
+
+    def progress(event: Any) -> None:
+        """Record dual-bound improvements between solutions (HiGHS polls this often)."""
+        b = _finite(event.data_out.mip_dual_bound)
+        if b is not None and b > last_bound[0] + 1e-6:
+            last_bound[0] = b
+            points.append(
+                TracePoint(time.perf_counter() - t0, _snap(event.data_out.objective_function_value, divisor), b, "bound")
+            )
 
     with contextlib.suppress(Exception):  # highspy without the callback API: no trace
         opt._solver_model.cbMipImprovingSolution.subscribe(improving)
+        if trace_bounds:
+            opt._solver_model.cbMipInterrupt.subscribe(progress)
     res = opt.solve(model)
     runtime = time.perf_counter() - t0
     tc = res.termination_condition
-    incumbent = res.best_feasible_objective
-    has = incumbent is not None
+    incumbent = _finite(res.best_feasible_objective)
+    has = res.best_feasible_objective is not None
     if has:
         res.solution_loader.load_vars()
-    bound = res.best_objective_bound
-    if tc == TC.optimal and has:
-        status = Status.OPTIMAL
-    elif tc == TC.infeasible or (tc == TC.infeasibleOrUnbounded and bounded and not has):
-        status, bound = Status.INFEASIBLE, None
-    elif has:
-        status = Status.FEASIBLE
-    else:
-        status = Status.UNKNOWN
-    return MilpOutcome(status, f"highs:{tc.name}", incumbent, _finite(bound), runtime, has, trace=tuple(trace))
+    status, bound, message = _classify(
+        optimal=tc == TC.optimal,
+        infeasible=tc == TC.infeasible or (tc == TC.infeasibleOrUnbounded and bounded and not has),
+        has=has,
+        incumbent=incumbent,
+        bound=_finite(res.best_objective_bound),
+        abs_gap=abs_gap,
+    )
+    return MilpOutcome(
+        status, f"highs:{tc.name}", incumbent, bound, runtime, has, message, _solution_tuples(points), tuple(points)
+    )
 
 
 def _solve_legacy(
@@ -211,18 +260,51 @@ def _solve_legacy(
     if has:
         model.solutions.load_from(res)
         objective = pyo.value(next(model.component_data_objects(pyo.Objective, active=True)))
-    bound = _finite(getattr(res.problem, "lower_bound", None))
-    if tc == TerminationCondition.optimal and has:
-        status = Status.OPTIMAL
-    elif tc == TerminationCondition.infeasible or (
-        tc == TerminationCondition.infeasibleOrUnbounded and bounded and not has
-    ):
-        status, bound = Status.INFEASIBLE, None
-    elif has:
-        status = Status.FEASIBLE
-    else:
-        status = Status.UNKNOWN
-    return MilpOutcome(status, f"{name}:{tc}", objective, bound, runtime, has)
+    status, bound, message = _classify(
+        optimal=tc == TerminationCondition.optimal,
+        infeasible=tc == TerminationCondition.infeasible
+        or (tc == TerminationCondition.infeasibleOrUnbounded and bounded and not has),
+        has=has,
+        incumbent=objective,
+        bound=_finite(getattr(res.problem, "lower_bound", None)),
+        abs_gap=abs_gap,
+    )
+    return MilpOutcome(status, f"{name}:{tc}", objective, bound, runtime, has, message)
+
+
+def _classify(
+    *, optimal: bool, infeasible: bool, has: bool, incumbent: float | None, bound: float | None, abs_gap: float | None
+) -> tuple[Status, float | None, str]:
+    """(status, bound, message) from the solver's word and what it returned.
+
+    ``optimal`` must be a proof: the solver's own "optimal" also needs a bound within
+    the declared absolute gap of the incumbent (a loosened gap option or a solver that
+    reports no bound leaves ``feasible``)."""
+    if infeasible:
+        return Status.INFEASIBLE, None, ""
+    if not has:
+        return Status.UNKNOWN, bound, ""
+    if optimal and incumbent is not None:
+        tol = _PROOF_TOL if abs_gap is None else max(float(abs_gap), _PROOF_TOL)
+        if bound is not None and incumbent - bound <= tol + 1e-9 * max(1.0, abs(incumbent)):
+            return Status.OPTIMAL, bound, ""
+        shown = "none" if bound is None else f"{bound:g}"
+        return Status.FEASIBLE, bound, f"stopped at a gap limit (objective {incumbent:g}, bound {shown})"
+    return Status.FEASIBLE, bound, ""
+
+
+def _solution_tuples(points: list[TracePoint]) -> tuple[tuple[float, float | None, float | None], ...]:
+    return tuple((p.time, p.objective, p.bound) for p in points if p.stage == "solution")
+
+
+def _snap(x: Any, divisor: int | None) -> float | None:
+    """``x`` as a finite float, onto the lattice of step ``1 / divisor`` when within noise."""
+    v = _finite(x)
+    if v is None or divisor is None:
+        return v
+    scaled = v * divisor
+    r = round(scaled)
+    return float(r) / divisor if abs(scaled - r) < 1e-5 else v
 
 
 def _finite(x: Any) -> float | None:
