@@ -22,11 +22,11 @@ for ``problem`` *with the failure added*, checked by the validator against that 
 from __future__ import annotations
 
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 from robosched.errors import InputError
-from robosched.formulations.coalition_common import failure_times, greedy, team_for
+from robosched.formulations.coalition_common import Team, failure_times, greedy, team_for
 from robosched.problems.coalition import CoalitionProblem, RobotFailure
 from robosched.problems.schedule import Schedule
 from robosched.result import Result, Status
@@ -120,10 +120,9 @@ def adapt(
     if reason is not None:
         return _finish(new, Result(label, Status.INFEASIBLE, solver_status="presolve", message=reason), t0)
     hint = greedy(new, fixed=frozen, release=release)
-    if method == "cpsat":
-        result = _adapt_cpsat(new, frozen, replanned, release, hint, time_limit, seed, threads, log, options)
-    else:
-        result = _adapt_milp(new, frozen, replanned, release, hint, time_limit, seed, threads, log, options)
+    job = _replan(new, frozen, replanned, release, hint)
+    backend = _adapt_cpsat if method == "cpsat" else _adapt_milp
+    result = backend(job, time_limit=time_limit, seed=seed, threads=threads, log=log, **options)
     result = replace(result, method=label)
     if result.schedule is not None:
         result = replace(result, schedule=replace(result.schedule, metadata={**result.schedule.metadata, **meta}))
@@ -146,87 +145,97 @@ def _model_team(problem: CoalitionProblem, task: str, robots: tuple[str, ...]) -
     return team
 
 
-def _adapt_cpsat(
+@dataclass(frozen=True)
+class _Replan:
+    """The re-planning job both backends turn into a model (see :func:`_replan`)."""
+
+    problem: CoalitionProblem  # with the failure added
+    frozen: dict[str, tuple[tuple[str, ...], int]]
+    replanned: list[str]
+    release: int
+    hint: tuple[dict, dict] | None
+    horizon: int
+    teams: dict[str, Team]  # each frozen task's minimal team
+    # per frozen task: (re-planned task, robot, until) where that robot is still busy
+    blocks: dict[str, list[tuple[str, str, int]]]
+
+
+def _replan(
     problem: CoalitionProblem,
     frozen: dict[str, tuple[tuple[str, ...], int]],
     replanned: list[str],
     release: int,
     hint: tuple[dict, dict] | None,
-    time_limit: float,
-    seed: int,
-    threads: int | None,
-    log: bool,
-    options: dict[str, Any],
-) -> Result:
-    from robosched.formulations.cpsat.coalition import build, solve_model
-    from robosched.problems.schedule import Assignment
+) -> _Replan:
+    """What both backends fix for the frozen part: the horizon, each frozen task's
+    minimal team, and per frozen task the (re-planned task, robot, until) blocks.
 
+    A frozen row may list robots beyond its minimal team; they are busy too, so a
+    re-planned task that could use such a robot must start after that row ends when it
+    does use it (only rows still running after ``release`` matter).
+    """
     dur = {t.id: t.duration for t in problem.tasks}
     end_frozen = max((s + dur[t] for t, (_, s) in frozen.items()), default=0)
     horizon = max(release, end_frozen) + sum(dur[t] for t in replanned)
-    cm = build(problem, horizon=max(horizon, problem.horizon()))
-    m = cm.model
+    able = {t: {r for team in problem.feasible_teams(t) for r in team} for t in replanned}
+    teams: dict[str, Team] = {}
+    blocks: dict[str, list[tuple[str, str, int]]] = {}
     for tid, (robots, s) in frozen.items():
-        team = _model_team(problem, tid, robots)
-        m.add(cm.start[tid] == s)
-        m.add(cm.presence[(tid, team)] == 1)
-        cm.fixed_robots[tid] = robots
-        # Robots beyond the minimal team are busy too: keep re-planned tasks off them.
-        for r in set(robots) - set(team):
-            for other in replanned:
-                if (other, r) in cm.busy and s + dur[tid] > release:
-                    m.add(cm.start[other] >= s + dur[tid]).only_enforce_if(cm.busy[(other, r)])
-    for tid in replanned:
-        m.add(cm.start[tid] >= release)
-    if hint is not None:
-        from robosched.formulations.cpsat.coalition import add_hint
+        team = teams[tid] = _model_team(problem, tid, robots)
+        until = s + dur[tid]
+        blocks[tid] = [
+            (other, r, until)
+            for r in set(robots) - set(team)
+            for other in replanned
+            if r in able[other] and until > release
+        ]
+    return _Replan(problem, frozen, replanned, release, hint, max(horizon, problem.horizon()), teams, blocks)
 
-        teams, starts = hint
+
+def _adapt_cpsat(job: _Replan, **solve_kw: Any) -> Result:
+    from robosched.formulations.cpsat.coalition import add_hint, build, solve_model
+    from robosched.problems.schedule import Assignment
+
+    dur = {t.id: t.duration for t in job.problem.tasks}
+    cm = build(job.problem, horizon=job.horizon)
+    m = cm.model
+    for tid, (robots, s) in job.frozen.items():
+        m.add(cm.start[tid] == s)
+        m.add(cm.presence[(tid, job.teams[tid])] == 1)
+        cm.fixed_robots[tid] = robots
+        for other, r, until in job.blocks[tid]:
+            m.add(cm.start[other] >= until).only_enforce_if(cm.busy[(other, r)])
+    for tid in job.replanned:
+        m.add(cm.start[tid] >= job.release)
+    if job.hint is not None:
+        teams, starts = job.hint
         rows = [Assignment(t, teams[t], starts[t], starts[t] + dur[t]) for t in teams]
         cm.notes.extend(add_hint(cm, Schedule(tuple(rows))))
-    return solve_model(cm, time_limit=time_limit, seed=seed, threads=threads, log=log, **options)
+    return solve_model(cm, **solve_kw)
 
 
-def _adapt_milp(
-    problem: CoalitionProblem,
-    frozen: dict[str, tuple[tuple[str, ...], int]],
-    replanned: list[str],
-    release: int,
-    hint: tuple[dict, dict] | None,
-    time_limit: float,
-    seed: int,
-    threads: int | None,
-    log: bool,
-    options: dict[str, Any],
-) -> Result:
+def _adapt_milp(job: _Replan, **solve_kw: Any) -> Result:
     import pyomo.environ as pyo
 
     from robosched.formulations.milp.coalition import build, solve_model
 
-    dur = {t.id: t.duration for t in problem.tasks}
-    end_frozen = max((s + dur[t] for t, (_, s) in frozen.items()), default=0)
-    horizon = max(release, end_frozen) + sum(dur[t] for t in replanned)
-    m = build(problem, horizon_=max(horizon, problem.horizon()))
+    m = build(job.problem, horizon_=job.horizon)
     H = m.horizon
-    m.fixed = frozen
-    m.release = release
+    m.fixed = job.frozen
+    m.release = job.release
     extra = []
-    for tid, (robots, s) in frozen.items():
-        team = _model_team(problem, tid, robots)
+    for tid, (_, s) in job.frozen.items():
         for k, tm in enumerate(m.teams[tid]):
-            m.z[tid, k].fix(int(tm == team))
+            m.z[tid, k].fix(int(tm == job.teams[tid]))
         m.s[tid].fix(s)
-        for r in set(robots) - set(team):
-            for other in replanned:
-                if (other, r) in m.B and s + dur[tid] > release:
-                    extra.append((other, r, s + dur[tid]))
-    m.adapt_release = pyo.Constraint(replanned, rule=lambda _m, t: _m.s[t] >= release)
+        extra.extend(job.blocks[tid])
+    m.adapt_release = pyo.Constraint(job.replanned, rule=lambda _m, t: _m.s[t] >= job.release)
     m.adapt_extra = pyo.Constraint(
         range(len(extra)),
         rule=lambda _m, i: _m.s[extra[i][0]] >= extra[i][2] - H * (1 - _m.b[extra[i][0], extra[i][1]]),
     )
     start = None
-    if hint is not None:
-        teams, starts = hint
-        start = ({t: _model_team(problem, t, teams[t]) for t in teams}, starts)
-    return solve_model(m, start=start, time_limit=time_limit, seed=seed, threads=threads, log=log, **options)
+    if job.hint is not None:
+        teams, starts = job.hint
+        start = ({t: _model_team(job.problem, t, teams[t]) for t in teams}, starts)
+    return solve_model(m, start=start, **solve_kw)

@@ -14,6 +14,7 @@ from robosched.errors import InputError
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.common import topological_order
 from robosched.problems.schedule import Assignment, Schedule
+from robosched.result import Result, Status
 
 Team = tuple[str, ...]
 
@@ -137,6 +138,18 @@ def explain_infeasible(problem: CoalitionProblem) -> str | None:
                 f"including it and take {load} time units together"
             )
     return None
+
+
+def presolve_infeasible(problem: CoalitionProblem, method: str) -> Result | None:
+    """``infeasible`` with :func:`explain_infeasible`'s reason, before any model is built
+    (both exact models start with it, so they name the same reason)."""
+    reason = explain_infeasible(problem)
+    if reason is None:
+        return None
+    return Result(
+        method=method, status=Status.INFEASIBLE, kind=problem.kind, instance=problem.name,
+        solver_status="presolve", message=reason,
+    )
 
 
 def left_shift(

@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 from robosched.problems.common import topological_order
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
-from robosched.result import Result
+from robosched.result import Result, Status
 from robosched.stn import TemporalSTN
 
 
@@ -28,6 +28,26 @@ def with_setup_time(result: Result, t0: float, solver_started: float) -> Result:
     offset = solver_started - t0
     trace = tuple(replace(p, time=p.time + offset) for p in result.trace)
     return replace(result, runtime_s=time.perf_counter() - t0, trace=trace)
+
+
+def presolve_infeasible(problem: TemporalProblem, method: str, t0: float) -> Result | None:
+    """``infeasible`` with :func:`explain_infeasibility`'s reason, before any model is built.
+
+    Both exact models start with this check, so they name the same reason (and report
+    the same ``solver_status``) for an instance whose temporal constraints alone fail.
+    """
+    reason = explain_infeasibility(problem)
+    if reason is None:
+        return None
+    return Result(
+        method=method,
+        status=Status.INFEASIBLE,
+        kind="temporal",
+        instance=problem.name,
+        runtime_s=time.perf_counter() - t0,
+        solver_status="PRESOLVE_STN",
+        message=reason,
+    )
 
 
 def safe_horizon(problem: TemporalProblem) -> int:
@@ -171,6 +191,7 @@ __all__ = [
     "explain_infeasibility",
     "greedy_cliques",
     "heuristic_horizon",
+    "presolve_infeasible",
     "proximity_cliques",
     "remaining",
     "safe_horizon",

@@ -57,7 +57,7 @@ def train_temporal(
         epochs=epochs, lr=lr, batch_size=batch_size, seed=seed,
         extra={
             "instances": instances, "expert_time": expert_time, "preset": "small", "expert_seed": seed,
-            "mask": "stn-exact+ready+lookahead",
+            "mask": "stn-exact+ready+lookahead(capacity)",
         },
     )
     _, history = train(experts, out, settings, show_progress=show_progress)

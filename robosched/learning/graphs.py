@@ -198,10 +198,10 @@ class ScheduleState:
         """Drop pairs after which some unscheduled task surely has no valid place left.
 
         After appending ``t`` to ``j``, ``f_t >= F`` (F: a lower bound from the current
-        earliest times) and so ``s_u >= F - D[s_u, f_t]`` for every other task ``u``, and
-        ``s_u >= F`` when ``u`` is close to ``t`` or only ``j`` can do it. If that exceeds
-        the latest start ``u`` has on any robot, no completion exists: the pair is a sure
-        dead end. Expert schedules never take such a pair (their continuation is a
+        earliest times) and so ``s_u >= F - D[s_u, f_t]`` for every other task ``u``,
+        ``s_u >= F`` when ``u`` is close to ``t``, and on robot ``k`` ``s_u`` is at least
+        ``k``'s ready time (F on ``j``). If on every robot able to do ``u`` that exceeds
+        ``u``'s latest start there, no completion exists: the pair is a sure dead end. Expert schedules never take such a pair (their continuation is a
         solution), so pruning loses nothing the policy could learn from.
         """
         s, f = self.s_idx, self.f_idx
@@ -216,10 +216,23 @@ class ScheduleState:
         with np.errstate(invalid="ignore"):
             best_latest = np.nanmax(np.minimum(ls[:, None], lf[:, None] - self.durations), axis=1)  # (T,)
         lb = F[:, None] - D[np.ix_(s[ui], f[tp])].T  # (P, U): F - D[s_u, f_t]
-        single = self.can.sum(axis=1) == 1
-        forced = self.conflict[np.ix_(tp, ui)] | (single[ui][None, :] & self.can[np.ix_(ui, jp)].T)
-        lb = np.where(forced, np.maximum(lb, F[:, None]), lb)
-        doomed = (lb > best_latest[ui][None, :]) & (ui[None, :] != tp[:, None])
+        lb = np.where(self.conflict[np.ix_(tp, ui)], np.maximum(lb, F[:, None]), lb)
+        lb = np.maximum(lb, es[ui][None, :])
+        doomed = lb > best_latest[ui][None, :]
+        # robot capacity: u goes after the last task of its robot k, whose finish is then
+        # F on the pair's robot and the current ready time elsewhere
+        R = self.durations.shape[1]
+        ready_all = np.array([ef[self.last[k]] if self.last[k] >= 0 else 0.0 for k in range(R)])
+        with np.errstate(invalid="ignore"):
+            latest_k = np.minimum(ls[ui][:, None], lf[ui][:, None] - self.durations[ui])  # (U, R)
+        fits = np.zeros_like(doomed)
+        for k in range(R):
+            rk = np.where(jp == k, F, ready_all[k])  # (P,)
+            with np.errstate(invalid="ignore"):
+                ok = np.maximum(lb, rk[:, None]) <= latest_k[:, k][None, :]
+            fits |= ok & self.can[ui, k][None, :]
+        doomed |= ~fits
+        doomed &= ui[None, :] != tp[:, None]
         bad = doomed.any(axis=1)
         mask[tp[bad], jp[bad]] = False
 

@@ -38,6 +38,7 @@ from robosched.formulations.coalition_common import (
     failure_times,
     make_schedule,
     objective_scale,
+    presolve_infeasible,
     solution_from_schedule,
 )
 from robosched.problems.coalition import CoalitionProblem
@@ -294,12 +295,9 @@ def solve(
     **options: Any,
 ) -> Result:
     """Build and solve; ``warm_start`` becomes a complete hint; ``options`` go to CP-SAT."""
-    reason = explain_infeasible(problem)
-    if reason is not None:
-        return Result(
-            method="cpsat", status=Status.INFEASIBLE, kind=problem.kind, instance=problem.name,
-            solver_status="presolve", message=reason,
-        )
+    presolved = presolve_infeasible(problem, "cpsat")
+    if presolved is not None:
+        return presolved
     cm = build(problem)
     if warm_start is not None:
         cm.notes.extend(add_hint(cm, warm_start))

@@ -30,8 +30,8 @@ from ortools.sat.python import cp_model
 
 from robosched.errors import InputError
 from robosched.formulations.temporal_common import (
-    explain_infeasibility,
     heuristic_horizon,
+    presolve_infeasible,
     proximity_cliques,
     remaining,
     safe_horizon,
@@ -363,17 +363,9 @@ def solve(
     message names a small set of deadlines that cannot all be met (:func:`deadline_core`).
     """
     t0 = time.perf_counter()
-    reason = explain_infeasibility(problem)
-    if reason is not None:
-        return Result(
-            method=METHOD,
-            status=Status.INFEASIBLE,
-            kind="temporal",
-            instance=problem.name,
-            runtime_s=time.perf_counter() - t0,
-            solver_status="PRESOLVE_STN",
-            message=reason,
-        )
+    presolved = presolve_infeasible(problem, METHOD, t0)
+    if presolved is not None:
+        return presolved
     if horizon is None and warm_start is not None:
         horizon = heuristic_horizon(problem, warm_start)
     built = build(problem, horizon)

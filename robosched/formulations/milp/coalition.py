@@ -38,6 +38,7 @@ from robosched.formulations.coalition_common import (
     make_schedule,
     objective_scale,
     objective_value,
+    presolve_infeasible,
     solution_from_schedule,
 )
 from robosched.formulations.milp.common import solve_pyomo
@@ -193,12 +194,9 @@ def solve(
     ``time_limit`` covers building the Pyomo model too. ``solver`` names any Pyomo solver; ``options`` are passed to it as solver options.
     """
     t0 = time.perf_counter()
-    reason = explain_infeasible(problem)
-    if reason is not None:
-        return Result(
-            method="milp", status=Status.INFEASIBLE, kind=problem.kind, instance=problem.name,
-            solver_status="presolve", message=reason,
-        )
+    presolved = presolve_infeasible(problem, "milp")
+    if presolved is not None:
+        return presolved
     m = build(problem)
     notes: list[str] = []
     start = None
@@ -231,12 +229,14 @@ def solve_model(
     log: bool = False,
     solver: str = "highs",
     method: str = "milp",
+    trace_bounds: bool = True,
     **options: Any,
 ) -> Result:
     """Solve a (possibly user-modified) built model; ``start`` (teams, starts for every
     task) becomes a MIP start setting every variable. The objective's lattice step
     (``m.scale``) sets the absolute gap that proves optimality; a user objective that
-    leaves the lattice should set ``m.scale`` to ``ObjectiveScale(1, 0, 10**6)`` or so."""
+    leaves the lattice should set ``m.scale`` to ``ObjectiveScale(1, 0, 10**6)`` or so.
+    ``trace_bounds`` also records dual-bound improvements in the trace (HiGHS)."""
     problem: CoalitionProblem = m.problem
     t0 = time.perf_counter()
     if start is not None:
@@ -253,9 +253,14 @@ def solve_model(
         abs_gap=0.5 / sc.divisor,  # objective values lie on a lattice of step 1/divisor
         rel_gap=0.0,
         options=options,
+        trace_bounds=trace_bounds,
+        divisor=sc.divisor,
     )
-    # The objective is a multiple of 1/divisor, so a bound rounds up to the lattice.
-    bound = None if out.bound is None else math.ceil(out.bound * sc.divisor - 1e-6) / sc.divisor
+    def on_lattice(b: float | None) -> float | None:
+        """The objective is a multiple of 1/divisor, so a bound rounds up to the lattice."""
+        return None if b is None else math.ceil(b * sc.divisor - 1e-6) / sc.divisor
+
+    bound = on_lattice(out.bound)
     schedule = None
     objective = None
     message = out.message
@@ -291,7 +296,7 @@ def solve_model(
         solver_status=out.solver_status,
         message=message,
         trace=(
-            *(TracePoint(t, o, b, "highs") for t, o, b in out.trace),
+            *(replace(p, bound=on_lattice(p.bound)) for p in out.points),
             TracePoint(runtime, objective, bound, "final"),
         ),
     )

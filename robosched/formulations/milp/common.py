@@ -117,30 +117,34 @@ def solve_pyomo(
     ``time_limit`` includes handing the model to HiGHS (at least ``min_time`` s stay for
     solving).
     """
-    opts = dict(options or {})
-    if solver.lower() in HIGHS_NAMES:
-        return _solve_highs(
-            model, time_limit, threads, seed, warm_start, log, abs_gap, rel_gap, bounded, opts, trace_bounds, divisor,
-            min_time,
-        )
-    return _solve_legacy(model, solver, time_limit, threads, warm_start, log, abs_gap, rel_gap, bounded, opts)
+    req = _Request(
+        model, solver, time_limit, threads, seed, warm_start, log, abs_gap, rel_gap, bounded, dict(options or {}),
+        trace_bounds, divisor, min_time,
+    )
+    return _solve_highs(req) if solver.lower() in HIGHS_NAMES else _solve_legacy(req)
 
 
-def _solve_highs(
-    model: pyo.ConcreteModel,
-    time_limit: float,
-    threads: int | None,
-    seed: int,
-    warm_start: bool,
-    log: bool,
-    abs_gap: float | None,
-    rel_gap: float,
-    bounded: bool,
-    options: dict[str, Any],
-    trace_bounds: bool,
-    divisor: int | None,
-    min_time: float,
-) -> MilpOutcome:
+@dataclass(frozen=True, slots=True)
+class _Request:
+    """:func:`solve_pyomo`'s arguments, as both backends read them."""
+
+    model: pyo.ConcreteModel
+    solver: str
+    time_limit: float
+    threads: int | None
+    seed: int
+    warm_start: bool
+    log: bool
+    abs_gap: float | None
+    rel_gap: float
+    bounded: bool
+    options: dict[str, Any]
+    trace_bounds: bool
+    divisor: int | None
+    min_time: float
+
+
+def _solve_highs(req: _Request) -> MilpOutcome:
     from pyomo.contrib.appsi.base import TerminationCondition as TC
     from pyomo.contrib.appsi.solvers import Highs
 
@@ -148,18 +152,18 @@ def _solve_highs(
     opt = Highs()
     if not opt.available():
         raise InputError("solver", "HiGHS (highspy) is not available to Pyomo")
-    opt.set_instance(model)  # translation to HiGHS counts against the time limit
-    opt.config.time_limit = max(float(min_time), float(time_limit) - (time.perf_counter() - t_call))
+    opt.set_instance(req.model)  # translation to HiGHS counts against the time limit
+    opt.config.time_limit = max(float(req.min_time), float(req.time_limit) - (time.perf_counter() - t_call))
     opt.config.load_solution = False
-    opt.config.warmstart = bool(warm_start)
-    opt.config.stream_solver = bool(log)
-    opt.config.mip_gap = float(rel_gap)
-    hopts: dict[str, Any] = {"random_seed": int(seed), "mip_rel_gap": float(rel_gap)}
-    if abs_gap is not None:
-        hopts["mip_abs_gap"] = float(abs_gap)
-    if threads is not None:
-        hopts["threads"] = int(threads)
-    hopts.update(options)
+    opt.config.warmstart = bool(req.warm_start)
+    opt.config.stream_solver = bool(req.log)
+    opt.config.mip_gap = float(req.rel_gap)
+    hopts: dict[str, Any] = {"random_seed": int(req.seed), "mip_rel_gap": float(req.rel_gap)}
+    if req.abs_gap is not None:
+        hopts["mip_abs_gap"] = float(req.abs_gap)
+    if req.threads is not None:
+        hopts["threads"] = int(req.threads)
+    hopts.update(req.options)
     opt.highs_options = hopts
     points: list[TracePoint] = []
     t0 = time.perf_counter()
@@ -169,7 +173,7 @@ def _solve_highs(
         points.append(
             TracePoint(
                 time.perf_counter() - t0,
-                _snap(out.objective_function_value, divisor),
+                _snap(out.objective_function_value, req.divisor),
                 _finite(out.mip_dual_bound),
                 "solution",
             )
@@ -179,18 +183,19 @@ def _solve_highs(
 
     def progress(event: Any) -> None:
         """Record dual-bound improvements between solutions (HiGHS polls this often)."""
-        b = _finite(event.data_out.mip_dual_bound)
+        out = event.data_out
+        b = _finite(out.mip_dual_bound)
         if b is not None and b > last_bound[0] + 1e-6:
             last_bound[0] = b
             points.append(
-                TracePoint(time.perf_counter() - t0, _snap(event.data_out.objective_function_value, divisor), b, "bound")
+                TracePoint(time.perf_counter() - t0, _snap(out.objective_function_value, req.divisor), b, "bound")
             )
 
     with contextlib.suppress(Exception):  # highspy without the callback API: no trace
         opt._solver_model.cbMipImprovingSolution.subscribe(improving)
-        if trace_bounds:
+        if req.trace_bounds:
             opt._solver_model.cbMipInterrupt.subscribe(progress)
-    res = opt.solve(model)
+    res = opt.solve(req.model)
     runtime = time.perf_counter() - t0
     tc = res.termination_condition
     incumbent = _finite(res.best_feasible_objective)
@@ -199,54 +204,43 @@ def _solve_highs(
         res.solution_loader.load_vars()
     status, bound, message = _classify(
         optimal=tc == TC.optimal,
-        infeasible=tc == TC.infeasible or (tc == TC.infeasibleOrUnbounded and bounded and not has),
+        infeasible=tc == TC.infeasible or (tc == TC.infeasibleOrUnbounded and req.bounded and not has),
         has=has,
         incumbent=incumbent,
         bound=_finite(res.best_objective_bound),
-        abs_gap=abs_gap,
+        abs_gap=req.abs_gap,
     )
     return MilpOutcome(
         status, f"highs:{tc.name}", incumbent, bound, runtime, has, message, _solution_tuples(points), tuple(points)
     )
 
 
-def _solve_legacy(
-    model: pyo.ConcreteModel,
-    solver: str,
-    time_limit: float,
-    threads: int | None,
-    warm_start: bool,
-    log: bool,
-    abs_gap: float | None,
-    rel_gap: float,
-    bounded: bool,
-    options: dict[str, Any],
-) -> MilpOutcome:
+def _solve_legacy(req: _Request) -> MilpOutcome:
     from pyomo.opt import SolutionStatus, TerminationCondition
 
     try:
-        opt = pyo.SolverFactory(solver)
+        opt = pyo.SolverFactory(req.solver)
     except Exception as exc:  # pragma: no cover - depends on the plugin
-        raise InputError("solver", f"Pyomo has no solver {solver!r}: {exc}") from exc
+        raise InputError("solver", f"Pyomo has no solver {req.solver!r}: {exc}") from exc
     if opt is None or not opt.available(exception_flag=False):
-        raise InputError("solver", f"MILP solver {solver!r} is not installed or not licensed")
-    name = solver.lower()
+        raise InputError("solver", f"MILP solver {req.solver!r} is not installed or not licensed")
+    name = req.solver.lower()
     if name in _TIME_OPTION:
-        opt.options[_TIME_OPTION[name]] = time_limit
-    if threads is not None and name in _THREAD_OPTION:
-        opt.options[_THREAD_OPTION[name]] = threads
+        opt.options[_TIME_OPTION[name]] = req.time_limit
+    if req.threads is not None and name in _THREAD_OPTION:
+        opt.options[_THREAD_OPTION[name]] = req.threads
     if name in _GAP_OPTIONS:
         rel_name, abs_name = _GAP_OPTIONS[name]
-        opt.options[rel_name] = rel_gap
-        if abs_gap is not None:
-            opt.options[abs_name] = abs_gap
-    for k, v in options.items():
+        opt.options[rel_name] = req.rel_gap
+        if req.abs_gap is not None:
+            opt.options[abs_name] = req.abs_gap
+    for k, v in req.options.items():
         opt.options[k] = v
-    kwargs: dict[str, Any] = {"tee": log, "load_solutions": False}
-    if warm_start and getattr(opt, "warm_start_capable", lambda: False)():
+    kwargs: dict[str, Any] = {"tee": req.log, "load_solutions": False}
+    if req.warm_start and getattr(opt, "warm_start_capable", lambda: False)():
         kwargs["warmstart"] = True
     t0 = time.perf_counter()
-    res = opt.solve(model, **kwargs)
+    res = opt.solve(req.model, **kwargs)
     runtime = time.perf_counter() - t0
     tc = res.solver.termination_condition
     has = len(res.solution) > 0 and res.solution(0).status in (
@@ -258,16 +252,16 @@ def _solve_legacy(
     )
     objective = None
     if has:
-        model.solutions.load_from(res)
-        objective = pyo.value(next(model.component_data_objects(pyo.Objective, active=True)))
+        req.model.solutions.load_from(res)
+        objective = pyo.value(next(req.model.component_data_objects(pyo.Objective, active=True)))
     status, bound, message = _classify(
         optimal=tc == TerminationCondition.optimal,
         infeasible=tc == TerminationCondition.infeasible
-        or (tc == TerminationCondition.infeasibleOrUnbounded and bounded and not has),
+        or (tc == TerminationCondition.infeasibleOrUnbounded and req.bounded and not has),
         has=has,
         incumbent=objective,
         bound=_finite(getattr(res.problem, "lower_bound", None)),
-        abs_gap=abs_gap,
+        abs_gap=req.abs_gap,
     )
     return MilpOutcome(status, f"{name}:{tc}", objective, bound, runtime, has, message)
 

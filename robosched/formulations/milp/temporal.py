@@ -36,9 +36,10 @@ from typing import Any
 import pyomo.environ as pyo
 
 from robosched.errors import InputError
+from robosched.formulations.milp.common import solve_pyomo
 from robosched.formulations.temporal_common import (
-    explain_infeasibility,
     heuristic_horizon,
+    presolve_infeasible,
     proximity_cliques,
     remaining,
     safe_horizon,
@@ -264,107 +265,6 @@ def repair_times(problem: TemporalProblem, robot: dict[str, str], start: dict[st
     return Schedule(tuple(rows), metadata={"method": METHOD, "repaired": True})
 
 
-def _status_from(term: str, has_solution: bool, objective: float | None, bound: float | None) -> Status:
-    if "infeasible" in term.lower():
-        # every variable of the model is bounded, so "infeasible or unbounded" is infeasible
-        return Status.INFEASIBLE
-    if not has_solution:
-        return Status.UNKNOWN
-    if term.lower() in ("optimal", "convergencecriteriasatisfied") and objective is not None and bound is not None:
-        return Status.OPTIMAL if objective - bound < 1e-6 else Status.FEASIBLE
-    return Status.FEASIBLE
-
-
-def _solve_highs(
-    m: pyo.ConcreteModel,
-    *,
-    time_limit: float,
-    seed: int,
-    threads: int | None,
-    log: bool,
-    warm: bool,
-    options: dict[str, Any],
-    trace_bounds: bool = True,
-) -> tuple[str, bool, float | None, float | None, list[TracePoint]]:
-    from pyomo.contrib.appsi.solvers.highs import Highs
-
-    opt = Highs()
-    opt.config.time_limit = float(time_limit)
-    opt.config.stream_solver = bool(log)
-    opt.config.load_solution = False
-    opt.config.warmstart = warm
-    opt.highs_options = {"random_seed": int(seed), "threads": int(threads) if threads else 1, **options}
-    opt.set_instance(m)
-    trace: list[TracePoint] = []
-    t0 = time.perf_counter()
-    h = opt._solver_model  # the highspy.Highs object
-
-    def improving(event: Any) -> None:
-        out = event.data_out
-        bound = float(out.mip_dual_bound)
-        obj = float(out.objective_function_value)
-        trace.append(
-            TracePoint(
-                time.perf_counter() - t0,
-                float(round(obj)) if abs(obj - round(obj)) < 1e-5 else obj,
-                None if math.isinf(bound) else bound,
-                "solution",
-            )
-        )
-
-    last_bound = [-math.inf]
-
-    def progress(event: Any) -> None:
-        """Record dual-bound improvements between solutions (HiGHS polls this often)."""
-        b = float(event.data_out.mip_dual_bound)
-        if not math.isinf(b) and b > last_bound[0] + 1e-6:
-            last_bound[0] = b
-            obj = float(event.data_out.objective_function_value)
-            obj_or_none = None if math.isinf(obj) else (float(round(obj)) if abs(obj - round(obj)) < 1e-5 else obj)
-            trace.append(TracePoint(time.perf_counter() - t0, obj_or_none, b, "bound"))
-
-    try:
-        h.cbMipImprovingSolution.subscribe(improving)
-        if trace_bounds:
-            h.cbMipInterrupt.subscribe(progress)
-    except Exception:  # pragma: no cover - older highspy without the callback API
-        pass
-    res = opt.solve(m)
-    term = res.termination_condition.name
-    has_solution = res.best_feasible_objective is not None
-    if has_solution:
-        res.solution_loader.load_vars()
-    obj = res.best_feasible_objective
-    bound = res.best_objective_bound
-    bound = None if bound is None or math.isinf(bound) else float(bound)
-    return term, has_solution, None if obj is None else float(obj), bound, trace
-
-
-def _solve_other(
-    m: pyo.ConcreteModel, solver: str, *, time_limit: float, log: bool, warm: bool, options: dict[str, Any]
-) -> tuple[str, bool, float | None, float | None, list[TracePoint]]:
-    opt = pyo.SolverFactory(solver)
-    if opt is None or not opt.available(exception_flag=False):
-        raise InputError("solver", f"Pyomo solver {solver!r} is not installed")
-    kwargs: dict[str, Any] = {"tee": log, "load_solutions": False}
-    if warm and getattr(opt, "warm_start_capable", lambda: False)():
-        kwargs["warmstart"] = True
-    opt.options.update(options)
-    limit_names = {"cbc": "seconds", "glpk": "tmlim", "gurobi": "TimeLimit", "cplex": "timelimit", "scip": "limits/time"}
-    for key, name in limit_names.items():
-        if key in solver:
-            opt.options[name] = time_limit
-    res = opt.solve(m, **kwargs)
-    term = str(res.solver.termination_condition)
-    has_solution = len(res.solution) > 0
-    if has_solution:
-        m.solutions.load_from(res)
-    obj = pyo.value(m.makespan_obj) if has_solution and m.makespan_obj.active else None
-    lb = res.problem.lower_bound
-    bound = None if lb is None or not isinstance(lb, (int, float)) or math.isinf(lb) else float(lb)
-    return term, has_solution, obj, bound, []
-
-
 def solve_model(
     m: pyo.ConcreteModel,
     problem: TemporalProblem,
@@ -382,41 +282,44 @@ def solve_model(
 
     ``trace_bounds`` records dual-bound improvements between solutions in the trace
     (through HiGHS's interrupt callback); ``options`` are HiGHS options (or the named
-    solver's).
+    solver's). The solve itself is :func:`robosched.formulations.milp.common.solve_pyomo`.
     """
     t0 = time.perf_counter()
-    if solver in ("highs", "appsi_highs"):
-        # "optimal" must be a proof: no relative slack, and with the makespan objective an
-        # absolute gap below 1 (makespans are integers), not HiGHS's default 0.01 %.
-        options = {"mip_rel_gap": 0.0, "mip_abs_gap": 0.999 if m.makespan_obj.active else 1e-6, **options}
-        term, has_solution, obj, bound, trace = _solve_highs(
-            m,
-            time_limit=time_limit,
-            seed=seed,
-            threads=threads,
-            log=log,
-            warm=warm,
-            options=options,
-            trace_bounds=trace_bounds,
-        )
-    else:
-        term, has_solution, obj, bound, trace = _solve_other(m, solver, time_limit=time_limit, log=log, warm=warm, options=options)
-    runtime = time.perf_counter() - t0
-    schedule = _extract(m, problem) if has_solution else None
     standard = m.makespan_obj.active
+    # "optimal" must be a proof: no relative slack, and with the makespan objective an
+    # absolute gap below 1 (makespans are integers), not HiGHS's default 0.01 %.
+    out = solve_pyomo(
+        m,
+        solver=solver,
+        time_limit=time_limit,
+        threads=int(threads) if threads else 1,
+        seed=seed,
+        warm_start=warm,
+        log=log,
+        abs_gap=0.999 if standard else 1e-6,
+        rel_gap=0.0,
+        options=options,
+        trace_bounds=trace_bounds,
+        divisor=1,
+        min_time=0.05,
+    )
+    runtime = time.perf_counter() - t0
+    schedule = _extract(m, problem) if out.has_solution else None
+    obj, bound, status, message = out.objective, out.bound, out.status, out.message
     if standard and bound is not None:
         bound = float(math.ceil(bound - 1e-6))  # the makespan is an integer
     if standard and schedule is not None:
         obj = float(max(a.end for a in schedule.assignments))  # after an exact re-timing
-    status = _status_from(term, has_solution, obj, bound)
-    if status is Status.INFEASIBLE:
-        bound = None
-    message = {
+    if status is Status.OPTIMAL and (obj is None or bound is None or obj - bound >= 1e-6):
+        status = Status.FEASIBLE  # the re-timed objective and rounded bound must still meet
+        message = f"stopped at a gap limit (objective {obj:g}, bound {bound})"
+    message = message or {
         Status.OPTIMAL: "",
         Status.FEASIBLE: "time limit reached before optimality was proved",
         Status.INFEASIBLE: "the MILP proved that no schedule satisfies all constraints",
         Status.UNKNOWN: "no schedule found and infeasibility not proved within the time limit",
     }[status]
+    trace = list(out.points)
     if not trace or trace[-1].objective != obj or trace[-1].bound != bound:
         trace.append(TracePoint(runtime, obj, bound, "final"))
     return Result(
@@ -428,7 +331,7 @@ def solve_model(
         bound=bound,
         runtime_s=runtime,
         schedule=schedule,
-        solver_status=term,
+        solver_status=out.solver_status,
         message=message,
         trace=tuple(trace),
         metrics={"binaries": len(m.x) + len(m.y), "ordering_pairs": len(m.y)},
@@ -464,17 +367,9 @@ def solve(
         h = run_method(problem, start_heuristic, time_limit=budget, seed=seed, threads=1)
         if h.schedule is not None and h.status.has_schedule:
             warm_start = h.schedule
-    reason = explain_infeasibility(problem)
-    if reason is not None:
-        return Result(
-            method=METHOD,
-            status=Status.INFEASIBLE,
-            kind="temporal",
-            instance=problem.name,
-            runtime_s=time.perf_counter() - t0,
-            solver_status="PRESOLVE_STN",
-            message=reason,
-        )
+    presolved = presolve_infeasible(problem, METHOD, t0)
+    if presolved is not None:
+        return presolved
     if horizon is None:
         horizon = heuristic_horizon(problem, warm_start)
     m = build(problem, horizon)
