@@ -10,7 +10,7 @@ Three tables, every schedule checked by the validator (``robosched.solve``):
    its buffer removed (so both models are exact), in blocking and non-blocking form, a few
    small Bilge-Ulusoy instances and ft06.
 
-    .venv/bin/python benchmarks/transport_exact.py                     # ~30 min on 2 busy cores
+    .venv/bin/python benchmarks/transport_exact.py                     # ~35 min on 2 busy cores
     .venv/bin/python benchmarks/transport_exact.py --parts milp --milp-time-limit 30
 
 Writes ``benchmarks/results/transport_exact_{jssp,bilge_ulusoy,milp}.csv``.

@@ -178,4 +178,6 @@ def trivial_lower_bound(problem: TransportProblem) -> int:
     return max([best, *load.values()])
 
 
+
+
 __all__ = ["MoveSpec", "handover_gap", "job_moves", "merged", "restriction", "serial_schedule", "serial_upper_bound", "shared_machines", "trivial_lower_bound"]

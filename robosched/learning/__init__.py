@@ -1,1 +1,8 @@
-"""learning."""
+"""Learned schedulers.
+
+Temporal problems: RoboGNN (graph attention over the STN, trained by imitation of CP-SAT):
+``graphs`` (state and exact action mask), ``model`` (the network), ``rollout`` (greedy
+policy), ``experts`` and ``train`` (imitation), ``policy`` (method ``gnn``), ``pipeline``
+(method ``gnn+cpsat``), ``command`` (``robosched train temporal``). The shipped checkpoint
+is ``checkpoints/temporal_gnn.pt``.
+"""

@@ -131,8 +131,9 @@ class DirectedWeightedGAT(nn.Module):
         # the edge attribute is one number, so W_e e_ji = w_ji * u (u = W_e's column): the
         # edge terms are computed on (E, H) arrays and never materialised as (E, H*dh)
         u = self.We.weight[:, 0]  # (H*dh,)
-        s_i = (h.view(M, H, dh) * self.a_i).sum(-1)
-        s_j = (h.view(M, H, dh) * self.a_j).sum(-1)
+        # per-head dot products as one matmul with block-diagonal (H*dh, H) matrices
+        s_i = h @ torch.block_diag(*self.a_i.unsqueeze(-1))
+        s_j = h @ torch.block_diag(*self.a_j.unsqueeze(-1))
         s_e = (u.view(H, dh) * self.a_e).sum(-1)  # (H,)
         # a^T [W h_i || W h_j || W_e e_ji] per head; i = dst (receiver), j = src (sender)
         score = self.leaky(s_i.index_select(0, dst) + s_j.index_select(0, src) + w * s_e)  # (E, H)
