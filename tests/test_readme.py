@@ -15,7 +15,7 @@ def test_readme_python_blocks_run(monkeypatch) -> None:
     monkeypatch.chdir(ROOT)
     namespace: dict[str, object] = {}
     for block in blocks:
-        exec(compile(block, "README.md", "exec"), namespace)  # noqa: S102 - our own documentation
+        exec(compile(block, "README.md", "exec"), namespace)  # our own documentation
     assert namespace["result"].objective == 34  # type: ignore[attr-defined]
     assert namespace["custom"].schedule is not None  # type: ignore[attr-defined]
     assert os.getcwd() == str(ROOT)
