@@ -7,13 +7,14 @@ stream). For every instance:
 * reference: cold CP-SAT (1 worker) for ``--reference`` seconds (60 in the full run); its
   best makespan normalises every method, and its anytime trace gives cold CP-SAT's time
   to reach within 1% of that best;
-* ``gnn`` (shipped checkpoint), ``edf`` and ``tercio`` (if registered), ``cpsat`` at 1 s;
+* ``gnn`` (shipped checkpoint, default backtracking search), ``gnn-greedy`` (the same
+  policy with ``max_backtracks=0``), ``edf`` and ``tercio`` (if registered), ``cpsat`` at 1 s;
 * ``gnn+cpsat`` for ``--reference`` seconds: time to reach within 1% of the reference best
   (the GNN's own time included).
 
 Per group: share of the instances CP-SAT proves feasible (reference found a schedule)
-that each method solves, mean makespan / reference best over the solved ones, gnn's mean
-and max time per schedule, and mean time-to-1% for cold cpsat and gnn+cpsat (instances
+that each method solves, mean makespan / reference best over the solved ones, mean and
+max time per schedule, and mean time-to-1% for cold cpsat and gnn+cpsat (instances
 where neither ever reached the target are left out of both). Times of the anytime traces
 start when CP-SAT starts searching (model building excluded, the same for both).
 
@@ -87,7 +88,10 @@ def run_instance(problem, reference: float, methods: list[str], cache: Path | No
 
         def run(m: str = m, limit: float = limit) -> dict:
             t0 = time.perf_counter()
-            r = solve(problem, m, time_limit=limit, threads=1, seed=0)
+            if m == "gnn-greedy":
+                r = solve(problem, "gnn", time_limit=limit, threads=1, seed=0, max_backtracks=0)
+            else:
+                r = solve(problem, m, time_limit=limit, threads=1, seed=0)
             secs = time.perf_counter() - t0
             return {**base, "method": "cpsat@1s" if m == "cpsat" else m, "status": str(r.status),
                     "makespan": r.objective, "seconds": secs,
@@ -99,25 +103,30 @@ def run_instance(problem, reference: float, methods: list[str], cache: Path | No
     return rows
 
 
-def rollout_timing(count: int) -> dict:
+def rollout_timing(count: int) -> list[dict]:
     """The one-core speed target: gnn rollouts on 100-task, 5-robot instances."""
     import torch
 
     from robosched.generators import rng_for
     from robosched.generators.temporal import sample
     from robosched.learning.policy import load_model
-    from robosched.learning.rollout import greedy_rollout
+    from robosched.learning.rollout import DEFAULT_BACKTRACKS, rollout
 
     torch.set_num_threads(1)
     model, _ = load_model()
-    times, done = [], 0
-    for i in range(count):
-        p = sample(rng_for(HELD_OUT_SEED + 7, i), 100, 5, f"t100r5-{i}")
-        out = greedy_rollout(p, model, threads=1)
-        times.append(out.seconds)
-        done += out.schedule is not None
-    return {"group": "t100-r5", "method": "gnn_rollout_timing", "instances": count, "completed": done,
-            "mean_seconds": round(statistics.mean(times), 4), "max_seconds": round(max(times), 4)}
+    rows = []
+    for label, budget in (("gnn_rollout_timing", DEFAULT_BACKTRACKS), ("gnn-greedy_rollout_timing", 0)):
+        times, done, used = [], 0, []
+        for i in range(count):
+            p = sample(rng_for(HELD_OUT_SEED + 7, i), 100, 5, f"t100r5-{i}")
+            out = rollout(p, model, threads=1, max_backtracks=budget)
+            times.append(out.seconds)
+            done += out.schedule is not None
+            used.append(out.backtracks)
+        rows.append({"group": "t100-r5", "method": label, "instances": count, "completed": done,
+                     "mean_seconds": round(statistics.mean(times), 4), "max_seconds": round(max(times), 4),
+                     "mean_backtracks": round(statistics.mean(used), 1)})
+    return rows
 
 
 def summarise(rows: list[dict], reference: float) -> list[dict]:
@@ -169,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     n = args.instances or (10 if args.quick else 50)
     reference = args.reference or (10.0 if args.quick else 60.0)
-    methods = ["gnn"] + [m for m in ("edf", "tercio") if ("temporal", m) in METHODS] + ["cpsat", "gnn+cpsat"]
+    methods = ["gnn", "gnn-greedy"] + [m for m in ("edf", "tercio") if ("temporal", m) in METHODS] + ["cpsat", "gnn+cpsat"]
     methods = [m for m in methods if m not in args.skip]
     if args.baselines_only:
         methods = [m for m in methods if m in BASELINES]
@@ -186,7 +195,7 @@ def main(argv: list[str] | None = None) -> int:
                   flush=True)
     if args.baselines_only:
         return 0
-    summary_extra = [rollout_timing(5 if args.quick else 20)]
+    summary_extra = rollout_timing(5 if args.quick else 20)
     RESULTS.mkdir(parents=True, exist_ok=True)
     fields = ["group", "instance", "tasks", "robots", "method", "status", "makespan", "normalised", "seconds", "t_1pct"]
     with open(RESULTS / f"temporal_gnn_runs{suffix}.csv", "w", newline="") as f:

@@ -16,7 +16,9 @@ from robosched.learning import policy
 from robosched.learning.experts import Expert, decompose, expert_dataset
 from robosched.learning.graphs import NODE_FEATURES, ScheduleState
 from robosched.learning.model import RoboGNN, collate
-from robosched.learning.rollout import greedy_rollout
+from robosched.errors import InputError
+from robosched.generators import generate
+from robosched.learning.rollout import greedy_rollout, rollout
 from robosched.learning.train import TrainSettings, load_checkpoint, train
 from robosched.problems import Proximity, TemporalProblem, TemporalTask, Wait
 from robosched.problems.schedule import Assignment, Schedule
@@ -154,6 +156,70 @@ def test_dead_end_is_reported_not_an_infeasible_schedule() -> None:
     assert out.schedule is None and "dead end" in out.message and "A" in out.message
     res = solve(problem, "gnn")
     assert res.status is Status.UNKNOWN and res.schedule is None and "dead end" in res.message
+
+
+@pytest.mark.parametrize(("n", "r", "seed"), [(5, 2, 40), (8, 2, 4), (12, 3, 10)])
+def test_backtracking_completes_where_greedy_dead_ends(n: int, r: int, seed: int) -> None:
+    # instances (found by search) on which the first-pair policy's greedy rollout dead-ends
+    problem = generated(n, r, seed)
+    greedy = greedy_rollout(problem, _FirstPair())
+    assert greedy.schedule is None and "dead end" in greedy.message and greedy.backtracks == 0
+    out = rollout(problem, _FirstPair())
+    assert out.schedule is not None and out.backtracks >= 1 and out.commits > n
+    assert validate(problem, out.schedule) == []
+    assert out.makespan == max(a.end for a in out.schedule.assignments)
+
+
+def test_shipped_policy_recovers_dead_ends_on_medium_r5() -> None:
+    recovered = 0
+    for problem in generate("temporal", "medium-r5", 10, seed=2026):
+        greedy = solve(problem, "gnn", max_backtracks=0)
+        assert greedy.metrics["backtracks"] == 0
+        if greedy.status is Status.FEASIBLE:
+            continue
+        assert greedy.status is Status.UNKNOWN and "dead end" in greedy.message
+        res = solve(problem, "gnn")
+        if res.status is Status.FEASIBLE:
+            assert validate(problem, res.schedule) == [] and res.metrics["backtracks"] >= 1
+            recovered += 1
+        else:
+            assert res.status is Status.UNKNOWN and "max_backtracks" in res.message
+    assert recovered >= 1
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), n=st.integers(3, 12), r=st.integers(1, 4), budget=st.integers(1, 12))
+def test_backtracking_never_returns_an_invalid_schedule(seed: int, n: int, r: int, budget: int) -> None:
+    problem = generated(n, r, seed)
+    greedy = greedy_rollout(problem, _FirstPair())
+    out = rollout(problem, _FirstPair(), max_backtracks=budget)
+    if out.schedule is None:
+        assert out.message and out.backtracks <= budget and greedy.schedule is None
+    else:
+        assert validate(problem, out.schedule) == []
+    if greedy.schedule is not None:  # no dead end: the search is exactly the greedy rollout
+        assert out.backtracks == 0 and out.schedule == greedy.schedule
+
+
+def test_exhausted_search_and_time_limit_are_reported() -> None:
+    # A and B close, both due by 5: every order dead-ends, the search runs out of pairs
+    problem = TemporalProblem(
+        robots=("0", "1"),
+        tasks=(
+            TemporalTask("A", {"0": 5, "1": 5}, deadline=5, location=(1, 1)),
+            TemporalTask("B", {"0": 5, "1": 5}, deadline=5, location=(1, 1)),
+        ),
+        proximity=Proximity(1.0),
+    )
+    out = rollout(problem, _FirstPair(), max_backtracks=50)
+    assert out.schedule is None and "dead end" in out.message and "tried every valid pair" in out.message
+    few = rollout(generated(12, 3, 10), _FirstPair(), max_backtracks=1)
+    assert few.schedule is None and few.backtracks == 1 and "max_backtracks=1" in few.message
+    late = rollout(generated(12, 3, 10), _FirstPair(), time_limit=0.0)
+    assert late.schedule is None and "time limit" in late.message
+    with pytest.raises(InputError) as err:
+        solve(problem, "gnn", max_backtracks=-1)
+    assert err.value.field == "max_backtracks"
 
 
 def test_inconsistent_temporal_constraints_are_infeasible() -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib.util
+
 import json
 import math
 from dataclasses import replace
@@ -95,8 +97,11 @@ def test_csv_has_one_row_per_instance_and_method(report: tuple[Path, list[str]])
     for trace in cp["trace"]:
         points = json.loads(trace)
         assert points and all("time" in p and "objective" in p for p in points)
-    parquet = pd.read_parquet(out / "runs.parquet")
-    assert list(zip(parquet["instance"], parquet["method"])) == list(zip(df["instance"], df["method"]))
+    if importlib.util.find_spec("pyarrow") is None:  # Parquet is the optional extra robosched[parquet]
+        assert not (out / "runs.parquet").exists()
+    else:
+        parquet = pd.read_parquet(out / "runs.parquet")
+        assert list(zip(parquet["instance"], parquet["method"])) == list(zip(df["instance"], df["method"]))
 
 
 def test_markdown_and_html_have_the_sections_and_images(report: tuple[Path, list[str]]) -> None:

@@ -248,6 +248,20 @@ class ScheduleState:
         return float(self.earliest()[self.f_idx[sched]].max())
 
     # ------------------------------------------------------------------ transition
+    def copy(self) -> ScheduleState:
+        """A snapshot for backtracking search: cheap, because :meth:`commit` never changes
+        the STN in place (it replaces it by an updated copy), so the snapshot shares the
+        STN object and the static features and copies only the per-decision arrays."""
+        new = object.__new__(ScheduleState)
+        new.__dict__.update(self.__dict__)
+        new.robot_of = self.robot_of.copy()
+        new.last = self.last.copy()
+        new.order = list(self.order)
+        new._src = list(self._src)
+        new._dst = list(self._dst)
+        new._wt = list(self._wt)
+        return new
+
     def commit(self, task: int, robot: int) -> None:
         """Append ``task`` to ``robot``'s schedule; the pair must be valid."""
         if self.robot_of[task] >= 0:

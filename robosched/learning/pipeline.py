@@ -35,9 +35,14 @@ def solve(
     **options: Any,
 ) -> Result:
     """GNN rollout, then ``robosched.formulations.cpsat.temporal.solve`` with its schedule
-    as the warm start (a caller's ``warm_start`` is used instead when the GNN fails)."""
+    as the warm start (a caller's ``warm_start`` is used instead when the GNN fails).
+    Option ``max_backtracks`` goes to the GNN stage, the other options to CP-SAT."""
     t0 = time.perf_counter()
-    first = policy.solve(problem, time_limit=time_limit, seed=seed, threads=threads, log=log, checkpoint=checkpoint)
+    max_backtracks = options.pop("max_backtracks", policy.DEFAULT_BACKTRACKS)
+    first = policy.solve(
+        problem, time_limit=time_limit, seed=seed, threads=threads, log=log, checkpoint=checkpoint,
+        max_backtracks=max_backtracks,
+    )
     gnn_time = time.perf_counter() - t0
     if first.status is Status.INFEASIBLE:
         return replace(first, method=METHOD, runtime_s=gnn_time)

@@ -1,4 +1,9 @@
-"""Method ``gnn``: the shipped RoboGNN checkpoint's greedy schedule for a temporal problem.
+"""Method ``gnn``: the shipped RoboGNN checkpoint's schedule for a temporal problem.
+
+The policy's rollout recovers from dead ends by a bounded backtracking search over its
+own Q ranking (option ``max_backtracks``, default
+:data:`~robosched.learning.rollout.DEFAULT_BACKTRACKS`; ``max_backtracks=0`` is the plain
+greedy rollout); the search also stops at ``time_limit``.
 
 The checkpoint (``checkpoints/temporal_gnn.pt``) is read with ``torch.load(...,
 weights_only=True)``: a state_dict and plain dicts (format, version, training settings,
@@ -19,7 +24,7 @@ from typing import Any
 import torch  # noqa: F401  (imported with the method, like ortools for cpsat: not on the solve clock)
 
 from robosched.errors import InputError
-from robosched.learning.rollout import greedy_rollout
+from robosched.learning.rollout import DEFAULT_BACKTRACKS, rollout
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, Status, TracePoint
@@ -54,22 +59,30 @@ def solve(
     threads: int | None = None,
     log: bool = False,
     checkpoint: str | os.PathLike[str] | None = None,
+    max_backtracks: int = DEFAULT_BACKTRACKS,
     **options: Any,
 ) -> Result:
-    """Greedy RoboGNN rollout (``time_limit``, ``warm_start`` and ``seed`` are not needed:
-    the rollout is deterministic and takes milliseconds)."""
+    """RoboGNN rollout with up to ``max_backtracks`` dead-end recoveries (0: greedy) within
+    ``time_limit`` (``warm_start`` and ``seed`` are not needed: the search is deterministic)."""
+    if isinstance(max_backtracks, bool) or not isinstance(max_backtracks, int) or max_backtracks < 0:
+        raise InputError("max_backtracks", f"must be an integer >= 0, got {max_backtracks!r}")
     if options:
         raise InputError("options", f"unknown gnn option(s): {', '.join(sorted(options))}")
     if not isinstance(problem, TemporalProblem):
         raise InputError("kind", "the gnn method schedules temporal problems only")
     t0 = time.perf_counter()
     model, info = load_model(checkpoint)
-    out = greedy_rollout(problem, model, threads=1 if threads is None else max(1, int(threads)))
+    out = rollout(
+        problem, model, threads=1 if threads is None else max(1, int(threads)),
+        max_backtracks=max_backtracks, time_limit=max(0.0, float(time_limit) - (time.perf_counter() - t0)),
+    )
     runtime = time.perf_counter() - t0
     if log:
-        print(f"gnn: {out.steps} steps in {out.seconds:.3f} s" + (f": {out.message}" if out.message else ""))
+        print(f"gnn: {out.steps} tasks, {out.commits} commits, {out.backtracks} backtracks in {out.seconds:.3f} s"
+              + (f": {out.message}" if out.message else ""))
     common = {"method": METHOD, "kind": "temporal", "instance": problem.name, "runtime_s": runtime}
-    metrics = {"rollout_s": out.seconds, "checkpoint_version": info.get("version")}
+    metrics = {"rollout_s": out.seconds, "checkpoint_version": info.get("version"), "backtracks": out.backtracks,
+               "max_backtracks": max_backtracks}
     if out.schedule is None:
         status = Status.INFEASIBLE if out.inconsistent else Status.UNKNOWN
         return Result(

@@ -1,10 +1,24 @@
-"""Greedy rollout of a Q network: append the best valid (task, robot) pair until done.
+"""Rollout of a Q network: append the best valid (task, robot) pair, backtracking on dead ends.
 
 Why greedy over *valid* pairs only: the paper's policy is ``argmax_u Q(s, u)``; masking
 with the exact STN test of :class:`~robosched.learning.graphs.ScheduleState` means a pair
 that would make the STN inconsistent is never taken, so the final earliest-time schedule
-always satisfies every constraint. When unscheduled tasks remain but no pair is valid,
-the rollout stops and reports the dead end instead of returning an infeasible schedule.
+always satisfies every constraint. The mask is exact for one step, not for the whole
+future: the greedy rollout can still reach a dead end (tasks left, no valid pair), and
+on the harder instances (50-70 tasks, 5 robots) it did on a third of the feasible ones.
+
+Why a bounded backtracking search and not more training: a dead end is a precise signal
+of *which* tasks were starved (no consistent place on any robot even without the
+lookahead), so it is cheap to repair. On a dead end the search goes back to the most
+recent decision point whose untried pairs include a starved task and takes the policy's
+best such pair there (by Q value); when no such point is kept, it goes back to the most
+recent decision point and takes the next-best pair (chronological backtracking). Every
+choice stays the policy's ranking among the valid pairs, the Q values of a decision
+point are computed once and reused, and a state snapshot is cheap
+(:meth:`ScheduleState.copy` shares the STN, which commits never change in place). The
+search is bounded by ``max_backtracks`` and the time limit; ``max_backtracks=0`` is the
+plain greedy rollout. At most :data:`KEPT_DECISIONS` decision points are kept (each holds
+its state's STN matrix), so memory stays bounded on large instances.
 
 All candidate pairs of a step are scored in one forward pass; torch runs on one thread.
 """
@@ -22,21 +36,80 @@ from robosched.learning.model import RoboGNN, collate
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
 
+#: default budget of dead-end recoveries (on 100 tasks and 5 robots a rollout that
+#: spends all of it stays well under a second on one core, see benchmarks/temporal_gnn.py)
+DEFAULT_BACKTRACKS = 30
+#: decision points kept for backtracking (the oldest are dropped first)
+KEPT_DECISIONS = 64
+
 
 @dataclass(frozen=True)
 class RolloutOutcome:
-    """The schedule (``None`` on failure), why it failed, and the time it took."""
+    """The schedule (``None`` on failure), why it failed, and what the search did."""
 
     schedule: Schedule | None
     makespan: float | None
-    steps: int
+    steps: int  # tasks scheduled in the final (or deepest failed) partial schedule
     seconds: float
     message: str = ""
     inconsistent: bool = False  # the problem's own STN has no solution
+    backtracks: int = 0  # dead ends recovered from (0 for a greedy success)
+    commits: int = 0  # (task, robot) pairs appended in all, re-done ones included
 
 
-def greedy_rollout(problem: TemporalProblem, model: RoboGNN, *, threads: int = 1) -> RolloutOutcome:
-    """Build a schedule for ``problem`` with ``model``'s greedy policy."""
+@dataclass
+class _Decision:
+    """A decision point: the state before it and its untried valid pairs, best Q first."""
+
+    state: ScheduleState
+    untried: np.ndarray  # (K, 2) rows (task index, robot index)
+
+
+def _starved(state: ScheduleState) -> set[int]:
+    """Unscheduled tasks without any consistent append, lookahead aside: the dead end's cause."""
+    lookahead = state.lookahead
+    state.lookahead = False
+    try:
+        raw = state.valid_mask()
+    finally:
+        state.lookahead = lookahead
+    return {int(t) for t in np.flatnonzero((state.robot_of < 0) & ~raw.any(axis=1))}
+
+
+def _backtrack_point(stack: list[_Decision], starved: set[int]) -> tuple[int, int] | None:
+    """(decision index, untried index) to resume from, or ``None`` when nothing is left."""
+    if starved:
+        wanted = np.fromiter(starved, dtype=np.int64)
+        for k in range(len(stack) - 1, -1, -1):
+            hit = np.flatnonzero(np.isin(stack[k].untried[:, 0], wanted))
+            if len(hit):
+                return k, int(hit[0])
+    for k in range(len(stack) - 1, -1, -1):
+        if len(stack[k].untried):
+            return k, 0
+    return None
+
+
+def _dead_end_message(state: ScheduleState) -> str:
+    left = [state.task_ids[i] for i in np.flatnonzero(state.robot_of < 0)]
+    shown = ", ".join(left[:8]) + (" ..." if len(left) > 8 else "")
+    return (
+        f"gnn rollout reached a dead end after {len(state.order)} of {state.n_tasks} tasks: "
+        f"no (task, robot) pair keeps the STN consistent for {shown}"
+    )
+
+
+def rollout(
+    problem: TemporalProblem,
+    model: RoboGNN,
+    *,
+    threads: int = 1,
+    max_backtracks: int = DEFAULT_BACKTRACKS,
+    time_limit: float | None = None,
+    method: str = "gnn",
+) -> RolloutOutcome:
+    """Build a schedule for ``problem`` with ``model``'s policy, recovering from up to
+    ``max_backtracks`` dead ends (0: greedy) within ``time_limit`` seconds (None: no limit)."""
     t0 = time.perf_counter()
     state = ScheduleState(problem)
     if not state.consistent:
@@ -45,33 +118,77 @@ def greedy_rollout(problem: TemporalProblem, model: RoboGNN, *, threads: int = 1
             None, None, 0, time.perf_counter() - t0,
             "the temporal constraints alone are inconsistent: " + "; ".join(cycle), inconsistent=True,
         )
+    deadline = None if time_limit is None else t0 + float(time_limit)
+    stack: list[_Decision] = []
+    backtracks = commits = 0
+    deepest: ScheduleState | None = None  # the dead end that got furthest, for the message
     previous = torch.get_num_threads()
     torch.set_num_threads(max(1, threads))
     was_training = model.training
     model.eval()
+
+    def failure(reason: str) -> RolloutOutcome:
+        assert deepest is not None
+        msg = _dead_end_message(deepest) + (f"; {reason}" if reason else "")
+        return RolloutOutcome(
+            None, None, len(deepest.order), time.perf_counter() - t0, msg, backtracks=backtracks, commits=commits
+        )
+
     try:
         with torch.inference_mode():
             while not state.done:
+                if deadline is not None and time.perf_counter() > deadline:
+                    deepest = deepest if deepest is not None and len(deepest.order) > len(state.order) else state
+                    return failure(f"time limit of {float(time_limit):g} s reached")  # type: ignore[arg-type]
                 mask = state.valid_mask()
                 if not mask.any():
-                    left = [state.task_ids[i] for i in np.flatnonzero(state.robot_of < 0)]
-                    shown = ", ".join(left[:8]) + (" ..." if len(left) > 8 else "")
-                    return RolloutOutcome(
-                        None, None, len(state.order), time.perf_counter() - t0,
-                        f"gnn rollout reached a dead end after {len(state.order)} of {state.n_tasks} tasks: "
-                        f"no (task, robot) pair keeps the STN consistent for {shown}",
-                    )
+                    if deepest is None or len(state.order) > len(deepest.order):
+                        deepest = state
+                    if max_backtracks <= 0:
+                        return failure("")
+                    if backtracks >= max_backtracks:
+                        return failure(f"no valid completion within max_backtracks={max_backtracks}")
+                    point = _backtrack_point(stack, _starved(state))
+                    if point is None:
+                        return failure(
+                            f"backtracking tried every valid pair of the last {KEPT_DECISIONS} decision points"
+                            if commits > KEPT_DECISIONS else "backtracking tried every valid pair: no completion"
+                        )
+                    k, i = point
+                    del stack[k + 1:]
+                    decision = stack[k]
+                    task, robot = (int(v) for v in decision.untried[i])
+                    decision.untried = np.delete(decision.untried, i, axis=0)
+                    state = decision.state.copy()
+                    if not len(decision.untried):
+                        del stack[k]
+                    state.commit(task, robot)
+                    backtracks += 1
+                    commits += 1
+                    continue
                 g = state.graph(mask)
                 if len(g.pairs) == 1:
-                    best = 0
+                    ranked = g.pairs
                 else:
-                    q = model(collate([g]))
-                    best = int(torch.argmax(q).item())
-                task, robot = (int(v) for v in g.pairs[best])
-                state.commit(task, robot)
+                    q = model(collate([g])).numpy()
+                    order = np.argsort(-q, kind="stable") if max_backtracks > 0 else [int(np.argmax(q))]
+                    ranked = g.pairs[order]
+                if max_backtracks > 0 and len(ranked) > 1:
+                    stack.append(_Decision(state.copy(), ranked[1:]))
+                    if len(stack) > KEPT_DECISIONS:
+                        del stack[0]
+                state.commit(int(ranked[0, 0]), int(ranked[0, 1]))
+                commits += 1
     finally:
         torch.set_num_threads(previous)
         model.train(was_training)
     seconds = time.perf_counter() - t0
-    schedule = state.schedule(method="gnn")
-    return RolloutOutcome(schedule, state.makespan(), len(state.order), seconds)
+    schedule = state.schedule(method=method)
+    return RolloutOutcome(
+        schedule, state.makespan(), len(state.order), seconds, backtracks=backtracks, commits=commits
+    )
+
+
+def greedy_rollout(problem: TemporalProblem, model: RoboGNN, *, threads: int = 1) -> RolloutOutcome:
+    """The plain greedy policy (no backtracking): what training validates and the baseline."""
+    return rollout(problem, model, threads=threads, max_backtracks=0)
