@@ -10,14 +10,13 @@ import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from robosched.generators import rng_for
+from robosched.errors import InputError
+from robosched.generators import generate, rng_for
 from robosched.generators import temporal as temporal_generator
 from robosched.learning import policy
 from robosched.learning.experts import Expert, decompose, expert_dataset
 from robosched.learning.graphs import NODE_FEATURES, ScheduleState
 from robosched.learning.model import RoboGNN, collate
-from robosched.errors import InputError
-from robosched.generators import generate
 from robosched.learning.rollout import greedy_rollout, rollout
 from robosched.learning.train import TrainSettings, load_checkpoint, train
 from robosched.problems import Proximity, TemporalProblem, TemporalTask, Wait
@@ -158,7 +157,7 @@ def test_dead_end_is_reported_not_an_infeasible_schedule() -> None:
     assert res.status is Status.UNKNOWN and res.schedule is None and "dead end" in res.message
 
 
-@pytest.mark.parametrize(("n", "r", "seed"), [(5, 2, 40), (8, 2, 4), (12, 3, 10)])
+@pytest.mark.parametrize(("n", "r", "seed"), [(5, 2, 40), (8, 2, 4), (10, 2, 158)])
 def test_backtracking_completes_where_greedy_dead_ends(n: int, r: int, seed: int) -> None:
     # instances (found by search) on which the first-pair policy's greedy rollout dead-ends
     problem = generated(n, r, seed)
@@ -213,9 +212,11 @@ def test_exhausted_search_and_time_limit_are_reported() -> None:
     )
     out = rollout(problem, _FirstPair(), max_backtracks=50)
     assert out.schedule is None and "dead end" in out.message and "tried every valid pair" in out.message
-    few = rollout(generated(12, 3, 10), _FirstPair(), max_backtracks=1)
+    hard = generated(8, 3, 115)  # the first-pair policy needs 7 backtracks here
+    assert rollout(hard, _FirstPair()).schedule is not None
+    few = rollout(hard, _FirstPair(), max_backtracks=1)
     assert few.schedule is None and few.backtracks == 1 and "max_backtracks=1" in few.message
-    late = rollout(generated(12, 3, 10), _FirstPair(), time_limit=0.0)
+    late = rollout(hard, _FirstPair(), time_limit=0.0)
     assert late.schedule is None and "time limit" in late.message
     with pytest.raises(InputError) as err:
         solve(problem, "gnn", max_backtracks=-1)

@@ -130,6 +130,9 @@ class ScheduleState:
         self.robot_of = np.full(T, -1)  # robot index per task, -1: unscheduled
         self.last = np.full(R, -1)  # last task index per robot
         self.order: list[tuple[int, int]] = []
+        #: after :meth:`valid_mask`: the unscheduled tasks its lookahead found doomed by the
+        #: most candidate pairs (empty when it pruned nothing)
+        self.doomed_tasks = np.zeros(0, dtype=np.int64)
         # the STN constraint graph as arrays; duration edges are updated in place
         edges = self.stn.edges
         self._src = [e.source for e in edges]
@@ -190,6 +193,7 @@ class ScheduleState:
             with np.errstate(invalid="ignore"):
                 ok &= (d + d_fs >= 0) & (d_sf - d >= 0) & (xs >= 0) & (xf >= d)
             mask[:, j] = ok
+        self.doomed_tasks = ui[:0]
         if self.lookahead and mask.any():
             self._prune_doomed(mask, D, close, ui)
         return mask
@@ -235,6 +239,9 @@ class ScheduleState:
         doomed &= ui[None, :] != tp[:, None]
         bad = doomed.any(axis=1)
         mask[tp[bad], jp[bad]] = False
+        # the tasks doomed by the most pairs: what a backtracking search should place earlier
+        counts = doomed.sum(axis=0)
+        self.doomed_tasks = ui[counts == counts.max()] if counts.size and counts.max() > 0 else ui[:0]
 
     def earliest(self) -> np.ndarray:
         """Earliest time of every STN event (index order of the STN)."""

@@ -7,12 +7,15 @@ always satisfies every constraint. The mask is exact for one step, not for the w
 future: the greedy rollout can still reach a dead end (tasks left, no valid pair), and
 on the harder instances (50-70 tasks, 5 robots) it did on a third of the feasible ones.
 
-Why a bounded backtracking search and not more training: a dead end is a precise signal
-of *which* tasks were starved (no consistent place on any robot even without the
-lookahead), so it is cheap to repair. On a dead end the search goes back to the most
-recent decision point whose untried pairs include a starved task and takes the policy's
-best such pair there (by Q value); when no such point is kept, it goes back to the most
-recent decision point and takes the next-best pair (chronological backtracking). Every
+Why a bounded backtracking search and not more training: a dead end says *which* tasks
+were starved (ready, but no consistent place on any robot even without the lookahead;
+failing those, the tasks the lookahead found doomed by the most pairs), so it is cheap
+to repair. On a dead end the search goes back to the most recent decision point whose
+untried pairs include a starved task and takes the policy's best such pair there (by Q
+value): the starved task gets placed earlier. When no such point is kept, it goes back
+to the most recent decision point and takes the next-best pair (chronological
+backtracking). Plain chronological backtracking was measured too: it mostly re-orders
+the last few decisions and repaired few of the dead ends the directed jump repairs. Every
 choice stays the policy's ranking among the valid pairs, the Q values of a decision
 point are computed once and reused, and a state snapshot is cheap
 (:meth:`ScheduleState.copy` shares the STN, which commits never change in place). The
@@ -36,9 +39,10 @@ from robosched.learning.model import RoboGNN, collate
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
 
-#: default budget of dead-end recoveries (on 100 tasks and 5 robots a rollout that
-#: spends all of it stays well under a second on one core, see benchmarks/temporal_gnn.py)
-DEFAULT_BACKTRACKS = 30
+#: default budget of dead-end recoveries: the repaired dead ends of the benchmark's
+#: instances needed at most 17; a 100-task, 5-robot rollout that spends all of it costs
+#: about 1.5x the greedy one (benchmarks/temporal_gnn.py times both)
+DEFAULT_BACKTRACKS = 20
 #: decision points kept for backtracking (the oldest are dropped first)
 KEPT_DECISIONS = 64
 
@@ -66,14 +70,25 @@ class _Decision:
 
 
 def _starved(state: ScheduleState) -> set[int]:
-    """Unscheduled tasks without any consistent append, lookahead aside: the dead end's cause."""
+    """The dead end's cause: unscheduled tasks that are ready (no unscheduled task must
+    start before them) yet have no consistent append on any robot, lookahead aside (tasks
+    that merely wait for an unscheduled predecessor are not blamed); failing those, the
+    tasks the lookahead found doomed by the most pairs. Call right after ``valid_mask``."""
+    doomed = state.doomed_tasks  # from the dead end's own valid_mask; the raw one resets it
     lookahead = state.lookahead
     state.lookahead = False
     try:
         raw = state.valid_mask()
     finally:
         state.lookahead = lookahead
-    return {int(t) for t in np.flatnonzero((state.robot_of < 0) & ~raw.any(axis=1))}
+    ui = np.flatnonzero(state.robot_of < 0)
+    if not len(ui):
+        return set()
+    s = state.s_idx[ui]
+    ready = ~(state.stn.distances[np.ix_(s, s)] < 0).any(axis=1)
+    starved = {int(t) for t in ui[ready & ~raw[ui].any(axis=1)]}
+    # no task is out of places yet, but the lookahead saw every pair doom some: blame those
+    return starved or {int(t) for t in doomed}
 
 
 def _backtrack_point(stack: list[_Decision], starved: set[int]) -> tuple[int, int] | None:
@@ -121,6 +136,7 @@ def rollout(
     deadline = None if time_limit is None else t0 + float(time_limit)
     stack: list[_Decision] = []
     backtracks = commits = 0
+    dropped = False  # whether old decision points were let go (KEPT_DECISIONS)
     deepest: ScheduleState | None = None  # the dead end that got furthest, for the message
     previous = torch.get_num_threads()
     torch.set_num_threads(max(1, threads))
@@ -152,7 +168,7 @@ def rollout(
                     if point is None:
                         return failure(
                             f"backtracking tried every valid pair of the last {KEPT_DECISIONS} decision points"
-                            if commits > KEPT_DECISIONS else "backtracking tried every valid pair: no completion"
+                            if dropped else "backtracking tried every valid pair: no completion"
                         )
                     k, i = point
                     del stack[k + 1:]
@@ -177,6 +193,7 @@ def rollout(
                     stack.append(_Decision(state.copy(), ranked[1:]))
                     if len(stack) > KEPT_DECISIONS:
                         del stack[0]
+                        dropped = True
                 state.commit(int(ranked[0, 0]), int(ranked[0, 1]))
                 commits += 1
     finally:
