@@ -25,6 +25,7 @@ import math
 import os
 import sys
 import time
+import warnings
 from collections.abc import Iterator
 from typing import Any
 
@@ -84,7 +85,10 @@ class AllocationMILP:
         """(allocation, proven lower bound on the max workload, solved to optimality);
         ``None`` when no allocation is left."""
         model = cp.Problem(cp.Minimize(self.w), self.constraints)
-        with _quiet_stdout():  # HiGHS prints its banner on construction
+        # HiGHS prints its banner on construction; cvxpy warns when a time limit stops it,
+        # which the status below already says.
+        with _quiet_stdout(), warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
             try:
                 model.solve(
                     solver=cp.HIGHS,
