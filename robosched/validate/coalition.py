@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Schedule
-from robosched.validate.violation import Violation, overlaps
+from robosched.validate.violation import Violation, overlapping_pairs
 
 
 def validate_coalition(problem: CoalitionProblem, schedule: Schedule) -> list[Violation]:
@@ -96,19 +96,10 @@ def validate_coalition(problem: CoalitionProblem, schedule: Schedule) -> list[Vi
         for r in dict.fromkeys(team):
             busy.setdefault(r, []).append((s, f, tid))
     for r, items in busy.items():
-        items.sort()
-        for i in range(len(items)):
-            for j in range(i + 1, len(items)):
-                if items[j][0] >= items[i][1]:
-                    break
-                if overlaps(items[i][0], items[i][1], items[j][0], items[j][1]):
-                    out.append(
-                        Violation(
-                            "robot_overlap",
-                            (r, items[i][2], items[j][2]),
-                            f"robot {r!r} is in tasks {items[i][2]!r} and {items[j][2]!r} at the same time",
-                        )
-                    )
+        for a, b in overlapping_pairs(items):
+            out.append(
+                Violation("robot_overlap", (r, a, b), f"robot {r!r} is in tasks {a!r} and {b!r} at the same time")
+            )
     failed_at: dict[str, int] = {}
     for fl in problem.failures:
         failed_at[fl.robot] = min(fl.time, failed_at.get(fl.robot, fl.time))

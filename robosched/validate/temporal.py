@@ -10,7 +10,7 @@ import math
 
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
-from robosched.validate.violation import Violation, overlaps
+from robosched.validate.violation import Violation, overlapping_pairs, overlaps
 
 
 def _distance(metric: str, a: tuple[float, ...], b: tuple[float, ...]) -> float:
@@ -112,19 +112,8 @@ def validate_temporal(problem: TemporalProblem, schedule: Schedule) -> list[Viol
     for tid, (r, s, f) in rows.items():
         by_robot.setdefault(r, []).append((s, f, tid))
     for r, items in by_robot.items():
-        items.sort()
-        for i in range(len(items)):
-            for j in range(i + 1, len(items)):
-                if items[j][0] >= items[i][1]:
-                    break
-                if overlaps(items[i][0], items[i][1], items[j][0], items[j][1]):
-                    out.append(
-                        Violation(
-                            "robot_overlap",
-                            (r, items[i][2], items[j][2]),
-                            f"robot {r!r} does {items[i][2]!r} and {items[j][2]!r} at the same time",
-                        )
-                    )
+        for a, b in overlapping_pairs(items):
+            out.append(Violation("robot_overlap", (r, a, b), f"robot {r!r} does {a!r} and {b!r} at the same time"))
 
     prox = problem.proximity
     if prox is not None:
