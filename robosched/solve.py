@@ -10,6 +10,7 @@ violations in ``message`` (a bug the tests are there to catch).
 from __future__ import annotations
 
 import importlib
+import inspect
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -57,6 +58,24 @@ def resolve(kind: str, method: str) -> Callable[..., Result]:
     return getattr(importlib.import_module(module_name), func_name)
 
 
+_COMMON = {"problem", "time_limit", "warm_start", "seed", "threads", "log"}
+
+
+def check_options(fn: Callable[..., Result], method: str, options: dict[str, Any]) -> None:
+    """Refuse option names a method does not take (a method with ``**options`` passes
+    them on, e.g. to CP-SAT's parameters, and checks them there)."""
+    params = inspect.signature(fn).parameters
+    if any(p.kind is p.VAR_KEYWORD for p in params.values()):
+        return
+    unknown = sorted(set(options) - set(params))
+    if unknown:
+        accepted = sorted(set(params) - _COMMON)
+        raise InputError(
+            "option",
+            f"method {method!r} has no option {', '.join(unknown)} (its options: {', '.join(accepted) or 'none'})",
+        )
+
+
 def checked(problem: Problem, result: Result) -> Result:
     """Validate ``result``'s schedule; fill metrics; demote a rejected schedule to unknown."""
     from robosched.validate import metrics, validate
@@ -89,6 +108,7 @@ def solve(
 ) -> Result:
     """Solve ``problem`` with ``method``; the returned schedule has passed the validator."""
     fn = resolve(problem.kind, method)
+    check_options(fn, method, options)
     t0 = time.perf_counter()
     result = fn(problem, time_limit=time_limit, warm_start=warm_start, seed=seed, threads=threads, log=log, **options)
     runtime = result.runtime_s or (time.perf_counter() - t0)

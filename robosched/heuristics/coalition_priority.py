@@ -9,7 +9,6 @@ available team starts now, so they all finish at the same time).
 from __future__ import annotations
 
 import time
-from typing import Any
 
 from robosched.errors import InputError
 from robosched.heuristics.coalition_list import Option, critical_tail, run
@@ -29,7 +28,6 @@ def solve(
     threads: int | None = None,
     log: bool = False,
     rule: str = "cp",
-    **options: Any,
 ) -> Result:
     if rule not in RULES:
         raise InputError("rule", f"unknown priority rule {rule!r} (one of {', '.join(RULES)})")

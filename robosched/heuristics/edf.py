@@ -15,7 +15,6 @@ skipped for the next-ranked pair; when none is left the run fails with the reaso
 from __future__ import annotations
 
 import time
-from typing import Any
 
 from robosched.errors import InputError
 from robosched.heuristics.common import heuristic_result
@@ -39,7 +38,6 @@ def solve(
     threads: int | None = None,
     log: bool = False,
     key: str = "deadline",
-    **options: Any,
 ) -> Result:
     """EDF list scheduling; deterministic (``seed`` unused), no warm start."""
     if key not in ("finish", "deadline"):

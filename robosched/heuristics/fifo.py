@@ -10,7 +10,6 @@ move conflicts, so its schedules pass the validator (the paper's could not be ex
 from __future__ import annotations
 
 import time
-from typing import Any
 
 from robosched.heuristics.common import heuristic_result
 from robosched.heuristics.transport_dispatch import Hop, dispatch, lower_bound
@@ -30,7 +29,6 @@ def solve(
     seed: int = 0,
     threads: int | None = None,
     log: bool = False,
-    **options: Any,
 ) -> Result:
     t0 = time.perf_counter()
     out = dispatch(problem, first_in)

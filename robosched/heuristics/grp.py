@@ -9,7 +9,6 @@ ties in payload go to the smaller team, then the robots' order.
 from __future__ import annotations
 
 import time
-from typing import Any
 
 from robosched.heuristics.coalition_list import Option, run
 from robosched.heuristics.common import heuristic_result
@@ -25,7 +24,6 @@ def solve(
     seed: int = 0,
     threads: int | None = None,
     log: bool = False,
-    **options: Any,
 ) -> Result:
     t0 = time.perf_counter()
     order = {t.id: i for i, t in enumerate(problem.tasks)}

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import random
 import time
-from typing import Any
 
 from robosched.heuristics.coalition_list import Option, run
 from robosched.heuristics.common import heuristic_result
@@ -25,7 +24,6 @@ def solve(
     seed: int = 0,
     threads: int | None = None,
     log: bool = False,
-    **options: Any,
 ) -> Result:
     t0 = time.perf_counter()
     rng = random.Random(seed)

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any
 
 from robosched.errors import InputError
 from robosched.heuristics.common import heuristic_result
@@ -40,7 +39,6 @@ def solve(
     threads: int | None = None,
     log: bool = False,
     rule: str = "edd",
-    **options: Any,
 ) -> Result:
     """List scheduling by ``rule``; deterministic."""
     if rule not in RULES:

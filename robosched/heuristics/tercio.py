@@ -133,7 +133,6 @@ def solve(
     log: bool = False,
     max_iterations: int = 20,
     tolerance: float = 0.0,
-    **options: Any,
 ) -> Result:
     """Tercio's allocate-sequence-retry loop; returns the best schedule found."""
     from robosched.validate import makespan

@@ -9,7 +9,6 @@ least work remaining. The rule picks among the hops that can start earliest.
 from __future__ import annotations
 
 import time
-from typing import Any
 
 from robosched.errors import InputError
 from robosched.heuristics.common import heuristic_result
@@ -33,7 +32,6 @@ def solve(
     threads: int | None = None,
     log: bool = False,
     rule: str = "mwkr",
-    **options: Any,
 ) -> Result:
     key = RULES.get(rule)
     if key is None:
