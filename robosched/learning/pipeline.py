@@ -14,6 +14,7 @@ import time
 from dataclasses import replace
 from typing import Any
 
+from robosched.errors import InputError
 from robosched.formulations.cpsat import temporal as cpsat_temporal
 from robosched.learning import policy
 from robosched.problems.schedule import Schedule
@@ -21,6 +22,14 @@ from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, Status, TracePoint
 
 METHOD = "gnn+cpsat"
+# How the GNN schedule reaches CP-SAT (option ``handoff``):
+#   "hint"      every variable hinted, horizon narrowed to the GNN makespan
+#   "bound"     no hint, horizon = the GNN makespan
+#   "cut"       no hint, horizon = GNN makespan - 1: CP-SAT must improve on the GNN
+#               (infeasible then proves the GNN schedule optimal)
+#   "hint-cut"  the hint and the horizon of "cut"
+HANDOFFS = ("hint", "bound", "cut", "hint-cut")
+DEFAULT_HANDOFF = "hint"
 
 
 def solve(
@@ -39,6 +48,9 @@ def solve(
     Option ``max_backtracks`` goes to the GNN stage, the other options to CP-SAT."""
     t0 = time.perf_counter()
     max_backtracks = options.pop("max_backtracks", policy.DEFAULT_BACKTRACKS)
+    handoff = options.pop("handoff", DEFAULT_HANDOFF)
+    if handoff not in HANDOFFS:
+        raise InputError("handoff", f"must be one of {', '.join(HANDOFFS)}, got {handoff!r}")
     first = policy.solve(
         problem, time_limit=time_limit, seed=seed, threads=threads, log=log, checkpoint=checkpoint,
         max_backtracks=max_backtracks,
@@ -48,9 +60,31 @@ def solve(
         return replace(first, method=METHOD, runtime_s=gnn_time)
     hint = first.schedule if first.schedule is not None else warm_start
     remaining = max(0.05, float(time_limit) - gnn_time)
-    second = cpsat_temporal.solve(
-        problem, time_limit=remaining, warm_start=hint, seed=seed, threads=threads, log=log, **options
-    )
+    cut = first.schedule is not None and handoff in ("cut", "hint-cut")
+    if first.schedule is not None and handoff != "hint":
+        gnn_makespan = int(max(a.end for a in first.schedule.assignments))
+        horizon = gnn_makespan - 1 if cut else gnn_makespan
+        give = hint if handoff == "hint-cut" else None
+        second = cpsat_temporal.solve(
+            problem, time_limit=remaining, warm_start=give, seed=seed, threads=threads, log=log,
+            horizon=max(0, horizon), **options,
+        )
+        if second.status is Status.INFEASIBLE and cut:
+            # nothing below the GNN makespan exists: the GNN schedule is optimal
+            second = replace(
+                second, status=Status.OPTIMAL, schedule=first.schedule, objective=first.objective,
+                bound=first.objective, message="CP-SAT proved no schedule beats the GNN's",
+                trace=(*second.trace, TracePoint(second.runtime_s, first.objective, first.objective, "final")),
+            )
+        elif cut and second.bound is not None:
+            # a bound of the restricted model bounds the problem only up to the GNN makespan
+            second = replace(second, bound=min(second.bound, float(gnn_makespan)))
+        if second.schedule is None and give is None:
+            second = replace(second, message=second.message.replace("; returning the warm start", ""))
+    else:
+        second = cpsat_temporal.solve(
+            problem, time_limit=remaining, warm_start=hint, seed=seed, threads=threads, log=log, **options
+        )
     trace = [TracePoint(gnn_time, first.objective, None, "gnn")] if first.objective is not None else []
     trace += [TracePoint(gnn_time + p.time, p.objective, p.bound, "cpsat") for p in second.trace]
     runtime = time.perf_counter() - t0
