@@ -25,6 +25,16 @@ The rows of the methods that do not use the checkpoint are cached under
 ``.robosched-cache/bench-temporal-gnn`` (``--baselines-only`` fills that cache, e.g. while
 training runs). Writes ``benchmarks/results/temporal_gnn_runs.csv`` and ``temporal_gnn_summary.csv``
 (``_quick`` suffix in quick mode) and prints the summary table.
+
+``--handoff-study`` compares how the GNN schedule is handed to CP-SAT (pipeline option
+``handoff``; a ``+interleave`` suffix adds CP-SAT's ``interleave_search``) against cold
+CP-SAT, all with 1 thread, run one after the other per instance so machine load hits
+all alike; writes ``temporal_gnn_handoff_runs.csv`` and prints, per group and variant,
+the median time to within 1% of a ``--reference`` s cold run (never reached = inf) and
+the share reaching it within ``--limit`` s::
+
+    .venv/bin/python benchmarks/temporal_gnn.py --handoff-study --groups medium-r5 large-r5 \
+        --instances 8 --reference 30
 """
 
 from __future__ import annotations
@@ -165,6 +175,44 @@ def summarise(rows: list[dict], reference: float) -> list[dict]:
     return out
 
 
+def handoff_study(groups: list[str], n: int, reference: float, limit: float, variants: list[str]) -> int:
+    """Time to within 1% of a cold reference: cold cpsat vs gnn+cpsat hand-off variants."""
+    solve(generate("temporal", "small-r2", 1, seed=HELD_OUT_SEED + 1)[0], "gnn")  # load torch off the clock
+    rows: list[dict] = []
+    for group in groups:
+        for p in generate("temporal", group, n, seed=HELD_OUT_SEED):
+            ref = solve(p, "cpsat", time_limit=reference, threads=1, seed=0)
+            if ref.objective is None:
+                print(group, p.name, "reference:", ref.status, file=sys.stderr, flush=True)
+                continue
+            for v in variants:
+                name, *extra = v.split("+")
+                opts = {"interleave_search": True} if "interleave" in extra else {}
+                if name == "cpsat":
+                    r = solve(p, "cpsat", time_limit=limit, threads=1, seed=0, **opts)
+                else:
+                    r = solve(p, "gnn+cpsat", time_limit=limit, threads=1, seed=0, handoff=name, **opts)
+                rows.append({"group": group, "instance": p.name, "tasks": len(p.tasks), "variant": v,
+                             "status": str(r.status), "makespan": r.objective, "reference": ref.objective,
+                             "gnn_makespan": r.metrics.get("gnn_makespan"), "seconds": r.runtime_s,
+                             "t_1pct": time_to_target(r, TARGET * ref.objective)})
+            print(group, p.name, " ".join(f"{x['variant']}={x['t_1pct']}" for x in rows if x["instance"] == p.name),
+                  file=sys.stderr, flush=True)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    with open(RESULTS / "temporal_gnn_handoff_runs.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else ["group"])
+        w.writeheader()
+        w.writerows(rows)
+    for group in groups:
+        for v in variants:
+            ts = [r["t_1pct"] if r["t_1pct"] is not None else float("inf")
+                  for r in rows if r["group"] == group and r["variant"] == v]
+            if ts:
+                print(f"{group} {v}: n={len(ts)} median_t_1pct={statistics.median(ts):.3f} "
+                      f"within_{limit:g}s={sum(t <= limit for t in ts)}/{len(ts)}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="10 instances per group, 10 s reference")
@@ -175,7 +223,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--skip", nargs="*", default=[], help="methods to leave out (e.g. gnn+cpsat)")
     ap.add_argument("--cache", type=Path, default=ROOT / ".robosched-cache" / "bench-temporal-gnn",
                     help="cache of the non-gnn rows (reference, cpsat@1s, edf, tercio)")
+    ap.add_argument("--handoff-study", action="store_true", help="cold cpsat vs gnn+cpsat hand-off variants")
+    ap.add_argument("--limit", type=float, default=10.0, help="seconds per run in --handoff-study")
+    ap.add_argument("--variants", nargs="*", default=["cpsat", "hint", "bound", "cut", "hint-cut"],
+                    help="--handoff-study: cpsat or a gnn+cpsat handoff, optionally +interleave")
     args = ap.parse_args(argv)
+    if args.handoff_study:
+        groups = args.groups if args.groups != GROUPS else ["medium-r5", "large-r5"]
+        return handoff_study(groups, args.instances or 8, args.reference or 30.0, args.limit, args.variants)
     n = args.instances or (10 if args.quick else 50)
     reference = args.reference or (10.0 if args.quick else 60.0)
     methods = ["gnn", "gnn-greedy"] + [m for m in ("edf", "tercio") if ("temporal", m) in METHODS] + ["cpsat", "gnn+cpsat"]

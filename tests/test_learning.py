@@ -330,3 +330,74 @@ def test_cli_train_temporal(tmp_path) -> None:
     assert res.exit_code == 0, res.output
     assert out.exists() and out.with_suffix(".png").exists()
     assert load_checkpoint(out)["settings"]["extra"]["instances"] == 3
+
+
+@pytest.mark.parametrize("handoff", ["hint", "bound", "cut", "hint-cut"])
+def test_gnn_plus_cpsat_handoffs_return_valid_schedules(handoff: str) -> None:
+    for seed in range(20):
+        problem = generated(16, 2, seed=100 + seed)
+        first = solve(problem, "gnn")
+        if first.status is Status.FEASIBLE:
+            break
+    else:
+        pytest.fail("the shipped policy solved none of 20 small instances")
+    res = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1, handoff=handoff)
+    assert res.status.has_schedule and validate(problem, res.schedule) == []
+    assert res.trace[0].stage == "gnn" and "cpsat" in [p.stage for p in res.trace]
+    assert res.objective <= first.objective
+    assert res.bound is None or res.bound <= res.objective
+
+
+def test_gnn_plus_cpsat_cut_proves_an_optimal_gnn_schedule_optimal() -> None:
+    # one robot, no waits: every complete schedule without idle time is optimal (makespan 7)
+    problem = TemporalProblem(
+        robots=("r1",), tasks=(TemporalTask("a", {"r1": 3}), TemporalTask("b", {"r1": 4})), name="one-robot"
+    )
+    res = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1, handoff="cut")
+    assert res.status is Status.OPTIMAL and res.objective == 7 == res.bound
+    assert validate(problem, res.schedule) == []
+
+
+def test_gnn_plus_cpsat_rejects_an_unknown_handoff() -> None:
+    with pytest.raises(InputError, match="handoff"):
+        solve(generated(10, 2, seed=1), "gnn+cpsat", time_limit=1.0, threads=1, handoff="magic")
+
+
+# Schedules of the shipped checkpoint, frozen before the rollout was optimised (task:robot@start,
+# robots by index). A speed-up must not change a single choice; re-freeze only when the
+# checkpoint itself is retrained.
+FROZEN_GNN_SCHEDULES = {
+    ("small-r2", 0): "9:0@0 14:1@0 4:1@3 17:0@4 2:1@7 18:0@7 15:0@12 19:1@16 16:0@19 3:1@24 6:0@25 1:1@31 "
+                     "5:0@31 7:0@33 11:1@35 10:1@45 12:0@45 13:1@53 8:1@54",
+    ("small-r5", 0): "4:1@0 5:0@0 8:2@0 10:3@0 1:1@3 3:2@3 16:4@3 2:3@4 14:4@6 11:1@7 17:2@11 18:1@13 9:2@14 "
+                     "6:3@16 12:4@16 13:2@16 7:4@23 19:2@25 15:1@26",
+    ("small-r5", 1): "4:4@0 11:3@0 12:1@0 14:0@0 15:2@0 6:1@1 8:0@7 10:2@7 2:4@9 13:2@10 7:2@12 3:0@15 1:3@16 "
+                     "16:4@16 17:2@18 18:2@21 5:2@22 19:1@27 9:4@32",
+}
+
+
+@pytest.mark.parametrize(("preset", "index"), sorted(FROZEN_GNN_SCHEDULES))
+def test_shipped_policy_schedules_are_frozen(preset: str, index: int) -> None:
+    problem = generate("temporal", preset, index + 1, seed=2026)[index]
+    model, _ = policy.load_model()
+    out = rollout(problem, model, threads=1)
+    assert out.schedule is not None
+    got = " ".join(f"{a.task}:{a.robots[0]}@{a.start}" for a in out.schedule.assignments)
+    assert got == FROZEN_GNN_SCHEDULES[(preset, index)]
+
+
+def test_fast_scorer_is_bitwise_the_training_forward(random_model: RoboGNN) -> None:
+    from robosched.learning.model import FastScorer
+
+    shipped, _ = policy.load_model()
+    for model in (random_model, shipped):
+        scorer = FastScorer(model)
+        problem = generate("temporal", "small-r5", 1, seed=11)[0]
+        state = ScheduleState(problem)
+        with torch.inference_mode():
+            for _ in range(6):
+                g = state.graph()
+                q = model(collate([g]))
+                assert torch.equal(scorer(g), q)
+                t, r = g.pairs[int(torch.argmax(q))]
+                state.commit(int(t), int(r))

@@ -174,8 +174,12 @@ class ScheduleState:
         d_sf = D[s, f]
         # proximity: min over scheduled close tasks c of D[f_c, s_t], D[f_c, f_t]
         close = self.conflict & (~un)[:, None]  # rows c (scheduled), cols t
-        px_s = np.where(close, D[np.ix_(f, s)], np.inf).min(axis=0)
-        px_f = np.where(close, D[np.ix_(f, f)], np.inf).min(axis=0)
+        rows = np.flatnonzero(close.any(axis=1))  # the other rows hold only inf
+        if len(rows):
+            px_s = np.where(close[rows], D[np.ix_(f[rows], s)], np.inf).min(axis=0)
+            px_f = np.where(close[rows], D[np.ix_(f[rows], f)], np.inf).min(axis=0)
+        else:
+            px_s = px_f = np.full(T, np.inf)
         # a task that must start strictly after another unscheduled task's start
         # (D[s_t, s_u] < 0) waits for it: appending it first could only dead-end later
         ui = np.flatnonzero(un)
@@ -229,12 +233,13 @@ class ScheduleState:
         ready_all = np.array([ef[self.last[k]] if self.last[k] >= 0 else 0.0 for k in range(R)])
         with np.errstate(invalid="ignore"):
             latest_k = np.minimum(ls[ui][:, None], lf[ui][:, None] - self.durations[ui])  # (U, R)
+        # robots that cannot do u get latest -inf (lb >= es > -inf never fits), so the
+        # capability test folds into the comparison
+        latest_k = np.where(self.can[ui], latest_k, -np.inf)
         fits = np.zeros_like(doomed)
         for k in range(R):
             rk = np.where(jp == k, F, ready_all[k])  # (P,)
-            with np.errstate(invalid="ignore"):
-                ok = np.maximum(lb, rk[:, None]) <= latest_k[:, k][None, :]
-            fits |= ok & self.can[ui, k][None, :]
+            fits |= np.maximum(lb, rk[:, None]) <= latest_k[:, k][None, :]
         doomed |= ~fits
         doomed &= ui[None, :] != tp[:, None]
         bad = doomed.any(axis=1)
@@ -361,21 +366,21 @@ class ScheduleState:
         latest = np.asarray(D[0, :])
         slack = np.clip(np.nan_to_num((latest - earliest) / U, posinf=_CLIP), 0.0, _CLIP)
         sched = self.robot_of >= 0
-        for j in range(R):
-            mine = (self.robot_of == j).astype(np.float32)
-            other = (sched & (self.robot_of != j)).astype(np.float32)
-            unsched = (~sched).astype(np.float32)
-            valid = mask[:, j].astype(np.float32)
-            ready = float(earliest[self.f_idx[self.last[j]]]) if self.last[j] >= 0 else 0.0
-            for idx in (self.s_idx, self.f_idx):
-                x[j, idx, 3] = mine
-                x[j, idx, 4] = other
-                x[j, idx, 5] = unsched
-                x[j, idx, 16] = valid
-            if self.last[j] >= 0:
-                x[j, self.s_idx[self.last[j]], 15] = 1.0
-                x[j, self.f_idx[self.last[j]], 15] = 1.0
-            x[j, :, 13] = np.clip((earliest - ready) / U, -_CLIP, _CLIP)
+        # every per-task feature is written to the task's start and finish node at once,
+        # for all robot views together (same values as per-view loops, fewer numpy calls)
+        sf = np.concatenate([self.s_idx, self.f_idx])
+        views = np.arange(R)
+        mine = self.robot_of[None, :] == views[:, None]  # (R, T)
+        x[:, sf, 3] = np.tile(mine.astype(np.float32), 2)
+        x[:, sf, 4] = np.tile((sched[None, :] & ~mine).astype(np.float32), 2)
+        x[:, sf, 5] = np.tile((~sched).astype(np.float32), (R, 2))
+        x[:, sf, 16] = np.tile(mask.T.astype(np.float32), 2)
+        has_last = self.last >= 0
+        lastv = np.maximum(self.last, 0)
+        ready_e = np.where(has_last, earliest[self.f_idx[lastv]], 0.0)
+        x[views[has_last], self.s_idx[self.last[has_last]], 15] = 1.0
+        x[views[has_last], self.f_idx[self.last[has_last]], 15] = 1.0
+        x[:, :, 13] = np.clip((earliest[None, :] - ready_e[:, None]) / U, -_CLIP, _CLIP)
         x[:, :, 14] = slack
         # what appending t to r now would mean: r's idle time before t, the slack left to
         # t's latest start, and the growth of the makespan (robot-specific, relative times)
@@ -387,33 +392,30 @@ class ScheduleState:
         min_d = np.nanmin(self.durations, axis=1)
         remaining = max(self.unit, float(min_d[~sched].sum()) / R)
         progress = float(sched.mean())
-        for j in range(R):
-            d = np.nan_to_num(self.durations[:, j], nan=0.0)
-            ready = float(ef[self.last[j]]) if self.last[j] >= 0 else 0.0
-            start = np.maximum.reduce([es, close_f, np.full_like(es, ready), ef - d])
-            late = np.minimum(ls, lf - d)
-            feats = (
-                np.clip((start - ready) / U, 0.0, _CLIP),
-                np.clip(np.nan_to_num((late - start) / U, posinf=_CLIP), -_CLIP, _CLIP),
-                np.clip((start + d - span) / U, -_CLIP, _CLIP),
-            )
-            # scale-free versions, so that urgency reads the same on 20 and 100 tasks:
-            # slack over the remaining work per robot, and the slack's rank among the
-            # unscheduled tasks (0: most urgent), and the share of tasks scheduled
-            with np.errstate(invalid="ignore"):
-                room = np.nan_to_num((late - start) / remaining, nan=_CLIP, posinf=_CLIP)
-            slack_now = np.where(sched | ~self.can[:, j], np.inf, late - start)
-            rank = np.empty(len(slack_now))
-            rank[np.argsort(slack_now, kind="stable")] = np.arange(len(slack_now))
-            feats += (
-                np.clip(room, -_CLIP, _CLIP),
-                rank / max(1, int((~sched).sum()) - 1),
-                np.full(len(start), progress),
-            )
-            for k, v in enumerate(feats):
-                v = np.where(sched, 0.0, v)
-                x[j, self.s_idx, 17 + k] = v
-                x[j, self.f_idx, 17 + k] = v
+        d = np.nan_to_num(self.durations.T, nan=0.0)  # (R, T)
+        ready = np.where(has_last, ef[lastv], 0.0)[:, None]  # (R, 1)
+        start = np.maximum(np.maximum(np.maximum(es[None, :], close_f[None, :]), ready), ef[None, :] - d)
+        late = np.minimum(ls[None, :], lf[None, :] - d)
+        feats = (
+            np.clip((start - ready) / U, 0.0, _CLIP),
+            np.clip(np.nan_to_num((late - start) / U, posinf=_CLIP), -_CLIP, _CLIP),
+            np.clip((start + d - span) / U, -_CLIP, _CLIP),
+        )
+        # scale-free versions, so that urgency reads the same on 20 and 100 tasks:
+        # slack over the remaining work per robot, and the slack's rank among the
+        # unscheduled tasks (0: most urgent), and the share of tasks scheduled
+        with np.errstate(invalid="ignore"):
+            room = np.nan_to_num((late - start) / remaining, nan=_CLIP, posinf=_CLIP)
+        slack_now = np.where(sched[None, :] | ~self.can.T, np.inf, late - start)
+        rank = np.empty(slack_now.shape)
+        np.put_along_axis(rank, np.argsort(slack_now, axis=1, kind="stable"), np.arange(slack_now.shape[1])[None, :], 1)
+        feats += (
+            np.clip(room, -_CLIP, _CLIP),
+            rank / max(1, int((~sched).sum()) - 1),
+            np.full(start.shape, progress),
+        )
+        for k, v in enumerate(feats):
+            x[:, sf, 17 + k] = np.tile(np.where(sched[None, :], 0.0, v), 2)
         pairs = np.argwhere(mask)
         src = np.asarray(self._src, dtype=np.int64)
         dst = np.asarray(self._dst, dtype=np.int64)

@@ -180,3 +180,77 @@ class RoboGNN(nn.Module):
             dim=1,
         )
         return self.head(z).squeeze(-1) * self.q_scale
+
+
+class FastScorer:
+    """Inference-only Q values of one state, bitwise equal to ``model(collate([g]))``.
+
+    Why a second code path: a rollout scores one state per step, hundreds of times, and
+    the generic batched forward spends much of its time in broadcast products over
+    8-wide heads (slow strided loops on CPU) and in rebuilding constants. This path does
+    the same floating-point operations in the same order (so the policy's choices are
+    exactly the same) but
+    spreads per-head factors over their columns by exact 0/1 matrix products (one nonzero
+    term per output, so the products are rounded exactly as the broadcast ones), and computes the per-layer constants once per rollout. Build it after the weights are
+    final (it snapshots derived constants); training keeps :meth:`RoboGNN.forward`.
+    """
+
+    def __init__(self, model: RoboGNN) -> None:
+        self.model = model
+        self.layers = []
+        with torch.inference_mode():
+            for layer in model.layers:
+                H, dh = layer.heads, layer.dh
+                u = layer.We.weight[:, 0]
+                rep = torch.repeat_interleave(torch.eye(H), dh, dim=1)  # (H, H*dh) 0/1
+                self.layers.append((
+                    layer,
+                    torch.block_diag(*layer.a_i.unsqueeze(-1)),
+                    torch.block_diag(*layer.a_j.unsqueeze(-1)),
+                    (u.view(H, dh) * layer.a_e).sum(-1),
+                    rep,
+                    rep * u[None, :],  # exact: one nonzero per column
+                ))
+
+    def __call__(self, g: StateGraph) -> torch.Tensor:
+        """Q of every pair of ``g.pairs``, ``(A,)`` (call under ``torch.inference_mode``).
+
+        The views share one edge list, so nodes are laid out node-major, ``(n, R, .)``:
+        a gather or an ``index_add_`` then moves one row of all views per edge instead of
+        one row per edge and view (the per-row overhead dominated); every output element
+        still sums the same terms in the same (edge) order.
+        """
+        R, n = g.n_robots, g.n_nodes
+        loops = np.arange(n, dtype=np.int64)
+        src = torch.from_numpy(np.concatenate([g.src, loops]))
+        dst = torch.from_numpy(np.concatenate([g.dst, loops]))
+        w = torch.from_numpy(np.concatenate([g.w, np.zeros(n, dtype=np.float32)]))[:, None, None]
+        h = torch.from_numpy(np.ascontiguousarray(g.x.transpose(1, 0, 2)).reshape(n * R, -1))
+        for layer, Bi, Bj, s_e, rep, rep_u in self.layers:
+            h = self._layer(layer, h, n, R, src, dst, w, Bi, Bj, s_e, rep, rep_u)
+        h3 = h.view(n, R, -1)
+        robot = torch.zeros(1, h.shape[1] * R).index_add_(0, torch.zeros(n, dtype=torch.long), h.view(n, -1))
+        robot = robot.view(R, -1) / torch.full((R,), float(n))[:, None]
+        state = torch.zeros(1, robot.shape[1]).index_add_(0, torch.zeros(R, dtype=torch.long), robot) / float(R)
+        t = torch.from_numpy(g.pairs[:, 0].copy())
+        r = torch.from_numpy(g.pairs[:, 1].copy())
+        z = torch.cat([h3[1 + 2 * t, r], h3[2 + 2 * t, r], robot.index_select(0, r), state.expand(len(t), -1)], dim=1)
+        return self.model.head(z).squeeze(-1) * self.model.q_scale
+
+    @staticmethod
+    def _layer(layer, x, n, R, src, dst, w, Bi, Bj, s_e, rep, rep_u):  # type: ignore[no-untyped-def]
+        H, dh = layer.heads, layer.dh
+        E = src.shape[0]
+        h = layer.W(x)  # (n*R, H*dh), node-major
+        s_i = (h @ Bi).view(n, R, H)
+        s_j = (h @ Bj).view(n, R, H)
+        score = layer.leaky(s_i.index_select(0, dst) + s_j.index_select(0, src) + w * s_e)  # (E, R, H)
+        ex = torch.exp((score - score.max()).clamp_min(-50.0))
+        den = torch.zeros(n, R, H).index_add_(0, dst, ex)
+        alpha = ex / den.index_select(0, dst)
+        spread = (alpha.view(E * R, H) @ rep).view(E, R, H * dh)
+        msg = h.view(n, R, H * dh).index_select(0, src) * spread
+        out = torch.zeros(n, R, H * dh).index_add_(0, dst, msg)
+        edge = torch.zeros(n, R, H).index_add_(0, dst, alpha * w)
+        out = out + (edge.view(n * R, H) @ rep_u).view(n, R, H * dh)
+        return torch.relu(out).view(n * R, H * dh)

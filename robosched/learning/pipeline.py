@@ -45,7 +45,8 @@ def solve(
 ) -> Result:
     """GNN rollout, then ``robosched.formulations.cpsat.temporal.solve`` with its schedule
     as the warm start (a caller's ``warm_start`` is used instead when the GNN fails).
-    Option ``max_backtracks`` goes to the GNN stage, the other options to CP-SAT."""
+    Option ``max_backtracks`` goes to the GNN stage, ``handoff`` (one of :data:`HANDOFFS`)
+    picks how its schedule reaches CP-SAT, the other options go to CP-SAT."""
     t0 = time.perf_counter()
     max_backtracks = options.pop("max_backtracks", policy.DEFAULT_BACKTRACKS)
     handoff = options.pop("handoff", DEFAULT_HANDOFF)
@@ -76,6 +77,8 @@ def solve(
                 bound=first.objective, message="CP-SAT proved no schedule beats the GNN's",
                 trace=(*second.trace, TracePoint(second.runtime_s, first.objective, first.objective, "final")),
             )
+        elif second.status is Status.INFEASIBLE:  # cannot be: the GNN schedule fits the horizon
+            second = replace(second, status=Status.UNKNOWN, schedule=None, objective=None, bound=None)
         elif cut and second.bound is not None:
             # a bound of the restricted model bounds the problem only up to the GNN makespan
             second = replace(second, bound=min(second.bound, float(gnn_makespan)))

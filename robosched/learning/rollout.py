@@ -23,19 +23,21 @@ search is bounded by ``max_backtracks`` and the time limit; ``max_backtracks=0``
 plain greedy rollout. At most :data:`KEPT_DECISIONS` decision points are kept (each holds
 its state's STN matrix), so memory stays bounded on large instances.
 
-All candidate pairs of a step are scored in one forward pass; torch runs on one thread.
+All candidate pairs of a step are scored in one forward pass (:class:`~robosched.learning.model.FastScorer`,
+bitwise equal to the training forward); torch runs on one thread.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 
-from robosched.learning.graphs import ScheduleState
-from robosched.learning.model import RoboGNN, collate
+from robosched.learning.graphs import ScheduleState, StateGraph
+from robosched.learning.model import FastScorer, RoboGNN, collate
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
 
@@ -114,6 +116,15 @@ def _dead_end_message(state: ScheduleState) -> str:
     )
 
 
+def _scorer(model: RoboGNN) -> Callable[[StateGraph], torch.Tensor]:
+    """The fast inference path for a plain :class:`RoboGNN` (bitwise the same Q values as
+    ``model(collate([g]))``); any other network (a test double, a subclass with its own
+    forward) is called as it is."""
+    if isinstance(model, RoboGNN) and type(model).forward is RoboGNN.forward:
+        return FastScorer(model)
+    return lambda g: model(collate([g]))
+
+
 def rollout(
     problem: TemporalProblem,
     model: RoboGNN,
@@ -152,6 +163,7 @@ def rollout(
 
     try:
         with torch.inference_mode():
+            scorer = _scorer(model)
             while not state.done:
                 if deadline is not None and time.perf_counter() > deadline:
                     deepest = deepest if deepest is not None and len(deepest.order) > len(state.order) else state
@@ -186,7 +198,7 @@ def rollout(
                 if len(g.pairs) == 1:
                     ranked = g.pairs
                 else:
-                    q = model(collate([g])).numpy()
+                    q = scorer(g).numpy()
                     order = np.argsort(-q, kind="stable") if max_backtracks > 0 else [int(np.argmax(q))]
                     ranked = g.pairs[order]
                 if max_backtracks > 0 and len(ranked) > 1:
