@@ -236,10 +236,14 @@ class ScheduleState:
         # robots that cannot do u get latest -inf (lb >= es > -inf never fits), so the
         # capability test folds into the comparison
         latest_k = np.where(self.can[ui], latest_k, -np.inf)
-        fits = np.zeros_like(doomed)
-        for k in range(R):
-            rk = np.where(jp == k, F, ready_all[k])  # (P,)
-            fits |= np.maximum(lb, rk[:, None]) <= latest_k[:, k][None, :]
+        # fits on some robot k: on the pair's robot after F, elsewhere after k's ready time;
+        # max(lb, c) <= L iff lb <= L and c <= L, so the other robots reduce to one bound
+        # per (u, pair robot): the best latest start among the robots usable at their ready time
+        usable = np.where(ready_all[None, :] <= latest_k, latest_k, -np.inf)  # (U, R)
+        others = np.full_like(usable, -np.inf)
+        for j in range(R if R > 1 else 0):
+            others[:, j] = np.delete(usable, j, axis=1).max(axis=1)
+        fits = (lb <= others[:, jp].T) | (np.maximum(lb, F[:, None]) <= latest_k[:, jp].T)
         doomed |= ~fits
         doomed &= ui[None, :] != tp[:, None]
         bad = doomed.any(axis=1)

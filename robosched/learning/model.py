@@ -186,13 +186,16 @@ class FastScorer:
     """Inference-only Q values of one state, bitwise equal to ``model(collate([g]))``.
 
     Why a second code path: a rollout scores one state per step, hundreds of times, and
-    the generic batched forward spends much of its time in broadcast products over
-    8-wide heads (slow strided loops on CPU) and in rebuilding constants. This path does
-    the same floating-point operations in the same order (so the policy's choices are
-    exactly the same) but
-    spreads per-head factors over their columns by exact 0/1 matrix products (one nonzero
-    term per output, so the products are rounded exactly as the broadcast ones), and computes the per-layer constants once per rollout. Build it after the weights are
-    final (it snapshots derived constants); training keeps :meth:`RoboGNN.forward`.
+    the generic batched forward spends much of its time in per-row overhead of gathers
+    and ``index_add_`` over one row per (edge, view), in broadcast products over 8-wide
+    heads (slow strided loops on CPU) and in rebuilding constants. This path does the
+    same floating-point operations in the same order (so the policy's choices are
+    exactly the same) but lays nodes out node-major (one row per edge for all views),
+    spreads per-head factors over their columns by exact 0/1 matrix products (one
+    nonzero term per output, so each product is rounded exactly as the broadcast one)
+    and computes the per-layer constants once per rollout. Build it after the weights
+    are final (it snapshots derived constants); training keeps :meth:`RoboGNN.forward`.
+    ``tests/test_learning.py`` checks the equality on the shipped and a random model.
     """
 
     def __init__(self, model: RoboGNN) -> None:
