@@ -256,6 +256,37 @@ def parse_options(pairs: list[str]) -> dict[str, object]:
     return options
 
 
+def _show_and_write(problem: Any, result: Any, out: Path | None, gantt: Path | None, title: str) -> None:
+    """Print a result's summary, then write its JSON and Gantt chart where asked
+    (shared by ``solve`` and ``adapt``)."""
+    from robosched.io import save_result
+
+    def fmt(x: float | None) -> str:
+        return "-" if x is None else f"{x:g}"
+
+    gap = result.gap
+    typer.echo(f"instance   {result.instance} ({result.kind})")
+    typer.echo(f"method     {result.method}")
+    typer.echo(f"status     {result.status}" + (f" ({result.solver_status})" if result.solver_status else ""))
+    typer.echo(f"objective  {fmt(result.objective)}")
+    typer.echo(f"bound      {fmt(result.bound)}")
+    typer.echo(f"gap        {'-' if gap is None else f'{100 * gap:.2f}%'}")
+    typer.echo(f"runtime_s  {result.runtime_s:.3f}")
+    if result.message:
+        typer.echo(f"message    {result.message}")
+    if out is not None:
+        save_result(result, out)
+        typer.echo(f"wrote {out}")
+    if gantt is not None:
+        if result.schedule is None:
+            typer.echo("no schedule to draw; --gantt skipped", err=True)
+        else:
+            from robosched.plotting import gantt as draw
+
+            draw(problem, result.schedule, gantt, title=title)
+            typer.echo(f"wrote {gantt}")
+
+
 @app.command()
 def solve(
     instance: Annotated[Path, typer.Argument(help="Instance file (JSON).")],
@@ -290,7 +321,7 @@ def solve(
           --time-limit 10 --out r.json --gantt r.png
     """
     from robosched import solve as solving
-    from robosched.io import load_problem, load_schedule, save_result
+    from robosched.io import load_problem, load_schedule
 
     problem = load_problem(instance)
     warm = None
@@ -313,30 +344,7 @@ def solve(
     except ModuleNotFoundError as exc:
         raise _method_error(method, problem.kind, exc) from None
 
-    def fmt(x: float | None) -> str:
-        return "-" if x is None else f"{x:g}"
-
-    gap = result.gap
-    typer.echo(f"instance   {result.instance} ({result.kind})")
-    typer.echo(f"method     {result.method}")
-    typer.echo(f"status     {result.status}" + (f" ({result.solver_status})" if result.solver_status else ""))
-    typer.echo(f"objective  {fmt(result.objective)}")
-    typer.echo(f"bound      {fmt(result.bound)}")
-    typer.echo(f"gap        {'-' if gap is None else f'{100 * gap:.2f}%'}")
-    typer.echo(f"runtime_s  {result.runtime_s:.3f}")
-    if result.message:
-        typer.echo(f"message    {result.message}")
-    if out is not None:
-        save_result(result, out)
-        typer.echo(f"wrote {out}")
-    if gantt is not None:
-        if result.schedule is None:
-            typer.echo("no schedule to draw; --gantt skipped", err=True)
-        else:
-            from robosched.plotting import gantt as draw
-
-            draw(problem, result.schedule, gantt, title=f"{problem.name}: {method}, {result.status}")
-            typer.echo(f"wrote {gantt}")
+    _show_and_write(problem, result, out, gantt, title=f"{problem.name}: {method}, {result.status}")
 
 
 # ---------------------------------------------------------------------------- adapt
@@ -366,7 +374,7 @@ def adapt(
     """
     from robosched.formulations.coalition_adapt import adapt as replan
     from robosched.formulations.coalition_adapt import with_failure
-    from robosched.io import load_problem, load_schedule, save_result
+    from robosched.io import load_problem, load_schedule
     from robosched.problems import CoalitionProblem, RobotFailure
     from robosched.solve import checked
 
@@ -380,18 +388,7 @@ def adapt(
     result = replan(problem, plan, failure, method=method, time_limit=time_limit, threads=threads)
     adapted_problem = with_failure(problem, failure)
     result = checked(adapted_problem, result)
-    typer.echo(f"status     {result.status}" + (f" ({result.solver_status})" if result.solver_status else ""))
-    typer.echo(f"objective  {'-' if result.objective is None else f'{result.objective:g}'}")
-    if result.message:
-        typer.echo(f"message    {result.message}")
-    if out is not None:
-        save_result(result, out)
-        typer.echo(f"wrote {out}")
-    if gantt is not None and result.schedule is not None:
-        from robosched.plotting import gantt as draw
-
-        draw(adapted_problem, result.schedule, gantt, title=f"{problem.name}: {robot} fails at {at}")
-        typer.echo(f"wrote {gantt}")
+    _show_and_write(adapted_problem, result, out, gantt, title=f"{problem.name}: {robot} fails at {at}")
 
 
 # ---------------------------------------------------------------------------- methods

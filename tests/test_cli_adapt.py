@@ -1,0 +1,41 @@
+"""`robosched adapt`: re-plan a coalition schedule after a failure, validated against it."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from robosched.formulations.coalition_adapt import with_failure
+from robosched.io import load_problem, load_schedule
+from robosched.problems import RobotFailure
+from robosched.validate import validate
+
+ROOT = Path(__file__).resolve().parents[1]
+INSTANCE = ROOT / "instances" / "coalition" / "failure-0000.json"
+
+
+def robosched(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "robosched.cli", *args], capture_output=True, text=True, check=False)
+
+
+def test_adapt_replans_around_the_failed_robot(tmp_path: Path) -> None:
+    plan, adapted = tmp_path / "plan.json", tmp_path / "adapted.json"
+    assert robosched("solve", str(INSTANCE), "-t", "5", "--threads", "1", "-o", str(plan)).returncode == 0
+    run = robosched("adapt", str(INSTANCE), str(plan), "--robot", "R5", "--at", "9", "-t", "5", "-o", str(adapted))
+    assert run.returncode == 0, run.stderr
+    assert "status     optimal" in run.stdout
+    schedule, _ = load_schedule(adapted)
+    failed = with_failure(load_problem(INSTANCE), RobotFailure("R5", 9))
+    assert schedule is not None and validate(failed, schedule) == []
+    assert all(a.end <= 9 for a in schedule.assignments if "R5" in a.robots)
+    assert json.loads(adapted.read_text())["method"] == "adapt:cpsat"
+
+
+def test_adapt_names_an_unknown_robot_on_one_line(tmp_path: Path) -> None:
+    plan = tmp_path / "plan.json"
+    assert robosched("solve", str(INSTANCE), "-m", "grp", "-o", str(plan)).returncode == 0
+    run = robosched("adapt", str(INSTANCE), str(plan), "--robot", "R99", "--at", "3")
+    assert run.returncode == 2 and "Traceback" not in run.stderr
+    assert len(run.stderr.strip().splitlines()) == 1 and "R99" in run.stderr
