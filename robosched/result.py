@@ -3,7 +3,12 @@
 The contract (see README): ``instance, kind, method, status, objective, bound, gap,
 runtime_s, schedule``. ``status`` is ours (``optimal``/``feasible``/``infeasible``/
 ``unknown``); ``solver_status`` keeps the backend's own termination word beside it, and
-``bound`` is kept even when no schedule was found.
+``bound`` is kept even when no schedule was found. ``source`` says where the schedule
+came from: ``"solver"`` (the method's own search), ``"warm_start"`` (the user's start,
+returned because the solver found nothing better in time) or ``"fallback"`` (a plan the
+method built to have something, e.g. the transport serial plan); the report counts only
+``"solver"`` schedules as solved by the method. The contract is enforced for every
+method in one place, :mod:`robosched.contract`.
 """
 
 from __future__ import annotations
@@ -38,15 +43,22 @@ class TracePoint:
     stage: str = ""
 
 
+SOURCES = ("solver", "warm_start", "fallback")
+
+
 def relative_gap(objective: float | None, bound: float | None) -> float | None:
-    """(objective - bound) / |objective|, 0 when both are 0; ``None`` if either is missing."""
+    """(objective - bound) / |objective|, 0 when both are 0; ``None`` if either is missing.
+
+    Never clipped: a negative gap (a bound above the objective) is a bug to show, and
+    :mod:`robosched.contract` turns such a result into ``unknown``.
+    """
     if objective is None or bound is None or math.isnan(objective) or math.isnan(bound):
         return None
     if objective == bound:
         return 0.0
     if objective == 0:
         return None
-    return max(0.0, (objective - bound) / abs(objective))
+    return (objective - bound) / abs(objective)
 
 
 @dataclass(frozen=True)
@@ -63,6 +75,7 @@ class Result:
     message: str = ""
     trace: tuple[TracePoint, ...] = ()
     metrics: Mapping[str, Any] = field(default_factory=dict)
+    source: str = "solver"
 
     @property
     def gap(self) -> float | None:
@@ -80,6 +93,7 @@ class Result:
             "runtime_s": self.runtime_s,
             "solver_status": self.solver_status,
             "message": self.message,
+            "source": self.source,
             "metrics": dict(self.metrics),
             "trace": [
                 {"time": p.time, "objective": p.objective, "bound": p.bound, "stage": p.stage} for p in self.trace
@@ -106,4 +120,5 @@ class Result:
                 for p in data.get("trace", [])
             ),
             metrics=dict(data.get("metrics", {})),
+            source=str(data.get("source", "solver")),
         )

@@ -2,15 +2,20 @@
 
 Methods live in their own modules and are looked up here by (kind, name), imported only
 when used (so ``robosched validate`` never pays for torch). ``solve`` runs the method,
-then *always* checks its schedule with the kind's independent validator: a schedule the
-validator rejects is never returned as feasible; the result becomes ``unknown`` with the
-violations in ``message`` (a bug the tests are there to catch).
+then *always* passes its result through :func:`robosched.contract.enforce`: the schedule
+is checked by the kind's independent validator, the objective by the validator's
+recomputation, ``optimal`` against the bound, the bound against the objective. A method
+registered later gets the same checks without doing anything.
+
+Threads: ``threads=None`` becomes :func:`robosched.threads.default_threads` here, for
+every method, so each backend runs with an explicit thread count.
 """
 
 from __future__ import annotations
 
 import importlib
 import inspect
+import math
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -18,7 +23,7 @@ from typing import Any
 
 from robosched.errors import InputError
 from robosched.problems import Problem, Schedule
-from robosched.result import Result, Status
+from robosched.result import Result
 
 # (kind, method) -> "module:function". Each function has the signature
 #   fn(problem, *, time_limit: float, warm_start: Schedule | None, seed: int,
@@ -77,23 +82,20 @@ def check_options(fn: Callable[..., Result], method: str, options: dict[str, Any
 
 
 def checked(problem: Problem, result: Result) -> Result:
-    """Validate ``result``'s schedule; fill metrics; demote a rejected schedule to unknown."""
-    from robosched.validate import metrics, validate
+    """``result`` under the enforced contract (see :mod:`robosched.contract`)."""
+    from robosched.contract import enforce
 
-    if result.schedule is None or not result.status.has_schedule:
-        return result
-    violations = validate(problem, result.schedule)
-    if violations:
-        listed = "; ".join(str(v) for v in violations[:10])
-        more = f" (+{len(violations) - 10} more)" if len(violations) > 10 else ""
-        return replace(
-            result,
-            status=Status.UNKNOWN,
-            schedule=None,
-            objective=None,
-            message=f"schedule rejected by the validator: {listed}{more}",
-        )
-    return replace(result, metrics={**metrics(problem, result.schedule), **dict(result.metrics)})
+    return enforce(problem, result)
+
+
+def check_time_limit(time_limit: object, field: str = "time_limit") -> float:
+    """A time limit must be a finite number of seconds > 0 (0, negative, nan, inf: refused)."""
+    if isinstance(time_limit, bool) or not isinstance(time_limit, int | float):
+        raise InputError(field, f"must be a number of seconds > 0, got {time_limit!r}")
+    value = float(time_limit)
+    if not math.isfinite(value) or value <= 0:
+        raise InputError(field, f"must be a finite number of seconds > 0, got {time_limit!r}")
+    return value
 
 
 def solve(
@@ -106,7 +108,11 @@ def solve(
     log: bool = False,
     **options: Any,
 ) -> Result:
-    """Solve ``problem`` with ``method``; the returned schedule has passed the validator."""
+    """Solve ``problem`` with ``method``; the result obeys :mod:`robosched.contract`."""
+    from robosched.threads import resolve_threads
+
+    time_limit = check_time_limit(time_limit)
+    threads = resolve_threads(threads)
     fn = resolve(problem.kind, method)
     check_options(fn, method, options)
     t0 = time.perf_counter()

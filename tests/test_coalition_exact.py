@@ -125,7 +125,7 @@ def test_cpsat_hint_is_complete_and_feasible():
     lines: list[str] = []
     r = cpsat.solve_model(cm, time_limit=10, threads=1, log_callback=lines.append)
     assert any("solution hint is complete and is feasible" in line for line in lines), "\n".join(lines[:40])
-    assert r.trace[0].objective == pytest.approx(opt.objective)
+    assert next(p for p in r.trace if p.stage == "solution").objective == pytest.approx(opt.objective)
 
 
 def test_hint_from_non_minimal_team_is_still_complete():
@@ -156,7 +156,7 @@ def test_warm_start_from_optimum_is_at_least_as_good(method: str):
     r = solve(p, method, time_limit=2, threads=1, warm_start=opt.schedule)
     assert r.status.has_schedule and r.objective <= opt.objective + 1e-9
     if method == "cpsat":
-        assert r.trace[0].objective <= opt.objective + 1e-9
+        assert next(p for p in r.trace if p.stage == "solution").objective <= opt.objective + 1e-9
 
 
 # Table II of the DBGM paper: robots with payloads [14, 14, 12, 5, 5, 10]; the subteam of

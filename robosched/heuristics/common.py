@@ -13,6 +13,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
+from robosched.contract import bound_below_objective
 from robosched.problems import Problem, Schedule
 from robosched.result import Result, Status, TracePoint
 
@@ -55,9 +56,7 @@ def heuristic_result(
             problem, method, None, started, message=f"internal error, schedule rejected: {listed}", bound=bound
         )
     value = objective_value(problem, schedule)
-    if bound is not None and bound > value:
-        bound = None  # a heuristic's cheap bound must never contradict its own schedule
-    return Result(
+    result = Result(
         method=method,
         status=Status.FEASIBLE,
         kind=problem.kind,
@@ -71,3 +70,6 @@ def heuristic_result(
         trace=(TracePoint(elapsed, value, bound, method),),
         metrics=extra,
     )
+    # A cheap bound above the heuristic's own schedule is a bug in the bound: reported
+    # (status unknown, both numbers in the message), never silently dropped.
+    return bound_below_objective(result)

@@ -70,8 +70,10 @@ def solve(
             problem, time_limit=remaining, warm_start=give, seed=seed, threads=threads, log=log,
             horizon=max(0, horizon), **options,
         )
-        if second.status is Status.INFEASIBLE and cut:
-            # nothing below the GNN makespan exists: the GNN schedule is optimal
+        nothing_below = second.schedule is None and second.bound is not None and second.bound >= gnn_makespan
+        if cut and (second.status is Status.INFEASIBLE or nothing_below):
+            # nothing below the GNN makespan exists (CP-SAT: no schedule within the
+            # horizon GNN - 1, so every schedule's makespan is >= the GNN's): optimal
             second = replace(
                 second, status=Status.OPTIMAL, schedule=first.schedule, objective=first.objective,
                 bound=first.objective, message="CP-SAT proved no schedule beats the GNN's",

@@ -1,7 +1,8 @@
 """The table of runs and the summaries the report shows.
 
 One row per (instance, method). ``solved`` means the method returned a schedule that
-passed the validator (status optimal or feasible). The per-instance *reference* for
+passed the validator (status optimal or feasible) and that its own search found
+(``source == "solver"``, not a warm start or fallback plan handed back). The per-instance *reference* for
 normalisation is the objective of a run that proved optimality (the best proven value);
 where no run did, it is the best objective any method found (best known), and the table
 says which it used.
@@ -47,7 +48,10 @@ def frame(rows: list[dict[str, Any]]) -> pd.DataFrame:
         df[col] = pd.to_numeric(df[col], errors="coerce")
     for col in ("n_tasks", "n_robots"):
         df[col] = pd.to_numeric(df[col], errors="coerce").astype("Int64")
-    df["solved"] = df["status"].isin(SOLVED)
+    # a schedule the solver did not find (the user's warm start or a fallback plan it
+    # returned when it found nothing in time) is not counted as solved by that method
+    source = df["source"].fillna("solver") if "source" in df else pd.Series("solver", index=df.index)
+    df["solved"] = df["status"].isin(SOLVED) & (source == "solver")
     return df.sort_values(["kind", "group", "instance", "method"], kind="stable").reset_index(drop=True)
 
 

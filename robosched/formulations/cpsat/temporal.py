@@ -17,7 +17,9 @@ and "minimise makespan plus total finish time"::
     m = build(problem)
     m.model.add(m.start["7"] >= 10).only_enforce_if(m.presence["7", "2"])
     m.model.minimize(10 * m.makespan + sum(m.end.values()))
-    result = solve_model(m, time_limit=10, threads=2)   # a Result; objective = makespan
+    result = solve_model(m, time_limit=10, threads=2)
+    # a Result of the model that was solved: objective and bound are the custom objective's,
+    # and result.metrics["objective_source"] == "custom"
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from typing import Any
 from ortools.sat.python import cp_model
 
 from robosched.errors import InputError
+from robosched.formulations.cpsat.run import objective_changed, objective_fingerprint, objective_on_solution, run
 from robosched.formulations.temporal_common import (
     heuristic_horizon,
     presolve_infeasible,
@@ -40,7 +43,7 @@ from robosched.formulations.temporal_common import (
 )
 from robosched.problems.schedule import Assignment, Schedule
 from robosched.problems.temporal import TemporalProblem
-from robosched.result import Result, Status, TracePoint
+from robosched.result import Result, Status
 
 METHOD = "cpsat"
 
@@ -64,6 +67,8 @@ class TemporalCpModel:
     # (a, b, robot or None for proximity) -> "a ends before b starts"; only for pairs with
     # a possibly zero-length task (NoOverlap handles all others)
     order: dict[tuple[str, str, str | None], cp_model.IntVar] = field(default_factory=dict)
+    # the objective build() set, to tell a user's replaced objective (see solve_model)
+    objective_fingerprint: str = ""
 
     def hint(self, schedule: Schedule) -> int:
         """Replace the hints with ``schedule`` (every variable hinted); returns tasks hinted.
@@ -203,46 +208,9 @@ def build(problem: TemporalProblem, horizon: int | None = None) -> TemporalCpMod
     for c in cliques:
         m.add(sum(dur[t] for t in c) <= makespan)
     m.minimize(makespan)
-    return TemporalCpModel(problem, m, h, start, end, dur, itv, presence, ritv, makespan, cliques, lb, order)
-
-
-class _Trace(cp_model.CpSolverSolutionCallback):
-    """Records (time, objective, bound) at every improving solution."""
-
-    def __init__(self, t0: float) -> None:
-        super().__init__()
-        self.t0 = t0
-        self.points: list[TracePoint] = []
-
-    def on_solution_callback(self) -> None:
-        self.points.append(
-            TracePoint(time.perf_counter() - self.t0, self.objective_value, self.best_objective_bound, "solution")
-        )
-
-
-def _merge_trace(solutions: list[TracePoint], bounds: list[TracePoint]) -> list[TracePoint]:
-    """One time-ordered trace where every point carries the incumbent and the bound then."""
-    out: list[TracePoint] = []
-    obj: float | None = None
-    bound: float | None = None
-    for p in sorted([*solutions, *bounds], key=lambda p: p.time):
-        if p.stage == "solution":
-            obj = p.objective
-        if p.bound is not None and (bound is None or p.bound > bound):
-            bound = p.bound
-        out.append(TracePoint(p.time, obj, bound, p.stage))
-    return out
-
-
-def _set_parameters(solver: cp_model.CpSolver, options: dict[str, Any]) -> None:
-    params = solver.parameters
-    for key, value in options.items():
-        if not hasattr(params, key) or key.startswith("_"):
-            raise InputError(f"solver_options.{key}", "not a CP-SAT parameter")
-        try:
-            setattr(params, key, value)
-        except (TypeError, ValueError) as exc:
-            raise InputError(f"solver_options.{key}", f"bad value {value!r}: {exc}") from None
+    return TemporalCpModel(
+        problem, m, h, start, end, dur, itv, presence, ritv, makespan, cliques, lb, order, objective_fingerprint(m)
+    )
 
 
 def solve_model(
@@ -256,90 +224,73 @@ def solve_model(
     warm_start: Schedule | None = None,
     **options: Any,
 ) -> Result:
-    """Solve a (possibly user-modified) built model; objective and bound are the model's own.
+    """Solve a (possibly user-modified) built model through the shared CP-SAT run layer.
 
-    Status is ``optimal`` only when CP-SAT proved optimality of *its* objective with no
-    gap left; ``solver_status`` is CP-SAT's own status name.
+    Objective and bound are the *model's*: the makespan, unless the user replaced the
+    objective, in which case ``metrics["objective_source"]`` is ``"custom"`` and
+    ``metrics["custom_objective_on_schedule"]`` re-evaluates that objective on the
+    returned values. ``infeasible`` is claimed only when the proof does not depend on a
+    user horizon below :func:`safe_horizon`; otherwise the result is ``unknown``. If CP-SAT
+    finds nothing and ``warm_start`` is valid, it is returned with ``source="warm_start"``.
     """
-    solver = cp_model.CpSolver()
-    solver.parameters.max_time_in_seconds = float(time_limit)
-    solver.parameters.random_seed = int(seed)
-    if threads is not None:
-        solver.parameters.num_workers = max(1, int(threads))
-    solver.parameters.log_search_progress = bool(log or log_callback)
-    if log_callback is not None:
-        solver.parameters.log_to_stdout = False
-        solver.log_callback = log_callback
-    _set_parameters(solver, options)
-    t0 = time.perf_counter()
-    trace = _Trace(t0)
-    bound_points: list[TracePoint] = []
+    from robosched.contract import enforce
 
-    def on_bound(b: float) -> None:
-        bound_points.append(TracePoint(time.perf_counter() - t0, None, b, "bound"))
-
-    solver.best_bound_callback = on_bound
-    code = solver.solve(built.model, trace)
-    runtime = time.perf_counter() - t0
-    name = solver.status_name(code)
-    points = _merge_trace(trace.points, bound_points)
-    has_solution = code in (cp_model.OPTIMAL, cp_model.FEASIBLE)
-    bound = float(solver.best_objective_bound) if code != cp_model.MODEL_INVALID else None
-    if code == cp_model.INFEASIBLE:
-        bound = None
-    schedule = built.schedule(solver) if has_solution else None
-    if has_solution or bound is not None:
-        last = points[-1] if points else None
-        final_obj = float(solver.objective_value) if has_solution else None
-        if last is None or last.objective != final_obj or last.bound != bound:
-            points.append(TracePoint(runtime, final_obj, bound, "final"))
-    # objective and bound are the *model's* objective (the makespan unless a user changed it)
-    own_objective = float(solver.objective_value) if has_solution else None
-    objective = own_objective
-    message = ""
-    if code == cp_model.OPTIMAL and own_objective is not None and bound is not None and own_objective - bound > 1e-9:
-        status = Status.FEASIBLE
-        message = f"stopped at a gap limit (objective {own_objective:g}, bound {bound:g})"
-    elif code == cp_model.OPTIMAL:
-        status = Status.OPTIMAL
-    elif code == cp_model.FEASIBLE:
-        status = Status.FEASIBLE
-        message = "time limit reached before optimality was proved"
-    elif code == cp_model.INFEASIBLE:
-        status = Status.INFEASIBLE
-        message = (
-            "CP-SAT proved that no schedule satisfies all constraints "
-            "(robot capacity and proximity included)"
-            + ("" if built.horizon >= safe_horizon(built.problem) else f" within horizon {built.horizon}")
-        )
-    elif code == cp_model.MODEL_INVALID:
-        status = Status.UNKNOWN
-        message = f"CP-SAT rejected the model: {built.model.validate()}"
-    else:
-        status = Status.UNKNOWN
-        message = "no schedule found and infeasibility not proved within the time limit"
-    if schedule is None and warm_start is not None and status is Status.UNKNOWN:
+    out = run(
+        built.model, time_limit=time_limit, seed=seed, threads=threads, log=log, log_callback=log_callback,
+        options=options, source=METHOD,
+    )
+    problem = built.problem
+    custom = objective_changed(built.model, built.objective_fingerprint)
+    schedule = built.schedule(out.solver) if out.has_solution else None
+    status, message, bound = out.status, out.message, out.bound
+    objective = out.objective
+    source = "solver"
+    metrics: dict[str, Any] = out.stats()
+    if custom:
+        metrics["objective_source"] = "custom"
+        if out.has_solution:
+            metrics["custom_objective_on_schedule"] = objective_on_solution(built.model, out.solver)
+    if status is Status.INFEASIBLE:
+        if built.horizon < safe_horizon(problem):
+            # "nothing ends by the horizon" proves every schedule's makespan exceeds it
+            status, bound = Status.UNKNOWN, (None if custom else float(built.horizon + 1))
+            message = (
+                f"no schedule within the given horizon {built.horizon}; the instance may still be feasible "
+                f"(a provably safe horizon is {safe_horizon(problem)})"
+            )
+        else:
+            message = (
+                "CP-SAT proved that no schedule satisfies all constraints (robot capacity and proximity included)"
+            )
+    if schedule is None and warm_start is not None and status is Status.UNKNOWN and not custom:
         from robosched.validate import validate
 
-        if not validate(built.problem, warm_start):
+        if not validate(problem, warm_start):
             schedule = warm_start
             objective = float(max(a.end for a in warm_start.assignments))
             status = Status.FEASIBLE
-            message += "; returning the warm start"
-    return Result(
+            source = "warm_start"
+            message = f"{message}; returning the warm start (CP-SAT found no schedule in time)"
+    if out.hint:
+        metrics["warm_start"] = out.hint
+    if out.interrupted:
+        message = "; ".join(x for x in (message, "interrupted") if x and "interrupted" not in message)
+    result = Result(
         method=METHOD,
         status=status,
         kind="temporal",
-        instance=built.problem.name,
+        instance=problem.name,
         objective=objective,
         bound=bound,
-        runtime_s=runtime,
+        runtime_s=out.runtime_s,
         schedule=schedule,
-        solver_status=name,
+        solver_status=out.solver_status,
         message=message,
-        trace=tuple(points),
-        metrics={"conflicts": solver.num_conflicts, "branches": solver.num_branches, "wall_time": solver.wall_time},
+        trace=out.trace,
+        metrics=metrics,
+        source=source,
     )
+    return enforce(problem, result)
 
 
 def solve(

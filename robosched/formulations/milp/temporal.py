@@ -14,6 +14,8 @@ Components: ``x``, ``s``, ``e``, ``y`` (``m.Y_PAIRS``), ``z`` (``m.Z_PAIRS``), `
 makespan plus total finish time)::
 
     import pyomo.environ as pyo
+
+from robosched.threads import resolve_threads
     from robosched.formulations.milp.temporal import build, solve_model
 
     m = build(problem)
@@ -49,6 +51,7 @@ from robosched.problems.schedule import Assignment, Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, Status, TracePoint
 from robosched.stn import TemporalSTN
+from robosched.threads import resolve_threads
 
 METHOD = "milp"
 
@@ -292,7 +295,7 @@ def solve_model(
         m,
         solver=solver,
         time_limit=time_limit,
-        threads=int(threads) if threads else 1,
+        threads=resolve_threads(threads),
         seed=seed,
         warm_start=warm,
         log=log,
@@ -313,12 +316,25 @@ def solve_model(
     if status is Status.OPTIMAL and (obj is None or bound is None or obj - bound >= 1e-6):
         status = Status.FEASIBLE  # the re-timed objective and rounded bound must still meet
         message = f"stopped at a gap limit (objective {obj:g}, bound {bound})"
+    if status is Status.INFEASIBLE and m.horizon < safe_horizon(problem):
+        # the proof holds within the given horizon only: every schedule ends after it
+        status, bound = Status.UNKNOWN, (float(m.horizon + 1) if standard else None)
+        message = (
+            f"no schedule within the given horizon {m.horizon}; the instance may still be feasible "
+            f"(a provably safe horizon is {safe_horizon(problem)})"
+        )
     message = message or {
         Status.OPTIMAL: "",
         Status.FEASIBLE: "time limit reached before optimality was proved",
         Status.INFEASIBLE: "the MILP proved that no schedule satisfies all constraints",
         Status.UNKNOWN: "no schedule found and infeasibility not proved within the time limit",
     }[status]
+    metrics: dict[str, Any] = {"binaries": len(m.x) + len(m.y), "ordering_pairs": len(m.y)}
+    if not standard:
+        metrics["objective_source"] = "custom"
+        if out.has_solution:
+            active = next(m.component_data_objects(pyo.Objective, active=True))
+            metrics["custom_objective_on_schedule"] = float(pyo.value(active))
     trace = list(out.points)
     if not trace or trace[-1].objective != obj or trace[-1].bound != bound:
         trace.append(TracePoint(runtime, obj, bound, "final"))
@@ -334,7 +350,7 @@ def solve_model(
         solver_status=out.solver_status,
         message=message,
         trace=tuple(trace),
-        metrics={"binaries": len(m.x) + len(m.y), "ordering_pairs": len(m.y)},
+        metrics=metrics,
     )
 
 

@@ -1,0 +1,134 @@
+"""The result contract, enforced in one place for every method.
+
+Why here and not per model: "optimal" and the bound are what an optimisation-first
+toolkit sells, and a check that each model must remember is a check some model forgets
+(the coalition CP-SAT model once called a gap-limited stop optimal). ``solve()`` passes
+every result through :func:`enforce`, whatever method made it, registered today or later;
+the exact models' ``solve_model`` (the custom-formulation path) call it too. It never
+makes a result look better, only more honest:
+
+1. A schedule the kind's independent validator rejects is never returned as feasible:
+   the result becomes ``unknown`` with the violations.
+2. The validator's metrics win over a method's own metrics of the same name.
+3. The objective must equal the validator's recomputation of the schedule's objective
+   (``unknown`` with both numbers otherwise: a bug). A model whose objective the user
+   replaced says ``metrics["objective_source"] == "custom"``; it is then compared with
+   ``metrics["custom_objective_on_schedule"]`` (the model's own objective evaluated on
+   the returned values), where the model gives it.
+4. A bound above the objective is a bug: ``unknown`` with both numbers, never a zero gap.
+5. ``optimal`` needs objective == bound (within the objective's lattice tolerance);
+   otherwise it is demoted to ``feasible`` with a message.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from robosched.problems import Problem
+from robosched.result import Result, Status
+
+CUSTOM = "custom"
+
+
+def tolerance(value: float) -> float:
+    """How far two values of one objective may differ and still be equal: objectives are
+    integral or on a fine lattice (coalition's weighted objective has a decimal weight),
+    so only float noise is forgiven."""
+    return 1e-6 * max(1.0, abs(value))
+
+
+def enforce(problem: Problem, result: Result) -> Result:
+    """``result``, checked and corrected per the module docstring."""
+    result = _validated(problem, result)
+    result = _objective_agrees(problem, result)
+    result = bound_below_objective(result)
+    return _optimal_means_proved(result)
+
+
+def _note(result: Result, text: str) -> str:
+    return "; ".join(x for x in (result.message, text) if x)
+
+
+def _validated(problem: Problem, result: Result) -> Result:
+    from robosched.validate import metrics, validate
+
+    if result.schedule is None or not result.status.has_schedule:
+        return result
+    violations = validate(problem, result.schedule)
+    if violations:
+        listed = "; ".join(str(v) for v in violations[:10])
+        more = f" (+{len(violations) - 10} more)" if len(violations) > 10 else ""
+        return replace(
+            result,
+            status=Status.UNKNOWN,
+            schedule=None,
+            objective=None,
+            message=_note(result, f"schedule rejected by the validator: {listed}{more}"),
+        )
+    return replace(result, metrics={**dict(result.metrics), **metrics(problem, result.schedule)})
+
+
+def _objective_agrees(problem: Problem, result: Result) -> Result:
+    from robosched.validate import objective_value
+
+    if result.schedule is None or not result.status.has_schedule:
+        return result
+    if result.metrics.get("objective_source") == CUSTOM:
+        expected = result.metrics.get("custom_objective_on_schedule")
+        what = "the model's own objective evaluated on the schedule"
+    else:
+        expected = objective_value(problem, result.schedule)
+        what = "the validator's objective of the schedule"
+    if expected is None:
+        return result
+    if result.objective is None or abs(float(result.objective) - float(expected)) > tolerance(float(expected)):
+        return replace(
+            result,
+            status=Status.UNKNOWN,
+            message=_note(
+                result,
+                f"contract violation: the method reported objective {_fmt(result.objective)} but "
+                f"{what} is {_fmt(expected)} (a bug; status set to unknown)",
+            ),
+        )
+    return result
+
+
+def bound_below_objective(result: Result) -> Result:
+    if result.objective is None or result.bound is None:
+        return result
+    if result.bound - result.objective > tolerance(result.objective):
+        return replace(
+            result,
+            status=Status.UNKNOWN,
+            message=_note(
+                result,
+                f"contract violation: bound {_fmt(result.bound)} is above the objective "
+                f"{_fmt(result.objective)} (a bug; status set to unknown)",
+            ),
+        )
+    return result
+
+
+def _optimal_means_proved(result: Result) -> Result:
+    if result.status is not Status.OPTIMAL:
+        return result
+    proved = result.objective is not None and result.bound is not None
+    if proved and result.objective - result.bound <= tolerance(result.objective):  # type: ignore[operator]
+        return result
+    return replace(
+        result,
+        status=Status.FEASIBLE,
+        message=_note(
+            result,
+            f"not proved optimal: objective {_fmt(result.objective)}, bound {_fmt(result.bound)} "
+            "(status set to feasible)",
+        ),
+    )
+
+
+def _fmt(x: object) -> str:
+    return "none" if x is None else f"{float(x):g}"  # type: ignore[arg-type]
+
+
+__all__ = ["CUSTOM", "bound_below_objective", "enforce", "tolerance"]

@@ -1,0 +1,104 @@
+"""Live progress of a running solve, and a polite way to stop it.
+
+Why a module of its own: the solver run layers (CP-SAT's ``formulations/cpsat/run.py``,
+the MILPs' ``formulations/milp/common.py``) know when an incumbent or a bound improves,
+and the command line knows how to show it; neither should import the other. The run
+layers call :func:`emit`; whoever wants to watch (the CLI's status line, a notebook)
+wraps the solve in :func:`listening`. Likewise a Ctrl-C handler calls
+:func:`request_stop`, and every solver that is running has registered, through
+:func:`stoppable`, the function that makes it return its best result so far (CP-SAT's
+``stop_search``, HiGHS's interrupt), so what was proved is kept rather than lost.
+
+Everything here is per process and cheap when nobody listens.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True, slots=True)
+class Progress:
+    """One observation of a running solver: ``elapsed`` s since it started, its
+    incumbent ``objective`` and ``bound`` (``None`` where it has none), which backend
+    (``source``, e.g. ``"cpsat"``) and free text (``note``, e.g. "warm start accepted")."""
+
+    elapsed: float
+    objective: float | None
+    bound: float | None
+    source: str = ""
+    note: str = ""
+
+
+Listener = Callable[[Progress], None]
+
+_lock = threading.Lock()
+_listeners: list[Listener] = []
+_stoppers: list[Callable[[], None]] = []
+_stop = threading.Event()
+
+
+@contextlib.contextmanager
+def listening(listener: Listener) -> Iterator[None]:
+    """Call ``listener`` with every :class:`Progress` emitted while the block runs."""
+    with _lock:
+        _listeners.append(listener)
+    try:
+        yield
+    finally:
+        with _lock:
+            _listeners.remove(listener)
+
+
+def emit(progress: Progress) -> None:
+    """Hand ``progress`` to every listener (a failing listener never stops a solve)."""
+    with _lock:
+        listeners = list(_listeners)
+    for fn in listeners:
+        with contextlib.suppress(Exception):
+            fn(progress)
+
+
+@contextlib.contextmanager
+def stoppable(stop: Callable[[], None]) -> Iterator[None]:
+    """Register ``stop`` (it makes a running solver return its best so far) for the block.
+
+    If a stop was already requested, ``stop`` is called at once: a Ctrl-C during model
+    building still ends the solve that follows promptly.
+    """
+    with _lock:
+        _stoppers.append(stop)
+    if _stop.is_set():
+        with contextlib.suppress(Exception):
+            stop()
+    try:
+        yield
+    finally:
+        with _lock:
+            _stoppers.remove(stop)
+
+
+def request_stop() -> None:
+    """Ask every running solver to stop and return what it has (safe from a signal handler)."""
+    _stop.set()
+    with _lock:
+        stoppers = list(_stoppers)
+    for fn in stoppers:
+        with contextlib.suppress(Exception):
+            fn()
+
+
+def stop_requested() -> bool:
+    """Whether :func:`request_stop` was called since the last :func:`reset_stop`."""
+    return _stop.is_set()
+
+
+def reset_stop() -> None:
+    """Forget an earlier stop request (before the next independent solve)."""
+    _stop.clear()
+
+
+__all__ = ["Listener", "Progress", "emit", "listening", "request_stop", "reset_stop", "stop_requested", "stoppable"]
