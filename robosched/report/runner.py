@@ -6,17 +6,24 @@ flushed), so an interrupted run loses at most the rows in flight. A re-run skips
 whose row is already there for the same problem content, time limit and seed; rows whose
 worker failed (status ``error``) are retried. A failing worker never sinks the report: its
 exception becomes a row with status ``error`` and the message.
+
+Ctrl-C: workers are started with SIGINT ignored and in a session of their own, so a
+terminal's Ctrl-C (SIGINT to the whole process group) reaches only the parent; it stops
+recording at once, terminates the workers (the runs in flight leave no row, and no error
+row) and re-raises ``KeyboardInterrupt`` for the command to print its resume hint.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import multiprocessing
 import os
 import signal
+import threading
 import time
 import traceback
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -44,6 +51,7 @@ ROW_FIELDS = (
     "idle_rate",
     "weighted",
     "solver_status",
+    "source",
     "message",
     "time_limit",
     "seed",
@@ -93,8 +101,31 @@ def _on_alarm(signum: int, frame: Any) -> None:
 
 
 def _worker_init() -> None:
-    """Workers ignore Ctrl-C: the parent decides, and terminates them (rows already kept)."""
+    """Workers ignore Ctrl-C: the parent decides, and terminates them (rows already kept).
+
+    A session of their own keeps the terminal's SIGINT away from them altogether (a
+    solver that installs its own SIGINT handler, as CP-SAT does, would otherwise stop
+    early and return a truncated run as if it were finished)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):  # spawned with SIGINT blocked: a pending one is dropped now
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    with contextlib.suppress(OSError, AttributeError):  # not POSIX, or already a leader
+        os.setsid()
+
+
+@contextlib.contextmanager
+def _sigint_deferred() -> Iterator[None]:
+    """SIGINT blocked while worker processes are spawned: they inherit the blocking, so a
+    Ctrl-C while they import cannot kill them with a traceback (their initializer then
+    ignores it), and here it stays pending until the block ends, so it is not lost."""
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
 def _base_row(job: Job) -> dict[str, Any]:
@@ -172,6 +203,7 @@ def run_job(job: Job) -> dict[str, Any]:
         idle_rate=m.get("idle_rate"),
         weighted=m.get("weighted"),
         solver_status=result.solver_status,
+        source=result.source,
         message=result.message,
         trace=[{"time": p.time, "objective": p.objective, "bound": p.bound, "stage": p.stage} for p in result.trace],
         schedule=None if result.schedule is None else result.schedule.to_dict(),
@@ -287,8 +319,9 @@ def run_jobs(
     pool = ProcessPoolExecutor(max_workers=max(1, min(workers, total)), mp_context=ctx, initializer=_worker_init)
     pending: dict[Future[dict[str, Any]], Job] = {}
     try:
-        for job in todo:
-            pending[pool.submit(run_job, job)] = job
+        with _sigint_deferred():  # the workers are spawned on the first submits
+            for job in todo:
+                pending[pool.submit(run_job, job)] = job
         done_count = 0
         while pending:
             finished, _ = wait(pending, return_when=FIRST_COMPLETED)
@@ -307,9 +340,13 @@ def run_jobs(
                 done_count += 1
                 record(row, done_count)
     except BaseException:  # Ctrl-C or a failure here: stop the workers now, keep the rows written
-        for proc in list((getattr(pool, "_processes", None) or {}).values()):
-            proc.terminate()
-        pool.shutdown(wait=False, cancel_futures=True)
+        with _sigint_deferred():  # a second Ctrl-C must not interrupt the clean-up
+            procs = list((getattr(pool, "_processes", None) or {}).values())
+            for proc in procs:
+                proc.terminate()
+            for proc in procs:
+                proc.join(timeout=5)
+            pool.shutdown(wait=True, cancel_futures=True)
         raise
     pool.shutdown(wait=True)
     return summary

@@ -23,8 +23,7 @@ objective should keep integral coefficients (and set ``cm.scale`` if it rescales
 
 from __future__ import annotations
 
-import math
-import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -41,9 +40,14 @@ from robosched.formulations.coalition_common import (
     presolve_infeasible,
     solution_from_schedule,
 )
+from robosched.formulations.cpsat.run import objective_changed, objective_fingerprint, objective_on_solution, run
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Schedule
-from robosched.result import Result, Status, TracePoint
+from robosched.result import Result, Status
+
+# Full linearisation (no-overlap precedences, team literals in the LP) gives the bound
+# that proves these optima: 6r-18t instances 10-20x faster than CP-SAT's default.
+DEFAULT_PARAMETERS = {"linearization_level": 2}
 
 
 @dataclass
@@ -66,19 +70,34 @@ class CoalitionCpModel:
     # Tasks whose robots are given, not chosen (failure adaptation's frozen part); their
     # schedule rows list these robots even where they are not a minimal team.
     fixed_robots: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    # the objective build() set, to tell a user's replaced objective (see solve_model)
+    objective_fingerprint: str = ""
 
     def teams(self, task: str) -> list[Team]:
         return [team for (t, team) in self.presence if t == task]
 
 
-def build(problem: CoalitionProblem, horizon: int | None = None) -> CoalitionCpModel:
-    """The CP-SAT model of ``problem`` (objective set per ``problem.objective``)."""
+def build(
+    problem: CoalitionProblem,
+    horizon: int | None = None,
+    fixed_robots: Mapping[str, tuple[str, ...]] | None = None,
+) -> CoalitionCpModel:
+    """The CP-SAT model of ``problem`` (objective set per ``problem.objective``).
+
+    ``fixed_robots`` gives tasks whose robots are given, not chosen (failure
+    adaptation's kept part). Such a row may list more robots than a minimal team needs
+    (valid, and then every listed robot's payload counts): its resource cost is priced
+    from the listed robots whichever team literal the model sets, so the model's
+    objective equals the validator's objective of the returned schedule. The caller
+    fixes the team and start; ``cm.fixed_robots`` makes the schedule list the robots.
+    """
     if not isinstance(problem, CoalitionProblem):
         raise InputError("problem", f"expected a coalition problem, got {type(problem).__name__}")
     m = cp_model.CpModel()
     # Any feasible instance has a left-justified optimum finishing by the sum of durations.
     h = problem.horizon() if horizon is None else horizon
     fail = failure_times(problem)
+    fixed = {tid: tuple(robots) for tid, robots in (fixed_robots or {}).items()}
     start: dict[str, cp_model.IntVar] = {}
     end: dict[str, cp_model.IntVar] = {}
     interval: dict[str, cp_model.IntervalVar] = {}
@@ -95,11 +114,13 @@ def build(problem: CoalitionProblem, horizon: int | None = None) -> CoalitionCpM
         start[t.id], end[t.id] = s, e
         interval[t.id] = m.new_interval_var(s, d, e, f"task[{t.id}]")
         lits = []
+        given = fixed.get(t.id)
+        fixed_team = None if given is None else tuple(dict.fromkeys(given))
         for team in problem.feasible_teams(t.id):
             lit = m.new_bool_var(f"team[{t.id},{'+'.join(team)}]")
             presence[(t.id, team)] = lit
             lits.append(lit)
-            excess = problem.team_excess(team, t.id)
+            excess = problem.team_excess(fixed_team if fixed_team is not None else team, t.id)
             if excess:
                 rc_terms.append((excess, lit))
         m.add_exactly_one(lits)
@@ -137,9 +158,12 @@ def build(problem: CoalitionProblem, horizon: int | None = None) -> CoalitionCpM
     resource_cost = cp_model.LinearExpr.weighted_sum([lit for _, lit in rc_terms], [c for c, _ in rc_terms])
     scale = objective_scale(problem)
     m.minimize(scale.ms * makespan + scale.rc * resource_cost)
-    return CoalitionCpModel(
+    cm = CoalitionCpModel(
         problem, m, start, end, interval, presence, busy, robot_interval, makespan, resource_cost, scale, h
     )
+    cm.fixed_robots.update(fixed)
+    cm.objective_fingerprint = objective_fingerprint(m)
+    return cm
 
 
 def add_hint(cm: CoalitionCpModel, schedule: Schedule) -> list[str]:
@@ -166,47 +190,6 @@ def add_hint(cm: CoalitionCpModel, schedule: Schedule) -> list[str]:
     return notes
 
 
-class _Trace(cp_model.CpSolverSolutionCallback):
-    """Records (time, objective, bound) at every improving solution."""
-
-    def __init__(self, divisor: int, t0: float) -> None:
-        super().__init__()
-        self.divisor = divisor
-        self.t0 = t0
-        self.points: list[TracePoint] = []
-
-    def on_solution_callback(self) -> None:
-        self.points.append(
-            TracePoint(
-                time.perf_counter() - self.t0,
-                _lattice_value(self.objective_value, self.divisor),
-                _lattice_bound(self.best_objective_bound, self.divisor),
-                "cpsat",
-            )
-        )
-
-
-def _lattice_bound(raw: float, divisor: int) -> float:
-    """The scaled objective is integral, so a fractional bound rounds up."""
-    return math.ceil(raw - 1e-6) / divisor
-
-
-def _lattice_value(raw: float, divisor: int) -> float:
-    """Remove float noise from an integral scaled objective (a user objective with
-    fractional coefficients is left as it is)."""
-    r = round(raw)
-    return (r if abs(raw - r) < 1e-6 else raw) / divisor
-
-
-_STATUS = {
-    cp_model.OPTIMAL: Status.OPTIMAL,
-    cp_model.FEASIBLE: Status.FEASIBLE,
-    cp_model.INFEASIBLE: Status.INFEASIBLE,
-    cp_model.MODEL_INVALID: Status.UNKNOWN,
-    cp_model.UNKNOWN: Status.UNKNOWN,
-}
-
-
 def solve_model(
     cm: CoalitionCpModel,
     *,
@@ -218,70 +201,54 @@ def solve_model(
     method: str = "cpsat",
     **params: Any,
 ) -> Result:
-    """Solve a (possibly user-modified) built model; extra keyword arguments are
-    CP-SAT parameters (e.g. ``relative_gap_limit=0.01``)."""
-    solver = cp_model.CpSolver()
-    p = solver.parameters
-    p.max_time_in_seconds = float(time_limit)
-    p.random_seed = int(seed)
-    if threads is not None:
-        p.num_workers = int(threads)
-    # Full linearisation (no-overlap precedences, team literals in the LP) gives the
-    # bound that proves these optima: 6r-18t instances 10-20x faster than the default.
-    p.linearization_level = 2
-    p.log_search_progress = bool(log or log_callback)
-    if log_callback is not None:
-        p.log_to_stdout = False
-        solver.log_callback = log_callback
-    for key, value in params.items():
-        if not hasattr(p, key):
-            raise InputError(key, f"unknown option {key!r} (not a CP-SAT parameter)")
-        try:
-            setattr(p, key, value)
-        except (TypeError, ValueError) as exc:
-            raise InputError(key, f"bad value {value!r} for CP-SAT parameter: {exc}") from exc
-    t0 = time.perf_counter()
-    trace = _Trace(cm.scale.divisor, t0)
-    code = solver.solve(cm.model, trace)
-    runtime = time.perf_counter() - t0
-    status = _STATUS.get(code, Status.UNKNOWN)
-    name = solver.status_name(code)
-    bound = _lattice_bound(solver.best_objective_bound, cm.scale.divisor) if status is not Status.INFEASIBLE else None
+    """Solve a (possibly user-modified) built model through the shared CP-SAT run layer;
+    extra keyword arguments are CP-SAT parameters (e.g. ``relative_gap_limit=0.01``).
+
+    Objective and bound are the model's, over ``cm.scale.divisor``; a replaced objective
+    is reported as ``metrics["objective_source"] == "custom"``."""
+    from robosched.contract import enforce
+
+    out = run(
+        cm.model, time_limit=time_limit, seed=seed, threads=threads, log=log, log_callback=log_callback,
+        divisor=cm.scale.divisor, defaults=DEFAULT_PARAMETERS, options=params, source=method,
+    )
+    custom = objective_changed(cm.model, cm.objective_fingerprint)
     schedule = None
-    objective = None
-    message = ""
-    if status.has_schedule:
-        objective = _lattice_value(solver.objective_value, cm.scale.divisor)
+    message = out.message
+    metrics: dict[str, Any] = out.stats()
+    if custom:
+        metrics["objective_source"] = "custom"
+    if out.hint:
+        metrics["warm_start"] = out.hint
+    if out.has_solution:
+        solver = out.solver
         teams: dict[str, Team] = {}
         for (tid, team), lit in cm.presence.items():
             if solver.boolean_value(lit):
                 teams[tid] = team
         teams.update(cm.fixed_robots)
         starts = {tid: solver.value(v) for tid, v in cm.start.items()}
-        schedule = make_schedule(cm.problem, teams, starts, method=method, solver_status=name)
-        if status is Status.OPTIMAL:
-            bound = objective
-    elif status is Status.INFEASIBLE:
+        schedule = make_schedule(cm.problem, teams, starts, method=method, solver_status=out.solver_status)
+        if custom:
+            raw = objective_on_solution(cm.model, solver)
+            metrics["custom_objective_on_schedule"] = None if raw is None else raw / cm.scale.divisor
+    elif out.status is Status.INFEASIBLE:
         message = explain_infeasible(cm.problem) or "CP-SAT proved that no schedule meets every constraint"
-    elif code == cp_model.MODEL_INVALID:
-        message = f"CP-SAT rejected the model: {cm.model.validate()}"
-    else:
-        message = f"CP-SAT stopped ({name}) without a schedule (time limit {time_limit:g} s)"
-    points = list(trace.points)
-    points.append(TracePoint(runtime, objective, bound, "final"))
-    return Result(
+    result = Result(
         method=method,
-        status=status,
+        status=out.status,
         kind=cm.problem.kind,
         instance=cm.problem.name,
-        objective=objective,
-        bound=bound,
-        runtime_s=runtime,
+        objective=out.objective,
+        bound=out.bound,
+        runtime_s=out.runtime_s,
         schedule=schedule,
-        solver_status=name,
+        solver_status=out.solver_status,
         message="; ".join(x for x in [message, *cm.notes] if x),
-        trace=tuple(points),
+        trace=out.trace,
+        metrics=metrics,
     )
+    return enforce(cm.problem, result)
 
 
 def solve(

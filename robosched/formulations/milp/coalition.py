@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import replace
 from typing import Any
 
@@ -45,6 +46,7 @@ from robosched.formulations.milp.common import solve_pyomo
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Schedule
 from robosched.result import Result, Status, TracePoint
+from robosched.threads import resolve_threads
 
 
 def _precedence_closure(problem: CoalitionProblem) -> set[tuple[str, str]]:
@@ -83,8 +85,19 @@ def horizon(problem: CoalitionProblem) -> int:
     return max(0, min(h, bound))
 
 
-def build(problem: CoalitionProblem, horizon_: int | None = None) -> pyo.ConcreteModel:
-    """The Pyomo model; ``model.teams[t]`` lists task ``t``'s teams in ``z`` index order."""
+def build(
+    problem: CoalitionProblem,
+    horizon_: int | None = None,
+    fixed_robots: Mapping[str, tuple[str, ...]] | None = None,
+) -> pyo.ConcreteModel:
+    """The Pyomo model; ``model.teams[t]`` lists task ``t``'s teams in ``z`` index order.
+
+    ``fixed_robots`` gives tasks whose robots are given, not chosen (failure
+    adaptation's kept part). Such a row may list more robots than a minimal team needs
+    (valid): its resource cost is priced from the listed robots whichever ``z`` is set,
+    so the model's objective equals the validator's objective of the schedule. The caller
+    fixes the team and start (and sets ``model.fixed``).
+    """
     if not isinstance(problem, CoalitionProblem):
         raise InputError("problem", f"expected a coalition problem, got {type(problem).__name__}")
     H = horizon(problem) if horizon_ is None else horizon_
@@ -155,11 +168,13 @@ def build(problem: CoalitionProblem, horizon_: int | None = None) -> pyo.Concret
         rule=lambda _m, i, j, r: _m.s[i] >= _m.s[j] + dur[j] - H * _m.y[i, j] - H * (2 - _m.b[i, r] - _m.b[j, r]),
     )
 
-    excess = {(t, k): problem.team_excess(team, t) for t in ids for k, team in enumerate(m.teams[t])}
+    given = {t: tuple(dict.fromkeys(robots)) for t, robots in (fixed_robots or {}).items()}
+    excess = {(t, k): problem.team_excess(given.get(t, team), t) for t in ids for k, team in enumerate(m.teams[t])}
     m.resource_cost = pyo.Expression(expr=sum(excess[tk] * m.z[tk] for tk in zidx))
     sc = objective_scale(problem)
     m.scale = sc
     m.obj = pyo.Objective(expr=(sc.ms * m.cmax + sc.rc * m.resource_cost) / sc.divisor, sense=pyo.minimize)
+    m.standard_objective_expr = m.obj.expr  # to tell a user's replaced objective
     return m
 
 
@@ -242,28 +257,37 @@ def solve_model(
     if start is not None:
         set_start(m, *start)
     sc = m.scale
+    custom = not is_standard_objective(m)
     out = solve_pyomo(
         m,
         solver=solver,
         time_limit=time_limit,
-        threads=threads,
+        threads=resolve_threads(threads),
         seed=seed,
         warm_start=start is not None,
         log=log,
-        abs_gap=0.5 / sc.divisor,  # objective values lie on a lattice of step 1/divisor
+        # the standard objective lies on a lattice of step 1/divisor: a gap below half a
+        # step is a proof; a user's objective gets no such assumption
+        abs_gap=None if custom else 0.5 / sc.divisor,
         rel_gap=0.0,
         options=options,
         trace_bounds=trace_bounds,
-        divisor=sc.divisor,
+        divisor=None if custom else sc.divisor,
     )
+
     def on_lattice(b: float | None) -> float | None:
         """The objective is a multiple of 1/divisor, so a bound rounds up to the lattice."""
-        return None if b is None else math.ceil(b * sc.divisor - 1e-6) / sc.divisor
+        if b is None or custom:
+            return b
+        return math.ceil(b * sc.divisor - 1e-6) / sc.divisor
 
     bound = on_lattice(out.bound)
     schedule = None
     objective = None
     message = out.message
+    metrics: dict[str, Any] = {}
+    if custom:
+        metrics["objective_source"] = "custom"
     if out.has_solution:
         teams: dict[str, Team] = {}
         for t, k in m.Z:
@@ -272,21 +296,31 @@ def solve_model(
         fixed: dict[str, tuple[tuple[str, ...], int]] = getattr(m, "fixed", {})
         teams.update({t: robots for t, (robots, _) in fixed.items()})
         keys = {t: float(pyo.value(m.s[t])) for t in m.T}
+        if custom:
+            # the user's objective may price start times: report the model's own values
+            objective = out.objective
+            metrics["custom_objective_on_schedule"] = float(pyo.value(active_objective(m)))
         starts = left_shift(
             problem, teams, keys, fixed={t: s for t, (_, s) in fixed.items()}, release=getattr(m, "release", 0)
         )
         schedule = make_schedule(problem, teams, starts, method=method, solver_status=out.solver_status)
-        objective = objective_value(problem, schedule)
-        if out.status is Status.OPTIMAL:
-            bound = objective
+        if not custom:
+            # re-timed earliest starts: never worse than the model's incumbent
+            objective = objective_value(problem, schedule)
     elif out.status is Status.INFEASIBLE:
         message = explain_infeasible(problem) or "the MILP solver proved that no schedule meets every constraint"
     else:
         message = message or f"no schedule found within {time_limit:g} s"
+    status = out.status
+    if status is Status.FEASIBLE and not message:
+        message = f"time limit ({time_limit:g} s) reached before optimality was proved"
+    if status is Status.OPTIMAL and (objective is None or bound is None or objective - bound > 1e-9):
+        status = Status.FEASIBLE  # the lattice bound and the re-timed objective must meet
+        message = "; ".join(x for x in (message, f"stopped at a gap limit (objective {objective}, bound {bound})") if x)
     runtime = time.perf_counter() - t0
     return Result(
         method=method,
-        status=out.status,
+        status=status,
         kind=problem.kind,
         instance=problem.name,
         objective=objective,
@@ -299,4 +333,18 @@ def solve_model(
             *(replace(p, bound=on_lattice(p.bound)) for p in out.points),
             TracePoint(runtime, objective, bound, "final"),
         ),
+        metrics=metrics,
     )
+
+
+def active_objective(m: pyo.ConcreteModel) -> Any:
+    """The model's one active objective (a user may have deactivated ``m.obj`` for theirs)."""
+    active = list(m.component_data_objects(pyo.Objective, active=True))
+    if len(active) != 1:
+        raise InputError("objective", f"the model must have exactly one active objective, found {len(active)}")
+    return active[0]
+
+
+def is_standard_objective(m: pyo.ConcreteModel) -> bool:
+    """Whether the objective solved is the one :func:`build` made (``problem.objective``)."""
+    return active_objective(m) is m.obj and m.obj.expr is m.standard_objective_expr
