@@ -7,6 +7,8 @@ Error contract: any bad input (:class:`~robosched.errors.InputError`) becomes ON
 stderr, ``robosched: error: <file>: <field>: <message>``, and exit code 2, with no
 traceback and no output file: every command computes everything first and writes last
 (atomically). ``validate`` exits 0 for a feasible schedule and 1 with every violation.
+Ctrl-C during ``solve``/``adapt`` asks the solver to stop (a second one aborts), writes
+the best result so far and exits 130; anywhere else it exits 130 with one line.
 Heavy modules (solvers, torch, matplotlib) are imported only by the commands that use them.
 """
 
@@ -15,7 +17,11 @@ from __future__ import annotations
 import contextlib
 import importlib
 import importlib.util
+import signal
 import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -45,6 +51,24 @@ def _console() -> Any:
     from rich.console import Console
 
     return Console(highlight=False, soft_wrap=True)
+
+
+def _esc(text: object) -> str:
+    """User text (ids, names, paths) made safe to print through rich: ``[a; 1]`` is not markup."""
+    from rich.markup import escape
+
+    return escape(str(text))
+
+
+def _check_time_limit(time_limit: float) -> None:
+    from robosched.problems.common import check_time_limit
+
+    check_time_limit(time_limit, "--time-limit")
+
+
+def _check_threads(threads: int | None) -> None:
+    if threads is not None and threads < 1:
+        raise InputError("--threads", f"must be >= 1, got {threads}")
 
 
 # ---------------------------------------------------------------------------- generate
@@ -111,8 +135,9 @@ def import_(
           --instance EX11 --out ex11.json
     """
     from robosched.importers import FORMATS
-    from robosched.io import save_problem
+    from robosched.io import check_writable, save_problem
 
+    check_writable(out, "--out", "instance.json")
     if format not in FORMATS:
         raise InputError("FORMAT", f"unknown format {format!r} (one of {', '.join(FORMATS)})")
     if format == "bilge-ulusoy":
@@ -195,11 +220,11 @@ def info(instance: Annotated[Path, typer.Argument(help="Instance file (JSON).")]
     from robosched.io import load_problem
 
     problem = load_problem(instance)
-    table = Table(title=str(instance), show_header=False)
+    table = Table(title=_esc(instance), show_header=False)
     table.add_column("field", style="bold")
     table.add_column("value")
     for k, v in _summary(problem):
-        table.add_row(k, v)
+        table.add_row(_esc(k), _esc(v))
     _console().print(table)
 
 
@@ -213,12 +238,13 @@ def validate(
 
     Exit 0: feasible (prints its metrics); 1: infeasible, one violation per line; 2: unreadable input.
     """
-    from robosched.io import load_problem, load_schedule
+    from robosched.io import check_result_for, load_problem, load_schedule
     from robosched.validate import metrics
     from robosched.validate import validate as check
 
     problem = load_problem(instance)
     sched, result = load_schedule(schedule)
+    check_result_for(problem, result, schedule)
     if sched is None:
         status = result.status if result is not None else "unknown"
         typer.echo(f"no schedule in {schedule} (result status {status})")
@@ -283,8 +309,217 @@ def _show_and_write(problem: Any, result: Any, out: Path | None, gantt: Path | N
         else:
             from robosched.plotting import gantt as draw
 
-            draw(problem, result.schedule, gantt, title=title)
+            draw(problem, result.schedule, gantt, title=title, objective=result.objective)  # objective in the title (#8, 17)
             typer.echo(f"wrote {gantt}")
+
+
+# ---------------------------------------------------------------------------- Ctrl-C and live progress
+INTERRUPTED = 130  # the shell's exit status for SIGINT
+
+
+STOP_GRACE_S = 2.0  # after a Ctrl-C, how long a solve may take to return its best so far
+
+
+def _solver_running() -> bool:
+    """Whether a solver has registered a stop function (it will return its best on a stop)."""
+    from robosched import progress
+
+    return bool(getattr(progress, "_stoppers", None))
+
+
+@contextlib.contextmanager
+def _sigint_stops() -> Iterator[None]:
+    """While the block runs, the first Ctrl-C asks the running solver to stop and return
+    its best so far (:func:`robosched.progress.request_stop`; the CP-SAT run layer polls
+    it, HiGHS registered its interrupt). Where nothing stops within ``STOP_GRACE_S``
+    (model building, a heuristic), and on a second Ctrl-C, KeyboardInterrupt is raised
+    in the block, which ends it promptly."""
+    import _thread
+
+    from robosched import progress
+
+    progress.reset_stop()
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    state = {"inside": True, "timer": None}
+    lock = threading.Lock()
+
+    def give_up() -> None:  # the grace is over: interrupt the main thread for real
+        with lock:
+            if state["inside"]:
+                _thread.interrupt_main(signal.SIGINT)
+
+    def on_sigint(signum: int, frame: Any) -> None:
+        again = progress.stop_requested()
+        progress.request_stop()
+        if again:
+            raise KeyboardInterrupt
+        if not _solver_running():
+            timer = threading.Timer(STOP_GRACE_S, give_up)
+            timer.daemon = True
+            state["timer"] = timer
+            timer.start()
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    try:
+        yield
+    finally:
+        with lock:
+            state["inside"] = False
+            if state["timer"] is not None:
+                state["timer"].cancel()
+        signal.signal(signal.SIGINT, previous)
+
+
+class _LiveStatus:
+    """A transient rich status line on stderr: elapsed time, incumbent, bound and gap,
+    fed by :mod:`robosched.progress`; it appears only after ``delay`` seconds. Notes
+    (e.g. "warm start accepted") are printed once each, as lines of their own."""
+
+    def __init__(self, console: Any, delay: float = 2.0) -> None:
+        self.console = console
+        self.delay = delay
+        self.t0 = time.monotonic()
+        self.objective: float | None = None
+        self.bound: float | None = None
+        self.source = ""
+        self.notes: set[str] = set()
+        self._status: Any = None
+        self._timer: threading.Timer | None = None
+        self._lock = threading.Lock()
+
+    def __call__(self, p: Any) -> None:  # a progress listener
+        if p.note and p.note not in self.notes:
+            self.notes.add(p.note)
+            self.console.print(_esc(p.note))
+        if p.objective is not None:
+            self.objective = p.objective
+        if p.bound is not None:
+            self.bound = p.bound
+        if p.source:
+            self.source = p.source
+
+    def text(self) -> str:
+        from robosched.result import relative_gap
+
+        def fmt(x: float | None) -> str:
+            return "-" if x is None else f"{x:g}"
+
+        gap = relative_gap(self.objective, self.bound)
+        shown = "-" if gap is None else f"{100 * gap:.2f}%"
+        source = f"{self.source}  " if self.source else ""
+        return (
+            f"{source}{time.monotonic() - self.t0:.1f} s  incumbent {fmt(self.objective)}  "
+            f"bound {fmt(self.bound)}  gap {shown}"
+        )
+
+    def __rich__(self) -> str:
+        return _esc(self.text())
+
+    def _show(self) -> None:
+        from rich.live import Live
+        from rich.spinner import Spinner
+
+        with self._lock:
+            if self._timer is None:  # already closed
+                return
+            # no redirection of sys.stdout/sys.stderr: solvers capture those themselves
+            self._status = Live(
+                Spinner("dots", text=self), console=self.console, refresh_per_second=4, transient=True,
+                redirect_stdout=False, redirect_stderr=False,
+            )
+            self._status.start()
+
+    def __enter__(self) -> _LiveStatus:
+        self._timer = threading.Timer(self.delay, self._show)
+        self._timer.daemon = True
+        self._timer.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        with self._lock:
+            if self._timer is not None:
+                self._timer.cancel()
+                self._timer = None
+            if self._status is not None:
+                self._status.stop()
+                self._status = None
+
+
+@contextlib.contextmanager
+def _live_progress(enabled: bool) -> Iterator[None]:
+    """The live status line on a terminal's stderr, unless ``enabled`` is false."""
+    if not enabled or not sys.stderr.isatty():
+        yield
+        return
+    import os
+
+    from rich.console import Console
+
+    from robosched import progress
+
+    # A duplicate of the terminal's descriptor: HiGHS (through Pyomo) redirects fds 1 and 2
+    # while it runs, and the line must stay on the terminal meanwhile.
+    try:
+        stream = os.fdopen(os.dup(sys.stderr.fileno()), "w", buffering=1, encoding="utf-8", errors="replace")
+    except (OSError, ValueError, AttributeError):
+        stream = sys.stderr
+    try:
+        with _LiveStatus(Console(file=stream, highlight=False)) as live, progress.listening(live):
+            yield
+    finally:
+        if stream is not sys.stderr:
+            stream.close()
+
+
+def _run_interruptibly(run: Callable[[], Any], on_interrupt: Callable[[float], Any], *, live: bool) -> tuple[Any, bool]:
+    """``run()`` under the Ctrl-C handler (and the live status line when ``live``).
+
+    Returns (result, interrupted). A Ctrl-C that could not stop a solver politely
+    (none was running yet, or a second Ctrl-C) gives ``on_interrupt(elapsed)``, the best
+    result available without one."""
+    from robosched import progress
+
+    t0 = time.perf_counter()
+    with _sigint_stops():
+        try:
+            with _live_progress(live):
+                result = run()
+        except KeyboardInterrupt:
+            progress.request_stop()
+            result = on_interrupt(time.perf_counter() - t0)
+        return result, progress.stop_requested()
+
+
+def _interrupted_result(problem: Any, method: str, elapsed: float) -> Any:
+    from robosched.result import Result, Status
+
+    return Result(
+        method=method,
+        status=Status.UNKNOWN,
+        kind=problem.kind,
+        instance=problem.name,
+        runtime_s=elapsed,
+        message="interrupted before the solver returned a result",
+    )
+
+
+def _note_interrupt(result: Any) -> Any:
+    from dataclasses import replace
+
+    note = "interrupted by the user (Ctrl-C)"
+    if "interrupted" in result.message:  # the run layer said so already
+        return result
+    return replace(result, message=f"{result.message}; {note}" if result.message else note)
+
+
+def _finish_interrupted() -> None:
+    typer.echo("interrupted", err=True)
+    raise typer.Exit(INTERRUPTED)
+
+
+QUIET_HELP = "No live status line on the terminal (it shows only when stderr is a terminal)."
 
 
 @app.command()
@@ -300,6 +535,7 @@ def solve(
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Write the result JSON here.")] = None,
     gantt: Annotated[Path | None, typer.Option(help="Draw the schedule as a Gantt chart (PNG) here.")] = None,
     log: Annotated[bool, typer.Option("--log", help="Show the solver's log.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help=QUIET_HELP)] = False,
     option: Annotated[
         list[str] | None,
         typer.Option(
@@ -313,38 +549,50 @@ def solve(
     """Solve an instance and print status, objective, bound, gap and runtime.
 
     Every schedule returned has passed the independent validator. Exit 0 whenever the method
-    ran, whatever the status (an infeasible instance is a result, not an error).
+    ran, whatever the status (an infeasible instance is a result, not an error). Ctrl-C
+    stops the solver: the best result so far is printed and written, exit 130. On a
+    terminal, runs longer than 2 s show a live status line (incumbent, bound, gap) unless
+    --quiet.
 
     \b
     Example:
       robosched solve instances/temporal/schedulenet-00374.json --method cpsat \\
           --time-limit 10 --out r.json --gantt r.png
     """
-    from robosched import solve as solving
-    from robosched.io import load_problem, load_schedule
+    from robosched.io import check_result_for, check_writable, load_problem, load_schedule
 
+    _check_time_limit(time_limit)
+    _check_threads(threads)
+    check_writable(out, "--out")
+    check_writable(gantt, "--gantt", "gantt.png")
+    options = parse_options(option or [])
     problem = load_problem(instance)
     warm = None
     if warm_start is not None:
-        warm, _ = load_schedule(warm_start)
+        warm, warm_result = load_schedule(warm_start)
+        check_result_for(problem, warm_result, warm_start)
         if warm is None:
             raise InputError("schedule", "holds no schedule to warm-start from", file=str(warm_start))
-    try:
-        solving.resolve(problem.kind, method)
-        result = solving.solve(
-            problem,
-            method,
-            time_limit=time_limit,
-            warm_start=warm,
-            seed=seed,
-            threads=threads,
-            log=log,
-            **parse_options(option or []),
-        )
-    except ModuleNotFoundError as exc:
-        raise _method_error(method, problem.kind, exc) from None
 
+    def run() -> Any:
+        from robosched import solve as solving
+
+        try:
+            solving.resolve(problem.kind, method)
+            return solving.solve(
+                problem, method, time_limit=time_limit, warm_start=warm, seed=seed, threads=threads, log=log, **options
+            )
+        except ModuleNotFoundError as exc:
+            raise _method_error(method, problem.kind, exc) from None
+
+    result, interrupted = _run_interruptibly(
+        run, lambda elapsed: _interrupted_result(problem, method, elapsed), live=not (quiet or log)
+    )
+    if interrupted:
+        result = _note_interrupt(result)
     _show_and_write(problem, result, out, gantt, title=f"{problem.name}: {method}, {result.status}")
+    if interrupted:
+        _finish_interrupted()
 
 
 # ---------------------------------------------------------------------------- adapt
@@ -359,6 +607,15 @@ def adapt(
     threads: Annotated[int | None, typer.Option(help="Solver threads.")] = None,
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Write the adapted result JSON here.")] = None,
     gantt: Annotated[Path | None, typer.Option(help="Draw the adapted schedule (PNG) here.")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help=QUIET_HELP)] = False,
+    save_instance: Annotated[
+        Path | None,
+        typer.Option(
+            "--save-instance",
+            help="Write the instance with the failure applied here, the instance the adapted plan and its "
+            "metrics are for (re-check with `robosched validate THIS_FILE RESULT`).",
+        ),
+    ] = None,
 ) -> None:
     """Re-plan a coalition schedule after a robot fails (DBGM failure adaptation).
 
@@ -367,10 +624,17 @@ def adapt(
     time on, with subteams where no single remaining robot suffices. The adapted schedule
     is validated against the instance with the failure added.
 
+    The adapted plan, its objective and its metrics are for the instance with the failure
+    added (the failed robot is not available after the failure, which changes the idle
+    rate); --save-instance writes that instance, so `robosched validate` on it and the
+    result gives the same metrics.
+
     \b
     Example:
       robosched solve instances/coalition/failure-0000.json -o plan.json
-      robosched adapt instances/coalition/failure-0000.json plan.json --robot R1 --at 5
+      robosched adapt instances/coalition/failure-0000.json plan.json --robot R1 --at 5 \\
+          -o adapted.json --save-instance failed.json
+      robosched validate failed.json adapted.json
     """
     from robosched.formulations.coalition_adapt import adapt as replan
     from robosched.formulations.coalition_adapt import with_failure
@@ -378,6 +642,7 @@ def adapt(
     from robosched.problems import CoalitionProblem, RobotFailure
     from robosched.solve import checked
 
+    _check_adapt_args(time_limit, threads, out, gantt, save_instance)
     problem = load_problem(instance)
     if not isinstance(problem, CoalitionProblem):
         raise InputError("kind", f"adapt needs a coalition instance, got {problem.kind!r}", file=str(instance))
@@ -385,10 +650,34 @@ def adapt(
     if plan is None:
         raise InputError("schedule", "holds no schedule to adapt", file=str(schedule))
     failure = RobotFailure(robot, at)
-    result = replan(problem, plan, failure, method=method, time_limit=time_limit, threads=threads)
+    result, interrupted = _run_interruptibly(  # Ctrl-C: the best re-plan so far, exit 130
+        lambda: replan(problem, plan, failure, method=method, time_limit=time_limit, threads=threads),
+        lambda elapsed: _interrupted_result(problem, method, elapsed),
+        live=not quiet,
+    )
     adapted_problem = with_failure(problem, failure)
-    result = checked(adapted_problem, result)
+    result = checked(adapted_problem, _note_interrupt(result) if interrupted else result)
     _show_and_write(adapted_problem, result, out, gantt, title=f"{problem.name}: {robot} fails at {at}")
+    if save_instance is not None:
+        from robosched.io import save_problem
+
+        save_problem(adapted_problem, save_instance)
+        typer.echo(f"wrote {save_instance} (the instance with {robot} failing at {at})")
+    if interrupted:
+        _finish_interrupted()
+
+
+def _check_adapt_args(
+    time_limit: float, threads: int | None, out: Path | None, gantt: Path | None, save_instance: Path | None
+) -> None:
+    """``adapt``'s option checks, before any work (time limit, threads, output paths)."""
+    from robosched.io import check_writable
+
+    _check_time_limit(time_limit)
+    _check_threads(threads)
+    check_writable(out, "--out")
+    check_writable(gantt, "--gantt", "gantt.png")
+    check_writable(save_instance, "--save-instance", "instance.json")
 
 
 # ---------------------------------------------------------------------------- methods
@@ -411,7 +700,7 @@ def methods(kind: Annotated[str | None, typer.Argument(help="Only this kind (tem
             available = importlib.util.find_spec(module) is not None
         except ModuleNotFoundError:
             available = False
-        table.add_row(k, m, "yes" if available else "no", module)
+        table.add_row(_esc(k), _esc(m), "yes" if available else "no", _esc(module))
     _console().print(table)
 
 
@@ -431,6 +720,9 @@ def main(argv: list[str] | None = None) -> None:
         where = f"{exc.filename}: " if exc.filename else ""
         sys.stderr.write(f"robosched: error: {where}{_one_line(exc.strerror or str(exc))}\n")
         sys.exit(2)
+    except KeyboardInterrupt:  # Ctrl-C outside a solve: one line, no traceback
+        sys.stderr.write("interrupted\n")
+        sys.exit(INTERRUPTED)
 
 
 # Extension hook: colleagues' packages add `report` and `train` commands when present.

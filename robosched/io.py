@@ -15,6 +15,7 @@ from typing import Any
 
 from robosched.errors import InputError
 from robosched.problems import KINDS, Problem, Schedule
+from robosched.problems.common import check_fields
 from robosched.result import Result
 
 FORMAT_VERSION = 1
@@ -93,21 +94,81 @@ def save_problem(problem: Problem, path: str | os.PathLike[str]) -> None:
     write_json(path, problem_to_dict(problem))
 
 
+# The fields of a schedule object and of its rows, as ``Schedule.to_dict`` writes them.
+_SCHEDULE_FIELDS = {
+    "": ("assignments", "operations", "moves", "metadata"),
+    "assignments": ("task", "robots", "start", "end"),
+    "operations": ("job", "operation", "machine", "start", "end"),
+    "moves": ("robot", "job", "from", "to", "start", "end"),
+}
+
+
+def _check_schedule_fields(sched: Any, where: str) -> None:
+    """Refuse misspelt keys in a schedule object (a typo would silently empty it)."""
+    if not isinstance(sched, dict):
+        return
+    check_fields(sched, _SCHEDULE_FIELDS[""], where)
+    for part in ("assignments", "operations", "moves"):
+        rows = sched.get(part)
+        for i, row in enumerate(rows if isinstance(rows, list) else []):
+            check_fields(row, _SCHEDULE_FIELDS[part], f"{where}.{part}[{i}]" if where else f"{part}[{i}]")
+
+
 def load_schedule(path: str | os.PathLike[str]) -> tuple[Schedule | None, Result | None]:
-    """Read a schedule file or a result file; returns (schedule, result-or-None)."""
+    """Read a schedule file or a result file; returns (schedule, result-or-None).
+
+    An instance file given where a schedule is expected, and misspelt fields of the
+    schedule object, are refused (an empty schedule would otherwise "validate")."""
     data = read_json(path)
     try:
         if not isinstance(data, dict):
             raise InputError("(top level)", "a schedule or result file must hold a JSON object")
         if "status" in data and "method" in data:
             sched = data.get("schedule")
+            _check_schedule_fields(sched, "schedule")
             result = Result.from_dict(data)
             return (None if sched is None else Schedule.from_dict(sched)), result
-        return Schedule.from_dict(data.get("schedule", data)), None
+        if data.get("kind") in KINDS and "schedule" not in data:
+            raise InputError(
+                "(top level)", f"this is a {data['kind']} instance file, not a schedule or result file"
+            )
+        if "schedule" in data:
+            _check_schedule_fields(data["schedule"], "schedule")
+            return Schedule.from_dict(data["schedule"]), None
+        _check_schedule_fields(data, "")
+        return Schedule.from_dict(data), None
     except InputError as exc:
         raise exc.with_file(str(path)) from None
     except (ValueError, KeyError, TypeError) as exc:
         raise InputError("", f"not a schedule or result: {exc}", file=str(path)) from None
+
+
+def check_result_for(problem: Problem, result: Result | None, path: str | os.PathLike[str]) -> None:
+    """Refuse a result file that names another instance or kind than ``problem``."""
+    if result is None:
+        return
+    other_kind = bool(result.kind) and result.kind != problem.kind
+    other_name = bool(result.instance) and result.instance != problem.name
+    if other_kind or other_name:
+        raise InputError(
+            "instance",
+            f"this result is for instance {result.instance or '?'} ({result.kind or '?'}), "
+            f"not for {problem.name} ({problem.kind})",
+            file=str(path),
+        )
+
+
+def check_writable(path: str | os.PathLike[str] | None, option: str = "--out", example: str = "result.json") -> None:
+    """Refuse, before any work, an output path that cannot become a file (a directory,
+    or below something that is not a directory)."""
+    if path is None:
+        return
+    p = Path(path)
+    if p.is_dir():
+        raise InputError(option, f"{p} is a directory; give a file name (e.g. {p / example})")
+    parent = next((a for a in p.parents if a.exists()), None)
+    if parent is not None and not parent.is_dir():
+        raise InputError(option, f"{parent} is not a directory, so {p} cannot be written")
 
 
 def save_result(result: Result, path: str | os.PathLike[str]) -> None:

@@ -5,9 +5,10 @@ the MILPs' ``formulations/milp/common.py``) know when an incumbent or a bound im
 and the command line knows how to show it; neither should import the other. The run
 layers call :func:`emit`; whoever wants to watch (the CLI's status line, a notebook)
 wraps the solve in :func:`listening`. Likewise a Ctrl-C handler calls
-:func:`request_stop`, and every solver that is running has registered, through
-:func:`stoppable`, the function that makes it return its best result so far (CP-SAT's
-``stop_search``, HiGHS's interrupt), so what was proved is kept rather than lost.
+:func:`request_stop`; a running solver either polls :func:`stop_requested` (the CP-SAT
+run layer, which must not call ``stop_search`` before its search has begun) or has
+registered, through :func:`stoppable`, the function that makes it return its best result
+so far (HiGHS's interrupt), so what was proved is kept rather than lost.
 
 Everything here is per process and cheap when nobody listens.
 """

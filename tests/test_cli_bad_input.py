@@ -284,7 +284,7 @@ def test_validate_exit_codes(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     lines = proc.stdout.strip().splitlines()
     assert len(lines) >= 2  # the wait and the robot overlap, one per line
     assert any("wait" in line for line in lines)
-    result = write(tmp_path / "r.json", {"instance": "x", "kind": "temporal", "method": "m", "status": "infeasible", "schedule": None})
+    result = write(tmp_path / "r.json", {"instance": "temporal", "kind": "temporal", "method": "m", "status": "infeasible", "schedule": None})
     proc = call(capsys, "validate", str(inst), str(result))
     assert proc.returncode == 1 and "no schedule" in proc.stdout
 

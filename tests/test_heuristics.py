@@ -66,8 +66,13 @@ def check(problem, method: str, **options):
         lb = cheap_bound(problem)
         assert lb is None or lb <= r.objective  # the bound a heuristic reports is valid
         assert len(r.trace) == 1 and r.trace[0].objective == r.objective
+    elif r.status is Status.INFEASIBLE:  # only where the coalition presolve proves it (issue 8, defect 14)
+        from robosched.formulations.coalition_common import explain_infeasible
+
+        assert isinstance(problem, CoalitionProblem) and r.message == explain_infeasible(problem)
+        assert r.schedule is None and r.objective is None
     else:
-        assert r.status is Status.UNKNOWN, r.status  # a heuristic never claims optimal/infeasible
+        assert r.status is Status.UNKNOWN, r.status  # a heuristic never claims optimal
         assert r.schedule is None and r.objective is None
         assert r.message
     return r
@@ -253,7 +258,7 @@ def test_coalition_failure_too_early_is_reported() -> None:
     )
     for method, _ in COALITION:
         r = check(p, method)
-        assert r.status is Status.UNKNOWN
+        assert r.status is Status.INFEASIBLE  # proven by the presolve reason, not a dead end
         assert "'a'" in r.message and "fails" in r.message
 
 

@@ -176,7 +176,7 @@ def test_cpsat_hint_complete_and_feasible_ft06() -> None:
     best = cp.solve(p, time_limit=30, threads=1)
     assert complete_hint(hint_log(cp.build(p), best.schedule))
     again = solve(p, "cpsat", time_limit=5, threads=1, warm_start=best.schedule)
-    assert again.trace[0].objective <= best.objective
+    assert next(t.objective for t in again.trace if t.objective is not None) <= best.objective
 
 
 @pytest.mark.parametrize("i", [0, 1, 2, 4, 5, 9])
@@ -187,7 +187,7 @@ def test_cpsat_hint_complete_and_feasible_with_robots(i: int) -> None:
     lines = hint_log(cp.build(p), best.schedule)
     assert complete_hint(lines), [ln for ln in lines if "hint" in ln.lower()]
     again = cp.solve(p, time_limit=5, threads=1, warm_start=best.schedule)
-    assert again.trace[0].objective <= best.objective
+    assert next(t.objective for t in again.trace if t.objective is not None) <= best.objective
     assert again.objective == best.objective
 
 
@@ -292,7 +292,7 @@ def test_unknown_milp_solver_is_an_input_error() -> None:
 def test_unknown_cpsat_parameter_is_an_input_error() -> None:
     with pytest.raises(InputError) as err:
         cp.solve(tiny(1), time_limit=1, no_such_parameter=3)
-    assert err.value.field == "no_such_parameter"
+    assert err.value.field.endswith("no_such_parameter")  # the shared run layer names the option
 
 
 @pytest.mark.skipif(not BU.exists(), reason=f"benchmark file {BU} is absent")
@@ -304,7 +304,8 @@ def test_time_limit_without_proof_is_feasible_with_bound() -> None:
     res = solve(p, "cpsat", time_limit=1, threads=1)
     assert res.status is Status.FEASIBLE
     assert res.bound is not None and res.bound < res.objective and res.gap > 0
-    assert res.trace and all(t.objective >= res.objective for t in res.trace)
+    solutions = [t for t in res.trace if t.objective is not None]  # the trace also has bound-only points
+    assert solutions and all(t.objective >= res.objective for t in solutions)
     assert validate(p, res.schedule) == []
 
 

@@ -197,12 +197,13 @@ def _adapt_cpsat(job: _Replan, **solve_kw: Any) -> Result:
     from robosched.problems.schedule import Assignment
 
     dur = {t.id: t.duration for t in job.problem.tasks}
-    cm = build(job.problem, horizon=job.horizon)
+    # Kept rows are priced from the robots they list, which may be more than a minimal
+    # team (the model's team literal is only the minimal team inside them).
+    cm = build(job.problem, horizon=job.horizon, fixed_robots={t: robots for t, (robots, _) in job.frozen.items()})
     m = cm.model
-    for tid, (robots, s) in job.frozen.items():
+    for tid, (_robots, s) in job.frozen.items():
         m.add(cm.start[tid] == s)
         m.add(cm.presence[(tid, job.teams[tid])] == 1)
-        cm.fixed_robots[tid] = robots
         for other, r, until in job.blocks[tid]:
             m.add(cm.start[other] >= until).only_enforce_if(cm.busy[(other, r)])
     for tid in job.replanned:
@@ -219,7 +220,7 @@ def _adapt_milp(job: _Replan, **solve_kw: Any) -> Result:
 
     from robosched.formulations.milp.coalition import build, solve_model
 
-    m = build(job.problem, horizon_=job.horizon)
+    m = build(job.problem, horizon_=job.horizon, fixed_robots={t: robots for t, (robots, _) in job.frozen.items()})
     H = m.horizon
     m.fixed = job.frozen
     m.release = job.release

@@ -14,19 +14,29 @@ The policy picks one pair, which starts at ``t`` and keeps every member busy for
 task. Failures are respected, not just checked: a task that only teams with a failing
 member can do has a deadline (the last start before that member fails); while such a task
 is ready and a team for it is free, the policy is offered only such urgent pairs, so a
-failing robot is not spent on work that others can do later; offering and picking repeat until no pair is left at ``t``, then time advances to the
-next event. A ready task that no team can ever do (its robots fail too early) ends the run
-with an explicit failure naming the task.
+failing robot is not spent on work that others can do later; offering and picking repeat
+until no pair is left at ``t``, then time advances to the next event.
+
+A failure at time 0 is a failure (the robot does only zero-duration work). A ready task
+that no team can still finish before a member fails is a dead end of the heuristic, not a
+proof of infeasibility: the core then re-runs once offering only the urgent tasks with
+the earliest deadline, and if that gets stuck too it says the heuristic got stuck
+(``unknown``). Only an instance that
+:func:`~robosched.formulations.coalition_common.explain_infeasible` proves infeasible is
+reported ``infeasible``, with that reason.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from robosched.heuristics.common import heuristic_result
 from robosched.problems import Assignment, CoalitionProblem, Schedule
 from robosched.problems.common import topological_order
+from robosched.result import Result, Status, TracePoint
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,23 +57,64 @@ Policy = Callable[[list[Option]], Option]
 class CoalitionOutcome:
     schedule: Schedule | None
     message: str = ""
+    infeasible: bool = False  # proven (``explain_infeasible``), not a heuristic dead end
 
 
-def run(problem: CoalitionProblem, policy: Policy) -> CoalitionOutcome:
-    """Schedule every task, asking ``policy`` to pick among the options at each event."""
+def _failure_or_inf(problem: CoalitionProblem, robot: str) -> float:
+    """When ``robot`` fails, ``inf`` if never (a failure at time 0 is a failure)."""
+    t = problem.failure_time(robot)
+    return math.inf if t is None else t
+
+
+def run(problem: CoalitionProblem, policy: Policy, name: str = "the heuristic") -> CoalitionOutcome:
+    """Schedule every task, asking ``policy`` to pick among the options at each event.
+
+    An instance :func:`~robosched.formulations.coalition_common.explain_infeasible`
+    proves infeasible gives ``infeasible=True`` and its reason. Otherwise, when the first
+    pass gets stuck (a ready task that no team it can still choose can finish before a
+    member fails), one more pass offers the policy only the urgent tasks with the
+    earliest latest start (earliest deadline first); if that gets stuck too, the
+    message says that ``name`` got stuck, not that the instance is infeasible.
+    """
+    from robosched.formulations.coalition_common import explain_infeasible
+
+    reason = explain_infeasible(problem)
+    if reason is not None:
+        return CoalitionOutcome(None, reason, infeasible=True)
+    first = _run(problem, policy, edf=False)
+    if first.schedule is not None:
+        return first
+    second = _run(problem, policy, edf=True)
+    if second.schedule is not None:
+        return CoalitionOutcome(
+            second.schedule, f"{name}: first pass got stuck ({first.message}); re-ran with earliest-deadline urgency"
+        )
+    return CoalitionOutcome(None, f"{name} got stuck: {first.message}; the instance may still be feasible (try cpsat)")
+
+
+def _run(problem: CoalitionProblem, policy: Policy, edf: bool) -> CoalitionOutcome:
     preds: dict[str, set[str]] = {t.id: set() for t in problem.tasks}
     for a, b in problem.precedence:
         preds[b].add(a)
-    fail = {r.id: (problem.failure_time(r.id) or math.inf) for r in problem.robots}
+    fail = {r.id: _failure_or_inf(problem, r.id) for r in problem.robots}
     payload = {r.id: r.payload for r in problem.robots}
     free_at = dict.fromkeys(fail, 0)
     finish: dict[str, int] = {}
     rows: list[Assignment] = []
-    # the last time a task can start with some team before a member fails (inf: never forced)
-    latest_start = {
-        task.id: max(min(fail[r] for r in team) - task.duration for team in problem.feasible_teams(task.id))
-        for task in problem.tasks
-    }
+
+    def latest_start(task: str, now: int) -> float:
+        """The last start of ``task`` with a team none of whose members fails first, among
+        teams still able to finish it from ``now`` (inf: never forced)."""
+        d = problem.task(task).duration
+        return max(
+            (
+                min(fail[r] for r in team) - d
+                for team in problem.feasible_teams(task)
+                if all(fail[r] >= now + d for r in team)
+            ),
+            default=-math.inf,
+        )
+
     t = 0
     while len(finish) < len(problem.tasks):
         while True:  # readiness is re-read after each start: zero-duration tasks end at once
@@ -72,12 +123,12 @@ def run(problem: CoalitionProblem, policy: Policy) -> CoalitionOutcome:
                 for task in problem.tasks
                 if task.id not in finish and all(p in finish and finish[p] <= t for p in preds[task.id])
             ]
-            for task in ready:  # never-doable tasks: every team has a member failing too early
+            for task in ready:  # dead end: every team able to do it has a member failing too early
                 if not any(all(fail[r] >= t + task.duration for r in team) for team in problem.feasible_teams(task.id)):
                     return CoalitionOutcome(
                         None,
-                        f"task {task.id!r} (ready at {t}, duration {task.duration}) can never be done: every "
-                        f"team able to do it has a robot that fails before it could finish",
+                        f"no robot or subteam it can still choose can do task {task.id!r} (ready at {t}, duration "
+                        f"{task.duration}): every team able to do it has a robot that fails before it could finish",
                     )
             options = [
                 Option(
@@ -93,7 +144,11 @@ def run(problem: CoalitionProblem, policy: Policy) -> CoalitionOutcome:
             ]
             if not options:
                 break
-            urgent = [o for o in options if latest_start[o.task] < math.inf]
+            latest = {o.task: latest_start(o.task, t) for o in options}
+            urgent = [o for o in options if latest[o.task] < math.inf]
+            if edf and urgent:
+                first = min(latest[o.task] for o in urgent)
+                urgent = [o for o in urgent if latest[o.task] == first]
             pick = policy(urgent or options)
             end = t + pick.duration
             finish[pick.task] = end
@@ -108,6 +163,27 @@ def run(problem: CoalitionProblem, policy: Policy) -> CoalitionOutcome:
             return CoalitionOutcome(None, f"no event left at time {t} but tasks {left[:10]} are not scheduled")
         t = min(future)
     return CoalitionOutcome(Schedule(assignments=tuple(rows)))
+
+
+def outcome_result(
+    problem: CoalitionProblem, method: str, out: CoalitionOutcome, started: float, metrics: dict | None = None
+) -> Result:
+    """The Result for ``out``: ``infeasible`` with the reason where that is proven, else
+    :func:`~robosched.heuristics.common.heuristic_result` (feasible, or unknown when stuck)."""
+    if out.infeasible:
+        elapsed = time.perf_counter() - started
+        return Result(
+            method=method,
+            status=Status.INFEASIBLE,
+            kind=problem.kind,
+            instance=problem.name,
+            runtime_s=elapsed,
+            solver_status="presolve",
+            message=out.message,
+            trace=(TracePoint(elapsed, None, None, method),),
+            metrics=dict(metrics or {}),
+        )
+    return heuristic_result(problem, method, out.schedule, started, message=out.message, metrics=metrics)
 
 
 def critical_tail(problem: CoalitionProblem) -> dict[str, int]:

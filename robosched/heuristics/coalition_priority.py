@@ -11,8 +11,7 @@ from __future__ import annotations
 import time
 
 from robosched.errors import InputError
-from robosched.heuristics.coalition_list import Option, critical_tail, run
-from robosched.heuristics.common import heuristic_result
+from robosched.heuristics.coalition_list import Option, critical_tail, outcome_result, run
 from robosched.problems import CoalitionProblem, Schedule
 from robosched.result import Result
 
@@ -46,5 +45,5 @@ def solve(
     def policy(opts: list[Option]) -> Option:
         return min(opts, key=lambda o: (*task_key(o), o.excess, len(o.team), [robot_pos[r] for r in o.team]))
 
-    out = run(problem, policy)
-    return heuristic_result(problem, "priority", out.schedule, t0, message=out.message, metrics={"rule": rule})
+    out = run(problem, policy, name="priority")
+    return outcome_result(problem, "priority", out, t0, metrics={"rule": rule})

@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import time
 
-from robosched.heuristics.coalition_list import Option, run
-from robosched.heuristics.common import heuristic_result
+from robosched.heuristics.coalition_list import Option, outcome_result, run
 from robosched.problems import CoalitionProblem, Schedule
 from robosched.result import Result
 
@@ -36,5 +35,5 @@ def solve(
             key=lambda o: (o.payload, len(o.team), [robot_pos[r] for r in o.team]),
         )
 
-    out = run(problem, policy)
-    return heuristic_result(problem, "grp", out.schedule, t0, message=out.message)
+    out = run(problem, policy, name="grp")
+    return outcome_result(problem, "grp", out, t0)

@@ -10,8 +10,7 @@ from __future__ import annotations
 import random
 import time
 
-from robosched.heuristics.coalition_list import Option, run
-from robosched.heuristics.common import heuristic_result
+from robosched.heuristics.coalition_list import Option, outcome_result, run
 from robosched.problems import CoalitionProblem, Schedule
 from robosched.result import Result
 
@@ -32,5 +31,5 @@ def solve(
         task = rng.choice(sorted({o.task for o in opts}))
         return rng.choice([o for o in opts if o.task == task])
 
-    out = run(problem, policy)
-    return heuristic_result(problem, "rand", out.schedule, t0, message=out.message, metrics={"seed": seed})
+    out = run(problem, policy, name="rand")
+    return outcome_result(problem, "rand", out, t0, metrics={"seed": seed})

@@ -26,9 +26,14 @@ from itertools import combinations
 from typing import Any, Literal
 
 from robosched.errors import InputError, require
-from robosched.problems.common import check_id, check_int, check_known, check_unique, find_cycle
+from robosched.problems.common import check_fields, check_id, check_int, check_known, check_unique, find_cycle
 
 KIND = "coalition"
+# The fields an instance file may hold (anything else is refused as a likely misspelling).
+TOP_FIELDS = (
+    "kind", "format_version", "name", "capabilities", "robots", "tasks", "precedence", "max_team_size", "failures",
+    "objective", "resource_weight",
+)
 Objective = Literal["makespan", "resource_cost", "weighted"]
 
 
@@ -214,6 +219,15 @@ class CoalitionProblem:
             )
             return value
 
+        check_fields(data, TOP_FIELDS)
+        for field_name, fields in (
+            ("robots", ("id", "capabilities", "payload")),
+            ("tasks", ("id", "duration", "capabilities", "payload")),
+            ("failures", ("robot", "time")),
+        ):
+            raw = get_opt(data, field_name)
+            for i, item in enumerate(raw if isinstance(raw, list) else []):
+                check_fields(item, fields, f"{field_name}[{i}]")
         robots = [
             CoalitionRobot(
                 get(r, "id", f"robots[{i}]"),

@@ -6,7 +6,10 @@ the papers' instances are integral and CP-SAT needs integers. Ids are non-empty 
 
 from __future__ import annotations
 
+import difflib
+import math
 from collections.abc import Iterable, Mapping
+from typing import Any
 
 from robosched.errors import InputError, require
 
@@ -39,6 +42,35 @@ def check_int(value: object, field: str, *, minimum: int | None = 0) -> int:
 def check_known(value: str, known: Mapping[str, object] | set[str], field: str, what: str) -> None:
     if not isinstance(value, str) or value not in known:
         raise InputError(field, f"unknown {what} id {value!r}")
+
+
+def check_fields(data: Any, known: Iterable[str], where: str = "") -> None:
+    """Refuse keys of the JSON object ``data`` that are not in ``known``.
+
+    A misspelt field is bad input, not an absent one: ``tasks[3].dedline`` would
+    otherwise drop a deadline silently. The message names the field's path and the
+    closest known name. Non-objects are left to the getters, which name them.
+    """
+    if not isinstance(data, Mapping):
+        return
+    names = list(known)
+    for key in data:
+        if key in names:
+            continue
+        close = difflib.get_close_matches(str(key), names, n=1)
+        hint = f"did you mean {close[0]!r}?" if close else f"known fields: {', '.join(sorted(names))}"
+        raise InputError(f"{where}.{key}" if where else str(key), f"unknown field ({hint})")
+
+
+def check_time_limit(value: object, field: str = "--time-limit") -> float:
+    """A time limit in seconds: a finite number > 0 (``nan``, ``inf``, 0 and negatives refused).
+
+    The one check every command that takes a time limit uses (solve, adapt, report, train).
+    """
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if not ok or not math.isfinite(value) or value <= 0:  # type: ignore[arg-type]
+        raise InputError(field, f"must be a finite number of seconds > 0, got {value!r}")
+    return float(value)  # type: ignore[arg-type]
 
 
 def find_cycle(nodes: Iterable[str], edges: Iterable[tuple[str, str]]) -> list[str] | None:

@@ -19,6 +19,7 @@ from typing import Any, Literal
 
 from robosched.errors import InputError, require
 from robosched.problems.common import (
+    check_fields,
     check_id,
     check_int,
     check_known,
@@ -28,6 +29,9 @@ from robosched.problems.common import (
 
 KIND = "temporal"
 ORIGIN = "origin"
+# The fields an instance file may hold (anything else is refused as a likely misspelling).
+TOP_FIELDS = ("kind", "format_version", "name", "robots", "tasks", "waits", "stn_edges", "proximity")
+TASK_FIELDS = ("id", "durations", "deadline", "release", "location")
 Point = Literal["start", "finish"]
 
 
@@ -246,11 +250,13 @@ class TemporalProblem:
     def from_dict(cls, data: Mapping[str, Any]) -> TemporalProblem:
         from robosched.problems.parse import get, get_list, get_opt, get_opt_list
 
+        check_fields(data, TOP_FIELDS)
         robots_raw = get_list(data, "robots")
         robots = tuple(check_id(r, f"robots[{i}]") for i, r in enumerate(robots_raw))
         tasks = []
         for i, t in enumerate(get_list(data, "tasks")):
             where = f"tasks[{i}]"
+            check_fields(t, TASK_FIELDS, where)
             durations = get(t, "durations", where)
             if isinstance(durations, (int, float)) and not isinstance(durations, bool):
                 durations = dict.fromkeys(robots, durations)  # homogeneous robots
@@ -274,10 +280,12 @@ class TemporalProblem:
         waits = []
         for i, w in enumerate(get_opt_list(data, "waits")):
             where = f"waits[{i}]"
+            check_fields(w, ("first", "second", "wait"), where)
             waits.append(Wait(get(w, "first", where), get(w, "second", where), get_opt(w, "wait", where) or 0))
         edges = []
         for i, e in enumerate(get_opt_list(data, "stn_edges")):
             where = f"stn_edges[{i}]"
+            check_fields(e, ("source", "target", "bound"), where)
             edges.append(
                 STNEdge(
                     Event.parse(get(e, "source", where), f"{where}.source"),
@@ -289,6 +297,7 @@ class TemporalProblem:
         prox = None
         if prox_raw is not None:
             require(isinstance(prox_raw, dict), "proximity", "must be an object or null")
+            check_fields(prox_raw, ("threshold", "metric"), "proximity")
             prox = Proximity(threshold=prox_raw.get("threshold", 1.0), metric=prox_raw.get("metric", "manhattan"))
         return cls(
             robots=robots,

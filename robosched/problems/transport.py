@@ -33,9 +33,14 @@ from functools import cached_property
 from typing import Any, Literal
 
 from robosched.errors import InputError, require
-from robosched.problems.common import check_id, check_int, check_known, check_unique
+from robosched.problems.common import check_fields, check_id, check_int, check_known, check_unique
 
 KIND = "transport"
+# The fields an instance file may hold (anything else is refused as a likely misspelling).
+TOP_FIELDS = (
+    "kind", "format_version", "name", "stations", "jobs", "robots", "loaded", "empty", "blocking", "return_to_end",
+    "zones", "move_conflicts",
+)
 StationKind = Literal["machine", "buffer", "tray"]
 
 
@@ -267,6 +272,15 @@ class TransportProblem:
     def from_dict(cls, data: Mapping[str, Any]) -> TransportProblem:
         from robosched.problems.parse import get, get_list, get_opt, get_opt_list
 
+        check_fields(data, TOP_FIELDS)
+        for field_name, fields in (
+            ("stations", ("id", "kind", "capacity", "setup")),
+            ("robots", ("id", "start")),
+            ("zones", ("id", "stations")),
+        ):
+            raw = get_opt(data, field_name)
+            for i, item in enumerate(raw if isinstance(raw, list) else []):
+                check_fields(item, fields, f"{field_name}[{i}]")
         stations = [
             Station(
                 get(s, "id", f"stations[{i}]"),
@@ -279,9 +293,11 @@ class TransportProblem:
         jobs = []
         for j, jd in enumerate(get_list(data, "jobs")):
             where = f"jobs[{j}]"
+            check_fields(jd, ("id", "operations", "start", "end"), where)
             ops = []
             for o, od in enumerate(get_list(jd, "operations", where)):
                 ow = f"{where}.operations[{o}]"
+                check_fields(od, ("machines", "processing"), ow)
                 machines = get(od, "machines", ow)
                 if isinstance(machines, str):
                     machines = [machines]

@@ -77,18 +77,21 @@ def register(app: typer.Typer) -> None:
         title: Annotated[str | None, typer.Option("--title", help="Report title.")] = None,
         progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar.")] = True,
     ) -> None:
-        from robosched.report.pipeline import make_report
+        from robosched.problems.common import check_time_limit
 
+        check_time_limit(time_limit, "--time-limit")
         specs = split_specs(list(instances) + list(more or []))
         method_list = split_specs([methods]) if methods else None
         if method_list is not None and not method_list:
             raise InputError("methods", "empty method list")
-        bar, on_row = _progress_runner(progress and sys.stderr.isatty())
         argv = sys.argv
         command = None
         if "report" in argv:
             command = "robosched report " + " ".join(shlex.quote(a) for a in argv[argv.index("report") + 1 :])
-        try:
+        try:  # a Ctrl-C anywhere from here (imports, instances, runs) ends with the resume hint
+            from robosched.report.pipeline import make_report
+
+            bar, on_row = _progress_runner(progress and sys.stderr.isatty())
             with bar:
                 outcome = make_report(
                     specs,

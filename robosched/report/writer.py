@@ -191,9 +191,7 @@ def kind_section(
         row = rows[(inst, method)]
         schedule = Schedule.from_dict(row["schedule"])
         name = f"gantt_{kind}.png"
-        _gantt(
-            problem, schedule, folder / name, f"{inst} - {method} ({row['status']}, objective {_fmt(row['objective'])})"
-        )
+        _gantt(problem, schedule, folder / name, f"{inst} - {method}, {row['status']}", row["objective"])
         blocks.append(
             doc.Para(
                 f"`{inst}` (the smallest instance with a schedule), best run: {method}, {row['status']}, "
@@ -224,10 +222,11 @@ def kind_section(
     return blocks
 
 
-def _gantt(problem: Any, schedule: Any, path: Path, title: str) -> None:
+def _gantt(problem: Any, schedule: Any, path: Path, title: str, objective: float | None = None) -> None:
+    """The same chart and title (with the objective) as ``robosched solve --gantt``."""
     from robosched.plotting import gantt
 
-    gantt(problem, schedule, path, title=title)
+    gantt(problem, schedule, path, title=title, objective=objective)
 
 
 def runs_table(d: pd.DataFrame) -> pd.DataFrame:

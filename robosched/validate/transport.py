@@ -6,7 +6,13 @@ order (resting only at buffers in between), leave a station only when it may (af
 operation there), and end at its end station when ``return_to_end``. Then it checks
 machines (capacity 1; occupancy per the blocking rule), buffers (capacity), robots (one
 move at a time, loaded travel, empty travel between moves, start station), zones and
-move conflicts. Without robots it is a classic job-shop check.
+move conflicts. Without robots it is a classic job-shop check. Every violation is listed:
+a job whose route breaks gets one route violation and the other jobs are still checked.
+
+Makespan (:func:`transport_metrics`): the end of the last operation or, with robots and
+``return_to_end``, of the last delivery to an end station (the problem module's
+definition); a move that carries a finished job elsewhere without ``return_to_end`` does
+not extend it.
 """
 
 from __future__ import annotations
@@ -136,6 +142,7 @@ def _walk_with_robots(
         ready = 0  # when the job may leave loc
         arrived = 0  # when the job came to loc
         k = 0
+        lost = False  # the route broke: later moves of this job cannot be checked against it
         for mv in sorted(moves_by_job.get(j.id, []), key=lambda m: (m.start, m.end)):
             if mv.origin != loc:
                 out.append(
@@ -145,7 +152,8 @@ def _walk_with_robots(
                         f"job {j.id!r} is picked up at {mv.origin!r} at {mv.start} but it is at {loc!r}",
                     )
                 )
-                return
+                lost = True
+                break
             if mv.start < ready:
                 out.append(
                     Violation(
@@ -168,7 +176,8 @@ def _walk_with_robots(
                     out.append(
                         Violation("job_route", (j.id, dest), f"job {j.id!r} is brought to {dest!r}, it needs {want}")
                     )
-                    return
+                    lost = True
+                    break
                 first = True
                 while k < n and ops[k].machine == dest:
                     o = ops[k]
@@ -190,7 +199,10 @@ def _walk_with_robots(
                         "job_route", (j.id, dest), f"job {j.id!r} is taken to tray {dest!r} before its operation {k}"
                     )
                 )
-                return
+                lost = True
+                break
+        if lost:  # one route error per job; go on with the other jobs
+            continue
         if k < n:
             out.append(
                 Violation(
@@ -396,5 +408,14 @@ def _check_zones(problem: TransportProblem, moves: list[Move], out: list[Violati
 
 
 def transport_metrics(problem: TransportProblem, schedule: Schedule) -> dict[str, float]:
-    ends = [o.end for o in schedule.operations] + [m.end for m in schedule.moves]
+    """The makespan as :mod:`robosched.problems.transport` defines it: the end of the last
+    operation or, with robots and ``return_to_end``, of the last delivery of a job to its
+    end station, whichever is later. Other moves do not count: without ``return_to_end`` a
+    job is done when its last operation ends, even if a robot then carries it to a tray
+    (robots' empty drives are never part of it either). Every exact model and heuristic
+    minimises this same quantity."""
+    ends = [o.end for o in schedule.operations]
+    if problem.has_transport and problem.return_to_end:
+        end_of = {j.id: j.end for j in problem.jobs}
+        ends += [m.end for m in schedule.moves if m.job in end_of and m.destination == end_of[m.job]]
     return {"makespan": max(ends, default=0)}

@@ -97,6 +97,9 @@ def set_parameters(
     p.max_time_in_seconds = max(0.0, float(time_limit))
     p.random_seed = int(seed)
     p.num_workers = resolve_threads(threads)
+    # CP-SAT's own C++ SIGINT catcher aborts the process when its handler is unset
+    # (std::bad_function_call); robosched handles Ctrl-C itself (see _solve_stoppable)
+    p.catch_sigint_signal = False
     p.log_search_progress = bool(log or log_callback)
     if log_callback is not None:
         p.log_to_stdout = False
@@ -314,15 +317,21 @@ def _solve_stoppable(solver: cp_model.CpSolver, model: cp_model.CpModel, rec: _R
             box["error"] = exc
 
     worker = threading.Thread(target=target, name="robosched-cpsat", daemon=True)
-    with progress.stoppable(solver.stop_search):
-        worker.start()
-        try:
-            while worker.is_alive():
-                worker.join(0.05)
-        except KeyboardInterrupt:
+    worker.start()
+    try:
+        # The stop flag is polled rather than acted on from the signal handler: a stop
+        # requested before CP-SAT's search began (during model building, or in the
+        # instant before the C++ solve starts) would otherwise be lost; stop_search is
+        # idempotent, so asking again each poll is harmless.
+        while worker.is_alive():
+            if progress.stop_requested():
+                solver.stop_search()
+            worker.join(0.05)
+    except KeyboardInterrupt:
+        while worker.is_alive():
             solver.stop_search()
-            worker.join()
-            raise
+            worker.join(0.05)
+        raise
     if "error" in box:
         raise box["error"]
     return box["code"]

@@ -37,12 +37,14 @@ from __future__ import annotations
 
 import time
 from collections import defaultdict
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from ortools.sat.python import cp_model, cp_model_helper
 
-from robosched.errors import InputError
+from robosched.contract import CUSTOM, enforce
+from robosched.formulations.cpsat.run import run as run_cpsat
 from robosched.formulations.transport_chain import (
     MoveSpec,
     handover_gap,
@@ -133,6 +135,14 @@ class TransportCpModel:
     sizes: list[tuple[cp_model.IntVar, Any, Any]] = field(default_factory=list)
     makespan: cp_model.IntVar | None = None
     buffer_visits: bool = False  # built with optional buffer visits
+    # what build() left: the objective (text, floating-point?) and the constraint count,
+    # so that a solve can tell a user-replaced objective and added constraints
+    built_objective: tuple[str, bool] | None = None
+    built_constraints: int = 0
+
+    def objective_replaced(self) -> bool:
+        """Whether the model's objective is no longer the makespan build() set."""
+        return self.built_objective is None or _objective_signature(self.model) != self.built_objective
 
     # ------------------------------------------------------------------ helpers
     def station_literals(self, spec: MoveSpec | Slot, end: str, station: str) -> list[cp_model.IntVar] | None:
@@ -145,6 +155,12 @@ class TransportCpModel:
         if op is None or len(candidates) == 1:
             return []
         return [self.assign[(spec.job, op)][station]]
+
+
+def _objective_signature(model: cp_model.CpModel) -> tuple[str, bool]:
+    proto = model.proto
+    fp = proto.has_floating_point_objective()
+    return (str(proto.floating_point_objective) if fp else str(proto.objective)), fp
 
 
 def _interval(cm: TransportCpModel, lo: Any, hi: Any, presence: Any, name: str) -> cp_model.IntervalVar:
@@ -180,17 +196,23 @@ def build(problem: TransportProblem, *, buffers: bool = False) -> TransportCpMod
     """The CP-SAT model with makespan minimisation set; add constraints before solving.
 
     ``buffers``: let a job rest in one buffer between two consecutive operations (an
-    optional pair of moves machine -> buffer -> machine instead of the direct move)."""
-    m = cp_model.CpModel()
-    H = problem.horizon()
-    cm = TransportCpModel(problem, m, H)
+    optional pair of moves machine -> buffer -> machine instead of the direct move).
+    The model is the constraint families of :data:`CONSTRAINT_FAMILIES`, in that order."""
+    cm = TransportCpModel(problem, cp_model.CpModel(), problem.horizon())
     cm.buffer_visits = buffers and problem.has_transport and bool(problem.buffers)
     cm.moves = job_moves(problem)
-    robots = problem.robots
+    for family in CONSTRAINT_FAMILIES:
+        family(cm)
+    cm.built_objective = _objective_signature(cm.model)
+    cm.built_constraints = len(cm.model.proto.constraints)
+    return cm
 
-    # operations, machine choice, flow without robots
-    for j, job in enumerate(problem.jobs):
-        n = len(job.operations)
+
+def _operations(cm: TransportCpModel) -> None:
+    """Each operation: its processing start and fixed-size interval, exactly one eligible
+    machine, and that machine's set-up before it starts."""
+    p, m, H = cm.problem, cm.model, cm.horizon
+    for j, job in enumerate(p.jobs):
         for o, op in enumerate(job.operations):
             key = (j, o)
             s = m.new_int_var(0, H, f"start_{j}_{o}")
@@ -200,69 +222,102 @@ def build(problem: TransportProblem, *, buffers: bool = False) -> TransportCpMod
             cm.assign[key] = lits
             m.add_exactly_one(lits.values())
             for mach, lit in lits.items():
-                m.add(s >= problem.station(mach).setup).only_enforce_if(lit)
+                m.add(s >= p.station(mach).setup).only_enforce_if(lit)
+
+
+def _job_flow(cm: TransportCpModel) -> None:
+    """A job's operations in order: one that stays on its machine follows at once; the
+    models never choose one machine for consecutive operations (a restriction, see
+    :mod:`~robosched.formulations.transport_chain`); without robots the job reaches its
+    next machine at once (blocking: it leaves exactly when the next set-up begins)."""
+    p, m, H = cm.problem, cm.model, cm.horizon
+    for j, job in enumerate(p.jobs):
+        n = len(job.operations)
         for o in range(1, n):
-            if merged(problem, j, o):  # WLOG at once: the machine is held in between anyway
+            if merged(p, j, o):  # WLOG at once: the machine is held in between anyway
                 m.add(cm.start[(j, o)] == cm.start[(j, o - 1)] + job.operations[o - 1].processing)
-            for mach in shared_machines(problem, j, o):  # restriction, see transport_chain
+            for mach in shared_machines(p, j, o):
                 m.add_bool_or([~cm.assign[(j, o - 1)][mach], ~cm.assign[(j, o)][mach]])
-        if problem.blocking and not problem.has_transport:
+        if p.has_transport:
+            continue
+        if p.blocking:
             for o in range(n - 1):
                 d = m.new_int_var(0, H, f"depart_{j}_{o}")
                 cm.departure[(j, o)] = d
                 m.add(d >= cm.start[(j, o)] + job.operations[o].processing)
-        if not problem.has_transport:
-            for o in range(1, n):
-                prev_end = cm.start[(j, o - 1)] + job.operations[o - 1].processing
-                arrival = cm.departure[(j, o - 1)] if problem.blocking else prev_end
-                for mach, lit in cm.assign[(j, o)].items():
-                    ready = cm.start[(j, o)] - problem.station(mach).setup
-                    if problem.blocking:  # it leaves its machine exactly when the next set-up begins
-                        m.add(ready == arrival).only_enforce_if(lit)
-                    else:
-                        m.add(ready >= arrival).only_enforce_if(lit)
+        for o in range(1, n):
+            prev_end = cm.start[(j, o - 1)] + job.operations[o - 1].processing
+            arrival = cm.departure[(j, o - 1)] if p.blocking else prev_end
+            for mach, lit in cm.assign[(j, o)].items():
+                ready = cm.start[(j, o)] - p.station(mach).setup
+                if p.blocking:
+                    m.add(ready == arrival).only_enforce_if(lit)
+                else:
+                    m.add(ready >= arrival).only_enforce_if(lit)
 
-    # moves: intervals, loaded travel, job flow
-    if problem.has_transport:
-        for j, specs in enumerate(cm.moves):
-            job = problem.jobs[j]
-            n = len(job.operations)
-            for spec in specs:
-                k = spec.index
-                key = spec.key
-                a = m.new_int_var(0, H, f"pick_{j}_{k}")
-                b = m.new_int_var(0, H, f"drop_{j}_{k}")
-                cm.pickup[key], cm.dropoff[key] = a, b
-                cm.move_interval[key] = _interval(cm, a, b, None, f"move_{j}_{k}")
-                least = min(problem.loaded_time(x, y) for x in spec.origins for y in spec.destinations)
-                m.add(b - a >= least)
-                for x in spec.origins:
-                    for y in spec.destinations:
-                        t = problem.loaded_time(x, y)
-                        if t > least:
-                            enf = cm.station_literals(spec, "origin", x) + cm.station_literals(spec, "dest", y)
-                            m.add(b - a >= t).only_enforce_if(enf)
-                if k < n:  # brings the job to op k: set-up then processing after arrival
-                    for mach, lit in cm.assign[(j, k)].items():
-                        m.add(cm.start[(j, k)] - problem.station(mach).setup >= b).only_enforce_if(lit)
-                if spec.origin_op is not None:  # picks the job up after the op there ends
-                    o = spec.origin_op
-                    m.add(a >= cm.start[(j, o)] + job.operations[o].processing)
-                _add_slots(cm, spec, buffers and buffer_visits_allowed(problem, spec))
-        _buffer_capacity(cm)
 
-    # machine occupancy
+def _moves(cm: TransportCpModel) -> None:
+    """Each move of a job's chain: pick-up and drop-off, at least the loaded travel of the
+    stations chosen, after the operation it leaves, before the set-up of the one it
+    serves; and the robot moves that make it (direct, or via a buffer where offered)."""
+    p, m, H = cm.problem, cm.model, cm.horizon
+    if not p.has_transport:
+        return
+    for j, specs in enumerate(cm.moves):
+        job = p.jobs[j]
+        n = len(job.operations)
+        for spec in specs:
+            k = spec.index
+            key = spec.key
+            a = m.new_int_var(0, H, f"pick_{j}_{k}")
+            b = m.new_int_var(0, H, f"drop_{j}_{k}")
+            cm.pickup[key], cm.dropoff[key] = a, b
+            cm.move_interval[key] = _interval(cm, a, b, None, f"move_{j}_{k}")
+            least = min(p.loaded_time(x, y) for x in spec.origins for y in spec.destinations)
+            m.add(b - a >= least)
+            for x in spec.origins:
+                for y in spec.destinations:
+                    t = p.loaded_time(x, y)
+                    if t > least:
+                        enf = cm.station_literals(spec, "origin", x) + cm.station_literals(spec, "dest", y)
+                        m.add(b - a >= t).only_enforce_if(enf)
+            if k < n:  # brings the job to op k: set-up then processing after arrival
+                for mach, lit in cm.assign[(j, k)].items():
+                    m.add(cm.start[(j, k)] - p.station(mach).setup >= b).only_enforce_if(lit)
+            if spec.origin_op is not None:  # picks the job up after the op there ends
+                o = spec.origin_op
+                m.add(a >= cm.start[(j, o)] + job.operations[o].processing)
+            _add_slots(cm, spec, cm.buffer_visits and buffer_visits_allowed(p, spec))
+
+
+def _buffers(cm: TransportCpModel) -> None:
+    """Jobs resting in a buffer, from the drop-off of the leg in to the pick-up of the leg
+    out, within the buffer's capacity."""
+    stays: dict[str, list[cp_model.IntervalVar]] = defaultdict(list)
+    for (j, k, buf), v in cm.visit.items():
+        lo, hi = cm.slot_dropoff[(j, k, 1, buf)], cm.slot_pickup[(j, k, 2, buf)]
+        stays[buf].append(_interval(cm, lo, hi, v, f"stay_{j}_{k}_{buf}"))
+    for buf, ivs in stays.items():
+        cap = cm.problem.station(buf).effective_capacity
+        if cap is not None and len(ivs) > cap:
+            cm.model.add_cumulative(ivs, [1] * len(ivs), cap)
+
+
+def _machine_no_overlap(cm: TransportCpModel) -> None:
+    """Each machine holds one job at a time: its occupancy intervals (non-blocking:
+    set-up + processing; blocking: arrival to pick-up) never overlap."""
+    p, m = cm.problem, cm.model
     by_machine: dict[str, list[cp_model.IntervalVar]] = defaultdict(list)
-    for j, job in enumerate(problem.jobs):
+    for j, job in enumerate(p.jobs):
         for o, op in enumerate(job.operations):
             key = (j, o)
             cm.occupancy[key] = {}
             for mach in op.machines:
                 lo, hi = _occupancy_bounds(cm, j, o, mach)
-                if problem.blocking:
+                if p.blocking:
                     iv = _interval(cm, lo, hi, cm.assign[key][mach], f"occ_{j}_{o}_{mach}")
                 else:  # [start - setup, end]: fixed length (no set-up when the job stays on)
-                    setup = 0 if merged(problem, j, o) else problem.station(mach).setup
+                    setup = 0 if merged(p, j, o) else p.station(mach).setup
                     iv = m.new_optional_fixed_size_interval_var(
                         lo, op.processing + setup, cm.assign[key][mach], f"occ_{j}_{o}_{mach}"
                     )
@@ -272,89 +327,134 @@ def build(problem: TransportProblem, *, buffers: bool = False) -> TransportCpMod
         if len(ivs) > 1:
             m.add_no_overlap(ivs)
 
-    # robots: assignment, per-robot no-overlap, circuits with empty travel, over slots
-    if problem.has_transport:
-        slots = cm.slots
-        for idx, sl in enumerate(slots, start=1):
-            cm.node[sl.key] = idx
+
+def _robot_assignment(cm: TransportCpModel) -> None:
+    """Each robot move is made by exactly one robot (optional buffer legs: by one robot
+    when made); redundant: at most |robots| moves at once, and identical robots (same
+    start) are interchangeable, so the first move (never optional) may go to robot 0."""
+    p, m = cm.problem, cm.model
+    if not p.has_transport:
+        return
+    robots = p.robots
+    slots = cm.slots
+    for idx, sl in enumerate(slots, start=1):
+        cm.node[sl.key] = idx
+    for sl in slots:
+        key = sl.key
+        lits = {r: m.new_bool_var(f"carry_{key[0]}_{key[1]}_{key[2]}{key[3]}_{r}") for r in range(len(robots))}
+        cm.carrier[key] = lits
+        if key in cm.present:
+            m.add(sum(lits.values()) == cm.present[key])
+        else:
+            m.add_exactly_one(lits.values())
+        a, b = cm.slot_pickup[key], cm.slot_dropoff[key]
+        cm.robot_interval[key] = {r: _interval(cm, a, b, lit, f"rmove_{key}_{r}") for r, lit in lits.items()}
+    if len(robots) > 1:
+        m.add_cumulative([cm.slot_interval[sl.key] for sl in slots], [1] * len(slots), len(robots))
+        if len({r.start for r in robots}) == 1 and slots and slots[0].key not in cm.present:
+            m.add(cm.carrier[slots[0].key][0] == 1)
+
+
+def _robot_travel(cm: TransportCpModel) -> None:
+    """Each robot makes one move at a time, in a route from its start station (a circuit
+    through a depot node) whose arcs carry the sequence-dependent empty travel."""
+    p, m = cm.problem, cm.model
+    if not p.has_transport:
+        return
+    slots = cm.slots
+    for r, robot in enumerate(p.robots):
+        m.add_no_overlap([cm.robot_interval[sl.key][r] for sl in slots])
+        arcs: dict[tuple[int, int], cp_model.IntVar] = {}
+        unused = m.new_bool_var(f"unused_{r}")
+        cm.unused[r] = unused
+        arcs[(DEPOT, DEPOT)] = unused
         for sl in slots:
-            key = sl.key
-            lits = {r: m.new_bool_var(f"carry_{key[0]}_{key[1]}_{key[2]}{key[3]}_{r}") for r in range(len(robots))}
-            cm.carrier[key] = lits
-            if key in cm.present:
-                m.add(sum(lits.values()) == cm.present[key])
-            else:
-                m.add_exactly_one(lits.values())
-            a, b = cm.slot_pickup[key], cm.slot_dropoff[key]
-            cm.robot_interval[key] = {r: _interval(cm, a, b, lit, f"rmove_{key}_{r}") for r, lit in lits.items()}
-        # redundant: at most |robots| moves at once; identical robots (same start) are
-        # interchangeable, so the first move (never optional) may go to robot 0
-        if len(robots) > 1:
-            m.add_cumulative([cm.slot_interval[sl.key] for sl in slots], [1] * len(slots), len(robots))
-            if len({r.start for r in robots}) == 1 and slots and slots[0].key not in cm.present:
-                m.add(cm.carrier[slots[0].key][0] == 1)
-        for r, robot in enumerate(robots):
-            m.add_no_overlap([cm.robot_interval[sl.key][r] for sl in slots])
-            arcs: dict[tuple[int, int], cp_model.IntVar] = {}
-            unused = m.new_bool_var(f"unused_{r}")
-            cm.unused[r] = unused
-            arcs[(DEPOT, DEPOT)] = unused
-            for sl in slots:
-                u = cm.node[sl.key]
-                lit = cm.carrier[sl.key][r]
-                arcs[(u, u)] = ~lit
-                m.add_implication(unused, ~lit)
-                first = m.new_bool_var(f"first_{r}_{u}")
-                arcs[(DEPOT, u)] = first
-                _travel(cm, first, None, robot.start, sl)
-                arcs[(u, DEPOT)] = m.new_bool_var(f"last_{r}_{u}")
-            for s1 in slots:
-                for s2 in slots:
-                    if s1 is s2 or not _follows(s1, s2):
-                        continue
-                    lit = m.new_bool_var(f"arc_{r}_{cm.node[s1.key]}_{cm.node[s2.key]}")
-                    arcs[(cm.node[s1.key], cm.node[s2.key])] = lit
-                    _travel(cm, lit, s1, None, s2)
-            m.add_circuit([(u, v, lit) for (u, v), lit in arcs.items()])
-            cm.arcs[r] = {k: v for k, v in arcs.items() if k[0] != k[1]}
+            u = cm.node[sl.key]
+            lit = cm.carrier[sl.key][r]
+            arcs[(u, u)] = ~lit
+            m.add_implication(unused, ~lit)
+            first = m.new_bool_var(f"first_{r}_{u}")
+            arcs[(DEPOT, u)] = first
+            _travel(cm, first, None, robot.start, sl)
+            arcs[(u, DEPOT)] = m.new_bool_var(f"last_{r}_{u}")
+        for s1 in slots:
+            for s2 in slots:
+                if s1 is s2 or not _follows(s1, s2):
+                    continue
+                lit = m.new_bool_var(f"arc_{r}_{cm.node[s1.key]}_{cm.node[s2.key]}")
+                arcs[(cm.node[s1.key], cm.node[s2.key])] = lit
+                _travel(cm, lit, s1, None, s2)
+        m.add_circuit([(u, v, lit) for (u, v), lit in arcs.items()])
+        cm.arcs[r] = {k: v for k, v in arcs.items() if k[0] != k[1]}
 
-        # zones: moves touching a zone never overlap (a robot's own moves never do anyway)
-        for zone in problem.zones:
-            ivs = []
-            pats: list[tuple[str | None, str | None]] = [(x, None) for x in zone.stations]
-            pats += [(None, y) for y in zone.stations]
-            for sl in slots:
-                iv = _conditional_interval(cm, sl, pats, cm.zone_touch, zone.id, f"zone_{zone.id}")
-                if iv is not None:
-                    ivs.append(iv)
-            if len(ivs) > 1:
-                m.add_no_overlap(ivs)
 
-        # move conflicts: two moves matching the pair's patterns never overlap
-        for c in problem.move_conflicts:
-            firsts = _matching(cm, slots, c.first)
-            seconds = _matching(cm, slots, c.second)
-            done: set[frozenset[SlotKey]] = set()
-            for k1, iv1 in firsts:
-                for k2, iv2 in seconds:
-                    pair = frozenset((k1, k2))
-                    if k1[0] == k2[0] or pair in done:
-                        continue
-                    done.add(pair)
-                    m.add_no_overlap([iv1, iv2])
+def _zones(cm: TransportCpModel) -> None:
+    """Moves that pick up or drop off in a zone never overlap (a robot's own moves never
+    do anyway, so only other robots' moves are affected)."""
+    p, m = cm.problem, cm.model
+    if not p.has_transport:
+        return
+    for zone in p.zones:
+        ivs = []
+        pats: list[tuple[str | None, str | None]] = [(x, None) for x in zone.stations]
+        pats += [(None, y) for y in zone.stations]
+        for sl in cm.slots:
+            iv = _conditional_interval(cm, sl, pats, cm.zone_touch, zone.id, f"zone_{zone.id}")
+            if iv is not None:
+                ivs.append(iv)
+        if len(ivs) > 1:
+            m.add_no_overlap(ivs)
 
-    # objective
+
+def _move_conflicts(cm: TransportCpModel) -> None:
+    """Two moves (of different jobs) matching a conflict pair's patterns never overlap."""
+    p, m = cm.problem, cm.model
+    if not p.has_transport:
+        return
+    for c in p.move_conflicts:
+        firsts = _matching(cm, cm.slots, c.first)
+        seconds = _matching(cm, cm.slots, c.second)
+        done: set[frozenset[SlotKey]] = set()
+        for k1, iv1 in firsts:
+            for k2, iv2 in seconds:
+                pair = frozenset((k1, k2))
+                if k1[0] == k2[0] or pair in done:
+                    continue
+                done.add(pair)
+                m.add_no_overlap([iv1, iv2])
+
+
+def _makespan(cm: TransportCpModel) -> None:
+    """The objective: the makespan, the end of the last operation or, with
+    ``return_to_end``, of the last delivery to an end station (the validator's
+    definition), at least the trivial bound; minimised."""
+    p, m = cm.problem, cm.model
     ends: list[Any] = []
-    for j, job in enumerate(problem.jobs):
+    for j, job in enumerate(p.jobs):
         last = len(job.operations) - 1
         ends.append(cm.start[(j, last)] + job.operations[last].processing)
-        if problem.has_transport and problem.return_to_end:
+        if p.has_transport and p.return_to_end:
             ends.append(cm.dropoff[(j, last + 1)])
-    cm.makespan = m.new_int_var(0, H, "makespan")
+    cm.makespan = m.new_int_var(0, cm.horizon, "makespan")
     m.add_max_equality(cm.makespan, ends)
-    m.add(cm.makespan >= trivial_lower_bound(problem))
+    m.add(cm.makespan >= trivial_lower_bound(p))
     m.minimize(cm.makespan)
-    return cm
+
+
+# The model, one function per constraint family, in the order build() adds them (as
+# PyJobShop's ortools Constraints): later families use the variables of earlier ones.
+CONSTRAINT_FAMILIES: tuple[Callable[[TransportCpModel], None], ...] = (
+    _operations,
+    _job_flow,
+    _moves,
+    _buffers,
+    _machine_no_overlap,
+    _robot_assignment,
+    _robot_travel,
+    _zones,
+    _move_conflicts,
+    _makespan,
+)
 
 
 def buffer_visits_allowed(problem: TransportProblem, spec: MoveSpec) -> bool:
@@ -402,18 +502,6 @@ def _add_slots(cm: TransportCpModel, spec: MoveSpec, with_buffers: bool) -> None
     for buf in p.buffers:  # the job rests in the buffer between the two legs
         k1, k2 = (key[0], key[1], 1, buf.id), (key[0], key[1], 2, buf.id)
         m.add(cm.slot_pickup[k2] >= cm.slot_dropoff[k1]).only_enforce_if(cm.present[k1])
-
-
-def _buffer_capacity(cm: TransportCpModel) -> None:
-    """Jobs resting in a buffer, from the drop-off of the leg in to the pick-up of the leg out."""
-    stays: dict[str, list[cp_model.IntervalVar]] = defaultdict(list)
-    for (j, k, buf), v in cm.visit.items():
-        lo, hi = cm.slot_dropoff[(j, k, 1, buf)], cm.slot_pickup[(j, k, 2, buf)]
-        stays[buf].append(_interval(cm, lo, hi, v, f"stay_{j}_{k}_{buf}"))
-    for buf, ivs in stays.items():
-        cap = cm.problem.station(buf).effective_capacity
-        if cap is not None and len(ivs) > cap:
-            cm.model.add_cumulative(ivs, [1] * len(ivs), cap)
 
 
 def _travel(cm: TransportCpModel, arc: cp_model.IntVar, before: Slot | None, depot: str | None, after: Slot) -> None:
@@ -631,20 +719,6 @@ def add_hint(cm: TransportCpModel, schedule: Schedule) -> str:
 
 
 # ---------------------------------------------------------------------- solving
-class _Trace(cp_model.CpSolverSolutionCallback):
-    """Records (time, incumbent, bound) at every improvement: the anytime trace."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.points: list[TracePoint] = []
-        self._t0 = time.perf_counter()
-
-    def on_solution_callback(self) -> None:
-        self.points.append(
-            TracePoint(time.perf_counter() - self._t0, float(self.objective_value), float(self.best_objective_bound), "cpsat")
-        )
-
-
 def extract(cm: TransportCpModel, solver: cp_model.CpSolver) -> Schedule:
     """The solver's incumbent as a Schedule (operations and moves)."""
     p = cm.problem
@@ -671,6 +745,25 @@ def extract(cm: TransportCpModel, solver: cp_model.CpSolver) -> Schedule:
     return Schedule(operations=tuple(ops), moves=tuple(moves), metadata={"method": "cpsat"})
 
 
+def objective_on_values(cm: TransportCpModel, solver: cp_model.CpSolver) -> float:
+    """The model's objective (whatever it is now) evaluated on the solver's values,
+    independently of CP-SAT's own objective value."""
+    proto = cm.model.proto
+    if proto.has_floating_point_objective():
+        fo = proto.floating_point_objective
+        return float(fo.offset + sum(c * solver.value(_var(cm, v)) for v, c in zip(fo.vars, fo.coeffs)))
+    o = proto.objective
+    raw = o.offset + sum(c * solver.value(_var(cm, v)) for v, c in zip(o.vars, o.coeffs))
+    return float((o.scaling_factor or 1.0) * raw)
+
+
+def _var(cm: TransportCpModel, ref: int) -> Any:
+    """The variable (or negated literal) of proto reference ``ref``."""
+    if ref >= 0:
+        return cm.model.get_int_var_from_proto_index(ref)
+    return 1 - cm.model.get_int_var_from_proto_index(-ref - 1)
+
+
 def solve_model(
     cm: TransportCpModel,
     *,
@@ -684,67 +777,61 @@ def solve_model(
 ) -> Result:
     """Solve a built (possibly user-modified) model; the status is honest about the bound.
 
-    ``lower_bound``: a makespan bound valid for the *instance* (e.g. from
+    Runs through :func:`robosched.formulations.cpsat.run.run` (parameters, trace, status;
+    ``threads=None``: :func:`robosched.threads.default_threads`). ``lower_bound``: a
+    makespan bound valid for the *instance* (e.g. from
     :func:`~robosched.formulations.cpsat.transport_relax.relaxation_bound`); it is added to
     the model as a redundant constraint and is the reported bound where the model is a
     restriction (then a schedule that meets it is still proven optimal).
+
+    A model whose objective was replaced after :func:`build` is reported as solved:
+    objective and bound are that objective's, ``metrics["objective_source"] == "custom"``
+    and ``metrics["custom_objective_on_schedule"]`` is it evaluated on the schedule.
     """
     p = cm.problem
     assert cm.makespan is not None
+    custom = cm.objective_replaced()
+    added = len(cm.model.proto.constraints) > cm.built_constraints
     instance_lb = trivial_lower_bound(p)
     if lower_bound is not None:
         instance_lb = max(instance_lb, int(lower_bound))
-        cm.model.add(cm.makespan >= instance_lb)
-    solver = cp_model.CpSolver()
-    prm = solver.parameters
-    prm.max_time_in_seconds = float(time_limit)
-    prm.random_seed = int(seed)
-    prm.num_workers = int(threads) if threads else 2
-    if log or log_callback is not None:
-        prm.log_search_progress = True
-        prm.log_to_stdout = log and log_callback is None
-        if log_callback is not None:
-            solver.log_callback = log_callback
-    for name, value in options.items():
-        try:
-            setattr(prm, name, value)
-        except (AttributeError, TypeError, ValueError) as exc:
-            raise InputError(name, f"not a CP-SAT parameter or a bad value: {exc}") from None
-    assert cm.makespan is not None
-    tracer = _Trace()
-    t0 = time.perf_counter()
-    code = solver.solve(cm.model, tracer)
-    runtime = time.perf_counter() - t0
-    name = solver.status_name(code)
-    bound: float | None = float(solver.best_objective_bound) if code != cp_model.MODEL_INVALID else None
+        cm.model.add(cm.makespan >= instance_lb)  # valid for every schedule of the instance
+    out = run_cpsat(cm.model, time_limit=time_limit, seed=seed, threads=threads, log=log, log_callback=log_callback,
+              options=options, source="cpsat")
     restricted = restriction(p, cm.buffer_visits)
-    note = ""
-    if code in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-        sched = extract(cm, solver)
-        obj = float(solver.objective_value)
-        status = Status.OPTIMAL if (code == cp_model.OPTIMAL and bound is not None and bound >= obj) else Status.FEASIBLE
-        if restricted:
-            bound = float(instance_lb)
-            status = Status.OPTIMAL if obj <= bound else Status.FEASIBLE
-            if status is Status.FEASIBLE:
-                note = f"{restricted}: its optimum is an upper bound only; bound from the robot-free relaxation"
-        trace = (*tracer.points, TracePoint(runtime, obj, bound, "cpsat-final"))
-        return Result("cpsat", status, objective=obj, bound=bound, runtime_s=runtime, schedule=sched,
-                      solver_status=name, message=note, trace=trace)
-    if code == cp_model.INFEASIBLE:
-        if restricted:
-            return Result("cpsat", Status.UNKNOWN, bound=float(instance_lb), runtime_s=runtime,
-                          solver_status=name,
-                          message=f"no schedule found in the restricted model ({restricted})")
-        return Result("cpsat", Status.INFEASIBLE, runtime_s=runtime, solver_status=name,
-                      message=_infeasibility_reason(p))
-    if code == cp_model.MODEL_INVALID:
-        return Result("cpsat", Status.UNKNOWN, runtime_s=runtime, solver_status=name,
-                      message=f"CP-SAT rejected the model: {cm.model.validate()}")
-    if restricted:
+    status, bound, trace, notes = out.status, out.bound, out.trace, [out.message]
+    schedule = extract(cm, out.solver) if out.has_solution else None
+    metrics: dict[str, Any] = {}
+    if custom:
+        metrics["objective_source"] = CUSTOM
+        if schedule is not None:
+            metrics["custom_objective_on_schedule"] = objective_on_values(cm, out.solver)
+        notes.append("objective replaced by the user: objective and bound are the model's")
+    elif not restricted:  # the instance's bounds are valid for the model too
+        if status is not Status.INFEASIBLE:
+            bound = float(instance_lb) if bound is None else max(bound, float(instance_lb))
+        if out.has_solution and out.objective is not None and out.objective <= bound and status is not Status.OPTIMAL:
+            status, notes = Status.OPTIMAL, []  # the schedule meets a valid bound: a proof
+    else:  # the model's own bound is not valid for the instance: the instance's is
         bound = float(instance_lb)
-    return Result("cpsat", Status.UNKNOWN, bound=bound, runtime_s=runtime, solver_status=name,
-                  message=f"no schedule found within {time_limit:g} s")
+        trace = tuple(replace(t, bound=bound) for t in trace)
+        if out.has_solution and out.objective is not None:
+            status = Status.OPTIMAL if out.objective <= bound else Status.FEASIBLE
+            notes = [] if status is Status.OPTIMAL else notes
+            if status is Status.FEASIBLE:
+                notes.append(f"{restricted}: its optimum is an upper bound only; bound from the robot-free relaxation")
+    if status is Status.INFEASIBLE:
+        if restricted:
+            status = Status.UNKNOWN
+            notes = [f"no schedule found in the restricted model ({restricted})"]
+        elif added or custom:
+            notes = ["CP-SAT proved the model infeasible (with the constraints added after build())"]
+        else:
+            notes = [_infeasibility_reason(p)]
+    result = Result("cpsat", status, objective=out.objective, bound=bound, runtime_s=out.runtime_s,
+                    schedule=schedule, solver_status=out.solver_status,
+                    message="; ".join(x for x in notes if x), trace=trace, metrics=metrics)
+    return enforce(p, result)
 
 
 def _infeasibility_reason(p: TransportProblem) -> str:
@@ -771,15 +858,20 @@ def solve(
     Unless ``relaxation=False``, a robot-free relaxation and the robots' workload first give
     a valid lower bound (at most a tenth of the time limit, 2 s at most), added as a
     redundant constraint: it often closes the gap early.
+
+    When CP-SAT finds no schedule in time, the hinted schedule is returned (it is valid):
+    ``source="warm_start"`` for the user's, ``"fallback"`` for the serial plan; it is
+    ``optimal`` only when it meets the bound.
     """
-    from dataclasses import replace
+    from robosched import progress
+    from robosched.validate import objective_value
 
     t0 = time.perf_counter()
     lb = None
     if options.pop("relaxation", True):
         from robosched.formulations.cpsat.transport_relax import instance_lower_bound
 
-        lb = instance_lower_bound(problem, time_limit=min(2.0, 0.1 * time_limit), threads=1, seed=seed)
+        lb = instance_lower_bound(problem, time_limit=min(2.0, 0.1 * time_limit), threads=threads, seed=seed)
     cm = build(problem, buffers=bool(options.pop("buffers", False)))
     start = warm_start
     note = add_hint(cm, warm_start) if warm_start is not None else "unused"
@@ -789,15 +881,18 @@ def solve(
         note = "" if warm_start is None else note
     left = max(0.01, time_limit - (time.perf_counter() - t0))
     res = solve_model(cm, time_limit=left, seed=seed, threads=threads, log=log, lower_bound=lb, **options)
-    if res.status is Status.UNKNOWN and start is not None and _valid(problem, start):
-        # out of time before CP-SAT's first solution: the hinted schedule is still one
-        obj = float(max([o.end for o in start.operations] + [mv.end for mv in start.moves]))
+    if res.status is Status.UNKNOWN and res.schedule is None and start is not None and _valid(problem, start):
+        # no CP-SAT solution (time limit, interrupt): the hinted schedule is still one
+        obj = float(objective_value(problem, start))
+        own = start is warm_start
+        why = "interrupted" if progress.stop_requested() else "time limit"
         res = replace(
             res,
             status=Status.OPTIMAL if res.bound is not None and obj <= res.bound else Status.FEASIBLE,
             objective=obj,
             schedule=start,
-            message=f"time limit before CP-SAT's first solution: returning the {'warm start' if start is warm_start else 'serial plan'}",
+            source="warm_start" if own else "fallback",
+            message=f"{why} before CP-SAT's first solution: returning the {'warm start' if own else 'serial plan'}",
             trace=(TracePoint(time.perf_counter() - t0, obj, res.bound, "hint"),),
         )
     res = replace(res, runtime_s=time.perf_counter() - t0)
@@ -812,4 +907,15 @@ def _valid(problem: TransportProblem, schedule: Schedule) -> bool:
     return not validate(problem, schedule)
 
 
-__all__ = ["Slot", "TransportCpModel", "add_hint", "build", "extract", "schedule_values", "solve", "solve_model"]
+__all__ = [
+    "CONSTRAINT_FAMILIES",
+    "Slot",
+    "TransportCpModel",
+    "add_hint",
+    "build",
+    "extract",
+    "objective_on_values",
+    "schedule_values",
+    "solve",
+    "solve_model",
+]

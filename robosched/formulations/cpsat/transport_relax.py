@@ -16,6 +16,7 @@ from collections import defaultdict
 
 from ortools.sat.python import cp_model
 
+from robosched.formulations.cpsat.run import run
 from robosched.formulations.transport_chain import merged, shared_machines, trivial_lower_bound
 from robosched.problems.transport import TransportProblem
 
@@ -32,8 +33,13 @@ def _shortest(problem: TransportProblem) -> dict[tuple[str, str], int]:
     return d
 
 
-def relaxation_bound(problem: TransportProblem, *, time_limit: float = 5.0, threads: int = 1, seed: int = 0) -> int:
-    """A valid lower bound on the instance's makespan (at least :func:`trivial_lower_bound`)."""
+def relaxation_bound(
+    problem: TransportProblem, *, time_limit: float = 5.0, threads: int | None = 1, seed: int = 0
+) -> int:
+    """A valid lower bound on the instance's makespan (at least :func:`trivial_lower_bound`).
+
+    CP-SAT runs through :func:`robosched.formulations.cpsat.run.run` (``threads=None``:
+    the default thread count; a stop request ends it with the bound so far)."""
     best = trivial_lower_bound(problem)
     m = cp_model.CpModel()
     H = problem.horizon()
@@ -75,13 +81,9 @@ def relaxation_bound(problem: TransportProblem, *, time_limit: float = 5.0, thre
     mk = m.new_int_var(0, H, "makespan")
     m.add_max_equality(mk, ends)
     m.minimize(mk)
-    solver = cp_model.CpSolver()
-    solver.parameters.max_time_in_seconds = float(time_limit)
-    solver.parameters.num_workers = int(threads)
-    solver.parameters.random_seed = int(seed)
-    code = solver.solve(m)
-    if code in (cp_model.OPTIMAL, cp_model.FEASIBLE, cp_model.UNKNOWN):
-        best = max(best, int(solver.best_objective_bound))
+    out = run(m, time_limit=time_limit, seed=seed, threads=threads, source="transport-relaxation")
+    if out.bound is not None:  # CP-SAT's bound on the relaxation, rounded up: still valid
+        best = max(best, int(out.bound))
     return best
 
 
@@ -145,7 +147,9 @@ def robot_bound(problem: TransportProblem) -> int:
     return -(-(loaded + gaps + sum(tails)) // R)
 
 
-def instance_lower_bound(problem: TransportProblem, *, time_limit: float = 2.0, threads: int = 1, seed: int = 0) -> int:
+def instance_lower_bound(
+    problem: TransportProblem, *, time_limit: float = 2.0, threads: int | None = 1, seed: int = 0
+) -> int:
     """The best of the machine-side relaxation and the robot-workload bound (both valid)."""
     return max(relaxation_bound(problem, time_limit=time_limit, threads=threads, seed=seed), robot_bound(problem))
 

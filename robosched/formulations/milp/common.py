@@ -15,11 +15,20 @@ solver says so *and* its incumbent and bound are within the absolute gap the cal
 declared a proof (robosched asks for a zero relative gap and an absolute gap below the
 objective's lattice step, so ``optimal`` is a proof, not HiGHS's default 0.01 %; a user
 option that loosens the gap then gives ``feasible`` with "stopped at a gap limit").
+
+Stopping and watching: HiGHS runs in highspy's solver thread (appsi waits for it from the
+calling thread, so a Ctrl-C handler still runs there). The solve registers
+``cancelSolve`` with :func:`robosched.progress.stoppable`, so
+:func:`~robosched.progress.request_stop` makes HiGHS return its incumbent and dual bound,
+which are kept (``interrupted`` on the outcome, and its message says so rather than
+blaming the time limit). Each improving solution (and, with ``trace_bounds``, each bound
+improvement) is also emitted to :mod:`robosched.progress` listeners.
 """
 
 from __future__ import annotations
 
 import contextlib
+import logging
 import math
 import time
 from dataclasses import dataclass
@@ -27,6 +36,7 @@ from typing import Any
 
 import pyomo.environ as pyo
 
+from robosched import progress
 from robosched.errors import InputError
 from robosched.result import Status, TracePoint
 
@@ -84,6 +94,8 @@ class MilpOutcome:
     # "bound" at each dual-bound improvement (with ``trace_bounds``); times since the
     # solver started, like ``trace``.
     points: tuple[TracePoint, ...] = ()
+    # A stop request (Ctrl-C, :func:`robosched.progress.request_stop`) ended the solve.
+    interrupted: bool = False
 
 
 def solve_pyomo(
@@ -170,49 +182,112 @@ def _solve_highs(req: _Request) -> MilpOutcome:
 
     def improving(event: Any) -> None:  # HiGHS calls this at every improving MIP solution
         out = event.data_out
-        points.append(
-            TracePoint(
-                time.perf_counter() - t0,
-                _snap(out.objective_function_value, req.divisor),
-                _finite(out.mip_dual_bound),
-                "solution",
-            )
+        point = TracePoint(
+            time.perf_counter() - t0,
+            _snap(out.objective_function_value, req.divisor),
+            _finite(out.mip_dual_bound),
+            "solution",
         )
+        points.append(point)
+        progress.emit(progress.Progress(point.time, point.objective, point.bound, "highs"))
 
     last_bound = [-math.inf]
 
-    def progress(event: Any) -> None:
+    def bound_improved(event: Any) -> None:
         """Record dual-bound improvements between solutions (HiGHS polls this often)."""
         out = event.data_out
         b = _finite(out.mip_dual_bound)
         if b is not None and b > last_bound[0] + 1e-6:
             last_bound[0] = b
-            points.append(
-                TracePoint(time.perf_counter() - t0, _snap(out.objective_function_value, req.divisor), b, "bound")
-            )
+            point = TracePoint(time.perf_counter() - t0, _snap(out.objective_function_value, req.divisor), b, "bound")
+            points.append(point)
+            progress.emit(progress.Progress(point.time, point.objective, point.bound, "highs"))
 
     with contextlib.suppress(Exception):  # highspy without the callback API: no trace
         opt._solver_model.cbMipImprovingSolution.subscribe(improving)
         if req.trace_bounds:
-            opt._solver_model.cbMipInterrupt.subscribe(progress)
-    res = opt.solve(req.model)
+            opt._solver_model.cbMipInterrupt.subscribe(bound_improved)
+    highs = opt._solver_model
+    stopped = [False]
+
+    def stop() -> None:  # from a signal handler or another thread: HiGHS returns its best so far
+        stopped[0] = True
+        with contextlib.suppress(Exception):
+            highs.cancelSolve()
+
+    # HiGHS keeps one process-wide thread scheduler, sized by the first solve: a later solve
+    # asking for another thread count fails at once ("highs:unknown") unless it is reset.
+    with contextlib.suppress(Exception):
+        type(highs).resetGlobalScheduler(True)
+    with progress.stoppable(stop):
+        if stopped[0]:  # stopped before HiGHS started (highspy would forget an early cancel)
+            return MilpOutcome(
+                Status.UNKNOWN, "highs:interrupted", None, None, time.perf_counter() - t0, False,
+                "interrupted before HiGHS started",
+            )
+        with _quiet_appsi():  # appsi warns about HiGHS's kInterrupt status; we handle it below
+            res = opt.solve(req.model)
     runtime = time.perf_counter() - t0
     tc = res.termination_condition
+    interrupted = stopped[0] or _interrupted(highs)
     incumbent = _finite(res.best_feasible_objective)
     has = res.best_feasible_objective is not None
+    if interrupted and not has:  # appsi drops the incumbent of an interrupted MIP: read it back
+        incumbent, has = _interrupted_incumbent(highs, req.divisor)
     if has:
         res.solution_loader.load_vars()
     status, bound, message = _classify(
-        optimal=tc == TC.optimal,
-        infeasible=tc == TC.infeasible or (tc == TC.infeasibleOrUnbounded and req.bounded and not has),
+        optimal=tc == TC.optimal or interrupted,
+        infeasible=not interrupted
+        and (tc == TC.infeasible or (tc == TC.infeasibleOrUnbounded and req.bounded and not has)),
         has=has,
         incumbent=incumbent,
         bound=_finite(res.best_objective_bound),
         abs_gap=req.abs_gap,
     )
+    solver_status = f"highs:{tc.name}"
+    if interrupted:
+        solver_status = "highs:interrupted"
+        if status is not Status.OPTIMAL:
+            message = (
+                "interrupted before optimality was proved" if has else "interrupted before a schedule was found"
+            )
     return MilpOutcome(
-        status, f"highs:{tc.name}", incumbent, bound, runtime, has, message, _solution_tuples(points), tuple(points)
+        status, solver_status, incumbent, bound, runtime, has, message, _solution_tuples(points), tuple(points),
+        interrupted,
     )
+
+
+@contextlib.contextmanager
+def _quiet_appsi() -> Any:
+    log = logging.getLogger("pyomo.contrib.appsi.solvers.highs")
+    level = log.level
+    log.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        log.setLevel(level)
+
+
+def _interrupted(highs: Any) -> bool:
+    try:
+        import highspy
+
+        return bool(highs.getModelStatus() == highspy.HighsModelStatus.kInterrupt)
+    except Exception:
+        return False
+
+
+def _interrupted_incumbent(highs: Any, divisor: int | None) -> tuple[float | None, bool]:
+    """HiGHS's incumbent after an interrupt, where it has a feasible one."""
+    try:
+        info = highs.getInfo()
+        if highs.getSolution().value_valid and int(info.primal_solution_status) == 2:  # kSolutionStatusFeasible
+            value = _snap(info.objective_function_value, divisor)
+            return value, value is not None
+    except Exception:
+        pass
+    return None, False
 
 
 def _solve_legacy(req: _Request) -> MilpOutcome:

@@ -1,0 +1,211 @@
+"""Fuzzing the CLI with mutated instance files (issue 8, "Fuzzing and differential tests").
+
+Every example takes a valid instance (shipped in ``instances/`` or freshly generated),
+applies one or two mutations (drop / rename / retype / duplicate / extreme value, at any
+depth; see ``tests/fuzz_mutations.py``) and runs the real CLI in this process:
+``solve FILE --method M --time-limit 2 --out OUT`` (cpsat with one thread, or a
+heuristic), ``info FILE`` and ``validate FILE SCHEDULE``. The contract: exit 2 with
+exactly one line ``robosched: error: FILE: ...`` and nothing written, or exit 0 with a
+result whose schedule passes the validator against the loaded instance. Never a
+traceback, never a partial file. Outcomes are recorded with ``hypothesis.event`` (see
+them with ``pytest --hypothesis-show-statistics``); ``benchmarks/fuzz_inputs.py`` prints
+the counts per mutation class and outcome.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import pytest
+from fuzz_mutations import (
+    HEURISTICS,
+    MUTATIONS,
+    base_instances,
+    check_info,
+    check_solve,
+    check_validate,
+    known_bug,
+    mutate,
+    reference_schedule,
+    run_cli,
+    write_json,
+)
+from hypothesis import HealthCheck, event, given, settings
+from hypothesis import strategies as st
+
+KINDS = ("temporal", "coalition", "transport")
+FAST_HEURISTICS = {k: tuple(m for m in v if m != "tercio") for k, v in HEURISTICS.items()}  # tercio: ~1-2 s (HiGHS)
+
+_BASES: dict[str, list[tuple[str, dict[str, Any]]]] = {}
+_REFERENCE: dict[tuple[str, int], Path] = {}
+_TMP = tempfile.TemporaryDirectory(prefix="robosched-fuzz-")
+
+
+def bases(kind: str) -> list[tuple[str, dict[str, Any]]]:
+    if kind not in _BASES:
+        _BASES[kind] = base_instances(kind)
+    return _BASES[kind]
+
+
+def reference(kind: str, index: int) -> Path:
+    """A heuristic's result file for the unmutated base instance (computed once)."""
+    key = (kind, index)
+    if key not in _REFERENCE:
+        _REFERENCE[key] = reference_schedule(kind, bases(kind)[index][1], Path(_TMP.name) / f"{kind}-{index}")
+    return _REFERENCE[key]
+
+
+def draw_mutated(data: st.DataObject, kind: str) -> tuple[int, dict[str, Any], list[str]]:
+    index = data.draw(st.integers(0, len(bases(kind)) - 1), label="base")
+    doc = bases(kind)[index][1]
+    applied = []
+    for _ in range(data.draw(st.integers(1, 2), label="mutations")):
+        cls = data.draw(st.sampled_from(MUTATIONS), label="class")
+        doc, what = mutate(doc, cls, lambda n: data.draw(st.integers(0, n - 1)))
+        applied.append(what)
+    event(f"mutation class: {'+'.join(a.split()[0] for a in applied)}")
+    return index, doc, applied
+
+
+def assert_contract(cases: list[Any], applied: list[str]) -> None:
+    for c in cases:
+        event(f"{c.command}: {c.outcome}")
+        bug = known_bug(c)
+        if bug:
+            event(f"known bug: {bug}")
+    bad = [f"{c.command}: {c.outcome}: {'; '.join(c.problems)}" for c in cases if c.problems and not known_bug(c)]
+    assert not bad, f"after {applied}:\n" + "\n".join(bad)
+
+
+def fuzz_instance(data: st.DataObject, kind: str, methods: tuple[str, ...]) -> None:
+    index, doc, applied = draw_mutated(data, kind)
+    method = data.draw(st.sampled_from(methods), label="method")
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        inst = write_json(folder / "mutated.json", doc)
+        cases = [
+            check_solve(inst, method, folder),
+            check_info(inst),
+            check_validate(inst, reference(kind, index)),
+        ]
+        assert_contract(cases, applied)
+        assert sorted(p.name for p in folder.iterdir()) in (["mutated.json"], ["mutated.json", "out"])
+
+
+FAST = settings(
+    max_examples=50, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow], database=None
+)
+HEAVY = settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@FAST
+@given(data=st.data())
+def test_mutated_instance(kind: str, data: st.DataObject) -> None:
+    fuzz_instance(data, kind, ("cpsat", *FAST_HEURISTICS[kind]))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", KINDS)
+@HEAVY
+@given(data=st.data())
+def test_mutated_instance_heavy(kind: str, data: st.DataObject) -> None:
+    fuzz_instance(data, kind, ("cpsat", "milp", *HEURISTICS[kind]))
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@settings(max_examples=25, deadline=None, derandomize=True, database=None)
+@given(data=st.data())
+def test_mutated_result_file(kind: str, data: st.DataObject) -> None:
+    """``validate GOOD_INSTANCE MUTATED_RESULT``: exit 0/1 (violations) or one line, exit 2."""
+    index = data.draw(st.integers(0, len(bases(kind)) - 1), label="base")
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        inst = write_json(folder / "instance.json", bases(kind)[index][1])
+        doc = json.loads(reference(kind, index).read_text())
+        cls = data.draw(st.sampled_from(MUTATIONS), label="class")
+        doc, what = mutate(doc, cls, lambda n: data.draw(st.integers(0, n - 1)))
+        event(f"mutation class: {cls}")
+        sched = write_json(folder / "result.json", doc)
+        assert_contract([check_validate(inst, sched)], [what])
+
+
+def test_unmutated_bases_solve(tmp_path: Path) -> None:
+    """The starting points are valid: every base file solves with exit 0 and a valid schedule."""
+    for kind in KINDS:
+        for i, (label, doc) in enumerate(bases(kind)):
+            inst = write_json(tmp_path / f"{kind}-{i}.json", doc)
+            case = check_solve(inst, FAST_HEURISTICS[kind][0], tmp_path / f"{kind}-{i}")
+            assert case.outcome.startswith("exit0") and not case.problems, (label, case)
+
+
+def test_runner_reports_tracebacks(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """The harness itself: an exception escaping cli.main is caught and counted as a failure."""
+    import robosched.io
+
+    def boom(path: Any) -> Any:
+        raise KeyError("boom")
+
+    monkeypatch.setattr(robosched.io, "load_problem", boom)
+    inst = write_json(tmp_path / "i.json", bases("temporal")[0][1])
+    assert run_cli("info", str(inst)).exception is not None
+    case = check_info(inst)
+    assert case.outcome == "traceback:KeyError" and case.problems
+
+
+# ---------------------------------------------------------------------------- bugs the fuzzer found
+def _edited(rel: str, edit: Any, tmp_path: Path) -> Path:
+    doc = json.loads((Path(__file__).resolve().parents[1] / "instances" / rel).read_text())
+    edit(doc)
+    return write_json(tmp_path / "bad.json", doc)
+
+
+@pytest.mark.xfail(strict=True, reason="fuzz bug: tasks located in 2 and 3 dimensions crash Proximity.distance (zip strict)")
+@pytest.mark.parametrize("command", ["info", "solve-edf", "validate"])
+def test_mixed_location_dimensions_is_input_error(command: str, tmp_path: Path) -> None:
+    """``tasks[6].location`` = [x, y, y] beside 2-D locations: ``ValueError: zip() argument 2
+    is longer than argument 1`` escapes from ``Proximity.distance`` (robosched/problems/
+    temporal.py; also ``_distance`` in robosched/validate/temporal.py). It is bad input:
+    exit 2, one line naming ``tasks[6].location`` (or the instance must define what a 2-D
+    vs 3-D distance is)."""
+    inst = _edited("temporal/schedulenet-00374.json", lambda d: d["tasks"][6]["location"].append(1.0), tmp_path)
+    if command == "info":
+        case = check_info(inst)
+    elif command == "validate":
+        case = check_validate(inst, reference("temporal", 0))
+    else:
+        case = check_solve(inst, "edf", tmp_path)
+    assert case.outcome.startswith("exit2") and not case.problems, case
+
+
+def _end_station_is_machine(d: dict[str, Any]) -> None:
+    del d["stations"][4]["kind"]  # the OUT tray becomes a machine (the default kind)
+
+
+@pytest.mark.xfail(strict=True, reason="fuzz bug: a transport job whose end station is a machine crashes fifo/priority")
+@pytest.mark.parametrize("method", ["fifo", "priority"])
+def test_end_station_machine_heuristics(method: str, tmp_path: Path) -> None:
+    """instances/transport/tiny-0000.json with ``stations[4].kind`` dropped (OUT, every
+    job's end station with return_to_end, becomes a machine): ``solve --method fifo`` and
+    ``priority`` die with ``IndexError: tuple index out of range`` in
+    ``robosched/heuristics/transport_dispatch.py`` ``_process`` (``ops[k]`` with k past the
+    last operation). Either such an instance is bad input (exit 2: an end station must not
+    be a machine) or the heuristics carry the job there."""
+    inst = _edited("transport/tiny-0000.json", _end_station_is_machine, tmp_path)
+    case = check_solve(inst, method, tmp_path)
+    assert not case.problems, case
+
+
+@pytest.mark.xfail(strict=True, reason="fuzz bug: CP-SAT's schedule for a job ending at a machine is rejected by the validator")
+def test_end_station_machine_cpsat(tmp_path: Path) -> None:
+    """Same instance: CP-SAT returns exit 0, status unknown, "schedule rejected by the
+    validator: [job_route] job 'J1' is brought to 'OUT', it needs no machine (all operations
+    done)": the model and robosched/validate/transport.py ``_walk_with_robots`` disagree on
+    whether the return move may end at a machine. One of them (or the instance check in
+    robosched/problems/transport.py) must change."""
+    inst = _edited("transport/tiny-0000.json", _end_station_is_machine, tmp_path)
+    case = check_solve(inst, "cpsat", tmp_path)
+    assert not case.problems, case
