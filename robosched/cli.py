@@ -324,7 +324,7 @@ def _solver_running() -> bool:
     """Whether a solver has registered a stop function (it will return its best on a stop)."""
     from robosched import progress
 
-    return bool(getattr(progress, "_stoppers", None))
+    return progress.running()
 
 
 @contextlib.contextmanager
@@ -632,7 +632,7 @@ def adapt(
     \b
     Example:
       robosched solve instances/coalition/failure-0000.json -o plan.json
-      robosched adapt instances/coalition/failure-0000.json plan.json --robot R1 --at 5 \\
+      robosched adapt instances/coalition/failure-0000.json plan.json --robot R5 --at 9 \\
           -o adapted.json --save-instance failed.json
       robosched validate failed.json adapted.json
     """

@@ -82,6 +82,12 @@ def stoppable(stop: Callable[[], None]) -> Iterator[None]:
             _stoppers.remove(stop)
 
 
+def running() -> bool:
+    """Whether a solver that stops on request (through :func:`stoppable`) is running now."""
+    with _lock:
+        return bool(_stoppers)
+
+
 def request_stop() -> None:
     """Ask every running solver to stop and return what it has (safe from a signal handler)."""
     _stop.set()
@@ -102,4 +108,6 @@ def reset_stop() -> None:
     _stop.clear()
 
 
-__all__ = ["Listener", "Progress", "emit", "listening", "request_stop", "reset_stop", "stop_requested", "stoppable"]
+__all__ = [
+    "Listener", "Progress", "emit", "listening", "request_stop", "reset_stop", "running", "stop_requested", "stoppable",
+]

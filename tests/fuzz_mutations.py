@@ -368,13 +368,8 @@ def reference_schedule(kind: str, data: dict[str, Any], folder: Path) -> Path:
 # Contract breaches already reported (see the xfail regression tests in
 # tests/test_fuzz_inputs.py). The hypothesis tests count them as events instead of failing,
 # so that they keep looking for new ones; the regression tests fail once they are fixed.
-KNOWN_BUGS: dict[str, Callable[[Case], bool]] = {
-    # temporal: tasks located in 2 and in 3 dimensions: zip(strict=True) in the distance
-    "temporal-mixed-location-dims": lambda c: "zip() argument 2 is" in " ".join(c.problems),
-    # transport: a job's end station is a machine (e.g. a tray whose "kind" was dropped)
-    "transport-end-station-machine": lambda c: c.outcome == "traceback:IndexError"
-    or "it needs no machine (all operations done)" in " ".join(c.problems),
-}
+# Both found so far are fixed (mixed 2-D/3-D locations; a machine as a job's end station).
+KNOWN_BUGS: dict[str, Callable[[Case], bool]] = {}
 
 
 def known_bug(case: Case) -> str | None:

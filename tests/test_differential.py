@@ -113,22 +113,9 @@ def transport_problems(draw: st.DrawFn) -> TransportProblem:
 
 
 # ---------------------------------------------------------------------------- the comparison
-def milp_repeat_machine_bug(problem: Any) -> bool:
-    """Known bug (test_milp_transport_mip_start_values below): transport MILP without
-    robots, a job with consecutive operations on one machine."""
-    return (
-        problem.kind == "transport"
-        and not problem.robots
-        and any(a.machines == b.machines for j in problem.jobs for a, b in zip(j.operations, j.operations[1:]))
-    )
-
-
 def compare(problem: Any, optimum: int | None, exact: tuple[str, ...], heuristics: tuple[str, ...]) -> None:
     kind = problem.kind
     for method in exact:
-        if method == "milp" and milp_repeat_machine_bug(problem):
-            TALLY[f"{kind} {method}: skipped (known bug)"] += 1
-            continue
         r = solve(problem, method, time_limit=TIME_LIMIT, threads=1)
         where = f"{method} on {problem.to_dict()}: {r.status.value} obj {r.objective} bound {r.bound} ({r.message})"
         if optimum is None:
@@ -219,16 +206,13 @@ def test_bruteforce_transport_known_optimum() -> None:
     assert brute_transport(p).makespan == 7
 
 
-@pytest.mark.xfail(strict=True, reason="bug: transport MILP returns the MIP start's values with the solver's objective")
 def test_milp_transport_mip_start_values() -> None:
     """Classic job shop (no robots), J1 = M1(1) M1(1) M2(1), J2 = M1(1): the optimum is 3
-    (brute force, CP-SAT, fifo). ``solve(p, "milp")`` reports objective 3 with the serial
-    MIP start's schedule (J2 on M1 at [3, 4], makespan 4): on committed main that was
-    "optimal 3" with a makespan-4 schedule, now the contract demotes it to unknown.
-    ``solve_model(build(p))`` without the MIP start gets it right; with
-    ``set_start(m, serial_schedule(p))`` and ``warm_start=True`` the model's variables keep
-    the start values (robosched/formulations/milp/transport.py ``solve`` /
-    milp/common.py ``solve_pyomo``). Blocking or not makes no difference."""
+    (brute force, CP-SAT, fifo). Found by this file: HiGHS, once presolve had reduced the
+    model and found the serial MIP start optimal in the reduced space, handed back the
+    start's original values (J2 on M1 at [3, 4], makespan 4) with objective 3, and main
+    said "optimal 3" with a makespan-4 schedule. ``solve_pyomo`` now checks the loaded
+    values against the reported objective and solves again without the start."""
     p = TransportProblem(
         (Station("M1"), Station("M2")),
         (

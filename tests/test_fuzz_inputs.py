@@ -163,14 +163,11 @@ def _edited(rel: str, edit: Any, tmp_path: Path) -> Path:
     return write_json(tmp_path / "bad.json", doc)
 
 
-@pytest.mark.xfail(strict=True, reason="fuzz bug: tasks located in 2 and 3 dimensions crash Proximity.distance (zip strict)")
 @pytest.mark.parametrize("command", ["info", "solve-edf", "validate"])
 def test_mixed_location_dimensions_is_input_error(command: str, tmp_path: Path) -> None:
-    """``tasks[6].location`` = [x, y, y] beside 2-D locations: ``ValueError: zip() argument 2
-    is longer than argument 1`` escapes from ``Proximity.distance`` (robosched/problems/
-    temporal.py; also ``_distance`` in robosched/validate/temporal.py). It is bad input:
-    exit 2, one line naming ``tasks[6].location`` (or the instance must define what a 2-D
-    vs 3-D distance is)."""
+    """``tasks[6].location`` = [x, y, y] beside 2-D locations (found by the fuzzer: a
+    ``zip(strict=True)`` traceback from ``Proximity.distance``) is bad input: exit 2, one
+    line naming ``tasks[6].location``."""
     inst = _edited("temporal/schedulenet-00374.json", lambda d: d["tasks"][6]["location"].append(1.0), tmp_path)
     if command == "info":
         case = check_info(inst)
@@ -185,27 +182,20 @@ def _end_station_is_machine(d: dict[str, Any]) -> None:
     del d["stations"][4]["kind"]  # the OUT tray becomes a machine (the default kind)
 
 
-@pytest.mark.xfail(strict=True, reason="fuzz bug: a transport job whose end station is a machine crashes fifo/priority")
 @pytest.mark.parametrize("method", ["fifo", "priority"])
 def test_end_station_machine_heuristics(method: str, tmp_path: Path) -> None:
     """instances/transport/tiny-0000.json with ``stations[4].kind`` dropped (OUT, every
-    job's end station with return_to_end, becomes a machine): ``solve --method fifo`` and
-    ``priority`` die with ``IndexError: tuple index out of range`` in
-    ``robosched/heuristics/transport_dispatch.py`` ``_process`` (``ops[k]`` with k past the
-    last operation). Either such an instance is bad input (exit 2: an end station must not
-    be a machine) or the heuristics carry the job there."""
+    job's end station with return_to_end, becomes a machine). Found by the fuzzer: fifo
+    and priority died with an IndexError. A job's start or end station must be a tray or a
+    buffer, so it is bad input now: exit 2, one line naming the job's ``end``."""
     inst = _edited("transport/tiny-0000.json", _end_station_is_machine, tmp_path)
     case = check_solve(inst, method, tmp_path)
     assert not case.problems, case
 
 
-@pytest.mark.xfail(strict=True, reason="fuzz bug: CP-SAT's schedule for a job ending at a machine is rejected by the validator")
 def test_end_station_machine_cpsat(tmp_path: Path) -> None:
-    """Same instance: CP-SAT returns exit 0, status unknown, "schedule rejected by the
-    validator: [job_route] job 'J1' is brought to 'OUT', it needs no machine (all operations
-    done)": the model and robosched/validate/transport.py ``_walk_with_robots`` disagree on
-    whether the return move may end at a machine. One of them (or the instance check in
-    robosched/problems/transport.py) must change."""
+    """Same instance: CP-SAT used to return a schedule the validator rejected (the model and
+    the validator disagreed on a return move ending at a machine). Bad input now: exit 2."""
     inst = _edited("transport/tiny-0000.json", _end_station_is_machine, tmp_path)
     case = check_solve(inst, "cpsat", tmp_path)
     assert not case.problems, case

@@ -161,6 +161,17 @@ class TemporalProblem:
                         f"deadline {t.deadline} of task {t.id!r} is before its shortest possible finish {earliest}",
                     )
         check_unique((t.id for t in self.tasks), "tasks")
+        dims = {len(t.location) for t in self.tasks if t.location is not None}
+        if len(dims) > 1:  # distances between a 2-D and a 3-D point mean nothing
+            i, t = next((i, t) for i, t in enumerate(self.tasks) if t.location is not None and len(t.location) != min(dims))
+            raise InputError(
+                f"tasks[{i}].location",
+                f"task {t.id!r} is located in {len(t.location)} dimensions, others in {min(dims)}: "  # type: ignore[arg-type]
+                "every location must have the same number of coordinates",
+            )
+        for i, t in enumerate(self.tasks):
+            if t.location is not None and not all(math.isfinite(c) for c in t.location):
+                raise InputError(f"tasks[{i}].location", f"coordinates must be finite numbers, got {list(t.location)}")
         ids = {t.id for t in self.tasks}
         for i, w in enumerate(self.waits):
             check_known(w.first, ids, f"waits[{i}].first", "task")
@@ -215,12 +226,19 @@ class TemporalProblem:
         return pairs
 
     def horizon(self) -> int:
-        """A makespan no optimal schedule exceeds unless forced by waits or releases."""
+        """A makespan that some optimal schedule does not exceed, if any schedule exists.
+
+        Fix the robots and the order of every disjunctive pair of a feasible schedule; its
+        earliest-time solution is feasible too, and along a simple path only durations,
+        waits, one release and *negative* STN bounds push an event later, so their sum
+        bounds it (the proof of ``formulations.temporal_common.safe_horizon``). It is also
+        at least the latest deadline, so a horizon never cuts a deadline window.
+        """
         total = sum(max(t.durations.values()) for t in self.tasks)
         total += sum(max(w.wait, 0) for w in self.waits)
         total += max((t.release or 0) for t in self.tasks)
-        total += sum(max(e.bound, 0) for e in self.stn_edges if e.source.task is not None)
-        return max(total, max((t.deadline or 0) for t in self.tasks))
+        total += sum(-e.bound for e in self.stn_edges if e.bound < 0)
+        return max(int(total), 1, max((t.deadline or 0) for t in self.tasks))
 
     # ------------------------------------------------------------------ files
     def to_dict(self) -> dict[str, Any]:

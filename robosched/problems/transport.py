@@ -152,6 +152,13 @@ class TransportProblem:
                 sid = getattr(job, end)
                 if sid is not None:
                     check_known(sid, by_id, f"{where}.{end}", "station")
+                    # a job enters and leaves the cell through a tray or a buffer; a machine
+                    # there would be occupied outside any operation, which no model defines
+                    require(
+                        sid not in machines,
+                        f"{where}.{end}",
+                        f"station {sid!r} is a machine; a job's {end} station must be a tray or a buffer",
+                    )
             if self.robots:
                 require(job.start is not None, f"{where}.start", "jobs need a start station when robots carry them")
             if self.robots and self.return_to_end:

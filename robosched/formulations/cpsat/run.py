@@ -318,6 +318,16 @@ def _solve_stoppable(solver: cp_model.CpSolver, model: cp_model.CpModel, rec: _R
 
     worker = threading.Thread(target=target, name="robosched-cpsat", daemon=True)
     worker.start()
+    # registered so that progress.running() tells a Ctrl-C handler this solver will stop
+    # on request; the stop itself is the poll below
+    with progress.stoppable(lambda: None):
+        _wait_stoppable(solver, worker)
+    if "error" in box:
+        raise box["error"]
+    return box["code"]
+
+
+def _wait_stoppable(solver: cp_model.CpSolver, worker: threading.Thread) -> None:
     try:
         # The stop flag is polled rather than acted on from the signal handler: a stop
         # requested before CP-SAT's search began (during model building, or in the
@@ -332,9 +342,6 @@ def _solve_stoppable(solver: cp_model.CpSolver, model: cp_model.CpModel, rec: _R
             solver.stop_search()
             worker.join(0.05)
         raise
-    if "error" in box:
-        raise box["error"]
-    return box["code"]
 
 
 def _classify(

@@ -381,6 +381,7 @@ def deadline_core(problem: TemporalProblem, time_limit: float = 3.0) -> list[str
         built.model.clear_objective()
         built.model.add_assumptions(list(lits.values()))
         solver = cp_model.CpSolver()
+        solver.parameters.catch_sigint_signal = False  # robosched handles Ctrl-C (see cpsat/run.py)
         solver.parameters.num_workers = 1
         solver.parameters.max_time_in_seconds = max(0.05, time_limit - (time.perf_counter() - t0))
         code = solver.solve(built.model)

@@ -31,7 +31,7 @@ import contextlib
 import logging
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import pyomo.environ as pyo
@@ -236,6 +236,15 @@ def _solve_highs(req: _Request) -> MilpOutcome:
         incumbent, has = _interrupted_incumbent(highs, req.divisor)
     if has:
         res.solution_loader.load_vars()
+        if req.warm_start and not interrupted and not _values_match(req.model, incumbent):
+            # Seen with HiGHS 1.16: when presolve reduces the model and the MIP start is
+            # optimal in the reduced space, it may hand back the start's *original* values
+            # with the reduced objective. Those values are not the solution it reports, so
+            # solve again without the start in the time left (once).
+            left = float(req.time_limit) - (time.perf_counter() - t_call)
+            retry = _solve_highs(replace(req, warm_start=False, time_limit=max(float(req.min_time), left)))
+            note = "HiGHS returned values inconsistent with its objective after the MIP start; solved again without it"
+            return replace(retry, message="; ".join(x for x in (retry.message, note) if x))
     status, bound, message = _classify(
         optimal=tc == TC.optimal or interrupted,
         infeasible=not interrupted
@@ -256,6 +265,18 @@ def _solve_highs(req: _Request) -> MilpOutcome:
         status, solver_status, incumbent, bound, runtime, has, message, _solution_tuples(points), tuple(points),
         interrupted,
     )
+
+
+def _values_match(model: pyo.ConcreteModel, incumbent: float | None) -> bool:
+    """Whether the loaded variable values give the objective the solver reported."""
+    if incumbent is None:
+        return True
+    try:
+        active = next(model.component_data_objects(pyo.Objective, active=True))
+        value = float(pyo.value(active))
+    except Exception:  # nothing to compare with: trust the solver
+        return True
+    return abs(value - incumbent) <= 1e-4 * max(1.0, abs(incumbent))  # float noise, not a stale start
 
 
 @contextlib.contextmanager
