@@ -172,12 +172,14 @@ def test_backtracking_completes_where_greedy_dead_ends(n: int, r: int, seed: int
 def test_shipped_policy_recovers_dead_ends_on_medium_r5() -> None:
     recovered = 0
     for problem in generate("temporal", "medium-r5", 10, seed=2026):
-        greedy = solve(problem, "gnn", max_backtracks=0)
+        # generous limits: this is about backtracking, and a loaded machine must not turn a
+        # slow rollout into a "dead end"
+        greedy = solve(problem, "gnn", time_limit=120, max_backtracks=0)
         assert greedy.metrics["backtracks"] == 0
         if greedy.status is Status.FEASIBLE:
             continue
         assert greedy.status is Status.UNKNOWN and "dead end" in greedy.message
-        res = solve(problem, "gnn")
+        res = solve(problem, "gnn", time_limit=120)
         if res.status is Status.FEASIBLE:
             assert validate(problem, res.schedule) == [] and res.metrics["backtracks"] >= 1
             recovered += 1
