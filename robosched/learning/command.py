@@ -27,18 +27,28 @@ def train_temporal(
     lr: float = 1e-4,
     batch_size: int = 8,
     show_progress: bool = True,
+    cluster: str | None = None,
 ) -> list[dict[str, Any]]:
-    """Generate (or reuse) ``instances`` CP-SAT experts, train, write ``out`` and its PNG."""
+    """Generate (or reuse) ``instances`` CP-SAT experts, train, write ``out`` and its PNG.
+
+    ``cluster`` (``tcp://host:port`` or ``local:N``) solves the experts on Dask instead of
+    ``workers`` local processes; the cached experts, and so the training, are the same.
+    """
     from robosched.errors import InputError
-    from robosched.learning.experts import expert_dataset
+    from robosched.executors import EXTRA_HINT, distributed_available, parse_cluster
+    from robosched.problems.common import check_time_limit
+
+    expert_time = check_time_limit(expert_time, "--expert-time")
+    spec = parse_cluster(cluster, "--cluster")
+    if spec is not None and not distributed_available():
+        raise InputError("--cluster", f"--cluster {spec} needs dask.distributed: {EXTRA_HINT}")
+    from robosched.learning.experts import ExpertGenerationError, expert_dataset
     from robosched.learning.train import TrainSettings, train
 
     if instances < 1:
         raise InputError("instances", f"must be >= 1, got {instances}")
     if epochs < 1:
         raise InputError("epochs", f"must be >= 1, got {epochs}")
-    if expert_time <= 0:
-        raise InputError("expert_time", f"must be > 0, got {expert_time}")
     from rich.console import Console
 
     console = Console(stderr=True, quiet=not show_progress)
@@ -47,9 +57,18 @@ def train_temporal(
         def progress(done: int, total: int) -> None:
             status.update(f"solving expert instances with CP-SAT: {done}/{total}")
 
-        experts = expert_dataset(
-            instances, seed=seed, cache_dir=cache, time_limit=expert_time, workers=workers, progress=progress
-        )
+        try:
+            experts = expert_dataset(
+                instances,
+                seed=seed,
+                cache_dir=cache,
+                time_limit=expert_time,
+                workers=workers,
+                progress=progress,
+                cluster=spec,
+            )
+        except ExpertGenerationError as exc:
+            raise InputError("--instances", str(exc)) from None
     console.print(f"{len(experts)} of {instances} instances have an expert schedule")
     if not experts:
         raise InputError("instances", "CP-SAT found no schedule for any generated instance")
@@ -88,6 +107,15 @@ def register(app: typer.Typer) -> None:
         expert_time: float = typer.Option(5.0, "--expert-time", help="CP-SAT deterministic time per instance."),
         workers: int = typer.Option(2, "--workers", help="Parallel processes solving experts."),
         lr: float = typer.Option(1e-4, "--lr", help="Adam learning rate."),
+        cluster: str | None = typer.Option(
+            None,
+            "--cluster",
+            help="Solve the experts on Dask instead of local processes: tcp://HOST:PORT of a running scheduler, "
+            "or local:N to start N worker processes here (1 thread each). Needs robosched[distributed].",
+        ),
     ) -> None:
         """Train the temporal RoboGNN policy by imitation of CP-SAT schedules."""
-        train_temporal(instances, epochs, out, seed=seed, cache=cache, expert_time=expert_time, workers=workers, lr=lr)
+        train_temporal(
+            instances, epochs, out, seed=seed, cache=cache, expert_time=expert_time, workers=workers, lr=lr,
+            cluster=cluster,
+        )

@@ -3,7 +3,8 @@
 Why a cache: CP-SAT is the expensive part of training; each instance's expert solution is
 written to its own JSON file (problem, status, schedule), so an interrupted run resumes
 and a second training run with other settings reuses the same experts. Instances are
-solved in parallel processes (``concurrent.futures``); CP-SAT runs with one worker and a
+solved in parallel processes, or on a Dask cluster, through :mod:`robosched.executors`
+(only the driver writes cache files); CP-SAT runs with one worker and a
 *deterministic* time limit, so the experts (and hence training) are the same on every
 run with the same seed.
 
@@ -16,19 +17,23 @@ the expert's (task, robot) among the valid pairs, and the discounted return
 
 from __future__ import annotations
 
-import concurrent.futures as cf
+import contextlib
+import functools
 import json
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from robosched.executors import ClusterSpec, parse_cluster, run_unordered
 from robosched.generators import rng_for
 from robosched.generators import temporal as temporal_generator
 from robosched.io import write_json
 from robosched.learning.graphs import ScheduleState, StateGraph
+from robosched.problems.common import check_time_limit
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
 
@@ -56,8 +61,11 @@ def _cache_folder(cache_dir: str | os.PathLike[str], preset: str, seed: int, tim
     return Path(cache_dir) / f"temporal-{preset}-seed{seed}-dt{time_limit:g}"
 
 
-def _solve_one(preset: str, seed: int, index: int, time_limit: float, path: str) -> str:
-    """Generate instance ``index`` and solve it with CP-SAT; write the cache file."""
+def _solve_one(preset: str, seed: int, time_limit: float, index: int) -> dict[str, Any]:
+    """Generate instance ``index`` and solve it with CP-SAT; the cache file's content.
+
+    Runs where the engine puts it (a local process or a cluster worker); only the
+    instance's recipe (preset, seed, index) travels, and only the driver writes files."""
     from robosched.formulations.cpsat.temporal import solve
 
     problem = temporal_generator.generate_one(preset, rng_for(seed, index), f"{preset}-{index:04d}")
@@ -68,16 +76,12 @@ def _solve_one(preset: str, seed: int, index: int, time_limit: float, path: str)
         threads=1,
         max_deterministic_time=float(time_limit),
     )
-    write_json(
-        path,
-        {
-            "problem": problem.to_dict(),
-            "status": str(result.status),
-            "objective": result.objective,
-            "schedule": None if result.schedule is None else result.schedule.to_dict(),
-        },
-    )
-    return str(result.status)
+    return {
+        "problem": problem.to_dict(),
+        "status": str(result.status),
+        "objective": result.objective,
+        "schedule": None if result.schedule is None else result.schedule.to_dict(),
+    }
 
 
 def expert_dataset(
@@ -89,12 +93,20 @@ def expert_dataset(
     time_limit: float = 5.0,
     workers: int = 2,
     progress: Callable[[int, int], None] | None = None,
+    cluster: str | ClusterSpec | None = None,
 ) -> list[Expert]:
     """CP-SAT expert schedules for instances ``0..count-1`` of ``preset`` under ``seed``.
 
     Instances CP-SAT finds infeasible (or without a schedule in time) are skipped.
-    ``progress(done, total)`` is called as instances finish.
+    ``progress(done, total)`` is called as instances finish. ``workers`` local processes
+    solve them (``workers <= 1``: one by one in this process), or the Dask ``cluster``
+    (``tcp://host:port`` or ``local:N``, see :mod:`robosched.executors`) does; the cache
+    files, written here only, are the same either way. An instance whose worker died
+    (or that the cluster gave up on) is not cached: :class:`ExpertGenerationError` after
+    the others are done, and the next run retries it.
     """
+    time_limit = check_time_limit(time_limit, "expert_time")
+    spec = parse_cluster(cluster, "cluster")
     folder = _cache_folder(cache_dir, preset, seed, time_limit)
     folder.mkdir(parents=True, exist_ok=True)
     paths = [folder / f"{i:05d}.json" for i in range(count)]
@@ -102,22 +114,37 @@ def expert_dataset(
     done = count - len(todo)
     if progress:
         progress(done, count)
+    failed: list[tuple[int, BaseException]] = []
     if todo:
-        if workers <= 1:
+        solve_one = functools.partial(_solve_one, preset, seed, float(time_limit))
+        if workers <= 1 and spec is None:
             for i in todo:
-                _solve_one(preset, seed, i, time_limit, str(paths[i]))
+                write_json(paths[i], solve_one(i))
                 done += 1
                 if progress:
                     progress(done, count)
         else:
-            with cf.ProcessPoolExecutor(max_workers=workers) as pool:
-                futures = [pool.submit(_solve_one, preset, seed, i, time_limit, str(paths[i])) for i in todo]
-                for fut in cf.as_completed(futures):
-                    fut.result()
+            results = run_unordered(solve_one, todo, workers=workers, cluster=spec)
+            with contextlib.closing(results):  # Ctrl-C: the workers stop, the files written stay
+                for i, data, exc in results:
+                    if exc is not None:
+                        failed.append((i, exc))
+                        continue
+                    write_json(paths[i], data)
                     done += 1
                     if progress:
                         progress(done, count)
+    if failed:
+        i, exc = failed[0]
+        raise ExpertGenerationError(
+            f"{len(failed)} of {len(todo)} expert instances failed (first: {i}: {type(exc).__name__}: {exc}); "
+            "the others are cached, run again to retry these"
+        )
     return [e for e in (load_expert(p) for p in paths) if e is not None]
+
+
+class ExpertGenerationError(RuntimeError):
+    """Some expert instances could not be solved (their worker died); retried next run."""
 
 
 def load_expert(path: str | os.PathLike[str]) -> Expert | None:

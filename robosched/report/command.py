@@ -76,10 +76,21 @@ def register(app: typer.Typer) -> None:
         fresh: Annotated[bool, typer.Option("--fresh", help="Forget earlier rows and recompute everything.")] = False,
         title: Annotated[str | None, typer.Option("--title", help="Report title.")] = None,
         progress: Annotated[bool, typer.Option("--progress/--no-progress", help="Show a progress bar.")] = True,
+        cluster: Annotated[
+            str | None,
+            typer.Option(
+                "--cluster",
+                help="Run on Dask instead of local processes: tcp://HOST:PORT of a running scheduler, "
+                "or local:N to start N worker processes here (1 thread each). --jobs is then unused. "
+                "Needs robosched[distributed].",
+            ),
+        ] = None,
     ) -> None:
+        from robosched.executors import parse_cluster
         from robosched.problems.common import check_time_limit
 
         check_time_limit(time_limit, "--time-limit")
+        spec = parse_cluster(cluster, "--cluster")
         specs = split_specs(list(instances) + list(more or []))
         method_list = split_specs([methods]) if methods else None
         if method_list is not None and not method_list:
@@ -105,6 +116,7 @@ def register(app: typer.Typer) -> None:
                     on_row=on_row,
                     title=title,
                     command=command,
+                    cluster=spec,
                 )
         except KeyboardInterrupt:
             typer.echo(

@@ -1,5 +1,8 @@
 """The whole report: instances -> runs (parallel, resumable) -> table -> report files.
 
+The runs go to local processes, or to a Dask cluster (``cluster=``, see
+:mod:`robosched.executors`); the folder is the same either way.
+
 Output folder layout::
 
     rows.jsonl        one JSON line per finished (instance, method), appended as it finishes
@@ -20,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from robosched.errors import InputError, require
+from robosched.executors import EXTRA_HINT, ClusterSpec, distributed_available, parse_cluster
 from robosched.io import write_json
 from robosched.report import table as tb
 from robosched.report import writer
@@ -100,11 +104,24 @@ def make_report(
     on_row: Callable[[dict[str, Any], int, int], None] | None = None,
     title: str | None = None,
     command: str | None = None,
+    cluster: str | ClusterSpec | None = None,
 ) -> ReportOutcome:
-    """Run what is missing and write the report into ``out`` (see the module docstring)."""
-    require(time_limit > 0, "time-limit", f"must be > 0, got {time_limit}")
+    """Run what is missing and write the report into ``out`` (see the module docstring).
+
+    ``cluster``: ``tcp://host:port`` of a running Dask scheduler, or ``local:N`` to start
+    N worker processes here (one thread each); ``None`` runs ``jobs`` local processes.
+    The rows are the same either way (runtimes aside). On a cluster ``threads=None``
+    means 1: each worker thread runs one single-threaded solver, so nothing oversubscribes.
+    """
+    from robosched.problems.common import check_time_limit
+
+    time_limit = check_time_limit(time_limit, "time-limit")
     require(jobs >= 0, "jobs", f"must be >= 0 (0 = in this process), got {jobs}")
     require(threads is None or threads >= 1, "threads", f"must be >= 1, got {threads}")
+    spec = parse_cluster(cluster, "cluster")
+    require(spec is None or distributed_available(), "cluster", f"--cluster {spec} needs dask.distributed: {EXTRA_HINT}")
+    if spec is not None and threads is None:
+        threads = 1
     folder = Path(out)
     if folder.exists() and not folder.is_dir():
         raise InputError("out", f"{folder} exists and is not a directory")
@@ -122,7 +139,7 @@ def make_report(
     index = [inst.index_entry() for inst in instances]
     write_json(folder / "instances.json", index)
 
-    summary = run_jobs(job_list, rows_path, workers=jobs, on_row=on_row)
+    summary = run_jobs(job_list, rows_path, workers=jobs, on_row=on_row, cluster=spec)
 
     wanted = {j.key for j in job_list}
     rows = [r for r in read_rows(rows_path) if (r["instance"], r["method"]) in wanted]
@@ -138,7 +155,8 @@ def make_report(
         "time_limit": time_limit,
         "seed": seed,
         "threads": threads,
-        "jobs": jobs,
+        "jobs": jobs if spec is None else f"{spec} (Dask cluster, one per worker thread)",
+        "cluster": None if spec is None else str(spec),
         "cpus": os.cpu_count(),
         "command": command,
     }

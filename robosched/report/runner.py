@@ -11,25 +11,35 @@ Ctrl-C: workers are started with SIGINT ignored and in a session of their own, s
 terminal's Ctrl-C (SIGINT to the whole process group) reaches only the parent; it stops
 recording at once, terminates the workers (the runs in flight leave no row, and no error
 row) and re-raises ``KeyboardInterrupt`` for the command to print its resume hint.
+
+Where the pairs run is :mod:`robosched.executors`' seam: this process pool by default,
+or a Dask cluster (``cluster=``): the same rows (the same ``run_job`` on the same shipped
+instance content), still written here only; on Ctrl-C the cluster's futures are
+cancelled and a cluster started for the run is closed.
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
-import multiprocessing
 import os
 import signal
-import threading
 import time
 import traceback
-from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from robosched.executors import (
+    ClusterSpec,
+    HardLimitExceeded,
+    parse_cluster,
+    run_unordered,
+    sigint_deferred,
+    worker_init,
+)
 from robosched.report.instances import ReportInstance
 
 ERROR = "error"
@@ -100,32 +110,9 @@ def _on_alarm(signum: int, frame: Any) -> None:
     raise _HardTimeout()
 
 
-def _worker_init() -> None:
-    """Workers ignore Ctrl-C: the parent decides, and terminates them (rows already kept).
-
-    A session of their own keeps the terminal's SIGINT away from them altogether (a
-    solver that installs its own SIGINT handler, as CP-SAT does, would otherwise stop
-    early and return a truncated run as if it were finished)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    if hasattr(signal, "pthread_sigmask"):  # spawned with SIGINT blocked: a pending one is dropped now
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
-    with contextlib.suppress(OSError, AttributeError):  # not POSIX, or already a leader
-        os.setsid()
-
-
-@contextlib.contextmanager
-def _sigint_deferred() -> Iterator[None]:
-    """SIGINT blocked while worker processes are spawned: they inherit the blocking, so a
-    Ctrl-C while they import cannot kill them with a traceback (their initializer then
-    ignores it), and here it stays pending until the block ends, so it is not lost."""
-    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+# kept under their old names: the pool's worker set-up lives in robosched.executors now
+_worker_init = worker_init
+_sigint_deferred = sigint_deferred
 
 
 def _base_row(job: Job) -> dict[str, Any]:
@@ -279,13 +266,18 @@ def run_jobs(
     rows_path: Path,
     workers: int = 2,
     on_row: Callable[[dict[str, Any], int, int], None] | None = None,
+    cluster: str | ClusterSpec | None = None,
 ) -> RunSummary:
     """Run the pairs not yet in ``rows_path``; append each row there as it finishes.
 
     ``workers`` processes run at once (spawned, so no state is shared with the parent;
-    ``workers=0`` runs the pairs one by one in this process instead);
+    ``workers=0`` runs the pairs one by one in this process instead); ``cluster``
+    (``tcp://host:port`` of a Dask scheduler, or ``local:N`` to start N worker processes
+    here) runs them on Dask instead, ``workers`` then unused (see :mod:`robosched.executors`);
     ``on_row(row, done, total)`` is called after each row is stored (for a progress bar).
+    Either way only this process writes ``rows_path``.
     """
+    cluster = parse_cluster(cluster)
     jobs = list(jobs)
     existing = {(r["instance"], r["method"]): r for r in read_rows(rows_path)}
     summary = RunSummary()
@@ -310,43 +302,20 @@ def run_jobs(
         if on_row is not None:
             on_row(row, done, total)
 
-    if workers <= 0:  # in this process: no isolation, no start-up cost (tests, debugging)
+    if workers <= 0 and cluster is None:  # in this process: no isolation, no start-up cost (tests, debugging)
         for i, job in enumerate(todo, 1):
             record(run_job(job), i)
         return summary
 
-    ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=max(1, min(workers, total)), mp_context=ctx, initializer=_worker_init)
-    pending: dict[Future[dict[str, Any]], Job] = {}
-    try:
-        with _sigint_deferred():  # the workers are spawned on the first submits
-            for job in todo:
-                pending[pool.submit(run_job, job)] = job
-        done_count = 0
-        while pending:
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in finished:
-                job = pending.pop(fut)
-                try:
-                    row = fut.result()
-                except Exception as exc:  # the worker process itself died
-                    row = _finish(
-                        {
-                            **_base_row(job),
-                            "status": ERROR,
-                            "message": f"worker process failed: {type(exc).__name__}: {exc}",
-                        }
-                    )
-                done_count += 1
-                record(row, done_count)
-    except BaseException:  # Ctrl-C or a failure here: stop the workers now, keep the rows written
-        with _sigint_deferred():  # a second Ctrl-C must not interrupt the clean-up
-            procs = list((getattr(pool, "_processes", None) or {}).values())
-            for proc in procs:
-                proc.terminate()
-            for proc in procs:
-                proc.join(timeout=5)
-            pool.shutdown(wait=True, cancel_futures=True)
-        raise
-    pool.shutdown(wait=True)
+    def failed_row(job: Job, exc: BaseException) -> dict[str, Any]:
+        if isinstance(exc, HardLimitExceeded):  # the driver's clock (a cluster's worker threads)
+            message = f"worker {exc} (time limit {job.time_limit:g} s)"
+        else:  # the worker process itself died (pool), or the cluster gave up on the job
+            message = f"worker process failed: {type(exc).__name__}: {exc}"
+        return _finish({**_base_row(job), "status": ERROR, "message": message})
+
+    results = run_unordered(run_job, todo, workers=workers, cluster=cluster, hard_limit=lambda job: job.hard_limit)
+    with contextlib.closing(results):  # Ctrl-C while a row is written stops the workers too
+        for done_count, (job, row, exc) in enumerate(results, 1):
+            record(row if exc is None else failed_row(job, exc), done_count)
     return summary
