@@ -303,6 +303,9 @@ def gantt(
     os.close(fd)
     try:
         fig.savefig(tmp, format=(out.suffix.lstrip(".") or "png"), dpi=110)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)  # mkstemp makes 0600; outputs are for everyone, as in io.write_text
         os.replace(tmp, out)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
