@@ -97,6 +97,7 @@ def _run(problem: CoalitionProblem, policy: Policy, edf: bool) -> CoalitionOutco
     for a, b in problem.precedence:
         preds[b].add(a)
     fail = {r.id: _failure_or_inf(problem, r.id) for r in problem.robots}
+    any_failure = any(math.isfinite(f) for f in fail.values())
     payload = {r.id: r.payload for r in problem.robots}
     free_at = dict.fromkeys(fail, 0)
     finish: dict[str, int] = {}
@@ -144,7 +145,13 @@ def _run(problem: CoalitionProblem, policy: Policy, edf: bool) -> CoalitionOutco
             ]
             if not options:
                 break
-            latest = {o.task: latest_start(o.task, t) for o in options}
+            # once per ready task, not per option (a task has as many options as teams), and
+            # not at all without failures: every latest start is then unbounded
+            latest = (
+                {task: latest_start(task, t) for task in {o.task for o in options}}
+                if any_failure
+                else dict.fromkeys((o.task for o in options), math.inf)
+            )
             urgent = [o for o in options if latest[o.task] < math.inf]
             if edf and urgent:
                 first = min(latest[o.task] for o in urgent)

@@ -14,7 +14,14 @@ Objectives (``objective`` field):
 * ``weighted`` (default): ``makespan + resource_weight * resource_cost``. The paper's
   Eq. (7) divides the excess by the total payload used, a ratio no exact model can prove
   optimal cheaply; we optimise the linear form and *report* the paper's normalised ratio
-  (see :mod:`robosched.validate.coalition`).
+  and Eq. (7) itself (``paper_*`` metrics, see :mod:`robosched.validate.coalition`).
+  ``resource_weight`` (0.1 in the generators) is robosched's own weight, not the paper's
+  lambda = 0.1, which weighs its two imitation losses; Eq. (7) has weight 1 on a ratio in
+  [0, 1], so it ranks schedules by makespan first, where 0.1 trades one makespan step for
+  10 units of excess payload.
+
+Teams (:meth:`CoalitionProblem.feasible_teams`) are enumerated lazily, per requirement,
+by a pruned search; loading a problem only checks that every task has some team.
 """
 
 from __future__ import annotations
@@ -22,7 +29,6 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
-from itertools import combinations
 from typing import Any, Literal
 
 from robosched.errors import InputError, require
@@ -132,7 +138,7 @@ class CoalitionProblem:
             "must be a number >= 0",
         )
         for i, t in enumerate(self.tasks):
-            if not self.feasible_teams(t.id):
+            if not self._has_team(t.id):
                 raise InputError(
                     f"tasks[{i}]",
                     f"no robot or subteam of at most {self.max_team_size} robots has "
@@ -161,23 +167,53 @@ class CoalitionProblem:
         caps = frozenset().union(*(m.capabilities for m in members))
         return t.capabilities <= caps and sum(m.payload for m in members) >= t.payload
 
+    # ------------------------------------------------------------------ teams
     @cached_property
-    def _teams(self) -> dict[str, tuple[tuple[str, ...], ...]]:
-        ids = [r.id for r in self.robots]
-        out: dict[str, list[tuple[str, ...]]] = {t.id: [] for t in self.tasks}
-        for k in range(1, min(self.max_team_size, len(ids)) + 1):
-            for team in combinations(ids, k):
-                for t in self.tasks:
-                    if self.team_covers(team, t.id) and not any(
-                        self.team_covers(tuple(m for m in team if m != x), t.id) for x in team if k > 1
-                    ):
-                        out[t.id].append(team)
-        return {k: tuple(v) for k, v in out.items()}
+    def _team_cache(self) -> dict[tuple[int, int], tuple[tuple[str, ...], ...]]:
+        """Minimal teams per requirement (capability bitmask, payload), filled on demand:
+        tasks with the same requirement share one enumeration."""
+        return {}
+
+    @cached_property
+    def _cap_bits(self) -> dict[str, int]:
+        return {c: 1 << i for i, c in enumerate(self.capabilities)}
+
+    @cached_property
+    def _robot_masks(self) -> tuple[int, ...]:
+        bits = self._cap_bits
+        return tuple(sum(bits[c] for c in r.capabilities) for r in self.robots)
+
+    def _requirement(self, task_id: str) -> tuple[int, int]:
+        t = self.task(task_id)
+        bits = self._cap_bits
+        return sum(bits[c] for c in t.capabilities), t.payload
+
+    def _has_team(self, task_id: str) -> bool:
+        """Whether some team of at most ``max_team_size`` covers the task (then a minimal
+        one does too); stops at the first, so loading a problem enumerates nothing."""
+        key = self._requirement(task_id)
+        if key in self._team_cache:
+            return bool(self._team_cache[key])
+        payloads = [r.payload for r in self.robots]
+        return bool(_minimal_teams(self._robot_masks, payloads, self.max_team_size, *key, first_only=True))
 
     def feasible_teams(self, task_id: str) -> tuple[tuple[str, ...], ...]:
         """Minimal teams (no member can be dropped) of at most ``max_team_size`` that cover
-        the task. Non-minimal teams only add cost and busy robots, so models use these."""
-        return self._teams[task_id]
+        the task. Non-minimal teams only add cost and busy robots, so models use these.
+
+        Ordered by size, then by the robots' order in ``robots`` (the order of
+        ``itertools.combinations``). Computed on first use and cached per requirement
+        (capabilities, payload) by a pruned search (see :func:`_minimal_teams`), never by
+        listing all ``C(robots, max_team_size)`` teams.
+        """
+        key = self._requirement(task_id)
+        teams = self._team_cache.get(key)
+        if teams is None:
+            ids = [r.id for r in self.robots]
+            found = _minimal_teams(self._robot_masks, [r.payload for r in self.robots], self.max_team_size, *key)
+            teams = tuple(tuple(ids[i] for i in team) for team in found)
+            self._team_cache[key] = teams
+        return teams
 
     def team_excess(self, team: tuple[str, ...], task_id: str) -> int:
         return sum(self.robot(r).payload for r in team) - self.task(task_id).payload
@@ -264,3 +300,128 @@ class CoalitionProblem:
             resource_weight=get_opt(data, "resource_weight", "", 0.1),
             name=str(data.get("name", "coalition")),
         )
+
+
+def _minimal_teams(
+    masks: tuple[int, ...] | list[int],
+    payloads: list[int],
+    max_size: int,
+    need_mask: int,
+    need: int,
+    *,
+    first_only: bool = False,
+) -> list[tuple[int, ...]]:
+    """Index tuples of the minimal teams of at most ``max_size`` robots covering a need.
+
+    A team covers when its capability bitmasks (``masks``) OR to a superset of ``need_mask``
+    and its ``payloads`` sum to at least ``need``; it is minimal when it has one robot or no
+    member can be dropped. Covering is monotone (payloads are >= 0), so a team is minimal
+    iff no proper subset covers, and a depth-first search over teams in increasing
+    position, never extending a covering team, meets every minimal one. Pruned by:
+
+    * dominance: a robot covering alone is in no larger minimal team, and a covering
+      partial team is not extended (a superset of a covering team is not minimal);
+    * contribution: a robot that brings neither a missing capability nor payload the team
+      still lacks cannot be essential, so it is skipped;
+    * payload bound: robots are visited by decreasing payload, so once the team's payload
+      plus the next free slots' payloads cannot reach ``need``, no later robot can either;
+    * capability bound: once the robots left cannot supply a missing capability, stop.
+
+    Returns the tuples sorted by size, then lexicographically (``combinations`` order).
+    ``first_only``: stop at the first covering team (a minimal one then exists).
+    """
+    n = len(masks)
+    k = min(max_size, n)
+
+    def covers(mask: int, pay: int) -> bool:
+        return mask & need_mask == need_mask and pay >= need
+
+    singles = [(i,) for i in range(n) if covers(masks[i], payloads[i])]
+    if first_only and singles:
+        return singles[:1]
+    if k < 2:
+        return singles
+    useful = [
+        i
+        for i in range(n)
+        if not covers(masks[i], payloads[i]) and (masks[i] & need_mask or (payloads[i] > 0 and need > 0))
+    ]
+    cand = sorted(useful, key=lambda i: (-payloads[i], i))
+    size = len(cand)
+    pay_of = [payloads[i] for i in cand]
+    mask_of = [masks[i] & need_mask for i in cand]
+    distinct_masks = set(mask_of)
+    prefix = [0]
+    for p in pay_of:
+        prefix.append(prefix[-1] + p)
+    suffix = [0] * (size + 1)
+    for j in range(size - 1, -1, -1):
+        suffix[j] = suffix[j + 1] | mask_of[j]
+    found: list[tuple[int, ...]] = []
+    members: list[int] = []
+    inf = float("inf")
+
+    def limits(mask: int, pay: int) -> dict[int, float]:
+        """For the partial team ``members`` (not covering): per capability mask of a robot j
+        that would complete it, the payload j must stay below for the team to be minimal.
+        Dropping j leaves ``members`` (not covering); dropping member x leaves the others
+        and j, which cover iff their capabilities do and pay - p_x + p_j >= need."""
+        rest = []
+        for x in members:
+            others = 0
+            for y in members:
+                if y != x:
+                    others |= mask_of[y]
+            rest.append((others, need - pay + pay_of[x]))
+        out: dict[int, float] = {}
+        for m in distinct_masks:
+            out[m] = min((bound for others, bound in rest if (others | m) & need_mask == need_mask), default=inf)
+        return out
+
+    def search(start: int, mask: int, pay: int) -> bool:
+        slots = k - len(members)
+        missing = need_mask & ~mask
+        limit: dict[int, float] | None = None
+        for j in range(start, size):
+            if pay + prefix[min(j + slots, size)] - prefix[j] < need or (mask | suffix[j]) & need_mask != need_mask:
+                break
+            mj, pj = mask_of[j], pay_of[j]
+            if not mj & missing and (pay >= need or pj == 0):
+                continue
+            new_mask, new_pay = mask | mj, pay + pj
+            if covers(new_mask, new_pay):
+                if first_only:
+                    found.append((*members, j))
+                    return True
+                if limit is None:
+                    limit = limits(mask, pay)
+                if pj < limit[mj]:
+                    found.append((*members, j))
+            elif slots > 1:
+                members.append(j)
+                done = search(j + 1, new_mask, new_pay)
+                members.pop()
+                if done:
+                    return True
+        return False
+
+    search(0, 0, 0)
+    if first_only:
+        return [tuple(sorted(cand[j] for j in team)) for team in found[:1]]
+    # combinations order: by size, then lexicographically by robot position (as integers in
+    # base n, which sort like the tuples for a fixed size)
+    by_size: dict[int, list[int]] = {}
+    for team in found:
+        code = 0
+        for i in sorted(cand[j] for j in team):
+            code = code * n + i
+        by_size.setdefault(len(team), []).append(code)
+    teams = list(singles)
+    for length in sorted(by_size):
+        for code in sorted(by_size[length]):
+            digits = []
+            for _ in range(length):
+                code, i = divmod(code, n)
+                digits.append(i)
+            teams.append(tuple(reversed(digits)))
+    return teams

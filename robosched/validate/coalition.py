@@ -1,9 +1,27 @@
 """Independent checker and metrics for coalition schedules (DBGM).
 
 Checks every task once, team size, capabilities and payload of the team, durations,
-precedence, robots in one task at a time, and failures. The metrics follow the paper:
-MS (makespan), RC (resource cost: excess payload of the teams used; also the paper's
-normalised Eq. (7) ratio), IR (idle rate: share of available robot-time spent idle).
+precedence, robots in one task at a time, and failures.
+
+robosched's own metrics: ``makespan``, ``resource_cost`` (excess payload of the teams
+used), ``resource_cost_normalized`` (that excess over the payload used plus needed),
+``idle_time`` (idle robot-time), ``idle_rate`` (share of available robot-time spent idle)
+and ``weighted`` (makespan + ``resource_weight`` x resource_cost; ``resource_weight`` is
+robosched's linear weight, not the paper's lambda, which weighs its imitation losses).
+
+Beside them, the paper's definitions (DBGM, section IV-A, Table I and Eq. 7), under
+``paper_*`` keys, to compare numbers with the paper's tables:
+
+* ``paper_ms``: MS, the time all tasks are completed (the makespan);
+* ``paper_ir``: IR, the count of idle robot-time steps: over the unit steps [s, s+1) of
+  [0, MS), the robots neither working nor failed, summed. With unit tasks and one robot
+  per task this is robots x MS - tasks, which is what Table I's IR column is;
+* ``paper_rc``: RC, the excess payload summed over the assignments, team payload minus
+  the task's required payload;
+* ``paper_payload_ratio``: Eq. (7)'s second term, sum of (team payload - required) over
+  sum of (team payload + required), between 0 and 1 (for a subteam the team's summed
+  payload stands for the robot's; Eq. (8) has one robot per task);
+* ``paper_objective``: Eq. (7), ``paper_ms + paper_payload_ratio`` (weight 1).
 """
 
 from __future__ import annotations
@@ -113,7 +131,7 @@ def validate_coalition(problem: CoalitionProblem, schedule: Schedule) -> list[Vi
 
 
 def coalition_metrics(problem: CoalitionProblem, schedule: Schedule) -> dict[str, float]:
-    """MS, RC (absolute and the paper's normalised ratio), IR, and the weighted objective."""
+    """robosched's metrics and the paper's (``paper_*``), as the module docstring defines them."""
     payload = {r.id: r.payload for r in problem.robots}
     need = {t.id: t.payload for t in problem.tasks}
     makespan = max((a.end for a in schedule.assignments), default=0)
@@ -134,11 +152,25 @@ def coalition_metrics(problem: CoalitionProblem, schedule: Schedule) -> dict[str
     available = {r: min(makespan, fail.get(r, makespan)) for r in payload}
     total_available = sum(available.values())
     idle_time = sum(max(0, available[r] - busy[r]) for r in payload)
+    # The paper's IR, step by step: robot r is idle in [s, s+1) when it has not failed by
+    # s + 1 and works in no task overlapping that step (times are integers).
+    steps_busy: dict[str, set[int]] = {r: set() for r in payload}
+    for a in schedule.assignments:
+        for r in dict.fromkeys(a.robots):
+            if r in steps_busy:
+                steps_busy[r].update(range(max(0, a.start), min(a.end, makespan)))
+    paper_ir = sum(1 for r in payload for s in range(min(makespan, fail.get(r, makespan))) if s not in steps_busy[r])
+    ratio = excess / used_plus_need if used_plus_need else 0.0
     return {
         "makespan": makespan,
         "resource_cost": excess,
-        "resource_cost_normalized": excess / used_plus_need if used_plus_need else 0.0,
+        "resource_cost_normalized": ratio,
         "idle_time": idle_time,
         "idle_rate": idle_time / total_available if total_available else 0.0,
         "weighted": makespan + problem.resource_weight * excess,
+        "paper_ms": makespan,
+        "paper_ir": paper_ir,
+        "paper_rc": excess,
+        "paper_payload_ratio": ratio,
+        "paper_objective": makespan + ratio,
     }

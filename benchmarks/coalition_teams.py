@@ -1,0 +1,120 @@
+"""Coalition team enumeration: load + ``feasible_teams`` for every task, before and after.
+
+*Before*: the eager enumeration ``CoalitionProblem`` ran at load until issue 9 (every
+combination of 1..max_team_size robots against every task, a drop-one minimality check),
+kept here verbatim as :func:`legacy_teams`. *After*: loading the instance (no team is
+enumerated; each task's team existence is checked by a search that stops at the first
+team), then ``feasible_teams`` for every task (pruned search, cached per requirement).
+
+Instances: :func:`robosched.generators.coalition.scaling_instance` (DBGM Table I
+distributions, unit tasks; ``heavy`` = 20% of the tasks need 21..10(k+1) payload, so a
+subteam; ``light`` = none). Where the eager code would run past ``--legacy-budget``
+seconds it is stopped and its time extrapolated linearly from the share of combinations
+it went through (its cost per combination is uniform: every task is tested).
+
+    .venv/bin/python benchmarks/coalition_teams.py            # ~3 min on one core
+    .venv/bin/python benchmarks/coalition_teams.py --legacy-budget 3600   # full eager runs
+
+Writes ``benchmarks/results/dbgm_coalition_teams.csv``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import time
+from itertools import combinations
+from pathlib import Path
+
+import numpy as np
+
+from robosched.generators.coalition import scaling_instance
+from robosched.problems.coalition import CoalitionProblem
+
+RESULTS = Path(__file__).resolve().parent / "results"
+# (robots, tasks, max_team_size)
+CONFIGS = [(6, 18, 2), (10, 100, 2), (30, 100, 4), (50, 100, 3), (100, 100, 2), (100, 100, 3), (100, 100, 4)]
+
+
+def legacy_teams(problem: CoalitionProblem, budget: float) -> tuple[dict | None, float, float]:
+    """The pre-issue-9 eager enumeration. Returns (teams or None if stopped, seconds, share
+    of the combinations done)."""
+    ids = [r.id for r in problem.robots]
+    total = sum(math.comb(len(ids), k) for k in range(1, min(problem.max_team_size, len(ids)) + 1))
+    out: dict[str, list[tuple[str, ...]]] = {t.id: [] for t in problem.tasks}
+    done = 0
+    t0 = time.perf_counter()
+    for k in range(1, min(problem.max_team_size, len(ids)) + 1):
+        for team in combinations(ids, k):
+            for t in problem.tasks:
+                if problem.team_covers(team, t.id) and not any(
+                    problem.team_covers(tuple(m for m in team if m != x), t.id) for x in team if k > 1
+                ):
+                    out[t.id].append(team)
+            done += 1
+            if done % 2000 == 0 and time.perf_counter() - t0 > budget:
+                return None, time.perf_counter() - t0, done / total
+    return {k: tuple(v) for k, v in out.items()}, time.perf_counter() - t0, 1.0
+
+
+def measure(n_robots: int, n_tasks: int, k: int, heavy: bool, seed: int, budget: float) -> dict:
+    rng = np.random.default_rng(seed)
+    data = scaling_instance(rng, n_robots, n_tasks, k, "scale", heavy_share=0.2 if heavy else 0.0).to_dict()
+    t0 = time.perf_counter()
+    p = CoalitionProblem.from_dict(data)
+    load_s = time.perf_counter() - t0
+    teams = {t.id: p.feasible_teams(t.id) for t in p.tasks}
+    after_s = time.perf_counter() - t0
+    counts = [len(v) for v in teams.values()]
+    # before: the same load without teams (the checks other than team existence), plus the eager teams
+    legacy, legacy_s, share = legacy_teams(CoalitionProblem.from_dict(data), budget)
+    before_s = load_s + (legacy_s if legacy is not None else legacy_s / share)
+    if legacy is not None:
+        assert legacy == teams, "pruned enumeration differs from the eager one"
+    return {
+        "robots": n_robots,
+        "tasks": n_tasks,
+        "max_team_size": k,
+        "tasks_needing_subteams": "20%" if heavy else "0%",
+        "combinations": sum(math.comb(n_robots, j) for j in range(1, min(k, n_robots) + 1)),
+        "minimal_teams_total": sum(counts),
+        "minimal_teams_max_per_task": max(counts),
+        "distinct_requirements": len(p._team_cache),
+        "after_load_s": round(load_s, 4),
+        "after_load_plus_all_teams_s": round(after_s, 3),
+        "before_s": round(before_s, 1),
+        "before_measured": "full" if legacy is not None else f"extrapolated from {share:.2%}",
+        "same_teams_checked": legacy is not None,
+        "speedup": round(before_s / after_s, 1) if after_s > 0 else None,
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--legacy-budget", type=float, default=15.0, help="seconds before the eager run is extrapolated")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    rows = []
+    for n_robots, n_tasks, k in CONFIGS:
+        for heavy in (False, True):
+            row = measure(n_robots, n_tasks, k, heavy, args.seed, args.legacy_budget)
+            rows.append(row)
+            print(
+                f"{n_robots:3d}r {n_tasks:3d}t k={k} subteam tasks {row['tasks_needing_subteams']:>3s}: "
+                f"load {row['after_load_s']:.3f}s, load+all teams {row['after_load_plus_all_teams_s']:.2f}s "
+                f"({row['minimal_teams_total']} teams, max {row['minimal_teams_max_per_task']}/task); "
+                f"before {row['before_s']}s ({row['before_measured']}) x{row['speedup']}",
+                flush=True,
+            )
+    RESULTS.mkdir(exist_ok=True)
+    path = RESULTS / "dbgm_coalition_teams.csv"
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,169 @@
+"""Pruned, lazy team enumeration (``CoalitionProblem.feasible_teams``) against references.
+
+Two references: a straightforward enumeration (every team of 1..max_team_size robots that
+covers the task and has no covering proper subset, all subsets checked) and a copy of the
+eager code that ``feasible_teams`` replaced (drop-one minimality, teams x tasks at load).
+The pruned search must give the same teams in the same order on random small instances,
+including corner cases (zero payloads, robots without capabilities, tasks needing several
+capabilities or nothing, max_team_size above the number of robots).
+"""
+
+from __future__ import annotations
+
+import time
+from itertools import combinations
+
+import numpy as np
+import pytest
+
+from robosched.errors import InputError
+from robosched.generators import generate
+from robosched.problems.coalition import CoalitionProblem, CoalitionRobot, CoalitionTask
+
+CAPS = ("a", "b", "c")
+
+
+def covers(problem: CoalitionProblem, team: tuple[str, ...], task: CoalitionTask) -> bool:
+    caps: set[str] = set()
+    for r in team:
+        caps |= problem.robot(r).capabilities
+    return task.capabilities <= caps and sum(problem.robot(r).payload for r in team) >= task.payload
+
+
+def reference_teams(problem: CoalitionProblem, task_id: str) -> tuple[tuple[str, ...], ...]:
+    """Every covering team with no covering proper non-empty subset (a single robot always
+    counts), in ``combinations`` order by size."""
+    task = problem.task(task_id)
+    ids = [r.id for r in problem.robots]
+    out = []
+    for k in range(1, min(problem.max_team_size, len(ids)) + 1):
+        for team in combinations(ids, k):
+            if not covers(problem, team, task):
+                continue
+            if k > 1 and any(covers(problem, sub, task) for j in range(1, k) for sub in combinations(team, j)):
+                continue
+            out.append(team)
+    return tuple(out)
+
+
+def legacy_teams(problem: CoalitionProblem) -> dict[str, tuple[tuple[str, ...], ...]]:
+    """The eager enumeration ``feasible_teams`` used before (kept verbatim as a reference)."""
+    ids = [r.id for r in problem.robots]
+    out: dict[str, list[tuple[str, ...]]] = {t.id: [] for t in problem.tasks}
+    for k in range(1, min(problem.max_team_size, len(ids)) + 1):
+        for team in combinations(ids, k):
+            for t in problem.tasks:
+                if problem.team_covers(team, t.id) and not any(
+                    problem.team_covers(tuple(m for m in team if m != x), t.id) for x in team if k > 1
+                ):
+                    out[t.id].append(team)
+    return {k: tuple(v) for k, v in out.items()}
+
+
+def random_problem(rng: np.random.Generator) -> CoalitionProblem | None:
+    n_robots = int(rng.integers(1, 8))
+    n_caps = int(rng.integers(1, 4))
+    caps = CAPS[:n_caps]
+    hi = int(rng.integers(1, 12))
+    robots = []
+    for i in range(n_robots):
+        held = frozenset(c for c in caps if rng.random() < 0.5)
+        robots.append(CoalitionRobot(f"R{i}", held, int(rng.integers(0, hi + 1))))
+    tasks = []
+    for i in range(int(rng.integers(1, 7))):
+        need = frozenset(c for c in caps if rng.random() < 0.4)
+        tasks.append(CoalitionTask(f"T{i}", 1, need, int(rng.integers(0, 3 * hi + 1))))
+    try:
+        return CoalitionProblem(
+            capabilities=caps,
+            robots=tuple(robots),
+            tasks=tuple(tasks),
+            max_team_size=int(rng.integers(1, 6)),
+            objective="weighted",
+        )
+    except InputError:
+        return None
+
+
+def test_matches_references_on_random_small_instances() -> None:
+    rng = np.random.default_rng(2024)
+    checked = refused = 0
+    while checked < 400:
+        p = random_problem(rng)
+        if p is None:
+            refused += 1
+            continue
+        legacy = legacy_teams(p)
+        for t in p.tasks:
+            got = p.feasible_teams(t.id)
+            assert got == reference_teams(p, t.id), (p.to_dict(), t.id)
+            assert got == legacy[t.id], (p.to_dict(), t.id)
+            assert got, "a loaded problem has a team for every task"
+        checked += 1
+    assert refused > 20  # the random draws also exercise tasks no team can do
+
+
+def test_refusal_matches_reference() -> None:
+    """A problem is refused at load exactly when some task has no team (reference)."""
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        n = int(rng.integers(1, 6))
+        robots = tuple(
+            CoalitionRobot(f"R{i}", frozenset(c for c in CAPS if rng.random() < 0.4), int(rng.integers(0, 6)))
+            for i in range(n)
+        )
+        task = CoalitionTask("T", 1, frozenset(c for c in CAPS if rng.random() < 0.3), int(rng.integers(0, 15)))
+        size = int(rng.integers(1, 4))
+        ok = any(
+            {c for r in team for c in r.capabilities} >= task.capabilities
+            and sum(r.payload for r in team) >= task.payload
+            for k in range(1, min(size, n) + 1)
+            for team in combinations(robots, k)
+        )
+        try:
+            CoalitionProblem(capabilities=CAPS, robots=robots, tasks=(task,), max_team_size=size)
+            assert ok
+        except InputError:
+            assert not ok
+
+
+@pytest.mark.parametrize("preset", ["tiny", "6r-18t", "failure", "dbgm-table1-6r-18t"])
+def test_matches_legacy_on_presets(preset: str) -> None:
+    for p in generate("coalition", preset, 5, seed=3):
+        legacy = legacy_teams(p)
+        assert {t.id: p.feasible_teams(t.id) for t in p.tasks} == legacy
+
+
+def test_team_size_four_larger_instance_matches_reference() -> None:
+    """12 robots, teams of 4, heavy tasks: many minimal teams of every size."""
+    rng = np.random.default_rng(11)
+    robots = tuple(
+        CoalitionRobot(f"R{i}", frozenset(c for c in CAPS[:2] if rng.random() < 0.6), int(rng.integers(2, 21)))
+        for i in range(12)
+    )
+    tasks = tuple(CoalitionTask(f"T{i}", 1, frozenset({CAPS[i % 2]}), int(rng.integers(2, 46))) for i in range(10))
+    p = CoalitionProblem(capabilities=CAPS[:2], robots=robots, tasks=tasks, max_team_size=4)
+    for t in p.tasks:
+        assert p.feasible_teams(t.id) == reference_teams(p, t.id)
+
+
+def test_loading_enumerates_nothing_and_is_fast_at_100_robots_teams_of_4() -> None:
+    from robosched.generators.coalition import scaling_instance
+
+    rng = np.random.default_rng(0)
+    t0 = time.perf_counter()
+    p = scaling_instance(rng, 100, 100, 4, "scale")
+    loaded = time.perf_counter() - t0
+    assert p._team_cache == {}  # nothing enumerated at load
+    assert loaded < 5.0  # the eager code took minutes here (C(100, 4) ~ 3.9 million teams x tasks)
+    teams = p.feasible_teams(p.tasks[0].id)
+    assert teams and all(len(t) <= 4 for t in teams)
+    assert p.feasible_teams(p.tasks[0].id) is teams  # cached
+
+
+def test_shared_requirements_share_one_enumeration() -> None:
+    robots = tuple(CoalitionRobot(f"R{i}", frozenset({"a"}), 3 + i) for i in range(5))
+    tasks = (CoalitionTask("T1", 1, frozenset({"a"}), 9), CoalitionTask("T2", 4, frozenset({"a"}), 9))
+    p = CoalitionProblem(capabilities=("a",), robots=robots, tasks=tasks, max_team_size=3)
+    assert p.feasible_teams("T1") is p.feasible_teams("T2")
+    assert len(p._team_cache) == 1
