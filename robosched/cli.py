@@ -80,7 +80,9 @@ def generate(
         str | None,
         typer.Option(
             help="Distribution preset. temporal: small|medium|large[-r2|-r5|-r10]; coalition: "
-            "tiny, 6r-18t, 6r-100t, 10r-100t, failure; transport: ifac-random, ifac-fixed, tiny. "
+            "tiny, 6r-18t, 6r-100t, 10r-100t, failure, dbgm-table1-6r-18t, dbgm-table1-6r-100t, "
+            "dbgm-table1-10r-100t (the paper's Table I setting: unit tasks, one robot per task); "
+            "transport: ifac-random, ifac-fixed, tiny. "
             "Default: small-r5 / 6r-18t / ifac-random."
         ),
     ] = None,
@@ -602,7 +604,7 @@ def adapt(
     schedule: Annotated[Path, typer.Argument(help="The plan being executed: a schedule or result file.")],
     robot: Annotated[str, typer.Option(help="Id of the robot that fails.")],
     at: Annotated[int, typer.Option("--at", help="Time of the failure.")],
-    method: Annotated[str, typer.Option("--method", "-m", help="Exact model that re-plans: cpsat or milp.")] = "cpsat",
+    method: Annotated[str, typer.Option("--method", "-m", help="What re-plans: cpsat or milp (exact), or dbgm (the learned policy).")] = "cpsat",
     time_limit: Annotated[float, typer.Option("--time-limit", "-t", help="Time limit in seconds.")] = 10.0,
     threads: Annotated[int | None, typer.Option(help="Solver threads.")] = None,
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Write the adapted result JSON here.")] = None,
@@ -657,11 +659,12 @@ def adapt(
     )
     adapted_problem = with_failure(problem, failure)
     result = checked(adapted_problem, _note_interrupt(result) if interrupted else result)
-    _show_and_write(adapted_problem, result, out, gantt, title=f"{problem.name}: {robot} fails at {at}")
-    if save_instance is not None:
+    if save_instance is not None:  # first: a result file never refers to an instance not written
         from robosched.io import save_problem
 
         save_problem(adapted_problem, save_instance)
+    _show_and_write(adapted_problem, result, out, gantt, title=f"{problem.name}: {robot} fails at {at}")
+    if save_instance is not None:
         typer.echo(f"wrote {save_instance} (the instance with {robot} failing at {at})")
     if interrupted:
         _finish_interrupted()

@@ -41,6 +41,8 @@ METHODS: dict[tuple[str, str], str] = {
     ("coalition", "rand"): "robosched.heuristics.rand:solve",
     ("coalition", "grp"): "robosched.heuristics.grp:solve",
     ("coalition", "priority"): "robosched.heuristics.coalition_priority:solve",
+    ("coalition", "dbgm"): "robosched.learning.coalition.policy:solve",
+    ("coalition", "dbgm+cpsat"): "robosched.learning.coalition.pipeline:solve",
     ("transport", "cpsat"): "robosched.formulations.cpsat.transport:solve",
     ("transport", "milp"): "robosched.formulations.milp.transport:solve",
     ("transport", "fifo"): "robosched.heuristics.fifo:solve",

@@ -14,6 +14,9 @@ When robot ``failure.robot`` fails at ``failure.time`` while ``schedule`` is exe
   fails. Where no remaining robot can do a task alone the model forms a subteam, as in
   the paper's Table II.
 
+``method="dbgm"`` re-plans the same job with the learned DBGM policy instead
+(:mod:`robosched.learning.coalition.adapt`): milliseconds instead of seconds, not exact.
+
 The returned :class:`~robosched.result.Result` holds a full schedule (frozen + re-planned)
 for ``problem`` *with the failure added*, checked by the validator against that problem;
 ``schedule.metadata`` lists the frozen, restarted and re-planned tasks.
@@ -102,10 +105,12 @@ def adapt(
     **options: Any,
 ) -> Result:
     """Re-plan ``schedule`` after ``failure`` (see the module docstring)."""
+    if method == "dbgm":  # torch is imported with the method, not on its clock (as ortools for cpsat)
+        import robosched.learning.coalition.adapt  # noqa: F401
     t0 = time.perf_counter()
     _check_inputs(problem, schedule, failure)
-    if method not in ("cpsat", "milp"):
-        raise InputError("method", f"unknown adaptation method {method!r} (cpsat or milp)")
+    if method not in ("cpsat", "milp", "dbgm"):
+        raise InputError("method", f"unknown adaptation method {method!r} (cpsat, milp or dbgm)")
     new = with_failure(problem, failure)
     frozen, restarted, replanned = split(problem, schedule, failure)
     release = failure.time
@@ -120,6 +125,13 @@ def adapt(
     if reason is not None:
         return _finish(new, Result(label, Status.INFEASIBLE, solver_status="presolve", message=reason), t0)
     hint = greedy(new, fixed=frozen, release=release)
+    if method == "dbgm":
+        from robosched.learning.coalition.adapt import replan as dbgm_replan
+
+        result = dbgm_replan(new, frozen, replanned, release, hint=hint, label=label, **options)
+        if result.schedule is not None:
+            result = replace(result, schedule=replace(result.schedule, metadata={**result.schedule.metadata, **meta}))
+        return _finish(new, result, t0)
     job = _replan(new, frozen, replanned, release, hint)
     backend = _adapt_cpsat if method == "cpsat" else _adapt_milp
     result = backend(job, time_limit=time_limit, seed=seed, threads=threads, log=log, **options)

@@ -1,4 +1,4 @@
-"""``robosched train temporal``: expert generation + imitation training, from the CLI.
+"""``robosched train temporal`` (and ``train coalition``): expert generation + imitation training.
 
 ``register(app)`` adds the ``train`` group (or reuses one another module registered) with
 the ``temporal`` command; the CLI module calls it, so torch is imported only when the
@@ -96,6 +96,10 @@ def register(app: typer.Typer) -> None:
     if group is None:
         group = typer.Typer(help="Train learned policies.", no_args_is_help=True)
         app.add_typer(group, name="train")
+
+    from robosched.learning.coalition.command import register as register_coalition
+
+    register_coalition(group)  # ``train coalition`` (DBGM)
 
     @group.command("temporal")
     def temporal(

@@ -3,10 +3,10 @@
 Why a cache: CP-SAT is the expensive part of training; each instance's expert solution is
 written to its own JSON file (problem, status, schedule), so an interrupted run resumes
 and a second training run with other settings reuses the same experts. Instances are
-solved in parallel processes, or on a Dask cluster, through :mod:`robosched.executors`
-(only the driver writes cache files); CP-SAT runs with one worker and a
-*deterministic* time limit, so the experts (and hence training) are the same on every
-run with the same seed.
+solved in parallel processes, or on a Dask cluster, by the shared cache of
+:func:`robosched.learning.core.cached_experts` (only the driver writes cache files);
+CP-SAT runs with one worker and a *deterministic* time limit, so the experts (and hence
+training) are the same on every run with the same seed.
 
 :func:`decompose` turns one expert schedule into the state-action pairs of the policy's
 own generation process: tasks sorted by start time are appended one by one with
@@ -17,7 +17,6 @@ the expert's (task, robot) among the valid pairs, and the discounted return
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import json
 import os
@@ -28,10 +27,10 @@ from typing import Any
 
 import numpy as np
 
-from robosched.executors import ClusterSpec, parse_cluster, run_unordered
+from robosched.executors import ClusterSpec, parse_cluster
 from robosched.generators import rng_for
 from robosched.generators import temporal as temporal_generator
-from robosched.io import write_json
+from robosched.learning.core import ExpertCacheError, cached_experts
 from robosched.learning.graphs import ScheduleState, StateGraph
 from robosched.problems.common import check_time_limit
 from robosched.problems.schedule import Schedule
@@ -107,43 +106,18 @@ def expert_dataset(
     """
     time_limit = check_time_limit(time_limit, "expert_time")
     spec = parse_cluster(cluster, "cluster")
-    folder = _cache_folder(cache_dir, preset, seed, time_limit)
-    folder.mkdir(parents=True, exist_ok=True)
-    paths = [folder / f"{i:05d}.json" for i in range(count)]
-    todo = [i for i, p in enumerate(paths) if not p.exists()]
-    done = count - len(todo)
-    if progress:
-        progress(done, count)
-    failed: list[tuple[int, BaseException]] = []
-    if todo:
-        solve_one = functools.partial(_solve_one, preset, seed, float(time_limit))
-        if workers <= 1 and spec is None:
-            for i in todo:
-                write_json(paths[i], solve_one(i))
-                done += 1
-                if progress:
-                    progress(done, count)
-        else:
-            results = run_unordered(solve_one, todo, workers=workers, cluster=spec)
-            with contextlib.closing(results):  # Ctrl-C: the workers stop, the files written stay
-                for i, data, exc in results:
-                    if exc is not None:
-                        failed.append((i, exc))
-                        continue
-                    write_json(paths[i], data)
-                    done += 1
-                    if progress:
-                        progress(done, count)
-    if failed:
-        i, exc = failed[0]
-        raise ExpertGenerationError(
-            f"{len(failed)} of {len(todo)} expert instances failed (first: {i}: {type(exc).__name__}: {exc}); "
-            "the others are cached, run again to retry these"
+    try:
+        paths = cached_experts(
+            _cache_folder(cache_dir, preset, seed, time_limit), count,
+            functools.partial(_solve_one, preset, seed, float(time_limit)),
+            workers=workers, cluster=spec, progress=progress,
         )
+    except ExpertCacheError as exc:
+        raise ExpertGenerationError(str(exc)) from None
     return [e for e in (load_expert(p) for p in paths) if e is not None]
 
 
-class ExpertGenerationError(RuntimeError):
+class ExpertGenerationError(ExpertCacheError):
     """Some expert instances could not be solved (their worker died); retried next run."""
 
 

@@ -15,13 +15,13 @@ are held out and rolled out after every epoch, and the checkpoint kept is the be
 them (solved share first, then mean makespan relative to the expert).
 
 Deterministic per seed: one torch thread, seeded initialisation and shuffling, experts
-from the deterministic cache of :mod:`robosched.learning.experts`.
+from the deterministic cache of :mod:`robosched.learning.experts`. The loop, the
+checkpoint format and the curve are the shared ones of :mod:`robosched.learning.core`.
 """
 
 from __future__ import annotations
 
 import os
-import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from robosched.learning import core
 from robosched.learning.experts import Expert, Sample, decompose
 from robosched.learning.model import RoboGNN, collate
 from robosched.learning.rollout import greedy_rollout
@@ -92,52 +93,15 @@ def evaluate(model: RoboGNN, experts: Sequence[Expert]) -> dict[str, float]:
 
 def save_checkpoint(path: str | os.PathLike[str], model: RoboGNN, settings: TrainSettings, history: list[dict]) -> None:
     """Write the checkpoint atomically: state_dict + plain settings and history."""
-    from robosched import __version__
-
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    payload = {
-        "format": CHECKPOINT_FORMAT,
-        "version": CHECKPOINT_VERSION,
-        "robosched_version": __version__,
-        "state_dict": {k: v.detach().clone() for k, v in model.state_dict().items()},
-        "settings": asdict(settings),
-        "history": history,
-    }
-    _atomic_save(payload, p)
-
-
-def _atomic_save(payload: dict[str, Any], path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    torch.save(payload, tmp)
-    os.replace(tmp, path)
+    core.save_checkpoint(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, model.state_dict(), asdict(settings), history)
 
 
 def write_curve(path: str | os.PathLike[str], history: list[dict]) -> None:
     """Training curve: loss per epoch, and the validation solved share and makespan ratio."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    ep = [h["epoch"] for h in history]
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.5))
-    axes[0].plot(ep, [h["loss"] for h in history], marker="o", label="loss")
-    axes[0].plot(ep, [h["l_ex"] for h in history], marker=".", label="L_ex")
-    axes[0].plot(ep, [h["l_alt"] for h in history], marker=".", label="L_alt")
-    axes[0].set_yscale("log")
-    axes[0].set_xlabel("epoch")
-    axes[0].legend()
-    axes[0].set_title("imitation loss")
-    axes[1].plot(ep, [h["val_solved"] for h in history], marker="o", label="solved share")
-    axes[1].plot(ep, [h["val_ratio"] for h in history], marker="s", label="makespan / expert")
-    axes[1].set_xlabel("epoch")
-    axes[1].legend()
-    axes[1].set_title("validation rollouts")
-    fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    core.write_curve(
+        path, history, [("loss", "loss"), ("l_ex", "L_ex"), ("l_alt", "L_alt")],
+        [("val_solved", "solved share"), ("val_ratio", "makespan / expert")],
+    )
 
 
 def train(
@@ -152,9 +116,7 @@ def train(
     s = settings or TrainSettings()
     if not experts:
         raise ValueError("no expert schedules to train on")
-    torch.manual_seed(s.seed)
-    torch.set_num_threads(1)
-    rng = np.random.default_rng(s.seed)
+    rng = core.seed_everything(s.seed)
     order = rng.permutation(len(experts))
     n_val = round(s.val_fraction * len(experts)) if len(experts) >= 10 else 0
     val = [experts[i] for i in order[:n_val]]
@@ -165,84 +127,54 @@ def train(
     if not samples:
         raise ValueError("the experts give no state with a choice to learn from")
     model = RoboGNN(hidden=s.hidden, heads=s.heads, layers=s.layers)
-    opt = torch.optim.Adam(model.parameters(), lr=s.lr)
-    history: list[dict] = []
-    best_key: tuple[float, float] | None = None
     curve = curve if curve is not None else Path(out).with_suffix(".png")
 
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+    def step(chunk: list[Sample]) -> tuple[torch.Tensor, dict[str, float]]:
+        batch = collate([x.graph for x in chunk])
+        q = model(batch)
+        returns = torch.tensor([x.ret for x in chunk], dtype=torch.float32)
+        loss, l_ex, l_alt = imitation_loss(q, batch.state_actions, [x.expert for x in chunk], returns, s)
+        l2 = sum((p**2).sum() for p in model.parameters())
+        return loss + s.l2 * l2, {"loss": float(loss.detach()), "l_ex": l_ex, "l_alt": l_alt}
 
-    progress = Progress(
-        TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-        TextColumn("{task.fields[info]}"), disable=not show_progress,
+    def key(row: dict) -> tuple[float, float]:
+        return (row["val_solved"], -row["val_ratio"]) if val else (float(row["epoch"]), 0.0)
+
+    def save_now(history: list[dict]) -> None:
+        s.extra = {
+            **s.extra, "best_epoch": history[-1]["epoch"], "train_states": len(samples),
+            "train_instances": len(fit), "val_instances": len(val),
+        }
+        save_checkpoint(out, model, s, history)
+
+    spec = core.LoopSpec(
+        step=step,
+        validate=lambda: evaluate(model, val) if val else {"val_solved": float("nan"), "val_ratio": float("nan")},
+        better=lambda row, best: not (key(row) <= key(best)),
+        save=save_now,
+        describe=lambda row: (
+            f"epoch {row['epoch']}: loss {row['loss']:.4g} (L_ex {row['l_ex']:.4g}, L_alt {row['l_alt']:.4g}), "
+            f"validation solved {row['val_solved']:.3f}, makespan/expert {row['val_ratio']:.3f}, "
+            f"{row['seconds']:.0f} s"
+        ),
+        curve=lambda h: write_curve(curve, h),
     )
-    n_batches = (len(samples) + s.batch_size - 1) // s.batch_size
-    with progress:
-        bar = progress.add_task("training", total=s.epochs * n_batches, info="")
-        for epoch in range(1, s.epochs + 1):
-            t0 = time.perf_counter()
-            perm = rng.permutation(len(samples))
-            tot, tot_ex, tot_alt = 0.0, 0.0, 0.0
-            model.train()
-            for b in range(n_batches):
-                chunk = [samples[i] for i in perm[b * s.batch_size : (b + 1) * s.batch_size]]
-                batch = collate([x.graph for x in chunk])
-                q = model(batch)
-                returns = torch.tensor([x.ret for x in chunk], dtype=torch.float32)
-                loss, l_ex, l_alt = imitation_loss(q, batch.state_actions, [x.expert for x in chunk], returns, s)
-                l2 = sum((p**2).sum() for p in model.parameters())
-                total = loss + s.l2 * l2
-                opt.zero_grad()
-                total.backward()
-                opt.step()
-                tot += float(loss.detach()) * len(chunk)
-                tot_ex += l_ex * len(chunk)
-                tot_alt += l_alt * len(chunk)
-                progress.advance(bar)
-            row = {
-                "epoch": epoch,
-                "loss": tot / len(samples),
-                "l_ex": tot_ex / len(samples),
-                "l_alt": tot_alt / len(samples),
-                "seconds": time.perf_counter() - t0,
-            }
-            row.update(evaluate(model, val) if val else {"val_solved": float("nan"), "val_ratio": float("nan")})
-            history.append(row)
-            progress.update(
-                bar, info=f"epoch {epoch} loss {row['loss']:.3g} val solved {row['val_solved']:.2f} "
-                f"ratio {row['val_ratio']:.3f}",
-            )
-            if show_progress:
-                progress.console.print(
-                    f"epoch {epoch}: loss {row['loss']:.4g} (L_ex {row['l_ex']:.4g}, L_alt {row['l_alt']:.4g}), "
-                    f"validation solved {row['val_solved']:.3f}, makespan/expert {row['val_ratio']:.3f}, "
-                    f"{row['seconds']:.0f} s"
-                )
-            key = (row["val_solved"], -row["val_ratio"]) if val else (float(epoch), 0.0)
-            if best_key is None or not (key <= best_key):
-                best_key = key
-                s.extra = {
-                    **s.extra, "best_epoch": epoch, "train_states": len(samples),
-                    "train_instances": len(fit), "val_instances": len(val),
-                }
-                save_checkpoint(out, model, s, history)
-            write_curve(curve, history)
+    model.train()
+    history, _ = core.fit(
+        samples, model.parameters(), spec, epochs=s.epochs, batch_size=s.batch_size, lr=s.lr, rng=rng,
+        show_progress=show_progress,
+    )
     # the file holds the best epoch's weights; reload them so the caller gets that model
     best = load_checkpoint(out)
     model.load_state_dict(best["state_dict"])
     best["history"] = history
-    _atomic_save(best, Path(out))  # keep the best weights, with the full history
+    core.atomic_save(best, Path(out))  # keep the best weights, with the full history
     return model, history
 
 
 def load_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Read a checkpoint safely (``weights_only=True``) and check its format."""
-    data = torch.load(path, map_location="cpu", weights_only=True)
-    if not isinstance(data, dict) or data.get("format") != CHECKPOINT_FORMAT:
-        from robosched.errors import InputError
-
-        raise InputError("checkpoint", f"{path} is not a robosched temporal GNN checkpoint")
-    return data
+    return core.load_checkpoint(path, CHECKPOINT_FORMAT, "temporal GNN")
 
 
 def model_from_checkpoint(data: dict[str, Any]) -> RoboGNN:

@@ -1,0 +1,160 @@
+"""DBGM failure adaptation: the learned policy re-plans what a failure leaves open.
+
+:mod:`robosched.formulations.coalition_adapt` decides what is kept (tasks finished, or
+running on other robots), what restarts (the task running on the failed robot) and the
+release time; this module re-plans the rest with the DBGM rollout, forming subteams
+where a task became individually uncompletable.
+
+The rollout runs inside the coalition event core, which starts at time 0 with every
+robot free; the re-planning job is handed to it as an equivalent *shifted* problem:
+
+* the re-planned tasks, with times measured from the release time;
+* each robot still busy at the release time with a kept task gets a private capability
+  and a "busy" task needing it, as long as the kept task still runs; the policy takes
+  these first (they are forced, and urgent by a failure time beyond any schedule's end);
+  a re-planned successor of a kept task waits for the busy task;
+* failure times shifted by the release time.
+
+The shifted schedule, moved back and joined with the kept rows, is checked by the
+validator on the problem with the failure added; should it fail (a robot that failed
+*before* the release time can still do zero-duration work in the shifted problem), the
+exact adaptation's greedy hint is returned instead, with a message saying so.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+from robosched.formulations.coalition_common import objective_value
+from robosched.problems.coalition import CoalitionProblem, CoalitionRobot, CoalitionTask, RobotFailure
+from robosched.problems.schedule import Assignment, Schedule
+from robosched.result import Result, Status, TracePoint
+
+
+def _fresh(prefix: str, taken: set[str]) -> str:
+    name, k = prefix, 0
+    while name in taken:
+        k += 1
+        name = f"{prefix}_{k}"
+    taken.add(name)
+    return name
+
+
+def shifted_problem(
+    problem: CoalitionProblem,
+    frozen: dict[str, tuple[tuple[str, ...], int]],
+    replanned: list[str],
+    release: int,
+) -> tuple[CoalitionProblem, frozenset[str]]:
+    """The re-planning job as a problem starting at 0, and its busy tasks' ids."""
+    taken_t = {t.id for t in problem.tasks}
+    taken_c = set(problem.capabilities)
+    dur = {t.id: t.duration for t in problem.tasks}
+    keep = set(replanned)
+    busy_cap: dict[str, str] = {}
+    busy_tasks: list[CoalitionTask] = []
+    busy_of: dict[str, str] = {}  # kept task still running -> one of its busy tasks
+    for tid, (robots, s) in sorted(frozen.items()):
+        until = s + dur[tid]
+        if until <= release:
+            continue
+        for r in robots:
+            cap = busy_cap.get(r) or busy_cap.setdefault(r, _fresh(f"_busy_{r}", taken_c))
+            bid = _fresh(f"_busy_{tid}_{r}", taken_t)
+            busy_tasks.append(CoalitionTask(bid, until - release, frozenset({cap}), 0))
+            busy_of.setdefault(tid, bid)
+    tasks = [t for t in problem.tasks if t.id in keep] + busy_tasks
+    precedence = [(a, b) for a, b in problem.precedence if a in keep and b in keep]
+    precedence += [(busy_of[a], b) for a, b in problem.precedence if b in keep and a in busy_of]
+    robots = [
+        CoalitionRobot(r.id, r.capabilities | ({busy_cap[r.id]} if r.id in busy_cap else set()), r.payload)
+        for r in problem.robots
+    ]
+    beyond = sum(t.duration for t in tasks) + 1  # after the end of any list schedule
+    failures = []
+    for r in problem.robots:
+        f = problem.failure_time(r.id)
+        if f is not None:
+            failures.append(RobotFailure(r.id, max(0, f - release)))
+        elif r.id in busy_cap:
+            failures.append(RobotFailure(r.id, beyond))
+    shifted = CoalitionProblem(
+        capabilities=(*problem.capabilities, *busy_cap.values()),
+        robots=tuple(robots),
+        tasks=tuple(tasks),
+        precedence=tuple(precedence),
+        max_team_size=problem.max_team_size,
+        failures=tuple(failures),
+        objective=problem.objective,
+        resource_weight=problem.resource_weight,
+        name=f"{problem.name}-replan",
+    )
+    return shifted, frozenset(t.id for t in busy_tasks)
+
+
+def replan(
+    problem: CoalitionProblem,
+    frozen: dict[str, tuple[tuple[str, ...], int]],
+    replanned: list[str],
+    release: int,
+    *,
+    hint: tuple[dict, dict] | None = None,
+    matching: str | None = None,
+    subteams: str | None = None,
+    checkpoint: str | None = None,
+    label: str = "adapt:dbgm",
+) -> Result:
+    """The DBGM re-plan of ``replanned`` after ``release`` on ``problem`` (failure added)."""
+    from robosched.learning.coalition import policy
+    from robosched.learning.coalition.rollout import rollout
+    from robosched.validate import validate
+
+    matching = matching or policy.DEFAULT_MATCHING
+    subteams = subteams or policy.DEFAULT_SUBTEAMS
+    policy.check_options(matching, subteams)
+    t0 = time.perf_counter()
+    dur = {t.id: t.duration for t in problem.tasks}
+    kept = [Assignment(t, robots, s, s + dur[t]) for t, (robots, s) in frozen.items()]
+    message = ""
+    schedule: Schedule | None = None
+    stats = None
+    if replanned:
+        model, _ = policy.load_model(checkpoint)
+        shifted, busy = shifted_problem(problem, frozen, replanned, release)
+        out, stats = rollout(shifted, model, matching=matching, subteams=subteams,
+                             capabilities=problem.capabilities, forced=busy)
+        if out.schedule is not None:
+            rows = [
+                Assignment(a.task, a.robots, a.start + release, a.end + release)
+                for a in out.schedule.assignments if a.task not in busy
+            ]
+            schedule = Schedule(tuple(sorted(kept + rows, key=lambda a: (a.start, a.task))))
+            if validate(problem, schedule):
+                schedule, message = None, "the dbgm re-plan broke a constraint of the kept part"
+        else:
+            message = out.message
+    else:
+        schedule = Schedule(tuple(sorted(kept, key=lambda a: (a.start, a.task))))
+    elapsed = time.perf_counter() - t0
+    metrics = {"matching": matching, "subteams": subteams, "replan_s": elapsed}
+    if stats is not None:
+        metrics.update(decisions=stats.decisions, pairs_scored=stats.pairs_scored)
+    if schedule is None and hint is not None:
+        teams, starts = hint
+        schedule = Schedule(tuple(sorted(
+            (Assignment(t, tuple(teams[t]), starts[t], starts[t] + dur[t]) for t in teams),
+            key=lambda a: (a.start, a.task),
+        )))
+        message = f"{message}; returned the greedy re-plan instead"
+    if schedule is None:
+        return Result(label, Status.UNKNOWN, kind=problem.kind, instance=problem.name, runtime_s=elapsed,
+                      solver_status="no_schedule", message=message or "the dbgm re-plan got stuck",
+                      trace=(TracePoint(elapsed, None, None, "dbgm"),), metrics=metrics)
+    value = objective_value(problem, schedule)
+    schedule = replace(schedule, metadata={**schedule.metadata, "method": label})
+    return Result(
+        label, Status.FEASIBLE, kind=problem.kind, instance=problem.name, objective=value, runtime_s=elapsed,
+        schedule=schedule, solver_status="COMPLETE", message=message.lstrip("; "),
+        trace=(TracePoint(elapsed, value, None, "dbgm"),), metrics=metrics,
+    )

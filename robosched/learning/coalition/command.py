@@ -1,0 +1,112 @@
+"""``robosched train coalition``: CP-SAT experts on generated 6r-18t instances + DBGM imitation.
+
+:func:`register` adds the ``coalition`` command to the ``train`` group that
+:mod:`robosched.learning.command` creates; torch is imported only when it runs.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+DEFAULT_CACHE = ".robosched-cache/experts"
+
+
+def train_coalition(
+    instances: int,
+    epochs: int,
+    out: str | Path,
+    *,
+    seed: int = 0,
+    cache: str | Path = DEFAULT_CACHE,
+    expert_time: float = 2.0,
+    workers: int = 2,
+    lr: float = 1e-3,
+    preset: str = "6r-18t",
+    show_progress: bool = True,
+    cluster: str | None = None,
+    **settings: Any,
+) -> list[dict[str, Any]]:
+    """Generate (or reuse) ``instances`` CP-SAT experts, train, write ``out`` and its PNG."""
+    from robosched.errors import InputError
+    from robosched.executors import EXTRA_HINT, distributed_available, parse_cluster
+    from robosched.problems.common import check_time_limit
+
+    expert_time = check_time_limit(expert_time, "--expert-time")
+    if instances < 1:
+        raise InputError("instances", f"must be >= 1, got {instances}")
+    if epochs < 1:
+        raise InputError("epochs", f"must be >= 1, got {epochs}")
+    spec = parse_cluster(cluster, "--cluster")
+    if spec is not None and not distributed_available():
+        raise InputError("--cluster", f"--cluster {spec} needs dask.distributed: {EXTRA_HINT}")
+    from rich.console import Console
+
+    from robosched.learning.coalition.experts import expert_dataset
+    from robosched.learning.coalition.train import TrainSettings, train
+    from robosched.learning.core import ExpertCacheError
+
+    console = Console(stderr=True, quiet=not show_progress)
+    with console.status("solving expert instances with CP-SAT") as status:
+
+        def progress(done: int, total: int) -> None:
+            status.update(f"solving expert instances with CP-SAT: {done}/{total}")
+
+        try:
+            experts = expert_dataset(
+                instances, seed=seed, cache_dir=cache, preset=preset, time_limit=expert_time, workers=workers,
+                cluster=spec, progress=progress,
+            )
+        except ExpertCacheError as exc:
+            raise InputError("--instances", str(exc)) from None
+    console.print(f"{len(experts)} of {instances} instances have an expert schedule")
+    if not experts:
+        raise InputError("instances", "CP-SAT found no schedule for any generated instance")
+    s = TrainSettings(
+        epochs=epochs, lr=lr, seed=seed,
+        extra={"instances": instances, "expert_time": expert_time, "preset": preset, "expert_seed": seed,
+               "expert_optimal": sum(e.optimal for e in experts)},
+        **settings,
+    )
+    _, history = train(experts, out, s, show_progress=show_progress)
+    console.print(
+        f"wrote {out} and {Path(out).with_suffix('.png')}: best epoch {s.extra.get('best_epoch')}, "
+        f"last loss {history[-1]['loss']:.4g}"
+    )
+    return history
+
+
+def register(group: typer.Typer) -> None:
+    """Add ``coalition`` to the ``train`` group."""
+
+    @group.command("coalition")
+    def coalition(
+        instances: int = typer.Option(300, "--instances", help="Generated 6r-18t instances solved by CP-SAT."),
+        epochs: int = typer.Option(40, "--epochs", help="Passes over the expert decision times."),
+        out: Annotated[Path, typer.Option("--out", help="Checkpoint to write (and OUT.png).")] = Path(
+            "dbgm-coalition.pt"
+        ),
+        seed: int = typer.Option(0, "--seed", help="Seeds instances, initialisation and shuffling."),
+        cache: Annotated[Path, typer.Option("--cache", help="Folder for cached expert schedules.")] = Path(
+            DEFAULT_CACHE
+        ),
+        expert_time: float = typer.Option(2.0, "--expert-time", help="CP-SAT deterministic time per instance."),
+        workers: int = typer.Option(2, "--workers", help="Parallel processes solving experts."),
+        lr: float = typer.Option(1e-3, "--lr", help="Adam learning rate."),
+        lam: float = typer.Option(
+            3.0, "--lam",
+            help="Weight of L_non (Eq. 16) against L_exp. The paper uses 0.1; 3.0 (the default, and the shipped "
+            "checkpoint's) gave a better validation objective here.",
+        ),
+        cluster: str | None = typer.Option(
+            None, "--cluster",
+            help="Solve the experts on Dask instead of local processes: tcp://HOST:PORT or local:N.",
+        ),
+    ) -> None:
+        """Train the DBGM coalition policy by imitation of CP-SAT schedules."""
+        train_coalition(
+            instances, epochs, out, seed=seed, cache=cache, expert_time=expert_time, workers=workers, lr=lr,
+            cluster=cluster, lam=lam,
+        )

@@ -1,0 +1,124 @@
+"""Method ``dbgm``: the shipped DBGM checkpoint's schedule for a coalition problem.
+
+Options: ``matching`` (``greedy``, Algorithm 2's traversal, or ``hungarian``, optimal
+assignment on the masked rewards; the default is the one measured better, see
+:data:`DEFAULT_MATCHING`), ``subteams`` (``needed``: subteams compete only for tasks no
+single robot can still do, the paper's rule; ``always``), ``checkpoint`` (another
+trained file), ``portfolio`` (``True``: roll out every matching x subteams variant,
+four in all, and keep the schedule with the best objective; still milliseconds),
+``samples`` and ``noise`` (that many extra rollouts with Gumbel noise on the rewards,
+the best kept: a cheap search around the policy, 64 samples take about 0.4 s at 18
+tasks). The checkpoint is read with ``torch.load(..., weights_only=True)``.
+
+The schedule comes from the coalition heuristics' event core, so it is valid by
+construction; an instance proven infeasible is ``infeasible`` with the reason, a rollout
+that got stuck (a failure left a ready task without a team in time) is ``unknown``.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import torch  # noqa: F401  (imported with the method, like ortools for cpsat: not on the solve clock)
+
+from robosched.errors import InputError
+from robosched.formulations.coalition_common import objective_value
+from robosched.heuristics.coalition_list import outcome_result
+from robosched.learning.coalition.rollout import MATCHINGS, SUBTEAMS, RolloutStats, rollout
+from robosched.problems.coalition import CoalitionProblem
+from robosched.problems.schedule import Schedule
+from robosched.result import Result
+
+METHOD = "dbgm"
+CHECKPOINT = Path(__file__).resolve().parent.parent / "checkpoints" / "dbgm-coalition.pt"
+DEFAULT_MATCHING = "greedy"
+DEFAULT_SUBTEAMS = "needed"
+DEFAULT_NOISE = 0.1  # Gumbel scale of sampled rollouts (rewards span about 0..1)
+
+
+@lru_cache(maxsize=4)
+def _load(path: str, mtime: float) -> tuple[Any, dict[str, Any]]:
+    from robosched.learning.coalition.train import load_checkpoint, model_from_checkpoint
+
+    data = load_checkpoint(path)
+    info = {k: v for k, v in data.items() if k not in ("state_dict", "history")}
+    return model_from_checkpoint(data), info
+
+
+def load_model(path: str | os.PathLike[str] | None = None) -> tuple[Any, dict[str, Any]]:
+    """The DBGM network of ``path`` (default: the shipped checkpoint) and its settings."""
+    p = Path(path) if path is not None else CHECKPOINT
+    if not p.exists():
+        raise InputError("checkpoint", f"no checkpoint at {p} (train one with `robosched train coalition`)")
+    return _load(str(p.resolve()), p.stat().st_mtime)
+
+
+def check_options(matching: object, subteams: object) -> None:
+    if matching not in MATCHINGS:
+        raise InputError("matching", f"must be one of {', '.join(MATCHINGS)}, got {matching!r}")
+    if subteams not in SUBTEAMS:
+        raise InputError("subteams", f"must be one of {', '.join(SUBTEAMS)}, got {subteams!r}")
+
+
+def solve(
+    problem: CoalitionProblem,
+    *,
+    time_limit: float = 10.0,
+    warm_start: Schedule | None = None,
+    seed: int = 0,
+    threads: int | None = None,
+    log: bool = False,
+    matching: str = DEFAULT_MATCHING,
+    subteams: str = DEFAULT_SUBTEAMS,
+    checkpoint: str | os.PathLike[str] | None = None,
+    portfolio: bool = False,
+    samples: int = 0,
+    noise: float = DEFAULT_NOISE,
+) -> Result:
+    """The DBGM rollout (``warm_start`` is not needed; one rollout takes milliseconds).
+
+    ``samples > 0`` adds that many sampled rollouts per variant (Gumbel noise of scale
+    ``noise`` on the rewards, seeded by ``seed``) and keeps the best schedule; sampling
+    stops at ``time_limit``. Deterministic for a given ``seed``."""
+    check_options(matching, subteams)
+    if not isinstance(problem, CoalitionProblem):
+        raise InputError("kind", "the dbgm method schedules coalition problems only")
+    if not isinstance(portfolio, bool):
+        raise InputError("portfolio", f"must be true or false, got {portfolio!r}")
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 0:
+        raise InputError("samples", f"must be an integer >= 0, got {samples!r}")
+    if isinstance(noise, bool) or not isinstance(noise, int | float) or not 0 < noise < 100:
+        raise InputError("noise", f"must be a number in (0, 100), got {noise!r}")
+    t0 = time.perf_counter()
+    model, info = load_model(checkpoint)
+    variants = [(m, t) for m in MATCHINGS for t in SUBTEAMS] if portfolio else [(matching, subteams)]
+    best = None
+    total = RolloutStats()
+    runs = 0
+    for m, t in variants:
+        for k in range(samples + 1):
+            if k > 0 and time.perf_counter() - t0 > time_limit:
+                break
+            out, stats = rollout(problem, model, matching=m, subteams=t, noise=noise if k else 0.0,
+                                 seed=seed * 1_000_003 + k)
+            runs += 1
+            total.decisions += stats.decisions
+            total.pairs_scored += stats.pairs_scored
+            total.seconds += stats.seconds
+            value = None if out.schedule is None else objective_value(problem, out.schedule)
+            if best is None or (value is not None and (best[0] is None or value < best[0] - 1e-9)):
+                best = (value, out, m, t, k)
+    _, out, matching, subteams, sample = best
+    if log:
+        print(f"dbgm: {runs} rollouts, {total.decisions} matchings over {total.pairs_scored} pairs "
+              f"in {total.seconds:.3f} s")
+    metrics = {
+        "matching": matching, "subteams": subteams, "decisions": total.decisions, "pairs_scored": total.pairs_scored,
+        "policy_s": total.seconds, "checkpoint_version": info.get("version"), "portfolio": portfolio,
+        "rollouts": runs, "best_sample": sample,
+    }
+    return outcome_result(problem, METHOD, out, t0, metrics=metrics)

@@ -1,0 +1,198 @@
+"""DBGM state at a decision time: task-graph features, team features, masks (Eqs. 3-5).
+
+A decision time ``t`` is an event of the coalition list-scheduling core
+(:mod:`robosched.heuristics.coalition_list`): some robots are free, some tasks ready.
+The state is
+
+* the **task graph**: one node per task, edges along precedence (both directions, the
+  GAT's attention reads a task's predecessors and successors) plus self-loops; node
+  features: status ``[schedulable, assigned, incomplete]`` (the paper's ``s^t``),
+  required capabilities (``K_MAX`` slots, the paper's one-hot ``c^t``), payload, duration
+  the critical tail (the task's duration plus its longest chain of successors,
+  which tells a list policy what delays the makespan) and the share of robots that can
+  do it alone (how scarce its robots are);
+* the **candidates**: every (team, task) pair the core offers at ``t``, a team being a
+  single robot or a subteam from ``problem.feasible_teams``; team features: union of
+  the members' capabilities, summed payload, size, availability (time until all members
+  are free, 0 for offered teams), time until the first member fails (capped) and the
+  share of the waiting tasks the team could do (how much else wants it);
+* one pair feature, the excess payload ``(team payload - task payload) / scale``.
+
+Masks: the dependency mask ``M^d`` (all predecessors finished by ``t``, Eq. 4) and the
+capability/payload mask ``M^c`` (union of capabilities covers the need, summed payload
+enough, Eq. 5) are computed from the problem, and :func:`masked_rewards` sets every
+masked entry to ``-inf`` (the product of Eq. 3 with rewards that may be negative).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from robosched.problems.coalition import CoalitionProblem
+
+K_MAX = 4  # capability slots; a problem's capability i goes to slot i % K_MAX
+PAYLOAD_SCALE = 20.0  # the paper's payloads are U(2, 20)
+TIME_SCALE = 10.0  # generated durations are U{1..10}
+FAIL_CAP = 5.0  # time to failure, in TIME_SCALE units, is capped here
+TASK_FEATURES = 3 + K_MAX + 4
+TEAM_FEATURES = K_MAX + 5
+Team = tuple[str, ...]
+Pair = tuple[str, Team]  # (task, team)
+
+
+@dataclass
+class Decision:
+    """One decision time's tensors (numpy) and the candidates they describe."""
+
+    x: np.ndarray  # (N, TASK_FEATURES)
+    src: np.ndarray  # (E,) edges src -> dst, self-loops included
+    dst: np.ndarray
+    team_x: np.ndarray  # (P, TEAM_FEATURES)
+    task_of: np.ndarray  # (P,) node index of each candidate's task
+    excess: np.ndarray  # (P,)
+    pairs: list[Pair]
+
+
+class Static:
+    """Per-problem precomputation: indices, constant features, the task graph."""
+
+    def __init__(self, problem: CoalitionProblem, capabilities: Sequence[str] | None = None) -> None:
+        from robosched.heuristics.coalition_list import critical_tail
+
+        self.problem = problem
+        caps = list(capabilities if capabilities is not None else problem.capabilities)
+        self.cap_slot = {c: i % K_MAX for i, c in enumerate(caps)}
+        self.task_ids = [t.id for t in problem.tasks]
+        self.index = {t: i for i, t in enumerate(self.task_ids)}
+        n = len(self.task_ids)
+        self.preds: dict[str, list[str]] = {t: [] for t in self.task_ids}
+        for a, b in problem.precedence:
+            self.preds[b].append(a)
+        tail = critical_tail(problem)
+        base = np.zeros((n, TASK_FEATURES), dtype=np.float32)
+        for i, t in enumerate(problem.tasks):
+            base[i, 3:3 + K_MAX] = self.cap_vector(t.capabilities)
+            base[i, 3 + K_MAX] = t.payload / PAYLOAD_SCALE
+            base[i, 4 + K_MAX] = t.duration / TIME_SCALE
+            base[i, 5 + K_MAX] = tail[t.id] / (TIME_SCALE * 3)
+            base[i, 6 + K_MAX] = sum(len(team) == 1 for team in problem.feasible_teams(t.id)) / len(problem.robots)
+        self.base = base
+        src = [self.index[a] for a, _ in problem.precedence]
+        dst = [self.index[b] for _, b in problem.precedence]
+        loops = list(range(n))
+        self.src = np.asarray(src + dst + loops, dtype=np.int64)
+        self.dst = np.asarray(dst + src + loops, dtype=np.int64)
+        self.payload = {r.id: r.payload for r in problem.robots}
+        self.robot_caps = {r.id: r.capabilities for r in problem.robots}
+        fail = {r.id: problem.failure_time(r.id) for r in problem.robots}
+        self.fail = {r: math.inf if v is None else float(v) for r, v in fail.items()}
+        self.duration = {t.id: t.duration for t in problem.tasks}
+        self.need = {t.id: (t.capabilities, t.payload) for t in problem.tasks}
+        self._team_base: dict[Team, np.ndarray] = {}
+        self._covers: dict[Team, np.ndarray] = {}
+
+    def cap_vector(self, caps: Iterable[str]) -> np.ndarray:
+        v = np.zeros(K_MAX, dtype=np.float32)
+        for c in caps:
+            slot = self.cap_slot.get(c)
+            if slot is not None:
+                v[slot] = 1.0
+        return v
+
+    def team_base(self, team: Team) -> np.ndarray:
+        v = self._team_base.get(team)
+        if v is None:
+            v = np.zeros(TEAM_FEATURES, dtype=np.float32)
+            v[:K_MAX] = self.cap_vector(set().union(*(self.robot_caps[r] for r in team)))
+            v[K_MAX] = sum(self.payload[r] for r in team) / PAYLOAD_SCALE
+            v[K_MAX + 1] = len(team)
+            self._team_base[team] = v
+        return v
+
+    def covers(self, team: Team) -> np.ndarray:
+        """Over the tasks: whether ``team`` has their capabilities and payload."""
+        v = self._covers.get(team)
+        if v is None:
+            v = self._covers[team] = self.capability_mask([team], self.task_ids)[0].astype(np.float32)
+        return v
+
+    # ------------------------------------------------------------------ masks (Eqs. 4-5)
+    def dependency_mask(self, t: float, finish: dict[str, float]) -> np.ndarray:
+        """``M^d``: 1 where every predecessor of the task has finished by ``t``."""
+        return np.array(
+            [all(p in finish and finish[p] <= t for p in self.preds[tid]) for tid in self.task_ids], dtype=bool
+        )
+
+    def capability_mask(self, teams: Sequence[Team], tasks: Sequence[str]) -> np.ndarray:
+        """``M^c`` (teams x tasks): the team's capabilities cover the need and its payload suffices."""
+        out = np.zeros((len(teams), len(tasks)), dtype=bool)
+        for i, team in enumerate(teams):
+            caps = set().union(*(self.robot_caps[r] for r in team))
+            load = sum(self.payload[r] for r in team)
+            for j, tid in enumerate(tasks):
+                need, w = self.need[tid]
+                out[i, j] = need <= caps and load >= w
+        return out
+
+    # ------------------------------------------------------------------ state
+    def decision(
+        self, t: float, started: dict[str, float], finish: dict[str, float], free_at: dict[str, float],
+        pairs: list[Pair],
+    ) -> Decision:
+        """The state at ``t`` (tasks ``started`` at their start, ``finish`` times) for ``pairs``."""
+        x = self.base.copy()
+        for i, tid in enumerate(self.task_ids):
+            is_started = tid in started and started[tid] < t + 1e-9 and tid in finish
+            done = is_started and finish[tid] <= t
+            x[i, 1] = float(is_started)
+            x[i, 2] = float(not done)
+            x[i, 0] = float(not is_started and all(p in finish and finish[p] <= t for p in self.preds[tid]))
+        waiting = x[:, 2] * (1.0 - x[:, 1])
+        n_waiting = max(1.0, float(waiting.sum()))
+        team_x = np.zeros((len(pairs), TEAM_FEATURES), dtype=np.float32)
+        task_of = np.zeros(len(pairs), dtype=np.int64)
+        excess = np.zeros(len(pairs), dtype=np.float32)
+        for k, (tid, team) in enumerate(pairs):
+            team_x[k] = self.team_base(team)
+            team_x[k, K_MAX + 2] = max(0.0, max(free_at.get(r, 0.0) for r in team) - t) / TIME_SCALE
+            to_fail = min(self.fail[r] for r in team) - t
+            team_x[k, K_MAX + 3] = min(FAIL_CAP, to_fail / TIME_SCALE)
+            team_x[k, K_MAX + 4] = float(self.covers(team) @ waiting) / n_waiting
+            task_of[k] = self.index[tid]
+            excess[k] = (sum(self.payload[r] for r in team) - self.need[tid][1]) / PAYLOAD_SCALE
+        return Decision(x, self.src, self.dst, team_x, task_of, excess, list(pairs))
+
+    def offered(self, t: float, started: dict[str, float], finish: dict[str, float], free_at: dict[str, float]) -> list[Pair]:
+        """The pairs the list-scheduling core would offer at ``t``: the task not started,
+        its predecessors finished (``M^d``), a feasible team (``M^c``) all of whose members
+        are free, none failing before the task would end."""
+        ready = self.dependency_mask(t, finish)
+        out: list[Pair] = []
+        for i, tid in enumerate(self.task_ids):
+            if tid in started or not ready[i]:
+                continue
+            d = self.duration[tid]
+            for team in self.problem.feasible_teams(tid):
+                if all(free_at.get(r, 0.0) <= t and self.fail[r] >= t + d for r in team):
+                    out.append((tid, team))
+        return out
+
+
+def masked_rewards(static: Static, decision: Decision, rewards: np.ndarray, t: float, finish: dict[str, float]) -> np.ndarray:
+    """Eq. 3 on the candidate list: ``-inf`` where ``M^d`` or ``M^c`` is 0."""
+    dep = static.dependency_mask(t, finish)
+    out = np.asarray(rewards, dtype=np.float64).copy()
+    for k, (tid, team) in enumerate(decision.pairs):
+        if not dep[static.index[tid]] or not static.capability_mask([team], [tid])[0, 0]:
+            out[k] = -np.inf
+    return out
+
+
+def individually_completable(static: Static, tid: str, t: float) -> bool:
+    """Some single robot that does not fail before the task would end can do it alone."""
+    d = static.duration[tid]
+    return any(len(team) == 1 and static.fail[team[0]] >= t + d for team in static.problem.feasible_teams(tid))

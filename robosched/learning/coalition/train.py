@@ -1,0 +1,273 @@
+"""Imitation training of DBGM on CP-SAT schedules (the paper's Eqs. 15-16).
+
+An expert schedule is decomposed (:func:`decompose`) into its decision times (the
+distinct start times, :func:`robosched.learning.core.decision_times`): the state is
+everything that started before ``t``; the expert's pairs are the rows that start at
+``t``; the other pairs are what the rollout would offer at ``t`` and the expert did not
+choose. For an expert pair (team ``i``, task ``j``) the target is the accumulated reward
+
+    Q_ij = sum_{k < d_j} beta^k q,   q = exp(-(w_i - w_j) / w_i)
+
+over the task's duration, ``beta = 0.01`` (the paper's discount; ``q`` is the paper's
+immediate reward with the sign that rewards *less* excess payload, which is what its
+Eq. 7 minimises). The loss is ``L = L_exp + lambda * L_non`` with ``lambda = 0.1``:
+
+    L_exp = |R_ij - Q_ij|                          over expert pairs (Eq. 15)
+    L_non = |R_kl - min(R_kl, Q* - z)|             over non-expert pairs (Eq. 16)
+
+with ``Q*`` the smallest expert target at that decision time and the margin ``z``;
+Adam (the paper's ADMM adds nothing). Each epoch ends with greedy rollouts on held-out
+experts; the checkpoint keeps the epoch with the best mean objective ratio to CP-SAT.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from robosched.learning import core
+from robosched.learning.coalition.experts import CoalitionExpert
+from robosched.learning.coalition.network import HIDDEN, DBGMNet, collate
+from robosched.learning.coalition.state import Decision, Static, individually_completable
+from robosched.problems.coalition import CoalitionProblem
+from robosched.problems.schedule import Schedule
+
+CHECKPOINT_FORMAT = "robosched-coalition-dbgm"
+CHECKPOINT_VERSION = 1
+
+
+@dataclass
+class TrainSettings:
+    epochs: int = 30
+    lr: float = 1e-3
+    batch_size: int = 32
+    hidden: int = HIDDEN
+    lam: float = 0.1  # the paper's lambda between the two losses
+    beta: float = 0.01  # the paper's discount
+    margin: float = 0.5  # z of Eq. 16
+    seed: int = 0
+    val_fraction: float = 0.1
+    context: bool = True  # see DBGMNet
+    ce_weight: float = 0.0  # weight of an added cross-entropy on the expert's choice (0: the paper's loss)
+    matching: str = "greedy"
+    subteams: str = "needed"
+    teacher: str = "expert"  # "core": the expert re-timed through the event core (see retimed)
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class Sample:
+    decision: Decision
+    expert: np.ndarray  # (P,) bool
+    target: np.ndarray  # (P,) Q for expert pairs, 0 elsewhere
+
+
+def expert_target(static: Static, tid: str, team: tuple[str, ...], beta: float) -> float:
+    w_team = sum(static.payload[r] for r in team)
+    w_task = static.need[tid][1]
+    q = math.exp(-(w_team - w_task) / max(1, w_team))
+    d = max(1, static.duration[tid])
+    return q * (1 - beta**d) / (1 - beta)
+
+
+def retimed(problem: CoalitionProblem, schedule: Schedule) -> Schedule:
+    """The expert's choices replayed through the event core the rollout uses: at each
+    event, the offered (task, team) of the expert with the earliest expert start (else
+    the earliest-starting expert task with the least excess). Its decision times are the
+    rollout's own (no idle robot next to a startable task), which CP-SAT's are not."""
+    from robosched.formulations.coalition_common import team_for
+    from robosched.heuristics.coalition_list import Option, run
+
+    rank = {a.task: (a.start, i) for i, a in enumerate(schedule.assignments)}
+    team = {a.task: team_for(problem, a.task, tuple(dict.fromkeys(a.robots))) for a in schedule.assignments}
+
+    def follow(opts: list[Option]) -> Option:
+        same = [o for o in opts if o.team == team[o.task]]
+        if same:
+            return min(same, key=lambda o: rank[o.task])
+        return min(opts, key=lambda o: (rank[o.task], o.excess))
+
+    out = run(problem, follow, name="expert replay")
+    return out.schedule if out.schedule is not None else schedule
+
+
+def decompose(problem: CoalitionProblem, schedule: Schedule, s: TrainSettings) -> list[Sample]:
+    """The expert's decision times as training samples (see the module docstring)."""
+    from robosched.formulations.coalition_common import team_for
+
+    if s.teacher == "core":
+        schedule = retimed(problem, schedule)
+
+    static = Static(problem)
+    rows = list(schedule.assignments)
+    teams = [team_for(problem, a.task, tuple(dict.fromkeys(a.robots))) or tuple(a.robots) for a in rows]
+    out: list[Sample] = []
+    for t, idx in core.decision_times([a.start for a in rows]):
+        before = [i for i, a in enumerate(rows) if a.start < t]
+        started = {rows[i].task: float(rows[i].start) for i in before}
+        finish = {rows[i].task: float(rows[i].end) for i in before}
+        free_at: dict[str, float] = {}
+        for i in before:
+            for r in rows[i].robots:
+                free_at[r] = max(free_at.get(r, 0.0), float(rows[i].end))
+        pairs = static.offered(t, started, finish, free_at)
+        if s.subteams == "needed":
+            pairs = [p for p in pairs if len(p[1]) == 1 or not individually_completable(static, p[0], t)]
+        chosen = [(rows[i].task, teams[i]) for i in idx]
+        pairs += [p for p in chosen if p not in pairs]
+        dec = static.decision(t, started, finish, free_at, pairs)
+        expert = np.zeros(len(pairs), dtype=bool)
+        target = np.zeros(len(pairs), dtype=np.float32)
+        pos = {p: k for k, p in enumerate(pairs)}
+        for p in chosen:
+            expert[pos[p]] = True
+            target[pos[p]] = expert_target(static, p[0], p[1], s.beta)
+        out.append(Sample(dec, expert, target))
+    return out
+
+
+def imitation_loss(r: torch.Tensor, samples: Sequence[Sample], s: TrainSettings) -> tuple[torch.Tensor, float, float]:
+    """Mean over decision times of ``L_exp + lambda * L_non``; also both parts."""
+    expert = torch.from_numpy(np.concatenate([x.expert for x in samples]))
+    target = torch.from_numpy(np.concatenate([x.target for x in samples]))
+    counts = [len(x.expert) for x in samples]
+    state_of = torch.from_numpy(np.repeat(np.arange(len(samples)), counts))
+    n = len(samples)
+    n_exp = torch.from_numpy(np.array([max(1, x.expert.sum()) for x in samples], dtype=np.float32))
+    n_non = torch.from_numpy(np.array([max(1, (~x.expert).sum()) for x in samples], dtype=np.float32))
+    q_star = torch.from_numpy(
+        np.array([x.target[x.expert].min() if x.expert.any() else 0.0 for x in samples], dtype=np.float32)
+    )
+    l_exp_each = (r - target).abs() * expert
+    l_non_each = torch.relu(r - (q_star - s.margin)[state_of]) * ~expert
+    l_exp = torch.zeros(n).index_add_(0, state_of, l_exp_each) / n_exp
+    l_non = torch.zeros(n).index_add_(0, state_of, l_non_each) / n_non
+    loss = (l_exp + s.lam * l_non).mean()
+    if s.ce_weight > 0:
+        r_max = torch.full((n,), -1e30).scatter_reduce(0, state_of, r.detach(), reduce="amax", include_self=True)
+        ex = torch.exp(r - r_max[state_of])
+        log_z = torch.log(torch.zeros(n).index_add_(0, state_of, ex)) + r_max
+        nll = torch.zeros(n).index_add_(0, state_of, (log_z[state_of] - r) * expert) / n_exp
+        loss = loss + s.ce_weight * nll.mean()
+    return loss, float(l_exp.mean().detach()), float(l_non.mean().detach())
+
+
+def evaluate(model: DBGMNet, experts: Sequence[CoalitionExpert], s: TrainSettings) -> dict[str, float]:
+    """Rollouts on ``experts``' problems: objective / CP-SAT objective, share within 5%."""
+    from robosched.formulations.coalition_common import objective_value
+    from robosched.learning.coalition.rollout import rollout
+
+    model.eval()
+    ratios = []
+    for e in experts:
+        out, _ = rollout(e.problem, model, matching=s.matching, subteams=s.subteams)
+        if out.schedule is None:
+            ratios.append(float("inf"))
+            continue
+        ratios.append(objective_value(e.problem, out.schedule) / max(1e-9, e.objective))
+    model.train()
+    arr = np.asarray(ratios)
+    return {
+        "val_ratio": float(arr.mean()) if len(arr) else float("nan"),
+        "val_within5": float((arr <= 1.05 + 1e-9).mean()) if len(arr) else float("nan"),
+    }
+
+
+def save(path: str | os.PathLike[str], model: DBGMNet, s: TrainSettings, history: list[dict]) -> None:
+    core.save_checkpoint(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, model.state_dict(), asdict(s), history)
+
+
+def load_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
+    return core.load_checkpoint(path, CHECKPOINT_FORMAT, "coalition DBGM")
+
+
+def model_from_checkpoint(data: dict[str, Any]) -> DBGMNet:
+    from robosched.errors import InputError
+    from robosched.learning.coalition.state import TASK_FEATURES, TEAM_FEATURES
+
+    dims = (int(data["state_dict"]["gat1.W.weight"].shape[1]), int(data["state_dict"]["phi.weight"].shape[1]))
+    if dims != (TASK_FEATURES, TEAM_FEATURES):
+        raise InputError(
+            "checkpoint",
+            f"trained with {dims[0]} task / {dims[1]} team features, this robosched builds "
+            f"{TASK_FEATURES} / {TEAM_FEATURES}: retrain it (robosched train coalition)",
+        )
+    model = DBGMNet(hidden=int(data["settings"]["hidden"]), context=bool(data["settings"].get("context", False)))
+    model.load_state_dict(data["state_dict"])
+    model.eval()
+    return model
+
+
+def train(
+    experts: Sequence[CoalitionExpert],
+    out: str | os.PathLike[str],
+    settings: TrainSettings | None = None,
+    *,
+    show_progress: bool = True,
+    curve: str | os.PathLike[str] | None = None,
+) -> tuple[DBGMNet, list[dict]]:
+    """Train on ``experts``; the best epoch's checkpoint at ``out``, the curve PNG beside it."""
+    s = settings or TrainSettings()
+    if not experts:
+        raise ValueError("no expert schedules to train on")
+    rng = core.seed_everything(s.seed)
+    order = rng.permutation(len(experts))
+    n_val = round(s.val_fraction * len(experts)) if len(experts) >= 10 else 0
+    val = [experts[i] for i in order[:n_val]]
+    fit_on = [experts[i] for i in order[n_val:]]
+    samples: list[Sample] = []
+    for e in fit_on:
+        samples += decompose(e.problem, e.schedule, s)
+    if not samples:
+        raise ValueError("the experts give no decision time to learn from")
+    model = DBGMNet(hidden=s.hidden, context=s.context)
+    curve = curve if curve is not None else Path(out).with_suffix(".png")
+    s.extra = {**s.extra, "train_instances": len(fit_on), "val_instances": len(val), "train_states": len(samples)}
+
+    def step(chunk: list[Sample]) -> tuple[torch.Tensor, dict[str, float]]:
+        r = model(collate([x.decision for x in chunk]))
+        loss, l_exp, l_non = imitation_loss(r, chunk, s)
+        return loss, {"loss": float(loss.detach()), "l_exp": l_exp, "l_non": l_non}
+
+    def better(row: dict, best: dict) -> bool:
+        if not val:
+            return True
+        return (row["val_ratio"], -row["val_within5"]) < (best["val_ratio"], -best["val_within5"])
+
+    def save_now(history: list[dict]) -> None:
+        s.extra = {**s.extra, "best_epoch": history[-1]["epoch"]}
+        save(out, model, s, history)
+
+    spec = core.LoopSpec(
+        step=step,
+        validate=(lambda: evaluate(model, val, s)) if val else (lambda: {"val_ratio": float("nan"), "val_within5": float("nan")}),
+        better=better,
+        save=save_now,
+        describe=lambda row: (
+            f"epoch {row['epoch']}: loss {row['loss']:.4g} (L_exp {row['l_exp']:.4g}, L_non {row['l_non']:.4g}), "
+            f"validation objective/CP-SAT {row['val_ratio']:.4f}, within 5% {row['val_within5']:.2f}, "
+            f"{row['seconds']:.1f} s"
+        ),
+        curve=lambda h: core.write_curve(
+            curve, h, [("loss", "loss"), ("l_exp", "L_exp"), ("l_non", "L_non")],
+            [("val_ratio", "objective / CP-SAT"), ("val_within5", "share within 5%")],
+        ),
+    )
+    model.train()
+    history, _ = core.fit(
+        samples, model.parameters(), spec, epochs=s.epochs, batch_size=s.batch_size, lr=s.lr, rng=rng,
+        show_progress=show_progress, label="training dbgm",
+    )
+    best = load_checkpoint(out)
+    model.load_state_dict(best["state_dict"])
+    model.eval()
+    best["history"] = history
+    core.atomic_save(best, out)
+    return model, history

@@ -1,0 +1,289 @@
+"""What every learned scheduler in robosched shares (temporal GNN, coalition DBGM, ...).
+
+A learned kind adds only its state, network and rollout; this module holds the rest:
+
+* **expert cache** (:func:`cached_experts`): one JSON file per generated instance
+  (problem, status, objective, schedule) in a folder named after the recipe, solved in
+  parallel local processes or on a Dask cluster through :mod:`robosched.executors`;
+  only the driver writes files, so an interrupted run resumes and a second training
+  run with other settings reuses the same experts;
+* **decision times** (:func:`decision_times`): an expert schedule split into the
+  (state, action) steps of an event-driven policy, one step per distinct start time;
+* **determinism** (:func:`seed_everything`): one torch thread, seeded torch and numpy;
+* **checkpoints** (:func:`save_checkpoint`, :func:`load_checkpoint`): a plain dict with
+  ``format``, ``version``, ``robosched_version``, ``state_dict``, ``settings`` and
+  ``history``, written atomically with ``torch.save`` and read back with
+  ``torch.load(weights_only=True)`` (nothing executable is ever unpickled);
+* **training curve** (:func:`write_curve`): loss parts per epoch and validation figures,
+  one PNG;
+* **training loop** (:func:`fit`): epochs of seeded mini-batches, a per-epoch
+  validation callback, the best epoch kept as the checkpoint, a rich progress bar.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+# --------------------------------------------------------------------------- experts
+
+
+class ExpertCacheError(RuntimeError):
+    """Some expert instances could not be solved (their worker died); retried next run."""
+
+
+def cached_experts(
+    folder: str | os.PathLike[str],
+    count: int,
+    solve_one: Callable[[int], dict[str, Any]],
+    *,
+    workers: int = 2,
+    cluster: Any = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[Path]:
+    """Make sure ``folder/00000.json .. folder/{count-1}.json`` exist; their paths.
+
+    ``solve_one(index)`` (picklable: a module-level function or a ``functools.partial``)
+    returns a file's content; it runs in ``workers`` processes (``<= 1``: here, one by
+    one) or on the Dask ``cluster``. Instances already cached are not solved again. A
+    worker that died leaves its instance uncached: :class:`ExpertCacheError` after the
+    others are written.
+    """
+    from robosched.executors import run_unordered
+    from robosched.io import write_json
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = [folder / f"{i:05d}.json" for i in range(count)]
+    todo = [i for i, p in enumerate(paths) if not p.exists()]
+    done = count - len(todo)
+    if progress:
+        progress(done, count)
+    failed: list[tuple[int, BaseException]] = []
+    if todo:
+        if workers <= 1 and cluster is None:
+            for i in todo:
+                write_json(paths[i], solve_one(i))
+                done += 1
+                if progress:
+                    progress(done, count)
+        else:
+            results = run_unordered(solve_one, todo, workers=workers, cluster=cluster)
+            with contextlib.closing(results):  # Ctrl-C: the workers stop, the files written stay
+                for i, data, exc in results:
+                    if exc is not None:
+                        failed.append((i, exc))
+                        continue
+                    write_json(paths[i], data)
+                    done += 1
+                    if progress:
+                        progress(done, count)
+    if failed:
+        i, exc = failed[0]
+        raise ExpertCacheError(
+            f"{len(failed)} of {len(todo)} expert instances failed (first: {i}: {type(exc).__name__}: {exc}); "
+            "the others are cached, run again to retry these"
+        )
+    return paths
+
+
+def read_cached(path: str | os.PathLike[str]) -> dict[str, Any] | None:
+    """A cache file's content; ``None`` when its solver found no schedule."""
+    data = json.loads(Path(path).read_text(encoding="utf-8"))
+    if data.get("schedule") is None or data.get("status") not in ("optimal", "feasible"):
+        return None
+    return data
+
+
+def decision_times(starts: Sequence[int | float]) -> list[tuple[float, list[int]]]:
+    """Rows grouped by start time, earliest first: ``[(time, [row indices]), ...]``.
+
+    An event-driven policy decides at each of these times; the expert's action at a
+    time is the set of rows that start then (the state is everything before it)."""
+    groups: dict[float, list[int]] = {}
+    for i, s in enumerate(starts):
+        groups.setdefault(float(s), []).append(i)
+    return sorted(groups.items())
+
+
+# --------------------------------------------------------------------------- determinism
+
+
+def seed_everything(seed: int) -> np.random.Generator:
+    """One torch thread, seeded torch; the numpy generator for shuffling."""
+    import torch
+
+    torch.manual_seed(seed)
+    torch.set_num_threads(1)
+    return np.random.default_rng(seed)
+
+
+# --------------------------------------------------------------------------- checkpoints
+
+
+def checkpoint_payload(
+    fmt: str, version: int, state_dict: dict[str, Any], settings: dict[str, Any], history: list[dict]
+) -> dict[str, Any]:
+    from robosched import __version__
+
+    return {
+        "format": fmt,
+        "version": version,
+        "robosched_version": __version__,
+        "state_dict": {k: v.detach().clone() for k, v in state_dict.items()},
+        "settings": settings,
+        "history": history,
+    }
+
+
+def atomic_save(payload: dict[str, Any], path: str | os.PathLike[str]) -> None:
+    """``torch.save`` to a temporary file, then rename: never a half-written checkpoint."""
+    import torch
+
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = p.with_name(f".{p.name}.tmp")
+    torch.save(payload, tmp)
+    os.replace(tmp, p)
+
+
+def save_checkpoint(
+    path: str | os.PathLike[str], fmt: str, version: int, state_dict: dict[str, Any], settings: dict[str, Any],
+    history: list[dict],
+) -> None:
+    atomic_save(checkpoint_payload(fmt, version, state_dict, settings, history), path)
+
+
+def load_checkpoint(path: str | os.PathLike[str], fmt: str, what: str) -> dict[str, Any]:
+    """Read a checkpoint safely (``weights_only=True``) and check its ``format``."""
+    import torch
+
+    data = torch.load(path, map_location="cpu", weights_only=True)
+    if not isinstance(data, dict) or data.get("format") != fmt:
+        from robosched.errors import InputError
+
+        raise InputError("checkpoint", f"{path} is not a robosched {what} checkpoint")
+    return data
+
+
+# --------------------------------------------------------------------------- curve
+
+
+def write_curve(
+    path: str | os.PathLike[str],
+    history: list[dict],
+    loss_keys: Sequence[tuple[str, str]],
+    val_keys: Sequence[tuple[str, str]],
+    val_title: str = "validation rollouts",
+) -> None:
+    """Left: the loss parts per epoch (log scale); right: the validation figures."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ep = [h["epoch"] for h in history]
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.5))
+    for i, (key, label) in enumerate(loss_keys):
+        axes[0].plot(ep, [h[key] for h in history], marker="o" if i == 0 else ".", label=label)
+    axes[0].set_yscale("log")
+    axes[0].set_xlabel("epoch")
+    axes[0].legend()
+    axes[0].set_title("imitation loss")
+    for i, (key, label) in enumerate(val_keys):
+        axes[1].plot(ep, [h[key] for h in history], marker="os^v"[i % 4], label=label)
+    axes[1].set_xlabel("epoch")
+    axes[1].legend()
+    axes[1].set_title(val_title)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+# --------------------------------------------------------------------------- loop
+
+
+@dataclass
+class LoopSpec:
+    """What :func:`fit` needs from a kind.
+
+    ``step(batch) -> (loss tensor, {part: float})`` for a list of samples;
+    ``validate() -> {figure: float}`` after each epoch; ``better(row, best_row)`` says
+    whether an epoch's row beats the best so far; ``save(history)`` writes the checkpoint
+    of the current weights; ``describe(row)`` is the epoch's progress line."""
+
+    step: Callable[[list[Any]], tuple[Any, dict[str, float]]]
+    validate: Callable[[], dict[str, float]]
+    better: Callable[[dict, dict], bool]
+    save: Callable[[list[dict]], None]
+    describe: Callable[[dict], str]
+    curve: Callable[[list[dict]], None] | None = None
+
+
+def fit(
+    samples: Sequence[Any],
+    params: Any,
+    spec: LoopSpec,
+    *,
+    epochs: int,
+    batch_size: int,
+    lr: float,
+    rng: np.random.Generator,
+    show_progress: bool = True,
+    label: str = "training",
+) -> tuple[list[dict], dict | None]:
+    """Adam over seeded mini-batches of ``samples``; (history, best row).
+
+    Each epoch: shuffle with ``rng``, one optimiser step per batch, then
+    ``spec.validate()``; the checkpoint is saved whenever ``spec.better`` says so; the
+    curve is drawn once, when the loop ends."""
+    import torch
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    opt = torch.optim.Adam(params, lr=lr)
+    history: list[dict] = []
+    best: dict | None = None
+    progress = Progress(
+        TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+        TextColumn("{task.fields[info]}"), disable=not show_progress,
+    )
+    n = len(samples)
+    n_batches = (n + batch_size - 1) // batch_size
+    with progress, contextlib.ExitStack() as stack:
+        if spec.curve is not None:  # once at the end (also after Ctrl-C): matplotlib is slow
+            stack.callback(lambda: history and spec.curve(history))
+        bar = progress.add_task(label, total=epochs * n_batches, info="")
+        for epoch in range(1, epochs + 1):
+            t0 = time.perf_counter()
+            perm = rng.permutation(n)
+            sums: dict[str, float] = {}
+            for b in range(n_batches):
+                chunk = [samples[i] for i in perm[b * batch_size : (b + 1) * batch_size]]
+                loss, parts = spec.step(chunk)
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                for k, v in parts.items():
+                    sums[k] = sums.get(k, 0.0) + v * len(chunk)
+                progress.advance(bar)
+            row: dict[str, Any] = {"epoch": epoch, **{k: v / n for k, v in sums.items()}}
+            row["seconds"] = time.perf_counter() - t0
+            row.update(spec.validate())
+            history.append(row)
+            line = spec.describe(row)
+            progress.update(bar, info=line)
+            if show_progress:
+                progress.console.print(line)
+            if best is None or spec.better(row, best):
+                best = row
+                spec.save(history)
+    return history, best
