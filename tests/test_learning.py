@@ -269,7 +269,9 @@ def test_shipped_checkpoint_loads_safely_and_records_settings() -> None:
 
 
 def test_gnn_method_on_a_fresh_load() -> None:
-    policy._load.cache_clear()
+    from robosched.learning.core import cached_model
+
+    cached_model.cache_clear()
     problem = generated(18, 3, seed=11)
     res = solve(problem, "gnn")
     assert res.method == "gnn" and res.kind == "temporal"

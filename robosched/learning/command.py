@@ -34,44 +34,20 @@ def train_temporal(
     ``cluster`` (``tcp://host:port`` or ``local:N``) solves the experts on Dask instead of
     ``workers`` local processes; the cached experts, and so the training, are the same.
     """
-    from robosched.errors import InputError
-    from robosched.executors import EXTRA_HINT, distributed_available, parse_cluster
-    from robosched.problems.common import check_time_limit
+    from robosched.learning.core import check_train_arguments, experts_with_status
 
-    expert_time = check_time_limit(expert_time, "--expert-time")
-    spec = parse_cluster(cluster, "--cluster")
-    if spec is not None and not distributed_available():
-        raise InputError("--cluster", f"--cluster {spec} needs dask.distributed: {EXTRA_HINT}")
-    from robosched.learning.experts import ExpertGenerationError, expert_dataset
+    expert_time, spec = check_train_arguments(instances, epochs, expert_time, cluster)
+    from robosched.learning.experts import expert_dataset
     from robosched.learning.train import TrainSettings, train
 
-    if instances < 1:
-        raise InputError("instances", f"must be >= 1, got {instances}")
-    if epochs < 1:
-        raise InputError("epochs", f"must be >= 1, got {epochs}")
-    from rich.console import Console
-
-    console = Console(stderr=True, quiet=not show_progress)
-    with console.status("solving expert instances with CP-SAT") as status:
-
-        def progress(done: int, total: int) -> None:
-            status.update(f"solving expert instances with CP-SAT: {done}/{total}")
-
-        try:
-            experts = expert_dataset(
-                instances,
-                seed=seed,
-                cache_dir=cache,
-                time_limit=expert_time,
-                workers=workers,
-                progress=progress,
-                cluster=spec,
-            )
-        except ExpertGenerationError as exc:
-            raise InputError("--instances", str(exc)) from None
-    console.print(f"{len(experts)} of {instances} instances have an expert schedule")
-    if not experts:
-        raise InputError("instances", "CP-SAT found no schedule for any generated instance")
+    experts, console = experts_with_status(
+        lambda progress: expert_dataset(
+            instances, seed=seed, cache_dir=cache, time_limit=expert_time, workers=workers, progress=progress,
+            cluster=spec,
+        ),
+        instances,
+        show_progress,
+    )
     settings = TrainSettings(
         epochs=epochs, lr=lr, batch_size=batch_size, seed=seed,
         extra={

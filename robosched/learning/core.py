@@ -23,6 +23,8 @@ A learned kind adds only its state, network and rollout; this module holds the r
 from __future__ import annotations
 
 import contextlib
+import functools
+import importlib
 import json
 import os
 import time
@@ -38,6 +40,61 @@ import numpy as np
 
 class ExpertCacheError(RuntimeError):
     """Some expert instances could not be solved (their worker died); retried next run."""
+
+
+def expert_record(problem: Any, result: Any) -> dict[str, Any]:
+    """An expert cache file's content: the instance and what CP-SAT made of it."""
+    return {
+        "problem": problem.to_dict(),
+        "status": str(result.status),
+        "objective": result.objective,
+        "schedule": None if result.schedule is None else result.schedule.to_dict(),
+    }
+
+
+def check_train_arguments(instances: int, epochs: int, expert_time: float, cluster: Any) -> tuple[float, Any]:
+    """A ``train`` command's common arguments, checked before anything runs:
+    (the expert time limit, the parsed cluster spec or ``None``)."""
+    from robosched.errors import InputError
+    from robosched.executors import EXTRA_HINT, distributed_available, parse_cluster
+    from robosched.problems.common import check_time_limit
+
+    expert_time = check_time_limit(expert_time, "--expert-time")
+    if instances < 1:
+        raise InputError("instances", f"must be >= 1, got {instances}")
+    if epochs < 1:
+        raise InputError("epochs", f"must be >= 1, got {epochs}")
+    spec = parse_cluster(cluster, "--cluster")
+    if spec is not None and not distributed_available():
+        raise InputError("--cluster", f"--cluster {spec} needs dask.distributed: {EXTRA_HINT}")
+    return expert_time, spec
+
+
+def experts_with_status(
+    generate: Callable[[Callable[[int, int], None]], list[Any]], instances: int, show_progress: bool
+) -> tuple[list[Any], Any]:
+    """Run ``generate(progress)`` under a rich status line; (the experts, the console).
+
+    A failed expert run (:class:`ExpertCacheError`) and an empty result are bad input
+    for the command: one line, exit 2."""
+    from rich.console import Console
+
+    from robosched.errors import InputError
+
+    console = Console(stderr=True, quiet=not show_progress)
+    with console.status("solving expert instances with CP-SAT") as status:
+
+        def progress(done: int, total: int) -> None:
+            status.update(f"solving expert instances with CP-SAT: {done}/{total}")
+
+        try:
+            experts = generate(progress)
+        except ExpertCacheError as exc:
+            raise InputError("--instances", str(exc)) from None
+    console.print(f"{len(experts)} of {instances} instances have an expert schedule")
+    if not experts:
+        raise InputError("instances", "CP-SAT found no schedule for any generated instance")
+    return experts, console
 
 
 def cached_experts(
@@ -175,6 +232,29 @@ def load_checkpoint(path: str | os.PathLike[str], fmt: str, what: str) -> dict[s
 
 
 # --------------------------------------------------------------------------- curve
+
+
+@functools.lru_cache(maxsize=8)
+def cached_model(train_module: str, path: str, mtime: float) -> tuple[Any, dict[str, Any]]:
+    """The network of the checkpoint at ``path`` (and its settings), read through
+    ``train_module``'s ``load_checkpoint`` / ``model_from_checkpoint``; cached per file
+    version (``mtime``), so a rollout does not reload torch weights each call."""
+    module = importlib.import_module(train_module)
+    data = module.load_checkpoint(path)
+    info = {k: v for k, v in data.items() if k not in ("state_dict", "history")}
+    return module.model_from_checkpoint(data), info
+
+
+def load_model(
+    path: str | os.PathLike[str] | None, default: Path, train_module: str, train_command: str
+) -> tuple[Any, dict[str, Any]]:
+    """A policy's network from ``path`` (default: its shipped checkpoint ``default``)."""
+    from robosched.errors import InputError
+
+    p = Path(path) if path is not None else default
+    if not p.exists():
+        raise InputError("checkpoint", f"no checkpoint at {p} (train one with `{train_command}`)")
+    return cached_model(train_module, str(p.resolve()), p.stat().st_mtime)
 
 
 def write_curve(

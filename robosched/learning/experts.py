@@ -30,7 +30,7 @@ import numpy as np
 from robosched.executors import ClusterSpec, parse_cluster
 from robosched.generators import rng_for
 from robosched.generators import temporal as temporal_generator
-from robosched.learning.core import ExpertCacheError, cached_experts
+from robosched.learning.core import ExpertCacheError, cached_experts, expert_record
 from robosched.learning.graphs import ScheduleState, StateGraph
 from robosched.problems.common import check_time_limit
 from robosched.problems.schedule import Schedule
@@ -75,12 +75,7 @@ def _solve_one(preset: str, seed: int, time_limit: float, index: int) -> dict[st
         threads=1,
         max_deterministic_time=float(time_limit),
     )
-    return {
-        "problem": problem.to_dict(),
-        "status": str(result.status),
-        "objective": result.objective,
-        "schedule": None if result.schedule is None else result.schedule.to_dict(),
-    }
+    return expert_record(problem, result)
 
 
 def expert_dataset(

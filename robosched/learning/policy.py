@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import os
 import time
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -33,21 +32,11 @@ METHOD = "gnn"
 CHECKPOINT = Path(__file__).with_name("checkpoints") / "temporal_gnn.pt"
 
 
-@lru_cache(maxsize=4)
-def _load(path: str, mtime: float) -> tuple[Any, dict[str, Any]]:
-    from robosched.learning.train import load_checkpoint, model_from_checkpoint
-
-    data = load_checkpoint(path)
-    info = {k: v for k, v in data.items() if k not in ("state_dict", "history")}
-    return model_from_checkpoint(data), info
-
-
 def load_model(path: str | os.PathLike[str] | None = None) -> tuple[Any, dict[str, Any]]:
     """The policy network of ``path`` (default: the shipped checkpoint) and its settings."""
-    p = Path(path) if path is not None else CHECKPOINT
-    if not p.exists():
-        raise InputError("checkpoint", f"no checkpoint at {p} (train one with `robosched train temporal`)")
-    return _load(str(p.resolve()), p.stat().st_mtime)
+    from robosched.learning.core import load_model as load_checkpoint_model
+
+    return load_checkpoint_model(path, CHECKPOINT, "robosched.learning.train", "robosched train temporal")
 
 
 def solve(

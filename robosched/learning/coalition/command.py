@@ -30,40 +30,20 @@ def train_coalition(
     **settings: Any,
 ) -> list[dict[str, Any]]:
     """Generate (or reuse) ``instances`` CP-SAT experts, train, write ``out`` and its PNG."""
-    from robosched.errors import InputError
-    from robosched.executors import EXTRA_HINT, distributed_available, parse_cluster
-    from robosched.problems.common import check_time_limit
+    from robosched.learning.core import check_train_arguments, experts_with_status
 
-    expert_time = check_time_limit(expert_time, "--expert-time")
-    if instances < 1:
-        raise InputError("instances", f"must be >= 1, got {instances}")
-    if epochs < 1:
-        raise InputError("epochs", f"must be >= 1, got {epochs}")
-    spec = parse_cluster(cluster, "--cluster")
-    if spec is not None and not distributed_available():
-        raise InputError("--cluster", f"--cluster {spec} needs dask.distributed: {EXTRA_HINT}")
-    from rich.console import Console
-
+    expert_time, spec = check_train_arguments(instances, epochs, expert_time, cluster)
     from robosched.learning.coalition.experts import expert_dataset
     from robosched.learning.coalition.train import TrainSettings, train
-    from robosched.learning.core import ExpertCacheError
 
-    console = Console(stderr=True, quiet=not show_progress)
-    with console.status("solving expert instances with CP-SAT") as status:
-
-        def progress(done: int, total: int) -> None:
-            status.update(f"solving expert instances with CP-SAT: {done}/{total}")
-
-        try:
-            experts = expert_dataset(
-                instances, seed=seed, cache_dir=cache, preset=preset, time_limit=expert_time, workers=workers,
-                cluster=spec, progress=progress,
-            )
-        except ExpertCacheError as exc:
-            raise InputError("--instances", str(exc)) from None
-    console.print(f"{len(experts)} of {instances} instances have an expert schedule")
-    if not experts:
-        raise InputError("instances", "CP-SAT found no schedule for any generated instance")
+    experts, console = experts_with_status(
+        lambda progress: expert_dataset(
+            instances, seed=seed, cache_dir=cache, preset=preset, time_limit=expert_time, workers=workers,
+            cluster=spec, progress=progress,
+        ),
+        instances,
+        show_progress,
+    )
     s = TrainSettings(
         epochs=epochs, lr=lr, seed=seed,
         extra={"instances": instances, "expert_time": expert_time, "preset": preset, "expert_seed": seed,

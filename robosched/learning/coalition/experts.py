@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from robosched.learning.core import cached_experts, read_cached
+from robosched.learning.core import cached_experts, expert_record, read_cached
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Schedule
 
@@ -43,12 +43,7 @@ def solve_one(preset: str, seed: int, time_limit: float, index: int) -> dict[str
     result = solve(
         problem, "cpsat", time_limit=4.0 * time_limit, seed=0, threads=1, max_deterministic_time=float(time_limit)
     )
-    return {
-        "problem": problem.to_dict(),
-        "status": str(result.status),
-        "objective": result.objective,
-        "schedule": None if result.schedule is None else result.schedule.to_dict(),
-    }
+    return expert_record(problem, result)
 
 
 def expert_dataset(

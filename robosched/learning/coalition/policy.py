@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import os
 import time
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -40,21 +39,11 @@ DEFAULT_SUBTEAMS = "needed"
 DEFAULT_NOISE = 0.1  # Gumbel scale of sampled rollouts (rewards span about 0..1)
 
 
-@lru_cache(maxsize=4)
-def _load(path: str, mtime: float) -> tuple[Any, dict[str, Any]]:
-    from robosched.learning.coalition.train import load_checkpoint, model_from_checkpoint
-
-    data = load_checkpoint(path)
-    info = {k: v for k, v in data.items() if k not in ("state_dict", "history")}
-    return model_from_checkpoint(data), info
-
-
 def load_model(path: str | os.PathLike[str] | None = None) -> tuple[Any, dict[str, Any]]:
     """The DBGM network of ``path`` (default: the shipped checkpoint) and its settings."""
-    p = Path(path) if path is not None else CHECKPOINT
-    if not p.exists():
-        raise InputError("checkpoint", f"no checkpoint at {p} (train one with `robosched train coalition`)")
-    return _load(str(p.resolve()), p.stat().st_mtime)
+    from robosched.learning.core import load_model as load_checkpoint_model
+
+    return load_checkpoint_model(path, CHECKPOINT, "robosched.learning.coalition.train", "robosched train coalition")
 
 
 def check_options(matching: object, subteams: object) -> None:
