@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import importlib
 import inspect
-import math
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -23,6 +22,7 @@ from typing import Any
 
 from robosched.errors import InputError
 from robosched.problems import Problem, Schedule
+from robosched.problems.common import check_time_limit
 from robosched.result import Result
 
 # (kind, method) -> "module:function". Each function has the signature
@@ -90,16 +90,6 @@ def checked(problem: Problem, result: Result) -> Result:
     return enforce(problem, result)
 
 
-def check_time_limit(time_limit: object, field: str = "time_limit") -> float:
-    """A time limit must be a finite number of seconds > 0 (0, negative, nan, inf: refused)."""
-    if isinstance(time_limit, bool) or not isinstance(time_limit, int | float):
-        raise InputError(field, f"must be a number of seconds > 0, got {time_limit!r}")
-    value = float(time_limit)
-    if not math.isfinite(value) or value <= 0:
-        raise InputError(field, f"must be a finite number of seconds > 0, got {time_limit!r}")
-    return value
-
-
 def solve(
     problem: Problem,
     method: str = "cpsat",
@@ -113,7 +103,7 @@ def solve(
     """Solve ``problem`` with ``method``; the result obeys :mod:`robosched.contract`."""
     from robosched.threads import resolve_threads
 
-    time_limit = check_time_limit(time_limit)
+    time_limit = check_time_limit(time_limit, "time_limit")
     threads = resolve_threads(threads)
     fn = resolve(problem.kind, method)
     check_options(fn, method, options)
