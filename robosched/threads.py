@@ -11,6 +11,7 @@ learned policies are single-threaded and ignore it. ``--threads`` overrides it.
 
 from __future__ import annotations
 
+import contextlib
 import os
 
 MAX_DEFAULT_THREADS = 8
@@ -34,3 +35,17 @@ def resolve_threads(threads: int | None) -> int:
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
         raise InputError("threads", f"must be a whole number >= 1, got {threads!r}")
     return threads
+
+
+def reset_highs_scheduler() -> None:
+    """Reset HiGHS's process-wide thread scheduler before a solve.
+
+    HiGHS sizes one scheduler for the whole process at its first solve; a later solve
+    asking for another thread count then fails at once (status unknown, no solution).
+    Every HiGHS solve robosched makes (the Pyomo MILPs, Tercio's cvxpy allocation) calls
+    this first, so one method's thread count never breaks another's.
+    """
+    with contextlib.suppress(Exception):  # highspy absent or without the call: nothing to reset
+        import highspy
+
+        highspy.Highs.resetGlobalScheduler(True)

@@ -37,6 +37,7 @@ from robosched.heuristics.common import heuristic_result
 from robosched.heuristics.temporal_list import Candidate, TemporalListScheduler, by_key, lower_bound
 from robosched.problems import Schedule, TemporalProblem
 from robosched.result import Result
+from robosched.threads import reset_highs_scheduler
 
 
 @contextlib.contextmanager
@@ -87,6 +88,7 @@ class AllocationMILP:
         model = cp.Problem(cp.Minimize(self.w), self.constraints)
         # HiGHS prints its banner on construction; cvxpy warns when a time limit stops it,
         # which the status below already says.
+        reset_highs_scheduler()  # another thread count than the last HiGHS solve's must not fail
         with _quiet_stdout(), warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
             try:

@@ -39,6 +39,7 @@ import pyomo.environ as pyo
 from robosched import progress
 from robosched.errors import InputError
 from robosched.result import Status, TracePoint
+from robosched.threads import reset_highs_scheduler
 
 HIGHS_NAMES = ("highs", "appsi_highs")
 
@@ -215,10 +216,7 @@ def _solve_highs(req: _Request) -> MilpOutcome:
         with contextlib.suppress(Exception):
             highs.cancelSolve()
 
-    # HiGHS keeps one process-wide thread scheduler, sized by the first solve: a later solve
-    # asking for another thread count fails at once ("highs:unknown") unless it is reset.
-    with contextlib.suppress(Exception):
-        type(highs).resetGlobalScheduler(True)
+    reset_highs_scheduler()  # another thread count than the last HiGHS solve's must not fail
     with progress.stoppable(stop):
         if stopped[0]:  # stopped before HiGHS started (highspy would forget an early cancel)
             return MilpOutcome(
