@@ -496,6 +496,8 @@ def main() -> None:
     ap.add_argument("--speed-methods", default="grp,dbgm")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--tag", default="", help="suffix for the result files")
+    ap.add_argument("--groups", default="", help="Table I groups instead of the default: preset:count,...")
+    ap.add_argument("--limit", type=float, default=None, help="CP-SAT seconds instead of the default (60; 5 quick)")
     args = ap.parse_args()
     one_core()
     parts = set(args.only.split(","))
@@ -518,6 +520,10 @@ def main() -> None:
         speed_cfg = [(10, n, 2) for n in (18, 50, 100, 200, 500)] + [
             (r, 18, k) for r in (10, 20, 50, 100) for k in (2, 3, 4) if (r, k) != (10, 2)
         ]
+    if args.groups:
+        groups = [(g.split(":")[0], int(g.split(":")[1])) for g in args.groups.split(",")]
+    if args.limit is not None:
+        limit = args.limit
     say(f"methods: {', '.join(methods)}; CP-SAT limit {limit:g} s, threads=1")
     if "table1" in parts:
         rows, summary = table1(groups, methods, limit, args.seed)

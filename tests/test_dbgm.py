@@ -20,7 +20,7 @@ from robosched.generators import generate
 from robosched.learning import core
 from robosched.learning.coalition import policy
 from robosched.learning.coalition.network import DBGMNet, FastScorer, collate
-from robosched.learning.coalition.rollout import greedy_match, hungarian_match, rollout
+from robosched.learning.coalition.rollout import DBGMPolicy, greedy_match, hungarian_match, rollout
 from robosched.learning.coalition.state import Static, masked_rewards
 from robosched.learning.coalition.train import (
     CHECKPOINT_FORMAT,
@@ -138,14 +138,19 @@ def test_portfolio_keeps_the_best_variant() -> None:
 
 def test_sampled_rollouts_are_seeded_and_never_worse() -> None:
     p = generate("coalition", "6r-18t", 1, seed=23)[0]
-    plain = solve(p, "dbgm")
+    plain = solve(p, "dbgm", samples=0)
+    assert plain.metrics["rollouts"] == 1
+    auto = solve(p, "dbgm")  # the default: about 600 task placements of sampling
+    assert auto.metrics["rollouts"] == 1 + policy.auto_samples(18) == 32
+    assert auto.objective <= plain.objective + 1e-9
+    assert [policy.auto_samples(n) for n in (18, 100, 300, 600, 5000)] == [31, 5, 1, 0, 0]
     a = solve(p, "dbgm", samples=8, seed=3)
     b = solve(p, "dbgm", samples=8, seed=3)
     assert validate(p, a.schedule) == [] and a.objective <= plain.objective + 1e-9
     assert a.schedule.assignments == b.schedule.assignments and a.metrics["rollouts"] == 9
     from robosched.errors import InputError
 
-    for bad in ({"samples": -1}, {"samples": 1.5}, {"noise": 0}):
+    for bad in ({"samples": -1}, {"samples": 1.5}, {"samples": "many"}, {"noise": 0}):
         with pytest.raises(InputError):
             solve(p, "dbgm", **bad)
 
@@ -260,14 +265,85 @@ def test_adapt_cli_accepts_dbgm(tmp_path: Path) -> None:
 def test_decompose_marks_the_expert_pairs() -> None:
     p = generate("coalition", "6r-18t", 1, seed=9)[0]
     r = solve(p, "cpsat", time_limit=5, threads=1)
-    samples = decompose(p, r.schedule, TrainSettings())
+    samples = decompose(p, r.schedule, TrainSettings(wait=False))
     starts = {a.start for a in r.schedule.assignments}
     assert len(samples) == len(starts)
     assert sum(int(s.expert.sum()) for s in samples) == len(p.tasks)
     for s in samples:
         assert (s.target[s.expert] > 0).all() and (s.target[~s.expert] == 0).all()
-    replayed = decompose(p, r.schedule, TrainSettings(teacher="core"))
+    replayed = decompose(p, r.schedule, TrainSettings(teacher="core", wait=False))
     assert sum(int(s.expert.sum()) for s in replayed) == len(p.tasks)
+    # waiting: every task is an expert pair where it starts, and earlier wherever it was
+    # ready and its team still busy (a reservation, at an expert team with availability > 0)
+    waiting = decompose(p, r.schedule, TrainSettings(wait=True))
+    started = [(s.decision.pairs[k], s.decision.team_x[k, 6]) for s in waiting for k in np.flatnonzero(s.expert)]
+    assert sorted({pair[0] for pair, busy in started if busy == 0}) == sorted(t.id for t in p.tasks)
+    assert all(busy > 0 for pair, busy in started if busy != 0)
+    assert len(started) >= len(p.tasks)
+
+
+class _ExpertReplay(DBGMPolicy):
+    """Matches exactly the pairs of a given (left-shifted) schedule that are due by now."""
+
+    def __init__(self, problem: CoalitionProblem, schedule, wait: bool) -> None:
+        super().__init__(problem, model(), wait=wait)
+        self.plan = [(a.start, a.task, tuple(a.robots)) for a in schedule.assignments]
+
+    def _match(self, options):
+        due = [(task, team) for start, task, team in sorted(self.plan) if start <= self.t and task not in self.started]
+        offered = {(o.task, o.team) for o in options}
+        return due if self.wait else [p for p in due if p in offered] or [(options[0].task, options[0].team)]
+
+
+@pytest.mark.parametrize("seed", [3, 4, 5])
+def test_waiting_core_replays_the_expert_exactly(seed: int) -> None:
+    """With waits the event core can follow a CP-SAT schedule exactly (left-shifted, so
+    never worse); without, it cannot leave a robot idle and often ends worse."""
+    from robosched.heuristics.coalition_list import run
+    from robosched.learning.coalition.train import left_shifted
+
+    p = generate("coalition", "6r-18t", 1, seed=seed)[0]
+    expert = left_shifted(p, solve(p, "cpsat", time_limit=5, threads=1).schedule)
+    out = run(p, _ExpertReplay(p, expert, wait=True))
+    assert out.schedule is not None and validate(p, out.schedule) == []
+    assert sorted((a.task, a.start) for a in out.schedule.assignments) == sorted(
+        (a.task, a.start) for a in expert.assignments
+    )
+    non_delay = run(p, _ExpertReplay(p, expert, wait=False))
+    assert objective_value(p, non_delay.schedule) >= objective_value(p, expert) - 1e-9
+
+
+def test_a_policy_that_waits_with_no_robot_busy_is_stuck_not_looping() -> None:
+    from robosched.heuristics.coalition_list import run
+
+    p = generate("coalition", "tiny", 1, seed=0)[0]
+    out = run(p, lambda options: None)
+    assert out.schedule is None and "waited" in out.message
+
+
+def test_dagger_labels_complete_the_policy_prefix() -> None:
+    """DAgger's expert keeps the policy's prefix, finishes the rest validly, never worse
+    than the policy's own completion (its hint), and the samples cover only the rest."""
+    from robosched.learning.coalition import dagger
+    from robosched.learning.coalition.experts import CoalitionExpert
+
+    p = generate("coalition", "6r-18t", 1, seed=21)[0]
+    expert = CoalitionExpert(p, solve(p, "cpsat", time_limit=5, threads=1).schedule, 0.0, True)
+    states = dagger.visited_states([expert], model(), 3, np.random.default_rng(0))
+    assert 1 <= len(states) <= 3 and all(s.time > 0 for s in states)
+    labelled = dagger.label_states(states, expert_time=0.5, workers=1)
+    assert len(labelled) == len(states)
+    for state, completion in labelled:
+        assert validate(p, completion) == []
+        rows = {a.task: (tuple(a.robots), a.start) for a in completion.assignments}
+        assert all(rows[t] == kept for t, kept in state.frozen.items())
+        assert all(start >= state.time for t, (_, start) in rows.items() if t not in state.frozen)
+        assert objective_value(p, completion) <= objective_value(p, state.policy_schedule) + 1e-9
+        samples = decompose(p, completion, TrainSettings(wait=True), prefix={t: s for t, (_, s) in state.frozen.items()},
+                            since=state.time)
+        started = {s.decision.pairs[k][0] for s in samples for k in np.flatnonzero(s.expert)
+                   if s.decision.team_x[k, 6] == 0}
+        assert started == {t.id for t in p.tasks} - set(state.frozen)
 
 
 def test_training_loss_decreases_on_a_tiny_run(tmp_path: Path) -> None:
@@ -297,12 +373,24 @@ def test_train_coalition_command_writes_checkpoint_and_curve(tmp_path: Path) -> 
     out = tmp_path / "m.pt"
     with pytest.raises(SystemExit) as exc:
         cli.main(["train", "coalition", "--instances", "3", "--epochs", "2", "--expert-time", "0.2", "--workers", "1",
+                  "--dagger-rounds", "1", "--dagger-states", "2", "--dagger-epochs", "1",
                   "--cache", str(tmp_path / "cache"), "--out", str(out)])
     assert exc.value.code in (0, None)
     data = load_checkpoint(out)
-    assert data["settings"]["extra"]["instances"] == 3 and len(data["history"]) == 2
+    extra = data["settings"]["extra"]
+    assert extra["instances"] == 3 and len(data["history"]) == 3  # 2 epochs of imitation, 1 of DAgger
+    assert 1 <= extra["dagger_round_1"]["labelled"] <= 6 and extra["dagger_round_1"]["samples_added"] > 0
     assert out.with_suffix(".png").exists()
     model_from_checkpoint(data)
+
+
+def test_train_coalition_refuses_an_unknown_preset(tmp_path: Path) -> None:
+    from robosched import cli
+
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["train", "coalition", "--instances", "2", "--preset", "6r-18t,nope", "--cache", str(tmp_path / "c"),
+                  "--out", str(tmp_path / "m.pt")])
+    assert exc.value.code == 2 and not (tmp_path / "m.pt").exists()
 
 
 @pytest.mark.parametrize("value", ["inf", "0"])

@@ -143,6 +143,29 @@ def adapt(
     return _finish(new, result, t0)
 
 
+def continue_plan(
+    problem: CoalitionProblem,
+    frozen: dict[str, tuple[tuple[str, ...], int]],
+    release: int,
+    *,
+    hint: Schedule | None = None,
+    **solve_kw: Any,
+) -> Result:
+    """CP-SAT's best completion of a partial schedule: the ``frozen`` tasks keep their
+    robots and starts, every other task starts at ``release`` or later (``hint``: a
+    complete schedule whose other rows seed the search, e.g. a policy's own completion).
+
+    The same model as failure adaptation, without a failure: what DAgger asks the expert
+    at a state the learned policy reached (:mod:`robosched.learning.coalition.dagger`)."""
+    replanned = [t.id for t in problem.tasks if t.id not in frozen]
+    seed = None
+    if hint is not None:  # every row: the frozen ones agree with ``frozen``, so the hint is complete
+        rows = hint.assignments
+        seed = ({a.task: tuple(a.robots) for a in rows}, {a.task: int(a.start) for a in rows})
+    job = _replan(problem, frozen, replanned, release, seed)
+    return _adapt_cpsat(job, **solve_kw)
+
+
 def _finish(problem: CoalitionProblem, result: Result, t0: float) -> Result:
     from robosched.solve import checked
 

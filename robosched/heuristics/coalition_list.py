@@ -11,7 +11,9 @@ becomes free) the core offers a policy every pair where
 * no member fails before the task would end (``t + duration <= failure time``).
 
 The policy picks one pair, which starts at ``t`` and keeps every member busy for the whole
-task. Failures are respected, not just checked: a task that only teams with a failing
+task, or waits (returns ``None``): nothing more starts at ``t``. Waiting makes the core
+able to build every left-shifted schedule (a robot may stay idle beside a task it could
+start), not only the non-delay ones. Failures are respected, not just checked: a task that only teams with a failing
 member can do has a deadline (the last start before that member fails); while such a task
 is ready and a team for it is free, the policy is offered only such urgent pairs, so a
 failing robot is not spent on work that others can do later; offering and picking repeat
@@ -48,9 +50,15 @@ class Option:
     duration: int
     excess: int  # team payload - required payload
     payload: int  # team payload
+    time: int = 0  # now: the event time at which it is offered
 
 
-Policy = Callable[[list[Option]], Option]
+Policy = Callable[[list[Option]], Option | None]
+"""Picks one of the offered options, or ``None`` to *wait*: start nothing more at this
+event and let time advance to the next one (allowed only while some robot is busy, so
+that a next event exists). RAND, GRP and priority never wait; DBGM may, to keep a robot
+free for a task it will be best at (see :mod:`robosched.learning.coalition.rollout`).
+A stateful policy may define ``restart()``: the core calls it before each pass."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -81,9 +89,14 @@ def run(problem: CoalitionProblem, policy: Policy, name: str = "the heuristic") 
     reason = explain_infeasible(problem)
     if reason is not None:
         return CoalitionOutcome(None, reason, infeasible=True)
+    restart = getattr(policy, "restart", None)
+    if restart is not None:
+        restart()
     first = _run(problem, policy, edf=False)
     if first.schedule is not None:
         return first
+    if restart is not None:
+        restart()
     second = _run(problem, policy, edf=True)
     if second.schedule is not None:
         return CoalitionOutcome(
@@ -102,6 +115,12 @@ def _run(problem: CoalitionProblem, policy: Policy, edf: bool) -> CoalitionOutco
     free_at = dict.fromkeys(fail, 0)
     finish: dict[str, int] = {}
     rows: list[Assignment] = []
+    # per task, once: (team, summed payload, earliest member failure); the option loop
+    # below runs after every start and must not redo these sums (100 robots: ~1000 teams a task)
+    teams_of = {
+        t.id: [(team, sum(payload[r] for r in team), min(fail[r] for r in team)) for team in problem.feasible_teams(t.id)]
+        for t in problem.tasks
+    }
 
     def latest_start(task: str, now: int) -> float:
         """The last start of ``task`` with a team none of whose members fails first, among
@@ -118,50 +137,53 @@ def _run(problem: CoalitionProblem, policy: Policy, edf: bool) -> CoalitionOutco
 
     t = 0
     while len(finish) < len(problem.tasks):
-        while True:  # readiness is re-read after each start: zero-duration tasks end at once
-            ready = [
-                task
-                for task in problem.tasks
-                if task.id not in finish and all(p in finish and finish[p] <= t for p in preds[task.id])
-            ]
-            for task in ready:  # dead end: every team able to do it has a member failing too early
-                if not any(all(fail[r] >= t + task.duration for r in team) for team in problem.feasible_teams(task.id)):
-                    return CoalitionOutcome(
-                        None,
-                        f"no robot or subteam it can still choose can do task {task.id!r} (ready at {t}, duration "
-                        f"{task.duration}): every team able to do it has a robot that fails before it could finish",
-                    )
-            options = [
-                Option(
-                    task.id,
-                    team,
-                    task.duration,
-                    sum(payload[r] for r in team) - task.payload,
-                    sum(payload[r] for r in team),
-                )
-                for task in ready
-                for team in problem.feasible_teams(task.id)
-                if all(free_at[r] <= t and fail[r] >= t + task.duration for r in team)
-            ]
+        options: list[Option] | None = None  # the options at t, kept from one pick to the next
+        while True:
+            if options is None:  # readiness is re-read after a zero-duration task: it ends at once
+                ready = [
+                    task
+                    for task in problem.tasks
+                    if task.id not in finish and all(p in finish and finish[p] <= t for p in preds[task.id])
+                ]
+                for task in ready:  # dead end: every team able to do it has a member failing too early
+                    if not any(first_fail >= t + task.duration for _, _, first_fail in teams_of[task.id]):
+                        return CoalitionOutcome(
+                            None,
+                            f"no robot or subteam it can still choose can do task {task.id!r} (ready at {t}, duration "
+                            f"{task.duration}): every team able to do it has a robot that fails before it could finish",
+                        )
+                busy = {r for r, v in free_at.items() if v > t}
+                options = [
+                    Option(task.id, team, task.duration, load - task.payload, load, t)
+                    for task in ready
+                    for team, load, first_fail in teams_of[task.id]
+                    if first_fail >= t + task.duration and busy.isdisjoint(team)
+                ]
             if not options:
                 break
-            # once per ready task, not per option (a task has as many options as teams), and
-            # not at all without failures: every latest start is then unbounded
-            latest = (
-                {task: latest_start(task, t) for task in {o.task for o in options}}
-                if any_failure
-                else dict.fromkeys((o.task for o in options), math.inf)
-            )
-            urgent = [o for o in options if latest[o.task] < math.inf]
-            if edf and urgent:
-                first = min(latest[o.task] for o in urgent)
-                urgent = [o for o in urgent if latest[o.task] == first]
+            urgent: list[Option] = []
+            if any_failure:  # without failures every latest start is unbounded: nothing is urgent
+                # once per ready task, not per option (a task has as many options as teams)
+                latest = {task: latest_start(task, t) for task in {o.task for o in options}}
+                urgent = [o for o in options if latest[o.task] < math.inf]
+                if edf and urgent:
+                    first = min(latest[o.task] for o in urgent)
+                    urgent = [o for o in urgent if latest[o.task] == first]
             pick = policy(urgent or options)
+            if pick is None:
+                if any(v > t for v in free_at.values()):
+                    break
+                return CoalitionOutcome(None, f"the policy waited at time {t} with no robot busy: no event would follow")
             end = t + pick.duration
             finish[pick.task] = end
             for r in pick.team:
                 free_at[r] = end
             rows.append(Assignment(pick.task, pick.team, t, end))
+            if pick.duration > 0:  # nothing new is ready at t: drop the options the pick used up
+                used = set(pick.team)
+                options = [o for o in options if o.task != pick.task and used.isdisjoint(o.team)]
+            else:
+                options = None
         if len(finish) == len(problem.tasks):
             break
         future = [v for v in (*free_at.values(), *finish.values()) if v > t]

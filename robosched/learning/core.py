@@ -320,18 +320,22 @@ def fit(
     rng: np.random.Generator,
     show_progress: bool = True,
     label: str = "training",
+    history: list[dict] | None = None,
+    best: dict | None = None,
 ) -> tuple[list[dict], dict | None]:
     """Adam over seeded mini-batches of ``samples``; (history, best row).
 
     Each epoch: shuffle with ``rng``, one optimiser step per batch, then
     ``spec.validate()``; the checkpoint is saved whenever ``spec.better`` says so; the
-    curve is drawn once, when the loop ends."""
+    curve is drawn once, when the loop ends. ``history`` and ``best`` continue an earlier
+    call (a DAgger round): epochs are numbered on, and only a row better than ``best``
+    saves."""
     import torch
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     opt = torch.optim.Adam(params, lr=lr)
-    history: list[dict] = []
-    best: dict | None = None
+    history = [] if history is None else history
+    first = len(history)
     progress = Progress(
         TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
         TextColumn("{task.fields[info]}"), disable=not show_progress,
@@ -342,7 +346,7 @@ def fit(
         if spec.curve is not None:  # once at the end (also after Ctrl-C): matplotlib is slow
             stack.callback(lambda: history and spec.curve(history))
         bar = progress.add_task(label, total=epochs * n_batches, info="")
-        for epoch in range(1, epochs + 1):
+        for epoch in range(first + 1, first + epochs + 1):
             t0 = time.perf_counter()
             perm = rng.permutation(n)
             sums: dict[str, float] = {}

@@ -29,23 +29,36 @@ def train_coalition(
     cluster: str | None = None,
     **settings: Any,
 ) -> list[dict[str, Any]]:
-    """Generate (or reuse) ``instances`` CP-SAT experts, train, write ``out`` and its PNG."""
+    """Generate (or reuse) ``instances`` CP-SAT experts of each preset in ``preset`` (a
+    comma-separated list: one training set over several distributions), train, write
+    ``out`` and its PNG."""
     from robosched.learning.core import check_train_arguments, experts_with_status
 
     expert_time, spec = check_train_arguments(instances, epochs, expert_time, cluster)
+    from robosched.errors import InputError
+    from robosched.generators import coalition as gen
     from robosched.learning.coalition.experts import expert_dataset
     from robosched.learning.coalition.train import TrainSettings, train
 
-    experts, console = experts_with_status(
-        lambda progress: expert_dataset(
-            instances, seed=seed, cache_dir=cache, preset=preset, time_limit=expert_time, workers=workers,
-            cluster=spec, progress=progress,
-        ),
-        instances,
-        show_progress,
-    )
+    presets = [p.strip() for p in preset.split(",") if p.strip()]
+    known = gen.presets()
+    unknown = [p for p in presets if p not in known]
+    if not presets or unknown:
+        raise InputError("--preset", f"unknown coalition preset {(unknown or [preset])[0]!r} (known: {', '.join(known)})")
+
+    def solve_all(progress: Any) -> list[Any]:
+        out: list[Any] = []
+        for k, name in enumerate(presets):
+            out += expert_dataset(
+                instances, seed=seed, cache_dir=cache, preset=name, time_limit=expert_time, workers=workers,
+                cluster=spec, progress=progress and (lambda done, _total, k=k: progress(k * instances + done, total)),
+            )
+        return out
+
+    total = instances * len(presets)
+    experts, console = experts_with_status(solve_all, total, show_progress)
     s = TrainSettings(
-        epochs=epochs, lr=lr, seed=seed,
+        epochs=epochs, lr=lr, seed=seed, workers=workers,
         extra={"instances": instances, "expert_time": expert_time, "preset": preset, "expert_seed": seed,
                "expert_optimal": sum(e.optimal for e in experts)},
         **settings,
@@ -84,9 +97,25 @@ def register(group: typer.Typer) -> None:
             None, "--cluster",
             help="Solve the experts on Dask instead of local processes: tcp://HOST:PORT or local:N.",
         ),
+        preset: str = typer.Option(
+            "6r-18t", "--preset",
+            help="Generator preset(s) of the training instances, comma-separated (--instances of each).",
+        ),
+        wait: bool = typer.Option(
+            False, "--wait/--no-wait",
+            help="--wait lets busy robots and subteams compete, so the policy may keep a robot free for a task "
+            "(as CP-SAT does); --no-wait (the default, the shipped checkpoint's) is the paper's non-delay rollout.",
+        ),
+        dagger_rounds: int = typer.Option(
+            3, "--dagger-rounds", min=0,
+            help="DAgger rounds after imitation: CP-SAT completes states the policy itself reached (0: imitation only).",
+        ),
+        dagger_states: int = typer.Option(6, "--dagger-states", min=1, help="States labelled per instance and round."),
+        dagger_epochs: int = typer.Option(15, "--dagger-epochs", min=1, help="Epochs per DAgger round."),
     ) -> None:
-        """Train the DBGM coalition policy by imitation of CP-SAT schedules."""
+        """Train the DBGM coalition policy by imitation of CP-SAT schedules, then DAgger."""
         train_coalition(
             instances, epochs, out, seed=seed, cache=cache, expert_time=expert_time, workers=workers, lr=lr,
-            cluster=cluster, lam=lam,
+            preset=preset, cluster=cluster, lam=lam, wait=wait, dagger_rounds=dagger_rounds,
+            dagger_states=dagger_states, dagger_epochs=dagger_epochs,
         )

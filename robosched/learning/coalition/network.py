@@ -99,12 +99,16 @@ class DBGMNet(nn.Module):
     """``context=True`` adds two mean-pooled vectors to the Q-network's input: the
     embeddings of the tasks still waiting and of the teams on offer at this decision
     time (what else competes for the same robots); the paper's network is
-    ``context=False``."""
+    ``context=False``. ``waits`` is not a weight but how the network was trained and
+    must be rolled out: ``True``, busy robots and subteams compete for the ready tasks
+    too, and a task matched to one waits for it (see
+    :mod:`robosched.learning.coalition.rollout`)."""
 
-    def __init__(self, hidden: int = HIDDEN, context: bool = True) -> None:
+    def __init__(self, hidden: int = HIDDEN, context: bool = True, waits: bool = False) -> None:
         super().__init__()
         self.hidden = hidden
         self.context = context
+        self.waits = waits
         self.gat1 = GATLayer(TASK_FEATURES, hidden)
         self.gat2 = GATLayer(hidden, hidden)
         self.phi = nn.Linear(TEAM_FEATURES, hidden)

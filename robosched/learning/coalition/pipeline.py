@@ -44,7 +44,7 @@ def solve(
     matching = options.pop("matching", policy.DEFAULT_MATCHING)
     subteams = options.pop("subteams", policy.DEFAULT_SUBTEAMS)
     portfolio = options.pop("portfolio", False)
-    samples = options.pop("samples", 0)
+    samples = options.pop("samples", policy.DEFAULT_SAMPLES)
     noise = options.pop("noise", policy.DEFAULT_NOISE)
     policy.check_options(matching, subteams)
     first = policy.solve(

@@ -7,8 +7,11 @@ single robot can still do, the paper's rule; ``always``), ``checkpoint`` (anothe
 trained file), ``portfolio`` (``True``: roll out every matching x subteams variant,
 four in all, and keep the schedule with the best objective; still milliseconds),
 ``samples`` and ``noise`` (that many extra rollouts with Gumbel noise on the rewards,
-the best kept: a cheap search around the policy, 64 samples take about 0.4 s at 18
-tasks). The checkpoint is read with ``torch.load(..., weights_only=True)``.
+the best kept: a cheap search around the policy; ``0`` is the plain greedy rollout, and
+the default ``auto`` is :func:`auto_samples`: 31 at 18 tasks, 5 at 100, none from 600
+tasks on, so one schedule costs about 600 task placements or one rollout, whichever is
+more. Measured on 30 unseen 6r-18t instances, greedy alone ends 1.12x CP-SAT's optimum
+and ``auto`` 1.05x, in tens of milliseconds; see the README). The checkpoint is read with ``torch.load(..., weights_only=True)``.
 
 The schedule comes from the coalition heuristics' event core, so it is valid by
 construction; an instance proven infeasible is ``infeasible`` with the reason, a rollout
@@ -37,6 +40,24 @@ CHECKPOINT = Path(__file__).resolve().parent.parent / "checkpoints" / "dbgm-coal
 DEFAULT_MATCHING = "greedy"
 DEFAULT_SUBTEAMS = "needed"
 DEFAULT_NOISE = 0.1  # Gumbel scale of sampled rollouts (rewards span about 0..1)
+DEFAULT_SAMPLES = "auto"
+AUTO_PLACEMENTS = 600  # task placements "auto" sampling may spend per schedule
+AUTO_MAX_SAMPLES = 31
+
+
+def auto_samples(n_tasks: int) -> int:
+    """Extra sampled rollouts for ``samples="auto"``: about ``AUTO_PLACEMENTS`` task
+    placements in all, at most ``AUTO_MAX_SAMPLES`` (deterministic, unlike a time budget)."""
+    return max(0, min(AUTO_MAX_SAMPLES, AUTO_PLACEMENTS // max(1, n_tasks) - 1))
+
+
+def resolve_samples(samples: object, n_tasks: int) -> int:
+    """``samples`` as a count (``"auto"``: :func:`auto_samples`); bad values are bad input."""
+    if samples == "auto":
+        return auto_samples(n_tasks)
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 0:
+        raise InputError("samples", f"must be an integer >= 0 or 'auto', got {samples!r}")
+    return samples
 
 
 def load_model(path: str | os.PathLike[str] | None = None) -> tuple[Any, dict[str, Any]]:
@@ -65,7 +86,7 @@ def solve(
     subteams: str = DEFAULT_SUBTEAMS,
     checkpoint: str | os.PathLike[str] | None = None,
     portfolio: bool = False,
-    samples: int = 0,
+    samples: int | str = DEFAULT_SAMPLES,
     noise: float = DEFAULT_NOISE,
 ) -> Result:
     """The DBGM rollout (``warm_start`` is not needed; one rollout takes milliseconds).
@@ -78,8 +99,7 @@ def solve(
         raise InputError("kind", "the dbgm method schedules coalition problems only")
     if not isinstance(portfolio, bool):
         raise InputError("portfolio", f"must be true or false, got {portfolio!r}")
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 0:
-        raise InputError("samples", f"must be an integer >= 0, got {samples!r}")
+    samples = resolve_samples(samples, len(problem.tasks))
     if isinstance(noise, bool) or not isinstance(noise, int | float) or not 0 < noise < 100:
         raise InputError("noise", f"must be a number in (0, 100), got {noise!r}")
     t0 = time.perf_counter()
@@ -108,6 +128,6 @@ def solve(
     metrics = {
         "matching": matching, "subteams": subteams, "decisions": total.decisions, "pairs_scored": total.pairs_scored,
         "policy_s": total.seconds, "checkpoint_version": info.get("version"), "portfolio": portfolio,
-        "rollouts": runs, "best_sample": sample,
+        "rollouts": runs, "best_sample": sample, "samples": samples,
     }
     return outcome_result(problem, METHOD, out, t0, metrics=metrics)

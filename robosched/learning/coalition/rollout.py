@@ -9,9 +9,22 @@ the network (its numpy copy :class:`~robosched.learning.coalition.network.FastSc
 same numbers, none of PyTorch's per-call overhead), masks them (Eqs. 3-5), matches
 robots/subteams to tasks, and then hands the core the matched pairs one per call (best
 reward first) while they are still on offer; a pair that is no longer offered triggers
-a new matching. The core is non-delay (it starts something whenever a pair is
-possible), so the policy never leaves a robot idle next to a task it could start; a
-CP-SAT schedule may, which bounds how closely any policy in this core can follow it.
+a new matching.
+
+Waiting (networks trained with ``--wait``; the shipped one is not): the candidates
+also hold *reservable* pairs, a ready task and a team with a member still busy
+(:meth:`~robosched.learning.coalition.state.Static.reservable`; the team feature
+"availability" says for how long). They compete in the same matching; a task matched to
+a busy team is not started now but waits for it, and its robots are not given to another
+task at this decision time. When the matching hands out no free pair, the policy waits
+(returns ``None`` to the core) and the next event re-matches. Without waiting the core is
+non-delay: it never leaves a robot idle beside a task it could start, which a CP-SAT
+schedule often does (keeping the right robot for a task that will be ready soon): the
+expert's own choices replayed without waits reach only 1.076x its objective on 30
+6r-18t instances, with waits exactly 1.0 (``tests/test_dbgm.py``). A *learned* policy
+did not gain from it here: trained the same way, the waiting policy ended 1.155x CP-SAT
+against the non-delay one's 1.120x (30 unseen 6r-18t instances), because a wrong wait
+idles robots, which the non-delay core rules out.
 
 Matching (option ``matching``):
 
@@ -28,9 +41,8 @@ uncompletable*: line 5); ``always`` lets every feasible team compete. Either way
 pool is ``problem.feasible_teams`` (minimal covering teams up to ``max_team_size``).
 
 The core's own bookkeeping is not exposed, so the policy mirrors it: the tasks it
-picked, their ends, the robots' free times. The current event time is the largest time
-at which an offered option became available (see :meth:`DBGMPolicy._now`), which is
-exactly the core's ``t``.
+picked, their ends, the robots' free times; the event time comes with the options
+(``Option.time``).
 """
 
 from __future__ import annotations
@@ -42,7 +54,7 @@ import numpy as np
 
 from robosched.heuristics.coalition_list import CoalitionOutcome, Option, run
 from robosched.learning.coalition.network import DBGMNet, FastScorer
-from robosched.learning.coalition.state import Static, individually_completable, masked_rewards
+from robosched.learning.coalition.state import Pair, Static, individually_completable, masked_rewards
 from robosched.problems.coalition import CoalitionProblem
 
 MATCHINGS = ("greedy", "hungarian")
@@ -108,11 +120,40 @@ def hungarian_match(rewards: np.ndarray, pairs: list[tuple[str, tuple[str, ...]]
     return out + greedy_match(rest, pairs)
 
 
+def candidate_pairs(
+    static: Static, t: float, offered: list[Pair], subteams: str, wait: bool,
+    started: dict[str, float], finish: dict[str, float], free_at: dict[str, float],
+) -> list[Pair]:
+    """The pairs that compete at decision time ``t``, in the rollout and in training alike:
+    the ``offered`` ones under the subteam rule (``needed``: a subteam only for a task no
+    single robot still alive can do; all offered pairs if the rule would leave none) and,
+    when waiting, the reservable ones under the same rule. Offered pairs come first."""
+
+    alone: dict[str, bool] = {}  # per task, once (a task has as many pairs as teams)
+
+    def can_alone(tid: str) -> bool:
+        v = alone.get(tid)
+        if v is None:
+            v = alone[tid] = individually_completable(static, tid, t)
+        return v
+
+    def rule(pairs: list[Pair]) -> list[Pair]:
+        if subteams == "always":
+            return pairs
+        return [p for p in pairs if len(p[1]) == 1 or not can_alone(p[0])]
+
+    pairs = rule(offered) or list(offered)
+    if wait:
+        pairs += rule(static.reservable(t, started, finish, free_at))
+    return pairs
+
+
 @dataclass
 class RolloutStats:
     decisions: int = 0  # matchings computed
     pairs_scored: int = 0
     seconds: float = 0.0
+    times: list[float] = field(default_factory=list)  # the decision time of each matching (DAgger's states)
 
 
 @dataclass
@@ -128,12 +169,19 @@ class DBGMPolicy:
     noise: float = 0.0  # > 0: Gumbel noise of this scale on the rewards (sampled rollouts)
     seed: int = 0
     stats: RolloutStats = field(default_factory=RolloutStats)
+    wait: bool | None = None  # None: as the network was trained (``model.waits``)
 
     def __post_init__(self) -> None:
+        if self.wait is None:
+            self.wait = bool(getattr(self.model, "waits", False))
         self.static = Static(self.problem, self.capabilities)
         self.scorer = FastScorer(self.model)
         self.adj = FastScorer.adjacency(len(self.static.task_ids), self.static.src, self.static.dst)
         self.rng = np.random.default_rng(self.seed)
+        self._reset()
+
+    def restart(self) -> None:
+        """The core begins a pass (see :data:`robosched.heuristics.coalition_list.Policy`)."""
         self._reset()
 
     def _reset(self) -> None:
@@ -141,50 +189,46 @@ class DBGMPolicy:
         self.started: dict[str, float] = {}
         self.finish: dict[str, float] = {}
         self.free_at: dict[str, float] = {}
-        self.queue: list[tuple[str, tuple[str, ...]]] = []
+        self.queue: list[Option] = []
 
-    def _now(self, options: list[Option]) -> float:
-        """The core's event time: the latest moment an offered option became possible."""
-        latest = self.t
-        for o in options:
-            for r in o.team:
-                latest = max(latest, self.free_at.get(r, 0.0))
-            for p in self.static.preds[o.task]:
-                latest = max(latest, self.finish[p])
-        return latest
-
-    def __call__(self, options: list[Option]) -> Option:
-        if any(o.task in self.started for o in options):  # the core's second pass began
-            self._reset()
-        self.t = self._now(options)
-        by_pair = {(o.task, o.team): o for o in options}
-        forced = [o for o in options if o.task in self.forced]
+    def __call__(self, options: list[Option]) -> Option | None:
+        self.t = float(options[0].time)
+        forced = [o for o in options if o.task in self.forced] if self.forced else []
         if forced:
             pick = forced[0]
         else:
-            while self.queue and self.queue[0] not in by_pair:
+            # with failures the core may offer only the urgent options: check against the
+            # offer itself; without, a matched pair is still on offer while its task is not
+            # started and its robots are free (no per-call set of tens of thousands of pairs)
+            offered = {(o.task, o.team) for o in options} if self.static.any_failure else None
+            while self.queue and not self._on_offer(self.queue[0], offered):
                 self.queue = []  # stale matching: compute a new one
             if not self.queue:
-                self.queue = self._match(options)
-            pick = by_pair[self.queue.pop(0)]
+                by_pair = {(o.task, o.team): o for o in options}
+                self.queue = [by_pair[p] for p in self._match(options) if p in by_pair]
+                if not self.queue:  # every match went to a busy team: wait for the next event
+                    return None
+            pick = self.queue.pop(0)
         self.started[pick.task] = self.t
         self.finish[pick.task] = self.t + pick.duration
         for r in pick.team:
             self.free_at[r] = self.t + pick.duration
         return pick
 
-    def candidates(self, options: list[Option]) -> list[Option]:
-        if self.subteams == "always":
-            return options
-        keep = [
-            o for o in options if len(o.team) == 1 or not individually_completable(self.static, o.task, self.t)
-        ]
-        return keep or options
+    def _on_offer(self, o: Option, offered: set[Pair] | None) -> bool:
+        if offered is not None:
+            return (o.task, o.team) in offered
+        return o.task not in self.started and all(self.free_at.get(r, 0.0) <= self.t for r in o.team)
+
+    def candidates(self, options: list[Option]) -> list[Pair]:
+        return candidate_pairs(
+            self.static, self.t, [(o.task, o.team) for o in options], self.subteams, self.wait,
+            self.started, self.finish, self.free_at,
+        )
 
     def _match(self, options: list[Option]) -> list[tuple[str, tuple[str, ...]]]:
         t0 = time.perf_counter()
-        opts = self.candidates(options)
-        pairs = [(o.task, o.team) for o in opts]
+        pairs = self.candidates(options)
         dec = self.static.decision(self.t, self.started, self.finish, self.free_at, pairs)
         r = self.scorer(dec, self.adj)
         if self.noise > 0:
@@ -194,6 +238,7 @@ class DBGMPolicy:
         if not chosen:  # cannot happen (offered pairs pass the masks); keep the core going
             chosen = [0]
         self.stats.decisions += 1
+        self.stats.times.append(self.t)
         self.stats.pairs_scored += len(pairs)
         self.stats.seconds += time.perf_counter() - t0
         return [pairs[k] for k in chosen]
@@ -202,10 +247,11 @@ class DBGMPolicy:
 def rollout(
     problem: CoalitionProblem, model: DBGMNet, *, matching: str = "greedy", subteams: str = "needed",
     capabilities: tuple[str, ...] | None = None, forced: frozenset[str] = frozenset(), noise: float = 0.0,
-    seed: int = 0,
+    seed: int = 0, wait: bool | None = None,
 ) -> tuple[CoalitionOutcome, RolloutStats]:
     """The DBGM schedule of ``problem`` (through the coalition event core) and its stats;
-    ``noise > 0`` samples: Gumbel noise of that scale on the rewards, seeded by ``seed``."""
-    policy = DBGMPolicy(problem, model, matching, subteams, capabilities, forced, noise, seed)
+    ``noise > 0`` samples: Gumbel noise of that scale on the rewards, seeded by ``seed``;
+    ``wait``: whether busy teams compete (``None``: as the network was trained)."""
+    policy = DBGMPolicy(problem, model, matching, subteams, capabilities, forced, noise, seed, wait=wait)
     out = run(problem, policy, name="dbgm")
     return out, policy.stats

@@ -90,10 +90,19 @@ class Static:
         self.robot_caps = {r.id: r.capabilities for r in problem.robots}
         fail = {r.id: problem.failure_time(r.id) for r in problem.robots}
         self.fail = {r: math.inf if v is None else float(v) for r, v in fail.items()}
+        self.any_failure = any(math.isfinite(v) for v in self.fail.values())
         self.duration = {t.id: t.duration for t in problem.tasks}
         self.need = {t.id: (t.capabilities, t.payload) for t in problem.tasks}
         self._team_base: dict[Team, np.ndarray] = {}
         self._covers: dict[Team, np.ndarray] = {}
+        self._singles: dict[str, list[str]] = {}
+
+    def singles(self, tid: str) -> list[str]:
+        """The robots that can do ``tid`` alone (cached: the subteam rule asks per pair)."""
+        v = self._singles.get(tid)
+        if v is None:
+            v = self._singles[tid] = [team[0] for team in self.problem.feasible_teams(tid) if len(team) == 1]
+        return v
 
     def cap_vector(self, caps: Iterable[str]) -> np.ndarray:
         v = np.zeros(K_MAX, dtype=np.float32)
@@ -182,12 +191,30 @@ class Static:
         return out
 
 
+    def reservable(self, t: float, started: dict[str, float], finish: dict[str, float], free_at: dict[str, float]) -> list[Pair]:
+        """The pairs a waiting policy may *reserve* at ``t``: a ready task (not started,
+        predecessors finished) and a feasible team with a member still busy, none of whose
+        members fails before the task would end if it started when the last one is free."""
+        ready = self.dependency_mask(t, finish)
+        out: list[Pair] = []
+        for i, tid in enumerate(self.task_ids):
+            if tid in started or not ready[i]:
+                continue
+            d = self.duration[tid]
+            for team in self.problem.feasible_teams(tid):
+                free = max(free_at.get(r, 0.0) for r in team)
+                if free > t and all(self.fail[r] >= free + d for r in team):
+                    out.append((tid, team))
+        return out
+
+
 def masked_rewards(static: Static, decision: Decision, rewards: np.ndarray, t: float, finish: dict[str, float]) -> np.ndarray:
     """Eq. 3 on the candidate list: ``-inf`` where ``M^d`` or ``M^c`` is 0."""
     dep = static.dependency_mask(t, finish)
     out = np.asarray(rewards, dtype=np.float64).copy()
     for k, (tid, team) in enumerate(decision.pairs):
-        if not dep[static.index[tid]] or not static.capability_mask([team], [tid])[0, 0]:
+        j = static.index[tid]
+        if not dep[j] or not static.covers(team)[j]:
             out[k] = -np.inf
     return out
 
@@ -195,4 +222,4 @@ def masked_rewards(static: Static, decision: Decision, rewards: np.ndarray, t: f
 def individually_completable(static: Static, tid: str, t: float) -> bool:
     """Some single robot that does not fail before the task would end can do it alone."""
     d = static.duration[tid]
-    return any(len(team) == 1 and static.fail[team[0]] >= t + d for team in static.problem.feasible_teams(tid))
+    return any(static.fail[r] >= t + d for r in static.singles(tid))

@@ -1,16 +1,24 @@
-"""Imitation training of DBGM on CP-SAT schedules (the paper's Eqs. 15-16).
+"""Imitation training of DBGM on CP-SAT schedules (the paper's Eqs. 15-16), then DAgger.
 
-An expert schedule is decomposed (:func:`decompose`) into its decision times (the
-distinct start times, :func:`robosched.learning.core.decision_times`): the state is
-everything that started before ``t``; the expert's pairs are the rows that start at
-``t``; the other pairs are what the rollout would offer at ``t`` and the expert did not
-choose. For an expert pair (team ``i``, task ``j``) the target is the accumulated reward
+An expert schedule is decomposed (:func:`decompose`) into its decision times. With
+``wait`` (see :mod:`robosched.learning.coalition.rollout`) the expert is
+first left-shifted (:func:`left_shifted`: never worse) and every event where the core
+would ask the policy (a start or an end, with some pair on offer) is a sample: the state
+is everything that started before ``t``; the expert pairs are the rows that start at
+``t`` plus, for every ready task whose expert team is still busy, that (task, busy team)
+pair (the expert waits for it, so the policy learns to reserve it); the other pairs are
+the candidates the rollout would score at ``t`` (:func:`~robosched.learning.coalition.
+rollout.candidate_pairs`). Without ``wait`` (the default, and the shipped checkpoint's:
+it validated better, see the README) the samples are the expert's start times and the
+candidates the non-delay core's offers (the paper's set-up). For an expert pair (team
+``i``, task ``j``) the target is the accumulated reward
 
     Q_ij = sum_{k < d_j} beta^k q,   q = exp(-(w_i - w_j) / w_i)
 
 over the task's duration, ``beta = 0.01`` (the paper's discount; ``q`` is the paper's
 immediate reward with the sign that rewards *less* excess payload, which is what its
-Eq. 7 minimises). The loss is ``L = L_exp + lambda * L_non`` with ``lambda = 0.1``:
+Eq. 7 minimises). The loss is ``L = L_exp + lambda * L_non`` (the paper's lambda is 0.1;
+the shipped checkpoint uses 3.0, which validated better):
 
     L_exp = |R_ij - Q_ij|                          over expert pairs (Eq. 15)
     L_non = |R_kl - min(R_kl, Q* - z)|             over non-expert pairs (Eq. 16)
@@ -18,6 +26,11 @@ Eq. 7 minimises). The loss is ``L = L_exp + lambda * L_non`` with ``lambda = 0.1
 with ``Q*`` the smallest expert target at that decision time and the margin ``z``;
 Adam (the paper's ADMM adds nothing). Each epoch ends with greedy rollouts on held-out
 experts; the checkpoint keeps the epoch with the best mean objective ratio to CP-SAT.
+
+``dagger_rounds > 0`` then runs DAgger (:mod:`robosched.learning.coalition.dagger`):
+each round rolls the best policy so far out on the training instances, has CP-SAT
+complete some of the states it reached, adds those completions' samples (from the state
+on) and trains on the union, from the best weights; the validation rule stays the same.
 """
 
 from __future__ import annotations
@@ -35,7 +48,7 @@ import torch
 from robosched.learning import core
 from robosched.learning.coalition.experts import CoalitionExpert
 from robosched.learning.coalition.network import HIDDEN, DBGMNet, collate
-from robosched.learning.coalition.state import Decision, Static, individually_completable
+from robosched.learning.coalition.state import Decision, Static
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Schedule
 
@@ -58,7 +71,13 @@ class TrainSettings:
     ce_weight: float = 0.0  # weight of an added cross-entropy on the expert's choice (0: the paper's loss)
     matching: str = "greedy"
     subteams: str = "needed"
-    teacher: str = "expert"  # "core": the expert re-timed through the event core (see retimed)
+    teacher: str = "expert"  # "core": the expert re-timed through the event core (see retimed; wait=False only)
+    wait: bool = False  # True: busy teams compete and a policy may wait (see rollout); False: non-delay, the paper's
+    dagger_rounds: int = 0  # rounds of DAgger after imitation (see robosched.learning.coalition.dagger)
+    dagger_states: int = 4  # decision times labelled per training instance and round
+    dagger_epochs: int = 15  # epochs per round, from the best weights so far
+    dagger_expert_time: float = 1.0  # CP-SAT deterministic time per label
+    workers: int = 2  # processes labelling DAgger states
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -98,18 +117,51 @@ def retimed(problem: CoalitionProblem, schedule: Schedule) -> Schedule:
     return out.schedule if out.schedule is not None else schedule
 
 
-def decompose(problem: CoalitionProblem, schedule: Schedule, s: TrainSettings) -> list[Sample]:
-    """The expert's decision times as training samples (see the module docstring)."""
-    from robosched.formulations.coalition_common import team_for
+def left_shifted(
+    problem: CoalitionProblem, schedule: Schedule, fixed: dict[str, int] | None = None, release: int = 0
+) -> Schedule:
+    """The expert with every task as early as its teams' orders and precedence allow
+    (never later, so never worse): then a task whose team and predecessors are all free at
+    an event starts there, which is what a waiting policy can imitate exactly. ``fixed``
+    tasks keep their starts and the others start at ``release`` or later (a DAgger
+    state's prefix, which the policy chose)."""
+    from robosched.formulations.coalition_common import left_shift, make_schedule, team_for
 
-    if s.teacher == "core":
+    rows = schedule.assignments
+    teams = {a.task: team_for(problem, a.task, tuple(dict.fromkeys(a.robots))) or tuple(a.robots) for a in rows}
+    starts = left_shift(problem, teams, {a.task: float(a.start) for a in rows}, fixed=fixed, release=release)
+    return make_schedule(problem, teams, starts)
+
+
+def decompose(
+    problem: CoalitionProblem, schedule: Schedule, s: TrainSettings, *, prefix: dict[str, int] | None = None,
+    since: int = 0,
+) -> list[Sample]:
+    """The expert's decision times as training samples (see the module docstring).
+
+    ``prefix``/``since`` (DAgger): the rows of ``prefix`` were chosen by the policy, not
+    the expert; they keep their starts and only the decision times from ``since`` on, where
+    the expert's completion takes over, become samples."""
+    from robosched.formulations.coalition_common import team_for
+    from robosched.learning.coalition.rollout import candidate_pairs
+
+    if s.wait:
+        schedule = left_shifted(problem, schedule, prefix, since)
+    elif s.teacher == "core":
         schedule = retimed(problem, schedule)
 
     static = Static(problem)
     rows = list(schedule.assignments)
     teams = [team_for(problem, a.task, tuple(dict.fromkeys(a.robots))) or tuple(a.robots) for a in rows]
+    if s.wait:  # every event: a start, or an end after which the expert may have waited
+        events = sorted({float(a.start) for a in rows} | {float(a.end) for a in rows})
+        times = [(t, [i for i, a in enumerate(rows) if a.start == t]) for t in events]
+    else:
+        times = core.decision_times([a.start for a in rows])
     out: list[Sample] = []
-    for t, idx in core.decision_times([a.start for a in rows]):
+    for t, idx in times:
+        if t < since:
+            continue
         before = [i for i, a in enumerate(rows) if a.start < t]
         started = {rows[i].task: float(rows[i].start) for i in before}
         finish = {rows[i].task: float(rows[i].end) for i in before}
@@ -117,10 +169,18 @@ def decompose(problem: CoalitionProblem, schedule: Schedule, s: TrainSettings) -
         for i in before:
             for r in rows[i].robots:
                 free_at[r] = max(free_at.get(r, 0.0), float(rows[i].end))
-        pairs = static.offered(t, started, finish, free_at)
-        if s.subteams == "needed":
-            pairs = [p for p in pairs if len(p[1]) == 1 or not individually_completable(static, p[0], t)]
+        offered = static.offered(t, started, finish, free_at)
+        if not offered:  # the core asks the policy nothing at this event
+            continue
+        pairs = candidate_pairs(static, t, offered, s.subteams, s.wait, started, finish, free_at)
         chosen = [(rows[i].task, teams[i]) for i in idx]
+        if s.wait:  # a ready task whose expert team is still busy waits for it: reserve it
+            waiting = set(static.reservable(t, started, finish, free_at))
+            chosen += [
+                (a.task, teams[i]) for i, a in enumerate(rows) if a.start > t and (a.task, teams[i]) in waiting
+            ]
+        if not chosen:
+            continue
         pairs += [p for p in chosen if p not in pairs]
         dec = static.decision(t, started, finish, free_at, pairs)
         expert = np.zeros(len(pairs), dtype=bool)
@@ -199,7 +259,11 @@ def model_from_checkpoint(data: dict[str, Any]) -> DBGMNet:
             f"trained with {dims[0]} task / {dims[1]} team features, this robosched builds "
             f"{TASK_FEATURES} / {TEAM_FEATURES}: retrain it (robosched train coalition)",
         )
-    model = DBGMNet(hidden=int(data["settings"]["hidden"]), context=bool(data["settings"].get("context", False)))
+    settings = data["settings"]
+    model = DBGMNet(
+        hidden=int(settings["hidden"]), context=bool(settings.get("context", False)),
+        waits=bool(settings.get("wait", False)),
+    )
     model.load_state_dict(data["state_dict"])
     model.eval()
     return model
@@ -227,7 +291,7 @@ def train(
         samples += decompose(e.problem, e.schedule, s)
     if not samples:
         raise ValueError("the experts give no decision time to learn from")
-    model = DBGMNet(hidden=s.hidden, context=s.context)
+    model = DBGMNet(hidden=s.hidden, context=s.context, waits=s.wait)
     curve = curve if curve is not None else Path(out).with_suffix(".png")
     s.extra = {**s.extra, "train_instances": len(fit_on), "val_instances": len(val), "train_states": len(samples)}
 
@@ -261,10 +325,35 @@ def train(
         ),
     )
     model.train()
-    history, _ = core.fit(
+    history, best_row = core.fit(
         samples, model.parameters(), spec, epochs=s.epochs, batch_size=s.batch_size, lr=s.lr, rng=rng,
         show_progress=show_progress, label="training dbgm",
     )
+    for round_ in range(1, s.dagger_rounds + 1):
+        from robosched.learning.coalition import dagger
+
+        model.load_state_dict(load_checkpoint(out)["state_dict"])
+        model.eval()
+        states = dagger.visited_states(fit_on, model, s.dagger_states, rng)
+        labelled = dagger.label_states(states, s.dagger_expert_time, s.workers)
+        added = [
+            x
+            for state, completion in labelled
+            for x in decompose(
+                state.problem, completion, s, prefix={t: st for t, (_, st) in state.frozen.items()}, since=state.time
+            )
+        ]
+        samples += added
+        s.extra = {**s.extra, f"dagger_round_{round_}": {"states": len(states), "labelled": len(labelled),
+                                                         "samples_added": len(added), "train_states": len(samples)}}
+        if show_progress:
+            print(f"DAgger round {round_}: {len(labelled)} of {len(states)} visited states labelled by CP-SAT, "
+                  f"{len(added)} samples added ({len(samples)} in all)")
+        model.train()
+        history, best_row = core.fit(
+            samples, model.parameters(), spec, epochs=s.dagger_epochs, batch_size=s.batch_size, lr=s.lr, rng=rng,
+            show_progress=show_progress, label=f"dagger round {round_}", history=history, best=best_row,
+        )
     best = load_checkpoint(out)
     model.load_state_dict(best["state_dict"])
     model.eval()
