@@ -51,7 +51,15 @@ TEMPORAL = [
     ("edf", {"key": "finish"}),
 ]
 COALITION = [("rand", {}), ("grp", {}), ("priority", {"rule": "cp"}), ("priority", {"rule": "spt"})]
-TRANSPORT = [("fifo", {}), ("priority", {"rule": "mwkr"}), ("priority", {"rule": "spt"})]
+TRANSPORT = [
+    ("fifo", {}),
+    ("priority", {"rule": "mwkr"}),
+    ("priority", {"rule": "spt"}),
+    ("priority", {"rule": "mor"}),
+    ("priority", {"rule": "fdd_mwkr"}),
+    ("priority", {"rule": "spt", "scheme": "active"}),
+    ("fifo", {"scheme": "non-delay"}),
+]
 SETTINGS = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 

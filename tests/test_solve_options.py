@@ -18,7 +18,7 @@ TINY = ROOT / "instances" / "transport" / "tiny-0000.json"
 
 def test_unknown_option_is_refused_and_names_the_accepted_ones() -> None:
     problem = load_problem(TINY)
-    with pytest.raises(InputError, match=r"no option colour \(its options: rule\)"):
+    with pytest.raises(InputError, match=r"no option colour \(its options: rule, scheme\)"):
         solve(problem, "priority", colour="red")
     assert solve(problem, "priority", rule="spt").status == "feasible"
 
@@ -31,4 +31,4 @@ def test_cli_reports_an_unknown_option_on_one_line() -> None:
         check=False,
     )
     assert run.returncode == 2
-    assert run.stderr.strip().splitlines() == ["robosched: error: option: method 'fifo' has no option rule (its options: none)"]
+    assert run.stderr.strip().splitlines() == ["robosched: error: option: method 'fifo' has no option rule (its options: scheme)"]

@@ -200,7 +200,9 @@ def test_cpsat_default_threads_come_from_the_shared_default() -> None:
 
 # ---------------------------------------------------------------------- item 4: split builders
 # (variables, constraints) of each model, and the proven optimum, recorded on the builders
-# before they were split into constraint families (commit a04d461).
+# before they were split into constraint families (commit a04d461). ft06: 181 constraints
+# since issue 12 (was 182): without robots the makespan no longer carries the trivial bound,
+# which kept CP-SAT's presolve from rewriting it as precedences.
 SIZES = {
     "tiny0": ((80, 91), (69, 147), 47),
     "tiny6": ((197, 206), (130, 349), 29),
@@ -208,7 +210,7 @@ SIZES = {
     "tiny22": ((251, 294), (159, 475), 32),
     "swap": ((80, 90), (65, 139), None),
     "swap-buf": ((162, 175), None, None),
-    "ft06": ((73, 182), (163, 289), None),
+    "ft06": ((73, 181), (163, 289), None),
     "EX52": ((462, 492), (291, 932), None),
     "ifac": ((1542, 1563), None, None),
     "ifac-buf": ((15402, 15377), None, None),

@@ -365,3 +365,38 @@ def test_serial_schedule_is_feasible_everywhere() -> None:
         sched = serial_schedule(p)
         assert validate(p, sched) == []
         assert serial_upper_bound(p) == makespan(p, sched)
+
+
+# ---------------------------------------------------------------------- return-trip bound
+@pytest.mark.parametrize("i", [i for i in range(N_TINY) if i % 4 != 3][:8])
+def test_return_trip_bound_is_valid(i: int) -> None:
+    """The bound from the model without the return trip never cuts the proven optimum."""
+    from robosched.formulations.cpsat.transport_return import return_trip_bound
+
+    p = tiny(i)
+    assert p.return_to_end
+    best = cp.solve(p, time_limit=20, threads=1)
+    assert best.status is Status.OPTIMAL
+    assert return_trip_bound(p, time_limit=5) <= best.objective
+    res = cp.solve(p, time_limit=20, threads=1, return_bound=True)
+    assert res.metrics["return_bound"] <= res.objective == best.objective
+    assert res.status is Status.OPTIMAL and validate(p, res.schedule) == []
+
+
+def test_return_trip_bound_needs_a_return_trip() -> None:
+    from robosched.formulations.cpsat.transport_return import return_trip_bound
+
+    p = dataclasses.replace(tiny(0), return_to_end=False)
+    assert return_trip_bound(p) == 0
+    assert "return_bound" not in cp.solve(p, time_limit=5, threads=1, return_bound=True).metrics
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not BU.exists(), reason=f"benchmark file {BU} is absent")
+def test_return_trip_bound_lifts_ex14() -> None:
+    """EX14 with the return trip: the relaxations give 97; the no-return tails model 122."""
+    from robosched.formulations.cpsat.transport_return import return_trip_bound
+    from robosched.importers.bilge_ulusoy import read_bilge_ulusoy
+
+    p = read_bilge_ulusoy(BU, "EX14", return_to_end=True)
+    assert return_trip_bound(p, time_limit=30) >= 117  # at least no-return optimum 103 + shortest trip 14

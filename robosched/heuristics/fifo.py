@@ -13,6 +13,7 @@ import time
 
 from robosched.heuristics.common import heuristic_result
 from robosched.heuristics.transport_dispatch import Hop, dispatch, lower_bound
+from robosched.heuristics.transport_priority import check_scheme
 from robosched.problems import Schedule, TransportProblem
 from robosched.result import Result
 
@@ -29,7 +30,13 @@ def solve(
     seed: int = 0,
     threads: int | None = None,
     log: bool = False,
+    scheme: str | None = None,
 ) -> Result:
+    """``scheme``: which hops FIFO picks among (as for the priority rules; on classic job
+    shops both schemes gave the same schedules)."""
+    scheme = check_scheme(problem, scheme)
     t0 = time.perf_counter()
-    out = dispatch(problem, first_in)
-    return heuristic_result(problem, "fifo", out.schedule, t0, message=out.message, bound=lower_bound(problem))
+    out = dispatch(problem, first_in, scheme)
+    return heuristic_result(
+        problem, "fifo", out.schedule, t0, message=out.message, bound=lower_bound(problem), metrics={"scheme": scheme}
+    )

@@ -17,8 +17,11 @@ How it works (serial schedule generation, one *hop* of one job per step):
   never invalidates an earlier one. A blocking machine is *held* by its job until the job
   is picked up; a non-blocking machine is busy for set-up + processing only.
 * Each step lists the possible hops, keeps those after which the system is still
-  deadlock-free (see :func:`_flushable`), keeps those that can start earliest (non-delay,
-  as Giffler-Thompson), and lets the rule pick among them.
+  deadlock-free (see :func:`_flushable`), keeps those of the generation scheme
+  (:data:`SCHEMES`: non-delay, the hops that can start earliest; or active, the
+  Giffler-Thompson conflict set), and lets the rule pick among them. (This docstring used
+  to say "non-delay" while the code built the active set: that is why SPT was 48% above
+  the optima on classic job shops against job_shop_lib's 25%; issue 12.)
 * Deadlock avoidance (blocking): a hop is allowed only if, from the state it leads to,
   the jobs inside the system could still all leave by a simple abstract plan — advance a
   job to a free machine of its next operation, or park a job in a free buffer slot to free
@@ -63,9 +66,17 @@ class Hop:
     remaining_work: int  # processing left for the job, this operation included
     waiting_since: int
     job_index: int
+    ops_left: int = 0  # operations left for the job, the one served included
+    done_work: int = 0  # processing the job has finished before this hop
 
 
 Rule = Callable[[Hop], tuple]
+
+# Which hops a rule chooses among at each step. "active": the Giffler-Thompson conflict set
+# (every hop that could start before the earliest possible finish: active schedules, the
+# optimum among them). "non-delay": only the hops that can start earliest (no resource
+# idles while a hop could start on it), as job_shop_lib's dispatcher does by default.
+SCHEMES = ("active", "non-delay")
 
 
 @dataclass(frozen=True, slots=True)
@@ -267,6 +278,8 @@ class Dispatcher:
     def _hops(self, st: _State, js: JobState) -> list[Hop]:
         hops: list[Hop] = []
         left = self.work_left[js.id][js.k]
+        ops_left = len(self.p.job(js.id).operations) - js.k
+        done_work = self.work_left[js.id][0] - left
         for dest, slot, work in self._destinations(st, js):
             if not self._safe_after(st, js.id, dest, slot):
                 continue
@@ -281,7 +294,8 @@ class Dispatcher:
                 arrival = max(ready, ready_at_dest)
                 done = arrival + self.setup[dest] + work
                 hops.append(
-                    Hop(js.id, dest, slot, None, arrival, arrival, done, work, left, js.waiting_since, js.index)
+                    Hop(js.id, dest, slot, None, arrival, arrival, done, work, left, js.waiting_since, js.index,
+                        ops_left, done_work)
                 )
                 continue
             assert js.loc is not None
@@ -292,7 +306,8 @@ class Dispatcher:
                 start = self._slot_start(r.id, js.loc, dest, start, length, st.moves)
                 arrival = start + length
                 hops.append(
-                    Hop(js.id, dest, slot, r.id, start, arrival, arrival, work, left, js.waiting_since, js.index)
+                    Hop(js.id, dest, slot, r.id, start, arrival, arrival, work, left, js.waiting_since, js.index,
+                        ops_left, done_work)
                 )
         return hops
 
@@ -344,7 +359,9 @@ class Dispatcher:
             st.machine_free[machine] = t
 
     # ------------------------------------------------------------------ driver
-    def run(self, rule: Rule) -> DispatchOutcome:
+    def run(self, rule: Rule, scheme: str = "active") -> DispatchOutcome:
+        if scheme not in SCHEMES:
+            raise ValueError(f"unknown generation scheme {scheme!r} (one of {', '.join(SCHEMES)})")
         st = self._initial()
         if not self.p.has_transport:
             for js in st.jobs.values():
@@ -360,18 +377,21 @@ class Dispatcher:
                 return DispatchOutcome(
                     None, f"deadlock: jobs {stuck} cannot move (machines held: {held}, buffers all full or none)"
                 )
-            # Giffler-Thompson conflict set: hops that could start before the earliest finish
-            first_finish = min(h.finish for h in hops)
             first_start = min(h.start for h in hops)
-            conflict = [h for h in hops if h.start < first_finish or h.start == first_start]
+            if scheme == "non-delay":  # only the hops that can start earliest
+                conflict = [h for h in hops if h.start == first_start]
+            else:  # Giffler-Thompson conflict set: hops that could start before the earliest finish
+                first_finish = min(h.finish for h in hops)
+                conflict = [h for h in hops if h.start < first_finish or h.start == first_start]
             pick = min(conflict, key=lambda h: (*rule(h), h.start, h.job_index, h.robot or ""))
             self._commit(st, pick)
         return DispatchOutcome(Schedule(operations=tuple(st.runs), moves=tuple(st.moves)))
 
 
-def dispatch(problem: TransportProblem, rule: Rule) -> DispatchOutcome:
-    """Build a schedule for ``problem``, choosing each hop by ``rule`` (smaller key first)."""
-    return Dispatcher(problem).run(rule)
+def dispatch(problem: TransportProblem, rule: Rule, scheme: str = "active") -> DispatchOutcome:
+    """Build a schedule for ``problem``, choosing each hop by ``rule`` (smaller key first)
+    among the hops of ``scheme`` (see :data:`SCHEMES`)."""
+    return Dispatcher(problem).run(rule, scheme)
 
 
 def lower_bound(problem: TransportProblem) -> int:
@@ -400,4 +420,4 @@ def lower_bound(problem: TransportProblem) -> int:
     return max([best, *machine_load.values()])
 
 
-__all__ = ["DispatchOutcome", "Dispatcher", "Hop", "dispatch", "lower_bound"]
+__all__ = ["SCHEMES", "DispatchOutcome", "Dispatcher", "Hop", "dispatch", "lower_bound"]

@@ -24,7 +24,8 @@ as a redundant constraint by :func:`solve`).
 
 Warm start: the default hint is the always-feasible serial plan
 (:func:`~robosched.formulations.transport_chain.serial_schedule`); with blocking, CP-SAT
-alone may find no schedule at all in 20 s on the IFAC cell.
+alone may find no schedule at all in 20 s on the IFAC cell. A classic job shop (no robots,
+no blocking) gets no default hint: there it only slows CP-SAT down (:func:`needs_serial_hint`).
 
 Custom formulations::
 
@@ -43,8 +44,10 @@ from typing import Any
 
 from ortools.sat.python import cp_model, cp_model_helper
 
+from robosched import progress
 from robosched.contract import CUSTOM, enforce
 from robosched.formulations.cpsat.run import run as run_cpsat
+from robosched.formulations.cpsat.transport_relax import instance_lower_bound, relaxation_helps
 from robosched.formulations.transport_chain import (
     MoveSpec,
     handover_gap,
@@ -58,6 +61,7 @@ from robosched.formulations.transport_chain import (
 from robosched.problems.schedule import Move, OperationRun, Schedule
 from robosched.problems.transport import TransportProblem
 from robosched.result import Result, Status, TracePoint
+from robosched.validate import objective_value, validate
 
 OpKey = tuple[int, int]  # (job index, operation index)
 MoveKey = tuple[int, int]  # (job index, move index)
@@ -427,7 +431,13 @@ def _move_conflicts(cm: TransportCpModel) -> None:
 def _makespan(cm: TransportCpModel) -> None:
     """The objective: the makespan, the end of the last operation or, with
     ``return_to_end``, of the last delivery to an end station (the validator's
-    definition), at least the trivial bound; minimised."""
+    definition); minimised. With robots it is also at least the trivial bound.
+
+    Without robots the trivial bound (longest job, busiest machine) is left out: CP-SAT
+    derives both at the root anyway, and any bound on the makespan (a constraint or its
+    domain) stops its presolve from rewriting ``makespan == max(ends)`` as precedences
+    ``makespan >= end``, which weakens its bound badly (abz5, 1 thread, 2 s: 894 against
+    1052; la16 proven in 0.6 s only without it)."""
     p, m = cm.problem, cm.model
     ends: list[Any] = []
     for j, job in enumerate(p.jobs):
@@ -437,7 +447,8 @@ def _makespan(cm: TransportCpModel) -> None:
             ends.append(cm.dropoff[(j, last + 1)])
     cm.makespan = m.new_int_var(0, cm.horizon, "makespan")
     m.add_max_equality(cm.makespan, ends)
-    m.add(cm.makespan >= trivial_lower_bound(p))
+    if p.has_transport:
+        m.add(cm.makespan >= trivial_lower_bound(p))
     m.minimize(cm.makespan)
 
 
@@ -796,8 +807,10 @@ def solve_model(
     if lower_bound is not None:
         instance_lb = max(instance_lb, int(lower_bound))
         cm.model.add(cm.makespan >= instance_lb)  # valid for every schedule of the instance
+    # (without a lower_bound, the trivial one is not added: see _makespan; it still counts
+    # below, where a schedule that meets it is proven optimal)
     out = run_cpsat(cm.model, time_limit=time_limit, seed=seed, threads=threads, log=log, log_callback=log_callback,
-              options=options, source="cpsat")
+              defaults=default_parameters(p), options=options, source="cpsat")
     restricted = restriction(p, cm.buffer_visits)
     status, bound, trace, notes = out.status, out.bound, out.trace, [out.message]
     schedule = extract(cm, out.solver) if out.has_solution else None
@@ -834,6 +847,32 @@ def solve_model(
     return enforce(p, result)
 
 
+# Robot-free instances smaller than this are proven in milliseconds either way, and there
+# dynamic precedences double CP-SAT's time (ft06, 36 operations: 16 -> 30 ms; la01, 50:
+# 124 -> 170 ms); from 10 x 10 on they pay (see default_parameters).
+DYNAMIC_PRECEDENCE_MIN_OPERATIONS = 100
+
+
+def default_parameters(problem: TransportProblem) -> dict[str, Any]:
+    """CP-SAT parameters the model sets before the caller's options (which override them).
+
+    Without blocking: dynamic precedences in the ``NoOverlap`` constraints of machines and
+    robots (``use_dynamic_precedence_in_disjunctive``): CP-SAT then reasons on "A before
+    B" literals it creates during search. Measured (1 thread, benchmarks/README.md,
+    issue 12): on 8 classic job shops open at 10 s it was better on every one, ft10 and
+    la36 proven in 4 s and 6 s (open without), geometric-mean gap to the optima 3.6%
+    instead of 5.9%; on 8 hard Bilge-Ulusoy runs at 60 s, better on 4 (EX71 118 vs 126,
+    EX21 with the return trip 119 vs 130), equal on 3, worse on 1 (157 vs 155), no proof
+    gained or lost. Not on small robot-free instances
+    (:data:`DYNAMIC_PRECEDENCE_MIN_OPERATIONS`), nor with blocking (not measured there)."""
+    if problem.blocking:
+        return {}
+    n_ops = sum(len(job.operations) for job in problem.jobs)
+    if not problem.has_transport and n_ops < DYNAMIC_PRECEDENCE_MIN_OPERATIONS:
+        return {}
+    return {"use_dynamic_precedence_in_disjunctive": True}
+
+
 def _infeasibility_reason(p: TransportProblem) -> str:
     if p.blocking:
         return "blocking deadlock: no order of jobs on the machines lets every job move on (proven by CP-SAT)"
@@ -851,33 +890,52 @@ def solve(
     **options: Any,
 ) -> Result:
     """Build, hint from ``warm_start`` (complete hint; default: the serial plan of
-    :func:`~robosched.formulations.transport_chain.serial_schedule`), solve; see
-    :func:`solve_model`. Options ``relaxation=False`` and ``buffers=False`` switch off the
-    instance bound and the buffer visits; other options are CP-SAT parameters.
+    :func:`~robosched.formulations.transport_chain.serial_schedule` where
+    :func:`needs_serial_hint`), solve; see :func:`solve_model`. Options
+    ``relaxation=False`` and ``buffers=False`` switch off the instance bound and the buffer
+    visits; other options are CP-SAT parameters (over :func:`default_parameters`).
 
     Unless ``relaxation=False``, a robot-free relaxation and the robots' workload first give
     a valid lower bound (at most a tenth of the time limit, 2 s at most), added as a
-    redundant constraint: it often closes the gap early.
+    redundant constraint: it often closes the gap early. It runs only where it can help
+    (:func:`~robosched.formulations.cpsat.transport_relax.relaxation_helps`: with robots);
+    ``metrics["relaxation"]`` says whether it ran ("ran", "skipped: ...", "off"), and
+    ``relaxation_bound`` / ``relaxation_s`` what it gave and cost.
 
-    When CP-SAT finds no schedule in time, the hinted schedule is returned (it is valid):
-    ``source="warm_start"`` for the user's, ``"fallback"`` for the serial plan; it is
-    ``optimal`` only when it meets the bound.
+    Option ``return_bound=True`` (off by default; with the return trip only): first spend
+    a quarter of the time limit on
+    :func:`~robosched.formulations.cpsat.transport_return.return_trip_bound`, a much
+    stronger bound there (``metrics["return_bound"]``); measured in benchmarks/README.md.
+
+    When CP-SAT finds no schedule in time, the hinted schedule (or the serial plan, hinted
+    or not) is returned (it is valid): ``source="warm_start"`` for the user's,
+    ``"fallback"`` for the serial plan; it is ``optimal`` only when it meets the bound.
     """
-    from robosched import progress
-    from robosched.validate import objective_value
-
     t0 = time.perf_counter()
     lb = None
-    if options.pop("relaxation", True):
-        from robosched.formulations.cpsat.transport_relax import instance_lower_bound
-
+    bound_metrics: dict[str, Any] = {}
+    if not options.pop("relaxation", True):
+        bound_metrics["relaxation"] = "off"
+    elif not relaxation_helps(problem):
+        bound_metrics["relaxation"] = "skipped: no robots and an exact model (the relaxation is the model itself)"
+    else:
         lb = instance_lower_bound(problem, time_limit=min(2.0, 0.1 * time_limit), threads=threads, seed=seed)
+        bound_metrics.update(relaxation="ran", relaxation_bound=lb, relaxation_s=round(time.perf_counter() - t0, 3))
+    if options.pop("return_bound", False) and problem.has_transport and problem.return_to_end:
+        # our own small module, imported here because it builds on this one
+        from robosched.formulations.cpsat.transport_return import return_trip_bound
+
+        t1 = time.perf_counter()
+        tail = return_trip_bound(problem, time_limit=0.25 * time_limit, threads=threads, seed=seed)
+        lb = tail if lb is None else max(lb, tail)
+        bound_metrics.update(return_bound=tail, return_bound_s=round(time.perf_counter() - t1, 3))
     cm = build(problem, buffers=bool(options.pop("buffers", False)))
     start = warm_start
     note = add_hint(cm, warm_start) if warm_start is not None else "unused"
     if note:  # no usable warm start: the serial plan, always feasible
         start = serial_schedule(problem)
-        add_hint(cm, start)
+        if needs_serial_hint(problem):
+            add_hint(cm, start)
         note = "" if warm_start is None else note
     left = max(0.01, time_limit - (time.perf_counter() - t0))
     res = solve_model(cm, time_limit=left, seed=seed, threads=threads, log=log, lower_bound=lb, **options)
@@ -895,25 +953,37 @@ def solve(
             message=f"{why} before CP-SAT's first solution: returning the {'warm start' if own else 'serial plan'}",
             trace=(TracePoint(time.perf_counter() - t0, obj, res.bound, "hint"),),
         )
-    res = replace(res, runtime_s=time.perf_counter() - t0)
+    res = replace(res, runtime_s=time.perf_counter() - t0, metrics={**dict(res.metrics), **bound_metrics})
     if note:
         res = replace(res, message="; ".join(x for x in (res.message, note) if x))
     return res
 
 
-def _valid(problem: TransportProblem, schedule: Schedule) -> bool:
-    from robosched.validate import validate
+def needs_serial_hint(problem: TransportProblem) -> bool:
+    """Whether CP-SAT should start from the serial plan when the user gave no warm start.
 
+    With robots or blocking, CP-SAT alone may find no schedule at all in 20 s (the IFAC
+    cell), so the serial plan is hinted. A classic job shop (no robots, no blocking) has
+    schedules everywhere and CP-SAT finds one at once; hinting the serial plan, whose
+    makespan is the sum of all processing, only misleads it (la16, 1 thread: proven in
+    3.6 s with the hint, 0.6 s without). It stays the fallback schedule either way."""
+    return problem.has_transport or problem.blocking
+
+
+def _valid(problem: TransportProblem, schedule: Schedule) -> bool:
     return not validate(problem, schedule)
 
 
 __all__ = [
     "CONSTRAINT_FAMILIES",
+    "DYNAMIC_PRECEDENCE_MIN_OPERATIONS",
     "Slot",
     "TransportCpModel",
     "add_hint",
     "build",
+    "default_parameters",
     "extract",
+    "needs_serial_hint",
     "objective_on_values",
     "schedule_values",
     "solve",

@@ -17,7 +17,7 @@ from collections import defaultdict
 from ortools.sat.python import cp_model
 
 from robosched.formulations.cpsat.run import run
-from robosched.formulations.transport_chain import merged, shared_machines, trivial_lower_bound
+from robosched.formulations.transport_chain import job_moves, merged, restriction, shared_machines, trivial_lower_bound
 from robosched.problems.transport import TransportProblem
 
 
@@ -87,6 +87,18 @@ def relaxation_bound(
     return best
 
 
+def relaxation_helps(problem: TransportProblem) -> bool:
+    """Whether :func:`instance_lower_bound` can tell the exact CP-SAT model anything.
+
+    Only with robots (the relaxation drops them, so it is a smaller problem whose bound
+    comes early) or where the model is a restriction (its own bound is then not valid for
+    the instance, and the relaxation's is). Without robots and unrestricted, every
+    constraint of the relaxation is implied by the model (same machines, set-ups and
+    precedences; blocking only lengthens occupancy), so solving it first repeats the
+    model's own work on the instance's clock: on ft10 it spent 2 s of a 30 s budget and
+    never moved the bound.
+    """
+    return problem.has_transport or bool(restriction(problem))
 
 
 def robot_bound(problem: TransportProblem) -> int:
@@ -100,13 +112,13 @@ def robot_bound(problem: TransportProblem) -> int:
     last moves are followed by their job's remaining set-up + processing (added: the R
     smallest such tails). Valid for every schedule; 0 without robots.
     """
+    if not problem.has_transport:
+        return 0
+    # imported here, after the check: scipy.optimize costs ~0.5 s on a first call, and an
+    # instance without robots (a classic job shop) must not pay it on its clock
     import numpy as np
     from scipy.optimize import linear_sum_assignment
 
-    from robosched.formulations.transport_chain import job_moves
-
-    if not problem.has_transport:
-        return 0
     specs = [s for ss in job_moves(problem) for s in ss]
     n, R = len(specs), len(problem.robots)
     big = 10**9
@@ -154,4 +166,4 @@ def instance_lower_bound(
     return max(relaxation_bound(problem, time_limit=time_limit, threads=threads, seed=seed), robot_bound(problem))
 
 
-__all__ = ["instance_lower_bound", "relaxation_bound", "robot_bound"]
+__all__ = ["instance_lower_bound", "relaxation_bound", "relaxation_helps", "robot_bound"]
