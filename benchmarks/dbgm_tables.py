@@ -1,5 +1,6 @@
-"""The DBGM paper's protocol (Table I, Table II, Fig. 4, failure adaptation) with robosched's
-exact column beside it.
+"""The DBGM paper's protocol (Table I, Table II, failure adaptation) with robosched's
+exact column beside it; the speed of Fig. 4 is ``benchmarks/dbgm_speed.py`` and the
+CP-SAT hand-off ``benchmarks/dbgm_handoff.py``.
 
 * **Table I** on the ``dbgm-table1-*`` presets (unit tasks, one robot per task; see
   :mod:`robosched.generators.coalition`): 200 x 6r-18t, 20 x 6r-100t, 20 x 10r-100t, and
@@ -11,10 +12,6 @@ exact column beside it.
   task alone), with and without robot R1 failed (then teams of 3 are allowed: no pair
   carries 28 without R1), against the paper's minimum-payload answers and the
   minimum-payload teams computed here; then the seven tasks as one instance.
-* **Speed** (Fig. 4): decisions per second (assignments / wall time) and schedules per
-  second against the number of tasks and against robots x team size, on one core
-  (``threads=1``, torch limited to one thread), on
-  :func:`robosched.generators.coalition.scaling_instance` instances; a PNG plot.
 * **Failure adaptation**: 20 ``failure`` instances; each method plans without the
   failure, then robot R1 fails at the preset's time and the method re-plans: ``dbgm`` and
   ``cpsat`` (exact) through :func:`robosched.formulations.coalition_adapt.adapt`, the list
@@ -24,12 +21,14 @@ exact column beside it.
 Methods that are not registered (``robosched methods coalition``) are skipped with a note.
 
     .venv/bin/python benchmarks/dbgm_tables.py --quick     # ~10 min on one core
-    .venv/bin/python benchmarks/dbgm_tables.py             # the full protocol (CP-SAT 60 s: ~9 h)
-    .venv/bin/python benchmarks/dbgm_tables.py --only table2,speed --speed-methods grp,dbgm
+    .venv/bin/python benchmarks/dbgm_tables.py             # the full protocol (CP-SAT 60 s)
+    .venv/bin/python benchmarks/dbgm_tables.py --only table1 --groups 6r-18t:200 --limit 20
 
-Writes ``benchmarks/results/dbgm_table1_runs.csv``, ``dbgm_table1_summary.csv``,
-``dbgm_table2.csv``, ``dbgm_speed.csv``, ``dbgm_speed.png``, ``dbgm_adapt_runs.csv``,
-``dbgm_adapt_summary.csv`` (``--tag`` adds a suffix).
+Instances are drawn with ``--seed`` (default 2026): the shipped checkpoint was trained on
+6r-18t instances of seed 0, which must not be the test set. Writes
+``benchmarks/results/dbgm_table1_runs.csv``, ``dbgm_table1_summary.csv``,
+``dbgm_table2.csv``, ``dbgm_adapt_runs.csv``, ``dbgm_adapt_summary.csv`` (``--tag`` adds a
+suffix).
 """
 
 from __future__ import annotations
@@ -47,13 +46,10 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
-
 from robosched.generators import generate
 from robosched.generators.coalition import (
     TABLE_II_PAPER_SUBTEAMS,
     TABLE_II_REQUIRED,
-    scaling_instance,
     table2_instance,
 )
 from robosched.problems.coalition import CoalitionProblem, RobotFailure
@@ -252,123 +248,6 @@ def table2(methods: list[str], limit: float) -> list[dict]:
     return rows
 
 
-# ------------------------------------------------------------------ speed
-def _timed_child(data: dict, method: str, queue) -> None:  # runs in a child process
-    one_core()
-    p = CoalitionProblem.from_dict(data)  # fresh: team enumeration counted
-    res, wall = run_method(p, method, 10.0)
-    queue.put((wall, len(res.schedule.assignments) if res is not None and res.schedule is not None else None))
-
-
-def timed(data: dict, method: str, cap: float) -> tuple[float, int | None, bool]:
-    """(wall seconds, decisions or None, timed out) of one run, stopped after ``cap`` s."""
-    import multiprocessing as mp
-
-    ctx = mp.get_context("fork")
-    queue = ctx.Queue()
-    proc = ctx.Process(target=_timed_child, args=(data, method, queue))
-    t0 = time.perf_counter()
-    proc.start()
-    proc.join(cap)
-    if proc.is_alive():
-        proc.terminate()
-        proc.join()
-        return time.perf_counter() - t0, None, True
-    wall, decisions = queue.get() if not queue.empty() else (time.perf_counter() - t0, None)
-    return wall, decisions, False
-
-
-def speed(methods: list[str], configs: list[tuple[int, int, int]], count: int, seed: int, cap: float) -> list[dict]:
-    rows = []
-    slow: dict[str, list[tuple[int, int, int]]] = {m: [] for m in methods}  # configs that timed out
-    for n_robots, n_tasks, k in configs:
-        problems = []
-        for i in range(count):
-            rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(n_robots, n_tasks, k, i)))
-            name = f"speed-{n_robots}r-{n_tasks}t-k{k}-{i}"
-            problems.append(scaling_instance(rng, n_robots, n_tasks, k, name).to_dict())
-        for method in methods:
-            if any(r <= n_robots and t <= n_tasks and kk <= k for r, t, kk in slow[method]):
-                rows.append(
-                    {
-                        "method": method,
-                        "robots": n_robots,
-                        "tasks": n_tasks,
-                        "max_team_size": k,
-                        "instances": len(problems),
-                        "solved": 0,
-                        "timed_out": "skipped (a smaller size timed out)",
-                    }
-                )
-                continue
-            walls, decisions, timeouts = [], [], 0
-            for data in problems:
-                wall, dec, out = timed(data, method, cap)
-                if out:
-                    timeouts += 1
-                    break  # the others are as large: do not wait for each
-                walls.append(wall)
-                if dec is not None:
-                    decisions.append(dec)
-            if timeouts:
-                slow[method].append((n_robots, n_tasks, k))
-            total = sum(walls)
-            done = not timeouts and len(decisions) == len(walls)
-            rows.append(
-                {
-                    "method": method,
-                    "robots": n_robots,
-                    "tasks": n_tasks,
-                    "max_team_size": k,
-                    "instances": len(problems),
-                    "solved": len(decisions),
-                    "timed_out": f"over {cap:g} s" if timeouts else "",
-                    "mean_s_per_schedule": round(total / len(walls), 4) if done else None,
-                    "schedules_per_s": round(len(walls) / total, 3) if done and total else None,
-                    "decisions_per_s": round(sum(decisions) / total, 1) if done and total else None,
-                }
-            )
-            say(
-                f"speed {method} {n_robots}r {n_tasks}t k={k}: {rows[-1]['decisions_per_s']} decisions/s "
-                f"{rows[-1]['timed_out']}"
-            )
-    return rows
-
-
-def speed_plot(rows: list[dict], path: Path, task_robots: int, task_k: int) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.2))
-    for method in sorted({r["method"] for r in rows}):
-        rs = sorted(
-            (r for r in rows if r["method"] == method and r["robots"] == task_robots and r["max_team_size"] == task_k),
-            key=lambda r: r["tasks"],
-        )
-        rs = [r for r in rs if r.get("decisions_per_s")]
-        if rs:
-            a.plot([r["tasks"] for r in rs], [r["decisions_per_s"] for r in rs], "o-", label=method)
-        for k in sorted({r["max_team_size"] for r in rows}):
-            rs = sorted(
-                (r for r in rows if r["method"] == method and r["tasks"] == 18 and r["max_team_size"] == k),
-                key=lambda r: r["robots"],
-            )
-            rs = [r for r in rs if r.get("decisions_per_s")]
-            if len(rs) > 1:
-                b.plot([r["robots"] for r in rs], [r["decisions_per_s"] for r in rs], "o-", label=f"{method}, k={k}")
-    a.set(xlabel="tasks", ylabel="decisions / s", yscale="log", title=f"(a) {task_robots} robots, teams <= {task_k}")
-    b.set(xlabel="robots", ylabel="decisions / s", yscale="log", title="(b) 18 tasks, teams <= k")
-    for ax in (a, b):
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7)
-    fig.suptitle("Speed on one core (scaling_instance; cf. the paper's Fig. 4)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    say(f"wrote {path}")
-
-
 # ------------------------------------------------------------------ failure adaptation
 def heuristic_adapt(problem: CoalitionProblem, schedule: Schedule, failure: RobotFailure, method: str):
     """A list heuristic's re-plan: the same job as ``adapt`` (kept, restarted, re-planned),
@@ -491,10 +370,9 @@ def print_table(title: str, rows: list[dict], cols: list[str]) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer instances, shorter CP-SAT limits")
-    ap.add_argument("--only", default="table1,table2,speed,adapt", help="comma-separated parts to run")
+    ap.add_argument("--only", default="table1,table2,adapt", help="comma-separated parts to run")
     ap.add_argument("--methods", default=",".join(TABLE_METHODS))
-    ap.add_argument("--speed-methods", default="grp,dbgm")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=2026, help="instance seed (the shipped checkpoint trained on seed 0)")
     ap.add_argument("--tag", default="", help="suffix for the result files")
     ap.add_argument("--groups", default="", help="Table I groups instead of the default: preset:count,...")
     ap.add_argument("--limit", type=float, default=None, help="CP-SAT seconds instead of the default (60; 5 quick)")
@@ -505,10 +383,7 @@ def main() -> None:
     tag = args.tag or ("quick" if args.quick else "")
     if args.quick:
         groups = [("dbgm-table1-6r-18t", 10), ("dbgm-table1-6r-100t", 2), ("dbgm-table1-10r-100t", 2), ("6r-18t", 5)]
-        limit, adapt_count, speed_count = 5.0, 20, 2
-        speed_cfg = [(10, n, 2) for n in (18, 50, 100, 200, 500)] + [
-            (r, 18, k) for r in (10, 50, 100) for k in (2, 3, 4) if (r, k) != (10, 2)
-        ]
+        limit, adapt_count = 5.0, 20
     else:
         groups = [
             ("dbgm-table1-6r-18t", 200),
@@ -516,10 +391,7 @@ def main() -> None:
             ("dbgm-table1-10r-100t", 20),
             ("6r-18t", 200),
         ]
-        limit, adapt_count, speed_count = 60.0, 20, 20
-        speed_cfg = [(10, n, 2) for n in (18, 50, 100, 200, 500)] + [
-            (r, 18, k) for r in (10, 20, 50, 100) for k in (2, 3, 4) if (r, k) != (10, 2)
-        ]
+        limit, adapt_count = 60.0, 20
     if args.groups:
         groups = [(g.split(":")[0], int(g.split(":")[1])) for g in args.groups.split(",")]
     if args.limit is not None:
@@ -566,16 +438,6 @@ def main() -> None:
                 "paper_subteam",
                 "same_as_paper",
             ],
-        )
-    if "speed" in parts:
-        sm = available(args.speed_methods.split(","))
-        rows = speed(sm, speed_cfg, speed_count, args.seed, 30.0 if args.quick else 600.0)
-        write("dbgm_speed", rows, tag)
-        speed_plot(rows, RESULTS / (f"dbgm_speed_{tag}.png" if tag else "dbgm_speed.png"), 10, 2)
-        print_table(
-            "Speed (one core)",
-            rows,
-            ["method", "robots", "tasks", "max_team_size", "solved", "timed_out", "decisions_per_s", "schedules_per_s"],
         )
     if "adapt" in parts:
         rows, summary = adaptation(methods, adapt_count, limit, args.seed)

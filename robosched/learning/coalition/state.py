@@ -79,29 +79,33 @@ class Static:
             base[i, 3 + K_MAX] = t.payload / PAYLOAD_SCALE
             base[i, 4 + K_MAX] = t.duration / TIME_SCALE
             base[i, 5 + K_MAX] = tail[t.id] / (TIME_SCALE * 3)
-            base[i, 6 + K_MAX] = sum(len(team) == 1 for team in problem.feasible_teams(t.id)) / len(problem.robots)
         self.base = base
+        self.payload = {r.id: r.payload for r in problem.robots}
+        self.robot_caps = {r.id: r.capabilities for r in problem.robots}
+        self.need = {t.id: (t.capabilities, t.payload) for t in problem.tasks}
+        self._singles: dict[str, list[str]] = {}
+        for i, t in enumerate(problem.tasks):
+            base[i, 6 + K_MAX] = len(self.singles(t.id)) / len(problem.robots)
         src = [self.index[a] for a, _ in problem.precedence]
         dst = [self.index[b] for _, b in problem.precedence]
         loops = list(range(n))
         self.src = np.asarray(src + dst + loops, dtype=np.int64)
         self.dst = np.asarray(dst + src + loops, dtype=np.int64)
-        self.payload = {r.id: r.payload for r in problem.robots}
-        self.robot_caps = {r.id: r.capabilities for r in problem.robots}
         fail = {r.id: problem.failure_time(r.id) for r in problem.robots}
         self.fail = {r: math.inf if v is None else float(v) for r, v in fail.items()}
         self.any_failure = any(math.isfinite(v) for v in self.fail.values())
         self.duration = {t.id: t.duration for t in problem.tasks}
-        self.need = {t.id: (t.capabilities, t.payload) for t in problem.tasks}
         self._team_base: dict[Team, np.ndarray] = {}
         self._covers: dict[Team, np.ndarray] = {}
-        self._singles: dict[str, list[str]] = {}
 
     def singles(self, tid: str) -> list[str]:
-        """The robots that can do ``tid`` alone (cached: the subteam rule asks per pair)."""
+        """The robots that can do ``tid`` alone (cached: the subteam rule asks per pair).
+        Read from the robots, not from ``feasible_teams``: that would enumerate every
+        minimal subteam (about 200,000 a task at 100 robots and teams of 4)."""
         v = self._singles.get(tid)
         if v is None:
-            v = self._singles[tid] = [team[0] for team in self.problem.feasible_teams(tid) if len(team) == 1]
+            need, w = self.need[tid]
+            v = self._singles[tid] = [r.id for r in self.problem.robots if need <= r.capabilities and r.payload >= w]
         return v
 
     def cap_vector(self, caps: Iterable[str]) -> np.ndarray:
