@@ -183,22 +183,20 @@ class Static:
         """The pairs the list-scheduling core would offer at ``t``: the task not started,
         its predecessors finished (``M^d``), a feasible team (``M^c``) all of whose members
         are free, none failing before the task would end."""
-        ready = self.dependency_mask(t, finish)
-        out: list[Pair] = []
-        for i, tid in enumerate(self.task_ids):
-            if tid in started or not ready[i]:
-                continue
-            d = self.duration[tid]
-            for team in self.problem.feasible_teams(tid):
-                if all(free_at.get(r, 0.0) <= t and self.fail[r] >= t + d for r in team):
-                    out.append((tid, team))
-        return out
-
+        return self._ready_pairs(t, started, finish, free_at, busy=False)
 
     def reservable(self, t: float, started: dict[str, float], finish: dict[str, float], free_at: dict[str, float]) -> list[Pair]:
         """The pairs a waiting policy may *reserve* at ``t``: a ready task (not started,
         predecessors finished) and a feasible team with a member still busy, none of whose
         members fails before the task would end if it started when the last one is free."""
+        return self._ready_pairs(t, started, finish, free_at, busy=True)
+
+    def _ready_pairs(
+        self, t: float, started: dict[str, float], finish: dict[str, float], free_at: dict[str, float], busy: bool
+    ) -> list[Pair]:
+        """(ready task, team) pairs whose team is all free at ``t`` (``busy=False``) or has
+        a member still busy (``busy=True``), starting when the team is free (or at ``t``)
+        and ending before any member fails."""
         ready = self.dependency_mask(t, finish)
         out: list[Pair] = []
         for i, tid in enumerate(self.task_ids):
@@ -206,8 +204,8 @@ class Static:
                 continue
             d = self.duration[tid]
             for team in self.problem.feasible_teams(tid):
-                free = max(free_at.get(r, 0.0) for r in team)
-                if free > t and all(self.fail[r] >= free + d for r in team):
+                start = max(t, max(free_at.get(r, 0.0) for r in team))
+                if (start > t) == busy and all(self.fail[r] >= start + d for r in team):
                     out.append((tid, team))
         return out
 
