@@ -47,6 +47,8 @@ METHODS: dict[tuple[str, str], str] = {
     ("transport", "milp"): "robosched.formulations.milp.transport:solve",
     ("transport", "fifo"): "robosched.heuristics.fifo:solve",
     ("transport", "priority"): "robosched.heuristics.transport_priority:solve",
+    ("transport", "dqn"): "robosched.learning.transport.policy:solve",
+    ("transport", "dqn+cpsat"): "robosched.learning.transport.pipeline:solve",
 }
 
 

@@ -22,6 +22,11 @@ How it works (serial schedule generation, one *hop* of one job per step):
   Giffler-Thompson conflict set), and lets the rule pick among them. (This docstring used
   to say "non-delay" while the code built the active set: that is why SPT was 48% above
   the optima on classic job shops against job_shop_lib's 25%; issue 12.)
+* Stepping API (issue 10): :meth:`Dispatcher.start` (the initial state),
+  :meth:`~Dispatcher.legal_hops` (the decision point's hops under a scheme),
+  :meth:`~Dispatcher.apply` (play one), :meth:`~Dispatcher.done`,
+  :meth:`~Dispatcher.outcome`. :meth:`Dispatcher.run` (the rules) and the Gymnasium env
+  (:mod:`robosched.learning.transport.env`, the DQN) both step through it: one core.
 * Deadlock avoidance (blocking): a hop is allowed only if, from the state it leads to,
   the jobs inside the system could still all leave by a simple abstract plan — advance a
   job to a free machine of its next operation, or park a job in a free buffer slot to free
@@ -358,34 +363,76 @@ class Dispatcher:
         else:
             st.machine_free[machine] = t
 
-    # ------------------------------------------------------------------ driver
-    def run(self, rule: Rule, scheme: str = "active") -> DispatchOutcome:
-        if scheme not in SCHEMES:
-            raise ValueError(f"unknown generation scheme {scheme!r} (one of {', '.join(SCHEMES)})")
+    # ------------------------------------------------------------------ stepping API
+    # The one core that the rules (:meth:`run`) and the RL environment
+    # (:mod:`robosched.learning.transport.env`) step through: a decision point is a state,
+    # :meth:`legal_hops` its actions, :meth:`apply` plays one. Nothing else moves time, so
+    # a rule and a learned policy differ only in which legal hop they pick.
+    def start(self) -> _State:
+        """The initial state (every job at its start station, every resource free)."""
         st = self._initial()
         if not self.p.has_transport:
             for js in st.jobs.values():
                 js.loc = None
+        return st
+
+    def step_limit(self) -> int:
+        """The most hops a schedule can need (a guard; deadlock-free dispatching stays far below)."""
         total = sum(len(j.operations) for j in self.p.jobs) + len(self.p.jobs) * 2 + 1
-        steps = 0
-        while not all(js.done for js in st.jobs.values()):
-            steps += 1
-            hops = [h for js in st.jobs.values() if not js.done for h in self._hops(st, js)]
-            if not hops or steps > 4 * total + 4 * len(self.slots) * total:
-                stuck = sorted(js.id for js in st.jobs.values() if not js.done)
-                held = {m: j for m, j in st.machine_holder.items() if j is not None}
-                return DispatchOutcome(
-                    None, f"deadlock: jobs {stuck} cannot move (machines held: {held}, buffers all full or none)"
-                )
-            first_start = min(h.start for h in hops)
-            if scheme == "non-delay":  # only the hops that can start earliest
-                conflict = [h for h in hops if h.start == first_start]
-            else:  # Giffler-Thompson conflict set: hops that could start before the earliest finish
-                first_finish = min(h.finish for h in hops)
-                conflict = [h for h in hops if h.start < first_finish or h.start == first_start]
-            pick = min(conflict, key=lambda h: (*rule(h), h.start, h.job_index, h.robot or ""))
-            self._commit(st, pick)
+        return 4 * total + 4 * len(self.slots) * total
+
+    def all_hops(self, st: _State) -> list[Hop]:
+        """Every deadlock-safe hop of every unfinished job (before the generation scheme)."""
+        return [h for js in st.jobs.values() if not js.done for h in self._hops(st, js)]
+
+    def legal_hops(self, st: _State, scheme: str = "active", hops: list[Hop] | None = None) -> list[Hop]:
+        """The hops of ``scheme`` at this decision point (empty only if stuck)."""
+        if hops is None:
+            hops = self.all_hops(st)
+        if not hops:
+            return []
+        first_start = min(h.start for h in hops)
+        if scheme == "non-delay":  # only the hops that can start earliest
+            return [h for h in hops if h.start == first_start]
+        # Giffler-Thompson conflict set: hops that could start before the earliest finish
+        first_finish = min(h.finish for h in hops)
+        return [h for h in hops if h.start < first_finish or h.start == first_start]
+
+    def apply(self, st: _State, hop: Hop) -> None:
+        """Play ``hop`` (one of :meth:`legal_hops`) on ``st`` in place."""
+        self._commit(st, hop)
+
+    @staticmethod
+    def done(st: _State) -> bool:
+        return all(js.done for js in st.jobs.values())
+
+    @staticmethod
+    def outcome(st: _State) -> DispatchOutcome:
+        """The schedule built so far (complete once :meth:`done`)."""
         return DispatchOutcome(Schedule(operations=tuple(st.runs), moves=tuple(st.moves)))
+
+    def stuck(self, st: _State) -> DispatchOutcome:
+        """The failure outcome of a state with no hop (should never happen, see the module doc)."""
+        jobs = sorted(js.id for js in st.jobs.values() if not js.done)
+        held = {m: j for m, j in st.machine_holder.items() if j is not None}
+        return DispatchOutcome(
+            None, f"deadlock: jobs {jobs} cannot move (machines held: {held}, buffers all full or none)"
+        )
+
+    # ------------------------------------------------------------------ driver
+    def run(self, rule: Rule, scheme: str = "active") -> DispatchOutcome:
+        if scheme not in SCHEMES:
+            raise ValueError(f"unknown generation scheme {scheme!r} (one of {', '.join(SCHEMES)})")
+        st = self.start()
+        limit = self.step_limit()
+        steps = 0
+        while not self.done(st):
+            steps += 1
+            conflict = self.legal_hops(st, scheme)
+            if not conflict or steps > limit:
+                return self.stuck(st)
+            self.apply(st, min(conflict, key=lambda h: (*rule(h), h.start, h.job_index, h.robot or "")))
+        return self.outcome(st)
 
 
 def dispatch(problem: TransportProblem, rule: Rule, scheme: str = "active") -> DispatchOutcome:

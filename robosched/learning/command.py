@@ -77,6 +77,10 @@ def register(app: typer.Typer) -> None:
 
     register_coalition(group)  # ``train coalition`` (DBGM)
 
+    from robosched.learning.transport.command import register as register_transport
+
+    register_transport(group)  # ``train transport`` (DQN)
+
     @group.command("temporal")
     def temporal(
         instances: int = typer.Option(300, "--instances", help="Generated small instances solved by CP-SAT."),

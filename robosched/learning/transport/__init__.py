@@ -1,0 +1,30 @@
+"""Learned transport scheduler: deep Q-learning on a Gymnasium environment of the robot cell.
+
+One simulator: the environment steps the rule dispatcher's own core
+(:class:`robosched.heuristics.transport_dispatch.Dispatcher`: ``start``, ``legal_hops``,
+``apply``, ``done``, ``outcome``), so FIFO, the priority rules and the DQN differ only in
+which legal hop they pick. Modules: ``actions`` (the paper's 2n+1 actions over the
+dispatcher's hops), ``observation`` (the normalised global state), ``env``
+(:class:`~robosched.learning.transport.env.TransportEnv`, Gymnasium id
+``robosched/Transport-v0``), ``network`` (the Q-network and its checkpoint), ``train``
+(imitation pre-training of the best rule, then Double DQN), ``policy`` (method ``dqn``),
+``pipeline`` (method ``dqn+cpsat``), ``command`` (``robosched train transport``).
+
+Importing this package registers the Gymnasium id, so from anywhere::
+
+    gymnasium.make("robosched.learning.transport:robosched/Transport-v0", preset="ifac-random")
+    gymnasium.make(ENV_ID, problem=my_problem)  # after importing robosched.learning.transport
+"""
+
+ENV_ID = "robosched/Transport-v0"
+
+
+def register_env() -> None:
+    """Register :data:`ENV_ID` with Gymnasium (idempotent)."""
+    import gymnasium
+
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(id=ENV_ID, entry_point="robosched.learning.transport.env:TransportEnv")
+
+
+register_env()

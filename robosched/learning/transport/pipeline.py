@@ -1,0 +1,89 @@
+"""Method ``dqn+cpsat``: the DQN schedule at once, then CP-SAT with it as a complete hint.
+
+Like ``dbgm+cpsat``: the policy answers in milliseconds; CP-SAT (the transport model,
+its instance bound included) starts from that incumbent. The DQN may park jobs in
+buffers, which the default CP-SAT model cannot express (buffer visits are off by
+default). Measured on the fixed cell (1 thread, a busy 2-core machine, 30 s): with buffer
+visits on, the DQN's schedule is a complete hint (with its values fixed the model accepts
+it), but that model is slow: its first solution, the hint itself, comes after about 5 s
+and in 30 s it improved 624 to 623 (463: not at all), while the default model from its
+own serial plan reaches 425 in 30 s (issue 10; 493 on the busy machine, where the DQN's
+463 then stood). So by default (``buffers=false``) a DQN
+schedule that uses buffers is not hinted and CP-SAT runs the default model from its
+serial plan, with the DQN schedule standing unless CP-SAT beats it; ``-O buffers=true``
+switches buffer visits on and hints the complete DQN schedule. ``metrics["hint"]`` says
+which (``"dqn"``, or ``"dropped: ..."``), ``metrics["buffers"]`` whether the model had
+buffer visits. (On the IFAC cells every DQN schedule seen parks a job in a buffer.) The
+trace has both stages on one clock (a ``dqn`` point, then CP-SAT's points); the time
+limit covers both.
+The result is never worse than the DQN's: should CP-SAT return nothing better in the
+time left, the DQN schedule stands. If the DQN rollout fails, CP-SAT runs cold (with a
+caller's ``warm_start`` if given).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import replace
+from typing import Any
+
+from robosched.learning.transport import policy
+from robosched.problems import Schedule, TransportProblem
+from robosched.result import Result, Status, TracePoint
+
+METHOD = "dqn+cpsat"
+
+
+def uses_buffers(problem: TransportProblem, schedule: Schedule) -> bool:
+    buffers = {b.id for b in problem.buffers}
+    return any(m.destination in buffers for m in schedule.moves)
+
+
+def solve(
+    problem: TransportProblem,
+    *,
+    time_limit: float = 10.0,
+    warm_start: Schedule | None = None,
+    seed: int = 0,
+    threads: int | None = None,
+    log: bool = False,
+    checkpoint: str | os.PathLike[str] | None = None,
+    **options: Any,
+) -> Result:
+    """DQN (option ``checkpoint``), then CP-SAT (the other options go to the cpsat method)."""
+    from robosched.formulations.cpsat import transport as cpsat
+
+    t0 = time.perf_counter()
+    first = policy.solve(problem, time_limit=time_limit, seed=seed, threads=threads, log=log, checkpoint=checkpoint)
+    dqn_time = time.perf_counter() - t0
+    hint = first.schedule if first.schedule is not None else warm_start
+    hint_note = "dqn" if first.schedule is not None else "warm_start" if warm_start is not None else "none"
+    buffers = bool(options.pop("buffers", False))
+    if hint is not None and not buffers and uses_buffers(problem, hint):
+        hint, hint_note = None, "dropped: the DQN schedule uses buffers, which the model (buffers=false) cannot express"
+    remaining = max(0.05, float(time_limit) - dqn_time)
+    second = cpsat.solve(
+        problem, time_limit=remaining, warm_start=hint, seed=seed, threads=threads, log=log, buffers=buffers,
+        **options,
+    )
+    offset = time.perf_counter() - t0 - second.runtime_s
+    trace = [TracePoint(dqn_time, first.objective, None, "dqn")] if first.objective is not None else []
+    trace += [TracePoint(offset + p.time, p.objective, p.bound, p.stage or "cpsat") for p in second.trace]
+    metrics = {**dict(second.metrics), "dqn_s": dqn_time, "dqn_objective": first.objective, "buffers": buffers,
+               "hint": hint_note}
+    message = second.message
+    if first.schedule is None:
+        message = f"dqn got no schedule ({first.message}); cpsat ran cold" + (f"; {message}" if message else "")
+    result = replace(
+        second, method=METHOD, runtime_s=time.perf_counter() - t0, trace=tuple(trace), metrics=metrics,
+        message=message,
+    )
+    worse = first.objective is not None and second.objective is not None and second.objective > first.objective
+    if first.schedule is not None and (not second.status.has_schedule or worse):
+        result = replace(
+            result, status=Status.FEASIBLE, schedule=first.schedule, objective=first.objective,
+            bound=second.bound if second.status.has_schedule else None, source=first.source,
+            message=f"cpsat found no better schedule in {remaining:.2f} s; {second.message}".rstrip("; "),
+        )
+    return result

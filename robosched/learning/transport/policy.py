@@ -1,0 +1,47 @@
+"""Method ``dqn``: a greedy rollout of the trained Q-network over the legal actions.
+
+The rollout plays :class:`~robosched.learning.transport.env.TransportEnv`, i.e. the rule
+dispatcher's core, so the schedule is valid by construction (``solve`` still validates
+it). Masked actions are never taken. The rollout runs on one torch thread. Option
+``checkpoint``: another trained file (read with ``torch.load(..., weights_only=True)``),
+or ``fixed``: the shipped checkpoint of the paper's first regime, trained on the fixed
+IFAC cell only (the default one is trained on generated ``ifac-random`` cells). An instance larger than the network's
+padded sizes (see :mod:`.observation`) is refused as bad input.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import torch
+
+from robosched.heuristics.common import heuristic_result
+from robosched.heuristics.transport_dispatch import lower_bound
+from robosched.learning.transport.network import load_model
+from robosched.learning.transport.rollout import greedy
+from robosched.problems import Schedule, TransportProblem
+from robosched.result import Result
+
+METHOD = "dqn"
+
+
+def solve(
+    problem: TransportProblem,
+    *,
+    time_limit: float = 10.0,
+    warm_start: Schedule | None = None,
+    seed: int = 0,
+    threads: int | None = None,
+    log: bool = False,
+    checkpoint: str | os.PathLike[str] | None = None,
+) -> Result:
+    net, _info = load_model(checkpoint)
+    t0 = time.perf_counter()
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)  # a small MLP per step: intra-op threads only add contention (0.5 s vs 25 ms)
+    try:
+        schedule, _makespan, message = greedy(net, problem)
+    finally:
+        torch.set_num_threads(before)
+    return heuristic_result(problem, METHOD, schedule, t0, message=message, bound=lower_bound(problem))
