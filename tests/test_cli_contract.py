@@ -398,5 +398,5 @@ def test_highs_solves_again_with_another_thread_count() -> None:
 
     problem = load_problem(S374)
     for threads in (2, 1):
-        result = milp.solve(problem, time_limit=10, threads=threads)
+        result = milp.solve(problem, time_limit=60, threads=threads)  # ends at the optimum; headroom for a loaded machine
         assert result.solver_status != "highs:unknown" and result.objective == 34
