@@ -13,11 +13,12 @@ becomes free) the core offers a policy every pair where
 The policy picks one pair, which starts at ``t`` and keeps every member busy for the whole
 task, or waits (returns ``None``): nothing more starts at ``t``. Waiting makes the core
 able to build every left-shifted schedule (a robot may stay idle beside a task it could
-start), not only the non-delay ones. Failures are respected, not just checked: a task that only teams with a failing
-member can do has a deadline (the last start before that member fails); while such a task
-is ready and a team for it is free, the policy is offered only such urgent pairs, so a
-failing robot is not spent on work that others can do later; offering and picking repeat
-until no pair is left at ``t``, then time advances to the next event.
+start), not only the non-delay ones. Failures are respected, not just checked: a task
+that only teams with a failing member can do has a deadline (the last start before that
+member fails); while such a task is ready and a team for it is free, the policy is
+offered only such urgent pairs, so a failing robot is not spent on work that others can
+do later; offering and picking repeat until no pair is left at ``t`` (or the policy
+waits), then time advances to the next event.
 
 A failure at time 0 is a failure (the robot does only zero-duration work). A ready task
 that no team can still finish before a member fails is a dead end of the heuristic, not a
