@@ -16,10 +16,11 @@ import time
 from dataclasses import replace
 from typing import Any
 
+from robosched.learning import handoff
 from robosched.learning.coalition import policy
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Schedule
-from robosched.result import Result, Status, TracePoint
+from robosched.result import Result, Status
 
 METHOD = "dbgm+cpsat"
 
@@ -63,26 +64,7 @@ def solve(
         cm.notes.extend(add_hint(cm, hint))
     remaining = max(0.05, float(time_limit) - (time.perf_counter() - t0))
     second = solve_model(cm, time_limit=remaining, seed=seed, threads=threads, log=log, **options)
-    offset = time.perf_counter() - t0 - second.runtime_s
-    trace = [TracePoint(dbgm_time, first.objective, None, "dbgm")] if first.objective is not None else []
-    trace += [TracePoint(offset + p.time, p.objective, p.bound, "cpsat") for p in second.trace]
-    metrics = {**dict(second.metrics), "dbgm_s": dbgm_time, "dbgm_objective": first.objective,
-               "matching": matching, "subteams": subteams}
-    message = second.message
-    if first.schedule is None:
-        message = f"dbgm got stuck ({first.message}); cpsat ran cold" + (f"; {message}" if message else "")
-    result = replace(
-        second, method=METHOD, runtime_s=time.perf_counter() - t0, trace=tuple(trace), metrics=metrics,
-        message=message,
+    return handoff.join(
+        first, second, method=METHOD, stage="dbgm", t0=t0, first_time=dbgm_time, remaining=remaining,
+        metrics={"dbgm_s": dbgm_time, "dbgm_objective": first.objective, "matching": matching, "subteams": subteams},
     )
-    worse = (
-        first.objective is not None and second.objective is not None and second.objective > first.objective + 1e-9
-    )
-    if first.schedule is not None and (not second.status.has_schedule or worse):
-        # CP-SAT gave nothing better in the time left: the DBGM schedule stands
-        result = replace(
-            result, status=Status.FEASIBLE, schedule=first.schedule, objective=first.objective,
-            bound=second.bound if second.status.has_schedule else None,
-            message=f"cpsat found no better schedule in {remaining:.2f} s; {second.message}".rstrip("; "),
-        )
-    return result

@@ -25,12 +25,12 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import replace
 from typing import Any
 
+from robosched.learning import handoff
 from robosched.learning.transport import policy
 from robosched.problems import Schedule, TransportProblem
-from robosched.result import Result, Status, TracePoint
+from robosched.result import Result
 
 METHOD = "dqn+cpsat"
 
@@ -67,23 +67,7 @@ def solve(
         problem, time_limit=remaining, warm_start=hint, seed=seed, threads=threads, log=log, buffers=buffers,
         **options,
     )
-    offset = time.perf_counter() - t0 - second.runtime_s
-    trace = [TracePoint(dqn_time, first.objective, None, "dqn")] if first.objective is not None else []
-    trace += [TracePoint(offset + p.time, p.objective, p.bound, p.stage or "cpsat") for p in second.trace]
-    metrics = {**dict(second.metrics), "dqn_s": dqn_time, "dqn_objective": first.objective, "buffers": buffers,
-               "hint": hint_note}
-    message = second.message
-    if first.schedule is None:
-        message = f"dqn got no schedule ({first.message}); cpsat ran cold" + (f"; {message}" if message else "")
-    result = replace(
-        second, method=METHOD, runtime_s=time.perf_counter() - t0, trace=tuple(trace), metrics=metrics,
-        message=message,
+    return handoff.join(
+        first, second, method=METHOD, stage="dqn", t0=t0, first_time=dqn_time, remaining=remaining,
+        metrics={"dqn_s": dqn_time, "dqn_objective": first.objective, "buffers": buffers, "hint": hint_note},
     )
-    worse = first.objective is not None and second.objective is not None and second.objective > first.objective
-    if first.schedule is not None and (not second.status.has_schedule or worse):
-        result = replace(
-            result, status=Status.FEASIBLE, schedule=first.schedule, objective=first.objective,
-            bound=second.bound if second.status.has_schedule else None, source=first.source,
-            message=f"cpsat found no better schedule in {remaining:.2f} s; {second.message}".rstrip("; "),
-        )
-    return result

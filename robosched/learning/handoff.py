@@ -1,0 +1,51 @@
+"""Joining a learned policy's schedule and the CP-SAT run it seeded into one result.
+
+Why one place: ``dbgm+cpsat`` and ``dqn+cpsat`` end the same way. The trace holds both
+stages on one clock (the policy's point, then CP-SAT's points shifted by when CP-SAT
+started), the metrics add the policy's time and objective, a failed policy is said in
+the message (CP-SAT then ran cold), and the policy's schedule stands when CP-SAT found
+nothing better in the time left, so the result is never worse than the policy's.
+(``gnn+cpsat`` adds horizon cuts with their own proofs and keeps its own ending.)
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from typing import Any
+
+from robosched.result import Result, Status, TracePoint
+
+
+def join(
+    first: Result,
+    second: Result,
+    *,
+    method: str,
+    stage: str,
+    t0: float,
+    first_time: float,
+    remaining: float,
+    metrics: dict[str, Any],
+) -> Result:
+    """The ``method`` result of policy stage ``first`` (named ``stage``, done after
+    ``first_time`` s) and CP-SAT stage ``second`` (given ``remaining`` s), both timed from
+    ``t0``; ``metrics`` are added to CP-SAT's."""
+    offset = time.perf_counter() - t0 - second.runtime_s
+    trace = [TracePoint(first_time, first.objective, None, stage)] if first.objective is not None else []
+    trace += [TracePoint(offset + p.time, p.objective, p.bound, "cpsat") for p in second.trace]
+    message = second.message
+    if first.schedule is None:
+        message = f"{stage} got no schedule ({first.message}); cpsat ran cold" + (f"; {message}" if message else "")
+    result = replace(
+        second, method=method, runtime_s=time.perf_counter() - t0, trace=tuple(trace),
+        metrics={**dict(second.metrics), **metrics}, message=message,
+    )
+    worse = first.objective is not None and second.objective is not None and second.objective > first.objective + 1e-9
+    if first.schedule is not None and (not second.status.has_schedule or worse):
+        result = replace(
+            result, status=Status.FEASIBLE, schedule=first.schedule, objective=first.objective,
+            bound=second.bound if second.status.has_schedule else None, source=first.source,
+            message=f"cpsat found no better schedule in {remaining:.2f} s; {second.message}".rstrip("; "),
+        )
+    return result
