@@ -242,10 +242,10 @@ def _instance(name: str) -> tuple[TransportProblem, bool]:
 def test_builders_are_lists_of_constraint_families() -> None:
     assert [f.__name__ for f in cp.CONSTRAINT_FAMILIES] == [
         "_operations", "_job_flow", "_moves", "_buffers", "_machine_no_overlap", "_robot_assignment",
-        "_robot_travel", "_zones", "_move_conflicts", "_makespan",
+        "_robot_travel", "_zones", "_move_conflicts", "_disruptions", "_makespan",
     ]
     assert [f.__name__ for f in milp.CONSTRAINT_FAMILIES] == [
-        "_variables", "_operations", "_moves", "_machine_no_overlap", "_robot_routes", "_zones_and_conflicts",
+        "_variables", "_operations", "_moves", "_machine_no_overlap", "_robot_routes", "_zones_and_conflicts", "_disruptions",
         "_makespan",
     ]
 

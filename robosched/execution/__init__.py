@@ -6,10 +6,14 @@ seeds; every run that finishes is checked by the validator against its realised
 instance. Modules: :mod:`.disturbances` (what goes wrong, seeded), :mod:`.simulator` (the
 SimPy executor), :mod:`.kinds` (per kind: activities, realised instance, residual
 re-planning problem), :mod:`.simulate` (runs and their summary), :mod:`.plots`,
-:mod:`.command` (``robosched simulate``). Temporal and coalition kinds; transport not yet.
+:mod:`.transport` (the transport kind's activities, realised cell and re-planning),
+:mod:`.command` (``robosched simulate``). All three kinds: temporal, coalition, transport.
 """
 
-from robosched.execution.disturbances import Disturbances, RobotDown, parse_failures
+from robosched.execution.disturbances import Disturbances, MachineDown, RobotDown, parse_breakdowns, parse_failures
 from robosched.execution.simulate import NO_REPLAN, RunRecord, simulate, simulate_run, summary
 
-__all__ = ["NO_REPLAN", "Disturbances", "RobotDown", "RunRecord", "parse_failures", "simulate", "simulate_run", "summary"]
+__all__ = [
+    "NO_REPLAN", "Disturbances", "MachineDown", "RobotDown", "RunRecord", "parse_breakdowns", "parse_failures", "simulate",
+    "simulate_run", "summary",
+]

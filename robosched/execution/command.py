@@ -20,12 +20,21 @@ import typer
 def register(app: typer.Typer) -> None:
     @app.command()
     def simulate(
-        instance: Annotated[Path, typer.Argument(help="Instance file (JSON): temporal or coalition.")],
+        instance: Annotated[Path, typer.Argument(help="Instance file (JSON): temporal, coalition or transport.")],
         result: Annotated[Path, typer.Argument(help="The plan: a schedule or result file.")],
         noise: Annotated[float, typer.Option("--noise", help="Duration noise scale (0.1: about 10%).")] = 0.0,
         distribution: Annotated[str, typer.Option("--distribution", help="lognormal, normal or uniform.")] = "lognormal",
         failures: Annotated[str | None, typer.Option("--failures", help="Robot failures, e.g. R3@40,R1@90.")] = None,
         random_failures: Annotated[int, typer.Option("--random-failures", help="More failures at random robots and times.")] = 0,
+        breakdowns: Annotated[str | None, typer.Option(
+            "--breakdowns", help="Transport machine breakdowns, MACHINE@TIME+REPAIR, e.g. M2@40+30.",
+        )] = None,
+        random_breakdowns: Annotated[int, typer.Option(
+            "--random-breakdowns", help="More breakdowns of random machines at random times (transport).",
+        )] = 0,
+        repair_time: Annotated[int | None, typer.Option(
+            "--repair-time", help="Repair time of a random breakdown (default: a tenth of the planned makespan).",
+        )] = None,
         random_arrivals: Annotated[int, typer.Option(
             "--random-arrivals", help="New tasks arriving during execution, each like a random instance task.",
         )] = 0,
@@ -35,27 +44,32 @@ def register(app: typer.Typer) -> None:
         )] = None,
         replan: Annotated[str, typer.Option(
             "--replan", help="Re-planning policies, comma-separated: none (keep the plan), or a method "
-            "(temporal: any temporal method, e.g. edf, cpsat, gnn; coalition: greedy, cpsat, milp, dbgm).",
+            "(temporal: any temporal method, e.g. edf, cpsat, gnn; coalition: greedy, cpsat, milp, dbgm; "
+            "transport: fifo, priority, dqn, cpsat, dqn+cpsat).",
         )] = "none",
         replan_budget: Annotated[float, typer.Option("--replan-budget", help="Seconds per re-plan (model building included).")] = 1.0,
         runs: Annotated[int, typer.Option("--runs", help="Runs per policy (the same seeds for every policy).")] = 30,
         seed: Annotated[int, typer.Option("--seed", help="Seeds every run's noise and random failures.")] = 0,
         out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("sim"),
     ) -> None:
-        """Execute a plan under duration noise and robot failures, with or without re-planning.
+        """Execute a plan under duration noise, robot failures, machine breakdowns and task
+        arrivals, with or without re-planning.
 
         \b
         Example:
           robosched solve instances/coalition/failure-0000.json -o plan.json
           robosched simulate instances/coalition/failure-0000.json plan.json --noise 0.1 \\
               --failures R5@9 --replan none,greedy,cpsat --runs 30 --out sim/
+          robosched simulate instances/transport/ifac-fixed.json cell.json --noise 0.1 \\
+              --random-breakdowns 1 --replan none,priority,dqn,cpsat --replan-budget 0.1
         """
         from rich.progress import Progress
 
         from robosched.errors import InputError
         from robosched.execution import Disturbances, parse_failures
         from robosched.execution import simulate as run_all
-        from robosched.execution.kinds import robots_of
+        from robosched.execution.disturbances import parse_breakdowns
+        from robosched.execution.kinds import machines_of, robots_of
         from robosched.execution.plots import gantt_with_disturbances, makespan_plot
         from robosched.execution.simulate import check_supported, summary
         from robosched.io import load_problem, load_schedule, write_json
@@ -74,7 +88,9 @@ def register(app: typer.Typer) -> None:
         if out.exists() and not out.is_dir():
             raise InputError("--out", f"{out} exists and is not a folder")
         d = Disturbances(noise, distribution, parse_failures(failures, robots_of(problem)), random_failures,
-                         delay_threshold, random_arrivals)
+                         delay_threshold, random_arrivals, parse_breakdowns(breakdowns, machines_of(problem)),
+                         random_breakdowns, repair_time)
+        check_supported(problem, d)
         from robosched.validate import validate
 
         bad = validate(problem, plan)
@@ -97,7 +113,8 @@ def register(app: typer.Typer) -> None:
         write_json(out / "summary.json", {
             "instance": str(instance), "plan": str(result), "noise": noise, "distribution": distribution,
             "failures": failures or "", "random_failures": random_failures, "delay_threshold": delay_threshold,
-            "random_arrivals": random_arrivals,
+            "random_arrivals": random_arrivals, "breakdowns": breakdowns or "",
+            "random_breakdowns": random_breakdowns, "repair_time": repair_time,
             "runs": runs, "seed": seed,
             "replan_budget_s": replan_budget, "policies": rows,
         })
@@ -123,6 +140,10 @@ def _check_policies(problem: object, policies: list[str]) -> None:
         from robosched.formulations.coalition_adapt import REPLAN_METHODS
 
         allowed = ("none", *REPLAN_METHODS)
+    elif kind == "transport":
+        from robosched.execution.transport import REPLAN_METHODS as TRANSPORT_REPLAN
+
+        allowed = ("none", *TRANSPORT_REPLAN)
     else:
         from robosched.solve import methods_for
 

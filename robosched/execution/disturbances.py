@@ -18,6 +18,10 @@ so that a user can re-run one bad run and look at it.
 * **Robot failures**: given ones (``R3@40``: robot R3 stops at time 40 for good) and
   ``random_failures`` more, each a robot not yet failing, drawn uniformly, failing at a
   time drawn uniformly over the plan's makespan.
+* **Machine breakdowns** (transport): given ones (``M2@40+30``: machine M2 is down from
+  40 for 30, then repaired) and ``random_breakdowns`` more, each a machine drawn
+  uniformly, breaking down at a time drawn uniformly over the plan's makespan, for
+  ``repair`` (default: a tenth of the planned makespan).
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from robosched.errors import InputError
 
 DISTRIBUTIONS = ("lognormal", "normal", "uniform")
 _FAILURE = re.compile(r"^\s*([^@\s]+)\s*@\s*(\d+)\s*$")
+_BREAKDOWN = re.compile(r"^\s*([^@\s]+)\s*@\s*(\d+)\s*\+\s*(\d+)\s*$")
 
 
 @dataclass(frozen=True, slots=True)
@@ -40,6 +45,15 @@ class RobotDown:
 
     robot: str
     time: int
+
+
+@dataclass(frozen=True, slots=True)
+class MachineDown:
+    """Machine ``machine`` is down over ``[time, time + repair)`` (transport)."""
+
+    machine: str
+    time: int
+    repair: int
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,6 +77,9 @@ class Disturbances:
     random_failures: int = 0
     delay_threshold: float | None = None
     random_arrivals: int = 0
+    breakdowns: tuple[MachineDown, ...] = ()
+    random_breakdowns: int = 0
+    repair: int | None = None  # repair time of a random breakdown (None: a tenth of the planned makespan)
 
     def __post_init__(self) -> None:
         if not (self.noise >= 0 and np.isfinite(self.noise)):
@@ -75,6 +92,10 @@ class Disturbances:
             raise InputError("--random-arrivals", f"must be >= 0, got {self.random_arrivals}")
         if self.random_failures < 0:
             raise InputError("--random-failures", f"must be >= 0, got {self.random_failures}")
+        if self.random_breakdowns < 0:
+            raise InputError("--random-breakdowns", f"must be >= 0, got {self.random_breakdowns}")
+        if self.repair is not None and self.repair < 1:
+            raise InputError("--repair-time", f"must be >= 1, got {self.repair}")
 
     def factors(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """``n`` duration factors (1 everywhere without noise)."""
@@ -95,6 +116,16 @@ class Disturbances:
             out.append(RobotDown(r, int(rng.integers(0, max(1, makespan)))))
         return tuple(sorted(out, key=lambda f: (f.time, f.robot)))
 
+
+    def breakdowns_for(self, rng: np.random.Generator, machines: Sequence[str], makespan: int) -> tuple[MachineDown, ...]:
+        """The given breakdowns plus ``random_breakdowns`` drawn ones (no draw without them,
+        so runs without breakdowns meet the same noise and failures as before)."""
+        out = list(self.breakdowns)
+        repair = self.repair if self.repair is not None else max(1, round(0.1 * makespan))
+        for _ in range(self.random_breakdowns if machines else 0):
+            m = machines[int(rng.integers(len(machines)))]
+            out.append(MachineDown(m, int(rng.integers(0, max(1, makespan))), repair))
+        return tuple(sorted(out, key=lambda b: (b.time, b.machine)))
 
     def arrivals_for(self, rng: np.random.Generator, tasks: Sequence[str], makespan: int) -> tuple[Arrival, ...]:
         """``random_arrivals`` new tasks, each like a random instance task, arriving
@@ -130,4 +161,23 @@ def parse_failures(specs: Sequence[str] | str | None, robots: Sequence[str], fie
         out.append(RobotDown(m.group(1), int(m.group(2))))
     if len({f.robot for f in out}) != len(out):
         raise InputError(field_name, "a robot can fail only once")
+    return tuple(out)
+
+
+def parse_breakdowns(specs: Sequence[str] | str | None, machines: Sequence[str],
+                     field_name: str = "--breakdowns") -> tuple[MachineDown, ...]:
+    """``"M2@40+30"`` (machine M2 down from 40 for 30; comma-separated or a list) -> breakdowns."""
+    if not specs:
+        return ()
+    items = specs.split(",") if isinstance(specs, str) else [x for s in specs for x in s.split(",")]
+    out = []
+    for item in (x for x in items if x.strip()):
+        m = _BREAKDOWN.match(item)
+        if not m:
+            raise InputError(field_name, f"expected MACHINE@TIME+REPAIR such as M2@40+30, got {item.strip()!r}")
+        if m.group(1) not in set(machines):
+            raise InputError(field_name, f"unknown machine {m.group(1)!r} (machines: {', '.join(machines)})")
+        if int(m.group(3)) < 1:
+            raise InputError(field_name, f"a repair takes at least 1, got {item.strip()!r}")
+        out.append(MachineDown(m.group(1), int(m.group(2)), int(m.group(3))))
     return tuple(out)

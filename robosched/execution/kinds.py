@@ -25,17 +25,22 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any
 
-from robosched.execution.disturbances import RobotDown, realised
+from robosched.errors import InputError
+from robosched.execution import transport
+from robosched.execution.disturbances import MachineDown, RobotDown, realised
 from robosched.execution.simulator import Activity, Execution
-from robosched.problems import Schedule, TemporalProblem
+from robosched.problems import Schedule, TemporalProblem, TransportProblem
 from robosched.problems.coalition import RobotFailure
 from robosched.problems.schedule import Assignment
 from robosched.problems.temporal import TemporalTask, Wait
 
-SUPPORTED = ("temporal", "coalition")
+SUPPORTED = ("temporal", "coalition", "transport")
 
 
 def task_ids(problem: Any) -> list[str]:
+    """What duration noise draws one factor for: tasks, or (transport) operations."""
+    if isinstance(problem, TransportProblem):
+        return transport.task_ids(problem)
     return [t.id for t in problem.tasks]
 
 
@@ -43,6 +48,22 @@ def robots_of(problem: Any) -> list[str]:
     if isinstance(problem, TemporalProblem):
         return list(problem.robots)
     return [r.id for r in problem.robots]
+
+
+def machines_of(problem: Any) -> list[str]:
+    """Machines that can break down (transport only)."""
+    return [m.id for m in problem.machines] if isinstance(problem, TransportProblem) else []
+
+
+def plan_rows(problem: Any, plan: Schedule) -> dict[str, Any]:
+    """The plan's rows by id (every task, or every operation and move)."""
+    if isinstance(problem, TransportProblem):
+        return transport.plan_rows(problem, plan)
+    rows = {a.task: a for a in plan.assignments}
+    missing = [t for t in task_ids(problem) if t not in rows]
+    if missing:
+        raise InputError("result", f"the plan has no row for task {missing[0]!r}: simulate a complete schedule")
+    return rows
 
 
 def planned_duration(problem: Any, task: str, robots: tuple[str, ...]) -> int:
@@ -55,16 +76,19 @@ def with_arrival(problem: Any, arrival: Any) -> Any:
     like = problem.task(arrival.like)
     if isinstance(problem, TemporalProblem):
         new = TemporalTask(arrival.id, dict(like.durations), deadline=None, release=arrival.time, location=like.location)
-    else:
-        new = replace(like, id=arrival.id)
+    else:  # released at its arrival: the coalition kind's ``release`` (its validator checks it)
+        new = replace(like, id=arrival.id, release=arrival.time)
     return replace(problem, tasks=(*problem.tasks, new))
 
 
-def realised_problem(problem: Any, factors: dict[str, float], failures: tuple[RobotDown, ...] = ()) -> Any:
+def realised_problem(problem: Any, factors: dict[str, float], failures: tuple[RobotDown, ...] = (),
+                     downs: tuple[MachineDown, ...] = ()) -> Any:
     """The instance as it happened: durations times their task's factor (and the failures).
     A temporal deadline that the realised durations make impossible (before release +
     shortest duration) is dropped here, since no instance can hold it; :func:`lost_deadlines`
     counts those misses."""
+    if isinstance(problem, TransportProblem):
+        return transport.realised_problem(problem, factors, failures, downs)
     if isinstance(problem, TemporalProblem):
         tasks = []
         for t in problem.tasks:
@@ -73,11 +97,15 @@ def realised_problem(problem: Any, factors: dict[str, float], failures: tuple[Ro
             if deadline is not None and deadline < (t.release or 0) + min(durations.values()):
                 deadline = None
             tasks.append(replace(t, durations=durations, deadline=deadline))
-        return replace(problem, tasks=tuple(tasks))
+        return replace(problem, tasks=tuple(tasks), failures=_failures_added(problem, failures))
     tasks = tuple(replace(t, duration=realised(t.duration, factors.get(t.id, 1.0))) for t in problem.tasks)
+    return replace(problem, tasks=tasks, failures=_failures_added(problem, failures))
+
+
+def _failures_added(problem: Any, failures: tuple[RobotDown, ...]) -> tuple[RobotFailure, ...]:
+    """The instance's failures plus those that happened (a robot fails once: the first counts)."""
     known = {f.robot for f in problem.failures}
-    extra = tuple(RobotFailure(f.robot, f.time) for f in failures if f.robot not in known)
-    return replace(problem, tasks=tasks, failures=(*problem.failures, *extra))
+    return (*problem.failures, *(RobotFailure(f.robot, f.time) for f in failures if f.robot not in known))
 
 
 def lost_deadlines(problem: Any, factors: dict[str, float]) -> list[str]:
@@ -96,12 +124,16 @@ def lost_deadlines(problem: Any, factors: dict[str, float]) -> list[str]:
 
 
 def activities(
-    problem: Any, plan: list[Assignment], factors: dict[str, float], fixed: dict[str, tuple[int, int]] | None = None,
+    problem: Any, plan: dict[str, Any], factors: dict[str, float], fixed: dict[str, tuple[int, int]] | None = None,
+    downs: tuple[MachineDown, ...] = (),
 ) -> tuple[list[Activity], dict[str, list[str]]]:
-    """The plan's rows (every task, or the rest after a re-plan) as activities, and each
-    robot's queue in plan order. ``fixed``: tasks already running or done (start, end)."""
+    """The plan's rows by id (see :func:`plan_rows`) as activities, and each robot's (and
+    machine's) queue in plan order. ``fixed``: tasks already running or done (start, end);
+    ``downs``: machine breakdowns (transport)."""
+    if isinstance(problem, TransportProblem):
+        return transport.activities(problem, plan, factors, fixed, downs)
     fixed = fixed or {}
-    rows = sorted(plan, key=lambda a: (a.start, a.end, a.task))
+    rows = sorted(plan.values(), key=lambda a: (a.start, a.end, a.task))
     pos = {a.task: a for a in rows}
     acts: dict[str, Activity] = {}
     queues: dict[str, list[str]] = {}
@@ -149,8 +181,10 @@ def _temporal_edges(problem: TemporalProblem, pos: dict[str, Assignment], acts: 
         acts[s].after.append((t, int(lag)))
 
 
-def executed_schedule(problem: Any, plan_rows: dict[str, Assignment], run: Execution) -> Schedule:
+def executed_schedule(problem: Any, plan_rows: dict[str, Any], run: Execution) -> Schedule:
     """The rows of every finished task, with the robots its (last) plan gave it."""
+    if isinstance(problem, TransportProblem):
+        return transport.executed_schedule(plan_rows, run)
     rows = [
         Assignment(tid, tuple(plan_rows[tid].robots), run.start[tid], run.end[tid])
         for tid in task_ids(problem)
@@ -202,17 +236,29 @@ def residual_temporal(
     ids = {x.id for x in rest}
     waits = tuple(Wait(w.first, w.second, w.wait) for w in problem.waits if w.first in ids and w.second in ids)
     edges = tuple(e for e in problem.stn_edges if e.source.task in ids and e.target.task in ids)
-    return replace(problem, robots=robots, tasks=tuple(rest), waits=waits, stn_edges=edges,
+    fails = tuple(f for f in problem.failures if f.robot in robots)  # failures still to come
+    return replace(problem, robots=robots, tasks=tuple(rest), waits=waits, stn_edges=edges, failures=fails,
                    name=f"{problem.name}-replan@{t}"), busy
 
 
 def replan(
-    problem: Any, plan_rows: dict[str, Assignment], run: Execution, t: int, method: str, budget: float,
-    factors: dict[str, float], seed: int = 0,
+    problem: Any, plan_rows: dict[str, Any], run: Execution, t: int, method: str, budget: float,
+    factors: dict[str, float], seed: int = 0, failed: dict[str, int] | None = None,
+    downs: tuple[MachineDown, ...] = (),
+) -> tuple[dict[str, Any] | None, str, Any]:
+    """(new rows by id for what is not done or running, why not if None, the solver's
+    result) for the state of ``run`` at ``t``. Running tasks keep going; a task lost to a
+    failure is re-planned from scratch."""
+    if isinstance(problem, TransportProblem):
+        return transport.replan(problem, plan_rows, run, t, method, budget, factors, dict(failed or run.failed),
+                                downs, seed=seed)
+    new, why, res = _replan_tasks(problem, plan_rows, run, t, method, budget, seed)
+    return (None if new is None else {a.task: a for a in new}), why, res
+
+
+def _replan_tasks(
+    problem: Any, plan_rows: dict[str, Assignment], run: Execution, t: int, method: str, budget: float, seed: int,
 ) -> tuple[list[Assignment] | None, str, Any]:
-    """(new rows for the tasks not done or running, why not if None, the solver's result)
-    for the state of ``run`` at ``t``. Running tasks keep going; a task lost to a failure
-    is re-planned from scratch."""
     from robosched.solve import solve
 
     done = {tid: run.end[tid] for tid in run.end if run.end[tid] <= t}

@@ -54,8 +54,8 @@ def makespan_plot(records: list[RunRecord], path: Path, title: str = "", relativ
 
 
 def gantt_with_disturbances(problem: Any, record: RunRecord, path: Path) -> Path:
-    """The executed schedule of ``record`` as a Gantt chart, each failure a red line and
-    each re-plan a dotted one."""
+    """The executed schedule of ``record`` as a Gantt chart, each failure a red line, each
+    machine breakdown an orange band (down to repaired) and each re-plan a dotted line."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -68,6 +68,11 @@ def gantt_with_disturbances(problem: Any, record: RunRecord, path: Path) -> Path
         ax.axvline(f.time, color="red", lw=1.2)
         ax.annotate(f"{f.robot} fails at {f.time}", (f.time, 1.0 + 0.05 * (i % 3)), xycoords=("data", "axes fraction"),
                     color="red", fontsize=7, ha="left", va="bottom", annotation_clip=False)
+    for i, b in enumerate(record.breakdowns):
+        ax.axvspan(b.time, b.time + b.repair, color="tab:orange", alpha=0.18, lw=0)
+        ax.annotate(f"{b.machine} down {b.time}-{b.time + b.repair}", (b.time, 1.0 + 0.05 * ((i + len(record.failures)) % 3)),
+                    xycoords=("data", "axes fraction"), color="tab:orange", fontsize=7, ha="left", va="bottom",
+                    annotation_clip=False)
     for rp in record.replans:
         ax.axvline(rp.time, color="black", lw=0.8, ls=":")
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -19,17 +19,16 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from robosched.errors import InputError
 from robosched.execution import kinds
-from robosched.execution.disturbances import Arrival, Disturbances, RobotDown
+from robosched.execution.disturbances import Arrival, Disturbances, MachineDown, RobotDown
 from robosched.execution.simulator import Execution, execute
 from robosched.problems import Schedule
-from robosched.problems.schedule import Assignment
 
 NO_REPLAN = "none"
 MAX_DELAY_REPLANS = 10  # per run: a noisy run re-plans on delays at most this often
@@ -61,6 +60,7 @@ class RunRecord:
     replans: list[Replan] = field(default_factory=list)
     arrivals: tuple[Arrival, ...] = ()
     planned_makespan: int = 0
+    breakdowns: tuple[MachineDown, ...] = ()
 
     def row(self) -> dict[str, Any]:
         lat = [r.latency_s for r in self.replans]
@@ -71,24 +71,21 @@ class RunRecord:
             "replan_latency_s": round(max(lat), 4) if lat else None,
             "failures": " ".join(f"{f.robot}@{f.time}" for f in self.failures),
             "arrivals": " ".join(f"{a.id}({a.like})@{a.time}" for a in self.arrivals),
+            "breakdowns": " ".join(f"{b.machine}@{b.time}+{b.repair}" for b in self.breakdowns),
             "broken": self.broken, "violations": "; ".join(self.violations[:3]),
         }
 
 
-def _plan_rows(problem: Any, plan: Schedule) -> dict[str, Assignment]:
-    rows = {a.task: a for a in plan.assignments}
-    missing = [t for t in kinds.task_ids(problem) if t not in rows]
-    if missing:
-        raise InputError("result", f"the plan has no row for task {missing[0]!r}: simulate a complete schedule")
-    return rows
-
-
-def check_supported(problem: Any) -> None:
+def check_supported(problem: Any, disturbances: Disturbances | None = None) -> None:
+    """Refuse what a kind cannot have: breakdowns outside transport, arrivals in transport."""
     if problem.kind not in kinds.SUPPORTED:
-        raise InputError(
-            "instance", f"execution simulation supports {', '.join(kinds.SUPPORTED)} instances, not {problem.kind} "
-            "(the transport executor is not built yet)",
-        )
+        raise InputError("instance", f"execution simulation supports {', '.join(kinds.SUPPORTED)} instances, not {problem.kind}")
+    if disturbances is None:
+        return
+    if problem.kind != "transport" and (disturbances.breakdowns or disturbances.random_breakdowns):
+        raise InputError("--breakdowns", f"machine breakdowns are for transport instances, not {problem.kind}")
+    if problem.kind == "transport" and disturbances.random_arrivals:
+        raise InputError("--random-arrivals", "task arrivals are for temporal and coalition instances, not transport")
 
 
 def simulate_run(
@@ -98,30 +95,31 @@ def simulate_run(
     """One seeded run of ``plan`` (see the module docstring)."""
     from robosched.validate import makespan, validate
 
-    check_supported(problem)
+    check_supported(problem, disturbances)
     run_seed = int(np.random.SeedSequence([seed, run]).generate_state(1)[0])
     rng = np.random.default_rng(run_seed)
     ids = kinds.task_ids(problem)
     factors = dict(zip(ids, disturbances.factors(rng, len(ids)), strict=True))
-    rows = _plan_rows(problem, plan)
+    rows = kinds.plan_rows(problem, plan)
     planned = makespan(problem, plan)
     failures = disturbances.failures_for(rng, kinds.robots_of(problem), planned)
     failures = _with_instance_failures(problem, failures)
     arrivals = disturbances.arrivals_for(rng, ids, planned) if disturbances.random_arrivals else ()
     factors.update(zip([a.id for a in arrivals], disturbances.factors(rng, len(arrivals)), strict=True))
+    downs = disturbances.breakdowns_for(rng, kinds.machines_of(problem), planned)
     record = RunRecord(run, run_seed, policy, False, None, Schedule(), None, failures=failures, planned_makespan=planned,
-                       arrivals=arrivals)
+                       arrivals=arrivals, breakdowns=downs)
     fixed: dict[str, tuple[int, int]] = {}
     failed: dict[str, int] = {}
     t = 0
     # the disruptions in time order (a failure before an arrival at the same time)
-    pending: list[Any] = sorted([*failures, *arrivals], key=lambda e: (e.time, isinstance(e, Arrival)))
+    pending: list[Any] = sorted([*failures, *downs, *arrivals], key=lambda e: (e.time, isinstance(e, Arrival)))
     if policy == NO_REPLAN:
         pending = list(failures)  # nobody re-plans, so an arrived task is never scheduled
     late = None if disturbances.delay_threshold is None else disturbances.delay_threshold * max(1, planned)
     delay_replans = 0
     while True:
-        acts, queues = kinds.activities(problem, list(rows.values()), factors, fixed)
+        acts, queues = kinds.activities(problem, rows, factors, fixed, downs)
         watch = None
         if policy != NO_REPLAN and late is not None and delay_replans < MAX_DELAY_REPLANS:
             current = {tid: a.end for tid, a in rows.items() if tid not in fixed}
@@ -140,6 +138,10 @@ def simulate_run(
                 e = pending.pop(0)
                 problem = kinds.with_arrival(problem, e)
                 cause, at = f"task {e.id} (like {e.like}) arrived", e.time
+            elif pending and isinstance(pending[0], MachineDown):
+                b = pending.pop(0)
+                _settle(seg, b.time, acts)
+                cause, at = f"machine {b.machine} broke down (repair {b.repair})", b.time
             elif pending:
                 f = pending.pop(0)
                 _fail(seg, f, acts)
@@ -149,15 +151,18 @@ def simulate_run(
                 final = seg
                 break
             t0 = time.perf_counter()
-            new, why, _res = kinds.replan(problem, rows, seg, at, policy, budget, factors, seed=seed)
+            new, why, _res = kinds.replan(problem, rows, seg, at, policy, budget, factors, seed=seed, failed=failed,
+                                          downs=downs)
             latency = time.perf_counter() - t0
             record.replans.append(Replan(at, cause, policy, latency, new is not None, why))
             dur = {a.id: a.duration for a in acts}
             fixed = {tid: (seg.start[tid], seg.end[tid]) for tid in seg.end}
-            fixed.update({tid: (s, s + dur[tid]) for tid, s in seg.running.items()})
+            # running ones end as their realised duration says, or later (a move held at a full station)
+            fixed.update({tid: (s, max(s + dur[tid], at)) for tid, s in seg.running.items()})
             if new is not None:
-                kept = {tid: rows[tid] for tid in fixed}
-                rows = {**kept, **{a.task: a for a in new}}
+                # kept rows at their executed times, so that every queue orders them before the new ones
+                kept = {tid: replace(rows[tid], start=fixed[tid][0], end=fixed[tid][1]) for tid in fixed}
+                rows = {**kept, **new}
             t = at
             continue
         final = execute(acts, queues, pending, start_time=t, already_failed=failed)
@@ -167,14 +172,12 @@ def simulate_run(
         problem = kinds.with_arrival(problem, a)
     ids = kinds.task_ids(problem)
     record.schedule = kinds.executed_schedule(problem, rows, final)
-    record.completed = final.complete and len(final.end) == len(ids)
+    record.completed = final.complete and all(i in final.end for i in ids)
     if final.end:
-        record.makespan = max(final.end.values())
+        record.makespan = makespan(problem, record.schedule) if problem.kind == "transport" else max(final.end.values())
     if record.completed:
-        real = kinds.realised_problem(problem, factors, failures)
-        bad = [str(v) for v in validate(real, record.schedule)]
-        if problem.kind == "temporal":  # temporal instances hold no failures for the validator to check
-            bad += _after_failure(record.schedule, failures)
+        real = kinds.realised_problem(problem, factors, failures, downs)
+        bad = [str(v) for v in validate(real, record.schedule)]  # failures, breakdowns, releases included
         lost = kinds.lost_deadlines(problem, factors)
         record.violations = lost + bad
         record.valid = not record.violations
@@ -195,17 +198,6 @@ def simulate_run(
     return record
 
 
-def _after_failure(schedule: Schedule, failures: tuple[RobotDown, ...]) -> list[str]:
-    """Work that a failed robot would have done after its failure: checked here for
-    temporal runs (their instances have no failures; the coalition validator checks it
-    against the realised instance)."""
-    down = {f.robot: f.time for f in failures}
-    return [
-        f"[failure] robot {r!r} failed at {down[r]} but works on {a.task!r} until {a.end}"
-        for a in schedule.assignments for r in a.robots if r in down and a.end > down[r]
-    ]
-
-
 def _with_instance_failures(problem: Any, failures: tuple[RobotDown, ...]) -> tuple[RobotDown, ...]:
     """The instance's own failures (coalition instances may announce them) happen too;
     per robot the earliest failure counts."""
@@ -216,15 +208,24 @@ def _with_instance_failures(problem: Any, failures: tuple[RobotDown, ...]) -> tu
     return tuple(sorted(first.values(), key=lambda f: (f.time, f.robot)))
 
 
-def _fail(seg: Execution, f: RobotDown, acts: list[Any]) -> None:
-    """Apply failure ``f`` to the segment's end state: the robot's running task is lost."""
-    robots = {a.id: a.robots for a in acts}
+def _settle(seg: Execution, t: int, acts: list[Any]) -> None:
+    """What finished exactly at the stop ``t`` is done, not running (one that holds on, a
+    move waiting at a full station, is still running)."""
     dur = {a.id: a.duration for a in acts}
-    for tid, s in list(seg.running.items()):  # finished exactly at the stop: done, not lost
-        if s + dur[tid] <= f.time:
+    holds = {a.id for a in acts if a.end_after}
+    for tid, s in list(seg.running.items()):
+        if s + dur[tid] == t and tid not in holds:
             seg.running.pop(tid)
             seg.end[tid] = s + dur[tid]
-    for tid in [tid for tid in seg.running if f.robot in robots[tid]]:
+
+
+def _fail(seg: Execution, f: RobotDown, acts: list[Any]) -> None:
+    """Apply failure ``f`` to the segment's end state: the robot's running task is lost
+    (a transport move in hand is finished: the problem module's rule)."""
+    robots = {a.id: a.robots for a in acts}
+    keeps = {a.id for a in acts if not a.interruptible}
+    _settle(seg, f.time, acts)
+    for tid in [tid for tid in seg.running if f.robot in robots[tid] and tid not in keeps]:
         seg.running.pop(tid)
         seg.start.pop(tid, None)
         seg.lost[tid] = f"robot {f.robot} failed at {f.time} while running it"
@@ -232,12 +233,14 @@ def _fail(seg: Execution, f: RobotDown, acts: list[Any]) -> None:
 
 
 def _why(run: Execution) -> str:
-    for what, rows in (("lost", run.lost), ("blocked", run.blocked)):
-        if rows:
-            tid = sorted(rows)[0]
-            more = f" (and {len(rows) - 1} more {what})" if len(rows) > 1 else ""
-            return f"task {tid} {what}: {rows[tid]}{more}"
-    return "not every task finished"
+    """The first lost or blocked task and why; one a failure stopped comes first (the cause
+    of the others, which wait on it)."""
+    items = [(tid, what, why) for what, rows in (("lost", run.lost), ("blocked", run.blocked)) for tid, why in rows.items()]
+    if not items:
+        return "not every task finished"
+    tid, what, why = min(items, key=lambda x: ("failed" not in x[2], x[1] != "lost", x[0]))
+    more = sum(1 for x in items if x[1] == what) - 1
+    return f"task {tid} {what}: {why}" + (f" (and {more} more {what})" if more else "")
 
 
 def simulate(
@@ -246,7 +249,7 @@ def simulate(
 ) -> list[RunRecord]:
     """``runs`` runs per re-planning policy, on the same seeds (so policies meet the same
     noise and failures); ``progress(done, total)`` is called after each run."""
-    check_supported(problem)
+    check_supported(problem, disturbances)
     if runs < 1:
         raise InputError("--runs", f"must be >= 1, got {runs}")
     _warm_up(policies)
@@ -271,6 +274,19 @@ def _warm_up(policies: Sequence[str]) -> None:
         from robosched.learning.policy import load_model as load_gnn
 
         load_gnn()
+    if any(p.startswith("dqn") for p in policies):
+        from robosched.learning.transport.network import load_model as load_dqn
+
+        load_dqn(None)
+    if any("cpsat" in p for p in policies):  # CP-SAT's first model (measured: 0.3 s of imports on the IFAC cell)
+        from ortools.sat.python import cp_model
+
+        from robosched.formulations.cpsat import coalition, temporal, transport  # noqa: F401
+
+        model = cp_model.CpModel()
+        x = model.new_int_var(0, 1, "x")
+        model.minimize(x)
+        cp_model.CpSolver().solve(model)
 
 
 def summary(records: list[RunRecord]) -> list[dict[str, Any]]:

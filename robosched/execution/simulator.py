@@ -46,6 +46,20 @@ class Activity:
     release: int = 0
     after: list[tuple[str, int]] = field(default_factory=list)  # (predecessor, lag): start >= its end + lag
     fixed: tuple[int, int] | None = None  # (start, end) of an activity already running or done
+    # (predecessor, lag): start >= its *start* + lag (transport: a blocking machine or a
+    # buffer slot frees when its job is picked up, not when that move ends)
+    after_start: list[tuple[str, int]] = field(default_factory=list)
+    # down windows [a, b) of the machine it runs on: [start - lead, start + duration) must
+    # clear them (an operation caught by a breakdown is restarted after the repair, with
+    # its set-up ``lead``; the executed row is the run that completed)
+    windows: tuple[tuple[int, int], ...] = ()
+    lead: int = 0
+    interruptible: bool = True  # False: a failure lets it finish (a transport move in hand)
+    # (predecessor, lag, "start"|"end"): it may *end* only at or after that point + lag, by
+    # lasting longer (a robot holding its job in front of a station that is still full);
+    # why not a start condition: a plan may hand a station over at the instant one job
+    # leaves and another arrives, and robots start towards such a handover in advance
+    end_after: list[tuple[str, int, str]] = field(default_factory=list)
 
 
 @dataclass
@@ -86,6 +100,7 @@ def execute(
     env = simpy.Environment(initial_time=start_time)
     out = Execution(failed=dict(already_failed or {}))
     finished = {aid: env.event() for aid in acts}  # value: True done, False lost / blocked
+    started = {aid: env.event() for aid in acts}  # value: True started, False never will
     arrived = {aid: {r: env.event() for r in a.robots} for aid, a in acts.items()}
     procs: dict[str, simpy.Process] = {}
     halt = env.event()  # set when ``watch`` flags an activity's end
@@ -93,32 +108,67 @@ def execute(
     def block(aid: str, why: str) -> None:
         out.blocked[aid] = why
         finished[aid].succeed(False)
+        if not started[aid].triggered:
+            started[aid].succeed(False)
+
+    def hold(a: Activity):  # a SimPy sub-process: last until every end_after point has passed
+        if not a.end_after:
+            return True
+        events = [(started if point == "start" else finished)[p] for p, _, point in a.end_after if p in acts]
+        yield env.all_of(events)
+        gone = [p for p, _, point in a.end_after if p in acts
+                and (started if point == "start" else finished)[p].value is False]
+        if gone:
+            out.running.pop(a.id, None)
+            out.lost[a.id] = f"waited for {gone[0]}, which never happened"
+            finished[a.id].succeed(False)
+            return False
+        until = max(int(env.now), *((out.start if point == "start" else out.end)[p] + lag
+                                    for p, lag, point in a.end_after if p in acts))
+        if until > env.now:
+            yield env.timeout(until - env.now)
+        return True
+
+    def begin(aid: str) -> None:
+        out.start[aid] = int(env.now)
+        out.running[aid] = int(env.now)
+        if not started[aid].triggered:
+            started[aid].succeed(True)
 
     def activity(aid: str):  # a SimPy process (generator)
         a = acts[aid]
         if a.fixed is not None:
             s, e = a.fixed
             out.start[aid] = s
-            if e > env.now:
+            started[aid].succeed(True)
+            if e > env.now or (e == env.now and a.end_after):  # running: ends as planned, or later if it must hold
                 out.running[aid] = s
                 try:
                     yield env.timeout(e - env.now)
+                    ok = yield from hold(a)
                 except simpy.Interrupt as stop:
                     out.running.pop(aid, None)
                     out.lost[aid] = str(stop.cause)
                     finished[aid].succeed(False)
                     return
                 out.running.pop(aid, None)
+                if not ok:
+                    return
+                e = max(e, int(env.now))
             out.end[aid] = e
             finished[aid].succeed(True)
             return
         preds = [finished[p] for p, _ in a.after if p in finished]
+        preds += [started[p] for p, _ in a.after_start if p in started]
         yield env.all_of([*arrived[aid].values(), *preds])
         bad = [p for p, _ in a.after if p in finished and finished[p].value is False]
+        bad += [p for p, _ in a.after_start if p in started and started[p].value is False]
         if bad:
             block(aid, f"predecessor {bad[0]} did not finish")
             return
-        ready = max([a.release, *(out.end[p] + lag for p, lag in a.after if p in out.end)])
+        ready = max([a.release, int(env.now), *(out.end[p] + lag for p, lag in a.after if p in out.end),
+                     *(out.start[p] + lag for p, lag in a.after_start if p in out.start)])
+        ready = _clear_of(a, ready)
         if ready > env.now:
             try:
                 yield env.timeout(ready - env.now)
@@ -129,16 +179,18 @@ def execute(
         if down:
             block(aid, f"robot {down[0]} failed at {out.failed[down[0]]}")
             return
-        out.start[aid] = int(env.now)
-        out.running[aid] = int(env.now)
+        begin(aid)
         try:
             yield env.timeout(a.duration)
+            ok = yield from hold(a)
         except simpy.Interrupt as stop:
             out.running.pop(aid, None)
             out.lost[aid] = str(stop.cause)
             finished[aid].succeed(False)
             return
         out.running.pop(aid, None)
+        if not ok:
+            return
         out.end[aid] = int(env.now)
         finished[aid].succeed(True)
         if watch is not None and not halt.triggered and watch(aid, int(env.now)):
@@ -152,8 +204,7 @@ def execute(
             if r in out.failed:
                 if aid not in out.start and not finished[aid].triggered:
                     # the activity waits for this robot forever: blocked now, said once
-                    finished[aid].succeed(False)
-                    out.blocked[aid] = f"robot {r} failed at {out.failed[r]}"
+                    block(aid, f"robot {r} failed at {out.failed[r]}")
                 continue
             arrived[aid][r].succeed()
             yield finished[aid]
@@ -163,7 +214,7 @@ def execute(
             yield env.timeout(f.time - env.now)
         out.failed[f.robot] = f.time
         for aid, p in procs.items():
-            if f.robot in acts[aid].robots and p.is_alive and aid in out.running:
+            if f.robot in acts[aid].robots and p.is_alive and aid in out.running and acts[aid].interruptible:
                 p.interrupt(f"robot {f.robot} failed at {f.time} while running it")
 
     for aid in acts:
@@ -189,3 +240,25 @@ def execute(
             if not finished[aid].triggered:
                 out.blocked.setdefault(aid, "waits for an activity that cannot start")
     return out
+
+
+def _clear_of(a: Activity, t: int) -> int:
+    """The earliest start >= ``t`` at which ``a`` (with its set-up lead) clears its windows."""
+    if not a.windows or a.duration + a.lead <= 0:
+        return t
+    while True:
+        hit = next((b for w0, b in a.windows if t - a.lead < b and w0 < t + a.duration), None)
+        if hit is None:
+            return t
+        t = hit + a.lead
+
+
+def _clear_of(a: Activity, t: int) -> int:
+    """The earliest start >= ``t`` at which ``a`` (with its set-up lead) clears its windows."""
+    if not a.windows or a.duration + a.lead <= 0:
+        return t
+    while True:
+        hit = next((b for w0, b in a.windows if t - a.lead < b and w0 < t + a.duration), None)
+        if hit is None:
+            return t
+        t = hit + a.lead

@@ -29,7 +29,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from robosched.errors import InputError
-from robosched.formulations.coalition_common import Team, failure_times, greedy, team_for
+from robosched.formulations.coalition_common import Team, failure_times, greedy, objective_value, team_for
 from robosched.problems.coalition import CoalitionProblem, RobotFailure
 from robosched.problems.schedule import Schedule
 from robosched.result import Result, Status
@@ -83,11 +83,12 @@ def _replan_reason(problem: CoalitionProblem, replanned: list[str], release: int
     fail = failure_times(problem)
     for tid in replanned:
         d = problem.task(tid).duration
-        if not any(all(release + d <= fail.get(r, release + d) for r in team) for team in problem.feasible_teams(tid)):
+        first = max(release, problem.task(tid).release)  # neither before the re-plan nor before the task arrives
+        if not any(all(first + d <= fail.get(r, first + d) for r in team) for team in problem.feasible_teams(tid)):
             t = problem.task(tid)
             return (
                 f"after the failure no robot or subteam can do task {tid!r} (capabilities {sorted(t.capabilities)}, "
-                f"payload {t.payload}) starting at {release} or later: every team able to do it includes a robot "
+                f"payload {t.payload}) starting at {first} or later: every team able to do it includes a robot "
                 f"that has failed or fails before it could finish"
             )
     return None
@@ -170,7 +171,10 @@ def replan_state(
         dur = {t.id: t.duration for t in problem.tasks}
         rows = tuple(sorted((Assignment(t, teams[t], starts[t], starts[t] + dur[t]) for t in teams),
                             key=lambda a: (a.start, a.task)))
-        return Result(label, Status.FEASIBLE, schedule=Schedule(rows), source="greedy")
+        schedule = Schedule(rows)
+        # the objective too: adapt() passes the result through the contract, which compares them
+        return Result(label, Status.FEASIBLE, objective=objective_value(problem, schedule), schedule=schedule,
+                      source="greedy")
     if method in ("dbgm", "dbgm+cpsat"):
         from robosched.learning.coalition.adapt import replan as dbgm_replan
 
@@ -255,7 +259,9 @@ def _replan(
     """
     dur = {t.id: t.duration for t in problem.tasks}
     end_frozen = max((s + dur[t] for t, (_, s) in frozen.items()), default=0)
-    horizon = max(release, end_frozen) + sum(dur[t] for t in replanned)
+    # the re-planned tasks one after another, from when all of them may start
+    arrive = max((problem.task(t).release for t in replanned), default=0)
+    horizon = max(release, end_frozen, arrive) + sum(dur[t] for t in replanned)
     able = {t: {r for team in problem.feasible_teams(t) for r in team} for t in replanned}
     teams: dict[str, Team] = {}
     blocks: dict[str, list[tuple[str, str, int]]] = {}

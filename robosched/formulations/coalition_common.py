@@ -89,9 +89,9 @@ def team_can_finish_by(problem: CoalitionProblem, team: Team, finish: int) -> bo
 
 
 def earliest_starts(problem: CoalitionProblem) -> dict[str, int]:
-    """Earliest start of every task from precedence alone (a lower bound on any start)."""
+    """Earliest start of every task from its release and precedence (a lower bound on any start)."""
     ids = [t.id for t in problem.tasks]
-    est = dict.fromkeys(ids, 0)
+    est = {t.id: t.release for t in problem.tasks}
     succ: dict[str, list[str]] = {i: [] for i in ids}
     for a, b in problem.precedence:
         succ[a].append(b)
@@ -165,8 +165,8 @@ def left_shift(
     break a precedence. Re-timing along the orders the solution implies (each robot's
     tasks sorted by ``keys``, plus precedence) gives integer starts that are never later,
     so the makespan cannot grow and failure deadlines still hold. ``fixed`` tasks keep
-    their starts (failure adaptation's frozen part); the others start at ``release`` or
-    later.
+    their starts (failure adaptation's frozen part); the others start at ``release`` (the
+    re-plan time) or later, and never before their own task release.
     """
     fixed = fixed or {}
     ids = [t.id for t in problem.tasks]
@@ -189,7 +189,7 @@ def left_shift(
         if t in fixed:
             start[t] = fixed[t]
         else:
-            start[t] = max([release] + [start[p] + dur[p] for p in preds[t]])
+            start[t] = max([release, problem.task(t).release] + [start[p] + dur[p] for p in preds[t]])
     return start
 
 
@@ -213,7 +213,8 @@ def greedy(
     Tasks in precedence order; each takes the team that finishes it earliest (ties: least
     excess payload), after every member is free and within every member's failure time.
     ``fixed`` tasks (robots, start) are kept as they are; the others start at ``release``
-    or later. Returned teams of fixed tasks are their robots as given.
+    (the re-plan time) or later, and never before their own task release. Returned teams
+    of fixed tasks are their robots as given.
     """
     fixed = fixed or {}
     ids = [t.id for t in problem.tasks]
@@ -231,7 +232,7 @@ def greedy(
         if tid in fixed:
             continue
         d = problem.task(tid).duration
-        ready = max([release] + [starts[p] + problem.task(p).duration for p in preds[tid]])
+        ready = max([release, problem.task(tid).release] + [starts[p] + problem.task(p).duration for p in preds[tid]])
         best: tuple[int, int, Team] | None = None
         for team in problem.feasible_teams(tid):
             s = max([ready] + [free[r] for r in team])

@@ -143,15 +143,9 @@ def temporal_bounds(problem: TemporalProblem) -> TemporalBounds | None:
     return TemporalBounds(es, lf, lb)
 
 
-def explain_infeasibility(problem: TemporalProblem) -> str | None:
-    """A cheap, human-readable reason why no schedule exists, or ``None`` if none found.
-
-    1. A deadline below the earliest possible finish through a chain of waits (longest
-       path over min durations, waits and releases; the chain is named).
-    2. Otherwise a negative cycle of the STN (waits, deadlines, releases, STN edges, min
-       durations), listing the constraints on it.
-    Robots' capacity and proximity are not checked here (the exact models prove those).
-    """
+def _chains(problem: TemporalProblem) -> tuple[list[str], dict[str, int], dict[str, str | None]]:
+    """Tasks in wait order, each one's earliest finish through its chain of waits (shortest
+    durations, waits, releases) and the predecessor that sets it (``None``: its release)."""
     ids = list(problem.task_ids)
     order = topological_order(ids, [(w.first, w.second) for w in problem.waits])
     preds: dict[str, list[tuple[str, int]]] = {t: [] for t in ids}
@@ -166,6 +160,32 @@ def explain_infeasibility(problem: TemporalProblem) -> str | None:
             if finish[p] + w > start:
                 start, best = finish[p] + w, p
         finish[t], via[t] = start + task.min_duration, best
+    return order, finish, via
+
+
+def failure_infeasibility(problem: TemporalProblem) -> str | None:
+    """Check 2 of :func:`explain_infeasibility` alone (robot failures), for the methods
+    that do not build a model: a heuristic or a policy that gets stuck proves nothing, but
+    with this reason its ``infeasible`` is a proof."""
+    if not problem.failures:
+        return None
+    order, finish, _ = _chains(problem)
+    return _failure_reason(problem, {t: finish[t] - problem.task(t).min_duration for t in order})
+
+
+def explain_infeasibility(problem: TemporalProblem) -> str | None:
+    """A cheap, human-readable reason why no schedule exists, or ``None`` if none found.
+
+    1. A deadline below the earliest possible finish through a chain of waits (longest
+       path over min durations, waits and releases; the chain is named).
+    2. A task that no robot able to do it can finish before that robot fails, even
+       started as early as that chain allows (robot failures); or a failing robot that
+       alone can do some tasks in time, whose work on them alone ends after its failure.
+    3. Otherwise a negative cycle of the STN (waits, deadlines, releases, STN edges, min
+       durations), listing the constraints on it.
+    Robots' capacity and proximity are not checked here (the exact models prove those).
+    """
+    order, finish, via = _chains(problem)
     for t in order:
         d = problem.task(t).deadline
         if d is not None and finish[t] > d:
@@ -179,6 +199,9 @@ def explain_infeasibility(problem: TemporalProblem) -> str | None:
                 f"deadline {d} of task {t!r} is below its earliest possible finish {finish[t]} "
                 f"through the chain {' -> '.join(chain)} (shortest durations plus waits{since})"
             )
+    reason = _failure_reason(problem, {t: finish[t] - problem.task(t).min_duration for t in order})
+    if reason is not None:
+        return reason
     stn = TemporalSTN.from_problem(problem)
     if not stn.is_consistent():
         cycle = stn.negative_cycle() or []
@@ -186,9 +209,48 @@ def explain_infeasibility(problem: TemporalProblem) -> str | None:
     return None
 
 
+def usable_robots(problem: TemporalProblem, task_id: str, earliest_start: int = 0) -> list[str]:
+    """The robots able to do ``task_id`` that could end it before they fail, started at
+    ``earliest_start`` (or its release, if later)."""
+    task = problem.task(task_id)
+    start = max(earliest_start, task.release or 0)
+    out = []
+    for r, d in task.durations.items():
+        fail = problem.failure_time(r)
+        if fail is None or start + d <= fail:
+            out.append(r)
+    return out
+
+
+def _failure_reason(problem: TemporalProblem, earliest_start: dict[str, int]) -> str | None:
+    """Why robot failures alone leave no schedule (see :func:`explain_infeasibility`, check 2)."""
+    if not problem.failures:
+        return None
+    usable = {t.id: usable_robots(problem, t.id, earliest_start[t.id]) for t in problem.tasks}
+    for t in problem.tasks:
+        if usable[t.id]:
+            continue
+        start = max(earliest_start[t.id], t.release or 0)
+        detail = ", ".join(f"{r} fails at {problem.failure_time(r)}, needs {d}" for r, d in t.durations.items())
+        return (
+            f"task {t.id!r} can start at {start} at the earliest, but every robot able to do it fails "
+            f"before it could finish ({detail})"
+        )
+    for f in problem.failures:
+        only = [t for t in problem.tasks if usable[t.id] == [f.robot]]
+        load = sum(t.durations[f.robot] for t in only)
+        if load > f.time:
+            return (
+                f"robot {f.robot!r} fails at {f.time}, but tasks {[t.id for t in only]} can only be done in time by it "
+                f"and take {load} time units together"
+            )
+    return None
+
+
 __all__ = [
     "TemporalBounds",
     "explain_infeasibility",
+    "failure_infeasibility",
     "greedy_cliques",
     "heuristic_horizon",
     "presolve_infeasible",
@@ -196,5 +258,6 @@ __all__ = [
     "remaining",
     "safe_horizon",
     "temporal_bounds",
+    "usable_robots",
     "with_setup_time",
 ]

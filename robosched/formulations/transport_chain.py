@@ -127,32 +127,46 @@ def serial_schedule(problem: TransportProblem) -> Schedule:
     ops: list[OperationRun] = []
     moves: list[Move] = []
     t = 0
+    at = {r.id: r.start for r in problem.robots}  # where each robot is
     robot = problem.robots[0] if problem.has_transport else None
-    robot_at = robot.start if robot else ""
+
+    def carry(job: str, where: str, to: str) -> int:
+        """One move by the first robot that can still make it (robot failures: issue 14)."""
+        nonlocal robot
+        usable = [r for r in problem.robots
+                  if (problem.failure_time(r.id) or 10**12) > t + problem.empty_time(at[r.id], where)]
+        robot = usable[0] if usable else robot  # none left: the plan breaks (callers validate)
+        assert robot is not None
+        pick = t + problem.empty_time(at[robot.id], where)
+        drop = pick + problem.loaded_time(where, to)
+        moves.append(Move(robot.id, job, where, to, pick, drop))
+        at[robot.id] = to
+        return drop
+
     for j, job in enumerate(problem.jobs):
         where, prev = job.start, None
         for k, op in enumerate(job.operations):
             if merged(problem, j, k):
-                ops.append(OperationRun(job.id, k, prev or op.machines[0], t, t + op.processing))
-                t += op.processing
+                machine = prev or op.machines[0]
+                start = problem.earliest_processing(machine, t, 0, op.processing)
+                if start != t:  # a breakdown in between: a new stay, with its set-up
+                    start = problem.earliest_processing(machine, t + problem.station(machine).setup,
+                                                        problem.station(machine).setup, op.processing)
+                ops.append(OperationRun(job.id, k, machine, start, start + op.processing))
+                t = start + op.processing
                 continue
             machine = next((m for m in op.machines if m != prev), op.machines[0])
-            if robot is not None:
+            if problem.has_transport:
                 assert where is not None
-                pick = t + problem.empty_time(robot_at, where)
-                drop = pick + problem.loaded_time(where, machine)
-                moves.append(Move(robot.id, job.id, where, machine, pick, drop))
-                t = drop
-            start = t + problem.station(machine).setup
+                t = carry(job.id, where, machine)
+            setup = problem.station(machine).setup
+            start = problem.earliest_processing(machine, t + setup, setup, op.processing)
             ops.append(OperationRun(job.id, k, machine, start, start + op.processing))
             t = start + op.processing
-            robot_at = where = prev = machine
-        if robot is not None and problem.return_to_end:
+            where = prev = machine
+        if problem.has_transport and problem.return_to_end:
             assert job.end is not None and where is not None
-            pick = t + problem.empty_time(robot_at, where)
-            drop = pick + problem.loaded_time(where, job.end)
-            moves.append(Move(robot.id, job.id, where, job.end, pick, drop))
-            t, robot_at = drop, job.end
+            t = carry(job.id, where, job.end)
     return Schedule(operations=tuple(ops), moves=tuple(moves), metadata={"method": "serial"})
 
 

@@ -8,5 +8,7 @@
   :mod:`.transport_dispatch`.
 
 Each returns a validated schedule (status ``feasible``) or an explicit failure (status
-``unknown``, no schedule, the reason in ``message``), see :mod:`.common`.
+``unknown``, no schedule, the reason in ``message``), see :mod:`.common`; ``infeasible``
+only where a cheap presolve check proves it (e.g. robot failures or releases that leave a
+task no robot that can do it in time).
 """

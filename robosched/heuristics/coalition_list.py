@@ -3,9 +3,10 @@
 Why one core: DBGM's RAND and GRP baselines and our priority rule differ only in which
 (ready task, available team) pair they start next; time, precedence, team membership and
 failures are handled here once. At each event time ``t`` (time 0, then every time a robot
-becomes free) the core offers a policy every pair where
+becomes free or a task is released) the core offers a policy every pair where
 
-* the task is not started and all its predecessors have finished by ``t``;
+* the task is not started, has been released by ``t`` (``release <= t``) and all its
+  predecessors have finished by ``t``;
 * the team is one of ``problem.feasible_teams(task)`` (capabilities, payload, size), all
   of whose members are free at ``t``;
 * no member fails before the task would end (``t + duration <= failure time``).
@@ -56,8 +57,8 @@ class Option:
 
 Policy = Callable[[list[Option]], Option | None]
 """Picks one of the offered options, or ``None`` to *wait*: start nothing more at this
-event and let time advance to the next one (allowed only while some robot is busy, so
-that a next event exists). RAND, GRP and priority never wait; DBGM may, to keep a robot
+event and let time advance to the next one (allowed only while some robot is busy or a
+task is still to arrive, so that a next event exists). RAND, GRP and priority never wait; DBGM may, to keep a robot
 free for a task it will be best at (see :mod:`robosched.learning.coalition.rollout`).
 A stateful policy may define ``restart()``: the core calls it before each pass."""
 
@@ -136,6 +137,7 @@ def _run(problem: CoalitionProblem, policy: Policy, edf: bool) -> CoalitionOutco
             default=-math.inf,
         )
 
+    release = {task.id: task.release for task in problem.tasks}
     t = 0
     while len(finish) < len(problem.tasks):
         options: list[Option] | None = None  # the options at t, kept from one pick to the next
@@ -144,7 +146,9 @@ def _run(problem: CoalitionProblem, policy: Policy, edf: bool) -> CoalitionOutco
                 ready = [
                     task
                     for task in problem.tasks
-                    if task.id not in finish and all(p in finish and finish[p] <= t for p in preds[task.id])
+                    if task.id not in finish
+                    and release[task.id] <= t
+                    and all(p in finish and finish[p] <= t for p in preds[task.id])
                 ]
                 for task in ready:  # dead end: every team able to do it has a member failing too early
                     if not any(first_fail >= t + task.duration for _, _, first_fail in teams_of[task.id]):
@@ -172,9 +176,14 @@ def _run(problem: CoalitionProblem, policy: Policy, edf: bool) -> CoalitionOutco
                     urgent = [o for o in urgent if latest[o.task] == first]
             pick = policy(urgent or options)
             if pick is None:
-                if any(v > t for v in free_at.values()):
+                # a later event exists: a robot becomes free or an unstarted task arrives
+                if any(v > t for v in free_at.values()) or any(
+                    release[tid] > t for tid in release if tid not in finish
+                ):
                     break
-                return CoalitionOutcome(None, f"the policy waited at time {t} with no robot busy: no event would follow")
+                return CoalitionOutcome(
+                None, f"the policy waited at time {t} with no robot busy and no task to arrive: no event would follow"
+            )
             end = t + pick.duration
             finish[pick.task] = end
             for r in pick.team:
@@ -187,7 +196,8 @@ def _run(problem: CoalitionProblem, policy: Policy, edf: bool) -> CoalitionOutco
                 options = None
         if len(finish) == len(problem.tasks):
             break
-        future = [v for v in (*free_at.values(), *finish.values()) if v > t]
+        arrivals = (release[tid] for tid in release if tid not in finish)
+        future = [v for v in (*free_at.values(), *finish.values(), *arrivals) if v > t]
         if not future:
             left = [task.id for task in problem.tasks if task.id not in finish]
             return CoalitionOutcome(None, f"no event left at time {t} but tasks {left[:10]} are not scheduled")

@@ -18,6 +18,23 @@ from robosched.problems import Problem, Schedule
 from robosched.result import Result, Status, TracePoint
 
 
+def infeasible_result(problem: Problem, method: str, started: float, reason: str) -> Result:
+    """``infeasible`` with ``reason``: only for a reason that is a proof (a cheap presolve
+    check such as a task no robot can end before it fails), never for a heuristic that
+    got stuck (that is ``unknown``, see :func:`heuristic_result`)."""
+    elapsed = time.perf_counter() - started
+    return Result(
+        method=method,
+        status=Status.INFEASIBLE,
+        kind=problem.kind,
+        instance=problem.name,
+        runtime_s=elapsed,
+        solver_status="presolve",
+        message=reason,
+        trace=(TracePoint(elapsed, None, None, method),),
+    )
+
+
 def heuristic_result(
     problem: Problem,
     method: str,

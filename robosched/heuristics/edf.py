@@ -17,7 +17,8 @@ from __future__ import annotations
 import time
 
 from robosched.errors import InputError
-from robosched.heuristics.common import heuristic_result
+from robosched.formulations.temporal_common import failure_infeasibility
+from robosched.heuristics.common import heuristic_result, infeasible_result
 from robosched.heuristics.temporal_list import (
     Candidate,
     TemporalListScheduler,
@@ -43,6 +44,9 @@ def solve(
     if key not in ("finish", "deadline"):
         raise InputError("key", f"unknown EDF key {key!r} (finish or deadline)")
     t0 = time.perf_counter()
+    proof = failure_infeasibility(problem)  # robot failures leave some task no robot: a proof
+    if proof is not None:
+        return infeasible_result(problem, "edf", t0, proof)
     mean = robot_mean_durations(problem)
     order = {t: i for i, t in enumerate(problem.task_ids)}
 

@@ -8,7 +8,8 @@ partial schedule. Appending task ``t`` to robot ``r`` adds, all or nothing:
 * ``t``'s duration on ``r`` (finish - start == d);
 * ``r``'s previous task finishes before ``t`` starts;
 * every already-scheduled task that the proximity rule forbids to overlap with ``t``
-  finishes before ``t`` starts.
+  finishes before ``t`` starts;
+* when ``r`` fails at ``T``, ``t`` finishes by ``T`` (a pair that cannot is not offered).
 
 A choice that would make the STN inconsistent is never taken; the next-ranked one is tried
 instead. When no pair can be appended the run fails with the reason (the constraints on a
@@ -27,6 +28,7 @@ import numpy as np
 
 from robosched.problems import Assignment, Schedule, TemporalProblem
 from robosched.problems.common import topological_order
+from robosched.problems.temporal import ORIGIN
 from robosched.stn import Edge, TemporalSTN
 
 
@@ -81,6 +83,7 @@ class TemporalListScheduler:
     def __init__(self, problem: TemporalProblem, allocation: Mapping[str, str] | None = None) -> None:
         self.problem = problem
         self.allocation = dict(allocation or {})
+        self.fail = {r: problem.failure_time(r) for r in problem.robots}
         self.stn = TemporalSTN.from_problem(problem)
         self.last: dict[str, str | None] = dict.fromkeys(problem.robots)
         self.robot_of: dict[str, str] = {}
@@ -115,7 +118,11 @@ class TemporalListScheduler:
             for r in robots:
                 dur = task.durations[r]
                 est = max(start0, free[r], after_conflicts)
-                out.append(Candidate(r, tid, dur, est, max(finish0, est + dur), deadline, free[r]))
+                finish = max(finish0, est + dur)
+                fail = self.fail[r]
+                if fail is not None and finish > fail:  # r stops before it could end the task
+                    continue
+                out.append(Candidate(r, tid, dur, est, finish, deadline, free[r]))
         return out
 
     def _constraints(self, c: Candidate) -> list[tuple[str, str, float]]:
@@ -126,6 +133,9 @@ class TemporalListScheduler:
         if prev is not None and prev not in before:
             before.append(prev)
         cons += [(s, f"{b}:finish", 0) for b in before]  # X_b.finish - X_t.start <= 0
+        fail = self.fail[c.robot]
+        if fail is not None:
+            cons.append((ORIGIN, f, fail))  # X_t.finish - X_origin <= failure time
         return cons
 
     def try_append(self, c: Candidate) -> bool:
@@ -158,7 +168,11 @@ class TemporalListScheduler:
             cands = order(self.candidates())
             if not any(self.try_append(c) for c in cands):
                 left = [t for t in self.problem.task_ids if t not in self.robot_of]
-                why = self.explain(cands[0]) if cands else "no task has all its predecessors scheduled"
+                why = (
+                    self.explain(cands[0])
+                    if cands
+                    else "no task has all its predecessors scheduled and a robot that does not fail before it ends"
+                )
                 return ListOutcome(
                     None,
                     f"stuck after {len(self.robot_of)} of {n} tasks: no remaining task "

@@ -22,7 +22,8 @@ import math
 import time
 
 from robosched.errors import InputError
-from robosched.heuristics.common import heuristic_result
+from robosched.formulations.temporal_common import failure_infeasibility
+from robosched.heuristics.common import heuristic_result, infeasible_result
 from robosched.heuristics.temporal_list import Candidate, TemporalListScheduler, lower_bound, tail_work
 from robosched.problems import Schedule, TemporalProblem
 from robosched.result import Result
@@ -44,6 +45,9 @@ def solve(
     if rule not in RULES:
         raise InputError("rule", f"unknown priority rule {rule!r} (one of {', '.join(RULES)})")
     t0 = time.perf_counter()
+    proof = failure_infeasibility(problem)  # robot failures leave some task no robot: a proof
+    if proof is not None:
+        return infeasible_result(problem, "priority", t0, proof)
     order = {t: i for i, t in enumerate(problem.task_ids)}
     tail = tail_work(problem)
 

@@ -3,7 +3,9 @@
 1. **Allocation MILP** (stated in cvxpy, solved by HiGHS): binary ``x[t, r]`` for
    each robot able to do task ``t``; each task goes to one robot; minimise the largest
    robot workload ``W >= sum_t d[t, r] x[t, r]``. Its optimum ``W*`` is a valid makespan
-   lower bound (any schedule's allocation has a workload <= its makespan).
+   lower bound (any schedule's allocation has a workload <= its makespan). A robot failing
+   at ``T`` gets only the tasks it could end by ``T`` from their release, and a workload
+   of at most ``T`` (all its tasks end by then, one at a time).
 2. **Sequencer**: list scheduling of the allocated tasks in STN order (earliest start
    first) with the shared temporal core; appending a task is the schedulability test — the
    STN with the robot orderings and proximity orderings so far must stay consistent.
@@ -33,7 +35,8 @@ import cvxpy as cp
 import numpy as np
 
 from robosched.errors import require
-from robosched.heuristics.common import heuristic_result
+from robosched.formulations.temporal_common import failure_infeasibility
+from robosched.heuristics.common import heuristic_result, infeasible_result
 from robosched.heuristics.temporal_list import Candidate, TemporalListScheduler, by_key, lower_bound
 from robosched.problems import Schedule, TemporalProblem
 from robosched.result import Result
@@ -68,7 +71,7 @@ class AllocationMILP:
     """
 
     def __init__(self, problem: TemporalProblem, threads: int | None = None, seed: int = 0) -> None:
-        self.pairs = [(t.id, r) for t in problem.tasks for r in t.durations]
+        self.pairs = [(t.id, r) for t in problem.tasks for r in t.durations if problem.can_finish_by_failure(t.id, r)]
         n = self.n = len(self.pairs)
         self.threads, self.seed = int(threads or 1), int(seed)
         tasks = {t: i for i, t in enumerate(problem.task_ids)}
@@ -78,9 +81,16 @@ class AllocationMILP:
         for k, (t, r) in enumerate(self.pairs):
             one_robot[tasks[t], k] = 1.0
             workload[robots[r], k] = problem.task(t).durations[r]
-        self.x = cp.Variable(n, boolean=True)
+        self.x = cp.Variable(max(n, 1), boolean=True)  # cvxpy refuses an empty variable
         self.w = cp.Variable()
-        self.constraints: list[Any] = [one_robot @ self.x == 1, workload @ self.x <= self.w]
+        if n == 0:  # no task has a robot that can end it before failing: no allocation
+            self.constraints: list[Any] = [self.x == 0, self.x == 1]
+            return
+        self.constraints = [one_robot @ self.x == 1, workload @ self.x <= self.w]
+        caps = [(robots[r], problem.failure_time(r)) for r in problem.robots if problem.failure_time(r) is not None]
+        if caps:
+            rows = [i for i, _ in caps]
+            self.constraints.append(workload[rows] @ self.x <= np.array([float(T) for _, T in caps]))
 
     def solve(self, time_limit: float) -> tuple[dict[str, str] | None, float | None, bool]:
         """(allocation, proven lower bound on the max workload, solved to optimality);
@@ -142,6 +152,9 @@ def solve(
     require(isinstance(max_iterations, int) and max_iterations >= 1, "max_iterations", "must be an integer >= 1")
     require(tolerance >= 0, "tolerance", "must be >= 0")
     t0 = time.perf_counter()
+    proof = failure_infeasibility(problem)  # robot failures leave some task no robot: a proof
+    if proof is not None:
+        return infeasible_result(problem, "tercio", t0, proof)
     deadline = t0 + time_limit
     bound = lower_bound(problem)
     if bound is None:

@@ -39,7 +39,7 @@ How it works (serial schedule generation, one *hop* of one job per step):
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from robosched.problems import Move, OperationRun, Schedule, TransportProblem
 from robosched.validate.violation import overlaps
@@ -126,6 +126,7 @@ class Dispatcher:
             if problem.has_transport and problem.blocking and buffers
             else {}
         )
+        self.fails = {f.robot: f.time for f in problem.failures}  # robot -> failure time
         self.work_left = {
             j.id: [sum(op.processing for op in j.operations[k:]) for k in range(len(j.operations) + 1)]
             for j in problem.jobs
@@ -315,6 +316,8 @@ class Dispatcher:
                 reach = st.robot_free[r.id] + self.p.empty_time(st.robot_pos[r.id], js.loc)
                 start = max(ready, reach, ready_at_dest - length)
                 start = self._slot_start(r.id, js.loc, dest, start, length, st.moves)
+                if start >= self.fails.get(r.id, start + 1):
+                    continue  # the robot has failed by then (issue 14)
                 arrival = start + length
                 hops.append(
                     Hop(js.id, dest, slot, r.id, start, arrival, arrival, work, left, js.waiting_since, js.index,
@@ -355,6 +358,9 @@ class Dispatcher:
         ops = self.p.job(js.id).operations
         t = max(arrival, st.machine_free[machine]) + self.setup[machine]
         last = self._served(js.id, js.k, machine)  # without robots: one operation per hop
+        if self.p.breakdowns:  # the stay's operations run back to back, clear of down windows
+            work = sum(ops[k].processing for k in range(js.k, last))
+            t = self.p.earliest_processing(machine, t, self.setup[machine], work)
         for k in range(js.k, last):
             end = t + ops[k].processing
             st.runs.append(OperationRun(js.id, k, machine, t, end))
@@ -381,6 +387,119 @@ class Dispatcher:
             for js in st.jobs.values():
                 js.loc = None
         return st
+
+    def resume(self, operations: list[OperationRun], moves: list[Move], now: int) -> _State:
+        """The state in which a partial schedule leaves the cell at ``now``, for re-planning
+        the rest from an executed state (issue 14).
+
+        ``operations`` / ``moves``: what ran or is running (running ones with their
+        expected ends), a valid prefix of a schedule. Every job is where its last move
+        took it; a job delivered to a machine whose operations there have not started has
+        them scheduled at once, as the dispatcher always does on arrival (the job is on
+        that machine: nowhere else could process it), clear of breakdowns; each robot is
+        where its last move ended, free then; nothing new starts before ``now``."""
+        st = self._initial()
+        if not self.p.has_transport:
+            for js in st.jobs.values():
+                js.loc = None
+        st.runs = sorted(operations, key=lambda o: (o.start, o.job, o.operation))
+        st.moves = sorted(moves, key=lambda m: (m.start, m.robot))
+        st.floor = now
+        for o in st.runs:
+            st.machine_free[o.machine] = max(st.machine_free[o.machine], o.end)
+        for m in st.moves:
+            if self.p.blocking and m.origin in st.machine_free:  # a blocking machine frees at the pick-up
+                st.machine_free[m.origin] = max(st.machine_free[m.origin], m.start)
+            if m.end >= st.robot_free[m.robot]:
+                st.robot_free[m.robot], st.robot_pos[m.robot] = m.end, m.destination
+        ran: dict[str, dict[int, OperationRun]] = {}
+        for o in st.runs:
+            ran.setdefault(o.job, {})[o.operation] = o
+        last_moves = {js.id: max((m for m in st.moves if m.job == js.id), key=lambda m: m.start, default=None)
+                      for js in st.jobs.values()}
+        door: list[tuple[JobState, Move]] = []
+        # in arrival order: the first job at a station holds it, a later one waits at its door
+        for js in sorted(st.jobs.values(), key=lambda j: (last_moves[j.id].end if last_moves[j.id] else -1, j.index)):
+            done = ran.get(js.id, {})
+            js.k = len(done)
+            last_op = max(done.values(), key=lambda o: o.end, default=None)
+            last_move = last_moves[js.id]
+            if not self.p.has_transport:
+                js.ready = last_op.end if last_op else 0
+                js.loc = last_op.machine if last_op else None
+            elif last_move is not None:
+                js.loc = last_move.destination
+                js.ready = last_move.end
+                if last_op is not None and last_op.start >= last_move.end:
+                    js.ready = last_op.end
+                elif self._full(st, js.loc):
+                    door.append((js, last_move))
+                    continue
+            self._arrive(st, js, last_op, last_move, now)
+        for js, mv in door:
+            self._clear_door(st, js, mv, now)
+        for js in st.jobs.values():
+            js.done = self._finished(js)
+        return st
+
+    def _full(self, st: _State, station: str) -> bool:
+        """Whether a blocking machine or a buffer has no room now (resumed states only)."""
+        if not self.p.blocking:
+            return False
+        if self.kind.get(station) == "machine":
+            return st.machine_holder[station] is not None
+        if self.kind.get(station) == "buffer":
+            return all(st.slot_holder[s] is not None for s, b in self.slots.items() if b == station)
+        return False
+
+    def _arrive(self, st: _State, js: JobState, last_op: OperationRun | None, last_move: Move | None, now: int) -> None:
+        """A resumed job settles where its last move took it (processed at once on a machine)."""
+        js.waiting_since = js.ready
+        self._resume_holding(st, js)
+        delivered = (last_move is not None and self.kind.get(js.loc or "") == "machine"
+                     and js.k < len(self.p.job(js.id).operations)
+                     and (last_op is None or last_op.start < last_move.end))
+        if delivered:
+            assert js.loc is not None and last_move is not None
+            self._process(st, js, js.loc, max(last_move.end, now))
+
+    def _clear_door(self, st: _State, js: JobState, mv: Move, now: int) -> None:
+        """``js`` is carried to a full station (its robot holds it at the door, as an executed
+        plan's handover can leave it): the job there leaves first, by its earliest hop with
+        another robot, and ``js`` is delivered as it leaves."""
+        station = mv.destination
+        holder = st.machine_holder.get(station) if self.kind.get(station) == "machine" else next(
+            (st.slot_holder[s] for s, b in self.slots.items() if b == station and st.slot_holder[s] is not None), None)
+        arrival = mv.end
+        if holder is not None:
+            keep = st.robot_free[mv.robot]
+            st.robot_free[mv.robot] = 10**12  # busy: it holds js
+            hops = [h for h in self._hops(st, st.jobs[holder]) if h.robot != mv.robot]
+            st.robot_free[mv.robot] = keep
+            if hops:
+                hop = min(hops, key=lambda h: (h.finish, h.start))
+                self._commit(st, hop)
+                arrival = max(arrival, hop.start)
+        if arrival != mv.end:  # the robot held the job until the station freed
+            st.moves = [replace(m, end=arrival) if m is mv else m for m in st.moves]
+            st.robot_free[mv.robot] = max(st.robot_free[mv.robot], arrival)
+        js.ready = arrival
+        self._arrive(st, js, None, replace(mv, end=arrival), now)
+
+    def _resume_holding(self, st: _State, js: JobState) -> None:
+        """What a resumed job holds: its blocking machine, or a buffer slot it rests in."""
+        if not (self.p.has_transport and self.p.blocking) or js.loc is None:
+            return
+        kind = self.kind.get(js.loc)
+        n = len(self.p.job(js.id).operations)
+        if kind == "machine" and (js.k < n or self._holds_after_last()):
+            st.machine_holder[js.loc] = js.id
+            js.holds = js.loc
+        elif kind == "buffer":
+            slot = next((s for s, b in self.slots.items() if b == js.loc and st.slot_holder[s] is None), None)
+            if slot is not None:
+                st.slot_holder[slot] = js.id
+                js.holds = slot
 
     def step_limit(self) -> int:
         """The most hops a schedule can need (a guard; deadlock-free dispatching stays far below)."""
@@ -449,15 +568,18 @@ class Dispatcher:
         """The failure outcome of a state with no hop (should never happen, see the module doc)."""
         jobs = sorted(js.id for js in st.jobs.values() if not js.done)
         held = {m: j for m, j in st.machine_holder.items() if j is not None}
+        if self.fails and len(self.fails) == len(self.p.robots):
+            return DispatchOutcome(None, f"jobs {jobs} cannot move: every robot has failed")
         return DispatchOutcome(
             None, f"deadlock: jobs {jobs} cannot move (machines held: {held}, buffers all full or none)"
         )
 
     # ------------------------------------------------------------------ driver
-    def run(self, rule: Rule, scheme: str = "active") -> DispatchOutcome:
+    def run(self, rule: Rule, scheme: str = "active", state: _State | None = None) -> DispatchOutcome:
+        """Dispatch with ``rule`` from the initial state (or ``state``, e.g. :meth:`resume`)."""
         if scheme not in SCHEMES:
             raise ValueError(f"unknown generation scheme {scheme!r} (one of {', '.join(SCHEMES)})")
-        st = self.start()
+        st = self.start() if state is None else state
         limit = self.step_limit()
         steps = 0
         while not self.done(st):

@@ -21,6 +21,11 @@ scheduled tasks close to ``t``) keeps the STN consistent iff
 where ``D`` is the current all-pairs distance matrix: any negative cycle through the new
 edges ``s->f (d)``, ``f->s (-d)``, ``s->x (0)`` is a cycle of that two-node graph. So a
 pair that would make the STN inconsistent is never offered to the policy.
+A robot failing at ``T`` adds one edge ``origin -> f_t`` (weight ``T``: ``f_t <= T``) when
+``t`` is appended to it, so it is offered ``t`` only when ``t``'s earliest finish after the
+append, ``d + max(es_t, ef_t - d, max_x ef_x)``, is at most ``T`` (exact by the same
+reduction; the lookahead's latest starts on that robot are capped by ``T - d`` too).
+Without failures nothing changes, so the shipped network sees the states it was trained on.
 Besides, a task is offered only once every unscheduled task that must start strictly
 before it (``D[s_t, s_u] < 0``, e.g. its wait predecessors) is scheduled: appending it
 first would put its predecessor after it in the append order, which can only end in a
@@ -123,6 +128,10 @@ class ScheduleState:
                     dur[i, j] = t.durations[r]
         self.durations = dur
         self.can = ~np.isnan(dur)
+        # per robot: when it stops for good (inf: never)
+        self.fail_time = np.array(
+            [np.inf if problem.failure_time(r) is None else float(problem.failure_time(r)) for r in self.robots]  # type: ignore[arg-type]
+        )
         self.conflict = np.zeros((T, T), dtype=bool)
         pos = {t: i for i, t in enumerate(self.task_ids)}
         for a, b in problem.conflicting_pairs():
@@ -185,6 +194,11 @@ class ScheduleState:
         ui = np.flatnonzero(un)
         ready = un.copy()
         ready[ui] = ~(D[np.ix_(s[ui], s[ui])] < 0).any(axis=1)
+        failing = np.isfinite(self.fail_time)
+        if failing.any():  # the earliest times an append's finish builds on (see the module docstring)
+            earliest = -D[:, 0]
+            es_all, ef_all = earliest[s], earliest[f]
+            close_f = np.where(close, ef_all[:, None], -np.inf).max(axis=0)
         for j in range(R):
             d = self.durations[:, j]
             ok = ready & self.can[:, j]
@@ -196,6 +210,10 @@ class ScheduleState:
                 xs, xf = px_s, px_f
             with np.errstate(invalid="ignore"):
                 ok &= (d + d_fs >= 0) & (d_sf - d >= 0) & (xs >= 0) & (xf >= d)
+                if failing[j]:  # the append's earliest finish must not pass j's failure
+                    ready_j = ef_all[self.last[j]] if self.last[j] >= 0 else 0.0
+                    finish = d + np.maximum.reduce([es_all, ef_all - d, close_f, np.full(T, ready_j)])
+                    ok &= finish <= self.fail_time[j] + 1e-9
             mask[:, j] = ok
         self.doomed_tasks = ui[:0]
         if self.lookahead and mask.any():
@@ -221,8 +239,10 @@ class ScheduleState:
         d = self.durations[tp, jp]
         ready = np.where(self.last[jp] >= 0, ef[np.maximum(self.last[jp], 0)], 0.0)
         F = np.maximum.reduce([es[tp], close_f[tp], ready, ef[tp] - d]) + d  # (P,)
+        # a robot failing at T ends its tasks by T: the latest finish there is min(lf, T)
+        lf_k = np.minimum(lf[:, None], self.fail_time[None, :])  # (T, R)
         with np.errstate(invalid="ignore"):
-            best_latest = np.nanmax(np.minimum(ls[:, None], lf[:, None] - self.durations), axis=1)  # (T,)
+            best_latest = np.nanmax(np.minimum(ls[:, None], lf_k - self.durations), axis=1)  # (T,)
         lb = F[:, None] - D[np.ix_(s[ui], f[tp])].T  # (P, U): F - D[s_u, f_t]
         lb = np.where(self.conflict[np.ix_(tp, ui)], np.maximum(lb, F[:, None]), lb)
         lb = np.maximum(lb, es[ui][None, :])
@@ -232,7 +252,7 @@ class ScheduleState:
         R = self.durations.shape[1]
         ready_all = np.array([ef[self.last[k]] if self.last[k] >= 0 else 0.0 for k in range(R)])
         with np.errstate(invalid="ignore"):
-            latest_k = np.minimum(ls[ui][:, None], lf[ui][:, None] - self.durations[ui])  # (U, R)
+            latest_k = np.minimum(ls[ui][:, None], lf_k[ui] - self.durations[ui])  # (U, R)
         # robots that cannot do u get latest -inf (lb >= es > -inf never fits), so the
         # capability test folds into the comparison
         latest_k = np.where(self.can[ui], latest_k, -np.inf)
@@ -302,6 +322,11 @@ class ScheduleState:
             if not trial.add_constraint(ev[s], ev[fc], 0.0, f"order {self.task_ids[c]}->{self.task_ids[task]}"):
                 raise ValueError(f"appending {self.task_ids[task]!r} to {self.robots[robot]!r} is inconsistent")
             seq.append((s, fc, 0.0))
+        fail = float(self.fail_time[robot])
+        if np.isfinite(fail):  # the robot stops at its failure: f_t <= T, an edge like a deadline's
+            if not trial.add_constraint(ev[0], ev[f], fail, f"failure of {self.robots[robot]} at {fail:g}"):
+                raise ValueError(f"appending {self.task_ids[task]!r} to {self.robots[robot]!r} ends after it fails")
+            seq.append((0, f, fail))
         self.stn = trial
         hi, lo = self._dur_edge.get(task, (-1, -1))
         if hi >= 0:
@@ -399,7 +424,8 @@ class ScheduleState:
         d = np.nan_to_num(self.durations.T, nan=0.0)  # (R, T)
         ready = np.where(has_last, ef[lastv], 0.0)[:, None]  # (R, 1)
         start = np.maximum(np.maximum(np.maximum(es[None, :], close_f[None, :]), ready), ef[None, :] - d)
-        late = np.minimum(ls[None, :], lf[None, :] - d)
+        # a failing robot's latest finish is also its failure time (inf otherwise: no change)
+        late = np.minimum(ls[None, :], np.minimum(lf[None, :], self.fail_time[:, None]) - d)
         feats = (
             np.clip((start - ready) / U, 0.0, _CLIP),
             np.clip(np.nan_to_num((late - start) / U, posinf=_CLIP), -_CLIP, _CLIP),

@@ -9,8 +9,10 @@ The checkpoint (``checkpoints/temporal_gnn.pt``) is read with ``torch.load(...,
 weights_only=True)``: a state_dict and plain dicts (format, version, training settings,
 history), nothing executable. A failed rollout is ``unknown`` with the reason (the
 instance may still be feasible); a problem whose temporal constraints alone have no
-solution is ``infeasible`` (that is a proof). torch is imported with this module (as
-ortools is with the CP-SAT models), so its import is not on the solve clock.
+solution is ``infeasible`` (that is a proof), and so is one where robot failures leave
+some task no robot that can end it in time. Robot failures are honoured: the rollout's
+state offers a robot only tasks it can end before it fails. torch is imported with this
+module (as ortools is with the CP-SAT models), so its import is not on the solve clock.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from typing import Any
 import torch  # noqa: F401  (imported with the method, like ortools for cpsat: not on the solve clock)
 
 from robosched.errors import InputError
+from robosched.formulations.temporal_common import failure_infeasibility
 from robosched.learning.rollout import DEFAULT_BACKTRACKS, rollout
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
@@ -60,6 +63,12 @@ def solve(
     if not isinstance(problem, TemporalProblem):
         raise InputError("kind", "the gnn method schedules temporal problems only")
     t0 = time.perf_counter()
+    proof = failure_infeasibility(problem)  # robot failures leave some task no robot: a proof
+    if proof is not None:
+        return Result(
+            status=Status.INFEASIBLE, solver_status="PRESOLVE_FAILURES", message=proof,
+            method=METHOD, kind="temporal", instance=problem.name, runtime_s=time.perf_counter() - t0,
+        )
     model, info = load_model(checkpoint)
     out = rollout(
         problem, model, threads=1 if threads is None else max(1, int(threads)),

@@ -5,7 +5,8 @@ needs a set of capabilities and a payload; it is done by a *team* of 1..``max_te
 robots whose combined capabilities cover the need and whose summed payload is enough.
 Every member is busy for the task's whole duration. Precedence pairs ``(before, after)``
 form a DAG. A failure ``(robot, time)`` makes the robot unavailable from ``time`` on: every
-task it does must finish by then.
+task it does must finish by then. A task's optional ``release`` (default 0: none) is when
+it arrives: it may not start before.
 
 Objectives (``objective`` field):
 
@@ -40,6 +41,8 @@ TOP_FIELDS = (
     "kind", "format_version", "name", "capabilities", "robots", "tasks", "precedence", "max_team_size", "failures",
     "objective", "resource_weight",
 )
+# The fields one task may hold (``release`` is optional, written only when nonzero).
+TASK_FIELDS = ("id", "duration", "capabilities", "payload", "release")
 Objective = Literal["makespan", "resource_cost", "weighted"]
 
 
@@ -59,6 +62,9 @@ class CoalitionTask:
     duration: int
     capabilities: frozenset[str]
     payload: int = 0
+    # when the task arrives (it may not start before); 0 is "none", so every existing
+    # instance and positional construction means what it did
+    release: int = 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "capabilities", frozenset(self.capabilities))
@@ -111,6 +117,7 @@ class CoalitionProblem:
             check_id(t.id, f"tasks[{i}].id")
             check_int(t.duration, f"tasks[{i}].duration")
             check_int(t.payload, f"tasks[{i}].payload")
+            check_int(t.release, f"tasks[{i}].release")
             for c in t.capabilities:
                 check_known(c, caps, f"tasks[{i}].capabilities", "capability")
         check_unique((t.id for t in self.tasks), "tasks")
@@ -223,7 +230,10 @@ class CoalitionProblem:
         return min(times) if times else None
 
     def horizon(self) -> int:
-        return sum(t.duration for t in self.tasks)
+        """A makespan some optimal schedule does not exceed (if any schedule exists): doing
+        the tasks one after another in a precedence order, each at max(its release, the
+        previous end), ends by the latest release plus all the work."""
+        return max((t.release for t in self.tasks), default=0) + sum(t.duration for t in self.tasks)
 
     # ------------------------------------------------------------------ files
     def to_dict(self) -> dict[str, Any]:
@@ -233,7 +243,10 @@ class CoalitionProblem:
             "capabilities": list(self.capabilities),
             "robots": [{"id": r.id, "capabilities": sorted(r.capabilities), "payload": r.payload} for r in self.robots],
             "tasks": [
-                {"id": t.id, "duration": t.duration, "capabilities": sorted(t.capabilities), "payload": t.payload}
+                {
+                    "id": t.id, "duration": t.duration, "capabilities": sorted(t.capabilities), "payload": t.payload,
+                    **({"release": t.release} if t.release else {}),
+                }
                 for t in self.tasks
             ],
             "precedence": [list(p) for p in self.precedence],
@@ -258,7 +271,7 @@ class CoalitionProblem:
         check_fields(data, TOP_FIELDS)
         for field_name, fields in (
             ("robots", ("id", "capabilities", "payload")),
-            ("tasks", ("id", "duration", "capabilities", "payload")),
+            ("tasks", TASK_FIELDS),
             ("failures", ("robot", "time")),
         ):
             raw = get_opt(data, field_name)
@@ -278,6 +291,7 @@ class CoalitionProblem:
                 get(t, "duration", f"tasks[{i}]"),
                 names(get_opt(t, "capabilities", f"tasks[{i}]", []), f"tasks[{i}].capabilities"),
                 get_opt(t, "payload", f"tasks[{i}]", 0),
+                _release(get_opt(t, "release", f"tasks[{i}]", 0)),
             )
             for i, t in enumerate(get_list(data, "tasks"))
         ]
@@ -300,6 +314,11 @@ class CoalitionProblem:
             resource_weight=get_opt(data, "resource_weight", "", 0.1),
             name=str(data.get("name", "coalition")),
         )
+
+
+def _release(value: Any) -> Any:
+    """A task's ``release`` as read: ``null`` is "none" (0); anything else is checked on construction."""
+    return 0 if value is None else value
 
 
 def _minimal_teams(

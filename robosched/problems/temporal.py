@@ -5,7 +5,9 @@ have release times and deadlines (finish <= deadline), wait constraints (``secon
 at least ``wait`` after ``first`` finishes) and general simple-temporal-network edges
 ``X_target - X_source <= bound`` over task start/finish events and the time origin.
 Tasks with locations closer than the proximity threshold may not overlap in time (even on
-different robots). Objective: makespan. All times are integers.
+different robots). A robot failure ``(robot, time)`` (optional top-level ``failures``, as in
+the coalition kind) stops the robot at ``time`` for good: every task on it must end by
+then. Objective: makespan. All times are integers.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from types import MappingProxyType
 from typing import Any, Literal
 
 from robosched.errors import InputError, require
+from robosched.problems.coalition import RobotFailure
 from robosched.problems.common import (
     check_fields,
     check_id,
@@ -30,7 +33,7 @@ from robosched.problems.common import (
 KIND = "temporal"
 ORIGIN = "origin"
 # The fields an instance file may hold (anything else is refused as a likely misspelling).
-TOP_FIELDS = ("kind", "format_version", "name", "robots", "tasks", "waits", "stn_edges", "proximity")
+TOP_FIELDS = ("kind", "format_version", "name", "robots", "tasks", "waits", "stn_edges", "proximity", "failures")
 TASK_FIELDS = ("id", "durations", "deadline", "release", "location")
 Point = Literal["start", "finish"]
 
@@ -127,11 +130,15 @@ class TemporalProblem:
     stn_edges: tuple[STNEdge, ...] = ()
     proximity: Proximity | None = field(default_factory=Proximity)
     name: str = "temporal"
+    # last, so that positional construction (robots, tasks, waits, stn_edges, proximity,
+    # name) keeps working; the same RobotFailure as the coalition kind, so that execution
+    # code records a failure the same way for both kinds
+    failures: tuple[RobotFailure, ...] = ()
 
     kind = KIND
 
     def __post_init__(self) -> None:
-        for attr in ("robots", "tasks", "waits", "stn_edges"):
+        for attr in ("robots", "tasks", "waits", "stn_edges", "failures"):
             object.__setattr__(self, attr, tuple(getattr(self, attr)))
         self._validate()
 
@@ -199,6 +206,14 @@ class TemporalProblem:
                 "proximity.threshold",
                 f"must be a number >= 0, got {threshold!r}",
             )
+        failed: set[str] = set()
+        for i, f in enumerate(self.failures):
+            check_known(f.robot, robots, f"failures[{i}].robot", "robot")
+            check_int(f.time, f"failures[{i}].time")
+            # "stops for good" happens once: a second time would be a misspelt robot or a
+            # merge of two records, and which one holds would be a silent guess
+            require(f.robot not in failed, f"failures[{i}].robot", f"robot {f.robot!r} already fails earlier in the list")
+            failed.add(f.robot)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -211,6 +226,21 @@ class TemporalProblem:
     @cached_property
     def _index(self) -> dict[str, TemporalTask]:
         return {t.id: t for t in self.tasks}
+
+    def failure_time(self, robot_id: str) -> int | None:
+        """When ``robot_id`` stops for good (every task on it must end by then); ``None``: never."""
+        return self._failure_index.get(robot_id)
+
+    @cached_property
+    def _failure_index(self) -> dict[str, int]:
+        return {f.robot: f.time for f in self.failures}
+
+    def can_finish_by_failure(self, task_id: str, robot_id: str) -> bool:
+        """Whether ``robot_id`` could end ``task_id`` before it fails, from the task's release
+        alone (a necessary condition, which every method uses to drop impossible pairs)."""
+        t = self.task(task_id)
+        fail = self.failure_time(robot_id)
+        return fail is None or (t.release or 0) + t.durations[robot_id] <= fail
 
     def conflicting_pairs(self) -> list[tuple[str, str]]:
         """Pairs of located tasks that the proximity rule forbids to overlap."""
@@ -252,7 +282,7 @@ class TemporalProblem:
             if t.location is not None:
                 d["location"] = list(t.location)
             tasks.append(d)
-        return {
+        out: dict[str, Any] = {
             "kind": KIND,
             "name": self.name,
             "robots": list(self.robots),
@@ -263,6 +293,9 @@ class TemporalProblem:
             if self.proximity is None
             else {"threshold": self.proximity.threshold, "metric": self.proximity.metric},
         }
+        if self.failures:  # written only when there are some: files without failures stay as they were
+            out["failures"] = [{"robot": f.robot, "time": f.time} for f in self.failures]
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> TemporalProblem:
@@ -317,6 +350,11 @@ class TemporalProblem:
             require(isinstance(prox_raw, dict), "proximity", "must be an object or null")
             check_fields(prox_raw, ("threshold", "metric"), "proximity")
             prox = Proximity(threshold=prox_raw.get("threshold", 1.0), metric=prox_raw.get("metric", "manhattan"))
+        failures = []
+        for i, f in enumerate(get_opt_list(data, "failures")):
+            where = f"failures[{i}]"
+            check_fields(f, ("robot", "time"), where)
+            failures.append(RobotFailure(get(f, "robot", where), get(f, "time", where)))
         return cls(
             robots=robots,
             tasks=tuple(tasks),
@@ -324,4 +362,5 @@ class TemporalProblem:
             stn_edges=tuple(edges),
             proximity=prox,
             name=str(data.get("name", "temporal")),
+            failures=tuple(failures),
         )

@@ -19,6 +19,12 @@ between operations.
   same zone may not overlap in time (e.g. the paper's shared tray).
 * ``move_conflicts``: pairs of moves (a->b, c->d) that two robots may not make at once
   (e.g. the two outer stations reached from opposite sides).
+* ``failures`` (issue 14): robot R stops at time T for good. A failing arm finishes the
+  move in hand (it sets its job down where it was going: a controlled stop, so the job
+  is never lost in mid-air) and starts no move at or after T.
+* ``breakdowns`` (issue 14): machine M is down over ``[start, end)`` (a breakdown and its
+  repair); no processing, nor the set-up of a new stay, may overlap that window. A job
+  may wait on (blocking: hold) a broken machine; it just cannot be worked on there.
 
 A classic job shop is a transport instance without robots: operations then follow each
 other directly and nothing is carried. Objective: makespan, the end of the last operation
@@ -39,7 +45,7 @@ KIND = "transport"
 # The fields an instance file may hold (anything else is refused as a likely misspelling).
 TOP_FIELDS = (
     "kind", "format_version", "name", "stations", "jobs", "robots", "loaded", "empty", "blocking", "return_to_end",
-    "zones", "move_conflicts",
+    "zones", "move_conflicts", "failures", "breakdowns",
 )
 StationKind = Literal["machine", "buffer", "tray"]
 
@@ -99,6 +105,23 @@ class MoveConflict:
     second: tuple[str, str]
 
 
+@dataclass(frozen=True, slots=True)
+class RobotFailure:
+    """Robot ``robot`` starts no move at or after ``time`` (see the module docstring)."""
+
+    robot: str
+    time: int
+
+
+@dataclass(frozen=True, slots=True)
+class Breakdown:
+    """Machine ``machine`` cannot process over ``[start, end)``: down, then repaired."""
+
+    machine: str
+    start: int
+    end: int
+
+
 @dataclass(frozen=True)
 class TransportProblem:
     """A job shop with transport robots; validated on construction."""
@@ -113,11 +136,14 @@ class TransportProblem:
     zones: tuple[Zone, ...] = ()
     move_conflicts: tuple[MoveConflict, ...] = ()
     name: str = "transport"
+    # after ``name``, so that positional construction from before issue 14 still works
+    failures: tuple[RobotFailure, ...] = ()
+    breakdowns: tuple[Breakdown, ...] = ()
 
     kind = KIND
 
     def __post_init__(self) -> None:
-        for attr in ("stations", "jobs", "robots", "zones", "move_conflicts"):
+        for attr in ("stations", "jobs", "robots", "zones", "move_conflicts", "failures", "breakdowns"):
             object.__setattr__(self, attr, tuple(getattr(self, attr)))
         for attr in ("loaded", "empty"):
             object.__setattr__(self, attr, tuple(tuple(row) for row in getattr(self, attr)))
@@ -187,6 +213,17 @@ class TransportProblem:
                 require(len(mv) == 2, f"move_conflicts[{i}].{part}", "must be a pair [from, to]")
                 for s in mv:
                     check_known(s, by_id, f"move_conflicts[{i}].{part}", "station")
+        robot_ids = {r.id for r in self.robots}
+        for i, f in enumerate(self.failures):
+            check_known(f.robot, robot_ids, f"failures[{i}].robot", "robot")
+            check_int(f.time, f"failures[{i}].time")
+        require(len({f.robot for f in self.failures}) == len(self.failures), "failures", "a robot can fail only once")
+        for i, b in enumerate(self.breakdowns):
+            check_known(b.machine, by_id, f"breakdowns[{i}].machine", "station")
+            require(b.machine in machines, f"breakdowns[{i}].machine", f"station {b.machine!r} is not a machine")
+            check_int(b.start, f"breakdowns[{i}].start")
+            check_int(b.end, f"breakdowns[{i}].end")
+            require(b.end > b.start, f"breakdowns[{i}].end", f"must be after its start {b.start}")
 
     # ------------------------------------------------------------------ helpers
     @cached_property
@@ -213,6 +250,27 @@ class TransportProblem:
     def empty_time(self, a: str, b: str) -> int:
         return self.empty[self._position[a]][self._position[b]]
 
+    def failure_time(self, robot_id: str) -> int | None:
+        """When ``robot_id`` fails (no move starts then or later), or None."""
+        return next((f.time for f in self.failures if f.robot == robot_id), None)
+
+    def downtimes(self, machine: str) -> list[tuple[int, int]]:
+        """``machine``'s breakdown windows ``[start, end)``, in time order."""
+        return sorted((b.start, b.end) for b in self.breakdowns if b.machine == machine)
+
+    def earliest_processing(self, machine: str, ready: int, setup: int, processing: int) -> int:
+        """The earliest processing start >= ``ready`` whose set-up (``setup`` before it) and
+        processing overlap none of ``machine``'s breakdowns."""
+        t = ready
+        if setup + processing <= 0:
+            return t
+        windows = self.downtimes(machine)
+        while True:
+            hit = next((b for a, b in windows if t - setup < b and a < t + processing), None)
+            if hit is None:
+                return t
+            t = hit + setup
+
     @property
     def has_transport(self) -> bool:
         return len(self.robots) > 0
@@ -238,7 +296,8 @@ class TransportProblem:
                     total += longest_loaded + longest_empty
             if self.robots:
                 total += longest_loaded + longest_empty
-        return total
+        # a sequential plan waits out every breakdown at most once: start it after the last
+        return total + max((b.end for b in self.breakdowns), default=0)
 
     # ------------------------------------------------------------------ files
     def to_dict(self) -> dict[str, Any]:
@@ -273,6 +332,9 @@ class TransportProblem:
             "return_to_end": self.return_to_end,
             "zones": [{"id": z.id, "stations": sorted(z.stations)} for z in self.zones],
             "move_conflicts": [[list(c.first), list(c.second)] for c in self.move_conflicts],
+            **({"failures": [{"robot": f.robot, "time": f.time} for f in self.failures]} if self.failures else {}),
+            **({"breakdowns": [{"machine": b.machine, "start": b.start, "end": b.end} for b in self.breakdowns]}
+               if self.breakdowns else {}),
         }
 
     @classmethod
@@ -284,6 +346,8 @@ class TransportProblem:
             ("stations", ("id", "kind", "capacity", "setup")),
             ("robots", ("id", "start")),
             ("zones", ("id", "stations")),
+            ("failures", ("robot", "time")),
+            ("breakdowns", ("machine", "start", "end")),
         ):
             raw = get_opt(data, field_name)
             for i, item in enumerate(raw if isinstance(raw, list) else []):
@@ -319,6 +383,15 @@ class TransportProblem:
             Zone(get(z, "id", f"zones[{i}]"), frozenset(map(str, get_list(z, "stations", f"zones[{i}]"))))
             for i, z in enumerate(get_opt_list(data, "zones"))
         ]
+        failures = [
+            RobotFailure(get(f, "robot", f"failures[{i}]"), get(f, "time", f"failures[{i}]"))
+            for i, f in enumerate(get_opt_list(data, "failures"))
+        ]
+        breakdowns = [
+            Breakdown(get(b, "machine", f"breakdowns[{i}]"), get(b, "start", f"breakdowns[{i}]"),
+                      get(b, "end", f"breakdowns[{i}]"))
+            for i, b in enumerate(get_opt_list(data, "breakdowns"))
+        ]
         conflicts = []
         for i, c in enumerate(get_opt_list(data, "move_conflicts")):
             require(
@@ -347,6 +420,8 @@ class TransportProblem:
             return_to_end=ret,
             zones=tuple(zones),
             move_conflicts=tuple(conflicts),
+            failures=tuple(failures),
+            breakdowns=tuple(breakdowns),
             name=str(data.get("name", "transport")),
         )
 
@@ -357,10 +432,12 @@ def zone_of(problem: TransportProblem, station_id: str) -> list[str]:
 
 
 __all__ = [
+    "Breakdown",
     "InputError",
     "Job",
     "MoveConflict",
     "Operation",
+    "RobotFailure",
     "Station",
     "TransportProblem",
     "TransportRobot",

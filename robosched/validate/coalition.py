@@ -1,7 +1,8 @@
 """Independent checker and metrics for coalition schedules (DBGM).
 
 Checks every task once, team size, capabilities and payload of the team, durations,
-precedence, robots in one task at a time, and failures.
+releases (no task starts before it arrives), precedence, robots in one task at a time,
+and failures.
 
 robosched's own metrics: ``makespan``, ``resource_cost`` (excess payload of the teams
 used), ``resource_cost_normalized`` (that excess over the payload used plus needed),
@@ -94,6 +95,10 @@ def validate_coalition(problem: CoalitionProblem, schedule: Schedule) -> list[Vi
             )
         if a.start < 0:
             out.append(Violation("start", (a.task,), f"task {a.task!r} starts at {a.start} < 0"))
+        if a.start < t.release:
+            out.append(
+                Violation("release", (a.task,), f"task {a.task!r} starts at {a.start} before its release {t.release}")
+            )
         rows[a.task] = (team, a.start, a.end)
     for tid in tasks:
         if tid not in rows and not any(v.ids[:1] == (tid,) for v in out):

@@ -1,7 +1,8 @@
 """Independent checker for temporal schedules, written from the problem definition alone.
 
 It shares no code with any solver: durations, deadlines, waits, STN edges, robot
-overlaps and the proximity rule are all re-derived here from the instance fields.
+overlaps, robot failures and the proximity rule are all re-derived here from the
+instance fields.
 """
 
 from __future__ import annotations
@@ -106,6 +107,16 @@ def validate_temporal(problem: TemporalProblem, schedule: Schedule) -> list[Viol
                     tuple(x for x in (e.source.task, e.target.task) if x is not None),
                     f"{e.target} - {e.source} = {xt - xs} exceeds {e.bound}",
                 )
+            )
+
+    # a robot stops for good at its failure time: each task on it that ends later is one violation
+    failed_at: dict[str, int] = {}
+    for fl in problem.failures:
+        failed_at[fl.robot] = min(fl.time, failed_at.get(fl.robot, fl.time))
+    for tid, (r, _s, f) in rows.items():
+        if r in failed_at and f > failed_at[r]:
+            out.append(
+                Violation("failure", (r, tid), f"robot {r!r} fails at {failed_at[r]} but works on {tid!r} until {f}")
             )
 
     by_robot: dict[str, list[tuple[int, int, str]]] = {}

@@ -6,7 +6,9 @@ order (resting only at buffers in between), leave a station only when it may (af
 operation there), and end at its end station when ``return_to_end``. Then it checks
 machines (capacity 1; occupancy per the blocking rule), buffers (capacity), robots (one
 move at a time, loaded travel, empty travel between moves, start station), zones and
-move conflicts. Without robots it is a classic job-shop check. Every violation is listed:
+move conflicts, robot failures (no move starts at or after its robot's failure) and
+machine breakdowns (no processing, nor the set-up of a new stay, in a down window).
+Without robots it is a classic job-shop check. Every violation is listed:
 a job whose route breaks gets one route violation and the other jobs are still checked.
 
 Makespan (:func:`transport_metrics`): the end of the last operation or, with robots and
@@ -338,10 +340,37 @@ def validate_transport(problem: TransportProblem, schedule: Schedule) -> list[Vi
         _check_swaps(problem, by_robot, machine_stays, buffer_stays, out)
         _check_zones(problem, good_moves, out)
 
+    _check_disruptions(problem, schedule, runs, out)
     capacity = {s.id: s.effective_capacity for s in problem.stations}
     _check_capacity(machine_stays, capacity, "machine", out)
     _check_capacity(buffer_stays, capacity, "buffer", out)
     return out
+
+
+def _check_disruptions(
+    problem: TransportProblem, schedule: Schedule, runs: dict[tuple[str, int], OperationRun], out: list[Violation]
+) -> None:
+    """Robot failures and machine breakdowns (see :mod:`robosched.problems.transport`)."""
+    for m in schedule.moves:
+        down = problem.failure_time(m.robot) if m.robot in {r.id for r in problem.robots} else None
+        if down is not None and m.start >= down:
+            out.append(
+                Violation("failure", (m.robot, m.job),
+                          f"robot {m.robot!r} failed at {down} but picks up {m.job!r} at {m.start}")
+            )
+    if not problem.breakdowns:
+        return
+    for (job, k), o in runs.items():
+        prev = runs.get((job, k - 1))
+        stays_on = prev is not None and prev.machine == o.machine and prev.end == o.start
+        setup = 0 if stays_on else _setup(problem, o.machine)
+        for a, b in problem.downtimes(o.machine):
+            if o.start - setup < b and a < o.end and (o.end > o.start or setup > 0):
+                out.append(
+                    Violation("breakdown", (job, str(k), o.machine),
+                              f"operation {k} of job {job!r} is worked on {o.machine!r} over [{o.start - setup}, {o.end}), "
+                              f"but the machine is down over [{a}, {b})")
+                )
 
 
 def _check_swaps(

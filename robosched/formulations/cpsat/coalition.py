@@ -6,7 +6,8 @@ construction; a busy literal per (task, robot) equal to the sum of the presences
 teams containing that robot (exactly one team is present, so the sum is 0 or 1); an
 optional interval per (task, robot) sharing the master's start and end, present when the
 robot is busy, in one ``AddNoOverlap`` per robot. A robot failing at ``t`` makes every
-task it does end by ``t`` (enforced on its busy literal). Objective per
+task it does end by ``t`` (enforced on its busy literal). A task's release is the lower
+bound of its start's domain. Objective per
 ``problem.objective``; ``weighted`` is scaled to integers exactly (see
 :func:`robosched.formulations.coalition_common.objective_scale`) and reported unscaled.
 
@@ -108,9 +109,9 @@ def build(
     rc_terms: list[tuple[int, cp_model.IntVar]] = []
 
     for t in problem.tasks:
-        d = t.duration
-        s = m.new_int_var(0, max(0, h - d), f"start[{t.id}]")
-        e = m.new_int_var(d, max(d, h), f"end[{t.id}]")
+        d, rel = t.duration, t.release
+        s = m.new_int_var(rel, max(rel, h - d), f"start[{t.id}]")
+        e = m.new_int_var(rel + d, max(rel + d, h), f"end[{t.id}]")
         start[t.id], end[t.id] = s, e
         interval[t.id] = m.new_interval_var(s, d, e, f"task[{t.id}]")
         lits = []
@@ -133,7 +134,7 @@ def build(
             robot_interval[(t.id, r)] = iv
             per_robot[r].append(iv)
             if r in fail:
-                if d > fail[r]:
+                if rel + d > fail[r]:  # it cannot end by the failure even started at its release
                     m.add(b == 0)
                 else:
                     m.add(e <= fail[r]).only_enforce_if(b)

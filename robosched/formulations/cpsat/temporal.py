@@ -4,6 +4,9 @@ Why this shape: a master interval per task plus one optional fixed-size interval
 eligible robot (exactly one present) lets CP-SAT reason on robots with ``NoOverlap`` and
 on proximity with ``NoOverlap`` over cliques of the conflict graph, while waits, releases,
 deadlines and general STN edges are plain linear constraints on the master start/end.
+A robot failing at ``T`` bounds the end of every task on it: ``start + d <= T`` enforced
+on the task's presence literal for that robot (fixed to 0 where even the earliest start
+cannot end by ``T``), and the robot's load is at most ``T``.
 Redundant constraints (a cumulative of capacity |robots|, per-robot load, per-clique
 work, STN-derived windows) give the strong lower bounds that prove optimality quickly.
 
@@ -145,6 +148,12 @@ def build(problem: TemporalProblem, horizon: int | None = None) -> TemporalCpMod
             presence[t.id, r] = p
             ritv[t.id, r] = m.new_optional_fixed_size_interval_var(start[t.id], d, p, f"itv[{t.id},{r}]")
             m.add(dur[t.id] == d).only_enforce_if(p)
+            fail = problem.failure_time(r)
+            if fail is not None:
+                if lo_s + d > fail:  # cannot end before r stops even at its earliest start
+                    m.add(p == 0)
+                else:
+                    m.add(start[t.id] + d <= fail).only_enforce_if(p)
             lits.append(p)
         m.add_exactly_one(lits)
         if len(values) == 1:
@@ -205,6 +214,9 @@ def build(problem: TemporalProblem, horizon: int | None = None) -> TemporalCpMod
         load = [t.durations[r] * presence[t.id, r] for t in problem.tasks if r in t.durations]
         if len(load) > 1:
             m.add(sum(load) <= makespan)
+        fail = problem.failure_time(r)
+        if fail is not None and len(load) > 1:
+            m.add(sum(load) <= fail)  # everything r does ends by its failure, one task at a time
     for c in cliques:
         m.add(sum(dur[t] for t in c) <= makespan)
     m.minimize(makespan)
@@ -260,7 +272,8 @@ def solve_model(
             )
         else:
             message = (
-                "CP-SAT proved that no schedule satisfies all constraints (robot capacity and proximity included)"
+                "CP-SAT proved that no schedule satisfies all constraints (robot capacity, proximity and robot "
+                "failures included)"
             )
     if schedule is None and warm_start is not None and status is Status.UNKNOWN and not custom:
         from robosched.validate import validate
@@ -368,6 +381,7 @@ def deadline_core(problem: TemporalProblem, time_limit: float = 3.0) -> list[str
         problem.stn_edges,
         problem.proximity,
         problem.name,
+        problem.failures,
     )
 
     def infeasible_with(subset: list[str]) -> list[str] | None:

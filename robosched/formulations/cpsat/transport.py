@@ -432,6 +432,33 @@ def _move_conflicts(cm: TransportCpModel) -> None:
                 m.add_no_overlap([iv1, iv2])
 
 
+def _disruptions(cm: TransportCpModel) -> None:
+    """Robot failures and machine breakdowns (issue 14; the problem module's rules): a
+    failed robot picks nothing up at or after its failure; an operation, with the set-up
+    of a new stay, is never worked on in a down window of its machine (before it or
+    after it, on that machine's literal)."""
+    p, m = cm.problem, cm.model
+    for r, robot in enumerate(p.robots):
+        f = p.failure_time(robot.id)
+        if f is None:
+            continue
+        for sl in cm.slots:
+            m.add(cm.slot_pickup[sl.key] <= f - 1).only_enforce_if(cm.carrier[sl.key][r])
+    if not p.breakdowns:
+        return
+    for (j, o), lits in cm.assign.items():
+        proc = p.jobs[j].operations[o].processing
+        s = cm.start[(j, o)]
+        for mach, lit in lits.items():
+            setup = 0 if merged(p, j, o) else p.station(mach).setup
+            if setup + proc == 0:
+                continue
+            for a, b in p.downtimes(mach):
+                before = m.new_bool_var(f"before_{j}_{o}_{mach}_{a}")
+                m.add(s + proc <= a).only_enforce_if([lit, before])
+                m.add(s - setup >= b).only_enforce_if([lit, ~before])
+
+
 def _makespan(cm: TransportCpModel) -> None:
     """The objective: the makespan, the end of the last operation or, with
     ``return_to_end``, of the last delivery to an end station (the validator's
@@ -550,6 +577,7 @@ CONSTRAINT_FAMILIES: tuple[Callable[[TransportCpModel], None], ...] = (
     _robot_travel,
     _zones,
     _move_conflicts,
+    _disruptions,
     _makespan,
 )
 
@@ -687,10 +715,13 @@ def _matching(cm: TransportCpModel, slots: list[Slot], pattern: tuple[str, str])
 
 
 # ---------------------------------------------------------------------- warm start
-def schedule_values(cm: TransportCpModel, schedule: Schedule) -> dict[int, int]:
+def schedule_values(
+    cm: TransportCpModel, schedule: Schedule, made_out: dict[SlotKey, Move] | None = None,
+) -> dict[int, int]:
     """Every model variable's value in ``schedule``, keyed by variable index: a complete
     hint (raises KeyError/ValueError if the schedule does not fit the model's structure,
-    e.g. a buffer visit the model does not offer, or a missing move)."""
+    e.g. a buffer visit the model does not offer, or a missing move). ``made_out``, if
+    given, receives which schedule move each robot slot is (to fix a prefix: issue 14)."""
     p = cm.problem
     jidx = {job.id: j for j, job in enumerate(p.jobs)}
     ridx = {r.id: i for i, r in enumerate(p.robots)}
@@ -741,6 +772,8 @@ def schedule_values(cm: TransportCpModel, schedule: Schedule) -> dict[int, int]:
             vals[cm.dropoff[spec.key].index] = td
         if pos != len(got):
             raise ValueError(f"job {p.jobs[j].id} has {len(got)} moves, more than the model's chain")
+    if made_out is not None:
+        made_out.update(made)
     robot_moves: dict[int, list[tuple[int, int, SlotKey]]] = defaultdict(list)
     for sl in cm.slots:
         k = sl.key

@@ -10,7 +10,8 @@ works on ``t``. For each such pair and each shared robot ``r``:
     s_j >= s_i + d_i - M (1 - y_ij) - M (2 - b_ir - b_jr)
     s_i >= s_j + d_j - M y_ij       - M (2 - b_ir - b_jr)
 
-A robot failing at ``f`` bounds ``s_t + d_t <= f + (M - f)(1 - b_tr)``. ``M`` is a
+A robot failing at ``f`` bounds ``s_t + d_t <= f + (M - f)(1 - b_tr)``; a task's release
+is the lower bound of its start. ``M`` is a
 horizon that some optimum respects: the sum of durations, tightened for the makespan
 and weighted objectives by a greedy schedule's value. Each robot's total work is also
 bounded by ``cmax`` (a valid cut that strengthens the LP relaxation).
@@ -111,7 +112,8 @@ def build(
     m.T = pyo.Set(initialize=ids, ordered=True)
     m.Z = pyo.Set(initialize=zidx, dimen=2, ordered=True)
     m.z = pyo.Var(m.Z, within=pyo.Binary)
-    m.s = pyo.Var(m.T, bounds=lambda _m, t: (0, max(0, H - dur[t])))
+    rel = {t.id: t.release for t in problem.tasks}
+    m.s = pyo.Var(m.T, bounds=lambda _m, t: (rel[t], max(rel[t], H - dur[t])))
     m.cmax = pyo.Var(bounds=(0, H))
 
     robots_of = {t: sorted({r for team in m.teams[t] for r in team}) for t in ids}
@@ -139,7 +141,7 @@ def build(
 
     def fail_rule(_m: Any, t: str, r: str) -> Any:
         f = fail[r]
-        if dur[t] > f:
+        if rel[t] + dur[t] > f:  # it cannot end by the failure even started at its release
             return _m.b[t, r] == 0
         if f >= H:
             return pyo.Constraint.Skip
@@ -185,7 +187,7 @@ def set_start(m: pyo.ConcreteModel, teams: dict[str, Team], starts: dict[str, in
     for t, k in m.Z:
         m.z[t, k].set_value(int(m.teams[t][k] == teams.get(t)))
     for t in m.T:
-        m.s[t].set_value(min(max(0, starts[t]), m.s[t].ub))
+        m.s[t].set_value(min(max(m.s[t].lb, starts[t]), m.s[t].ub))
     m.cmax.set_value(min(m.horizon, max(starts[t] + dur[t] for t in m.T)))
     for i, j in m.P:
         key_i = (starts[i], starts[i] + dur[i])

@@ -7,7 +7,9 @@ not already forced by the STN, and a continuous "same robot" indicator ``z[t, u]
 (>= x[t, r] + x[u, r] - 1) so each pair needs two big-M rows instead of two per robot.
 Big-Ms are per pair from the STN windows inside a tight horizon (a valid warm start's
 makespan when given). Redundant rows (total work <= |robots| Cmax, per-robot load, per-
-clique work, STN windows) tighten the LP bound.
+clique work, STN windows) tighten the LP bound. A robot failing at ``T`` bounds the end
+of each task it does: ``e[t] <= T + (lf[t] - T)(1 - x[t, r])``, with ``x[t, r]`` fixed to 0
+where even the earliest start cannot end by ``T``, and its load is at most ``T``.
 
 Components: ``x``, ``s``, ``e``, ``y`` (``m.Y_PAIRS``), ``z`` (``m.Z_PAIRS``), ``Cmax``,
 ``makespan_obj``. Custom formulation example (robot "2" may not do task "7", minimise
@@ -184,6 +186,27 @@ def build(problem: TemporalProblem, horizon: int | None = None) -> pyo.ConcreteM
         return sum(d * m.x[t, r] for t, d in mine) <= m.Cmax
 
     m.robot_load = pyo.Constraint(m.ROBOTS, rule=load_rule)
+    # robot failures: r's tasks end by its failure time T (big-M from the task's window)
+    fail = {r: problem.failure_time(r) for r in problem.robots}
+    m.FAILING = pyo.Set(dimen=2, initialize=[(t, r) for (t, r) in dur if fail[r] is not None], ordered=True)
+
+    def failure_rule(m: pyo.ConcreteModel, t: str, r: str) -> Any:
+        T = fail[r]
+        if es[t] + dur[t, r] > T:  # not even its earliest start ends in time (a row, not a fix:
+            return m.x[t, r] == 0  # a MIP start's set_value must not move a fixed variable)
+        if lf[t] <= T:  # the window already ends in time
+            return pyo.Constraint.Skip
+        return m.e[t] <= T + (lf[t] - T) * (1 - m.x[t, r])
+
+    m.failure = pyo.Constraint(m.FAILING, rule=failure_rule)
+
+    def failure_load_rule(m: pyo.ConcreteModel, r: str) -> Any:
+        mine = [(t, d) for (t, rr), d in dur.items() if rr == r]
+        if fail[r] is None or len(mine) < 2:
+            return pyo.Constraint.Skip
+        return sum(d * m.x[t, r] for t, d in mine) <= fail[r]
+
+    m.failure_load = pyo.Constraint(m.ROBOTS, rule=failure_load_rule)
     cliques = [c for c in proximity_cliques(problem) if len(c) > 1]
     m.CLIQUES = pyo.RangeSet(0, len(cliques) - 1) if cliques else pyo.Set(initialize=[])
     m.clique_work = pyo.Constraint(

@@ -47,6 +47,7 @@ from robosched.formulations.transport_chain import (
 from robosched.problems.schedule import Move, OperationRun, Schedule
 from robosched.problems.transport import TransportProblem
 from robosched.result import Result, Status, TracePoint
+from robosched.validate import validate
 
 
 def _station_terms(m: pyo.ConcreteModel, spec: MoveSpec, end: str, station: str) -> list[Any] | None:
@@ -119,6 +120,8 @@ def build(problem: TransportProblem) -> pyo.ConcreteModel:
     """
     p = problem
     H = serial_upper_bound(p)  # bounds every event of an optimal schedule (far below horizon())
+    if (p.failures or p.breakdowns) and validate(p, serial_schedule(p)):
+        H = p.horizon()  # the serial plan breaks under these disruptions: the structural bound
     M = H + max((max(r) for r in p.loaded), default=0) + max((max(r) for r in p.empty), default=0) + 1
     m = pyo.ConcreteModel(name=p.name)
     ops = [(j, o) for j, job in enumerate(p.jobs) for o in range(len(job.operations))]
@@ -326,6 +329,28 @@ def _zones_and_conflicts(b: _Build) -> None:
         m.c_zones.add(m.P[a] >= m.Q[c] - M * v - off)
 
 
+def _disruptions(b: _Build) -> None:
+    """Robot failures and machine breakdowns (issue 14; the problem module's rules), by
+    big-M: a failed robot picks nothing up at or after its failure; an operation, with
+    the set-up of a new stay, lies before or after each down window of its machine."""
+    p, m, M = b.p, b.m, b.M + max((bd.end for bd in b.p.breakdowns), default=0)
+    m.c_disruptions = pyo.ConstraintList()
+    for r in b.R:
+        f = p.failure_time(p.robots[r].id)
+        if f is not None:
+            for key in b.keys:
+                m.c_disruptions.add(m.P[key] <= f - 1 + M * (1 - m.w[key, r]))
+    windows = [(j, o, mach, a, e) for j, o, mach in b.xidx for a, e in p.downtimes(mach)]
+    m.before = pyo.Var(range(len(windows)), within=pyo.Binary)
+    for i, (j, o, mach, a, e) in enumerate(windows):
+        setup = 0 if merged(p, j, o) else p.station(mach).setup
+        if setup + b.proc(j, o) == 0:
+            continue
+        off = M * (1 - m.x[j, o, mach])
+        m.c_disruptions.add(m.S[j, o] + b.proc(j, o) <= a + off + M * (1 - m.before[i]))
+        m.c_disruptions.add(m.S[j, o] - setup >= e - off - M * m.before[i])
+
+
 def _makespan(b: _Build) -> None:
     """The objective: the makespan, the end of the last operation or, with
     ``return_to_end``, of the last delivery to an end station (the validator's
@@ -350,6 +375,7 @@ CONSTRAINT_FAMILIES: tuple[Callable[[_Build], None], ...] = (
     _machine_no_overlap,
     _robot_routes,
     _zones_and_conflicts,
+    _disruptions,
     _makespan,
 )
 

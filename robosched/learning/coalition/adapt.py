@@ -8,7 +8,8 @@ where a task became individually uncompletable.
 The rollout runs inside the coalition event core, which starts at time 0 with every
 robot free; the re-planning job is handed to it as an equivalent *shifted* problem:
 
-* the re-planned tasks, with times measured from the release time;
+* the re-planned tasks, with times measured from the release time (a task's own
+  release too: one arriving after the re-plan time keeps arriving that much later);
 * each robot still busy at the release time with a kept task gets a private capability
   and a "busy" task needing it, as long as the kept task still runs; the policy takes
   these first (they are forced, and urgent by a failure time beyond any schedule's end);
@@ -64,7 +65,7 @@ def shifted_problem(
             bid = _fresh(f"_busy_{tid}_{r}", taken_t)
             busy_tasks.append(CoalitionTask(bid, until - release, frozenset({cap}), 0))
             busy_of.setdefault(tid, bid)
-    tasks = [t for t in problem.tasks if t.id in keep] + busy_tasks
+    tasks = [replace(t, release=max(0, t.release - release)) for t in problem.tasks if t.id in keep] + busy_tasks
     precedence = [(a, b) for a, b in problem.precedence if a in keep and b in keep]
     precedence += [(busy_of[a], b) for a, b in problem.precedence if b in keep and a in busy_of]
     robots = [

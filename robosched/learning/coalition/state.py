@@ -18,7 +18,11 @@ The state is
   share of the waiting tasks the team could do (how much else wants it);
 * one pair feature, the excess payload ``(team payload - task payload) / scale``.
 
-Masks: the dependency mask ``M^d`` (all predecessors finished by ``t``, Eq. 4) and the
+A task not yet released (``release > t``) is neither schedulable nor offered: it has not
+arrived. Without releases (all 0) this changes nothing.
+
+Masks: the dependency mask ``M^d`` (released by ``t`` and all predecessors finished by
+``t``, Eq. 4; the release part is robosched's, the paper has no arrivals) and the
 capability/payload mask ``M^c`` (union of capabilities covers the need, summed payload
 enough, Eq. 5) are computed from the problem, and :func:`masked_rewards` sets every
 masked entry to ``-inf`` (the product of Eq. 3 with rewards that may be negative).
@@ -95,6 +99,7 @@ class Static:
         self.fail = {r: math.inf if v is None else float(v) for r, v in fail.items()}
         self.any_failure = any(math.isfinite(v) for v in self.fail.values())
         self.duration = {t.id: t.duration for t in problem.tasks}
+        self.release = {t.id: t.release for t in problem.tasks}
         self._team_base: dict[Team, np.ndarray] = {}
         self._covers: dict[Team, np.ndarray] = {}
 
@@ -135,9 +140,14 @@ class Static:
 
     # ------------------------------------------------------------------ masks (Eqs. 4-5)
     def dependency_mask(self, t: float, finish: dict[str, float]) -> np.ndarray:
-        """``M^d``: 1 where every predecessor of the task has finished by ``t``."""
+        """``M^d``: 1 where the task has been released by ``t`` and every predecessor of it
+        has finished by ``t``."""
         return np.array(
-            [all(p in finish and finish[p] <= t for p in self.preds[tid]) for tid in self.task_ids], dtype=bool
+            [
+                self.release[tid] <= t and all(p in finish and finish[p] <= t for p in self.preds[tid])
+                for tid in self.task_ids
+            ],
+            dtype=bool,
         )
 
     def capability_mask(self, teams: Sequence[Team], tasks: Sequence[str]) -> np.ndarray:
@@ -163,7 +173,11 @@ class Static:
             done = is_started and finish[tid] <= t
             x[i, 1] = float(is_started)
             x[i, 2] = float(not done)
-            x[i, 0] = float(not is_started and all(p in finish and finish[p] <= t for p in self.preds[tid]))
+            x[i, 0] = float(
+                not is_started
+                and self.release[tid] <= t
+                and all(p in finish and finish[p] <= t for p in self.preds[tid])
+            )
         waiting = x[:, 2] * (1.0 - x[:, 1])
         n_waiting = max(1.0, float(waiting.sum()))
         team_x = np.zeros((len(pairs), TEAM_FEATURES), dtype=np.float32)
@@ -181,13 +195,13 @@ class Static:
 
     def offered(self, t: float, started: dict[str, float], finish: dict[str, float], free_at: dict[str, float]) -> list[Pair]:
         """The pairs the list-scheduling core would offer at ``t``: the task not started,
-        its predecessors finished (``M^d``), a feasible team (``M^c``) all of whose members
+        released, its predecessors finished (``M^d``), a feasible team (``M^c``) all of whose members
         are free, none failing before the task would end."""
         return self._ready_pairs(t, started, finish, free_at, busy=False)
 
     def reservable(self, t: float, started: dict[str, float], finish: dict[str, float], free_at: dict[str, float]) -> list[Pair]:
         """The pairs a waiting policy may *reserve* at ``t``: a ready task (not started,
-        predecessors finished) and a feasible team with a member still busy, none of whose
+        released, predecessors finished) and a feasible team with a member still busy, none of whose
         members fails before the task would end if it started when the last one is free."""
         return self._ready_pairs(t, started, finish, free_at, busy=True)
 

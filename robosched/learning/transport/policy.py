@@ -43,12 +43,15 @@ def solve(
     return heuristic_result(problem, METHOD, schedule, t0, message=message, bound=lower_bound(problem))
 
 
-def rollout(net: Any, problem: TransportProblem, buffers: bool = True) -> tuple[Schedule | None, int | None, str]:
+def rollout(
+    net: Any, problem: TransportProblem, buffers: bool = True, resume: tuple | None = None,
+) -> tuple[Schedule | None, int | None, str]:
     """The greedy rollout on one torch thread (a small MLP per step: intra-op threads only
-    add contention, 0.5 s vs 25 ms); ``buffers=False``: in the cell without its buffers."""
+    add contention, 0.5 s vs 25 ms); ``buffers=False``: in the cell without its buffers;
+    ``resume``: from an executed state (see :func:`~.rollout.greedy`)."""
     before = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        return greedy(net, problem, buffers=buffers)
+        return greedy(net, problem, buffers=buffers, resume=resume)
     finally:
         torch.set_num_threads(before)

@@ -18,11 +18,14 @@ from robosched.problems import Schedule, TransportProblem
 Transition = tuple[np.ndarray, np.ndarray, int, float, np.ndarray, np.ndarray, bool]
 
 
-def greedy(net: QNet, problem: TransportProblem, buffers: bool = True) -> tuple[Schedule | None, int | None, str]:
+def greedy(
+    net: QNet, problem: TransportProblem, buffers: bool = True, resume: tuple | None = None,
+) -> tuple[Schedule | None, int | None, str]:
     """(schedule, makespan, message): the argmax legal action at every step (``buffers=False``:
-    never a buffer action, see :class:`TransportEnv`)."""
+    never a buffer action, see :class:`TransportEnv`; ``resume``: (operations, moves, now),
+    continue an executed state, see :meth:`Dispatcher.resume`)."""
     env = TransportEnv(problem, buffers=buffers)
-    obs, info = env.reset()
+    obs, info = env.reset(options={"resume": resume} if resume is not None else None)
     with torch.no_grad():
         while True:
             q = masked(net(torch.from_numpy(obs)), torch.from_numpy(info["action_mask"]))

@@ -1,0 +1,194 @@
+"""Issue 14, transport: robot failures and machine breakdowns in the kind, the executor, re-planning."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from dataclasses import replace
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from robosched.errors import InputError
+from robosched.execution import Disturbances, MachineDown, RobotDown, simulate, simulate_run, summary
+from robosched.execution.transport import REPLAN_METHODS, realised_problem, rows_of
+from robosched.generators import generate
+from robosched.heuristics.transport_dispatch import Dispatcher
+from robosched.heuristics.transport_priority import RULES
+from robosched.io import load_problem
+from robosched.problems import TransportProblem
+from robosched.problems.transport import Breakdown, RobotFailure
+from robosched.solve import solve
+from robosched.validate import makespan, validate
+
+IFAC = "instances/transport/ifac-fixed.json"
+PRESETS = ("ifac-random", "bilge-ulusoy-random", "tiny")
+
+
+def _instance(preset: str, seed: int) -> TransportProblem:
+    return generate("transport", preset, 1, seed=seed)[0]
+
+
+# ----------------------------------------------------------------------------- the kind
+def test_failures_and_breakdowns_round_trip_and_bad_input_names_the_field() -> None:
+    p = load_problem(IFAC)
+    q = replace(p, failures=(RobotFailure("U1", 100),), breakdowns=(Breakdown("M2", 40, 90),))
+    again = TransportProblem.from_dict(json.loads(json.dumps(q.to_dict())))
+    assert again.failures == q.failures and again.breakdowns == q.breakdowns
+    assert "failures" not in p.to_dict() and "breakdowns" not in p.to_dict()  # files without them stay as they were
+    data = p.to_dict()
+    for bad, field in (
+        ({"breakdowns": [{"machine": "M2", "start": 50, "end": 50}]}, "breakdowns[0].end"),
+        ({"breakdowns": [{"machine": "IN", "start": 5, "end": 9}]}, "breakdowns[0].machine"),
+        ({"breakdowns": [{"machine": "M2", "start": 5, "ned": 9}]}, "breakdowns[0]"),
+        ({"failures": [{"robot": "U9", "time": 5}]}, "failures[0].robot"),
+        ({"failures": [{"robot": "U1", "time": -5}]}, "failures[0].time"),
+        ({"failures": [{"robot": "U1", "time": 5}, {"robot": "U1", "time": 9}]}, "failures"),
+    ):
+        with pytest.raises(InputError) as err:
+            TransportProblem.from_dict({**data, **bad})
+        assert err.value.field.startswith(field), (bad, err.value.field)
+
+
+def test_the_validator_checks_failures_and_breakdowns() -> None:
+    p = load_problem(IFAC)
+    plan = solve(p, "fifo").schedule
+    first = min(plan.moves, key=lambda m: m.start)
+    op = plan.operations[3]
+    q = replace(p, failures=(RobotFailure(first.robot, first.start),),
+                breakdowns=(Breakdown(op.machine, op.start + 1, op.start + 2),))
+    kinds = {v.constraint for v in validate(q, plan)}
+    assert {"failure", "breakdown"} <= kinds
+    # a failure after the robot's last pick-up and a breakdown after everything: nothing to report
+    last = max(m.start for m in plan.moves if m.robot == first.robot)
+    end = makespan(p, plan)
+    ok = replace(p, failures=(RobotFailure(first.robot, last + 1),), breakdowns=(Breakdown(op.machine, end, end + 5),))
+    assert validate(ok, plan) == []
+
+
+@pytest.mark.parametrize("method", ["fifo", "priority", "dqn", "cpsat", "milp"])
+def test_every_method_plans_around_failures_and_breakdowns(method: str) -> None:
+    p = load_problem(IFAC) if method != "milp" else _instance("tiny", 3)
+    machine = p.machines[0].id
+    q = replace(p, failures=(RobotFailure(p.robots[0].id, 30),), breakdowns=(Breakdown(machine, 10, 80),))
+    if method == "milp":
+        q = replace(q, failures=())  # the tiny cell has one robot
+    r = solve(q, method, time_limit=5.0, threads=1)
+    assert r.schedule is not None, r.message
+    assert validate(q, r.schedule) == []
+
+
+def test_cpsat_and_milp_agree_on_a_breakdown() -> None:
+    for seed in range(3):
+        p = _instance("tiny", seed)
+        m = p.machines[0].id
+        q = replace(p, breakdowns=(Breakdown(m, 5, 25),))
+        a = solve(q, "cpsat", time_limit=10.0, threads=1)
+        b = solve(q, "milp", time_limit=20.0, threads=1)
+        # the tiny cell has buffers, which both models leave out (so "feasible", not "optimal"):
+        # the same restricted model solved to its optimum by both
+        assert a.schedule is not None and b.schedule is not None
+        assert a.objective == b.objective
+        assert a.objective >= solve(p, "cpsat", time_limit=10.0, threads=1).objective
+
+
+def test_resuming_from_nothing_is_dispatching_from_the_start() -> None:
+    p = load_problem(IFAC)
+    core = Dispatcher(p)
+    for rule in RULES.values():
+        assert core.run(rule, state=core.resume([], [], 0)).schedule == core.run(rule).schedule
+
+
+# ----------------------------------------------------------------------------- executing
+@pytest.mark.parametrize("preset", PRESETS)
+def test_without_disturbances_a_plan_runs_as_planned_or_earlier(preset: str) -> None:
+    for seed in range(2):
+        p = _instance(preset, seed)
+        for method in ("fifo", "dqn", "cpsat"):
+            if method == "dqn" and preset == "tiny":
+                continue
+            plan = solve(p, method, time_limit=2.0, threads=1).schedule
+            rec = simulate_run(p, plan, Disturbances(), run=0, seed=seed)
+            assert rec.completed and rec.valid, (preset, method, rec.broken, rec.violations)
+            assert rec.makespan <= makespan(p, plan)
+            planned = rows_of(plan)
+            for rid, row in rows_of(rec.schedule).items():
+                assert row.start <= planned[rid].start, (rid, row, planned[rid])
+
+
+@settings(max_examples=10, deadline=None)
+@given(preset=st.sampled_from(PRESETS), seed=st.integers(0, 300), noise=st.sampled_from([0.1, 0.3]),
+       breakdowns=st.integers(0, 2), policy=st.sampled_from(["none", "fifo", "priority", "dqn"]))
+def test_noisy_runs_with_breakdowns_are_valid_for_their_realised_cell(
+    preset: str, seed: int, noise: float, breakdowns: int, policy: str,
+) -> None:
+    """Breakdowns delay work but never break a plan: every run finishes, re-planned or not,
+    and its executed schedule passes the validator against the realised cell."""
+    p = _instance(preset, seed % 7)
+    plan = solve(p, "fifo").schedule
+    rec = simulate_run(p, plan, Disturbances(noise, random_breakdowns=breakdowns), run=seed, seed=2, policy=policy,
+                       budget=0.2)
+    assert rec.completed and rec.valid, (rec.broken, rec.violations)
+    assert len(rec.replans) == (0 if policy == "none" else breakdowns)
+
+
+@pytest.mark.parametrize("policy", REPLAN_METHODS)
+def test_a_robot_failure_breaks_the_plan_and_every_policy_recovers(policy: str) -> None:
+    p = load_problem(IFAC)
+    plan = solve(p, "dqn").schedule
+    d = Disturbances(0.1, failures=(RobotDown("U1", 150),))
+    kept = simulate_run(p, plan, d, run=0, seed=0)
+    assert not kept.completed and "robot U1 failed" in kept.broken
+    rec = simulate_run(p, plan, d, run=0, seed=0, policy=policy, budget=0.3)
+    assert rec.completed and rec.valid, (rec.broken, rec.violations)
+    assert all(m.start < 150 for m in rec.schedule.moves if m.robot == "U1")
+    assert rec.replans and rec.replans[0].ok
+
+
+def test_a_breakdown_catches_the_running_operation_which_restarts_after_the_repair() -> None:
+    p = load_problem(IFAC)
+    plan = solve(p, "fifo").schedule
+    op = max(plan.operations, key=lambda o: o.end - o.start)
+    d = Disturbances(breakdowns=(MachineDown(op.machine, op.start + 2, 30),))
+    rec = simulate_run(p, plan, d, run=0, seed=0)
+    assert rec.completed and rec.valid, rec.violations
+    ran = next(o for o in rec.schedule.operations if (o.job, o.operation) == (op.job, op.operation))
+    setup = p.station(op.machine).setup
+    assert ran.start >= op.start + 2 + 30 + setup
+    real = realised_problem(p, {}, (), d.breakdowns)
+    assert real.breakdowns == (Breakdown(op.machine, op.start + 2, op.start + 32),)
+
+
+def test_policies_meet_the_same_disturbances_and_cpsat_stays_within_budget() -> None:
+    p = load_problem(IFAC)
+    plan = solve(p, "dqn").schedule
+    recs = simulate(p, plan, Disturbances(0.1, random_breakdowns=1), runs=3, seed=5,
+                    policies=("none", "priority", "cpsat"), budget=0.3)
+    by = {}
+    for r in recs:
+        by.setdefault(r.run, set()).add(tuple(r.breakdowns))
+    assert all(len(v) == 1 for v in by.values())
+    assert all(r.completed and r.valid for r in recs)
+    lat = [x.latency_s for r in recs if r.policy == "cpsat" for x in r.replans]
+    assert lat and max(lat) < 0.3 + 0.25  # the budget includes building the model (a loaded machine adds some)
+    rows = {s["policy"]: s for s in summary(recs)}
+    assert rows["cpsat"]["completed"] == 1.0
+
+
+def test_simulate_command_on_the_ifac_cell(tmp_path) -> None:
+    plan = tmp_path / "cell.json"
+    run = [sys.executable, "-m", "robosched"]
+    assert subprocess.run([*run, "solve", IFAC, "-m", "fifo", "-o", str(plan)], capture_output=True).returncode == 0
+    out = tmp_path / "sim"
+    r = subprocess.run([*run, "simulate", IFAC, str(plan), "--noise", "0.1", "--random-breakdowns", "1",
+                        "--replan", "none,priority", "--runs", "3", "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert {"runs.csv", "summary.json", "gantt.png", "makespans.png"} <= {x.name for x in out.iterdir()}
+    assert "breakdowns" in (out / "runs.csv").read_text().splitlines()[0]
+    for bad in (["--breakdowns", "M9@3+4"], ["--breakdowns", "M1@3"], ["--random-arrivals", "1"], ["--replan", "milp"]):
+        r = subprocess.run([*run, "simulate", IFAC, str(plan), *bad, "--out", str(tmp_path / "bad")],
+                           capture_output=True, text=True)
+        assert r.returncode == 2 and "Traceback" not in r.stderr and r.stderr.count("\n") == 1, (bad, r.stderr)
+        assert not (tmp_path / "bad").exists()
