@@ -81,7 +81,8 @@ def test_replanning_after_a_failure_finishes_and_the_failed_robot_stops(kind: st
     at = makespan(p, plan) // 3
     d = Disturbances(0.1, failures=(RobotDown(robots[0], at),))
     recs = simulate(p, plan, d, runs=4, seed=3, policies=(policy,), budget=1.0)
-    assert all(len(r.replans) == 1 and r.replans[0].time == at for r in recs)
+    assert all(r.replans and r.replans[0].time == at for r in recs)
+    assert all(len(r.replans) == 1 or not r.replans[0].ok for r in recs)  # more only as retries of a failed one
     done = [r for r in recs if r.completed]
     assert done, [r.broken for r in recs]
     for r in done:
@@ -144,7 +145,7 @@ def test_simulate_command_writes_its_outputs_and_refuses_bad_input(tmp_path) -> 
     blocks = robustness_section([tmp_path / "sim"], tmp_path / "rep")  # the report's optional section
     tables = [b for b in blocks if isinstance(b, doc.Table)]
     assert tables and list(tables[0].df["policy"]) == ["none", "greedy"]
-    assert (tmp_path / "rep" / "robustness_0.png").exists()
+    assert (tmp_path / "rep" / "robustness_0.png").exists() and (tmp_path / "rep" / "robustness_0_gantt.png").exists()
     bad_report = _cli("report", "--instances", "coalition:tiny:1", "--methods", "grp", "--robustness", "nowhere",
                       "--out", "rep2", cwd=tmp_path)
     assert bad_report.returncode == 2 and "--robustness" in bad_report.stderr and not (tmp_path / "rep2").exists()
@@ -195,3 +196,34 @@ def test_arrived_tasks_are_planned_by_a_policy_and_left_undone_without_one(kind:
         for a in r.arrivals:
             assert rows[a.id].start >= a.time  # known only from its arrival on
         assert r.valid or all(v.startswith("[deadline]") for v in r.violations), r.violations
+
+
+def test_deadlines_a_failure_makes_impossible_are_missed_not_a_stop() -> None:
+    """After a failure no re-plan can meet every deadline: the policy finishes the work late
+    (the run completes, and the validator reports each miss) instead of giving up."""
+    from robosched.problems import TemporalProblem
+    from robosched.problems.temporal import TemporalTask
+
+    tasks = (TemporalTask("A", {"r1": 10, "r2": 10}, deadline=20), TemporalTask("B", {"r1": 10, "r2": 10}, deadline=20),
+             TemporalTask("C", {"r1": 10, "r2": 10}, deadline=20), TemporalTask("D", {"r1": 10, "r2": 10}, deadline=20))
+    p = TemporalProblem(("r1", "r2"), tasks, proximity=None, name="tight")
+    plan = solve(p, "cpsat", time_limit=5.0, threads=1).schedule
+    for policy in ("cpsat", "edf"):
+        rec = simulate_run(p, plan, Disturbances(failures=(RobotDown("r2", 5),)), run=0, seed=0, policy=policy)
+        assert rec.completed, rec.broken
+        assert rec.deadline_misses >= 1 and not rec.valid
+        assert all(v.startswith("[deadline]") for v in rec.violations), rec.violations
+        assert rec.makespan == 40  # r1 alone: the four tasks back to back (the one lost at 5 done again)
+
+
+def test_an_arrived_coalition_task_is_released_at_its_arrival() -> None:
+    from robosched.execution.disturbances import Arrival
+    from robosched.execution.kinds import with_arrival
+
+    p, plan = _plan("coalition", "6r-18t", "grp", 0)
+    q = with_arrival(p, Arrival("new1", p.tasks[0].id, 17))
+    assert q.task("new1").release == 17
+    rec = simulate_run(p, plan, Disturbances(random_arrivals=2), run=1, seed=3, policy="cpsat", budget=1.0)
+    assert rec.completed and rec.valid, (rec.broken, rec.violations)
+    starts = {a.task: a.start for a in rec.schedule.assignments}
+    assert all(starts[a.id] >= a.time for a in rec.arrivals)

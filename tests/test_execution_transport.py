@@ -192,3 +192,15 @@ def test_simulate_command_on_the_ifac_cell(tmp_path) -> None:
                            capture_output=True, text=True)
         assert r.returncode == 2 and "Traceback" not in r.stderr and r.stderr.count("\n") == 1, (bad, r.stderr)
         assert not (tmp_path / "bad").exists()
+
+
+@pytest.mark.parametrize(("run", "policy"), [(7, "priority"), (10, "dqn"), (13, "cpsat")])
+def test_failure_and_breakdown_together_are_recovered(run: int, policy: str) -> None:
+    """Found by a stress run: after U1 fails, U2 holds a job at the door of a machine whose job
+    only U2 could move. The re-plan redirects the held job to a free buffer, or, with no
+    buffer free, finds nothing and is tried again when the cell next changes."""
+    p = _instance("ifac-random", 0 if run != 13 else 2)
+    plan = solve(p, "fifo").schedule
+    rec = simulate_run(p, plan, Disturbances(0.2, random_failures=1, random_breakdowns=1), run=run, seed=0 if run != 13
+                       else 2, policy=policy, budget=0.1)
+    assert rec.completed and rec.valid, (rec.broken, rec.violations)

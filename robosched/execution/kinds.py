@@ -133,7 +133,8 @@ def activities(
     if isinstance(problem, TransportProblem):
         return transport.activities(problem, plan, factors, fixed, downs)
     fixed = fixed or {}
-    rows = sorted(plan.values(), key=lambda a: (a.start, a.end, a.task))
+    # what has run first, then the plan (a plan row's time may lie before an executed one's)
+    rows = sorted(plan.values(), key=lambda a: (a.task not in fixed, a.start, a.end, a.task))
     pos = {a.task: a for a in rows}
     acts: dict[str, Activity] = {}
     queues: dict[str, list[str]] = {}
@@ -241,6 +242,15 @@ def residual_temporal(
                    name=f"{problem.name}-replan@{t}"), busy
 
 
+def _relaxations(residual: TemporalProblem, busy: set[str]) -> list[TemporalProblem]:
+    """The residual problem with its deadlines dropped, then also its STN edges (both can
+    only be missed after a disruption: the re-plan minimises the rest, the validator
+    reports what was missed); busy placeholders keep theirs (they pin running tasks)."""
+    free = tuple(t if t.id in busy else replace(t, deadline=None) for t in residual.tasks)
+    first = replace(residual, tasks=free)
+    return [first, replace(first, stn_edges=())] if residual.stn_edges else [first]
+
+
 def replan(
     problem: Any, plan_rows: dict[str, Any], run: Execution, t: int, method: str, budget: float,
     factors: dict[str, float], seed: int = 0, failed: dict[str, int] | None = None,
@@ -279,7 +289,17 @@ def _replan_tasks(
             return None, f"no re-planning problem: {exc.message}", None
         if not [x for x in residual.tasks if x.id not in busy]:
             return [], "", None
+        import time
+
+        t0 = time.perf_counter()
         res = solve(residual, method, time_limit=budget, threads=1, seed=seed)
+        for relaxed in _relaxations(residual, busy):
+            if res.schedule is not None:
+                break
+            # Deadlines the disruption made impossible together: finish the work late rather
+            # than stop (the validator then reports each miss), as a cell would.
+            left = max(0.05, budget - (time.perf_counter() - t0))
+            res = solve(relaxed, method, time_limit=left, threads=1, seed=seed)
         if res.schedule is None:
             return None, res.message or f"{method} found no re-plan ({res.status})", res
         rows = [a for a in res.schedule.assignments if a.task not in busy]

@@ -32,6 +32,7 @@ from robosched.problems import Schedule
 
 NO_REPLAN = "none"
 MAX_DELAY_REPLANS = 10  # per run: a noisy run re-plans on delays at most this often
+MAX_RETRIES = 20  # per run: a re-plan that found nothing is tried again at most this often
 
 
 @dataclass
@@ -61,6 +62,14 @@ class RunRecord:
     arrivals: tuple[Arrival, ...] = ()
     planned_makespan: int = 0
     breakdowns: tuple[MachineDown, ...] = ()
+    factors: dict[str, float] = field(default_factory=dict)  # the run's duration factors (for a hindsight instance)
+
+    def realised(self, problem: Any) -> Any:
+        """The instance as this run met it: realised durations, failures and breakdowns
+        (arrived tasks included), e.g. for a hindsight solve that knows it all from the start."""
+        for a in self.arrivals:
+            problem = kinds.with_arrival(problem, a)
+        return kinds.realised_problem(problem, self.factors, self.failures, self.breakdowns)
 
     def row(self) -> dict[str, Any]:
         lat = [r.latency_s for r in self.replans]
@@ -108,7 +117,7 @@ def simulate_run(
     factors.update(zip([a.id for a in arrivals], disturbances.factors(rng, len(arrivals)), strict=True))
     downs = disturbances.breakdowns_for(rng, kinds.machines_of(problem), planned)
     record = RunRecord(run, run_seed, policy, False, None, Schedule(), None, failures=failures, planned_makespan=planned,
-                       arrivals=arrivals, breakdowns=downs)
+                       arrivals=arrivals, breakdowns=downs, factors=factors)
     fixed: dict[str, tuple[int, int]] = {}
     failed: dict[str, int] = {}
     t = 0
@@ -118,6 +127,7 @@ def simulate_run(
         pending = list(failures)  # nobody re-plans, so an arrived task is never scheduled
     late = None if disturbances.delay_threshold is None else disturbances.delay_threshold * max(1, planned)
     delay_replans = 0
+    retries = 0  # re-plans that found nothing, tried again when the cell next changes
     while True:
         acts, queues = kinds.activities(problem, rows, factors, fixed, downs)
         watch = None
@@ -126,11 +136,19 @@ def simulate_run(
 
             def watch(tid: str, end: int, current: dict[str, int] = current) -> bool:
                 return tid in current and end - current[tid] > late
+        failed_last = bool(record.replans) and not record.replans[-1].ok
+        if policy != NO_REPLAN and failed_last and retries < MAX_RETRIES:
+            retries += 1
+
+            def watch(tid: str, end: int) -> bool:  # the next activity to end: the state has changed
+                return True
 
         if policy != NO_REPLAN and (pending or watch is not None):
             until = pending[0].time if pending else None
             seg = execute(acts, queues, (), start_time=t, until=until, already_failed=failed, watch=watch)
-            if seg.stopped_by is not None:  # a task ended too late: re-plan the rest from here
+            if seg.stopped_by is not None and failed_last:  # try the failed re-plan again from here
+                cause, at = f"retry after task {seg.stopped_by} ended (the last re-plan found nothing)", seg.now
+            elif seg.stopped_by is not None:  # a task ended too late: re-plan the rest from here
                 cause = f"task {seg.stopped_by} ended {seg.end[seg.stopped_by] - rows[seg.stopped_by].end} late"
                 at = seg.now
                 delay_replans += 1
@@ -150,18 +168,27 @@ def simulate_run(
             else:  # every task done, none too late
                 final = seg
                 break
-            t0 = time.perf_counter()
-            new, why, _res = kinds.replan(problem, rows, seg, at, policy, budget, factors, seed=seed, failed=failed,
-                                          downs=downs)
-            latency = time.perf_counter() - t0
-            record.replans.append(Replan(at, cause, policy, latency, new is not None, why))
             dur = {a.id: a.duration for a in acts}
             fixed = {tid: (seg.start[tid], seg.end[tid]) for tid in seg.end}
             # running ones end as their realised duration says, or later (a move held at a full station)
             fixed.update({tid: (s, max(s + dur[tid], at)) for tid, s in seg.running.items()})
+            # kept rows at their executed times, so that every queue orders them before the new ones
+            kept = {tid: replace(rows[tid], start=fixed[tid][0], end=fixed[tid][1]) for tid in fixed}
+            t0 = time.perf_counter()
+            current = {**kept, **{tid: r for tid, r in rows.items() if tid not in fixed}}
+            keep = _predicted_makespan(problem, current, fixed, at, {**failed}, downs)
+            new, why, _res = kinds.replan(problem, rows, seg, at, policy, max(0.005, budget - (time.perf_counter() - t0)),
+                                          factors, seed=seed, failed=failed, downs=downs)
+            if new is not None and keep is not None:
+                change = _predicted_makespan(problem, {**kept, **new}, fixed, at, {**failed}, downs)
+                if change is None or keep <= change:  # the current plan is predicted to finish no later: keep it
+                    new, why = {tid: r for tid, r in rows.items() if tid not in fixed}, ""
+                    cause += f"; kept the current plan (predicted {keep} against {change})"
+            latency = time.perf_counter() - t0
+            record.replans.append(Replan(at, cause, policy, latency, new is not None, why))
             if new is not None:
-                # kept rows at their executed times, so that every queue orders them before the new ones
-                kept = {tid: replace(rows[tid], start=fixed[tid][0], end=fixed[tid][1]) for tid in fixed}
+                for tid in set(new) & set(fixed):  # a running move the re-plan redirected (transport)
+                    fixed[tid] = (fixed[tid][0], max(new[tid].end, at))
                 rows = {**kept, **new}
             t = at
             continue
@@ -191,7 +218,7 @@ def simulate_run(
     else:
         record.broken = _why(final)
     failed_replans = [r for r in record.replans if not r.ok]
-    if failed_replans:
+    if failed_replans and not record.completed:
         r = failed_replans[0]
         record.broken = f"re-plan at {r.time} found nothing ({r.message}); the old plan went on" + (
             f": {record.broken}" if record.broken else "")
@@ -206,6 +233,26 @@ def _with_instance_failures(problem: Any, failures: tuple[RobotDown, ...]) -> tu
         if f.robot not in first or f.time < first[f.robot].time:
             first[f.robot] = f
     return tuple(sorted(first.values(), key=lambda f: (f.time, f.robot)))
+
+
+def _predicted_makespan(problem: Any, rows: dict[str, Any], fixed: dict[str, tuple[int, int]], t: int,
+                        failed: dict[str, int], downs: tuple[MachineDown, ...]) -> int | None:
+    """The makespan ``rows`` would reach from ``t`` with planned durations (what a planner
+    knows) and the breakdowns begun so far, or None if they would not finish every task.
+
+    Why: every re-planning policy weighs its new plan against the current one, which a
+    disruption may have delayed but not broken (a breakdown, a delay): a dispatching rule
+    that re-plans a cell from scratch can be worse than the plan it replaces (measured on
+    the IFAC cell: rules re-planning after a breakdown 3% worse than keeping the plan)."""
+    acts, queues = kinds.activities(problem, rows, {}, fixed, tuple(b for b in downs if b.time <= t))
+    run = execute(acts, queues, (), start_time=t, already_failed=failed)
+    if not run.complete or any(i not in run.end for i in kinds.task_ids(problem)):
+        return None
+    if problem.kind == "transport":
+        from robosched.validate import makespan
+
+        return int(makespan(problem, kinds.executed_schedule(problem, rows, run)))
+    return max(run.end.values())
 
 
 def _settle(seg: Execution, t: int, acts: list[Any]) -> None:

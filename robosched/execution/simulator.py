@@ -225,7 +225,11 @@ def execute(
         if f.robot not in out.failed:
             env.process(failure(f))
     if watch is None:
-        env.run(until=until)
+        if until is None or until > env.now:
+            env.run(until=until)
+        else:  # a stop at the start itself (a disruption at time 0): only what happens at once
+            while env.peek() <= env.now:
+                env.step()
     else:
         ends = [halt] if until is None else [halt, env.timeout(max(0, until - env.now))]
         done_all = env.all_of(list(finished.values()))

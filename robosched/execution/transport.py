@@ -121,7 +121,10 @@ def activities(
         if isinstance(row, OperationRun) and row.machine in windows:
             a.windows, a.lead = windows[row.machine], setup[row.machine]
         acts[rid] = a
-    order = sorted(rows, key=lambda k: (rows[k].start, rows[k].end, 0 if isinstance(rows[k], OperationRun) else 1, k))
+    # what has run first (at its executed times), then the plan: a plan row's time may lie before
+    # an executed one's (the plan was made before the delays), never its turn
+    order = sorted(rows, key=lambda k: (k not in fixed, rows[k].start, rows[k].end,
+                                        0 if isinstance(rows[k], OperationRun) else 1, k))
     queues: dict[str, list[str]] = {}
     for rid in order:
         queues.setdefault(acts[rid].robots[0], []).append(rid)
@@ -146,7 +149,7 @@ def activities(
     _machines(problem, rows, acts, queues, prev_in_job, by_job, setup)
     if problem.has_transport:
         _robots(problem, rows, acts, queues)
-        _buffers(rows, acts, kind, by_job)
+        _buffers(problem, rows, acts, kind, by_job, set(fixed))
         _zones_and_conflicts(problem, rows, acts, order)
     return list(acts.values()), queues
 
@@ -200,7 +203,8 @@ def _robots(problem: TransportProblem, rows: dict[str, Row], acts: dict[str, Act
             acts[y].after.append((x, handover_gap(problem, a.destination, b.origin, a.job == b.job)))
 
 
-def _buffers(rows: dict[str, Row], acts: dict[str, Activity], kind: dict[str, str], by_job: dict[str, list[str]]) -> None:
+def _buffers(problem: TransportProblem, rows: dict[str, Row], acts: dict[str, Activity], kind: dict[str, str],
+             by_job: dict[str, list[str]], fixed: set[str]) -> None:
     """Buffer stays (a move in, the job's next move out) in slots as the plan fills them."""
     stays: dict[str, list[tuple[str, str | None]]] = {}
     for items in by_job.values():
@@ -210,14 +214,17 @@ def _buffers(rows: dict[str, Row], acts: dict[str, Activity], kind: dict[str, st
             assert isinstance(mv, Move)
             if kind.get(mv.destination) == "buffer":
                 stays.setdefault(mv.destination, []).append((x, y))
-    for items in stays.values():
+    for buffer, items in stays.items():
+        capacity = problem.station(buffer).capacity or len(items)
         slots: list[tuple[int, str | None]] = []  # (free from, the stay's move out)
-        for into, out in sorted(items, key=lambda s: rows[s[0]].end):
+        for into, out in sorted(items, key=lambda s: (s[0] not in fixed, rows[s[0]].end)):
             arrive = rows[into].end
             k = next((i for i, (free, _) in enumerate(slots) if free <= arrive), None)
-            if k is None:
+            if k is None and len(slots) < capacity:
                 slots.append((0, None))
                 k = len(slots) - 1
+            elif k is None:  # (executed and planned times mixed after a re-plan) the slot freed first
+                k = min(range(len(slots)), key=lambda i: slots[i][0])
             prev_out = slots[k][1]
             if prev_out is not None:
                 acts[into].end_after.append((prev_out, 0, "start"))
@@ -318,10 +325,18 @@ def replan(
     moves = [r for r in prefix.values() if isinstance(r, Move)]
     if len(ops) == sum(len(j.operations) for j in problem.jobs) and not _returns_left(known, moves):
         return {}, "", None
-    schedule, why, res = _plan_rest(known, ops, moves, t, method, t0 + budget, seed)
+    from robosched.heuristics.transport_dispatch import StuckState
+
+    try:
+        schedule, why, res = _plan_rest(known, ops, moves, t, method, t0 + budget, seed)
+    except StuckState as exc:
+        return None, str(exc), None
     if schedule is None:
         return None, why, res
-    new = {k: r for k, r in rows_of(schedule).items() if k not in prefix}
+    # the rest, and any running move the resume had to redirect (a full station that only
+    # the robot holding a job at its door could have cleared: the job goes to a buffer)
+    new = {k: r for k, r in rows_of(schedule).items()
+           if k not in prefix or (isinstance(r, Move) and r.destination != prefix[k].destination)}
     return new, "", res
 
 

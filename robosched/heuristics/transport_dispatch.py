@@ -57,6 +57,10 @@ class JobState:
     waiting_since: int = 0  # when it joined its current queue (FIFO's arrival)
 
 
+class StuckState(Exception):
+    """An executed state from which no schedule can continue (:meth:`Dispatcher.resume`)."""
+
+
 @dataclass(frozen=True, slots=True)
 class Hop:
     """One candidate step: ``job`` goes to ``dest`` (by ``robot``) starting at ``start``."""
@@ -436,8 +440,8 @@ class Dispatcher:
                     door.append((js, last_move))
                     continue
             self._arrive(st, js, last_op, last_move, now)
-        for js, mv in door:
-            self._clear_door(st, js, mv, now)
+        for i, (js, mv) in enumerate(door):
+            self._clear_door(st, js, mv, now, {m.robot for _, m in door[i:]})
         for js in st.jobs.values():
             js.done = self._finished(js)
         return st
@@ -463,28 +467,52 @@ class Dispatcher:
             assert js.loc is not None and last_move is not None
             self._process(st, js, js.loc, max(last_move.end, now))
 
-    def _clear_door(self, st: _State, js: JobState, mv: Move, now: int) -> None:
+    def _clear_door(self, st: _State, js: JobState, mv: Move, now: int, holding: set[str]) -> None:
         """``js`` is carried to a full station (its robot holds it at the door, as an executed
         plan's handover can leave it): the job there leaves first, by its earliest hop with
-        another robot, and ``js`` is delivered as it leaves."""
+        another robot (not one holding a job at a door: ``holding``), and ``js`` is delivered as
+        it leaves."""
         station = mv.destination
         holder = st.machine_holder.get(station) if self.kind.get(station) == "machine" else next(
             (st.slot_holder[s] for s, b in self.slots.items() if b == station and st.slot_holder[s] is not None), None)
         arrival = mv.end
         if holder is not None:
-            keep = st.robot_free[mv.robot]
-            st.robot_free[mv.robot] = 10**12  # busy: it holds js
-            hops = [h for h in self._hops(st, st.jobs[holder]) if h.robot != mv.robot]
-            st.robot_free[mv.robot] = keep
+            keep = {r: st.robot_free[r] for r in holding}
+            st.robot_free.update(dict.fromkeys(holding, 10**12))  # busy: each holds a job
+            hops = [h for h in self._hops(st, st.jobs[holder]) if h.robot not in holding]
+            st.robot_free.update(keep)
             if hops:
                 hop = min(hops, key=lambda h: (h.finish, h.start))
                 self._commit(st, hop)
                 arrival = max(arrival, hop.start)
+            elif self._redirect(st, js, mv, now):
+                return
+            else:
+                raise StuckState(
+                    f"robot {mv.robot} holds job {js.id} at full {station}, whose job {holder} no other robot can "
+                    "move, and no buffer is free: no continuation exists"
+                )
         if arrival != mv.end:  # the robot held the job until the station freed
             st.moves = [replace(m, end=arrival) if m is mv else m for m in st.moves]
             st.robot_free[mv.robot] = max(st.robot_free[mv.robot], arrival)
         js.ready = arrival
         self._arrive(st, js, None, replace(mv, end=arrival), now)
+
+    def _redirect(self, st: _State, js: JobState, mv: Move, now: int) -> bool:
+        """No other robot can clear the full station (the one holding ``js`` is the last one
+        able to): it takes ``js`` to a free buffer slot instead. False if there is none
+        (then the state is a deadlock, which the caller's schedule will show)."""
+        free = [s for s in self.slots if st.slot_holder[s] is None]
+        if not free:
+            return False
+        slot = min(free, key=lambda s: self.p.loaded_time(mv.origin, self.slots[s]))
+        buffer = self.slots[slot]
+        end = max(now, mv.start + self.p.loaded_time(mv.origin, buffer))
+        st.moves = [replace(m, destination=buffer, end=end) if m is mv else m for m in st.moves]
+        st.robot_free[mv.robot], st.robot_pos[mv.robot] = end, buffer
+        st.slot_holder[slot] = js.id
+        js.loc, js.holds, js.ready, js.waiting_since = buffer, slot, end, end
+        return True
 
     def _resume_holding(self, st: _State, js: JobState) -> None:
         """What a resumed job holds: its blocking machine, or a buffer slot it rests in."""
@@ -623,4 +651,4 @@ def lower_bound(problem: TransportProblem) -> int:
     return max([best, *machine_load.values()])
 
 
-__all__ = ["SCHEMES", "DispatchOutcome", "Dispatcher", "Hop", "dispatch", "lower_bound"]
+__all__ = ["SCHEMES", "DispatchOutcome", "Dispatcher", "Hop", "StuckState", "dispatch", "lower_bound"]

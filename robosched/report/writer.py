@@ -316,7 +316,8 @@ def write(
 
 def robustness_section(sims: list[str | Path], folder: Path) -> list[doc.Block]:
     """The optional robustness section: per ``robosched simulate`` output folder, its
-    settings, its per-policy summary and its makespan distribution (copied in)."""
+    settings, its per-policy summary, its makespan distribution and one executed run's
+    Gantt chart with its disturbances (both copied in)."""
     import json
     import shutil
 
@@ -324,9 +325,10 @@ def robustness_section(sims: list[str | Path], folder: Path) -> list[doc.Block]:
         return []
     blocks: list[doc.Block] = [doc.Heading("Robustness: plans executed under disturbances", 2)]
     blocks.append(doc.Para(
-        "From `robosched simulate`: each plan executed many times under duration noise and robot failures, "
-        "keeping the plan (`none`) or re-planning at each failure; every finished run was checked against its "
-        "realised instance. `completed`: every task finished; `valid`: and the validator accepted it."
+        "From `robosched simulate`: each plan executed many times under duration noise, robot failures, machine "
+        "breakdowns or task arrivals, keeping the plan (`none`) or re-planning at each disruption; every finished "
+        "run was checked against its realised instance. `completed`: every task finished; `valid`: and the "
+        "validator accepted it."
     ))
     for i, sim in enumerate(sims):
         sim = Path(sim)
@@ -334,8 +336,11 @@ def robustness_section(sims: list[str | Path], folder: Path) -> list[doc.Block]:
         blocks.append(doc.Heading(f"{Path(data['instance']).stem}: plan {Path(data['plan']).name}", 3))
         blocks.append(doc.Para(
             f"{data['runs']} runs per policy, seed {data['seed']}; noise {data['noise']} ({data['distribution']}); "
-            f"failures {data['failures'] or 'none given'}, {data['random_failures']} random; re-plan budget "
-            f"{data['replan_budget_s']} s."
+            f"failures {data['failures'] or 'none given'}, {data['random_failures']} random"
+            + (f"; breakdowns {data.get('breakdowns') or 'none given'}, {data.get('random_breakdowns', 0)} random"
+               if data.get("breakdowns") or data.get("random_breakdowns") else "")
+            + (f"; {data['random_arrivals']} task arrivals" if data.get("random_arrivals") else "")
+            + f"; re-plan budget {data['replan_budget_s']} s."
         ))
         cols = ["policy", "completed", "valid", "makespan_mean", "makespan_p90", "planned_makespan",
                 "deadline_misses_mean", "replans_mean", "replan_latency_mean_s"]
@@ -345,4 +350,8 @@ def robustness_section(sims: list[str | Path], folder: Path) -> list[doc.Block]:
             name = f"robustness_{i}.png"
             shutil.copyfile(sim / "makespans.png", folder / name)
             blocks.append(doc.Image(name, "makespan distribution per policy"))
+        if (sim / "gantt.png").exists():
+            name = f"robustness_{i}_gantt.png"
+            shutil.copyfile(sim / "gantt.png", folder / name)
+            blocks.append(doc.Image(name, "one executed run (run 0 of the last policy), disturbances marked"))
     return blocks
