@@ -55,6 +55,7 @@ class Study:
     options: dict[str, Any] = field(default_factory=dict)  # for the warm method only
     title: str = ""
     extra: Callable[[Any], dict[str, Any]] | None = None  # more columns per warm run, from its result
+    threads: int = 1  # CP-SAT workers (and the policy's torch threads) for both runs
 
     @property
     def methods(self) -> tuple[str, str]:
@@ -83,7 +84,7 @@ def run_one(problem: Any, method: str, study: Study) -> dict[str, Any]:
 
     opts = study.options if method != "cpsat" else {}
     with progress.listening(listen):
-        res = solve(problem, method, time_limit=study.limit, threads=1, seed=study.solver_seed, **opts)
+        res = solve(problem, method, time_limit=study.limit, threads=study.threads, seed=study.solver_seed, **opts)
     wall = time.perf_counter() - t0
     load = os.getloadavg()[0]
     curve = [(tp.time, float(tp.objective)) for tp in res.trace if tp.stage == study.policy and tp.objective is not None]
@@ -102,7 +103,8 @@ def run_one(problem: Any, method: str, study: Study) -> dict[str, Any]:
         "result": res, "wall": wall, "curve": curve, "valid": None if bad is None else not bad,
         "load_1min": load, "started": started,
         "policy_s": res.metrics.get(f"{study.policy}_s"),
-        "policy_objective": res.metrics.get(f"{study.policy}_objective"),
+        # the policy's own objective (gnn+cpsat names it gnn_makespan)
+        "policy_objective": res.metrics.get(f"{study.policy}_objective", res.metrics.get(f"{study.policy}_makespan")),
     }
 
 
@@ -170,6 +172,7 @@ def run_study(study: Study, warm_up: Any) -> list[dict[str, Any]]:
                 res = r["result"]
                 first = r["curve"][0][0] if r["curve"] else None
                 t1 = time_to(r["curve"], best * (1 + WITHIN)) if best is not None else None
+                t5 = time_to(r["curve"], best * 1.05) if best is not None else None
                 pi = primal_integral(r["curve"], best, study.limit) if best is not None else study.limit
                 entry[m] = r["curve"]
                 row = {
@@ -179,6 +182,7 @@ def run_study(study: Study, warm_up: Any) -> list[dict[str, Any]]:
                     "time_first_s": None if first is None else round(first, 3),
                     "first_objective": r["curve"][0][1] if r["curve"] else None,
                     "time_within_1pct_s": None if t1 is None else round(t1, 3), "reached_1pct": t1 is not None,
+                    "time_within_5pct_s": None if t5 is None else round(t5, 3),
                     "primal_integral_s": round(pi, 4),
                     "policy_s": None if r["policy_s"] is None else round(r["policy_s"], 4),
                     "policy_objective": r["policy_objective"],

@@ -1,6 +1,6 @@
 """The shipped RoboGNN policy against heuristics and CP-SAT on held-out temporal instances.
 
-Held-out instances: ``robosched.generators`` presets ``{small,medium,large}-r{2,5}`` with
+Held-out instances: ``robosched.generators`` presets ``{small,medium,large}-r{2,5,10}`` with
 seed 2026 (the checkpoint was trained on preset ``small`` with seed 0, a different random
 stream). For every instance:
 
@@ -53,7 +53,7 @@ from robosched.solve import METHODS, solve
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
-GROUPS = ["small-r2", "small-r5", "medium-r2", "medium-r5", "large-r2", "large-r5"]
+GROUPS = ["small-r2", "small-r5", "small-r10", "medium-r2", "medium-r5", "medium-r10", "large-r2", "large-r5", "large-r10"]
 HELD_OUT_SEED = 2026
 TARGET = 1.01
 
@@ -220,6 +220,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--reference", type=float, default=None, help="reference CP-SAT seconds (60; quick 10)")
     ap.add_argument("--groups", nargs="*", default=GROUPS)
     ap.add_argument("--baselines-only", action="store_true", help="only fill the cache of non-gnn methods")
+    ap.add_argument("--tag", default="", help="output suffix (default: _quick in quick mode, none otherwise)")
     ap.add_argument("--skip", nargs="*", default=[], help="methods to leave out (e.g. gnn+cpsat)")
     ap.add_argument("--cache", type=Path, default=ROOT / ".robosched-cache" / "bench-temporal-gnn",
                     help="cache of the non-gnn rows (reference, cpsat@1s, edf, tercio)")
@@ -237,7 +238,7 @@ def main(argv: list[str] | None = None) -> int:
     methods = [m for m in methods if m not in args.skip]
     if args.baselines_only:
         methods = [m for m in methods if m in BASELINES]
-    suffix = "_quick" if args.quick else ""
+    suffix = f"_{args.tag}" if args.tag else ("_quick" if args.quick else "")
     rows: list[dict] = []
     if "gnn" in methods:  # import torch and load the checkpoint once, off the clock
         solve(generate("temporal", "small-r2", 1, seed=HELD_OUT_SEED + 1)[0], "gnn")

@@ -14,6 +14,14 @@ proximity rule may still make it infeasible, which is a solver's finding, not an
 Presets: ``small`` (16-20 tasks), ``medium`` (40-50), ``large`` (80-100). With a suffix
 ``-r2``, ``-r5`` or ``-r10`` the team size is fixed; the plain name draws it per instance
 from U{2..5}, the range of the RoboGNN paper's experiments.
+
+Beyond ScheduleNet's sizes (issue 11: where CP-SAT's search is slow): ``xl`` (200 tasks)
+and ``xxl`` (500 tasks), with ``-r10`` or ``-r20`` robots (the plain name draws 10 or
+20). Drawn the same way, except that the map grows with the task count (a side of
+``round(sqrt(N / 2))`` cells: 10x10 for 200 tasks, 16x16 for 500), so that the proximity
+rule does not serialise the whole instance, and deadlines are drawn from
+U{round(5N/R)..round(10N/R)} (ScheduleNet's upper end; its lower end of 1 would make
+most large instances infeasible: a mean duration of 5.5 gives a mean load of 5.5N/R).
 """
 
 from __future__ import annotations
@@ -25,6 +33,8 @@ from robosched.problems.temporal import Proximity, TemporalProblem, TemporalTask
 
 SIZES: dict[str, tuple[int, int]] = {"small": (16, 20), "medium": (40, 50), "large": (80, 100)}
 TEAM_SIZES = (2, 5, 10)
+SCALE_SIZES: dict[str, tuple[int, int]] = {"xl": (200, 200), "xxl": (500, 500)}
+SCALE_TEAM_SIZES = (10, 20)
 MAX_TRIES = 10_000
 
 
@@ -35,12 +45,22 @@ def presets() -> dict[str, str]:
         out[size] = f"ScheduleNet {size}: {lo}-{hi} tasks, 2-5 robots"
         for r in TEAM_SIZES:
             out[f"{size}-r{r}"] = f"ScheduleNet {size}: {lo}-{hi} tasks, {r} robots"
+    for size, (lo, _hi) in SCALE_SIZES.items():
+        side = _side(lo)
+        out[size] = f"beyond ScheduleNet: {lo} tasks, 10 or 20 robots, {side}x{side} map"
+        for r in SCALE_TEAM_SIZES:
+            out[f"{size}-r{r}"] = f"beyond ScheduleNet: {lo} tasks, {r} robots, {side}x{side} map"
     return out
+
+
+def _side(n_tasks: int) -> int:
+    """The map's side: ScheduleNet's 3 up to its sizes, growing with the task count beyond."""
+    return max(3, round(float(np.sqrt(n_tasks / 2))))
 
 
 def _parse(preset: str) -> tuple[tuple[int, int], int | None]:
     size, _, robots = preset.partition("-r")
-    return SIZES[size], (int(robots) if robots else None)
+    return {**SIZES, **SCALE_SIZES}[size], (int(robots) if robots else None)
 
 
 def _consistent(n: int, durations: list[list[int]], deadlines: dict[int, int], waits: list[tuple[int, int, int]]) -> bool:
@@ -59,8 +79,10 @@ def _consistent(n: int, durations: list[list[int]], deadlines: dict[int, int], w
     return True
 
 
-def sample(rng: np.random.Generator, n_tasks: int, n_robots: int, name: str) -> TemporalProblem:
-    """One instance with ``n_tasks`` tasks and ``n_robots`` robots."""
+def sample(rng: np.random.Generator, n_tasks: int, n_robots: int, name: str, scale: bool = False) -> TemporalProblem:
+    """One instance with ``n_tasks`` tasks and ``n_robots`` robots (``scale``: the map and
+    deadlines of the presets beyond ScheduleNet's sizes, see the module docstring)."""
+    side = _side(n_tasks) if scale else 3
     robots = tuple(str(r) for r in range(n_robots))
     for _ in range(MAX_TRIES):
         durations = []
@@ -74,7 +96,7 @@ def sample(rng: np.random.Generator, n_tasks: int, n_robots: int, name: str) -> 
         for t in range(n_tasks):
             if rng.random() < 0.25:
                 shortest = min(durations[t])
-                d = int(rng.integers(1, dl_max + 1))
+                d = int(rng.integers(round(5 * n_tasks / n_robots) if scale else 1, dl_max + 1))
                 if d < shortest:  # redraw from the values >= shortest: uniform as by rejection
                     d = int(rng.integers(shortest, max(dl_max, shortest) + 1))
                 deadlines[t] = d
@@ -85,7 +107,7 @@ def sample(rng: np.random.Generator, n_tasks: int, n_robots: int, name: str) -> 
             for j in range(n_tasks):
                 if i != j and hits[i, j]:
                     waits.append((j, i, int(rng.integers(1, 11))))  # i starts >= w after j finishes
-        locations = rng.integers(1, 4, size=(n_tasks, 2))
+        locations = rng.integers(1, side + 1, size=(n_tasks, 2))
         if find_cycle([str(i) for i in range(n_tasks)], ((str(a), str(b)) for a, b, _ in waits)):
             continue
         if not _consistent(n_tasks, durations, deadlines, waits):
@@ -111,6 +133,8 @@ def sample(rng: np.random.Generator, n_tasks: int, n_robots: int, name: str) -> 
 
 def generate_one(preset: str, rng: np.random.Generator, name: str) -> TemporalProblem:
     (lo, hi), robots = _parse(preset)
+    scale = preset.partition("-r")[0] in SCALE_SIZES
     n_tasks = int(rng.integers(lo, hi + 1))
-    n_robots = robots if robots is not None else int(rng.integers(2, 6))
-    return sample(rng, n_tasks, n_robots, name)
+    if robots is None:
+        robots = int(rng.choice(SCALE_TEAM_SIZES)) if scale else int(rng.integers(2, 6))
+    return sample(rng, n_tasks, robots, name, scale=scale)

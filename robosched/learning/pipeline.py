@@ -32,6 +32,11 @@ HANDOFFS = ("hint", "bound", "cut", "hint-cut")
 DEFAULT_HANDOFF = "hint"
 
 
+#: the most of the time limit the GNN stage may take: on 500 tasks and 20 robots its
+#: backtracking search once spent a whole 60 s limit on a dead end, leaving CP-SAT nothing
+GNN_SHARE = 0.5
+
+
 def solve(
     problem: TemporalProblem,
     *,
@@ -45,16 +50,22 @@ def solve(
 ) -> Result:
     """GNN rollout, then ``robosched.formulations.cpsat.temporal.solve`` with its schedule
     as the warm start (a caller's ``warm_start`` is used instead when the GNN fails).
-    Option ``max_backtracks`` goes to the GNN stage, ``handoff`` (one of :data:`HANDOFFS`)
-    picks how its schedule reaches CP-SAT, the other options go to CP-SAT."""
+    Options ``max_backtracks`` and ``refresh`` go to the GNN stage, ``handoff`` (one of
+    :data:`HANDOFFS`) picks how its schedule reaches CP-SAT, ``gnn_share`` (default
+    :data:`GNN_SHARE`) is the most of the time limit the GNN stage may take, the other
+    options go to CP-SAT."""
     t0 = time.perf_counter()
     max_backtracks = options.pop("max_backtracks", policy.DEFAULT_BACKTRACKS)
+    refresh = options.pop("refresh", 1)
+    share = options.pop("gnn_share", GNN_SHARE)
+    if isinstance(share, bool) or not isinstance(share, (int, float)) or not 0 < share <= 1:
+        raise InputError("gnn_share", f"must be a number in (0, 1], got {share!r}")
     handoff = options.pop("handoff", DEFAULT_HANDOFF)
     if handoff not in HANDOFFS:
         raise InputError("handoff", f"must be one of {', '.join(HANDOFFS)}, got {handoff!r}")
     first = policy.solve(
-        problem, time_limit=time_limit, seed=seed, threads=threads, log=log, checkpoint=checkpoint,
-        max_backtracks=max_backtracks,
+        problem, time_limit=float(time_limit) * float(share), seed=seed, threads=threads, log=log,
+        checkpoint=checkpoint, max_backtracks=max_backtracks, refresh=refresh,
     )
     gnn_time = time.perf_counter() - t0
     if first.status is Status.INFEASIBLE:

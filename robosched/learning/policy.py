@@ -52,12 +52,17 @@ def solve(
     log: bool = False,
     checkpoint: str | os.PathLike[str] | None = None,
     max_backtracks: int = DEFAULT_BACKTRACKS,
+    refresh: int = 1,
     **options: Any,
 ) -> Result:
     """RoboGNN rollout with up to ``max_backtracks`` dead-end recoveries (0: greedy) within
-    ``time_limit`` (``warm_start`` and ``seed`` are not needed: the search is deterministic)."""
+    ``time_limit`` (``warm_start`` and ``seed`` are not needed: the search is deterministic);
+    ``refresh``: score the state every ``refresh`` decisions (see
+    :func:`~robosched.learning.rollout.rollout`; 1, the default, every decision)."""
     if isinstance(max_backtracks, bool) or not isinstance(max_backtracks, int) or max_backtracks < 0:
         raise InputError("max_backtracks", f"must be an integer >= 0, got {max_backtracks!r}")
+    if isinstance(refresh, bool) or not isinstance(refresh, int) or refresh < 1:
+        raise InputError("refresh", f"must be an integer >= 1, got {refresh!r}")
     if options:
         raise InputError("options", f"unknown gnn option(s): {', '.join(sorted(options))}")
     if not isinstance(problem, TemporalProblem):
@@ -73,6 +78,7 @@ def solve(
     out = rollout(
         problem, model, threads=1 if threads is None else max(1, int(threads)),
         max_backtracks=max_backtracks, time_limit=max(0.0, float(time_limit) - (time.perf_counter() - t0)),
+        refresh=refresh,
     )
     runtime = time.perf_counter() - t0
     if log:
@@ -80,7 +86,7 @@ def solve(
               + (f": {out.message}" if out.message else ""))
     common = {"method": METHOD, "kind": "temporal", "instance": problem.name, "runtime_s": runtime}
     metrics = {"rollout_s": out.seconds, "checkpoint_version": info.get("version"), "backtracks": out.backtracks,
-               "max_backtracks": max_backtracks}
+               "max_backtracks": max_backtracks, "refresh": refresh}
     if out.schedule is None:
         status = Status.INFEASIBLE if out.inconsistent else Status.UNKNOWN
         return Result(

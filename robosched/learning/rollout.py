@@ -133,9 +133,17 @@ def rollout(
     max_backtracks: int = DEFAULT_BACKTRACKS,
     time_limit: float | None = None,
     method: str = "gnn",
+    refresh: int = 1,
 ) -> RolloutOutcome:
     """Build a schedule for ``problem`` with ``model``'s policy, recovering from up to
-    ``max_backtracks`` dead ends (0: greedy) within ``time_limit`` seconds (None: no limit)."""
+    ``max_backtracks`` dead ends (0: greedy) within ``time_limit`` seconds (None: no limit).
+
+    ``refresh``: score the state (graph and forward pass) every ``refresh`` decisions and
+    rank the valid pairs of the decisions in between by the last scores (1: every decision,
+    the policy itself). Why: the forward pass is most of a step's time (200 tasks, 10
+    robots: 13 of 22 ms), and one commit changes the scores of far-away pairs little; the
+    cost in quality is measured in ``benchmarks/temporal_rollout_speed.py``. Pairs that
+    became valid since the last scoring, or a backtrack, force a fresh scoring."""
     t0 = time.perf_counter()
     state = ScheduleState(problem)
     if not state.consistent:
@@ -148,6 +156,8 @@ def rollout(
     stack: list[_Decision] = []
     backtracks = commits = 0
     dropped = False  # whether old decision points were let go (KEPT_DECISIONS)
+    scores: np.ndarray | None = None  # (tasks, robots) Q of the last scoring; nan: not scored
+    since = 0  # decisions since that scoring
     deepest: ScheduleState | None = None  # the dead end that got furthest, for the message
     previous = torch.get_num_threads()
     torch.set_num_threads(max(1, threads))
@@ -193,12 +203,27 @@ def rollout(
                     state.commit(task, robot)
                     backtracks += 1
                     commits += 1
+                    scores = None
                     continue
-                g = state.graph(mask)
-                if len(g.pairs) == 1:
-                    ranked = g.pairs
+                pairs = np.argwhere(mask)
+                stale = None
+                if scores is not None and since < refresh:
+                    stale = scores[pairs[:, 0], pairs[:, 1]]
+                    if np.isnan(stale).any():
+                        stale = None
+                if len(pairs) == 1:
+                    ranked = pairs
+                elif stale is not None:
+                    since += 1
+                    order = np.argsort(-stale, kind="stable") if max_backtracks > 0 else [int(np.argmax(stale))]
+                    ranked = pairs[order]
                 else:
+                    g = state.graph(mask)
                     q = scorer(g).numpy()
+                    if refresh > 1:
+                        scores = np.full(mask.shape, np.nan)
+                        scores[g.pairs[:, 0], g.pairs[:, 1]] = q
+                        since = 1
                     order = np.argsort(-q, kind="stable") if max_backtracks > 0 else [int(np.argmax(q))]
                     ranked = g.pairs[order]
                 if max_backtracks > 0 and len(ranked) > 1:

@@ -1,0 +1,130 @@
+"""Issue 11 §2: how long the GNN rollout takes, per decision, against the instance size.
+
+Per preset, ``--count`` held-out instances (seed 424242), one torch thread: the greedy
+rollout (``max_backtracks=0``) and the default one (backtracking), each with
+``refresh=1`` (the policy scores every decision) and ``refresh=2`` (the scores of a
+decision are reused for the next one: half the forward passes). Recorded: wall time,
+decisions made (commits, re-done ones included), seconds per decision, makespan, and
+the time split of one default rollout per preset (scoring: graph and forward pass;
+the STN mask and its lookahead; commits), from a profile.
+
+    nice .venv/bin/python benchmarks/temporal_rollout_speed.py                  # ~6 min
+    .venv/bin/python benchmarks/temporal_rollout_speed.py --presets small-r2,medium-r5 --count 1
+
+Writes ``benchmarks/results/temporal_rollout_speed.csv`` and ``temporal_rollout_speed.png``
+(seconds per decision against tasks, per variant).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import argparse
+import cProfile
+import csv
+import pstats
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from robosched.generators import generate
+from robosched.learning.policy import load_model
+from robosched.learning.rollout import rollout
+
+RESULTS = Path(__file__).resolve().parent / "results"
+PRESETS = "small-r2,medium-r5,large-r5,large-r10,xl-r10,xl-r20,xxl-r10"
+VARIANTS = {"greedy": (0, 1), "greedy refresh=2": (0, 2), "default": (20, 1), "default refresh=2": (20, 2)}
+# profile buckets: where a rollout's time goes (function name -> bucket)
+BUCKETS = {"__call__": "forward pass", "graph": "graph features", "valid_mask": "STN mask + lookahead",
+           "commit": "commit (STN update)"}
+
+
+def split(problem, model) -> dict[str, float]:  # type: ignore[no-untyped-def]
+    """Seconds of one default rollout per bucket (cumulative times of the named functions)."""
+    prof = cProfile.Profile()
+    prof.enable()
+    rollout(problem, model, threads=1, time_limit=300)
+    prof.disable()
+    stats = pstats.Stats(prof).stats  # type: ignore[attr-defined]
+    out = dict.fromkeys(BUCKETS.values(), 0.0)
+    total = 0.0
+    for (file, _line, name), (_cc, _nc, _tt, ct, _callers) in stats.items():
+        if name in BUCKETS and "robosched/learning" in file:
+            out[BUCKETS[name]] += ct
+        if name == "rollout" and file.endswith("rollout.py"):
+            total = ct
+    out["total"] = total
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--presets", default=PRESETS)
+    ap.add_argument("--count", type=int, default=2)
+    ap.add_argument("--seed", type=int, default=424242)
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    model, _ = load_model()
+    rollout(generate("temporal", "small-r2", 1, seed=1)[0], model)  # warm-up
+    rows = []
+    for preset in args.presets.split(","):
+        problems = generate("temporal", preset, args.count, seed=args.seed)
+        for p in problems:
+            for name, (backtracks, refresh) in VARIANTS.items():
+                t0 = time.perf_counter()
+                out = rollout(p, model, threads=1, max_backtracks=backtracks, time_limit=300, refresh=refresh)
+                wall = time.perf_counter() - t0
+                rows.append({
+                    "preset": preset, "instance": p.name, "tasks": len(p.tasks), "robots": len(p.robots),
+                    "variant": name, "solved": out.schedule is not None, "makespan": out.makespan,
+                    "seconds": round(wall, 4), "commits": out.commits, "backtracks": out.backtracks,
+                    "s_per_decision": round(wall / max(1, out.commits), 6),
+                })
+                print(rows[-1], flush=True)
+        parts = split(problems[0], model)
+        rows.append({"preset": preset, "instance": problems[0].name, "tasks": len(problems[0].tasks),
+                     "robots": len(problems[0].robots), "variant": "profile",
+                     **{k: round(v, 4) for k, v in parts.items()}})
+        print(rows[-1], flush=True)
+    RESULTS.mkdir(exist_ok=True)
+    fields = list(dict.fromkeys(k for r in rows for k in r))
+    with open(RESULTS / "temporal_rollout_speed.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fields)
+        w.writeheader()
+        w.writerows(rows)
+    plot(rows, RESULTS / "temporal_rollout_speed.png")
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.2, 3.8))
+    for name in VARIANTS:
+        rs = [r for r in rows if r["variant"] == name]
+        sizes = sorted({(r["tasks"], r["robots"]) for r in rs})
+        xs = [t for t, _ in sizes]
+        ys = [1000 * float(np.median([r["s_per_decision"] for r in rs if (r["tasks"], r["robots"]) == s])) for s in sizes]
+        ax.plot(xs, ys, marker="o", label=name)
+        if name == "default":
+            for (t, r), y in zip(sizes, ys, strict=True):
+                ax.annotate(f"{r}r", (t, y), fontsize=6, xytext=(2, 2), textcoords="offset points")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("tasks (robots annotated)")
+    ax.set_ylabel("ms per decision (median)")
+    ax.set_title("GNN rollout: time per decision, one thread", fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
