@@ -255,14 +255,3 @@ def _clear_of(a: Activity, t: int) -> int:
         if hit is None:
             return t
         t = hit + a.lead
-
-
-def _clear_of(a: Activity, t: int) -> int:
-    """The earliest start >= ``t`` at which ``a`` (with its set-up lead) clears its windows."""
-    if not a.windows or a.duration + a.lead <= 0:
-        return t
-    while True:
-        hit = next((b for w0, b in a.windows if t - a.lead < b and w0 < t + a.duration), None)
-        if hit is None:
-            return t
-        t = hit + a.lead

@@ -33,14 +33,13 @@ reported ``infeasible``, with that reason.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from robosched.heuristics.common import heuristic_result
+from robosched.heuristics.common import heuristic_result, infeasible_result
 from robosched.problems import Assignment, CoalitionProblem, Schedule
 from robosched.problems.common import topological_order
-from robosched.result import Result, Status, TracePoint
+from robosched.result import Result
 
 
 @dataclass(frozen=True, slots=True)
@@ -211,18 +210,7 @@ def outcome_result(
     """The Result for ``out``: ``infeasible`` with the reason where that is proven, else
     :func:`~robosched.heuristics.common.heuristic_result` (feasible, or unknown when stuck)."""
     if out.infeasible:
-        elapsed = time.perf_counter() - started
-        return Result(
-            method=method,
-            status=Status.INFEASIBLE,
-            kind=problem.kind,
-            instance=problem.name,
-            runtime_s=elapsed,
-            solver_status="presolve",
-            message=out.message,
-            trace=(TracePoint(elapsed, None, None, method),),
-            metrics=dict(metrics or {}),
-        )
+        return infeasible_result(problem, method, started, out.message, metrics)
     return heuristic_result(problem, method, out.schedule, started, message=out.message, metrics=metrics)
 
 

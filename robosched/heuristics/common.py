@@ -18,7 +18,8 @@ from robosched.problems import Problem, Schedule
 from robosched.result import Result, Status, TracePoint
 
 
-def infeasible_result(problem: Problem, method: str, started: float, reason: str) -> Result:
+def infeasible_result(problem: Problem, method: str, started: float, reason: str,
+                      metrics: dict | None = None) -> Result:
     """``infeasible`` with ``reason``: only for a reason that is a proof (a cheap presolve
     check such as a task no robot can end before it fails), never for a heuristic that
     got stuck (that is ``unknown``, see :func:`heuristic_result`)."""
@@ -32,6 +33,7 @@ def infeasible_result(problem: Problem, method: str, started: float, reason: str
         solver_status="presolve",
         message=reason,
         trace=(TracePoint(elapsed, None, None, method),),
+        metrics=dict(metrics or {}),
     )
 
 
