@@ -111,6 +111,16 @@ def solve(
     fn = resolve(problem.kind, method)
     check_options(fn, method, options)
     t0 = time.perf_counter()
+    if problem.kind == "transport":  # a proof shared by every transport method
+        from robosched.formulations.transport_chain import failure_infeasibility
+
+        proof = failure_infeasibility(problem)  # type: ignore[arg-type]
+        if proof is not None:
+            from robosched.result import Status
+
+            return checked(problem, Result(method=method, status=Status.INFEASIBLE, kind=problem.kind,
+                                           instance=problem.name, runtime_s=time.perf_counter() - t0,
+                                           solver_status="presolve", message=proof))
     result = fn(problem, time_limit=time_limit, warm_start=warm_start, seed=seed, threads=threads, log=log, **options)
     runtime = result.runtime_s or (time.perf_counter() - t0)
     result = replace(

@@ -204,3 +204,13 @@ def test_failure_and_breakdown_together_are_recovered(run: int, policy: str) -> 
     rec = simulate_run(p, plan, Disturbances(0.2, random_failures=1, random_breakdowns=1), run=run, seed=0 if run != 13
                        else 2, policy=policy, budget=0.1)
     assert rec.completed and rec.valid, (rec.broken, rec.violations)
+
+
+def test_failures_that_leave_a_job_no_robot_are_proven_infeasible_by_every_method() -> None:
+    p = load_problem(IFAC)
+    dead = replace(p, failures=tuple(RobotFailure(r.id, 0) for r in p.robots))
+    for method in ("fifo", "priority", "dqn", "cpsat", "milp", "dqn+cpsat"):
+        r = solve(dead, method, time_limit=2.0, threads=1)
+        assert r.status.value == "infeasible" and "can never be picked up" in r.message, (method, r.status, r.message)
+    late = replace(p, failures=(RobotFailure(p.robots[0].id, 0), RobotFailure(p.robots[1].id, 500)))
+    assert solve(late, "fifo").status.value != "infeasible"  # one robot still works long enough

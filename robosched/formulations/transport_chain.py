@@ -170,6 +170,22 @@ def serial_schedule(problem: TransportProblem) -> Schedule:
     return Schedule(operations=tuple(ops), moves=tuple(moves), metadata={"method": "serial"})
 
 
+def failure_infeasibility(problem: TransportProblem) -> str | None:
+    """A proof that robot failures leave some job no robot (every method's presolve, issue
+    14): the job must be picked up at its start station, and every robot fails no later
+    than it could get there (a failed robot starts no move). None when there is none."""
+    if not problem.has_transport or not problem.failures or len(problem.failures) < len(problem.robots):
+        return None
+    for job in problem.jobs:
+        assert job.start is not None
+        reach = {r.id: problem.empty_time(r.start, job.start) for r in problem.robots}
+        fails = {f.robot: f.time for f in problem.failures}
+        if all(fails[r] <= reach[r] for r in reach):
+            detail = ", ".join(f"{r} at {fails[r]}" for r in reach)
+            return f"job {job.id!r} can never be picked up at {job.start!r}: every robot fails before it could get there ({detail})"
+    return None
+
+
 def serial_upper_bound(problem: TransportProblem) -> int:
     """The makespan of :func:`serial_schedule`."""
     sched = serial_schedule(problem)
@@ -194,4 +210,4 @@ def trivial_lower_bound(problem: TransportProblem) -> int:
 
 
 
-__all__ = ["MoveSpec", "handover_gap", "job_moves", "merged", "restriction", "serial_schedule", "serial_upper_bound", "shared_machines", "trivial_lower_bound"]
+__all__ = ["MoveSpec", "failure_infeasibility", "handover_gap", "job_moves", "merged", "restriction", "serial_schedule", "serial_upper_bound", "shared_machines", "trivial_lower_bound"]
