@@ -55,7 +55,8 @@ def makespan_plot(records: list[RunRecord], path: Path, title: str = "", relativ
 
 def gantt_with_disturbances(problem: Any, record: RunRecord, path: Path) -> Path:
     """The executed schedule of ``record`` as a Gantt chart, each failure a red line, each
-    machine breakdown an orange band (down to repaired) and each re-plan a dotted line."""
+    machine breakdown an orange band on its row (down to repaired) and each re-plan a
+    dotted line."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -68,8 +69,15 @@ def gantt_with_disturbances(problem: Any, record: RunRecord, path: Path) -> Path
         ax.axvline(f.time, color="red", lw=1.2)
         ax.annotate(f"{f.robot} fails at {f.time}", (f.time, 1.0 + 0.05 * (i % 3)), xycoords=("data", "axes fraction"),
                     color="red", fontsize=7, ha="left", va="bottom", annotation_clip=False)
+    rows = {t.get_text(): y for t, y in zip(ax.get_yticklabels(), ax.get_yticks(), strict=False)}
     for i, b in enumerate(record.breakdowns):
-        ax.axvspan(b.time, b.time + b.repair, color="tab:orange", alpha=0.18, lw=0)
+        if b.machine in rows:  # a band on the broken machine's row only
+            from matplotlib.patches import Rectangle
+
+            ax.add_patch(Rectangle((b.time, rows[b.machine] - 0.45), b.repair, 0.9, color="tab:orange", alpha=0.3,
+                                   lw=0, zorder=0))
+        else:
+            ax.axvspan(b.time, b.time + b.repair, color="tab:orange", alpha=0.18, lw=0)
         ax.annotate(f"{b.machine} down {b.time}-{b.time + b.repair}", (b.time, 1.0 + 0.05 * ((i + len(record.failures)) % 3)),
                     xycoords=("data", "axes fraction"), color="tab:orange", fontsize=7, ha="left", va="bottom",
                     annotation_clip=False)
