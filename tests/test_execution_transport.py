@@ -187,7 +187,7 @@ def test_simulate_command_on_the_ifac_cell(tmp_path) -> None:
     assert r.returncode == 0, r.stderr
     assert {"runs.csv", "summary.json", "gantt.png", "makespans.png"} <= {x.name for x in out.iterdir()}
     assert "breakdowns" in (out / "runs.csv").read_text().splitlines()[0]
-    for bad in (["--breakdowns", "M9@3+4"], ["--breakdowns", "M1@3"], ["--random-arrivals", "1"], ["--replan", "milp"]):
+    for bad in (["--breakdowns", "M9@3+4"], ["--breakdowns", "M1@3"], ["--random-arrivals", "1"], ["--replan", "edf"]):
         r = subprocess.run([*run, "simulate", IFAC, str(plan), *bad, "--out", str(tmp_path / "bad")],
                            capture_output=True, text=True)
         assert r.returncode == 2 and "Traceback" not in r.stderr and r.stderr.count("\n") == 1, (bad, r.stderr)
@@ -214,3 +214,19 @@ def test_failures_that_leave_a_job_no_robot_are_proven_infeasible_by_every_metho
         assert r.status.value == "infeasible" and "can never be picked up" in r.message, (method, r.status, r.message)
     late = replace(p, failures=(RobotFailure(p.robots[0].id, 0), RobotFailure(p.robots[1].id, 500)))
     assert solve(late, "fifo").status.value != "infeasible"  # one robot still works long enough
+
+
+def test_a_move_held_at_a_full_station_during_a_replan_is_still_running() -> None:
+    """Regression (found with a CP-SAT plan, whose handovers are tight): at a breakdown, a
+    robot held J3 at the door of M5, which J4 occupied; the re-plan took J3's move as ended
+    at its planned time, so the resumed state put both jobs on M5."""
+    from pathlib import Path
+
+    from robosched.io import load_schedule
+
+    plan, _ = load_schedule(Path(__file__).parent / "data" / "execution" / "ifac-fixed-cpsat-plan.json")
+    p = load_problem(IFAC)
+    assert validate(p, plan) == []
+    for policy in ("priority", "milp"):
+        rec = simulate_run(p, plan, Disturbances(0.1, random_breakdowns=1), run=0, seed=0, policy=policy, budget=1.0)
+        assert rec.completed and rec.valid, (policy, rec.violations)

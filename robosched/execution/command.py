@@ -45,7 +45,7 @@ def register(app: typer.Typer) -> None:
         replan: Annotated[str, typer.Option(
             "--replan", help="Re-planning policies, comma-separated: none (keep the plan), or a method "
             "(temporal: any temporal method, e.g. edf, cpsat, gnn; coalition: greedy, cpsat, milp, dbgm; "
-            "transport: fifo, priority, dqn, cpsat, dqn+cpsat).",
+            "transport: fifo, priority, dqn, cpsat, dqn+cpsat, milp).",
         )] = "none",
         replan_budget: Annotated[float, typer.Option("--replan-budget", help="Seconds per re-plan (model building included).")] = 1.0,
         runs: Annotated[int, typer.Option("--runs", help="Runs per policy (the same seeds for every policy).")] = 30,

@@ -33,9 +33,11 @@ Re-planning (:func:`replan`) builds the *known* cell at the disruption: processi
 it ran, running as planned (at least until just after now), the rest as planned; robots
 failed so far; breakdowns begun so far. The executed prefix (done and running items) is
 resumed by the dispatcher's core (:meth:`~robosched.heuristics.transport_dispatch.Dispatcher.resume`),
-and the rest is planned by a rule (``fifo``, ``priority``), the DQN (``dqn``), or CP-SAT
+and the rest is planned by a rule (``fifo``, ``priority``), the DQN (``dqn``), CP-SAT
 with the prefix fixed (``cpsat``: hinted with the best resumed rule; ``dqn+cpsat``: hinted
-with the resumed DQN).
+with the resumed DQN), or the MILP with the prefix fixed (``milp``, HiGHS: started from
+the best buffer-free resumed rule; it has no buffer visits, so a prefix with one keeps
+the best resumed rule).
 """
 
 from __future__ import annotations
@@ -56,7 +58,7 @@ Row = OperationRun | Move
 # CP-SAT's own work around its time limit (loading, presolve, extraction), measured on the
 # IFAC cell: kept out of the limit so that a re-plan ends within its budget
 CPSAT_OVERHEAD_S = 0.05
-REPLAN_METHODS = ("fifo", "priority", "dqn", "cpsat", "dqn+cpsat")
+REPLAN_METHODS = ("fifo", "priority", "dqn", "cpsat", "dqn+cpsat", "milp")
 
 
 def op_id(job: str, k: int) -> str:
@@ -311,8 +313,8 @@ def replan(
         elif isinstance(row, OperationRun):
             planned = problem.job(row.job).operations[row.operation].processing
             e = max(s + planned, t + 1)
-        else:
-            e = s + (row.end - row.start)
+        else:  # a move still running at t ends after it (one held at a full station: maybe much later)
+            e = max(s + (row.end - row.start), t + 1)
         prefix[rid] = replace(row, start=s, end=e)
         if isinstance(row, OperationRun):
             processing[rid] = e - s
@@ -352,7 +354,7 @@ def _plan_rest(problem: TransportProblem, ops: list[OperationRun], moves: list[M
     """The rest by ``method``, done by ``deadline`` (a ``perf_counter`` time) where CP-SAT
     runs: model building and the hint's rollout count against it."""
     from robosched.heuristics.fifo import first_in
-    from robosched.heuristics.transport_dispatch import Dispatcher
+    from robosched.heuristics.transport_dispatch import Dispatcher, StuckState
     from robosched.heuristics.transport_priority import RULES, default_scheme
     from robosched.validate import makespan
 
@@ -366,6 +368,14 @@ def _plan_rest(problem: TransportProblem, ops: list[OperationRun], moves: list[M
         core = Dispatcher(problem, buffers=buffers)
         out = core.run(rule, scheme, state=core.resume(ops, moves, t))
         return out.schedule, out.message
+
+    def buffer_free_rules(rules: tuple) -> list[Schedule]:
+        """The rules' continuations in the cell without its buffers (none if that state is
+        stuck: without buffers a held job cannot be set down)."""
+        try:
+            return [x for x, _ in (by_rule(r, False) for r in rules) if x is not None]
+        except StuckState:
+            return []
 
     def best(found: list[Schedule]) -> Schedule | None:
         return min(found, key=lambda x: makespan(problem, x)) if found else None
@@ -381,16 +391,82 @@ def _plan_rest(problem: TransportProblem, ops: list[OperationRun], moves: list[M
         sched, _, why = rollout(net, problem, resume=(ops, moves, t))
         if method == "dqn" or sched is None:
             return sched, why, None
-        hint = rollout(net, problem, buffers=False, resume=(ops, moves, t))[0] if buffer_free else None
+        hint = None
+        if buffer_free:
+            try:
+                hint = rollout(net, problem, buffers=False, resume=(ops, moves, t))[0]
+            except StuckState:
+                hint = None
         return _fixed_prefix_cpsat(problem, ops, moves, t, hint or sched, deadline, seed, fallback=sched)
+    if method == "milp":  # the MILP has no buffer visits: a buffer-free continuation as its start
+        rules = (first_in, *RULES.values())
+        found = best([x for x, _ in (by_rule(r) for r in rules) if x is not None])
+        if found is None:
+            return None, "no rule could continue the executed state", None
+        free_ok = not any({m.origin, m.destination} & buffer_ids for m in moves)
+        hint = best(buffer_free_rules(rules)) if free_ok else None
+        if hint is None:
+            return found, "", "the MILP cannot hold the executed prefix (a buffer visit): the best resumed rule stands"
+        return _fixed_prefix_milp(problem, ops, moves, t, hint, deadline, found)
     if method == "cpsat":
         rules = (first_in, *RULES.values())
         found = best([x for x, _ in (by_rule(r) for r in rules) if x is not None])
         if found is None:
             return None, "no rule could continue the executed state", None
-        hint = best([x for x, _ in (by_rule(r, False) for r in rules) if x is not None]) if buffer_free else None
+        hint = best(buffer_free_rules(rules)) if buffer_free else None
         return _fixed_prefix_cpsat(problem, ops, moves, t, hint or found, deadline, seed, fallback=found)
     raise InputError("--replan", f"unknown transport re-planning policy {method!r} (one of {', '.join(REPLAN_METHODS)})")
+
+
+def _fixed_prefix_milp(problem: TransportProblem, ops: list[OperationRun], moves: list[Move], t: int,
+                       hint: Schedule, deadline: float, fallback: Schedule) -> tuple[Schedule | None, str, Any]:
+    """The transport MILP (HiGHS) on the known cell with the executed prefix fixed and the
+    rest from ``t`` on, started from ``hint`` (a buffer-free resumed schedule); the better of
+    its schedule and ``fallback``, as for CP-SAT."""
+    import pyomo.environ as pyo
+
+    from robosched.formulations.milp import transport as mt
+    from robosched.validate import makespan
+
+    # every schedule worth taking ends by the start's makespan (later ones are discarded)
+    m = mt.build(problem, horizon=max(int(makespan(problem, hint)), int(makespan(problem, fallback))))
+    note = mt.set_start(m, hint)
+    if note:
+        return fallback, "", note
+    jidx = {j.id: i for i, j in enumerate(problem.jobs)}
+    ridx = {r.id: i for i, r in enumerate(problem.robots)}
+    m.c_replan = pyo.ConstraintList()
+    fixed_ops = {(jidx[o.job], o.operation): o for o in ops}
+    for key in m.S:
+        if key in fixed_ops:
+            o = fixed_ops[key]
+            m.S[key].fix(o.start)
+            for mach in problem.jobs[key[0]].operations[key[1]].machines:
+                m.x[key[0], key[1], mach].fix(int(mach == o.machine))
+        else:
+            m.c_replan.add(m.S[key] >= t)
+    done: set[tuple[int, int]] = set()
+    for j, specs in enumerate(m._meta["moves"]):
+        mine = sorted((mv for mv in moves if jidx[mv.job] == j), key=lambda mv: (mv.start, mv.end))
+        for spec, mv in zip(specs, mine, strict=False):
+            m.P[spec.key].fix(mv.start)
+            if mv.end <= t:
+                m.Q[spec.key].fix(mv.end)
+            else:  # running: as expected or, at a full station, later
+                m.c_replan.add(m.Q[spec.key] >= mv.end)
+            for r in range(len(problem.robots)):
+                m.w[spec.key, r].fix(int(r == ridx[mv.robot]))
+            done.add(spec.key)
+    for key in m.P:
+        if key not in done:
+            m.c_replan.add(m.P[key] >= t)
+    left = deadline - time.perf_counter() - CPSAT_OVERHEAD_S
+    if left <= 0.005:
+        return fallback, "", "no time left for the MILP after building it: the resumed schedule stands"
+    res = mt.solve_model(m, time_limit=left, threads=1, warm_start=True)
+    if res.schedule is not None and makespan(problem, res.schedule) <= makespan(problem, fallback):
+        return res.schedule, "", res
+    return fallback, "", res
 
 
 def estimated_build_s(problem: TransportProblem, buffers: bool) -> float:

@@ -108,8 +108,12 @@ class _Build:
         return m.S[j, o] - setup, (m.D[j, o] if o < n - 1 else end)
 
 
-def build(problem: TransportProblem) -> pyo.ConcreteModel:
+def build(problem: TransportProblem, horizon: int | None = None) -> pyo.ConcreteModel:
     """The Pyomo model (minimise ``m.makespan``); add constraints before :func:`solve_model`.
+
+    ``horizon``: a makespan every schedule of interest stays within, when the serial plan's
+    is not one (a re-plan with an executed prefix fixed: the prefix may end later than a
+    serial plan of the whole instance from time 0).
 
     Components: ``x, S, D`` (operations; ``D`` departures for blocking without robots),
     ``P, Q`` (move pick-up / drop-off), ``w, first, last, succ`` (robot routes), ``u, v``
@@ -122,6 +126,8 @@ def build(problem: TransportProblem) -> pyo.ConcreteModel:
     H = serial_upper_bound(p)  # bounds every event of an optimal schedule (far below horizon())
     if (p.failures or p.breakdowns) and validate(p, serial_schedule(p)):
         H = p.horizon()  # the serial plan breaks under these disruptions: the structural bound
+    if horizon is not None:
+        H = max(H, int(horizon))
     M = H + max((max(r) for r in p.loaded), default=0) + max((max(r) for r in p.empty), default=0) + 1
     m = pyo.ConcreteModel(name=p.name)
     ops = [(j, o) for j, job in enumerate(p.jobs) for o in range(len(job.operations))]
