@@ -22,6 +22,7 @@ checked against it.
 
 from __future__ import annotations
 
+import time
 from dataclasses import replace
 from typing import Any
 
@@ -281,16 +282,12 @@ def _replan_tasks(
 
         d = {tid: (plan_rows[tid].robots[0], run.start[tid], run.end[tid]) for tid in done}
         rn = {tid: (plan_rows[tid].robots[0], s, expected_end(tid)) for tid, s in running.items()}
-        from robosched.errors import InputError
-
         try:
             residual, busy = residual_temporal(problem, d, rn, failed, t)
         except InputError as exc:  # e.g. a task only failed robots could do
             return None, f"no re-planning problem: {exc.message}", None
         if not [x for x in residual.tasks if x.id not in busy]:
             return [], "", None
-        import time
-
         t0 = time.perf_counter()
         res = solve(residual, method, time_limit=budget, threads=1, seed=seed)
         for relaxed in _relaxations(residual, busy):

@@ -175,14 +175,14 @@ def simulate_run(
             # kept rows at their executed times, so that every queue orders them before the new ones
             kept = {tid: replace(rows[tid], start=fixed[tid][0], end=fixed[tid][1]) for tid in fixed}
             t0 = time.perf_counter()
-            current = {**kept, **{tid: r for tid, r in rows.items() if tid not in fixed}}
-            keep = _predicted_makespan(problem, current, fixed, at, {**failed}, downs)
+            rest = {tid: r for tid, r in rows.items() if tid not in fixed}  # the current plan's rest
+            keep = _predicted_makespan(problem, {**kept, **rest}, fixed, at, failed, downs)
             new, why, _res = kinds.replan(problem, rows, seg, at, policy, max(0.005, budget - (time.perf_counter() - t0)),
                                           factors, seed=seed, failed=failed, downs=downs)
             if new is not None and keep is not None:
-                change = _predicted_makespan(problem, {**kept, **new}, fixed, at, {**failed}, downs)
+                change = _predicted_makespan(problem, {**kept, **new}, fixed, at, failed, downs)
                 if change is None or keep <= change:  # the current plan is predicted to finish no later: keep it
-                    new, why = {tid: r for tid, r in rows.items() if tid not in fixed}, ""
+                    new, why = rest, ""
                     cause += f"; kept the current plan (predicted {keep} against {change})"
             latency = time.perf_counter() - t0
             record.replans.append(Replan(at, cause, policy, latency, new is not None, why))
@@ -201,7 +201,7 @@ def simulate_run(
     record.schedule = kinds.executed_schedule(problem, rows, final)
     record.completed = final.complete and all(i in final.end for i in ids)
     if final.end:
-        record.makespan = makespan(problem, record.schedule) if problem.kind == "transport" else max(final.end.values())
+        record.makespan = _makespan(problem, rows, final)
     if record.completed:
         real = kinds.realised_problem(problem, factors, failures, downs)
         bad = [str(v) for v in validate(real, record.schedule)]  # failures, breakdowns, releases included
@@ -248,6 +248,12 @@ def _predicted_makespan(problem: Any, rows: dict[str, Any], fixed: dict[str, tup
     run = execute(acts, queues, (), start_time=t, already_failed=failed)
     if not run.complete or any(i not in run.end for i in kinds.task_ids(problem)):
         return None
+    return _makespan(problem, rows, run)
+
+
+def _makespan(problem: Any, rows: dict[str, Any], run: Execution) -> int:
+    """The makespan of what ``run`` executed: the latest end or, for transport, the
+    validator's (a move to a tray after the last operation does not count)."""
     if problem.kind == "transport":
         from robosched.validate import makespan
 

@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import simpy
 
 from robosched.execution.disturbances import RobotDown
+from robosched.problems.common import first_clear_start
 
 
 @dataclass
@@ -129,6 +130,20 @@ def execute(
             yield env.timeout(until - env.now)
         return True
 
+    def run_for(a: Activity, seconds: int):  # a SimPy sub-process: True if it ran to its end
+        """Run ``a`` (already started) for ``seconds``, then hold it (end_after); a failure's
+        interrupt loses it. False when lost (it is then recorded as such)."""
+        try:
+            yield env.timeout(seconds)
+            ok = yield from hold(a)
+        except simpy.Interrupt as stop:
+            out.running.pop(a.id, None)
+            out.lost[a.id] = str(stop.cause)
+            finished[a.id].succeed(False)
+            return False
+        out.running.pop(a.id, None)
+        return ok
+
     def begin(aid: str) -> None:
         out.start[aid] = int(env.now)
         out.running[aid] = int(env.now)
@@ -143,16 +158,7 @@ def execute(
             started[aid].succeed(True)
             if e > env.now or (e == env.now and a.end_after):  # running: ends as planned, or later if it must hold
                 out.running[aid] = s
-                try:
-                    yield env.timeout(e - env.now)
-                    ok = yield from hold(a)
-                except simpy.Interrupt as stop:
-                    out.running.pop(aid, None)
-                    out.lost[aid] = str(stop.cause)
-                    finished[aid].succeed(False)
-                    return
-                out.running.pop(aid, None)
-                if not ok:
+                if not (yield from run_for(a, e - env.now)):
                     return
                 e = max(e, int(env.now))
             out.end[aid] = e
@@ -180,16 +186,7 @@ def execute(
             block(aid, f"robot {down[0]} failed at {out.failed[down[0]]}")
             return
         begin(aid)
-        try:
-            yield env.timeout(a.duration)
-            ok = yield from hold(a)
-        except simpy.Interrupt as stop:
-            out.running.pop(aid, None)
-            out.lost[aid] = str(stop.cause)
-            finished[aid].succeed(False)
-            return
-        out.running.pop(aid, None)
-        if not ok:
+        if not (yield from run_for(a, a.duration)):
             return
         out.end[aid] = int(env.now)
         finished[aid].succeed(True)
@@ -246,12 +243,7 @@ def execute(
     return out
 
 
+
 def _clear_of(a: Activity, t: int) -> int:
     """The earliest start >= ``t`` at which ``a`` (with its set-up lead) clears its windows."""
-    if not a.windows or a.duration + a.lead <= 0:
-        return t
-    while True:
-        hit = next((b for w0, b in a.windows if t - a.lead < b and w0 < t + a.duration), None)
-        if hit is None:
-            return t
-        t = hit + a.lead
+    return first_clear_start(a.windows, t, a.lead, a.duration)

@@ -361,7 +361,8 @@ def _plan_rest(problem: TransportProblem, ops: list[OperationRun], moves: list[M
     scheme = default_scheme(problem)
     buffer_ids = {b.id for b in problem.buffers}
     # CP-SAT's model with buffer visits is ten times larger (IFAC cell: 15k constraints, 0.16 s
-    # to build, against 1.6k and 16 ms): hint a buffer-free continuation where the prefix allows
+    # to build, against 1.6k and 16 ms), and the MILP has none: where the cell has buffers and
+    # the prefix visits none, a buffer-free continuation is the exact models' start
     buffer_free = bool(buffer_ids) and not any({m.origin, m.destination} & buffer_ids for m in moves)
 
     def by_rule(rule: Any, buffers: bool = True) -> tuple[Schedule | None, str]:
@@ -398,23 +399,17 @@ def _plan_rest(problem: TransportProblem, ops: list[OperationRun], moves: list[M
             except StuckState:
                 hint = None
         return _fixed_prefix_cpsat(problem, ops, moves, t, hint or sched, deadline, seed, fallback=sched)
-    if method == "milp":  # the MILP has no buffer visits: a buffer-free continuation as its start
-        rules = (first_in, *RULES.values())
-        found = best([x for x, _ in (by_rule(r) for r in rules) if x is not None])
-        if found is None:
-            return None, "no rule could continue the executed state", None
-        free_ok = not any({m.origin, m.destination} & buffer_ids for m in moves)
-        hint = best(buffer_free_rules(rules)) if free_ok else None
-        if hint is None:
-            return found, "", "the MILP cannot hold the executed prefix (a buffer visit): the best resumed rule stands"
-        return _fixed_prefix_milp(problem, ops, moves, t, hint, deadline, found)
-    if method == "cpsat":
+    if method in ("cpsat", "milp"):
         rules = (first_in, *RULES.values())
         found = best([x for x, _ in (by_rule(r) for r in rules) if x is not None])
         if found is None:
             return None, "no rule could continue the executed state", None
         hint = best(buffer_free_rules(rules)) if buffer_free else None
-        return _fixed_prefix_cpsat(problem, ops, moves, t, hint or found, deadline, seed, fallback=found)
+        if method == "cpsat":
+            return _fixed_prefix_cpsat(problem, ops, moves, t, hint or found, deadline, seed, fallback=found)
+        if hint is None and buffer_ids:  # the MILP has no buffer visits
+            return found, "", "the MILP cannot hold the executed prefix (a buffer visit): the best resumed rule stands"
+        return _fixed_prefix_milp(problem, ops, moves, t, hint or found, deadline, found)
     raise InputError("--replan", f"unknown transport re-planning policy {method!r} (one of {', '.join(REPLAN_METHODS)})")
 
 

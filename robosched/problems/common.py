@@ -122,3 +122,18 @@ def topological_order(nodes: list[str], edges: Iterable[tuple[str, str]]) -> lis
             if indeg[m] == 0:
                 ready.append(m)
     return order
+
+
+def first_clear_start(windows: Iterable[tuple[int, int]], t: int, lead: int, length: int) -> int:
+    """The earliest start >= ``t`` such that ``[start - lead, start + length)`` overlaps none
+    of the down ``windows`` ``[a, b)`` (a machine's breakdowns: the set-up ``lead`` and the
+    processing must both clear them); ``t`` itself for an empty interval. Shared by the
+    transport kind (planning) and the executor (a caught operation restarting)."""
+    windows = list(windows)
+    if lead + length <= 0:
+        return t
+    while True:
+        hit = next((b for a, b in windows if t - lead < b and a < t + length), None)
+        if hit is None:
+            return t
+        t = hit + lead

@@ -39,7 +39,7 @@ from functools import cached_property
 from typing import Any, Literal
 
 from robosched.errors import InputError, require
-from robosched.problems.common import check_fields, check_id, check_int, check_known, check_unique
+from robosched.problems.common import check_fields, check_id, check_int, check_known, check_unique, first_clear_start
 
 KIND = "transport"
 # The fields an instance file may hold (anything else is refused as a likely misspelling).
@@ -261,15 +261,7 @@ class TransportProblem:
     def earliest_processing(self, machine: str, ready: int, setup: int, processing: int) -> int:
         """The earliest processing start >= ``ready`` whose set-up (``setup`` before it) and
         processing overlap none of ``machine``'s breakdowns."""
-        t = ready
-        if setup + processing <= 0:
-            return t
-        windows = self.downtimes(machine)
-        while True:
-            hit = next((b for a, b in windows if t - setup < b and a < t + processing), None)
-            if hit is None:
-                return t
-            t = hit + setup
+        return first_clear_start(self.downtimes(machine), ready, setup, processing)
 
     @property
     def has_transport(self) -> bool:
