@@ -82,7 +82,8 @@ def _cached(cache: Path | None, key: str, compute):  # type: ignore[no-untyped-d
     return row
 
 
-def run_instance(problem, reference: float, methods: list[str], cache: Path | None) -> list[dict]:  # type: ignore[no-untyped-def]
+def run_instance(problem, reference: float, methods: list[str], cache: Path | None,  # type: ignore[no-untyped-def]
+                 checkpoint: Path | None = None) -> list[dict]:
     base = {"instance": problem.name, "tasks": len(problem.tasks), "robots": len(problem.robots)}
 
     def reference_row() -> dict:
@@ -98,10 +99,11 @@ def run_instance(problem, reference: float, methods: list[str], cache: Path | No
 
         def run(m: str = m, limit: float = limit) -> dict:
             t0 = time.perf_counter()
+            learned = {"checkpoint": str(checkpoint)} if checkpoint is not None and m not in BASELINES else {}
             if m == "gnn-greedy":
-                r = solve(problem, "gnn", time_limit=limit, threads=1, seed=0, max_backtracks=0)
+                r = solve(problem, "gnn", time_limit=limit, threads=1, seed=0, max_backtracks=0, **learned)
             else:
-                r = solve(problem, m, time_limit=limit, threads=1, seed=0)
+                r = solve(problem, m, time_limit=limit, threads=1, seed=0, **learned)
             secs = time.perf_counter() - t0
             return {**base, "method": "cpsat@1s" if m == "cpsat" else m, "status": str(r.status),
                     "makespan": r.objective, "seconds": secs,
@@ -113,7 +115,7 @@ def run_instance(problem, reference: float, methods: list[str], cache: Path | No
     return rows
 
 
-def rollout_timing(count: int) -> list[dict]:
+def rollout_timing(count: int, checkpoint: Path | None = None) -> list[dict]:
     """The one-core speed target: gnn rollouts on 100-task, 5-robot instances."""
     import torch
 
@@ -123,7 +125,7 @@ def rollout_timing(count: int) -> list[dict]:
     from robosched.learning.rollout import DEFAULT_BACKTRACKS, rollout
 
     torch.set_num_threads(1)
-    model, _ = load_model()
+    model, _ = load_model(checkpoint)
     rows = []
     for label, budget in (("gnn_rollout_timing", DEFAULT_BACKTRACKS), ("gnn-greedy_rollout_timing", 0)):
         times, done, used = [], 0, []
@@ -224,6 +226,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--skip", nargs="*", default=[], help="methods to leave out (e.g. gnn+cpsat)")
     ap.add_argument("--cache", type=Path, default=ROOT / ".robosched-cache" / "bench-temporal-gnn",
                     help="cache of the non-gnn rows (reference, cpsat@1s, edf, tercio)")
+    ap.add_argument("--checkpoint", type=Path, default=None,
+                    help="a RoboGNN checkpoint to measure instead of the shipped one (gnn, gnn-greedy, gnn+cpsat)")
     ap.add_argument("--handoff-study", action="store_true", help="cold cpsat vs gnn+cpsat hand-off variants")
     ap.add_argument("--limit", type=float, default=10.0, help="seconds per run in --handoff-study")
     ap.add_argument("--variants", nargs="*", default=["cpsat", "hint", "bound", "cut", "hint-cut"],
@@ -241,17 +245,18 @@ def main(argv: list[str] | None = None) -> int:
     suffix = f"_{args.tag}" if args.tag else ("_quick" if args.quick else "")
     rows: list[dict] = []
     if "gnn" in methods:  # import torch and load the checkpoint once, off the clock
-        solve(generate("temporal", "small-r2", 1, seed=HELD_OUT_SEED + 1)[0], "gnn")
+        solve(generate("temporal", "small-r2", 1, seed=HELD_OUT_SEED + 1)[0], "gnn",
+              **({"checkpoint": str(args.checkpoint)} if args.checkpoint else {}))
     for group in args.groups:
         for p in generate("temporal", group, n, seed=HELD_OUT_SEED):
             t0 = time.perf_counter()
-            for row in run_instance(p, reference, methods, args.cache):
+            for row in run_instance(p, reference, methods, args.cache, args.checkpoint):
                 rows.append({"group": group, **row})
             print(f"{group} {p.name} ({len(p.tasks)} tasks) done in {time.perf_counter() - t0:.1f} s", file=sys.stderr,
                   flush=True)
     if args.baselines_only:
         return 0
-    summary_extra = rollout_timing(5 if args.quick else 20)
+    summary_extra = rollout_timing(5 if args.quick else 20, args.checkpoint)
     RESULTS.mkdir(parents=True, exist_ok=True)
     fields = ["group", "instance", "tasks", "robots", "method", "status", "makespan", "normalised", "seconds", "t_1pct"]
     with open(RESULTS / f"temporal_gnn_runs{suffix}.csv", "w", newline="") as f:

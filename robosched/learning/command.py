@@ -28,15 +28,51 @@ def train_temporal(
     batch_size: int = 8,
     show_progress: bool = True,
     cluster: str | None = None,
+    dagger_rounds: int = 0,
+    dagger_states: int = 4,
+    dagger_epochs: int = 10,
+    dagger_expert_time: float = 1.0,
+    dagger_sizes: str = "",
+    val_sizes: str = "",
+    hidden: int = 64,
+    heads: int = 8,
+    layers: int = 3,
+    dagger_steps: int = 0,
+    choice_weight: float = 0.0,
 ) -> list[dict[str, Any]]:
     """Generate (or reuse) ``instances`` CP-SAT experts, train, write ``out`` and its PNG.
 
     ``cluster`` (``tcp://host:port`` or ``local:N``) solves the experts on Dask instead of
     ``workers`` local processes; the cached experts, and so the training, are the same.
+    ``dagger_rounds`` rounds of DAgger follow the imitation (see
+    :mod:`robosched.learning.train`), on the training instances and on
+    ``dagger_sizes`` (``PRESET:COUNT,...``, generated with seed ``seed + 1``);
+    ``val_sizes`` (same form, seed ``seed + 2``) adds CP-SAT experts of those presets to
+    the validation rollouts that choose the checkpoint.
     """
+    from robosched.errors import InputError
+    from robosched.generators import generate
     from robosched.learning.core import check_train_arguments, experts_with_status
+    from robosched.problems.common import check_time_limit
 
     expert_time, spec = check_train_arguments(instances, epochs, expert_time, cluster)
+    if dagger_rounds < 0:
+        raise InputError("--dagger-rounds", f"must be >= 0, got {dagger_rounds}")
+    if dagger_states < 1:
+        raise InputError("--dagger-states", f"must be >= 1, got {dagger_states}")
+    if dagger_epochs < 1:
+        raise InputError("--dagger-epochs", f"must be >= 1, got {dagger_epochs}")
+    dagger_expert_time = check_time_limit(dagger_expert_time, "--dagger-expert-time")
+    if hidden < 1 or heads < 1 or hidden % heads:
+        raise InputError("--hidden", f"must be a positive multiple of --heads ({heads}), got {hidden}")
+    if layers < 1:
+        raise InputError("--layers", f"must be >= 1, got {layers}")
+    if dagger_steps < 0:
+        raise InputError("--dagger-steps", f"must be >= 0, got {dagger_steps}")
+    if not choice_weight >= 0:
+        raise InputError("--choice-weight", f"must be >= 0, got {choice_weight}")
+    extra_sizes = parse_sizes(dagger_sizes, "--dagger-sizes")
+    validation_sizes = parse_sizes(val_sizes, "--val-sizes")
     from robosched.learning.experts import expert_dataset
     from robosched.learning.train import TrainSettings, train
 
@@ -48,20 +84,48 @@ def train_temporal(
         instances,
         show_progress,
     )
+    val_extra = []
+    for preset, count in validation_sizes:
+        val_extra += expert_dataset(
+            count, seed=seed + 2, cache_dir=cache, preset=preset, time_limit=expert_time, workers=workers, cluster=spec,
+        )
+    dagger_problems = [p for preset, count in extra_sizes for p in generate("temporal", preset, count, seed=seed + 1)]
     settings = TrainSettings(
-        epochs=epochs, lr=lr, batch_size=batch_size, seed=seed,
+        epochs=epochs, lr=lr, batch_size=batch_size, seed=seed, hidden=hidden, heads=heads, layers=layers,
+        dagger_rounds=dagger_rounds, dagger_steps=dagger_steps, choice_weight=choice_weight,
+        dagger_states=dagger_states, dagger_epochs=dagger_epochs, dagger_expert_time=dagger_expert_time,
+        workers=workers,
         extra={
             "instances": instances, "expert_time": expert_time, "preset": "small", "expert_seed": seed,
-            "mask": "stn-exact+ready+lookahead(capacity)",
+            "mask": "stn-exact+ready+lookahead(capacity)", "dagger_sizes": dagger_sizes, "val_sizes": val_sizes,
         },
     )
-    _, history = train(experts, out, settings, show_progress=show_progress)
+    _, history = train(
+        experts, out, settings, show_progress=show_progress, dagger_problems=dagger_problems, val_extra=val_extra,
+    )
     last = history[-1]
     console.print(
         f"wrote {out} and {Path(out).with_suffix('.png')}: best epoch {settings.extra.get('best_epoch')}, "
         f"last loss {last['loss']:.4g}, validation solved {last['val_solved']:.2f}"
     )
     return history
+
+
+def parse_sizes(text: str, field: str) -> list[tuple[str, int]]:
+    """``"medium:120,medium-r10:40"`` -> [("medium", 120), ("medium-r10", 40)]; bad
+    input names ``field``."""
+    from robosched.errors import InputError
+    from robosched.generators.temporal import presets
+
+    out: list[tuple[str, int]] = []
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        preset, sep, count = part.partition(":")
+        if not sep or not count.strip().isdigit() or int(count) < 1:
+            raise InputError(field, f"expected PRESET:COUNT (COUNT >= 1), got {part!r}")
+        if preset.strip() not in presets():
+            raise InputError(field, f"unknown temporal preset {preset.strip()!r} (known: {', '.join(presets())})")
+        out.append((preset.strip(), int(count)))
+    return out
 
 
 def register(app: typer.Typer) -> None:
@@ -97,9 +161,35 @@ def register(app: typer.Typer) -> None:
             help="Solve the experts on Dask instead of local processes: tcp://HOST:PORT of a running scheduler, "
             "or local:N to start N worker processes here (1 thread each). Needs robosched[distributed].",
         ),
+        dagger_rounds: int = typer.Option(
+            0, "--dagger-rounds", help="Rounds of DAgger after imitation: CP-SAT completes partial schedules the "
+            "policy built, and the network is retrained on them too.",
+        ),
+        dagger_states: int = typer.Option(4, "--dagger-states", help="Partial schedules labelled per instance and round."),
+        dagger_epochs: int = typer.Option(10, "--dagger-epochs", help="Epochs per DAgger round."),
+        dagger_expert_time: float = typer.Option(
+            1.0, "--dagger-expert-time", help="CP-SAT deterministic seconds per DAgger label."
+        ),
+        dagger_sizes: str = typer.Option(
+            "", "--dagger-sizes", help="Extra DAgger instances, PRESET:COUNT,... (e.g. medium:120,medium-r10:40)."
+        ),
+        val_sizes: str = typer.Option(
+            "", "--val-sizes", help="Extra validation experts, PRESET:COUNT,... (e.g. medium:30)."
+        ),
+        hidden: int = typer.Option(64, "--hidden", help="Width of the GAT layers and the Q head."),
+        heads: int = typer.Option(8, "--heads", help="Attention heads per layer (divides --hidden)."),
+        layers: int = typer.Option(3, "--layers", help="GAT layers."),
+        dagger_steps: int = typer.Option(
+            0, "--dagger-steps", help="Samples kept after each DAgger state (0: its whole completion)."
+        ),
+        choice_weight: float = typer.Option(
+            0.0, "--choice-weight", help="Weight of a cross-entropy term on the expert's pair (0: the paper's loss)."
+        ),
     ) -> None:
-        """Train the temporal RoboGNN policy by imitation of CP-SAT schedules."""
+        """Train the temporal RoboGNN policy by imitation of CP-SAT schedules (then DAgger)."""
         train_temporal(
             instances, epochs, out, seed=seed, cache=cache, expert_time=expert_time, workers=workers, lr=lr,
-            cluster=cluster,
+            cluster=cluster, dagger_rounds=dagger_rounds, dagger_states=dagger_states, dagger_epochs=dagger_epochs,
+            dagger_expert_time=dagger_expert_time, dagger_sizes=dagger_sizes, val_sizes=val_sizes,
+            hidden=hidden, heads=heads, layers=layers, dagger_steps=dagger_steps, choice_weight=choice_weight,
         )

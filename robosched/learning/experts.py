@@ -20,7 +20,7 @@ from __future__ import annotations
 import functools
 import json
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -129,31 +129,55 @@ def load_expert(path: str | os.PathLike[str]) -> Expert | None:
     )
 
 
-def decompose(problem: TemporalProblem, schedule: Schedule, gamma: float = 0.99) -> list[Sample]:
+def decompose(
+    problem: TemporalProblem,
+    schedule: Schedule,
+    gamma: float = 0.99,
+    *,
+    prefix: Sequence[tuple[int, int]] = (),
+    strict: bool = True,
+    keep: int | None = None,
+) -> list[Sample]:
     """The expert's state-action pairs, by start time, with discounted returns.
 
+    ``prefix``: (task index, robot index) pairs appended first, without samples: the
+    state a DAgger round labelled (``schedule`` then completes it; its rows for the
+    prefix's tasks are skipped). The rewards start from the prefix's makespan.
+
     Raises ``ValueError`` if an expert step is not a valid action of the rollout (it would
-    mean the rollout's rules exclude a feasible schedule, which they must not).
+    mean the rollout's rules exclude a feasible schedule, which they must not); with
+    ``strict=False`` no sample at all is returned then (a DAgger label that the rollout
+    cannot replay is dropped: the returns of a cut trajectory would be wrong).
+    ``keep``: only the first ``keep`` samples (their returns still count the whole
+    schedule); the states right after a DAgger prefix are the ones imitation lacks, later
+    ones are expert states again. Their graphs are not even built.
     """
     state = ScheduleState(problem)
+    for t, r in prefix:
+        state.commit(int(t), int(r))
     pos = {t: i for i, t in enumerate(state.task_ids)}
     rpos = {r: j for j, r in enumerate(state.robots)}
-    rows = sorted(schedule.assignments, key=lambda a: (a.start, a.end, pos[a.task]))
+    done = {int(t) for t, _ in prefix}
+    rows = sorted(
+        (a for a in schedule.assignments if pos[a.task] not in done), key=lambda a: (a.start, a.end, pos[a.task])
+    )
     graphs: list[StateGraph] = []
     chosen: list[int] = []
     rewards: list[float] = []
-    ms = 0.0
+    ms = state.makespan()
     for a in rows:
         t, r = pos[a.task], rpos[a.robots[0]]
         mask = state.valid_mask()
         if not mask[t, r]:
+            if not strict:
+                return []  # a cut trajectory would give its states wrong returns
             raise ValueError(f"expert step ({a.task}, {a.robots[0]}) of {problem.name} is not a valid rollout action")
-        g = state.graph(mask)
-        k = int(np.flatnonzero((g.pairs[:, 0] == t) & (g.pairs[:, 1] == r))[0])
+        if keep is None or len(graphs) < keep:
+            g = state.graph(mask)
+            graphs.append(g)
+            chosen.append(int(np.flatnonzero((g.pairs[:, 0] == t) & (g.pairs[:, 1] == r))[0]))
         state.commit(t, r)
         new_ms = state.makespan()
-        graphs.append(g)
-        chosen.append(k)
         rewards.append(-(new_ms - ms) / state.unit)
         ms = new_ms
     returns = np.zeros(len(rewards))

@@ -61,6 +61,9 @@ class RolloutOutcome:
     inconsistent: bool = False  # the problem's own STN has no solution
     backtracks: int = 0  # dead ends recovered from (0 for a greedy success)
     commits: int = 0  # (task, robot) pairs appended in all, re-done ones included
+    #: the appended (task index, robot index) pairs of the final (or deepest failed)
+    #: partial schedule, in order: the states a DAgger round asks the expert about
+    order: tuple[tuple[int, int], ...] = ()
 
 
 @dataclass
@@ -168,7 +171,8 @@ def rollout(
         assert deepest is not None
         msg = _dead_end_message(deepest) + (f"; {reason}" if reason else "")
         return RolloutOutcome(
-            None, None, len(deepest.order), time.perf_counter() - t0, msg, backtracks=backtracks, commits=commits
+            None, None, len(deepest.order), time.perf_counter() - t0, msg, backtracks=backtracks, commits=commits,
+            order=tuple(deepest.order),
         )
 
     try:
@@ -239,7 +243,8 @@ def rollout(
     seconds = time.perf_counter() - t0
     schedule = state.schedule(method=method)
     return RolloutOutcome(
-        schedule, state.makespan(), len(state.order), seconds, backtracks=backtracks, commits=commits
+        schedule, state.makespan(), len(state.order), seconds, backtracks=backtracks, commits=commits,
+        order=tuple(state.order),
     )
 
 

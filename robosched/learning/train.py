@@ -14,6 +14,13 @@ the share of instances the greedy policy completes and its makespan; 10% of the 
 are held out and rolled out after every epoch, and the checkpoint kept is the best on
 them (solved share first, then mean makespan relative to the expert).
 
+``dagger_rounds > 0`` then runs DAgger (:mod:`robosched.learning.dagger`): each round
+rolls the best network so far out on the training instances (and on ``dagger_problems``,
+larger ones with no expert trajectory), has CP-SAT complete some of the partial schedules
+it built, adds the completions' state-action pairs, and trains on the union from the
+best weights. ``val_extra`` experts (e.g. medium instances) join the validation rollouts,
+so the checkpoint kept is the best on the sizes DAgger trains on too.
+
 Deterministic per seed: one torch thread, seeded initialisation and shuffling, experts
 from the deterministic cache of :mod:`robosched.learning.experts`. The loop, the
 checkpoint format and the curve are the shared ones of :mod:`robosched.learning.core`.
@@ -34,6 +41,7 @@ from robosched.learning import core
 from robosched.learning.experts import Expert, Sample, decompose
 from robosched.learning.model import RoboGNN, collate
 from robosched.learning.rollout import greedy_rollout
+from robosched.problems.temporal import TemporalProblem
 
 CHECKPOINT_FORMAT = "robosched-temporal-gnn"
 CHECKPOINT_VERSION = 1
@@ -53,6 +61,13 @@ class TrainSettings:
     layers: int = 3
     seed: int = 0
     val_fraction: float = 0.1
+    dagger_rounds: int = 0  # rounds of DAgger after imitation (robosched.learning.dagger)
+    dagger_states: int = 4  # partial schedules labelled per instance and round
+    dagger_epochs: int = 10  # epochs per round, from the best weights so far
+    dagger_expert_time: float = 1.0  # CP-SAT deterministic seconds per label
+    workers: int = 2  # processes labelling DAgger states
+    dagger_steps: int = 0  # samples kept after each labelled state (0: the whole completion)
+    choice_weight: float = 0.0  # weight of choice_loss (0: the paper's loss alone)
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -73,6 +88,25 @@ def imitation_loss(
     l_alt = torch.zeros(len(counts), dtype=q.dtype).index_add_(0, state_of, over) / n_alt
     loss = (l_ex + s.alt_weight * l_alt).mean()
     return loss, float(l_ex.mean().detach()), float(l_alt.mean().detach())
+
+
+def choice_loss(q: torch.Tensor, counts: Sequence[int], experts: Sequence[int]) -> torch.Tensor:
+    """Mean over states of the cross-entropy of the expert's pair under a softmax of Q over
+    the state's valid pairs: ``logsumexp_u Q(s, u) - Q(s, u*)``.
+
+    Why next to the paper's loss: the greedy policy only ever uses Q's *ranking*, and
+    L_ex + L_alt fit values first. L_ex regresses one pair's Q on a noisy return, and
+    L_alt only pushes the others below ``R - q_o``. A wrong pair left within the margin
+    costs the loss nothing but can still win the argmax. The cross-entropy is zero only
+    when the expert's pair is ranked first with room to spare."""
+    state_of = torch.from_numpy(np.repeat(np.arange(len(counts)), counts))
+    offs = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    ex_idx = torch.from_numpy(offs + np.asarray(experts, dtype=np.int64))
+    top = torch.full((len(counts),), -torch.inf, dtype=q.dtype).scatter_reduce(
+        0, state_of, q.detach(), reduce="amax", include_self=True
+    )
+    z = torch.zeros(len(counts), dtype=q.dtype).index_add_(0, state_of, torch.exp(q - top[state_of]))
+    return (torch.log(z) + top - q[ex_idx]).mean()
 
 
 def evaluate(model: RoboGNN, experts: Sequence[Expert]) -> dict[str, float]:
@@ -111,15 +145,18 @@ def train(
     *,
     show_progress: bool = True,
     curve: str | os.PathLike[str] | None = None,
+    dagger_problems: Sequence[TemporalProblem] = (),
+    val_extra: Sequence[Expert] = (),
 ) -> tuple[RoboGNN, list[dict]]:
-    """Train on ``experts``; write the best checkpoint to ``out`` and the curve PNG."""
+    """Train on ``experts`` (then DAgger, see the module docstring); write the best
+    checkpoint to ``out`` and the curve PNG."""
     s = settings or TrainSettings()
     if not experts:
         raise ValueError("no expert schedules to train on")
     rng = core.seed_everything(s.seed)
     order = rng.permutation(len(experts))
     n_val = round(s.val_fraction * len(experts)) if len(experts) >= 10 else 0
-    val = [experts[i] for i in order[:n_val]]
+    val = [experts[i] for i in order[:n_val]] + list(val_extra)
     fit = [experts[i] for i in order[n_val:]]
     samples: list[Sample] = []
     for e in fit:
@@ -134,8 +171,13 @@ def train(
         q = model(batch)
         returns = torch.tensor([x.ret for x in chunk], dtype=torch.float32)
         loss, l_ex, l_alt = imitation_loss(q, batch.state_actions, [x.expert for x in chunk], returns, s)
+        parts = {"l_ex": l_ex, "l_alt": l_alt}
+        if s.choice_weight > 0:
+            l_choice = choice_loss(q, batch.state_actions, [x.expert for x in chunk])
+            loss = loss + s.choice_weight * l_choice
+            parts["l_choice"] = float(l_choice.detach())
         l2 = sum((p**2).sum() for p in model.parameters())
-        return loss + s.l2 * l2, {"loss": float(loss.detach()), "l_ex": l_ex, "l_alt": l_alt}
+        return loss + s.l2 * l2, {"loss": float(loss.detach()), **parts}
 
     def key(row: dict) -> tuple[float, float]:
         return (row["val_solved"], -row["val_ratio"]) if val else (float(row["epoch"]), 0.0)
@@ -143,7 +185,7 @@ def train(
     def save_now(history: list[dict]) -> None:
         s.extra = {
             **s.extra, "best_epoch": history[-1]["epoch"], "train_states": len(samples),
-            "train_instances": len(fit), "val_instances": len(val),
+            "train_instances": len(fit), "val_instances": len(val), "dagger_instances": len(dagger_problems),
         }
         save_checkpoint(out, model, s, history)
 
@@ -160,10 +202,37 @@ def train(
         curve=lambda h: write_curve(curve, h),
     )
     model.train()
-    history, _ = core.fit(
+    history, best_row = core.fit(
         samples, model.parameters(), spec, epochs=s.epochs, batch_size=s.batch_size, lr=s.lr, rng=rng,
         show_progress=show_progress,
     )
+    on = [e.problem for e in fit] + list(dagger_problems)
+    for round_ in range(1, s.dagger_rounds + 1):
+        from robosched.learning import dagger
+
+        model.load_state_dict(load_checkpoint(out)["state_dict"])
+        model.eval()
+        states = dagger.visited_states(on, model, s.dagger_states, rng)
+        labelled = dagger.label_states(states, s.dagger_expert_time, s.workers)
+        added = [
+            x
+            for state, completion in labelled
+            for x in decompose(state.problem, completion, s.gamma, prefix=state.prefix, strict=False,
+                               keep=s.dagger_steps or None)
+            if len(x.graph.pairs) > 1
+        ]
+        samples += added
+        s.extra = {**s.extra, f"dagger_round_{round_}": {
+            "states": len(states), "labelled": len(labelled), "samples_added": len(added), "train_states": len(samples),
+        }}
+        if show_progress:
+            print(f"DAgger round {round_}: {len(labelled)} of {len(states)} visited states labelled by CP-SAT, "
+                  f"{len(added)} samples added ({len(samples)} in all)", flush=True)
+        model.train()
+        history, best_row = core.fit(
+            samples, model.parameters(), spec, epochs=s.dagger_epochs, batch_size=s.batch_size, lr=s.lr, rng=rng,
+            show_progress=show_progress, label=f"dagger round {round_}", history=history, best=best_row,
+        )
     # the file holds the best epoch's weights; reload them so the caller gets that model
     best = load_checkpoint(out)
     model.load_state_dict(best["state_dict"])
