@@ -163,3 +163,49 @@ def test_decompose_keeps_the_first_samples_with_whole_returns() -> None:
     head = decompose(expert.problem, expert.schedule, keep=3)
     assert len(head) == 3 and [s.ret for s in head] == [s.ret for s in full[:3]]
     assert [s.expert for s in head] == [s.expert for s in full[:3]]
+
+
+def _replay(problem, rows, first=None):  # type: ignore[no-untyped-def]
+    state = ScheduleState(problem)
+    pos = {t: i for i, t in enumerate(state.task_ids)}
+    rpos = {r: j for j, r in enumerate(state.robots)}
+    order = sorted(rows, key=lambda a: (a.start, a.end, pos[a.task]))
+    if first is not None:
+        order.remove(first)
+        order.insert(0, first)
+    for a in order:
+        t, r = pos[a.task], rpos[a.robots[0]]
+        assert state.valid_mask()[t, r]
+        state.commit(t, r)
+    return state.schedule().to_dict()["assignments"]
+
+
+def test_equivalent_expert_pairs_give_the_same_schedule() -> None:
+    experts = expert_dataset(6, seed=41, cache_dir=".robosched-cache/test-experts", workers=1, time_limit=1.0)
+    checked = 0
+    for e in experts:
+        rows = list(e.schedule.assignments)
+        ref = _replay(e.problem, rows)
+        samples = decompose(e.problem, e.schedule)
+        first = samples[0]  # the initial state: several tasks start at 0 on different robots
+        assert not first.equivalent or first.expert in first.equivalent
+        for k in first.equivalent:
+            t, r = first.graph.pairs[k]
+            alt = next(a for a in rows if a.task == e.problem.task_ids[t])
+            assert alt.robots[0] == e.problem.robots[r] and alt.start == min(a.start for a in rows)
+            assert _replay(e.problem, rows, first=alt) == ref  # any of them first: the same schedule
+            checked += 1
+    assert checked > len(experts)  # ties are common: ~1/3 of the states of small experts
+
+
+def test_losses_do_not_push_down_equivalent_pairs() -> None:
+    from robosched.learning.train import choice_loss, imitation_loss
+
+    q = torch.tensor([0.0, 10.0, -10.0])  # one state; the expert is row 0, row 1 is equivalent
+    assert choice_loss(q, [3], [0]) > 9.0  # without ties row 1 looks like a wrong winner
+    assert choice_loss(q, [3], [0], [(0, 1)]) < 1e-3  # with them the set holds the mass
+    s = TrainSettings()
+    ret = torch.tensor([0.0])
+    _, _, alt_single = imitation_loss(q, [3], [0], ret, s)
+    _, _, alt_ties = imitation_loss(q, [3], [0], ret, s, [(0, 1)])
+    assert alt_single > 0 and alt_ties == 0.0

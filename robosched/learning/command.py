@@ -39,6 +39,7 @@ def train_temporal(
     layers: int = 3,
     dagger_steps: int = 0,
     choice_weight: float = 0.0,
+    equivalent_labels: bool = False,
 ) -> list[dict[str, Any]]:
     """Generate (or reuse) ``instances`` CP-SAT experts, train, write ``out`` and its PNG.
 
@@ -93,6 +94,7 @@ def train_temporal(
     settings = TrainSettings(
         epochs=epochs, lr=lr, batch_size=batch_size, seed=seed, hidden=hidden, heads=heads, layers=layers,
         dagger_rounds=dagger_rounds, dagger_steps=dagger_steps, choice_weight=choice_weight,
+        equivalent_labels=equivalent_labels,
         dagger_states=dagger_states, dagger_epochs=dagger_epochs, dagger_expert_time=dagger_expert_time,
         workers=workers,
         extra={
@@ -185,6 +187,10 @@ def register(app: typer.Typer) -> None:
         choice_weight: float = typer.Option(
             0.0, "--choice-weight", help="Weight of a cross-entropy term on the expert's pair (0: the paper's loss)."
         ),
+        equivalent_labels: bool = typer.Option(
+            False, "--equivalent-labels/--single-labels",
+            help="Treat the expert's same-start pairs as equally right (not as wrong alternatives).",
+        ),
     ) -> None:
         """Train the temporal RoboGNN policy by imitation of CP-SAT schedules (then DAgger)."""
         train_temporal(
@@ -192,4 +198,5 @@ def register(app: typer.Typer) -> None:
             cluster=cluster, dagger_rounds=dagger_rounds, dagger_states=dagger_states, dagger_epochs=dagger_epochs,
             dagger_expert_time=dagger_expert_time, dagger_sizes=dagger_sizes, val_sizes=val_sizes,
             hidden=hidden, heads=heads, layers=layers, dagger_steps=dagger_steps, choice_weight=choice_weight,
+            equivalent_labels=equivalent_labels,
         )

@@ -54,6 +54,12 @@ class Sample:
     graph: StateGraph
     expert: int
     ret: float
+    #: rows of ``graph.pairs`` interchangeable with the expert's (the expert included):
+    #: the expert schedule's other tasks that start at the same time. Appending any of
+    #: them next gives the same schedule (same-start tasks are on different robots and
+    #: not close, so the appends add the same constraints in any order), so none of them
+    #: is a wrong alternative. Empty: the expert's row alone.
+    equivalent: tuple[int, ...] = ()
 
 
 def _cache_folder(cache_dir: str | os.PathLike[str], preset: str, seed: int, time_limit: float) -> Path:
@@ -163,9 +169,10 @@ def decompose(
     )
     graphs: list[StateGraph] = []
     chosen: list[int] = []
+    ties: list[tuple[int, ...]] = []
     rewards: list[float] = []
     ms = state.makespan()
-    for a in rows:
+    for i, a in enumerate(rows):
         t, r = pos[a.task], rpos[a.robots[0]]
         mask = state.valid_mask()
         if not mask[t, r]:
@@ -176,6 +183,11 @@ def decompose(
             g = state.graph(mask)
             graphs.append(g)
             chosen.append(int(np.flatnonzero((g.pairs[:, 0] == t) & (g.pairs[:, 1] == r))[0]))
+            same = [(pos[b.task], rpos[b.robots[0]]) for b in rows[i:] if b.start == a.start]
+            ties.append(tuple(
+                int(k) for tt, rr in same if mask[tt, rr]
+                for k in np.flatnonzero((g.pairs[:, 0] == tt) & (g.pairs[:, 1] == rr))
+            ))
         state.commit(t, r)
         new_ms = state.makespan()
         rewards.append(-(new_ms - ms) / state.unit)
@@ -185,4 +197,4 @@ def decompose(
     for i in range(len(rewards) - 1, -1, -1):
         acc = rewards[i] + gamma * acc
         returns[i] = acc
-    return [Sample(g, k, float(R)) for g, k, R in zip(graphs, chosen, returns)]
+    return [Sample(g, k, float(R), e if len(e) > 1 else ()) for g, k, R, e in zip(graphs, chosen, returns, ties)]

@@ -46,7 +46,11 @@ action now, and for unscheduled tasks what appending to r now implies (r's idle 
 before the task, the slack left to its latest start, the makespan's growth), with the
 slack also divided by the remaining work per robot and ranked among the unscheduled
 tasks, and the share of tasks already scheduled (scale-free: they read the same on small
-and large instances, which matters because training sees small ones only). All times are divided by a per-instance unit so that the features do not
+and large instances, which matters because training sees small ones only). Last, the
+proximity congestion of each unscheduled task: how many unscheduled tasks are close to it
+and how much work they hold. Why: the graph's edges link a task only to the *scheduled*
+tasks close to it, so without these the network cannot see that a task sits in a crowded
+area whose tasks must run one after another. All times are divided by a per-instance unit so that the features do not
 depend on the size of the instance.
 """
 
@@ -60,7 +64,10 @@ from robosched.problems.schedule import Assignment, Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.stn import TemporalSTN
 
-NODE_FEATURES = 23
+NODE_FEATURES = 25
+#: the features of the first checkpoints; a network trained on them reads only these
+#: (the later features are appended, so its inputs, and its schedules, stay the same)
+LEGACY_NODE_FEATURES = 23
 #: the mean duration of ScheduleNet's generator; times are measured in units of
 #: ``mean duration / REFERENCE_MEAN_DURATION`` so its instances keep their raw times
 REFERENCE_MEAN_DURATION = 5.5
@@ -446,6 +453,11 @@ class ScheduleState:
         )
         for k, v in enumerate(feats):
             x[:, sf, 17 + k] = np.tile(np.where(sched[None, :], 0.0, v), 2)
+        # proximity congestion (robot-independent): unscheduled close tasks and their work
+        crowd = self.conflict & ~sched[None, :]
+        x[:, sf, 23] = np.tile(np.where(sched, 0.0, np.clip(crowd.sum(axis=1) / 10.0, 0.0, _CLIP)), 2)[None, :]
+        work = crowd.astype(np.float64) @ np.nan_to_num(min_d, nan=0.0) / U
+        x[:, sf, 24] = np.tile(np.where(sched, 0.0, np.clip(work, 0.0, _CLIP)), 2)[None, :]
         pairs = np.argwhere(mask)
         src = np.asarray(self._src, dtype=np.int64)
         dst = np.asarray(self._dst, dtype=np.int64)

@@ -157,6 +157,7 @@ class RoboGNN(nn.Module):
         self, node_dim: int = NODE_FEATURES, hidden: int = 64, heads: int = 8, layers: int = 3, q_scale: float = 10.0
     ) -> None:
         super().__init__()
+        self.node_dim = node_dim  # inputs read: the first node_dim features (older checkpoints: fewer)
         dims = [node_dim] + [hidden] * layers
         self.layers = nn.ModuleList(DirectedWeightedGAT(a, b, heads) for a, b in itertools.pairwise(dims))
         self.head = nn.Sequential(
@@ -169,7 +170,7 @@ class RoboGNN(nn.Module):
 
     def forward(self, b: Batch) -> torch.Tensor:
         """Q value of every action of the batch, ``(A,)``."""
-        h = b.x
+        h = b.x[:, : self.node_dim]
         for layer in self.layers:
             h = layer(h, b.src, b.dst, b.w)
         robot = _segment_mean(h, b.node_view, b.n_views)
@@ -228,7 +229,8 @@ class FastScorer:
         src = torch.from_numpy(np.concatenate([g.src, loops]))
         dst = torch.from_numpy(np.concatenate([g.dst, loops]))
         w = torch.from_numpy(np.concatenate([g.w, np.zeros(n, dtype=np.float32)]))[:, None, None]
-        h = torch.from_numpy(np.ascontiguousarray(g.x.transpose(1, 0, 2)).reshape(n * R, -1))
+        x = g.x[:, :, : self.model.node_dim]
+        h = torch.from_numpy(np.ascontiguousarray(x.transpose(1, 0, 2)).reshape(n * R, -1))
         for layer, Bi, Bj, s_e, rep, rep_u in self.layers:
             h = self._layer(layer, h, n, R, src, dst, w, Bi, Bj, s_e, rep, rep_u)
         h3 = h.view(n, R, -1)

@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch  # noqa: F401  (imported with the method, like ortools for cpsat: not on the solve clock)
 
 from robosched.errors import InputError
@@ -53,16 +54,24 @@ def solve(
     checkpoint: str | os.PathLike[str] | None = None,
     max_backtracks: int = DEFAULT_BACKTRACKS,
     refresh: int = 1,
+    samples: int = 0,
+    noise: float = 1.0,
     **options: Any,
 ) -> Result:
     """RoboGNN rollout with up to ``max_backtracks`` dead-end recoveries (0: greedy) within
-    ``time_limit`` (``warm_start`` and ``seed`` are not needed: the search is deterministic);
+    ``time_limit`` (``warm_start`` is not needed); ``samples``: that many more rollouts that
+    rank by ``Q + noise * Gumbel`` (seeded by ``seed``), the best schedule kept, while time
+    is left (0, the default: the policy's own deterministic schedule);
     ``refresh``: score the state every ``refresh`` decisions (see
     :func:`~robosched.learning.rollout.rollout`; 1, the default, every decision)."""
     if isinstance(max_backtracks, bool) or not isinstance(max_backtracks, int) or max_backtracks < 0:
         raise InputError("max_backtracks", f"must be an integer >= 0, got {max_backtracks!r}")
     if isinstance(refresh, bool) or not isinstance(refresh, int) or refresh < 1:
         raise InputError("refresh", f"must be an integer >= 1, got {refresh!r}")
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 0:
+        raise InputError("samples", f"must be an integer >= 0, got {samples!r}")
+    if isinstance(noise, bool) or not isinstance(noise, int | float) or not noise > 0:
+        raise InputError("noise", f"must be a number > 0, got {noise!r}")
     if options:
         raise InputError("options", f"unknown gnn option(s): {', '.join(sorted(options))}")
     if not isinstance(problem, TemporalProblem):
@@ -75,18 +84,32 @@ def solve(
             method=METHOD, kind="temporal", instance=problem.name, runtime_s=time.perf_counter() - t0,
         )
     model, info = load_model(checkpoint)
-    out = rollout(
-        problem, model, threads=1 if threads is None else max(1, int(threads)),
-        max_backtracks=max_backtracks, time_limit=max(0.0, float(time_limit) - (time.perf_counter() - t0)),
-        refresh=refresh,
-    )
+    workers = 1 if threads is None else max(1, int(threads))
+
+    def left() -> float:
+        return max(0.0, float(time_limit) - (time.perf_counter() - t0))
+
+    out = rollout(problem, model, threads=workers, max_backtracks=max_backtracks, time_limit=left(), refresh=refresh)
+    trace = [] if out.schedule is None else [TracePoint(time.perf_counter() - t0, float(out.makespan), None, "gnn")]
+    rng = np.random.default_rng(seed)
+    best_sample = 0
+    for k in range(1, samples + 1):  # sampled rollouts (Gumbel noise on Q): keep the best
+        if left() <= 0 or out.inconsistent:
+            break
+        other = rollout(
+            problem, model, threads=workers, max_backtracks=max_backtracks, time_limit=left(), refresh=refresh,
+            noise=float(noise), rng=rng,
+        )
+        if other.schedule is not None and (out.schedule is None or other.makespan < out.makespan):
+            out, best_sample = other, k
+            trace.append(TracePoint(time.perf_counter() - t0, float(out.makespan), None, "gnn"))
     runtime = time.perf_counter() - t0
     if log:
         print(f"gnn: {out.steps} tasks, {out.commits} commits, {out.backtracks} backtracks in {out.seconds:.3f} s"
               + (f": {out.message}" if out.message else ""))
     common = {"method": METHOD, "kind": "temporal", "instance": problem.name, "runtime_s": runtime}
     metrics = {"rollout_s": out.seconds, "checkpoint_version": info.get("version"), "backtracks": out.backtracks,
-               "max_backtracks": max_backtracks, "refresh": refresh}
+               "max_backtracks": max_backtracks, "refresh": refresh, "samples": samples, "best_sample": best_sample}
     if out.schedule is None:
         status = Status.INFEASIBLE if out.inconsistent else Status.UNKNOWN
         return Result(
@@ -98,7 +121,7 @@ def solve(
         objective=float(out.makespan),
         schedule=out.schedule,
         solver_status="COMPLETE",
-        trace=(TracePoint(runtime, float(out.makespan), None, "gnn"),),
+        trace=tuple(trace),
         metrics=metrics,
         **common,
     )

@@ -137,6 +137,8 @@ def rollout(
     time_limit: float | None = None,
     method: str = "gnn",
     refresh: int = 1,
+    noise: float = 0.0,
+    rng: np.random.Generator | None = None,
 ) -> RolloutOutcome:
     """Build a schedule for ``problem`` with ``model``'s policy, recovering from up to
     ``max_backtracks`` dead ends (0: greedy) within ``time_limit`` seconds (None: no limit).
@@ -146,8 +148,19 @@ def rollout(
     the policy itself). Why: the forward pass is most of a step's time (200 tasks, 10
     robots: 13 of 22 ms), and one commit changes the scores of far-away pairs little; the
     cost in quality is measured in ``benchmarks/temporal_rollout_speed.py``. Pairs that
-    became valid since the last scoring, or a backtrack, force a fresh scoring."""
+    became valid since the last scoring, or a backtrack, force a fresh scoring.
+
+    ``noise > 0`` samples instead of ranking greedily: the pairs are ranked by
+    ``Q + noise * Gumbel`` (drawn from ``rng``), i.e. the first pick is a draw from
+    ``softmax(Q / noise)`` and the backtracking order a draw without replacement (the
+    Gumbel top-k trick). Several sampled rollouts, the best kept, are ``gnn -O samples=N``."""
     t0 = time.perf_counter()
+    if noise > 0 and rng is None:
+        rng = np.random.default_rng(0)
+
+    def perturbed(q: np.ndarray) -> np.ndarray:
+        return q + noise * rng.gumbel(size=q.shape) if noise > 0 and rng is not None else q
+
     state = ScheduleState(problem)
     if not state.consistent:
         cycle = state.stn.negative_cycle() or []
@@ -219,6 +232,7 @@ def rollout(
                     ranked = pairs
                 elif stale is not None:
                     since += 1
+                    stale = perturbed(stale)
                     order = np.argsort(-stale, kind="stable") if max_backtracks > 0 else [int(np.argmax(stale))]
                     ranked = pairs[order]
                 else:
@@ -228,6 +242,7 @@ def rollout(
                         scores = np.full(mask.shape, np.nan)
                         scores[g.pairs[:, 0], g.pairs[:, 1]] = q
                         since = 1
+                    q = perturbed(q)
                     order = np.argsort(-q, kind="stable") if max_backtracks > 0 else [int(np.argmax(q))]
                     ranked = g.pairs[order]
                 if max_backtracks > 0 and len(ranked) > 1:

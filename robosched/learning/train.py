@@ -68,13 +68,27 @@ class TrainSettings:
     workers: int = 2  # processes labelling DAgger states
     dagger_steps: int = 0  # samples kept after each labelled state (0: the whole completion)
     choice_weight: float = 0.0  # weight of choice_loss (0: the paper's loss alone)
+    equivalent_labels: bool = False  # same-start expert pairs are no alternatives (Sample.equivalent)
     extra: dict[str, Any] = field(default_factory=dict)
 
 
+def _tie_rows(counts: Sequence[int], ties: Sequence[Sequence[int]] | None) -> tuple[torch.Tensor, torch.Tensor]:
+    """Flattened rows of the pairs equivalent to the experts' and the state of each."""
+    offs = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    rows = [offs[k] + np.asarray(t, dtype=np.int64) for k, t in enumerate(ties or ()) if len(t)]
+    states = [np.full(len(t), k) for k, t in enumerate(ties or ()) if len(t)]
+    if not rows:
+        return torch.zeros(0, dtype=torch.long), torch.zeros(0, dtype=torch.long)
+    return torch.from_numpy(np.concatenate(rows)), torch.from_numpy(np.concatenate(states))
+
+
 def imitation_loss(
-    q: torch.Tensor, counts: Sequence[int], experts: Sequence[int], returns: torch.Tensor, s: TrainSettings
+    q: torch.Tensor, counts: Sequence[int], experts: Sequence[int], returns: torch.Tensor, s: TrainSettings,
+    ties: Sequence[Sequence[int]] | None = None,
 ) -> tuple[torch.Tensor, float, float]:
-    """Mean over states of ``L_ex + alt_weight * L_alt``; also the two parts (floats)."""
+    """Mean over states of ``L_ex + alt_weight * L_alt``; also the two parts (floats).
+    ``ties``: per state, the pairs equivalent to the expert's (see
+    :attr:`~robosched.learning.experts.Sample.equivalent`), which are no alternatives."""
     offs = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
     ex_idx = torch.from_numpy(offs + np.asarray(experts, dtype=np.int64))
     q_ex = q[ex_idx]
@@ -82,6 +96,7 @@ def imitation_loss(
     state_of = torch.from_numpy(np.repeat(np.arange(len(counts)), counts))
     is_alt = torch.ones_like(q, dtype=torch.bool)
     is_alt[ex_idx] = False
+    is_alt[_tie_rows(counts, ties)[0]] = False
     target = (returns - s.q_o)[state_of]
     over = torch.relu(q - target) ** 2 * is_alt  # (Q - min(Q, R - q_o))^2
     n_alt = torch.as_tensor(np.maximum(np.asarray(counts) - 1, 1), dtype=q.dtype)
@@ -90,9 +105,12 @@ def imitation_loss(
     return loss, float(l_ex.mean().detach()), float(l_alt.mean().detach())
 
 
-def choice_loss(q: torch.Tensor, counts: Sequence[int], experts: Sequence[int]) -> torch.Tensor:
+def choice_loss(
+    q: torch.Tensor, counts: Sequence[int], experts: Sequence[int], ties: Sequence[Sequence[int]] | None = None
+) -> torch.Tensor:
     """Mean over states of the cross-entropy of the expert's pair under a softmax of Q over
-    the state's valid pairs: ``logsumexp_u Q(s, u) - Q(s, u*)``.
+    the state's valid pairs: ``logsumexp_u Q(s, u) - Q(s, u*)``; with ``ties``, of the
+    expert's set of equivalent pairs: ``logsumexp_u Q(s, u) - logsumexp_{u in ties} Q(s, u)``.
 
     Why next to the paper's loss: the greedy policy only ever uses Q's *ranking*, and
     L_ex + L_alt fit values first. L_ex regresses one pair's Q on a noisy return, and
@@ -105,8 +123,14 @@ def choice_loss(q: torch.Tensor, counts: Sequence[int], experts: Sequence[int]) 
     top = torch.full((len(counts),), -torch.inf, dtype=q.dtype).scatter_reduce(
         0, state_of, q.detach(), reduce="amax", include_self=True
     )
-    z = torch.zeros(len(counts), dtype=q.dtype).index_add_(0, state_of, torch.exp(q - top[state_of]))
-    return (torch.log(z) + top - q[ex_idx]).mean()
+    e = torch.exp(q - top[state_of])
+    z = torch.zeros(len(counts), dtype=q.dtype).index_add_(0, state_of, e)
+    # the probability mass of the expert's set: its own row, or its equivalent rows
+    rows, of = _tie_rows(counts, ties)
+    has_ties = torch.zeros(len(counts), dtype=torch.bool)
+    has_ties[of] = True
+    mass = torch.where(has_ties, torch.zeros(len(counts), dtype=q.dtype).index_add_(0, of, e[rows]), e[ex_idx])
+    return (torch.log(z) - torch.log(mass.clamp_min(1e-30))).mean()
 
 
 def evaluate(model: RoboGNN, experts: Sequence[Expert]) -> dict[str, float]:
@@ -170,10 +194,12 @@ def train(
         batch = collate([x.graph for x in chunk])
         q = model(batch)
         returns = torch.tensor([x.ret for x in chunk], dtype=torch.float32)
-        loss, l_ex, l_alt = imitation_loss(q, batch.state_actions, [x.expert for x in chunk], returns, s)
+        experts = [x.expert for x in chunk]
+        ties = [x.equivalent for x in chunk] if s.equivalent_labels else None
+        loss, l_ex, l_alt = imitation_loss(q, batch.state_actions, experts, returns, s, ties)
         parts = {"l_ex": l_ex, "l_alt": l_alt}
         if s.choice_weight > 0:
-            l_choice = choice_loss(q, batch.state_actions, [x.expert for x in chunk])
+            l_choice = choice_loss(q, batch.state_actions, experts, ties)
             loss = loss + s.choice_weight * l_choice
             parts["l_choice"] = float(l_choice.detach())
         l2 = sum((p**2).sum() for p in model.parameters())
@@ -249,16 +275,16 @@ def load_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
 def model_from_checkpoint(data: dict[str, Any]) -> RoboGNN:
     """The network of a checkpoint; refuses one built for other node features."""
     from robosched.errors import InputError
-    from robosched.learning.graphs import NODE_FEATURES
+    from robosched.learning.graphs import LEGACY_NODE_FEATURES, NODE_FEATURES
 
     s = data["settings"]
     node_dim = int(data["state_dict"]["layers.0.W.weight"].shape[1])
-    if node_dim != NODE_FEATURES:
+    if node_dim not in (LEGACY_NODE_FEATURES, NODE_FEATURES):
         raise InputError(
             "checkpoint",
             f"trained with {node_dim} node features, this robosched builds {NODE_FEATURES}: retrain it",
         )
-    model = RoboGNN(hidden=s["hidden"], heads=s["heads"], layers=s["layers"])
+    model = RoboGNN(node_dim=node_dim, hidden=s["hidden"], heads=s["heads"], layers=s["layers"])
     model.load_state_dict(data["state_dict"])
     model.eval()
     return model
