@@ -383,16 +383,16 @@ def test_gnn_plus_cpsat_rejects_an_unknown_handoff() -> None:
         solve(generated(10, 2, seed=1), "gnn+cpsat", time_limit=1.0, threads=1, handoff="magic")
 
 
-# Schedules of the shipped checkpoint, frozen before the rollout was optimised (task:robot@start,
+# Schedules of the shipped checkpoint (re-frozen when it was retrained with DAgger, issue 11; task:robot@start,
 # robots by index). A speed-up must not change a single choice; re-freeze only when the
 # checkpoint itself is retrained.
 FROZEN_GNN_SCHEDULES = {
-    ("small-r2", 0): "9:0@0 14:1@0 4:1@3 17:0@4 2:1@7 18:0@7 15:0@12 19:1@16 16:0@19 3:1@24 6:0@25 1:1@31 "
-                     "5:0@31 7:0@33 11:1@35 10:1@45 12:0@45 13:1@53 8:1@54",
-    ("small-r5", 0): "4:1@0 5:0@0 8:2@0 10:3@0 1:1@3 3:2@3 16:4@3 2:3@4 14:4@6 11:1@7 17:2@11 18:1@13 9:2@14 "
-                     "6:3@16 12:4@16 13:2@16 7:4@23 19:2@25 15:1@26",
-    ("small-r5", 1): "4:4@0 11:3@0 12:1@0 14:0@0 15:2@0 6:1@1 8:0@7 10:2@7 2:4@9 13:2@10 7:2@12 3:0@15 1:3@16 "
-                     "16:4@16 17:2@18 18:2@21 5:2@22 19:1@27 9:4@32",
+    ("small-r2", 0): "2:0@0 14:1@0 19:1@3 17:0@9 4:1@11 1:0@12 7:1@15 11:0@15 9:0@23 5:1@24 3:1@28 6:0@28 "
+                     "15:0@34 10:1@35 18:0@41 8:1@43 16:0@46 13:1@53 12:1@54",
+    ("small-r5", 0): "1:1@0 3:2@0 16:4@0 2:3@1 9:2@3 11:1@4 19:2@5 14:2@6 8:0@8 10:3@10 18:1@12 4:0@14 "
+                     "12:4@14 13:3@14 6:0@18 17:2@19 5:3@20 15:1@26 7:0@33",
+    ("small-r5", 1): "4:4@0 10:2@0 11:3@0 15:0@0 6:4@1 12:2@2 14:1@2 1:1@9 2:4@9 3:0@9 18:2@9 13:2@10 "
+                     "7:2@14 8:1@14 17:0@15 16:4@18 19:3@18 9:4@23 5:2@31",
 }
 
 
