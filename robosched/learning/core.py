@@ -174,6 +174,33 @@ def decision_times(starts: Sequence[int | float]) -> list[tuple[float, list[int]
 # --------------------------------------------------------------------------- determinism
 
 
+def label_in_workers(
+    fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int = 2,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[Any]:
+    """``fn(job)`` for every job, in ``workers`` processes (``<= 1``: here), in job order;
+    ``None`` where ``fn`` returned none or its job failed. A DAgger round's CP-SAT labels:
+    a hard state may have no label, but every job failing means a broken worker, so that
+    raises RuntimeError. ``progress(done, total)`` is called as jobs finish."""
+    from robosched.executors import run_unordered
+
+    out: list[Any] = [None] * len(jobs)
+    errors: list[BaseException] = []
+    index = {id(j): k for k, j in enumerate(jobs)}
+    results: Any = ((j, fn(j), None) for j in jobs) if workers <= 1 else run_unordered(fn, list(jobs), workers=workers)
+    with contextlib.closing(results) if workers > 1 else contextlib.nullcontext():
+        for n, (job, data, exc) in enumerate(results, 1):
+            if exc is not None:
+                errors.append(exc)
+            else:
+                out[index[id(job)]] = data
+            if progress:
+                progress(n, len(jobs))
+    if jobs and len(errors) == len(jobs):
+        raise RuntimeError(f"every DAgger label failed (first: {type(errors[0]).__name__}: {errors[0]})")
+    return out
+
+
 def seed_everything(seed: int) -> np.random.Generator:
     """One torch thread, seeded torch; the numpy generator for shuffling."""
     import torch

@@ -72,9 +72,20 @@ class TrainSettings:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
+def _offsets(counts: Sequence[int]) -> np.ndarray:
+    """The flattened row of each state's first pair."""
+    return np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+
+
+def _expert_rows(counts: Sequence[int], experts: Sequence[int]) -> tuple[torch.Tensor, torch.Tensor]:
+    """The flattened row of each state's expert pair, and the state of every row."""
+    ex_idx = torch.from_numpy(_offsets(counts) + np.asarray(experts, dtype=np.int64))
+    return ex_idx, torch.from_numpy(np.repeat(np.arange(len(counts)), counts))
+
+
 def _tie_rows(counts: Sequence[int], ties: Sequence[Sequence[int]] | None) -> tuple[torch.Tensor, torch.Tensor]:
     """Flattened rows of the pairs equivalent to the experts' and the state of each."""
-    offs = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    offs = _offsets(counts)
     rows = [offs[k] + np.asarray(t, dtype=np.int64) for k, t in enumerate(ties or ()) if len(t)]
     states = [np.full(len(t), k) for k, t in enumerate(ties or ()) if len(t)]
     if not rows:
@@ -89,11 +100,9 @@ def imitation_loss(
     """Mean over states of ``L_ex + alt_weight * L_alt``; also the two parts (floats).
     ``ties``: per state, the pairs equivalent to the expert's (see
     :attr:`~robosched.learning.experts.Sample.equivalent`), which are no alternatives."""
-    offs = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
-    ex_idx = torch.from_numpy(offs + np.asarray(experts, dtype=np.int64))
+    ex_idx, state_of = _expert_rows(counts, experts)
     q_ex = q[ex_idx]
     l_ex = (q_ex - returns) ** 2
-    state_of = torch.from_numpy(np.repeat(np.arange(len(counts)), counts))
     is_alt = torch.ones_like(q, dtype=torch.bool)
     is_alt[ex_idx] = False
     is_alt[_tie_rows(counts, ties)[0]] = False
@@ -117,9 +126,7 @@ def choice_loss(
     L_alt only pushes the others below ``R - q_o``. A wrong pair left within the margin
     costs the loss nothing but can still win the argmax. The cross-entropy is zero only
     when the expert's pair is ranked first with room to spare."""
-    state_of = torch.from_numpy(np.repeat(np.arange(len(counts)), counts))
-    offs = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
-    ex_idx = torch.from_numpy(offs + np.asarray(experts, dtype=np.int64))
+    ex_idx, state_of = _expert_rows(counts, experts)
     top = torch.full((len(counts),), -torch.inf, dtype=q.dtype).scatter_reduce(
         0, state_of, q.detach(), reduce="amax", include_self=True
     )

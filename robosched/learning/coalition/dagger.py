@@ -17,7 +17,6 @@ time limit, so the labels are the same on every run; rollouts stay in this proce
 
 from __future__ import annotations
 
-import contextlib
 import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -79,24 +78,7 @@ def label_states(
 ) -> list[tuple[State, Schedule]]:
     """Each state with CP-SAT's completion (states it found none for are dropped); a
     RuntimeError when every label failed (a broken worker, not a hard state)."""
-    from robosched.executors import run_unordered
+    from robosched.learning.core import label_in_workers
 
-    done: dict[int, Schedule] = {}
-    errors: list[BaseException] = []
-    fn = functools.partial(_label, float(expert_time))
-    index = {id(s): k for k, s in enumerate(states)}
-    if workers <= 1:
-        results = ((s, fn(s), None) for s in states)
-    else:
-        results = run_unordered(fn, list(states), workers=workers)
-    with contextlib.closing(results) if workers > 1 else contextlib.nullcontext():
-        for n, (state, data, exc) in enumerate(results, 1):
-            if exc is not None:
-                errors.append(exc)
-            elif data is not None:
-                done[index[id(state)]] = Schedule.from_dict(data)
-            if progress:
-                progress(n, len(states))
-    if states and len(errors) == len(states):
-        raise RuntimeError(f"every DAgger label failed (first: {type(errors[0]).__name__}: {errors[0]})")
-    return [(states[k], done[k]) for k in sorted(done)]
+    data = label_in_workers(functools.partial(_label, float(expert_time)), list(states), workers, progress)
+    return [(state, Schedule.from_dict(d)) for state, d in zip(states, data) if d is not None]
