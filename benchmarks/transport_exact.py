@@ -13,7 +13,8 @@ Three tables, every schedule checked by the validator (``robosched.solve``):
     .venv/bin/python benchmarks/transport_exact.py                     # ~35 min on 2 busy cores
     .venv/bin/python benchmarks/transport_exact.py --parts milp --milp-time-limit 30
 
-Writes ``benchmarks/results/transport_exact_{jssp,bilge_ulusoy,milp}.csv``.
+Writes ``benchmarks/results/transport_exact_{jssp,bilge_ulusoy,milp}.csv`` (with ``--tag T``:
+``..._T.csv``, so that a new run does not overwrite the one a table cites).
 """
 
 from __future__ import annotations
@@ -61,11 +62,11 @@ def timed(problem: TransportProblem, method: str, time_limit: float, threads: in
     return res, time.perf_counter() - t0
 
 
-def write(name: str, rows: list[dict]) -> None:
+def write(name: str, rows: list[dict], tag: str = "") -> None:
     if not rows:
         return
     RESULTS.mkdir(parents=True, exist_ok=True)
-    path = RESULTS / f"transport_exact_{name}.csv"
+    path = RESULTS / f"transport_exact_{name}{'_' + tag if tag else ''}.csv"
     with path.open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
@@ -150,24 +151,25 @@ def main() -> None:
     ap.add_argument("--milp-time-limit", type=float, default=60.0)
     ap.add_argument("--milp-count", type=int, default=4, help="tiny instances (each in 2 forms)")
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--tag", default="", help="suffix of the result files (keep an older run beside a new one)")
     a = ap.parse_args()
     parts = a.parts.split(",")
     cols = ["instance", "status", "makespan", "bound", "gap", "time_s"]
     if "jssp" in parts:
         rows = part_jssp(a.jssp.split(","), a.jssp_time_limit, a.threads)
-        write("jssp", rows)
+        write("jssp", rows, a.tag)
         table(rows, ["instance", "known_optimum", *cols[1:]])
     if "bilge-ulusoy" in parts:
         only = [x for x in a.instances.split(",") if x] or None
         rows = part_bilge_ulusoy(a.time_limit, a.threads, only)
-        write("bilge_ulusoy", rows)
+        write("bilge_ulusoy", rows, a.tag)
         table(rows, ["return_trip", *cols])
         solved = [r for r in rows if r["makespan"] is not None]
         proven = [r for r in rows if r["status"] == "optimal"]
         print(f"Bilge-Ulusoy: {len(solved)}/{len(rows)} with a schedule, {len(proven)} proven optimal")
     if "milp" in parts:
         rows = part_milp(a.milp_time_limit, a.threads, a.milp_count)
-        write("milp", rows)
+        write("milp", rows, a.tag)
         table(rows, ["instance", "method", *cols[1:]])
 
 

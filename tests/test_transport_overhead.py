@@ -132,13 +132,30 @@ def test_default_parameters_apply_and_yield_to_options() -> None:
     big = job_shop_10x10()
     assert cp.default_parameters(big) == dyn
     assert cp.default_parameters(job_shop()) == {}  # small: proven in milliseconds either way
-    assert cp.default_parameters(with_robot()) == dyn
-    assert cp.default_parameters(dataclasses.replace(with_robot(), blocking=True)) == {}
+    no_lp = {"linearization_level": 0}  # with robots: the circuits' LP costs more than it bounds
+    assert cp.default_parameters(with_robot()) == {**no_lp, **dyn}
+    assert cp.default_parameters(dataclasses.replace(with_robot(), blocking=True)) == no_lp
     assert cp.default_parameters(dataclasses.replace(big, blocking=True)) == {}
     params = [ln for ln in _log(cp.build(big)) if ln.startswith("Parameters:")]
     assert params and "use_dynamic_precedence_in_disjunctive: true" in params[0]
     params = [ln for ln in _log(cp.build(big), use_dynamic_precedence_in_disjunctive=False) if ln.startswith("Parameters:")]
     assert params and "use_dynamic_precedence_in_disjunctive: true" not in params[0]
+    params = [ln for ln in _log(cp.build(with_robot())) if ln.startswith("Parameters:")]
+    assert params and "linearization_level: 0" in params[0]
+    params = [ln for ln in _log(cp.build(with_robot()), linearization_level=1) if ln.startswith("Parameters:")]
+    assert params and "linearization_level: 0" not in params[0]
+
+
+def test_two_workers_with_robots_both_run_the_full_search() -> None:
+    """With robots and 2 workers, both search the whole problem (no LNS thread): measured
+    in default_parameters' docstring; other counts keep CP-SAT's portfolio."""
+    two = cp.default_parameters(with_robot(), 2)
+    assert two["num_full_subsolvers"] == 2 and two["ignore_subsolvers"] == ["fixed"]
+    assert "num_full_subsolvers" not in cp.default_parameters(with_robot(), 4)
+    assert "num_full_subsolvers" not in cp.default_parameters(job_shop_10x10(), 2)
+    lines: list[str] = []
+    cp.solve_model(cp.build(with_robot()), time_limit=5, threads=2, log_callback=lines.append)
+    assert any("2 full problem subsolvers" in ln for ln in lines)
 
 
 def job_shop_10x10() -> TransportProblem:

@@ -61,6 +61,7 @@ from robosched.formulations.transport_chain import (
 from robosched.problems.schedule import Move, OperationRun, Schedule
 from robosched.problems.transport import TransportProblem
 from robosched.result import Result, Status, TracePoint
+from robosched.threads import resolve_threads
 from robosched.validate import objective_value, validate
 
 OpKey = tuple[int, int]  # (job index, operation index)
@@ -929,7 +930,7 @@ def solve_model(
     # (without a lower_bound, the trivial one is not added: see _makespan; it still counts
     # below, where a schedule that meets it is proven optimal)
     out = run_cpsat(cm.model, time_limit=time_limit, seed=seed, threads=threads, log=log, log_callback=log_callback,
-              defaults=default_parameters(p), options=options, source="cpsat")
+              defaults=default_parameters(p, resolve_threads(threads)), options=options, source="cpsat")
     restricted = restriction(p, cm.buffer_visits)
     status, bound, trace, notes = out.status, out.bound, out.trace, [out.message]
     schedule = extract(cm, out.solver) if out.has_solution else None
@@ -972,8 +973,27 @@ def solve_model(
 DYNAMIC_PRECEDENCE_MIN_OPERATIONS = 100
 
 
-def default_parameters(problem: TransportProblem) -> dict[str, Any]:
-    """CP-SAT parameters the model sets before the caller's options (which override them).
+def default_parameters(problem: TransportProblem, threads: int = 1) -> dict[str, Any]:
+    """CP-SAT parameters the model sets before the caller's options (which override them),
+    for a solve on ``threads`` workers.
+
+    With robots: no LP relaxation in the search (``linearization_level=0``). The robots'
+    circuits and the enforced travel precedences give an LP that is large and weak (on
+    Bilge-Ulusoy EX41 its bound stays at the instance bound, 92, against the optimum 112)
+    and costs most of the search: 24k conflicts in 30 s with it. Without it the search
+    proves by exhaustion what the LP never bounds. Measured (issue 12, 1 thread, 60 s,
+    seed 0; benchmarks/README.md): EX41, EX44 and EX104 without the return trip proven in
+    15-22 s (open at 60 s with the LP, 1 or 2 threads), EX14 with the return trip proven
+    in 18 s; 10 s runs on generated cells (seed 4242): ifac-random 6 of 6 better (mean
+    515 against 1066), bilge-ulusoy-random 6 of 10 proven against 3, none worse.
+
+    With robots and 2 workers: both run the full search (``num_full_subsolvers=2``, the
+    ``fixed`` strategy left out: the model sets no search strategy), instead of CP-SAT's
+    one full search beside one thread of interleaved LNS. Measured (issue 12, 2 threads,
+    seed 0): Bilge-Ulusoy without the return trip at 60 s, EX41, EX44 and EX104 proven in
+    12-24 s (open with one full search); 10 s on the generated cells above, ifac-random
+    mean 526 against 574 (better on 4 of 6, equal on 1), bilge-ulusoy-random 6 of 10
+    proven against 4. Other worker counts keep CP-SAT's own portfolio (not measured).
 
     Without blocking: dynamic precedences in the ``NoOverlap`` constraints of machines and
     robots (``use_dynamic_precedence_in_disjunctive``): CP-SAT then reasons on "A before
@@ -983,13 +1003,19 @@ def default_parameters(problem: TransportProblem) -> dict[str, Any]:
     instead of 5.9%; on 8 hard Bilge-Ulusoy runs at 60 s, better on 4 (EX71 118 vs 126,
     EX21 with the return trip 119 vs 130), equal on 3, worse on 1 (157 vs 155), no proof
     gained or lost. Not on small robot-free instances
-    (:data:`DYNAMIC_PRECEDENCE_MIN_OPERATIONS`), nor with blocking (not measured there)."""
+    (:data:`DYNAMIC_PRECEDENCE_MIN_OPERATIONS`), nor with blocking (not measured there).
+    A classic job shop keeps its LP: there its bound is what proves optima."""
+    params: dict[str, Any] = {}
+    if problem.has_transport:
+        params["linearization_level"] = 0
+        if threads == 2:
+            params.update(num_full_subsolvers=2, ignore_subsolvers=["fixed"])
     if problem.blocking:
-        return {}
+        return params
     n_ops = sum(len(job.operations) for job in problem.jobs)
     if not problem.has_transport and n_ops < DYNAMIC_PRECEDENCE_MIN_OPERATIONS:
-        return {}
-    return {"use_dynamic_precedence_in_disjunctive": True}
+        return params
+    return {**params, "use_dynamic_precedence_in_disjunctive": True}
 
 
 def _infeasibility_reason(p: TransportProblem) -> str:
