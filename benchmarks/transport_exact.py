@@ -56,9 +56,11 @@ def row(problem: TransportProblem, res: Result, wall: float, **extra: object) ->
     }
 
 
-def timed(problem: TransportProblem, method: str, time_limit: float, threads: int) -> tuple[Result, float]:
+def timed(
+    problem: TransportProblem, method: str, time_limit: float, threads: int, **options: object
+) -> tuple[Result, float]:
     t0 = time.perf_counter()
-    res = solve(problem, method, time_limit=time_limit, threads=threads)
+    res = solve(problem, method, time_limit=time_limit, threads=threads, **options)
     return res, time.perf_counter() - t0
 
 
@@ -95,15 +97,18 @@ def part_jssp(names: list[str], time_limit: float, threads: int) -> list[dict]:
     return rows
 
 
-def part_bilge_ulusoy(time_limit: float, threads: int, only: list[str] | None) -> list[dict]:
+def part_bilge_ulusoy(
+    time_limit: float, threads: int, only: list[str] | None, variants: tuple[bool, ...] = (False, True),
+    **options: object,
+) -> list[dict]:
     if not BU_FILE.exists():
         print(f"skip Bilge-Ulusoy: {BU_FILE} is absent", file=sys.stderr)
         return []
     rows = []
-    for ret in (False, True):
+    for ret in variants:
         for name in only or instance_names(BU_FILE):
             p = read_bilge_ulusoy(BU_FILE, name, return_to_end=ret)
-            res, wall = timed(p, "cpsat", time_limit, threads)
+            res, wall = timed(p, "cpsat", time_limit, threads, **(options if ret else {}))
             rows.append(row(p, res, wall, return_trip=ret))
             print({k: rows[-1][k] for k in ("instance", "status", "makespan", "bound", "time_s")}, flush=True)
     return rows
@@ -152,6 +157,9 @@ def main() -> None:
     ap.add_argument("--milp-count", type=int, default=4, help="tiny instances (each in 2 forms)")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--tag", default="", help="suffix of the result files (keep an older run beside a new one)")
+    ap.add_argument("--variants", default="no-return,return", help="Bilge-Ulusoy variants to run")
+    ap.add_argument("--return-bound", choices=("default", "on", "off"), default="default",
+                    help="cpsat's return_bound option on the return-trip runs (default: the solver's default)")
     a = ap.parse_args()
     parts = a.parts.split(",")
     cols = ["instance", "status", "makespan", "bound", "gap", "time_s"]
@@ -161,7 +169,9 @@ def main() -> None:
         table(rows, ["instance", "known_optimum", *cols[1:]])
     if "bilge-ulusoy" in parts:
         only = [x for x in a.instances.split(",") if x] or None
-        rows = part_bilge_ulusoy(a.time_limit, a.threads, only)
+        variants = tuple(v == "return" for v in a.variants.split(","))
+        opts = {} if a.return_bound == "default" else {"return_bound": a.return_bound == "on"}
+        rows = part_bilge_ulusoy(a.time_limit, a.threads, only, variants, **opts)
         write("bilge_ulusoy", rows, a.tag)
         table(rows, ["return_trip", *cols])
         solved = [r for r in rows if r["makespan"] is not None]

@@ -381,6 +381,30 @@ def test_return_trip_bound_is_valid(i: int) -> None:
     res = cp.solve(p, time_limit=20, threads=1, return_bound=True)
     assert res.metrics["return_bound"] <= res.objective == best.objective
     assert res.status is Status.OPTIMAL and validate(p, res.schedule) == []
+    assert res.metrics["return_hint"] is True  # the tails model's plan was the hint
+
+
+def test_return_trip_plan_hints_all_but_the_final_deliveries() -> None:
+    """The tails model's schedule hints every operation and every move but the final
+    deliveries (left to CP-SAT); a schedule that does not fit hints nothing."""
+    from robosched.formulations.cpsat.transport_return import hint_without_returns, tails_relaxation
+
+    p = tiny(4)  # one robot, blocking, a merged operation: its chain's move keys skip an index
+    assert p.return_to_end and [s.index for s in cp.build(p).moves[0]] != list(range(len(cp.build(p).moves[0])))
+    plan = tails_relaxation(p, time_limit=5).schedule
+    assert plan is not None
+    cm = cp.build(p)
+    assert hint_without_returns(cm, plan) > 0
+    hinted = set(cm.model.proto.solution_hint.vars)
+    assert all(v.index in hinted for v in cm.start.values())
+    for chain in cm.moves:
+        *before, final = chain
+        assert final.dest_op is None and cm.pickup[final.key].index not in hinted
+        assert all(cm.pickup[s.key].index in hinted and cm.dropoff[s.key].index in hinted for s in before)
+    # a schedule with the return trip already has a move too many for the plan's chain
+    full = cp.solve(p, time_limit=5, threads=1).schedule
+    other = cp.build(p)
+    assert hint_without_returns(other, full) == 0 and not other.model.proto.solution_hint.vars
 
 
 def test_return_trip_bound_needs_a_return_trip() -> None:

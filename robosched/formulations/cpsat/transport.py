@@ -1050,9 +1050,11 @@ def solve(
     ``relaxation_bound`` / ``relaxation_s`` what it gave and cost.
 
     Option ``return_bound=True`` (off by default; with the return trip only): first spend
-    a quarter of the time limit on
-    :func:`~robosched.formulations.cpsat.transport_return.return_trip_bound`, a much
-    stronger bound there (``metrics["return_bound"]``); measured in benchmarks/README.md.
+    up to a quarter of the time limit on the tails model
+    (:func:`~robosched.formulations.cpsat.transport_return.tails_relaxation`), a much
+    stronger bound there (``metrics["return_bound"]``), whose schedule, when no usable
+    warm start is given, hints everything but the final deliveries
+    (``metrics["return_hint"]``); measured in benchmarks/README.md.
 
     When CP-SAT finds no schedule in time, the hinted schedule (or the serial plan, hinted
     or not) is returned (it is valid): ``source="warm_start"`` for the user's,
@@ -1068,14 +1070,15 @@ def solve(
     else:
         lb = instance_lower_bound(problem, time_limit=min(2.0, 0.1 * time_limit), threads=threads, seed=seed)
         bound_metrics.update(relaxation="ran", relaxation_bound=lb, relaxation_s=round(time.perf_counter() - t0, 3))
+    tails = None
     if options.pop("return_bound", False) and problem.has_transport and problem.return_to_end:
         # our own small module, imported here because it builds on this one
-        from robosched.formulations.cpsat.transport_return import return_trip_bound
+        from robosched.formulations.cpsat.transport_return import tails_relaxation
 
         t1 = time.perf_counter()
-        tail = return_trip_bound(problem, time_limit=0.25 * time_limit, threads=threads, seed=seed)
-        lb = tail if lb is None else max(lb, tail)
-        bound_metrics.update(return_bound=tail, return_bound_s=round(time.perf_counter() - t1, 3))
+        tails = tails_relaxation(problem, time_limit=0.25 * time_limit, threads=threads, seed=seed)
+        lb = tails.bound if lb is None else max(lb, tails.bound)
+        bound_metrics.update(return_bound=tails.bound, return_bound_s=round(time.perf_counter() - t1, 3))
     cm = build(problem, buffers=bool(options.pop("buffers", False)),
                robot_workload=bool(options.pop("robot_workload", False)))
     start = warm_start
@@ -1084,6 +1087,12 @@ def solve(
         start = serial_schedule(problem)
         if needs_serial_hint(problem):
             add_hint(cm, start)
+        if tails is not None and tails.schedule is not None and not cm.buffer_visits:
+            from robosched.formulations.cpsat.transport_return import hint_without_returns
+
+            # the tails model's plan, CP-SAT adding the final deliveries (it replaces the
+            # serial plan's hint; the serial plan stays the fallback schedule)
+            bound_metrics["return_hint"] = hint_without_returns(cm, tails.schedule) > 0
         note = "" if warm_start is None else note
     left = max(0.01, time_limit - (time.perf_counter() - t0))
     res = solve_model(cm, time_limit=left, seed=seed, threads=threads, log=log, lower_bound=lb, **options)
