@@ -15,9 +15,10 @@ Two parts, every schedule through ``robosched.solve`` (so validator-clean or not
   open ones (``transport_bilge_ulusoy_open_no-return.csv``, 60 s each; read, not re-solved).
 
 ``--parts fixed,random,transfer`` picks the parts (default all three). CP-SAT's runs are
-cached in ``transport_dqn_cpsat_cache_nolp.csv`` (per instance and limit; they do not depend on
-the policy, only on the model: see ``CPSAT_CACHE``), ``--cpsat-only`` fills that cache alone; ``--handoff`` adds ``dqn+cpsat`` at
-the same limit (``transport_handoff.py`` measures the hand-off properly, over time).
+cached in ``transport_dqn_cpsat_cache_nolp.csv`` (per instance and limit; they depend on the
+model, not on the policy: see ``CPSAT_CACHE``), ``--cpsat-only`` fills that cache alone;
+``--handoff`` adds ``dqn+cpsat`` at the same limit (``transport_handoff.py`` measures the
+hand-off properly, over time).
 
     .venv/bin/python benchmarks/transport_dqn.py --quick     # CP-SAT 3 s per instance (~6 min)
     nice .venv/bin/python benchmarks/transport_dqn.py        # 30 s per instance (~55 min)
@@ -129,8 +130,8 @@ CPSAT_CACHE = "transport_dqn_cpsat_cache_nolp.csv"
 
 
 def cached_cpsat(problem: Any, limit: float) -> dict[str, Any]:
-    """CP-SAT's run on ``problem`` at ``limit``, from ``transport_dqn_cpsat_cache.csv`` when
-    one is on record (CP-SAT does not depend on the DQN checkpoint: a retrained policy
+    """CP-SAT's run on ``problem`` at ``limit``, from :data:`CPSAT_CACHE` when one is on
+    record (CP-SAT does not depend on the DQN checkpoint: a retrained policy
     re-runs in minutes, not the 25 minutes of 50 CP-SAT runs), else solved and recorded."""
     path = RESULTS / CPSAT_CACHE
     rows: list[dict[str, str]] = []

@@ -169,7 +169,11 @@ def main() -> None:
         table(rows, ["instance", "known_optimum", *cols[1:]])
     if "bilge-ulusoy" in parts:
         only = [x for x in a.instances.split(",") if x] or None
-        variants = tuple(v == "return" for v in a.variants.split(","))
+        names = [v for v in a.variants.split(",") if v]
+        unknown = sorted(set(names) - {"no-return", "return"})
+        if unknown or not names:
+            ap.error(f"--variants: expected no-return and/or return, got {a.variants!r}")
+        variants = tuple(v == "return" for v in names)
         opts = {} if a.return_bound == "default" else {"return_bound": a.return_bound == "on"}
         rows = part_bilge_ulusoy(a.time_limit, a.threads, only, variants, **opts)
         write("bilge_ulusoy", rows, a.tag)

@@ -390,10 +390,10 @@ def test_return_trip_plan_hints_all_but_the_final_deliveries() -> None:
     from robosched.formulations.cpsat.transport_return import hint_without_returns, tails_relaxation
 
     p = tiny(4)  # one robot, blocking, a merged operation: its chain's move keys skip an index
-    assert p.return_to_end and [s.index for s in cp.build(p).moves[0]] != list(range(len(cp.build(p).moves[0])))
+    cm = cp.build(p)
+    assert p.return_to_end and [s.index for s in cm.moves[0]] != list(range(len(cm.moves[0])))
     plan = tails_relaxation(p, time_limit=5).schedule
     assert plan is not None
-    cm = cp.build(p)
     assert hint_without_returns(cm, plan) > 0
     hinted = set(cm.model.proto.solution_hint.vars)
     assert all(v.index in hinted for v in cm.start.values())

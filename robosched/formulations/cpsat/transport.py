@@ -1073,7 +1073,7 @@ def solve(
     tails = None
     if options.pop("return_bound", False) and problem.has_transport and problem.return_to_end:
         # our own small module, imported here because it builds on this one
-        from robosched.formulations.cpsat.transport_return import tails_relaxation
+        from robosched.formulations.cpsat.transport_return import hint_without_returns, tails_relaxation
 
         t1 = time.perf_counter()
         tails = tails_relaxation(problem, time_limit=0.25 * time_limit, threads=threads, seed=seed)
@@ -1085,14 +1085,12 @@ def solve(
     note = add_hint(cm, warm_start) if warm_start is not None else "unused"
     if note:  # no usable warm start: the serial plan, always feasible
         start = serial_schedule(problem)
-        if needs_serial_hint(problem):
-            add_hint(cm, start)
         if tails is not None and tails.schedule is not None and not cm.buffer_visits:
-            from robosched.formulations.cpsat.transport_return import hint_without_returns
-
-            # the tails model's plan, CP-SAT adding the final deliveries (it replaces the
-            # serial plan's hint; the serial plan stays the fallback schedule)
+            # the tails model's plan, CP-SAT adding the final deliveries, is hinted instead
+            # of the serial plan (which stays the fallback schedule)
             bound_metrics["return_hint"] = hint_without_returns(cm, tails.schedule) > 0
+        if needs_serial_hint(problem) and not bound_metrics.get("return_hint"):
+            add_hint(cm, start)
         note = "" if warm_start is None else note
     left = max(0.01, time_limit - (time.perf_counter() - t0))
     res = solve_model(cm, time_limit=left, seed=seed, threads=threads, log=log, lower_bound=lb, **options)
