@@ -33,7 +33,7 @@ Example::
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -198,14 +198,25 @@ class TemporalSTN:
         d = self._require()
         return bool(d[self._i(v), self._i(u)] + bound >= 0)
 
-    def add_constraint(self, u: EventLike, v: EventLike, bound: float, label: str | None = None) -> bool:
-        """Add ``X_v - X_u <= bound``; False (network unchanged) if it makes a negative cycle."""
+    def add_constraint(
+        self, u: EventLike, v: EventLike, bound: float, label: str | None = None,
+        *, tighten: Callable[[np.ndarray, int, int, float], None] | None = None,
+    ) -> bool:
+        """Add ``X_v - X_u <= bound``; False (network unchanged) if it makes a negative cycle.
+
+        ``tighten(D, u, v, bound)``, when given, does the in-place update
+        ``D = min(D, D[:, u] + bound + D[v, :])`` instead of the array expression: the GNN
+        rollout passes a compiled one (:func:`robosched.learning.kernels.tighten`) that
+        needs no ``(n, n)`` temporary, since it adds thousands of edges per schedule."""
         d = self._require()
         iu, iv = self._i(u), self._i(v)
         if d[iv, iu] + bound < 0:
             return False
         if d[iu, iv] > bound:  # otherwise already implied: nothing changes
-            np.minimum(d, d[:, iu][:, None] + bound + d[iv, :][None, :], out=d)
+            if tighten is not None:
+                tighten(d, iu, iv, float(bound))
+            else:
+                np.minimum(d, d[:, iu][:, None] + bound + d[iv, :][None, :], out=d)
         self.edges.append(Edge(iu, iv, bound, label or f"added {_event_name(v)} - {_event_name(u)} <= {bound}"))
         return True
 

@@ -406,7 +406,9 @@ def test_shipped_policy_schedules_are_frozen(preset: str, index: int) -> None:
     assert got == FROZEN_GNN_SCHEDULES[(preset, index)]
 
 
-def test_fast_scorer_is_bitwise_the_training_forward(random_model: RoboGNN) -> None:
+def test_fast_scorer_equals_the_training_forward(random_model: RoboGNN) -> None:
+    """The compiled inference path gives the training forward's Q values (to float32
+    rounding: its sums run in another order) and so the same greedy choice."""
     from robosched.learning.model import FastScorer
 
     shipped, _ = policy.load_model()
@@ -418,6 +420,8 @@ def test_fast_scorer_is_bitwise_the_training_forward(random_model: RoboGNN) -> N
             for _ in range(6):
                 g = state.graph()
                 q = model(collate([g]))
-                assert torch.equal(scorer(g), q)
+                fast = scorer(g)
+                torch.testing.assert_close(fast, q, rtol=1e-5, atol=1e-4)
+                assert int(torch.argmax(fast)) == int(torch.argmax(q))
                 t, r = g.pairs[int(torch.argmax(q))]
                 state.commit(int(t), int(r))

@@ -58,9 +58,9 @@ def test_a_network_on_the_legacy_features_reads_only_those() -> None:
         changed = type(g)(x=g.x.copy(), src=g.src, dst=g.dst, w=g.w, pairs=g.pairs)
         changed.x[:, :, LEGACY_NODE_FEATURES:] = 123.0  # the new features do not reach it
         torch.testing.assert_close(legacy(collate([changed])), q, rtol=0, atol=0)
-        torch.testing.assert_close(FastScorer(legacy)(g), q, rtol=0, atol=0)
+        torch.testing.assert_close(FastScorer(legacy)(g), q, rtol=1e-5, atol=1e-4)
         current = RoboGNN().eval()
-        torch.testing.assert_close(FastScorer(current)(g), current(collate([g])), rtol=0, atol=0)
+        torch.testing.assert_close(FastScorer(current)(g), current(collate([g])), rtol=1e-5, atol=1e-4)
 
 
 def test_congestion_features_count_unscheduled_close_tasks() -> None:

@@ -60,6 +60,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robosched.learning import kernels
 from robosched.problems.schedule import Assignment, Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.stn import TemporalSTN
@@ -185,46 +186,12 @@ class ScheduleState:
         un = self.robot_of < 0
         if not un.any():
             return mask
-        s, f = self.s_idx, self.f_idx
-        d_fs = D[f, s]  # per task: D[f_t, s_t]
-        d_sf = D[s, f]
-        # proximity: min over scheduled close tasks c of D[f_c, s_t], D[f_c, f_t]
-        close = self.conflict & (~un)[:, None]  # rows c (scheduled), cols t
-        rows = np.flatnonzero(close.any(axis=1))  # the other rows hold only inf
-        if len(rows):
-            px_s = np.where(close[rows], D[np.ix_(f[rows], s)], np.inf).min(axis=0)
-            px_f = np.where(close[rows], D[np.ix_(f[rows], f)], np.inf).min(axis=0)
-        else:
-            px_s = px_f = np.full(T, np.inf)
-        # a task that must start strictly after another unscheduled task's start
-        # (D[s_t, s_u] < 0) waits for it: appending it first could only dead-end later
+        mask = kernels.append_mask(D, self.s_idx, self.f_idx, self.durations, self.robot_of, self.last,
+                                   self.conflict, self.fail_time)
         ui = np.flatnonzero(un)
-        ready = un.copy()
-        ready[ui] = ~(D[np.ix_(s[ui], s[ui])] < 0).any(axis=1)
-        failing = np.isfinite(self.fail_time)
-        if failing.any():  # the earliest times an append's finish builds on (see the module docstring)
-            earliest = -D[:, 0]
-            es_all, ef_all = earliest[s], earliest[f]
-            close_f = np.where(close, ef_all[:, None], -np.inf).max(axis=0)
-        for j in range(R):
-            d = self.durations[:, j]
-            ok = ready & self.can[:, j]
-            if self.last[j] >= 0:
-                fl = f[self.last[j]]
-                xs = np.minimum(px_s, D[fl, s])
-                xf = np.minimum(px_f, D[fl, f])
-            else:
-                xs, xf = px_s, px_f
-            with np.errstate(invalid="ignore"):
-                ok &= (d + d_fs >= 0) & (d_sf - d >= 0) & (xs >= 0) & (xf >= d)
-                if failing[j]:  # the append's earliest finish must not pass j's failure
-                    ready_j = ef_all[self.last[j]] if self.last[j] >= 0 else 0.0
-                    finish = d + np.maximum.reduce([es_all, ef_all - d, close_f, np.full(T, ready_j)])
-                    ok &= finish <= self.fail_time[j] + 1e-9
-            mask[:, j] = ok
         self.doomed_tasks = ui[:0]
         if self.lookahead and mask.any():
-            self._prune_doomed(mask, D, close, ui)
+            self._prune_doomed(mask, D, self.conflict & (~un)[:, None], ui)
         return mask
 
     def _prune_doomed(self, mask: np.ndarray, D: np.ndarray, close: np.ndarray, ui: np.ndarray) -> None:
@@ -250,14 +217,10 @@ class ScheduleState:
         lf_k = np.minimum(lf[:, None], self.fail_time[None, :])  # (T, R)
         with np.errstate(invalid="ignore"):
             best_latest = np.nanmax(np.minimum(ls[:, None], lf_k - self.durations), axis=1)  # (T,)
-        lb = F[:, None] - D[np.ix_(s[ui], f[tp])].T  # (P, U): F - D[s_u, f_t]
-        lb = np.where(self.conflict[np.ix_(tp, ui)], np.maximum(lb, F[:, None]), lb)
-        lb = np.maximum(lb, es[ui][None, :])
-        doomed = lb > best_latest[ui][None, :]
         # robot capacity: u goes after the last task of its robot k, whose finish is then
         # F on the pair's robot and the current ready time elsewhere
         R = self.durations.shape[1]
-        ready_all = np.array([ef[self.last[k]] if self.last[k] >= 0 else 0.0 for k in range(R)])
+        ready_all = np.where(self.last >= 0, ef[np.maximum(self.last, 0)], 0.0)
         with np.errstate(invalid="ignore"):
             latest_k = np.minimum(ls[ui][:, None], lf_k[ui] - self.durations[ui])  # (U, R)
         # robots that cannot do u get latest -inf (lb >= es > -inf never fits), so the
@@ -270,13 +233,13 @@ class ScheduleState:
         others = np.full_like(usable, -np.inf)
         for j in range(R if R > 1 else 0):
             others[:, j] = np.delete(usable, j, axis=1).max(axis=1)
-        fits = (lb <= others[:, jp].T) | (np.maximum(lb, F[:, None]) <= latest_k[:, jp].T)
-        doomed |= ~fits
-        doomed &= ui[None, :] != tp[:, None]
-        bad = doomed.any(axis=1)
+        # per (pair, unscheduled task), in compiled loops: lb = max(F - D[s_u, f_t], F if
+        # u is close to t, es_u) against u's latest starts (see kernels.doomed_pairs)
+        bad, counts = kernels.doomed_pairs(
+            D, s, f, tp, jp, F, ui, self.conflict, es, best_latest, others, latest_k,
+        )
         mask[tp[bad], jp[bad]] = False
         # the tasks doomed by the most pairs: what a backtracking search should place earlier
-        counts = doomed.sum(axis=0)
         self.doomed_tasks = ui[counts == counts.max()] if counts.size and counts.max() > 0 else ui[:0]
 
     def earliest(self) -> np.ndarray:
@@ -319,19 +282,23 @@ class ScheduleState:
         before += [int(c) for c in np.flatnonzero(self.conflict[task] & (self.robot_of >= 0))]
         trial = self.stn.copy()
         for u, v, b in new:
-            if not trial.add_constraint(ev[u], ev[v], b):
+            if not trial.add_constraint(ev[u], ev[v], b, tighten=kernels.tighten):
                 raise ValueError(f"appending {self.task_ids[task]!r} to {self.robots[robot]!r} is inconsistent")
         seq: list[tuple[int, int, float]] = []
         for c in before:
             fc = int(self.f_idx[c])
             if trial.distances[s, fc] <= 0:  # f_c <= s_t already implied
                 continue
-            if not trial.add_constraint(ev[s], ev[fc], 0.0, f"order {self.task_ids[c]}->{self.task_ids[task]}"):
+            if not trial.add_constraint(
+                ev[s], ev[fc], 0.0, f"order {self.task_ids[c]}->{self.task_ids[task]}", tighten=kernels.tighten
+            ):
                 raise ValueError(f"appending {self.task_ids[task]!r} to {self.robots[robot]!r} is inconsistent")
             seq.append((s, fc, 0.0))
         fail = float(self.fail_time[robot])
         if np.isfinite(fail):  # the robot stops at its failure: f_t <= T, an edge like a deadline's
-            if not trial.add_constraint(ev[0], ev[f], fail, f"failure of {self.robots[robot]} at {fail:g}"):
+            if not trial.add_constraint(
+                ev[0], ev[f], fail, f"failure of {self.robots[robot]} at {fail:g}", tighten=kernels.tighten
+            ):
                 raise ValueError(f"appending {self.task_ids[task]!r} to {self.robots[robot]!r} ends after it fails")
             seq.append((0, f, fail))
         self.stn = trial

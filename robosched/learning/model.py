@@ -29,6 +29,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from robosched.learning import kernels
 from robosched.learning.graphs import NODE_FEATURES, StateGraph
 
 
@@ -184,19 +185,17 @@ class RoboGNN(nn.Module):
 
 
 class FastScorer:
-    """Inference-only Q values of one state, bitwise equal to ``model(collate([g]))``.
+    """Inference-only Q values of one state, equal to ``model(collate([g]))`` to float32
+    rounding (``tests/test_learning.py`` checks it on the shipped and a random model).
 
-    Why a second code path: a rollout scores one state per step, hundreds of times, and
-    the generic batched forward spends much of its time in per-row overhead of gathers
-    and ``index_add_`` over one row per (edge, view), in broadcast products over 8-wide
-    heads (slow strided loops on CPU) and in rebuilding constants. This path does the
-    same floating-point operations in the same order (so the policy's choices are
-    exactly the same) but lays nodes out node-major (one row per edge for all views),
-    spreads per-head factors over their columns by exact 0/1 matrix products (one
-    nonzero term per output, so each product is rounded exactly as the broadcast one)
-    and computes the per-layer constants once per rollout. Build it after the weights
-    are final (it snapshots derived constants); training keeps :meth:`RoboGNN.forward`.
-    ``tests/test_learning.py`` checks the equality on the shipped and a random model.
+    Why a second code path: a rollout scores one state per decision, hundreds of times,
+    and the batched training forward spends most of its time moving ``(edges, views,
+    64)`` arrays through memory. Here the views share one edge list sorted by receiver,
+    nodes are laid out node-major (``(n, R, .)``), and each layer's attention and message
+    sums run in one compiled pass (:mod:`robosched.learning.kernels`). The Q head's first
+    layer is split by its four inputs, so the robot and state parts are computed once per
+    robot instead of once per pair. Build it after the weights are final (it snapshots
+    derived constants); training keeps :meth:`RoboGNN.forward`.
     """
 
     def __init__(self, model: RoboGNN) -> None:
@@ -206,56 +205,52 @@ class FastScorer:
             for layer in model.layers:
                 H, dh = layer.heads, layer.dh
                 u = layer.We.weight[:, 0]
-                rep = torch.repeat_interleave(torch.eye(H), dh, dim=1)  # (H, H*dh) 0/1
+                Wt = layer.W.weight.T  # (in, H*dh)
+                # one product gives W h and both attention projections (a_i, a_j per head)
+                joint = torch.cat(
+                    [Wt, Wt @ torch.block_diag(*layer.a_i.unsqueeze(-1)), Wt @ torch.block_diag(*layer.a_j.unsqueeze(-1))],
+                    dim=1,
+                ).contiguous()
                 self.layers.append((
-                    layer,
-                    torch.block_diag(*layer.a_i.unsqueeze(-1)),
-                    torch.block_diag(*layer.a_j.unsqueeze(-1)),
-                    (u.view(H, dh) * layer.a_e).sum(-1),
-                    rep,
-                    rep * u[None, :],  # exact: one nonzero per column
+                    H, dh, joint,
+                    np.ascontiguousarray((u.view(H, dh) * layer.a_e).sum(-1).numpy(), dtype=np.float32),
+                    np.ascontiguousarray(u.view(H, dh).numpy(), dtype=np.float32),
+                    float(layer.leaky.negative_slope),
                 ))
+            first = model.head[0]
+            hidden = first.in_features // 4
+            W = first.weight
+            self.head_pair = W[:, : 2 * hidden].T.contiguous()  # (2 hidden, out): start || finish
+            self.head_robot = W[:, 2 * hidden : 3 * hidden].T.contiguous()
+            self.head_state = W[:, 3 * hidden :].T.contiguous()
+            self.head_bias = first.bias.clone()
+            self.head_rest = model.head[1:]
 
     def __call__(self, g: StateGraph) -> torch.Tensor:
-        """Q of every pair of ``g.pairs``, ``(A,)`` (call under ``torch.inference_mode``).
-
-        The views share one edge list, so nodes are laid out node-major, ``(n, R, .)``:
-        a gather or an ``index_add_`` then moves one row of all views per edge instead of
-        one row per edge and view (the per-row overhead dominated); every output element
-        still sums the same terms in the same (edge) order.
-        """
+        """Q of every pair of ``g.pairs``, ``(A,)`` (call under ``torch.inference_mode``)."""
         R, n = g.n_robots, g.n_nodes
         loops = np.arange(n, dtype=np.int64)
-        src = torch.from_numpy(np.concatenate([g.src, loops]))
-        dst = torch.from_numpy(np.concatenate([g.dst, loops]))
-        w = torch.from_numpy(np.concatenate([g.w, np.zeros(n, dtype=np.float32)]))[:, None, None]
+        src = np.concatenate([g.src, loops])
+        dst = np.concatenate([g.dst, loops])
+        w = np.concatenate([g.w, np.zeros(n, dtype=np.float32)]).astype(np.float32, copy=False)
+        order, ptr = kernels.by_receiver(src, dst, n)
+        src, w = src[order], w[order]
         x = g.x[:, :, : self.model.node_dim]
         h = torch.from_numpy(np.ascontiguousarray(x.transpose(1, 0, 2)).reshape(n * R, -1))
-        for layer, Bi, Bj, s_e, rep, rep_u in self.layers:
-            h = self._layer(layer, h, n, R, src, dst, w, Bi, Bj, s_e, rep, rep_u)
-        h3 = h.view(n, R, -1)
-        robot = torch.zeros(1, h.shape[1] * R).index_add_(0, torch.zeros(n, dtype=torch.long), h.view(n, -1))
-        robot = robot.view(R, -1) / torch.full((R,), float(n))[:, None]
-        state = torch.zeros(1, robot.shape[1]).index_add_(0, torch.zeros(R, dtype=torch.long), robot) / float(R)
-        t = torch.from_numpy(g.pairs[:, 0].copy())
-        r = torch.from_numpy(g.pairs[:, 1].copy())
-        z = torch.cat([h3[1 + 2 * t, r], h3[2 + 2 * t, r], robot.index_select(0, r), state.expand(len(t), -1)], dim=1)
-        return self.model.head(z).squeeze(-1) * self.model.q_scale
-
-    @staticmethod
-    def _layer(layer, x, n, R, src, dst, w, Bi, Bj, s_e, rep, rep_u):  # type: ignore[no-untyped-def]
-        H, dh = layer.heads, layer.dh
-        E = src.shape[0]
-        h = layer.W(x)  # (n*R, H*dh), node-major
-        s_i = (h @ Bi).view(n, R, H)
-        s_j = (h @ Bj).view(n, R, H)
-        score = layer.leaky(s_i.index_select(0, dst) + s_j.index_select(0, src) + w * s_e)  # (E, R, H)
-        ex = torch.exp((score - score.max()).clamp_min(-50.0))
-        den = torch.zeros(n, R, H).index_add_(0, dst, ex)
-        alpha = ex / den.index_select(0, dst)
-        spread = (alpha.view(E * R, H) @ rep).view(E, R, H * dh)
-        msg = h.view(n, R, H * dh).index_select(0, src) * spread
-        out = torch.zeros(n, R, H * dh).index_add_(0, dst, msg)
-        edge = torch.zeros(n, R, H).index_add_(0, dst, alpha * w)
-        out = out + (edge.view(n * R, H) @ rep_u).view(n, R, H * dh)
-        return torch.relu(out).view(n * R, H * dh)
+        for H, _dh, joint, s_e, u, slope in self.layers:
+            hs = (h @ joint).numpy()  # (n*R, H*dh + 2H): W h, then the a_i and a_j projections
+            score = kernels.edge_scores(hs, R, H, ptr, src, w, s_e, slope)
+            # one global shift, clamped, as in DirectedWeightedGAT.forward
+            np.subtract(score, score.max(), out=score)
+            np.maximum(score, -50.0, out=score)
+            np.exp(score, out=score)
+            h = torch.from_numpy(kernels.aggregate(score, hs, R, H, ptr, src, w, u))
+        robot = h.view(n, R * h.shape[1]).sum(0).view(R, -1) / n  # (R, hidden): mean over the view's nodes
+        state = robot.mean(0, keepdim=True)
+        t, r = g.pairs[:, 0], g.pairs[:, 1]
+        rows = torch.from_numpy(np.concatenate([(1 + 2 * t) * R + r, (2 + 2 * t) * R + r]))
+        ends = h.index_select(0, rows).view(2, len(t), -1)  # start and finish node of each pair
+        pair = torch.cat([ends[0], ends[1]], dim=1) @ self.head_pair
+        per_robot = robot @ self.head_robot + (state @ self.head_state + self.head_bias)
+        r = torch.from_numpy(r.copy())
+        return self.head_rest(pair + per_robot.index_select(0, r)).squeeze(-1) * self.model.q_scale

@@ -1,0 +1,228 @@
+"""Compiled kernels of the rollout's graph-attention layer (numba), for inference only.
+
+Why compiled loops and not tensor operations: a rollout scores one state per decision,
+hundreds of times, and in the tensor form every layer makes about ten passes over
+``(edges, views, 64)`` arrays (gather the senders, spread the attention over each head's
+columns, multiply, scatter-add to the receivers, ...), each one written to memory and read
+back. With edges sorted by receiver (CSR), one loop per receiver computes its softmax and
+sums its messages in place: one read of each sender's row per edge and no intermediate
+arrays. On 100 tasks and 5 robots that makes the layer about five times faster.
+
+The arithmetic is the layer's own (:class:`~robosched.learning.model.DirectedWeightedGAT`:
+one global shift of the scores, clamped at -50, before the exponential), so the Q values
+equal the training forward's to float32 rounding; the order of the sums differs, so they
+are not bitwise the same. ``tests/test_learning.py`` checks the agreement.
+
+The kernels are compiled on first use and cached on disk (``cache=True``), so a process
+pays the compilation (about 2 s) only the first time the package is used.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+def by_receiver(src: np.ndarray, dst: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The edges sorted by receiver (stable, so each receiver keeps the edge order):
+    ``(order, ptr)``, where receiver ``i``'s edges are ``order[ptr[i]:ptr[i + 1]]``."""
+    order = np.argsort(dst, kind="stable")
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(dst, minlength=n), out=ptr[1:])
+    return order, ptr
+
+
+@njit(cache=True, fastmath=True)
+def edge_scores(  # pragma: no cover - compiled
+    hs: np.ndarray, views: int, heads: int, ptr: np.ndarray, src: np.ndarray, w: np.ndarray, s_e: np.ndarray,
+    slope: float,
+) -> np.ndarray:
+    """``LeakyReLU(a_i . W h_i + a_j . W h_j + w_ji s_e)`` per edge ``j -> i`` (CSR order)
+    and per (view, head): ``(edges, views * heads)``.
+
+    ``hs``: ``(nodes * views, H*dh + 2H)``, node-major rows; its last ``2H`` columns are
+    the per-head projections on ``a_i`` and ``a_j``."""
+    n = ptr.shape[0] - 1
+    hd = hs.shape[1] - 2 * heads
+    m = views * heads
+    sl = np.float32(slope)
+    # the projections as contiguous (node, view * head) rows: the edge loop below then
+    # runs over one contiguous row of each end
+    s_dst = np.empty((n, m), np.float32)
+    s_src = np.empty((n, m), np.float32)
+    s_w = np.empty(m, np.float32)
+    for i in range(n):
+        for r in range(views):
+            for k in range(heads):
+                s_dst[i, r * heads + k] = hs[i * views + r, hd + k]
+                s_src[i, r * heads + k] = hs[i * views + r, hd + heads + k]
+    for r in range(views):
+        for k in range(heads):
+            s_w[r * heads + k] = s_e[k]
+    score = np.empty((src.shape[0], m), np.float32)
+    for i in range(n):
+        for e in range(ptr[i], ptr[i + 1]):
+            j = src[e]
+            we = w[e]
+            for c in range(m):
+                s = s_dst[i, c] + s_src[j, c] + we * s_w[c]
+                score[e, c] = s if s > 0 else s * sl
+    return score
+
+
+@njit(cache=True, fastmath=True)
+def aggregate(  # pragma: no cover - compiled
+    ex: np.ndarray, hs: np.ndarray, views: int, heads: int, ptr: np.ndarray, src: np.ndarray, w: np.ndarray,
+    u: np.ndarray,
+) -> np.ndarray:
+    """``ReLU(sum_j alpha_ij (W h_j + w_ji u))`` for every receiver ``i`` and view, with
+    ``alpha_ij = ex_ji / sum_j ex_ji`` per (view, head) column.
+
+    ``ex``: ``(edges, views * heads)`` exponentiated scores in CSR order; ``hs``: as in
+    :func:`edge_scores` (its first ``H*dh`` columns are ``W h``); ``u``: ``(H, dh)``, the
+    edge weight's column of ``W_e``. Returns ``(nodes * views, H*dh)``, node-major."""
+    n = ptr.shape[0] - 1
+    dh = u.shape[1]
+    hd = heads * dh
+    m = views * heads
+    out = np.zeros((n * views, hd), np.float32)
+    inv = np.empty(m, np.float32)
+    ew = np.empty(m, np.float32)
+    for i in range(n):
+        inv[:] = 0.0
+        for e in range(ptr[i], ptr[i + 1]):
+            for c in range(m):
+                inv[c] += ex[e, c]
+        for c in range(m):
+            inv[c] = 1.0 / inv[c]
+        ew[:] = 0.0
+        for e in range(ptr[i], ptr[i + 1]):
+            j = src[e]
+            we = w[e]
+            for r in range(views):
+                o = out[i * views + r]
+                hj = hs[j * views + r]
+                for k in range(heads):
+                    c = r * heads + k
+                    a = ex[e, c] * inv[c]
+                    ew[c] += a * we
+                    for d in range(dh):
+                        o[k * dh + d] += a * hj[k * dh + d]
+        for r in range(views):
+            o = out[i * views + r]
+            for k in range(heads):
+                c = r * heads + k
+                for d in range(dh):
+                    v = o[k * dh + d] + ew[c] * u[k, d]
+                    o[k * dh + d] = v if v > 0 else np.float32(0.0)
+    return out
+
+
+@njit(cache=True)
+def doomed_pairs(  # pragma: no cover - compiled
+    D: np.ndarray, s: np.ndarray, f: np.ndarray, tp: np.ndarray, jp: np.ndarray, F: np.ndarray, ui: np.ndarray,
+    conflict: np.ndarray, es: np.ndarray, best_latest: np.ndarray, others: np.ndarray, latest_k: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The lookahead of :meth:`~robosched.learning.graphs.ScheduleState._prune_doomed`
+    over every (candidate pair ``p``, unscheduled task ``q``): whether the pair dooms
+    some task, ``(P,)``, and how many pairs doom each task, ``(U,)``.
+
+    ``u = ui[q]`` is doomed by ``p = (t, j)`` (``t != u``) when its earliest start after
+    the append, ``lb = max(F_p - D[s_u, f_t], F_p if u is close to t, es_u)``, passes its
+    best latest start, or fits neither on another robot (``others[q, j]``) nor on ``j``
+    after ``F_p`` (``latest_k[q, j]``). The same float64 comparisons as the array form,
+    so the mask is the same; loops instead of ``(P, U)`` temporaries."""
+    P, U = tp.shape[0], ui.shape[0]
+    bad = np.zeros(P, np.bool_)
+    counts = np.zeros(U, np.int64)
+    for p in range(P):
+        t, j, Fp = tp[p], jp[p], F[p]
+        ft = f[t]
+        for q in range(U):
+            u = ui[q]
+            if u == t:
+                continue
+            lb = Fp - D[s[u], ft]
+            if conflict[t, u] and Fp > lb:
+                lb = Fp
+            if es[u] > lb:
+                lb = es[u]
+            doomed = lb > best_latest[u]
+            if not doomed:
+                on_j = lb if lb > Fp else Fp
+                doomed = not (lb <= others[q, j] or on_j <= latest_k[q, j])
+            if doomed:
+                bad[p] = True
+                counts[q] += 1
+    return bad, counts
+
+
+@njit(cache=True)
+def append_mask(  # pragma: no cover - compiled
+    D: np.ndarray, s: np.ndarray, f: np.ndarray, durations: np.ndarray, robot_of: np.ndarray, last: np.ndarray,
+    conflict: np.ndarray, fail_time: np.ndarray,
+) -> np.ndarray:
+    """The exact one-step validity test of
+    :meth:`~robosched.learning.graphs.ScheduleState.valid_mask` (lookahead aside), for
+    every (unscheduled task ``t``, robot ``j``): ``t`` is ready (no unscheduled task must
+    start strictly before it), ``j`` can do it, and appending it after ``j``'s last task
+    and the scheduled tasks close to it keeps the STN consistent
+    (``d + D[f,s] >= 0``, ``D[s,f] - d >= 0``, ``min_x D[x,s] >= 0``, ``min_x D[x,f] >= d``)
+    and, on a failing robot, ends by the failure. The array form's float64 arithmetic,
+    in loops: no ``(tasks, tasks)`` temporaries per decision."""
+    T, R = durations.shape
+    mask = np.zeros((T, R), np.bool_)
+    unscheduled = np.flatnonzero(robot_of < 0)
+    for t in unscheduled:
+        st, ft = s[t], f[t]
+        ready = True
+        for u in unscheduled:
+            if D[st, s[u]] < 0:
+                ready = False
+                break
+        if not ready:
+            continue
+        px_s = np.inf
+        px_f = np.inf
+        close_f = -np.inf  # the latest earliest finish of a scheduled close task
+        for c in range(T):
+            if robot_of[c] >= 0 and conflict[c, t]:
+                fc = f[c]
+                px_s = min(px_s, D[fc, st])
+                px_f = min(px_f, D[fc, ft])
+                close_f = max(close_f, -D[fc, 0])
+        for j in range(R):
+            d = durations[t, j]
+            if np.isnan(d):
+                continue
+            xs, xf = px_s, px_f
+            if last[j] >= 0:
+                fl = f[last[j]]
+                xs = min(xs, D[fl, st])
+                xf = min(xf, D[fl, ft])
+            ok = d + D[ft, st] >= 0 and D[st, ft] - d >= 0 and xs >= 0 and xf >= d
+            if ok and np.isfinite(fail_time[j]):
+                ready_j = -D[f[last[j]], 0] if last[j] >= 0 else 0.0
+                start = max(max(-D[st, 0], -D[ft, 0] - d), max(close_f, ready_j))
+                ok = d + start <= fail_time[j] + 1e-9
+            mask[t, j] = ok
+    return mask
+
+
+@njit(cache=True)
+def tighten(d: np.ndarray, iu: int, iv: int, bound: float) -> None:  # pragma: no cover - compiled
+    """``D = min(D, D[:, u] + bound + D[v, :])`` in place: the all-pairs distances after
+    adding ``X_v - X_u <= bound`` (the caller has checked consistency). The array form's
+    sums in the same order, without its ``(n, n)`` temporary; rows that cannot reach
+    ``u`` are skipped."""
+    n = d.shape[0]
+    col = d[:, iu].copy()
+    row = d[iv, :].copy()
+    for i in range(n):
+        a = col[i] + bound
+        if a == np.inf:
+            continue
+        for j in range(n):
+            v = a + row[j]
+            if v < d[i, j]:
+                d[i, j] = v

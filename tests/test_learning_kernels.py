@@ -1,0 +1,141 @@
+"""The rollout's compiled kernels against independent references.
+
+The kernels replace array code on the rollout's hot path (robosched.learning.kernels), so
+each is checked against something it does not share code with: the one-step mask against
+trying every append on a copy of the STN, the lookahead against its earlier array form,
+the STN update against the array expression, over the states of rollouts on generated
+instances (with and without a robot failure).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from robosched.generators import generate
+from robosched.learning import kernels
+from robosched.learning.graphs import ScheduleState
+from robosched.problems import RobotFailure, TemporalProblem
+from robosched.stn import TemporalSTN
+
+
+def _append_is_consistent(state: ScheduleState, t: int, j: int) -> bool:
+    """The definition: ready, and the append's edges keep a copy of the STN consistent
+    (array update, no kernel), a failing robot's ``f_t <= T`` included."""
+    D = state.stn.distances
+    un = np.flatnonzero(state.robot_of < 0)
+    if (D[state.s_idx[t], state.s_idx[un]] < 0).any():
+        return False  # waits for an unscheduled task that must start before it
+    d = state.durations[t, j]
+    if np.isnan(d):
+        return False
+    ev = state.stn.events
+    s, f = int(state.s_idx[t]), int(state.f_idx[t])
+    trial = state.stn.copy()
+    edges = [(s, f, float(d)), (f, s, -float(d))]
+    before = [int(state.last[j])] if state.last[j] >= 0 else []
+    before += [int(c) for c in np.flatnonzero(state.conflict[t] & (state.robot_of >= 0))]
+    edges += [(s, int(state.f_idx[c]), 0.0) for c in before]
+    if np.isfinite(state.fail_time[j]):
+        edges.append((0, f, float(state.fail_time[j])))
+    return all(trial.add_constraint(ev[u], ev[v], b) for u, v, b in edges)
+
+
+def _lookahead_reference(state: ScheduleState, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The lookahead in its earlier array form, ``(P, U)`` matrices: (pruned mask, doomed tasks)."""
+    mask = mask.copy()
+    D = state.stn.distances
+    ui = np.flatnonzero(state.robot_of < 0)
+    close = state.conflict & (state.robot_of >= 0)[:, None]
+    s, f = state.s_idx, state.f_idx
+    earliest, latest = -D[:, 0], D[0, :]
+    es, ef, ls, lf = earliest[s], earliest[f], latest[s], latest[f]
+    close_f = np.where(close, ef[:, None], -np.inf).max(axis=0)
+    pairs = np.argwhere(mask)
+    tp, jp = pairs[:, 0], pairs[:, 1]
+    d = state.durations[tp, jp]
+    ready = np.where(state.last[jp] >= 0, ef[np.maximum(state.last[jp], 0)], 0.0)
+    F = np.maximum.reduce([es[tp], close_f[tp], ready, ef[tp] - d]) + d
+    lf_k = np.minimum(lf[:, None], state.fail_time[None, :])
+    with np.errstate(invalid="ignore"):
+        best_latest = np.nanmax(np.minimum(ls[:, None], lf_k - state.durations), axis=1)
+    lb = F[:, None] - D[np.ix_(s[ui], f[tp])].T
+    lb = np.where(state.conflict[np.ix_(tp, ui)], np.maximum(lb, F[:, None]), lb)
+    lb = np.maximum(lb, es[ui][None, :])
+    doomed = lb > best_latest[ui][None, :]
+    R = state.durations.shape[1]
+    ready_all = np.array([ef[state.last[k]] if state.last[k] >= 0 else 0.0 for k in range(R)])
+    with np.errstate(invalid="ignore"):
+        latest_k = np.minimum(ls[ui][:, None], lf_k[ui] - state.durations[ui])
+    latest_k = np.where(state.can[ui], latest_k, -np.inf)
+    usable = np.where(ready_all[None, :] <= latest_k, latest_k, -np.inf)
+    others = np.full_like(usable, -np.inf)
+    for j in range(R if R > 1 else 0):
+        others[:, j] = np.delete(usable, j, axis=1).max(axis=1)
+    fits = (lb <= others[:, jp].T) | (np.maximum(lb, F[:, None]) <= latest_k[:, jp].T)
+    doomed = (doomed | ~fits) & (ui[None, :] != tp[:, None])
+    bad = doomed.any(axis=1)
+    mask[tp[bad], jp[bad]] = False
+    counts = doomed.sum(axis=0)
+    return mask, (ui[counts == counts.max()] if counts.size and counts.max() > 0 else ui[:0])
+
+
+def _states(problem: TemporalProblem, seed: int, limit: int = 40):  # type: ignore[no-untyped-def]
+    """States along a random rollout (uniform over the valid pairs) until a dead end."""
+    rng = np.random.default_rng(seed)
+    state = ScheduleState(problem)
+    for _ in range(limit):
+        yield state
+        mask = state.valid_mask()
+        if state.done or not mask.any():
+            return
+        pairs = np.argwhere(mask)
+        t, j = pairs[rng.integers(len(pairs))]
+        state.commit(int(t), int(j))
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    preset=st.sampled_from(["small-r2", "small-r5", "medium-r5"]),
+    seed=st.integers(0, 10_000),
+    fails=st.booleans(),
+)
+def test_mask_kernels_equal_their_references(preset: str, seed: int, fails: bool) -> None:
+    problem = generate("temporal", preset, 1, seed=seed)[0]
+    if fails:
+        problem = replace(problem, failures=(RobotFailure(problem.robots[0], 25),))
+    for state in _states(problem, seed):
+        if state.done:
+            break
+        raw = state.copy()
+        raw.lookahead = False
+        one_step = raw.valid_mask()
+        T, R = one_step.shape
+        want = np.array([[_append_is_consistent(state, t, j) if state.robot_of[t] < 0 else False
+                          for j in range(R)] for t in range(T)])
+        np.testing.assert_array_equal(one_step, want)
+        pruned = state.valid_mask()
+        ref_mask, ref_doomed = _lookahead_reference(state, one_step)
+        np.testing.assert_array_equal(pruned, ref_mask)
+        np.testing.assert_array_equal(state.doomed_tasks, ref_doomed)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_tighten_is_the_array_update(seed: int) -> None:
+    problem = generate("temporal", "medium-r5", 1, seed=seed)[0]
+    rng = np.random.default_rng(seed)
+    compiled, plain = TemporalSTN.from_problem(problem), TemporalSTN.from_problem(problem)
+    ev = compiled.events
+    added = 0
+    for _ in range(60):
+        u, v = (int(i) for i in rng.integers(0, len(ev), 2))
+        bound = float(rng.integers(-5, 40)) + 0.5 * float(rng.integers(0, 2))
+        ok = plain.add_constraint(ev[u], ev[v], bound)
+        assert compiled.add_constraint(ev[u], ev[v], bound, tighten=kernels.tighten) == ok
+        added += ok
+        np.testing.assert_array_equal(compiled.distances, plain.distances)
+    assert added > 10  # the comparison covered real updates
