@@ -2,8 +2,8 @@
 
 The kernels replace array code on the rollout's hot path (robosched.learning.kernels), so
 each is checked against something it does not share code with: the one-step mask against
-trying every append on a copy of the STN, the lookahead against its earlier array form,
-the STN update against the array expression, over the states of rollouts on generated
+trying every append on a copy of the STN, the lookahead and the node features against
+their earlier array forms, the STN update against the array expression, over the states of rollouts on generated
 instances (with and without a robot failure).
 """
 
@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 
 from robosched.generators import generate
 from robosched.learning import kernels
-from robosched.learning.graphs import ScheduleState
+from robosched.learning.graphs import _CLIP, ScheduleState
 from robosched.problems import RobotFailure, TemporalProblem
 from robosched.stn import TemporalSTN
 
@@ -84,6 +84,75 @@ def _lookahead_reference(state: ScheduleState, mask: np.ndarray) -> tuple[np.nda
     return mask, (ui[counts == counts.max()] if counts.size and counts.max() > 0 else ui[:0])
 
 
+def _features_reference(state: ScheduleState, mask: np.ndarray) -> np.ndarray:
+    """The node features in their earlier array form (``ScheduleState.graph`` before the kernel)."""
+    D = state.stn.distances
+    x = state._static.copy()
+    R = x.shape[0]
+    U = 10.0 * state.unit
+    earliest = -np.asarray(D[:, 0])
+    latest = np.asarray(D[0, :])
+    slack = np.clip(np.nan_to_num((latest - earliest) / U, posinf=_CLIP), 0.0, _CLIP)
+    sched = state.robot_of >= 0
+    # every per-task feature is written to the task's start and finish node at once,
+    # for all robot views together (same values as per-view loops, fewer numpy calls)
+    sf = np.concatenate([state.s_idx, state.f_idx])
+    views = np.arange(R)
+    mine = state.robot_of[None, :] == views[:, None]  # (R, T)
+    x[:, sf, 3] = np.tile(mine.astype(np.float32), 2)
+    x[:, sf, 4] = np.tile((sched[None, :] & ~mine).astype(np.float32), 2)
+    x[:, sf, 5] = np.tile((~sched).astype(np.float32), (R, 2))
+    x[:, sf, 16] = np.tile(mask.T.astype(np.float32), 2)
+    has_last = state.last >= 0
+    lastv = np.maximum(state.last, 0)
+    ready_e = np.where(has_last, earliest[state.f_idx[lastv]], 0.0)
+    x[views[has_last], state.s_idx[state.last[has_last]], 15] = 1.0
+    x[views[has_last], state.f_idx[state.last[has_last]], 15] = 1.0
+    x[:, :, 13] = np.clip((earliest[None, :] - ready_e[:, None]) / U, -_CLIP, _CLIP)
+    x[:, :, 14] = slack
+    # what appending t to r now would mean: r's idle time before t, the slack left to
+    # t's latest start, and the growth of the makespan (robot-specific, relative times)
+    es, ef = earliest[state.s_idx], earliest[state.f_idx]
+    ls, lf = latest[state.s_idx], latest[state.f_idx]
+    close = state.conflict & sched[:, None]
+    close_f = np.where(close, ef[:, None], -np.inf).max(axis=0)
+    span = float(ef[sched].max()) if sched.any() else 0.0
+    min_d = np.nanmin(state.durations, axis=1)
+    remaining = max(state.unit, float(min_d[~sched].sum()) / R)
+    progress = float(sched.mean())
+    d = np.nan_to_num(state.durations.T, nan=0.0)  # (R, T)
+    ready = np.where(has_last, ef[lastv], 0.0)[:, None]  # (R, 1)
+    start = np.maximum(np.maximum(np.maximum(es[None, :], close_f[None, :]), ready), ef[None, :] - d)
+    # a failing robot's latest finish is also its failure time (inf otherwise: no change)
+    late = np.minimum(ls[None, :], np.minimum(lf[None, :], state.fail_time[:, None]) - d)
+    feats = (
+        np.clip((start - ready) / U, 0.0, _CLIP),
+        np.clip(np.nan_to_num((late - start) / U, posinf=_CLIP), -_CLIP, _CLIP),
+        np.clip((start + d - span) / U, -_CLIP, _CLIP),
+    )
+    # scale-free versions, so that urgency reads the same on 20 and 100 tasks:
+    # slack over the remaining work per robot, and the slack's rank among the
+    # unscheduled tasks (0: most urgent), and the share of tasks scheduled
+    with np.errstate(invalid="ignore"):
+        room = np.nan_to_num((late - start) / remaining, nan=_CLIP, posinf=_CLIP)
+    slack_now = np.where(sched[None, :] | ~state.can.T, np.inf, late - start)
+    rank = np.empty(slack_now.shape)
+    np.put_along_axis(rank, np.argsort(slack_now, axis=1, kind="stable"), np.arange(slack_now.shape[1])[None, :], 1)
+    feats += (
+        np.clip(room, -_CLIP, _CLIP),
+        rank / max(1, int((~sched).sum()) - 1),
+        np.full(start.shape, progress),
+    )
+    for k, v in enumerate(feats):
+        x[:, sf, 17 + k] = np.tile(np.where(sched[None, :], 0.0, v), 2)
+    # proximity congestion (robot-independent): unscheduled close tasks and their work
+    crowd = state.conflict & ~sched[None, :]
+    x[:, sf, 23] = np.tile(np.where(sched, 0.0, np.clip(crowd.sum(axis=1) / 10.0, 0.0, _CLIP)), 2)[None, :]
+    work = crowd.astype(np.float64) @ np.nan_to_num(min_d, nan=0.0) / U
+    x[:, sf, 24] = np.tile(np.where(sched, 0.0, np.clip(work, 0.0, _CLIP)), 2)[None, :]
+    return x
+
+
 def _states(problem: TemporalProblem, seed: int, limit: int = 40):  # type: ignore[no-untyped-def]
     """States along a random rollout (uniform over the valid pairs) until a dead end."""
     rng = np.random.default_rng(seed)
@@ -122,6 +191,7 @@ def test_mask_kernels_equal_their_references(preset: str, seed: int, fails: bool
         ref_mask, ref_doomed = _lookahead_reference(state, one_step)
         np.testing.assert_array_equal(pruned, ref_mask)
         np.testing.assert_array_equal(state.doomed_tasks, ref_doomed)
+        np.testing.assert_array_equal(state.graph(pruned).x, _features_reference(state, pruned))
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

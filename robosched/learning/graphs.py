@@ -362,69 +362,12 @@ class ScheduleState:
         if mask is None:
             mask = self.valid_mask()
         x = self._static.copy()
-        R = x.shape[0]
-        U = 10.0 * self.unit
-        D = self.stn.distances
-        earliest = -np.asarray(D[:, 0])
-        latest = np.asarray(D[0, :])
-        slack = np.clip(np.nan_to_num((latest - earliest) / U, posinf=_CLIP), 0.0, _CLIP)
-        sched = self.robot_of >= 0
-        # every per-task feature is written to the task's start and finish node at once,
-        # for all robot views together (same values as per-view loops, fewer numpy calls)
-        sf = np.concatenate([self.s_idx, self.f_idx])
-        views = np.arange(R)
-        mine = self.robot_of[None, :] == views[:, None]  # (R, T)
-        x[:, sf, 3] = np.tile(mine.astype(np.float32), 2)
-        x[:, sf, 4] = np.tile((sched[None, :] & ~mine).astype(np.float32), 2)
-        x[:, sf, 5] = np.tile((~sched).astype(np.float32), (R, 2))
-        x[:, sf, 16] = np.tile(mask.T.astype(np.float32), 2)
-        has_last = self.last >= 0
-        lastv = np.maximum(self.last, 0)
-        ready_e = np.where(has_last, earliest[self.f_idx[lastv]], 0.0)
-        x[views[has_last], self.s_idx[self.last[has_last]], 15] = 1.0
-        x[views[has_last], self.f_idx[self.last[has_last]], 15] = 1.0
-        x[:, :, 13] = np.clip((earliest[None, :] - ready_e[:, None]) / U, -_CLIP, _CLIP)
-        x[:, :, 14] = slack
-        # what appending t to r now would mean: r's idle time before t, the slack left to
-        # t's latest start, and the growth of the makespan (robot-specific, relative times)
-        es, ef = earliest[self.s_idx], earliest[self.f_idx]
-        ls, lf = latest[self.s_idx], latest[self.f_idx]
-        close = self.conflict & sched[:, None]
-        close_f = np.where(close, ef[:, None], -np.inf).max(axis=0)
-        span = float(ef[sched].max()) if sched.any() else 0.0
-        min_d = np.nanmin(self.durations, axis=1)
-        remaining = max(self.unit, float(min_d[~sched].sum()) / R)
-        progress = float(sched.mean())
-        d = np.nan_to_num(self.durations.T, nan=0.0)  # (R, T)
-        ready = np.where(has_last, ef[lastv], 0.0)[:, None]  # (R, 1)
-        start = np.maximum(np.maximum(np.maximum(es[None, :], close_f[None, :]), ready), ef[None, :] - d)
-        # a failing robot's latest finish is also its failure time (inf otherwise: no change)
-        late = np.minimum(ls[None, :], np.minimum(lf[None, :], self.fail_time[:, None]) - d)
-        feats = (
-            np.clip((start - ready) / U, 0.0, _CLIP),
-            np.clip(np.nan_to_num((late - start) / U, posinf=_CLIP), -_CLIP, _CLIP),
-            np.clip((start + d - span) / U, -_CLIP, _CLIP),
+        # the per-decision features (described in the module docstring), written in one
+        # compiled pass over (robot, task): see kernels.state_features
+        kernels.state_features(
+            x, self.stn.distances, self.s_idx, self.f_idx, self.robot_of, self.last, mask, self.durations,
+            self.conflict, self.fail_time, float(self.unit), _CLIP,
         )
-        # scale-free versions, so that urgency reads the same on 20 and 100 tasks:
-        # slack over the remaining work per robot, and the slack's rank among the
-        # unscheduled tasks (0: most urgent), and the share of tasks scheduled
-        with np.errstate(invalid="ignore"):
-            room = np.nan_to_num((late - start) / remaining, nan=_CLIP, posinf=_CLIP)
-        slack_now = np.where(sched[None, :] | ~self.can.T, np.inf, late - start)
-        rank = np.empty(slack_now.shape)
-        np.put_along_axis(rank, np.argsort(slack_now, axis=1, kind="stable"), np.arange(slack_now.shape[1])[None, :], 1)
-        feats += (
-            np.clip(room, -_CLIP, _CLIP),
-            rank / max(1, int((~sched).sum()) - 1),
-            np.full(start.shape, progress),
-        )
-        for k, v in enumerate(feats):
-            x[:, sf, 17 + k] = np.tile(np.where(sched[None, :], 0.0, v), 2)
-        # proximity congestion (robot-independent): unscheduled close tasks and their work
-        crowd = self.conflict & ~sched[None, :]
-        x[:, sf, 23] = np.tile(np.where(sched, 0.0, np.clip(crowd.sum(axis=1) / 10.0, 0.0, _CLIP)), 2)[None, :]
-        work = crowd.astype(np.float64) @ np.nan_to_num(min_d, nan=0.0) / U
-        x[:, sf, 24] = np.tile(np.where(sched, 0.0, np.clip(work, 0.0, _CLIP)), 2)[None, :]
         pairs = np.argwhere(mask)
         src = np.asarray(self._src, dtype=np.int64)
         dst = np.asarray(self._dst, dtype=np.int64)

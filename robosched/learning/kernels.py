@@ -226,3 +226,114 @@ def tighten(d: np.ndarray, iu: int, iv: int, bound: float) -> None:  # pragma: n
             v = a + row[j]
             if v < d[i, j]:
                 d[i, j] = v
+
+
+@njit(cache=True)
+def _clip(v: float, lo: float, hi: float) -> float:  # pragma: no cover - compiled
+    """``np.clip`` after ``np.nan_to_num(v, posinf=hi)``: NaN -> 0, +inf -> hi, -inf -> lo."""
+    if np.isnan(v):
+        v = 0.0
+    return min(max(v, lo), hi)
+
+
+@njit(cache=True)
+def state_features(  # pragma: no cover - compiled
+    x: np.ndarray, D: np.ndarray, s: np.ndarray, f: np.ndarray, robot_of: np.ndarray, last: np.ndarray,
+    mask: np.ndarray, durations: np.ndarray, conflict: np.ndarray, fail_time: np.ndarray, unit: float,
+    clip: float,
+) -> None:
+    """Write the per-decision node features of
+    :meth:`~robosched.learning.graphs.ScheduleState.graph` into ``x`` (``(robots, nodes,
+    features)``, holding the static features; see that method and the module docstring of
+    :mod:`robosched.learning.graphs` for what each one means). The array form's float64
+    arithmetic, in loops: one pass per (robot, task) instead of some sixty array
+    operations, each over every (robot, task)."""
+    R, n = x.shape[0], x.shape[1]
+    T = s.shape[0]
+    U = 10.0 * unit
+    earliest = np.empty(n)
+    latest = np.empty(n)
+    for k in range(n):
+        earliest[k] = 0.0 - D[k, 0]
+        latest[k] = D[0, k]
+    ready = np.zeros(R)
+    for r in range(R):
+        if last[r] >= 0:
+            ready[r] = earliest[f[last[r]]]
+            x[r, s[last[r]], 15] = 1.0
+            x[r, f[last[r]], 15] = 1.0
+    for r in range(R):
+        for k in range(n):
+            x[r, k, 13] = _clip((earliest[k] - ready[r]) / U, -clip, clip)
+            x[r, k, 14] = _clip((latest[k] - earliest[k]) / U, 0.0, clip)
+    # per task: the latest earliest finish of its scheduled close tasks, the shortest
+    # duration, the makespan so far, the congestion of unscheduled close tasks
+    close_f = np.full(T, -np.inf)
+    min_d = np.full(T, np.nan)
+    span = 0.0
+    any_sched = False
+    n_sched = 0
+    for t in range(T):
+        for r in range(R):
+            d = durations[t, r]
+            if not np.isnan(d) and not (d >= min_d[t]):
+                min_d[t] = d
+        if robot_of[t] >= 0:
+            n_sched += 1
+            e = earliest[f[t]]
+            span = e if not any_sched or e > span else span
+            any_sched = True
+    left = 0.0
+    for t in range(T):
+        if robot_of[t] < 0:
+            left += min_d[t]
+    remaining = max(unit, left / R)
+    progress = n_sched / T
+    n_left = T - n_sched
+    crowd = np.zeros(T)
+    work = np.zeros(T)
+    for t in range(T):
+        for c in range(T):
+            if conflict[c, t]:
+                if robot_of[c] >= 0:
+                    close_f[t] = max(close_f[t], earliest[f[c]])
+                else:
+                    crowd[t] += 1.0
+                    work[t] += 0.0 if np.isnan(min_d[c]) else min_d[c]
+    slack_now = np.empty(T)
+    feats = np.zeros((T, 6))
+    for r in range(R):
+        for t in range(T):
+            st, ft = s[t], f[t]
+            mine = robot_of[t] == r
+            done = robot_of[t] >= 0
+            for k in (st, ft):
+                x[r, k, 3] = 1.0 if mine else 0.0
+                x[r, k, 4] = 1.0 if done and not mine else 0.0
+                x[r, k, 5] = 0.0 if done else 1.0
+                x[r, k, 16] = 1.0 if mask[t, r] else 0.0
+            d = durations[t, r]
+            able = not np.isnan(d)
+            if not able:
+                d = 0.0
+            es, ef, ls, lf = earliest[st], earliest[ft], latest[st], latest[ft]
+            start = max(max(max(es, close_f[t]), ready[r]), ef - d)
+            late = min(ls, min(lf, fail_time[r]) - d)
+            feats[t, 0] = _clip((start - ready[r]) / U, 0.0, clip)
+            feats[t, 1] = _clip((late - start) / U, -clip, clip)
+            feats[t, 2] = _clip((start + d - span) / U, -clip, clip)
+            room = (late - start) / remaining
+            feats[t, 3] = _clip(clip if np.isnan(room) else room, -clip, clip)
+            slack_now[t] = np.inf if done or not able else late - start
+        rank = np.empty(T)
+        order = np.argsort(slack_now, kind="mergesort")  # stable: ties keep the task order
+        for pos in range(T):
+            rank[order[pos]] = pos
+        for t in range(T):
+            done = robot_of[t] >= 0
+            vals = (feats[t, 0], feats[t, 1], feats[t, 2], feats[t, 3], rank[t] / max(1, n_left - 1), progress)
+            for k in (s[t], f[t]):
+                for q in range(6):
+                    x[r, k, 17 + q] = 0.0 if done else vals[q]
+                x[r, k, 23] = 0.0 if done else min(max(crowd[t] / 10.0, 0.0), clip)
+                x[r, k, 24] = 0.0 if done else min(max(work[t] / U, 0.0), clip)
