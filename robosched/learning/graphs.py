@@ -191,10 +191,10 @@ class ScheduleState:
         ui = np.flatnonzero(un)
         self.doomed_tasks = ui[:0]
         if self.lookahead and mask.any():
-            self._prune_doomed(mask, D, self.conflict & (~un)[:, None], ui)
+            self._prune_doomed(mask, D, ui)
         return mask
 
-    def _prune_doomed(self, mask: np.ndarray, D: np.ndarray, close: np.ndarray, ui: np.ndarray) -> None:
+    def _prune_doomed(self, mask: np.ndarray, D: np.ndarray, ui: np.ndarray) -> None:
         """Drop pairs after which some unscheduled task surely has no valid place left.
 
         After appending ``t`` to ``j``, ``f_t >= F`` (F: a lower bound from the current
@@ -204,41 +204,11 @@ class ScheduleState:
         ``u``'s latest start there, no completion exists: the pair is a sure dead end. Expert schedules never take such a pair (their continuation is a
         solution), so pruning loses nothing the policy could learn from.
         """
-        s, f = self.s_idx, self.f_idx
-        earliest, latest = -D[:, 0], D[0, :]
-        es, ef, ls, lf = earliest[s], earliest[f], latest[s], latest[f]
-        close_f = np.where(close, ef[:, None], -np.inf).max(axis=0)
-        pairs = np.argwhere(mask)
-        tp, jp = pairs[:, 0], pairs[:, 1]
-        d = self.durations[tp, jp]
-        ready = np.where(self.last[jp] >= 0, ef[np.maximum(self.last[jp], 0)], 0.0)
-        F = np.maximum.reduce([es[tp], close_f[tp], ready, ef[tp] - d]) + d  # (P,)
-        # a robot failing at T ends its tasks by T: the latest finish there is min(lf, T)
-        lf_k = np.minimum(lf[:, None], self.fail_time[None, :])  # (T, R)
-        with np.errstate(invalid="ignore"):
-            best_latest = np.nanmax(np.minimum(ls[:, None], lf_k - self.durations), axis=1)  # (T,)
-        # robot capacity: u goes after the last task of its robot k, whose finish is then
-        # F on the pair's robot and the current ready time elsewhere
-        R = self.durations.shape[1]
-        ready_all = np.where(self.last >= 0, ef[np.maximum(self.last, 0)], 0.0)
-        with np.errstate(invalid="ignore"):
-            latest_k = np.minimum(ls[ui][:, None], lf_k[ui] - self.durations[ui])  # (U, R)
-        # robots that cannot do u get latest -inf (lb >= es > -inf never fits), so the
-        # capability test folds into the comparison
-        latest_k = np.where(self.can[ui], latest_k, -np.inf)
-        # fits on some robot k: on the pair's robot after F, elsewhere after k's ready time;
-        # max(lb, c) <= L iff lb <= L and c <= L, so the other robots reduce to one bound
-        # per (u, pair robot): the best latest start among the robots usable at their ready time
-        usable = np.where(ready_all[None, :] <= latest_k, latest_k, -np.inf)  # (U, R)
-        others = np.full_like(usable, -np.inf)
-        for j in range(R if R > 1 else 0):
-            others[:, j] = np.delete(usable, j, axis=1).max(axis=1)
-        # per (pair, unscheduled task), in compiled loops: lb = max(F - D[s_u, f_t], F if
-        # u is close to t, es_u) against u's latest starts (see kernels.doomed_pairs)
-        bad, counts = kernels.doomed_pairs(
-            D, s, f, tp, jp, F, ui, self.conflict, es, best_latest, others, latest_k,
+        # the bounds and the (pair, task) test in compiled loops (kernels.lookahead)
+        counts = kernels.lookahead(
+            mask, D, self.s_idx, self.f_idx, self.durations, self.robot_of, self.last, self.conflict,
+            self.fail_time, ui,
         )
-        mask[tp[bad], jp[bad]] = False
         # the tasks doomed by the most pairs: what a backtracking search should place earlier
         self.doomed_tasks = ui[counts == counts.max()] if counts.size and counts.max() > 0 else ui[:0]
 

@@ -1,20 +1,27 @@
-"""Compiled kernels of the rollout's graph-attention layer (numba), for inference only.
+"""Compiled kernels of the GNN rollout's hot path (numba), for inference only.
 
-Why compiled loops and not tensor operations: a rollout scores one state per decision,
-hundreds of times, and in the tensor form every layer makes about ten passes over
-``(edges, views, 64)`` arrays (gather the senders, spread the attention over each head's
-columns, multiply, scatter-add to the receivers, ...), each one written to memory and read
-back. With edges sorted by receiver (CSR), one loop per receiver computes its softmax and
-sums its messages in place: one read of each sender's row per edge and no intermediate
-arrays. On 100 tasks and 5 robots that makes the layer about five times faster.
+Why compiled loops: a rollout makes one decision per task, and each decision scores the
+whole state graph, tests every (task, robot) append for STN consistency, looks one step
+ahead, rebuilds the node features and updates the all-pairs distances. In array form
+each of these is dozens of numpy or torch operations over ``(tasks, robots)``,
+``(pairs, tasks)`` or ``(edges, views, 64)`` arrays, every one written to memory and read
+back; on ScheduleNet's sizes the per-operation overhead and the temporaries were most of
+the time. Here each is one loop nest:
 
-The arithmetic is the layer's own (:class:`~robosched.learning.model.DirectedWeightedGAT`:
-one global shift of the scores, clamped at -50, before the exponential), so the Q values
-equal the training forward's to float32 rounding; the order of the sums differs, so they
-are not bitwise the same. ``tests/test_learning.py`` checks the agreement.
+* :func:`edge_scores` and :func:`aggregate`: one graph-attention layer, with the edges
+  sorted by receiver (CSR), so one loop per receiver computes its softmax and sums its
+  messages in place. The arithmetic is the layer's own
+  (:class:`~robosched.learning.model.DirectedWeightedGAT`: one global shift of the
+  scores, clamped at -50, before the exponential), so the Q values equal the training
+  forward's to float32 rounding; the sums run in another order, so they are not bitwise
+  the same (``tests/test_learning.py`` checks the agreement and the greedy choice).
+* :func:`append_mask`, :func:`doomed_pairs`, :func:`state_features`, :func:`tighten`: the
+  move mask, its lookahead, the node features and the STN update, with the array forms'
+  float64 arithmetic, so their results are exactly the same
+  (``tests/test_learning_kernels.py`` checks them against independent references).
 
-The kernels are compiled on first use and cached on disk (``cache=True``), so a process
-pays the compilation (about 2 s) only the first time the package is used.
+The kernels are compiled on first use and cached on disk (``cache=True``, beside this
+file), so only the first process after an install pays the compilation (a few seconds).
 """
 
 from __future__ import annotations
@@ -135,25 +142,42 @@ def doomed_pairs(  # pragma: no cover - compiled
     P, U = tp.shape[0], ui.shape[0]
     bad = np.zeros(P, np.bool_)
     counts = np.zeros(U, np.int64)
+    # contiguous per-task rows, so the inner loop below reads only contiguous arrays
+    es_u = np.empty(U)
+    best_u = np.empty(U)
+    for q in range(U):
+        es_u[q] = es[ui[q]]
+        best_u[q] = best_latest[ui[q]]
+    others_t = np.ascontiguousarray(others.T)  # (R, U)
+    latest_t = np.ascontiguousarray(latest_k.T)
+    to_t = np.empty(U)  # D[s_u, f_t] and closeness to t: gathered once per task, not per pair
+    close_t = np.empty(U, np.bool_)
+    doomed = np.empty(U, np.bool_)
+    current = -1
     for p in range(P):
         t, j, Fp = tp[p], jp[p], F[p]
-        ft = f[t]
-        for q in range(U):
-            u = ui[q]
-            if u == t:
-                continue
-            lb = Fp - D[s[u], ft]
-            if conflict[t, u] and Fp > lb:
-                lb = Fp
-            if es[u] > lb:
-                lb = es[u]
-            doomed = lb > best_latest[u]
-            if not doomed:
-                on_j = lb if lb > Fp else Fp
-                doomed = not (lb <= others[q, j] or on_j <= latest_k[q, j])
-            if doomed:
-                bad[p] = True
-                counts[q] += 1
+        if t != current:
+            current = t
+            ft = f[t]
+            for q in range(U):
+                to_t[q] = D[s[ui[q]], ft]
+                close_t[q] = conflict[t, ui[q]]
+        oj = others_t[j]
+        lj = latest_t[j]
+        hit = 0
+        for q in range(U):  # branch-free, so that it vectorises
+            lb = Fp - to_t[q]
+            lb = max(lb, Fp) if close_t[q] else lb
+            lb = max(lb, es_u[q])
+            dq = (lb > best_u[q]) | ~((lb <= oj[q]) | (max(lb, Fp) <= lj[q]))
+            dq = dq & (ui[q] != t)
+            doomed[q] = dq
+            hit += dq
+        if hit:
+            bad[p] = True
+            for q in range(U):
+                if doomed[q]:
+                    counts[q] += 1
     return bad, counts
 
 
@@ -337,3 +361,84 @@ def state_features(  # pragma: no cover - compiled
                     x[r, k, 17 + q] = 0.0 if done else vals[q]
                 x[r, k, 23] = 0.0 if done else min(max(crowd[t] / 10.0, 0.0), clip)
                 x[r, k, 24] = 0.0 if done else min(max(work[t] / U, 0.0), clip)
+
+
+@njit(cache=True)
+def lookahead(  # pragma: no cover - compiled
+    mask: np.ndarray, D: np.ndarray, s: np.ndarray, f: np.ndarray, durations: np.ndarray, robot_of: np.ndarray,
+    last: np.ndarray, conflict: np.ndarray, fail_time: np.ndarray, ui: np.ndarray,
+) -> np.ndarray:
+    """:meth:`~robosched.learning.graphs.ScheduleState._prune_doomed` whole: clears in
+    ``mask`` the pairs after which some unscheduled task surely has no place left, and
+    returns how many pairs doom each task of ``ui`` (see that method for the bounds).
+
+    Per pair ``p = (t, j)``: ``F_p = d + max(es_t, ef_t - d, j's ready time, the latest
+    earliest finish of a scheduled task close to t)``. Per task ``u`` and robot ``k``: the
+    latest start ``min(ls_u, min(lf_u, k's failure) - d_uk)`` (``-inf`` where ``k`` cannot
+    do ``u``), the best of those over ``k`` (``best_latest``), and, per pair robot ``j``,
+    the best over the other robots whose ready time is not past it (``others``)."""
+    T, R = durations.shape
+    n = D.shape[0]
+    earliest = np.empty(n)
+    latest = np.empty(n)
+    for k in range(n):
+        earliest[k] = -D[k, 0]
+        latest[k] = D[0, k]
+    close_f = np.full(T, -np.inf)
+    for c in range(T):
+        if robot_of[c] >= 0:
+            e = earliest[f[c]]
+            for t in range(T):
+                if conflict[c, t] and e > close_f[t]:
+                    close_f[t] = e
+    ready_all = np.zeros(R)
+    for k in range(R):
+        if last[k] >= 0:
+            ready_all[k] = earliest[f[last[k]]]
+    best_latest = np.full(T, np.nan)
+    for t in range(T):
+        for k in range(R):
+            d = durations[t, k]
+            if not np.isnan(d):
+                v = min(latest[s[t]], min(latest[f[t]], fail_time[k]) - d)
+                if not (v <= best_latest[t]):  # nanmax: the first non-NaN, then the largest
+                    best_latest[t] = v
+    U = ui.shape[0]
+    latest_k = np.full((U, R), -np.inf)
+    for q in range(U):
+        u = ui[q]
+        for k in range(R):
+            d = durations[u, k]
+            if not np.isnan(d):
+                latest_k[q, k] = min(latest[s[u]], min(latest[f[u]], fail_time[k]) - d)
+    others = np.full((U, R), -np.inf)
+    for q in range(U):
+        for j in range(R):
+            for k in range(R):
+                if k != j and ready_all[k] <= latest_k[q, k] and latest_k[q, k] > others[q, j]:
+                    others[q, j] = latest_k[q, k]
+    P = 0
+    for t in range(T):
+        for j in range(R):
+            P += mask[t, j]
+    tp = np.empty(P, np.int64)
+    jp = np.empty(P, np.int64)
+    F = np.empty(P)
+    p = 0
+    for t in range(T):  # row-major, as np.argwhere
+        for j in range(R):
+            if mask[t, j]:
+                d = durations[t, j]
+                ready = earliest[f[last[j]]] if last[j] >= 0 else 0.0
+                es, ef = earliest[s[t]], earliest[f[t]]
+                tp[p], jp[p] = t, j
+                F[p] = max(max(es, close_f[t]), max(ready, ef - d)) + d
+                p += 1
+    es_all = np.empty(T)
+    for t in range(T):
+        es_all[t] = earliest[s[t]]
+    bad, counts = doomed_pairs(D, s, f, tp, jp, F, ui, conflict, es_all, best_latest, others, latest_k)
+    for p in range(P):
+        if bad[p]:
+            mask[tp[p], jp[p]] = False
+    return counts

@@ -24,7 +24,7 @@ plain greedy rollout. At most :data:`KEPT_DECISIONS` decision points are kept (e
 its state's STN matrix), so memory stays bounded on large instances.
 
 All candidate pairs of a step are scored in one forward pass (:class:`~robosched.learning.model.FastScorer`,
-bitwise equal to the training forward); torch runs on one thread.
+compiled kernels, equal to the training forward to float32 rounding); torch runs on one thread.
 """
 
 from __future__ import annotations
@@ -120,8 +120,8 @@ def _dead_end_message(state: ScheduleState) -> str:
 
 
 def _scorer(model: RoboGNN) -> Callable[[StateGraph], torch.Tensor]:
-    """The fast inference path for a plain :class:`RoboGNN` (bitwise the same Q values as
-    ``model(collate([g]))``); any other network (a test double, a subclass with its own
+    """The fast inference path for a plain :class:`RoboGNN` (the Q values of
+    ``model(collate([g]))`` to float32 rounding); any other network (a test double, a subclass with its own
     forward) is called as it is."""
     if isinstance(model, RoboGNN) and type(model).forward is RoboGNN.forward:
         return FastScorer(model)
