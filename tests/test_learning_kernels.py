@@ -209,3 +209,4 @@ def test_tighten_is_the_array_update(seed: int) -> None:
         added += ok
         np.testing.assert_array_equal(compiled.distances, plain.distances)
     assert added > 10  # the comparison covered real updates
+

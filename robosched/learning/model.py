@@ -217,14 +217,19 @@ class FastScorer:
                     np.ascontiguousarray(u.view(H, dh).numpy(), dtype=np.float32),
                     float(layer.leaky.negative_slope),
                 ))
-            first = model.head[0]
+            head = list(model.head)
+            if not (len(head) == 5 and all(isinstance(head[i], nn.Linear) for i in (0, 2, 4))
+                    and all(isinstance(head[i], nn.ReLU) for i in (1, 3))):
+                raise TypeError("FastScorer expects RoboGNN's head: Linear, ReLU, Linear, ReLU, Linear")
+            first = head[0]
             hidden = first.in_features // 4
             W = first.weight
             self.head_pair = W[:, : 2 * hidden].T.contiguous()  # (2 hidden, out): start || finish
             self.head_robot = W[:, 2 * hidden : 3 * hidden].T.contiguous()
             self.head_state = W[:, 3 * hidden :].T.contiguous()
             self.head_bias = first.bias.clone()
-            self.head_rest = model.head[1:]
+            # the rest of the head as plain products (no module dispatch per call)
+            self.head_rest = [(lin.weight.T.contiguous(), lin.bias.clone()) for lin in (head[2], head[4])]
 
     def __call__(self, g: StateGraph) -> torch.Tensor:
         """Q of every pair of ``g.pairs``, ``(A,)`` (call under ``torch.inference_mode``)."""
@@ -245,12 +250,13 @@ class FastScorer:
             np.maximum(score, -50.0, out=score)
             np.exp(score, out=score)
             h = torch.from_numpy(kernels.aggregate(score, hs, R, H, ptr, src, w, u))
-        robot = h.view(n, R * h.shape[1]).sum(0).view(R, -1) / n  # (R, hidden): mean over the view's nodes
+        hn = h.numpy()
+        robot = torch.from_numpy(hn.reshape(n, -1).sum(axis=0).reshape(R, -1) / np.float32(n))  # view means
         state = robot.mean(0, keepdim=True)
         t, r = g.pairs[:, 0], g.pairs[:, 1]
-        rows = torch.from_numpy(np.concatenate([(1 + 2 * t) * R + r, (2 + 2 * t) * R + r]))
-        ends = h.index_select(0, rows).view(2, len(t), -1)  # start and finish node of each pair
-        pair = torch.cat([ends[0], ends[1]], dim=1) @ self.head_pair
+        ends = torch.from_numpy(np.concatenate([hn[(1 + 2 * t) * R + r], hn[(2 + 2 * t) * R + r]], axis=1))
         per_robot = robot @ self.head_robot + (state @ self.head_state + self.head_bias)
-        r = torch.from_numpy(r.copy())
-        return self.head_rest(pair + per_robot.index_select(0, r)).squeeze(-1) * self.model.q_scale
+        z = torch.relu_(torch.addmm(per_robot.index_select(0, torch.from_numpy(r.copy())), ends, self.head_pair))
+        (W2, b2), (W3, b3) = self.head_rest
+        z = torch.relu_(torch.addmm(b2, z, W2))
+        return torch.addmm(b3, z, W3).squeeze(-1) * self.model.q_scale

@@ -19,6 +19,8 @@ from functools import cached_property
 from types import MappingProxyType
 from typing import Any, Literal
 
+import numpy as np
+
 from robosched.errors import InputError, require
 from robosched.problems.coalition import RobotFailure
 from robosched.problems.common import (
@@ -247,13 +249,23 @@ class TemporalProblem:
         if self.proximity is None:
             return []
         located = [t for t in self.tasks if t.location is not None]
-        pairs = []
-        for a in range(len(located)):
-            for b in range(a + 1, len(located)):
-                ta, tb = located[a], located[b]
-                if self.proximity.distance(ta.location, tb.location) <= self.proximity.threshold:  # type: ignore[arg-type]
-                    pairs.append((ta.id, tb.id))
-        return pairs
+        if len(located) < 2:
+            return []
+        # all pairs at once (a 500-task instance has 125k): the same float operations as
+        # Proximity.distance, coordinate by coordinate in order, so the same pairs
+        xy = np.array([t.location for t in located], dtype=np.float64)
+        gaps = [np.abs(xy[:, None, k] - xy[None, :, k]) for k in range(xy.shape[1])]
+        metric = self.proximity.metric
+        if metric == "chebyshev":
+            dist = np.maximum.reduce(gaps)
+        else:
+            dist = gaps[0] if metric == "manhattan" else gaps[0] * gaps[0]
+            for g in gaps[1:]:
+                dist = dist + (g if metric == "manhattan" else g * g)
+            if metric == "euclidean":
+                dist = np.sqrt(dist)
+        a, b = np.nonzero(np.triu(dist <= self.proximity.threshold, k=1))
+        return [(located[i].id, located[j].id) for i, j in zip(a.tolist(), b.tolist(), strict=True)]
 
     def horizon(self) -> int:
         """A makespan that some optimal schedule does not exceed, if any schedule exists.
