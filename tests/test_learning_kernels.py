@@ -210,3 +210,23 @@ def test_tighten_is_the_array_update(seed: int) -> None:
         np.testing.assert_array_equal(compiled.distances, plain.distances)
     assert added > 10  # the comparison covered real updates
 
+
+
+def test_in_place_commit_is_the_copying_commit() -> None:
+    """The greedy rollout's in-place STN update reaches the same states as the copying one
+    (which keeps snapshots intact), and only the copying one leaves a snapshot alone."""
+    problem = generate("temporal", "medium-r5", 1, seed=5)[0]
+    copying, in_place = ScheduleState(problem), ScheduleState(problem)
+    snapshot = copying.copy()
+    before = snapshot.stn.distances.copy()
+    for _ in range(12):
+        mask = copying.valid_mask()
+        np.testing.assert_array_equal(mask, in_place.valid_mask())
+        if not mask.any():
+            break
+        t, j = (int(v) for v in np.argwhere(mask)[0])
+        copying.commit(t, j)
+        in_place.commit(t, j, in_place=True)
+        np.testing.assert_array_equal(copying.stn.distances, in_place.stn.distances)
+    assert copying.order == in_place.order and len(copying.order) >= 5
+    np.testing.assert_array_equal(snapshot.stn.distances, before)

@@ -238,8 +238,14 @@ class ScheduleState:
         new._wt = list(self._wt)
         return new
 
-    def commit(self, task: int, robot: int) -> None:
-        """Append ``task`` to ``robot``'s schedule; the pair must be valid."""
+    def commit(self, task: int, robot: int, *, in_place: bool = False) -> None:
+        """Append ``task`` to ``robot``'s schedule; the pair must be valid.
+
+        By default the STN is replaced by an updated copy, so that snapshots
+        (:meth:`copy`) sharing the old one stay as they were. ``in_place=True`` updates it
+        where it is, for a caller that holds no snapshot of this state (the greedy
+        rollout): on 500 tasks the copy of the distance matrix (8 MB) is most of a
+        commit."""
         if self.robot_of[task] >= 0:
             raise ValueError(f"task {self.task_ids[task]!r} is already scheduled")
         d = self.durations[task, robot]
@@ -250,7 +256,7 @@ class ScheduleState:
         new: list[tuple[int, int, float]] = [(s, f, float(d)), (f, s, -float(d))]
         before = [int(self.last[robot])] if self.last[robot] >= 0 else []
         before += [int(c) for c in np.flatnonzero(self.conflict[task] & (self.robot_of >= 0))]
-        trial = self.stn.copy()
+        trial = self.stn if in_place else self.stn.copy()
         for u, v, b in new:
             if not trial.add_constraint(ev[u], ev[v], b, tighten=kernels.tighten):
                 raise ValueError(f"appending {self.task_ids[task]!r} to {self.robots[robot]!r} is inconsistent")

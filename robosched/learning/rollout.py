@@ -250,7 +250,8 @@ def rollout(
                     if len(stack) > KEPT_DECISIONS:
                         del stack[0]
                         dropped = True
-                state.commit(int(ranked[0, 0]), int(ranked[0, 1]))
+                # without backtracking no snapshot shares the state's STN: update it in place
+                state.commit(int(ranked[0, 0]), int(ranked[0, 1]), in_place=max_backtracks <= 0)
                 commits += 1
     finally:
         torch.set_num_threads(previous)
