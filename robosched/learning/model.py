@@ -251,8 +251,9 @@ class FastScorer:
             np.exp(score, out=score)
             h = torch.from_numpy(kernels.aggregate(score, hs, R, H, ptr, src, w, u))
         hn = h.numpy()
-        robot = torch.from_numpy(hn.reshape(n, -1).sum(axis=0).reshape(R, -1) / np.float32(n))  # view means
-        state = robot.mean(0, keepdim=True)
+        robot_np = hn.reshape(n, -1).sum(axis=0).reshape(R, -1) / np.float32(n)  # the views' node means
+        robot = torch.from_numpy(robot_np)
+        state = torch.from_numpy(robot_np.mean(axis=0, keepdims=True))
         t, r = g.pairs[:, 0], g.pairs[:, 1]
         ends = torch.from_numpy(np.concatenate([hn[(1 + 2 * t) * R + r], hn[(2 + 2 * t) * R + r]], axis=1))
         per_robot = robot @ self.head_robot + (state @ self.head_state + self.head_bias)

@@ -267,3 +267,32 @@ def rollout(
 def greedy_rollout(problem: TemporalProblem, model: RoboGNN, *, threads: int = 1) -> RolloutOutcome:
     """The plain greedy policy (no backtracking): what training validates and the baseline."""
     return rollout(problem, model, threads=threads, max_backtracks=0)
+
+
+def _compile_kernels() -> None:
+    """Run every kernel of the rollout once, on a small generated instance, when this
+    module is imported.
+
+    Why at import: numba compiles a kernel on its first call (about 10 s for all of them
+    after an install, then a 0.3 s load from its disk cache). Methods import their module
+    before their clock starts (as torch and ortools are imported), so a first rollout
+    under ``--time-limit 5`` would otherwise spend its limit compiling. The calls go
+    through the rollout's own code path, so the compiled argument types are the ones a
+    rollout uses; the random network is built with torch's generator state restored."""
+    from robosched.generators import generate
+
+    problem = generate("temporal", "small-r2", 1, seed=0)[0]
+    with torch.random.fork_rng(devices=[]), torch.inference_mode():
+        scorer = FastScorer(RoboGNN().eval())
+        for in_place in (False, True):
+            state = ScheduleState(problem)
+            for _ in range(2):
+                mask = state.valid_mask()
+                if not mask.any():
+                    break
+                scorer(state.graph(mask))
+                t, j = (int(v) for v in np.argwhere(mask)[0])
+                state.commit(t, j, in_place=in_place)
+
+
+_compile_kernels()
