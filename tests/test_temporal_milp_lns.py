@@ -103,6 +103,26 @@ def test_stop_at_first_samples_nothing_once_the_rollout_completes() -> None:
         solve(p, "gnn", samples=2, stop_at_first="yes")
 
 
+def test_the_fallback_samples_without_rerunning_the_deterministic_rollout(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``gnn+milp``'s fallback (``policy.solve_sampled``) runs sampled rollouts only, each
+    with noise, and stops at the first complete one; its schedule is valid."""
+    from robosched.learning import policy
+
+    p = _gnn_feasible()
+    noises: list[float] = []
+    real = policy.rollout
+
+    def counting(*args, **kwargs):  # type: ignore[no-untyped-def]
+        noises.append(kwargs.get("noise", 0.0))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(policy, "rollout", counting)
+    res = policy.solve_sampled(p, time_limit=30.0, threads=1, samples=5)
+    assert res.schedule is not None and validate(p, res.schedule) == []
+    assert noises and all(n > 0 for n in noises)
+    assert len(noises) == res.metrics["best_sample"] == 1  # the first sample completes: no second one
+
+
 def test_search_respects_a_robot_failure() -> None:
     """With a robot failing halfway, every schedule the search and ``gnn+milp`` return is
     valid, and neither claims better than CP-SAT's proven optimum."""

@@ -72,8 +72,9 @@ def solve(
         # the search needs a start and HiGHS alone rarely finds one from 90 tasks on
         budget = 0.5 * (float(time_limit) - (time.perf_counter() - t0))
         if budget > 0.5:
-            sampled = policy.solve(problem, time_limit=budget, seed=seed, threads=threads, checkpoint=checkpoint,
-                                   max_backtracks=max_backtracks, samples=FALLBACK_SAMPLES, stop_at_first=True)
+            sampled = policy.solve_sampled(problem, time_limit=budget, seed=seed, threads=threads,
+                                           checkpoint=checkpoint, max_backtracks=max_backtracks,
+                                           samples=FALLBACK_SAMPLES)
             if sampled.schedule is not None:
                 first, fallback = sampled, True
     gnn_time = time.perf_counter() - t0

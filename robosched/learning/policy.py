@@ -81,6 +81,33 @@ def solve(
         raise InputError("options", f"unknown gnn option(s): {', '.join(sorted(options))}")
     if not isinstance(problem, TemporalProblem):
         raise InputError("kind", "the gnn method schedules temporal problems only")
+    return _run(problem, time_limit=time_limit, seed=seed, threads=threads, log=log, checkpoint=checkpoint,
+                max_backtracks=max_backtracks, refresh=refresh, samples=samples, noise=noise,
+                stop_at_first=stop_at_first, deterministic=True)
+
+
+def solve_sampled(
+    problem: TemporalProblem, *, time_limit: float, seed: int = 0, threads: int | None = None,
+    checkpoint: str | os.PathLike[str] | None = None, max_backtracks: int = DEFAULT_BACKTRACKS, samples: int = 64,
+    noise: float = 1.0,
+) -> Result:
+    """Only sampled rollouts (as :func:`solve`'s ``samples``), stopping at the first
+    complete schedule: for a caller whose deterministic rollout has just dead-ended
+    (``gnn+milp``'s fallback), so that it is not run a second time before sampling."""
+    if samples < 1:
+        raise ValueError("solve_sampled needs samples >= 1")
+    return _run(problem, time_limit=time_limit, seed=seed, threads=threads, log=False, checkpoint=checkpoint,
+                max_backtracks=max_backtracks, refresh=1, samples=samples, noise=noise, stop_at_first=True,
+                deterministic=False)
+
+
+def _run(
+    problem: TemporalProblem, *, time_limit: float, seed: int, threads: int | None, log: bool,
+    checkpoint: str | os.PathLike[str] | None, max_backtracks: int, refresh: int, samples: int, noise: float,
+    stop_at_first: bool, deterministic: bool,
+) -> Result:
+    """The rollouts of :func:`solve` (validated options): the deterministic one unless
+    ``deterministic`` is false, then up to ``samples`` sampled ones while time is left."""
     t0 = time.perf_counter()
     proof = failure_infeasibility(problem)  # robot failures leave some task no robot: a proof
     if proof is not None:
@@ -94,20 +121,29 @@ def solve(
     def left() -> float:
         return max(0.0, float(time_limit) - (time.perf_counter() - t0))
 
-    out = rollout(problem, model, threads=workers, max_backtracks=max_backtracks, time_limit=left(), refresh=refresh)
-    trace = [] if out.schedule is None else [TracePoint(time.perf_counter() - t0, float(out.makespan), None, "gnn")]
+    out = None
+    trace: list[TracePoint] = []
+    if deterministic:
+        out = rollout(problem, model, threads=workers, max_backtracks=max_backtracks, time_limit=left(),
+                      refresh=refresh)
+        if out.schedule is not None:
+            trace.append(TracePoint(time.perf_counter() - t0, float(out.makespan), None, "gnn"))
     rng = np.random.default_rng(seed)
     best_sample = 0
     for k in range(1, samples + 1):  # sampled rollouts (Gumbel noise on Q): keep the best
-        if left() <= 0 or out.inconsistent or (stop_at_first and out.schedule is not None):
+        if out is not None and (left() <= 0 or out.inconsistent or (stop_at_first and out.schedule is not None)):
             break
         other = rollout(
             problem, model, threads=workers, max_backtracks=max_backtracks, time_limit=left(), refresh=refresh,
             noise=float(noise), rng=rng,
         )
-        if other.schedule is not None and (out.schedule is None or other.makespan < out.makespan):
-            out, best_sample = other, k
+        better = other.schedule is not None and (out is None or out.schedule is None or other.makespan < out.makespan)
+        if out is None or better:
+            out = other
+        if better:
+            best_sample = k
             trace.append(TracePoint(time.perf_counter() - t0, float(out.makespan), None, "gnn"))
+    assert out is not None  # deterministic, or samples >= 1
     runtime = time.perf_counter() - t0
     if log:
         print(f"gnn: {out.steps} tasks, {out.commits} commits, {out.backtracks} backtracks in {out.seconds:.3f} s"
