@@ -13,9 +13,10 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+from robosched.errors import InputError
 from robosched.generators import generate
 from robosched.learning import kernels
 from robosched.learning.graphs import _CLIP, ScheduleState
@@ -26,6 +27,8 @@ from robosched.stn import TemporalSTN
 def _append_is_consistent(state: ScheduleState, t: int, j: int) -> bool:
     """The definition: ready, and the append's edges keep a copy of the STN consistent
     (array update, no kernel), a failing robot's ``f_t <= T`` included."""
+    if not state.consistent:
+        return False  # the problem's own STN has no solution: no append is valid
     D = state.stn.distances
     un = np.flatnonzero(state.robot_of < 0)
     if (D[state.s_idx[t], state.s_idx[un]] < 0).any():
@@ -167,18 +170,31 @@ def _states(problem: TemporalProblem, seed: int, limit: int = 40):  # type: igno
         state.commit(int(t), int(j))
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=16, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     preset=st.sampled_from(["small-r2", "small-r5", "medium-r5"]),
     seed=st.integers(0, 10_000),
     fails=st.booleans(),
+    restricted=st.booleans(),
 )
-def test_mask_kernels_equal_their_references(preset: str, seed: int, fails: bool) -> None:
+def test_mask_kernels_equal_their_references(preset: str, seed: int, fails: bool, restricted: bool) -> None:
     problem = generate("temporal", preset, 1, seed=seed)[0]
     if fails:
         problem = replace(problem, failures=(RobotFailure(problem.robots[0], 25),))
+    if restricted:  # robot 0 cannot do every third task: the kernels' paths for a missing duration
+        tasks = tuple(
+            replace(t, durations={r: d for r, d in t.durations.items() if r != problem.robots[0]}) if i % 3 == 0 else t
+            for i, t in enumerate(problem.tasks)
+        )
+        try:
+            problem = replace(problem, tasks=tasks)
+        except InputError:  # e.g. a deadline that only robot 0 could meet: not an instance
+            assume(False)
     for state in _states(problem, seed):
         if state.done:
+            break
+        if not state.consistent:  # the problem's STN alone has no solution: nothing is offered
+            assert not state.valid_mask().any()
             break
         raw = state.copy()
         raw.lookahead = False
