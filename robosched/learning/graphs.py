@@ -10,7 +10,8 @@ would be trained on states it never meets. :class:`ScheduleState` keeps
   proximity threshold of ``t``), so the earliest-time solution of the STN is always a
   schedule that satisfies every constraint of the problem for the scheduled tasks;
 * the same edges as arrays (the STN's constraint graph, on which the GNN runs), and
-* an exact, vectorised validity test for every (unscheduled task, robot) pair.
+* an exact validity test for every (unscheduled task, robot) pair (compiled loops:
+  :mod:`robosched.learning.kernels`).
 
 Validity (exact, derived from the reduced graph on ``{s_t, f_t}``): appending ``t`` with
 duration ``d`` after the events ``X`` (the robot's last finish and the finishes of the
