@@ -395,22 +395,22 @@ def lookahead(  # pragma: no cover - compiled
     for k in range(R):
         if last[k] >= 0:
             ready_all[k] = earliest[f[last[k]]]
+    # per (task, robot): the latest start there (-inf where the robot cannot do the task),
+    # and per task the best over the robots that can (NaN where none can, as nanmax gives)
+    late_tk = np.full((T, R), -np.inf)
     best_latest = np.full(T, np.nan)
     for t in range(T):
         for k in range(R):
             d = durations[t, k]
             if not np.isnan(d):
                 v = min(latest[s[t]], min(latest[f[t]], fail_time[k]) - d)
+                late_tk[t, k] = v
                 if not (v <= best_latest[t]):  # nanmax: the first non-NaN, then the largest
                     best_latest[t] = v
     U = ui.shape[0]
-    latest_k = np.full((U, R), -np.inf)
+    latest_k = np.empty((U, R))
     for q in range(U):
-        u = ui[q]
-        for k in range(R):
-            d = durations[u, k]
-            if not np.isnan(d):
-                latest_k[q, k] = min(latest[s[u]], min(latest[f[u]], fail_time[k]) - d)
+        latest_k[q] = late_tk[ui[q]]
     others = np.full((U, R), -np.inf)
     for q in range(U):
         for j in range(R):

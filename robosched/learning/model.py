@@ -212,7 +212,7 @@ class FastScorer:
                     dim=1,
                 ).contiguous()
                 self.layers.append((
-                    H, dh, joint,
+                    H, joint,
                     np.ascontiguousarray((u.view(H, dh) * layer.a_e).sum(-1).numpy(), dtype=np.float32),
                     np.ascontiguousarray(u.view(H, dh).numpy(), dtype=np.float32),
                     float(layer.leaky.negative_slope),
@@ -242,7 +242,7 @@ class FastScorer:
         src, w = src[order], w[order]
         x = g.x[:, :, : self.model.node_dim]
         h = torch.from_numpy(np.ascontiguousarray(x.transpose(1, 0, 2)).reshape(n * R, -1))
-        for H, _dh, joint, s_e, u, slope in self.layers:
+        for H, joint, s_e, u, slope in self.layers:
             hs = (h @ joint).numpy()  # (n*R, H*dh + 2H): W h, then the a_i and a_j projections
             score = kernels.edge_scores(hs, R, H, ptr, src, w, s_e, slope)
             # one global shift, clamped, as in DirectedWeightedGAT.forward
