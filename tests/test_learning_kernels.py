@@ -246,3 +246,20 @@ def test_in_place_commit_is_the_copying_commit() -> None:
         np.testing.assert_array_equal(copying.stn.distances, in_place.stn.distances)
     assert copying.order == in_place.order and len(copying.order) >= 5
     np.testing.assert_array_equal(snapshot.stn.distances, before)
+
+
+def test_softmax_exponential_matches_numpy_over_its_range() -> None:
+    """The attention's own exponential (a polynomial, vectorised) is as accurate as
+    numpy's float32 ``exp`` on ``[-87, 0]``: scores are shifted by their maximum and
+    clamped at -50, so no other argument occurs. A wrong coefficient or exponent bit
+    shows as a relative error far above float32's rounding."""
+    x = np.concatenate([
+        -np.linspace(0.0, 87.0, 200_001, dtype=np.float32),
+        np.float32([0.0, -1e-30, -50.0, -0.5, -0.6931472, -0.6931471]),
+    ])
+    out = np.empty_like(x)
+    bits = np.empty(x.shape, np.int32)
+    kernels._exp_nonpositive(x, out, bits, bits.view(np.float32))
+    exact = np.exp(x.astype(np.float64))
+    assert np.max(np.abs(out - exact) / exact) < 3e-7  # float32's epsilon is 1.2e-7
+    assert out[len(x) - 6] == np.float32(1.0)

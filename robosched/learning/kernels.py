@@ -12,9 +12,10 @@ the time. Here each is one loop nest:
   sorted by receiver (CSR), so one loop per receiver computes its softmax and sums its
   messages in place. The arithmetic is the layer's own
   (:class:`~robosched.learning.model.DirectedWeightedGAT`: one global shift of the
-  scores, clamped at -50, before the exponential), so the Q values equal the training
-  forward's to float32 rounding; the sums run in another order, so they are not bitwise
-  the same (``tests/test_learning.py`` checks the agreement and the greedy choice).
+  scores, clamped at -50, before the exponential, which here is a vectorised polynomial
+  as accurate as numpy's), so the Q values equal the training forward's to float32
+  rounding; the sums run in another order, so they are not bitwise the same
+  (``tests/test_learning.py`` checks the agreement and the greedy choice).
 * :func:`append_mask`, :func:`doomed_pairs`, :func:`state_features`, :func:`tighten`: the
   move mask, its lookahead, the node features and the STN update, with the array forms'
   float64 arithmetic, so their results are exactly the same
@@ -43,9 +44,10 @@ def by_receiver(src: np.ndarray, dst: np.ndarray, n: int) -> tuple[np.ndarray, n
 def edge_scores(  # pragma: no cover - compiled
     hs: np.ndarray, views: int, heads: int, ptr: np.ndarray, src: np.ndarray, w: np.ndarray, s_e: np.ndarray,
     slope: float,
-) -> np.ndarray:
+) -> tuple[np.ndarray, float]:
     """``LeakyReLU(a_i . W h_i + a_j . W h_j + w_ji s_e)`` per edge ``j -> i`` (CSR order)
-    and per (view, head): ``(edges, views * heads)``.
+    and per (view, head): ``(edges, views * heads)``, and the largest of them (the
+    softmax's global shift, see :func:`aggregate`).
 
     ``hs``: ``(nodes * views, H*dh + 2H)``, node-major rows; its last ``2H`` columns are
     the per-head projections on ``a_i`` and ``a_j``."""
@@ -67,27 +69,63 @@ def edge_scores(  # pragma: no cover - compiled
         for k in range(heads):
             s_w[r * heads + k] = s_e[k]
     score = np.empty((src.shape[0], m), np.float32)
+    top = np.float32(-np.inf)
     for i in range(n):
         for e in range(ptr[i], ptr[i + 1]):
             j = src[e]
             we = w[e]
             for c in range(m):
                 s = s_dst[i, c] + s_src[j, c] + we * s_w[c]
-                score[e, c] = s if s > 0 else s * sl
-    return score
+                s = s if s > 0 else s * sl
+                score[e, c] = s
+                top = max(top, s)
+    return score, top
+
+
+@njit(cache=True, fastmath=True)
+def _exp_nonpositive(  # pragma: no cover - compiled
+    x: np.ndarray, out: np.ndarray, scale_bits: np.ndarray, scale: np.ndarray,
+) -> None:
+    """``out = exp(x)`` for ``-87 <= x <= 0`` (float32, within 2 ulp, as numpy's own
+    ``exp``); ``scale_bits`` is a work array and ``scale`` the same memory as float32.
+
+    Why not ``np.exp``: the attention softmax exponentiates every (edge, view, head)
+    score, and numpy's passes over that array (shift, clamp, exponential) were a sixth of
+    a forward pass on 500 tasks. This is Cephes' ``expf``: ``exp(x) = 2^k p(r)`` with
+    ``r = x - k ln 2``, as straight-line loops that the compiler vectorises (four times
+    numpy's speed); ``2^k`` is built from its exponent bits."""
+    for i in range(x.shape[0]):
+        v = x[i]
+        k = np.floor(v * np.float32(1.44269504088896341) + np.float32(0.5))
+        r = v - k * np.float32(0.693359375) - k * np.float32(-2.12194440e-4)
+        p = np.float32(1.9875691500e-4)
+        p = p * r + np.float32(1.3981999507e-3)
+        p = p * r + np.float32(8.3334519073e-3)
+        p = p * r + np.float32(4.1665795894e-2)
+        p = p * r + np.float32(1.6666665459e-1)
+        p = p * r + np.float32(5.0000001201e-1)
+        out[i] = p * r * r + r + np.float32(1.0)
+        scale_bits[i] = (np.int32(k) + np.int32(127)) << 23
+    for i in range(x.shape[0]):
+        out[i] *= scale[i]
 
 
 @njit(cache=True, fastmath=True)
 def aggregate(  # pragma: no cover - compiled
-    ex: np.ndarray, hs: np.ndarray, views: int, heads: int, ptr: np.ndarray, src: np.ndarray, w: np.ndarray,
-    u: np.ndarray,
+    score: np.ndarray, top: float, hs: np.ndarray, views: int, heads: int, ptr: np.ndarray, src: np.ndarray,
+    w: np.ndarray, u: np.ndarray,
 ) -> np.ndarray:
     """``ReLU(sum_j alpha_ij (W h_j + w_ji u))`` for every receiver ``i`` and view, with
-    ``alpha_ij = ex_ji / sum_j ex_ji`` per (view, head) column.
+    ``alpha_ij = ex_ji / sum_j ex_ji`` per (view, head) column and
+    ``ex = exp(max(score - top, -50))``: one global shift, clamped so that nothing
+    underflows to 0/0, as in :class:`~robosched.learning.model.DirectedWeightedGAT`.
 
-    ``ex``: ``(edges, views * heads)`` exponentiated scores in CSR order; ``hs``: as in
-    :func:`edge_scores` (its first ``H*dh`` columns are ``W h``); ``u``: ``(H, dh)``, the
-    edge weight's column of ``W_e``. Returns ``(nodes * views, H*dh)``, node-major."""
+    ``score``: ``(edges, views * heads)`` from :func:`edge_scores`, CSR order, with its
+    largest value ``top``; ``hs``: as in :func:`edge_scores` (its first ``H*dh`` columns
+    are ``W h``); ``u``: ``(H, dh)``, the edge weight's column of ``W_e``. Returns
+    ``(nodes * views, H*dh)``, node-major. Each receiver's scores are exponentiated into a
+    small buffer just before they are used, so the exponentials never make a pass of
+    their own over memory."""
     n = ptr.shape[0] - 1
     dh = u.shape[1]
     hd = heads * dh
@@ -95,23 +133,38 @@ def aggregate(  # pragma: no cover - compiled
     out = np.zeros((n * views, hd), np.float32)
     inv = np.empty(m, np.float32)
     ew = np.empty(m, np.float32)
+    deg = 1
     for i in range(n):
-        inv[:] = 0.0
-        for e in range(ptr[i], ptr[i + 1]):
+        deg = max(deg, ptr[i + 1] - ptr[i])
+    shifted = np.empty(deg * m, np.float32)
+    ex = np.empty(deg * m, np.float32)
+    scale_bits = np.empty(deg * m, np.int32)
+    scale = scale_bits.view(np.float32)
+    t = np.float32(top)
+    for i in range(n):
+        e0 = ptr[i]
+        size = (ptr[i + 1] - e0) * m
+        for e in range(ptr[i + 1] - e0):
             for c in range(m):
-                inv[c] += ex[e, c]
+                v = score[e0 + e, c] - t
+                shifted[e * m + c] = v if v > np.float32(-50.0) else np.float32(-50.0)
+        _exp_nonpositive(shifted[:size], ex[:size], scale_bits[:size], scale[:size])
+        inv[:] = 0.0
+        for e in range(ptr[i + 1] - e0):
+            for c in range(m):
+                inv[c] += ex[e * m + c]
         for c in range(m):
             inv[c] = 1.0 / inv[c]
         ew[:] = 0.0
-        for e in range(ptr[i], ptr[i + 1]):
-            j = src[e]
-            we = w[e]
+        for e in range(ptr[i + 1] - e0):
+            j = src[e0 + e]
+            we = w[e0 + e]
             for r in range(views):
                 o = out[i * views + r]
                 hj = hs[j * views + r]
                 for k in range(heads):
                     c = r * heads + k
-                    a = ex[e, c] * inv[c]
+                    a = ex[e * m + c] * inv[c]
                     ew[c] += a * we
                     for d in range(dh):
                         o[k * dh + d] += a * hj[k * dh + d]

@@ -223,13 +223,20 @@ class FastScorer:
                 raise TypeError("FastScorer expects RoboGNN's head: Linear, ReLU, Linear, ReLU, Linear")
             first = head[0]
             hidden = first.in_features // 4
-            W = first.weight
-            self.head_pair = W[:, : 2 * hidden].T.contiguous()  # (2 hidden, out): start || finish
-            self.head_robot = W[:, 2 * hidden : 3 * hidden].T.contiguous()
-            self.head_state = W[:, 3 * hidden :].T.contiguous()
-            self.head_bias = first.bias.clone()
-            # the rest of the head as plain products (no module dispatch per call)
-            self.head_rest = [(lin.weight.T.contiguous(), lin.bias.clone()) for lin in (head[2], head[4])]
+            W = first.weight.detach().numpy()
+
+            def part(a: np.ndarray) -> np.ndarray:
+                return np.ascontiguousarray(a.T, dtype=np.float32)
+
+            # the head as numpy products on float32 arrays: as a dozen small torch calls
+            # it cost a fifth of a 100-task forward pass, mostly in dispatch
+            self.head_start = part(W[:, :hidden])  # (hidden, out): the pair's start node
+            self.head_finish = part(W[:, hidden : 2 * hidden])
+            self.head_robot = part(W[:, 2 * hidden : 3 * hidden])
+            self.head_state = part(W[:, 3 * hidden :])
+            self.head_bias = first.bias.detach().numpy().astype(np.float32)
+            self.head_rest = [(part(lin.weight.detach().numpy()), lin.bias.detach().numpy().astype(np.float32)) for lin in (head[2], head[4])]
+            self.q_scale = np.float32(model.q_scale)
 
     def __call__(self, g: StateGraph) -> torch.Tensor:
         """Q of every pair of ``g.pairs``, ``(A,)`` (call under ``torch.inference_mode``)."""
@@ -244,20 +251,21 @@ class FastScorer:
         h = torch.from_numpy(np.ascontiguousarray(x.transpose(1, 0, 2)).reshape(n * R, -1))
         for H, joint, s_e, u, slope in self.layers:
             hs = (h @ joint).numpy()  # (n*R, H*dh + 2H): W h, then the a_i and a_j projections
-            score = kernels.edge_scores(hs, R, H, ptr, src, w, s_e, slope)
-            # one global shift, clamped, as in DirectedWeightedGAT.forward
-            np.subtract(score, score.max(), out=score)
-            np.maximum(score, -50.0, out=score)
-            np.exp(score, out=score)
-            h = torch.from_numpy(kernels.aggregate(score, hs, R, H, ptr, src, w, u))
+            score, top = kernels.edge_scores(hs, R, H, ptr, src, w, s_e, slope)
+            h = torch.from_numpy(kernels.aggregate(score, top, hs, R, H, ptr, src, w, u))
         hn = h.numpy()
-        robot_np = hn.reshape(n, -1).sum(axis=0).reshape(R, -1) / np.float32(n)  # the views' node means
-        robot = torch.from_numpy(robot_np)
-        state = torch.from_numpy(robot_np.mean(axis=0, keepdims=True))
+        robot = hn.reshape(n, -1).sum(axis=0).reshape(R, -1) / np.float32(n)  # the views' node means
+        state = robot.mean(axis=0, keepdims=True)
         t, r = g.pairs[:, 0], g.pairs[:, 1]
-        ends = torch.from_numpy(np.concatenate([hn[(1 + 2 * t) * R + r], hn[(2 + 2 * t) * R + r]], axis=1))
         per_robot = robot @ self.head_robot + (state @ self.head_state + self.head_bias)
-        z = torch.relu_(torch.addmm(per_robot.index_select(0, torch.from_numpy(r.copy())), ends, self.head_pair))
+        z = hn[(1 + 2 * t) * R + r] @ self.head_start
+        z += hn[(2 + 2 * t) * R + r] @ self.head_finish
+        z += per_robot[r]
+        np.maximum(z, 0.0, out=z)
         (W2, b2), (W3, b3) = self.head_rest
-        z = torch.relu_(torch.addmm(b2, z, W2))
-        return torch.addmm(b3, z, W3).squeeze(-1) * self.model.q_scale
+        z = z @ W2
+        z += b2
+        np.maximum(z, 0.0, out=z)
+        q = z @ W3
+        q += b3
+        return torch.from_numpy(q[:, 0] * self.q_scale)
