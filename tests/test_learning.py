@@ -425,3 +425,35 @@ def test_fast_scorer_equals_the_training_forward(random_model: RoboGNN) -> None:
                 assert int(torch.argmax(fast)) == int(torch.argmax(q))
                 t, r = g.pairs[int(torch.argmax(q))]
                 state.commit(int(t), int(r))
+
+
+def test_gnn_plus_cpsat_interleaves_cpsat_after_a_complete_hint_on_large_instances(monkeypatch) -> None:
+    """From ``INTERLEAVE_FROM_TASKS`` tasks on, CP-SAT improves the GNN's complete hint with
+    its interleaved (LNS) search, and says so; below it, and when the caller chooses, the
+    tree search stays. Either way the result is valid and never worse than the GNN's."""
+    from robosched.learning import pipeline
+
+    for seed in range(20):
+        problem = generated(16, 2, seed=100 + seed)
+        first = solve(problem, "gnn")
+        if first.status is Status.FEASIBLE:
+            break
+    else:
+        pytest.fail("the shipped policy solved none of 20 small instances")
+    seen: list[object] = []
+    real = pipeline.cpsat_temporal.solve
+
+    def spy(*args, **kwargs):  # type: ignore[no-untyped-def]
+        seen.append(kwargs.get("interleave_search"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(pipeline.cpsat_temporal, "solve", spy)
+    small = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1)
+    assert small.metrics["cpsat_search"] == "tree" and seen == [None]
+    monkeypatch.setattr(pipeline, "INTERLEAVE_FROM_TASKS", len(problem.tasks))
+    large = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1)
+    assert large.metrics["cpsat_search"] == "interleaved" and seen[-1] is True
+    assert large.status.has_schedule and validate(problem, large.schedule) == []
+    assert large.objective <= first.objective
+    chosen = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1, interleave_search=False)
+    assert chosen.metrics["cpsat_search"] == "tree" and seen[-1] is False

@@ -35,6 +35,20 @@ DEFAULT_HANDOFF = "hint"
 #: the most of the time limit the GNN stage may take: on 500 tasks and 20 robots its
 #: backtracking search once spent a whole 60 s limit on a dead end, leaving CP-SAT nothing
 GNN_SHARE = 0.5
+#: from this many tasks a complete GNN hint is followed by CP-SAT's interleaved search
+#: (``interleave_search``: its LNS neighbourhoods and its tree search share the workers;
+#: with one worker, in turn). Why: the hint is already a schedule, so what is left is to
+#: improve it, which LNS does far better than one tree search on large instances (200
+#: tasks, 1 thread, 60 s: final 86 / 77 / 46 / 51 against 91 / 92 / 56 / 58 with the tree
+#: search; benchmarks/README.md). Cold CP-SAT keeps its tree search, which finds a first
+#: schedule sooner. On ScheduleNet's sizes the tree search is better (measured below this).
+INTERLEAVE_FROM_TASKS = 150
+
+
+def interleaved(problem: TemporalProblem) -> bool:
+    """Whether a complete GNN hint is followed by CP-SAT's interleaved search
+    (:data:`INTERLEAVE_FROM_TASKS`)."""
+    return len(problem.tasks) >= INTERLEAVE_FROM_TASKS
 
 
 def solve(
@@ -98,13 +112,16 @@ def solve(
         if second.schedule is None and give is None:
             second = replace(second, message=second.message.replace("; returning the warm start", ""))
     else:
+        if first.schedule is not None and "interleave_search" not in options and interleaved(problem):
+            options["interleave_search"] = True
         second = cpsat_temporal.solve(
             problem, time_limit=remaining, warm_start=hint, seed=seed, threads=threads, log=log, **options
         )
     trace = [TracePoint(gnn_time, first.objective, None, "gnn")] if first.objective is not None else []
     trace += [TracePoint(gnn_time + p.time, p.objective, p.bound, "cpsat") for p in second.trace]
     runtime = time.perf_counter() - t0
-    metrics = {**dict(second.metrics), "gnn_s": gnn_time, "gnn_makespan": first.objective}
+    metrics = {**dict(second.metrics), "gnn_s": gnn_time, "gnn_makespan": first.objective,
+               "cpsat_search": "interleaved" if options.get("interleave_search") else "tree"}
     message = second.message
     if first.schedule is None:
         message = f"gnn failed ({first.message}); cpsat ran cold" + (f"; {message}" if message else "")
