@@ -53,3 +53,34 @@ def test_the_gnn_stage_of_gnn_cpsat_takes_at_most_its_share() -> None:
     for bad in (0, 1.5, True):
         with pytest.raises(InputError):
             solve(p, "gnn+cpsat", time_limit=1.0, gnn_share=bad)
+
+
+def test_cold_cpsat_on_large_instances_stops_at_its_first_schedule_then_searches_with_lns(monkeypatch) -> None:
+    """From ``LNS_FROM_TASKS`` tasks on one worker, a cold CP-SAT solve is two stages: the
+    tree search to a first schedule, then the interleaved (LNS) search from it. The joined
+    result is valid, never worse than the first stage alone, its trace runs forward on one
+    clock, and it is ``optimal`` only at its bound. Two workers, or a caller's own search
+    options, keep CP-SAT's single search."""
+    from robosched.formulations.cpsat import temporal as cpsat_temporal
+
+    p = generate("temporal", "medium-r5", 1, seed=21)[0]
+    assert not cpsat_temporal.first_then_lns(p, 1, {})  # ScheduleNet's sizes: below the threshold
+    monkeypatch.setattr(cpsat_temporal, "LNS_FROM_TASKS", len(p.tasks))
+    assert cpsat_temporal.first_then_lns(p, 1, {})
+    assert not cpsat_temporal.first_then_lns(p, 2, {})
+    assert not cpsat_temporal.first_then_lns(p, 1, {"interleave_search": False})
+    first = solve(p, "cpsat", time_limit=5, threads=1, stop_after_first_solution=True)
+    staged = solve(p, "cpsat", time_limit=5, threads=1)
+    assert staged.status.has_schedule and validate(p, staged.schedule) == []
+    assert staged.metrics["cpsat_search"] in ("first solution, then interleaved", "tree")
+    if first.status.name == "FEASIBLE":
+        assert staged.metrics["cpsat_search"] == "first solution, then interleaved"
+        assert 1 <= staged.metrics["lns_rounds"] <= cpsat_temporal.MAX_LNS_ROUNDS
+    assert staged.objective <= first.objective
+    times = [tp.time for tp in staged.trace]
+    assert times == sorted(times)
+    assert staged.bound is None or staged.bound <= staged.objective
+    if staged.status.name == "OPTIMAL":
+        assert staged.bound == staged.objective
+    two = solve(p, "cpsat", time_limit=2, threads=2)
+    assert "cpsat_search" not in two.metrics

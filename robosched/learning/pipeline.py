@@ -5,6 +5,8 @@ exact model an incumbent from the start, so the anytime curve begins at the GNN'
 makespan instead of at CP-SAT's first solution. The trace shows both stages: one point
 with stage ``"gnn"``, then CP-SAT's points (stage ``"cpsat"``) on the same clock. The
 time limit covers both. If the GNN fails, CP-SAT runs cold with the time that is left.
+On large instances (:data:`INTERLEAVE_FROM_TASKS`) CP-SAT then improves the hint with its
+LNS neighbourhoods rather than one tree search (``metrics.cpsat_search``).
 """
 
 from __future__ import annotations
@@ -67,7 +69,9 @@ def solve(
     Options ``max_backtracks`` and ``refresh`` go to the GNN stage, ``handoff`` (one of
     :data:`HANDOFFS`) picks how its schedule reaches CP-SAT, ``gnn_share`` (default
     :data:`GNN_SHARE`) is the most of the time limit the GNN stage may take, the other
-    options go to CP-SAT."""
+    options go to CP-SAT. With the default hand-off and a complete GNN schedule on
+    :data:`INTERLEAVE_FROM_TASKS` tasks or more, CP-SAT's ``interleave_search`` is on
+    unless the caller sets it."""
     t0 = time.perf_counter()
     max_backtracks = options.pop("max_backtracks", policy.DEFAULT_BACKTRACKS)
     refresh = options.pop("refresh", 1)

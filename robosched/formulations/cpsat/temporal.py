@@ -47,6 +47,7 @@ from robosched.formulations.temporal_common import (
 from robosched.problems.schedule import Assignment, Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, Status
+from robosched.threads import resolve_threads
 
 METHOD = "cpsat"
 
@@ -336,6 +337,7 @@ def solve(
     if warm_start is not None:
         built.hint(warm_start)
     t_solver = time.perf_counter()
+    staged = warm_start is None and first_then_lns(problem, threads, solver_options)
     result = solve_model(
         built,
         time_limit=remaining(time_limit, t0),
@@ -345,7 +347,11 @@ def solve(
         log_callback=log_callback,
         warm_start=warm_start,
         **solver_options,
+        **({"stop_after_first_solution": True} if staged else {}),
     )
+    if staged or solver_options.get("interleave_search") is True:
+        rest = {k: v for k, v in solver_options.items() if k != "interleave_search"}
+        result = _lns_rounds(built, result, t_solver, time_limit, t0, seed, log, log_callback, rest, staged)
     if result.status is not Status.INFEASIBLE and result.bound is not None and built.makespan_lb > result.bound:
         # a stop before presolve ends can leave CP-SAT's bound at 0; the model's own is valid
         result = replace(result, bound=float(built.makespan_lb))
@@ -358,6 +364,77 @@ def solve(
                 message=f"{result.message}; already these deadlines cannot all be met together: {listed}",
             )
     return with_setup_time(result, t0, t_solver)
+
+
+#: from this many tasks, with one worker and no warm start, CP-SAT stops at its first
+#: schedule and spends the rest of the limit in its interleaved search (LNS) from it
+LNS_FROM_TASKS = 150
+#: at most this many interleaved rounds per solve (see :func:`_lns_rounds`)
+MAX_LNS_ROUNDS = 4
+
+
+def first_then_lns(problem: TemporalProblem, threads: int | None, options: dict[str, Any]) -> bool:
+    """Whether a cold solve runs in two stages: CP-SAT's tree search to its first schedule,
+    then ``interleave_search`` (its LNS neighbourhoods and tree search in turn) hinted
+    with it, for the rest of the limit.
+
+    Why: on one worker CP-SAT's only search is a tree search, which improves a large
+    schedule a unit at a time; LNS needs a schedule to start from, and interleaving from
+    the start delays the first one (200 tasks: 7-25 s instead of 2-13 s). Measured on 200
+    tasks, 1 thread, 60 s: final 86 / 47 against 92 / 63 (benchmarks/README.md). Only
+    where it was measured: from :data:`LNS_FROM_TASKS` tasks (on ScheduleNet's sizes
+    the tree search alone was better), on one worker (more workers run CP-SAT's own
+    portfolio, LNS included), and never when the caller set the search themselves."""
+    chosen = {"interleave_search", "stop_after_first_solution", "num_workers", "num_search_workers"}
+    return (
+        len(problem.tasks) >= LNS_FROM_TASKS and resolve_threads(threads) == 1 and not chosen & set(options)
+    )
+
+
+def _lns_rounds(
+    built: TemporalCpModel, result: Result, t_solver: float, time_limit: float, t0: float, seed: int, log: bool,
+    log_callback: Any, options: dict[str, Any], staged: bool,
+) -> Result:
+    """Run CP-SAT's interleaved search from ``result``'s schedule for the time left: after
+    the first stage of :func:`first_then_lns` (``staged``), or again after an interleaved
+    solve that stopped early. Each round hints ``built`` with the incumbent and caps the
+    makespan at it; the result joins the rounds (trace on one clock, the best schedule,
+    the highest bound; ``optimal`` only at the bound).
+
+    Why rounds: with one worker, CP-SAT's interleaved search ends before its time limit
+    without a proof (200 tasks, 60 s: after 46-54 s), which would leave a sixth of the
+    caller's time unused."""
+    search = "first solution, then interleaved" if staged else "interleaved"
+    rounds = 0
+    while rounds < MAX_LNS_ROUNDS:
+        left = remaining(time_limit, t0)
+        if result.schedule is None or result.status is not Status.FEASIBLE or left < (0.5 if staged else 1.0):
+            break
+        built.hint(result.schedule)
+        built.model.add(built.makespan <= round(result.objective))  # type: ignore[arg-type]
+        t_round = time.perf_counter()
+        second = solve_model(
+            built, time_limit=left, seed=seed, threads=1, log=log, log_callback=log_callback,
+            warm_start=result.schedule, **{**options, "interleave_search": True},
+        )
+        rounds += 1
+        offset = t_round - t_solver
+        trace = (*result.trace, *(replace(p, time=p.time + offset) for p in second.trace))
+        bounds = [b for b in (result.bound, second.bound) if b is not None]
+        better = second.schedule is not None and second.objective is not None and second.objective < result.objective
+        chosen = second if better else result
+        bound = max(bounds) if bounds else None
+        status = chosen.status
+        if bound is not None and chosen.objective is not None and bound >= chosen.objective - 1e-9:
+            status = Status.OPTIMAL
+        if status is Status.OPTIMAL and chosen is result:
+            chosen = replace(result, message=second.message)
+        result = replace(
+            chosen, status=status, bound=bound, trace=trace, runtime_s=time.perf_counter() - t_solver,
+            metrics={**dict(result.metrics), **dict(second.metrics)},
+        )
+    metrics = {**dict(result.metrics), "cpsat_search": search if rounds or not staged else "tree", "lns_rounds": rounds}
+    return replace(result, metrics=metrics)
 
 
 def deadline_core(problem: TemporalProblem, time_limit: float = 3.0) -> list[str] | None:
