@@ -44,7 +44,7 @@ TALLY: Counter[str] = Counter()  # printed by test_zz_tally (pytest -s) for the 
 @st.composite
 def temporal_problems(draw: st.DrawFn, max_tasks: int = 5) -> TemporalProblem:
     robots = ("a", "b")
-    n = draw(st.integers(3, max_tasks), label="tasks")
+    n = draw(st.integers(3, max_tasks))
     tasks = []
     for i in range(n):
         eligible = draw(st.sampled_from([robots, robots, robots, ("a",), ("b",)]))
@@ -76,7 +76,7 @@ def temporal_problems(draw: st.DrawFn, max_tasks: int = 5) -> TemporalProblem:
 
 @st.composite
 def transport_problems(draw: st.DrawFn) -> TransportProblem:
-    with_robot = draw(st.integers(0, 2), label="robot") > 0
+    with_robot = draw(st.integers(0, 2)) > 0
     n_machines = draw(st.integers(2, 3))
     machines = [f"M{i + 1}" for i in range(n_machines)]
     stations = [Station("IN", "tray")] + [Station(m, "machine", setup=draw(st.integers(0, 2))) for m in machines]
@@ -106,7 +106,7 @@ def transport_problems(draw: st.DrawFn) -> TransportProblem:
         robots,
         tuple(map(tuple, loaded)),
         tuple(map(tuple, empty)),
-        blocking=draw(st.sampled_from([True, False]), label="blocking"),
+        blocking=draw(st.sampled_from([True, False])),
         return_to_end=return_to_end,
         name="diff-transport",
     )

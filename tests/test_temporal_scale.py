@@ -69,6 +69,8 @@ def test_cold_cpsat_on_large_instances_stops_at_its_first_schedule_then_searches
     assert cpsat_temporal.first_then_lns(p, 1, {})
     assert not cpsat_temporal.first_then_lns(p, 2, {})
     assert not cpsat_temporal.first_then_lns(p, 1, {"interleave_search": False})
+    assert not cpsat_temporal.first_then_lns(p, 1, {}, time_limit=0.1)  # a re-planning budget: one search
+    monkeypatch.setattr(cpsat_temporal, "LNS_MIN_LIMIT_S", 1.0)
     first = solve(p, "cpsat", time_limit=5, threads=1, stop_after_first_solution=True)
     staged = solve(p, "cpsat", time_limit=5, threads=1)
     assert staged.status.has_schedule and validate(p, staged.schedule) == []

@@ -22,6 +22,7 @@ from robosched.learning import policy
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, Status, TracePoint
+from robosched.threads import resolve_threads
 
 METHOD = "gnn+cpsat"
 # How the GNN schedule reaches CP-SAT (option ``handoff``):
@@ -37,20 +38,22 @@ DEFAULT_HANDOFF = "hint"
 #: the most of the time limit the GNN stage may take: on 500 tasks and 20 robots its
 #: backtracking search once spent a whole 60 s limit on a dead end, leaving CP-SAT nothing
 GNN_SHARE = 0.5
-#: from this many tasks a complete GNN hint is followed by CP-SAT's interleaved search
-#: (``interleave_search``: its LNS neighbourhoods and its tree search share the workers;
-#: with one worker, in turn). Why: the hint is already a schedule, so what is left is to
+#: from this many tasks, on one worker, a complete GNN hint is followed by CP-SAT's
+#: interleaved search (``interleave_search``: its LNS neighbourhoods and its tree search
+#: in turn). Why: the hint is already a schedule, so what is left is to
 #: improve it, which LNS does far better than one tree search on large instances (200
 #: tasks, 1 thread, 60 s: final 86 / 77 / 46 / 51 against 91 / 92 / 56 / 58 with the tree
 #: search; benchmarks/README.md). Cold CP-SAT keeps its tree search, which finds a first
-#: schedule sooner. On ScheduleNet's sizes the tree search is better (measured below this).
+#: schedule sooner (then, from the same size, LNS from its first schedule: see
+#: ``cpsat_temporal.first_then_lns``). On ScheduleNet's sizes the tree search is better.
 INTERLEAVE_FROM_TASKS = 150
 
 
-def interleaved(problem: TemporalProblem) -> bool:
-    """Whether a complete GNN hint is followed by CP-SAT's interleaved search
-    (:data:`INTERLEAVE_FROM_TASKS`)."""
-    return len(problem.tasks) >= INTERLEAVE_FROM_TASKS
+def interleaved(problem: TemporalProblem, threads: int | None) -> bool:
+    """Whether a complete GNN hint is followed by CP-SAT's interleaved search: from
+    :data:`INTERLEAVE_FROM_TASKS` tasks, on one worker (where it was measured; more
+    workers run CP-SAT's own portfolio, LNS included)."""
+    return len(problem.tasks) >= INTERLEAVE_FROM_TASKS and resolve_threads(threads) == 1
 
 
 def solve(
@@ -116,7 +119,7 @@ def solve(
         if second.schedule is None and give is None:
             second = replace(second, message=second.message.replace("; returning the warm start", ""))
     else:
-        if first.schedule is not None and "interleave_search" not in options and interleaved(problem):
+        if first.schedule is not None and "interleave_search" not in options and interleaved(problem, threads):
             options["interleave_search"] = True
         second = cpsat_temporal.solve(
             problem, time_limit=remaining, warm_start=hint, seed=seed, threads=threads, log=log, **options

@@ -337,7 +337,7 @@ def solve(
     if warm_start is not None:
         built.hint(warm_start)
     t_solver = time.perf_counter()
-    staged = warm_start is None and first_then_lns(problem, threads, solver_options)
+    staged = warm_start is None and first_then_lns(problem, threads, solver_options, time_limit)
     result = solve_model(
         built,
         time_limit=remaining(time_limit, t0),
@@ -371,9 +371,13 @@ def solve(
 LNS_FROM_TASKS = 150
 #: at most this many interleaved rounds per solve (see :func:`_lns_rounds`)
 MAX_LNS_ROUNDS = 4
+#: the shortest limit the two stages are used with (measured at 60 s, not below)
+LNS_MIN_LIMIT_S = 10.0
 
 
-def first_then_lns(problem: TemporalProblem, threads: int | None, options: dict[str, Any]) -> bool:
+def first_then_lns(
+    problem: TemporalProblem, threads: int | None, options: dict[str, Any], time_limit: float = 60.0
+) -> bool:
     """Whether a cold solve runs in two stages: CP-SAT's tree search to its first schedule,
     then ``interleave_search`` (its LNS neighbourhoods and tree search in turn) hinted
     with it, for the rest of the limit.
@@ -384,10 +388,13 @@ def first_then_lns(problem: TemporalProblem, threads: int | None, options: dict[
     tasks, 1 thread, 60 s: final 86 / 47 against 92 / 63 (benchmarks/README.md). Only
     where it was measured: from :data:`LNS_FROM_TASKS` tasks (on ScheduleNet's sizes
     the tree search alone was better), on one worker (more workers run CP-SAT's own
-    portfolio, LNS included), and never when the caller set the search themselves."""
+    portfolio, LNS included), with a limit of :data:`LNS_MIN_LIMIT_S` or more (a
+    re-planning budget of a fraction of a second is better spent in one search), and
+    never when the caller set the search themselves."""
     chosen = {"interleave_search", "stop_after_first_solution", "num_workers", "num_search_workers"}
     return (
-        len(problem.tasks) >= LNS_FROM_TASKS and resolve_threads(threads) == 1 and not chosen & set(options)
+        len(problem.tasks) >= LNS_FROM_TASKS and resolve_threads(threads) == 1 and time_limit >= LNS_MIN_LIMIT_S
+        and not chosen & set(options)
     )
 
 
