@@ -21,13 +21,24 @@ from robosched.learning.rollout import greedy_rollout, rollout
 from robosched.learning.train import TrainSettings, load_checkpoint, train
 from robosched.problems import Proximity, TemporalProblem, TemporalTask, Wait
 from robosched.problems.schedule import Assignment, Schedule
-from robosched.result import Status
+from robosched.result import Result, Status
 from robosched.solve import solve
 from robosched.validate import validate
 
 
 def generated(n_tasks: int, n_robots: int, seed: int) -> TemporalProblem:
     return temporal_generator.sample(rng_for(seed, 0), n_tasks, n_robots, f"t{n_tasks}r{n_robots}s{seed}")
+
+
+def completed_small_instance() -> tuple[TemporalProblem, Result]:
+    """The first of 20 small generated instances the shipped policy completes, and its
+    ``gnn`` result: the hand-off tests need a GNN stage that has a schedule."""
+    for seed in range(20):
+        problem = generated(16, 2, seed=100 + seed)
+        first = solve(problem, "gnn")
+        if first.status is Status.FEASIBLE:
+            return problem, first
+    pytest.fail("the shipped policy solved none of 20 small instances")
 
 
 @pytest.fixture(scope="module")
@@ -283,13 +294,7 @@ def test_gnn_method_on_a_fresh_load() -> None:
 
 
 def test_gnn_plus_cpsat_trace_has_both_stages() -> None:
-    # pick an instance the shipped policy completes, so the GNN stage has a schedule
-    for seed in range(20):
-        problem = generated(16, 2, seed=100 + seed)
-        if solve(problem, "gnn").status is Status.FEASIBLE:
-            break
-    else:
-        pytest.fail("the shipped policy solved none of 20 small instances")
+    problem, _ = completed_small_instance()
     res = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1)
     assert res.status.has_schedule and validate(problem, res.schedule) == []
     stages = [p.stage for p in res.trace]
@@ -302,13 +307,7 @@ def test_gnn_plus_cpsat_trace_has_both_stages() -> None:
 def test_gnn_plus_milp_starts_highs_from_the_gnn_schedule() -> None:
     """Issue 11: the GNN's schedule is the MILP's incumbent from the start; the result is
     never worse than it and its trace begins with the GNN point."""
-    for seed in range(20):
-        problem = generated(16, 2, seed=100 + seed)
-        gnn = solve(problem, "gnn")
-        if gnn.status is Status.FEASIBLE:
-            break
-    else:
-        pytest.fail("the shipped policy solved none of 20 small instances")
+    problem, gnn = completed_small_instance()
     res = solve(problem, "gnn+milp", time_limit=5.0, threads=1)
     assert res.method == "gnn+milp" and res.status.has_schedule and validate(problem, res.schedule) == []
     assert res.trace[0].stage == "gnn" and res.objective <= gnn.objective
@@ -354,13 +353,7 @@ def test_cli_train_temporal(tmp_path) -> None:
 
 @pytest.mark.parametrize("handoff", ["hint", "bound", "cut", "hint-cut"])
 def test_gnn_plus_cpsat_handoffs_return_valid_schedules(handoff: str) -> None:
-    for seed in range(20):
-        problem = generated(16, 2, seed=100 + seed)
-        first = solve(problem, "gnn")
-        if first.status is Status.FEASIBLE:
-            break
-    else:
-        pytest.fail("the shipped policy solved none of 20 small instances")
+    problem, first = completed_small_instance()
     res = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1, handoff=handoff)
     assert res.status.has_schedule and validate(problem, res.schedule) == []
     assert res.trace[0].stage == "gnn" and "cpsat" in [p.stage for p in res.trace]
@@ -433,13 +426,7 @@ def test_gnn_plus_cpsat_interleaves_cpsat_after_a_complete_hint_on_large_instanc
     tree search stays. Either way the result is valid and never worse than the GNN's."""
     from robosched.learning import pipeline
 
-    for seed in range(20):
-        problem = generated(16, 2, seed=100 + seed)
-        first = solve(problem, "gnn")
-        if first.status is Status.FEASIBLE:
-            break
-    else:
-        pytest.fail("the shipped policy solved none of 20 small instances")
+    problem, first = completed_small_instance()
     seen: list[object] = []
     real = pipeline.cpsat_temporal.solve
 
