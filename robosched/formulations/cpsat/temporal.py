@@ -351,7 +351,7 @@ def solve(
     )
     if staged or solver_options.get("interleave_search") is True:
         rest = {k: v for k, v in solver_options.items() if k != "interleave_search"}
-        result = _lns_rounds(built, result, t_solver, time_limit, t0, seed, log, log_callback, rest, staged)
+        result = _lns_rounds(built, result, t_solver, time_limit, t0, seed, threads, log, log_callback, rest, staged)
     if result.status is not Status.INFEASIBLE and result.bound is not None and built.makespan_lb > result.bound:
         # a stop before presolve ends can leave CP-SAT's bound at 0; the model's own is valid
         result = replace(result, bound=float(built.makespan_lb))
@@ -399,8 +399,8 @@ def first_then_lns(
 
 
 def _lns_rounds(
-    built: TemporalCpModel, result: Result, t_solver: float, time_limit: float, t0: float, seed: int, log: bool,
-    log_callback: Any, options: dict[str, Any], staged: bool,
+    built: TemporalCpModel, result: Result, t_solver: float, time_limit: float, t0: float, seed: int,
+    threads: int | None, log: bool, log_callback: Any, options: dict[str, Any], staged: bool,
 ) -> Result:
     """Run CP-SAT's interleaved search from ``result``'s schedule for the time left: after
     the first stage of :func:`first_then_lns` (``staged``), or again after an interleaved
@@ -421,7 +421,7 @@ def _lns_rounds(
         built.model.add(built.makespan <= round(result.objective))  # type: ignore[arg-type]
         t_round = time.perf_counter()
         second = solve_model(
-            built, time_limit=left, seed=seed, threads=1, log=log, log_callback=log_callback,
+            built, time_limit=left, seed=seed, threads=threads, log=log, log_callback=log_callback,
             warm_start=result.schedule, **{**options, "interleave_search": True},
         )
         rounds += 1
