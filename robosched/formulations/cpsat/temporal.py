@@ -385,9 +385,10 @@ def first_then_lns(
     Why: on one worker CP-SAT's only search is a tree search, which improves a large
     schedule a unit at a time; LNS needs a schedule to start from, and interleaving from
     the start delays the first one (200 tasks: 7-25 s instead of 2-13 s). Measured on 200
-    tasks, 1 thread, 60 s: final 86 / 47 against 92 / 63 (benchmarks/README.md). Only
-    where it was measured: from :data:`LNS_FROM_TASKS` tasks (on ScheduleNet's sizes
-    the tree search alone was better), on one worker (more workers run CP-SAT's own
+    tasks, 1 thread, 60 s: 9 of 10 optima proven on 10 robots against 1 with the tree
+    search, and all 6 on 120 and 150 tasks against 1 (benchmarks/README.md). Only where
+    it was measured: from :data:`LNS_FROM_TASKS` tasks (on 100 tasks at 10 s the tree
+    search alone was better), on one worker (more workers run CP-SAT's own
     portfolio, LNS included), with a limit of :data:`LNS_MIN_LIMIT_S` or more (a
     re-planning budget of a fraction of a second is better spent in one search), and
     never when the caller set the search themselves."""
