@@ -421,7 +421,7 @@ def test_fast_scorer_equals_the_training_forward(random_model: RoboGNN) -> None:
 
 
 def test_gnn_plus_cpsat_interleaves_cpsat_after_a_complete_hint_on_large_instances(monkeypatch) -> None:
-    """From ``INTERLEAVE_FROM_TASKS`` tasks on, CP-SAT improves the GNN's complete hint with
+    """From ``cpsat_temporal.LNS_FROM_TASKS`` tasks on, CP-SAT improves the GNN's complete hint with
     its interleaved (LNS) search, and says so; below it, and when the caller chooses, the
     tree search stays. Either way the result is valid and never worse than the GNN's."""
     from robosched.learning import pipeline
@@ -437,7 +437,7 @@ def test_gnn_plus_cpsat_interleaves_cpsat_after_a_complete_hint_on_large_instanc
     monkeypatch.setattr(pipeline.cpsat_temporal, "solve", spy)
     small = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1)
     assert small.metrics["cpsat_search"] == "tree" and seen == [None]
-    monkeypatch.setattr(pipeline, "INTERLEAVE_FROM_TASKS", len(problem.tasks))
+    monkeypatch.setattr(pipeline.cpsat_temporal, "LNS_FROM_TASKS", len(problem.tasks))
     large = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1)
     assert large.metrics["cpsat_search"] == "interleaved" and seen[-1] is True
     assert large.status.has_schedule and validate(problem, large.schedule) == []

@@ -85,7 +85,7 @@ def test_cold_cpsat_on_large_instances_stops_at_its_first_schedule_then_searches
     if staged.status.name == "OPTIMAL":
         assert staged.bound == staged.objective
     two = solve(p, "cpsat", time_limit=2, threads=2)
-    assert "cpsat_search" not in two.metrics
+    assert two.metrics["cpsat_search"] == "tree"
     # the caller's own interleaved search from a warm start, on two workers (cold, that
     # search may find nothing in seconds: LNS needs a schedule to start from)
     asked = solve(p, "cpsat", time_limit=3, threads=2, interleave_search=True, warm_start=first.schedule)

@@ -5,7 +5,7 @@ exact model an incumbent from the start, so the anytime curve begins at the GNN'
 makespan instead of at CP-SAT's first solution. The trace shows both stages: one point
 with stage ``"gnn"``, then CP-SAT's points (stage ``"cpsat"``) on the same clock. The
 time limit covers both. If the GNN fails, CP-SAT runs cold with the time that is left.
-On large instances (:data:`INTERLEAVE_FROM_TASKS`) CP-SAT then improves the hint with its
+On large instances (``cpsat_temporal.lns_pays``) CP-SAT then improves the hint with its
 LNS neighbourhoods rather than one tree search (``metrics.cpsat_search``).
 """
 
@@ -22,7 +22,6 @@ from robosched.learning import policy
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, Status, TracePoint
-from robosched.threads import resolve_threads
 
 METHOD = "gnn+cpsat"
 # How the GNN schedule reaches CP-SAT (option ``handoff``):
@@ -38,22 +37,6 @@ DEFAULT_HANDOFF = "hint"
 #: the most of the time limit the GNN stage may take: on 500 tasks and 20 robots its
 #: backtracking search once spent a whole 60 s limit on a dead end, leaving CP-SAT nothing
 GNN_SHARE = 0.5
-#: from this many tasks, on one worker, a complete GNN hint is followed by CP-SAT's
-#: interleaved search (``interleave_search``: its LNS neighbourhoods and its tree search
-#: in turn). Why: the hint is already a schedule, so what is left is to
-#: improve it, which LNS does far better than one tree search on large instances (200
-#: tasks, 1 thread, 60 s: final 86 / 77 / 46 / 51 against 91 / 92 / 56 / 58 with the tree
-#: search; benchmarks/README.md). Cold CP-SAT keeps its tree search, which finds a first
-#: schedule sooner (then, from the same size, LNS from its first schedule: see
-#: ``cpsat_temporal.first_then_lns``). On ScheduleNet's sizes the tree search is better.
-INTERLEAVE_FROM_TASKS = 150
-
-
-def interleaved(problem: TemporalProblem, threads: int | None) -> bool:
-    """Whether a complete GNN hint is followed by CP-SAT's interleaved search: from
-    :data:`INTERLEAVE_FROM_TASKS` tasks, on one worker (where it was measured; more
-    workers run CP-SAT's own portfolio, LNS included)."""
-    return len(problem.tasks) >= INTERLEAVE_FROM_TASKS and resolve_threads(threads) == 1
 
 
 def solve(
@@ -72,9 +55,12 @@ def solve(
     Options ``max_backtracks`` and ``refresh`` go to the GNN stage, ``handoff`` (one of
     :data:`HANDOFFS`) picks how its schedule reaches CP-SAT, ``gnn_share`` (default
     :data:`GNN_SHARE`) is the most of the time limit the GNN stage may take, the other
-    options go to CP-SAT. With the default hand-off and a complete GNN schedule on
-    :data:`INTERLEAVE_FROM_TASKS` tasks or more, CP-SAT's ``interleave_search`` is on
-    unless the caller sets it."""
+    options go to CP-SAT. With the default hand-off and a complete GNN schedule where
+    ``cpsat_temporal.lns_pays`` (150 tasks or more, one worker), CP-SAT's
+    ``interleave_search`` is on unless the caller sets it. Why: the hint is already a
+    schedule, so what is left is to improve it, which LNS does far better than one tree
+    search there (200 tasks, 1 thread, 60 s: final 86 / 77 / 46 / 51 against 91 / 92 /
+    56 / 58; benchmarks/README.md)."""
     t0 = time.perf_counter()
     max_backtracks = options.pop("max_backtracks", policy.DEFAULT_BACKTRACKS)
     refresh = options.pop("refresh", 1)
@@ -119,7 +105,9 @@ def solve(
         if second.schedule is None and give is None:
             second = replace(second, message=second.message.replace("; returning the warm start", ""))
     else:
-        if first.schedule is not None and "interleave_search" not in options and interleaved(problem, threads):
+        if first.schedule is not None and "interleave_search" not in options and cpsat_temporal.lns_pays(
+            problem, threads
+        ):
             options["interleave_search"] = True
         second = cpsat_temporal.solve(
             problem, time_limit=remaining, warm_start=hint, seed=seed, threads=threads, log=log, **options
@@ -127,8 +115,7 @@ def solve(
     trace = [TracePoint(gnn_time, first.objective, None, "gnn")] if first.objective is not None else []
     trace += [TracePoint(gnn_time + p.time, p.objective, p.bound, "cpsat") for p in second.trace]
     runtime = time.perf_counter() - t0
-    metrics = {**dict(second.metrics), "gnn_s": gnn_time, "gnn_makespan": first.objective,
-               "cpsat_search": "interleaved" if options.get("interleave_search") else "tree"}
+    metrics = {**dict(second.metrics), "gnn_s": gnn_time, "gnn_makespan": first.objective}
     message = second.message
     if first.schedule is None:
         message = f"gnn failed ({first.message}); cpsat ran cold" + (f"; {message}" if message else "")

@@ -352,6 +352,8 @@ def solve(
     if staged or solver_options.get("interleave_search") is True:
         rest = {k: v for k, v in solver_options.items() if k != "interleave_search"}
         result = _lns_rounds(built, result, t_solver, time_limit, t0, seed, threads, log, log_callback, rest, staged)
+    else:
+        result = replace(result, metrics={**dict(result.metrics), "cpsat_search": "tree"})
     if result.status is not Status.INFEASIBLE and result.bound is not None and built.makespan_lb > result.bound:
         # a stop before presolve ends can leave CP-SAT's bound at 0; the model's own is valid
         result = replace(result, bound=float(built.makespan_lb))
@@ -366,13 +368,23 @@ def solve(
     return with_setup_time(result, t0, t_solver)
 
 
-#: from this many tasks, with one worker and no warm start, CP-SAT stops at its first
-#: schedule and spends the rest of the limit in its interleaved search (LNS) from it
+#: from this many tasks, on one worker, CP-SAT's interleaved search (LNS) follows a
+#: complete schedule: its own first one (:func:`first_then_lns`) or a learned warm start
+#: (``gnn+cpsat``); see :func:`lns_pays`
 LNS_FROM_TASKS = 150
 #: at most this many interleaved rounds per solve (see :func:`_lns_rounds`)
 MAX_LNS_ROUNDS = 4
 #: the shortest limit the two stages are used with (measured at 60 s, not below)
 LNS_MIN_LIMIT_S = 10.0
+
+
+def lns_pays(problem: TemporalProblem, threads: int | None) -> bool:
+    """Whether CP-SAT's interleaved search should improve a complete schedule of
+    ``problem`` rather than one tree search: from :data:`LNS_FROM_TASKS` tasks, on one
+    worker (where it was measured; more workers run CP-SAT's own portfolio, LNS
+    included). On ScheduleNet's sizes the tree search was better, both after a GNN hint
+    (10 s) and cold (100 tasks, 10 s): benchmarks/README.md."""
+    return len(problem.tasks) >= LNS_FROM_TASKS and resolve_threads(threads) == 1
 
 
 def first_then_lns(
@@ -393,10 +405,7 @@ def first_then_lns(
     re-planning budget of a fraction of a second is better spent in one search), and
     never when the caller set the search themselves."""
     chosen = {"interleave_search", "stop_after_first_solution", "num_workers", "num_search_workers"}
-    return (
-        len(problem.tasks) >= LNS_FROM_TASKS and resolve_threads(threads) == 1 and time_limit >= LNS_MIN_LIMIT_S
-        and not chosen & set(options)
-    )
+    return lns_pays(problem, threads) and time_limit >= LNS_MIN_LIMIT_S and not chosen & set(options)
 
 
 def _lns_rounds(
