@@ -329,16 +329,21 @@ def test_gnn_ls_repairs_a_greedy_start_when_no_rollout_completes(monkeypatch: py
 
 
 def test_gnn_cpsat_polishes_by_default_only_where_lns_pays(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The polish is on by default where CP-SAT's LNS follows the hint (150+ tasks on one
-    worker: ``cpsat_temporal.lns_pays``), off below it, and the caller's choice wins."""
+    """The polish (and the distilled network) are the default where CP-SAT's LNS follows
+    the hint (150+ tasks on one worker: ``cpsat_temporal.lns_pays``), not below it, and
+    the caller's choice wins."""
     from robosched.learning import pipeline
 
     problem, _ = completed_small_instance()
     small = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1)
     assert "polished_makespan" not in small.metrics and "ls" not in {p.stage for p in small.trace}
+    assert small.metrics["checkpoint"] == "default"
     monkeypatch.setattr(pipeline.cpsat_temporal, "LNS_FROM_TASKS", len(problem.tasks))
     large = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1)
     assert "polished_makespan" in large.metrics and validate(problem, large.schedule) == []
+    assert large.metrics["checkpoint"] == pipeline.SCALE_CHECKPOINT  # the narrow network where LNS pays
+    named = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1, checkpoint="default")
+    assert named.metrics["checkpoint"] == "default"
     off = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1, polish=False)
     assert "polished_makespan" not in off.metrics
 

@@ -113,6 +113,64 @@ def train_temporal(
     return history
 
 
+#: the instances the shipped fast checkpoint was distilled on, and validated on
+DISTILL_SIZES = "small:120,small-r10:30,medium:60,medium-r10:20,large:20,large-r10:10"
+DISTILL_VAL_SIZES = "small:8,medium:8,large-r5:6,large-r10:4,medium-r10:4"
+
+
+def distill_temporal(
+    out: str | Path,
+    *,
+    teacher: str = "default",
+    sizes: str = DISTILL_SIZES,
+    val_sizes: str = DISTILL_VAL_SIZES,
+    seed: int = 0,
+    hidden: int = 32,
+    heads: int = 4,
+    layers: int = 3,
+    rounds: int = 1,
+    epochs: int = 6,
+    lr: float = 1e-3,
+    show_progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Distil ``teacher`` into a ``hidden``-wide network on generated ``sizes`` (generator
+    seed ``seed + 100``, validation ``val_sizes`` with ``seed + 101``: instances the
+    teacher's training and the benchmarks never drew); ``seed`` also seeds the student's
+    initialisation, noise and shuffling. Writes ``out`` and its PNG."""
+    from robosched.errors import InputError
+    from robosched.generators import generate
+
+    if hidden < 1 or heads < 1 or hidden % heads:
+        raise InputError("--hidden", f"must be a positive multiple of --heads ({heads}), got {hidden}")
+    if layers < 1:
+        raise InputError("--layers", f"must be >= 1, got {layers}")
+    if rounds < 0:
+        raise InputError("--rounds", f"must be >= 0, got {rounds}")
+    if epochs < 1:
+        raise InputError("--epochs", f"must be >= 1, got {epochs}")
+    if not lr > 0:
+        raise InputError("--lr", f"must be > 0, got {lr}")
+    train_sizes = parse_sizes(sizes, "--sizes")
+    validation = parse_sizes(val_sizes, "--val-sizes")
+    if not train_sizes:
+        raise InputError("--sizes", "names no instances to distil on")
+    from robosched.learning.distill import DistillSettings, distill
+    from robosched.learning.policy import load_model
+
+    model, _ = load_model(teacher)
+    problems = [p for preset, count in train_sizes for p in generate("temporal", preset, count, seed=seed + 100)]
+    val = [p for preset, count in validation for p in generate("temporal", preset, count, seed=seed + 101)]
+    settings = DistillSettings(
+        hidden=hidden, heads=heads, layers=layers, rounds=rounds, epochs=epochs, lr=lr, seed=seed, teacher=str(teacher),
+        extra={"sizes": sizes, "val_sizes": val_sizes, "instance_seed": seed + 100},
+    )
+    _, history = distill(model, problems, val, out, settings, show_progress=show_progress)
+    best = max(history, key=lambda h: (h["val_solved"], -h["val_ratio"]))
+    print(f"wrote {out} and {Path(out).with_suffix('.png')}: best epoch {best['epoch']}, validation solved "
+          f"{best['val_solved']:.2f}, makespan / teacher {best['val_ratio']:.3f}")
+    return history
+
+
 def parse_sizes(text: str, field: str) -> list[tuple[str, int]]:
     """``"medium:120,medium-r10:40"`` -> [("medium", 120), ("medium-r10", 40)]; bad
     input names ``field``."""
@@ -146,6 +204,27 @@ def register(app: typer.Typer) -> None:
     from robosched.learning.transport.command import register as register_transport
 
     register_transport(group)  # ``train transport`` (DQN)
+
+    @group.command("temporal-distill")
+    def temporal_distill(
+        out: Annotated[Path, typer.Option("--out", help="Checkpoint to write (and OUT.png).")] = Path(
+            "temporal_gnn_fast.pt"),
+        teacher: str = typer.Option("default", "--teacher", help="The network to imitate: a checkpoint file, or "
+                                    "a shipped name (default, fast)."),
+        sizes: str = typer.Option(DISTILL_SIZES, "--sizes", help="Generated instances, PRESET:COUNT,..."),
+        val_sizes: str = typer.Option(DISTILL_VAL_SIZES, "--val-sizes", help="Validation instances, PRESET:COUNT,..."),
+        seed: int = typer.Option(0, "--seed", help="Seeds the student, noise and shuffling; the instances use "
+                                 "seed + 100 (validation: seed + 101)."),
+        hidden: int = typer.Option(32, "--hidden", help="Width of the student's GAT layers and Q head."),
+        heads: int = typer.Option(4, "--heads", help="Attention heads per layer (divides --hidden)."),
+        layers: int = typer.Option(3, "--layers", help="GAT layers."),
+        rounds: int = typer.Option(1, "--rounds", help="Rounds on the states the student itself reaches."),
+        epochs: int = typer.Option(6, "--epochs", help="Epochs per round."),
+        lr: float = typer.Option(1e-3, "--lr", help="Adam learning rate."),
+    ) -> None:
+        """Distil the temporal policy into a narrower, faster network (no solver: the teacher labels the states)."""
+        distill_temporal(out, teacher=teacher, sizes=sizes, val_sizes=val_sizes, seed=seed, hidden=hidden,
+                         heads=heads, layers=layers, rounds=rounds, epochs=epochs, lr=lr)
 
     @group.command("temporal")
     def temporal(

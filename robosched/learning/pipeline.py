@@ -9,7 +9,9 @@ On large instances (``cpsat_temporal.lns_pays``) CP-SAT then improves the hint w
 LNS neighbourhoods rather than one tree search (``metrics.cpsat_search``), and the GNN's
 schedule first goes through the critical-path local search of ``gnn+ls`` (option
 ``polish``, on there by default; stage ``"ls"`` in the trace), so that CP-SAT's hint is a
-better schedule.
+better schedule. There the rollout uses the distilled narrow network by default
+(:data:`SCALE_CHECKPOINT`): CP-SAT waits for the rollout, and its time counts more than
+the few points of quality that the polish and LNS make up.
 """
 
 from __future__ import annotations
@@ -48,6 +50,10 @@ GNN_SHARE = 0.5
 #: ScheduleNet's sizes no difference: benchmarks/README.md)
 POLISH_SHARE = 0.1
 POLISH_PATIENCE = 20
+#: the checkpoint where ``cpsat_temporal.lns_pays`` and the caller names none: the distilled
+#: narrow network (``policy.SHIPPED``). There the rollout's seconds are CP-SAT's wait for
+#: its hint, and the polish and LNS that follow make up what the narrower network loses
+SCALE_CHECKPOINT = "fast"
 
 
 def solve(
@@ -66,7 +72,9 @@ def solve(
     Options ``max_backtracks`` and ``refresh`` go to the GNN stage, ``handoff`` (one of
     :data:`HANDOFFS`) picks how its schedule reaches CP-SAT, ``gnn_share`` (default
     :data:`GNN_SHARE`) is the most of the time limit the GNN stage may take, the other
-    options go to CP-SAT. With the default hand-off and a complete GNN schedule where
+    options go to CP-SAT. Where ``cpsat_temporal.lns_pays`` and no ``checkpoint`` is
+    given, the GNN stage uses :data:`SCALE_CHECKPOINT` (``metrics.checkpoint`` says
+    which). With the default hand-off and a complete GNN schedule where
     ``cpsat_temporal.lns_pays`` (150 tasks or more, one worker), CP-SAT's
     ``interleave_search`` is on unless the caller sets it. Why: the hint is already a
     schedule, so what is left is to improve it, which LNS does far better than one tree
@@ -83,6 +91,8 @@ def solve(
         raise InputError("polish", f"must be true or false, got {polish!r}")
     if polish is None:  # where CP-SAT's LNS follows the hint (150+ tasks, one worker)
         polish = cpsat_temporal.lns_pays(problem, threads)
+    if checkpoint is None and cpsat_temporal.lns_pays(problem, threads):
+        checkpoint = SCALE_CHECKPOINT
     handoff = options.pop("handoff", DEFAULT_HANDOFF)
     if handoff not in HANDOFFS:
         raise InputError("handoff", f"must be one of {', '.join(HANDOFFS)}, got {handoff!r}")
@@ -146,7 +156,8 @@ def solve(
         )
     trace += [TracePoint(gnn_time + p.time, p.objective, p.bound, "cpsat") for p in second.trace]
     runtime = time.perf_counter() - t0
-    metrics = {**dict(second.metrics), "gnn_s": rollout_time, "gnn_makespan": gnn_makespan}
+    metrics = {**dict(second.metrics), "gnn_s": rollout_time, "gnn_makespan": gnn_makespan,
+               "checkpoint": "default" if checkpoint is None else str(checkpoint)}
     if polished is not None and polished.makespan is not None:
         metrics.update(polished_makespan=float(polished.makespan), polish_s=polished.seconds)
     if repaired:

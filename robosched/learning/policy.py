@@ -34,12 +34,19 @@ from robosched.result import Result, Status, TracePoint
 
 METHOD = "gnn"
 CHECKPOINT = Path(__file__).with_name("checkpoints") / "temporal_gnn.pt"
+#: the shipped checkpoints by name (option ``checkpoint``): ``default``, the imitation and
+#: DAgger network of width 64; ``fast``, a width-32, 4-head network distilled from it
+#: (:mod:`robosched.learning.distill`), whose forward pass takes under half the time
+SHIPPED = {"default": CHECKPOINT, "fast": CHECKPOINT.with_name("temporal_gnn_fast.pt")}
 
 
 def load_model(path: str | os.PathLike[str] | None = None) -> tuple[Any, dict[str, Any]]:
-    """The policy network of ``path`` (default: the shipped checkpoint) and its settings."""
+    """The policy network of ``path`` (a shipped name of :data:`SHIPPED` or a file;
+    default: the shipped checkpoint) and its settings."""
     from robosched.learning.core import load_model as load_checkpoint_model
 
+    if isinstance(path, str) and path in SHIPPED:
+        path = SHIPPED[path]
     return load_checkpoint_model(path, CHECKPOINT, "robosched.learning.train", "robosched train temporal")
 
 
