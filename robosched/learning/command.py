@@ -64,10 +64,7 @@ def train_temporal(
     if dagger_epochs < 1:
         raise InputError("--dagger-epochs", f"must be >= 1, got {dagger_epochs}")
     dagger_expert_time = check_time_limit(dagger_expert_time, "--dagger-expert-time")
-    if hidden < 1 or heads < 1 or hidden % heads:
-        raise InputError("--hidden", f"must be a positive multiple of --heads ({heads}), got {hidden}")
-    if layers < 1:
-        raise InputError("--layers", f"must be >= 1, got {layers}")
+    check_network_shape(hidden, heads, layers)
     if dagger_steps < 0:
         raise InputError("--dagger-steps", f"must be >= 0, got {dagger_steps}")
     if not choice_weight >= 0:
@@ -140,10 +137,7 @@ def distill_temporal(
     from robosched.errors import InputError
     from robosched.generators import generate
 
-    if hidden < 1 or heads < 1 or hidden % heads:
-        raise InputError("--hidden", f"must be a positive multiple of --heads ({heads}), got {hidden}")
-    if layers < 1:
-        raise InputError("--layers", f"must be >= 1, got {layers}")
+    check_network_shape(hidden, heads, layers)
     if rounds < 0:
         raise InputError("--rounds", f"must be >= 0, got {rounds}")
     if epochs < 1:
@@ -169,6 +163,17 @@ def distill_temporal(
     print(f"wrote {out} and {Path(out).with_suffix('.png')}: best epoch {best['epoch']}, validation solved "
           f"{best['val_solved']:.2f}, makespan / teacher {best['val_ratio']:.3f}")
     return history
+
+
+def check_network_shape(hidden: int, heads: int, layers: int) -> None:
+    """A RoboGNN's width, heads and depth as the train commands take them; bad ones
+    name their option."""
+    from robosched.errors import InputError
+
+    if hidden < 1 or heads < 1 or hidden % heads:
+        raise InputError("--hidden", f"must be a positive multiple of --heads ({heads}), got {hidden}")
+    if layers < 1:
+        raise InputError("--layers", f"must be >= 1, got {layers}")
 
 
 def parse_sizes(text: str, field: str) -> list[tuple[str, int]]:

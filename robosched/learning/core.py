@@ -239,6 +239,15 @@ def atomic_save(payload: dict[str, Any], path: str | os.PathLike[str]) -> None:
     os.replace(tmp, p)
 
 
+def keep_best(path: str | os.PathLike[str], fmt: str, what: str, model: Any, history: list[dict]) -> None:
+    """After a training loop: load the best epoch's weights (the file at ``path`` holds
+    them) into ``model``, and rewrite the file with the full ``history``."""
+    best = load_checkpoint(path, fmt, what)
+    model.load_state_dict(best["state_dict"])
+    best["history"] = history
+    atomic_save(best, path)
+
+
 def save_checkpoint(
     path: str | os.PathLike[str], fmt: str, version: int, state_dict: dict[str, Any], settings: dict[str, Any],
     history: list[dict],

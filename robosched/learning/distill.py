@@ -234,11 +234,8 @@ def distill(
             samples, model.parameters(), spec, epochs=s.epochs, batch_size=s.batch_size, lr=s.lr, rng=rng,
             show_progress=show_progress, label=f"distillation round {round_}", history=history, best=best_row,
         )
-    model.load_state_dict(load_state(out))
+    core.keep_best(out, CHECKPOINT_FORMAT, "temporal GNN", model, history)
     model.eval()
-    best = core.load_checkpoint(out, CHECKPOINT_FORMAT, "temporal GNN")
-    best["history"] = history
-    core.atomic_save(best, Path(out))
     return model, history
 
 

@@ -266,11 +266,7 @@ def train(
             samples, model.parameters(), spec, epochs=s.dagger_epochs, batch_size=s.batch_size, lr=s.lr, rng=rng,
             show_progress=show_progress, label=f"dagger round {round_}", history=history, best=best_row,
         )
-    # the file holds the best epoch's weights; reload them so the caller gets that model
-    best = load_checkpoint(out)
-    model.load_state_dict(best["state_dict"])
-    best["history"] = history
-    core.atomic_save(best, Path(out))  # keep the best weights, with the full history
+    core.keep_best(out, CHECKPOINT_FORMAT, "temporal GNN", model, history)  # the caller gets the best epoch
     return model, history
 
 
