@@ -111,3 +111,14 @@ def test_cli_distill_rejects_a_width_the_heads_do_not_divide(tmp_path) -> None:
     res = CliRunner().invoke(app, ["train", "temporal-distill", "--hidden", "30", "--heads", "4", "--out", str(out)])
     assert res.exit_code != 0 and not out.exists()
     assert "--hidden" in (res.output + str(res.exception))
+
+
+def test_cli_distill_names_a_missing_teacher_by_its_option(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
+    from robosched import cli
+
+    out = tmp_path / "s.pt"
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["train", "temporal-distill", "--teacher", str(tmp_path / "none.pt"), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and not out.exists()
+    assert "--teacher" in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err

@@ -151,7 +151,10 @@ def distill_temporal(
     from robosched.learning.distill import DistillSettings, distill
     from robosched.learning.policy import load_model
 
-    model, _ = load_model(teacher)
+    try:
+        model, _ = load_model(teacher)
+    except InputError as exc:  # name the option the user typed, not the method option
+        raise InputError("--teacher", exc.message) from None
     problems = [p for preset, count in train_sizes for p in generate("temporal", preset, count, seed=seed + 100)]
     val = [p for preset, count in validation for p in generate("temporal", preset, count, seed=seed + 101)]
     settings = DistillSettings(
