@@ -119,8 +119,9 @@ def summarise(rows: list[dict]) -> list[dict]:
             line[f"{ck}_solved"] = f"{len(got)}/{len(by[ck])}"
             norms = [r["normalised"] for r in got if r["normalised"] is not None]
             line[f"{ck}_normalised"] = round(statistics.mean(norms), 4) if norms else None
-            secs = [r["rollout_s"] if method.startswith("gnn") and r["rollout_s"] is not None and method != "gnn+ls"
-                    else r["seconds"] for r in by[ck].values()]
+            # the rollout's own seconds, except for gnn+ls (its whole call) or where none ran
+            secs = [r["rollout_s"] if method != "gnn+ls" and r["rollout_s"] is not None else r["seconds"]
+                    for r in by[ck].values()]
             line[f"{ck}_s"] = round(statistics.mean(secs), 4)
         both = [i for i in by["default"] if by["default"][i]["makespan"] is not None and
                 by["fast"].get(i, {}).get("makespan") is not None]

@@ -94,31 +94,24 @@ def test_fast_checkpoint_by_name_gives_valid_schedules(method: str) -> None:
         assert validate(problem, res.schedule) == []
 
 
-def test_cli_distill_rejects_a_width_the_heads_do_not_divide(tmp_path) -> None:
-    import typer
-    from typer.testing import CliRunner
+def distill_cli(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str]:
+    """``robosched train temporal-distill ARGS`` as the console script runs it: (exit code, stderr)."""
+    from robosched import cli
 
-    from robosched.learning.command import register
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["train", "temporal-distill", *args])
+    return int(exc.value.code or 0), capsys.readouterr().err
 
-    app = typer.Typer()
 
-    @app.command()
-    def other() -> None:  # a second command keeps typer from collapsing the group
-        pass
-
-    register(app)
+def test_cli_distill_rejects_a_width_the_heads_do_not_divide(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "s.pt"
-    res = CliRunner().invoke(app, ["train", "temporal-distill", "--hidden", "30", "--heads", "4", "--out", str(out)])
-    assert res.exit_code != 0 and not out.exists()
-    assert "--hidden" in (res.output + str(res.exception))
+    code, err = distill_cli(capsys, "--hidden", "30", "--heads", "4", "--out", str(out))
+    assert code != 0 and not out.exists()
+    assert "--hidden" in err
 
 
 def test_cli_distill_names_a_missing_teacher_by_its_option(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
-    from robosched import cli
-
     out = tmp_path / "s.pt"
-    with pytest.raises(SystemExit) as exc:
-        cli.main(["train", "temporal-distill", "--teacher", str(tmp_path / "none.pt"), "--out", str(out)])
-    err = capsys.readouterr().err
-    assert exc.value.code == 2 and not out.exists()
+    code, err = distill_cli(capsys, "--teacher", str(tmp_path / "none.pt"), "--out", str(out))
+    assert code == 2 and not out.exists()
     assert "--teacher" in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err

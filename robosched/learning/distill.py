@@ -36,18 +36,17 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from robosched.learning import core
+from robosched.learning import core, train
 from robosched.learning.graphs import ScheduleState, StateGraph
 from robosched.learning.model import FastScorer, RoboGNN, collate
 from robosched.learning.rollout import greedy_rollout
-from robosched.learning.train import CHECKPOINT_FORMAT, CHECKPOINT_VERSION
 from robosched.problems.temporal import TemporalProblem
 
 
@@ -137,29 +136,10 @@ def distill_loss(
 
 
 def evaluate(model: RoboGNN, problems: Sequence[TemporalProblem], reference: Sequence[float | None]) -> dict[str, float]:
-    """Greedy rollouts: solved share (of the problems the teacher solves) and the mean
-    makespan relative to the teacher's greedy makespan."""
-    solved, ratios, seconds = 0, [], []
-    n = 0
-    for p, ref in zip(problems, reference, strict=True):
-        if ref is None:
-            continue
-        n += 1
-        out = greedy_rollout(p, model)
-        seconds.append(out.seconds)
-        if out.schedule is not None:
-            solved += 1
-            ratios.append(out.makespan / ref if ref > 0 else 1.0)
-    return {
-        "val_solved": solved / max(1, n),
-        "val_ratio": float(np.mean(ratios)) if ratios else float("nan"),
-        "val_seconds": float(np.mean(seconds)) if seconds else 0.0,
-    }
-
-
-def save_checkpoint(path: str | os.PathLike[str], model: RoboGNN, s: DistillSettings, history: list[dict]) -> None:
-    """The temporal checkpoint format: ``model_from_checkpoint`` reads hidden, heads, layers."""
-    core.save_checkpoint(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, model.state_dict(), asdict(s), history)
+    """Greedy rollouts on the problems the teacher solves (``reference``: its greedy
+    makespan, None where it dead-ends): solved share and mean makespan / teacher's."""
+    cases = [(p, ref) for p, ref in zip(problems, reference, strict=True) if ref is not None]
+    return train.evaluate_against(model, cases)
 
 
 def distill(
@@ -200,7 +180,7 @@ def distill(
     def save_now(history: list[dict]) -> None:
         s.extra = {**s.extra, "best_epoch": history[-1]["epoch"], "train_states": len(samples),
                    "train_instances": len(problems), "val_instances": len(val_problems)}
-        save_checkpoint(out, model, s, history)
+        train.save_checkpoint(out, model, s, history)
 
     spec = core.LoopSpec(
         step=step,
@@ -221,7 +201,7 @@ def distill(
     best_row = None
     for round_ in range(s.rounds + 1):
         if round_:
-            model.load_state_dict(load_state(out))
+            model.load_state_dict(train.load_checkpoint(out)["state_dict"])
             model.eval()
             added = collect(problems, FastScorer(model), t_scorer, rng, s)
             samples += added
@@ -234,10 +214,7 @@ def distill(
             samples, model.parameters(), spec, epochs=s.epochs, batch_size=s.batch_size, lr=s.lr, rng=rng,
             show_progress=show_progress, label=f"distillation round {round_}", history=history, best=best_row,
         )
-    core.keep_best(out, CHECKPOINT_FORMAT, "temporal GNN", model, history)
+    core.keep_best(out, train.CHECKPOINT_FORMAT, "temporal GNN", model, history)
     model.eval()
     return model, history
 
-
-def load_state(path: str | os.PathLike[str]) -> dict[str, torch.Tensor]:
-    return core.load_checkpoint(path, CHECKPOINT_FORMAT, "temporal GNN")["state_dict"]

@@ -89,9 +89,10 @@ def solve(
     polish = options.pop("polish", None)
     if polish is not None and not isinstance(polish, bool):
         raise InputError("polish", f"must be true or false, got {polish!r}")
-    if polish is None:  # where CP-SAT's LNS follows the hint (150+ tasks, one worker)
-        polish = cpsat_temporal.lns_pays(problem, threads)
-    if checkpoint is None and cpsat_temporal.lns_pays(problem, threads):
+    lns = cpsat_temporal.lns_pays(problem, threads)  # CP-SAT's LNS will follow the hint (150+ tasks, one worker)
+    if polish is None:
+        polish = lns
+    if checkpoint is None and lns:
         checkpoint = SCALE_CHECKPOINT
     handoff = options.pop("handoff", DEFAULT_HANDOFF)
     if handoff not in HANDOFFS:
@@ -147,9 +148,7 @@ def solve(
         if second.schedule is None and give is None:
             second = replace(second, message=second.message.replace("; returning the warm start", ""))
     else:
-        if first.schedule is not None and "interleave_search" not in options and cpsat_temporal.lns_pays(
-            problem, threads
-        ):
+        if first.schedule is not None and "interleave_search" not in options and lns:
             options["interleave_search"] = True
         second = cpsat_temporal.solve(
             problem, time_limit=remaining, warm_start=hint, seed=seed, threads=threads, log=log, **options

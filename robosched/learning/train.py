@@ -142,22 +142,30 @@ def choice_loss(
 
 def evaluate(model: RoboGNN, experts: Sequence[Expert]) -> dict[str, float]:
     """Greedy rollouts on ``experts``' problems: solved share, makespan / expert makespan."""
+    return evaluate_against(model, [(e.problem, e.makespan) for e in experts])
+
+
+def evaluate_against(model: RoboGNN, cases: Sequence[tuple[TemporalProblem, float]]) -> dict[str, float]:
+    """Greedy rollouts on ``(problem, reference makespan)`` cases: solved share, mean
+    makespan / reference over the solved ones, mean seconds (the validation figures of
+    imitation and of distillation)."""
     solved, ratios, seconds = 0, [], []
-    for e in experts:
-        out = greedy_rollout(e.problem, model)
+    for problem, reference in cases:
+        out = greedy_rollout(problem, model)
         seconds.append(out.seconds)
         if out.schedule is not None:
             solved += 1
-            ratios.append(out.makespan / e.makespan if e.makespan > 0 else 1.0)
+            ratios.append(out.makespan / reference if reference > 0 else 1.0)
     return {
-        "val_solved": solved / max(1, len(experts)),
+        "val_solved": solved / max(1, len(cases)),
         "val_ratio": float(np.mean(ratios)) if ratios else float("nan"),
         "val_seconds": float(np.mean(seconds)) if seconds else 0.0,
     }
 
 
-def save_checkpoint(path: str | os.PathLike[str], model: RoboGNN, settings: TrainSettings, history: list[dict]) -> None:
-    """Write the checkpoint atomically: state_dict + plain settings and history."""
+def save_checkpoint(path: str | os.PathLike[str], model: RoboGNN, settings: Any, history: list[dict]) -> None:
+    """Write the checkpoint atomically: state_dict + plain settings (a settings dataclass:
+    :class:`TrainSettings`, or the distillation's) and history."""
     core.save_checkpoint(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, model.state_dict(), asdict(settings), history)
 
 
