@@ -244,3 +244,26 @@ def test_a_move_held_at_a_full_station_during_a_replan_is_still_running() -> Non
     for policy in ("priority", "milp"):
         rec = simulate_run(p, plan, Disturbances(0.1, random_breakdowns=1), run=0, seed=0, policy=policy, budget=1.0)
         assert rec.completed and rec.valid, (policy, rec.violations)
+
+
+@pytest.mark.xfail(strict=True, reason="known defect: the executor deadlocks on this valid plan (see the test's docstring)")
+def test_a_valid_cpsat_plan_that_the_executor_deadlocks_on() -> None:
+    """A known defect, kept here so that it reproduces without a solver's timing: a plan
+    CP-SAT found (838, 2 s on a loaded machine) for the ``ifac-random`` instance of
+    :func:`_instance` (seed 0) passes the validator, but its undisturbed run stops at 502
+    with 22 activities "blocked: waits for an activity that cannot start" (the first
+    J2/mv2, robot U1, M1 -> M4). The executor assumes a valid plan cannot wait in a
+    circle, so the transport adapter derives some wait this plan does not need. Under
+    load, ``test_without_disturbances_a_plan_runs_as_planned_or_earlier[ifac-random]``
+    can draw such a plan. Strict: the day the executor runs it, this test fails and the
+    mark must go."""
+    from pathlib import Path
+
+    from robosched.io import load_schedule
+
+    data = Path(__file__).parent / "data" / "execution"
+    p = load_problem(data / "transport-executor-deadlock-instance.json")
+    plan, _ = load_schedule(data / "transport-executor-deadlock-plan.json")
+    assert validate(p, plan) == []
+    rec = simulate_run(p, plan, Disturbances(), run=0, seed=0)
+    assert rec.completed and rec.valid, rec.broken
