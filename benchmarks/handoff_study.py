@@ -53,6 +53,7 @@ class Study:
     tag: str = ""
     solver_seed: int = 0
     options: dict[str, Any] = field(default_factory=dict)  # for the warm method only
+    cold_options: dict[str, Any] = field(default_factory=dict)  # for cold ``cpsat`` only
     title: str = ""
     extra: Callable[[Any], dict[str, Any]] | None = None  # more columns per warm run, from its result
     threads: int = 1  # CP-SAT workers (and the policy's torch threads) for both runs
@@ -82,7 +83,7 @@ def run_one(problem: Any, method: str, study: Study) -> dict[str, Any]:
         if p.objective is not None and p.source == "cpsat":
             points.append((time.perf_counter() - t0, float(p.objective)))
 
-    opts = study.options if method != "cpsat" else {}
+    opts = study.options if method != "cpsat" else study.cold_options
     with progress.listening(listen):
         res = solve(problem, method, time_limit=study.limit, threads=study.threads, seed=study.solver_seed, **opts)
     wall = time.perf_counter() - t0
@@ -155,7 +156,7 @@ def run_study(study: Study, warm_up: Any) -> list[dict[str, Any]]:
     """Run every instance of every set (sets interleaved, so a run stopped early still
     covers every set), rewriting the outputs after each instance; the summary rows."""
     for m in study.methods:  # import both methods and load the checkpoint before any clock starts
-        solve(warm_up, m, time_limit=1, threads=1, seed=0, **(study.options if m != "cpsat" else {}))
+        solve(warm_up, m, time_limit=1, threads=1, seed=0, **(study.options if m != "cpsat" else study.cold_options))
     rows: list[dict[str, Any]] = []
     curves: dict[str, list[dict]] = {s: [] for s in study.problems}
     count = max(len(ps) for ps in study.problems.values())

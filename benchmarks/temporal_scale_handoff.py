@@ -24,11 +24,25 @@ import os
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse
+import contextlib
 
 import torch
 from handoff_study import Study, replot, run_study
 
 from robosched.generators import generate
+
+
+def parse_options(texts: list[str]) -> dict[str, object]:
+    """``KEY=VALUE`` texts as options: true/false as booleans, numbers as numbers."""
+    options: dict[str, object] = {}
+    for text in texts:
+        key, _, value = text.partition("=")
+        parsed: object = {"true": True, "false": False}.get(value.lower(), value)
+        if parsed is value:
+            with contextlib.suppress(ValueError):
+                parsed = float(value) if any(c in value for c in ".e") else int(value)
+        options[key] = parsed
+    return options
 
 
 def main() -> None:
@@ -43,15 +57,16 @@ def main() -> None:
     ap.add_argument("--replot", action="store_true")
     ap.add_argument("--warm-option", action="append", default=[], metavar="KEY=VALUE",
                     help="an option for gnn+cpsat only, e.g. polish=true (repeatable)")
+    ap.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
+                    help="an option for both methods, e.g. lns_share=0 (repeatable)")
     args = ap.parse_args()
-    options = {}
-    for text in args.warm_option:
-        key, _, value = text.partition("=")
-        options[key] = {"true": True, "false": False}.get(value.lower(), value)
+    common = parse_options(args.option)
+    options = {**common, **parse_options(args.warm_option)}
     sets = [s for s in args.sets.split(",") if s]
     tag = args.tag + (f"{'_' if args.tag else ''}{args.threads}t" if args.threads != 1 else "")
     study = Study("temporal_scale_handoff", "gnn", {s: [] for s in sets}, args.limit, tag, args.solver_seed,
                   title=f"cold CP-SAT vs GNN warm start, {args.threads} thread(s)", threads=args.threads, options=options,
+                  cold_options=common,
                   extra=lambda res: {"gnn_backtracks": res.metrics.get("backtracks", "")})
     if args.replot:
         replot(study)

@@ -439,8 +439,12 @@ def test_gnn_plus_cpsat_interleaves_cpsat_after_a_complete_hint_on_large_instanc
     assert small.metrics["cpsat_search"] == "tree" and seen == [None]
     monkeypatch.setattr(pipeline.cpsat_temporal, "LNS_FROM_TASKS", len(problem.tasks))
     large = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1)
-    assert large.metrics["cpsat_search"] == "interleaved" and seen[-1] is True
+    # one worker: CP-SAT's LNS neighbourhoods alone first (cpsat_temporal.LNS_SHARE)
+    assert large.metrics["cpsat_search"] in ("LNS alone", "LNS alone, then interleaved") and seen[-1] is True
     assert large.status.has_schedule and validate(problem, large.schedule) == []
     assert large.objective <= first.objective
+    mixed = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1, lns_share=0)
+    assert mixed.metrics["cpsat_search"] == "interleaved"
+    assert mixed.status.has_schedule and validate(problem, mixed.schedule) == []
     chosen = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1, interleave_search=False)
     assert chosen.metrics["cpsat_search"] == "tree" and seen[-1] is False

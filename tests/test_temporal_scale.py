@@ -74,10 +74,11 @@ def test_cold_cpsat_on_large_instances_stops_at_its_first_schedule_then_searches
     first = solve(p, "cpsat", time_limit=5, threads=1, stop_after_first_solution=True)
     staged = solve(p, "cpsat", time_limit=5, threads=1)
     assert staged.status.has_schedule and validate(p, staged.schedule) == []
-    assert staged.metrics["cpsat_search"] in ("first solution, then interleaved", "tree")
+    searches = ("first solution, then LNS alone", "first solution, then LNS alone, then interleaved")
+    assert staged.metrics["cpsat_search"] in (*searches, "tree")
     if first.status.name == "FEASIBLE":
-        assert staged.metrics["cpsat_search"] == "first solution, then interleaved"
-        assert 1 <= staged.metrics["lns_rounds"] <= cpsat_temporal.MAX_LNS_ROUNDS
+        assert staged.metrics["cpsat_search"] in searches
+        assert 1 <= staged.metrics["lns_rounds"] <= cpsat_temporal.MAX_LNS_ROUNDS + 1
     assert staged.objective <= first.objective
     times = [tp.time for tp in staged.trace]
     assert times == sorted(times)
@@ -93,3 +94,31 @@ def test_cold_cpsat_on_large_instances_stops_at_its_first_schedule_then_searches
     assert asked.status.has_schedule and validate(p, asked.schedule) == []
     assert asked.objective <= first.objective
     assert asked.bound is None or asked.bound <= asked.objective
+
+
+def test_lns_alone_is_an_option_checked_by_name_and_left_out_where_the_caller_picks_the_subsolvers() -> None:
+    """``lns_share`` (the part of one worker's interleaved stage in which CP-SAT's LNS
+    neighbourhoods run alone) must be a number in [0, 1]; a bad one is an input error naming
+    it. Where the caller names CP-SAT's subsolvers, or more than one worker runs, the stage
+    is left out; every way, the schedule is valid and no worse than the warm start."""
+    p = generate("temporal", "medium-r5", 1, seed=21)[0]
+    first = solve(p, "cpsat", time_limit=5, threads=1, stop_after_first_solution=True)
+    assert first.status.has_schedule
+    for bad in (-0.1, 1.5, "half", True):
+        with pytest.raises(InputError, match="lns_share"):
+            solve(p, "cpsat", time_limit=1, threads=1, interleave_search=True, warm_start=first.schedule, lns_share=bad)
+    runs = {
+        "default": solve(p, "cpsat", time_limit=2, threads=1, interleave_search=True, warm_start=first.schedule),
+        "off": solve(p, "cpsat", time_limit=2, threads=1, interleave_search=True, warm_start=first.schedule,
+                     lns_share=0),
+        "caller": solve(p, "cpsat", time_limit=2, threads=1, interleave_search=True, warm_start=first.schedule,
+                        ignore_subsolvers=["rnd_var_lns"]),
+        "two workers": solve(p, "cpsat", time_limit=2, threads=2, interleave_search=True, warm_start=first.schedule),
+    }
+    assert runs["default"].metrics["cpsat_search"] in ("LNS alone", "LNS alone, then interleaved")
+    for name in ("off", "caller", "two workers"):
+        assert runs[name].metrics["cpsat_search"] == "interleaved", name
+    for name, res in runs.items():
+        assert res.status.has_schedule and validate(p, res.schedule) == [], name
+        assert res.objective <= first.objective, name
+        assert res.bound is None or res.bound <= res.objective, name

@@ -333,25 +333,40 @@ def solve(
         return presolved
     if horizon is None and warm_start is not None:
         horizon = heuristic_horizon(problem, warm_start)
+    share = solver_options.pop("lns_share", LNS_SHARE)
+    if isinstance(share, bool) or not isinstance(share, (int, float)) or not 0 <= share <= 1:
+        raise InputError("lns_share", f"must be a number in [0, 1], got {share!r}")
     built = build(problem, horizon)
     if warm_start is not None:
         built.hint(warm_start)
     t_solver = time.perf_counter()
     staged = warm_start is None and first_then_lns(problem, threads, solver_options, time_limit)
+    interleaved = solver_options.get("interleave_search") is True
+    # LNS alone first, unless the caller picked the subsolvers or more than one worker runs
+    lns_alone = share > 0 and resolve_threads(threads) == 1 and not {"subsolvers", "ignore_subsolvers"} & set(solver_options)
+    first_options: dict[str, Any] = {"stop_after_first_solution": True} if staged else {}
+    lns_s = 0.0
+    if lns_alone and interleaved and warm_start is not None:
+        lns_s = share * remaining(time_limit, t0)
+        first_options = {"ignore_subsolvers": list(FULL_SUBSOLVERS)}
     result = solve_model(
         built,
-        time_limit=remaining(time_limit, t0),
+        time_limit=lns_s or remaining(time_limit, t0),
         seed=seed,
         threads=threads,
         log=log,
         log_callback=log_callback,
         warm_start=warm_start,
         **solver_options,
-        **({"stop_after_first_solution": True} if staged else {}),
+        **first_options,
     )
-    if staged or solver_options.get("interleave_search") is True:
+    if staged or interleaved:
         rest = {k: v for k, v in solver_options.items() if k != "interleave_search"}
-        result = _lns_rounds(built, result, t_solver, time_limit, t0, seed, threads, log, log_callback, rest, staged)
+        lns_left = share * remaining(time_limit, t0) if lns_alone and staged else 0.0
+        result = _lns_rounds(
+            built, result, t_solver, time_limit, t0, seed, threads, log, log_callback, rest, staged, lns_left,
+            lns_s > 0,
+        )
     else:
         result = replace(result, metrics={**dict(result.metrics), "cpsat_search": "tree"})
     if result.status is not Status.INFEASIBLE and result.bound is not None and built.makespan_lb > result.bound:
@@ -376,6 +391,23 @@ LNS_FROM_TASKS = 150
 MAX_LNS_ROUNDS = 4
 #: the shortest limit the two stages are used with (measured at 60 s, not below)
 LNS_MIN_LIMIT_S = 10.0
+#: option ``lns_share``: the part of the interleaved stage's time (one worker) in which
+#: CP-SAT runs its LNS neighbourhoods alone, before its tree searches join them (0: never).
+#: Why: with one worker the interleaved search gives each full-problem subsolver (a tree
+#: search, with or without the LP) its own slice of deterministic time, and on the
+#: temporal model a slice of ``no_lp`` took 16 s of wall time for 0.9 s of deterministic
+#: time (200 tasks, 10 robots, from a hint at 89): every LNS neighbourhood ran once in
+#: 22 s. Alone, the neighbourhoods reach the optimum 86 in 8 s. The tree searches are
+#: still needed for proofs, hence a share, not all of the time (benchmarks/README.md).
+LNS_SHARE = 0.5
+#: CP-SAT's full-problem subsolvers: what ``ignore_subsolvers`` leaves out while LNS runs
+#: alone (names CP-SAT does not run on one worker are ignored by it)
+FULL_SUBSOLVERS = (
+    "default_lp", "fixed", "max_lp", "no_lp", "pseudo_costs", "quick_restart", "quick_restart_no_lp",
+    "reduced_costs", "core", "lb_tree_search", "probing", "probing_max_lp", "probing_no_lp",
+    "objective_lb_search", "objective_lb_search_no_lp", "objective_lb_search_max_lp", "objective_shaving",
+    "objective_shaving_no_lp", "objective_shaving_max_lp", "less_encoding", "max_hs",
+)
 
 
 def lns_pays(problem: TemporalProblem, threads: int | None) -> bool:
@@ -411,6 +443,7 @@ def first_then_lns(
 def _lns_rounds(
     built: TemporalCpModel, result: Result, t_solver: float, time_limit: float, t0: float, seed: int,
     threads: int | None, log: bool, log_callback: Any, options: dict[str, Any], staged: bool,
+    lns_alone_s: float = 0.0, lns_alone_done: bool = False,
 ) -> Result:
     """Run CP-SAT's interleaved search from ``result``'s schedule for the time left: after
     the first stage of :func:`first_then_lns` (``staged``), or again after an interleaved
@@ -420,19 +453,24 @@ def _lns_rounds(
 
     Why rounds: with one worker, CP-SAT's interleaved search ends before its time limit
     without a proof (200 tasks, 60 s: after 46-54 s), which would leave a sixth of the
-    caller's time unused."""
-    search = "first solution, then interleaved" if staged else "interleaved"
+    caller's time unused.
+
+    ``lns_alone_s`` > 0: the first round runs only the LNS neighbourhoods
+    (:data:`LNS_SHARE`), for that many seconds; ``lns_alone_done``: the caller's solve
+    already did (both are reported in ``metrics.cpsat_search``)."""
     rounds = 0
-    while rounds < MAX_LNS_ROUNDS:
+    while rounds < MAX_LNS_ROUNDS + (lns_alone_s > 0):
         left = remaining(time_limit, t0)
         if result.schedule is None or result.status is not Status.FEASIBLE or left < (0.5 if staged else 1.0):
             break
         built.hint(result.schedule)
         built.model.add(built.makespan <= round(result.objective))  # type: ignore[arg-type]
         t_round = time.perf_counter()
+        alone = rounds == 0 and lns_alone_s > 0
+        extra: dict[str, Any] = {"ignore_subsolvers": list(FULL_SUBSOLVERS)} if alone else {}
         second = solve_model(
-            built, time_limit=left, seed=seed, threads=threads, log=log, log_callback=log_callback,
-            warm_start=result.schedule, **{**options, "interleave_search": True},
+            built, time_limit=min(left, lns_alone_s) if alone else left, seed=seed, threads=threads, log=log,
+            log_callback=log_callback, warm_start=result.schedule, **{**options, "interleave_search": True, **extra},
         )
         rounds += 1
         offset = t_round - t_solver
@@ -450,7 +488,13 @@ def _lns_rounds(
             chosen, status=status, bound=bound, trace=trace, runtime_s=time.perf_counter() - t_solver,
             metrics={**dict(result.metrics), **dict(second.metrics)},
         )
-    metrics = {**dict(result.metrics), "cpsat_search": search if rounds or not staged else "tree", "lns_rounds": rounds}
+    stages = ["first solution"] if staged else []
+    if lns_alone_done or (lns_alone_s > 0 and rounds):
+        stages.append("LNS alone")
+    if rounds > (lns_alone_s > 0) or (not staged and not lns_alone_done):
+        stages.append("interleaved")
+    search = ", then ".join(stages) if len(stages) > 1 or not staged else "tree"
+    metrics = {**dict(result.metrics), "cpsat_search": search, "lns_rounds": rounds}
     return replace(result, metrics=metrics)
 
 
