@@ -213,6 +213,33 @@ def test_backtracking_never_returns_an_invalid_schedule(seed: int, n: int, r: in
         assert out.backtracks == 0 and out.schedule == greedy.schedule
 
 
+@pytest.mark.parametrize(("preset", "index"), [("small-r5", 8), ("medium-r5", 4)])
+def test_backtracking_from_sparse_snapshots_takes_the_same_path(monkeypatch, preset: str, index: int) -> None:
+    """The rollout keeps a full state only every ``SNAPSHOT_EVERY`` decision points and
+    re-commits the live path's pairs from there on a backtrack. With a snapshot at every
+    point (the old scheme), every few, or one only, and with few decision points kept,
+    the search takes the same path: the same pairs, backtracks and commits. small-r5-0008
+    spends all 20 backtracks; medium-r5-0004 recovers with one that jumps back 14 pairs."""
+    from robosched.learning import rollout as rollout_module
+
+    problem = generate("temporal", preset, index + 1, seed=5150)[index]
+    model, _ = policy.load_model(policy.default_checkpoint(problem))
+    runs = {}
+    for every in (1, 3, 8, 10_000):
+        for kept in (64, 5):
+            monkeypatch.setattr(rollout_module, "SNAPSHOT_EVERY", every)
+            monkeypatch.setattr(rollout_module, "KEPT_DECISIONS", kept)
+            out = rollout(problem, model)
+            runs[(every, kept)] = (out.order, out.backtracks, out.commits, out.makespan, out.message)
+            if out.schedule is not None:
+                assert validate(problem, out.schedule) == []
+    reference = runs[(1, 64)]
+    assert reference[1] >= 1  # the instance does backtrack
+    for key, run in runs.items():
+        assert run[1:] == runs[(1, key[1])][1:] and run[0] == runs[(1, key[1])][0], key
+    assert runs[(8, 64)] == reference
+
+
 def test_exhausted_search_and_time_limit_are_reported() -> None:
     # A and B close, both due by 5: every order dead-ends, the search runs out of pairs
     problem = TemporalProblem(

@@ -225,12 +225,16 @@ class ScheduleState:
         return float(self.earliest()[self.f_idx[sched]].max())
 
     # ------------------------------------------------------------------ transition
-    def copy(self) -> ScheduleState:
-        """A snapshot for backtracking search: cheap, because :meth:`commit` never changes
-        the STN in place (it replaces it by an updated copy), so the snapshot shares the
-        STN object and the static features and copies only the per-decision arrays."""
+    def copy(self, *, deep: bool = False) -> ScheduleState:
+        """A snapshot for backtracking search. By default cheap: :meth:`commit` without
+        ``in_place`` never changes the STN in place (it replaces it by an updated copy),
+        so the snapshot shares the STN object and the static features and copies only the
+        per-decision arrays. ``deep=True`` copies the STN too, so that either state may
+        then commit in place."""
         new = object.__new__(ScheduleState)
         new.__dict__.update(self.__dict__)
+        if deep:
+            new.stn = self.stn.copy()
         new.robot_of = self.robot_of.copy()
         new.last = self.last.copy()
         new.order = list(self.order)
@@ -244,9 +248,9 @@ class ScheduleState:
 
         By default the STN is replaced by an updated copy, so that snapshots
         (:meth:`copy`) sharing the old one stay as they were. ``in_place=True`` updates it
-        where it is, for a caller that holds no snapshot of this state (the greedy
-        rollout): on 500 tasks the copy of the distance matrix (8 MB) is most of a
-        commit."""
+        where it is, for a caller that holds no shallow snapshot of this state (the
+        rollout, whose snapshots are deep copies): on 500 tasks the copy of the distance
+        matrix (8 MB) is most of a commit."""
         if self.robot_of[task] >= 0:
             raise ValueError(f"task {self.task_ids[task]!r} is already scheduled")
         d = self.durations[task, robot]

@@ -16,12 +16,18 @@ value): the starved task gets placed earlier. When no such point is kept, it goe
 to the most recent decision point and takes the next-best pair (chronological
 backtracking). Plain chronological backtracking was measured too: it mostly re-orders
 the last few decisions and repaired few of the dead ends the directed jump repairs. Every
-choice stays the policy's ranking among the valid pairs, the Q values of a decision
-point are computed once and reused, and a state snapshot is cheap
-(:meth:`ScheduleState.copy` shares the STN, which commits never change in place). The
-search is bounded by ``max_backtracks`` and the time limit; ``max_backtracks=0`` is the
-plain greedy rollout. At most :data:`KEPT_DECISIONS` decision points are kept (each holds
-its state's STN matrix), so memory stays bounded on large instances.
+choice stays the policy's ranking among the valid pairs, and the Q values of a decision
+point are computed once and reused. The search is bounded by ``max_backtracks`` and the
+time limit; ``max_backtracks=0`` is the plain greedy rollout.
+
+Why decision points hold no state: the live state commits in place, and a full snapshot
+(its STN's distance matrix included) is taken only every :data:`SNAPSHOT_EVERY` decision
+points. A backtrack restores the nearest snapshot at or before its decision point and
+re-commits the pairs in between, which are the live path's (every kept decision point is
+an ancestor of the live state). A copy of the matrix per decision was a fifth of a
+500-task rollout that never backtracks (8 MB each); the re-commits cost a few
+milliseconds per backtrack. At most :data:`KEPT_DECISIONS` decision points are kept, so
+memory stays bounded on large instances.
 
 All candidate pairs of a step are scored in one forward pass (:class:`~robosched.learning.model.FastScorer`,
 compiled kernels, equal to the training forward to float32 rounding); torch runs on one thread.
@@ -47,6 +53,8 @@ from robosched.problems.temporal import TemporalProblem
 DEFAULT_BACKTRACKS = 20
 #: decision points kept for backtracking (the oldest are dropped first)
 KEPT_DECISIONS = 64
+#: a full snapshot of the state at most every this many decision points (see the module doc)
+SNAPSHOT_EVERY = 8
 
 
 @dataclass(frozen=True)
@@ -68,10 +76,43 @@ class RolloutOutcome:
 
 @dataclass
 class _Decision:
-    """A decision point: the state before it and its untried valid pairs, best Q first."""
+    """A decision point: how many pairs the live path had committed before it, and its
+    untried valid pairs, best Q first."""
 
-    state: ScheduleState
+    depth: int
     untried: np.ndarray  # (K, 2) rows (task index, robot index)
+
+
+class _Snapshots:
+    """Full states on the live path, by depth (ascending), for backtracking."""
+
+    def __init__(self) -> None:
+        self.states: dict[int, ScheduleState] = {}
+
+    def take(self, state: ScheduleState) -> None:
+        """Keep ``state`` (before a decision) unless a snapshot lies within
+        :data:`SNAPSHOT_EVERY` pairs before it."""
+        depth = len(state.order)
+        if not self.states or depth - next(reversed(self.states)) >= SNAPSHOT_EVERY:
+            self.states[depth] = state.copy(deep=True)
+
+    def restore(self, path: list[tuple[int, int]], depth: int) -> ScheduleState:
+        """The live path's state after its first ``depth`` pairs: the nearest snapshot at
+        or before it, copied, with the pairs in between re-committed. Snapshots past
+        ``depth`` (on the abandoned branch) are dropped."""
+        base = max(d for d in self.states if d <= depth)
+        for d in [d for d in self.states if d > depth]:
+            del self.states[d]
+        state = self.states[base].copy(deep=True)
+        for task, robot in path[base:depth]:
+            state.commit(task, robot, in_place=True)
+        return state
+
+    def drop_before(self, depth: int) -> None:
+        """Forget the snapshots no decision point at ``depth`` or later needs."""
+        keep = max(d for d in self.states if d <= depth)
+        for d in [d for d in self.states if d < keep]:
+            del self.states[d]
 
 
 def _starved(state: ScheduleState) -> set[int]:
@@ -170,6 +211,7 @@ def rollout(
         )
     deadline = None if time_limit is None else t0 + float(time_limit)
     stack: list[_Decision] = []
+    snapshots = _Snapshots()
     backtracks = commits = 0
     dropped = False  # whether old decision points were let go (KEPT_DECISIONS)
     scores: np.ndarray | None = None  # (tasks, robots) Q of the last scoring; nan: not scored
@@ -214,10 +256,10 @@ def rollout(
                     decision = stack[k]
                     task, robot = (int(v) for v in decision.untried[i])
                     decision.untried = np.delete(decision.untried, i, axis=0)
-                    state = decision.state.copy()
+                    state = snapshots.restore(state.order, decision.depth)
                     if not len(decision.untried):
                         del stack[k]
-                    state.commit(task, robot)
+                    state.commit(task, robot, in_place=True)
                     backtracks += 1
                     commits += 1
                     scores = None
@@ -246,12 +288,14 @@ def rollout(
                     order = np.argsort(-q, kind="stable") if max_backtracks > 0 else [int(np.argmax(q))]
                     ranked = g.pairs[order]
                 if max_backtracks > 0 and len(ranked) > 1:
-                    stack.append(_Decision(state.copy(), ranked[1:]))
+                    snapshots.take(state)
+                    stack.append(_Decision(len(state.order), ranked[1:]))
                     if len(stack) > KEPT_DECISIONS:
                         del stack[0]
+                        snapshots.drop_before(stack[0].depth)
                         dropped = True
-                # without backtracking no snapshot shares the state's STN: update it in place
-                state.commit(int(ranked[0, 0]), int(ranked[0, 1]), in_place=max_backtracks <= 0)
+                # no snapshot shares the live state's STN: it is updated in place
+                state.commit(int(ranked[0, 0]), int(ranked[0, 1]), in_place=True)
                 commits += 1
     finally:
         torch.set_num_threads(previous)
