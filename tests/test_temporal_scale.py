@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 
 from robosched.errors import InputError
@@ -115,10 +117,13 @@ def test_lns_alone_is_an_option_checked_by_name_and_left_out_where_the_caller_pi
                         ignore_subsolvers=["rnd_var_lns"]),
         "two workers": solve(p, "cpsat", time_limit=2, threads=2, interleave_search=True, warm_start=first.schedule),
     }
+    partial = replace(first.schedule, assignments=first.schedule.assignments[:-1])
+    runs["partial"] = solve(p, "cpsat", time_limit=2, threads=1, interleave_search=True, warm_start=partial)
     assert runs["default"].metrics["cpsat_search"] in ("LNS alone", "LNS alone, then interleaved")
-    for name in ("off", "caller", "two workers"):
+    assert runs["partial"].metrics["cpsat_search"] == "interleaved"  # no schedule for LNS to start from
+    for name in ("off", "caller", "two workers", "partial"):
         assert runs[name].metrics["cpsat_search"] == "interleaved", name
     for name, res in runs.items():
         assert res.status.has_schedule and validate(p, res.schedule) == [], name
-        assert res.objective <= first.objective, name
+        assert name == "partial" or res.objective <= first.objective, name
         assert res.bound is None or res.bound <= res.objective, name

@@ -346,7 +346,8 @@ def solve(
     lns_alone = share > 0 and resolve_threads(threads) == 1 and not {"subsolvers", "ignore_subsolvers"} & set(solver_options)
     first_options: dict[str, Any] = {"stop_after_first_solution": True} if staged else {}
     lns_s = 0.0
-    if lns_alone and interleaved and warm_start is not None:
+    if lns_alone and interleaved and warm_start is not None and _complete_schedule(problem, warm_start):
+        # LNS needs a schedule to start from: a partial or invalid warm start leaves it out
         lns_s = share * remaining(time_limit, t0)
         first_options = {"ignore_subsolvers": list(FULL_SUBSOLVERS)}
     result = solve_model(
@@ -408,6 +409,13 @@ FULL_SUBSOLVERS = (
     "objective_lb_search", "objective_lb_search_no_lp", "objective_lb_search_max_lp", "objective_shaving",
     "objective_shaving_no_lp", "objective_shaving_max_lp", "less_encoding", "max_hs",
 )
+
+
+def _complete_schedule(problem: TemporalProblem, schedule: Schedule) -> bool:
+    """Whether ``schedule`` passes the validator (every task placed, every constraint met)."""
+    from robosched.validate import validate
+
+    return not validate(problem, schedule)
 
 
 def lns_pays(problem: TemporalProblem, threads: int | None) -> bool:
