@@ -43,13 +43,25 @@ from robosched.generators.temporal import sample
 from robosched.learning.policy import load_model
 from robosched.learning.rollout import rollout
 preset, count, seed, variants = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), json.loads(sys.argv[4])
+checkpoint = sys.argv[5]
+models = {}
+def model_for(p):
+    if checkpoint == "auto":  # what the gnn method runs (trees from the twelfth session on)
+        from robosched.learning.policy import default_checkpoint
+        name = default_checkpoint(p)
+    else:
+        name = None if checkpoint == "default" else checkpoint
+    if name not in models:
+        models[name] = load_model(name)[0]
+    return models[name]
 if preset == "t100-r5":  # temporal_gnn.py's rollout_timing set
     problems = [sample(rng_for(seed + 7, i), 100, 5, f"t100r5-{i}") for i in range(count)]
 else:
     problems = generate("temporal", preset, count, seed=seed)
-model, _ = load_model()
-rollout(generate("temporal", "small-r2", 1, seed=1)[0], model)  # warm-up (and kernel compilation)
+rollout(generate("temporal", "small-r2", 1, seed=1)[0], load_model()[0])  # warm-up (and kernel compilation)
 for p in problems:
+    model = model_for(p)
+    rollout(generate("temporal", "small-r2", 1, seed=1)[0], model)  # this network's warm-up
     for name, budget in variants.items():
         t0 = time.perf_counter()
         out = rollout(p, model, threads=1, max_backtracks=budget, time_limit=300)
@@ -59,10 +71,10 @@ for p in problems:
 """
 
 
-def run_worker(tree: Path, preset: str, count: int, seed: int) -> list[dict]:
+def run_worker(tree: Path, preset: str, count: int, seed: int, checkpoint: str) -> list[dict]:
     env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1")
     proc = subprocess.run(
-        [sys.executable, "-c", WORKER, preset, str(count), str(seed), json.dumps(VARIANTS)],
+        [sys.executable, "-c", WORKER, preset, str(count), str(seed), json.dumps(VARIANTS), checkpoint],
         cwd=tree, env=env, capture_output=True, text=True, check=False,
     )
     if proc.returncode:
@@ -77,6 +89,9 @@ def main() -> None:
     ap.add_argument("--count", type=int, default=3)
     ap.add_argument("--seed", type=int, default=424242)
     ap.add_argument("--tag", default="")
+    ap.add_argument("--checkpoint", default="default",
+                    help="the network: default (the shipped one), auto (what gnn runs on each instance's size: "
+                         "policy.default_checkpoint, trees from the twelfth session on), or a name or path")
     args = ap.parse_args()
     rows: list[dict] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -86,7 +101,7 @@ def main() -> None:
             for preset in args.presets.split(","):
                 got = {}
                 for label, tree in (("base", base), ("head", ROOT)):
-                    got[label] = run_worker(tree, preset, args.count, args.seed)
+                    got[label] = run_worker(tree, preset, args.count, args.seed, args.checkpoint)
                 for b, h in zip(got["base"], got["head"], strict=True):
                     assert (b["instance"], b["variant"]) == (h["instance"], h["variant"])
                     rows.append({"preset": preset, **{k: h[k] for k in ("instance", "tasks", "robots", "variant")},

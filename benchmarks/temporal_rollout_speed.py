@@ -9,10 +9,13 @@ the time split of one default rollout per preset (scoring: graph and forward pas
 the STN mask and its lookahead; commits), from a profile.
 
     nice .venv/bin/python benchmarks/temporal_rollout_speed.py                  # ~6 min
+    nice .venv/bin/python benchmarks/temporal_rollout_speed.py --checkpoint auto --tag auto
     .venv/bin/python benchmarks/temporal_rollout_speed.py --presets small-r2,medium-r5 --count 1
 
-Writes ``benchmarks/results/temporal_rollout_speed.csv`` and ``temporal_rollout_speed.png``
-(seconds per decision against tasks, per variant).
+``--checkpoint auto`` times the network ``gnn`` runs on each size (the distilled ``fast``
+one from 60 tasks on); the default is the shipped network, as the earlier tables.
+Writes ``benchmarks/results/temporal_rollout_speed[_TAG].csv`` and ``.png`` (seconds per
+decision against tasks, per variant).
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ import numpy as np
 import torch
 
 from robosched.generators import generate
-from robosched.learning.policy import load_model
+from robosched.learning.policy import default_checkpoint, load_model
 from robosched.learning.rollout import rollout
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -66,14 +69,26 @@ def main() -> None:
     ap.add_argument("--presets", default=PRESETS)
     ap.add_argument("--count", type=int, default=2)
     ap.add_argument("--seed", type=int, default=424242)
+    ap.add_argument("--checkpoint", default="default",
+                    help="the network: default (the shipped one), auto (what gnn runs on each instance's size: "
+                         "policy.default_checkpoint), or a name or path")
+    ap.add_argument("--tag", default="", help="suffix of the result files")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    model, _ = load_model()
-    rollout(generate("temporal", "small-r2", 1, seed=1)[0], model)  # warm-up
+    models: dict[str | None, object] = {}
+
+    def model_for(problem):  # type: ignore[no-untyped-def]
+        name = default_checkpoint(problem) if args.checkpoint == "auto" else (
+            None if args.checkpoint == "default" else args.checkpoint)
+        if name not in models:
+            models[name] = load_model(name)[0]
+            rollout(generate("temporal", "small-r2", 1, seed=1)[0], models[name])  # warm-up
+        return models[name]
     rows = []
     for preset in args.presets.split(","):
         problems = generate("temporal", preset, args.count, seed=args.seed)
         for p in problems:
+            model = model_for(p)
             for name, (backtracks, refresh) in VARIANTS.items():
                 t0 = time.perf_counter()
                 out = rollout(p, model, threads=1, max_backtracks=backtracks, time_limit=300, refresh=refresh)
@@ -85,21 +100,22 @@ def main() -> None:
                     "s_per_decision": round(wall / max(1, out.commits), 6),
                 })
                 print(rows[-1], flush=True)
-        parts = split(problems[0], model)
+        parts = split(problems[0], model_for(problems[0]))
         rows.append({"preset": preset, "instance": problems[0].name, "tasks": len(problems[0].tasks),
                      "robots": len(problems[0].robots), "variant": "profile",
                      **{k: round(v, 4) for k, v in parts.items()}})
         print(rows[-1], flush=True)
     RESULTS.mkdir(exist_ok=True)
     fields = list(dict.fromkeys(k for r in rows for k in r))
-    with open(RESULTS / "temporal_rollout_speed.csv", "w", newline="") as f:
+    suffix = f"_{args.tag}" if args.tag else ""
+    with open(RESULTS / f"temporal_rollout_speed{suffix}.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=fields)
         w.writeheader()
         w.writerows(rows)
-    plot(rows, RESULTS / "temporal_rollout_speed.png")
+    plot(rows, RESULTS / f"temporal_rollout_speed{suffix}.png", args.checkpoint)
 
 
-def plot(rows: list[dict], path: Path) -> None:
+def plot(rows: list[dict], path: Path, checkpoint: str = "default") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -119,7 +135,7 @@ def plot(rows: list[dict], path: Path) -> None:
     ax.set_yscale("log")
     ax.set_xlabel("tasks (robots annotated)")
     ax.set_ylabel("ms per decision (median)")
-    ax.set_title("GNN rollout: time per decision, one thread", fontsize=9)
+    ax.set_title(f"GNN rollout: time per decision, one thread (network: {checkpoint})", fontsize=9)
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
