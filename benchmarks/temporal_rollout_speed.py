@@ -73,7 +73,15 @@ def main() -> None:
                     help="the network: default (the shipped one), auto (what gnn runs on each instance's size: "
                          "policy.default_checkpoint), or a name or path")
     ap.add_argument("--tag", default="", help="suffix of the result files")
+    ap.add_argument("--replot", action="store_true", help="redraw the plot from the CSV")
     args = ap.parse_args()
+    suffix = f"_{args.tag}" if args.tag else ""
+    if args.replot:
+        with open(RESULTS / f"temporal_rollout_speed{suffix}.csv") as f:
+            saved = [{**r, "tasks": int(r["tasks"]), "s_per_decision": float(r["s_per_decision"] or 0)}
+                     for r in csv.DictReader(f)]
+        plot(saved, RESULTS / f"temporal_rollout_speed{suffix}.png", args.checkpoint)
+        return
     torch.set_num_threads(1)
     models: dict[str | None, object] = {}
 
@@ -107,7 +115,6 @@ def main() -> None:
         print(rows[-1], flush=True)
     RESULTS.mkdir(exist_ok=True)
     fields = list(dict.fromkeys(k for r in rows for k in r))
-    suffix = f"_{args.tag}" if args.tag else ""
     with open(RESULTS / f"temporal_rollout_speed{suffix}.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=fields)
         w.writeheader()
@@ -122,18 +129,27 @@ def plot(rows: list[dict], path: Path, checkpoint: str = "default") -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.2, 3.8))
+    presets = list(dict.fromkeys(r["preset"] for r in rows if r["variant"] in VARIANTS))
     for name in VARIANTS:
-        rs = [r for r in rows if r["variant"] == name]
-        sizes = sorted({(r["tasks"], r["robots"]) for r in rs})
-        xs = [t for t, _ in sizes]
-        ys = [1000 * float(np.median([r["s_per_decision"] for r in rs if (r["tasks"], r["robots"]) == s])) for s in sizes]
-        ax.plot(xs, ys, marker="o", label=name)
+        points = []  # per preset: median tasks, median ms per decision (a preset's sizes vary)
+        for preset in presets:
+            rs = [r for r in rows if r["variant"] == name and r["preset"] == preset]
+            if rs:
+                points.append((float(np.median([r["tasks"] for r in rs])),
+                               1000 * float(np.median([r["s_per_decision"] for r in rs])), preset))
+        points.sort()
+        ax.plot([x for x, _, _ in points], [y for _, y, _ in points], marker="o", label=name)
         if name == "default":
-            for (t, r), y in zip(sizes, ys, strict=True):
-                ax.annotate(f"{r}r", (t, y), fontsize=6, xytext=(2, 2), textcoords="offset points")
+            for x, y, preset in points:
+                ax.annotate(preset, (x, y), fontsize=6, xytext=(2, 2), textcoords="offset points")
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("tasks (robots annotated)")
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_formatter(ScalarFormatter())
+        axis.set_minor_formatter(NullFormatter())
+    ax.set_xlabel("tasks (median of the preset; presets annotated)")
     ax.set_ylabel("ms per decision (median)")
     ax.set_title(f"GNN rollout: time per decision, one thread (network: {checkpoint})", fontsize=9)
     ax.legend(fontsize=7)
