@@ -297,11 +297,13 @@ def test_unknown_cpsat_parameter_is_an_input_error() -> None:
 
 @pytest.mark.skipif(not BU.exists(), reason=f"benchmark file {BU} is absent")
 def test_time_limit_without_proof_is_feasible_with_bound() -> None:
-    """EX44 needs far more than 1 s to prove: honest status, bound and trace."""
+    """EX71 stays open at 60 s on 2 threads (schedule 114, bound 92; benchmarks/README.md),
+    so 2 s end without a proof: honest status, bound and trace. (EX44, used here before,
+    is now proven within a second on a fast day.)"""
     from robosched.importers.bilge_ulusoy import read_bilge_ulusoy
 
-    p = read_bilge_ulusoy(BU, "EX44")
-    res = solve(p, "cpsat", time_limit=1, threads=1)
+    p = read_bilge_ulusoy(BU, "EX71")
+    res = solve(p, "cpsat", time_limit=2, threads=1)
     assert res.status is Status.FEASIBLE
     assert res.bound is not None and res.bound < res.objective and res.gap > 0
     solutions = [t for t in res.trace if t.objective is not None]  # the trace also has bound-only points
