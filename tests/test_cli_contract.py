@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from shell_start import AS_FROM_A_TERMINAL, start_robosched
 
 from robosched import cli, progress
 from robosched.errors import InputError
@@ -251,15 +252,7 @@ def _interrupt(args: list[str], after: float, cwd: Path) -> tuple[int, str, str,
     """Run ``robosched ARGS``, send SIGINT to its process group ``after`` s later."""
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     t0 = time.perf_counter()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "robosched", *args],
-        cwd=cwd,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
+    proc = start_robosched(args, cwd=cwd, env=env)  # SIGINT as from a shell (tests/shell_start.py)
     time.sleep(after)
     os.killpg(proc.pid, signal.SIGINT)
     out, err = proc.communicate(timeout=60)
@@ -277,8 +270,8 @@ def _interrupt_when(args: list[str], pattern: str, cwd: Path, wait: float = 90.0
 
     master, slave = pty.openpty()
     env = {**os.environ, "PYTHONPATH": str(REPO), "COLUMNS": "200", "TERM": "xterm"}
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "robosched", *args],
+    proc = subprocess.Popen(  # SIGINT as from a shell (tests/shell_start.py), stderr on the terminal
+        [sys.executable, "-c", AS_FROM_A_TERMINAL, *args],
         cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=slave, start_new_session=True,
     )
     os.close(slave)
@@ -377,28 +370,13 @@ def test_ctrl_c_before_the_solver_starts_still_writes_a_result(tmp_path: Path, b
     assert data["status"] == "unknown" and "interrupted" in data["message"]
 
 
-# ``python -m robosched`` with SIGINT handled by default and not blocked, as from a shell.
-# The test process may not be so (a blocked mask or an ignored SIGINT passes through
-# exec): once the child ran with SIGINT held back, finished its whole sweep and exited 0
-# (the full suite under xdist; the test alone passed). Done in the child's first lines,
-# not in a preexec_fn (unsafe with threads in this process).
-AS_FROM_A_TERMINAL = (
-    "import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
-    "signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT}); "
-    "sys.argv = ['robosched', *sys.argv[1:]]; runpy.run_module('robosched', run_name='__main__', alter_sys=True)"
-)
-
-
 def _interrupt_on_rows(args: list[str], rows: Path, cwd: Path, wait: float = 90.0) -> tuple[int, str, str, float]:
     """Run ``robosched ARGS`` and send SIGINT to its process group half a second after
     ``rows`` holds its first row: the interrupt lands while the sweep runs, however fast
     or loaded the machine is (a fixed delay once let a quick machine finish the sweep
     first). Returns (exit code, stdout, stderr, seconds from the interrupt to the exit)."""
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    proc = subprocess.Popen(
-        [sys.executable, "-c", AS_FROM_A_TERMINAL, *args], cwd=cwd, env=env,
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
-    )
+    proc = start_robosched(args, cwd=cwd, env=env)  # SIGINT as from a shell (tests/shell_start.py)
     deadline = time.monotonic() + wait
     try:
         while not (rows.exists() and rows.read_text().strip()):

@@ -21,6 +21,7 @@ import pytest
 pytest.importorskip("distributed", reason="dask.distributed not installed (pip install 'robosched[distributed]')")
 
 from distributed import Client, LocalCluster
+from shell_start import start_robosched
 
 from robosched.errors import InputError
 from robosched.executors import ClusterSpec, parse_cluster, start_local_cluster
@@ -200,10 +201,7 @@ def test_ctrl_c_on_a_local_cluster_keeps_rows_and_closes_it(tmp_path: Path) -> N
     args = ["report", "-i", "coalition:6r-100t:4", "-m", "cpsat,grp", "-t", "3", "-o", str(out)]
     args += ["--cluster", "local:2", "--no-progress"]
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "robosched", *args], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-        text=True, start_new_session=True,
-    )
+    proc = start_robosched(args, env=env)  # SIGINT as from a shell (tests/shell_start.py)
     deadline = time.monotonic() + 90
     while not (out / "rows.jsonl").exists():
         assert time.monotonic() < deadline and proc.poll() is None
