@@ -51,17 +51,16 @@ def model_for(p):
         name = default_checkpoint(p)
     else:
         name = None if checkpoint == "default" else checkpoint
-    if name not in models:
+    if name not in models:  # loaded and warmed up once (and the kernels compiled)
         models[name] = load_model(name)[0]
+        rollout(generate("temporal", "small-r2", 1, seed=1)[0], models[name])
     return models[name]
 if preset == "t100-r5":  # temporal_gnn.py's rollout_timing set
     problems = [sample(rng_for(seed + 7, i), 100, 5, f"t100r5-{i}") for i in range(count)]
 else:
     problems = generate("temporal", preset, count, seed=seed)
-rollout(generate("temporal", "small-r2", 1, seed=1)[0], load_model()[0])  # warm-up (and kernel compilation)
 for p in problems:
     model = model_for(p)
-    rollout(generate("temporal", "small-r2", 1, seed=1)[0], model)  # this network's warm-up
     for name, budget in variants.items():
         t0 = time.perf_counter()
         out = rollout(p, model, threads=1, max_backtracks=budget, time_limit=300)

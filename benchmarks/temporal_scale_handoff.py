@@ -24,25 +24,12 @@ import os
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse
-import contextlib
 
 import torch
 from handoff_study import Study, replot, run_study
 
+from robosched.cli import parse_options
 from robosched.generators import generate
-
-
-def parse_options(texts: list[str]) -> dict[str, object]:
-    """``KEY=VALUE`` texts as options: true/false as booleans, numbers as numbers."""
-    options: dict[str, object] = {}
-    for text in texts:
-        key, _, value = text.partition("=")
-        parsed: object = {"true": True, "false": False}.get(value.lower(), value)
-        if parsed is value:
-            with contextlib.suppress(ValueError):
-                parsed = float(value) if any(c in value for c in ".e") else int(value)
-        options[key] = parsed
-    return options
 
 
 def main() -> None:

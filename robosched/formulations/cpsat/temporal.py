@@ -349,7 +349,7 @@ def solve(
     if lns_alone and interleaved and warm_start is not None and _complete_schedule(problem, warm_start):
         # LNS needs a schedule to start from: a partial or invalid warm start leaves it out
         lns_s = share * remaining(time_limit, t0)
-        first_options = {"ignore_subsolvers": list(FULL_SUBSOLVERS)}
+        first_options = lns_alone_options()
     result = solve_model(
         built,
         time_limit=lns_s or remaining(time_limit, t0),
@@ -364,9 +364,9 @@ def solve(
     if staged or interleaved:
         rest = {k: v for k, v in solver_options.items() if k != "interleave_search"}
         lns_left = share * remaining(time_limit, t0) if lns_alone and staged else 0.0
+        done = "first solution" if staged else "LNS alone" if lns_s > 0 else "interleaved"
         result = _lns_rounds(
-            built, result, t_solver, time_limit, t0, seed, threads, log, log_callback, rest, staged, lns_left,
-            lns_s > 0,
+            built, result, t_solver, time_limit, t0, seed, threads, log, log_callback, rest, done, lns_left,
         )
     else:
         result = replace(result, metrics={**dict(result.metrics), "cpsat_search": "tree"})
@@ -411,6 +411,12 @@ FULL_SUBSOLVERS = (
 )
 
 
+def lns_alone_options() -> dict[str, Any]:
+    """CP-SAT options that leave only the LNS neighbourhoods (and the first-solution
+    heuristics) to run: every full-problem subsolver ignored."""
+    return {"ignore_subsolvers": list(FULL_SUBSOLVERS)}
+
+
 def _complete_schedule(problem: TemporalProblem, schedule: Schedule) -> bool:
     """Whether ``schedule`` passes the validator (every task placed, every constraint met)."""
     from robosched.validate import validate
@@ -450,12 +456,13 @@ def first_then_lns(
 
 def _lns_rounds(
     built: TemporalCpModel, result: Result, t_solver: float, time_limit: float, t0: float, seed: int,
-    threads: int | None, log: bool, log_callback: Any, options: dict[str, Any], staged: bool,
-    lns_alone_s: float = 0.0, lns_alone_done: bool = False,
+    threads: int | None, log: bool, log_callback: Any, options: dict[str, Any], done: str,
+    lns_alone_s: float = 0.0,
 ) -> Result:
     """Run CP-SAT's interleaved search from ``result``'s schedule for the time left: after
-    the first stage of :func:`first_then_lns` (``staged``), or again after an interleaved
-    solve that stopped early. Each round hints ``built`` with the incumbent and caps the
+    the first stage of :func:`first_then_lns` (``done="first solution"``), or again after an
+    interleaved solve that stopped early (``done``: ``"interleaved"``, or ``"LNS alone"``
+    when that solve ran the neighbourhoods alone). Each round hints ``built`` with the incumbent and caps the
     makespan at it; the result joins the rounds (trace on one clock, the best schedule,
     the highest bound; ``optimal`` only at the bound).
 
@@ -464,8 +471,10 @@ def _lns_rounds(
     caller's time unused.
 
     ``lns_alone_s`` > 0: the first round runs only the LNS neighbourhoods
-    (:data:`LNS_SHARE`), for that many seconds; ``lns_alone_done``: the caller's solve
-    already did (both are reported in ``metrics.cpsat_search``)."""
+    (:data:`LNS_SHARE`), for that many seconds. ``metrics.cpsat_search`` lists the stages
+    that ran, ``done`` first ("tree" when the first solution's search was all)."""
+    staged = done == "first solution"
+    stages = [done]
     rounds = 0
     while rounds < MAX_LNS_ROUNDS + (lns_alone_s > 0):
         left = remaining(time_limit, t0)
@@ -475,12 +484,14 @@ def _lns_rounds(
         built.model.add(built.makespan <= round(result.objective))  # type: ignore[arg-type]
         t_round = time.perf_counter()
         alone = rounds == 0 and lns_alone_s > 0
-        extra: dict[str, Any] = {"ignore_subsolvers": list(FULL_SUBSOLVERS)} if alone else {}
+        extra = lns_alone_options() if alone else {}
         second = solve_model(
             built, time_limit=min(left, lns_alone_s) if alone else left, seed=seed, threads=threads, log=log,
             log_callback=log_callback, warm_start=result.schedule, **{**options, "interleave_search": True, **extra},
         )
         rounds += 1
+        if stages[-1] != (kind := "LNS alone" if alone else "interleaved"):
+            stages.append(kind)
         offset = t_round - t_solver
         trace = (*result.trace, *(replace(p, time=p.time + offset) for p in second.trace))
         bounds = [b for b in (result.bound, second.bound) if b is not None]
@@ -496,12 +507,7 @@ def _lns_rounds(
             chosen, status=status, bound=bound, trace=trace, runtime_s=time.perf_counter() - t_solver,
             metrics={**dict(result.metrics), **dict(second.metrics)},
         )
-    stages = ["first solution"] if staged else []
-    if lns_alone_done or (lns_alone_s > 0 and rounds):
-        stages.append("LNS alone")
-    if rounds > (lns_alone_s > 0) or (not staged and not lns_alone_done):
-        stages.append("interleaved")
-    search = ", then ".join(stages) if len(stages) > 1 or not staged else "tree"
+    search = "tree" if stages == ["first solution"] else ", then ".join(stages)
     metrics = {**dict(result.metrics), "cpsat_search": search, "lns_rounds": rounds}
     return replace(result, metrics=metrics)
 
