@@ -465,13 +465,58 @@ def test_gnn_plus_cpsat_interleaves_cpsat_after_a_complete_hint_on_large_instanc
     small = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1)
     assert small.metrics["cpsat_search"] == "tree" and seen == [None]
     monkeypatch.setattr(pipeline.cpsat_temporal, "LNS_FROM_TASKS", len(problem.tasks))
-    large = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1)
+    large = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1, handoff="hint")  # the default there: "bound"
     # one worker: CP-SAT's LNS neighbourhoods alone first (cpsat_temporal.LNS_SHARE)
     assert large.metrics["cpsat_search"] in ("LNS alone", "LNS alone, then interleaved") and seen[-1] is True
     assert large.status.has_schedule and validate(problem, large.schedule) == []
     assert large.objective <= first.objective
-    mixed = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1, lns_share=0)
+    mixed = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1, handoff="hint", lns_share=0)
     assert mixed.metrics["cpsat_search"] == "interleaved"
     assert mixed.status.has_schedule and validate(problem, mixed.schedule) == []
-    chosen = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1, interleave_search=False)
+    chosen = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1, handoff="hint", interleave_search=False)
     assert chosen.metrics["cpsat_search"] == "tree" and seen[-1] is False
+
+
+def test_gnn_plus_cpsat_hands_over_a_bound_on_large_instances(monkeypatch) -> None:
+    """Where ``cpsat_temporal.lns_pays`` and each robot has ``BOUND_FROM_TASKS_PER_ROBOT``
+    tasks, the default hand-off gives CP-SAT no hint but the (polished) GNN makespan as
+    its horizon, and the rollout scores every ``pipeline.SCALE_REFRESH`` decisions;
+    elsewhere the hint and a score per decision.
+    The caller's choice wins; the result is valid and never worse than the GNN's."""
+    from robosched.learning import pipeline, policy
+
+    problem, _ = completed_small_instance()
+    calls: list[dict[str, object]] = []
+    rollouts: list[object] = []
+    real_cpsat, real_gnn = pipeline.cpsat_temporal.solve, policy.solve
+
+    def cpsat_spy(*args, **kwargs):  # type: ignore[no-untyped-def]
+        calls.append(kwargs)
+        return real_cpsat(*args, **kwargs)
+
+    def gnn_spy(*args, **kwargs):  # type: ignore[no-untyped-def]
+        rollouts.append(kwargs.get("refresh"))
+        return real_gnn(*args, **kwargs)
+
+    monkeypatch.setattr(pipeline.cpsat_temporal, "solve", cpsat_spy)
+    monkeypatch.setattr(pipeline.policy, "solve", gnn_spy)
+    small = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1)
+    assert (small.metrics["handoff"], small.metrics["refresh"]) == ("hint", 1) and rollouts == [1]
+    assert calls[-1]["warm_start"] is not None and "horizon" not in calls[-1]
+    monkeypatch.setattr(pipeline.cpsat_temporal, "LNS_FROM_TASKS", len(problem.tasks))
+    per_robot = len(problem.tasks) / len(problem.robots)
+    monkeypatch.setattr(pipeline, "BOUND_FROM_TASKS_PER_ROBOT", per_robot + 1)  # many robots per task
+    assert pipeline.scale_defaults(problem, 1) == ("hint", 1)
+    monkeypatch.setattr(pipeline, "BOUND_FROM_TASKS_PER_ROBOT", per_robot)
+    assert pipeline.scale_defaults(problem, 1) == (pipeline.SCALE_HANDOFF, pipeline.SCALE_REFRESH) == ("bound", 4)
+    assert pipeline.scale_defaults(problem, 2)[0] == "hint"  # lns_pays is one worker only
+    large = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1)
+    assert (large.metrics["handoff"], large.metrics["refresh"]) == ("bound", 4) and rollouts[-1] == 4
+    incumbent = large.metrics.get("polished_makespan", large.metrics["gnn_makespan"])
+    assert calls[-1]["warm_start"] is None and calls[-1]["horizon"] == int(incumbent)
+    assert large.status.has_schedule and validate(problem, large.schedule) == []
+    assert large.objective <= incumbent <= large.metrics["gnn_makespan"]
+    assert large.trace[0].stage == "gnn" and large.trace[0].objective == large.metrics["gnn_makespan"]
+    chosen = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1, handoff="hint", refresh=2)
+    assert (chosen.metrics["handoff"], chosen.metrics["refresh"]) == ("hint", 2) and rollouts[-1] == 2
+    assert calls[-1]["warm_start"] is not None and "horizon" not in calls[-1]

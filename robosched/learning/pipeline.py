@@ -5,13 +5,20 @@ exact model an incumbent from the start, so the anytime curve begins at the GNN'
 makespan instead of at CP-SAT's first solution. The trace shows both stages: one point
 with stage ``"gnn"``, then CP-SAT's points (stage ``"cpsat"``) on the same clock. The
 time limit covers both. If the GNN fails, CP-SAT runs cold with the time that is left.
-On large instances (``cpsat_temporal.lns_pays``) CP-SAT then improves the hint with its
-LNS neighbourhoods rather than one tree search (``metrics.cpsat_search``), and the GNN's
-schedule first goes through the critical-path local search of ``gnn+ls`` (option
-``polish``, on there by default; stage ``"ls"`` in the trace), so that CP-SAT's hint is a
-better schedule. The rollout's network is ``gnn``'s default for the instance's size
-(``policy.default_checkpoint``: the distilled narrow one from 60 tasks on), so CP-SAT waits
-less for its hint.
+
+On large instances (``cpsat_temporal.lns_pays``: 150 tasks or more, one worker) the
+GNN's schedule first goes through the critical-path local search of ``gnn+ls`` (option
+``polish``; stage ``"ls"`` in the trace). With many robots per task (200 x 20) CP-SAT
+then improves it as a hint with its LNS neighbourhoods (``metrics.cpsat_search``). With
+more tasks per robot (:func:`scale_defaults`) the rollout scores the state every
+:data:`SCALE_REFRESH` decisions, and CP-SAT runs its own cold search (first schedule,
+LNS, interleaved search) with the horizon at the polished makespan (``handoff="bound"``)
+instead of following it: there CP-SAT's own first schedule is closer to the best than
+the polished one, and a hinted run ended worse than cold CP-SAT on every 500-task
+instance, so the policy's schedule serves the early part of the anytime curve.
+``metrics.handoff`` and ``metrics.refresh`` say what ran. The rollout's
+network is ``gnn``'s default for the instance's size (``policy.default_checkpoint``: the
+distilled narrow one from 60 tasks on), so CP-SAT waits less for it.
 """
 
 from __future__ import annotations
@@ -38,6 +45,18 @@ METHOD = "gnn+cpsat"
 #   "hint-cut"  the hint and the horizon of "cut"
 HANDOFFS = ("hint", "bound", "cut", "hint-cut")
 DEFAULT_HANDOFF = "hint"
+#: the hand-off and rollout refresh where ``cpsat_temporal.lns_pays`` and each robot has
+#: at least BOUND_FROM_TASKS_PER_ROBOT tasks (see :func:`scale_defaults`). Measured (10
+#: instances per preset, 60 s, one thread; benchmarks/README.md, "The policy's schedule as
+#: a bound"): primal integral against cold CP-SAT's, the median of the per-instance
+#: ratios, with the bound and every fourth decision scored -> with the hint and every
+#: decision scored: 200 tasks x 10 robots 0.48 -> 0.70, 500 x 10 0.47 -> 0.82, 500 x 20
+#: 0.30 -> 0.51, and the finals as cold CP-SAT's (the hinted runs ended worse on every
+#: 500-task instance); but 200 x 20 0.51 -> 0.32, so there (10 tasks per robot) the hint
+#: stays. The threshold lies between the two measured ratios, 10 and 20.
+SCALE_HANDOFF = "bound"
+SCALE_REFRESH = 4
+BOUND_FROM_TASKS_PER_ROBOT = 15
 
 
 #: the most of the time limit the GNN stage may take: on 500 tasks and 20 robots its
@@ -50,6 +69,27 @@ GNN_SHARE = 0.5
 #: ScheduleNet's sizes no difference: benchmarks/README.md)
 POLISH_SHARE = 0.1
 POLISH_PATIENCE = 20
+
+
+def scale_defaults(problem: TemporalProblem, threads: int | None) -> tuple[str, int]:
+    """The default ``(handoff, refresh)`` for ``problem``: :data:`SCALE_HANDOFF` and
+    :data:`SCALE_REFRESH` where ``cpsat_temporal.lns_pays`` (150 tasks or more, one
+    worker) and there are at least :data:`BOUND_FROM_TASKS_PER_ROBOT` tasks per robot;
+    else the hint and a rollout scored at every decision.
+
+    Why the bound there: cold CP-SAT's first schedule (1-18 s) is already within a few
+    percent of the best, while the policy's is 5-25% above it even after the polish, and
+    an LNS hinted with the policy's schedule does not catch up within a minute. So the
+    policy's schedule is the incumbent for the early part of the curve, CP-SAT gets its
+    makespan as the horizon (smaller domains, nothing worse allowed) and searches on its
+    own. With many robots per task (200 x 20) cold CP-SAT's first schedule is far from
+    the best, and the hinted LNS is what pays. Why the coarser refresh: the policy's
+    schedule only has to come early; scoring every fourth decision halves the rollout
+    (500 x 10: 2.1 s against 4.2 s), and the polish takes back part of what it costs."""
+    if (cpsat_temporal.lns_pays(problem, threads)
+            and len(problem.tasks) >= BOUND_FROM_TASKS_PER_ROBOT * len(problem.robots)):
+        return SCALE_HANDOFF, SCALE_REFRESH
+    return DEFAULT_HANDOFF, 1
 
 
 def solve(
@@ -69,15 +109,17 @@ def solve(
     :data:`HANDOFFS`) picks how its schedule reaches CP-SAT, ``gnn_share`` (default
     :data:`GNN_SHARE`) is the most of the time limit the GNN stage may take, the other
     options go to CP-SAT. ``checkpoint`` picks the GNN stage's network (by default
-    ``gnn``'s for the instance's size; ``metrics.checkpoint`` says which). With the
-    default hand-off and a complete GNN schedule where ``cpsat_temporal.lns_pays`` (150 tasks or more, one worker), CP-SAT's
-    ``interleave_search`` is on unless the caller sets it. Why: the hint is already a
-    schedule, so what is left is to improve it, which LNS does far better than one tree
-    search there (200 tasks, 1 thread, 60 s: final 86 / 77 / 46 / 51 against 91 / 92 /
-    56 / 58; benchmarks/README.md)."""
+    ``gnn``'s for the instance's size; ``metrics.checkpoint`` says which). The defaults of
+    ``handoff`` and ``refresh`` depend on the size (:func:`scale_defaults`). With
+    ``handoff="hint"``, a complete GNN schedule and ``cpsat_temporal.lns_pays`` (150 tasks
+    or more, one worker), CP-SAT's ``interleave_search`` is on unless the caller sets it.
+    Why: the hint is already a schedule, so what is left is to improve it, which LNS does
+    far better than one tree search there (200 tasks, 1 thread, 60 s: final 86 / 77 / 46 /
+    51 against 91 / 92 / 56 / 58; benchmarks/README.md)."""
     t0 = time.perf_counter()
     max_backtracks = options.pop("max_backtracks", policy.DEFAULT_BACKTRACKS)
-    refresh = options.pop("refresh", 1)
+    scale_handoff, scale_refresh = scale_defaults(problem, threads)
+    refresh = options.pop("refresh", scale_refresh)
     share = options.pop("gnn_share", GNN_SHARE)
     if isinstance(share, bool) or not isinstance(share, (int, float)) or not 0 < share <= 1:
         raise InputError("gnn_share", f"must be a number in (0, 1], got {share!r}")
@@ -87,7 +129,7 @@ def solve(
     lns = cpsat_temporal.lns_pays(problem, threads)  # CP-SAT's LNS will follow the hint (150+ tasks, one worker)
     if polish is None:
         polish = lns
-    handoff = options.pop("handoff", DEFAULT_HANDOFF)
+    handoff = options.pop("handoff", scale_handoff)
     if handoff not in HANDOFFS:
         raise InputError("handoff", f"must be one of {', '.join(HANDOFFS)}, got {handoff!r}")
     first = policy.solve(
@@ -117,14 +159,14 @@ def solve(
     remaining = max(0.05, float(time_limit) - gnn_time)
     cut = first.schedule is not None and handoff in ("cut", "hint-cut")
     if first.schedule is not None and handoff != "hint":
-        gnn_makespan = int(max(a.end for a in first.schedule.assignments))
-        horizon = gnn_makespan - 1 if cut else gnn_makespan
+        incumbent = int(max(a.end for a in first.schedule.assignments))  # the polished one, if polished
+        horizon = incumbent - 1 if cut else incumbent
         give = hint if handoff == "hint-cut" else None
         second = cpsat_temporal.solve(
             problem, time_limit=remaining, warm_start=give, seed=seed, threads=threads, log=log,
             horizon=max(0, horizon), **options,
         )
-        nothing_below = second.schedule is None and second.bound is not None and second.bound >= gnn_makespan
+        nothing_below = second.schedule is None and second.bound is not None and second.bound >= incumbent
         if cut and (second.status is Status.INFEASIBLE or nothing_below):
             # nothing below the GNN makespan exists (CP-SAT: no schedule within the
             # horizon GNN - 1, so every schedule's makespan is >= the GNN's): optimal
@@ -137,7 +179,7 @@ def solve(
             second = replace(second, status=Status.UNKNOWN, schedule=None, objective=None, bound=None)
         elif cut and second.bound is not None:
             # a bound of the restricted model bounds the problem only up to the GNN makespan
-            second = replace(second, bound=min(second.bound, float(gnn_makespan)))
+            second = replace(second, bound=min(second.bound, float(incumbent)))
         if second.schedule is None and give is None:
             second = replace(second, message=second.message.replace("; returning the warm start", ""))
     else:
@@ -149,7 +191,7 @@ def solve(
     trace += [TracePoint(gnn_time + p.time, p.objective, p.bound, "cpsat") for p in second.trace]
     runtime = time.perf_counter() - t0
     metrics = {**dict(second.metrics), "gnn_s": rollout_time, "gnn_makespan": gnn_makespan,
-               "checkpoint": first.metrics.get("checkpoint")}
+               "checkpoint": first.metrics.get("checkpoint"), "handoff": handoff, "refresh": refresh}
     if polished is not None and polished.makespan is not None:
         metrics.update(polished_makespan=float(polished.makespan), polish_s=polished.seconds)
     if repaired:
