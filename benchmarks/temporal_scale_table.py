@@ -8,7 +8,7 @@ reader should be able to recompute from the saved runs.
     .venv/bin/python benchmarks/temporal_scale_table.py xl-r10_refresh4_bound xxl-r10_refresh4_bound
 
 Each argument is a tag (``benchmarks/results/temporal_scale_handoff_runs_<tag>.csv``) or
-a CSV path. "3x sooner" counts the instances where the warm run was within 1% of the best
+a CSV path; a file with several presets gives one row per preset. "3x sooner" counts the instances where the warm run was within 1% of the best
 in at most a third of cold's time, or got there while cold never did (in brackets).
 """
 
@@ -22,9 +22,8 @@ import pandas as pd
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
-def row(path: Path) -> str:
-    """One markdown table row for the runs in ``path``."""
-    d = pd.read_csv(path)
+def row(d: pd.DataFrame) -> str:
+    """One markdown table row for the runs ``d`` (one preset)."""
     cold = d[d.method == "cpsat"].set_index("instance")
     warm = d[d.method == "gnn+cpsat"].set_index("instance")
     both = cold.index.intersection(warm.index)
@@ -53,7 +52,9 @@ def main(args: list[str]) -> None:
     print("|---|---|---|---|---|---|---|")
     for a in args:
         path = Path(a) if a.endswith(".csv") else RESULTS / f"temporal_scale_handoff_runs_{a}.csv"
-        print(row(path))
+        runs = pd.read_csv(path)
+        for preset in dict.fromkeys(runs.preset):  # one row per preset, in the file's order
+            print(row(runs[runs.preset == preset]))
 
 
 if __name__ == "__main__":

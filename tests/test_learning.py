@@ -478,10 +478,10 @@ def test_gnn_plus_cpsat_interleaves_cpsat_after_a_complete_hint_on_large_instanc
 
 
 def test_gnn_plus_cpsat_hands_over_a_bound_on_large_instances(monkeypatch) -> None:
-    """Where ``cpsat_temporal.lns_pays`` and each robot has ``BOUND_FROM_TASKS_PER_ROBOT``
-    tasks, the default hand-off gives CP-SAT no hint but the (polished) GNN makespan as
-    its horizon, and the rollout scores every ``pipeline.SCALE_REFRESH`` decisions;
-    elsewhere the hint and a score per decision.
+    """From ``cpsat_temporal.LNS_FROM_TASKS`` tasks, where each robot has
+    ``BOUND_FROM_TASKS_PER_ROBOT`` tasks, the default hand-off gives CP-SAT no hint but
+    the (polished) GNN makespan as its horizon, and the rollout scores every
+    ``pipeline.SCALE_REFRESH`` decisions; elsewhere the hint and a score per decision.
     The caller's choice wins; the result is valid and never worse than the GNN's."""
     from robosched.learning import pipeline, policy
 
@@ -506,10 +506,11 @@ def test_gnn_plus_cpsat_hands_over_a_bound_on_large_instances(monkeypatch) -> No
     monkeypatch.setattr(pipeline.cpsat_temporal, "LNS_FROM_TASKS", len(problem.tasks))
     per_robot = len(problem.tasks) / len(problem.robots)
     monkeypatch.setattr(pipeline, "BOUND_FROM_TASKS_PER_ROBOT", per_robot + 1)  # many robots per task
-    assert pipeline.scale_defaults(problem, 1) == ("hint", 1)
+    assert pipeline.scale_defaults(problem, 1) == ("hint", 1, True)  # polished, CP-SAT's LNS follows the hint
+    assert pipeline.scale_defaults(problem, 2) == ("hint", 1, False)  # CP-SAT's portfolio follows the hint
     monkeypatch.setattr(pipeline, "BOUND_FROM_TASKS_PER_ROBOT", per_robot)
-    assert pipeline.scale_defaults(problem, 1) == (pipeline.SCALE_HANDOFF, pipeline.SCALE_REFRESH) == ("bound", 4)
-    assert pipeline.scale_defaults(problem, 2)[0] == "hint"  # lns_pays is one worker only
+    assert pipeline.scale_defaults(problem, 1) == (pipeline.SCALE_HANDOFF, pipeline.SCALE_REFRESH, True) == ("bound", 4, True)
+    assert pipeline.scale_defaults(problem, 2) == ("bound", 4, True)
     large = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1)
     assert (large.metrics["handoff"], large.metrics["refresh"]) == ("bound", 4) and rollouts[-1] == 4
     incumbent = large.metrics.get("polished_makespan", large.metrics["gnn_makespan"])

@@ -328,9 +328,10 @@ def test_gnn_ls_repairs_a_greedy_start_when_no_rollout_completes(monkeypatch: py
     assert result.metrics["start"] == "repair" and result.trace and result.trace[0].stage == "ls"
 
 
-def test_gnn_cpsat_polishes_by_default_only_where_lns_pays(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The polish is the default where CP-SAT's LNS follows the hint (150+ tasks on one
-    worker: ``cpsat_temporal.lns_pays``), not below it; the network is ``gnn``'s default
+def test_gnn_cpsat_polishes_by_default_from_lns_size(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The polish is the default from ``cpsat_temporal.LNS_FROM_TASKS`` tasks where CP-SAT's
+    LNS follows the hint (one worker) or under the bound hand-off (``pipeline.scale_defaults``),
+    not below it; the network is ``gnn``'s default
     for the size (the distilled one from ``policy.FAST_FROM_TASKS`` tasks on); the
     caller's choice wins."""
     from robosched.learning import pipeline, policy
@@ -349,6 +350,11 @@ def test_gnn_cpsat_polishes_by_default_only_where_lns_pays(monkeypatch: pytest.M
     assert named.metrics["checkpoint"] == "default"
     off = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1, polish=False)
     assert "polished_makespan" not in off.metrics
+    two = solve(problem, "gnn+cpsat", time_limit=2.0, threads=2)  # the hint on 2 workers: CP-SAT's portfolio
+    assert "polished_makespan" not in two.metrics and two.metrics["handoff"] == "hint"
+    monkeypatch.setattr(pipeline, "BOUND_FROM_TASKS_PER_ROBOT", 1)
+    bound = solve(problem, "gnn+cpsat", time_limit=2.0, threads=2)  # the bound hand-off: polished on any workers
+    assert "polished_makespan" in bound.metrics and bound.metrics["handoff"] == "bound"
 
 
 def test_gnn_cpsat_starts_from_a_repaired_schedule_when_the_rollout_dead_ends(monkeypatch: pytest.MonkeyPatch) -> None:

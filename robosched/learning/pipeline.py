@@ -6,16 +6,17 @@ makespan instead of at CP-SAT's first solution. The trace shows both stages: one
 with stage ``"gnn"``, then CP-SAT's points (stage ``"cpsat"``) on the same clock. The
 time limit covers both. If the GNN fails, CP-SAT runs cold with the time that is left.
 
-On large instances (``cpsat_temporal.lns_pays``: 150 tasks or more, one worker) the
-GNN's schedule first goes through the critical-path local search of ``gnn+ls`` (option
-``polish``; stage ``"ls"`` in the trace). With many robots per task (200 x 20) CP-SAT
-then improves it as a hint with its LNS neighbourhoods (``metrics.cpsat_search``). With
-more tasks per robot (:func:`scale_defaults`) the rollout scores the state every
-:data:`SCALE_REFRESH` decisions, and CP-SAT runs its own cold search (first schedule,
-LNS, interleaved search) with the horizon at the polished makespan (``handoff="bound"``)
+From 150 tasks (``cpsat_temporal.LNS_FROM_TASKS``) the hand-off depends on the robots
+(:func:`scale_defaults`). With 15 or more tasks per robot, the rollout scores the state
+every :data:`SCALE_REFRESH` decisions, the critical-path local search of ``gnn+ls``
+polishes its schedule (option ``polish``; stage ``"ls"`` in the trace), and CP-SAT runs
+its own cold search with the horizon at the polished makespan (``handoff="bound"``)
 instead of following it: there CP-SAT's own first schedule is closer to the best than
 the polished one, and a hinted run ended worse than cold CP-SAT on every 500-task
-instance, so the policy's schedule serves the early part of the anytime curve.
+instance, so the policy's schedule serves the early part of the anytime curve. With
+more robots per task (200 x 20) the hint stays; on one worker the schedule is polished
+first and CP-SAT improves it with its LNS neighbourhoods (``cpsat_temporal.lns_pays``,
+``metrics.cpsat_search``).
 ``metrics.handoff`` and ``metrics.refresh`` say what ran. The rollout's
 network is ``gnn``'s default for the instance's size (``policy.default_checkpoint``: the
 distilled narrow one from 60 tasks on), so CP-SAT waits less for it.
@@ -45,15 +46,17 @@ METHOD = "gnn+cpsat"
 #   "hint-cut"  the hint and the horizon of "cut"
 HANDOFFS = ("hint", "bound", "cut", "hint-cut")
 DEFAULT_HANDOFF = "hint"
-#: the hand-off and rollout refresh where ``cpsat_temporal.lns_pays`` and each robot has
-#: at least BOUND_FROM_TASKS_PER_ROBOT tasks (see :func:`scale_defaults`). Measured (10
-#: instances per preset, 60 s, one thread; benchmarks/README.md, "The policy's schedule as
-#: a bound"): primal integral against cold CP-SAT's, the median of the per-instance
-#: ratios, with the bound and every fourth decision scored -> with the hint and every
-#: decision scored: 200 tasks x 10 robots 0.48 -> 0.70, 500 x 10 0.47 -> 0.82, 500 x 20
-#: 0.30 -> 0.51, and the finals as cold CP-SAT's (the hinted runs ended worse on every
-#: 500-task instance); but 200 x 20 0.51 -> 0.32, so there (10 tasks per robot) the hint
-#: stays. The threshold lies between the two measured ratios, 10 and 20.
+#: the hand-off and rollout refresh from ``cpsat_temporal.LNS_FROM_TASKS`` tasks where each
+#: robot has at least BOUND_FROM_TASKS_PER_ROBOT tasks (see :func:`scale_defaults`).
+#: Measured (60 s; benchmarks/README.md, "The policy's schedule as a bound"): primal
+#: integral against cold CP-SAT's, the median of the per-instance ratios, with the bound
+#: and every fourth decision scored -> with the hint and every decision scored. One
+#: thread, 10 instances per preset: 200 tasks x 10 robots 0.48 -> 0.70, 500 x 10 0.47 ->
+#: 0.82, 500 x 20 0.30 -> 0.51, the finals as cold CP-SAT's (the hinted runs ended worse
+#: on every 500-task instance); but 200 x 20 0.51 -> 0.32. Two threads, 3 instances per
+#: preset: 0.37 -> 0.83, 0.55 -> 1.04, 0.40 -> 0.64; 200 x 20 0.36 -> 0.30. So with 10
+#: tasks per robot the hint stays, with 20 or more the bound is better; the threshold
+#: lies between the two, fitted to these presets
 SCALE_HANDOFF = "bound"
 SCALE_REFRESH = 4
 BOUND_FROM_TASKS_PER_ROBOT = 15
@@ -64,32 +67,36 @@ BOUND_FROM_TASKS_PER_ROBOT = 15
 GNN_SHARE = 0.5
 #: option ``polish``: the GNN's schedule goes through the critical-path local search
 #: (at most POLISH_SHARE of the limit, POLISH_PATIENCE fruitless perturbations) before
-#: CP-SAT; by default where ``cpsat_temporal.lns_pays`` (200 tasks x 20 robots, 60 s, one
-#: thread: primal integral 0.42x cold CP-SAT's against 0.54x without, medians of 4; on
-#: ScheduleNet's sizes no difference: benchmarks/README.md)
+#: CP-SAT; by default from ``cpsat_temporal.LNS_FROM_TASKS`` tasks as :func:`scale_defaults`
+#: says (200 tasks x 20 robots, 60 s, one thread: primal integral 0.42x cold CP-SAT's against
+#: 0.54x without, medians of 4; on ScheduleNet's sizes no difference: benchmarks/README.md)
 POLISH_SHARE = 0.1
 POLISH_PATIENCE = 20
 
 
-def scale_defaults(problem: TemporalProblem, threads: int | None) -> tuple[str, int]:
-    """The default ``(handoff, refresh)`` for ``problem``: :data:`SCALE_HANDOFF` and
-    :data:`SCALE_REFRESH` where ``cpsat_temporal.lns_pays`` (150 tasks or more, one
-    worker) and there are at least :data:`BOUND_FROM_TASKS_PER_ROBOT` tasks per robot;
-    else the hint and a rollout scored at every decision.
+def scale_defaults(problem: TemporalProblem, threads: int | None) -> tuple[str, int, bool]:
+    """The default ``(handoff, refresh, polish)`` for ``problem`` on ``threads`` workers.
 
-    Why the bound there: cold CP-SAT's first schedule (1-18 s) is already within a few
+    Below ``cpsat_temporal.LNS_FROM_TASKS`` tasks: the hint, a rollout scored at every
+    decision, no polish. From there, with at least :data:`BOUND_FROM_TASKS_PER_ROBOT`
+    tasks per robot: :data:`SCALE_HANDOFF`, :data:`SCALE_REFRESH` and the polish. With
+    fewer: the hint, every decision scored, and the polish where CP-SAT's LNS follows
+    the hint (``cpsat_temporal.lns_pays``: one worker), as measured.
+
+    Why the bound: there cold CP-SAT's first schedule (1-18 s) is already within a few
     percent of the best, while the policy's is 5-25% above it even after the polish, and
-    an LNS hinted with the policy's schedule does not catch up within a minute. So the
+    CP-SAT hinted with the policy's schedule does not catch up within a minute. So the
     policy's schedule is the incumbent for the early part of the curve, CP-SAT gets its
     makespan as the horizon (smaller domains, nothing worse allowed) and searches on its
     own. With many robots per task (200 x 20) cold CP-SAT's first schedule is far from
-    the best, and the hinted LNS is what pays. Why the coarser refresh: the policy's
+    the best, and the hinted search is what pays. Why the coarser refresh: the policy's
     schedule only has to come early; scoring every fourth decision halves the rollout
     (500 x 10: 2.1 s against 4.2 s), and the polish takes back part of what it costs."""
-    if (cpsat_temporal.lns_pays(problem, threads)
-            and len(problem.tasks) >= BOUND_FROM_TASKS_PER_ROBOT * len(problem.robots)):
-        return SCALE_HANDOFF, SCALE_REFRESH
-    return DEFAULT_HANDOFF, 1
+    if len(problem.tasks) < cpsat_temporal.LNS_FROM_TASKS:
+        return DEFAULT_HANDOFF, 1, False
+    if len(problem.tasks) < BOUND_FROM_TASKS_PER_ROBOT * len(problem.robots):
+        return DEFAULT_HANDOFF, 1, cpsat_temporal.lns_pays(problem, threads)
+    return SCALE_HANDOFF, SCALE_REFRESH, True
 
 
 def solve(
@@ -118,7 +125,7 @@ def solve(
     51 against 91 / 92 / 56 / 58; benchmarks/README.md)."""
     t0 = time.perf_counter()
     max_backtracks = options.pop("max_backtracks", policy.DEFAULT_BACKTRACKS)
-    scale_handoff, scale_refresh = scale_defaults(problem, threads)
+    scale_handoff, scale_refresh, scale_polish = scale_defaults(problem, threads)
     refresh = options.pop("refresh", scale_refresh)
     share = options.pop("gnn_share", GNN_SHARE)
     if isinstance(share, bool) or not isinstance(share, (int, float)) or not 0 < share <= 1:
@@ -126,9 +133,9 @@ def solve(
     polish = options.pop("polish", None)
     if polish is not None and not isinstance(polish, bool):
         raise InputError("polish", f"must be true or false, got {polish!r}")
-    lns = cpsat_temporal.lns_pays(problem, threads)  # CP-SAT's LNS will follow the hint (150+ tasks, one worker)
+    lns = cpsat_temporal.lns_pays(problem, threads)  # CP-SAT's LNS will follow a hint (150+ tasks, one worker)
     if polish is None:
-        polish = lns
+        polish = scale_polish
     handoff = options.pop("handoff", scale_handoff)
     if handoff not in HANDOFFS:
         raise InputError("handoff", f"must be one of {', '.join(HANDOFFS)}, got {handoff!r}")
