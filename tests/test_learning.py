@@ -513,6 +513,7 @@ def test_gnn_plus_cpsat_hands_over_a_bound_on_large_instances(monkeypatch) -> No
     assert pipeline.scale_defaults(problem, 2) == ("bound", 4, True)
     large = solve(problem, "gnn+cpsat", time_limit=2.0, threads=1)
     assert (large.metrics["handoff"], large.metrics["refresh"]) == ("bound", 4) and rollouts[-1] == 4
+    assert large.metrics["polish_share"] == pipeline.BOUND_POLISH_SHARE  # a short polish under the bound
     incumbent = large.metrics.get("polished_makespan", large.metrics["gnn_makespan"])
     assert calls[-1]["warm_start"] is None and calls[-1]["horizon"] == int(incumbent)
     assert large.status.has_schedule and validate(problem, large.schedule) == []

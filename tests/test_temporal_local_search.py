@@ -271,6 +271,13 @@ def test_gnn_cpsat_can_polish_the_gnn_schedule_before_cpsat() -> None:
     assert stages.index("cpsat") > max((k for k, s in enumerate(stages) if s == "ls"), default=0)
     with pytest.raises(InputError, match="polish"):
         solve(problem, "gnn+cpsat", polish="yes")
+    short = solve(problem, "gnn+cpsat", time_limit=5, polish=True, polish_share=0.01)
+    assert short.status.has_schedule and validate(problem, short.schedule) == []
+    assert short.objective <= short.metrics["polished_makespan"] <= first.objective
+    assert short.metrics["polish_share"] == 0.01 and result.metrics["polish_share"] == 0.1  # the hint's default
+    for bad in (0, 1.5, True, "0.1"):
+        with pytest.raises(InputError, match="polish_share"):
+            solve(problem, "gnn+cpsat", polish_share=bad)
 
 
 def test_repair_finds_schedules_from_scratch_and_never_beats_the_optimum() -> None:

@@ -10,9 +10,9 @@ From 150 tasks (``cpsat_temporal.LNS_FROM_TASKS``) the hand-off depends on the r
 (:func:`scale_defaults`). With 15 or more tasks per robot, the rollout scores the state
 every :data:`SCALE_REFRESH` decisions, the critical-path local search of ``gnn+ls``
 polishes its schedule (option ``polish``; stage ``"ls"`` in the trace), and CP-SAT runs
-its own cold search with the horizon at the polished makespan (``handoff="bound"``)
-instead of following it: there CP-SAT's own first schedule is closer to the best than
-the polished one, and a hinted run ended worse than cold CP-SAT on every 500-task
+its own cold search with the horizon at the polished makespan (``handoff="bound"``;
+the polish then takes :data:`BOUND_POLISH_SHARE` of the limit) instead of following it:
+there CP-SAT's own first schedule is closer to the best than the polished one, and a hinted run ended worse than cold CP-SAT on every 500-task
 instance, so the policy's schedule serves the early part of the anytime curve. With
 more robots per task (200 x 20) the hint stays; on one worker the schedule is polished
 first and CP-SAT improves it with its LNS neighbourhoods (``cpsat_temporal.lns_pays``,
@@ -72,6 +72,15 @@ GNN_SHARE = 0.5
 #: 0.54x without, medians of 4; on ScheduleNet's sizes no difference: benchmarks/README.md)
 POLISH_SHARE = 0.1
 POLISH_PATIENCE = 20
+#: the polish's share under the bound hand-off (option ``polish_share``; :data:`POLISH_SHARE`
+#: elsewhere): there CP-SAT's own search, not the polished schedule, makes the rest of the
+#: curve, so every second of polish delays it. The polish gains most in its first second
+#: (500 x 10: 218 -> 208 in 1.3 s, then nothing more in its 6 s). Measured, 10 instances
+#: per preset, 60 s, one thread, primal integral against cold CP-SAT's (median of the
+#: per-instance ratios), 0.02 against 0.1: 200 x 10 0.41 against 0.48 (at most 0.5 on 9
+#: of 10 against 6), 500 x 10 0.40 against 0.47 (10 of 10 against 8), 500 x 20 0.30
+#: against 0.30 (no gain there; 2 of 10 proven against 0 with 0.1, a test run on the other core)
+BOUND_POLISH_SHARE = 0.02
 
 
 def scale_defaults(problem: TemporalProblem, threads: int | None) -> tuple[str, int, bool]:
@@ -139,6 +148,9 @@ def solve(
     handoff = options.pop("handoff", scale_handoff)
     if handoff not in HANDOFFS:
         raise InputError("handoff", f"must be one of {', '.join(HANDOFFS)}, got {handoff!r}")
+    polish_share = options.pop("polish_share", BOUND_POLISH_SHARE if handoff == "bound" else POLISH_SHARE)
+    if isinstance(polish_share, bool) or not isinstance(polish_share, (int, float)) or not 0 < polish_share <= 1:
+        raise InputError("polish_share", f"must be a number in (0, 1], got {polish_share!r}")
     first = policy.solve(
         problem, time_limit=float(time_limit) * float(share), seed=seed, threads=threads, log=log,
         checkpoint=checkpoint, max_backtracks=max_backtracks, refresh=refresh,
@@ -155,7 +167,8 @@ def solve(
         # tasks x 20 robots: the rollout's 30 s share ran out, and cold CP-SAT needs 30-40 s
         # to its first). A caller's warm start is kept for that case.
         polished = local_search.search(
-            problem, first.schedule, time_limit=float(time_limit) * POLISH_SHARE, patience=POLISH_PATIENCE, seed=seed
+            problem, first.schedule, time_limit=float(time_limit) * float(polish_share), patience=POLISH_PATIENCE,
+            seed=seed,
         )
         if polished.schedule is not None:
             trace += [TracePoint(gnn_time + s, float(m), None, "ls") for s, m in polished.found]
@@ -200,7 +213,7 @@ def solve(
     metrics = {**dict(second.metrics), "gnn_s": rollout_time, "gnn_makespan": gnn_makespan,
                "checkpoint": first.metrics.get("checkpoint"), "handoff": handoff, "refresh": refresh}
     if polished is not None and polished.makespan is not None:
-        metrics.update(polished_makespan=float(polished.makespan), polish_s=polished.seconds)
+        metrics.update(polished_makespan=float(polished.makespan), polish_s=polished.seconds, polish_share=polish_share)
     if repaired:
         metrics["start"] = "repair"
     message = second.message
