@@ -8,8 +8,9 @@ reader should be able to recompute from the saved runs.
     .venv/bin/python benchmarks/temporal_scale_table.py xl-r10_refresh4_bound xxl-r10_refresh4_bound
 
 Each argument is a tag (``benchmarks/results/temporal_scale_handoff_runs_<tag>.csv``) or
-a CSV path; a file with several presets gives one row per preset. "3x sooner" counts the instances where the warm run was within 1% of the best
-in at most a third of cold's time, or got there while cold never did (in brackets).
+a CSV path; a file with several presets gives one row per preset. "3x sooner" counts the
+instances where the warm run was within 1% of the best in at most a third of cold's
+time, or got there while cold never did (in brackets).
 """
 
 from __future__ import annotations

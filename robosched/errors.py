@@ -32,3 +32,14 @@ def require(condition: bool, field: str, message: str) -> None:
     """Raise :class:`InputError` for ``field`` unless ``condition`` holds."""
     if not condition:
         raise InputError(field, message)
+
+
+def share(value: object, field: str, *, zero_ok: bool = False) -> float:
+    """``value`` as a share of a time limit: a number in (0, 1] (``zero_ok``: [0, 1]), else
+    :class:`InputError` for ``field``. Why one check: the methods' ``*_share`` options
+    (``gnn_share``, ``polish_share``, ``bound_share``, ``lns_share``) all take one, and a
+    boolean (``True`` is an ``int``) must not pass as 1."""
+    number = isinstance(value, int | float) and not isinstance(value, bool)
+    if not (number and (value >= 0 if zero_ok else value > 0) and value <= 1):  # type: ignore[operator]
+        raise InputError(field, f"must be a number in {'[' if zero_ok else '('}0, 1], got {value!r}")
+    return float(value)  # type: ignore[arg-type]

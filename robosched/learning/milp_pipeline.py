@@ -29,6 +29,7 @@ import time
 from dataclasses import replace
 from typing import Any
 
+from robosched import errors
 from robosched.errors import InputError
 from robosched.formulations.milp import temporal as milp_temporal
 from robosched.formulations.milp import temporal_lns
@@ -61,9 +62,7 @@ def solve(
     lns = options.pop("lns", True)
     if not isinstance(lns, bool):
         raise InputError("lns", f"must be true or false, got {lns!r}")
-    share = options.pop("bound_share", BOUND_SHARE)
-    if isinstance(share, bool) or not isinstance(share, int | float) or not 0 < share <= 1:
-        raise InputError("bound_share", f"must be a number in (0, 1], got {share!r}")
+    share = errors.share(options.pop("bound_share", BOUND_SHARE), "bound_share")
     first = policy.solve(problem, time_limit=time_limit, seed=seed, threads=threads, log=log, checkpoint=checkpoint,
                          max_backtracks=max_backtracks)
     fallback = False
@@ -82,7 +81,7 @@ def solve(
         return replace(first, method=METHOD, runtime_s=gnn_time)
     start = first.schedule if first.schedule is not None else warm_start
     remaining = max(0.05, float(time_limit) - gnn_time)
-    milp_time = max(float(share) * remaining, min(3.0, 0.5 * remaining)) if lns else remaining
+    milp_time = max(share * remaining, min(3.0, 0.5 * remaining)) if lns else remaining
     second = milp_temporal.solve(problem, time_limit=milp_time, warm_start=start, seed=seed, threads=threads,
                                  log=log, **options)
     result = handoff.join(

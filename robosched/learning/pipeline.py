@@ -12,8 +12,9 @@ every :data:`SCALE_REFRESH` decisions, the critical-path local search of ``gnn+l
 polishes its schedule (option ``polish``; stage ``"ls"`` in the trace), and CP-SAT runs
 its own cold search with the horizon at the polished makespan (``handoff="bound"``;
 the polish then takes :data:`BOUND_POLISH_SHARE` of the limit) instead of following it:
-there CP-SAT's own first schedule is closer to the best than the polished one, and a hinted run ended worse than cold CP-SAT on every 500-task
-instance, so the policy's schedule serves the early part of the anytime curve. With
+there CP-SAT's own first schedule is closer to the best than the polished one, and a
+hinted run ended worse than cold CP-SAT on every 500-task instance, so the policy's
+schedule serves the early part of the anytime curve. With
 more robots per task (200 x 20) the hint stays; on one worker the schedule is polished
 first and CP-SAT improves it with its LNS neighbourhoods (``cpsat_temporal.lns_pays``,
 ``metrics.cpsat_search``).
@@ -29,6 +30,7 @@ import time
 from dataclasses import replace
 from typing import Any
 
+from robosched import errors
 from robosched.errors import InputError
 from robosched.formulations.cpsat import temporal as cpsat_temporal
 from robosched.heuristics import temporal_local_search as local_search
@@ -136,9 +138,7 @@ def solve(
     max_backtracks = options.pop("max_backtracks", policy.DEFAULT_BACKTRACKS)
     scale_handoff, scale_refresh, scale_polish = scale_defaults(problem, threads)
     refresh = options.pop("refresh", scale_refresh)
-    share = options.pop("gnn_share", GNN_SHARE)
-    if isinstance(share, bool) or not isinstance(share, (int, float)) or not 0 < share <= 1:
-        raise InputError("gnn_share", f"must be a number in (0, 1], got {share!r}")
+    share = errors.share(options.pop("gnn_share", GNN_SHARE), "gnn_share")
     polish = options.pop("polish", None)
     if polish is not None and not isinstance(polish, bool):
         raise InputError("polish", f"must be true or false, got {polish!r}")
@@ -148,11 +148,11 @@ def solve(
     handoff = options.pop("handoff", scale_handoff)
     if handoff not in HANDOFFS:
         raise InputError("handoff", f"must be one of {', '.join(HANDOFFS)}, got {handoff!r}")
-    polish_share = options.pop("polish_share", BOUND_POLISH_SHARE if handoff == "bound" else POLISH_SHARE)
-    if isinstance(polish_share, bool) or not isinstance(polish_share, (int, float)) or not 0 < polish_share <= 1:
-        raise InputError("polish_share", f"must be a number in (0, 1], got {polish_share!r}")
+    polish_share = errors.share(
+        options.pop("polish_share", BOUND_POLISH_SHARE if handoff == "bound" else POLISH_SHARE), "polish_share"
+    )
     first = policy.solve(
-        problem, time_limit=float(time_limit) * float(share), seed=seed, threads=threads, log=log,
+        problem, time_limit=float(time_limit) * share, seed=seed, threads=threads, log=log,
         checkpoint=checkpoint, max_backtracks=max_backtracks, refresh=refresh,
     )
     gnn_time = time.perf_counter() - t0
@@ -167,7 +167,7 @@ def solve(
         # tasks x 20 robots: the rollout's 30 s share ran out, and cold CP-SAT needs 30-40 s
         # to its first). A caller's warm start is kept for that case.
         polished = local_search.search(
-            problem, first.schedule, time_limit=float(time_limit) * float(polish_share), patience=POLISH_PATIENCE,
+            problem, first.schedule, time_limit=float(time_limit) * polish_share, patience=POLISH_PATIENCE,
             seed=seed,
         )
         if polished.schedule is not None:

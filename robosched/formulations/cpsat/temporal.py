@@ -33,6 +33,7 @@ from typing import Any
 
 from ortools.sat.python import cp_model
 
+from robosched import errors
 from robosched.errors import InputError
 from robosched.formulations.cpsat.run import objective_changed, objective_fingerprint, objective_on_solution, run
 from robosched.formulations.temporal_common import (
@@ -333,9 +334,7 @@ def solve(
         return presolved
     if horizon is None and warm_start is not None:
         horizon = heuristic_horizon(problem, warm_start)
-    share = solver_options.pop("lns_share", LNS_SHARE)
-    if isinstance(share, bool) or not isinstance(share, (int, float)) or not 0 <= share <= 1:
-        raise InputError("lns_share", f"must be a number in [0, 1], got {share!r}")
+    share = errors.share(solver_options.pop("lns_share", LNS_SHARE), "lns_share", zero_ok=True)
     built = build(problem, horizon)
     if warm_start is not None:
         built.hint(warm_start)
