@@ -127,3 +127,33 @@ def test_lns_alone_is_an_option_checked_by_name_and_left_out_where_the_caller_pi
         assert res.status.has_schedule and validate(p, res.schedule) == [], name
         assert name == "partial" or res.objective <= first.objective, name
         assert res.bound is None or res.bound <= res.objective, name
+
+
+def test_cpsat_skips_probing_from_its_threshold_unless_the_caller_sets_it(monkeypatch) -> None:
+    """From ``NO_PROBING_FROM_TASKS`` tasks CP-SAT runs with ``cp_model_probing_level=0``
+    (its log's parameters say so, and ``metrics`` records it); below it, and where the
+    caller sets the level, CP-SAT's own default or the caller's value runs. Every way the
+    schedule is valid and the same instance's optimum is reached."""
+    from robosched.formulations.cpsat import temporal as cpsat_temporal
+
+    p = generate("temporal", "medium-r5", 1, seed=21)[0]
+    assert not cpsat_temporal.probing_costs_more(p)
+
+    def run(**options: object) -> tuple[object, str]:
+        lines: list[str] = []
+        res = solve(p, "cpsat", time_limit=10, threads=1, log=True, log_callback=lines.append, **options)
+        params = next((line for line in "\n".join(lines).splitlines() if line.startswith("Parameters:")), "")
+        return res, params
+
+    below, params = run()
+    assert "cp_model_probing_level" not in params and "cp_model_probing_level" not in below.metrics
+    monkeypatch.setattr(cpsat_temporal, "NO_PROBING_FROM_TASKS", len(p.tasks))
+    assert cpsat_temporal.probing_costs_more(p)
+    off, params = run()
+    assert "cp_model_probing_level: 0" in params and off.metrics["cp_model_probing_level"] == 0
+    caller, params = run(cp_model_probing_level=1)
+    assert "cp_model_probing_level: 1" in params and "cp_model_probing_level" not in caller.metrics
+    for res in (below, off, caller):
+        assert res.status.has_schedule and validate(p, res.schedule) == []
+    if below.status.name == off.status.name == "OPTIMAL":
+        assert off.objective == below.objective

@@ -335,6 +335,9 @@ def solve(
     if horizon is None and warm_start is not None:
         horizon = heuristic_horizon(problem, warm_start)
     share = errors.share(solver_options.pop("lns_share", LNS_SHARE), "lns_share", zero_ok=True)
+    probing_off = probing_costs_more(problem) and "cp_model_probing_level" not in solver_options
+    if probing_off:
+        solver_options["cp_model_probing_level"] = 0
     built = build(problem, horizon)
     if warm_start is not None:
         built.hint(warm_start)
@@ -369,6 +372,8 @@ def solve(
         )
     else:
         result = replace(result, metrics={**dict(result.metrics), "cpsat_search": "tree"})
+    if probing_off:
+        result = replace(result, metrics={**dict(result.metrics), "cp_model_probing_level": 0})
     if result.status is not Status.INFEASIBLE and result.bound is not None and built.makespan_lb > result.bound:
         # a stop before presolve ends can leave CP-SAT's bound at 0; the model's own is valid
         result = replace(result, bound=float(built.makespan_lb))
@@ -387,6 +392,30 @@ def solve(
 #: complete schedule: its own first one (:func:`first_then_lns`) or a learned warm start
 #: (``gnn+cpsat``); see :func:`lns_pays`
 LNS_FROM_TASKS = 150
+#: from this many tasks CP-SAT's probing is off (``cp_model_probing_level=0``) unless the
+#: caller sets it; see :func:`probing_costs_more`
+NO_PROBING_FROM_TASKS = 150
+
+
+def probing_costs_more(problem: TemporalProblem) -> bool:
+    """Whether CP-SAT should skip probing on ``problem``: from :data:`NO_PROBING_FROM_TASKS`
+    tasks.
+
+    Why: CP-SAT probes every Boolean of the model twice, in presolve and again when its
+    search starts, and on this model that costs far more wall time than its deterministic
+    clock says (500 tasks, 10 robots: 2.4 s + 1.9 s in presolve and 2.3 s at the search's
+    start, for 0.02 deterministic seconds each), so its time limit does not cut it short.
+    It learns a few hundred binary clauses. Without it that instance's first schedule
+    comes at 1.5 s instead of 7.6 s, with the same makespan. Measured over 60 s on one
+    thread, 5 instances each of 200 and 500 tasks with 10 and 20 robots
+    (``benchmarks/temporal_cpsat_ab.py``): the primal integral 0.15-0.33x (medians per
+    preset), the first schedule 3-7x sooner, 16 proofs against 11 (500 x 20: 3 of 5
+    against 0), finals better on 8 instances of 20 and worse on 2. On ScheduleNet's sizes (up to 100 tasks) probing costs
+    0.1-0.3 s and some proofs need it (large-r2: 29 s against 4 s without it on one
+    instance, the reverse on another), so it stays on there."""
+    return len(problem.tasks) >= NO_PROBING_FROM_TASKS
+
+
 #: at most this many interleaved rounds per solve (see :func:`_lns_rounds`)
 MAX_LNS_ROUNDS = 4
 #: the shortest limit the two stages are used with (measured at 60 s, not below)
