@@ -39,7 +39,8 @@ def measure(preset: str, count: int, seed: int, threads: int, limit: float, arms
     rows: list[dict] = []
     for p in generate("temporal", preset, count, seed=seed):
         runs = {k: run_one(p, "cpsat", s) for k, s in studies.items()}
-        best = min(r["result"].objective for r in runs.values() if r["result"].objective is not None)
+        found = [r["result"].objective for r in runs.values() if r["result"].objective is not None]
+        best = min(found) if found else None  # None: no schedule in either arm (infeasible, or none in time)
         for arm, r in runs.items():
             res, curve = r["result"], r["curve"]
             rows.append({
@@ -48,8 +49,8 @@ def measure(preset: str, count: int, seed: int, threads: int, limit: float, arms
                 "best_of_both": best, "valid": r["valid"], "wall_s": round(r["wall"], 3),
                 "time_first_s": round(curve[0][0], 3) if curve else None,
                 "first_objective": curve[0][1] if curve else None,
-                "time_within_1pct_s": time_to(curve, best * 1.01),
-                "primal_integral_s": round(primal_integral(curve, best, limit), 4),
+                "time_within_1pct_s": time_to(curve, best * 1.01) if best is not None else None,
+                "primal_integral_s": round(primal_integral(curve, best, limit), 4) if best is not None else None,
                 "load_1min": r["load_1min"],
             })
             say(f"{p.name} {arm}: {res.status.value} {res.objective} / {res.bound}; first {rows[-1]['time_first_s']} s "
@@ -68,6 +69,8 @@ def summary_row(d: pd.DataFrame) -> str:
     a, b = (d[d.arm == k].set_index("instance") for k in ("A", "B"))
     both = a.index.intersection(b.index)
     a, b = a.loc[both], b.loc[both]
+    a, b = a[a.best_of_both.notna()], b[b.best_of_both.notna()]  # instances with a schedule in either arm
+    both = a.index
     ratio = (b.primal_integral_s / a.primal_integral_s).median()
     return (
         f"| {', '.join(sorted(set(d.preset)))}, {int(d.threads.iloc[0])} thread(s) | {len(both)} "
@@ -76,6 +79,7 @@ def summary_row(d: pd.DataFrame) -> str:
         f"({int(a.time_within_1pct_s.notna().sum())} / {int(b.time_within_1pct_s.notna().sum())} reached) "
         f"| {a.primal_integral_s.median():.2f} / {b.primal_integral_s.median():.2f} s ({ratio:.2f}x) "
         f"| {int((a.status == 'optimal').sum())} / {int((b.status == 'optimal').sum())} "
+        f"| {a.wall_s.median():.1f} / {b.wall_s.median():.1f} s "
         f"| {int((b.objective < a.objective).sum())} / {int((b.objective > a.objective).sum())} |"
     )
 
@@ -94,8 +98,8 @@ def main() -> None:
     args = ap.parse_args()
     if args.summary is not None:
         print("| preset | instances | first A / B (median) | within 1% A / B | primal integral A / B (median of B/A) "
-              "| proven A / B | finals B better / worse |")
-        print("|---|---|---|---|---|---|---|")
+              "| proven A / B | run ended A / B (median; before the limit once proven) | finals B better / worse |")
+        print("|---|---|---|---|---|---|---|---|")
         for tag in args.summary:
             print(summary_row(pd.read_csv(RESULTS / f"temporal_cpsat_ab_{tag}.csv")))
         return
