@@ -45,7 +45,7 @@ def measure(preset: str, count: int, seed: int, threads: int, limit: float, arms
             res, curve = r["result"], r["curve"]
             rows.append({
                 "preset": preset, "instance": p.name, "arm": arm, "options": json.dumps(arms[arm]),
-                "threads": threads, "status": res.status.value, "objective": res.objective, "bound": res.bound,
+                "threads": threads, "limit_s": limit, "status": res.status.value, "objective": res.objective, "bound": res.bound,
                 "best_of_both": best, "valid": r["valid"], "wall_s": round(r["wall"], 3),
                 "time_first_s": round(curve[0][0], 3) if curve else None,
                 "first_objective": curve[0][1] if curve else None,
@@ -59,9 +59,9 @@ def measure(preset: str, count: int, seed: int, threads: int, limit: float, arms
     say(f"wrote {out}")
 
 
-def seconds(x: float) -> str:
+def seconds(x: float, digits: int = 1) -> str:
     """A median time, or "never" where no instance got there."""
-    return "never" if pd.isna(x) else f"{x:.1f} s"
+    return "never" if pd.isna(x) else f"{x:.{digits}f} s"
 
 
 def summary_row(d: pd.DataFrame) -> str:
@@ -72,15 +72,18 @@ def summary_row(d: pd.DataFrame) -> str:
     a, b = a[a.best_of_both.notna()], b[b.best_of_both.notna()]  # instances with a schedule in either arm
     both = a.index
     ratio = (b.primal_integral_s / a.primal_integral_s).median()
+    better = (b.objective < a.objective) | (b.objective.notna() & a.objective.isna())
+    worse = (b.objective > a.objective) | (a.objective.notna() & b.objective.isna())
     return (
-        f"| {', '.join(sorted(set(d.preset)))}, {int(d.threads.iloc[0])} thread(s) | {len(both)} "
-        f"| {a.time_first_s.median():.2f} / {b.time_first_s.median():.2f} s "
+        f"| {', '.join(sorted(set(d.preset)))}, {d.limit_s.iloc[0]:g} s, {int(d.threads.iloc[0])} thread(s) "
+        f"| {len(both)} ({int(a.objective.notna().sum())} / {int(b.objective.notna().sum())}) "
+        f"| {seconds(a.time_first_s.median(), 2)} / {seconds(b.time_first_s.median(), 2)} "
         f"| {seconds(a.time_within_1pct_s.median())} / {seconds(b.time_within_1pct_s.median())} "
         f"({int(a.time_within_1pct_s.notna().sum())} / {int(b.time_within_1pct_s.notna().sum())} reached) "
         f"| {a.primal_integral_s.median():.2f} / {b.primal_integral_s.median():.2f} s ({ratio:.2f}x) "
         f"| {int((a.status == 'optimal').sum())} / {int((b.status == 'optimal').sum())} "
         f"| {a.wall_s.median():.1f} / {b.wall_s.median():.1f} s "
-        f"| {int((b.objective < a.objective).sum())} / {int((b.objective > a.objective).sum())} |"
+        f"| {int(better.sum())} / {int(worse.sum())} |"
     )
 
 
@@ -97,7 +100,7 @@ def main() -> None:
     ap.add_argument("--summary", nargs="*", metavar="TAG", help="print the table rows of saved runs and stop")
     args = ap.parse_args()
     if args.summary is not None:
-        print("| preset | instances | first A / B (median) | within 1% A / B | primal integral A / B (median of B/A) "
+        print("| preset, limit, threads | instances (with a schedule A / B) | first A / B (median) | within 1% A / B | primal integral A / B (median of B/A) "
               "| proven A / B | run ended A / B (median; before the limit once proven) | finals B better / worse |")
         print("|---|---|---|---|---|---|---|---|")
         for tag in args.summary:

@@ -130,14 +130,19 @@ def test_lns_alone_is_an_option_checked_by_name_and_left_out_where_the_caller_pi
 
 
 def test_cpsat_skips_probing_from_its_threshold_unless_the_caller_sets_it(monkeypatch) -> None:
-    """From ``NO_PROBING_FROM_TASKS`` tasks CP-SAT runs with ``cp_model_probing_level=0``
-    (its log's parameters say so, and ``metrics`` records it); below it, and where the
+    """From ``NO_PROBING_FROM_TASKS`` tasks, or under a re-planning budget
+    (``NO_PROBING_UP_TO_LIMIT_S``), CP-SAT runs with ``cp_model_probing_level=0`` (its
+    log's parameters say so, and ``metrics`` records it); below both, and where the
     caller sets the level, CP-SAT's own default or the caller's value runs. Every way the
     schedule is valid and the same instance's optimum is reached."""
     from robosched.formulations.cpsat import temporal as cpsat_temporal
 
     p = generate("temporal", "medium-r5", 1, seed=21)[0]
     assert not cpsat_temporal.probing_costs_more(p)
+    assert cpsat_temporal.probing_costs_more(p, time_limit=cpsat_temporal.NO_PROBING_UP_TO_LIMIT_S)  # a re-plan
+    short = solve(p, "cpsat", time_limit=0.5, threads=1)
+    assert short.metrics["cp_model_probing_level"] == 0
+    assert not short.status.has_schedule or validate(p, short.schedule) == []
 
     def run(**options: object) -> tuple[object, str]:
         lines: list[str] = []

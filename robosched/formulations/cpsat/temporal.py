@@ -335,7 +335,7 @@ def solve(
     if horizon is None and warm_start is not None:
         horizon = heuristic_horizon(problem, warm_start)
     share = errors.share(solver_options.pop("lns_share", LNS_SHARE), "lns_share", zero_ok=True)
-    probing_off = probing_costs_more(problem) and "cp_model_probing_level" not in solver_options
+    probing_off = probing_costs_more(problem, time_limit) and "cp_model_probing_level" not in solver_options
     if probing_off:
         solver_options["cp_model_probing_level"] = 0
     built = build(problem, horizon)
@@ -395,11 +395,15 @@ LNS_FROM_TASKS = 150
 #: from this many tasks CP-SAT's probing is off (``cp_model_probing_level=0``) unless the
 #: caller sets it; see :func:`probing_costs_more`
 NO_PROBING_FROM_TASKS = 150
+#: with a time limit of at most this many seconds (a re-planning budget) probing is off
+#: at every size; see :func:`probing_costs_more`
+NO_PROBING_UP_TO_LIMIT_S = 1.0
 
 
-def probing_costs_more(problem: TemporalProblem) -> bool:
-    """Whether CP-SAT should skip probing on ``problem``: from :data:`NO_PROBING_FROM_TASKS`
-    tasks.
+def probing_costs_more(problem: TemporalProblem, time_limit: float = 60.0) -> bool:
+    """Whether CP-SAT should skip probing on ``problem`` with ``time_limit``: from
+    :data:`NO_PROBING_FROM_TASKS` tasks, and with a limit of at most
+    :data:`NO_PROBING_UP_TO_LIMIT_S` seconds at any size.
 
     Why: CP-SAT probes every Boolean of the model twice, in presolve and again when its
     search starts, and on this model that costs far more wall time than its deterministic
@@ -412,8 +416,12 @@ def probing_costs_more(problem: TemporalProblem) -> bool:
     preset), the first schedule 3-7x sooner, 16 proofs against 11 (500 x 20: 3 of 5
     against 0), finals better on 8 instances of 20 and worse on 2. On ScheduleNet's sizes (up to 100 tasks) probing costs
     0.1-0.3 s and some proofs need it (large-r2: 29 s against 4 s without it on one
-    instance, the reverse on another), so it stays on there."""
-    return len(problem.tasks) >= NO_PROBING_FROM_TASKS
+    instance, the reverse on another), so it stays on there for longer solves. Under a
+    re-planning budget it does not: with 0.2 s on 100 tasks and 10 robots CP-SAT with
+    probing found no schedule on any of 7 feasible instances, and 6 without it; on
+    medium-r10 at 0.2 s, 7 of 8 proven against 1; at 1 s on 100 tasks the primal integral
+    0.30-0.40x (``benchmarks/temporal_cpsat_ab.py --limit``)."""
+    return len(problem.tasks) >= NO_PROBING_FROM_TASKS or time_limit <= NO_PROBING_UP_TO_LIMIT_S
 
 
 #: at most this many interleaved rounds per solve (see :func:`_lns_rounds`)
