@@ -102,7 +102,14 @@ def scale_defaults(problem: TemporalProblem, threads: int | None) -> tuple[str, 
     own. With many robots per task (200 x 20) cold CP-SAT's first schedule is far from
     the best, and the hinted search is what pays. Why the coarser refresh: the policy's
     schedule only has to come early; scoring every fourth decision halves the rollout
-    (500 x 10: 2.1 s against 4.2 s), and the polish takes back part of what it costs."""
+    (500 x 10: 2.1 s against 4.2 s), and the polish takes back part of what it costs.
+
+    Measured against cold CP-SAT with probing. Without it (the default from 150 tasks
+    since, ``cpsat_temporal.probing_costs_more``) cold CP-SAT's first schedule comes in
+    0.4-3 s and the bound is behind it (primal integral 1.1-1.6x cold's on 200 x 10,
+    500 x 10 and 500 x 20), but still the least bad: the hint is 2.6x and 3.0x there.
+    With the hint, 200 x 20 still gains (0.67x). benchmarks/README.md, "CP-SAT without
+    probing"."""
     if len(problem.tasks) < cpsat_temporal.LNS_FROM_TASKS:
         return DEFAULT_HANDOFF, 1, False
     if len(problem.tasks) < BOUND_FROM_TASKS_PER_ROBOT * len(problem.robots):
