@@ -33,11 +33,14 @@ from handoff_study import RESULTS, Study, primal_integral, run_one, say, time_to
 from robosched.generators import generate
 
 
-def measure(preset: str, count: int, seed: int, threads: int, limit: float, arms: dict[str, dict], out: Path) -> None:
-    """Solve every instance with each arm's options, in turn; rewrite ``out`` after each instance."""
+def measure(
+    preset: str, count: int, seed: int, threads: int, limit: float, arms: dict[str, dict], out: Path, first: int = 0,
+) -> None:
+    """Solve every instance (from the ``first``-th of ``count``) with each arm's options, in
+    turn; rewrite ``out`` after each instance."""
     studies = {k: Study("ab", "gnn", {}, limit, threads=threads, cold_options=o) for k, o in arms.items()}
     rows: list[dict] = []
-    for p in generate("temporal", preset, count, seed=seed):
+    for p in generate("temporal", preset, count, seed=seed)[first:]:
         runs = {k: run_one(p, "cpsat", s) for k, s in studies.items()}
         found = [r["result"].objective for r in runs.values() if r["result"].objective is not None]
         best = min(found) if found else None  # None: no schedule in either arm (infeasible, or none in time)
@@ -91,24 +94,26 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--preset", default="xl-r10")
     ap.add_argument("--count", type=int, default=5)
+    ap.add_argument("--first", type=int, default=0, help="skip the first instances (extend an earlier run)")
     ap.add_argument("--seed", type=int, default=777, help="generator seed (that of temporal_scale_handoff.py)")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--limit", type=float, default=60.0)
     ap.add_argument("--a", default='{"cp_model_probing_level": 2}', help="arm A's options, JSON (2: CP-SAT's own default)")
     ap.add_argument("--b", default='{"cp_model_probing_level": 0}', help="arm B's options, JSON")
     ap.add_argument("--tag", default="")
-    ap.add_argument("--summary", nargs="*", metavar="TAG", help="print the table rows of saved runs and stop")
+    ap.add_argument("--summary", nargs="*", metavar="TAG",
+                    help="print the table rows of saved runs and stop (TAG+TAG: one row of both files)")
     args = ap.parse_args()
     if args.summary is not None:
         print("| preset, limit, threads | instances (with a schedule A / B) | first A / B (median) | within 1% A / B | primal integral A / B (median of B/A) "
               "| proven A / B | run ended A / B (median; before the limit once proven) | finals B better / worse |")
         print("|---|---|---|---|---|---|---|---|")
         for tag in args.summary:
-            print(summary_row(pd.read_csv(RESULTS / f"temporal_cpsat_ab_{tag}.csv")))
+            print(summary_row(pd.concat([pd.read_csv(RESULTS / f"temporal_cpsat_ab_{t}.csv") for t in tag.split("+")])))
         return
     out = RESULTS / f"temporal_cpsat_ab_{args.tag or args.preset}.csv"
     measure(args.preset, args.count, args.seed, args.threads, args.limit,
-            {"A": json.loads(args.a), "B": json.loads(args.b)}, out)
+            {"A": json.loads(args.a), "B": json.loads(args.b)}, out, args.first)
 
 
 if __name__ == "__main__":
