@@ -411,10 +411,10 @@ def probing_costs_more(problem: TemporalProblem, time_limit: float = 60.0) -> bo
     start, for 0.02 deterministic seconds each), so its time limit does not cut it short.
     It learns a few hundred binary clauses. Without it that instance's first schedule
     comes at 1.5 s instead of 7.6 s, with the same makespan. Measured over 60 s on one
-    thread, 5 instances each of 200 and 500 tasks with 10 and 20 robots
-    (``benchmarks/temporal_cpsat_ab.py``): the primal integral 0.15-0.33x (medians per
-    preset), the first schedule 3-7x sooner, 16 proofs against 11 (500 x 20: 3 of 5
-    against 0), finals better on 8 instances of 20 and worse on 2. On ScheduleNet's sizes (up to 100 tasks) probing costs
+    thread, 10 instances each of 200 and 500 tasks with 10 and 20 robots
+    (``benchmarks/temporal_cpsat_ab.py``): the primal integral 0.16-0.40x (medians per
+    preset), the first schedule 4-7x sooner, 30 proofs against 26 (500 x 20: 4 of 10
+    against 1), finals better on 10 instances of 40 and worse on 4. On ScheduleNet's sizes (up to 100 tasks) probing costs
     0.1-0.3 s and some proofs need it (large-r2: 29 s against 4 s without it on one
     instance, the reverse on another), so it stays on there for longer solves. Under a
     re-planning budget it does not: with 0.2 s on 100 tasks and 10 robots CP-SAT with
