@@ -71,9 +71,8 @@ def summary_row(d: pd.DataFrame) -> str:
     """One markdown row: per-instance medians, B's PI over A's, proofs and better finals."""
     a, b = (d[d.arm == k].set_index("instance") for k in ("A", "B"))
     both = a.index.intersection(b.index)
+    both = both[a.loc[both].best_of_both.notna()]  # the instances with a schedule in either arm
     a, b = a.loc[both], b.loc[both]
-    a, b = a[a.best_of_both.notna()], b[b.best_of_both.notna()]  # instances with a schedule in either arm
-    both = a.index
     ratio = (b.primal_integral_s / a.primal_integral_s).median()
     better = (b.objective < a.objective) | (b.objective.notna() & a.objective.isna())
     worse = (b.objective > a.objective) | (a.objective.notna() & b.objective.isna())

@@ -393,8 +393,9 @@ def solve(
 #: (``gnn+cpsat``); see :func:`lns_pays`
 LNS_FROM_TASKS = 150
 #: from this many tasks CP-SAT's probing is off (``cp_model_probing_level=0``) unless the
-#: caller sets it; see :func:`probing_costs_more`
-NO_PROBING_FROM_TASKS = 150
+#: caller sets it; see :func:`probing_costs_more`. The staged search's threshold: probing
+#: was measured from 200 tasks and at 100, not in between
+NO_PROBING_FROM_TASKS = LNS_FROM_TASKS
 #: with a time limit of at most this many seconds (a re-planning budget) probing is off
 #: at every size; see :func:`probing_costs_more`
 NO_PROBING_UP_TO_LIMIT_S = 1.0
@@ -414,9 +415,10 @@ def probing_costs_more(problem: TemporalProblem, time_limit: float = 60.0) -> bo
     thread, 10 instances each of 200 and 500 tasks with 10 and 20 robots
     (``benchmarks/temporal_cpsat_ab.py``): the primal integral 0.16-0.40x (medians per
     preset), the first schedule 4-7x sooner, 30 proofs against 26 (500 x 20: 4 of 10
-    against 1), finals better on 10 instances of 40 and worse on 4. On ScheduleNet's sizes (up to 100 tasks) probing costs
-    0.1-0.3 s and some proofs need it (large-r2: 29 s against 4 s without it on one
-    instance, the reverse on another), so it stays on there for longer solves. Under a
+    against 1), finals better on 10 instances of 40 and worse on 4. On ScheduleNet's
+    sizes (up to 100 tasks) probing costs 0.1-0.3 s and some proofs need it (large-r2: 29
+    s against 4 s without it on one instance, the reverse on another), so it stays on
+    there for longer solves. Under a
     re-planning budget it does not: with 0.2 s on 100 tasks and 10 robots CP-SAT with
     probing found no schedule on any of 7 feasible instances, and 6 without it; on
     medium-r10 at 0.2 s, 7 of 8 proven against 1; at 1 s on 100 tasks the primal integral
