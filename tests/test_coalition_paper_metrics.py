@@ -76,6 +76,28 @@ def test_paper_ir_does_not_count_a_failed_robot() -> None:
     assert m["paper_ir"] == m["idle_time"]
 
 
+def test_metrics_cost_does_not_grow_with_durations() -> None:
+    """IR is computed from merged intervals, not one set entry per busy time step: a
+    duration of 10^9 took over 5 GB and never finished before."""
+    import time
+
+    big = 10**9
+    p = CoalitionProblem(
+        capabilities=("move", "grasp"),
+        robots=(CoalitionRobot("big", {"move", "grasp"}, 14), CoalitionRobot("small", {"move"}, 5)),
+        tasks=(CoalitionTask("t1", big, {"move", "grasp"}, 12), CoalitionTask("t2", 3, {"move"}, 4)),
+        max_team_size=2,
+        failures=(RobotFailure("small", big // 2),),
+    )
+    s = Schedule((Assignment("t1", ("big",), 0, big), Assignment("t2", ("small",), 1, 4)))
+    t0 = time.perf_counter()
+    assert validate(p, s) == []
+    m = metrics(p, s)
+    assert time.perf_counter() - t0 < 1.0  # generous: it takes microseconds
+    assert m["paper_ms"] == big
+    assert m["paper_ir"] == (big // 2 - 3) == m["idle_time"]  # small: idle until it fails, but [1, 4)
+
+
 def test_table_one_ir_is_robots_times_ms_minus_tasks() -> None:
     """The identity that says Table I has unit tasks on single robots, on the paper's numbers."""
     table = {  # (robots, tasks): [(MS, IR)] for RAND, GRP, DBGM

@@ -135,6 +135,19 @@ def validate_coalition(problem: CoalitionProblem, schedule: Schedule) -> list[Vi
     return out
 
 
+def covered(intervals: list[tuple[int, int]], lo: int, hi: int) -> int:
+    """Length of the union of the half-open ``intervals`` inside ``[lo, hi)``: the busy
+    time of one robot, computed by merging sorted intervals (no per-time-step work)."""
+    total = 0
+    reach = lo  # everything before ``reach`` is counted already
+    for start, end in sorted(intervals):
+        start, end = max(start, reach), min(end, hi)
+        if end > start:
+            total += end - start
+            reach = end
+    return total
+
+
 def coalition_metrics(problem: CoalitionProblem, schedule: Schedule) -> dict[str, float]:
     """robosched's metrics and the paper's (``paper_*``), as the module docstring defines them."""
     payload = {r.id: r.payload for r in problem.robots}
@@ -157,14 +170,17 @@ def coalition_metrics(problem: CoalitionProblem, schedule: Schedule) -> dict[str
     available = {r: min(makespan, fail.get(r, makespan)) for r in payload}
     total_available = sum(available.values())
     idle_time = sum(max(0, available[r] - busy[r]) for r in payload)
-    # The paper's IR, step by step: robot r is idle in [s, s+1) when it has not failed by
-    # s + 1 and works in no task overlapping that step (times are integers).
-    steps_busy: dict[str, set[int]] = {r: set() for r in payload}
+    # The paper's IR: robot r is idle in the unit step [s, s+1) when it has not failed by
+    # s + 1 and works in no task overlapping that step. Times are integers, so the busy
+    # steps before r's end of availability are the length of the union of its task
+    # intervals clipped to [0, available[r]): merged, not enumerated, so the cost is
+    # O(tasks log tasks) whatever the durations (a duration of 10^9 is one interval).
+    worked: dict[str, list[tuple[int, int]]] = {r: [] for r in payload}
     for a in schedule.assignments:
         for r in dict.fromkeys(a.robots):
-            if r in steps_busy:
-                steps_busy[r].update(range(max(0, a.start), min(a.end, makespan)))
-    paper_ir = sum(1 for r in payload for s in range(min(makespan, fail.get(r, makespan))) if s not in steps_busy[r])
+            if r in worked:
+                worked[r].append((a.start, a.end))
+    paper_ir = sum(max(0, available[r]) - covered(worked[r], 0, available[r]) for r in payload)
     ratio = excess / used_plus_need if used_plus_need else 0.0
     return {
         "makespan": makespan,
