@@ -6,7 +6,8 @@ Commands: ``generate``, ``import``, ``info``, ``validate``, ``solve``, ``methods
 Error contract: any bad input (:class:`~robosched.errors.InputError`) becomes ONE line on
 stderr, ``robosched: error: <file>: <field>: <message>``, and exit code 2, with no
 traceback and no output file: every command computes everything first and writes last
-(atomically). ``validate`` exits 0 for a feasible schedule and 1 with every violation.
+(atomically). ``validate`` exits 0 for a feasible schedule and 1 with every violation (and
+every false claim of a result file: objective, bound, status, metrics).
 Ctrl-C during ``solve``/``adapt`` asks the solver to stop (a second one aborts), writes
 the best result so far and exits 130; anywhere else it exits 130 with one line.
 Heavy modules (solvers, torch, matplotlib) are imported only by the commands that use them.
@@ -236,29 +237,52 @@ def validate(
     instance: Annotated[Path, typer.Argument(help="Instance file (JSON).")],
     schedule: Annotated[Path, typer.Argument(help="Schedule file, or a result file from `robosched solve --out`.")],
 ) -> None:
-    """Check a schedule with the kind's independent validator.
+    """Check a schedule with the kind's independent validator, and a result file's claims.
 
-    Exit 0: feasible (prints its metrics); 1: infeasible, one violation per line; 2: unreadable input.
+    A result file's status, objective, bound and metrics are checked too: the objective and
+    metrics are recomputed from the schedule, the bound may not pass the objective,
+    `optimal` needs objective == bound and `infeasible` holds no schedule.
+
+    Exit 0: feasible and every claim holds (prints its metrics); 1: infeasible, one
+    violation per line, or a false claim, one per line; 2: unreadable input.
     """
     from robosched.io import check_result_for, load_problem, load_schedule
     from robosched.validate import metrics
     from robosched.validate import validate as check
+    from robosched.validate.claims import false_claims, unverifiable
 
     problem = load_problem(instance)
     sched, result = load_schedule(schedule)
     check_result_for(problem, result, schedule)
+    claims = [] if result is None else false_claims(problem, result)
     if sched is None:
         status = result.status if result is not None else "unknown"
         typer.echo(f"no schedule in {schedule} (result status {status})")
+        _echo_false_claims(claims, schedule)
         raise typer.Exit(1)
     violations = check(problem, sched)
     if violations:
         for v in violations:
             typer.echo(str(v).replace("\n", " "))
         typer.echo(f"infeasible: {len(violations)} violation(s)", err=True)
+        _echo_false_claims(claims, schedule)
         raise typer.Exit(1)
+    if claims:
+        _echo_false_claims(claims, schedule)
+        raise typer.Exit(1)
+    note = None if result is None else unverifiable(result)
+    if note:
+        typer.echo(note)
     m = metrics(problem, sched)
     typer.echo("feasible: " + ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in m.items()))
+
+
+def _echo_false_claims(claims: list[str], path: Path) -> None:
+    """Each false claim of a result file on a line of its own, then a count on stderr."""
+    for claim in claims:
+        typer.echo(f"false claim: {' '.join(claim.split())}")
+    if claims:
+        typer.echo(f"{path}: {len(claims)} false claim(s)", err=True)
 
 
 # ---------------------------------------------------------------------------- solve

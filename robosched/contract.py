@@ -69,19 +69,12 @@ def _validated(problem: Problem, result: Result) -> Result:
 
 
 def _objective_agrees(problem: Problem, result: Result) -> Result:
-    from robosched.validate import objective_value
-
     if result.schedule is None or not result.status.has_schedule:
         return result
-    if result.metrics.get("objective_source") == CUSTOM:
-        expected = result.metrics.get("custom_objective_on_schedule")
-        what = "the model's own objective evaluated on the schedule"
-    else:
-        expected = objective_value(problem, result.schedule)
-        what = "the validator's objective of the schedule"
+    expected, what = expected_objective(problem, result)
     if expected is None:
         return result
-    if result.objective is None or abs(float(result.objective) - float(expected)) > tolerance(float(expected)):
+    if result.objective is None or not same_objective(result.objective, expected):
         return replace(
             result,
             status=Status.UNKNOWN,
@@ -94,10 +87,42 @@ def _objective_agrees(problem: Problem, result: Result) -> Result:
     return result
 
 
-def bound_below_objective(result: Result) -> Result:
+def expected_objective(problem: Problem, result: Result) -> tuple[float | None, str]:
+    """What ``result.objective`` must equal for ``result.schedule`` (a valid one), and
+    whose value that is; ``None`` where a custom model gave no evaluation of its own.
+    Shared by :func:`enforce` and ``robosched validate``'s check of a result file's claims."""
+    from robosched.validate import objective_value
+
+    if result.metrics.get("objective_source") == CUSTOM:
+        expected = result.metrics.get("custom_objective_on_schedule")
+        return (None if expected is None else float(expected)), "the model's own objective evaluated on the schedule"
+    assert result.schedule is not None
+    return objective_value(problem, result.schedule), "the validator's objective of the schedule"
+
+
+def same_objective(a: float, b: float) -> bool:
+    """Whether ``a`` equals ``b`` on the objective's lattice (see :func:`tolerance`)."""
+    return abs(float(a) - float(b)) <= tolerance(float(b))
+
+
+def bound_beyond_objective(result: Result) -> bool:
+    """Whether ``result.bound`` lies past ``result.objective`` (for minimisation: above
+    it), which no true bound can; False where either is missing."""
     if result.objective is None or result.bound is None:
-        return result
-    if result.bound - result.objective > tolerance(result.objective):
+        return False
+    return result.bound - result.objective > tolerance(result.objective)
+
+
+def proves_optimal(result: Result) -> bool:
+    """Whether objective and bound are both given and meet (within the tolerance): what
+    ``optimal`` means."""
+    if result.objective is None or result.bound is None:
+        return False
+    return result.objective - result.bound <= tolerance(result.objective)
+
+
+def bound_below_objective(result: Result) -> Result:
+    if bound_beyond_objective(result):
         return replace(
             result,
             status=Status.UNKNOWN,
@@ -111,10 +136,7 @@ def bound_below_objective(result: Result) -> Result:
 
 
 def _optimal_means_proved(result: Result) -> Result:
-    if result.status is not Status.OPTIMAL:
-        return result
-    proved = result.objective is not None and result.bound is not None
-    if proved and result.objective - result.bound <= tolerance(result.objective):  # type: ignore[operator]
+    if result.status is not Status.OPTIMAL or proves_optimal(result):
         return result
     return replace(
         result,
@@ -131,4 +153,13 @@ def _fmt(x: object) -> str:
     return "none" if x is None else f"{float(x):g}"  # type: ignore[arg-type]
 
 
-__all__ = ["CUSTOM", "bound_below_objective", "enforce", "tolerance"]
+__all__ = [
+    "CUSTOM",
+    "bound_below_objective",
+    "bound_beyond_objective",
+    "enforce",
+    "expected_objective",
+    "proves_optimal",
+    "same_objective",
+    "tolerance",
+]

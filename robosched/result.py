@@ -109,8 +109,8 @@ class Result:
             status=Status(data.get("status", "unknown")),
             kind=str(data.get("kind", "")),
             instance=str(data.get("instance", "")),
-            objective=data.get("objective"),
-            bound=data.get("bound"),
+            objective=_claimed_number(data, "objective"),
+            bound=_claimed_number(data, "bound"),
             runtime_s=float(data.get("runtime_s", 0.0)),
             schedule=None if sched is None else Schedule.from_dict(sched),
             solver_status=str(data.get("solver_status", "")),
@@ -122,3 +122,20 @@ class Result:
             metrics=dict(data.get("metrics", {})),
             source=str(data.get("source", "solver")),
         )
+
+
+def _claimed_number(data: Mapping[str, Any], key: str) -> float | None:
+    """A result file's ``objective`` or ``bound``: a number or null. Anything else (text,
+    a boolean, NaN) is refused here, so checks of the file's claims never meet it."""
+    from robosched.errors import InputError
+
+    value = data.get(key)
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float) or (isinstance(value, float) and math.isnan(value)):
+        raise InputError(key, f"must be a number or null, got {value!r}"[:200])
+    try:
+        float(value)
+    except OverflowError:
+        raise InputError(key, "is too large for a number robosched computes with") from None
+    return value
