@@ -172,11 +172,15 @@ def check_network_shape(hidden: int, heads: int, layers: int) -> None:
     """A RoboGNN's width, heads and depth as the train commands take them; bad ones
     name their option."""
     from robosched.errors import InputError
+    from robosched.learning.core import MAX_HEADS, MAX_HIDDEN, MAX_LAYERS
 
-    if hidden < 1 or heads < 1 or hidden % heads:
-        raise InputError("--hidden", f"must be a positive multiple of --heads ({heads}), got {hidden}")
-    if layers < 1:
-        raise InputError("--layers", f"must be >= 1, got {layers}")
+    # the limits a checkpoint is loaded under: train nothing that could not be read back
+    if not 1 <= heads <= MAX_HEADS:
+        raise InputError("--heads", f"must be in [1, {MAX_HEADS}], got {heads}")
+    if hidden < 1 or hidden > MAX_HIDDEN or hidden % heads:
+        raise InputError("--hidden", f"must be a multiple of --heads ({heads}) in [1, {MAX_HIDDEN}], got {hidden}")
+    if not 1 <= layers <= MAX_LAYERS:
+        raise InputError("--layers", f"must be in [1, {MAX_LAYERS}], got {layers}")
 
 
 def parse_sizes(text: str, field: str) -> list[tuple[str, int]]:

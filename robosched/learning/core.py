@@ -255,16 +255,111 @@ def save_checkpoint(
     atomic_save(checkpoint_payload(fmt, version, state_dict, settings, history), path)
 
 
+# A checkpoint is input like any other file: its sizes are checked before a layer is built,
+# so a file cannot make robosched allocate 160 GB (``hidden=200000``) or build layers for
+# minutes (``layers=100000``). The shipped networks are 32-256 wide and 2-3 layers deep.
+MAX_CHECKPOINT_BYTES = 1 << 30
+MAX_HIDDEN = 4096
+MAX_LAYERS = 16
+MAX_HEADS = 64
+_NOT_A_CHECKPOINT = "not a readable torch checkpoint (corrupt, truncated or another format)"
+
+
+def _open_regular(path: str | os.PathLike[str]) -> Any:
+    """``path`` opened for reading, refused unless it is a regular file of a sane size.
+    Why non-blocking: opening a FIFO blocks until a writer comes, ignoring every time
+    limit; with ``O_NONBLOCK`` the open returns and ``fstat`` tells what it is."""
+    import stat
+
+    from robosched.errors import InputError
+
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    except OSError as exc:
+        raise InputError("checkpoint", exc.strerror or "cannot be opened", file=str(path)) from None
+    info = os.fstat(fd)
+    problem = (
+        "not a regular file" if not stat.S_ISREG(info.st_mode)
+        else "empty file" if info.st_size == 0
+        else f"larger than {MAX_CHECKPOINT_BYTES >> 20} MiB" if info.st_size > MAX_CHECKPOINT_BYTES
+        else None
+    )
+    if problem:
+        os.close(fd)
+        raise InputError("checkpoint", problem, file=str(path))
+    os.set_blocking(fd, True)
+    return os.fdopen(fd, "rb")
+
+
 def load_checkpoint(path: str | os.PathLike[str], fmt: str, what: str) -> dict[str, Any]:
-    """Read a checkpoint safely (``weights_only=True``) and check its ``format``."""
+    """Read a checkpoint safely (``weights_only=True``) and check its ``format`` and
+    layout. Every failure is one :class:`~robosched.errors.InputError` naming the file;
+    torch's own text is dropped, since it suggests ``weights_only=False``."""
     import torch
 
-    data = torch.load(path, map_location="cpu", weights_only=True)
-    if not isinstance(data, dict) or data.get("format") != fmt:
-        from robosched.errors import InputError
+    from robosched.errors import InputError
 
-        raise InputError("checkpoint", f"{path} is not a robosched {what} checkpoint")
+    with _open_regular(path) as fh:
+        try:
+            data = torch.load(fh, map_location="cpu", weights_only=True)
+        except Exception:  # UnpicklingError, EOFError, RuntimeError (zip), ...: all the same to the user
+            raise InputError("checkpoint", _NOT_A_CHECKPOINT, file=str(path)) from None
+    if not isinstance(data, dict) or data.get("format") != fmt:
+        raise InputError("checkpoint", f"not a robosched {what} checkpoint", file=str(path))
+    weights = data.get("state_dict")
+    if not isinstance(weights, dict) or not weights or not all(
+        isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in weights.items()
+    ):
+        raise InputError("checkpoint", "state_dict: missing or not a dict of tensors", file=str(path))
+    if not isinstance(data.get("settings"), dict):
+        raise InputError("checkpoint", "settings: missing or not a dict", file=str(path))
     return data
+
+
+def checked_setting(data: dict[str, Any], name: str, default: int | None, high: int, low: int = 1) -> int:
+    """Integer network setting ``name`` of a checkpoint (``default`` when absent), in
+    ``[low, high]``; anything else is an :class:`~robosched.errors.InputError`."""
+    from robosched.errors import InputError
+
+    value = data["settings"].get(name, default)
+    if not isinstance(value, int) or isinstance(value, bool) or not low <= value <= high:
+        raise InputError("checkpoint", f"settings.{name} must be an integer in [{low}, {high}], got {value!r}")
+    return value
+
+
+def weight_shape(data: dict[str, Any], key: str, dims: int = 2) -> tuple[int, ...]:
+    """The shape of weight ``key`` of a checkpoint; missing or of another rank is an
+    :class:`~robosched.errors.InputError` (not a ``KeyError``)."""
+    from robosched.errors import InputError
+
+    tensor = data["state_dict"].get(key)
+    if tensor is None or tensor.dim() != dims:
+        raise InputError("checkpoint", f"state_dict: no {dims}-d weight {key!r}")
+    return tuple(tensor.shape)
+
+
+def build_checked(factory: Callable[[], Any], state_dict: dict[str, Any]) -> Any:
+    """``factory()``'s network with ``state_dict`` loaded, in eval mode. The network is
+    first built on torch's ``meta`` device (no memory) and its parameter names and shapes
+    compared with the file's, so settings that disagree with the weights fail in
+    microseconds with a message instead of allocating first."""
+    import torch
+
+    from robosched.errors import InputError
+
+    with torch.device("meta"):
+        probe = factory()
+    want = {k: tuple(v.shape) for k, v in probe.state_dict().items()}
+    got = {k: tuple(v.shape) for k, v in state_dict.items()}
+    if want != got:
+        wrong = sorted(set(want) ^ set(got)) or sorted(k for k in want if want[k] != got[k])
+        raise InputError(
+            "checkpoint", f"state_dict does not match its settings (first difference: {wrong[0]!r})"
+        )
+    model = factory()
+    model.load_state_dict(state_dict)
+    model.eval()
+    return model
 
 
 # --------------------------------------------------------------------------- curve
@@ -275,10 +370,15 @@ def cached_model(train_module: str, path: str, mtime: float) -> tuple[Any, dict[
     """The network of the checkpoint at ``path`` (and its settings), read through
     ``train_module``'s ``load_checkpoint`` / ``model_from_checkpoint``; cached per file
     version (``mtime``), so a rollout does not reload torch weights each call."""
+    from robosched.errors import InputError
+
     module = importlib.import_module(train_module)
     data = module.load_checkpoint(path)
     info = {k: v for k, v in data.items() if k not in ("state_dict", "history")}
-    return module.model_from_checkpoint(data), info
+    try:
+        return module.model_from_checkpoint(data), info
+    except InputError as exc:  # settings or weights that do not fit: name the file
+        raise exc if exc.file else exc.with_file(path) from None
 
 
 def load_model(

@@ -288,14 +288,18 @@ def model_from_checkpoint(data: dict[str, Any]) -> RoboGNN:
     from robosched.errors import InputError
     from robosched.learning.graphs import LEGACY_NODE_FEATURES, NODE_FEATURES
 
-    s = data["settings"]
-    node_dim = int(data["state_dict"]["layers.0.W.weight"].shape[1])
+    node_dim = core.weight_shape(data, "layers.0.W.weight")[1]
     if node_dim not in (LEGACY_NODE_FEATURES, NODE_FEATURES):
         raise InputError(
             "checkpoint",
             f"trained with {node_dim} node features, this robosched builds {NODE_FEATURES}: retrain it",
         )
-    model = RoboGNN(node_dim=node_dim, hidden=s["hidden"], heads=s["heads"], layers=s["layers"])
-    model.load_state_dict(data["state_dict"])
-    model.eval()
+    hidden = core.checked_setting(data, "hidden", None, core.MAX_HIDDEN)
+    heads = core.checked_setting(data, "heads", None, core.MAX_HEADS)
+    layers = core.checked_setting(data, "layers", None, core.MAX_LAYERS)
+    if hidden % heads:
+        raise InputError("checkpoint", f"settings.hidden ({hidden}) is not a multiple of settings.heads ({heads})")
+    model = core.build_checked(
+        lambda: RoboGNN(node_dim=node_dim, hidden=hidden, heads=heads, layers=layers), data["state_dict"]
+    )
     return model

@@ -252,7 +252,7 @@ def model_from_checkpoint(data: dict[str, Any]) -> DBGMNet:
     from robosched.errors import InputError
     from robosched.learning.coalition.state import TASK_FEATURES, TEAM_FEATURES
 
-    dims = (int(data["state_dict"]["gat1.W.weight"].shape[1]), int(data["state_dict"]["phi.weight"].shape[1]))
+    dims = (core.weight_shape(data, "gat1.W.weight")[1], core.weight_shape(data, "phi.weight")[1])
     if dims != (TASK_FEATURES, TEAM_FEATURES):
         raise InputError(
             "checkpoint",
@@ -260,13 +260,9 @@ def model_from_checkpoint(data: dict[str, Any]) -> DBGMNet:
             f"{TASK_FEATURES} / {TEAM_FEATURES}: retrain it (robosched train coalition)",
         )
     settings = data["settings"]
-    model = DBGMNet(
-        hidden=int(settings["hidden"]), context=bool(settings.get("context", False)),
-        waits=bool(settings.get("wait", False)),
-    )
-    model.load_state_dict(data["state_dict"])
-    model.eval()
-    return model
+    hidden = core.checked_setting(data, "hidden", None, core.MAX_HIDDEN)
+    context, waits = bool(settings.get("context", False)), bool(settings.get("wait", False))
+    return core.build_checked(lambda: DBGMNet(hidden=hidden, context=context, waits=waits), data["state_dict"])
 
 
 def train(

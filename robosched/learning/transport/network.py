@@ -99,11 +99,15 @@ def model_from_checkpoint(data: dict[str, Any]) -> QNet:
             "checkpoint", f"written for observation layout {data.get('version')}, this robosched reads {VERSION}; "
             "retrain it with robosched train transport",
         )
-    s = data["settings"]
-    net = QNet(int(s.get("hidden", 128)), int(s.get("layers", 2)), str(s.get("arch", "mlp")))
-    net.load_state_dict(data["state_dict"])
-    net.eval()
-    return net
+    from robosched.errors import InputError
+    from robosched.learning import core
+
+    hidden = core.checked_setting(data, "hidden", 128, core.MAX_HIDDEN)
+    layers = core.checked_setting(data, "layers", 2, core.MAX_LAYERS)
+    arch = data["settings"].get("arch", "mlp")
+    if arch not in ("mlp", "shared"):
+        raise InputError("checkpoint", f"settings.arch must be 'mlp' or 'shared', got {arch!r}")
+    return core.build_checked(lambda: QNet(hidden, layers, arch), data["state_dict"])
 
 
 def load_model(path: str | os.PathLike[str] | None = None) -> tuple[QNet, dict[str, Any]]:
