@@ -54,14 +54,7 @@ def report(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[str]]:
 def test_csv_has_one_row_per_instance_and_method(report: tuple[Path, list[str]]) -> None:
     out, methods = report
     df = pd.read_csv(out / "runs.csv")
-    expected = {
-        (f"{kind}-{preset}-{i:03d}", m)
-        for spec in SPECS
-        for kind, preset, count in [spec.split(":")]
-        for i in range(int(count))
-        for m in methods
-        if (kind, m) in METHODS
-    }
+    expected = {(inst.name, m) for inst in collect(SPECS) for m in methods if (inst.kind, m) in METHODS}
     got = list(zip(df["instance"], df["method"]))
     assert len(got) == len(set(got)) == len(expected)
     assert set(got) == expected
@@ -159,24 +152,24 @@ def test_resume_skips_finished_rows(tmp_path: Path) -> None:
     methods = [m for m in ("grp", "rand", "priority") if m in available_methods("coalition")]
     assert len(methods) >= 2
     first = make_report(["coalition:tiny:1"], tmp_path, methods=methods[:1], time_limit=2.0, jobs=0)
-    assert first.summary.computed == [("coalition-tiny-000", methods[0])]
+    assert first.summary.computed == [("tiny-0000", methods[0])]
     before = {(r["instance"], r["method"]): r["finished_at"] for r in read_rows(tmp_path / "rows.jsonl")}
     with open(tmp_path / "rows.jsonl", "a") as f:  # a run killed while writing its last line
-        f.write('{"instance": "coalition-tiny-001", "meth')
+        f.write('{"instance": "tiny-0001", "meth')
 
     full = make_report(["coalition:tiny:2"], tmp_path, methods=methods, time_limit=2.0, jobs=2)
-    assert full.summary.skipped == [("coalition-tiny-000", methods[0])]
-    expected_new = {(f"coalition-tiny-00{i}", m) for i in range(2) for m in methods} - set(before)
+    assert full.summary.skipped == [("tiny-0000", methods[0])]
+    expected_new = {(f"tiny-000{i}", m) for i in range(2) for m in methods} - set(before)
     assert set(full.summary.computed) == expected_new
     after = {(r["instance"], r["method"]): r["finished_at"] for r in read_rows(tmp_path / "rows.jsonl")}
-    assert after[("coalition-tiny-000", methods[0])] == before[("coalition-tiny-000", methods[0])]
+    assert after[("tiny-0000", methods[0])] == before[("tiny-0000", methods[0])]
     assert len(pd.read_csv(tmp_path / "runs.csv")) == 2 * len(methods)
 
     again = make_report(["coalition:tiny:2"], tmp_path, methods=methods, time_limit=2.0, jobs=0)
     assert again.summary.computed == [] and len(again.summary.skipped) == 2 * len(methods)
     # a different time limit is a different experiment: recomputed
     other = make_report(["coalition:tiny:1"], tmp_path, methods=methods[:1], time_limit=3.0, jobs=0)
-    assert other.summary.computed == [("coalition-tiny-000", methods[0])]
+    assert other.summary.computed == [("tiny-0000", methods[0])]
 
 
 def test_worker_exception_becomes_an_error_row_and_is_retried(tmp_path: Path) -> None:
@@ -201,11 +194,11 @@ def test_methods_of_other_kinds_are_skipped(tmp_path: Path) -> None:
     insts = collect(["coalition:tiny:1", "transport:tiny:1"])
     jobs, skipped = plan(insts, ["grp", "cpsat"], time_limit=1.0, seed=0, threads=1)
     assert {j.key for j in jobs} == {
-        ("coalition-tiny-000", "grp"),
-        ("coalition-tiny-000", "cpsat"),
-        ("transport-tiny-000", "cpsat"),
+        ("tiny-0000", "grp"),
+        ("tiny-0000", "cpsat"),
+        ("transport-tiny-0000", "cpsat"),
     }
-    assert skipped == [("transport-tiny-000", "grp")]
+    assert skipped == [("transport-tiny-0000", "grp")]
 
 
 @pytest.mark.parametrize(

@@ -94,7 +94,7 @@ padding:0 1em;color:#222}
 table{border-collapse:collapse;margin:.5em 0 1.2em;font-size:13px}
 th,td{border:1px solid #ccc;padding:3px 7px;text-align:right}
 th{background:#f3f3f3} td:first-child,th:first-child{text-align:left}
-img{max-width:100%;border:1px solid #eee} .caption{font-style:italic;margin-bottom:0}
+img{max-width:100%;height:auto;border:1px solid #eee} .caption{font-style:italic;margin-bottom:0}
 code{background:#f5f5f5;padding:0 3px}
 """
 
@@ -103,6 +103,21 @@ def _inline(text: str) -> str:
     """Escape, then turn `code` spans into <code> (the only inline markup we use)."""
     parts = html.escape(text).split("`")
     return "".join(f"<code>{p}</code>" if i % 2 else p for i, p in enumerate(parts))
+
+
+def html_table(df: pd.DataFrame, index: bool = True) -> str:
+    """``df`` as an HTML table with one header row (two for MultiIndex columns).
+
+    pandas gives a named columns index (``crosstab``'s "status") and a named row index
+    ("method") a header row each; here the index becomes the first column, headed by its
+    name, and the columns' name is dropped, as in :func:`md_table`.
+    """
+    if isinstance(df.columns, pd.MultiIndex):  # else pandas adds a row just for the index name
+        return df.rename_axis(index=None).to_html(index=index, na_rep="", border=0, escape=True)
+    df = df.rename_axis(columns=None)
+    if index:
+        df = df.rename_axis(index=df.index.name or "").reset_index()
+    return df.to_html(index=False, na_rep="", border=0, escape=True)
 
 
 def to_html(blocks: list[Block], folder: Path, title: str) -> str:
@@ -115,10 +130,7 @@ def to_html(blocks: list[Block], folder: Path, title: str) -> str:
         elif isinstance(b, Table):
             if b.caption:
                 body.append(f'<p class="caption">{_inline(b.caption)}</p>')
-            df = b.df
-            if isinstance(df.columns, pd.MultiIndex):  # else pandas adds a row just for the index name
-                df = df.rename_axis(index=None)
-            body.append(df.to_html(index=b.index, na_rep="", border=0, escape=True))
+            body.append(html_table(b.df, b.index))
         elif isinstance(b, Image):
             data = base64.b64encode((folder / b.file).read_bytes()).decode("ascii")
             body.append(f'<p><img alt="{html.escape(b.alt)}" src="data:image/png;base64,{data}"></p>')

@@ -4,7 +4,9 @@ A spec is a directory of instance JSON files, a single instance file, or a prese
 ``kind:preset:count`` (drawn with :func:`robosched.generators.generate`). Each instance
 gets a unique name (the report's row key together with the method), a size ``group``
 (the preset name, or a size label such as ``6r-18t`` for files) and a content fingerprint,
-so a resumed run notices when "the same name" now means a different problem.
+so a resumed run notices when "the same name" now means a different problem. A preset's
+instances keep the names ``robosched generate`` gives them (``small-r2-0000``, the file
+name it writes), so a report row and a generated file name the same problem.
 """
 
 from __future__ import annotations
@@ -133,7 +135,7 @@ def expand(spec: str, seed: int = 0) -> list[ReportInstance]:
     out = []
     for i, problem in enumerate(problems):
         require(problem.kind == kind, "instances", f"{spec!r}: generator returned a {problem.kind} problem")
-        inst_name = f"{kind}-{name}-{i:03d}"
+        inst_name = problem.name or f"{name}-{i:04d}"  # generate's name, the same as its file's
         out.append(_from_problem(problem, inst_name, name, spec, None))
     if len({inst.n_robots for inst in out}) > 1:  # a preset mixing team sizes: group by both, like RoboGNN
         out = [replace(inst, group=f"{name}/{inst.n_robots}r") for inst in out]
@@ -141,12 +143,17 @@ def expand(spec: str, seed: int = 0) -> list[ReportInstance]:
 
 
 def collect(specs: list[str], seed: int = 0) -> list[ReportInstance]:
-    """All instances of all specs, with names made unique (a clash gets ``~2``, ``~3``...)."""
+    """All instances of all specs, with names made unique: a clash with another kind's
+    instance gets the kind as a prefix (``coalition:tiny`` and ``transport:tiny`` both
+    generate ``tiny-0000``), any other clash ``~2``, ``~3``..."""
     require(bool(specs), "instances", "give at least one directory, file or preset")
     seen: dict[str, int] = {}
+    kinds: dict[str, str] = {}
     out: list[ReportInstance] = []
     for spec in specs:
         for inst in expand(spec, seed):
+            if kinds.setdefault(inst.name, inst.kind) != inst.kind:
+                inst = replace(inst, name=f"{inst.kind}-{inst.name}")
             name = inst.name
             if name in seen:
                 seen[name] += 1

@@ -132,8 +132,10 @@ def solved_table(df: pd.DataFrame, methods: list[str], groups: list[str]) -> pd.
 
 
 def solved_stats(df: pd.DataFrame, methods: list[str], groups: list[str]) -> pd.DataFrame:
-    """Long form of :func:`solved_table` for plotting: group, method, proportion, mean, std."""
+    """Long form of :func:`solved_table` for plotting: group, method, proportion, mean, std,
+    and ``infeasible``: the share of the method's runs on instances some method proved infeasible."""
     recs = []
+    proven = set(df.loc[df["status"] == "infeasible", "instance"])
     for g in groups:
         for m in methods:
             dm = df[(df["group"] == g) & (df["method"] == m)]
@@ -148,9 +150,10 @@ def solved_stats(df: pd.DataFrame, methods: list[str], groups: list[str]) -> pd.
                     "optimal": float((dm["status"] == "optimal").mean()),
                     "mean_s": float(t.mean()) if len(t) else math.nan,
                     "std_s": float(t.std(ddof=0)) if len(t) > 1 else (0.0 if len(t) else math.nan),
+                    "infeasible": float(dm["instance"].isin(proven).mean()),
                 }
             )
-    return pd.DataFrame(recs, columns=["group", "method", "proportion", "optimal", "mean_s", "std_s"])
+    return pd.DataFrame(recs, columns=["group", "method", "proportion", "optimal", "mean_s", "std_s", "infeasible"])
 
 
 def status_table(df: pd.DataFrame, methods: list[str]) -> pd.DataFrame:

@@ -25,6 +25,7 @@ OBJECTIVE_WORDS = {
     "coalition": "the instance's objective (makespan, resource_cost, or weighted = makespan + w * resource_cost)",
 }
 MAX_RUN_ROWS = 300
+MAX_MESSAGE = 400  # characters of a run's message under "Runs without a schedule"
 FIGURE_PREFIXES = ("solved_", "normalised_", "anytime_", "gantt_", "robustness_")
 
 
@@ -85,6 +86,24 @@ def _anytime_choice(d: pd.DataFrame, exact: list[str]) -> str | None:
     return str(per.iloc[0]["instance"])
 
 
+def plural(n: int, word: str) -> str:
+    """``1 instance``, ``2 instances``."""
+    return f"{n} {word}{'' if n == 1 else 's'}"
+
+
+def clip(text: str, limit: int) -> str:
+    """``text`` cut to at most ``limit`` characters at a word boundary, with an ellipsis, so
+    that no entry ends mid-token ("deadline of 3 <")."""
+    text = " ".join(text.split())
+    if len(text) <= limit:
+        return text
+    cut = text[: limit - 2]
+    space = cut.rfind(" ")
+    if space > limit // 2:
+        cut = cut[:space]
+    return cut.rstrip(" ,;:(") + " …"
+
+
 def _fmt(v: Any) -> str:
     if v is None or (isinstance(v, float) and v != v):
         return ""
@@ -106,7 +125,7 @@ def kind_section(
     n_inst = d["instance"].nunique()
     blocks.append(
         doc.Para(
-            f"{n_inst} instances in {len(groups)} size groups ({', '.join(groups)}); methods: "
+            f"{plural(n_inst, 'instance')} in {plural(len(groups), 'size group')} ({', '.join(groups)}); methods: "
             f"{', '.join(methods)}. Objective: {OBJECTIVE_WORDS.get(kind, 'objective')}."
         )
     )
@@ -214,7 +233,7 @@ def kind_section(
     blocks.append(
         doc.Bullets(
             [
-                f"{r.instance} / {r.method}: {r.status} - {str(r.message or r.solver_status or '')[:300]}"
+                f"{r.instance} / {r.method}: {r.status} - {clip(str(r.message or r.solver_status or ''), MAX_MESSAGE)}"
                 for r in bad.itertuples()
             ]
         )
