@@ -344,6 +344,7 @@ INTERRUPTED = 130  # the shell's exit status for SIGINT
 
 
 STOP_GRACE_S = 2.0  # after a Ctrl-C, how long a solve may take to return its best so far
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)  # both stop a solve politely (exit 130 or 143)
 
 
 def _solver_running() -> bool:
@@ -377,6 +378,7 @@ def _sigint_stops() -> Iterator[None]:
                 _thread.interrupt_main(signal.SIGINT)
 
     def on_sigint(signum: int, frame: Any) -> None:
+        progress.note_signal(signum)
         again = progress.stop_requested()
         progress.request_stop()
         if again:
@@ -387,7 +389,8 @@ def _sigint_stops() -> Iterator[None]:
             state["timer"] = timer
             timer.start()
 
-    previous = signal.signal(signal.SIGINT, on_sigint)
+    # SIGTERM (timeout, CI runners, container stops) is a stop request like Ctrl-C
+    previous = {sig: signal.signal(sig, on_sigint) for sig in STOP_SIGNALS}
     try:
         yield
     finally:
@@ -395,7 +398,8 @@ def _sigint_stops() -> Iterator[None]:
             state["inside"] = False
             if state["timer"] is not None:
                 state["timer"].cancel()
-        signal.signal(signal.SIGINT, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 class _LiveStatus:
@@ -534,15 +538,19 @@ def _interrupted_result(problem: Any, method: str, elapsed: float) -> Any:
 def _note_interrupt(result: Any) -> Any:
     from dataclasses import replace
 
-    note = "interrupted by the user (Ctrl-C)"
+    from robosched import progress
+
+    note = "interrupted by the user (Ctrl-C)" if progress.signal_words() == "Ctrl-C" else "interrupted by SIGTERM"
     if "interrupted" in result.message:  # the run layer said so already
         return result
     return replace(result, message=f"{result.message}; {note}" if result.message else note)
 
 
 def _finish_interrupted() -> None:
-    typer.echo("interrupted", err=True)
-    raise typer.Exit(INTERRUPTED)
+    from robosched import progress
+
+    typer.echo("interrupted" if progress.signal_words() == "Ctrl-C" else "terminated (SIGTERM)", err=True)
+    raise typer.Exit(progress.exit_status())
 
 
 QUIET_HELP = "No live status line on the terminal (it shows only when stderr is a terminal)."
@@ -736,8 +744,19 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
+def _on_sigterm(signum: int, frame: Any) -> None:
+    """SIGTERM outside a solve ends the command as Ctrl-C does (its clean-up runs, its
+    finished work is kept), exit 143; inside one :func:`_sigint_stops` takes over."""
+    from robosched import progress
+
+    progress.note_signal(signum)
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: runs the app; bad input -> one line on stderr, exit 2."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         app(args=argv, prog_name="robosched")
     except InputError as exc:
@@ -747,9 +766,11 @@ def main(argv: list[str] | None = None) -> None:
         where = f"{exc.filename}: " if exc.filename else ""
         sys.stderr.write(f"robosched: error: {where}{_one_line(exc.strerror or str(exc))}\n")
         sys.exit(2)
-    except KeyboardInterrupt:  # Ctrl-C outside a solve: one line, no traceback
-        sys.stderr.write("interrupted\n")
-        sys.exit(INTERRUPTED)
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM outside a solve: one line, no traceback
+        from robosched import progress
+
+        sys.stderr.write("interrupted\n" if progress.signal_words() == "Ctrl-C" else "terminated (SIGTERM)\n")
+        sys.exit(progress.exit_status())
 
 
 # Extension hook: colleagues' packages add `report` and `train` commands when present.

@@ -43,6 +43,7 @@ import logging
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 import time
 import uuid
@@ -117,18 +118,54 @@ class HardLimitExceeded(Exception):
 
 
 # ---------------------------------------------------------------------------- worker set-up
+PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+PARENT_WATCH_S = 1.0  # how often a worker checks that its parent is still there
+
+
 def worker_init() -> None:
     """Workers ignore Ctrl-C: the driver decides, and stops them (rows already kept).
 
     A session of their own keeps the terminal's SIGINT away from them altogether (a
     solver that installs its own SIGINT handler, as CP-SAT does, would otherwise stop
-    early and return a truncated run as if it were finished)."""
+    early and return a truncated run as if it were finished). Being in their own
+    session, a kill of the driver's process group does not reach them either, so they
+    end with their parent themselves (:func:`die_with_parent`)."""
     with contextlib.suppress(ValueError):  # not the main thread: nothing to do here
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     if hasattr(signal, "pthread_sigmask"):  # spawned with SIGINT blocked: a pending one is dropped now
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     with contextlib.suppress(OSError, AttributeError):  # not POSIX, or already a leader
         os.setsid()
+    die_with_parent()
+
+
+def die_with_parent(parent: int | None = None) -> None:
+    """End this process when its parent ends (``kill -9`` of the driver included).
+
+    Why: a worker blocks in a pipe read for its next job; once the driver is gone no job
+    comes and nothing else would ever end it. Linux: the kernel sends SIGKILL at the
+    parent's death (``prctl(PR_SET_PDEATHSIG)``). Everywhere, and as a fallback: a
+    daemon thread that ends the process once the parent pid changes (the orphan was
+    re-parented). A parent already gone by now ends the process at once."""
+    if parent is None:
+        proc = multiprocessing.parent_process()
+        parent = proc.pid if proc is not None and proc.pid else os.getppid()
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(Exception):
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    if os.getppid() != parent:  # the parent died before the death signal was armed
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(PARENT_WATCH_S)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="robosched-parent-watch", daemon=True).start()
 
 
 @contextlib.contextmanager

@@ -16,6 +16,7 @@ Everything here is per process and cheap when nobody listens.
 from __future__ import annotations
 
 import contextlib
+import signal
 import threading
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -40,6 +41,7 @@ _lock = threading.Lock()
 _listeners: list[Listener] = []
 _stoppers: list[Callable[[], None]] = []
 _stop = threading.Event()
+_signal: list[int] = []  # the first stop signal received (SIGINT or SIGTERM), for the exit status
 
 
 @contextlib.contextmanager
@@ -108,6 +110,31 @@ def reset_stop() -> None:
     _stop.clear()
 
 
+def note_signal(signum: int) -> None:
+    """Remember the first stop signal received (Ctrl-C's SIGINT, or the SIGTERM that
+    ``timeout``, CI runners and container stops send), so the command can exit as a
+    shell expects (``128 + signum``) and say which it was. Later ones (a second Ctrl-C,
+    the grace timer's simulated SIGINT) do not overwrite it."""
+    if not _signal:
+        _signal.append(int(signum))
+
+
+def stop_signal() -> int:
+    """The stop signal :func:`note_signal` recorded, SIGINT where none was."""
+    return _signal[0] if _signal else int(signal.SIGINT)
+
+
+def exit_status() -> int:
+    """The shell's exit status for the recorded stop signal: 130 (SIGINT) or 143 (SIGTERM)."""
+    return 128 + stop_signal()
+
+
+def signal_words() -> str:
+    """How to name the stop in a message: "Ctrl-C" or "SIGTERM"."""
+    return "SIGTERM" if stop_signal() == signal.SIGTERM else "Ctrl-C"
+
+
 __all__ = [
-    "Listener", "Progress", "emit", "listening", "request_stop", "reset_stop", "running", "stop_requested", "stoppable",
+    "Listener", "Progress", "emit", "exit_status", "listening", "note_signal", "request_stop", "reset_stop", "running",
+    "signal_words", "stop_requested", "stop_signal", "stoppable",
 ]

@@ -46,6 +46,21 @@ def _progress_runner(total_hint: bool) -> tuple[Any, Any]:
     return progress, on_row
 
 
+def interrupted_message(out: Path, signal_words: str = "Ctrl-C") -> str:
+    """What an interrupted report says: where its finished runs are, only where they are
+    (a report stopped before its first run finished has kept nothing)."""
+    from robosched.report.runner import count_rows
+
+    word = "interrupted" if signal_words == "Ctrl-C" else f"terminated ({signal_words})"
+    rows = out / "rows.jsonl"
+    kept = count_rows(rows)
+    if kept:
+        return (
+            f"{word}: {kept} finished run(s) are kept in {rows}; run the same command again to continue"
+        )
+    return f"{word} before any run finished: nothing was kept; run the same command again to start over"
+
+
 def register(app: typer.Typer) -> None:
     """Add the ``report`` command to ``app``."""
 
@@ -130,12 +145,10 @@ def register(app: typer.Typer) -> None:
                     robustness=list(robustness or []),
                 )
         except KeyboardInterrupt:
-            typer.echo(
-                f"interrupted: finished runs are kept in {Path(out) / 'rows.jsonl'}; "
-                "run the same command again to continue",
-                err=True,
-            )
-            raise typer.Exit(130) from None
+            from robosched import progress
+
+            typer.echo(interrupted_message(Path(out), progress.signal_words()), err=True)
+            raise typer.Exit(progress.exit_status()) from None
         s = outcome.summary
         typer.echo(
             f"{len(s.computed)} runs computed, {len(s.skipped)} already done, {len(s.errors)} errors; "

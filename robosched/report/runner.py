@@ -250,6 +250,14 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
     return list(latest.values())
 
 
+def count_rows(path: Path) -> int:
+    """How many rows ``path`` holds (0 where it does not exist)."""
+    try:
+        return len(read_rows(path))
+    except OSError:
+        return 0
+
+
 def is_done(row: dict[str, Any] | None, job: Job) -> bool:
     """Whether ``row`` already answers ``job`` (same content, limit and seed, no error)."""
     return (
