@@ -523,6 +523,7 @@ def _run_interruptibly(run: Callable[[], Any], on_interrupt: Callable[[float], A
 
 
 def _interrupted_result(problem: Any, method: str, elapsed: float) -> Any:
+    from robosched.identity import fingerprint
     from robosched.result import Result, Status
 
     return Result(
@@ -532,7 +533,18 @@ def _interrupted_result(problem: Any, method: str, elapsed: float) -> Any:
         instance=problem.name,
         runtime_s=elapsed,
         message="interrupted before the solver returned a result",
+        instance_fingerprint=fingerprint(problem),
     )
+
+
+def _check_warm_start(problem: Any, warm: Any, path: Path) -> None:
+    """A warm start with ids the instance lacks, or of another kind, is refused naming the file."""
+    from robosched.identity import check_warm_start
+
+    try:
+        check_warm_start(problem, warm)
+    except InputError as exc:
+        raise InputError("schedule", exc.message, file=str(path)) from None
 
 
 def _note_interrupt(result: Any) -> Any:
@@ -607,6 +619,7 @@ def solve(
         check_result_for(problem, warm_result, warm_start)
         if warm is None:
             raise InputError("schedule", "holds no schedule to warm-start from", file=str(warm_start))
+        _check_warm_start(problem, warm, warm_start)
 
     def run() -> Any:
         from robosched import solve as solving
@@ -647,7 +660,8 @@ def adapt(
         typer.Option(
             "--save-instance",
             help="Write the instance with the failure applied here, the instance the adapted plan and its "
-            "metrics are for (re-check with `robosched validate THIS_FILE RESULT`).",
+            "metrics are for (re-check with `robosched validate THIS_FILE RESULT`). It does not fix the kept "
+            "tasks, so solving it alone may do better than the adapted plan.",
         ),
     ] = None,
 ) -> None:
@@ -661,7 +675,9 @@ def adapt(
     The adapted plan, its objective and its metrics are for the instance with the failure
     added (the failed robot is not available after the failure, which changes the idle
     rate); --save-instance writes that instance, so `robosched validate` on it and the
-    result gives the same metrics.
+    result gives the same metrics. "optimal" (and the bound) hold given the executed
+    prefix, the kept tasks where they ran (metrics.conditional_on_prefix): that instance
+    solved alone may have a better schedule.
 
     \b
     Example:
@@ -697,7 +713,8 @@ def adapt(
         save_problem(adapted_problem, save_instance)
     _show_and_write(adapted_problem, result, out, gantt, title=f"{problem.name}: {robot} fails at {at}")
     if save_instance is not None:
-        typer.echo(f"wrote {save_instance} (the instance with {robot} failing at {at})")
+        typer.echo(f"wrote {save_instance} (the instance with {robot} failing at {at}; it does not fix the "
+                   "tasks kept from the executed plan, so solving it alone may do better)")
     if interrupted:
         _finish_interrupted()
 

@@ -18,6 +18,9 @@ makes a result look better, only more honest:
 4. A bound above the objective is a bug: ``unknown`` with both numbers, never a zero gap.
 5. ``optimal`` needs objective == bound (within the objective's lattice tolerance);
    otherwise it is demoted to ``feasible`` with a message.
+
+Every result leaves stamped with ``instance_fingerprint``, the content of the instance it
+was checked against (:mod:`robosched.identity`), so its file is never taken for another.
 """
 
 from __future__ import annotations
@@ -39,6 +42,9 @@ def tolerance(value: float) -> float:
 
 def enforce(problem: Problem, result: Result) -> Result:
     """``result``, checked and corrected per the module docstring."""
+    from robosched.identity import fingerprint
+
+    result = replace(result, instance_fingerprint=fingerprint(problem))  # which instance it was checked for
     result = _validated(problem, result)
     result = _objective_agrees(problem, result)
     result = bound_below_objective(result)

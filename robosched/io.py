@@ -144,7 +144,9 @@ def load_schedule(path: str | os.PathLike[str]) -> tuple[Schedule | None, Result
 
 
 def check_result_for(problem: Problem, result: Result | None, path: str | os.PathLike[str]) -> None:
-    """Refuse a result file that names another instance or kind than ``problem``."""
+    """Refuse a result file that names another instance or kind than ``problem``, or whose
+    ``instance_fingerprint`` (its instance's content) differs from ``problem``'s: names
+    repeat across generated sets. Files without a fingerprint get the name check only."""
     if result is None:
         return
     other_kind = bool(result.kind) and result.kind != problem.kind
@@ -154,6 +156,16 @@ def check_result_for(problem: Problem, result: Result | None, path: str | os.Pat
             "instance",
             f"this result is for instance {result.instance or '?'} ({result.kind or '?'}), "
             f"not for {problem.name} ({problem.kind})",
+            file=str(path),
+        )
+    from robosched.identity import fingerprint
+
+    own = fingerprint(problem)
+    if result.instance_fingerprint and result.instance_fingerprint != own:
+        raise InputError(
+            "instance_fingerprint",
+            f"this result is for another instance of the same name {problem.name}: its instance's content "
+            f"fingerprint is {result.instance_fingerprint[:40]!r}, this instance's is {own!r}",
             file=str(path),
         )
 

@@ -8,7 +8,10 @@ came from: ``"solver"`` (the method's own search), ``"warm_start"`` (the user's 
 returned because the solver found nothing better in time) or ``"fallback"`` (a plan the
 method built to have something, e.g. the transport serial plan); the report counts only
 ``"solver"`` schedules as solved by the method. The contract is enforced for every
-method in one place, :mod:`robosched.contract`.
+method in one place, :mod:`robosched.contract`, which also stamps
+``instance_fingerprint`` (:mod:`robosched.identity`): the content of the instance the
+result was checked against, so a result file is never taken for another instance of the
+same name.
 """
 
 from __future__ import annotations
@@ -76,6 +79,7 @@ class Result:
     trace: tuple[TracePoint, ...] = ()
     metrics: Mapping[str, Any] = field(default_factory=dict)
     source: str = "solver"
+    instance_fingerprint: str = ""  # robosched.identity.fingerprint of the instance; "" in older files
 
     @property
     def gap(self) -> float | None:
@@ -84,6 +88,7 @@ class Result:
     def to_dict(self) -> dict[str, Any]:
         return {
             "instance": self.instance,
+            "instance_fingerprint": self.instance_fingerprint,
             "kind": self.kind,
             "method": self.method,
             "status": str(self.status),
@@ -121,6 +126,7 @@ class Result:
             ),
             metrics=dict(data.get("metrics", {})),
             source=str(data.get("source", "solver")),
+            instance_fingerprint=_claimed_fingerprint(data),
         )
 
 
@@ -138,4 +144,14 @@ def _claimed_number(data: Mapping[str, Any], key: str) -> float | None:
         float(value)
     except OverflowError:
         raise InputError(key, "is too large for a number robosched computes with") from None
+    return value
+
+
+def _claimed_fingerprint(data: Mapping[str, Any]) -> str:
+    """A result file's ``instance_fingerprint``: text, or missing in files older than it."""
+    from robosched.errors import InputError
+
+    value = data.get("instance_fingerprint") or ""
+    if not isinstance(value, str):
+        raise InputError("instance_fingerprint", f"must be text, got {value!r}"[:200])
     return value

@@ -111,6 +111,10 @@ def solve(
     threads = resolve_threads(threads)
     fn = resolve(problem.kind, method)
     check_options(fn, method, options)
+    if warm_start is not None:
+        from robosched.identity import check_warm_start
+
+        check_warm_start(problem, warm_start)  # unknown ids or another kind's schedule: refused, not ignored
     t0 = time.perf_counter()
     if problem.kind == "transport":  # a proof shared by every transport method
         from robosched.formulations.transport_chain import failure_infeasibility

@@ -57,3 +57,39 @@ def test_adapt_a_robot_that_already_fails_keeps_the_earlier_failure(tmp_path: Pa
         schedule, _ = load_schedule(out)
         if schedule is not None:
             assert validate(failed, schedule) == []
+
+
+def test_adapt_says_its_optimum_is_given_the_executed_prefix(tmp_path: Path) -> None:
+    """tiny-0000, R2 failing at 9: the adapted plan is optimal at 25 with the kept tasks where
+    they ran, but the saved instance solved alone reaches 21.1, so a bare "optimal 25" was
+    false for it (issue 32, item 4). The claim is now conditional, in message and metrics."""
+    from robosched.solve import solve
+
+    instance = ROOT / "instances" / "coalition" / "tiny-0000.json"
+    plan, adapted, saved = tmp_path / "plan.json", tmp_path / "adapted.json", tmp_path / "failed.json"
+    assert robosched("solve", str(instance), "-t", "10", "--threads", "1", "-o", str(plan)).returncode == 0
+    run = robosched("adapt", str(instance), str(plan), "--robot", "R2", "--at", "9", "-t", "10", "--threads", "1",
+                    "-o", str(adapted), "--save-instance", str(saved))
+    assert run.returncode == 0, run.stderr
+    assert "solving it alone may do better" in run.stdout
+    data = json.loads(adapted.read_text())
+    assert data["status"] == "optimal" and data["metrics"]["conditional_on_prefix"] is True
+    assert data["message"].startswith("optimal given the executed prefix (3 tasks started before 9 kept)")
+    alone = solve(load_problem(saved), "cpsat", time_limit=10, threads=1)
+    assert alone.objective is not None and alone.objective < data["bound"]  # why the claim must be conditional
+
+
+def test_adapt_regression_objective_is_its_schedules(tmp_path: Path) -> None:
+    """The shared regression: `adapt INSTANCE PLAN --robot C --at 4 --threads 1` claimed
+    optimal 8.1 while its own schedule's weighted objective is 8.7."""
+    data_dir = ROOT / "tests" / "data" / "regressions" / "coalition"
+    out, saved = tmp_path / "adapted.json", tmp_path / "failed.json"
+    run = robosched("adapt", str(data_dir / "adapt-helper-instance.json"), str(data_dir / "adapt-helper-plan.json"),
+                    "--robot", "C", "--at", "4", "--threads", "1", "-o", str(out), "--save-instance", str(saved))
+    assert run.returncode == 0, run.stderr
+    result = json.loads(out.read_text())
+    schedule, _ = load_schedule(out)
+    from robosched.validate import objective_value
+
+    assert schedule is not None and validate(load_problem(saved), schedule) == []
+    assert result["objective"] == result["bound"] == objective_value(load_problem(saved), schedule) == 8.7

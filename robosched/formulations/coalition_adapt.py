@@ -19,7 +19,10 @@ When robot ``failure.robot`` fails at ``failure.time`` while ``schedule`` is exe
 
 The returned :class:`~robosched.result.Result` holds a full schedule (frozen + re-planned)
 for ``problem`` *with the failure added*, checked by the validator against that problem;
-``schedule.metadata`` lists the frozen, restarted and re-planned tasks.
+``schedule.metadata`` lists the frozen, restarted and re-planned tasks. Its status and
+bound hold *given the executed prefix* (the frozen tasks where they ran): the problem with
+the failure alone may have a better schedule, so the message says so and
+``metrics.conditional_on_prefix`` is true (see :func:`given_prefix`).
 """
 
 from __future__ import annotations
@@ -135,7 +138,29 @@ def adapt(
         result = replace(result, schedule=replace(result.schedule, metadata={**result.schedule.metadata, **meta}))
     if result.status is Status.INFEASIBLE and not result.message:
         result = replace(result, message="no re-plan of the remaining tasks meets every constraint")
-    return _finish(new, result, t0)
+    return _finish(new, given_prefix(result, failure.time, len(frozen)), t0)
+
+
+def given_prefix(result: Result, time_: int, kept: int) -> Result:
+    """``result`` marked as conditional on the executed prefix: ``metrics.conditional_on_prefix``
+    and, where it claims something, a message saying what it is conditional on.
+
+    Why: the kept tasks are fixed at the robots and starts they were executed with, so
+    ``optimal``, ``infeasible`` and the bound are proofs for the instance with the failure
+    *and* that prefix. The instance with the failure alone (what ``adapt --save-instance``
+    writes; the coalition format has no fixed rows to encode a prefix) may admit a better
+    schedule that moves the kept tasks, so the bare claim would be false for it."""
+    prefix = f"the executed prefix ({kept} task{'s' * (kept != 1)} started before {time_} kept)"
+    claim = {
+        Status.OPTIMAL: f"optimal given {prefix}",
+        Status.INFEASIBLE: f"infeasible given {prefix}",
+    }.get(result.status)
+    if claim is None and result.bound is not None:
+        claim = f"bound holds given {prefix}"
+    if claim is not None:
+        claim += "; the instance alone may admit a better schedule"
+    message = "; ".join(x for x in (claim, result.message) if x)
+    return replace(result, message=message, metrics={**dict(result.metrics), "conditional_on_prefix": True})
 
 
 REPLAN_METHODS = ("cpsat", "milp", "dbgm", "dbgm+cpsat", "greedy")
