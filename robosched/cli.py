@@ -690,9 +690,11 @@ def adapt(
     from robosched.formulations.coalition_adapt import with_failure
     from robosched.io import load_problem, load_schedule
     from robosched.problems import CoalitionProblem, RobotFailure
+    from robosched.problems.common import check_int
     from robosched.solve import checked
 
     _check_adapt_args(time_limit, threads, out, gantt, save_instance)
+    check_int(at, "--at")  # a time: at most MAX_TIME, like the instance's, before any work
     problem = load_problem(instance)
     if not isinstance(problem, CoalitionProblem):
         raise InputError("kind", f"adapt needs a coalition instance, got {problem.kind!r}", file=str(instance))

@@ -22,7 +22,7 @@ from typing import Any
 
 from robosched.errors import InputError
 from robosched.problems import Problem, Schedule
-from robosched.problems.common import check_time_limit
+from robosched.problems.common import check_time_limit, check_time_options
 from robosched.result import Result
 
 # (kind, method) -> "module:function". Each function has the signature
@@ -115,6 +115,7 @@ def solve(
         from robosched.identity import check_warm_start
 
         check_warm_start(problem, warm_start)  # unknown ids or another kind's schedule: refused, not ignored
+    check_time_options(options)  # -O horizon=... is a time: the instance's magnitude limits hold
     t0 = time.perf_counter()
     if problem.kind == "transport":  # a proof shared by every transport method
         from robosched.formulations.transport_chain import failure_infeasibility

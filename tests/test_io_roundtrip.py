@@ -96,7 +96,8 @@ def coalition_problems(draw: st.DrawFn) -> CoalitionProblem:
         draw(st.integers(1, 3)),
         tuple(failures),
         draw(st.sampled_from(["makespan", "resource_cost", "weighted"])),
-        draw(st.floats(0, 10, allow_nan=False) | st.integers(0, 3)),
+        # a weight the exact models can scale to an integer (at most 6 decimals, README "Supported magnitudes")
+        draw(st.integers(0, 10**7).map(lambda k: k / 10**6) | st.integers(0, 3)),
         draw(names),
     )
 

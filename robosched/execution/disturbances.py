@@ -145,6 +145,17 @@ def realised(duration: int, factor: float) -> int:
     return max(1, round(duration * float(factor)))
 
 
+def _time(digits: str, field_name: str) -> int:
+    """A time given on the command line, refused above MAX_TIME like an instance's times
+    (a digit string too long for ``int`` is refused without parsing it)."""
+    from robosched.problems.common import MAX_TIME, check_int
+
+    if len(digits) > 20:
+        raise InputError(field_name, f"a time must be at most {MAX_TIME}, got a {len(digits)}-digit number "
+                                     '(see README "Supported magnitudes")')
+    return check_int(int(digits), field_name)
+
+
 def parse_failures(specs: Sequence[str] | str | None, robots: Sequence[str], field_name: str = "--failures") -> tuple[RobotDown, ...]:
     """``"R3@40,R1@100"`` (or a list of such) -> failures; unknown robots are bad input."""
     if not specs:
@@ -158,7 +169,7 @@ def parse_failures(specs: Sequence[str] | str | None, robots: Sequence[str], fie
             raise InputError(field_name, f"expected ROBOT@TIME such as R3@40, got {item.strip()!r}")
         if m.group(1) not in known:
             raise InputError(field_name, f"unknown robot {m.group(1)!r} (robots: {', '.join(robots)})")
-        out.append(RobotDown(m.group(1), int(m.group(2))))
+        out.append(RobotDown(m.group(1), _time(m.group(2), field_name)))
     if len({f.robot for f in out}) != len(out):
         raise InputError(field_name, "a robot can fail only once")
     return tuple(out)
@@ -179,5 +190,5 @@ def parse_breakdowns(specs: Sequence[str] | str | None, machines: Sequence[str],
             raise InputError(field_name, f"unknown machine {m.group(1)!r} (machines: {', '.join(machines)})")
         if int(m.group(3)) < 1:
             raise InputError(field_name, f"a repair takes at least 1, got {item.strip()!r}")
-        out.append(MachineDown(m.group(1), int(m.group(2)), int(m.group(3))))
+        out.append(MachineDown(m.group(1), _time(m.group(2), field_name), _time(m.group(3), field_name)))
     return tuple(out)

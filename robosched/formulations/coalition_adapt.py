@@ -75,14 +75,14 @@ def split(
 
 
 def _check_inputs(problem: CoalitionProblem, schedule: Schedule, failure: RobotFailure) -> None:
+    from robosched.problems.common import check_int
     from robosched.validate import validate
 
     if not isinstance(problem, CoalitionProblem):
         raise InputError("problem", f"expected a coalition problem, got {type(problem).__name__}")
     if failure.robot not in {r.id for r in problem.robots}:
         raise InputError("failure.robot", f"unknown robot id {failure.robot!r}")
-    if not isinstance(failure.time, int) or isinstance(failure.time, bool) or failure.time < 0:
-        raise InputError("failure.time", f"must be an integer >= 0, got {failure.time!r}")
+    check_int(failure.time, "failure.time")  # >= 0 and at most MAX_TIME, like an instance's times
     violations = validate(problem, schedule)
     if violations:
         raise InputError("schedule", f"the schedule being executed is not valid: {violations[0]}")

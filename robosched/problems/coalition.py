@@ -29,11 +29,22 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from fractions import Fraction
 from functools import cached_property
 from typing import Any, Literal
 
 from robosched.errors import InputError, require
-from robosched.problems.common import check_fields, check_id, check_int, check_known, check_unique, find_cycle
+from robosched.problems.common import (
+    MAX_COUNT,
+    check_count,
+    check_fields,
+    check_horizon,
+    check_id,
+    check_int,
+    check_known,
+    check_unique,
+    find_cycle,
+)
 
 KIND = "coalition"
 # The fields an instance file may hold (anything else is refused as a likely misspelling).
@@ -103,6 +114,8 @@ class CoalitionProblem:
     def _validate(self) -> None:
         require(len(self.robots) > 0, "robots", "an instance needs at least one robot")
         require(len(self.tasks) > 0, "tasks", "an instance needs at least one task")
+        for name in ("capabilities", "robots", "tasks", "precedence"):
+            check_count(getattr(self, name), name)
         for i, c in enumerate(self.capabilities):
             check_id(c, f"capabilities[{i}]")
         check_unique(self.capabilities, "capabilities")
@@ -111,17 +124,17 @@ class CoalitionProblem:
             check_id(r.id, f"robots[{i}].id")
             for c in r.capabilities:
                 check_known(c, caps, f"robots[{i}].capabilities", "capability")
-            check_int(r.payload, f"robots[{i}].payload")
+            check_int(r.payload, f"robots[{i}].payload", maximum=MAX_COUNT)
         check_unique((r.id for r in self.robots), "robots")
         for i, t in enumerate(self.tasks):
             check_id(t.id, f"tasks[{i}].id")
             check_int(t.duration, f"tasks[{i}].duration")
-            check_int(t.payload, f"tasks[{i}].payload")
+            check_int(t.payload, f"tasks[{i}].payload", maximum=MAX_COUNT)
             check_int(t.release, f"tasks[{i}].release")
             for c in t.capabilities:
                 check_known(c, caps, f"tasks[{i}].capabilities", "capability")
         check_unique((t.id for t in self.tasks), "tasks")
-        check_int(self.max_team_size, "max_team_size", minimum=1)
+        check_int(self.max_team_size, "max_team_size", minimum=1, maximum=MAX_COUNT)
         ids = {t.id for t in self.tasks}
         for i, (a, b) in enumerate(self.precedence):
             check_known(a, ids, f"precedence[{i}][0]", "task")
@@ -143,11 +156,8 @@ class CoalitionProblem:
             "objective",
             f"unknown objective {self.objective!r} (makespan, resource_cost or weighted)",
         )
-        require(
-            isinstance(self.resource_weight, (int, float)) and self.resource_weight >= 0,
-            "resource_weight",
-            "must be a number >= 0",
-        )
+        _check_resource_weight(self.resource_weight)
+        check_horizon(self.horizon())
         for i, t in enumerate(self.tasks):
             if not self._has_team(t.id):
                 raise InputError(
@@ -317,6 +327,22 @@ class CoalitionProblem:
             objective=get_opt(data, "objective", "", "weighted"),
             resource_weight=get_opt(data, "resource_weight", "", 0.1),
             name=str(data.get("name", "coalition")),
+        )
+
+
+def _check_resource_weight(weight: object) -> None:
+    """A finite number in [0, MAX_COUNT] with at most 6 decimal places: the exact models
+    scale the weighted objective to integers by the weight's denominator
+    (:func:`robosched.formulations.coalition_common.objective_scale`), so a finer weight
+    cannot be solved exactly; refused here, at load, where the message can name the file."""
+    number = isinstance(weight, (int, float)) and not isinstance(weight, bool)
+    require(number and 0 <= weight <= MAX_COUNT, "resource_weight",  # type: ignore[operator]
+            f"must be a number in [0, {MAX_COUNT}], got {weight!r}")
+    if Fraction(repr(float(weight))).denominator > 10**6:  # type: ignore[arg-type]
+        raise InputError(
+            "resource_weight",
+            f"{weight!r} needs more than 6 decimal places; the exact models scale it to an integer "
+            "(at most 6 decimal places, e.g. 0.000001)",
         )
 
 

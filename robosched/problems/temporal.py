@@ -24,7 +24,9 @@ import numpy as np
 from robosched.errors import InputError, require
 from robosched.problems.coalition import RobotFailure
 from robosched.problems.common import (
+    check_count,
     check_fields,
+    check_horizon,
     check_id,
     check_int,
     check_known,
@@ -148,6 +150,8 @@ class TemporalProblem:
     def _validate(self) -> None:
         require(len(self.robots) > 0, "robots", "an instance needs at least one robot")
         require(len(self.tasks) > 0, "tasks", "an instance needs at least one task")
+        for name in ("robots", "tasks", "waits", "stn_edges"):
+            check_count(getattr(self, name), name)
         for i, r in enumerate(self.robots):
             check_id(r, f"robots[{i}]")
         check_unique(self.robots, "robots")
@@ -216,6 +220,7 @@ class TemporalProblem:
             # merge of two records, and which one holds would be a silent guess
             require(f.robot not in failed, f"failures[{i}].robot", f"robot {f.robot!r} already fails earlier in the list")
             failed.add(f.robot)
+        check_horizon(self.horizon())
 
     # ------------------------------------------------------------------ helpers
     @property

@@ -39,7 +39,17 @@ from functools import cached_property
 from typing import Any, Literal
 
 from robosched.errors import InputError, require
-from robosched.problems.common import check_fields, check_id, check_int, check_known, check_unique, first_clear_start
+from robosched.problems.common import (
+    MAX_COUNT,
+    check_count,
+    check_fields,
+    check_horizon,
+    check_id,
+    check_int,
+    check_known,
+    check_unique,
+    first_clear_start,
+)
 
 KIND = "transport"
 # The fields an instance file may hold (anything else is refused as a likely misspelling).
@@ -152,12 +162,16 @@ class TransportProblem:
     def _validate(self) -> None:
         require(len(self.stations) > 0, "stations", "an instance needs at least one station")
         require(len(self.jobs) > 0, "jobs", "an instance needs at least one job")
+        for name in ("stations", "jobs", "robots", "zones", "move_conflicts", "breakdowns"):
+            check_count(getattr(self, name), name)
+        for j, job in enumerate(self.jobs):
+            check_count(job.operations, f"jobs[{j}].operations")
         for i, s in enumerate(self.stations):
             check_id(s.id, f"stations[{i}].id")
             require(s.kind in ("machine", "buffer", "tray"), f"stations[{i}].kind", f"unknown kind {s.kind!r}")
             check_int(s.setup, f"stations[{i}].setup")
             if s.capacity is not None:
-                check_int(s.capacity, f"stations[{i}].capacity", minimum=1)
+                check_int(s.capacity, f"stations[{i}].capacity", minimum=1, maximum=MAX_COUNT)
             if s.kind == "buffer":
                 require(s.capacity is not None, f"stations[{i}].capacity", "a buffer needs a capacity")
         check_unique((s.id for s in self.stations), "stations")
@@ -225,6 +239,7 @@ class TransportProblem:
             check_int(b.start, f"breakdowns[{i}].start")
             check_int(b.end, f"breakdowns[{i}].end")
             require(b.end > b.start, f"breakdowns[{i}].end", f"must be after its start {b.start}")
+        check_horizon(self.horizon())
 
     # ------------------------------------------------------------------ helpers
     @cached_property
@@ -279,8 +294,9 @@ class TransportProblem:
     def horizon(self) -> int:
         """A safe upper bound on the makespan of a sequential (one job at a time) plan."""
         total = 0
-        longest_loaded = max((max(r) for r in self.loaded), default=0)
-        longest_empty = max((max(r) for r in self.empty), default=0)
+        # the matrices count (and are checked) only with robots: without, they may hold anything
+        longest_loaded = max((max(r, default=0) for r in self.loaded), default=0) if self.robots else 0
+        longest_empty = max((max(r, default=0) for r in self.empty), default=0) if self.robots else 0
         for job in self.jobs:
             for op in job.operations:
                 setup = max(self.station(m).setup for m in op.machines)

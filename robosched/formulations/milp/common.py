@@ -134,7 +134,8 @@ def solve_pyomo(
         model, solver, time_limit, threads, seed, warm_start, log, abs_gap, rel_gap, bounded, dict(options or {}),
         trace_bounds, divisor, min_time,
     )
-    return _solve_highs(req) if solver.lower() in HIGHS_NAMES else _solve_legacy(req)
+    outcome = _solve_highs(req) if solver.lower() in HIGHS_NAMES else _solve_legacy(req)
+    return _within_tolerance(model, outcome, req.options)
 
 
 @dataclass(frozen=True, slots=True)
@@ -379,6 +380,53 @@ def _classify(
         shown = "none" if bound is None else f"{bound:g}"
         return Status.FEASIBLE, bound, f"stopped at a gap limit (objective {incumbent:g}, bound {shown})"
     return Status.FEASIBLE, bound, ""
+
+
+# HiGHS's default mip_feasibility_tolerance: a binary within it of 0 or 1 counts as integral.
+_INTEGRALITY_TOL = 1e-6
+
+
+def _time_scale(model: pyo.ConcreteModel) -> float:
+    """The largest time the model's big-Ms span: its ``horizon`` where the formulation
+    records one, and the largest finite bound of any non-binary variable."""
+    scale = float(getattr(model, "horizon", 0) or 0)
+    for v in model.component_data_objects(pyo.Var, active=True):
+        if v.is_binary():
+            continue
+        for b in (v.lb, v.ub):
+            if b is not None and math.isfinite(b):
+                scale = max(scale, abs(float(b)))
+    return scale
+
+
+def _within_tolerance(model: pyo.ConcreteModel, outcome: MilpOutcome, options: dict[str, Any]) -> MilpOutcome:
+    """``outcome`` with ``infeasible`` made ``unknown`` and ``optimal`` made ``feasible``
+    (bound dropped) when the solver's integrality tolerance cannot prove them.
+
+    A binary within ``mip_feasibility_tolerance`` of 0 or 1 is integral to HiGHS; times
+    its big-M (about the horizon) that is slack a constraint can hide. Once it reaches
+    half a time unit, a "proof" may rest on a schedule no integer assignment gives (the
+    10**19-duration instance HiGHS called infeasible), so neither claim is kept.
+    """
+    if outcome.status not in (Status.INFEASIBLE, Status.OPTIMAL):
+        return outcome
+    try:
+        tol = float(options.get("mip_feasibility_tolerance", _INTEGRALITY_TOL))
+    except (TypeError, ValueError):
+        tol = _INTEGRALITY_TOL
+    scale = _time_scale(model)
+    if scale * tol < 0.5:
+        return outcome
+    why = (
+        f"the model's times reach {scale:g} and the solver's integrality tolerance is {tol:g}, so a binary "
+        f"within tolerance can hide {scale * tol:g} time units"
+    )
+    if outcome.status is Status.INFEASIBLE:
+        status, claim = Status.UNKNOWN, "its infeasibility is not a proof"
+    else:
+        status, claim = Status.FEASIBLE, "its optimality and bound are not a proof"
+    message = "; ".join(x for x in (outcome.message, f"{why}: {claim}") if x)
+    return replace(outcome, status=status, bound=None, message=message)
 
 
 def _solution_tuples(points: list[TracePoint]) -> tuple[tuple[float, float | None, float | None], ...]:
