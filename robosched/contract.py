@@ -15,7 +15,10 @@ makes a result look better, only more honest:
    replaced says ``metrics["objective_source"] == "custom"``; it is then compared with
    ``metrics["custom_objective_on_schedule"]`` (the model's own objective evaluated on
    the returned values), where the model gives it.
-4. A bound above the objective is a bug: ``unknown`` with both numbers, never a zero gap.
+4. A bound on the wrong side of the objective is a bug: ``unknown`` with both numbers,
+   never a zero gap. The bound is below the objective of a minimisation, above that of a
+   maximisation: a custom objective the user maximises says
+   ``metrics["objective_sense"] == "maximize"`` (:data:`SENSE`).
 5. ``optimal`` needs objective == bound (within the objective's lattice tolerance);
    otherwise it is demoted to ``feasible`` with a message.
 
@@ -31,6 +34,15 @@ from robosched.problems import Problem
 from robosched.result import Result, Status
 
 CUSTOM = "custom"
+#: the metrics key of a custom objective's sense, ``"maximize"`` when it is maximised
+#: (absent, or ``"minimize"``: minimised, as every built-in objective is)
+SENSE = "objective_sense"
+MAXIMIZE = "maximize"
+
+
+def maximizing(result: Result) -> bool:
+    """Whether ``result``'s objective is maximised (a custom objective; see :data:`SENSE`)."""
+    return result.metrics.get(SENSE) == MAXIMIZE
 
 
 def tolerance(value: float) -> float:
@@ -112,11 +124,13 @@ def same_objective(a: float, b: float) -> bool:
 
 
 def bound_beyond_objective(result: Result) -> bool:
-    """Whether ``result.bound`` lies past ``result.objective`` (for minimisation: above
-    it), which no true bound can; False where either is missing."""
+    """Whether ``result.bound`` lies past ``result.objective`` (above it for a
+    minimisation, below it for a maximisation), which no true bound can; False where
+    either is missing."""
     if result.objective is None or result.bound is None:
         return False
-    return result.bound - result.objective > tolerance(result.objective)
+    past = result.objective - result.bound if maximizing(result) else result.bound - result.objective
+    return past > tolerance(result.objective)
 
 
 def proves_optimal(result: Result) -> bool:
@@ -124,7 +138,7 @@ def proves_optimal(result: Result) -> bool:
     ``optimal`` means."""
     if result.objective is None or result.bound is None:
         return False
-    return result.objective - result.bound <= tolerance(result.objective)
+    return abs(result.objective - result.bound) <= tolerance(result.objective)
 
 
 def bound_below_objective(result: Result) -> Result:
@@ -134,8 +148,8 @@ def bound_below_objective(result: Result) -> Result:
             status=Status.UNKNOWN,
             message=_note(
                 result,
-                f"contract violation: bound {_fmt(result.bound)} is above the objective "
-                f"{_fmt(result.objective)} (a bug; status set to unknown)",
+                f"contract violation: bound {_fmt(result.bound)} is {'below' if maximizing(result) else 'above'} "
+                f"the objective {_fmt(result.objective)} (a bug; status set to unknown)",
             ),
         )
     return result
@@ -160,6 +174,9 @@ def _fmt(x: object) -> str:
 
 
 __all__ = [
+    "MAXIMIZE",
+    "SENSE",
+    "maximizing",
     "CUSTOM",
     "bound_below_objective",
     "bound_beyond_objective",

@@ -83,6 +83,9 @@ class Result:
 
     @property
     def gap(self) -> float | None:
+        """:func:`relative_gap`; for a maximised (custom) objective, (bound - objective) / |objective|."""
+        if self.metrics.get("objective_sense") == "maximize" and self.objective is not None and self.bound is not None:
+            return relative_gap(-self.objective, -self.bound)
         return relative_gap(self.objective, self.bound)
 
     def to_dict(self) -> dict[str, Any]:

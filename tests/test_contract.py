@@ -97,7 +97,9 @@ def test_milp_custom_objective_is_reported_as_custom(temporal_00374) -> None:
 
 
 def test_coalition_milp_reports_the_objective_of_the_model_solved(coalition_6r18t) -> None:
-    m = milp_coalition.build(coalition_6r18t)
+    # build()'s own horizon bounds an optimum of problem.objective only: for a proof of the
+    # user's objective the structural horizon is passed
+    m = milp_coalition.build(coalition_6r18t, horizon_=coalition_6r18t.horizon())
     m.obj.expr = m.cmax + 100  # the user's objective, not problem.objective
     r = milp_coalition.solve_model(m, time_limit=30, threads=1)
     assert r.metrics["objective_source"] == "custom"

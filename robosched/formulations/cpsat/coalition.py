@@ -18,8 +18,9 @@ change the objective before calling :func:`solve_model`, e.g. "robot R2 may not 
     cm.model.add(cm.busy[("T5", "R2")] == 0)
     result = solve_model(cm, time_limit=10)
 
-``solve_model`` reads objective values as integers over ``cm.scale.divisor``; a changed
-objective should keep integral coefficients (and set ``cm.scale`` if it rescales).
+``solve_model`` reads build()'s objective as integers over ``cm.scale.divisor`` (the
+weighted objective is scaled to integers); a replaced objective (``cm.model.minimize(...)``
+or ``maximize``) is reported as written, in your units.
 """
 
 from __future__ import annotations
@@ -41,7 +42,14 @@ from robosched.formulations.coalition_common import (
     presolve_infeasible,
     solution_from_schedule,
 )
-from robosched.formulations.cpsat.run import objective_changed, objective_fingerprint, objective_on_solution, run
+from robosched.formulations.cpsat.run import (
+    is_maximization,
+    model_fingerprint,
+    objective_changed,
+    objective_fingerprint,
+    objective_on_solution,
+    run,
+)
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Schedule
 from robosched.result import Result, Status
@@ -73,6 +81,15 @@ class CoalitionCpModel:
     fixed_robots: dict[str, tuple[str, ...]] = field(default_factory=dict)
     # the objective build() set, to tell a user's replaced objective (see solve_model)
     objective_fingerprint: str = ""
+    # build()'s model (run.model_fingerprint) and whether it was given the horizon: an
+    # infeasibility proof of a model changed after build() holds within the internal
+    # horizon only (see solve_model)
+    baseline: str = ""
+    horizon_given: bool = False
+
+    def changed(self) -> bool:
+        """Whether the model has variables, rows or domains build() did not make."""
+        return bool(self.baseline) and model_fingerprint(self.model) != self.baseline
 
     def teams(self, task: str) -> list[Team]:
         return [team for (t, team) in self.presence if t == task]
@@ -164,6 +181,8 @@ def build(
     )
     cm.fixed_robots.update(fixed)
     cm.objective_fingerprint = objective_fingerprint(m)
+    cm.horizon_given = horizon is not None
+    cm.baseline = model_fingerprint(m)
     return cm
 
 
@@ -205,20 +224,26 @@ def solve_model(
     """Solve a (possibly user-modified) built model through the shared CP-SAT run layer;
     extra keyword arguments are CP-SAT parameters (e.g. ``relative_gap_limit=0.01``).
 
-    Objective and bound are the model's, over ``cm.scale.divisor``; a replaced objective
-    is reported as ``metrics["objective_source"] == "custom"``."""
+    Objective and bound are the model's: build()'s objective over ``cm.scale.divisor``
+    (the problem's units), a replaced one as it is written, in your units, minimised or
+    maximised (``metrics["objective_source"] == "custom"``, and ``metrics["objective_sense"]
+    == "maximize"`` for a maximisation). A model changed after
+    build() (rows, variables, domains) that CP-SAT proves infeasible within the internal
+    horizon is ``unknown``: that horizon is provably safe for the instance alone."""
     from robosched.contract import enforce
 
+    custom = objective_changed(cm.model, cm.objective_fingerprint)
     out = run(
         cm.model, time_limit=time_limit, seed=seed, threads=threads, log=log, log_callback=log_callback,
-        divisor=cm.scale.divisor, defaults=DEFAULT_PARAMETERS, options=params, source=method,
+        divisor=1 if custom else cm.scale.divisor, defaults=DEFAULT_PARAMETERS, options=params, source=method,
     )
-    custom = objective_changed(cm.model, cm.objective_fingerprint)
     schedule = None
-    message = out.message
+    status, message, bound = out.status, out.message, out.bound
     metrics: dict[str, Any] = out.stats()
     if custom:
         metrics["objective_source"] = "custom"
+        if is_maximization(cm.model):
+            metrics["objective_sense"] = "maximize"
     if out.hint:
         metrics["warm_start"] = out.hint
     if out.has_solution:
@@ -231,17 +256,23 @@ def solve_model(
         starts = {tid: solver.value(v) for tid, v in cm.start.items()}
         schedule = make_schedule(cm.problem, teams, starts, method=method, solver_status=out.solver_status)
         if custom:
-            raw = objective_on_solution(cm.model, solver)
-            metrics["custom_objective_on_schedule"] = None if raw is None else raw / cm.scale.divisor
+            metrics["custom_objective_on_schedule"] = objective_on_solution(cm.model, solver)
+    elif out.status is Status.INFEASIBLE and cm.changed() and not cm.horizon_given:
+        status = Status.UNKNOWN
+        message = (
+            f"infeasible within the internal horizon {cm.horizon}: the model has rows, variables or domains that "
+            "build() did not make, and that horizon is provably safe for the instance alone, so this is no proof; "
+            "pass a larger horizon=... to build()"
+        )
     elif out.status is Status.INFEASIBLE:
         message = explain_infeasible(cm.problem) or "CP-SAT proved that no schedule meets every constraint"
     result = Result(
         method=method,
-        status=out.status,
+        status=status,
         kind=cm.problem.kind,
         instance=cm.problem.name,
         objective=out.objective,
-        bound=out.bound,
+        bound=bound,
         runtime_s=out.runtime_s,
         schedule=schedule,
         solver_status=out.solver_status,

@@ -152,6 +152,15 @@ def is_integral(model: cp_model.CpModel) -> bool:
     return not model.proto.has_floating_point_objective()
 
 
+def is_maximization(model: cp_model.CpModel) -> bool:
+    """Whether the model's objective is maximised (CP-SAT stores ``maximize`` as a negated
+    minimisation with scaling factor -1; a floating-point objective says so itself)."""
+    pr = model.proto
+    if pr.has_floating_point_objective():
+        return bool(pr.floating_point_objective.maximize)
+    return pr.has_objective() and pr.objective.scaling_factor < 0
+
+
 def lattice_value(raw: float, divisor: int = 1, integral: bool = True) -> float:
     """An integral scaled objective without float noise, over ``divisor``."""
     if not integral:
@@ -160,11 +169,19 @@ def lattice_value(raw: float, divisor: int = 1, integral: bool = True) -> float:
     return (r if abs(raw - r) < 1e-6 else raw) / divisor
 
 
-def lattice_bound(raw: float, divisor: int = 1, integral: bool = True) -> float:
-    """A bound on an integral objective rounds *up* to the next lattice point."""
+def lattice_bound(raw: float, divisor: int = 1, integral: bool = True, maximize: bool = False) -> float:
+    """A bound on an integral objective rounds onto the lattice towards the incumbent:
+    *up* for a minimisation (a lower bound), *down* for a maximisation (an upper one)."""
     if not integral or math.isinf(raw) or math.isnan(raw):
         return float(raw) / divisor
+    if maximize:
+        return math.floor(raw + 1e-6) / divisor
     return math.ceil(raw - 1e-6) / divisor
+
+
+def _tighter(b: float, than: float | None, maximize: bool) -> bool:
+    """Whether bound ``b`` is tighter than ``than`` (higher for a minimisation)."""
+    return than is None or (b < than if maximize else b > than)
 
 
 def objective_fingerprint(model: cp_model.CpModel) -> str:
@@ -179,6 +196,24 @@ def objective_fingerprint(model: cp_model.CpModel) -> str:
 def objective_changed(model: cp_model.CpModel, fingerprint: str) -> bool:
     """Whether the objective differs from the one recorded as ``fingerprint``."""
     return bool(fingerprint) and objective_fingerprint(model) != fingerprint
+
+
+def model_fingerprint(model: cp_model.CpModel) -> str:
+    """A digest of the model's variables (their domains) and its number of constraints,
+    recorded by ``build()``: a model whose fingerprint differs has rows, variables or
+    domains that ``build()`` did not make (hints and the objective do not count: they
+    change no schedule's feasibility).
+
+    Why: ``build()``'s internal horizon is provably safe for the instance alone, so an
+    infeasibility proof of a model the user changed may hold only within that horizon."""
+    import hashlib
+
+    pr = model.proto
+    h = hashlib.blake2b(digest_size=16)
+    h.update(f"{len(pr.variables)}:{len(pr.constraints)}:".encode())
+    for v in pr.variables:
+        h.update(repr(list(v.domain)).encode())
+    return h.hexdigest()
 
 
 def objective_on_solution(model: cp_model.CpModel, solver: cp_model.CpSolver) -> float | None:
@@ -208,11 +243,12 @@ class _Recorder(cp_model.CpSolverSolutionCallback):
     """Records every improving solution; bound improvements come through
     :meth:`on_bound`. Each point carries the incumbent and bound of that moment."""
 
-    def __init__(self, t0: float, divisor: int, integral: bool, source: str) -> None:
+    def __init__(self, t0: float, divisor: int, integral: bool, source: str, maximize: bool = False) -> None:
         super().__init__()
         self.t0 = t0
         self.divisor = divisor
         self.integral = integral
+        self.maximize = maximize
         self.source = source
         self.points: list[TracePoint] = []
         self.infos: list[str] = []
@@ -223,16 +259,16 @@ class _Recorder(cp_model.CpSolverSolutionCallback):
     def on_solution_callback(self) -> None:
         with self._lock:
             self.objective = lattice_value(self.objective_value, self.divisor, self.integral)
-            b = lattice_bound(self.best_objective_bound, self.divisor, self.integral)
-            if math.isfinite(b) and (self.bound is None or b > self.bound):
+            b = lattice_bound(self.best_objective_bound, self.divisor, self.integral, self.maximize)
+            if math.isfinite(b) and _tighter(b, self.bound, self.maximize):
                 self.bound = b
             self.infos.append(self.response_proto.solution_info)
             self._point("solution")
 
     def on_bound(self, raw: float) -> None:
         with self._lock:
-            b = lattice_bound(raw, self.divisor, self.integral)
-            if not math.isfinite(b) or (self.bound is not None and b <= self.bound):
+            b = lattice_bound(raw, self.divisor, self.integral, self.maximize)
+            if not math.isfinite(b) or not _tighter(b, self.bound, self.maximize):
                 return
             self.bound = b
             self._point("bound")
@@ -256,7 +292,7 @@ def run(
     options: Mapping[str, Any] | None = None,
     source: str = "cpsat",
 ) -> CpOutcome:
-    """Solve ``model`` (minimisation) and classify honestly; see the module docstring.
+    """Solve ``model`` (minimised or maximised) and classify honestly; see the module docstring.
 
     ``divisor``: the model's objective is ``divisor`` times the reported one (exactly
     scaled weighted objectives). The search runs in a worker thread so that the main
@@ -269,9 +305,10 @@ def run(
         defaults=defaults, options=options,
     )
     integral = is_integral(model)
+    maximize = is_maximization(model)
     hinted = model.proto.has_solution_hint() and len(model.proto.solution_hint.vars) > 0
     t0 = time.perf_counter()
-    rec = _Recorder(t0, divisor, integral, source)
+    rec = _Recorder(t0, divisor, integral, source, maximize)
     solver.best_bound_callback = rec.on_bound
     code = _solve_stoppable(solver, model, rec)
     runtime = time.perf_counter() - t0
@@ -290,11 +327,11 @@ def run(
     objective = lattice_value(solver.objective_value, divisor, integral) if has else None
     bound: float | None = None
     if code not in (cp_model.INFEASIBLE, cp_model.MODEL_INVALID):
-        b = lattice_bound(solver.best_objective_bound, divisor, integral)
+        b = lattice_bound(solver.best_objective_bound, divisor, integral, maximize)
         bound = b if math.isfinite(b) else None
-        if rec.bound is not None and (bound is None or rec.bound > bound):
+        if rec.bound is not None and _tighter(rec.bound, bound, maximize):
             bound = rec.bound
-    status, message = _classify(code, objective, bound, integral, divisor, interrupted, time_limit, model)
+    status, message = _classify(code, objective, bound, integral, interrupted, time_limit, model, maximize)
     points = list(rec.points)
     if has or bound is not None:
         last = points[-1] if points else None
@@ -349,15 +386,15 @@ def _classify(
     objective: float | None,
     bound: float | None,
     integral: bool,
-    divisor: int,
     interrupted: bool,
     time_limit: float,
     model: cp_model.CpModel,
+    maximize: bool = False,
 ) -> tuple[Status, str]:
     stopped = "interrupted" if interrupted else f"time limit ({time_limit:g} s) reached"
     if code == cp_model.OPTIMAL and objective is not None:
         tol = 1e-9 * max(1.0, abs(objective)) + (0.0 if integral else 1e-6 * max(1.0, abs(objective)))
-        if bound is not None and objective - bound <= tol:
+        if bound is not None and (bound - objective if maximize else objective - bound) <= tol:
             return Status.OPTIMAL, ""
         shown = "none" if bound is None else f"{bound:g}"
         return Status.FEASIBLE, f"stopped at a gap limit (objective {objective:g}, bound {shown})"
@@ -375,8 +412,10 @@ __all__ = [
     "TEXT_FORMAT_OPTIONS",
     "CpOutcome",
     "is_integral",
+    "is_maximization",
     "lattice_bound",
     "lattice_value",
+    "model_fingerprint",
     "objective_changed",
     "objective_fingerprint",
     "objective_on_solution",

@@ -35,7 +35,15 @@ from ortools.sat.python import cp_model
 
 from robosched import errors
 from robosched.errors import InputError
-from robosched.formulations.cpsat.run import objective_changed, objective_fingerprint, objective_on_solution, run
+from robosched.formulations.cpsat.run import (
+    CpOutcome,
+    is_maximization,
+    model_fingerprint,
+    objective_changed,
+    objective_fingerprint,
+    objective_on_solution,
+    run,
+)
 from robosched.formulations.temporal_common import (
     heuristic_horizon,
     presolve_infeasible,
@@ -51,6 +59,42 @@ from robosched.result import Result, Status
 from robosched.threads import resolve_threads
 
 METHOD = "cpsat"
+#: a model changed after build() that CP-SAT proves infeasible within the internal
+#: horizon is solved again with the horizon this many times larger, at most
+#: HORIZON_GROWTHS times (see :func:`solve_model`)
+HORIZON_GROWTH = 8
+HORIZON_GROWTHS = 3
+#: never beyond this (README "Supported magnitudes": CP-SAT's int64 sums stay exact)
+MAX_GROWN_HORIZON = 2**40
+
+
+@dataclass(frozen=True)
+class HorizonRow:
+    """Where the horizon enters one task's part of the model: the upper bounds of its
+    start and end and its row ``end <= min(horizon, cap)`` (``cap``: its deadline or STN
+    latest finish, ``None`` when it has neither)."""
+
+    start: cp_model.IntVar
+    end: cp_model.IntVar
+    row: cp_model.Constraint
+    earliest_start: int
+    earliest_end: int
+    min_duration: int
+    cap: int | None
+
+    def bounds(self, horizon: int) -> tuple[int, int, int]:
+        """(start's upper bound, end's upper bound, the row's right-hand side) for ``horizon``."""
+        hi_e = horizon if self.cap is None else min(horizon, self.cap)
+        return max(self.earliest_start, hi_e - self.min_duration), max(self.earliest_end, hi_e), hi_e
+
+
+def _raise_top(values: Any, old: int, new: int) -> None:
+    """Raise the last value of a CP-SAT domain from ``old`` to ``new`` (a domain whose top
+    the user moved is left as they set it)."""
+    current = list(values)
+    if current and current[-1] == old and new > old:
+        values.clear()  # OR-Tools' repeated fields take no item assignment
+        values.extend([*current[:-1], new])
 
 
 @dataclass
@@ -74,6 +118,33 @@ class TemporalCpModel:
     order: dict[tuple[str, str, str | None], cp_model.IntVar] = field(default_factory=dict)
     # the objective build() set, to tell a user's replaced objective (see solve_model)
     objective_fingerprint: str = ""
+    # build()'s whole model (run.model_fingerprint), to tell a model the user changed
+    baseline: str = ""
+    # whether build() was given the horizon (then solve_model never grows it)
+    horizon_given: bool = False
+    horizon_rows: list[HorizonRow] = field(default_factory=list)
+
+    def changed(self) -> bool:
+        """Whether the model has variables, rows or domains build() did not make."""
+        return bool(self.baseline) and model_fingerprint(self.model) != self.baseline
+
+    def keep_as_built(self) -> None:
+        """Count the model as it is now as build()'s (for rows robosched itself adds)."""
+        self.baseline = model_fingerprint(self.model)
+
+    def grow_horizon(self, horizon: int) -> None:
+        """Raise the horizon in place to ``horizon``: every bound and row it set, and the
+        makespan's domain; the user's own rows and variables are kept as they are."""
+        old = self.horizon
+        if horizon <= old:
+            return
+        for r in self.horizon_rows:
+            (s_old, e_old, h_old), (s_new, e_new, h_new) = r.bounds(old), r.bounds(horizon)
+            _raise_top(r.start.proto.domain, s_old, s_new)
+            _raise_top(r.end.proto.domain, e_old, e_new)
+            _raise_top(r.row.proto.linear.domain, h_old, h_new)
+        _raise_top(self.makespan.proto.domain, max(old, 0), horizon)
+        self.horizon = horizon
 
     def hint(self, schedule: Schedule) -> int:
         """Replace the hints with ``schedule`` (every variable hinted); returns tasks hinted.
@@ -129,20 +200,21 @@ def build(problem: TemporalProblem, horizon: int | None = None) -> TemporalCpMod
     m = cp_model.CpModel()
     m.name = problem.name
     start, end, dur, itv = {}, {}, {}, {}
+    rows: list[HorizonRow] = []
     presence: dict[tuple[str, str], cp_model.IntVar] = {}
     ritv: dict[tuple[str, str], cp_model.IntervalVar] = {}
     for t in problem.tasks:
         lo_s = max(t.release or 0, bounds.earliest_start[t.id] if bounds else 0)
-        hi_e = h if t.deadline is None else min(h, t.deadline)
-        if bounds and bounds.latest_finish[t.id] is not None:
-            hi_e = min(hi_e, bounds.latest_finish[t.id])  # type: ignore[type-var]
+        caps = [c for c in (t.deadline, bounds.latest_finish[t.id] if bounds else None) if c is not None]
+        cap = min(caps) if caps else None
+        hi_e = h if cap is None else min(h, cap)
         lo_e = lo_s + t.min_duration
         # an empty window (lo_e > hi_e) keeps non-empty domains; "end <= hi_e" makes it infeasible
         start[t.id] = m.new_int_var(lo_s, max(lo_s, hi_e - t.min_duration), f"start[{t.id}]")
         end[t.id] = m.new_int_var(lo_e, max(lo_e, hi_e), f"end[{t.id}]")
         values = sorted(set(t.durations.values()))
         dur[t.id] = m.new_int_var_from_domain(cp_model.Domain.from_values(values), f"dur[{t.id}]")
-        m.add(end[t.id] <= hi_e)
+        rows.append(HorizonRow(start[t.id], end[t.id], m.add(end[t.id] <= hi_e), lo_s, lo_e, t.min_duration, cap))
         itv[t.id] = m.new_interval_var(start[t.id], dur[t.id], end[t.id], f"itv[{t.id}]")
         lits = []
         for r, d in t.durations.items():
@@ -222,9 +294,12 @@ def build(problem: TemporalProblem, horizon: int | None = None) -> TemporalCpMod
     for c in cliques:
         m.add(sum(dur[t] for t in c) <= makespan)
     m.minimize(makespan)
-    return TemporalCpModel(
-        problem, m, h, start, end, dur, itv, presence, ritv, makespan, cliques, lb, order, objective_fingerprint(m)
+    built = TemporalCpModel(
+        problem, m, h, start, end, dur, itv, presence, ritv, makespan, cliques, lb, order, objective_fingerprint(m),
+        horizon_given=horizon is not None, horizon_rows=rows,
     )
+    built.keep_as_built()
+    return built
 
 
 def solve_model(
@@ -243,16 +318,32 @@ def solve_model(
     Objective and bound are the *model's*: the makespan, unless the user replaced the
     objective, in which case ``metrics["objective_source"]`` is ``"custom"`` and
     ``metrics["custom_objective_on_schedule"]`` re-evaluates that objective on the
-    returned values. ``infeasible`` is claimed only when the proof does not depend on a
-    user horizon below :func:`safe_horizon`; otherwise the result is ``unknown``. If CP-SAT
-    finds nothing and ``warm_start`` is valid, it is returned with ``source="warm_start"``.
+    returned values. ``infeasible`` is claimed only for the model build() made with a
+    horizon of at least :func:`safe_horizon` (the proof then holds for the instance).
+    For a model the user changed (rows, variables or domains), that horizon
+    is safe for the instance only, not for the additions: a proof of infeasibility
+    within it makes the horizon grow (:data:`HORIZON_GROWTH`) and CP-SAT run again in
+    the time left, and where none is found the result is ``unknown`` with the reason.
+    If CP-SAT finds nothing and ``warm_start`` is valid, it is returned with
+    ``source="warm_start"``.
     """
     from robosched.contract import enforce
+    from robosched.problems.common import check_time_limit
 
-    out = run(
-        built.model, time_limit=time_limit, seed=seed, threads=threads, log=log, log_callback=log_callback,
-        options=options, source=METHOD,
-    )
+    time_limit = check_time_limit(time_limit, "time_limit")
+    t0 = time.perf_counter()
+    changed = built.changed()
+
+    def solve_once(limit: float) -> CpOutcome:
+        return run(
+            built.model, time_limit=limit, seed=seed, threads=threads, log=log, log_callback=log_callback,
+            options=options, source=METHOD,
+        )
+
+    out = solve_once(time_limit)
+    grown = ""
+    if out.status is Status.INFEASIBLE and changed and not built.horizon_given:
+        out, grown = _grow_until_feasible(built, out, solve_once, time_limit, t0)
     problem = built.problem
     custom = objective_changed(built.model, built.objective_fingerprint)
     schedule = built.schedule(out.solver) if out.has_solution else None
@@ -262,11 +353,21 @@ def solve_model(
     metrics: dict[str, Any] = out.stats()
     if custom:
         metrics["objective_source"] = "custom"
+        if is_maximization(built.model):
+            metrics["objective_sense"] = "maximize"
         if out.has_solution:
             metrics["custom_objective_on_schedule"] = objective_on_solution(built.model, out.solver)
     if status is Status.INFEASIBLE:
-        if built.horizon < safe_horizon(problem):
+        if changed:
             # "nothing ends by the horizon" proves every schedule's makespan exceeds it
+            status, bound = Status.UNKNOWN, (None if custom else float(built.horizon + 1))
+            which = "given" if built.horizon_given else "internal"
+            message = (
+                f"infeasible within the {which} horizon {built.horizon}: the model has rows, variables or "
+                "domains that build() did not make, and a horizon is provably safe for the instance alone, "
+                "so this is no proof; pass a larger horizon=... to build()"
+            )
+        elif built.horizon < safe_horizon(problem):
             status, bound = Status.UNKNOWN, (None if custom else float(built.horizon + 1))
             message = (
                 f"no schedule within the given horizon {built.horizon}; the instance may still be feasible "
@@ -288,6 +389,9 @@ def solve_model(
             message = f"{message}; returning the warm start (CP-SAT found no schedule in time)"
     if out.hint:
         metrics["warm_start"] = out.hint
+    if grown:
+        metrics["horizon"] = built.horizon
+        message = "; ".join(x for x in (message, grown) if x)
     if out.interrupted:
         message = "; ".join(x for x in (message, "interrupted") if x and "interrupted" not in message)
     result = Result(
@@ -297,7 +401,7 @@ def solve_model(
         instance=problem.name,
         objective=objective,
         bound=bound,
-        runtime_s=out.runtime_s,
+        runtime_s=time.perf_counter() - t0 if grown else out.runtime_s,
         schedule=schedule,
         solver_status=out.solver_status,
         message=message,
@@ -306,6 +410,24 @@ def solve_model(
         source=source,
     )
     return enforce(problem, result)
+
+
+def _grow_until_feasible(
+    built: TemporalCpModel, out: CpOutcome, solve_once: Any, time_limit: float, t0: float
+) -> tuple[CpOutcome, str]:
+    """Solve a changed model again with a larger horizon while CP-SAT proves it infeasible
+    and time is left; the last outcome and a note on the horizon it grew to ("" if none)."""
+    first = built.horizon
+    for _ in range(HORIZON_GROWTHS):
+        left = time_limit - (time.perf_counter() - t0)
+        grown = min(built.horizon * HORIZON_GROWTH, MAX_GROWN_HORIZON)
+        if left < 0.05 or out.status is not Status.INFEASIBLE or grown <= built.horizon:
+            break
+        built.grow_horizon(grown)
+        out = solve_once(left)
+    if built.horizon == first:
+        return out, ""
+    return out, f"the internal horizon grew from {first} to {built.horizon} for the rows build() did not make"
 
 
 def solve(
@@ -520,6 +642,7 @@ def _lns_rounds(
             break
         built.hint(result.schedule)
         built.model.add(built.makespan <= round(result.objective))  # type: ignore[arg-type]
+        built.keep_as_built()  # robosched's own cap, not a user's row
         t_round = time.perf_counter()
         alone = rounds == 0 and lns_alone_s > 0
         extra = lns_alone_options() if alone else {}

@@ -46,6 +46,7 @@ from ortools.sat.python import cp_model, cp_model_helper
 
 from robosched import progress
 from robosched.contract import CUSTOM, enforce
+from robosched.formulations.cpsat.run import is_maximization, model_fingerprint
 from robosched.formulations.cpsat.run import run as run_cpsat
 from robosched.formulations.cpsat.transport_relax import instance_lower_bound, relaxation_helps
 from robosched.formulations.transport_chain import (
@@ -149,6 +150,18 @@ class TransportCpModel:
     # so that a solve can tell a user-replaced objective and added constraints
     built_objective: tuple[str, bool] | None = None
     built_constraints: int = 0
+    # build()'s model (run.model_fingerprint): rows, variables or domains added after it
+    # make an infeasibility proof one within the internal horizon only
+    built_fingerprint: str = ""
+
+    def keep_as_built(self) -> None:
+        """Count the model as it is now as build()'s (for rows robosched itself adds)."""
+        self.built_constraints = len(self.model.proto.constraints)
+        self.built_fingerprint = model_fingerprint(self.model)
+
+    def changed(self) -> bool:
+        """Whether the model has rows, variables or domains build() did not make."""
+        return bool(self.built_fingerprint) and model_fingerprint(self.model) != self.built_fingerprint
 
     def objective_replaced(self) -> bool:
         """Whether the model's objective is no longer the makespan build() set."""
@@ -218,7 +231,7 @@ def build(problem: TransportProblem, *, buffers: bool = False, robot_workload: b
     if robot_workload:
         _robot_workload(cm)
     cm.built_objective = _objective_signature(cm.model)
-    cm.built_constraints = len(cm.model.proto.constraints)
+    cm.keep_as_built()
     return cm
 
 
@@ -1037,7 +1050,7 @@ def solve_model(
     p = cm.problem
     assert cm.makespan is not None
     custom = cm.objective_replaced()
-    added = len(cm.model.proto.constraints) > cm.built_constraints
+    added = cm.changed()
     instance_lb = trivial_lower_bound(p)
     if lower_bound is not None:
         instance_lb = max(instance_lb, int(lower_bound))
@@ -1052,6 +1065,8 @@ def solve_model(
     metrics: dict[str, Any] = {}
     if custom:
         metrics["objective_source"] = CUSTOM
+        if is_maximization(cm.model):
+            metrics["objective_sense"] = "maximize"
         if schedule is not None:
             metrics["custom_objective_on_schedule"] = objective_on_values(cm, out.solver)
         notes.append("objective replaced by the user: objective and bound are the model's")
@@ -1072,8 +1087,13 @@ def solve_model(
         if restricted:
             status = Status.UNKNOWN
             notes = [f"no schedule found in the restricted model ({restricted})"]
-        elif added or custom:
-            notes = ["CP-SAT proved the model infeasible (with the constraints added after build())"]
+        elif added:
+            status = Status.UNKNOWN
+            notes = [
+                f"infeasible within the internal horizon {cm.horizon}: the model has rows, variables or domains "
+                "that build() did not make, and that horizon is provably safe for the instance alone, so this is "
+                "no proof"
+            ]
         else:
             notes = [_infeasibility_reason(p)]
     result = Result("cpsat", status, objective=out.objective, bound=bound, runtime_s=out.runtime_s,
@@ -1200,7 +1220,7 @@ def solve(
                robot_workload=bool(options.pop("robot_workload", False)))
     if options.pop("robot_symmetry", True):
         bound_metrics["robot_symmetry"] = "broken" if break_robot_symmetry(cm) else "none"
-        cm.built_constraints = len(cm.model.proto.constraints)  # ours, not the user's
+        cm.keep_as_built()  # ours, not the user's
     else:
         bound_metrics["robot_symmetry"] = "off"
     start = warm_start

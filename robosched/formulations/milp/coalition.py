@@ -43,7 +43,7 @@ from robosched.formulations.coalition_common import (
     presolve_infeasible,
     solution_from_schedule,
 )
-from robosched.formulations.milp.common import solve_pyomo
+from robosched.formulations.milp.common import maximizing, model_fingerprint, solve_pyomo
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Schedule
 from robosched.result import Result, Status, TracePoint
@@ -177,6 +177,8 @@ def build(
     m.scale = sc
     m.obj = pyo.Objective(expr=(sc.ms * m.cmax + sc.rc * m.resource_cost) / sc.divisor, sense=pyo.minimize)
     m.standard_objective_expr = m.obj.expr  # to tell a user's replaced objective
+    m.horizon_given = horizon_ is not None
+    m.baseline = model_fingerprint(m)  # to tell a model the user changed (see solve_model)
     return m
 
 
@@ -284,12 +286,15 @@ def solve_model(
         return math.ceil(b * sc.divisor - 1e-6) / sc.divisor
 
     bound = on_lattice(out.bound)
+    status = out.status
     schedule = None
     objective = None
     message = out.message
     metrics: dict[str, Any] = {}
     if custom:
         metrics["objective_source"] = "custom"
+        if maximizing(m):
+            metrics["objective_sense"] = "maximize"
     if out.has_solution:
         teams: dict[str, Team] = {}
         for t, k in m.Z:
@@ -309,18 +314,38 @@ def solve_model(
         if not custom:
             # re-timed earliest starts: never worse than the model's incumbent
             objective = objective_value(problem, schedule)
+    elif out.status is Status.INFEASIBLE and _changed(m) and not getattr(m, "horizon_given", True):
+        status = Status.UNKNOWN
+        message = (
+            f"infeasible within the internal horizon {m.horizon}: the model has rows, variables or bounds that "
+            "build() did not make, and that horizon is provably safe for the instance alone, so this is no proof; "
+            "pass a larger horizon_=... to build()"
+        )
     elif out.status is Status.INFEASIBLE:
         message = explain_infeasible(problem) or "the MILP solver proved that no schedule meets every constraint"
     else:
         message = message or f"no schedule found within {time_limit:g} s"
-    status = out.status
     if status is Status.FEASIBLE and not message:
         message = f"time limit ({time_limit:g} s) reached before optimality was proved"
-    if status is Status.OPTIMAL and (objective is None or bound is None or objective - bound > 1e-9):
+    if status is Status.OPTIMAL and (objective is None or bound is None or abs(objective - bound) > 1e-9):
         status = Status.FEASIBLE  # the lattice bound and the re-timed objective must meet
         message = "; ".join(x for x in (message, f"stopped at a gap limit (objective {objective}, bound {bound})") if x)
+    # horizon() bounds an optimum of problem.objective (from a greedy schedule): for
+    # another objective, or with the user's rows, a better schedule may end later
+    short = not getattr(m, "horizon_given", True) and m.horizon < problem.horizon()
+    if short and (custom or _changed(m)) and (status is Status.OPTIMAL or bound is not None):
+        status = Status.FEASIBLE if status is Status.OPTIMAL else status
+        bound = None
+        out = replace(out, points=tuple(replace(p, bound=None) for p in out.points))
+        message = "; ".join(x for x in (message, (
+            f"no bound claimed: the internal horizon {m.horizon} bounds an optimum of the problem's own "
+            "objective only, and a better schedule for this objective or these rows may end later; pass "
+            f"horizon_={problem.horizon()} to build() for a proof"
+        )) if x)
     runtime = time.perf_counter() - t0
-    return Result(
+    from robosched.contract import enforce
+
+    return enforce(problem, Result(
         method=method,
         status=status,
         kind=problem.kind,
@@ -336,7 +361,13 @@ def solve_model(
             TracePoint(runtime, objective, bound, "final"),
         ),
         metrics=metrics,
-    )
+    ))
+
+
+def _changed(m: pyo.ConcreteModel) -> bool:
+    """Whether ``m`` has rows, variables or bounds that :func:`build` did not make."""
+    baseline = getattr(m, "baseline", "")
+    return bool(baseline) and model_fingerprint(m) != baseline
 
 
 def active_objective(m: pyo.ConcreteModel) -> Any:

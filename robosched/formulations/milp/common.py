@@ -252,6 +252,7 @@ def _solve_highs(req: _Request) -> MilpOutcome:
         incumbent=incumbent,
         bound=_finite(res.best_objective_bound),
         abs_gap=req.abs_gap,
+        maximize=maximizing(req.model),
     )
     solver_status = f"highs:{tc.name}"
     if interrupted:
@@ -357,25 +358,41 @@ def _solve_legacy(req: _Request) -> MilpOutcome:
         incumbent=objective,
         bound=_finite(getattr(res.problem, "lower_bound", None)),
         abs_gap=req.abs_gap,
+        maximize=maximizing(req.model),
     )
     return MilpOutcome(status, f"{name}:{tc}", objective, bound, runtime, has, message)
 
 
+def maximizing(model: pyo.ConcreteModel) -> bool:
+    """Whether the model's one active objective is maximised (a user's custom objective)."""
+    active = list(model.component_data_objects(pyo.Objective, active=True))
+    return len(active) == 1 and active[0].sense == pyo.maximize
+
+
 def _classify(
-    *, optimal: bool, infeasible: bool, has: bool, incumbent: float | None, bound: float | None, abs_gap: float | None
+    *,
+    optimal: bool,
+    infeasible: bool,
+    has: bool,
+    incumbent: float | None,
+    bound: float | None,
+    abs_gap: float | None,
+    maximize: bool = False,
 ) -> tuple[Status, float | None, str]:
     """(status, bound, message) from the solver's word and what it returned.
 
     ``optimal`` must be a proof: the solver's own "optimal" also needs a bound within
     the declared absolute gap of the incumbent (a loosened gap option or a solver that
-    reports no bound leaves ``feasible``)."""
+    reports no bound leaves ``feasible``); the bound is below the incumbent of a
+    minimisation and above that of a maximisation."""
     if infeasible:
         return Status.INFEASIBLE, None, ""
     if not has:
         return Status.UNKNOWN, bound, ""
     if optimal and incumbent is not None:
         tol = _PROOF_TOL if abs_gap is None else max(float(abs_gap), _PROOF_TOL)
-        if bound is not None and incumbent - bound <= tol + 1e-9 * max(1.0, abs(incumbent)):
+        gap = None if bound is None else (bound - incumbent if maximize else incumbent - bound)
+        if gap is not None and gap <= tol + 1e-9 * max(1.0, abs(incumbent)):
             return Status.OPTIMAL, bound, ""
         shown = "none" if bound is None else f"{bound:g}"
         return Status.FEASIBLE, bound, f"stopped at a gap limit (objective {incumbent:g}, bound {shown})"
@@ -427,6 +444,25 @@ def _within_tolerance(model: pyo.ConcreteModel, outcome: MilpOutcome, options: d
         status, claim = Status.FEASIBLE, "its optimality and bound are not a proof"
     message = "; ".join(x for x in (outcome.message, f"{why}: {claim}") if x)
     return replace(outcome, status=status, bound=None, message=message)
+
+
+def model_fingerprint(model: pyo.ConcreteModel) -> str:
+    """A digest of the model's active rows (per component) and its variables (bounds,
+    domain, fixed values), recorded by ``build()``: a model whose fingerprint differs has
+    rows, variables or bounds that ``build()`` did not make (variable values, a MIP start,
+    and the objective do not count: they change no schedule's feasibility).
+
+    Why: ``build()``'s internal horizon is provably safe for the instance alone, so an
+    infeasibility proof of a model the user changed may hold only within that horizon."""
+    import hashlib
+
+    h = hashlib.blake2b(digest_size=16)
+    for c in model.component_objects(pyo.Constraint, active=True, descend_into=True):
+        h.update(f"c:{c.name}:{sum(1 for _ in c.values() if _.active)};".encode())
+    for v in model.component_data_objects(pyo.Var, descend_into=True):
+        fixed = f"={v.value}" if v.fixed else ""
+        h.update(f"v:{v.name}:{v.lb}:{v.ub}:{v.domain.name}{fixed};".encode())
+    return h.hexdigest()
 
 
 def _solution_tuples(points: list[TracePoint]) -> tuple[tuple[float, float | None, float | None], ...]:

@@ -16,8 +16,6 @@ Components: ``x``, ``s``, ``e``, ``y`` (``m.Y_PAIRS``), ``z`` (``m.Z_PAIRS``), `
 makespan plus total finish time)::
 
     import pyomo.environ as pyo
-
-from robosched.threads import resolve_threads
     from robosched.formulations.milp.temporal import build, solve_model
 
     m = build(problem)
@@ -40,7 +38,7 @@ from typing import Any
 import pyomo.environ as pyo
 
 from robosched.errors import InputError
-from robosched.formulations.milp.common import solve_pyomo
+from robosched.formulations.milp.common import maximizing, model_fingerprint, solve_pyomo
 from robosched.formulations.temporal_common import (
     heuristic_horizon,
     presolve_infeasible,
@@ -216,7 +214,15 @@ def build(problem: TemporalProblem, horizon: int | None = None) -> pyo.ConcreteM
     )
     m.chain = pyo.Constraint(expr=m.Cmax >= max((es[t] + problem.task(t).min_duration for t in tasks), default=0))
     m.makespan_obj = pyo.Objective(expr=m.Cmax, sense=pyo.minimize)
+    m.horizon_given = horizon is not None
+    m.baseline = model_fingerprint(m)  # to tell a model the user changed (see solve_model)
     return m
+
+
+def changed(m: pyo.ConcreteModel) -> bool:
+    """Whether ``m`` has rows, variables or bounds that :func:`build` did not make."""
+    baseline = getattr(m, "baseline", "")
+    return bool(baseline) and model_fingerprint(m) != baseline
 
 
 def first_of_pair(start: dict[str, float], end: dict[str, float], a: str, b: str) -> int:
@@ -314,8 +320,14 @@ def solve_model(
     ``trace_bounds`` records dual-bound improvements between solutions in the trace
     (through HiGHS's interrupt callback); ``options`` are HiGHS options (or the named
     solver's). The solve itself is :func:`robosched.formulations.milp.common.solve_pyomo`.
+
+    ``infeasible`` is claimed only for the model :func:`build` made with a horizon of at
+    least :func:`safe_horizon`: for a model the user changed (rows, variables, bounds or
+    fixed values) that horizon is safe for the instance alone, so a proof
+    within it gives ``unknown`` with the reason (pass a larger ``horizon`` to ``build``).
     """
     t0 = time.perf_counter()
+    user_changed = changed(m)
     standard = m.makespan_obj.active
     # "optimal" must be a proof: no relative slack, and with the makespan objective an
     # absolute gap below 1 (makespans are integers), not HiGHS's default 0.01 %.
@@ -341,10 +353,18 @@ def solve_model(
         bound = float(math.ceil(bound - 1e-6))  # the makespan is an integer
     if standard and schedule is not None:
         obj = float(max(a.end for a in schedule.assignments))  # after an exact re-timing
-    if status is Status.OPTIMAL and (obj is None or bound is None or obj - bound >= 1e-6):
+    if status is Status.OPTIMAL and (obj is None or bound is None or abs(obj - bound) >= 1e-6):
         status = Status.FEASIBLE  # the re-timed objective and rounded bound must still meet
         message = f"stopped at a gap limit (objective {obj:g}, bound {bound})"
-    if status is Status.INFEASIBLE and m.horizon < safe_horizon(problem):
+    if status is Status.INFEASIBLE and user_changed:
+        status, bound = Status.UNKNOWN, (float(m.horizon + 1) if standard else None)
+        which = "given" if getattr(m, "horizon_given", True) else "internal"
+        message = (
+            f"infeasible within the {which} horizon {m.horizon}: the model has rows, variables or "
+            "bounds that build() did not make, and a horizon is provably safe for the instance alone, "
+            "so this is no proof; pass a larger horizon=... to build()"
+        )
+    elif status is Status.INFEASIBLE and m.horizon < safe_horizon(problem):
         # the proof holds within the given horizon only: every schedule ends after it
         status, bound = Status.UNKNOWN, (float(m.horizon + 1) if standard else None)
         message = (
@@ -360,13 +380,17 @@ def solve_model(
     metrics: dict[str, Any] = {"binaries": len(m.x) + len(m.y), "ordering_pairs": len(m.y)}
     if not standard:
         metrics["objective_source"] = "custom"
+        if maximizing(m):
+            metrics["objective_sense"] = "maximize"
         if out.has_solution:
             active = next(m.component_data_objects(pyo.Objective, active=True))
             metrics["custom_objective_on_schedule"] = float(pyo.value(active))
     trace = list(out.points)
     if not trace or trace[-1].objective != obj or trace[-1].bound != bound:
         trace.append(TracePoint(runtime, obj, bound, "final"))
-    return Result(
+    from robosched.contract import enforce
+
+    return enforce(problem, Result(
         method=METHOD,
         status=status,
         kind="temporal",
@@ -379,7 +403,7 @@ def solve_model(
         message=message,
         trace=tuple(trace),
         metrics=metrics,
-    )
+    ))
 
 
 def solve(

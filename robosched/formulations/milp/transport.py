@@ -32,7 +32,7 @@ from typing import Any
 import pyomo.environ as pyo
 
 from robosched.contract import CUSTOM, enforce
-from robosched.formulations.milp.common import solve_pyomo
+from robosched.formulations.milp.common import maximizing, model_fingerprint, solve_pyomo
 from robosched.formulations.transport_chain import (
     MoveSpec,
     handover_gap,
@@ -143,7 +143,9 @@ def build(problem: TransportProblem, horizon: int | None = None) -> pyo.Concrete
         family(b)
     m._meta = {"problem": p, "moves": moves, "specs": specs, "dep": b.dep, **b.meta,
                "objective": m.obj, "objective_expr": m.obj.expr,
-               "constraints": sum(1 for _ in m.component_data_objects(pyo.Constraint, active=True))}
+               "constraints": sum(1 for _ in m.component_data_objects(pyo.Constraint, active=True)),
+               "horizon": H}
+    m._meta["fingerprint"] = model_fingerprint(m)  # to tell a model the user changed (see solve_model)
     return m
 
 
@@ -528,6 +530,8 @@ def solve_model(
     points = list(out.points)
     if custom:
         metrics["objective_source"] = CUSTOM
+        if maximizing(m):
+            metrics["objective_sense"] = "maximize"
         if out.has_solution:
             metrics["custom_objective_on_schedule"] = float(pyo.value(next(m.component_data_objects(pyo.Objective, active=True))))
         notes.append("objective replaced by the user: objective and bound are the model's")
@@ -554,8 +558,13 @@ def solve_model(
         if restricted:
             status = Status.UNKNOWN
             notes = [f"no schedule found in the restricted model ({restricted})"]
-        elif custom or len(list(m.component_data_objects(pyo.Constraint, active=True))) != m._meta["constraints"]:
-            notes.append("the MILP proved the model infeasible (with the changes made after build())")
+        elif model_fingerprint(m) != m._meta.get("fingerprint", ""):
+            status = Status.UNKNOWN
+            notes = [
+                f"infeasible within the internal horizon {m._meta.get('horizon')}: the model has rows, variables or "
+                "bounds that build() did not make, and that horizon is provably safe for the instance alone, so "
+                "this is no proof; pass a larger horizon=... to build()"
+            ]
         elif not out.message:
             notes.append("proven infeasible by the MILP" + (" (blocking deadlock)" if p.blocking else ""))
     schedule = extract(m) if out.has_solution and status.has_schedule else None
