@@ -22,13 +22,17 @@ FORMAT_VERSION = 1
 
 
 def read_json(path: str | os.PathLike[str]) -> Any:
+    """The JSON in ``path``. UTF-8, with or without a byte-order mark (some Windows editors
+    write one); an empty or blank file is named as such rather than as a JSON error."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        text = p.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
         raise InputError("", "no such file", file=str(p)) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError("", f"cannot read: {exc}", file=str(p)) from None
+    if not text.strip():
+        raise InputError("", "empty file: expected a JSON object", file=str(p))
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
@@ -70,9 +74,11 @@ def problem_to_dict(problem: Problem) -> dict[str, Any]:
 def problem_from_dict(data: Any) -> Problem:
     if not isinstance(data, dict):
         raise InputError("(top level)", "an instance file must hold a JSON object")
-    kind = data.get("kind")
+    if "kind" not in data:
+        raise InputError("kind", f"missing field 'kind' (one of {', '.join(KINDS)})")
+    kind = data["kind"]
     if not isinstance(kind, str) or kind not in KINDS:
-        raise InputError("kind", f"unknown or missing kind {kind!r} (one of {', '.join(KINDS)})")
+        raise InputError("kind", f"unknown kind {kind!r} (one of {', '.join(KINDS)})")
     version = data.get("format_version", FORMAT_VERSION)
     if version != FORMAT_VERSION:
         raise InputError(

@@ -55,10 +55,11 @@ def edit(base: dict[str, Any], path: str, value: Any, delete: bool = False) -> d
 BAD_CASES: dict[str, tuple[Any, str]] = {
     # name: (file content (str = raw text), field named in the message)
     "malformed-json": ('{"kind": "temporal", "robots": [', "malformed JSON at line 1"),
-    "empty-file": ("", "malformed JSON"),
+    "empty-file": ("", "empty file"),
+    "blank-file": (" \n\t\n", "empty file"),
     "not-an-object": ("[1, 2]", "(top level)"),
     "unknown-kind": ({**TEMPORAL, "kind": "factory"}, "kind"),
-    "missing-kind": ({k: v for k, v in TEMPORAL.items() if k != "kind"}, "kind"),
+    "missing-kind": ({k: v for k, v in TEMPORAL.items() if k != "kind"}, "missing field 'kind' (one of temporal"),
     "missing-field-temporal": (edit(TEMPORAL, "tasks", None, delete=True), "tasks"),
     "missing-field-task-id": (edit(TEMPORAL, "tasks.0.id", None, delete=True), "tasks[0].id"),
     "missing-field-coalition": (edit(COALITION, "robots.1.payload", None, delete=True), "robots[1].payload"),

@@ -16,7 +16,7 @@ def read_lines(path: str | os.PathLike[str]) -> list[tuple[int, str]]:
     """(1-based line number, stripped text) of every non-blank line; errors name the file."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        text = p.read_text(encoding="utf-8-sig")  # a byte-order mark (some editors write one) is not text
     except FileNotFoundError:
         raise InputError("", "no such file", file=str(p)) from None
     except (OSError, UnicodeDecodeError) as exc:

@@ -7,7 +7,8 @@ at least ``wait`` after ``first`` finishes) and general simple-temporal-network 
 Tasks with locations closer than the proximity threshold may not overlap in time (even on
 different robots). A robot failure ``(robot, time)`` (optional top-level ``failures``, as in
 the coalition kind) stops the robot at ``time`` for good: every task on it must end by
-then. Objective: makespan. All times are integers.
+then. Objective: makespan. All times are integers; a duration of 0 is an instantaneous task
+(it still needs its robot free at that instant, and obeys its release, deadline, waits and STN edges).
 """
 
 from __future__ import annotations
