@@ -14,6 +14,7 @@ import sys
 import time
 from pathlib import Path
 
+import pandas as pd
 import pytest
 from shell_start import start_robosched
 
@@ -153,3 +154,145 @@ def test_an_interrupted_report_says_where_its_rows_are_only_if_there_are_any(tmp
     (tmp_path / "rows.jsonl").write_text('{"instance": "a", "method": "edf"}\n')
     kept = interrupted_message(tmp_path, "SIGTERM")
     assert kept.startswith("terminated (SIGTERM): 1 finished run(s) are kept in") and "rows.jsonl" in kept
+
+
+# ---------------------------------------------------------------------------- report folders (16, 17, 18, 20, 21)
+def _report(out: Path, **kw: object) -> object:
+    from robosched.report import make_report
+
+    args = {"methods": ["grp"], "time_limit": 1.0, "jobs": 0, **kw}
+    return make_report(["coalition:tiny:1"], out, **args)  # type: ignore[arg-type]
+
+
+def _rows(out: Path) -> list[dict[str, object]]:
+    return [json.loads(line) for line in (out / "rows.jsonl").read_text().splitlines() if line.strip()]
+
+
+def test_report_outputs_replace_symlinks_and_never_append_through_one(tmp_path: Path) -> None:
+    from robosched.errors import InputError
+
+    victim = tmp_path / "victim.txt"
+    victim.write_text("mine\n")
+    out = tmp_path / "rep"
+    out.mkdir()
+    (out / "runs.csv").symlink_to(victim)
+    (out / "solved_coalition.png").symlink_to(victim)
+    _report(out)
+    assert victim.read_text() == "mine\n"
+    assert not (out / "runs.csv").is_symlink() and "instance" in (out / "runs.csv").read_text()
+    assert not (out / "solved_coalition.png").is_symlink()
+
+    other = tmp_path / "rep2"
+    other.mkdir()
+    (other / "rows.jsonl").symlink_to(victim)
+    with pytest.raises(InputError, match="symbolic link"):
+        _report(other)
+    assert victim.read_text() == "mine\n"
+
+
+def test_report_deletes_only_the_figures_its_manifest_lists(tmp_path: Path) -> None:
+    out = tmp_path / "rep"
+    out.mkdir()
+    mine = [out / "gantt_project_plan.png", out / "solved_puzzle.png"]
+    for p in mine:
+        p.write_bytes(b"user data")
+    _report(out)
+    manifest = json.loads((out / ".robosched-report.json").read_text())
+    assert "report.md" in manifest["files"] and "solved_coalition.png" in manifest["files"]
+    # an earlier report's figure of a kind that is gone now: listed, so removed
+    (out / "anytime_transport.png").write_bytes(b"old figure")
+    manifest["files"].append("anytime_transport.png")
+    (out / ".robosched-report.json").write_text(json.dumps(manifest))
+    outcome = _report(out)
+    assert all(p.read_bytes() == b"user data" for p in mine)
+    assert not (out / "anytime_transport.png").exists()
+    assert not set(mine) & set(outcome.files)  # type: ignore[attr-defined]
+
+
+def test_a_report_folder_in_use_is_refused_with_the_holder(tmp_path: Path) -> None:
+    from robosched.errors import InputError
+    from robosched.report.pipeline import folder_lock
+
+    out = tmp_path / "rep"
+    out.mkdir()
+    with folder_lock(out), pytest.raises(InputError, match=rf"in use by another robosched report \(pid {os.getpid()}\)"):
+        _report(out)
+    assert not (out / "rows.jsonl").exists()
+    _report(out)  # released: the next report runs
+
+
+def test_a_resume_with_other_settings_does_not_reuse_rows(tmp_path: Path) -> None:
+    from robosched.report.instances import collect
+    from robosched.report.pipeline import _rows_of, plan
+    from robosched.report.runner import is_done, read_rows
+
+    out = tmp_path / "rep"
+    _report(out)
+    (row,) = read_rows(out / "rows.jsonl")
+    inst = collect(["coalition:tiny:1"])
+    (same,), _ = plan(inst, ["grp"], 1.0, 0, 1)
+    (other_threads,), _ = plan(inst, ["grp"], 1.0, 0, 2)
+    (other_options,), _ = plan(inst, ["grp"], 1.0, 0, 1, options={"rule": "x"})
+    (other_limit,), _ = plan(inst, ["grp"], 0.5, 0, 1)
+    assert is_done(row, same)
+    assert not any(is_done(row, j) for j in (other_threads, other_options, other_limit))
+    # rows another run wrote with other settings are not reported by this one
+    assert _rows_of([other_limit], out / "rows.jsonl") == []
+    again = _report(out, threads=2)
+    assert again.summary.computed and not again.summary.skipped  # type: ignore[attr-defined]
+
+
+def test_resume_recomputes_a_tampered_row(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from robosched.report.runner import row_digest
+
+    out = tmp_path / "rep"
+    _report(out)
+    (row,) = _rows(out)
+    true_objective = row["objective"]
+    forged = {**row, "objective": 1, "bound": 1, "status": "optimal"}
+    for edited in ({**forged, "digest": row["digest"]}, {**forged, "digest": row_digest(forged)}):
+        (out / "rows.jsonl").write_text(json.dumps(edited) + "\n")
+        outcome = _report(out)
+        assert outcome.summary.computed and not outcome.summary.skipped  # type: ignore[attr-defined]
+        assert "is recomputed" in capsys.readouterr().err
+        assert _rows(out)[-1]["objective"] == true_objective
+        assert list(pd.read_csv(out / "runs.csv")["objective"]) == [true_objective]
+
+
+def test_invalid_utf8_in_rows_is_skipped_with_a_warning(tmp_path: Path) -> None:
+    out = tmp_path / "rep"
+    _report(out)
+    with open(out / "rows.jsonl", "ab") as f:
+        f.write(b'{"instance": "\xff\xfe", "method": "grp"}\n')
+    res = _robosched("report", "-i", "coalition:tiny:1", "-m", "grp", "-t", "1", "-j", "0", "-o", str(out),
+                     "--no-progress", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert "Traceback" not in res.stderr and "not UTF-8" in res.stderr and "1 already done" in res.stdout
+
+
+def test_a_malformed_robustness_summary_is_one_line_before_any_run(tmp_path: Path) -> None:
+    sim = tmp_path / "sim"
+    sim.mkdir()
+    (sim / "summary.json").write_text('{"instance": "x.json", "policies": 3}')
+    res = _robosched("report", "-i", "coalition:tiny:1", "-m", "grp", "-t", "1", "-j", "0", "-o",
+                     str(tmp_path / "rep"), "--robustness", str(sim), "--no-progress", cwd=tmp_path)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert res.stderr.count("\n") == 1 and "summary.json" in res.stderr
+    assert not (tmp_path / "rep" / "rows.jsonl").exists()
+
+
+def test_the_report_gantt_uses_the_entrys_own_instance(tmp_path: Path) -> None:
+    from robosched.io import load_problem, problem_to_dict, save_problem, write_json
+    from robosched.report.instances import collect
+    from robosched.report.writer import _problem_for
+
+    temporal = collect(["temporal:small-r2:1"])[0]
+    coalition_file = tmp_path / "mix" / f"{temporal.name}.json"
+    save_problem(load_problem(REPO / "instances" / "coalition" / "tiny-0000.json"), coalition_file)
+    out = tmp_path / "rep"
+    write_json(out / "instances" / f"{temporal.name}.json", temporal.data)  # an earlier report's copy
+    (entry,) = [i.index_entry() for i in collect([str(coalition_file)])]
+    problem = _problem_for(entry["name"], {entry["name"]: entry}, out)
+    assert problem is not None and problem.kind == "coalition"
+    assert problem_to_dict(problem)["kind"] == "coalition"
+

@@ -12,12 +12,18 @@ Output folder layout::
     report.md         Markdown, linking the PNGs beside it
     report.html       one self-contained page (PNGs embedded), opens offline
     *.png             figures
+    .robosched-report.json   the manifest: the files this report wrote (a re-run deletes
+                      only the figures listed there, never other files of the folder)
+    .robosched.lock   held (flock) while a report runs: a second report into the same
+                      folder is refused, naming the pid that holds it
 """
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,9 +34,54 @@ from robosched.io import write_json
 from robosched.report import table as tb
 from robosched.report import writer
 from robosched.report.instances import ReportInstance, collect
-from robosched.report.runner import Job, RunSummary, hard_limit_for, read_rows, run_jobs
+from robosched.report.runner import (
+    ERROR,
+    Job,
+    RunSummary,
+    answers,
+    check_rows_file,
+    hard_limit_for,
+    read_rows,
+    run_jobs,
+    untrusted,
+)
 
 ROWS_FILE = "rows.jsonl"
+LOCK_FILE = ".robosched.lock"
+
+
+@contextlib.contextmanager
+def folder_lock(folder: Path) -> Iterator[None]:
+    """Hold ``folder``'s lock while the block runs: one report per folder at a time.
+
+    Why: two reports into one folder would each compute every pair, and each would read
+    the other's rows (computed with other settings) into its report. ``flock`` is
+    released by the kernel when the holder dies, so a killed report never leaves the
+    folder locked; the holder's pid is written into the file for the message."""
+    import fcntl
+
+    path = folder / LOCK_FILE
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o666)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise InputError("--out", f"{path} is a symbolic link; remove it") from None
+        raise
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode("ascii", "replace").strip() or "unknown"
+            raise InputError("--out", f"{folder} is in use by another robosched report (pid {holder})") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        try:
+            yield
+        finally:
+            with contextlib.suppress(OSError):
+                os.ftruncate(fd, 0)
+    finally:
+        os.close(fd)  # closing the descriptor releases the lock
 
 
 @dataclass
@@ -130,8 +181,36 @@ def make_report(
     instances = collect(list(specs), seed)
     job_list, skipped = plan(instances, methods, time_limit, seed, threads)
     require(bool(job_list), "methods", "no (instance, method) pair to run: no method is registered for these kinds")
+    sims = [writer.check_robustness(sim) for sim in robustness or []]  # before any run
     folder.mkdir(parents=True, exist_ok=True)
+    with folder_lock(folder):
+        return _locked_report(
+            folder, specs, instances, job_list, skipped, methods, time_limit, jobs, seed, threads, fresh, on_row,
+            title, command, spec, sims,
+        )
+
+
+def _locked_report(
+    folder: Path,
+    specs: list[str],
+    instances: list[ReportInstance],
+    job_list: list[Job],
+    skipped: list[tuple[str, str]],
+    methods: list[str] | None,
+    time_limit: float,
+    jobs: int,
+    seed: int,
+    threads: int | None,
+    fresh: bool,
+    on_row: Callable[[dict[str, Any], int, int], None] | None,
+    title: str | None,
+    command: str | None,
+    spec: ClusterSpec | None,
+    robustness: list[Path],
+) -> ReportOutcome:
+    """:func:`make_report`'s work once the folder is locked: runs, table, report files."""
     rows_path = folder / ROWS_FILE
+    check_rows_file(rows_path)
     if fresh and rows_path.exists():
         rows_path.unlink()
     (folder / "instances").mkdir(exist_ok=True)
@@ -143,8 +222,7 @@ def make_report(
 
     summary = run_jobs(job_list, rows_path, workers=jobs, on_row=on_row, cluster=spec)
 
-    wanted = {j.key for j in job_list}
-    rows = [r for r in read_rows(rows_path) if (r["instance"], r["method"]) in wanted]
+    rows = _rows_of(job_list, rows_path)
     df = tb.frame(rows)
     files = tb.save(df, folder)
     from robosched.solve import METHODS
@@ -163,6 +241,19 @@ def make_report(
         "command": command,
         "robustness": [str(x) for x in robustness or []],
     }
-    files.extend(writer.write(rows, df, index, folder, config))
-    files.extend(sorted(folder.glob("*.png")))
+    files.extend(writer.write(rows, df, index, folder, config, also=[rows_path, folder / "instances.json", *files]))
+    files.extend(writer.written_figures(folder))
     return ReportOutcome(summary, files, skipped)
+
+
+def _rows_of(job_list: list[Job], rows_path: Path) -> list[dict[str, Any]]:
+    """The stored rows that answer this run's jobs: computed with these settings on this
+    content, and (errors aside) with claims that hold, so nothing computed with other
+    settings, and no edited row, reaches the report."""
+    by_key = {j.key: j for j in job_list}
+    out = []
+    for row in read_rows(rows_path):
+        job = by_key.get((row["instance"], row["method"]))
+        if job is not None and answers(row, job) and (row.get("status") == ERROR or untrusted(row, job) is None):
+            out.append(row)
+    return out

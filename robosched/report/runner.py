@@ -3,9 +3,17 @@
 Each finished pair becomes one *row* (a flat dict) appended to ``rows.jsonl`` in the output
 folder as soon as it arrives, by the parent process only (one writer, one line per row,
 flushed), so an interrupted run loses at most the rows in flight. A re-run skips pairs
-whose row is already there for the same problem content, time limit and seed; rows whose
-worker failed (status ``error``) are retried. A failing worker never sinks the report: its
-exception becomes a row with status ``error`` and the message.
+whose row is already there for the same problem content and settings (time limit, seed,
+threads, method options); rows whose worker failed (status ``error``) are retried. A
+failing worker never sinks the report: its exception becomes a row with status ``error``
+and the message.
+
+Resumed rows are not taken on trust: each row carries a digest of its content, and a row
+whose digest does not match, whose schedule the validator rejects, or whose objective,
+bound or status disagree with that schedule is recomputed (with a warning), so a hand
+edit to ``rows.jsonl`` cannot put a false claim into the report. A line that is not
+UTF-8 or not JSON is skipped with a warning. ``rows.jsonl`` is never written through a
+symbolic link.
 
 Ctrl-C: workers are started with SIGINT ignored and in a session of their own, so a
 terminal's Ctrl-C (SIGINT to the whole process group) reaches only the parent; it stops
@@ -21,9 +29,12 @@ cancelled and a cluster started for the run is closed.
 from __future__ import annotations
 
 import contextlib
+import errno
+import hashlib
 import json
 import os
 import signal
+import sys
 import time
 import traceback
 from collections.abc import Callable, Iterable
@@ -87,6 +98,13 @@ class Job:
     def key(self) -> tuple[str, str]:
         return (self.instance.name, self.method)
 
+    @property
+    def settings(self) -> dict[str, Any]:
+        """What besides the instance decides a run's outcome: a row computed with other
+        settings does not answer this job (a resume with another -t or -O recomputes)."""
+        return _plain({"time_limit": self.time_limit, "seed": self.seed, "threads": self.threads,
+                       "options": dict(sorted(self.options.items()))})
+
 
 @dataclass
 class RunSummary:
@@ -115,6 +133,19 @@ _worker_init = worker_init
 _sigint_deferred = sigint_deferred
 
 
+def _plain(value: Any) -> Any:
+    """``value`` as it reads back from JSON (tuples become lists, NaN becomes None)."""
+    return json.loads(json.dumps(_jsonable_tree(value), default=str))
+
+
+def _jsonable_tree(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable_tree(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable_tree(v) for v in value]
+    return _jsonable(value)
+
+
 def _base_row(job: Job) -> dict[str, Any]:
     inst = job.instance
     return {
@@ -127,6 +158,7 @@ def _base_row(job: Job) -> dict[str, Any]:
         "time_limit": job.time_limit,
         "seed": job.seed,
         "fingerprint": inst.fingerprint,
+        "settings": job.settings,
     }
 
 
@@ -213,13 +245,43 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def row_digest(row: dict[str, Any]) -> str:
+    """A digest of a row's content (its ``digest`` field aside): a row edited by hand no
+    longer matches it, and is recomputed rather than reported."""
+    body = {k: v for k, v in row.items() if k != "digest"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode("utf-8")).hexdigest()[:32]
+
+
+def check_rows_file(path: Path) -> None:
+    """Refuse a ``rows.jsonl`` that is a symbolic link: rows are appended, and an append
+    through a link would write into whatever file it points at."""
+    from robosched.errors import InputError
+
+    if path.is_symlink():
+        raise InputError(
+            "", "is a symbolic link; robosched does not append through links (remove it, or use another --out)",
+            file=str(path),
+        )
+
+
 def append_row(path: Path, row: dict[str, Any]) -> None:
-    """Append one row as a JSON line, flushed to disk before returning."""
+    """Append one row (with its digest) as a JSON line, flushed to disk before returning.
+    Never through a symbolic link (``O_NOFOLLOW``)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    line = json.dumps({k: _jsonable(v) for k, v in row.items()}, default=str)
-    with open(path, "a+b") as f:
+    clean = _plain(row)
+    clean["digest"] = row_digest(clean)
+    line = json.dumps(clean)
+    flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
+    try:
+        fd = os.open(path, flags, 0o666)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            check_rows_file(path)
+        raise
+    with os.fdopen(fd, "r+b") as f:
+        end = f.seek(0, os.SEEK_END)
         # a run killed mid-line left a fragment: end it, so this row starts a line of its own
-        if f.tell() > 0:
+        if end > 0:
             f.seek(-1, os.SEEK_END)
             if f.read(1) != b"\n":
                 f.write(b"\n")
@@ -228,25 +290,37 @@ def append_row(path: Path, row: dict[str, Any]) -> None:
         os.fsync(f.fileno())
 
 
-def read_rows(path: Path) -> list[dict[str, Any]]:
+def _warn(message: str) -> None:
+    sys.stderr.write(f"robosched: warning: {message}\n")
+
+
+def read_rows(path: Path, warn: Callable[[str], None] | None = None) -> list[dict[str, Any]]:
     """All rows of a rows file, later rows replacing earlier ones with the same key.
 
-    A truncated last line (a run killed while writing) is ignored.
+    A truncated last line (a run killed while writing) is ignored; any other line that is
+    not UTF-8 or not a JSON row is skipped, and ``warn`` (where given) is told which.
     """
     if not path.exists():
         return []
     latest: dict[tuple[str, str], dict[str, Any]] = {}
-    with open(path, encoding="utf-8") as f:
-        for line in f:
-            line = line.strip()
-            if not line:
-                continue
-            try:
-                row = json.loads(line)
-            except json.JSONDecodeError:
-                continue
-            if isinstance(row, dict) and "instance" in row and "method" in row:
-                latest[(str(row["instance"]), str(row["method"]))] = row
+    with open(path, "rb") as f:
+        lines = f.read().split(b"\n")
+    last = max((i for i, raw in enumerate(lines) if raw.strip()), default=-1)
+    for number, raw in enumerate(lines, 1):
+        if not raw.strip():
+            continue
+        try:
+            row = json.loads(raw.decode("utf-8"))
+        except UnicodeDecodeError:
+            if warn is not None:
+                warn(f"{path}: line {number}: not UTF-8 text; the line is skipped")
+            continue
+        except json.JSONDecodeError:
+            if warn is not None and number - 1 != last:  # a cut last line is a killed run, not news
+                warn(f"{path}: line {number}: not a JSON row; the line is skipped")
+            continue
+        if isinstance(row, dict) and "instance" in row and "method" in row:
+            latest[(str(row["instance"]), str(row["method"]))] = row
     return list(latest.values())
 
 
@@ -258,15 +332,66 @@ def count_rows(path: Path) -> int:
         return 0
 
 
-def is_done(row: dict[str, Any] | None, job: Job) -> bool:
-    """Whether ``row`` already answers ``job`` (same content, limit and seed, no error)."""
+def answers(row: dict[str, Any] | None, job: Job) -> bool:
+    """Whether ``row`` was computed for ``job``: the same instance content and settings."""
     return (
         row is not None
-        and row.get("status") != ERROR
         and row.get("fingerprint") == job.instance.fingerprint
         and row.get("time_limit") == job.time_limit
         and row.get("seed") == job.seed
+        and row.get("settings") == job.settings
     )
+
+
+def untrusted(row: dict[str, Any], job: Job) -> str | None:
+    """Why a stored row cannot be reported as it stands (None: it can): its digest does
+    not match its content, or its claims do not hold for its schedule and instance."""
+    if row.get("digest") != row_digest(row):
+        return "its content does not match its digest (edited, or written by another version)"
+    if row.get("status") == ERROR:
+        return None
+    try:
+        return _false_claim(row, job)
+    except Exception as exc:  # a schedule that does not even parse
+        return f"its schedule cannot be read ({type(exc).__name__}: {exc})"
+
+
+def _false_claim(row: dict[str, Any], job: Job) -> str | None:
+    """The first claim of ``row`` (status, objective, bound) that its schedule refutes."""
+    from robosched.io import problem_from_dict
+    from robosched.problems import Schedule
+    from robosched.validate import objective_value, validate
+
+    status, objective, bound = row.get("status"), row.get("objective"), row.get("bound")
+    schedule = row.get("schedule")
+    if status in ("optimal", "feasible") and schedule is None:
+        return f"it says {status} without a schedule"
+    if schedule is None:
+        return None if objective is None else "it gives an objective without a schedule"
+    problem = problem_from_dict(job.instance.data)
+    bad = validate(problem, Schedule.from_dict(schedule))
+    if bad:
+        return f"its schedule is not valid ({bad[0]})"
+    value = objective_value(problem, Schedule.from_dict(schedule))
+    slack = 1e-6 * max(1.0, abs(value))
+    if objective is None or abs(float(objective) - value) > slack:
+        return f"its objective {objective} is not its schedule's ({value:g})"
+    if bound is not None and float(bound) - value > slack:
+        return f"its bound {bound} lies above its schedule's objective {value:g}"
+    if status == "optimal" and (bound is None or value - float(bound) > slack):
+        return "it says optimal, but its bound does not meet its objective"
+    return None
+
+
+def is_done(row: dict[str, Any] | None, job: Job, warn: Callable[[str], None] | None = None) -> bool:
+    """Whether ``row`` already answers ``job`` (same content and settings, no error, and
+    its claims hold); ``warn`` hears about a row that is recomputed because they do not."""
+    if row is None or not answers(row, job) or row.get("status") == ERROR:
+        return False
+    why = untrusted(row, job)
+    if why is not None and warn is not None:
+        warn(f"row {job.instance.name} / {job.method} is recomputed: {why}")
+    return why is None
 
 
 def run_jobs(
@@ -287,11 +412,12 @@ def run_jobs(
     """
     cluster = parse_cluster(cluster)
     jobs = list(jobs)
-    existing = {(r["instance"], r["method"]): r for r in read_rows(rows_path)}
+    check_rows_file(rows_path)
+    existing = {(r["instance"], r["method"]): r for r in read_rows(rows_path, warn=_warn)}
     summary = RunSummary()
     todo = []
     for job in jobs:
-        if is_done(existing.get(job.key), job):
+        if is_done(existing.get(job.key), job, warn=_warn):
             summary.skipped.append(job.key)
         else:
             todo.append(job)

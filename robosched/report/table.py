@@ -56,16 +56,23 @@ def frame(rows: list[dict[str, Any]]) -> pd.DataFrame:
 
 
 def save(df: pd.DataFrame, out_dir: Path) -> list[Path]:
-    """Write ``runs.csv`` (and ``runs.parquet`` where pyarrow is importable)."""
+    """Write ``runs.csv`` (and ``runs.parquet`` where pyarrow is importable), atomically
+    (a symbolic link there is replaced, not written through)."""
+    import io
+
+    from robosched.io import write_bytes, write_text
+
     out_dir.mkdir(parents=True, exist_ok=True)
     written = [out_dir / "runs.csv"]
-    df.to_csv(written[0], index=False)
+    write_text(written[0], df.to_csv(index=False))
     try:
         import pyarrow  # noqa: F401
     except ImportError:
         return written
     pq = out_dir / "runs.parquet"
-    df.to_parquet(pq, index=False)
+    buf = io.BytesIO()
+    df.to_parquet(buf, index=False)
+    write_bytes(pq, buf.getvalue())
     written.append(pq)
     return written
 

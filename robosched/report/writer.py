@@ -6,6 +6,7 @@ the report is computed from ``runs.csv``'s rows; nothing is typed in.
 
 from __future__ import annotations
 
+import contextlib
 import platform
 from datetime import UTC, datetime
 from pathlib import Path
@@ -13,7 +14,8 @@ from typing import Any
 
 import pandas as pd
 
-from robosched.io import load_problem, problem_from_dict, read_json, write_text
+from robosched.errors import InputError
+from robosched.io import problem_from_dict, read_json, write_bytes, write_json, write_text
 from robosched.report import document as doc
 from robosched.report import plots
 from robosched.report import table as tb
@@ -46,17 +48,23 @@ def _groups(d: pd.DataFrame) -> list[str]:
 
 
 def _problem_for(instance: str, index: dict[str, dict[str, Any]], folder: Path) -> Any | None:
+    """The entry's own instance: its file, or the copy of a generated one in
+    ``instances/``, whichever holds the content the runs were for (its fingerprint). A
+    copy an earlier report left under the same name is another problem, and not drawn."""
+    from robosched.report.instances import fingerprint
+
     entry = index.get(instance)
     if entry is None:
         return None
-    saved = folder / "instances" / f"{instance}.json"
-    try:
-        if saved.exists():
-            return problem_from_dict(read_json(saved))
-        if entry.get("path"):
-            return load_problem(entry["path"])
-    except Exception:
-        return None
+    candidates = [Path(entry["path"])] if entry.get("path") else []
+    candidates.append(folder / "instances" / f"{instance}.json")
+    for path in candidates:
+        try:
+            data = read_json(path)
+            if entry.get("fingerprint") in (None, fingerprint(data)):
+                return problem_from_dict(data)
+        except Exception:
+            continue
     return None
 
 
@@ -314,32 +322,94 @@ def build(
     return blocks
 
 
+MANIFEST = ".robosched-report.json"
+
+
+def read_manifest(folder: Path) -> list[str]:
+    """The file names (relative to ``folder``) the last report there says it wrote; a
+    missing or unreadable manifest lists none, and names leaving the folder are dropped."""
+    try:
+        data = read_json(folder / MANIFEST)
+    except Exception:
+        return []
+    names = data.get("files") if isinstance(data, dict) else None
+    if not isinstance(names, list):
+        return []
+    return [n for n in names if isinstance(n, str) and n and Path(n).name == n and n not in (".", "..")]
+
+
+def written_figures(folder: Path) -> list[Path]:
+    """The figures the report in ``folder`` wrote (from its manifest)."""
+    return [folder / n for n in read_manifest(folder) if n.endswith(".png") and (folder / n).is_file()]
+
+
+def _clear_old_figures(folder: Path) -> None:
+    """Remove the figures an earlier report here wrote (a kind may be gone now), as its
+    manifest lists them, and symbolic links named like the figures this one writes (so
+    that no figure is written through a link). Nothing else: a user's ``gantt_plan.png``
+    beside the report stays."""
+    for name in read_manifest(folder):
+        if name.endswith(".png"):
+            with contextlib.suppress(FileNotFoundError, IsADirectoryError, PermissionError):
+                (folder / name).unlink()
+    for path in folder.glob("*.png"):
+        if path.is_symlink() and path.name.startswith(FIGURE_PREFIXES):
+            path.unlink()
+
+
 def write(
     rows: list[dict[str, Any]],
     df: pd.DataFrame,
     index: list[dict[str, Any]],
     folder: Path,
     config: dict[str, Any],
+    also: list[Path] | None = None,
 ) -> tuple[Path, Path]:
-    """Write report.md and report.html (and the PNGs they show) into ``folder``."""
+    """Write report.md and report.html (and the PNGs they show) into ``folder``, and the
+    manifest of what the report wrote: those, and ``also`` (the other files written)."""
     folder.mkdir(parents=True, exist_ok=True)
-    for old in folder.glob("*.png"):  # figures of an earlier run (a kind may be gone now)
-        if old.name.startswith(FIGURE_PREFIXES):
-            old.unlink()
+    _clear_old_figures(folder)
     blocks = build(rows, df, index, folder, config)
     md, html_path = folder / "report.md", folder / "report.html"
     write_text(md, doc.to_markdown(blocks))
     write_text(html_path, doc.to_html(blocks, folder, config.get("title") or "robosched report"))
+    figures = [b.file for b in blocks if isinstance(b, doc.Image)]
+    names = [p.name for p in [*(also or []), md, html_path] if p.parent == folder] + figures
+    write_json(folder / MANIFEST, {"written_by": "robosched report", "files": list(dict.fromkeys(names))})
     return md, html_path
+
+
+ROBUSTNESS_FIELDS = {
+    "instance": str, "plan": str, "runs": int, "seed": int, "noise": (int, float), "distribution": str,
+    "failures": str, "random_failures": int, "replan_budget_s": (int, float), "policies": list,
+}
+
+
+def check_robustness(sim: str | Path) -> Path:
+    """``sim`` if it is a ``robosched simulate`` output folder whose summary.json holds what
+    the robustness section shows, else :class:`InputError` naming the file and field (a
+    malformed summary is refused before any run, not after all of them)."""
+    sim = Path(sim)
+    path = sim / "summary.json"
+    if not path.is_file():
+        raise InputError("--robustness", f"{sim} is not a `robosched simulate` output folder (no summary.json)")
+    data = read_json(path)
+    if not isinstance(data, dict):
+        raise InputError("(top level)", "a simulate summary must hold a JSON object", file=str(path))
+    for key, types in ROBUSTNESS_FIELDS.items():
+        value = data.get(key)
+        if not isinstance(value, types) or isinstance(value, bool):
+            raise InputError(key, f"missing or not a {getattr(types, '__name__', 'number')}", file=str(path))
+    for i, pol in enumerate(data["policies"]):
+        if not isinstance(pol, dict) or not isinstance(pol.get("policy"), str):
+            raise InputError(f"policies[{i}]", "must be an object with a policy name", file=str(path))
+    return sim
 
 
 def robustness_section(sims: list[str | Path], folder: Path) -> list[doc.Block]:
     """The optional robustness section: per ``robosched simulate`` output folder, its
     settings, its per-policy summary, its makespan distribution and one executed run's
     Gantt chart with its disturbances (both copied in)."""
-    import json
-    import shutil
-
     if not sims:
         return []
     blocks: list[doc.Block] = [doc.Heading("Robustness: plans executed under disturbances", 2)]
@@ -350,8 +420,8 @@ def robustness_section(sims: list[str | Path], folder: Path) -> list[doc.Block]:
         "validator accepted it."
     ))
     for i, sim in enumerate(sims):
-        sim = Path(sim)
-        data = json.loads((sim / "summary.json").read_text())
+        sim = check_robustness(sim)
+        data = read_json(sim / "summary.json")
         blocks.append(doc.Heading(f"{Path(data['instance']).stem}: plan {Path(data['plan']).name}", 3))
         blocks.append(doc.Para(
             f"{data['runs']} runs per policy, seed {data['seed']}; noise {data['noise']} ({data['distribution']}); "
@@ -367,10 +437,10 @@ def robustness_section(sims: list[str | Path], folder: Path) -> list[doc.Block]:
         blocks.append(doc.Table(frame[[c for c in cols if c in frame.columns]], index=False))
         if (sim / "makespans.png").exists():
             name = f"robustness_{i}.png"
-            shutil.copyfile(sim / "makespans.png", folder / name)
+            write_bytes(folder / name, (sim / "makespans.png").read_bytes())
             blocks.append(doc.Image(name, "makespan distribution per policy"))
         if (sim / "gantt.png").exists():
             name = f"robustness_{i}_gantt.png"
-            shutil.copyfile(sim / "gantt.png", folder / name)
+            write_bytes(folder / name, (sim / "gantt.png").read_bytes())
             blocks.append(doc.Image(name, "one executed run (run 0 of the last policy), disturbances marked"))
     return blocks
