@@ -70,7 +70,7 @@ def register(app: typer.Typer) -> None:
         from robosched.execution import simulate as run_all
         from robosched.execution.disturbances import parse_breakdowns
         from robosched.execution.kinds import machines_of, robots_of
-        from robosched.execution.plots import gantt_with_disturbances, makespan_plot
+        from robosched.execution.plots import gantt_run, gantt_with_disturbances, makespan_plot
         from robosched.execution.simulate import check_supported, summary
         from robosched.io import load_problem, load_schedule, write_json
 
@@ -121,15 +121,27 @@ def register(app: typer.Typer) -> None:
         for r in records:
             write_json(out / "executed" / f"{r.policy}-run{r.run:03d}.json", r.schedule.to_dict())
         makespan_plot(records, out / "makespans.png", title=f"{problem.name}: makespan over {runs} runs")
-        last = next(r for r in records if r.policy == policies[-1])
-        gantt_with_disturbances(problem, last, out / "gantt.png")
+        shown = gantt_run(records, policies)
+        gantt_with_disturbances(problem, shown, out / "gantt.png", runs=runs)
         for s in rows:
-            typer.echo(
-                f"{s['policy']:>8}: completed {s['completed']:.0%}, valid {s['valid']:.0%}, makespan mean "
-                f"{s['makespan_mean']} (p90 {s['makespan_p90']}, planned {s['planned_makespan']}), re-plans "
-                f"{s['replans_mean']} at {s['replan_latency_mean_s']} s"
-            )
+            typer.echo(summary_line(s))
         typer.echo(f"wrote {out}/ (runs.csv, summary.csv, summary.json, makespans.png, gantt.png, executed/)")
+        typer.echo(f"gantt.png shows run #{shown.run} of {shown.policy}, executed/{shown.policy}-run{shown.run:03d}.json "
+                   f"({'finished' if shown.completed else 'no run finished'})")
+
+
+def summary_line(s: dict[str, object]) -> str:
+    """One policy's summary for the terminal; what no run measured (no run finished, no
+    re-plan) is left out or written n/a, never Python's None."""
+    line = f"{s['policy']:>8}: completed {s['completed']:.0%}, valid {s['valid']:.0%}, "
+    if s.get("makespan_mean") is None:
+        line += f"makespan n/a (no run finished; planned {s['planned_makespan']})"
+    else:
+        line += f"makespan mean {s['makespan_mean']} (p90 {s['makespan_p90']}, planned {s['planned_makespan']})"
+    line += f", re-plans {s['replans_mean']:g}"
+    if s.get("replan_latency_mean_s") is not None:
+        line += f" at {s['replan_latency_mean_s']:g} s"
+    return line
 
 
 def _check_policies(problem: object, policies: list[str]) -> None:

@@ -63,6 +63,8 @@ class RunRecord:
     planned_makespan: int = 0
     breakdowns: tuple[MachineDown, ...] = ()
     factors: dict[str, float] = field(default_factory=dict)  # the run's duration factors (for a hindsight instance)
+    # (task, robots, start, time lost): what a failure cut short, for the executed Gantt chart
+    lost: list[tuple[str, tuple[str, ...], int, int]] = field(default_factory=list)
 
     def realised(self, problem: Any) -> Any:
         """The instance as this run met it: realised durations, failures and breakdowns
@@ -162,7 +164,7 @@ def simulate_run(
                 cause, at = f"machine {b.machine} broke down (repair {b.repair})", b.time
             elif pending:
                 f = pending.pop(0)
-                _fail(seg, f, acts)
+                record.lost += _fail(seg, f, acts)
                 failed[f.robot] = f.time
                 cause, at = f"robot {f.robot} failed", f.time
             else:  # every task done, none too late
@@ -199,6 +201,7 @@ def simulate_run(
         problem = kinds.with_arrival(problem, a)
     ids = kinds.task_ids(problem)
     record.schedule = kinds.executed_schedule(problem, rows, final)
+    record.lost += _lost_at_end(final, acts)
     record.completed = final.complete and all(i in final.end for i in ids)
     if final.end:
         record.makespan = _makespan(problem, rows, final)
@@ -272,17 +275,34 @@ def _settle(seg: Execution, t: int, acts: list[Any]) -> None:
             seg.end[tid] = s + dur[tid]
 
 
-def _fail(seg: Execution, f: RobotDown, acts: list[Any]) -> None:
+def _fail(seg: Execution, f: RobotDown, acts: list[Any]) -> list[tuple[str, tuple[str, ...], int, int]]:
     """Apply failure ``f`` to the segment's end state: the robot's running task is lost
-    (a transport move in hand is finished: the problem module's rule)."""
+    (a transport move in hand is finished: the problem module's rule). Returns the lost
+    attempts (task, robots, start, failure time)."""
     robots = {a.id: a.robots for a in acts}
     keeps = {a.id for a in acts if not a.interruptible}
     _settle(seg, f.time, acts)
+    out = []
     for tid in [tid for tid in seg.running if f.robot in robots[tid] and tid not in keeps]:
-        seg.running.pop(tid)
+        start = seg.running.pop(tid)
         seg.start.pop(tid, None)
         seg.lost[tid] = f"robot {f.robot} failed at {f.time} while running it"
+        out.append((tid, tuple(robots[tid]), start, f.time))
     seg.failed[f.robot] = f.time
+    return out
+
+
+def _lost_at_end(run: Execution, acts: list[Any]) -> list[tuple[str, tuple[str, ...], int, int]]:
+    """The attempts a failure cut short in the last segment: started, lost, never ended
+    (task, robots, start, the failure time of one of its robots)."""
+    robots = {a.id: tuple(a.robots) for a in acts}
+    out = []
+    for tid in run.lost:
+        if tid in run.start and tid not in run.end and tid in robots:
+            times = [run.failed[r] for r in robots[tid] if run.failed.get(r, -1) >= run.start[tid]]
+            if times:
+                out.append((tid, robots[tid], run.start[tid], min(times)))
+    return out
 
 
 def _why(run: Execution) -> str:

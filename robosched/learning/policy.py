@@ -183,7 +183,8 @@ def _run(
     if out.schedule is None:
         status = Status.INFEASIBLE if out.inconsistent else Status.UNKNOWN
         return Result(
-            status=status, solver_status="STN_INCONSISTENT" if out.inconsistent else "DEAD_END",
+            status=status,
+            solver_status="STN_INCONSISTENT" if out.inconsistent else "TIME_LIMIT" if out.timed_out else "DEAD_END",
             message=out.message, metrics=metrics, **common,
         )
     return Result(

@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
@@ -72,6 +72,7 @@ class RolloutOutcome:
     #: the appended (task index, robot index) pairs of the final (or deepest failed)
     #: partial schedule, in order: the states a DAgger round asks the expert about
     order: tuple[tuple[int, int], ...] = ()
+    timed_out: bool = False  # stopped by the time limit (with or without a dead end before)
 
 
 @dataclass
@@ -235,8 +236,16 @@ def rollout(
             scorer = _scorer(model)
             while not state.done:
                 if deadline is not None and time.perf_counter() > deadline:
-                    deepest = deepest if deepest is not None and len(deepest.order) > len(state.order) else state
-                    return failure(f"time limit of {float(time_limit):g} s reached")  # type: ignore[arg-type]
+                    if deepest is None:  # it ran out of time, not into a dead end
+                        return RolloutOutcome(
+                            None, None, len(state.order), time.perf_counter() - t0,
+                            f"gnn rollout reached its time limit of {float(time_limit):g} s after "  # type: ignore[arg-type]
+                            f"{len(state.order)} of {state.n_tasks} tasks, before any dead end",
+                            backtracks=backtracks, commits=commits, order=tuple(state.order), timed_out=True,
+                        )
+                    return replace(  # type: ignore[arg-type]
+                        failure(f"time limit of {float(time_limit):g} s reached while backtracking"), timed_out=True
+                    )
                 mask = state.valid_mask()
                 if not mask.any():
                     if deepest is None or len(state.order) > len(deepest.order):

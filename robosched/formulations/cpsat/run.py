@@ -331,7 +331,8 @@ def run(
         bound = b if math.isfinite(b) else None
         if rec.bound is not None and _tighter(rec.bound, bound, maximize):
             bound = rec.bound
-    status, message = _classify(code, objective, bound, integral, interrupted, time_limit, model, maximize)
+    stopped = stop_reason(solver, time_limit, interrupted, has)
+    status, message = _classify(code, objective, bound, integral, stopped, model, maximize, solver)
     points = list(rec.points)
     if has or bound is not None:
         last = points[-1] if points else None
@@ -381,17 +382,30 @@ def _wait_stoppable(solver: cp_model.CpSolver, worker: threading.Thread) -> None
         raise
 
 
+def stop_reason(solver: cp_model.CpSolver, time_limit: float, interrupted: bool, has_solution: bool) -> str:
+    """Why a CP-SAT search that did not finish stopped, in words that are true: a stop
+    request, ``stop_after_first_solution`` (a solution well before the limit), the
+    deterministic time limit (spent), else the wall-clock limit."""
+    if interrupted:
+        return "interrupted"
+    p = solver.parameters
+    if p.stop_after_first_solution and has_solution and solver.wall_time < 0.9 * time_limit:
+        return "stopped after its first solution (stop_after_first_solution)"
+    if p.max_deterministic_time < 1e300 and solver.deterministic_time >= 0.95 * p.max_deterministic_time:
+        return f"deterministic time limit ({p.max_deterministic_time:g}) reached"
+    return f"time limit ({time_limit:g} s) reached"
+
+
 def _classify(
     code: int,
     objective: float | None,
     bound: float | None,
     integral: bool,
-    interrupted: bool,
-    time_limit: float,
+    stopped: str,
     model: cp_model.CpModel,
-    maximize: bool = False,
+    maximize: bool,
+    solver: cp_model.CpSolver,
 ) -> tuple[Status, str]:
-    stopped = "interrupted" if interrupted else f"time limit ({time_limit:g} s) reached"
     if code == cp_model.OPTIMAL and objective is not None:
         tol = 1e-9 * max(1.0, abs(objective)) + (0.0 if integral else 1e-6 * max(1.0, abs(objective)))
         if bound is not None and (bound - objective if maximize else objective - bound) <= tol:
@@ -403,7 +417,9 @@ def _classify(
     if code == cp_model.INFEASIBLE:
         return Status.INFEASIBLE, "CP-SAT proved that no schedule meets every constraint of the model"
     if code == cp_model.MODEL_INVALID:
-        return Status.UNKNOWN, f"CP-SAT rejected the model: {model.validate()}"
+        # the model's own error, else the parameters' (CP-SAT puts that in solution_info)
+        why = model.validate() or solver.solution_info() or "an invalid model or parameter (CP-SAT gave no reason)"
+        return Status.UNKNOWN, f"CP-SAT rejected the model: {why}"
     return Status.UNKNOWN, f"no schedule found and infeasibility not proved ({stopped})"
 
 
@@ -421,4 +437,5 @@ __all__ = [
     "objective_on_solution",
     "run",
     "set_parameters",
+    "stop_reason",
 ]

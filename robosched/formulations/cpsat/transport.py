@@ -1240,14 +1240,19 @@ def solve(
         # no CP-SAT solution (time limit, interrupt): the hinted schedule is still one
         obj = float(objective_value(problem, start))
         own = start is warm_start
-        why = "interrupted" if progress.stop_requested() else "time limit"
+        if res.solver_status == "MODEL_INVALID":  # CP-SAT refused to search at all
+            why = res.message or "CP-SAT rejected the model"
+            when = ""
+        else:
+            why = "interrupted" if progress.stop_requested() else "time limit"
+            when = " before CP-SAT's first solution"
         res = replace(
             res,
             status=Status.OPTIMAL if res.bound is not None and obj <= res.bound else Status.FEASIBLE,
             objective=obj,
             schedule=start,
             source="warm_start" if own else "fallback",
-            message=f"{why} before CP-SAT's first solution: returning the {'warm start' if own else 'serial plan'}",
+            message=f"{why}{when}: returning the {'warm start' if own else 'serial plan'}",
             trace=(TracePoint(time.perf_counter() - t0, obj, res.bound, "hint"),),
         )
     res = replace(res, runtime_s=time.perf_counter() - t0, metrics={**dict(res.metrics), **bound_metrics})

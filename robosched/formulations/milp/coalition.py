@@ -329,7 +329,10 @@ def solve_model(
         message = f"time limit ({time_limit:g} s) reached before optimality was proved"
     if status is Status.OPTIMAL and (objective is None or bound is None or abs(objective - bound) > 1e-9):
         status = Status.FEASIBLE  # the lattice bound and the re-timed objective must meet
-        message = "; ".join(x for x in (message, f"stopped at a gap limit (objective {objective}, bound {bound})") if x)
+        message = "; ".join(x for x in (message, (
+            f"not proved optimal: the objective of the re-timed schedule {objective} and the bound {bound} on the "
+            "objective's lattice differ"
+        )) if x)
     # horizon() bounds an optimum of problem.objective (from a greedy schedule): for
     # another objective, or with the user's rows, a better schedule may end later
     short = not getattr(m, "horizon_given", True) and m.horizon < problem.horizon()

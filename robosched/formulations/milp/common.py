@@ -253,6 +253,7 @@ def _solve_highs(req: _Request) -> MilpOutcome:
         bound=_finite(res.best_objective_bound),
         abs_gap=req.abs_gap,
         maximize=maximizing(req.model),
+        loosened=_gap_loosened(req),
     )
     solver_status = f"highs:{tc.name}"
     if interrupted:
@@ -359,8 +360,18 @@ def _solve_legacy(req: _Request) -> MilpOutcome:
         bound=_finite(getattr(res.problem, "lower_bound", None)),
         abs_gap=req.abs_gap,
         maximize=maximizing(req.model),
+        loosened=_gap_loosened(req),
     )
     return MilpOutcome(status, f"{name}:{tc}", objective, bound, runtime, has, message)
+
+
+#: option names that set a MIP gap (HiGHS's, then the legacy solvers' of _GAP_OPTIONS)
+_GAP_NAMES = frozenset({"mip_rel_gap", "mip_abs_gap"} | {n for pair in _GAP_OPTIONS.values() for n in pair})
+
+
+def _gap_loosened(req: _Request) -> bool:
+    """Whether the caller's options set a MIP gap (a stop short of the proof is then theirs)."""
+    return bool(_GAP_NAMES & set(req.options))
 
 
 def maximizing(model: pyo.ConcreteModel) -> bool:
@@ -378,13 +389,16 @@ def _classify(
     bound: float | None,
     abs_gap: float | None,
     maximize: bool = False,
+    loosened: bool = False,
 ) -> tuple[Status, float | None, str]:
     """(status, bound, message) from the solver's word and what it returned.
 
     ``optimal`` must be a proof: the solver's own "optimal" also needs a bound within
     the declared absolute gap of the incumbent (a loosened gap option or a solver that
     reports no bound leaves ``feasible``); the bound is below the incumbent of a
-    minimisation and above that of a maximisation."""
+    minimisation and above that of a maximisation. ``loosened``: the caller's options
+    set a gap, so a solver "optimal" short of the proof is a gap-limit stop; otherwise
+    it is the solver's own tolerance, and the message says so."""
     if infeasible:
         return Status.INFEASIBLE, None, ""
     if not has:
@@ -395,7 +409,12 @@ def _classify(
         if gap is not None and gap <= tol + 1e-9 * max(1.0, abs(incumbent)):
             return Status.OPTIMAL, bound, ""
         shown = "none" if bound is None else f"{bound:g}"
-        return Status.FEASIBLE, bound, f"stopped at a gap limit (objective {incumbent:g}, bound {shown})"
+        if loosened:
+            return Status.FEASIBLE, bound, f"stopped at a gap limit (objective {incumbent:g}, bound {shown})"
+        return Status.FEASIBLE, bound, (
+            f"the solver reported optimal, but its objective {incumbent:g} and bound {shown} differ by more than "
+            "the gap that proves optimality (its numerical tolerances), so optimality is not claimed"
+        )
     return Status.FEASIBLE, bound, ""
 
 

@@ -355,7 +355,10 @@ def solve_model(
         obj = float(max(a.end for a in schedule.assignments))  # after an exact re-timing
     if status is Status.OPTIMAL and (obj is None or bound is None or abs(obj - bound) >= 1e-6):
         status = Status.FEASIBLE  # the re-timed objective and rounded bound must still meet
-        message = f"stopped at a gap limit (objective {obj:g}, bound {bound})"
+        message = "; ".join(x for x in (message, (
+            f"not proved optimal: the objective of the re-timed schedule {obj:g} and the rounded bound {bound} "
+            "differ" if obj is not None and bound is not None else "not proved optimal: no objective or no bound"
+        )) if x)
     if status is Status.INFEASIBLE and user_changed:
         status, bound = Status.UNKNOWN, (float(m.horizon + 1) if standard else None)
         which = "given" if getattr(m, "horizon_given", True) else "internal"
