@@ -27,6 +27,7 @@ import functools
 import importlib
 import json
 import os
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -81,7 +82,7 @@ def experts_with_status(
 
     from robosched.errors import InputError
 
-    console = Console(stderr=True, quiet=not show_progress)
+    console = Console(stderr=True, quiet=not show_progress, soft_wrap=True)  # whole lines off a terminal
     with console.status("solving expert instances with CP-SAT") as status:
 
         def progress(done: int, total: int) -> None:
@@ -401,28 +402,46 @@ def write_curve(
     val_title: str = "validation rollouts",
 ) -> None:
     """Left: the loss parts per epoch (log scale); right: the validation figures."""
-    import matplotlib
+    fig = curve_figure(history, loss_keys, val_keys, val_title)
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+
+def curve_figure(
+    history: list[dict],
+    loss_keys: Sequence[tuple[str, str]],
+    val_keys: Sequence[tuple[str, str]],
+    val_title: str = "validation rollouts",
+) -> Any:
+    """The figure :func:`write_curve` saves. Epochs are whole numbers, so the x ticks are
+    too (not 1.2, 1.4, ... on a short run); both panels name their y axis."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
 
     ep = [h["epoch"] for h in history]
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.5))
+    fig = Figure(figsize=(9, 3.5))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 2, sharex=True)
     for i, (key, label) in enumerate(loss_keys):
         axes[0].plot(ep, [h[key] for h in history], marker="o" if i == 0 else ".", label=label)
     axes[0].set_yscale("log")
-    axes[0].set_xlabel("epoch")
+    axes[0].set_ylabel("loss (log scale)")
     axes[0].legend()
     axes[0].set_title("imitation loss")
     for i, (key, label) in enumerate(val_keys):
         axes[1].plot(ep, [h[key] for h in history], marker="os^v"[i % 4], label=label)
-    axes[1].set_xlabel("epoch")
+    axes[1].set_ylabel(" / ".join(label for _, label in val_keys))
     axes[1].legend()
+    if not any(h.get(k) == h.get(k) and h.get(k) is not None for h in history for k, _ in val_keys):  # all NaN
+        axes[1].text(0.5, 0.5, "no validation figures\n(no instances held out)", ha="center",
+                     va="center", transform=axes[1].transAxes, color="0.35")
     axes[1].set_title(val_title)
+    for ax in axes:
+        ax.set_xlabel("epoch")
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    return fig
 
 
 # --------------------------------------------------------------------------- loop
@@ -472,9 +491,12 @@ def fit(
     opt = torch.optim.Adam(params, lr=lr)
     history = [] if history is None else history
     first = len(history)
+    # the live bar only on a terminal: written to a file or a pipe, rich would leave its last
+    # frame cut to 80 columns ("tra… epoch 2: … make…") and wrap the epoch lines
+    live = show_progress and sys.stdout.isatty()
     progress = Progress(
         TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-        TextColumn("{task.fields[info]}"), disable=not show_progress,
+        TextColumn("{task.fields[info]}"), disable=not live,
     )
     n = len(samples)
     n_batches = (n + batch_size - 1) // batch_size
@@ -501,8 +523,10 @@ def fit(
             history.append(row)
             line = spec.describe(row)
             progress.update(bar, info=line)
-            if show_progress:
-                progress.console.print(line)
+            if live:
+                progress.console.print(line, soft_wrap=True)
+            elif show_progress:
+                print(line, flush=True)  # one plain, whole line per epoch
             if best is None or spec.better(row, best):
                 best = row
                 spec.save(history)

@@ -61,7 +61,7 @@ def train_transport(
 
     if episodes < 0 or count < 1 or val < 1:
         raise InputError("--episodes", "episodes must be >= 0, count and val >= 1")
-    console = Console(stderr=True, quiet=not show_progress)
+    console = Console(stderr=True, quiet=not show_progress, soft_wrap=True)  # whole lines off a terminal
     train_set, val_set = instance_sets(instances, count, val, seed)
     s = DqnSettings(episodes=episodes, seed=seed, **settings)
     s.extra.update(instances=instances, count=count, val=val)

@@ -421,7 +421,12 @@ def write_curve(path: str | Path, history: list[dict[str, Any]]) -> None:
     axes[1].plot([h["episode"] for h in val], [h["val_solved"] for h in val], "s-")
     axes[1].set_ylim(-0.05, 1.05)
     axes[1].set_xlabel("episode")
+    axes[1].set_ylabel("share solved")
     axes[1].set_title("share of validation instances solved")
+    from matplotlib.ticker import MaxNLocator
+
+    for ax in axes:  # episodes are whole numbers
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=90)
