@@ -92,20 +92,21 @@ def generate(
 ) -> None:
     """Generate random instances from a paper's distribution into OUT/<preset>-NNNN.json.
 
+    One file per instance (at most 100000), each as it is
+    drawn; an interrupted run leaves the files printed so far, each complete.
+
     \b
     Example:
       robosched generate temporal --preset small-r5 --count 10 --seed 1 --out data/
     """
-    from robosched.generators import generate as gen
-    from robosched.io import save_problem
+    from robosched.generators import iter_generate
+    from robosched.io import check_out_dir, save_problem
 
-    problems = gen(kind, preset or DEFAULT_PRESETS.get(kind, ""), count, seed)
-    paths = []
-    for p in problems:  # all drawn before the first write: no partial output on errors
+    check_out_dir(out)
+    problems = iter_generate(kind, preset or DEFAULT_PRESETS.get(kind, ""), count, seed)  # checks before any write
+    for p in problems:  # one at a time: memory is one instance's, whatever the count
         path = out / f"{p.name}.json"
-        save_problem(p, path)
-        paths.append(path)
-    for path in paths:
+        save_problem(p, path)  # atomic: no half-written file
         typer.echo(str(path))
 
 

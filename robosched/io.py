@@ -199,5 +199,18 @@ def check_writable(path: str | os.PathLike[str] | None, option: str = "--out", e
         raise InputError(option, f"{parent} is not a directory, so {p} cannot be written")
 
 
+def check_out_dir(path: str | os.PathLike[str], option: str = "--out") -> None:
+    """Refuse, before any work, an output folder that is an existing file or lies below one
+    (``mkdir`` would say only "File exists" or "Not a directory")."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise InputError(
+            option, f"{p} is an existing file, not a folder; give a folder for the .json files (it is created if missing)"
+        )
+    parent = next((a for a in p.parents if a.exists()), None)
+    if parent is not None and not parent.is_dir():
+        raise InputError(option, f"{parent} is a file, so the folder {p} cannot be created; give another folder")
+
+
 def save_result(result: Result, path: str | os.PathLike[str]) -> None:
     write_json(path, result.to_dict())

@@ -17,6 +17,17 @@ from typing import Annotated
 import typer
 
 
+def replan_help() -> str:
+    """``simulate --replan``'s help, listed from the re-planners' registries so it cannot go stale."""
+    from robosched.execution.transport import REPLAN_METHODS as TRANSPORT
+    from robosched.formulations.coalition_adapt import REPLAN_METHODS as COALITION
+    from robosched.solve import methods_for
+
+    listed = {"temporal": methods_for("temporal"), "coalition": COALITION, "transport": TRANSPORT}
+    return ("Re-planning policies, comma-separated: none (keep the plan), or a method ("
+            + "; ".join(f"{kind}: {', '.join(names)}" for kind, names in listed.items()) + ").")
+
+
 def register(app: typer.Typer) -> None:
     @app.command()
     def simulate(
@@ -43,17 +54,17 @@ def register(app: typer.Typer) -> None:
             "of the planned makespan (e.g. 0.05).",
         )] = None,
         replan: Annotated[str, typer.Option(
-            "--replan", help="Re-planning policies, comma-separated: none (keep the plan), or a method "
-            "(temporal: any temporal method, e.g. edf, cpsat, gnn; coalition: greedy, cpsat, milp, dbgm; "
-            "transport: fifo, priority, dqn, cpsat, dqn+cpsat, milp).",
+            "--replan", help=replan_help(),
         )] = "none",
         replan_budget: Annotated[float, typer.Option("--replan-budget", help="Seconds per re-plan (model building included).")] = 1.0,
         runs: Annotated[int, typer.Option("--runs", help="Runs per policy (the same seeds for every policy).")] = 30,
         seed: Annotated[int, typer.Option("--seed", help="Seeds every run's noise and random failures.")] = 0,
         out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("sim"),
     ) -> None:
-        """Execute a plan under duration noise, robot failures, machine breakdowns and task
-        arrivals, with or without re-planning.
+        """Execute a plan under disturbances, N runs per policy.
+
+        Duration noise, robot failures, machine breakdowns and task arrivals, with or
+        without re-planning.
 
         \b
         Example:

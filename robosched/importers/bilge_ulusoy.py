@@ -27,14 +27,16 @@ _SET = re.compile(r"^set\s+(\d+)\s*:")
 _JOB = re.compile(r"^(J\d+)\s*:\s*(.*)$")
 _OP = re.compile(r"^M(\d+)\((\d+)\)$")
 _LAYOUT = re.compile(r"^layout\s+(\d+)\s*:\s*$")
-_INSTANCE = re.compile(r"^EX(\d+)([1-9])$")
+# The benchmark's 10 job sets x 4 layouts; matched whole, so ``EX999`` is not read as job set 99
+_INSTANCE = re.compile(r"^EX(10|[1-9])([1-4])$")
+INSTANCE_CHOICES = "EXij with job set i in 1..10 and layout j in 1..4 (EX11, EX12, ..., EX14, EX21, ..., EX104)"
 
 
 def parse_instance_name(instance: str) -> tuple[int, int]:
     """``"EX104"`` -> (10, 4): job set ``i`` is every digit but the last, layout the last."""
     m = _INSTANCE.match(instance.strip().upper())
     if not m:
-        raise InputError("instance", f"expected EXij (job set i 1..10, layout j 1..4), got {instance!r}")
+        raise InputError("instance", f"no instance {instance!r}: expected {INSTANCE_CHOICES}")
     return int(m.group(1)), int(m.group(2))
 
 

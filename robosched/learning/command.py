@@ -183,6 +183,16 @@ def check_network_shape(hidden: int, heads: int, layers: int) -> None:
         raise InputError("--layers", f"must be in [1, {MAX_LAYERS}], got {layers}")
 
 
+def jobs_option(jobs: int | None, workers: int | None, default: int = 2) -> int:
+    """The train commands' parallelism: ``--jobs``/``-j``, named as ``report``'s; ``--workers``,
+    the old name, still works (hidden from the help), but not both at once."""
+    from robosched.errors import InputError
+
+    if jobs is not None and workers is not None:
+        raise InputError("--workers", "is the old name of --jobs; give only --jobs")
+    return next((n for n in (jobs, workers) if n is not None), default)
+
+
 def parse_sizes(text: str, field: str) -> list[tuple[str, int]]:
     """``"medium:120,medium-r10:40"`` -> [("medium", 120), ("medium-r10", 40)]; bad
     input names ``field``."""
@@ -219,7 +229,7 @@ def register(app: typer.Typer) -> None:
 
     @group.command("temporal-distill")
     def temporal_distill(
-        out: Annotated[Path, typer.Option("--out", help="Checkpoint to write (and OUT.png).")] = Path(
+        out: Annotated[Path, typer.Option("--out", "-o", help="Checkpoint to write (and OUT.png).")] = Path(
             "temporal_gnn_fast.pt"),
         teacher: str = typer.Option("default", "--teacher", help="The network to imitate: a checkpoint file, or "
                                     "a shipped name (default, fast)."),
@@ -234,7 +244,10 @@ def register(app: typer.Typer) -> None:
         epochs: int = typer.Option(6, "--epochs", help="Epochs per round."),
         lr: float = typer.Option(1e-3, "--lr", help="Adam learning rate."),
     ) -> None:
-        """Distil the temporal policy into a narrower, faster network (no solver: the teacher labels the states)."""
+        """Distil the temporal policy into a faster network.
+
+        A narrower network; no solver: the teacher labels the states.
+        """
         distill_temporal(out, teacher=teacher, sizes=sizes, val_sizes=val_sizes, seed=seed, hidden=hidden,
                          heads=heads, layers=layers, rounds=rounds, epochs=epochs, lr=lr)
 
@@ -242,11 +255,12 @@ def register(app: typer.Typer) -> None:
     def temporal(
         instances: int = typer.Option(300, "--instances", help="Generated small instances solved by CP-SAT."),
         epochs: int = typer.Option(20, "--epochs", help="Passes over the expert state-action pairs."),
-        out: Annotated[Path, typer.Option("--out", help="Checkpoint to write (and OUT.png).")] = Path("temporal_gnn.pt"),
+        out: Annotated[Path, typer.Option("--out", "-o", help="Checkpoint to write (and OUT.png).")] = Path("temporal_gnn.pt"),
         seed: int = typer.Option(0, "--seed", help="Seeds instances, initialisation and shuffling."),
         cache: Annotated[Path, typer.Option("--cache", help="Folder for cached expert schedules.")] = Path(DEFAULT_CACHE),
         expert_time: float = typer.Option(5.0, "--expert-time", help="CP-SAT deterministic time per instance."),
-        workers: int = typer.Option(2, "--workers", help="Parallel processes solving experts."),
+        jobs: int | None = typer.Option(None, "--jobs", "-j", help="Parallel processes solving experts [default: 2]."),
+        workers: int | None = typer.Option(None, "--workers", hidden=True, help="Old name of --jobs."),
         lr: float = typer.Option(1e-4, "--lr", help="Adam learning rate."),
         cluster: str | None = typer.Option(
             None,
@@ -283,10 +297,13 @@ def register(app: typer.Typer) -> None:
             help="Treat the expert's same-start pairs as equally right (not as wrong alternatives).",
         ),
     ) -> None:
-        """Train the temporal RoboGNN policy by imitation of CP-SAT schedules (then DAgger)."""
+        """Train the temporal RoboGNN policy.
+
+        By imitation of CP-SAT schedules (then DAgger).
+        """
         train_temporal(
-            instances, epochs, out, seed=seed, cache=cache, expert_time=expert_time, workers=workers, lr=lr,
-            cluster=cluster, dagger_rounds=dagger_rounds, dagger_states=dagger_states, dagger_epochs=dagger_epochs,
+            instances, epochs, out, seed=seed, cache=cache, expert_time=expert_time, workers=jobs_option(jobs, workers),
+            lr=lr, cluster=cluster, dagger_rounds=dagger_rounds, dagger_states=dagger_states, dagger_epochs=dagger_epochs,
             dagger_expert_time=dagger_expert_time, dagger_sizes=dagger_sizes, val_sizes=val_sizes,
             hidden=hidden, heads=heads, layers=layers, dagger_steps=dagger_steps, choice_weight=choice_weight,
             equivalent_labels=equivalent_labels,

@@ -12,7 +12,8 @@ import typer
 from robosched.errors import InputError
 
 HELP = (
-    "Run methods on instances and write a comparison report (report.md, report.html, runs.csv, PNGs). "
+    "Compare methods on instances in a report.\n\n"
+    "Runs methods on instances and writes a comparison report (report.md, report.html, runs.csv, PNGs). "
     "Instances: directories of instance JSON files, single files, or presets kind:preset:count. "
     "Resumable: finished runs are kept in OUT/rows.jsonl and not recomputed."
 )

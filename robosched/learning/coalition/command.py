@@ -74,11 +74,13 @@ def train_coalition(
 def register(group: typer.Typer) -> None:
     """Add ``coalition`` to the ``train`` group."""
 
+    from robosched.learning.command import jobs_option
+
     @group.command("coalition")
     def coalition(
         instances: int = typer.Option(300, "--instances", help="Generated 6r-18t instances solved by CP-SAT."),
         epochs: int = typer.Option(40, "--epochs", help="Passes over the expert decision times."),
-        out: Annotated[Path, typer.Option("--out", help="Checkpoint to write (and OUT.png).")] = Path(
+        out: Annotated[Path, typer.Option("--out", "-o", help="Checkpoint to write (and OUT.png).")] = Path(
             "dbgm-coalition.pt"
         ),
         seed: int = typer.Option(0, "--seed", help="Seeds instances, initialisation and shuffling."),
@@ -86,7 +88,8 @@ def register(group: typer.Typer) -> None:
             DEFAULT_CACHE
         ),
         expert_time: float = typer.Option(2.0, "--expert-time", help="CP-SAT deterministic time per instance."),
-        workers: int = typer.Option(2, "--workers", help="Parallel processes solving experts."),
+        jobs: int | None = typer.Option(None, "--jobs", "-j", help="Parallel processes solving experts [default: 2]."),
+        workers: int | None = typer.Option(None, "--workers", hidden=True, help="Old name of --jobs."),
         lr: float = typer.Option(1e-3, "--lr", help="Adam learning rate."),
         lam: float = typer.Option(
             3.0, "--lam",
@@ -113,9 +116,13 @@ def register(group: typer.Typer) -> None:
         dagger_states: int = typer.Option(6, "--dagger-states", min=1, help="States labelled per instance and round."),
         dagger_epochs: int = typer.Option(15, "--dagger-epochs", min=1, help="Epochs per DAgger round."),
     ) -> None:
-        """Train the DBGM coalition policy by imitation of CP-SAT schedules, then DAgger."""
+        """Train the coalition DBGM policy.
+
+        By imitation of CP-SAT schedules, then DAgger.
+        """
         train_coalition(
-            instances, epochs, out, seed=seed, cache=cache, expert_time=expert_time, workers=workers, lr=lr,
+            instances, epochs, out, seed=seed, cache=cache, expert_time=expert_time,
+            workers=jobs_option(jobs, workers), lr=lr,
             preset=preset, cluster=cluster, lam=lam, wait=wait, dagger_rounds=dagger_rounds,
             dagger_states=dagger_states, dagger_epochs=dagger_epochs,
         )

@@ -93,7 +93,7 @@ def register(group: typer.Typer) -> None:
             help="Comma-separated transport presets (ifac-random, ifac-fixed, bilge-ulusoy-random, tiny) and/or instance JSON files.",
         ),
         episodes: int = typer.Option(300, "--episodes", help="Deep Q-learning episodes after imitation."),
-        out: Annotated[Path, typer.Option("--out", help="Checkpoint to write (and OUT.png, OUT.json).")] = Path(
+        out: Annotated[Path, typer.Option("--out", "-o", help="Checkpoint to write (and OUT.png, OUT.json).")] = Path(
             "transport_dqn.pt"
         ),
         count: int = typer.Option(200, "--count", help="Training instances per generated preset."),
@@ -109,7 +109,10 @@ def register(group: typer.Typer) -> None:
             help="Weight of the value loss in imitation: Q regressed on the pilot's completion of every legal action.",
         ),
     ) -> None:
-        """Train the transport DQN: imitation of a pilot expert (every legal action completed by the rules), DAgger, then Double DQN."""
+        """Train the transport DQN.
+
+        Imitation of a pilot expert (every legal action completed by the rules), DAgger, then Double DQN.
+        """
         train_transport(instances, episodes, out, count=count, val=val, seed=seed,
                         imitation_epochs=imitation_epochs, hidden=hidden, dagger_rounds=dagger_rounds,
                         dagger_instances=dagger_instances, arch=arch, value_weight=value_weight)
