@@ -43,7 +43,25 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
+    context_settings={"help_option_names": ["-h", "--help"]},  # every command and group inherits both
 )
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        from robosched import __version__
+
+        typer.echo(f"robosched {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool, typer.Option("--version", is_eager=True, callback=_print_version, help="Print the version and exit.")
+    ] = False,
+) -> None:
+    """The group's options (``--version``); each command does the work."""
 
 DEFAULT_PRESETS = {"temporal": "small-r5", "coalition": "6r-18t", "transport": "ifac-random"}
 
@@ -73,26 +91,26 @@ def _check_threads(threads: int | None) -> None:
 
 
 # ---------------------------------------------------------------------------- generate
+def _preset_help() -> str:
+    """``generate --preset``'s help, listed from the generators' registry so it cannot go stale."""
+    from robosched.generators import PRESETS
+
+    listed = "; ".join(f"{kind}: {', '.join(names)}" for kind, names in PRESETS.items())
+    defaults = " / ".join(DEFAULT_PRESETS[kind] for kind in PRESETS)
+    return f"Distribution preset ({listed}). Default: {defaults}."
+
+
 @app.command()
 def generate(
     kind: Annotated[str, typer.Argument(help="Problem kind: temporal, coalition or transport.")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Directory to write <name>.json files into.")],
-    preset: Annotated[
-        str | None,
-        typer.Option(
-            help="Distribution preset. temporal: small|medium|large[-r2|-r5|-r10]; coalition: "
-            "tiny, 6r-18t, 6r-100t, 10r-100t, failure, dbgm-table1-6r-18t, dbgm-table1-6r-100t, "
-            "dbgm-table1-10r-100t (the paper's Table I setting: unit tasks, one robot per task); "
-            "transport: ifac-random, ifac-fixed, tiny. "
-            "Default: small-r5 / 6r-18t / ifac-random."
-        ),
-    ] = None,
+    preset: Annotated[str | None, typer.Option(help=_preset_help())] = None,
     count: Annotated[int, typer.Option(help="How many instances.")] = 1,
     seed: Annotated[int, typer.Option(help="Random seed; the same seed gives the same files.")] = 0,
 ) -> None:
-    """Generate random instances from a paper's distribution into OUT/<preset>-NNNN.json.
+    """Generate random instances from a paper's distribution.
 
-    One file per instance (at most 100000), each as it is
+    Writes OUT/<preset>-NNNN.json, one file per instance (at most 100000), each as it is
     drawn; an interrupted run leaves the files printed so far, each complete.
 
     \b
@@ -123,13 +141,16 @@ def import_(
     ],
     out: Annotated[Path, typer.Option("--out", "-o", help="Instance file (JSON) to write.")],
     instance: Annotated[
-        str | None, typer.Option(help="bilge-ulusoy only: EXij = job set i (1..10) with layout j (1..4).")
+        str | None,
+        typer.Option(help="bilge-ulusoy only, required: EXij = job set i (1..10) with layout j (1..4), e.g. EX11."),
     ] = None,
     return_to_end: Annotated[
         bool, typer.Option("--return-to-end", help="bilge-ulusoy only: jobs must be carried back to L/U.")
     ] = False,
 ) -> None:
-    """Convert an instance from a peer format into robosched's JSON.
+    """Convert an instance from a peer format.
+
+    Writes robosched's JSON.
 
     \b
     Examples:
@@ -145,7 +166,11 @@ def import_(
     if format not in FORMATS:
         raise InputError("FORMAT", f"unknown format {format!r} (one of {', '.join(FORMATS)})")
     if format == "bilge-ulusoy":
-        problem = FORMATS[format](path, instance=instance or "EX11", return_to_end=return_to_end)
+        if instance is None:  # no silent default: the file holds 40 instances
+            from robosched.importers.bilge_ulusoy import INSTANCE_CHOICES
+
+            raise InputError("--instance", f"bilge-ulusoy needs one instance: {INSTANCE_CHOICES}")
+        problem = FORMATS[format](path, instance=instance, return_to_end=return_to_end)
     else:
         if instance is not None or return_to_end:
             raise InputError("--instance", "--instance and --return-to-end apply to bilge-ulusoy only")
@@ -218,7 +243,10 @@ def _summary(problem: Any) -> list[tuple[str, str]]:
 
 @app.command()
 def info(instance: Annotated[Path, typer.Argument(help="Instance file (JSON).")]) -> None:
-    """Summarise an instance: kind, sizes, robots, constraint counts, horizon."""
+    """Summarise an instance.
+
+    Kind, sizes, robots, constraint counts and horizon.
+    """
     from rich.table import Table
 
     from robosched.io import load_problem
@@ -238,7 +266,9 @@ def validate(
     instance: Annotated[Path, typer.Argument(help="Instance file (JSON).")],
     schedule: Annotated[Path, typer.Argument(help="Schedule file, or a result file from `robosched solve --out`.")],
 ) -> None:
-    """Check a schedule with the kind's independent validator, and a result file's claims.
+    """Check a schedule, and a result file's claims.
+
+    The kind's independent validator checks the schedule.
 
     A result file's status, objective, bound and metrics are checked too: the objective and
     metrics are recomputed from the schedule, the bound may not pass the objective,
@@ -307,6 +337,18 @@ def parse_options(pairs: list[str]) -> dict[str, object]:
         except json.JSONDecodeError:
             options[key.strip()] = value
     return options
+
+
+def _check_figure(path: Path | None, option: str) -> None:
+    """Refuse, before any work, a figure path whose suffix matplotlib cannot write (``g.txt``
+    solved and then crashed); no suffix is PNG."""
+    if path is None or not path.suffix:
+        return
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if path.suffix.lstrip(".").lower() not in formats:
+        raise InputError(option, f"cannot draw a figure as {path.suffix!r} (one of {', '.join(sorted(formats))})")
 
 
 def _show_and_write(problem: Any, result: Any, out: Path | None, gantt: Path | None, title: str) -> None:
@@ -593,7 +635,9 @@ def solve(
         ),
     ] = None,
 ) -> None:
-    """Solve an instance and print status, objective, bound, gap and runtime.
+    """Solve an instance.
+
+    Prints status, objective, bound, gap and runtime.
 
     Every schedule returned has passed the independent validator. Exit 0 whenever the method
     ran, whatever the status (an infeasible instance is a result, not an error). Ctrl-C
@@ -612,6 +656,7 @@ def solve(
     _check_threads(threads)
     check_writable(out, "--out")
     check_writable(gantt, "--gantt", "gantt.png")
+    _check_figure(gantt, "--gantt")
     options = parse_options(option or [])
     problem = load_problem(instance)
     warm = None
@@ -666,7 +711,9 @@ def adapt(
         ),
     ] = None,
 ) -> None:
-    """Re-plan a coalition schedule after a robot fails (DBGM failure adaptation).
+    """Re-plan a coalition schedule after a robot fails.
+
+    DBGM failure adaptation.
 
     Tasks finished by the failure stay; tasks running on other robots keep running; a task
     running on the failed robot restarts; everything else is re-planned from the failure
@@ -732,13 +779,17 @@ def _check_adapt_args(
     _check_threads(threads)
     check_writable(out, "--out")
     check_writable(gantt, "--gantt", "gantt.png")
+    _check_figure(gantt, "--gantt")
     check_writable(save_instance, "--save-instance", "instance.json")
 
 
 # ---------------------------------------------------------------------------- methods
 @app.command()
 def methods(kind: Annotated[str | None, typer.Argument(help="Only this kind (temporal, coalition, transport).")] = None) -> None:
-    """List the registered methods per kind and whether each is installed."""
+    """List the registered methods per kind.
+
+    With whether each is installed.
+    """
     from rich.table import Table
 
     from robosched.problems import KINDS
