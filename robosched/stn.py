@@ -33,12 +33,13 @@ Example::
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import NegativeCycleError, shortest_path
+from scipy.sparse.csgraph import NegativeCycleError, bellman_ford, dijkstra, shortest_path
 
 from robosched.errors import InputError
 from robosched.problems.temporal import ORIGIN, Event, TemporalProblem
@@ -49,6 +50,14 @@ EventLike = str | Event
 
 class InconsistentSTNError(ValueError):
     """Asked for times of an STN that has no solution (see :meth:`TemporalSTN.negative_cycle`)."""
+
+
+class STNTimeoutError(TimeoutError):
+    """The all-pairs computation passed the caller's deadline (nothing is known yet)."""
+
+
+#: matrix entries computed between two deadline checks (Dijkstra runs of ``DIJKSTRA_WORK // n`` sources)
+DIJKSTRA_WORK = 1 << 20
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,7 +81,7 @@ class TemporalSTN:
     The all-pairs matrix is computed once; :meth:`add_constraint` updates it incrementally.
     """
 
-    def __init__(self, events: Iterable[str], edges: Iterable[Edge] = ()) -> None:
+    def __init__(self, events: Iterable[str], edges: Iterable[Edge] = (), deadline: float | None = None) -> None:
         self.events: list[str] = list(events)
         if not self.events or self.events[0] != ORIGIN:
             raise ValueError("the first event must be 'origin'")
@@ -82,7 +91,7 @@ class TemporalSTN:
         self.edges: list[Edge] = list(edges)
         self._dist: np.ndarray | None = None
         self._consistent: bool | None = None
-        self._recompute()
+        self._recompute(deadline)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -90,8 +99,12 @@ class TemporalSTN:
         cls,
         problem: TemporalProblem,
         assignment: Mapping[str, str] | None = None,
+        deadline: float | None = None,
     ) -> TemporalSTN:
         """The STN of ``problem``; tasks in ``assignment`` get their robot's exact duration.
+
+        ``deadline`` (a :func:`time.perf_counter` value): raise :class:`STNTimeoutError`
+        once it has passed during the all-pairs computation (23 s at 5000 tasks).
 
         Unassigned tasks get the ``[min, max]`` duration bounds over their eligible robots.
         Raises :class:`InputError` for an assignment naming an unknown task or a robot that
@@ -133,7 +146,7 @@ class TemporalSTN:
             add(f"{w.second}:start", f"{w.first}:finish", -w.wait, f"wait {w.first}->{w.second} >= {w.wait}")
         for e in problem.stn_edges:
             add(str(e.source), str(e.target), e.bound, f"stn {e.target} - {e.source} <= {e.bound}")
-        return cls(events, edges)
+        return cls(events, edges, deadline)
 
     def copy(self) -> TemporalSTN:
         """An independent copy (the matrix is copied, not recomputed)."""
@@ -221,12 +234,47 @@ class TemporalSTN:
         return True
 
     def add_constraints(self, constraints: Iterable[tuple[EventLike, EventLike, float]]) -> bool:
-        """Add several ``(u, v, bound)`` at once; all or nothing."""
-        trial = self.copy()
-        for u, v, b in constraints:
-            if not trial.add_constraint(u, v, b):
-                return False
-        self.edges, self._dist = trial.edges, trial._dist
+        """Add several ``(u, v, bound)`` at once; all or nothing (False: network unchanged).
+
+        Why not one :meth:`add_constraint` after another on a copy: a list scheduler adds a
+        batch per task, and each full update is an ``O(n^2)`` pass over the matrix (plus the
+        copy). Here the batch is checked on the small matrix of its own events first (a
+        Floyd-Warshall over ``k`` events, exact because ``D`` holds the old shortest paths
+        between them), so a batch that is refused costs ``O(k^3)`` and touches nothing.
+        An accepted batch changes only paths through its new edges, so through a small set
+        of *pivot* events that touches every new edge; their rows and columns are computed
+        exactly in ``O(n k)``, then one pass per pivot updates the rest. Pivots rigidly tied
+        to an earlier one (e.g. a task's finish once its duration is fixed) need no pass of
+        their own: every path through one has the same length through the other.
+        """
+        d = self._require()
+        cons = [(self._i(u), self._i(v), float(b)) for u, v, b in constraints]
+        nodes = sorted({x for u, v, _ in cons for x in (u, v)})
+        if not nodes:
+            return True
+        pos = {x: i for i, x in enumerate(nodes)}
+        m = d[np.ix_(nodes, nodes)]  # fancy indexing: a copy
+        for u, v, b in cons:
+            if b < m[pos[u], pos[v]]:
+                m[pos[u], pos[v]] = b
+        for p in range(len(nodes)):  # Floyd-Warshall on the batch's events
+            np.minimum(m, m[:, p, None] + m[None, p, :], out=m)
+        if (np.diag(m) < 0).any():
+            return False
+        for u, v, b in cons:
+            self.edges.append(Edge(u, v, b, f"added {self.events[v]} - {self.events[u]} <= {b}"))
+        fresh = [(u, v) for u, v, b in cons if d[u, v] > b]  # the others are already implied
+        pivots = _pivots(fresh, m, pos)
+        if not pivots:
+            return True
+        sub = d[:, nodes]
+        cols = {p: (sub + m[:, pos[p]][None, :]).min(axis=1) for p in pivots}
+        rows = {p: (m[pos[p], :][:, None] + d[nodes, :]).min(axis=0) for p in pivots}
+        for p in pivots:  # the pivots' exact new distances, all read from the old matrix
+            d[:, p] = cols[p]
+            d[p, :] = rows[p]
+        for p in pivots:
+            _through(d, p)
         return True
 
     def add_precedence(self, first: str, second: str, gap: float = 0) -> bool:
@@ -240,34 +288,37 @@ class TemporalSTN:
         )
 
     # ------------------------------------------------------------------ full computation
-    def _weight_matrix(self) -> tuple[np.ndarray, dict[tuple[int, int], Edge]]:
-        """Dense matrix of the tightest edge per ordered pair (``inf``: none), with its edge."""
-        n = len(self.events)
-        w = np.full((n, n), INF)
+    def _tightest(self) -> dict[tuple[int, int], Edge]:
+        """The tightest edge per ordered pair (a dict, not a dense matrix: that was 800 MB
+        at 5000 tasks); a negative self-loop is kept (a cycle on its own)."""
         best: dict[tuple[int, int], Edge] = {}
         for e in self.edges:
             key = (e.source, e.target)
             if e.source == e.target:
                 if e.weight < 0:
-                    best[key] = e  # a self-loop with negative weight is a cycle on its own
+                    best[key] = e
                 continue
-            if e.weight < w[key]:
-                w[key] = e.weight
+            old = best.get(key)
+            if e.weight < (INF if old is None else old.weight):
                 best[key] = e
-        return w, best
+        return best
 
-    def _recompute(self) -> None:
-        w, best = self._weight_matrix()
+    def _recompute(self, deadline: float | None = None) -> None:
+        best = self._tightest()
         if any(k[0] == k[1] for k in best):
             self._dist, self._consistent = None, False
             return
         n = len(self.events)
-        rows, cols = np.nonzero(np.isfinite(w))
+        rows = np.fromiter((k[0] for k in best), dtype=np.int64, count=len(best))
+        cols = np.fromiter((k[1] for k in best), dtype=np.int64, count=len(best))
+        weights = np.fromiter((e.weight for e in best.values()), dtype=float, count=len(best))
         # csr_matrix keeps explicit zero-weight edges (a dense input would drop them).
-        graph = csr_matrix((w[rows, cols], (rows, cols)), shape=(n, n))
-        method = "FW" if n <= 400 else "J"
+        graph = csr_matrix((weights, (rows, cols)), shape=(n, n))
         try:
-            dist = shortest_path(graph, method=method, directed=True)
+            if n <= 400:
+                dist = shortest_path(graph, method="FW", directed=True)
+            else:
+                dist = _johnson(graph, deadline)
         except NegativeCycleError:
             self._dist, self._consistent = None, False
             return
@@ -282,7 +333,7 @@ class TemporalSTN:
         """
         if self._consistent:
             return None
-        _, best = self._weight_matrix()
+        best = self._tightest()
         for (a, b), e in best.items():
             if a == b:
                 return [e.label]
@@ -321,4 +372,66 @@ class TemporalSTN:
         return labels
 
 
-__all__ = ["Edge", "InconsistentSTNError", "TemporalSTN"]
+def _johnson(graph: csr_matrix, deadline: float | None) -> np.ndarray:
+    """All-pairs shortest paths by Johnson's method, with a deadline check between chunks
+    of Dijkstra runs: Bellman-Ford potentials ``h`` from a virtual source make every
+    weight ``w + h[u] - h[v]`` non-negative (exactly, the weights being integral), then
+    Dijkstra from a chunk of sources at a time (see :data:`DIJKSTRA_WORK`). Raises
+    :class:`NegativeCycleError` for an inconsistent network."""
+    n = graph.shape[0]
+    coo = graph.tocoo()
+    virtual = csr_matrix(
+        (np.concatenate([coo.data, np.zeros(n)]),
+         (np.concatenate([coo.row, np.full(n, n)]), np.concatenate([coo.col, np.arange(n)]))),
+        shape=(n + 1, n + 1),
+    )
+    h = bellman_ford(virtual, directed=True, indices=n)[:n]
+    reweighted = csr_matrix((coo.data + h[coo.row] - h[coo.col], (coo.row, coo.col)), shape=(n, n))
+    dist = np.empty((n, n))
+    chunk = max(16, DIJKSTRA_WORK // n)
+    for k in range(0, n, chunk):
+        if deadline is not None and time.perf_counter() >= deadline:
+            raise STNTimeoutError("the time limit passed while computing the STN's distances")
+        rows = np.arange(k, min(k + chunk, n))
+        part = dijkstra(reweighted, directed=True, indices=rows)
+        dist[rows] = part - h[rows, None] + h[None, :]
+    return dist
+
+
+def _pivots(fresh: list[tuple[int, int]], m: np.ndarray, pos: Mapping[int, int]) -> list[int]:
+    """Events touching every edge in ``fresh`` (greedy cover), less those rigidly tied to
+    an earlier pivot in the closed batch matrix ``m`` (``m[p, q] + m[q, p] == 0``)."""
+    left = list(fresh)
+    chosen: list[int] = []
+    while left:
+        count: dict[int, int] = {}
+        for u, v in left:
+            count[u] = count.get(u, 0) + 1
+            count[v] = count.get(v, 0) + 1
+        best = max(count, key=lambda x: (count[x], -x))
+        chosen.append(best)
+        left = [(u, v) for u, v in left if best not in (u, v)]
+    pivots: list[int] = []
+    for q in chosen:
+        if not any(m[pos[p], pos[q]] + m[pos[q], pos[p]] == 0 for p in pivots):
+            pivots.append(q)
+    return pivots
+
+
+def _through(d: np.ndarray, p: int, block: int = 512) -> None:
+    """``D = min(D, D[:, p] + D[p, :])`` in place, in row blocks (no ``(n, n)`` temporary);
+    rows that cannot reach ``p`` (``D[i, p] = inf``) are skipped."""
+    col = d[:, p].copy()
+    row = d[p, :].copy()
+    live = np.flatnonzero(col < INF)
+    if len(live) * 2 < len(col):
+        for k in range(0, len(live), block):
+            idx = live[k:k + block]
+            d[idx] = np.minimum(d[idx], col[idx, None] + row[None, :])
+        return
+    for k in range(0, len(col), block):
+        part = d[k:k + block]
+        np.minimum(part, col[k:k + block, None] + row[None, :], out=part)
+
+
+__all__ = ["Edge", "InconsistentSTNError", "STNTimeoutError", "TemporalSTN"]

@@ -17,6 +17,23 @@ from robosched.contract import bound_below_objective
 from robosched.problems import Problem, Schedule
 from robosched.result import Result, Status, TracePoint
 
+#: A heuristic's message when its time limit ends the run before every task is placed: the
+#: instance may well be feasible, so the status is ``unknown``, never ``infeasible``.
+TIME_LIMIT_MESSAGE = "time limit reached before a complete schedule"
+
+
+def deadline_of(started: float, time_limit: float) -> float:
+    """The :func:`time.perf_counter` value at which a run begun at ``started`` must stop.
+
+    Every heuristic checks it inside its loops (model building counts too), so each
+    returns within its limit with its best schedule so far or ``unknown``."""
+    return started + float(time_limit)
+
+
+def past(deadline: float | None) -> bool:
+    """Whether ``deadline`` (a :func:`time.perf_counter` value; ``None``: none) has passed."""
+    return deadline is not None and time.perf_counter() >= deadline
+
 
 def infeasible_result(problem: Problem, method: str, started: float, reason: str,
                       metrics: dict | None = None) -> Result:

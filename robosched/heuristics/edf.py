@@ -16,18 +16,22 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from robosched.errors import InputError
 from robosched.formulations.temporal_common import failure_infeasibility
-from robosched.heuristics.common import heuristic_result, infeasible_result
+from robosched.heuristics.common import deadline_of, heuristic_result, infeasible_result
 from robosched.heuristics.temporal_list import (
-    Candidate,
+    Candidates,
     TemporalListScheduler,
-    by_key,
+    by_columns,
     lower_bound,
     robot_mean_durations,
+    timed_out,
 )
 from robosched.problems import Schedule, TemporalProblem
 from robosched.result import Result
+from robosched.stn import STNTimeoutError
 
 
 def solve(
@@ -47,12 +51,20 @@ def solve(
     proof = failure_infeasibility(problem)  # robot failures leave some task no robot: a proof
     if proof is not None:
         return infeasible_result(problem, "edf", t0, proof)
+    deadline = deadline_of(t0, time_limit)
     mean = robot_mean_durations(problem)
-    order = {t: i for i, t in enumerate(problem.task_ids)}
+    robot_mean = np.array([mean[r] for r in problem.robots])
+    by_name = sorted(problem.robots)
+    robot_name = np.array([by_name.index(r) for r in problem.robots])
 
-    def rank(c: Candidate) -> tuple:
-        task_key = (c.est_finish, c.deadline) if key == "finish" else (c.deadline, c.est_finish)
-        return (c.robot_free, mean[c.robot], c.robot, *task_key, order[c.task])
+    def rank(c: Candidates) -> list[np.ndarray]:
+        task_key = [c.est_finish, c.deadline] if key == "finish" else [c.deadline, c.est_finish]
+        return [c.robot_free, robot_mean[c.robot], robot_name[c.robot], *task_key, c.task]
 
-    out = TemporalListScheduler(problem).run(by_key(rank))
-    return heuristic_result(problem, "edf", out.schedule, t0, message=out.message, bound=lower_bound(problem))
+    try:
+        sched = TemporalListScheduler(problem, deadline=deadline)
+    except STNTimeoutError:
+        return timed_out(problem, "edf", t0)
+    bound = lower_bound(problem, sched.stn)
+    out = sched.run(by_columns(rank), deadline)
+    return heuristic_result(problem, "edf", out.schedule, t0, message=out.message, bound=bound)

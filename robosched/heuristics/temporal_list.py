@@ -21,14 +21,16 @@ times are the STN's earliest consistent times, integral because every bound is.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
+from robosched.heuristics.common import TIME_LIMIT_MESSAGE, heuristic_result, past
 from robosched.problems import Assignment, Schedule, TemporalProblem
 from robosched.problems.common import topological_order
 from robosched.problems.temporal import ORIGIN
+from robosched.result import Result
 from robosched.stn import Edge, TemporalSTN
 
 
@@ -45,13 +47,56 @@ class Candidate:
     robot_free: float  # earliest finish of the robot's last task (0 if idle)
 
 
-Order = Callable[[list[Candidate]], list[Candidate]]
-"""Ranks one step's candidates, best first (a rule may look at all of them)."""
+@dataclass(frozen=True, slots=True)
+class Candidates:
+    """One step's candidate pairs as parallel arrays, one entry per (robot, task) pair.
+
+    Why arrays: at 1000 tasks and 50 robots a step has ~40,000 pairs; building a
+    :class:`Candidate` for each and sorting them in Python took most of a second per step.
+    ``task`` and ``robot`` index ``problem.task_ids`` and ``problem.robots``.
+    """
+
+    task: np.ndarray
+    robot: np.ndarray
+    duration: np.ndarray
+    est_start: np.ndarray
+    est_finish: np.ndarray
+    deadline: np.ndarray
+    robot_free: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.task)
 
 
-def by_key(key: Callable[[Candidate], tuple]) -> Order:
-    """An :data:`Order` that sorts by ``key`` (smallest first)."""
-    return lambda cands: sorted(cands, key=key)
+Order = Callable[[Candidates], Iterable[int]]
+"""Ranks one step's candidates: their indices, best first (a rule may look at all of them)."""
+
+
+def by_columns(keys: Callable[[Candidates], list[np.ndarray]]) -> Order:
+    """An :data:`Order` by the arrays ``keys`` gives, most significant first (smallest
+    first; ties keep the pairs' order: tasks in instance order, robots in the order of the
+    task's durations).
+
+    Lazy: the first index comes from one pass per key over the pairs still tied (most
+    steps take it, its append fits); the full sort runs only when it does not."""
+
+    def order(cands: Candidates) -> Iterator[int]:
+        if not len(cands):
+            return
+        cols = keys(cands)
+        tied = np.arange(len(cands))
+        for col in cols:
+            vals = np.asarray(col)[tied]
+            tied = tied[vals == vals.min()]
+            if len(tied) == 1:
+                break
+        first = int(tied[0])
+        yield first
+        for k in np.lexsort(tuple(reversed(cols))):
+            if k != first:
+                yield int(k)
+
+    return order
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,13 +104,15 @@ class ListOutcome:
     schedule: Schedule | None
     message: str = ""
     steps: int = 0
+    timed_out: bool = False  # the deadline came before a complete schedule
 
 
-def lower_bound(problem: TemporalProblem) -> float | None:
+def lower_bound(problem: TemporalProblem, stn: TemporalSTN | None = None) -> float | None:
     """A valid makespan lower bound: the STN's earliest finish of any task, or the total
-    shortest work spread evenly over the robots (whichever is larger). Cheap by design.
+    shortest work spread evenly over the robots (whichever is larger). Cheap by design;
+    pass the problem's own ``stn`` (before any append) to skip building it again.
     ``None`` when the temporal constraints alone are inconsistent (nothing to bound)."""
-    stn = TemporalSTN.from_problem(problem)
+    stn = stn if stn is not None else TemporalSTN.from_problem(problem)
     if not stn.is_consistent():
         return None
     latest_finish = max(stn.earliest(f"{t.id}:finish") for t in problem.tasks)
@@ -78,13 +125,20 @@ class TemporalListScheduler:
 
     ``allocation`` (task -> robot), when given, restricts every task to that robot
     (Tercio's sequencer); otherwise each task may go to any robot that can do it.
+    ``base``: the problem's own STN (:meth:`TemporalSTN.from_problem`, nothing appended),
+    copied instead of computed again (an all-pairs solve: 0.4 s at 1000 tasks).
+    ``deadline`` (a :func:`time.perf_counter` value) bounds that solve: past it,
+    :class:`~robosched.stn.STNTimeoutError` (see :func:`timed_out`).
     """
 
-    def __init__(self, problem: TemporalProblem, allocation: Mapping[str, str] | None = None) -> None:
+    def __init__(
+        self, problem: TemporalProblem, allocation: Mapping[str, str] | None = None, base: TemporalSTN | None = None,
+        deadline: float | None = None,
+    ) -> None:
         self.problem = problem
         self.allocation = dict(allocation or {})
         self.fail = {r: problem.failure_time(r) for r in problem.robots}
-        self.stn = TemporalSTN.from_problem(problem)
+        self.stn = base.copy() if base is not None else TemporalSTN.from_problem(problem, deadline=deadline)
         self.last: dict[str, str | None] = dict.fromkeys(problem.robots)
         self.robot_of: dict[str, str] = {}
         self.preds: dict[str, set[str]] = {t: set() for t in problem.task_ids}
@@ -94,36 +148,76 @@ class TemporalListScheduler:
         for a, b in problem.conflicting_pairs():
             self.conflicts[a].add(b)
             self.conflicts[b].add(a)
+        self._index_arrays()
+
+    def _index_arrays(self) -> None:
+        """The static pair and event arrays :meth:`table` reads each step."""
+        problem, idx = self.problem, self.stn.index
+        self.task_ids = list(problem.task_ids)
+        self.robots = list(problem.robots)
+        self.task_pos = {t: i for i, t in enumerate(self.task_ids)}
+        self.robot_pos = {r: i for i, r in enumerate(self.robots)}
+        pairs = [
+            (i, self.robot_pos[r], task.durations[r])
+            for i, task in enumerate(problem.tasks)
+            for r in ([self.allocation[task.id]] if task.id in self.allocation else task.durations)
+        ]
+        arr = np.array(pairs, dtype=np.int64).reshape(-1, 3)
+        self.pair_task, self.pair_robot, self.pair_dur = arr[:, 0], arr[:, 1], arr[:, 2].astype(float)
+        self.start_ev = np.array([idx[f"{t}:start"] for t in self.task_ids], dtype=np.int64)
+        self.finish_ev = np.array([idx[f"{t}:finish"] for t in self.task_ids], dtype=np.int64)
+        self.fail_at = np.array([math.inf if self.fail[r] is None else float(self.fail[r]) for r in self.robots])
+        self.placed = np.zeros(len(self.task_ids), dtype=bool)
+        self.waiting_on = np.array([len(self.preds[t]) for t in self.task_ids], dtype=np.int64)
+        self.successors: dict[str, list[str]] = {t: [] for t in self.task_ids}
+        for w in problem.waits:
+            self.successors[w.first].append(w.second)
+        # the proximity conflicts as CSR rows (task -> conflicting task indices), for one
+        # vectorised max per step
+        rows = [sorted(self.task_pos[c] for c in self.conflicts[t]) for t in self.task_ids]
+        self.conflict_ptr = np.cumsum([0] + [len(r) for r in rows])
+        self.conflict_idx = np.array([c for r in rows for c in r], dtype=np.int64)
+        self.has_conflicts = np.diff(self.conflict_ptr) > 0
 
     # ------------------------------------------------------------------ candidates
-    def _earliest(self, d: np.ndarray, event: str) -> float:
-        return 0.0 - float(d[self.stn.index[event], 0])
-
-    def candidates(self) -> list[Candidate]:
+    def table(self) -> Candidates:
         """Every (robot, task) pair that could be appended now, with estimated times."""
         d = self.stn.distances
-        out: list[Candidate] = []
-        free = {r: (self._earliest(d, f"{t}:finish") if t is not None else 0.0) for r, t in self.last.items()}
-        for task in self.problem.tasks:
-            tid = task.id
-            if tid in self.robot_of or not self.preds[tid] <= self.robot_of.keys():
-                continue
-            start0 = self._earliest(d, f"{tid}:start")
-            finish0 = self._earliest(d, f"{tid}:finish")
-            deadline = float(d[0, self.stn.index[f"{tid}:finish"]])
-            after_conflicts = max(
-                (self._earliest(d, f"{c}:finish") for c in self.conflicts[tid] if c in self.robot_of), default=0.0
-            )
-            robots = [self.allocation[tid]] if tid in self.allocation else list(task.durations)
-            for r in robots:
-                dur = task.durations[r]
-                est = max(start0, free[r], after_conflicts)
-                finish = max(finish0, est + dur)
-                fail = self.fail[r]
-                if fail is not None and finish > fail:  # r stops before it could end the task
-                    continue
-                out.append(Candidate(r, tid, dur, est, finish, deadline, free[r]))
-        return out
+        earliest_finish = -d[self.finish_ev, 0]
+        free = np.zeros(len(self.robots))
+        for r, t in self.last.items():
+            if t is not None:
+                free[self.robot_pos[r]] = earliest_finish[self.task_pos[t]]
+        ready = ~self.placed & (self.waiting_on == 0)
+        after = np.zeros(len(self.task_ids))  # the latest earliest finish of a placed conflicting task
+        if len(self.conflict_idx):
+            vals = np.where(self.placed[self.conflict_idx], earliest_finish[self.conflict_idx], 0.0)
+            rows = np.flatnonzero(self.has_conflicts)
+            after[rows] = np.maximum(np.maximum.reduceat(vals, self.conflict_ptr[rows]), 0.0)
+        sel = np.flatnonzero(ready[self.pair_task])
+        task, robot, dur = self.pair_task[sel], self.pair_robot[sel], self.pair_dur[sel]
+        start0 = -d[self.start_ev[task], 0]
+        finish0 = earliest_finish[task]
+        est = np.maximum(np.maximum(start0, free[robot]), after[task])
+        finish = np.maximum(finish0, est + dur)
+        ok = finish <= self.fail_at[robot]  # a robot that stops before it could end the task is not offered
+        task, robot = task[ok], robot[ok]
+        return Candidates(
+            task, robot, dur[ok], est[ok], finish[ok], d[0, self.finish_ev[task]], free[robot]
+        )
+
+    def candidate(self, cands: Candidates, k: int) -> Candidate:
+        """Pair ``k`` of ``cands`` as a :class:`Candidate`."""
+        return Candidate(
+            self.robots[int(cands.robot[k])], self.task_ids[int(cands.task[k])], int(cands.duration[k]),
+            float(cands.est_start[k]), float(cands.est_finish[k]), float(cands.deadline[k]),
+            float(cands.robot_free[k]),
+        )
+
+    def candidates(self) -> list[Candidate]:
+        """:meth:`table` as a list of :class:`Candidate` (for inspection and tests)."""
+        cands = self.table()
+        return [self.candidate(cands, k) for k in range(len(cands))]
 
     def _constraints(self, c: Candidate) -> list[tuple[str, str, float]]:
         s, f = f"{c.task}:start", f"{c.task}:finish"
@@ -144,6 +238,9 @@ class TemporalListScheduler:
             return False
         self.last[c.robot] = c.task
         self.robot_of[c.task] = c.robot
+        self.placed[self.task_pos[c.task]] = True
+        for s in self.successors[c.task]:
+            self.waiting_on[self.task_pos[s]] -= 1
         return True
 
     def explain(self, c: Candidate) -> str:
@@ -157,20 +254,35 @@ class TemporalListScheduler:
         return "; ".join(cycle[:8])
 
     # ------------------------------------------------------------------ driver
-    def run(self, order: Order) -> ListOutcome:
-        """Append the best pair ``order`` ranks first that fits, until every task is placed."""
+    def run(self, order: Order, deadline: float | None = None) -> ListOutcome:
+        """Append the best pair ``order`` ranks first that fits, until every task is placed.
+
+        ``deadline`` (a :func:`time.perf_counter` value) is checked before each step and
+        between refused tries; past it the run stops with ``timed_out`` and no schedule
+        (a partial list schedule is not a schedule)."""
         if not self.stn.is_consistent():
             cycle = self.stn.negative_cycle() or []
             return ListOutcome(None, "the temporal constraints alone are inconsistent: " + "; ".join(cycle))
         n = len(self.problem.tasks)
         steps = 0
         while len(self.robot_of) < n:
-            cands = order(self.candidates())
-            if not any(self.try_append(c) for c in cands):
+            if past(deadline):
+                return self._timed_out(steps)
+            cands = self.table()
+            placed, best = False, None
+            for tries, k in enumerate(order(cands)):
+                c = self.candidate(cands, int(k))
+                best = best or c
+                if self.try_append(c):
+                    placed = True
+                    break
+                if tries % 16 == 15 and past(deadline):
+                    return self._timed_out(steps)
+            if not placed:
                 left = [t for t in self.problem.task_ids if t not in self.robot_of]
                 why = (
-                    self.explain(cands[0])
-                    if cands
+                    self.explain(best)
+                    if best is not None
                     else "no task has all its predecessors scheduled and a robot that does not fail before it ends"
                 )
                 return ListOutcome(
@@ -183,6 +295,12 @@ class TemporalListScheduler:
             steps += 1
         return ListOutcome(self.schedule(), steps=steps)
 
+    def _timed_out(self, steps: int) -> ListOutcome:
+        n = len(self.problem.tasks)
+        return ListOutcome(
+            None, f"{TIME_LIMIT_MESSAGE} ({len(self.robot_of)} of {n} tasks placed)", steps, timed_out=True
+        )
+
     def schedule(self) -> Schedule:
         times = self.stn.earliest_times()
         rows = [
@@ -191,6 +309,12 @@ class TemporalListScheduler:
         ]
         rows.sort(key=lambda a: (a.start, a.task))
         return Schedule(assignments=tuple(rows))
+
+
+def timed_out(problem: TemporalProblem, method: str, started: float, bound: float | None = None) -> Result:
+    """``unknown`` with :data:`TIME_LIMIT_MESSAGE`: the limit passed before a schedule
+    (for instance while the STN's distances were still being computed)."""
+    return heuristic_result(problem, method, None, started, message=TIME_LIMIT_MESSAGE, bound=bound)
 
 
 def robot_mean_durations(problem: TemporalProblem) -> dict[str, float]:

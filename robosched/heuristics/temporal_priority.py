@@ -18,15 +18,24 @@ that another task could use; later-starting pairs are tried only if none of thos
 
 from __future__ import annotations
 
-import math
 import time
+
+import numpy as np
 
 from robosched.errors import InputError
 from robosched.formulations.temporal_common import failure_infeasibility
-from robosched.heuristics.common import heuristic_result, infeasible_result
-from robosched.heuristics.temporal_list import Candidate, TemporalListScheduler, lower_bound, tail_work
+from robosched.heuristics.common import deadline_of, heuristic_result, infeasible_result
+from robosched.heuristics.temporal_list import (
+    Candidates,
+    TemporalListScheduler,
+    by_columns,
+    lower_bound,
+    tail_work,
+    timed_out,
+)
 from robosched.problems import Schedule, TemporalProblem
 from robosched.result import Result
+from robosched.stn import STNTimeoutError
 
 RULES = ("est", "spt", "mwkr", "edd")
 
@@ -48,25 +57,29 @@ def solve(
     proof = failure_infeasibility(problem)  # robot failures leave some task no robot: a proof
     if proof is not None:
         return infeasible_result(problem, "priority", t0, proof)
-    order = {t: i for i, t in enumerate(problem.task_ids)}
-    tail = tail_work(problem)
+    deadline = deadline_of(t0, time_limit)
+    tails = tail_work(problem)
+    tail = np.array([tails[t] for t in problem.task_ids])
+    by_name = sorted(problem.robots)
+    robot_name = np.array([by_name.index(r) for r in problem.robots])
 
-    def rank(cands: list[Candidate]) -> list[Candidate]:
-        earliest = min((c.est_start for c in cands), default=math.inf)
+    def rank(c: Candidates) -> list[np.ndarray]:
+        late = c.est_start > c.est_start.min()
+        name = robot_name[c.robot]
+        if rule == "est":
+            return [c.est_start, c.est_finish, c.task, name]
+        if rule == "spt":
+            return [late, c.duration, c.est_start, c.task, name]
+        if rule == "edd":
+            return [late, c.deadline, c.est_start, c.est_finish, c.task, name]
+        return [late, -tail[c.task], c.est_start, c.duration, c.task, name]
 
-        def key(c: Candidate) -> tuple:
-            late = c.est_start > earliest
-            if rule == "est":
-                return (c.est_start, c.est_finish, order[c.task], c.robot)
-            if rule == "spt":
-                return (late, c.duration, c.est_start, order[c.task], c.robot)
-            if rule == "edd":
-                return (late, c.deadline, c.est_start, c.est_finish, order[c.task], c.robot)
-            return (late, -tail[c.task], c.est_start, c.duration, order[c.task], c.robot)
-
-        return sorted(cands, key=key)
-
-    out = TemporalListScheduler(problem).run(rank)
+    try:
+        sched = TemporalListScheduler(problem, deadline=deadline)
+    except STNTimeoutError:
+        return timed_out(problem, "priority", t0)
+    bound = lower_bound(problem, sched.stn)
+    out = sched.run(by_columns(rank), deadline)
     return heuristic_result(
-        problem, "priority", out.schedule, t0, message=out.message, bound=lower_bound(problem), metrics={"rule": rule}
+        problem, "priority", out.schedule, t0, message=out.message, bound=bound, metrics={"rule": rule}
     )

@@ -33,14 +33,19 @@ from typing import Any
 
 import cvxpy as cp
 import numpy as np
+from scipy import sparse
 
 from robosched.errors import require
 from robosched.formulations.temporal_common import failure_infeasibility
-from robosched.heuristics.common import heuristic_result, infeasible_result
-from robosched.heuristics.temporal_list import Candidate, TemporalListScheduler, by_key, lower_bound
+from robosched.heuristics.common import TIME_LIMIT_MESSAGE, deadline_of, heuristic_result, infeasible_result, past
+from robosched.heuristics.temporal_list import Candidates, TemporalListScheduler, by_columns, lower_bound, timed_out
 from robosched.problems import Schedule, TemporalProblem
 from robosched.result import Result
+from robosched.stn import STNTimeoutError, TemporalSTN
 from robosched.threads import reset_highs_scheduler
+
+#: the share of the time left that one allocation MILP may use (the rest sequences it)
+ALLOCATION_SHARE = 0.5
 
 
 @contextlib.contextmanager
@@ -74,13 +79,18 @@ class AllocationMILP:
         self.pairs = [(t.id, r) for t in problem.tasks for r in t.durations if problem.can_finish_by_failure(t.id, r)]
         n = self.n = len(self.pairs)
         self.threads, self.seed = int(threads or 1), int(seed)
+        self.stopped = False  # the last solve ended without an allocation for another reason than infeasibility
         tasks = {t: i for i, t in enumerate(problem.task_ids)}
         robots = {r: i for i, r in enumerate(problem.robots)}
-        one_robot = np.zeros((len(tasks), n))
-        workload = np.zeros((len(robots), n))
-        for k, (t, r) in enumerate(self.pairs):
-            one_robot[tasks[t], k] = 1.0
-            workload[robots[r], k] = problem.task(t).durations[r]
+        # sparse: one nonzero per pair in each matrix (dense ones were 400 MB at 1000 x 50)
+        cols = np.arange(n)
+        one_robot = sparse.csr_matrix(
+            (np.ones(n), ([tasks[t] for t, _ in self.pairs], cols)), shape=(len(tasks), n)
+        )
+        workload = sparse.csr_matrix(
+            ([float(problem.task(t).durations[r]) for t, r in self.pairs], ([robots[r] for _, r in self.pairs], cols)),
+            shape=(len(robots), n),
+        )
         self.x = cp.Variable(max(n, 1), boolean=True)  # cvxpy refuses an empty variable
         self.w = cp.Variable()
         if n == 0:  # no task has a robot that can end it before failing: no allocation
@@ -110,8 +120,11 @@ class AllocationMILP:
                     random_seed=self.seed,
                 )
             except cp.SolverError:
+                self.stopped = True
                 return None, None, False
-        if self.x.value is None or model.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+        infeasible = model.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
+        if self.x.value is None or infeasible:
+            self.stopped = not infeasible  # no allocation in time, not no allocation at all
             return None, None, False
         alloc = {t: r for (t, r), v in zip(self.pairs, self.x.value) if v > 0.5}
         info = model.solver_stats.extra_stats
@@ -124,14 +137,17 @@ class AllocationMILP:
         self.constraints.append(cp.sum(self.x[chosen]) <= len(alloc) - 1)
 
 
-def sequence(problem: TemporalProblem, alloc: dict[str, str]) -> tuple[Schedule | None, str]:
-    """Sequence an allocation in STN order; (schedule, "") or (None, why it failed)."""
-    order = {t: i for i, t in enumerate(problem.task_ids)}
+def sequence(
+    problem: TemporalProblem, alloc: dict[str, str], deadline: float | None = None, base: TemporalSTN | None = None
+) -> tuple[Schedule | None, str]:
+    """Sequence an allocation in STN order; (schedule, "") or (None, why it failed,
+    :data:`TIME_LIMIT_MESSAGE` when ``deadline`` came first). ``base``: the problem's STN,
+    copied instead of computed again."""
 
-    def key(c: Candidate) -> tuple:
-        return (c.est_start, c.deadline, c.est_finish, order[c.task])
+    def key(c: Candidates) -> list[np.ndarray]:
+        return [c.est_start, c.deadline, c.est_finish, c.task]
 
-    out = TemporalListScheduler(problem, allocation=alloc).run(by_key(key))
+    out = TemporalListScheduler(problem, allocation=alloc, base=base).run(by_columns(key), deadline)
     return out.schedule, out.message
 
 
@@ -155,8 +171,12 @@ def solve(
     proof = failure_infeasibility(problem)  # robot failures leave some task no robot: a proof
     if proof is not None:
         return infeasible_result(problem, "tercio", t0, proof)
-    deadline = t0 + time_limit
-    bound = lower_bound(problem)
+    deadline = deadline_of(t0, time_limit)
+    try:
+        base = TemporalSTN.from_problem(problem, deadline=deadline)
+    except STNTimeoutError:
+        return timed_out(problem, "tercio", t0)
+    bound = lower_bound(problem, base)
     if bound is None:
         return heuristic_result(
             problem, "tercio", None, t0, message=sequence(problem, {})[1] or "temporal constraints inconsistent"
@@ -164,20 +184,23 @@ def solve(
     model = AllocationMILP(problem, threads=threads, seed=seed)
     best: Schedule | None = None
     best_ms = math.inf
-    last_reason = "the time limit ran out"
+    last_reason = TIME_LIMIT_MESSAGE
     iterations = 0  # allocations tried
     while iterations < max_iterations:
         left = deadline - time.perf_counter()
         if left <= 0:
             break
-        alloc, workload, proven = model.solve(left)
+        # the allocation gets a share of what is left, so its sequencing has time too
+        # (HiGHS may take all of it to prove a large allocation's optimum)
+        alloc, workload, proven = model.solve(left * ALLOCATION_SHARE)
         if alloc is None:
-            last_reason = last_reason if iterations else "no allocation found"
+            if not (model.stopped or past(deadline)):
+                last_reason = last_reason if iterations else "no allocation found"
             break
         iterations += 1
         if iterations == 1 and proven and workload is not None:
             bound = max(bound, float(math.ceil(workload - 1e-6)))
-        sched, why = sequence(problem, alloc)
+        sched, why = sequence(problem, alloc, deadline, base)
         if sched is not None:
             ms = makespan(problem, sched)
             if ms < best_ms:
@@ -187,7 +210,12 @@ def solve(
         else:
             last_reason = why
         model.exclude(alloc)
-    message = "" if best is not None else f"no allocation could be sequenced in {iterations} tries: {last_reason}"
+    if best is not None:
+        message = ""
+    elif last_reason.startswith(TIME_LIMIT_MESSAGE):
+        message = f"{last_reason} (after {iterations} allocations)"
+    else:
+        message = f"no allocation could be sequenced in {iterations} tries: {last_reason}"
     return heuristic_result(
         problem, "tercio", best, t0, message=message, bound=bound, metrics={"iterations": iterations}
     )

@@ -1,0 +1,89 @@
+"""Every heuristic returns within its time limit at any size (issue 32, item 9).
+
+Why: a list scheduler at 1000 tasks once took minutes whatever ``-t`` said. Each
+heuristic now checks its deadline inside its loops and returns its best complete
+schedule so far, or ``unknown`` with :data:`TIME_LIMIT_MESSAGE` (never ``infeasible``:
+running out of time proves nothing). The wall-clock bounds below are the issue's
+allowance (limit + max(10%, 1 s)) times 3, for a loaded machine.
+"""
+
+from __future__ import annotations
+
+import random
+import time
+
+import numpy as np
+import pytest
+
+from robosched.generators.temporal import sample
+from robosched.heuristics.common import TIME_LIMIT_MESSAGE
+from robosched.problems import TemporalProblem
+from robosched.result import Status
+from robosched.solve import solve
+from robosched.stn import Edge, STNTimeoutError, TemporalSTN
+
+
+def allowance(limit: float) -> float:
+    return 3 * (limit + max(0.1 * limit, 1.0))
+
+
+@pytest.fixture(scope="module")
+def big_temporal() -> TemporalProblem:
+    """300 tasks, 20 robots: a complete list schedule takes far longer than 0.05 s."""
+    return sample(np.random.default_rng(3), 300, 20, "t300", scale=True)
+
+
+@pytest.mark.parametrize("method", ["edf", "priority", "tercio"])
+def test_temporal_heuristics_stop_at_the_limit_with_unknown(method: str, big_temporal: TemporalProblem) -> None:
+    solve(big_temporal, method, time_limit=0.01)  # imports and warm-up outside the measured run
+    t0 = time.perf_counter()
+    r = solve(big_temporal, method, time_limit=0.05)
+    wall = time.perf_counter() - t0
+    assert wall <= allowance(0.05)
+    assert r.status in (Status.UNKNOWN, Status.FEASIBLE)
+    if r.status is Status.UNKNOWN:
+        assert r.message.startswith(TIME_LIMIT_MESSAGE)
+        assert r.schedule is None
+
+
+def test_a_complete_list_schedule_still_comes_with_time_to_spare(big_temporal: TemporalProblem) -> None:
+    r = solve(big_temporal, "edf", time_limit=60)
+    assert r.status is Status.FEASIBLE
+
+
+def test_stn_distances_stop_at_a_deadline(big_temporal: TemporalProblem) -> None:
+    with pytest.raises(STNTimeoutError):
+        TemporalSTN.from_problem(big_temporal, deadline=time.perf_counter() - 1)
+    assert TemporalSTN.from_problem(big_temporal, deadline=time.perf_counter() + 600).is_consistent()
+
+
+def test_batched_constraints_match_a_full_recomputation() -> None:
+    """add_constraints updates through pivot events only; the result must be the exact
+    all-pairs matrix (or a refusal that leaves the network as it was)."""
+    rng = random.Random(0)
+    checked = 0
+    for _ in range(200):
+        n = rng.randint(2, 10)
+        events = ["origin"] + [f"{i}:start" for i in range(n)]
+        edges = [Edge(i, 0, 0, "start >= 0") for i in range(1, n + 1)]
+        edges += [Edge(a, b, rng.randint(-3, 15), "x") for a, b in
+                  (rng.sample(range(n + 1), 2) for _ in range(rng.randint(0, 2 * n)))]
+        stn = TemporalSTN(events, edges)
+        if not stn.is_consistent():
+            continue
+        for _ in range(4):
+            cons = [(events[a], events[b], rng.randint(-5, 10)) for a, b in
+                    (rng.sample(range(n + 1), 2) for _ in range(rng.randint(1, 3)))]
+            a, b = rng.sample(range(n + 1), 2)
+            w = rng.randint(0, 5)
+            cons += [(events[a], events[b], w), (events[b], events[a], -w)]  # a rigid pair
+            before = stn.distances.copy()
+            extra = [Edge(stn.index[u], stn.index[v], c, "c") for u, v, c in cons]
+            if stn.add_constraints(cons):
+                ref = TemporalSTN(events, list(stn.edges))
+                assert ref.is_consistent() and np.array_equal(ref.distances, stn.distances)
+            else:
+                assert not TemporalSTN(events, list(stn.edges) + extra).is_consistent()
+                assert np.array_equal(before, stn.distances)
+            checked += 1
+    assert checked > 100
