@@ -296,3 +296,86 @@ def test_the_report_gantt_uses_the_entrys_own_instance(tmp_path: Path) -> None:
     assert problem is not None and problem.kind == "coalition"
     assert problem_to_dict(problem)["kind"] == "coalition"
 
+
+
+# ---------------------------------------------------------------------------- simulate output (16, 19)
+COALITION = REPO / "instances" / "coalition" / "tiny-0000.json"
+
+
+@pytest.fixture(scope="module")
+def coalition_plan(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    plan = tmp_path_factory.mktemp("plan") / "c0.json"
+    res = _robosched("solve", str(COALITION), "-m", "grp", "-q", "-o", str(plan), cwd=plan.parent)
+    assert res.returncode == 0, res.stderr
+    return plan
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["--noise", "50"], "--noise: must be at most"),
+        (["--noise", "1000"], "--noise: must be at most"),
+        (["--repair-time", "5"], "--repair-time: machine breakdowns are for transport instances, not coalition"),
+        (["--breakdowns", "M1@3+4"], "--breakdowns: machine breakdowns are for transport instances, not coalition"),
+        (["--runs", "0"], "--runs: must be >= 1"),
+    ],
+)
+def test_simulate_refuses_bad_options_before_any_output(
+    tmp_path: Path, coalition_plan: Path, args: list[str], words: str
+) -> None:
+    out = tmp_path / "sim"
+    res = _robosched("simulate", str(COALITION), str(coalition_plan), "--runs", "3", *args, "--out", str(out),
+                     cwd=tmp_path)
+    assert res.returncode == 2 and words in res.stderr and res.stderr.count("\n") == 1, res.stderr
+    assert not out.exists() and not list(tmp_path.glob(".sim.*"))
+
+
+def test_simulate_breakdowns_on_temporal_are_refused_as_such(tmp_path: Path) -> None:
+    plan = tmp_path / "t.json"
+    assert _robosched("solve", str(S374), "-m", "edf", "-q", "-o", str(plan), cwd=tmp_path).returncode == 0
+    res = _robosched("simulate", str(S374), str(plan), "--breakdowns", "M1@3+4", "--out", str(tmp_path / "s"),
+                     cwd=tmp_path)
+    assert res.returncode == 2 and "breakdowns are for transport instances, not temporal" in res.stderr
+
+
+def test_simulate_rerun_replaces_links_and_stale_runs(tmp_path: Path, coalition_plan: Path) -> None:
+    out = tmp_path / "sim"
+    base = ["simulate", str(COALITION), str(coalition_plan), "--noise", "0.1", "--out", str(out)]
+    assert _robosched(*base, "--runs", "5", "--replan", "none,greedy", cwd=tmp_path).returncode == 0
+    assert len(list((out / "executed").iterdir())) == 10
+    victim = tmp_path / "victim"
+    victim.write_text("mine\n")
+    for name in ("runs.csv", "summary.csv", "makespans.png"):
+        (out / name).unlink()
+        (out / name).symlink_to(victim)
+    (out / "notes.txt").write_text("the user's")
+    res = _robosched(*base, "--runs", "2", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert victim.read_text() == "mine\n"
+    assert not any((out / n).is_symlink() for n in ("runs.csv", "summary.csv", "makespans.png"))
+    assert sorted(p.name for p in (out / "executed").iterdir()) == ["none-run000.json", "none-run001.json"]
+    assert (out / "notes.txt").read_text() == "the user's"
+    assert not list(tmp_path.glob(".sim.*"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_an_interrupted_simulation_keeps_its_finished_runs(
+    tmp_path: Path, coalition_plan: Path, sig: signal.Signals
+) -> None:
+    out = tmp_path / "sim"
+    proc = start_robosched(["simulate", str(COALITION), str(coalition_plan), "--noise", "0.1", "--runs", "100000",
+                            "--out", str(out)], cwd=tmp_path, env=ENV)
+    try:
+        time.sleep(8.0)
+        assert proc.poll() is None
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 128 + sig and "Traceback" not in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] and 0 < summary["runs_finished"] < 100000
+    assert f"{summary['runs_finished']} of 100000 runs finished; they are in {out}/" in err
+    assert len(list((out / "executed").iterdir())) == summary["runs_finished"]

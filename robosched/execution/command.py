@@ -4,18 +4,27 @@ Writes into ``--out`` (a folder): ``runs.csv`` (one row per run and policy), ``s
 and ``summary.json`` (per policy: share completed and valid, makespan distribution,
 deadline misses, re-plan count and latency), ``makespans.png`` (the distribution per
 policy), ``gantt.png`` (run 0 of the last policy, failures marked) and ``executed/``
-(every run's executed schedule as JSON). Everything is checked before the first run and
-written only after the last, so bad input leaves nothing behind.
+(every run's executed schedule as JSON). Everything is checked before the first run
+(options that do not apply to the instance's kind included) and written only after the
+last, into a temporary folder whose files then replace their namesakes in ``--out`` (so
+bad input leaves nothing behind, a symbolic link there is replaced, not written through,
+and ``executed/`` holds this simulation's runs only). Ctrl-C (or SIGTERM) keeps the runs
+finished so far: they are written, and the command says so and exits 130 (143).
 """
 
 from __future__ import annotations
 
 import csv
+import os
+import shutil
+import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any, TypeVar
 
 import typer
 
+T = TypeVar("T")
 
 def replan_help() -> str:
     """``simulate --replan``'s help, listed from the re-planners' registries so it cannot go stale."""
@@ -81,12 +90,14 @@ def register(app: typer.Typer) -> None:
         from robosched.execution import simulate as run_all
         from robosched.execution.disturbances import parse_breakdowns
         from robosched.execution.kinds import machines_of, robots_of
-        from robosched.execution.plots import gantt_run, gantt_with_disturbances, makespan_plot
-        from robosched.execution.simulate import check_supported, summary
-        from robosched.io import load_problem, load_schedule, write_json
+        from robosched.execution.simulate import check_options_for_kind, check_supported, summary
+        from robosched.io import load_problem, load_schedule
 
         problem = load_problem(instance)
         check_supported(problem)
+        check_options_for_kind(problem, bool(breakdowns), random_breakdowns, repair_time, random_arrivals)
+        if runs < 1:
+            raise InputError("--runs", f"must be >= 1, got {runs}")
         plan, _ = load_schedule(result)
         if plan is None:
             raise InputError("result", "holds no schedule to simulate", file=str(result))
@@ -107,38 +118,92 @@ def register(app: typer.Typer) -> None:
         bad = validate(problem, plan)
         if bad:
             raise InputError("result", f"the plan is not valid for the instance: {bad[0]}", file=str(result))
-        with Progress(transient=True) as bar:
-            task = bar.add_task("simulating", total=runs * len(policies))
-            records = run_all(problem, plan, d, runs, seed, policies, replan_budget,
-                              progress=lambda done, _total: bar.update(task, completed=done))
-        rows = summary(records)
-        out.mkdir(parents=True, exist_ok=True)
-        with open(out / "runs.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(records[0].row()))
-            w.writeheader()
-            w.writerows(r.row() for r in records)
-        with open(out / "summary.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
-        write_json(out / "summary.json", {
+        records: list = []
+        interrupted = False
+        try:
+            with Progress(transient=True) as bar:
+                task = bar.add_task("simulating", total=runs * len(policies))
+                run_all(problem, plan, d, runs, seed, policies, replan_budget,
+                        progress=lambda done, _total: bar.update(task, completed=done), into=records)
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: keep the finished runs
+            from robosched import progress
+
+            interrupted = True
+            word = "interrupted" if progress.signal_words() == "Ctrl-C" else f"terminated ({progress.signal_words()})"
+            if not records:
+                typer.echo(f"{word} before any run finished: nothing was written", err=True)
+                raise typer.Exit(progress.exit_status()) from None
+        policies_all, policies = policies, [p for p in policies if any(r.policy == p for r in records)]
+        shown = publish(out, lambda folder: _write(folder, problem, records, policies, {
             "instance": str(instance), "plan": str(result), "noise": noise, "distribution": distribution,
             "failures": failures or "", "random_failures": random_failures, "delay_threshold": delay_threshold,
             "random_arrivals": random_arrivals, "breakdowns": breakdowns or "",
             "random_breakdowns": random_breakdowns, "repair_time": repair_time,
-            "runs": runs, "seed": seed,
-            "replan_budget_s": replan_budget, "policies": rows,
-        })
-        for r in records:
-            write_json(out / "executed" / f"{r.policy}-run{r.run:03d}.json", r.schedule.to_dict())
-        makespan_plot(records, out / "makespans.png", title=f"{problem.name}: makespan over {runs} runs")
-        shown = gantt_run(records, policies)
-        gantt_with_disturbances(problem, shown, out / "gantt.png", runs=runs)
-        for s in rows:
+            "runs": runs, "seed": seed, "replan_budget_s": replan_budget,
+            "interrupted": interrupted, "runs_finished": len(records),
+        }))
+        for s in summary(records):
             typer.echo(summary_line(s))
         typer.echo(f"wrote {out}/ (runs.csv, summary.csv, summary.json, makespans.png, gantt.png, executed/)")
         typer.echo(f"gantt.png shows run #{shown.run} of {shown.policy}, executed/{shown.policy}-run{shown.run:03d}.json "
                    f"({'finished' if shown.completed else 'no run finished'})")
+        if interrupted:
+            from robosched import progress
+
+            typer.echo(f"{word}: {len(records)} of {runs * len(policies_all)} runs finished; they are in {out}/",
+                       err=True)
+            raise typer.Exit(progress.exit_status())
+
+
+def publish(out: Path, write: Callable[[Path], T]) -> T:
+    """Run ``write(folder)`` on a fresh temporary folder beside ``out``, then move what it
+    wrote into ``out``: each file replaces its namesake (a symbolic link there is replaced,
+    not written through) and ``executed/`` is replaced whole (no stale runs of an earlier,
+    longer simulation stay). A failure or Ctrl-C while writing leaves ``out`` as it was.
+    Other files in ``out`` are left alone."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
+    try:
+        value = write(tmp)
+        out.mkdir(exist_ok=True)
+        for entry in sorted(tmp.iterdir()):
+            target = out / entry.name
+            if entry.is_dir():
+                if target.is_symlink() or target.exists():
+                    os.rename(target, tmp / f".old-{entry.name}")  # removed with tmp below
+                os.rename(entry, target)
+            else:
+                os.replace(entry, target)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return value
+
+
+def _write(folder: Path, problem: Any, records: list[Any], policies: list[str], settings: dict[str, Any]) -> Any:
+    """Every output of a simulation into ``folder`` (fresh and empty); the run gantt.png shows."""
+    from robosched.execution.plots import gantt_run, gantt_with_disturbances, makespan_plot
+    from robosched.execution.simulate import summary
+    from robosched.io import write_json
+
+    rows = summary(records)
+    with open(folder / "runs.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(records[0].row()))
+        w.writeheader()
+        w.writerows(r.row() for r in records)
+    with open(folder / "summary.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    write_json(folder / "summary.json", {**settings, "policies": rows})
+    for r in records:
+        write_json(folder / "executed" / f"{r.policy}-run{r.run:03d}.json", r.schedule.to_dict())
+    runs = settings["runs"]
+    done = max(sum(r.policy == p for r in records) for p in policies)
+    over = f"{runs} runs" if done == runs else f"{done} finished runs (of {runs}, interrupted)"
+    makespan_plot(records, folder / "makespans.png", title=f"{problem.name}: makespan over {over}")
+    shown = gantt_run(records, policies)
+    gantt_with_disturbances(problem, shown, folder / "gantt.png", runs=runs)
+    return shown
 
 
 def summary_line(s: dict[str, object]) -> str:

@@ -9,7 +9,10 @@ so that a user can re-run one bad run and look at it.
   ``distribution`` with scale ``noise``: ``lognormal`` (``exp(N(0, noise))``, the usual
   model of task times: positive, skewed to delays), ``normal`` (``1 + N(0, noise)``,
   clipped at 0.05) or ``uniform`` (``U(1 - noise, 1 + noise)``). A planned duration of
-  0 stays 0; a positive one stays at least 1.
+  0 stays 0; a positive one stays at least 1. ``noise`` is at most ``MAX_NOISE`` (2: a
+  lognormal factor of e^2 = 7.4 is one standard deviation), and a factor at most
+  ``MAX_FACTOR`` (100), so a realised duration stays within the supported magnitudes
+  (a noise of 50 drew factors of e^150 and overflowed).
 * **Delays**: noise is not a disruption, unless a task ends more than
   ``delay_threshold`` x the planned makespan later than the current plan says; then a
   re-planning policy re-plans from there (at most ``MAX_DELAY_REPLANS`` times a run).
@@ -35,6 +38,8 @@ import numpy as np
 from robosched.errors import InputError
 
 DISTRIBUTIONS = ("lognormal", "normal", "uniform")
+MAX_NOISE = 2.0
+MAX_FACTOR = 100.0
 _FAILURE = re.compile(r"^\s*([^@\s]+)\s*@\s*(\d+)\s*$")
 _BREAKDOWN = re.compile(r"^\s*([^@\s]+)\s*@\s*(\d+)\s*\+\s*(\d+)\s*$")
 
@@ -84,6 +89,8 @@ class Disturbances:
     def __post_init__(self) -> None:
         if not (self.noise >= 0 and np.isfinite(self.noise)):
             raise InputError("--noise", f"must be a number >= 0, got {self.noise!r}")
+        if self.noise > MAX_NOISE:
+            raise InputError("--noise", f"must be at most {MAX_NOISE:g} (a scale, 0.1 is about 10%), got {self.noise!r}")
         if self.distribution not in DISTRIBUTIONS:
             raise InputError("--distribution", f"unknown distribution {self.distribution!r} (one of {', '.join(DISTRIBUTIONS)})")
         if self.delay_threshold is not None and not self.delay_threshold > 0:
@@ -102,9 +109,9 @@ class Disturbances:
         if self.noise == 0 or n == 0:
             return np.ones(n)
         if self.distribution == "lognormal":
-            return np.exp(rng.normal(0.0, self.noise, n))
+            return np.minimum(MAX_FACTOR, np.exp(rng.normal(0.0, self.noise, n)))
         if self.distribution == "normal":
-            return np.maximum(0.05, 1.0 + rng.normal(0.0, self.noise, n))
+            return np.clip(1.0 + rng.normal(0.0, self.noise, n), 0.05, MAX_FACTOR)
         return rng.uniform(max(0.0, 1.0 - self.noise), 1.0 + self.noise, n)
 
     def failures_for(self, rng: np.random.Generator, robots: Sequence[str], makespan: int) -> tuple[RobotDown, ...]:

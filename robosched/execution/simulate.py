@@ -93,9 +93,24 @@ def check_supported(problem: Any, disturbances: Disturbances | None = None) -> N
         raise InputError("instance", f"execution simulation supports {', '.join(kinds.SUPPORTED)} instances, not {problem.kind}")
     if disturbances is None:
         return
-    if problem.kind != "transport" and (disturbances.breakdowns or disturbances.random_breakdowns):
-        raise InputError("--breakdowns", f"machine breakdowns are for transport instances, not {problem.kind}")
-    if problem.kind == "transport" and disturbances.random_arrivals:
+    check_options_for_kind(problem, bool(disturbances.breakdowns), disturbances.random_breakdowns,
+                           disturbances.repair, disturbances.random_arrivals)
+
+
+def check_options_for_kind(
+    problem: Any, breakdowns: bool, random_breakdowns: int, repair_time: int | None, random_arrivals: int
+) -> None:
+    """Refuse, as such, an option the instance's kind has no use for (before any option is
+    parsed against the instance: ``--breakdowns M1@3+4`` on a temporal instance is not an
+    "unknown machine"). Machine breakdowns and their repair time are transport's; task
+    arrivals are temporal's and coalition's."""
+    kind = problem.kind
+    if kind != "transport":
+        for given, option in ((breakdowns, "--breakdowns"), (random_breakdowns, "--random-breakdowns"),
+                              (repair_time is not None, "--repair-time")):
+            if given:
+                raise InputError(option, f"machine breakdowns are for transport instances, not {kind}")
+    if kind == "transport" and random_arrivals:
         raise InputError("--random-arrivals", "task arrivals are for temporal and coalition instances, not transport")
 
 
@@ -319,14 +334,17 @@ def _why(run: Execution) -> str:
 def simulate(
     problem: Any, plan: Schedule, disturbances: Disturbances, runs: int = 30, seed: int = 0,
     policies: Sequence[str] = (NO_REPLAN,), budget: float = 1.0, progress: Any = None,
+    into: list[RunRecord] | None = None,
 ) -> list[RunRecord]:
     """``runs`` runs per re-planning policy, on the same seeds (so policies meet the same
-    noise and failures); ``progress(done, total)`` is called after each run."""
+    noise and failures); ``progress(done, total)`` is called after each run. ``into``
+    (where given) receives each record as its run finishes, so a caller interrupted
+    midway (Ctrl-C) still has the finished runs."""
     check_supported(problem, disturbances)
     if runs < 1:
         raise InputError("--runs", f"must be >= 1, got {runs}")
     _warm_up(policies)
-    out: list[RunRecord] = []
+    out: list[RunRecord] = [] if into is None else into
     total = runs * len(policies)
     for p in policies:
         for i in range(runs):
