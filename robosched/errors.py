@@ -28,6 +28,17 @@ class InputError(ValueError):
         return f"{where}{field}{self.message}"
 
 
+def closest(name: str, names: object) -> str:
+    """``"; did you mean 'x'?"`` for the nearest of ``names`` (an iterable of str), or "".
+
+    Why one helper: every method refuses an option it does not take, and a misspelt
+    name is the usual reason, so each refusal names the nearest real one."""
+    import difflib
+
+    close = difflib.get_close_matches(str(name), [str(n) for n in names], n=1)  # type: ignore[attr-defined]
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
 def require(condition: bool, field: str, message: str) -> None:
     """Raise :class:`InputError` for ``field`` unless ``condition`` holds."""
     if not condition:

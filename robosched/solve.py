@@ -20,7 +20,7 @@ from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
-from robosched.errors import InputError
+from robosched.errors import InputError, closest
 from robosched.problems import Problem, Schedule
 from robosched.problems.common import check_time_limit, check_time_options
 from robosched.result import Result
@@ -83,7 +83,8 @@ def check_options(fn: Callable[..., Result], method: str, options: dict[str, Any
         accepted = sorted(set(params) - _COMMON)
         raise InputError(
             "option",
-            f"method {method!r} has no option {', '.join(unknown)} (its options: {', '.join(accepted) or 'none'})",
+            f"method {method!r} has no option {', '.join(unknown)} (its options: {', '.join(accepted) or 'none'}"
+            f"{closest(unknown[0], accepted)})",
         )
 
 

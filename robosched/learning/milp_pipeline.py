@@ -33,6 +33,7 @@ from robosched import errors
 from robosched.errors import InputError
 from robosched.formulations.milp import temporal as milp_temporal
 from robosched.formulations.milp import temporal_lns
+from robosched.formulations.milp.common import check_highs_options
 from robosched.learning import handoff, policy
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
@@ -63,6 +64,9 @@ def solve(
     if not isinstance(lns, bool):
         raise InputError("lns", f"must be true or false, got {lns!r}")
     share = errors.share(options.pop("bound_share", BOUND_SHARE), "bound_share")
+    # the rest goes to the MILP: a misspelt name is refused before the GNN runs
+    check_highs_options(options, (*milp_temporal.OWN_OPTIONS, "max_backtracks", "lns", "bound_share"),
+                        options.get("solver", "highs"))
     first = policy.solve(problem, time_limit=time_limit, seed=seed, threads=threads, log=log, checkpoint=checkpoint,
                          max_backtracks=max_backtracks)
     fallback = False

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 import torch  # noqa: F401  (imported with the method, like ortools for cpsat: not on the solve clock)
 
-from robosched.errors import InputError
+from robosched.errors import InputError, closest
 from robosched.formulations.temporal_common import failure_infeasibility
 from robosched.learning.rollout import DEFAULT_BACKTRACKS, rollout
 from robosched.problems.schedule import Schedule
@@ -104,7 +104,9 @@ def solve(
     if not isinstance(stop_at_first, bool):
         raise InputError("stop_at_first", f"must be true or false, got {stop_at_first!r}")
     if options:
-        raise InputError("options", f"unknown gnn option(s): {', '.join(sorted(options))}")
+        names = ("checkpoint", "max_backtracks", "refresh", "samples", "noise", "stop_at_first")
+        first = sorted(options)[0]
+        raise InputError("options", f"unknown gnn option(s): {', '.join(sorted(options))}{closest(first, names)}")
     if not isinstance(problem, TemporalProblem):
         raise InputError("kind", "the gnn method schedules temporal problems only")
     return _run(problem, time_limit=time_limit, seed=seed, threads=threads, log=log, checkpoint=checkpoint,

@@ -25,7 +25,7 @@ import time
 from dataclasses import replace
 from typing import Any
 
-from robosched.errors import InputError
+from robosched.errors import InputError, closest
 from robosched.heuristics import temporal_local_search as local_search
 from robosched.learning import policy
 from robosched.problems.schedule import Schedule
@@ -64,7 +64,8 @@ def solve(
         raise InputError("patience", f"must be an integer >= 1, got {patience!r}")
     unknown = sorted(set(options) - set(_GNN_OPTIONS))
     if unknown:
-        raise InputError("options", f"unknown gnn+ls option(s): {', '.join(unknown)}")
+        names = (*_GNN_OPTIONS, "patience")
+        raise InputError("options", f"unknown gnn+ls option(s): {', '.join(unknown)}{closest(unknown[0], names)}")
     if not isinstance(problem, TemporalProblem):
         raise InputError("kind", "the gnn+ls method schedules temporal problems only")
     t0 = time.perf_counter()

@@ -37,7 +37,7 @@ from typing import Any
 from ortools.sat.python import cp_model
 
 from robosched import progress
-from robosched.errors import InputError
+from robosched.errors import InputError, closest
 from robosched.result import Status, TracePoint
 from robosched.threads import resolve_threads
 
@@ -124,7 +124,7 @@ def _set_one(p: Any, key: str, value: Any) -> None:
             raise InputError(where, f"CP-SAT refused the parameters {value!r}")
         return
     if key.startswith("_") or not hasattr(p, key) or callable(getattr(p, key)):
-        raise InputError(key, f"unknown option {key!r} (not a CP-SAT parameter)")
+        raise InputError(key, f"unknown option {key!r} (not a CP-SAT parameter{closest(key, _parameter_names())})")
     current = getattr(p, key)
     try:
         if _is_repeated(current):
@@ -134,7 +134,25 @@ def _set_one(p: Any, key: str, value: Any) -> None:
         else:
             setattr(p, key, value)
     except (TypeError, ValueError, AttributeError) as exc:
-        raise InputError(key, f"bad value {value!r} for this CP-SAT parameter: {_first_line(exc)}") from None
+        raise InputError(key, f"bad value {value!r} for this CP-SAT parameter: {_value_error(current, exc)}") from None
+
+
+def _value_error(current: Any, exc: BaseException) -> str:
+    """What a SatParameters field takes, in words (pybind's own message stops at a colon
+    before its list of signatures)."""
+    if _is_repeated(current):
+        return "expected a list of values of its type (a JSON list)"
+    kind = {bool: "true or false", int: "an integer", float: "a number", str: "text"}.get(type(current))
+    if kind is not None:
+        return f"expected {kind}"
+    return _first_line(exc).rstrip(":")
+
+
+def _parameter_names() -> list[str]:
+    """Every SatParameters field name (for the nearest name to a misspelt option)."""
+    from ortools.sat import sat_parameters_pb2
+
+    return [*sat_parameters_pb2.SatParameters.DESCRIPTOR.fields_by_name, *TEXT_FORMAT_OPTIONS]
 
 
 def _is_repeated(field: Any) -> bool:

@@ -43,7 +43,7 @@ from robosched.formulations.coalition_common import (
     presolve_infeasible,
     solution_from_schedule,
 )
-from robosched.formulations.milp.common import maximizing, model_fingerprint, solve_pyomo
+from robosched.formulations.milp.common import check_highs_options, maximizing, model_fingerprint, solve_pyomo
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Schedule
 from robosched.result import Result, Status, TracePoint
@@ -213,6 +213,7 @@ def solve(
     ``time_limit`` covers building the Pyomo model too. ``solver`` names any Pyomo solver; ``options`` are passed to it as solver options.
     """
     t0 = time.perf_counter()
+    check_highs_options(options, ("solver",), solver)  # before any work
     presolved = presolve_infeasible(problem, "milp")
     if presolved is not None:
         return presolved

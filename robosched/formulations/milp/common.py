@@ -28,9 +28,12 @@ improvement) is also emitted to :mod:`robosched.progress` listeners.
 from __future__ import annotations
 
 import contextlib
+import difflib
+import functools
 import logging
 import math
 import time
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -99,6 +102,50 @@ class MilpOutcome:
     interrupted: bool = False
 
 
+@functools.lru_cache(maxsize=1)
+def highs_option_names() -> tuple[str, ...]:
+    """Every option name HiGHS (highspy) takes, as its own ``writeOptions`` lists them."""
+    import os
+    import tempfile
+
+    import highspy
+
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "options.txt")
+        h.writeOptions(path)
+        with open(path, encoding="utf-8") as f:
+            lines = f.read().splitlines()
+    return tuple(sorted({ln.split("=")[0].strip() for ln in lines if "=" in ln and not ln.lstrip().startswith("#")}))
+
+
+def _is_highs_option(name: str) -> bool:
+    import highspy
+
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)  # an unknown name is an error HiGHS would print
+    return name in highs_option_names() or h.getOptionType(name)[0] == highspy.HighsStatus.kOk
+
+
+def check_highs_options(options: Mapping[str, Any], own: Iterable[str] = (), solver: str = "highs") -> None:
+    """Refuse an option that is neither HiGHS's nor the method's own (``own``), naming
+    the closest; nothing is checked for another Pyomo solver, whose names we do not know.
+
+    Why: a misspelt ``-O solvr=cbc`` or ``-O bogus=1`` used to be passed to HiGHS, which
+    ignored it, so the run looked as asked while it was not."""
+    if str(solver).lower() not in HIGHS_NAMES:
+        return
+    own = tuple(own)
+    for key in options:
+        if key in own or _is_highs_option(key):
+            continue
+        names = [*own, *highs_option_names()]
+        close = difflib.get_close_matches(key, names, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise InputError(key, f"unknown option {key!r} (not one of this method's options nor a HiGHS option{hint})")
+
+
 def solve_pyomo(
     model: pyo.ConcreteModel,
     *,
@@ -130,6 +177,7 @@ def solve_pyomo(
     ``time_limit`` includes handing the model to HiGHS (at least ``min_time`` s stay for
     solving).
     """
+    check_highs_options(options or {}, solver=solver)
     req = _Request(
         model, solver, time_limit, threads, seed, warm_start, log, abs_gap, rel_gap, bounded, dict(options or {}),
         trace_bounds, divisor, min_time,
@@ -282,13 +330,25 @@ def _values_match(model: pyo.ConcreteModel, incumbent: float | None) -> bool:
 
 @contextlib.contextmanager
 def _quiet_appsi() -> Any:
-    log = logging.getLogger("pyomo.contrib.appsi.solvers.highs")
-    level = log.level
-    log.setLevel(logging.ERROR)
+    with _quiet("pyomo.contrib.appsi.solvers.highs", logging.ERROR):
+        yield
+
+
+@contextlib.contextmanager
+def _quiet(logger: str, level: int = logging.CRITICAL + 1) -> Any:
+    """Log records of ``logger`` below ``level`` are dropped meanwhile."""
+    log = logging.getLogger(logger)
+    was = log.level
+    log.setLevel(level)
     try:
         yield
     finally:
-        log.setLevel(level)
+        log.setLevel(was)
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0] if text else type(exc).__name__
 
 
 def _interrupted(highs: Any) -> bool:
@@ -316,10 +376,12 @@ def _solve_legacy(req: _Request) -> MilpOutcome:
     from pyomo.opt import SolutionStatus, TerminationCondition
 
     try:
-        opt = pyo.SolverFactory(req.solver)
+        with _quiet("pyomo"):  # Pyomo logs a warning and a traceback for a name it cannot run
+            opt = pyo.SolverFactory(req.solver)
+            available = opt is not None and opt.available(exception_flag=False)
     except Exception as exc:  # pragma: no cover - depends on the plugin
-        raise InputError("solver", f"Pyomo has no solver {req.solver!r}: {exc}") from exc
-    if opt is None or not opt.available(exception_flag=False):
+        raise InputError("solver", f"Pyomo has no solver {req.solver!r}: {_first_line(exc)}") from None
+    if not available:
         raise InputError("solver", f"MILP solver {req.solver!r} is not installed or not licensed")
     name = req.solver.lower()
     if name in _TIME_OPTION:

@@ -38,7 +38,7 @@ from typing import Any
 import pyomo.environ as pyo
 
 from robosched.errors import InputError
-from robosched.formulations.milp.common import maximizing, model_fingerprint, solve_pyomo
+from robosched.formulations.milp.common import check_highs_options, maximizing, model_fingerprint, solve_pyomo
 from robosched.formulations.temporal_common import (
     heuristic_horizon,
     presolve_infeasible,
@@ -54,6 +54,8 @@ from robosched.stn import TemporalSTN
 from robosched.threads import resolve_threads
 
 METHOD = "milp"
+#: the options of :func:`solve` that are not HiGHS's
+OWN_OPTIONS = ("solver", "horizon", "start_heuristic")
 
 
 def _windows(problem: TemporalProblem, horizon: int) -> tuple[TemporalSTN, dict[str, int], dict[str, int]]:
@@ -431,6 +433,7 @@ def solve(
     this helps a lot; it is off by default so that "milp" measures the formulation alone.
     """
     t0 = time.perf_counter()
+    check_highs_options(solver_options, OWN_OPTIONS, solver)  # before any work
     if warm_start is None and start_heuristic:
         from robosched.solve import solve as run_method
 

@@ -32,7 +32,7 @@ from typing import Any
 import pyomo.environ as pyo
 
 from robosched.contract import CUSTOM, enforce
-from robosched.formulations.milp.common import maximizing, model_fingerprint, solve_pyomo
+from robosched.formulations.milp.common import check_highs_options, maximizing, model_fingerprint, solve_pyomo
 from robosched.formulations.transport_chain import (
     MoveSpec,
     handover_gap,
@@ -626,6 +626,7 @@ def solve(
     fit: the serial plan), solve with ``solver``."""
     from dataclasses import replace
 
+    check_highs_options(options, ("solver",), solver)  # before any work
     lb = None
     if restriction(problem):  # the model's own bound is not valid for the instance then
         from robosched.formulations.cpsat.transport_relax import instance_lower_bound
