@@ -29,6 +29,7 @@ from typing import Annotated, Any
 import typer
 
 from robosched.errors import InputError
+from robosched.textsafe import terminal
 
 app = typer.Typer(
     name="robosched",
@@ -73,10 +74,11 @@ def _console() -> Any:
 
 
 def _esc(text: object) -> str:
-    """User text (ids, names, paths) made safe to print through rich: ``[a; 1]`` is not markup."""
+    """User text (ids, names, paths) made safe to print through rich: ``[a; 1]`` is not markup,
+    and control characters (escape sequences) are shown, not sent (:func:`~robosched.textsafe.terminal`)."""
     from rich.markup import escape
 
-    return escape(str(text))
+    return escape(terminal(text))
 
 
 def _check_time_limit(time_limit: float) -> None:
@@ -176,7 +178,7 @@ def import_(
             raise InputError("--instance", "--instance and --return-to-end apply to bilge-ulusoy only")
         problem = FORMATS[format](path)
     save_problem(problem, out)
-    typer.echo(f"{out}: {problem.kind} instance {problem.name!r}")
+    typer.echo(f"{out}: {problem.kind} instance {terminal(repr(problem.name))}")
 
 
 # ---------------------------------------------------------------------------- info
@@ -294,7 +296,7 @@ def validate(
     violations = check(problem, sched)
     if violations:
         for v in violations:
-            typer.echo(str(v).replace("\n", " "))
+            typer.echo(terminal(str(v).replace("\n", " ")))
         typer.echo(f"infeasible: {len(violations)} violation(s)", err=True)
         _echo_false_claims(claims, schedule)
         raise typer.Exit(1)
@@ -311,7 +313,7 @@ def validate(
 def _echo_false_claims(claims: list[str], path: Path) -> None:
     """Each false claim of a result file on a line of its own, then a count on stderr."""
     for claim in claims:
-        typer.echo(f"false claim: {' '.join(claim.split())}")
+        typer.echo(f"false claim: {terminal(' '.join(claim.split()))}")
     if claims:
         typer.echo(f"{path}: {len(claims)} false claim(s)", err=True)
 
@@ -360,15 +362,16 @@ def _show_and_write(problem: Any, result: Any, out: Path | None, gantt: Path | N
         return "-" if x is None else f"{x:g}"
 
     gap = result.gap
-    typer.echo(f"instance   {result.instance} ({result.kind})")
-    typer.echo(f"method     {result.method}")
-    typer.echo(f"status     {result.status}" + (f" ({result.solver_status})" if result.solver_status else ""))
+    # names, ids and messages come from files: printed with their control characters made visible
+    typer.echo(f"instance   {terminal(result.instance)} ({result.kind})")
+    typer.echo(f"method     {terminal(result.method)}")
+    typer.echo(f"status     {result.status}" + (f" ({terminal(result.solver_status)})" if result.solver_status else ""))
     typer.echo(f"objective  {fmt(result.objective)}")
     typer.echo(f"bound      {fmt(result.bound)}")
     typer.echo(f"gap        {'-' if gap is None else f'{100 * gap:.2f}%'}")
     typer.echo(f"runtime_s  {result.runtime_s:.3f}")
     if result.message:
-        typer.echo(f"message    {result.message}")
+        typer.echo(f"message    {terminal(result.message)}")
     if out is not None:
         save_result(result, out)
         typer.echo(f"wrote {out}")
@@ -763,7 +766,7 @@ def adapt(
         save_problem(adapted_problem, save_instance)
     _show_and_write(adapted_problem, result, out, gantt, title=f"{problem.name}: {robot} fails at {at}")
     if save_instance is not None:
-        typer.echo(f"wrote {save_instance} (the instance with {robot} failing at {at}; it does not fix the "
+        typer.echo(f"wrote {save_instance} (the instance with {terminal(robot)} failing at {at}; it does not fix the "
                    "tasks kept from the executed plan, so solving it alone may do better)")
     if interrupted:
         _finish_interrupted()
@@ -831,11 +834,11 @@ def main(argv: list[str] | None = None) -> None:
     try:
         app(args=argv, prog_name="robosched")
     except InputError as exc:
-        sys.stderr.write(f"robosched: error: {_one_line(str(exc))}\n")
+        sys.stderr.write(f"robosched: error: {terminal(_one_line(str(exc)))}\n")
         sys.exit(2)
     except OSError as exc:  # an output path that cannot be written (a file where a folder should be, ...)
         where = f"{exc.filename}: " if exc.filename else ""
-        sys.stderr.write(f"robosched: error: {where}{_one_line(exc.strerror or str(exc))}\n")
+        sys.stderr.write(f"robosched: error: {terminal(where)}{terminal(_one_line(exc.strerror or str(exc)))}\n")
         sys.exit(2)
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM outside a solve: one line, no traceback
         from robosched import progress

@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from robosched.problems import Problem, Schedule, TransportProblem
+from robosched.textsafe import figure as safe
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -71,9 +72,14 @@ def _fmt(v: float) -> str:
     return f"{v:.6g}" if isinstance(v, float) else str(v)
 
 
+ID_CHARS = 40  # ids drawn as labels are cut here (see robosched.textsafe.short)
+
+
 def gantt_title(title: str, objective: float | None = None) -> str:
     """``title``, with ``, objective N`` added where an objective is known (the one Gantt
-    title format, shared by ``solve --gantt``, ``adapt --gantt`` and the report)."""
+    title format, shared by ``solve --gantt``, ``adapt --gantt`` and the report). The title
+    is cut to 120 characters (names come from files: a 1 MB one took minutes to lay out)."""
+    title = safe(title, 120)
     if objective is None or (isinstance(objective, float) and objective != objective):
         return title
     return f"{title}, objective {_fmt(objective)}"
@@ -226,7 +232,7 @@ def gantt_figure(
             ax.plot([start], [index[row]], marker="D", markersize=8, color=c, markeredgecolor="black",
                     linestyle="none", zorder=5, clip_on=False, gid=gid)
             if label:
-                ax.annotate(label, (start, index[row]), xytext=(6, 0), textcoords="offset points", fontsize=FONT - 1,
+                ax.annotate(safe(label, ID_CHARS), (start, index[row]), xytext=(6, 0), textcoords="offset points", fontsize=FONT - 1,
                             ha="left", va="center", gid=f"label:{key}")
             instants = True
             continue
@@ -280,7 +286,7 @@ def gantt_figure(
             later = True
             continue
         ax.vlines(deadline, y - 0.45, y + 0.45, colors=_DEADLINE, linewidth=1.8, zorder=4, gid=f"deadline:{task}")
-        ax.annotate(task, (deadline, y - 0.28), xytext=(2.5, 0), textcoords="offset points", color=_DEADLINE,
+        ax.annotate(safe(task, ID_CHARS), (deadline, y - 0.28), xytext=(2.5, 0), textcoords="offset points", color=_DEADLINE,
                     fontsize=FONT - 1, ha="left", va="center", zorder=6, gid=f"deadline-label:{task}",
                     bbox={"boxstyle": "square,pad=0.05", "facecolor": "white", "edgecolor": "none", "alpha": 0.85})
     if deadlines:
@@ -305,15 +311,16 @@ def gantt_figure(
             gid="makespan-label",
         )
     if transport and len(problem.jobs) <= _LEGEND_JOBS:
-        handles = [Patch(facecolor=colour_of(j.id), edgecolor="black", label=j.id) for j in problem.jobs] + handles
+        handles = [Patch(facecolor=colour_of(j.id), edgecolor="black", label=safe(j.id, ID_CHARS))
+                   for j in problem.jobs] + handles
     handles += list(legend)
     if handles:
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=FONT, frameon=False)
 
-    ax.set_yticks(range(len(rows)), labels=rows, fontsize=FONT)
-    failed = {r for r, _ in failures}
-    for tick in ax.get_yticklabels():
-        if tick.get_text() in failed:
+    ax.set_yticks(range(len(rows)), labels=[safe(r, ID_CHARS) for r in rows], fontsize=FONT)
+    failed = {index[r] for r, _ in failures}
+    for i, tick in enumerate(ax.get_yticklabels()):
+        if i in failed:
             tick.set_color(_FAILURE)
     ax.set_ylim(len(rows) - 0.5, -0.5)  # first row on top
     ax.set_xlim(min([0, *(b[1] for b in bars)]), x_max)
@@ -336,7 +343,7 @@ def _label_bars(fig: Figure, ax: Any, drawn: Iterable[tuple[Any, str, int, int, 
         text = ax.text(
             (start + end) / 2,
             y,
-            label,
+            safe(label, ID_CHARS),
             ha="center",
             va="center",
             fontsize=FONT,

@@ -45,7 +45,9 @@ def makespan_plot(records: list[RunRecord], path: Path, title: str = "", relativ
         labels.append(f"{p}\n{done}/{len(rs)} finished")
     ax.set_xticks(range(1, len(policies) + 1), labels, fontsize=9)
     ax.set_ylabel("executed / planned makespan" if relative else "executed makespan")
-    ax.set_title(title, fontsize=10)
+    from robosched.textsafe import figure as safe
+
+    ax.set_title(safe(title, 120), fontsize=10)  # the instance's name is in it: cut, as in the Gantt chart
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)

@@ -56,7 +56,21 @@ def _cell(v: object) -> str:
 
 
 def _md_escape(s: str) -> str:
-    return s.replace("|", "\\|").replace("\n", " ")
+    """Text from the runs (instance and file names, messages) as literal Markdown: no link,
+    HTML, code span or table cell can come out of it (:func:`robosched.textsafe.markdown`)."""
+    from robosched.textsafe import markdown
+
+    return markdown(s.replace("\n", " "))
+
+
+def _md_inline(text: str) -> str:
+    """A paragraph's Markdown: its `code` spans (the only inline markup the report uses, as
+    in :func:`_inline`) fenced safely, everything between them escaped, so a name inside or
+    outside a span stays text."""
+    from robosched.textsafe import markdown_code
+
+    parts = text.split("`")
+    return "".join(markdown_code(p) if i % 2 else _md_escape(p) for i, p in enumerate(parts))
 
 
 def md_table(df: pd.DataFrame, index: bool = True) -> str:
@@ -74,15 +88,15 @@ def to_markdown(blocks: list[Block]) -> str:
     out: list[str] = []
     for b in blocks:
         if isinstance(b, Heading):
-            out.append("#" * b.level + " " + b.text)
+            out.append("#" * b.level + " " + _md_inline(b.text))
         elif isinstance(b, Para):
-            out.append(b.text)
+            out.append(_md_inline(b.text))
         elif isinstance(b, Table):
             if b.caption:
-                out.append(f"*{b.caption}*")
+                out.append(f"*{_md_escape(b.caption)}*")
             out.append(md_table(b.df, b.index))
         elif isinstance(b, Image):
-            out.append(f"![{b.alt}]({b.file})")
+            out.append(f"![{_md_escape(b.alt)}]({b.file})")  # the file is the report's own PNG
         elif isinstance(b, Bullets):
             out.append("\n".join(f"- {_md_escape(i)}" for i in b.items) if b.items else "- (none)")
     return "\n\n".join(out) + "\n"

@@ -248,7 +248,9 @@ def anytime_figure(
     if first < horizon:
         ax2.set_xlim(first * 0.8, horizon * 1.1)
     ax1.set_ylabel("objective", fontsize=FONT)
-    ax1.set_title(f"{instance}", fontsize=FONT)
+    from robosched.textsafe import figure as safe
+
+    ax1.set_title(safe(instance), fontsize=FONT)  # a name from a file: cut, as in the Gantt chart
     ax2.set_ylabel("mean incumbent / reference", fontsize=FONT)
     ax2.set_title("mean over the instances with an incumbent\nat that time", fontsize=FONT)
     for ax in (ax1, ax2):  # below the panel, off the curves and the dotted share lines
