@@ -841,10 +841,30 @@ def main(argv: list[str] | None = None) -> None:
         sys.stderr.write(f"robosched: error: {terminal(where)}{terminal(_one_line(exc.strerror or str(exc)))}\n")
         sys.exit(2)
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM outside a solve: one line, no traceback
-        from robosched import progress
+        _exit_interrupted()
+    except SystemExit as exc:
+        if _swallowed_interrupt(exc):  # typer turned the Ctrl-C (or SIGTERM) into a silent exit 130
+            _exit_interrupted()
+        raise
 
-        sys.stderr.write("interrupted\n" if progress.signal_words() == "Ctrl-C" else "terminated (SIGTERM)\n")
-        sys.exit(progress.exit_status())
+
+def _exit_interrupted() -> None:
+    """One line saying which stop it was, and the shell's exit status for it (130 or 143)."""
+    from robosched import progress
+
+    sys.stderr.write("interrupted\n" if progress.signal_words() == "Ctrl-C" else "terminated (SIGTERM)\n")
+    sys.exit(progress.exit_status())
+
+
+def _swallowed_interrupt(exc: BaseException) -> bool:
+    """Whether ``exc`` is typer's ``Exit(130)`` raised *from* a KeyboardInterrupt that no
+    command handled (a command that handles one says so itself and exits on its own)."""
+    seen: BaseException | None = exc
+    while seen is not None:
+        if isinstance(seen.__cause__, KeyboardInterrupt):
+            return getattr(seen, "exit_code", getattr(seen, "code", None)) == INTERRUPTED
+        seen = seen.__context__
+    return False
 
 
 # Extension hook: colleagues' packages add `report` and `train` commands when present.

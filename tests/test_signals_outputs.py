@@ -85,6 +85,23 @@ def test_sigterm_during_solve_writes_the_best_result(tmp_path: Path) -> None:
     assert data["status"] in ("feasible", "unknown") and "SIGTERM" in data["message"]
 
 
+@pytest.mark.slow
+def test_sigterm_during_train_is_one_line_and_143(tmp_path: Path) -> None:
+    """Outside a solve typer turns the KeyboardInterrupt into a silent exit 130; the
+    entry point says which stop it was and exits as the shell expects."""
+    proc = start_robosched(["train", "temporal", "--instances", "3", "--epochs", "100000", "-o", str(tmp_path / "m.pt"),
+                            "--cache", str(tmp_path / "cache")], cwd=tmp_path, env=ENV)
+    try:
+        time.sleep(10.0)
+        assert proc.poll() is None, proc.communicate()
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 143 and err.rstrip().endswith("terminated (SIGTERM)") and "Traceback" not in err
+
+
 # ---------------------------------------------------------------------------- 15: no orphan workers
 def _report_with_workers(tmp_path: Path) -> tuple[subprocess.Popen[str], list[int]]:
     """A ``report -j 2`` child with its two pool workers up; (process, its children)."""
