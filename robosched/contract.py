@@ -28,6 +28,7 @@ was checked against (:mod:`robosched.identity`), so its file is never taken for 
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 from robosched.problems import Problem
@@ -58,9 +59,59 @@ def enforce(problem: Problem, result: Result) -> Result:
 
     result = replace(result, instance_fingerprint=fingerprint(problem))  # which instance it was checked for
     result = _validated(problem, result)
+    result = rounded(problem, result)
     result = _objective_agrees(problem, result)
     result = bound_below_objective(result)
     return _optimal_means_proved(result)
+
+
+def lattice_step(problem: Problem, result: Result) -> int | None:
+    """The objective is a multiple of ``1 / step`` (temporal and transport makespans: 1;
+    coalition: its objective scale's divisor, e.g. 10 for ``resource_weight`` 0.1);
+    ``None`` for a custom objective, whose lattice robosched does not know."""
+    if result.metrics.get("objective_source") == CUSTOM:
+        return None
+    if problem.kind == "coalition":
+        from robosched.errors import InputError
+        from robosched.formulations.coalition_common import objective_scale
+
+        try:
+            return objective_scale(problem).divisor  # type: ignore[arg-type]
+        except InputError:
+            return None
+    return 1
+
+
+def on_lattice(value: float | None, step: int | None) -> float | None:
+    """``value`` without float noise: onto the lattice of ``1 / step`` where within noise
+    of a point of it, else (and for an unknown lattice) to 12 significant digits, an
+    integral value to that integer (so 79.80000000000001 is 79.8, 1922.9999999999989 is
+    1923.0). A value farther from the lattice is kept, for the checks to see."""
+    if value is None or not math.isfinite(value):
+        return value
+    v = float(value)
+    if step is not None:
+        r = round(v * step)
+        if abs(v * step - r) <= 1e-6 * max(1.0, abs(v * step)):
+            return r / step
+    r = round(v)
+    if abs(v - r) <= 1e-9 * max(1.0, abs(v)):
+        return float(r)
+    return float(f"{v:.12g}")
+
+
+def rounded(problem: Problem, result: Result) -> Result:
+    """``result``'s objective, bound, trace and float metrics on the objective's lattice
+    (:func:`on_lattice`), once here for every method."""
+    step = lattice_step(problem, result)
+    metrics = {k: on_lattice(v, None) if type(v) is float else v for k, v in result.metrics.items()}
+    for key in ("weighted", "makespan", "resource_cost"):
+        if type(metrics.get(key)) is float:
+            metrics[key] = on_lattice(metrics[key], step if key == "weighted" else 1)
+    trace = tuple(replace(p, objective=on_lattice(p.objective, step), bound=on_lattice(p.bound, step))
+                  for p in result.trace)
+    return replace(result, objective=on_lattice(result.objective, step), bound=on_lattice(result.bound, step),
+                   metrics=metrics, trace=trace)
 
 
 def _note(result: Result, text: str) -> str:
