@@ -102,3 +102,24 @@ def test_cli_prints_one_line_and_exits_2(tmp_path: Path, name: str) -> None:
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("robosched: error: ") and path.name in lines[0], run.stderr
     assert "weights_only" not in run.stderr
+
+
+@pytest.mark.parametrize(
+    ("args", "option"),
+    [
+        (["train", "temporal", "--hidden", "8192", "--heads", "8"], "--hidden"),
+        (["train", "temporal", "--layers", "100000"], "--layers"),
+        (["train", "temporal-distill", "--heads", "128", "--hidden", "128"], "--heads"),
+        (["train", "transport", "--hidden", "200000"], "--hidden"),
+    ],
+)
+def test_train_refuses_networks_a_checkpoint_could_not_hold(
+    args: list[str], option: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from robosched import cli
+
+    with pytest.raises(SystemExit) as info:
+        cli.main([*args, "-o", "never.pt"])
+    assert info.value.code == 2
+    assert capsys.readouterr().err.startswith(f"robosched: error: {option}: must be")
+    assert not Path("never.pt").exists()

@@ -61,6 +61,11 @@ def train_transport(
 
     if episodes < 0 or count < 1 or val < 1:
         raise InputError("--episodes", "episodes must be >= 0, count and val >= 1")
+    from robosched.learning.core import MAX_HIDDEN
+
+    hidden = settings.get("hidden", 1)
+    if not 1 <= hidden <= MAX_HIDDEN:  # the limit a checkpoint is loaded under
+        raise InputError("--hidden", f"must be in [1, {MAX_HIDDEN}], got {hidden}")
     console = Console(stderr=True, quiet=not show_progress, soft_wrap=True)  # whole lines off a terminal
     train_set, val_set = instance_sets(instances, count, val, seed)
     s = DqnSettings(episodes=episodes, seed=seed, **settings)
