@@ -165,3 +165,50 @@ def test_temporal_custom_maximisation_keeps_its_bound_above(temporal_00374) -> N
     r = milp_temporal.solve_model(mm, temporal_00374, time_limit=1, threads=1)
     assert r.status in (Status.FEASIBLE, Status.OPTIMAL), r.message
     assert "contract violation" not in r.message and r.bound >= r.objective - 1e-6 and r.gap >= -1e-9
+
+
+# ------------------------------------------------------------------ item 25: the API as strict as the CLI
+@pytest.mark.parametrize("bad", [0, -1, float("nan")])
+def test_solve_model_refuses_a_bad_time_limit(temporal_00374, coalition_tiny, transport_ft06, bad) -> None:
+    from robosched.errors import InputError
+
+    calls = [
+        lambda: cp_temporal.solve_model(cp_temporal.build(temporal_00374), time_limit=bad),
+        lambda: cp_coalition.solve_model(cp_coalition.build(coalition_tiny), time_limit=bad),
+        lambda: cp_transport.solve_model(cp_transport.build(transport_ft06), time_limit=bad),
+        lambda: milp_temporal.solve_model(milp_temporal.build(temporal_00374), temporal_00374, time_limit=bad),
+        lambda: milp_coalition.solve_model(milp_coalition.build(coalition_tiny), time_limit=bad),
+    ]
+    for call in calls:
+        with pytest.raises(InputError, match="time_limit"):
+            call()
+
+
+def test_a_warm_start_of_the_wrong_type_is_an_input_error(temporal_00374) -> None:
+    from robosched.errors import InputError
+    from robosched.solve import solve
+
+    with pytest.raises(InputError, match="warm_start"):
+        solve(temporal_00374, "cpsat", time_limit=2, warm_start=temporal_00374)
+    with pytest.raises(InputError, match="warm_start"):
+        cp_temporal.solve_model(cp_temporal.build(temporal_00374), time_limit=2, warm_start=temporal_00374)
+
+
+def test_milp_model_of_another_instance_is_an_input_error(temporal_00374) -> None:
+    from robosched.errors import InputError
+
+    other = load_problem(ROOT / "instances/temporal/small-r2-0000.json")
+    with pytest.raises(InputError, match="another instance"):
+        milp_temporal.solve_model(milp_temporal.build(temporal_00374), other, time_limit=2)
+
+
+def test_solve_model_reports_what_became_of_the_warm_start(temporal_00374, transport_ft06) -> None:
+    from robosched.solve import solve
+
+    start = solve(temporal_00374, "edf", time_limit=2).schedule
+    r = cp_temporal.solve_model(cp_temporal.build(temporal_00374), time_limit=5, threads=1, warm_start=start)
+    assert r.metrics["warm_start"] in ("accepted", "guided", "not used")
+    plan = solve(transport_ft06, "fifo", time_limit=2).schedule
+    r = solve(transport_ft06, "cpsat", time_limit=5, threads=1, warm_start=plan)
+    assert r.metrics["warm_start"] in ("accepted", "guided", "not used")
+    assert "warm_start" not in solve(transport_ft06, "cpsat", time_limit=5, threads=1).metrics

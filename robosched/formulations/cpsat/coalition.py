@@ -231,7 +231,9 @@ def solve_model(
     build() (rows, variables, domains) that CP-SAT proves infeasible within the internal
     horizon is ``unknown``: that horizon is provably safe for the instance alone."""
     from robosched.contract import enforce
+    from robosched.problems.common import check_time_limit
 
+    time_limit = check_time_limit(time_limit, "time_limit")
     custom = objective_changed(cm.model, cm.objective_fingerprint)
     out = run(
         cm.model, time_limit=time_limit, seed=seed, threads=threads, log=log, log_callback=log_callback,

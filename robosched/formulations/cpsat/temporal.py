@@ -324,13 +324,20 @@ def solve_model(
     is safe for the instance only, not for the additions: a proof of infeasibility
     within it makes the horizon grow (:data:`HORIZON_GROWTH`) and CP-SAT run again in
     the time left, and where none is found the result is ``unknown`` with the reason.
-    If CP-SAT finds nothing and ``warm_start`` is valid, it is returned with
-    ``source="warm_start"``.
+    ``warm_start`` hints a model that has no hint yet (``metrics["warm_start"]`` says
+    whether CP-SAT took it); if CP-SAT finds nothing and it is valid, it is returned
+    with ``source="warm_start"``.
     """
     from robosched.contract import enforce
     from robosched.problems.common import check_time_limit
 
     time_limit = check_time_limit(time_limit, "time_limit")
+    if warm_start is not None:
+        from robosched.identity import check_warm_start
+
+        check_warm_start(built.problem, warm_start)
+        if not (built.model.proto.has_solution_hint() and len(built.model.proto.solution_hint.vars)):
+            built.hint(warm_start)
     t0 = time.perf_counter()
     changed = built.changed()
 

@@ -1047,6 +1047,9 @@ def solve_model(
     objective and bound are that objective's, ``metrics["objective_source"] == "custom"``
     and ``metrics["custom_objective_on_schedule"]`` is it evaluated on the schedule.
     """
+    from robosched.problems.common import check_time_limit
+
+    time_limit = check_time_limit(time_limit, "time_limit")
     p = cm.problem
     assert cm.makespan is not None
     custom = cm.objective_replaced()
@@ -1063,6 +1066,8 @@ def solve_model(
     status, bound, trace, notes = out.status, out.bound, out.trace, [out.message]
     schedule = extract(cm, out.solver) if out.has_solution else None
     metrics: dict[str, Any] = {}
+    if out.hint:  # what CP-SAT did with the model's hint (the caller's add_hint)
+        metrics["warm_start"] = out.hint
     if custom:
         metrics["objective_source"] = CUSTOM
         if is_maximization(cm.model):
@@ -1255,7 +1260,12 @@ def solve(
             message=f"{why}{when}: returning the {'warm start' if own else 'serial plan'}",
             trace=(TracePoint(time.perf_counter() - t0, obj, res.bound, "hint"),),
         )
-    res = replace(res, runtime_s=time.perf_counter() - t0, metrics={**dict(res.metrics), **bound_metrics})
+    metrics = {**dict(res.metrics), **bound_metrics}
+    if warm_start is None:  # the hint was robosched's own (the serial or tails plan), not a warm start
+        metrics.pop("warm_start", None)
+    elif note:  # the warm start could not be turned into a hint
+        metrics["warm_start"] = "not used"
+    res = replace(res, runtime_s=time.perf_counter() - t0, metrics=metrics)
     if note:
         res = replace(res, message="; ".join(x for x in (res.message, note) if x))
     return res

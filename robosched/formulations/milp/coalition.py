@@ -257,6 +257,9 @@ def solve_model(
     (``m.scale``) sets the absolute gap that proves optimality; a user objective that
     leaves the lattice should set ``m.scale`` to ``ObjectiveScale(1, 0, 10**6)`` or so.
     ``trace_bounds`` also records dual-bound improvements in the trace (HiGHS)."""
+    from robosched.problems.common import check_time_limit
+
+    time_limit = check_time_limit(time_limit, "time_limit")
     problem: CoalitionProblem = m.problem
     t0 = time.perf_counter()
     if start is not None:

@@ -221,6 +221,18 @@ def build(problem: TemporalProblem, horizon: int | None = None) -> pyo.ConcreteM
     return m
 
 
+def _check_model_of(m: pyo.ConcreteModel, problem: TemporalProblem) -> None:
+    """Refuse a model that :func:`build` made for another instance than ``problem``."""
+    if not isinstance(problem, TemporalProblem):
+        raise InputError("problem", f"expected a temporal problem, got {getattr(problem, 'kind', type(problem).__name__)}")
+    eligible = {(t.id, r) for t in problem.tasks for r in t.durations}
+    if set(m.TASKS) != set(problem.task_ids) or set(m.ELIGIBLE) != eligible:
+        raise InputError(
+            "problem",
+            f"the model was built for another instance ({m.name!r}) than {problem.name!r}: its tasks or robots differ",
+        )
+
+
 def changed(m: pyo.ConcreteModel) -> bool:
     """Whether ``m`` has rows, variables or bounds that :func:`build` did not make."""
     baseline = getattr(m, "baseline", "")
@@ -328,6 +340,10 @@ def solve_model(
     fixed values) that horizon is safe for the instance alone, so a proof
     within it gives ``unknown`` with the reason (pass a larger ``horizon`` to ``build``).
     """
+    from robosched.problems.common import check_time_limit
+
+    time_limit = check_time_limit(time_limit, "time_limit")
+    _check_model_of(m, problem)
     t0 = time.perf_counter()
     user_changed = changed(m)
     standard = m.makespan_obj.active

@@ -518,6 +518,9 @@ def solve_model(
     ``metrics["objective_source"] == "custom"`` and
     ``metrics["custom_objective_on_schedule"]`` is the objective at the returned values.
     """
+    from robosched.problems.common import check_time_limit
+
+    time_limit = check_time_limit(time_limit, "time_limit")
     p: TransportProblem = m._meta["problem"]
     custom = objective_replaced(m)
     out = solve_pyomo(m, solver=solver, time_limit=time_limit, threads=threads, seed=seed, warm_start=warm_start,
