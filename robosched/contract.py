@@ -101,13 +101,12 @@ def on_lattice(value: float | None, step: int | None) -> float | None:
 
 
 def rounded(problem: Problem, result: Result) -> Result:
-    """``result``'s objective, bound, trace and float metrics on the objective's lattice
-    (:func:`on_lattice`), once here for every method."""
+    """``result``'s objective, bound, trace and custom objective evaluation on the
+    objective's lattice (:func:`on_lattice`), once here for every method."""
     step = lattice_step(problem, result)
-    metrics = {k: on_lattice(v, None) if type(v) is float else v for k, v in result.metrics.items()}
-    for key in ("weighted", "makespan", "resource_cost"):
-        if type(metrics.get(key)) is float:
-            metrics[key] = on_lattice(metrics[key], step if key == "weighted" else 1)
+    metrics = dict(result.metrics)  # the validator's own are exact; a model's evaluation of its objective is not
+    if type(metrics.get("custom_objective_on_schedule")) is float:
+        metrics["custom_objective_on_schedule"] = on_lattice(metrics["custom_objective_on_schedule"], None)
     trace = tuple(replace(p, objective=on_lattice(p.objective, step), bound=on_lattice(p.bound, step))
                   for p in result.trace)
     return replace(result, objective=on_lattice(result.objective, step), bound=on_lattice(result.bound, step),

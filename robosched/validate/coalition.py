@@ -27,6 +27,8 @@ Beside them, the paper's definitions (DBGM, section IV-A, Table I and Eq. 7), un
 
 from __future__ import annotations
 
+from fractions import Fraction
+
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Schedule
 from robosched.validate.violation import Violation, overlapping_pairs
@@ -188,7 +190,9 @@ def coalition_metrics(problem: CoalitionProblem, schedule: Schedule) -> dict[str
         "resource_cost_normalized": ratio,
         "idle_time": idle_time,
         "idle_rate": idle_time / total_available if total_available else 0.0,
-        "weighted": makespan + problem.resource_weight * excess,
+        # exact (the weight's shortest decimal times the cost), then one rounding: 40 + 0.1 * 398
+        # is 79.8, not the float product's 79.80000000000001
+        "weighted": float(makespan + Fraction(repr(float(problem.resource_weight))) * excess),
         "paper_ms": makespan,
         "paper_ir": paper_ir,
         "paper_rc": excess,
