@@ -135,22 +135,36 @@ def _wide(bound: float, infeasible: bool) -> pyo.ConcreteModel:
 
 
 def test_milp_proofs_need_a_tolerance_below_half_a_time_unit() -> None:
+    """Up to 2.5e9 the integrality tolerance is tightened to a quarter time unit over the
+    model's big-Ms, so proofs hold; beyond, HiGHS's finest tolerance (1e-10) can hide half
+    a time unit and neither infeasible nor optimal is claimed."""
     small = solve_pyomo(_wide(10, True), time_limit=5, threads=1)
     assert small.status is Status.INFEASIBLE
-    wide = solve_pyomo(_wide(10**6, True), time_limit=5, threads=1)
-    assert wide.status is Status.UNKNOWN and wide.bound is None and "not a proof" in wide.message
+    assert solve_pyomo(_wide(10**6, True), time_limit=5, threads=1).status is Status.INFEASIBLE
     opt = solve_pyomo(_wide(10**6, False), time_limit=5, threads=1, abs_gap=0.5)
+    assert opt.status is Status.OPTIMAL and opt.objective == pytest.approx(1)
+    wide = solve_pyomo(_wide(10**10, True), time_limit=5, threads=1)
+    assert wide.status is Status.UNKNOWN and wide.bound is None and "not a proof" in wide.message
+    opt = solve_pyomo(_wide(10**10, False), time_limit=5, threads=1, abs_gap=0.5)
     assert opt.status is Status.FEASIBLE and opt.bound is None and opt.objective == pytest.approx(1)
     assert "integrality tolerance" in opt.message
-    tight = solve_pyomo(_wide(10**6, False), time_limit=5, threads=1, abs_gap=0.5,
-                        options={"mip_feasibility_tolerance": 1e-9})
-    assert tight.status is Status.OPTIMAL  # 10**6 x 1e-9 hides no time unit
+    loose = solve_pyomo(_wide(10**6, True), time_limit=5, threads=1, options={"mip_feasibility_tolerance": 1e-6})
+    assert loose.status is Status.UNKNOWN  # the user's own tolerance is kept, and judged
 
 
-def test_milp_at_a_million_horizon_claims_no_optimum() -> None:
+def test_milp_at_a_million_horizon_proves_its_optimum() -> None:
+    """A 10**7-duration task made HiGHS (integrality tolerance 1e-6) return overlapping
+    tasks; with the tolerance scaled to the horizon the optimum is proved and validated."""
     tasks = tuple(TemporalTask(str(i), {"0": 400_000 + i, "1": 400_000}) for i in range(3))
     problem = TemporalProblem(robots=("0", "1"), tasks=tasks, proximity=None)
     result = solve(problem, "milp", time_limit=10, threads=1)
-    assert result.status is Status.FEASIBLE and result.objective == 800_000 and result.bound is None
-    assert "not a proof" in result.message
+    assert result.status is Status.OPTIMAL and result.objective == 800_000 == result.bound
+
+
+def test_milp_past_its_tolerances_claims_no_optimum() -> None:
+    tasks = tuple(TemporalTask(str(i), {"0": 10**9 - i, "1": 10**9 - 5}) for i in range(6))
+    problem = TemporalProblem(robots=("0", "1"), tasks=tasks, proximity=None)
+    result = solve(problem, "milp", time_limit=10, threads=1)
+    assert result.status in (Status.FEASIBLE, Status.UNKNOWN) and result.bound is None
+    assert "not a proof" in result.message or result.status is Status.UNKNOWN
     json.dumps(result.to_dict())  # still a writable result

@@ -178,8 +178,11 @@ def solve_pyomo(
     solving).
     """
     check_highs_options(options or {}, solver=solver)
+    options = dict(options or {})
+    if solver.lower() in HIGHS_NAMES:
+        options = _integrality_for_scale(model, options)
     req = _Request(
-        model, solver, time_limit, threads, seed, warm_start, log, abs_gap, rel_gap, bounded, dict(options or {}),
+        model, solver, time_limit, threads, seed, warm_start, log, abs_gap, rel_gap, bounded, options,
         trace_bounds, divisor, min_time,
     )
     outcome = _solve_highs(req) if solver.lower() in HIGHS_NAMES else _solve_legacy(req)
@@ -495,6 +498,27 @@ def _time_scale(model: pyo.ConcreteModel) -> float:
             if b is not None and math.isfinite(b):
                 scale = max(scale, abs(float(b)))
     return scale
+
+
+# HiGHS refuses a mip_feasibility_tolerance below this.
+_FINEST_INTEGRALITY_TOL = 1e-10
+
+
+def _integrality_for_scale(model: pyo.ConcreteModel, options: dict[str, Any]) -> dict[str, Any]:
+    """``options`` with HiGHS's integrality tolerance tightened to a quarter time unit over
+    the model's big-Ms, unless the user set one.
+
+    Why: at HiGHS's default (1e-6), a binary of 1 - 1e-6 in a big-M row of 10**7 leaves 10
+    time units of slack, and the "solution" overlaps tasks the rounded binaries separate
+    (a 10**7 duration gave a schedule the validator rejected). Up to 2.5e9 a tolerance of
+    0.25 / scale closes that hole; beyond, HiGHS's finest (1e-10) is used, and from 5e9 on
+    :func:`_within_tolerance` keeps no proof."""
+    if "mip_feasibility_tolerance" in options:
+        return options
+    scale = _time_scale(model)
+    if scale * _INTEGRALITY_TOL < 0.5:
+        return options
+    return {**options, "mip_feasibility_tolerance": max(_FINEST_INTEGRALITY_TOL, 0.25 / scale)}
 
 
 def _within_tolerance(model: pyo.ConcreteModel, outcome: MilpOutcome, options: dict[str, Any]) -> MilpOutcome:
