@@ -12,7 +12,11 @@ A mutation is a pure function ``(data, choose) -> (new data, description)`` wher
   type: str, int, float, list, dict, null, bool;
 * ``duplicate``: copy one entry of one list (duplicate ids, repeated pairs ...);
 * ``extreme``: one value becomes negative, 0, 10**12, -10**12, NaN, +-Infinity, 1e300,
-  an empty list / object / string, or a huge string.
+  an empty list / object / string, or a huge string;
+* ``magnitude``: one integer field (a time, a capacity, a count, a team size) becomes
+  10**7, 10**9, 10**12, 10**19 or 10**30: robosched supports some of these and must
+  refuse the rest at load (one line naming the field), never crash, hang or answer
+  falsely in between.
 
 The contract checked for every mutated file (see :func:`check_outcome`): exit 2 with
 exactly one stderr line ``robosched: error: <file>: ...`` and nothing written; or exit 0
@@ -28,6 +32,8 @@ import copy
 import io
 import json
 import math
+import os
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,7 +49,8 @@ JsonPath = tuple[str | int, ...]
 REPO = Path(__file__).resolve().parents[1]
 INSTANCES = REPO / "instances"
 
-MUTATIONS = ("drop", "rename", "retype", "duplicate", "extreme")
+MUTATIONS = ("drop", "rename", "retype", "duplicate", "extreme", "magnitude")
+MAGNITUDES = (10**7, 10**9, 10**12, 10**19, 10**30)
 
 # Fast methods per kind: an exact one (cpsat, 1 thread) and the heuristics.
 HEURISTICS = {
@@ -165,6 +172,20 @@ RETYPE_VALUES: dict[str, list[Any]] = {
 EXTREMES: list[Any] = [-1, -7, 0, 10**12, -(10**12), math.nan, math.inf, -math.inf, 1e300, [], {}, "", "x" * 300]
 
 
+_COUNT_WORDS = ("capacity", "payload", "count", "size", "team")
+
+
+def field_class(path: JsonPath) -> str:
+    """What an integer field holds, for the magnitude counts: ``capacity``, ``count`` or
+    ``time`` (everything else in the three formats is a time or a time bound)."""
+    names = " ".join(str(p).lower() for p in path if isinstance(p, str))
+    if "capacity" in names or "payload" in names:
+        return "capacity"
+    if any(w in names for w in _COUNT_WORDS):
+        return "count"
+    return "time"
+
+
 def mutate(data: dict[str, Any], cls: str, choose: Choose) -> tuple[dict[str, Any], str]:
     """One mutation of class ``cls`` of a deep copy of ``data``; returns it and a
     description (``"rename tasks[2].deadline -> dedline"``). Falls back to ``retype`` when
@@ -193,6 +214,14 @@ def mutate(data: dict[str, Any], cls: str, choose: Choose) -> tuple[dict[str, An
             i = choose(len(lst))
             lst.insert(choose(len(lst) + 1), copy.deepcopy(lst[i]))
             return data, f"duplicate {show((*p, i))}"
+        cls = "retype"
+    if cls == "magnitude":
+        ints = [p for p in every if p and isinstance(at(data, p), int) and not isinstance(at(data, p), bool)]
+        if ints:
+            p = _pick_path(ints, choose)
+            value = _pick(list(MAGNITUDES), choose)
+            _set(data, p, value)
+            return data, f"magnitude {show(p)} = 10**{len(str(value)) - 1} ({field_class(p)})"
         cls = "retype"
     non_root = [p for p in every if p]
     p = _pick_path(non_root, choose)
@@ -244,6 +273,7 @@ class Case:
     command: str
     outcome: str = ""
     problems: list[str] = field(default_factory=list)
+    wall_s: float = 0.0
 
 
 def _error_ok(ran: Ran, named: Path | tuple[Path, ...], case: Case) -> None:
@@ -278,7 +308,9 @@ def check_solve(instance: Path, method: str, folder: Path, time_limit: float = 2
     if method in ("cpsat", "milp"):
         args += ["--threads", "1"]
     case = Case(f"solve --method {method}")
+    t0 = time.perf_counter()
     ran = run_cli(*args)
+    case.wall_s = time.perf_counter() - t0
     if not _common(ran, case):
         return case
     written = sorted(p.name for p in out.parent.iterdir()) if out.parent.exists() else []
@@ -332,7 +364,7 @@ def check_info(instance: Path) -> Case:
 def check_validate(instance: Path, schedule: Path) -> Case:
     """``validate INSTANCE SCHEDULE``: an exit-2 line names one of the two files (a
     mismatch between them, e.g. a result for another instance, is about both). Exit 1 is
-    fine when it lists violations (one per line)."""
+    fine when it lists violations or a result file's false claims (one per line)."""
     named = (instance, schedule)
     case = Case("validate")
     ran = run_cli("validate", str(instance), str(schedule))
@@ -342,7 +374,9 @@ def check_validate(instance: Path, schedule: Path) -> Case:
     if ran.code == 2:
         _error_ok(ran, named, case)
     elif ran.code == 1:
-        if not (ran.stderr.strip().startswith("infeasible:") or ran.stdout.startswith("no schedule")):
+        err = ran.stderr.strip()
+        listed = err.startswith("infeasible:") or err.endswith("false claim(s)") or ran.stdout.startswith("no schedule")
+        if not listed:
             case.problems.append(f"exit 1 without a violation count: {ran.stdout!r} {ran.stderr!r}")
     elif ran.code != 0:
         case.problems.append(f"exit {ran.code}: {ran.stderr!r}")
@@ -374,3 +408,119 @@ KNOWN_BUGS: dict[str, Callable[[Case], bool]] = {}
 
 def known_bug(case: Case) -> str | None:
     return next((name for name, match in KNOWN_BUGS.items() if case.problems and match(case)), None)
+
+
+# ---------------------------------------------------------------------------- time and claims
+def past_limit(case: Case, time_limit: float, overhead_s: float = 1.0) -> bool:
+    """Whether a solve ran past its limit plus the slack robosched promises (10% or 1 s,
+    whichever is larger) plus ``overhead_s`` for loading, validating and writing (measured
+    in-process, so no interpreter start-up)."""
+    return case.wall_s > time_limit + max(0.1 * time_limit, 1.0) + overhead_s
+
+
+def false_claims(instance: Path, result_file: Path, folder: Path) -> list[str]:
+    """Claims of a solve's result that another method disproves.
+
+    An ``infeasible`` answer is false when one of the kind's heuristics finds a schedule
+    the validator accepts; an ``optimal`` objective is false when a heuristic's validated
+    schedule is better. The objective and bound themselves are checked by ``validate``
+    (which recomputes them), run here on the result file."""
+    from robosched.io import load_schedule
+    from robosched.validate import objective_value, validate
+
+    _, result = load_schedule(result_file)
+    if result is None or result.status.value not in ("infeasible", "optimal"):
+        return []
+    problem = load_problem(instance)
+    found = []
+    for method in HEURISTICS[problem.kind]:
+        out = folder / f"claim-{method}.json"
+        ran = run_cli("solve", str(instance), "--method", method, "--time-limit", "2", "--out", str(out))
+        if ran.code != 0 or not out.exists():
+            continue
+        sched, other = load_schedule(out)
+        if other is None or sched is None or not other.status.has_schedule or validate(problem, sched):
+            continue
+        value = objective_value(problem, sched)
+        if result.status.value == "infeasible":
+            found.append(f"claimed infeasible, but {method} found a valid schedule (objective {value:g})")
+        elif result.objective is not None and value < result.objective - 1e-6 * max(1.0, abs(value)):
+            found.append(f"claimed optimal {result.objective:g}, but {method} found {value:g}")
+    checked = run_cli("validate", str(instance), str(result_file))
+    if checked.code not in (0, 1) or checked.exception is not None:
+        found.append(f"validate of the result exits {checked.code}: {checked.stderr.strip()[:200]}")
+    elif checked.code == 1 and result.status.value == "optimal":
+        found.append(f"validate rejects the claims of the result: {(checked.stdout + checked.stderr).strip()[:200]}")
+    return found
+
+
+# ---------------------------------------------------------------------------- output folders
+def _victims(root: Path, names: list[str]) -> dict[str, Path]:
+    """One file outside the output folder per output name, each with known content."""
+    victims = {}
+    for name in names:
+        v = root / "victims" / f"victim-{name}"
+        v.parent.mkdir(parents=True, exist_ok=True)
+        v.write_text(f"the user's own {name}\n")
+        victims[name] = v
+    return victims
+
+
+def _linked_folder(folder: Path, victims: dict[str, Path]) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, victim in victims.items():
+        link = folder / name
+        link.parent.mkdir(parents=True, exist_ok=True)
+        os.symlink(victim, link)
+
+
+def _untouched(victims: dict[str, Path]) -> list[str]:
+    return [
+        f"{v} was written through the symlink {name}"
+        for name, v in victims.items()
+        if v.read_bytes() != f"the user's own {name}\n".encode()
+    ]
+
+
+def check_linked_outputs(kind: str, instance: Path, plan: Path, root: Path) -> list[Case]:
+    """``solve``, ``report`` and ``simulate`` into output folders whose file names are
+    symlinks to files elsewhere (``victim-*``), and a report into a folder holding the
+    user's own PNGs that merely match the report's name patterns: nothing outside the
+    folder may change, and nothing the user made may vanish."""
+    cases = []
+    solve_case = Case("solve into symlinks")
+    victims = _victims(root / "solve", ["result.json", "gantt.png"])
+    _linked_folder(root / "solve" / "out", victims)
+    ran = run_cli("solve", str(instance), "--method", HEURISTICS[kind][0], "--time-limit", "2",
+                  "--out", str(root / "solve" / "out" / "result.json"),
+                  "--gantt", str(root / "solve" / "out" / "gantt.png"))
+    if _common(ran, solve_case):
+        solve_case.outcome = f"exit{ran.code}"
+        solve_case.problems += _untouched(victims)
+    cases.append(solve_case)
+
+    report_case = Case("report into symlinks")
+    out = root / "report" / "out"
+    victims = _victims(root / "report", ["runs.csv", "rows.jsonl", "report.md"])
+    _linked_folder(out, victims)
+    own = {name: out / name for name in (f"gantt_{kind}_plan.png", f"solved_{kind}_notes.png")}
+    for f in own.values():
+        f.write_text("the user's own picture\n")
+    ran = run_cli("report", "-i", str(instance), "-m", HEURISTICS[kind][0], "-t", "1", "-j", "0",
+                  "--no-progress", "-o", str(out))
+    if _common(ran, report_case):
+        report_case.outcome = f"exit{ran.code}"
+        report_case.problems += _untouched(victims)
+        report_case.problems += [f"the report deleted the user's {n}" for n, f in own.items() if not f.exists()]
+    cases.append(report_case)
+
+    sim_case = Case("simulate into symlinks")
+    out = root / "simulate" / "out"
+    victims = _victims(root / "simulate", ["runs.csv", "summary.csv", "makespans.png", "summary.json"])
+    _linked_folder(out, victims)
+    ran = run_cli("simulate", str(instance), str(plan), "--noise", "0.1", "--runs", "2", "--out", str(out))
+    if _common(ran, sim_case):
+        sim_case.outcome = f"exit{ran.code}"
+        sim_case.problems += _untouched(victims)
+    cases.append(sim_case)
+    return cases

@@ -25,8 +25,10 @@ from fuzz_mutations import (
     MUTATIONS,
     base_instances,
     check_info,
+    check_linked_outputs,
     check_solve,
     check_validate,
+    false_claims,
     known_bug,
     mutate,
     reference_schedule,
@@ -131,6 +133,43 @@ def test_mutated_result_file(kind: str, data: st.DataObject) -> None:
         event(f"mutation class: {cls}")
         sched = write_json(folder / "result.json", doc)
         assert_contract([check_validate(inst, sched)], [what])
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@settings(max_examples=12, deadline=None, derandomize=True, database=None)
+@given(data=st.data())
+def test_magnitudes_are_refused_or_answered_truly(kind: str, data: st.DataObject) -> None:
+    """One integer field (a time, capacity, count or team size) at 10**7 ... 10**30: one
+    line and exit 2 where robosched's supported magnitudes end, else an answer whose
+    ``infeasible`` or ``optimal`` no heuristic disproves and whose claims ``validate``
+    accepts (a 10**19 duration once made the MILP "prove" a feasible instance infeasible)."""
+    index = data.draw(st.integers(0, len(bases(kind)) - 1), label="base")
+    doc, what = mutate(bases(kind)[index][1], "magnitude", lambda n: data.draw(st.integers(0, n - 1)))
+    method = data.draw(st.sampled_from(("cpsat", "milp", *FAST_HEURISTICS[kind])), label="method")
+    event(f"{what.split(' = ')[1]}")
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        inst = write_json(folder / "mutated.json", doc)
+        case = check_solve(inst, method, folder, time_limit=1)
+        event(f"{method}: {case.outcome}")
+        result = folder / "out" / "result.json"
+        if case.outcome.startswith("exit0") and result.exists():
+            case.problems += false_claims(inst, result, folder)
+        assert not case.problems, f"{what}, {method}: {case.problems}"
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_outputs_never_written_through_symlinks(kind: str, tmp_path: Path) -> None:
+    """``solve``, ``report`` and ``simulate`` into folders whose output names are symlinks
+    to the user's files elsewhere replace the links and leave those files alone; a report
+    keeps the user's own PNGs that only match its name patterns (``gantt_*``, ``solved_*``).
+    Each of these wrote through the links, or deleted the PNGs, before."""
+    inst = write_json(tmp_path / "instance.json", bases(kind)[0][1])
+    cases = check_linked_outputs(kind, inst, reference(kind, 0), tmp_path / "links")
+    bad = [f"{c.command}: {c.outcome}: {'; '.join(c.problems)}" for c in cases if c.problems]
+    assert not bad, "\n".join(bad)
+    # a report refuses to append to a linked rows.jsonl (exit 2, one line); the rest replace the links
+    assert all(c.outcome in ("exit0", "exit2") for c in cases), [(c.command, c.outcome) for c in cases]
 
 
 def test_unmutated_bases_solve(tmp_path: Path) -> None:
