@@ -70,6 +70,19 @@ def write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
         raise
 
 
+def save_figure(fig: Any, path: str | os.PathLike[str], *, dpi: int, metadata: dict[str, Any] | None = None) -> Path:
+    """Save a matplotlib figure to ``path`` (format from the suffix, PNG without one)
+    atomically, through :func:`write_bytes`: every output robosched writes replaces a
+    symbolic link at its path instead of writing through it, figures included."""
+    import io as _io
+
+    p = Path(path)
+    buffer = _io.BytesIO()
+    fig.savefig(buffer, format=p.suffix.lstrip(".").lower() or "png", dpi=dpi, metadata=metadata)
+    write_bytes(p, buffer.getvalue())
+    return p
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)

@@ -34,7 +34,6 @@ out, so 100-task charts stay readable.
 from __future__ import annotations
 
 import os
-import tempfile
 from collections import defaultdict
 from collections.abc import Iterable
 from itertools import pairwise
@@ -368,18 +367,7 @@ def gantt(
 
     Written atomically (temporary file, then rename), like every robosched output.
     """
+    from robosched.io import save_figure
+
     fig = gantt_figure(problem, schedule, title=title, objective=objective)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=out.suffix or ".png")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format=(out.suffix.lstrip(".") or "png"), dpi=DPI)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)  # mkstemp makes 0600; outputs are for everyone, as in io.write_text
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return out
+    return save_figure(fig, path, dpi=DPI)

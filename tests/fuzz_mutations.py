@@ -501,7 +501,7 @@ def check_linked_outputs(kind: str, instance: Path, plan: Path, root: Path) -> l
 
     report_case = Case("report into symlinks")
     out = root / "report" / "out"
-    victims = _victims(root / "report", ["runs.csv", "rows.jsonl", "report.md"])
+    victims = _victims(root / "report", ["runs.csv", "report.md", f"solved_{kind}.png", f"gantt_{kind}.png"])
     _linked_folder(out, victims)
     own = {name: out / name for name in (f"gantt_{kind}_plan.png", f"solved_{kind}_notes.png")}
     for f in own.values():

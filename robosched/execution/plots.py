@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from robosched.execution.simulate import RunRecord
+from robosched.io import save_figure
 
 
 def makespan_plot(records: list[RunRecord], path: Path, title: str = "", relative: bool = False) -> Path:
@@ -49,8 +50,7 @@ def makespan_plot(records: list[RunRecord], path: Path, title: str = "", relativ
 
     ax.set_title(safe(title, 120), fontsize=10)  # the instance's name is in it: cut, as in the Gantt chart
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -114,6 +114,5 @@ def gantt_with_disturbances(problem: Any, record: RunRecord, path: Path, runs: i
             ax.axvspan(b.time, b.time + b.repair, color="tab:orange", alpha=0.18, lw=0)
     for rp in record.replans:
         ax.axvline(rp.time, color="black", lw=0.8, ls=":", gid="replan")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     return path

@@ -403,8 +403,9 @@ def write_curve(
 ) -> None:
     """Left: the loss parts per epoch (log scale); right: the validation figures."""
     fig = curve_figure(history, loss_keys, val_keys, val_title)
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
+    from robosched.io import save_figure
+
+    save_figure(fig, path, dpi=90)
 
 
 def curve_figure(

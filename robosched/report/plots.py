@@ -40,8 +40,9 @@ def colour_of(method: str, methods: list[str]) -> Any:
 
 
 def _save(fig: Figure, path: Path) -> Path:
-    fig.savefig(path, format="png", metadata=PNG_META, dpi=DPI)
-    return path
+    from robosched.io import save_figure
+
+    return save_figure(fig, path, dpi=DPI, metadata=PNG_META)
 
 
 def group_rows(n_groups: int, n_methods: int) -> list[range]:

@@ -28,7 +28,6 @@ OBJECTIVE_WORDS = {
 }
 MAX_RUN_ROWS = 300
 MAX_MESSAGE = 400  # characters of a run's message under "Runs without a schedule"
-FIGURE_PREFIXES = ("solved_", "normalised_", "anytime_", "gantt_", "robustness_")
 
 
 def is_exact(method: str) -> bool:
@@ -345,16 +344,13 @@ def written_figures(folder: Path) -> list[Path]:
 
 def _clear_old_figures(folder: Path) -> None:
     """Remove the figures an earlier report here wrote (a kind may be gone now), as its
-    manifest lists them, and symbolic links named like the figures this one writes (so
-    that no figure is written through a link). Nothing else: a user's ``gantt_plan.png``
-    beside the report stays."""
+    manifest lists them. Nothing else: a user's ``gantt_plan.png`` beside the report stays
+    (figures are written through :func:`robosched.io.save_figure`, which replaces a link
+    at their path rather than writing through it)."""
     for name in read_manifest(folder):
         if name.endswith(".png"):
             with contextlib.suppress(FileNotFoundError, IsADirectoryError, PermissionError):
                 (folder / name).unlink()
-    for path in folder.glob("*.png"):
-        if path.is_symlink() and path.name.startswith(FIGURE_PREFIXES):
-            path.unlink()
 
 
 def write(

@@ -428,6 +428,7 @@ def write_curve(path: str | Path, history: list[dict[str, Any]]) -> None:
     for ax in axes:  # episodes are whole numbers
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
+    from robosched.io import save_figure
+
+    save_figure(fig, path, dpi=90)
     plt.close(fig)
