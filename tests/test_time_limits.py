@@ -87,3 +87,32 @@ def test_batched_constraints_match_a_full_recomputation() -> None:
                 assert np.array_equal(before, stn.distances)
             checked += 1
     assert checked > 100
+
+
+# ---------------------------------------------------------------- item 10: buffer capacity
+def _with_buffer_capacity(capacity: int):
+    from robosched.generators import generate
+    from robosched.io import problem_from_dict, problem_to_dict
+
+    d = problem_to_dict(generate("transport", "tiny", 1, seed=0)[0])
+    buffers = [s for s in d["stations"] if s.get("kind") == "buffer"]
+    assert buffers
+    for s in buffers:
+        s["capacity"] = capacity
+    return problem_from_dict(d)
+
+
+@pytest.mark.parametrize("method", ["fifo", "priority"])
+def test_dispatch_work_is_independent_of_the_buffer_capacity(method: str) -> None:
+    """One slot per buffer place was built (10^6 took 6.9 s, 10^9 never ended); slots
+    past the jobs' count are never reached, so a huge capacity plans as a large one."""
+    from robosched.heuristics.transport_dispatch import Dispatcher
+
+    huge = _with_buffer_capacity(10**6)
+    assert len(Dispatcher(huge).slots) <= len(huge.buffers) * (len(huge.jobs) + 1)
+    t0 = time.perf_counter()
+    big = solve(huge, method, time_limit=1)
+    assert time.perf_counter() - t0 <= allowance(1)
+    same = solve(_with_buffer_capacity(len(huge.jobs) + 1), method, time_limit=1)
+    assert big.status is Status.FEASIBLE and big.objective == same.objective
+    assert big.schedule == same.schedule

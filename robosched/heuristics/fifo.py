@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 
-from robosched.heuristics.common import heuristic_result
+from robosched.heuristics.common import deadline_of, heuristic_result
 from robosched.heuristics.transport_dispatch import Hop, dispatch, lower_bound
 from robosched.heuristics.transport_priority import check_scheme
 from robosched.problems import Schedule, TransportProblem
@@ -36,7 +36,7 @@ def solve(
     shops both schemes gave the same schedules)."""
     scheme = check_scheme(problem, scheme)
     t0 = time.perf_counter()
-    out = dispatch(problem, first_in, scheme)
+    out = dispatch(problem, first_in, scheme, deadline=deadline_of(t0, time_limit))
     return heuristic_result(
         problem, "fifo", out.schedule, t0, message=out.message, bound=lower_bound(problem), metrics={"scheme": scheme}
     )

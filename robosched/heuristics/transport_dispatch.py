@@ -41,6 +41,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
+from robosched.heuristics.common import TIME_LIMIT_MESSAGE, past
 from robosched.problems import Move, OperationRun, Schedule, TransportProblem
 from robosched.validate.violation import overlaps
 
@@ -125,8 +126,13 @@ class Dispatcher:
         for c in problem.move_conflicts:
             self.conflict_pairs.add((tuple(c.first), tuple(c.second)))  # type: ignore[arg-type]
             self.conflict_pairs.add((tuple(c.second), tuple(c.first)))  # type: ignore[arg-type]
+        # Slots are interchangeable and always taken first-free, so a slot past the jobs'
+        # count is never reached (one per job, plus one so that "every slot held" stays
+        # impossible where it is): the work is independent of the capacity (10^9 once
+        # built 10^9 slots).
+        per_buffer = len(problem.jobs) + 1
         self.slots = (
-            {f"{b.id}#{i}": b.id for b in problem.buffers for i in range(b.capacity or 0)}
+            {f"{b.id}#{i}": b.id for b in problem.buffers for i in range(min(b.capacity or 0, per_buffer))}
             if problem.has_transport and problem.blocking and buffers
             else {}
         )
@@ -603,14 +609,21 @@ class Dispatcher:
         )
 
     # ------------------------------------------------------------------ driver
-    def run(self, rule: Rule, scheme: str = "active", state: _State | None = None) -> DispatchOutcome:
-        """Dispatch with ``rule`` from the initial state (or ``state``, e.g. :meth:`resume`)."""
+    def run(
+        self, rule: Rule, scheme: str = "active", state: _State | None = None, deadline: float | None = None
+    ) -> DispatchOutcome:
+        """Dispatch with ``rule`` from the initial state (or ``state``, e.g. :meth:`resume`).
+
+        ``deadline`` (a :func:`time.perf_counter` value), checked before every hop: past
+        it, no schedule and :data:`~robosched.heuristics.common.TIME_LIMIT_MESSAGE`."""
         if scheme not in SCHEMES:
             raise ValueError(f"unknown generation scheme {scheme!r} (one of {', '.join(SCHEMES)})")
         st = self.start() if state is None else state
         limit = self.step_limit()
         steps = 0
         while not self.done(st):
+            if past(deadline):
+                return DispatchOutcome(None, TIME_LIMIT_MESSAGE)
             steps += 1
             conflict = self.legal_hops(st, scheme)
             if not conflict or steps > limit:
@@ -619,10 +632,12 @@ class Dispatcher:
         return self.outcome(st)
 
 
-def dispatch(problem: TransportProblem, rule: Rule, scheme: str = "active") -> DispatchOutcome:
+def dispatch(
+    problem: TransportProblem, rule: Rule, scheme: str = "active", deadline: float | None = None
+) -> DispatchOutcome:
     """Build a schedule for ``problem``, choosing each hop by ``rule`` (smaller key first)
-    among the hops of ``scheme`` (see :data:`SCHEMES`)."""
-    return Dispatcher(problem).run(rule, scheme)
+    among the hops of ``scheme`` (see :data:`SCHEMES`), stopping at ``deadline``."""
+    return Dispatcher(problem).run(rule, scheme, deadline=deadline)
 
 
 def lower_bound(problem: TransportProblem) -> int:

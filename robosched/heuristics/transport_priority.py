@@ -22,7 +22,7 @@ from __future__ import annotations
 import time
 
 from robosched.errors import InputError
-from robosched.heuristics.common import heuristic_result
+from robosched.heuristics.common import deadline_of, heuristic_result
 from robosched.heuristics.transport_dispatch import SCHEMES, Hop, Rule, dispatch, lower_bound
 from robosched.problems import Schedule, TransportProblem
 from robosched.result import Result
@@ -77,7 +77,7 @@ def solve(
         raise InputError("rule", f"unknown priority rule {rule!r} (one of {', '.join(RULES)})")
     scheme = check_scheme(problem, scheme)
     t0 = time.perf_counter()
-    out = dispatch(problem, key, scheme)
+    out = dispatch(problem, key, scheme, deadline=deadline_of(t0, time_limit))
     return heuristic_result(
         problem, "priority", out.schedule, t0, message=out.message, bound=lower_bound(problem),
         metrics={"rule": rule, "scheme": scheme},
