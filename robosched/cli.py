@@ -204,7 +204,8 @@ def _summary(problem: Any) -> list[tuple[str, str]]:
             ),
         ]
     elif problem.kind == "coalition":
-        needs_team = sum(all(len(team) > 1 for team in problem.feasible_teams(t.id)) for t in problem.tasks)
+        # no single robot covers it (read from the robots: listing its teams can be exponential)
+        needs_team = sum(not any(problem.team_covers((r.id,), t.id) for r in problem.robots) for t in problem.tasks)
         rows += [
             ("capabilities", ", ".join(problem.capabilities)),
             (

@@ -167,3 +167,82 @@ def test_shared_requirements_share_one_enumeration() -> None:
     p = CoalitionProblem(capabilities=("a",), robots=robots, tasks=tasks, max_team_size=3)
     assert p.feasible_teams("T1") is p.feasible_teams("T2")
     assert len(p._team_cache) == 1
+
+
+# ---------------------------------------------------------------- bounded team search (issue 32, item 11)
+def crowd(n: int = 26, need: int = 13, failures: tuple = ()) -> CoalitionProblem:
+    """``n`` unit-payload robots, one task needing ``need`` of them: C(26, 13) = 10,400,600
+    minimal teams (a search listing them all ran past 15 s and grew by 45 MB/s)."""
+    from robosched.problems.coalition import RobotFailure
+
+    return CoalitionProblem(
+        capabilities=("lift",),
+        robots=tuple(CoalitionRobot(f"R{i}", frozenset({"lift"}), 1) for i in range(n)),
+        tasks=(CoalitionTask("T2", 2, frozenset({"lift"}), 1), CoalitionTask("T1", 3, frozenset({"lift"}), need)),
+        precedence=(("T2", "T1"),),
+        max_team_size=n,
+        failures=tuple(RobotFailure(r, t) for r, t in failures),
+        name="crowd",
+    )
+
+
+def test_exact_models_refuse_a_task_with_too_many_teams_in_one_line() -> None:
+    from robosched.problems.coalition import MAX_TEAMS_PER_TASK
+    from robosched.solve import solve
+
+    p = crowd()
+    assert p.many_teams("T1") and not p.many_teams("T2")
+    for method in ("cpsat", "milp"):
+        with pytest.raises(InputError) as e:
+            solve(p, method, time_limit=1)
+        assert e.value.field == "tasks[1]"
+        assert f"more than {MAX_TEAMS_PER_TASK} minimal teams" in str(e.value) and "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("method", ["grp", "priority", "rand"])
+def test_heuristics_offer_teams_lazily_within_the_limit(method: str) -> None:
+    from robosched.result import Status
+    from robosched.solve import solve
+
+    t0 = time.perf_counter()
+    r = solve(crowd(), method, time_limit=1)
+    assert time.perf_counter() - t0 <= 3 * (1 + 1)
+    assert r.status is Status.FEASIBLE
+    team = next(a.robots for a in r.schedule.assignments if a.task == "T1")
+    assert len(team) == 13
+
+
+def test_failures_are_read_without_listing_every_team() -> None:
+    """explain_infeasible proves with bounded searches: 13 robots fail at 1, so only 13
+    are left for T1, which must wait for T2 (start 2): still feasible; with 14 failing, not."""
+    from robosched.formulations.coalition_common import explain_infeasible
+
+    assert explain_infeasible(crowd(failures=tuple((f"R{i}", 1) for i in range(13)))) is None
+    reason = explain_infeasible(crowd(failures=tuple((f"R{i}", 1) for i in range(14))))
+    assert reason is not None and "'T1'" in reason
+
+
+def test_teams_among_is_bounded_and_agrees_with_the_full_list() -> None:
+    p = crowd()
+    some = p.teams_among("T1", [r.id for r in p.robots], 50)
+    assert len(some) == 50 and all(len(t) == 13 and p.team_covers(t, "T1") for t in some)
+    assert p.has_team_among("T1", [f"R{i}" for i in range(12)]) is False
+    assert p.has_team_among("T1", [f"R{i}" for i in range(13)]) is True
+    for q in generate("coalition", "6r-18t", 2, seed=5):
+        for t in q.tasks:
+            assert q.teams_among(t.id, [r.id for r in q.robots], 10**6) == q.feasible_teams(t.id)
+
+
+def test_info_does_not_enumerate_teams(tmp_path) -> None:
+    import json
+    import subprocess
+    import sys
+
+    from robosched.io import problem_to_dict
+
+    path = tmp_path / "crowd.json"
+    path.write_text(json.dumps(problem_to_dict(crowd())))
+    out = subprocess.run([sys.executable, "-m", "robosched", "info", str(path)], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert "1 need a subteam" in out.stdout

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 from robosched.errors import InputError
-from robosched.problems.coalition import CoalitionProblem
+from robosched.problems.coalition import MAX_TEAMS_PER_TASK, CoalitionProblem
 from robosched.problems.common import topological_order
 from robosched.problems.schedule import Assignment, Schedule
 from robosched.result import Result, Status
@@ -69,11 +69,19 @@ def team_for(problem: CoalitionProblem, task: str, robots: tuple[str, ...]) -> T
     the extra robots keeps the schedule feasible and cheaper, so the cheapest minimal
     team inside the row's robots is used. ``None`` if no minimal team fits inside.
     """
-    given = set(robots)
-    inside = [t for t in problem.feasible_teams(task) if set(t) <= given]
+    # the minimal teams inside the row's robots, searched among them (bounded: a row lists
+    # a team, not the whole fleet), not filtered out of every team the task has
+    inside = problem.teams_among(task, dict.fromkeys(robots), MAX_TEAMS_PER_TASK)
     if not inside:
         return None
     return min(inside, key=lambda t: (problem.team_excess(t, task), len(t), t))
+
+
+def _useful(problem: CoalitionProblem, robot: str, task: str) -> bool:
+    """Whether ``robot`` brings ``task`` a needed capability or payload (else it is in no
+    minimal team of it)."""
+    r, t = problem.robot(robot), problem.task(task)
+    return bool(r.capabilities & t.capabilities) or (r.payload > 0 and t.payload > 0)
 
 
 def failure_times(problem: CoalitionProblem) -> dict[str, int]:
@@ -115,14 +123,25 @@ def explain_infeasible(problem: CoalitionProblem) -> str | None:
     before the task could finish even if started as early as precedence allows; a
     failing robot that every team of some tasks needs, whose work on them alone
     cannot end by its failure time.
+
+    Each check is a bounded search for one team among the robots that last long enough
+    (:meth:`~robosched.problems.coalition.CoalitionProblem.has_team_among`), never a list
+    of every team (a task may have millions); an undecided search proves nothing.
     """
     est = earliest_starts(problem)
     fail = failure_times(problem)
+    robots = [r.id for r in problem.robots]
+
+    def lasting(finish: int, without: str | None = None) -> list[str]:
+        return [r for r in robots if r != without and fail.get(r, finish) >= finish]
+
     for t in problem.tasks:
-        if usable_teams(problem, t.id, est[t.id]):
-            continue
         finish = est[t.id] + t.duration
-        failed = sorted({r for team in problem.feasible_teams(t.id) for r in team if fail.get(r, finish) < finish})
+        if problem.has_team_among(t.id, lasting(finish)) is not False:  # a team, or undecided: no proof
+            continue
+        # the failing robots that could be in one of its teams (all robots, no failure
+        # filter: a team among them exists, as loading checked)
+        failed = sorted({r for r in robots if fail.get(r, finish) < finish and _useful(problem, r, t.id)})
         detail = ", ".join(f"{r} at {fail[r]}" for r in failed)
         return (
             f"task {t.id!r} (capabilities {sorted(t.capabilities)}, payload {t.payload}) can finish at {finish} "
@@ -130,7 +149,11 @@ def explain_infeasible(problem: CoalitionProblem) -> str | None:
             f"then ({detail})"
         )
     for r, t_fail in sorted(fail.items()):
-        needed = [t for t in problem.tasks if all(r in team for team in usable_teams(problem, t.id, est[t.id]))]
+        # tasks every usable team of which includes r: no team among the others lasting
+        needed = [
+            t for t in problem.tasks
+            if problem.has_team_among(t.id, lasting(est[t.id] + t.duration, without=r)) is False
+        ]
         load = sum(t.duration for t in needed)
         if load > t_fail:
             return (

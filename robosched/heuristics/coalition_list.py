@@ -8,7 +8,9 @@ becomes free or a task is released) the core offers a policy every pair where
 * the task is not started, has been released by ``t`` (``release <= t``) and all its
   predecessors have finished by ``t``;
 * the team is one of ``problem.feasible_teams(task)`` (capabilities, payload, size), all
-  of whose members are free at ``t``;
+  of whose members are free at ``t`` (a task with more than :data:`HEURISTIC_TEAMS`
+  minimal teams is offered up to :data:`OFFERED_TEAMS` of them, found among the free
+  robots by a bounded search at each event);
 * no member fails before the task would end (``t + duration <= failure time``).
 
 The policy picks one pair, which starts at ``t`` and keeps every member busy for the whole
@@ -33,11 +35,13 @@ reported ``infeasible``, with that reason.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
-from robosched.heuristics.common import heuristic_result, infeasible_result
+from robosched.errors import InputError
+from robosched.heuristics.common import TIME_LIMIT_MESSAGE, heuristic_result, infeasible_result, past
 from robosched.problems import Assignment, CoalitionProblem, Schedule
+from robosched.problems.coalition import CoalitionTask
 from robosched.problems.common import topological_order
 from robosched.result import Result
 
@@ -67,6 +71,27 @@ class CoalitionOutcome:
     schedule: Schedule | None
     message: str = ""
     infeasible: bool = False  # proven (``explain_infeasible``), not a heuristic dead end
+    timed_out: bool = False  # the deadline came before a complete schedule
+
+
+#: A task with more minimal teams than this is offered teams lazily: at each event, up to
+#: :data:`OFFERED_TEAMS` minimal teams among its free robots (a bounded search), instead
+#: of every team it has (13 of 26 robots: 10,400,600 teams).
+HEURISTIC_TEAMS = 2_000
+#: The most teams offered for one lazily-served task at one event.
+OFFERED_TEAMS = 200
+
+
+def task_teams(problem: CoalitionProblem, task: str) -> tuple[tuple[str, ...], ...] | None:
+    """Every minimal team of ``task`` (``feasible_teams``) when it has at most
+    :data:`HEURISTIC_TEAMS` of them, else ``None``: offer them lazily
+    (:meth:`~robosched.problems.coalition.CoalitionProblem.teams_among`)."""
+    if len(problem.teams_among(task, (r.id for r in problem.robots), HEURISTIC_TEAMS + 1)) > HEURISTIC_TEAMS:
+        return None
+    try:
+        return problem.feasible_teams(task)
+    except InputError:  # the quick search was cut short of a count above the exact models' limit
+        return None
 
 
 def _failure_or_inf(problem: CoalitionProblem, robot: str) -> float:
@@ -75,7 +100,9 @@ def _failure_or_inf(problem: CoalitionProblem, robot: str) -> float:
     return math.inf if t is None else t
 
 
-def run(problem: CoalitionProblem, policy: Policy, name: str = "the heuristic") -> CoalitionOutcome:
+def run(
+    problem: CoalitionProblem, policy: Policy, name: str = "the heuristic", deadline: float | None = None
+) -> CoalitionOutcome:
     """Schedule every task, asking ``policy`` to pick among the options at each event.
 
     An instance :func:`~robosched.formulations.coalition_common.explain_infeasible`
@@ -84,6 +111,8 @@ def run(problem: CoalitionProblem, policy: Policy, name: str = "the heuristic") 
     member fails), one more pass offers the policy only the urgent tasks with the
     earliest latest start (earliest deadline first); if that gets stuck too, the
     message says that ``name`` got stuck, not that the instance is infeasible.
+    ``deadline`` (a :func:`time.perf_counter` value) is checked at every event and pick:
+    past it, no schedule and :data:`~robosched.heuristics.common.TIME_LIMIT_MESSAGE`.
     """
     from robosched.formulations.coalition_common import explain_infeasible
 
@@ -93,12 +122,15 @@ def run(problem: CoalitionProblem, policy: Policy, name: str = "the heuristic") 
     restart = getattr(policy, "restart", None)
     if restart is not None:
         restart()
-    first = _run(problem, policy, edf=False)
-    if first.schedule is not None:
+    first = _run(problem, policy, edf=False, deadline=deadline)
+    if first.schedule is not None or first.timed_out:
         return first
     if restart is not None:
         restart()
-    second = _run(problem, policy, edf=True)
+    second = _run(problem, policy, edf=True, deadline=deadline)
+    if second.timed_out:
+        return CoalitionOutcome(None, f"{TIME_LIMIT_MESSAGE} (the first pass got stuck: {first.message})",
+                                timed_out=True)
     if second.schedule is not None:
         return CoalitionOutcome(
             second.schedule, f"{name}: first pass got stuck ({first.message}); re-ran with earliest-deadline urgency"
@@ -106,7 +138,7 @@ def run(problem: CoalitionProblem, policy: Policy, name: str = "the heuristic") 
     return CoalitionOutcome(None, f"{name} got stuck: {first.message}; the instance may still be feasible (try cpsat)")
 
 
-def _run(problem: CoalitionProblem, policy: Policy, edf: bool) -> CoalitionOutcome:
+def _run(problem: CoalitionProblem, policy: Policy, edf: bool, deadline: float | None = None) -> CoalitionOutcome:
     preds: dict[str, set[str]] = {t.id: set() for t in problem.tasks}
     for a, b in problem.precedence:
         preds[b].add(a)
@@ -116,31 +148,61 @@ def _run(problem: CoalitionProblem, policy: Policy, edf: bool) -> CoalitionOutco
     free_at = dict.fromkeys(fail, 0)
     finish: dict[str, int] = {}
     rows: list[Assignment] = []
+    robots = [r.id for r in problem.robots]
+
+    def with_sums(teams: Iterable[tuple[str, ...]]) -> list[tuple[tuple[str, ...], int, float]]:
+        return [(team, sum(payload[r] for r in team), min(fail[r] for r in team)) for team in teams]
+
     # per task, once: (team, summed payload, earliest member failure); the option loop
-    # below runs after every start and must not redo these sums (100 robots: ~1000 teams a task)
-    teams_of = {
-        t.id: [(team, sum(payload[r] for r in team), min(fail[r] for r in team)) for team in problem.feasible_teams(t.id)]
-        for t in problem.tasks
-    }
+    # below runs after every start and must not redo these sums (100 robots: ~1000 teams a
+    # task). None: too many teams, offered lazily among the free robots (see task_teams).
+    teams_of: dict[str, list[tuple[tuple[str, ...], int, float]] | None] = {}
+    for task in problem.tasks:
+        if past(deadline):
+            return CoalitionOutcome(None, TIME_LIMIT_MESSAGE, timed_out=True)
+        listed = task_teams(problem, task.id)
+        teams_of[task.id] = None if listed is None else with_sums(listed)
+
+    def lasting(until: float) -> list[str]:
+        """The robots that do not fail before ``until``."""
+        return [r for r in robots if fail[r] >= until]
+
+    def can_finish(task: CoalitionTask, now: int) -> bool:
+        """Whether some team can still do ``task`` from ``now`` with no member failing first."""
+        listed = teams_of[task.id]
+        if listed is not None:
+            return any(first_fail >= now + task.duration for _, _, first_fail in listed)
+        return problem.has_team_among(task.id, lasting(now + task.duration)) is not False  # undecided: go on
 
     def latest_start(task: str, now: int) -> float:
         """The last start of ``task`` with a team none of whose members fails first, among
         teams still able to finish it from ``now`` (inf: never forced)."""
         d = problem.task(task).duration
-        return max(
-            (
-                min(fail[r] for r in team) - d
-                for team in problem.feasible_teams(task)
-                if all(fail[r] >= now + d for r in team)
-            ),
-            default=-math.inf,
-        )
+        listed = teams_of[task]
+        if listed is not None:
+            return max((first_fail - d for _, _, first_fail in listed if first_fail >= now + d), default=-math.inf)
+        # the best team's earliest failure is the largest failure time f such that the
+        # robots lasting until f still hold a team (one bounded search per distinct time)
+        for f in sorted({v for v in fail.values() if v >= now + d}, reverse=True):
+            if problem.has_team_among(task, lasting(f)) is not False:
+                return f - d
+        return -math.inf
+
+    def offered(task: CoalitionTask, busy: set[str], now: int) -> list[tuple[tuple[str, ...], int, float]]:
+        """``task``'s teams all free at ``now`` whose members last until it would end."""
+        listed = teams_of[task.id]
+        if listed is not None:
+            return [x for x in listed if x[2] >= now + task.duration and busy.isdisjoint(x[0])]
+        free = [r for r in lasting(now + task.duration) if r not in busy]
+        return with_sums(problem.teams_among(task.id, free, OFFERED_TEAMS))
 
     release = {task.id: task.release for task in problem.tasks}
     t = 0
     while len(finish) < len(problem.tasks):
         options: list[Option] | None = None  # the options at t, kept from one pick to the next
         while True:
+            if past(deadline):
+                return CoalitionOutcome(None, TIME_LIMIT_MESSAGE, timed_out=True)
             if options is None:  # readiness is re-read after a zero-duration task: it ends at once
                 ready = [
                     task
@@ -150,7 +212,7 @@ def _run(problem: CoalitionProblem, policy: Policy, edf: bool) -> CoalitionOutco
                     and all(p in finish and finish[p] <= t for p in preds[task.id])
                 ]
                 for task in ready:  # dead end: every team able to do it has a member failing too early
-                    if not any(first_fail >= t + task.duration for _, _, first_fail in teams_of[task.id]):
+                    if not can_finish(task, t):
                         return CoalitionOutcome(
                             None,
                             f"no robot or subteam it can still choose can do task {task.id!r} (ready at {t}, duration "
@@ -160,8 +222,7 @@ def _run(problem: CoalitionProblem, policy: Policy, edf: bool) -> CoalitionOutco
                 options = [
                     Option(task.id, team, task.duration, load - task.payload, load, t)
                     for task in ready
-                    for team, load, first_fail in teams_of[task.id]
-                    if first_fail >= t + task.duration and busy.isdisjoint(team)
+                    for team, load, _ in offered(task, busy, t)
                 ]
             if not options:
                 break

@@ -12,6 +12,7 @@ import time
 
 from robosched.errors import InputError
 from robosched.heuristics.coalition_list import Option, critical_tail, outcome_result, run
+from robosched.heuristics.common import deadline_of
 from robosched.problems import CoalitionProblem, Schedule
 from robosched.result import Result
 
@@ -45,5 +46,5 @@ def solve(
     def policy(opts: list[Option]) -> Option:
         return min(opts, key=lambda o: (*task_key(o), o.excess, len(o.team), [robot_pos[r] for r in o.team]))
 
-    out = run(problem, policy, name="priority")
+    out = run(problem, policy, name="priority", deadline=deadline_of(t0, time_limit))
     return outcome_result(problem, "priority", out, t0, metrics={"rule": rule})

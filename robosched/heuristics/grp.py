@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 
 from robosched.heuristics.coalition_list import Option, outcome_result, run
+from robosched.heuristics.common import deadline_of
 from robosched.problems import CoalitionProblem, Schedule
 from robosched.result import Result
 
@@ -35,5 +36,5 @@ def solve(
             key=lambda o: (o.payload, len(o.team), [robot_pos[r] for r in o.team]),
         )
 
-    out = run(problem, policy, name="grp")
+    out = run(problem, policy, name="grp", deadline=deadline_of(t0, time_limit))
     return outcome_result(problem, "grp", out, t0)

@@ -11,6 +11,7 @@ import random
 import time
 
 from robosched.heuristics.coalition_list import Option, outcome_result, run
+from robosched.heuristics.common import deadline_of
 from robosched.problems import CoalitionProblem, Schedule
 from robosched.result import Result
 
@@ -31,5 +32,5 @@ def solve(
         task = rng.choice(sorted({o.task for o in opts}))
         return rng.choice([o for o in opts if o.task == task])
 
-    out = run(problem, policy, name="rand")
+    out = run(problem, policy, name="rand", deadline=deadline_of(t0, time_limit))
     return outcome_result(problem, "rand", out, t0, metrics={"seed": seed})

@@ -27,7 +27,8 @@ by a pruned search; loading a problem only checks that every task has some team.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import contextlib
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cached_property
@@ -47,6 +48,12 @@ from robosched.problems.common import (
 )
 
 KIND = "coalition"
+#: The most minimal teams robosched enumerates for one task requirement (the exact models
+#: need every team as a choice; 100,000 teams take ~1.5 s to list and far longer to solve).
+MAX_TEAMS_PER_TASK = 100_000
+#: The most partial teams one exhaustive team search visits (a search that finds few
+#: teams can still visit many dead ends).
+MAX_TEAM_SEARCH_NODES = 2_000_000
 # The fields an instance file may hold (anything else is refused as a likely misspelling).
 TOP_FIELDS = (
     "kind", "format_version", "name", "capabilities", "robots", "tasks", "precedence", "max_team_size", "failures",
@@ -225,16 +232,96 @@ class CoalitionProblem:
         Ordered by size, then by the robots' order in ``robots`` (the order of
         ``itertools.combinations``). Computed on first use and cached per requirement
         (capabilities, payload) by a pruned search (see :func:`_minimal_teams`), never by
-        listing all ``C(robots, max_team_size)`` teams.
+        listing all ``C(robots, max_team_size)`` teams. Bounded: a requirement with more
+        than :data:`MAX_TEAMS_PER_TASK` minimal teams (or a search past
+        :data:`MAX_TEAM_SEARCH_NODES`) raises :class:`InputError` naming the task, since
+        a model that needs them all could not be built; :meth:`many_teams` asks first,
+        and :meth:`teams_among` offers a bounded share of them.
         """
         key = self._requirement(task_id)
+        if key in self._team_refusals:
+            raise InputError(f"tasks[{self._task_pos[task_id]}]", self._team_refusals[key])
         teams = self._team_cache.get(key)
         if teams is None:
             ids = [r.id for r in self.robots]
-            found = _minimal_teams(self._robot_masks, [r.payload for r in self.robots], self.max_team_size, *key)
+            try:
+                found = _minimal_teams(
+                    self._robot_masks, [r.payload for r in self.robots], self.max_team_size, *key,
+                    max_teams=MAX_TEAMS_PER_TASK, max_nodes=MAX_TEAM_SEARCH_NODES,
+                )
+            except TeamSearchLimitError as e:
+                self._team_refusals[key] = self._too_many(task_id, e)
+                raise InputError(f"tasks[{self._task_pos[task_id]}]", self._team_refusals[key]) from None
             teams = tuple(tuple(ids[i] for i in team) for team in found)
             self._team_cache[key] = teams
         return teams
+
+    @cached_property
+    def _team_refusals(self) -> dict[tuple[int, int], str]:
+        return {}
+
+    @cached_property
+    def _task_pos(self) -> dict[str, int]:
+        return {t.id: i for i, t in enumerate(self.tasks)}
+
+    def _too_many(self, task_id: str, e: TeamSearchLimitError) -> str:
+        t = self.task(task_id)
+        what = (
+            f"more than {MAX_TEAMS_PER_TASK} minimal teams"
+            if e.found > MAX_TEAMS_PER_TASK
+            else f"a team search past {MAX_TEAM_SEARCH_NODES} steps"
+        )
+        return (
+            f"task {task_id!r} (capabilities {sorted(t.capabilities)}, payload {t.payload}) needs teams of up to "
+            f"{min(self.max_team_size, len(self.robots))} of {len(self.robots)} robots: {what}, above robosched's "
+            f"limit of {MAX_TEAMS_PER_TASK} per task for the exact models (they need every team); "
+            "lower max_team_size or the payload, or use a heuristic (grp, priority, rand)"
+        )
+
+    def many_teams(self, task_id: str) -> bool:
+        """Whether :meth:`feasible_teams` refuses the task (too many minimal teams)."""
+        key = self._requirement(task_id)
+        if key in self._team_cache:
+            return False
+        if key not in self._team_refusals:
+            with contextlib.suppress(InputError):  # refused: the refusal is recorded
+                self.feasible_teams(task_id)
+        return key in self._team_refusals
+
+    def teams_among(
+        self, task_id: str, robots: Iterable[str], limit: int, max_nodes: int | None = None
+    ) -> tuple[tuple[str, ...], ...]:
+        """Minimal teams covering the task whose members are all in ``robots``: all of
+        them if there are at most ``limit``, else the first ``limit`` the search meets
+        (it visits robots by decreasing payload), in ``combinations`` order. ``max_nodes``
+        (default ``max(10000, 50 * limit)``) bounds the search, which then returns what it
+        found (so an empty answer is no proof: :meth:`has_team_among` decides existence).
+        A team minimal among some robots is minimal among all: minimality is the team's
+        own property."""
+        pool = set(robots)
+        idx = [i for i, r in enumerate(self.robots) if r.id in pool]
+        masks = [self._robot_masks[i] for i in idx]
+        payloads = [self.robots[i].payload for i in idx]
+        need_mask, need = self._requirement(task_id)
+        found = _minimal_teams(
+            masks, payloads, self.max_team_size, need_mask, need, first_only=limit == 1, max_teams=limit,
+            max_nodes=max(10_000, 50 * limit) if max_nodes is None else max_nodes, truncate=True,
+        )
+        return tuple(tuple(self.robots[idx[i]].id for i in team) for team in found)
+
+    def has_team_among(self, task_id: str, robots: Iterable[str]) -> bool | None:
+        """Whether some minimal team covering the task has all its members in ``robots``;
+        ``None`` when the search passed :data:`MAX_TEAM_SEARCH_NODES` undecided (never
+        read that as "no team": it proves nothing)."""
+        pool = set(robots)
+        idx = [i for i, r in enumerate(self.robots) if r.id in pool]
+        try:
+            return bool(_minimal_teams(
+                [self._robot_masks[i] for i in idx], [self.robots[i].payload for i in idx], self.max_team_size,
+                *self._requirement(task_id), first_only=True, max_nodes=MAX_TEAM_SEARCH_NODES,
+            ))
+        except TeamSearchLimitError:
+            return None
 
     def team_excess(self, team: tuple[str, ...], task_id: str) -> int:
         return sum(self.robot(r).payload for r in team) - self.task(task_id).payload
@@ -351,6 +438,14 @@ def _release(value: Any) -> Any:
     return 0 if value is None else value
 
 
+class TeamSearchLimitError(Exception):
+    """A team search passed its bound (``max_teams`` teams or ``max_nodes`` nodes)."""
+
+    def __init__(self, found: int, nodes: int) -> None:
+        super().__init__(f"{found} teams, {nodes} nodes")
+        self.found, self.nodes = found, nodes
+
+
 def _minimal_teams(
     masks: tuple[int, ...] | list[int],
     payloads: list[int],
@@ -359,6 +454,9 @@ def _minimal_teams(
     need: int,
     *,
     first_only: bool = False,
+    max_teams: int | None = None,
+    max_nodes: int | None = None,
+    truncate: bool = False,
 ) -> list[tuple[int, ...]]:
     """Index tuples of the minimal teams of at most ``max_size`` robots covering a need.
 
@@ -378,6 +476,10 @@ def _minimal_teams(
 
     Returns the tuples sorted by size, then lexicographically (``combinations`` order).
     ``first_only``: stop at the first covering team (a minimal one then exists).
+    ``max_teams`` / ``max_nodes``: raise :class:`TeamSearchLimitError` once more teams are
+    found, or more partial teams visited (the count of teams can be exponential: 13 of
+    26 robots is C(26, 13) = 10,400,600 teams); with ``truncate``, return the first
+    ``max_teams`` found instead (those met before the bound, in ``combinations`` order).
     """
     n = len(masks)
     k = min(max_size, n)
@@ -388,6 +490,10 @@ def _minimal_teams(
     singles = [(i,) for i in range(n) if covers(masks[i], payloads[i])]
     if first_only and singles:
         return singles[:1]
+    if max_teams is not None and len(singles) > max_teams:
+        if truncate:
+            return singles[:max_teams]
+        raise TeamSearchLimitError(len(singles), 0)
     if k < 2:
         return singles
     useful = [
@@ -409,6 +515,9 @@ def _minimal_teams(
     found: list[tuple[int, ...]] = []
     members: list[int] = []
     inf = float("inf")
+    team_cap = inf if max_teams is None else max_teams - len(singles)
+    node_cap = inf if max_nodes is None else max_nodes
+    visited = [0]
 
     def limits(mask: int, pay: int) -> dict[int, float]:
         """For the partial team ``members`` (not covering): per capability mask of a robot j
@@ -428,6 +537,9 @@ def _minimal_teams(
         return out
 
     def search(start: int, mask: int, pay: int) -> bool:
+        visited[0] += 1
+        if visited[0] > node_cap or len(found) > team_cap:
+            raise TeamSearchLimitError(len(singles) + len(found), visited[0])
         slots = k - len(members)
         missing = need_mask & ~mask
         limit: dict[int, float] | None = None
@@ -454,7 +566,15 @@ def _minimal_teams(
                     return True
         return False
 
-    search(0, 0, 0)
+    try:
+        search(0, 0, 0)
+        if len(found) > team_cap:
+            raise TeamSearchLimitError(len(singles) + len(found), visited[0])
+    except TeamSearchLimitError:
+        if not truncate:
+            raise
+        if team_cap < inf:
+            del found[int(team_cap):]
     if first_only:
         return [tuple(sorted(cand[j] for j in team)) for team in found[:1]]
     # combinations order: by size, then lexicographically by robot position (as integers in

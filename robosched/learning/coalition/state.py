@@ -102,6 +102,7 @@ class Static:
         self.release = {t.id: t.release for t in problem.tasks}
         self._team_base: dict[Team, np.ndarray] = {}
         self._covers: dict[Team, np.ndarray] = {}
+        self._task_teams: dict[str, Sequence[Team] | None] = {}  # None: too many, offered lazily
 
     def singles(self, tid: str) -> list[str]:
         """The robots that can do ``tid`` alone (cached: the subteam rule asks per pair).
@@ -217,11 +218,27 @@ class Static:
             if tid in started or not ready[i]:
                 continue
             d = self.duration[tid]
-            for team in self.problem.feasible_teams(tid):
+            for team in self._teams(tid, t, free_at, busy):
                 start = max(t, max(free_at.get(r, 0.0) for r in team))
                 if (start > t) == busy and all(self.fail[r] >= start + d for r in team):
                     out.append((tid, team))
         return out
+
+
+    def _teams(self, tid: str, t: float, free_at: dict[str, float], busy: bool) -> Sequence[Team]:
+        """The task's minimal teams, or for a task with too many (see
+        :func:`~robosched.heuristics.coalition_list.task_teams`) a bounded share: up to
+        ``OFFERED_TEAMS`` among the robots free at ``t`` (all robots for ``busy``)."""
+        from robosched.heuristics.coalition_list import OFFERED_TEAMS, task_teams
+
+        if tid not in self._task_teams:
+            self._task_teams[tid] = task_teams(self.problem, tid)
+        teams = self._task_teams[tid]
+        if teams is not None:
+            return teams
+        robots = [r.id for r in self.problem.robots]
+        pool = robots if busy else [r for r in robots if free_at.get(r, 0.0) <= t]
+        return self.problem.teams_among(tid, pool, OFFERED_TEAMS)
 
 
 def masked_rewards(static: Static, decision: Decision, rewards: np.ndarray, t: float, finish: dict[str, float]) -> np.ndarray:
