@@ -116,3 +116,17 @@ def test_dispatch_work_is_independent_of_the_buffer_capacity(method: str) -> Non
     same = solve(_with_buffer_capacity(len(huge.jobs) + 1), method, time_limit=1)
     assert big.status is Status.FEASIBLE and big.objective == same.objective
     assert big.schedule == same.schedule
+
+
+@pytest.mark.parametrize("method", ["grp", "priority", "rand"])
+def test_coalition_heuristics_stop_at_the_limit(method: str) -> None:
+    """1000 tasks, 20 robots: a complete list schedule took 13-32 s whatever the limit."""
+    from robosched.generators.coalition import scaling_instance
+
+    p = scaling_instance(np.random.default_rng(1), 20, 1000, 3, "c1000")
+    t0 = time.perf_counter()
+    r = solve(p, method, time_limit=0.05)
+    assert time.perf_counter() - t0 <= allowance(0.05)
+    assert r.status in (Status.UNKNOWN, Status.FEASIBLE)
+    if r.status is Status.UNKNOWN:
+        assert r.message.startswith(TIME_LIMIT_MESSAGE)

@@ -86,7 +86,7 @@ def task_teams(problem: CoalitionProblem, task: str) -> tuple[tuple[str, ...], .
     """Every minimal team of ``task`` (``feasible_teams``) when it has at most
     :data:`HEURISTIC_TEAMS` of them, else ``None``: offer them lazily
     (:meth:`~robosched.problems.coalition.CoalitionProblem.teams_among`)."""
-    if len(problem.teams_among(task, (r.id for r in problem.robots), HEURISTIC_TEAMS + 1)) > HEURISTIC_TEAMS:
+    if not problem.few_teams(task, HEURISTIC_TEAMS):
         return None
     try:
         return problem.feasible_teams(task)

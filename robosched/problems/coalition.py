@@ -288,6 +288,24 @@ class CoalitionProblem:
                 self.feasible_teams(task_id)
         return key in self._team_refusals
 
+    def few_teams(self, task_id: str, limit: int) -> bool:
+        """Whether the task has at most ``limit`` minimal teams (a search bounded by
+        ``limit + 1`` teams, memoised per requirement; teams already listed are counted)."""
+        key = self._requirement(task_id)
+        if key in self._team_cache:
+            return len(self._team_cache[key]) <= limit
+        if key in self._team_refusals:
+            return False
+        memo = self._few_memo.get((key, limit))
+        if memo is None:
+            found = self.teams_among(task_id, (r.id for r in self.robots), limit + 1)
+            memo = self._few_memo[(key, limit)] = len(found) <= limit
+        return memo
+
+    @cached_property
+    def _few_memo(self) -> dict[tuple[tuple[int, int], int], bool]:
+        return {}
+
     def teams_among(
         self, task_id: str, robots: Iterable[str], limit: int, max_nodes: int | None = None
     ) -> tuple[tuple[str, ...], ...]:

@@ -113,7 +113,7 @@ def solve(
             if k > 0 and time.perf_counter() - t0 > time_limit:
                 break
             out, stats = rollout(problem, model, matching=m, subteams=t, noise=noise if k else 0.0,
-                                 seed=seed * 1_000_003 + k)
+                                 seed=seed * 1_000_003 + k, deadline=t0 + time_limit)
             runs += 1
             total.decisions += stats.decisions
             total.pairs_scored += stats.pairs_scored

@@ -247,11 +247,12 @@ class DBGMPolicy:
 def rollout(
     problem: CoalitionProblem, model: DBGMNet, *, matching: str = "greedy", subteams: str = "needed",
     capabilities: tuple[str, ...] | None = None, forced: frozenset[str] = frozenset(), noise: float = 0.0,
-    seed: int = 0, wait: bool | None = None,
+    seed: int = 0, wait: bool | None = None, deadline: float | None = None,
 ) -> tuple[CoalitionOutcome, RolloutStats]:
     """The DBGM schedule of ``problem`` (through the coalition event core) and its stats;
     ``noise > 0`` samples: Gumbel noise of that scale on the rewards, seeded by ``seed``;
-    ``wait``: whether busy teams compete (``None``: as the network was trained)."""
+    ``wait``: whether busy teams compete (``None``: as the network was trained);
+    ``deadline`` (a :func:`time.perf_counter` value): the core stops there (no schedule)."""
     policy = DBGMPolicy(problem, model, matching, subteams, capabilities, forced, noise, seed, wait=wait)
-    out = run(problem, policy, name="dbgm")
+    out = run(problem, policy, name="dbgm", deadline=deadline)
     return out, policy.stats
