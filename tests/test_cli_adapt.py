@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from robosched.formulations.coalition_adapt import with_failure
+from robosched.adapt import with_failure
 from robosched.io import load_problem, load_schedule
 from robosched.problems import RobotFailure
 from robosched.validate import validate

@@ -1,6 +1,6 @@
 """Coalition: CP-SAT, MILP and an independent brute force agree on tiny random instances.
 
-CP-SAT and MILP share ``formulations/coalition_common`` (team lists, objective scale,
+CP-SAT and MILP share ``analysis/coalition.py`` (team lists, objective scale,
 re-timing), so agreeing with each other is not enough; ``tests/coalition_bruteforce.py``
 computes the optimum from the raw instance fields only (and is itself checked against
 plain enumeration of every team and every start below). The heuristics (rand, grp,
@@ -136,7 +136,7 @@ def test_adapt_cpsat_and_milp_agree_with_the_validator(problem: CoalitionProblem
     equal to the validator's objective of their schedule (defect 13's class of bug)."""
     from dataclasses import replace
 
-    from robosched.formulations.coalition_adapt import adapt, with_failure
+    from robosched.adapt import adapt, with_failure
 
     best = optimum(problem)
     assume(best is not None)

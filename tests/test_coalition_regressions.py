@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from robosched.formulations.coalition_adapt import adapt, with_failure
+from robosched.adapt import adapt, with_failure
 from robosched.io import load_problem, load_schedule, problem_from_dict
 from robosched.problems.coalition import CoalitionProblem, CoalitionRobot, CoalitionTask, RobotFailure
 from robosched.result import Status

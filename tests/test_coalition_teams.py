@@ -215,7 +215,7 @@ def test_heuristics_offer_teams_lazily_within_the_limit(method: str) -> None:
 def test_failures_are_read_without_listing_every_team() -> None:
     """explain_infeasible proves with bounded searches: 13 robots fail at 1, so only 13
     are left for T1, which must wait for T2 (start 2): still feasible; with 14 failing, not."""
-    from robosched.formulations.coalition_common import explain_infeasible
+    from robosched.analysis.coalition import explain_infeasible
 
     assert explain_infeasible(crowd(failures=tuple((f"R{i}", 1) for i in range(13)))) is None
     reason = explain_infeasible(crowd(failures=tuple((f"R{i}", 1) for i in range(14))))

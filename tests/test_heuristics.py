@@ -75,7 +75,7 @@ def check(problem, method: str, **options):
         assert lb is None or lb <= r.objective  # the bound a heuristic reports is valid
         assert len(r.trace) == 1 and r.trace[0].objective == r.objective
     elif r.status is Status.INFEASIBLE:  # only where the coalition presolve proves it (issue 8, defect 14)
-        from robosched.formulations.coalition_common import explain_infeasible
+        from robosched.analysis.coalition import explain_infeasible
 
         assert isinstance(problem, CoalitionProblem) and r.message == explain_infeasible(problem)
         assert r.schedule is None and r.objective is None

@@ -16,7 +16,7 @@ import pytest
 from matplotlib.colors import to_hex
 
 from robosched import solve
-from robosched.formulations.coalition_adapt import with_failure
+from robosched.adapt import with_failure
 from robosched.generators import generate
 from robosched.io import load_problem
 from robosched.plotting import gantt, gantt_figure, gantt_title

@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from robosched.analysis.temporal import explain_infeasibility, greedy_cliques, safe_horizon
 from robosched.errors import InputError
 from robosched.formulations.cpsat import temporal as cpsat_temporal
 from robosched.formulations.milp import temporal as milp_temporal
-from robosched.formulations.temporal_common import explain_infeasibility, greedy_cliques, safe_horizon
 from robosched.generators.temporal import sample
 from robosched.problems import Assignment, Event, Schedule, STNEdge, TemporalProblem, TemporalTask, Wait
 from robosched.result import Status

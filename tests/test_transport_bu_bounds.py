@@ -9,8 +9,8 @@ import dataclasses
 import pytest
 from ortools.sat.python import cp_model
 
+from robosched.analysis.transport import serial_schedule
 from robosched.formulations.cpsat import transport as cp
-from robosched.formulations.transport_chain import serial_schedule
 from robosched.generators import generate
 from robosched.problems.transport import TransportProblem
 from robosched.validate import makespan
@@ -36,7 +36,7 @@ def _optimum(cm: cp.TransportCpModel) -> tuple[str, float]:
 
 
 def test_workload_constraint_is_opt_in() -> None:
-    assert cp._robot_workload not in cp.CONSTRAINT_FAMILIES
+    assert "robot_workload" not in dict(cp.FAMILIES)
     p = next(q for q in PROBLEMS if q.has_transport)
     n_default = len(cp.build(p).model.proto.constraints)
     n_with = len(cp.build(p, robot_workload=True).model.proto.constraints)

@@ -14,10 +14,10 @@ import numpy as np
 import pyomo.environ as pyo
 import pytest
 
+from robosched.analysis.transport import serial_schedule
 from robosched.contract import CUSTOM
 from robosched.formulations.cpsat import transport as cp
 from robosched.formulations.milp import transport as milp
-from robosched.formulations.transport_chain import serial_schedule
 from robosched.generators.transport import generate_one
 from robosched.problems import Job, Move, Operation, OperationRun, Schedule, Station, TransportProblem, TransportRobot
 from robosched.result import Status
@@ -240,14 +240,15 @@ def _instance(name: str) -> tuple[TransportProblem, bool]:
 
 
 def test_builders_are_lists_of_constraint_families() -> None:
-    assert [f.__name__ for f in cp.CONSTRAINT_FAMILIES] == [
-        "_operations", "_job_flow", "_moves", "_buffers", "_machine_no_overlap", "_robot_assignment",
-        "_robot_travel", "_robot_pairs", "_zones", "_move_conflicts", "_disruptions", "_makespan",
+    assert [name for name, _ in cp.FAMILIES] == [
+        "operations", "job_flow", "moves", "buffers", "machine_no_overlap", "robot_assignment",
+        "robot_travel", "robot_pairs", "zones", "move_conflicts", "disruptions", "makespan",
     ]
-    assert [f.__name__ for f in milp.CONSTRAINT_FAMILIES] == [
-        "_variables", "_operations", "_moves", "_machine_no_overlap", "_robot_routes", "_zones_and_conflicts", "_disruptions",
-        "_makespan",
+    assert [name for name, _ in milp.FAMILIES] == [
+        "variables", "operations", "moves", "machine_no_overlap", "robot_routes", "zones_and_conflicts", "disruptions",
+        "makespan",
     ]
+    assert all(fn.__doc__ for _, fn in (*cp.FAMILIES, *milp.FAMILIES))
 
 
 @pytest.mark.parametrize("name", list(SIZES))

@@ -10,11 +10,11 @@ from pathlib import Path
 import pyomo.environ as pyo
 import pytest
 
+from robosched.analysis.transport import restriction
 from robosched.errors import InputError
 from robosched.formulations.cpsat import transport as cp
-from robosched.formulations.cpsat.transport_relax import relaxation_bound, robot_bound
+from robosched.formulations.cpsat.transport.bounds import relaxation_bound, robot_bound
 from robosched.formulations.milp import transport as milp
-from robosched.formulations.transport_chain import restriction
 from robosched.problems.schedule import Schedule
 from robosched.problems.transport import (
     Job,
@@ -361,7 +361,7 @@ def test_cpsat_buffer_visits_validate_and_hint_completely() -> None:
 
 
 def test_serial_schedule_is_feasible_everywhere() -> None:
-    from robosched.formulations.transport_chain import serial_schedule, serial_upper_bound
+    from robosched.analysis.transport import serial_schedule, serial_upper_bound
 
     for p in [tiny(i) for i in range(N_TINY)] + [_swap_cell()]:
         sched = serial_schedule(p)
@@ -373,7 +373,7 @@ def test_serial_schedule_is_feasible_everywhere() -> None:
 @pytest.mark.parametrize("i", [i for i in range(N_TINY) if i % 4 != 3][:8])
 def test_return_trip_bound_is_valid(i: int) -> None:
     """The bound from the model without the return trip never cuts the proven optimum."""
-    from robosched.formulations.cpsat.transport_return import return_trip_bound
+    from robosched.formulations.cpsat.transport.bounds import return_trip_bound
 
     p = tiny(i)
     assert p.return_to_end
@@ -390,7 +390,7 @@ def test_return_trip_bound_is_valid(i: int) -> None:
 def test_return_trip_deliveries_on_robots_never_lose_the_plain_bound(i: int) -> None:
     """The tails model with the final deliveries on the robots is floored at the plain
     tails bound and stays a relaxation: never above the proven optimum."""
-    from robosched.formulations.cpsat.transport_return import tails_relaxation
+    from robosched.formulations.cpsat.transport.bounds import tails_relaxation
 
     p = tiny(i)
     best = cp.solve(p, time_limit=20, threads=1)
@@ -404,7 +404,7 @@ def test_return_trip_deliveries_on_robots_never_lose_the_plain_bound(i: int) -> 
 def test_return_trip_plan_hints_all_but_the_final_deliveries() -> None:
     """The tails model's schedule hints every operation and every move but the final
     deliveries (left to CP-SAT); a schedule that does not fit hints nothing."""
-    from robosched.formulations.cpsat.transport_return import hint_without_returns, tails_relaxation
+    from robosched.formulations.cpsat.transport.bounds import hint_without_returns, tails_relaxation
 
     p = tiny(4)  # one robot, blocking, a merged operation: its chain's move keys skip an index
     cm = cp.build(p)
@@ -425,7 +425,7 @@ def test_return_trip_plan_hints_all_but_the_final_deliveries() -> None:
 
 
 def test_return_trip_bound_needs_a_return_trip() -> None:
-    from robosched.formulations.cpsat.transport_return import return_trip_bound
+    from robosched.formulations.cpsat.transport.bounds import return_trip_bound
 
     p = dataclasses.replace(tiny(0), return_to_end=False)
     assert return_trip_bound(p) == 0
@@ -436,7 +436,7 @@ def test_return_trip_bound_needs_a_return_trip() -> None:
 @pytest.mark.skipif(not BU.exists(), reason=f"benchmark file {BU} is absent")
 def test_return_trip_bound_lifts_ex14() -> None:
     """EX14 with the return trip: the relaxations give 97; the no-return tails model 122."""
-    from robosched.formulations.cpsat.transport_return import return_trip_bound
+    from robosched.formulations.cpsat.transport.bounds import return_trip_bound
     from robosched.importers.bilge_ulusoy import read_bilge_ulusoy
 
     p = read_bilge_ulusoy(BU, "EX14", return_to_end=True)
@@ -448,7 +448,7 @@ def test_return_trip_bound_lifts_ex14() -> None:
 def test_return_trip_deliveries_on_robots_lift_ex73() -> None:
     """EX73 with the return trip: the plain tails model proves 80, the final deliveries on
     the two robots 87 (the best schedule known: 93)."""
-    from robosched.formulations.cpsat.transport_return import tails_relaxation
+    from robosched.formulations.cpsat.transport.bounds import tails_relaxation
     from robosched.importers.bilge_ulusoy import read_bilge_ulusoy
 
     p = read_bilge_ulusoy(BU, "EX73", return_to_end=True)

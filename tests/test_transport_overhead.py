@@ -12,10 +12,11 @@ import sys
 
 import pytest
 
+from robosched.analysis.transport import restriction
 from robosched.formulations.cpsat import transport as cp
-from robosched.formulations.cpsat.transport_relax import relaxation_helps
+from robosched.formulations.cpsat.transport import method as cp_method
+from robosched.formulations.cpsat.transport.bounds import relaxation_helps
 from robosched.formulations.milp import transport as milp
-from robosched.formulations.transport_chain import restriction
 from robosched.problems.transport import Job, Operation, Station, TransportProblem, TransportRobot
 from robosched.result import Status
 from robosched.solve import solve
@@ -58,7 +59,7 @@ def test_relaxation_skipped_without_robots(monkeypatch: pytest.MonkeyPatch) -> N
     def boom(*args: object, **kwargs: object) -> int:
         raise AssertionError("the relaxation ran on a robot-free exact instance")
 
-    monkeypatch.setattr(cp, "instance_lower_bound", boom)
+    monkeypatch.setattr(cp_method, "instance_lower_bound", boom)
     p = job_shop()
     assert not relaxation_helps(p)
     res = solve(p, "cpsat", time_limit=5, threads=1)
@@ -98,7 +99,7 @@ def test_robot_free_solve_never_imports_scipy_optimize() -> None:
     code = (
         "import sys\n"
         "from tests.test_transport_overhead import job_shop\n"
-        "from robosched.formulations.cpsat.transport_relax import robot_bound\n"
+        "from robosched.formulations.cpsat.transport.bounds import robot_bound\n"
         "from robosched.solve import solve\n"
         "assert robot_bound(job_shop()) == 0\n"
         "assert solve(job_shop(), 'cpsat', time_limit=5, threads=1).objective is not None\n"
@@ -180,7 +181,7 @@ def test_serial_plan_hinted_only_where_cpsat_needs_it(monkeypatch: pytest.Monkey
         hinted.append(cm.problem.name)
         return real(cm, schedule)
 
-    monkeypatch.setattr(cp, "add_hint", spy)
+    monkeypatch.setattr(cp_method, "add_hint", spy)
     p = job_shop()
     assert not cp.needs_serial_hint(p)
     assert solve(p, "cpsat", time_limit=5, threads=1).status is Status.OPTIMAL
@@ -196,7 +197,7 @@ def test_robot_free_without_solution_falls_back_to_the_serial_plan() -> None:
     10 ms for a 30 x 15 job shop, less than CP-SAT's presolve takes)."""
     import random
 
-    from robosched.formulations.transport_chain import serial_schedule
+    from robosched.analysis.transport import serial_schedule
 
     rng = random.Random(5)
     st = tuple(Station(f"M{i}") for i in range(15))

@@ -8,8 +8,8 @@ import dataclasses
 
 import pytest
 
+from robosched.analysis.transport import serial_schedule
 from robosched.formulations.cpsat import transport as cp
-from robosched.formulations.transport_chain import serial_schedule
 from robosched.generators import generate
 from robosched.problems.schedule import Schedule
 from robosched.problems.transport import RobotFailure, TransportProblem, TransportRobot

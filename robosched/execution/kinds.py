@@ -301,7 +301,7 @@ def _replan_tasks(
             return None, res.message or f"{method} found no re-plan ({res.status})", res
         rows = [a for a in res.schedule.assignments if a.task not in busy]
         return rows, "", res
-    from robosched.formulations.coalition_adapt import replan_state
+    from robosched.adapt import replan_state
 
     # The re-planning problem: done tasks as they ran, running ones as expected, the rest as planned.
     dur: dict[str, int] = {}

@@ -28,7 +28,7 @@ that no team can still finish before a member fails is a dead end of the heurist
 proof of infeasibility: the core then re-runs once offering only the urgent tasks with
 the earliest deadline, and if that gets stuck too it says the heuristic got stuck
 (``unknown``). Only an instance that
-:func:`~robosched.formulations.coalition_common.explain_infeasible` proves infeasible is
+:func:`~robosched.analysis.coalition.explain_infeasible` proves infeasible is
 reported ``infeasible``, with that reason.
 """
 
@@ -105,7 +105,7 @@ def run(
 ) -> CoalitionOutcome:
     """Schedule every task, asking ``policy`` to pick among the options at each event.
 
-    An instance :func:`~robosched.formulations.coalition_common.explain_infeasible`
+    An instance :func:`~robosched.analysis.coalition.explain_infeasible`
     proves infeasible gives ``infeasible=True`` and its reason. Otherwise, when the first
     pass gets stuck (a ready task that no team it can still choose can finish before a
     member fails), one more pass offers the policy only the urgent tasks with the
@@ -114,7 +114,7 @@ def run(
     ``deadline`` (a :func:`time.perf_counter` value) is checked at every event and pick:
     past it, no schedule and :data:`~robosched.heuristics.common.TIME_LIMIT_MESSAGE`.
     """
-    from robosched.formulations.coalition_common import explain_infeasible
+    from robosched.analysis.coalition import explain_infeasible
 
     reason = explain_infeasible(problem)
     if reason is not None:

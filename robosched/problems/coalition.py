@@ -438,7 +438,7 @@ class CoalitionProblem:
 def _check_resource_weight(weight: object) -> None:
     """A finite number in [0, MAX_COUNT] with at most 6 decimal places: the exact models
     scale the weighted objective to integers by the weight's denominator
-    (:func:`robosched.formulations.coalition_common.objective_scale`), so a finer weight
+    (:func:`robosched.analysis.coalition.objective_scale`), so a finer weight
     cannot be solved exactly; refused here, at load, where the message can name the file."""
     number = isinstance(weight, (int, float)) and not isinstance(weight, bool)
     require(number and 0 <= weight <= MAX_COUNT, "resource_weight",  # type: ignore[operator]

@@ -279,7 +279,7 @@ class TemporalProblem:
         Fix the robots and the order of every disjunctive pair of a feasible schedule; its
         earliest-time solution is feasible too, and along a simple path only durations,
         waits, one release and *negative* STN bounds push an event later, so their sum
-        bounds it (the proof of ``formulations.temporal_common.safe_horizon``). It is also
+        bounds it (the proof of ``analysis.temporal.safe_horizon``). It is also
         at least the latest deadline, so a horizon never cuts a deadline window.
         """
         total = sum(max(t.durations.values()) for t in self.tasks)

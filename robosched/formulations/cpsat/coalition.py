@@ -9,7 +9,7 @@ robot is busy, in one ``AddNoOverlap`` per robot. A robot failing at ``t`` makes
 task it does end by ``t`` (enforced on its busy literal). A task's release is the lower
 bound of its start's domain. Objective per
 ``problem.objective``; ``weighted`` is scaled to integers exactly (see
-:func:`robosched.formulations.coalition_common.objective_scale`) and reported unscaled.
+:func:`robosched.analysis.coalition.objective_scale`) and reported unscaled.
 
 ``build`` returns the model with all its variables so users can add constraints or
 change the objective before calling :func:`solve_model`, e.g. "robot R2 may not do T5"::
@@ -31,8 +31,7 @@ from typing import Any
 
 from ortools.sat.python import cp_model
 
-from robosched.errors import InputError
-from robosched.formulations.coalition_common import (
+from robosched.analysis.coalition import (
     ObjectiveScale,
     Team,
     explain_infeasible,
@@ -42,6 +41,7 @@ from robosched.formulations.coalition_common import (
     presolve_infeasible,
     solution_from_schedule,
 )
+from robosched.errors import InputError
 from robosched.formulations.cpsat.run import (
     is_maximization,
     model_fingerprint,

@@ -34,6 +34,15 @@ from typing import Any
 from ortools.sat.python import cp_model
 
 from robosched import errors
+from robosched.analysis.temporal import (
+    heuristic_horizon,
+    presolve_infeasible,
+    proximity_cliques,
+    remaining,
+    safe_horizon,
+    temporal_bounds,
+    with_setup_time,
+)
 from robosched.errors import InputError
 from robosched.formulations.cpsat.run import (
     CpOutcome,
@@ -43,15 +52,6 @@ from robosched.formulations.cpsat.run import (
     objective_fingerprint,
     objective_on_solution,
     run,
-)
-from robosched.formulations.temporal_common import (
-    heuristic_horizon,
-    presolve_infeasible,
-    proximity_cliques,
-    remaining,
-    safe_horizon,
-    temporal_bounds,
-    with_setup_time,
 )
 from robosched.problems.schedule import Assignment, Schedule
 from robosched.problems.temporal import TemporalProblem

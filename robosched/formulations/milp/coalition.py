@@ -30,8 +30,7 @@ from typing import Any
 
 import pyomo.environ as pyo
 
-from robosched.errors import InputError
-from robosched.formulations.coalition_common import (
+from robosched.analysis.coalition import (
     Team,
     explain_infeasible,
     failure_times,
@@ -43,6 +42,7 @@ from robosched.formulations.coalition_common import (
     presolve_infeasible,
     solution_from_schedule,
 )
+from robosched.errors import InputError
 from robosched.formulations.milp.common import check_highs_options, maximizing, model_fingerprint, solve_pyomo
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Schedule

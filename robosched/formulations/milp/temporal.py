@@ -37,9 +37,7 @@ from typing import Any
 
 import pyomo.environ as pyo
 
-from robosched.errors import InputError
-from robosched.formulations.milp.common import check_highs_options, maximizing, model_fingerprint, solve_pyomo
-from robosched.formulations.temporal_common import (
+from robosched.analysis.temporal import (
     heuristic_horizon,
     presolve_infeasible,
     proximity_cliques,
@@ -47,6 +45,8 @@ from robosched.formulations.temporal_common import (
     safe_horizon,
     with_setup_time,
 )
+from robosched.errors import InputError
+from robosched.formulations.milp.common import check_highs_options, maximizing, model_fingerprint, solve_pyomo
 from robosched.problems.schedule import Assignment, Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, Status, TracePoint
@@ -55,7 +55,7 @@ from robosched.threads import resolve_threads
 
 METHOD = "milp"
 #: the options of :func:`solve` that are not HiGHS's
-OWN_OPTIONS = ("solver", "horizon", "start_heuristic")
+OWN_OPTIONS = ("solver", "horizon")
 
 
 def _windows(problem: TemporalProblem, horizon: int) -> tuple[TemporalSTN, dict[str, int], dict[str, int]]:
@@ -437,26 +437,17 @@ def solve(
     log: bool = False,
     solver: str = "highs",
     horizon: int | None = None,
-    start_heuristic: str | None = None,
+    started: float | None = None,
     **solver_options: Any,
 ) -> Result:
     """Minimise the makespan with the MILP; ``solver_options`` go to the solver (HiGHS options).
 
-    ``start_heuristic`` (e.g. ``"priority"`` or ``"tercio"``, any registered temporal
-    method): when no ``warm_start`` is given, run it first (within a tenth of the time
-    limit, at most 5 s) and use its validated schedule as MIP start and horizon. HiGHS
-    often proves a tight bound early but struggles to find incumbents on this model, so
-    this helps a lot; it is off by default so that "milp" measures the formulation alone.
+    ``started``: the ``time.perf_counter()`` the time limit counts from, when a caller
+    spent part of it already (the ``start_heuristic`` of :func:`robosched.seeded.temporal_milp`,
+    the registered ``milp`` method, which seeds this model with another method's schedule).
     """
-    t0 = time.perf_counter()
+    t0 = time.perf_counter() if started is None else started
     check_highs_options(solver_options, OWN_OPTIONS, solver)  # before any work
-    if warm_start is None and start_heuristic:
-        from robosched.solve import solve as run_method
-
-        budget = min(5.0, 0.1 * float(time_limit))
-        h = run_method(problem, start_heuristic, time_limit=budget, seed=seed, threads=1)
-        if h.schedule is not None and h.status.has_schedule:
-            warm_start = h.schedule
     presolved = presolve_infeasible(problem, METHOD, t0)
     if presolved is not None:
         return presolved

@@ -1,0 +1,150 @@
+"""The ``cpsat`` method of the transport kind: bounds first, then the model with its
+symmetry row and a hint, then the fallback schedule when CP-SAT finds none.
+
+Why a module of its own: this is the registered method, which composes the model, the
+bounds and the solution side; a custom formulation uses :func:`~.model.build` and
+:func:`~.solving.solve_model` without it.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from typing import Any
+
+from robosched import progress
+from robosched.analysis.transport import serial_schedule
+from robosched.formulations.cpsat.transport.bounds import (
+    hint_without_returns,
+    instance_lower_bound,
+    relaxation_helps,
+    tails_relaxation,
+)
+from robosched.formulations.cpsat.transport.model import build
+from robosched.formulations.cpsat.transport.solution import add_hint
+from robosched.formulations.cpsat.transport.solving import solve_model
+from robosched.formulations.cpsat.transport.symmetry import break_robot_symmetry, canonical_robots
+from robosched.problems.schedule import Schedule
+from robosched.problems.transport import TransportProblem
+from robosched.result import Result, Status, TracePoint
+from robosched.validate import objective_value, validate
+
+
+def solve(
+    problem: TransportProblem,
+    *,
+    time_limit: float = 10.0,
+    warm_start: Schedule | None = None,
+    seed: int = 0,
+    threads: int | None = None,
+    log: bool = False,
+    **options: Any,
+) -> Result:
+    """Build, hint from ``warm_start`` (complete hint; default: the serial plan of
+    :func:`~robosched.analysis.transport.serial_schedule` where
+    :func:`needs_serial_hint`), solve; see :func:`solve_model`. Options
+    ``relaxation=False`` and ``buffers=False`` switch off the instance bound and the buffer
+    visits; ``robot_workload=True`` adds the redundant per-robot workload constraint
+    (:func:`robot_workload`, off by default); ``robot_symmetry=False`` leaves out
+    :func:`break_robot_symmetry` (``metrics["robot_symmetry"]``: "broken", "none" where no
+    two robots are alike, "off"); other options are CP-SAT parameters (over
+    :func:`default_parameters`).
+
+    Unless ``relaxation=False``, a robot-free relaxation and the robots' workload first give
+    a valid lower bound (at most a tenth of the time limit, 2 s at most), added as a
+    redundant constraint: it often closes the gap early. It runs only where it can help
+    (:func:`~robosched.formulations.cpsat.transport.bounds.relaxation_helps`: with robots);
+    ``metrics["relaxation"]`` says whether it ran ("ran", "skipped: ...", "off"), and
+    ``relaxation_bound`` / ``relaxation_s`` what it gave and cost.
+
+    Option ``return_bound=True`` (off by default; with the return trip only): first spend
+    up to a quarter of the time limit on the tails model
+    (:func:`~robosched.formulations.cpsat.transport.bounds.tails_relaxation`), a much
+    stronger bound there (``metrics["return_bound"]``), whose schedule, when no usable
+    warm start is given, hints everything but the final deliveries
+    (``metrics["return_hint"]``); measured in benchmarks/README.md.
+
+    When CP-SAT finds no schedule in time, the hinted schedule (or the serial plan, hinted
+    or not) is returned (it is valid): ``source="warm_start"`` for the user's,
+    ``"fallback"`` for the serial plan; it is ``optimal`` only when it meets the bound.
+    """
+    t0 = time.perf_counter()
+    lb = None
+    bound_metrics: dict[str, Any] = {}
+    if not options.pop("relaxation", True):
+        bound_metrics["relaxation"] = "off"
+    elif not relaxation_helps(problem):
+        bound_metrics["relaxation"] = "skipped: no robots and an exact model (the relaxation is the model itself)"
+    else:
+        lb = instance_lower_bound(problem, time_limit=min(2.0, 0.1 * time_limit), threads=threads, seed=seed)
+        bound_metrics.update(relaxation="ran", relaxation_bound=lb, relaxation_s=round(time.perf_counter() - t0, 3))
+    tails = None
+    if options.pop("return_bound", False) and problem.has_transport and problem.return_to_end:
+        t1 = time.perf_counter()
+        tails = tails_relaxation(problem, time_limit=0.25 * time_limit, threads=threads, seed=seed)
+        lb = tails.bound if lb is None else max(lb, tails.bound)
+        bound_metrics.update(return_bound=tails.bound, return_bound_s=round(time.perf_counter() - t1, 3))
+    cm = build(problem, buffers=bool(options.pop("buffers", False)),
+               robot_workload=bool(options.pop("robot_workload", False)))
+    if options.pop("robot_symmetry", True):
+        bound_metrics["robot_symmetry"] = "broken" if break_robot_symmetry(cm) else "none"
+        cm.keep_as_built()  # ours, not the user's
+    else:
+        bound_metrics["robot_symmetry"] = "off"
+    start = warm_start
+    note = add_hint(cm, canonical_robots(cm, warm_start)) if warm_start is not None else "unused"
+    if note:  # no usable warm start: the serial plan, always feasible
+        start = serial_schedule(problem)
+        if tails is not None and tails.schedule is not None and not cm.buffer_visits:
+            # the tails model's plan, CP-SAT adding the final deliveries, is hinted instead
+            # of the serial plan (which stays the fallback schedule)
+            bound_metrics["return_hint"] = hint_without_returns(cm, canonical_robots(cm, tails.schedule)) > 0
+        if needs_serial_hint(problem) and not bound_metrics.get("return_hint"):
+            add_hint(cm, canonical_robots(cm, start))
+        note = "" if warm_start is None else note
+    left = max(0.01, time_limit - (time.perf_counter() - t0))
+    res = solve_model(cm, time_limit=left, seed=seed, threads=threads, log=log, lower_bound=lb, **options)
+    if res.status is Status.UNKNOWN and res.schedule is None and start is not None and _valid(problem, start):
+        # no CP-SAT solution (time limit, interrupt): the hinted schedule is still one
+        obj = float(objective_value(problem, start))
+        own = start is warm_start
+        if res.solver_status == "MODEL_INVALID":  # CP-SAT refused to search at all
+            why = res.message or "CP-SAT rejected the model"
+            when = ""
+        else:
+            why = "interrupted" if progress.stop_requested() else "time limit"
+            when = " before CP-SAT's first solution"
+        res = replace(
+            res,
+            status=Status.OPTIMAL if res.bound is not None and obj <= res.bound else Status.FEASIBLE,
+            objective=obj,
+            schedule=start,
+            source="warm_start" if own else "fallback",
+            message=f"{why}{when}: returning the {'warm start' if own else 'serial plan'}",
+            trace=(TracePoint(time.perf_counter() - t0, obj, res.bound, "hint"),),
+        )
+    metrics = {**dict(res.metrics), **bound_metrics}
+    if warm_start is None:  # the hint was robosched's own (the serial or tails plan), not a warm start
+        metrics.pop("warm_start", None)
+    elif note:  # the warm start could not be turned into a hint
+        metrics["warm_start"] = "not used"
+    res = replace(res, runtime_s=time.perf_counter() - t0, metrics=metrics)
+    if note:
+        res = replace(res, message="; ".join(x for x in (res.message, note) if x))
+    return res
+
+
+def needs_serial_hint(problem: TransportProblem) -> bool:
+    """Whether CP-SAT should start from the serial plan when the user gave no warm start.
+
+    With robots or blocking, CP-SAT alone may find no schedule at all in 20 s (the IFAC
+    cell), so the serial plan is hinted. A classic job shop (no robots, no blocking) has
+    schedules everywhere and CP-SAT finds one at once; hinting the serial plan, whose
+    makespan is the sum of all processing, only misleads it (la16, 1 thread: proven in
+    3.6 s with the hint, 0.6 s without). It stays the fallback schedule either way."""
+    return problem.has_transport or problem.blocking
+
+
+def _valid(problem: TransportProblem, schedule: Schedule) -> bool:
+    return not validate(problem, schedule)
+

@@ -1,0 +1,55 @@
+"""Building the transport CP-SAT model: :data:`FAMILIES`, the constraint families in the
+order :func:`build` adds them (as PyJobShop's ortools ``Constraints``).
+
+Why a list: each family is one function with one job, later families use the variables of
+earlier ones, and a reader (or a test) sees the whole model in one place.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from ortools.sat.python import cp_model
+
+from robosched.analysis.transport import job_moves
+from robosched.formulations.cpsat.transport import constraints, robots
+from robosched.formulations.cpsat.transport.variables import TransportCpModel, objective_signature
+from robosched.problems.transport import TransportProblem
+
+Family = Callable[[TransportCpModel], None]
+
+#: (name, function) of every constraint family, in the order :func:`build` adds them
+FAMILIES: tuple[tuple[str, Family], ...] = (
+    ("operations", constraints.operations),
+    ("job_flow", constraints.job_flow),
+    ("moves", constraints.moves),
+    ("buffers", constraints.buffers),
+    ("machine_no_overlap", constraints.machine_no_overlap),
+    ("robot_assignment", robots.robot_assignment),
+    ("robot_travel", robots.robot_travel),
+    ("robot_pairs", robots.robot_pairs),
+    ("zones", robots.zones),
+    ("move_conflicts", robots.move_conflicts),
+    ("disruptions", constraints.disruptions),
+    ("makespan", constraints.makespan),
+)
+
+
+def build(problem: TransportProblem, *, buffers: bool = False, robot_workload: bool = False) -> TransportCpModel:
+    """The CP-SAT model with makespan minimisation set; add constraints before solving.
+
+    ``buffers``: let a job rest in one buffer between two consecutive operations (an
+    optional pair of moves machine -> buffer -> machine instead of the direct move).
+    The model is the constraint families of :data:`FAMILIES`, in that order;
+    ``robot_workload=True`` adds the redundant :func:`~.robots.robot_workload` (off by
+    default: measured in its docstring)."""
+    cm = TransportCpModel(problem, cp_model.CpModel(), problem.horizon())
+    cm.buffer_visits = buffers and problem.has_transport and bool(problem.buffers)
+    cm.moves = job_moves(problem)
+    for _name, family in FAMILIES:
+        family(cm)
+    if robot_workload:
+        robots.robot_workload(cm)
+    cm.built_objective = objective_signature(cm.model)
+    cm.keep_as_built()
+    return cm
