@@ -1,13 +1,13 @@
-"""The README's "Tour of the command line" runs top to bottom on a fresh clone (issue 8, defect 16).
+"""The command-line tour (docs/tour.md) runs top to bottom on a fresh clone.
 
-The tour block is read from README.md and run line by line with bash, in a temporary folder
+The tour block is read from docs/tour.md and run line by line with bash, in a temporary folder
 that holds what a fresh clone holds (``instances/``, the README) and the venv (``.venv``,
 linked), so that a command using a file the tour does not make or ship fails here. Each
 line must exit 0, every file it reads must exist before it runs, and every file it writes
 (``--out``/``-o``/``--gantt``) must exist after.
 
 The default run uses smaller sizes (``SMALL``: literal substitutions, each of which must
-still match the README, so the mapping cannot rot silently); ``pytest -m slow`` runs the
+still match the tour, so the mapping cannot rot silently); ``pytest -m slow`` runs the
 tour exactly as written. Lines using ``../shared`` (the papers' files, absent from a clone)
 run in their own test, skipped when that folder is absent, and nothing else in the tour
 may depend on them.
@@ -31,7 +31,7 @@ needs_shared = pytest.mark.skipif(
     not (SHARED / "benchmarks").is_dir(), reason=f"{SHARED / 'benchmarks'} absent (a user's clone has no ../shared)"
 )
 
-# The small-size mapping of the default run: (literal in the README, replacement).
+# The small-size mapping of the default run: (literal in the tour, replacement).
 SMALL: list[tuple[str, str]] = [
     ("--count 20", "--count 2"),
     ("--count 5", "--count 2"),
@@ -49,10 +49,9 @@ READ_SUFFIXES = (".json", ".pt", ".txt")
 def tour() -> list[str]:
     """The commands of the tour block: one per line, an ``if ... fi`` block as one command
     (comment-only and blank lines left out)."""
-    text = (ROOT / "README.md").read_text()
-    section = text[text.index("## Tour of the command line") :]
-    block = re.search(r"```bash\n(.*?)```", section, flags=re.S)
-    assert block is not None, "README has no bash block in the tour section"
+    text = (ROOT / "docs" / "tour.md").read_text()
+    block = re.search(r"```bash\n(.*?)```", text, flags=re.S)
+    assert block is not None, "docs/tour.md has no bash block"
     commands: list[str] = []
     depth = 0
     for line in block.group(1).splitlines():
@@ -154,7 +153,7 @@ def _split() -> tuple[list[str], list[str]]:
 def _small(lines: list[str]) -> list[str]:
     joined = "\n".join(lines)
     for old, _ in SMALL:
-        assert old in joined, f"the small-size mapping's {old!r} no longer matches the README tour"
+        assert old in joined, f"the small-size mapping's {old!r} no longer matches the tour in docs/tour.md"
     out = []
     for line in lines:
         for old, new in SMALL:
