@@ -35,8 +35,8 @@ import cvxpy as cp
 import numpy as np
 from scipy import sparse
 
+from robosched.analysis.temporal import failure_infeasibility
 from robosched.errors import require
-from robosched.formulations.temporal_common import failure_infeasibility
 from robosched.heuristics.common import TIME_LIMIT_MESSAGE, deadline_of, heuristic_result, infeasible_result, past
 from robosched.heuristics.temporal_list import Candidates, TemporalListScheduler, by_columns, lower_bound, timed_out
 from robosched.problems import Schedule, TemporalProblem
@@ -186,9 +186,13 @@ def solve(
     best_ms = math.inf
     last_reason = TIME_LIMIT_MESSAGE
     iterations = 0  # allocations tried
+    last_round = 0.0  # seconds the last allocate-and-sequence round took
     while iterations < max_iterations:
-        left = deadline - time.perf_counter()
-        if left <= 0:
+        round_start = time.perf_counter()
+        left = deadline - round_start
+        # a round that cannot end in time only delays the answer (cvxpy's model building is
+        # outside HiGHS's limit: ~1 s at 1000 tasks x 50 robots)
+        if left <= 0 or (best is not None and left < last_round):
             break
         # the allocation gets a share of what is left, so its sequencing has time too
         # (HiGHS may take all of it to prove a large allocation's optimum)
@@ -210,6 +214,7 @@ def solve(
         else:
             last_reason = why
         model.exclude(alloc)
+        last_round = time.perf_counter() - round_start
     if best is not None:
         message = ""
     elif last_reason.startswith(TIME_LIMIT_MESSAGE):
