@@ -9,7 +9,8 @@ model building, the search, the contract's validation. The rule is the issue's:
     within = runtime <= limit + max(0.1 * limit, 1 s)
 
 A child that runs past ``3 * (limit + max(0.1 * limit, 1 s)) + 60 s`` in all is killed
-and reported as ``killed`` (its runtime is then at least that long).
+and reported as ``killed`` (its runtime is then at least that long); a crash or a kill is
+never ``within``, a refusal (status ``error``, e.g. the DQN's job limit) is a result.
 
 The ladder (seeded, so every run sees the same files):
 
@@ -132,7 +133,8 @@ def row(kind: str, size: str, method: str, limit: float, res: dict) -> dict:
     runtime = float(res["runtime"])
     return {
         "kind": kind, "size": size, "method": method, "limit_s": limit, "runtime_s": round(runtime, 2),
-        "overrun_s": round(runtime - limit, 2), "within": runtime <= allowance(limit) and res["status"] != "killed",
+        "overrun_s": round(runtime - limit, 2),
+        "within": runtime <= allowance(limit) and res["status"] != "killed" and not res["status"].startswith("crash"),
         "status": res["status"], "reported_runtime_s": None if res["reported"] is None else round(res["reported"], 2),
         "message": " ".join(str(res["message"]).split())[:100],
     }
@@ -192,7 +194,9 @@ def main() -> None:
         w.writerows(rows)
     print(markdown(rows))
     over = [r for r in rows if not r["within"]]
-    print(f"\n{len(rows) - len(over)} of {len(rows)} runs within limit + max(10%, 1 s); wrote {out}")
+    refused = sum(r["status"] == "error" for r in rows)
+    print(f"\n{len(rows) - len(over)} of {len(rows)} runs within limit + max(10%, 1 s) (a crash or a kill is not; "
+          f"{refused} refused their input with an error); wrote {out}")
 
 
 if __name__ == "__main__":
