@@ -30,7 +30,7 @@ from robosched.generators import PRESETS, generate
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = Path(__file__).resolve().parent / "results"
 BLOCK = (
-    "import sys; sys.modules['robosched.report.command'] = None; sys.modules['robosched.learning.command'] = None; "
+    "import sys; sys.modules['robosched.cli.report'] = None; sys.modules['robosched.cli.train'] = None; "
     "from robosched.cli import main; main(sys.argv[1:])"
 )
 

@@ -29,7 +29,7 @@ import argparse
 import torch
 from handoff_study import Study, replot, run_study
 
-from robosched.cli import parse_options
+from robosched.cli.solve import parse_options
 from robosched.generators import generate
 
 

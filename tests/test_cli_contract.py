@@ -18,6 +18,8 @@ import pytest
 from shell_start import AS_FROM_A_TERMINAL, start_robosched
 
 from robosched import cli, progress
+from robosched.cli.common import STOP_GRACE_S
+from robosched.cli.live import LiveStatus
 from robosched.errors import InputError
 from robosched.io import load_problem, load_schedule, problem_from_dict, problem_to_dict
 
@@ -224,7 +226,7 @@ def test_live_status_line_shows_incumbent_bound_gap_and_notes() -> None:
 
     buf = io.StringIO()
     console = Console(file=buf, force_terminal=True, width=120)
-    with cli._LiveStatus(console, delay=0.0) as live, progress.listening(live):
+    with LiveStatus(console, delay=0.0) as live, progress.listening(live):
         time.sleep(0.1)
         progress.emit(progress.Progress(0.5, 40.0, 30.0, "cpsat"))
         progress.emit(progress.Progress(0.6, None, None, "cpsat", "warm start accepted"))
@@ -365,7 +367,7 @@ def test_ctrl_c_before_the_solver_starts_still_writes_a_result(tmp_path: Path, b
     )
     assert code == 130, (stdout, err)
     assert "interrupted" in err and "Traceback" not in err
-    assert elapsed < 2.0 + cli.STOP_GRACE_S + 5  # the build is cut short after the grace
+    assert elapsed < 2.0 + STOP_GRACE_S + 5  # the build is cut short after the grace
     data = json.loads(out.read_text())
     assert data["status"] == "unknown" and "interrupted" in data["message"]
 

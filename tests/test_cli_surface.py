@@ -69,7 +69,7 @@ def test_command_summaries_are_whole_sentences() -> None:
 
 
 def test_train_commands_take_o_and_jobs_with_workers_as_hidden_alias() -> None:
-    from robosched.learning.command import jobs_option
+    from robosched.cli.train import jobs_option
 
     for name in ("temporal", "coalition", "transport", "temporal-distill"):
         ctx = command("train", name).make_context(name, ["-o", "x.pt"])

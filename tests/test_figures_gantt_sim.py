@@ -17,8 +17,8 @@ matplotlib.use("Agg")
 from matplotlib.colors import to_hex
 
 from robosched import plotting
+from robosched.cli.simulate import summary_line
 from robosched.execution import Disturbances, RobotDown, simulate_run
-from robosched.execution.command import summary_line
 from robosched.execution.plots import gantt_run, gantt_title, gantt_with_disturbances
 from robosched.execution.simulate import RunRecord
 from robosched.io import load_problem

@@ -360,7 +360,7 @@ def test_cli_train_temporal(tmp_path) -> None:
     import typer
     from typer.testing import CliRunner
 
-    from robosched.learning.command import register
+    from robosched.cli.train import register
 
     app = typer.Typer()
 

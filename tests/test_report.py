@@ -235,7 +235,7 @@ def test_cli_report_command(tmp_path: Path) -> None:
     import typer
     from typer.testing import CliRunner
 
-    from robosched.report.command import register
+    from robosched.cli.report import register
 
     app = typer.Typer()
     register(app)

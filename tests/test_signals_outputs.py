@@ -164,7 +164,7 @@ def test_a_worker_whose_parent_is_gone_ends(tmp_path: Path) -> None:
 
 
 def test_an_interrupted_report_says_where_its_rows_are_only_if_there_are_any(tmp_path: Path) -> None:
-    from robosched.report.command import interrupted_message
+    from robosched.cli.report import interrupted_message
 
     empty = interrupted_message(tmp_path)
     assert "nothing was kept" in empty and "rows.jsonl" not in empty

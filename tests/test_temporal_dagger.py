@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 import torch
 
+from robosched.cli.train_temporal import parse_sizes
 from robosched.errors import InputError
 from robosched.generators import generate
 from robosched.learning import dagger, policy
-from robosched.learning.command import parse_sizes
 from robosched.learning.experts import decompose, expert_dataset
 from robosched.learning.graphs import ScheduleState
 from robosched.learning.model import RoboGNN

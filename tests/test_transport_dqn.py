@@ -163,7 +163,7 @@ def test_checkpoint_round_trip_weights_only(tmp_path, arch: str) -> None:
 
 
 def test_train_command_writes_checkpoint_and_curve(tmp_path) -> None:
-    from robosched.learning.transport.command import train_transport
+    from robosched.cli.train_transport import train_transport
 
     out = tmp_path / "tiny.pt"
     history = train_transport(

@@ -7,7 +7,7 @@ instance. Modules: :mod:`.disturbances` (what goes wrong, seeded), :mod:`.simula
 SimPy executor), :mod:`.kinds` (per kind: activities, realised instance, residual
 re-planning problem), :mod:`.simulate` (runs and their summary), :mod:`.plots`,
 :mod:`.transport` (the transport kind's activities, realised cell and re-planning),
-:mod:`.command` (``robosched simulate``). All three kinds: temporal, coalition, transport.
+:mod:`robosched.cli.simulate` (``robosched simulate``). All three kinds: temporal, coalition, transport.
 """
 
 from robosched.execution.disturbances import Disturbances, MachineDown, RobotDown, parse_breakdowns, parse_failures

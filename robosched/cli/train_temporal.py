@@ -1,8 +1,7 @@
-"""``robosched train temporal`` (and ``train coalition``): expert generation + imitation training.
+"""``robosched train temporal`` and ``train temporal-distill``: CP-SAT experts + imitation
+(then DAgger), and distillation into a narrower network.
 
-``register(app)`` adds the ``train`` group (or reuses one another module registered) with
-the ``temporal`` command; the CLI module calls it, so torch is imported only when the
-command runs.
+The training itself is imported only when a command runs, so the CLI starts without torch.
 """
 
 from __future__ import annotations
@@ -12,7 +11,7 @@ from typing import Annotated, Any
 
 import typer
 
-DEFAULT_CACHE = ".robosched-cache/experts"
+from robosched.cli.train import DEFAULT_CACHE, jobs_option
 
 
 def train_temporal(
@@ -183,16 +182,6 @@ def check_network_shape(hidden: int, heads: int, layers: int) -> None:
         raise InputError("--layers", f"must be in [1, {MAX_LAYERS}], got {layers}")
 
 
-def jobs_option(jobs: int | None, workers: int | None, default: int = 2) -> int:
-    """The train commands' parallelism: ``--jobs``/``-j``, named as ``report``'s; ``--workers``,
-    the old name, still works (hidden from the help), but not both at once."""
-    from robosched.errors import InputError
-
-    if jobs is not None and workers is not None:
-        raise InputError("--workers", "is the old name of --jobs; give only --jobs")
-    return next((n for n in (jobs, workers) if n is not None), default)
-
-
 def parse_sizes(text: str, field: str) -> list[tuple[str, int]]:
     """``"medium:120,medium-r10:40"`` -> [("medium", 120), ("medium-r10", 40)]; bad
     input names ``field``."""
@@ -210,22 +199,8 @@ def parse_sizes(text: str, field: str) -> list[tuple[str, int]]:
     return out
 
 
-def register(app: typer.Typer) -> None:
-    """Add ``train temporal`` to ``app`` (creating the ``train`` group if needed)."""
-    group = next(
-        (g.typer_instance for g in app.registered_groups if g.name == "train" and g.typer_instance is not None), None
-    )
-    if group is None:
-        group = typer.Typer(help="Train learned policies.", no_args_is_help=True)
-        app.add_typer(group, name="train")
-
-    from robosched.learning.coalition.command import register as register_coalition
-
-    register_coalition(group)  # ``train coalition`` (DBGM)
-
-    from robosched.learning.transport.command import register as register_transport
-
-    register_transport(group)  # ``train transport`` (DQN)
+def register(group: typer.Typer) -> None:
+    """Add ``temporal-distill`` and ``temporal`` to the ``train`` group."""
 
     @group.command("temporal-distill")
     def temporal_distill(

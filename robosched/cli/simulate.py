@@ -29,7 +29,7 @@ T = TypeVar("T")
 def replan_help() -> str:
     """``simulate --replan``'s help, listed from the re-planners' registries so it cannot go stale."""
     from robosched.execution.transport import REPLAN_METHODS as TRANSPORT
-    from robosched.formulations.coalition_adapt import REPLAN_METHODS as COALITION
+    from robosched.adapt import REPLAN_METHODS as COALITION
     from robosched.solve import methods_for
 
     listed = {"temporal": methods_for("temporal"), "coalition": COALITION, "transport": TRANSPORT}
@@ -225,7 +225,7 @@ def _check_policies(problem: object, policies: list[str]) -> None:
 
     kind = getattr(problem, "kind", "")
     if kind == "coalition":
-        from robosched.formulations.coalition_adapt import REPLAN_METHODS
+        from robosched.adapt import REPLAN_METHODS
 
         allowed = ("none", *REPLAN_METHODS)
     elif kind == "transport":

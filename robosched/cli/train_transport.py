@@ -4,7 +4,8 @@ The paper's two regimes: ``--instances ifac-fixed`` (the fixed IFAC cell) and
 ``--instances ifac-random`` (a new generated cell per training instance); both together
 plus the Bilge-Ulusoy-shaped cells (``ifac-random,bilge-ulusoy-random,ifac-fixed``, the
 default) is what the shipped checkpoint used: one network for both shapes. Instance files (JSON)
-may be listed too. :func:`register` adds the command to the ``train`` group.
+may be listed too. :func:`register` adds the command to the ``train`` group that
+:mod:`robosched.cli.train` creates.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """``robosched train coalition``: CP-SAT experts on generated 6r-18t instances + DBGM imitation.
 
 :func:`register` adds the ``coalition`` command to the ``train`` group that
-:mod:`robosched.learning.command` creates; torch is imported only when it runs.
+:mod:`robosched.cli.train` creates; torch is imported only when it runs.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from typing import Annotated, Any
 
 import typer
 
-DEFAULT_CACHE = ".robosched-cache/experts"
+from robosched.cli.train import DEFAULT_CACHE, jobs_option
 
 
 def train_coalition(
@@ -73,8 +73,6 @@ def train_coalition(
 
 def register(group: typer.Typer) -> None:
     """Add ``coalition`` to the ``train`` group."""
-
-    from robosched.learning.command import jobs_option
 
     @group.command("coalition")
     def coalition(
