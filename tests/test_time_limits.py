@@ -130,3 +130,22 @@ def test_coalition_heuristics_stop_at_the_limit(method: str) -> None:
     assert r.status in (Status.UNKNOWN, Status.FEASIBLE)
     if r.status is Status.UNKNOWN:
         assert r.message.startswith(TIME_LIMIT_MESSAGE)
+
+
+@pytest.mark.parametrize("metric", ["manhattan", "euclidean", "chebyshev"])
+def test_local_search_near_cells_match_the_proximity_rule(metric: str) -> None:
+    """gnn+ls's decoder data is built by arrays (2 s at 1000 tasks pair by pair, outside
+    the search's deadline); the cells must be exactly those Proximity.distance gives."""
+    from robosched.heuristics.temporal_local_search import _near_cells
+    from robosched.problems.temporal import Proximity
+
+    rng = random.Random(1)
+    points = [(rng.randint(0, 9) / 2, rng.randint(0, 9) / 3) for _ in range(700)]
+    points = list(dict.fromkeys(points))
+    prox = Proximity(1.5, metric)  # type: ignore[arg-type]
+
+    class Stub:
+        proximity = prox
+
+    near = _near_cells(Stub(), points)  # type: ignore[arg-type]
+    assert near == [[k for k, q in enumerate(points) if prox.distance(p, q) <= prox.threshold] for p in points]

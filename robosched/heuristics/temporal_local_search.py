@@ -58,6 +58,8 @@ import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from robosched.problems import Assignment, Schedule, TemporalProblem
 from robosched.validate.temporal import validate_temporal
 
@@ -162,11 +164,7 @@ def compile_problem(problem: TemporalProblem) -> CompiledProblem:
         for i, t in enumerate(problem.tasks):
             if t.location is not None:
                 cell[i] = cells.setdefault(tuple(t.location), len(cells))
-    points = list(cells)
-    near = [
-        [k for k, q in enumerate(points) if problem.proximity.distance(p, q) <= problem.proximity.threshold]  # type: ignore[union-attr]
-        for p in points
-    ]
+    near = _near_cells(problem, list(cells))
     return CompiledProblem(
         ids=ids, robots=robots, durations=durations, capable=capable,
         release=[int(t.release or 0) for t in problem.tasks],
@@ -174,6 +172,31 @@ def compile_problem(problem: TemporalProblem) -> CompiledProblem:
         robot_end=[float("inf") if problem.failure_time(r) is None else float(problem.failure_time(r)) for r in robots],  # type: ignore[arg-type]
         preds=preds, succs=succs, cell=cell, near=near,
     )
+
+
+def _near_cells(problem: TemporalProblem, points: list[tuple[float, ...]], block: int = 512) -> list[list[int]]:
+    """Per cell, the cells within the proximity threshold (itself included), by arrays in
+    row blocks: the same float operations as ``Proximity.distance``, coordinate by
+    coordinate in order, so the same cells (pair by pair in Python it took 2 s at 1000
+    tasks, before the search's deadline was ever checked)."""
+    prox = problem.proximity
+    if prox is None or not points:
+        return [[] for _ in points]
+    xy = np.array(points, dtype=np.float64)
+    near: list[list[int]] = []
+    for start in range(0, len(points), block):
+        part = xy[start:start + block]
+        gaps = [np.abs(part[:, None, k] - xy[None, :, k]) for k in range(xy.shape[1])]
+        if prox.metric == "chebyshev":
+            dist = np.maximum.reduce(gaps)
+        else:
+            dist = gaps[0] if prox.metric == "manhattan" else gaps[0] * gaps[0]
+            for g in gaps[1:]:
+                dist = dist + (g if prox.metric == "manhattan" else g * g)
+            if prox.metric == "euclidean":
+                dist = np.sqrt(dist)
+        near += [np.flatnonzero(row <= prox.threshold).tolist() for row in dist]
+    return near
 
 
 #: positions between two saved decoder states (see :attr:`Decoded.snapshots`)
