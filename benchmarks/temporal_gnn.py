@@ -122,8 +122,8 @@ def rollout_timing(count: int, checkpoint: Path | None = None) -> list[dict]:
 
     from robosched.generators import rng_for
     from robosched.generators.temporal import sample
-    from robosched.learning.policy import load_model
-    from robosched.learning.rollout import DEFAULT_BACKTRACKS, rollout
+    from robosched.learning.temporal.policy import load_model
+    from robosched.learning.temporal.rollout import DEFAULT_BACKTRACKS, rollout
 
     torch.set_num_threads(1)
     model, _ = load_model(checkpoint)

@@ -3,7 +3,7 @@
 Issue 11 §2 asks for a faster rollout; the forward pass is most of it, and its cost grows
 with the network's width squared. ``checkpoints/temporal_gnn_fast.pt`` is a width-32,
 4-head network distilled from the shipped width-64, 8-head one
-(:mod:`robosched.learning.distill`). This script measures what the narrower network costs
+(:mod:`robosched.learning.temporal.distill`). This script measures what the narrower network costs
 in quality and what it saves in time, both checkpoints on the same instances, one after
 the other, one thread:
 
@@ -35,7 +35,7 @@ from temporal_local_search import GROUPS, HELD_OUT_SEED, OWN_REFERENCE, RESULTS,
 
 from robosched.generators import generate, rng_for
 from robosched.generators.temporal import sample
-from robosched.learning.rollout import DEFAULT_BACKTRACKS
+from robosched.learning.temporal.rollout import DEFAULT_BACKTRACKS
 from robosched.solve import solve
 
 CHECKPOINTS = ("default", "fast")

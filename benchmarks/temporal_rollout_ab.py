@@ -40,14 +40,14 @@ import torch
 torch.set_num_threads(1)
 from robosched.generators import generate, rng_for
 from robosched.generators.temporal import sample
-from robosched.learning.policy import load_model
-from robosched.learning.rollout import rollout
+from robosched.learning.temporal.policy import load_model
+from robosched.learning.temporal.rollout import rollout
 preset, count, seed, variants = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), json.loads(sys.argv[4])
 checkpoint = sys.argv[5]
 models = {}
 def model_for(p):
     if checkpoint == "auto":  # what the gnn method runs (trees from the twelfth session on)
-        from robosched.learning.policy import default_checkpoint
+        from robosched.learning.temporal.policy import default_checkpoint
         name = default_checkpoint(p)
     else:
         name = None if checkpoint == "default" else checkpoint

@@ -38,8 +38,8 @@ import numpy as np
 import torch
 
 from robosched.generators import generate
-from robosched.learning.policy import default_checkpoint, load_model
-from robosched.learning.rollout import rollout
+from robosched.learning.temporal.policy import default_checkpoint, load_model
+from robosched.learning.temporal.rollout import rollout
 
 RESULTS = Path(__file__).resolve().parent / "results"
 PRESETS = "small-r2,medium-r5,large-r5,large-r10,xl-r10,xl-r20,xxl-r10"

@@ -1,7 +1,7 @@
 """One seam for running many independent jobs: a local process pool, or a Dask cluster.
 
 The report runner (:mod:`robosched.report.runner`) and the expert generation
-(:mod:`robosched.learning.experts`) hand their work to :func:`run_unordered`, which
+(:mod:`robosched.learning.temporal.experts`) hand their work to :func:`run_unordered`, which
 yields ``(item, result, error)`` as jobs finish, in whatever order they finish. Where the
 jobs run is an :class:`Engine`:
 

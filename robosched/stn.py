@@ -219,7 +219,7 @@ class TemporalSTN:
 
         ``tighten(D, u, v, bound)``, when given, does the in-place update
         ``D = min(D, D[:, u] + bound + D[v, :])`` instead of the array expression: the GNN
-        rollout passes a compiled one (:func:`robosched.learning.kernels.tighten`) that
+        rollout passes a compiled one (:func:`robosched.learning.temporal.kernels.tighten`) that
         needs no ``(n, n)`` temporary, since it adds thousands of edges per schedule."""
         d = self._require()
         iu, iv = self._i(u), self._i(v)

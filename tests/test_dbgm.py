@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from robosched.formulations.coalition_adapt import adapt, with_failure
 from robosched.formulations.coalition_common import objective_value
 from robosched.generators import generate
-from robosched.learning import core
+from robosched.learning import checkpoint_io
 from robosched.learning.coalition import policy
 from robosched.learning.coalition.network import DBGMNet, FastScorer, collate
 from robosched.learning.coalition.rollout import DBGMPolicy, greedy_match, hungarian_match, rollout
@@ -188,7 +188,7 @@ def test_checkpoint_round_trip_with_weights_only(tmp_path: Path) -> None:
     b, _ = rollout(p, back)
     assert a.schedule.assignments == b.schedule.assignments
     bad = tmp_path / "other.pt"
-    core.save_checkpoint(bad, "something-else", 1, net.state_dict(), {}, [])
+    checkpoint_io.save_checkpoint(bad, "something-else", 1, net.state_dict(), {}, [])
     from robosched.errors import InputError
 
     with pytest.raises(InputError):

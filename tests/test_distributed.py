@@ -218,7 +218,7 @@ def test_ctrl_c_on_a_local_cluster_keeps_rows_and_closes_it(tmp_path: Path) -> N
 
 
 def test_experts_on_the_cluster_equal_the_local_ones(cluster: str, tmp_path: Path) -> None:
-    from robosched.learning.experts import expert_dataset
+    from robosched.learning.temporal.experts import expert_dataset
 
     local = expert_dataset(3, seed=5, cache_dir=tmp_path / "local", time_limit=0.5, workers=1)
     remote = expert_dataset(3, seed=5, cache_dir=tmp_path / "dask", time_limit=0.5, cluster=cluster)

@@ -127,7 +127,7 @@ def test_simulate_title_summary_and_choice_of_run() -> None:
 
 
 def test_training_curve_has_integer_epoch_ticks_and_y_labels() -> None:
-    from robosched.learning.core import curve_figure
+    from robosched.learning.training_curve import curve_figure
 
     history = [{"epoch": e, "loss": 10.0 / e, "val_solved": 0.5, "val_ratio": 1.1} for e in (1, 2, 3)]
     fig = curve_figure(history, [("loss", "loss")], [("val_solved", "solved share"), ("val_ratio", "makespan")])
@@ -141,7 +141,7 @@ def test_training_curve_has_integer_epoch_ticks_and_y_labels() -> None:
 def test_training_progress_off_a_terminal_is_whole_lines() -> None:
     code = (
         "import numpy as np, torch\n"
-        "from robosched.learning.core import LoopSpec, fit\n"
+        "from robosched.learning.imitation import LoopSpec, fit\n"
         "w = torch.nn.Parameter(torch.zeros(1))\n"
         "spec = LoopSpec(step=lambda chunk: ((w - 1).pow(2).sum(), {'loss': 1.0}), validate=lambda: {},\n"
         "    describe=lambda row: f'epoch {row[\"epoch\"]}: ' + 'x' * 120 + ' end', better=lambda a, b: False,\n"

@@ -336,7 +336,7 @@ def test_gnn_state_offers_exactly_the_appends_that_end_before_failure(p: Tempora
     no waits, so every unscheduled task is ready), a pair is offered iff appending it keeps
     the STN consistent, failure edge included; a random walk over offered pairs checks every
     state on the way."""
-    from robosched.learning.graphs import ScheduleState
+    from robosched.learning.temporal.state import ScheduleState
 
     state = ScheduleState(p, lookahead=False)
     if not state.consistent:

@@ -13,12 +13,12 @@ from hypothesis import strategies as st
 from robosched.errors import InputError
 from robosched.generators import generate, rng_for
 from robosched.generators import temporal as temporal_generator
-from robosched.learning import policy
-from robosched.learning.experts import Expert, decompose, expert_dataset
-from robosched.learning.graphs import NODE_FEATURES, ScheduleState
-from robosched.learning.model import RoboGNN, collate
-from robosched.learning.rollout import greedy_rollout, rollout
-from robosched.learning.train import TrainSettings, load_checkpoint, train
+from robosched.learning.temporal import policy
+from robosched.learning.temporal.experts import Expert, decompose, expert_dataset
+from robosched.learning.temporal.state import NODE_FEATURES, ScheduleState
+from robosched.learning.temporal.network import RoboGNN, collate
+from robosched.learning.temporal.rollout import greedy_rollout, rollout
+from robosched.learning.temporal.train import TrainSettings, load_checkpoint, train
 from robosched.problems import Proximity, TemporalProblem, TemporalTask, Wait
 from robosched.problems.schedule import Assignment, Schedule
 from robosched.result import Result, Status
@@ -220,7 +220,7 @@ def test_backtracking_from_sparse_snapshots_takes_the_same_path(monkeypatch, pre
     point (the old scheme), every few, or one only, and with few decision points kept,
     the search takes the same path: the same pairs, backtracks and commits. small-r5-0008
     spends all 20 backtracks; medium-r5-0004 recovers with one that jumps back 14 pairs."""
-    from robosched.learning import rollout as rollout_module
+    from robosched.learning.temporal import rollout as rollout_module
 
     problem = generate("temporal", preset, index + 1, seed=5150)[index]
     model, _ = policy.load_model(policy.default_checkpoint(problem))
@@ -307,7 +307,7 @@ def test_shipped_checkpoint_loads_safely_and_records_settings() -> None:
 
 
 def test_gnn_method_on_a_fresh_load() -> None:
-    from robosched.learning.core import cached_model
+    from robosched.learning.checkpoint_io import cached_model
 
     cached_model.cache_clear()
     problem = generated(18, 3, seed=11)
@@ -429,7 +429,7 @@ def test_shipped_policy_schedules_are_frozen(preset: str, index: int) -> None:
 def test_fast_scorer_equals_the_training_forward(random_model: RoboGNN) -> None:
     """The compiled inference path gives the training forward's Q values (to float32
     rounding: its sums run in another order) and so the same greedy choice."""
-    from robosched.learning.model import FastScorer
+    from robosched.learning.temporal.network import FastScorer
 
     shipped, _ = policy.load_model()
     for model in (random_model, shipped):
@@ -451,7 +451,7 @@ def test_gnn_plus_cpsat_interleaves_cpsat_after_a_complete_hint_on_large_instanc
     """From ``cpsat_temporal.LNS_FROM_TASKS`` tasks on, CP-SAT improves the GNN's complete hint with
     its interleaved (LNS) search, and says so; below it, and when the caller chooses, the
     tree search stays. Either way the result is valid and never worse than the GNN's."""
-    from robosched.learning import pipeline
+    from robosched.learning.temporal.pipelines import cpsat as pipeline
 
     problem, first = completed_small_instance()
     seen: list[object] = []
@@ -483,7 +483,8 @@ def test_gnn_plus_cpsat_hands_over_a_bound_on_large_instances(monkeypatch) -> No
     the (polished) GNN makespan as its horizon, and the rollout scores every
     ``pipeline.SCALE_REFRESH`` decisions; elsewhere the hint and a score per decision.
     The caller's choice wins; the result is valid and never worse than the GNN's."""
-    from robosched.learning import pipeline, policy
+    from robosched.learning.temporal import policy
+    from robosched.learning.temporal.pipelines import cpsat as pipeline
 
     problem, _ = completed_small_instance()
     calls: list[dict[str, object]] = []

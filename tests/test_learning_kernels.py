@@ -1,6 +1,6 @@
 """The rollout's compiled kernels against independent references.
 
-The kernels replace array code on the rollout's hot path (robosched.learning.kernels), so
+The kernels replace array code on the rollout's hot path (robosched.learning.temporal.kernels), so
 each is checked against something it does not share code with: the one-step mask against
 trying every append on a copy of the STN, the lookahead and the node features against
 their earlier array forms, the STN update against the array expression, over the states of rollouts on generated
@@ -18,8 +18,8 @@ from hypothesis import strategies as st
 
 from robosched.errors import InputError
 from robosched.generators import generate
-from robosched.learning import kernels
-from robosched.learning.graphs import _CLIP, ScheduleState
+from robosched.learning.temporal import kernels
+from robosched.learning.temporal.state import _CLIP, ScheduleState
 from robosched.problems import RobotFailure, TemporalProblem
 from robosched.stn import TemporalSTN
 

@@ -10,12 +10,12 @@ import torch
 from robosched.cli.train_temporal import parse_sizes
 from robosched.errors import InputError
 from robosched.generators import generate
-from robosched.learning import dagger, policy
-from robosched.learning.experts import decompose, expert_dataset
-from robosched.learning.graphs import ScheduleState
-from robosched.learning.model import RoboGNN
-from robosched.learning.rollout import greedy_rollout, rollout
-from robosched.learning.train import TrainSettings, load_checkpoint, train
+from robosched.learning.temporal import dagger, policy
+from robosched.learning.temporal.experts import decompose, expert_dataset
+from robosched.learning.temporal.state import ScheduleState
+from robosched.learning.temporal.network import RoboGNN
+from robosched.learning.temporal.rollout import greedy_rollout, rollout
+from robosched.learning.temporal.train import TrainSettings, load_checkpoint, train
 from robosched.validate import validate
 
 
@@ -143,7 +143,7 @@ def test_labels_come_back_from_worker_processes(shipped) -> None:  # type: ignor
 
 
 def test_choice_loss_rewards_ranking_the_expert_first() -> None:
-    from robosched.learning.train import choice_loss
+    from robosched.learning.temporal.train import choice_loss
 
     # two states: 3 pairs (expert 0) and 2 pairs (expert 1)
     good = torch.tensor([10.0, 0.0, 0.0, 0.0, 10.0])
@@ -199,7 +199,7 @@ def test_equivalent_expert_pairs_give_the_same_schedule() -> None:
 
 
 def test_losses_do_not_push_down_equivalent_pairs() -> None:
-    from robosched.learning.train import choice_loss, imitation_loss
+    from robosched.learning.temporal.train import choice_loss, imitation_loss
 
     q = torch.tensor([0.0, 10.0, -10.0])  # one state; the expert is row 0, row 1 is equivalent
     assert choice_loss(q, [3], [0]) > 9.0  # without ties row 1 looks like a wrong winner

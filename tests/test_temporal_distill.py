@@ -7,10 +7,10 @@ import pytest
 import torch
 
 from robosched.generators import generate
-from robosched.learning import distill, policy
-from robosched.learning.graphs import ScheduleState
-from robosched.learning.model import FastScorer, RoboGNN, collate
-from robosched.learning.train import load_checkpoint
+from robosched.learning.temporal import distill, policy
+from robosched.learning.temporal.state import ScheduleState
+from robosched.learning.temporal.network import FastScorer, RoboGNN, collate
+from robosched.learning.temporal.train import load_checkpoint
 from robosched.result import Status
 from robosched.solve import solve
 from robosched.validate import validate

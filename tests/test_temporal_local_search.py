@@ -246,7 +246,7 @@ def test_gnn_ls_options_are_checked() -> None:
 def test_gnn_ls_falls_back_to_the_policys_sampled_rollouts_at_a_dead_end(monkeypatch: pytest.MonkeyPatch) -> None:
     """Where the deterministic rollout dead-ends (simulated here), the sampled rollouts of
     the same policy give the search its start, and the result says so."""
-    from robosched.learning import policy
+    from robosched.learning.temporal import policy
     from robosched.result import Result
 
     problem, _ = completed_small_instance()
@@ -320,7 +320,7 @@ def test_repair_meets_a_deadline_that_the_greedy_start_misses() -> None:
 
 
 def test_gnn_ls_repairs_a_greedy_start_when_no_rollout_completes(monkeypatch: pytest.MonkeyPatch) -> None:
-    from robosched.learning import policy
+    from robosched.learning.temporal import policy
     from robosched.result import Result
 
     problem, _ = completed_small_instance()
@@ -341,7 +341,8 @@ def test_gnn_cpsat_polishes_by_default_from_lns_size(monkeypatch: pytest.MonkeyP
     not below it; the network is ``gnn``'s default
     for the size (the distilled one from ``policy.FAST_FROM_TASKS`` tasks on); the
     caller's choice wins."""
-    from robosched.learning import pipeline, policy
+    from robosched.learning.temporal import policy
+    from robosched.learning.temporal.pipelines import cpsat as pipeline
 
     problem, _ = completed_small_instance()
     assert len(problem.tasks) < policy.FAST_FROM_TASKS
@@ -368,7 +369,8 @@ def test_gnn_cpsat_starts_from_a_repaired_schedule_when_the_rollout_dead_ends(mo
     """Where the polish is on (here: the threshold lowered to this instance) and the
     rollout dead-ends, CP-SAT is hinted with the search's repair of a greedy start rather
     than running cold; the result says so."""
-    from robosched.learning import pipeline, policy
+    from robosched.learning.temporal import policy
+    from robosched.learning.temporal.pipelines import cpsat as pipeline
     from robosched.result import Result
 
     problem, _ = completed_small_instance()

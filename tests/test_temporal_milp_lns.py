@@ -106,7 +106,7 @@ def test_stop_at_first_samples_nothing_once_the_rollout_completes() -> None:
 def test_the_fallback_samples_without_rerunning_the_deterministic_rollout(monkeypatch: pytest.MonkeyPatch) -> None:
     """``gnn+milp``'s fallback (``policy.solve_sampled``) runs sampled rollouts only, each
     with noise, and stops at the first complete one; its schedule is valid."""
-    from robosched.learning import policy
+    from robosched.learning.temporal import policy
 
     p = _gnn_feasible()
     noises: list[float] = []

@@ -211,7 +211,7 @@ def test_dispatcher_without_buffers_never_parks_and_never_sticks(seed: int, rule
 
 @pytest.mark.skipif(not DEFAULT_CHECKPOINT.exists(), reason="no shipped transport checkpoint")
 def test_dqn_cpsat_hints_a_buffer_free_rollout_when_the_dqn_parks_jobs() -> None:
-    from robosched.learning.transport.pipeline import no_buffer_hint, uses_buffers
+    from robosched.learning.transport.pipelines import no_buffer_hint, uses_buffers
 
     for p in generate("transport", "ifac-random", 3, seed=777):
         hint, note = no_buffer_hint(p, None)

@@ -32,7 +32,7 @@ def train_coalition(
     """Generate (or reuse) ``instances`` CP-SAT experts of each preset in ``preset`` (a
     comma-separated list: one training set over several distributions), train, write
     ``out`` and its PNG."""
-    from robosched.learning.core import check_train_arguments, experts_with_status
+    from robosched.learning.expert_cache import check_train_arguments, experts_with_status
 
     expert_time, spec = check_train_arguments(instances, epochs, expert_time, cluster)
     from robosched.errors import InputError

@@ -45,14 +45,14 @@ def train_temporal(
     ``cluster`` (``tcp://host:port`` or ``local:N``) solves the experts on Dask instead of
     ``workers`` local processes; the cached experts, and so the training, are the same.
     ``dagger_rounds`` rounds of DAgger follow the imitation (see
-    :mod:`robosched.learning.train`), on the training instances and on
+    :mod:`robosched.learning.temporal.train`), on the training instances and on
     ``dagger_sizes`` (``PRESET:COUNT,...``, generated with seed ``seed + 1``);
     ``val_sizes`` (same form, seed ``seed + 2``) adds CP-SAT experts of those presets to
     the validation rollouts that choose the checkpoint.
     """
     from robosched.errors import InputError
     from robosched.generators import generate
-    from robosched.learning.core import check_train_arguments, experts_with_status
+    from robosched.learning.expert_cache import check_train_arguments, experts_with_status
     from robosched.problems.common import check_time_limit
 
     expert_time, spec = check_train_arguments(instances, epochs, expert_time, cluster)
@@ -70,8 +70,8 @@ def train_temporal(
         raise InputError("--choice-weight", f"must be >= 0, got {choice_weight}")
     extra_sizes = parse_sizes(dagger_sizes, "--dagger-sizes")
     validation_sizes = parse_sizes(val_sizes, "--val-sizes")
-    from robosched.learning.experts import expert_dataset
-    from robosched.learning.train import TrainSettings, train
+    from robosched.learning.temporal.experts import expert_dataset
+    from robosched.learning.temporal.train import TrainSettings, train
 
     experts, console = experts_with_status(
         lambda progress: expert_dataset(
@@ -147,8 +147,8 @@ def distill_temporal(
     validation = parse_sizes(val_sizes, "--val-sizes")
     if not train_sizes:
         raise InputError("--sizes", "names no instances to distil on")
-    from robosched.learning.distill import DistillSettings, distill
-    from robosched.learning.policy import load_model
+    from robosched.learning.temporal.distill import DistillSettings, distill
+    from robosched.learning.temporal.policy import load_model
 
     try:
         model, _ = load_model(teacher)
@@ -171,7 +171,7 @@ def check_network_shape(hidden: int, heads: int, layers: int) -> None:
     """A RoboGNN's width, heads and depth as the train commands take them; bad ones
     name their option."""
     from robosched.errors import InputError
-    from robosched.learning.core import MAX_HEADS, MAX_HIDDEN, MAX_LAYERS
+    from robosched.learning.settings import MAX_HEADS, MAX_HIDDEN, MAX_LAYERS
 
     # the limits a checkpoint is loaded under: train nothing that could not be read back
     if not 1 <= heads <= MAX_HEADS:

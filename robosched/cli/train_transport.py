@@ -62,7 +62,7 @@ def train_transport(
 
     if episodes < 0 or count < 1 or val < 1:
         raise InputError("--episodes", "episodes must be >= 0, count and val >= 1")
-    from robosched.learning.core import MAX_HIDDEN
+    from robosched.learning.settings import MAX_HIDDEN
 
     hidden = settings.get("hidden", 1)
     if not 1 <= hidden <= MAX_HIDDEN:  # the limit a checkpoint is loaded under

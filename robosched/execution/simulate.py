@@ -362,7 +362,7 @@ def _warm_up(policies: Sequence[str]) -> None:
 
         load_model()
     if any(p.startswith("gnn") for p in policies):
-        from robosched.learning.policy import load_model as load_gnn
+        from robosched.learning.temporal.policy import load_model as load_gnn
 
         load_gnn()
     if any(p.startswith("dqn") for p in policies):

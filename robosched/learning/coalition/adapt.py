@@ -1,6 +1,6 @@
 """DBGM failure adaptation: the learned policy re-plans what a failure leaves open.
 
-:mod:`robosched.formulations.coalition_adapt` decides what is kept (tasks finished, or
+:mod:`robosched.adapt` decides what is kept (tasks finished, or
 running on other robots), what restarts (the task running on the failed robot) and the
 release time; this module re-plans the rest with the DBGM rollout, forming subteams
 where a task became individually uncompletable.
@@ -27,7 +27,7 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 
-from robosched.formulations.coalition_common import objective_value
+from robosched.analysis.coalition import objective_value
 from robosched.problems.coalition import CoalitionProblem, CoalitionRobot, CoalitionTask, RobotFailure
 from robosched.problems.schedule import Assignment, Schedule
 from robosched.result import Result, Status, TracePoint

@@ -17,7 +17,6 @@ time limit, so the labels are the same on every run; rollouts stay in this proce
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -78,7 +77,6 @@ def label_states(
 ) -> list[tuple[State, Schedule]]:
     """Each state with CP-SAT's completion (states it found none for are dropped); a
     RuntimeError when every label failed (a broken worker, not a hard state)."""
-    from robosched.learning.core import label_in_workers
+    from robosched.learning.imitation import label_states as label
 
-    data = label_in_workers(functools.partial(_label, float(expert_time)), list(states), workers, progress)
-    return [(state, Schedule.from_dict(d)) for state, d in zip(states, data) if d is not None]
+    return label(states, _label, expert_time, workers, progress)

@@ -2,7 +2,7 @@
 
 Each instance ``index`` of ``preset`` under ``seed`` is generated, solved by CP-SAT with
 one worker and a *deterministic* time limit (so the cache is the same on every run), and
-stored as one JSON file by :func:`robosched.learning.core.cached_experts`.
+stored as one JSON file by :func:`robosched.learning.expert_cache.cached_experts`.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from robosched.learning.core import cached_experts, expert_record, read_cached
+from robosched.learning.expert_cache import cached_experts, expert_record, read_cached
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Schedule
 

@@ -27,8 +27,8 @@ from typing import Any
 
 import torch  # noqa: F401  (imported with the method, like ortools for cpsat: not on the solve clock)
 
+from robosched.analysis.coalition import objective_value
 from robosched.errors import InputError
-from robosched.formulations.coalition_common import objective_value
 from robosched.heuristics.coalition_list import outcome_result
 from robosched.learning.coalition.rollout import MATCHINGS, SUBTEAMS, RolloutStats, rollout
 from robosched.problems.coalition import CoalitionProblem
@@ -62,7 +62,7 @@ def resolve_samples(samples: object, n_tasks: int) -> int:
 
 def load_model(path: str | os.PathLike[str] | None = None) -> tuple[Any, dict[str, Any]]:
     """The DBGM network of ``path`` (default: the shipped checkpoint) and its settings."""
-    from robosched.learning.core import load_model as load_checkpoint_model
+    from robosched.learning.checkpoint_io import load_model as load_checkpoint_model
 
     return load_checkpoint_model(path, CHECKPOINT, "robosched.learning.coalition.train", "robosched train coalition")
 

@@ -45,10 +45,11 @@ from typing import Any
 import numpy as np
 import torch
 
-from robosched.learning import core
+from robosched.learning import checkpoint_io, expert_cache, imitation, training_curve
 from robosched.learning.coalition.experts import CoalitionExpert
 from robosched.learning.coalition.network import HIDDEN, DBGMNet, collate
 from robosched.learning.coalition.state import Decision, Static
+from robosched.learning.settings import MAX_HIDDEN
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Schedule
 
@@ -101,7 +102,7 @@ def retimed(problem: CoalitionProblem, schedule: Schedule) -> Schedule:
     event, the offered (task, team) of the expert with the earliest expert start (else
     the earliest-starting expert task with the least excess). Its decision times are the
     rollout's own (no idle robot next to a startable task), which CP-SAT's are not."""
-    from robosched.formulations.coalition_common import team_for
+    from robosched.analysis.coalition import team_for
     from robosched.heuristics.coalition_list import Option, run
 
     rank = {a.task: (a.start, i) for i, a in enumerate(schedule.assignments)}
@@ -125,7 +126,7 @@ def left_shifted(
     an event starts there, which is what a waiting policy can imitate exactly. ``fixed``
     tasks keep their starts and the others start at ``release`` or later (a DAgger
     state's prefix, which the policy chose)."""
-    from robosched.formulations.coalition_common import left_shift, make_schedule, team_for
+    from robosched.analysis.coalition import left_shift, make_schedule, team_for
 
     rows = schedule.assignments
     teams = {a.task: team_for(problem, a.task, tuple(dict.fromkeys(a.robots))) or tuple(a.robots) for a in rows}
@@ -142,7 +143,7 @@ def decompose(
     ``prefix``/``since`` (DAgger): the rows of ``prefix`` were chosen by the policy, not
     the expert; they keep their starts and only the decision times from ``since`` on, where
     the expert's completion takes over, become samples."""
-    from robosched.formulations.coalition_common import team_for
+    from robosched.analysis.coalition import team_for
     from robosched.learning.coalition.rollout import candidate_pairs
 
     if s.wait:
@@ -157,7 +158,7 @@ def decompose(
         events = sorted({float(a.start) for a in rows} | {float(a.end) for a in rows})
         times = [(t, [i for i, a in enumerate(rows) if a.start == t]) for t in events]
     else:
-        times = core.decision_times([a.start for a in rows])
+        times = expert_cache.decision_times([a.start for a in rows])
     out: list[Sample] = []
     for t, idx in times:
         if t < since:
@@ -221,7 +222,7 @@ def imitation_loss(r: torch.Tensor, samples: Sequence[Sample], s: TrainSettings)
 
 def evaluate(model: DBGMNet, experts: Sequence[CoalitionExpert], s: TrainSettings) -> dict[str, float]:
     """Rollouts on ``experts``' problems: objective / CP-SAT objective, share within 5%."""
-    from robosched.formulations.coalition_common import objective_value
+    from robosched.analysis.coalition import objective_value
     from robosched.learning.coalition.rollout import rollout
 
     model.eval()
@@ -241,18 +242,18 @@ def evaluate(model: DBGMNet, experts: Sequence[CoalitionExpert], s: TrainSetting
 
 
 def save(path: str | os.PathLike[str], model: DBGMNet, s: TrainSettings, history: list[dict]) -> None:
-    core.save_checkpoint(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, model.state_dict(), asdict(s), history)
+    checkpoint_io.save_checkpoint(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, model.state_dict(), asdict(s), history)
 
 
 def load_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
-    return core.load_checkpoint(path, CHECKPOINT_FORMAT, "coalition DBGM")
+    return checkpoint_io.load_checkpoint(path, CHECKPOINT_FORMAT, "coalition DBGM")
 
 
 def model_from_checkpoint(data: dict[str, Any]) -> DBGMNet:
     from robosched.errors import InputError
     from robosched.learning.coalition.state import TASK_FEATURES, TEAM_FEATURES
 
-    dims = (core.weight_shape(data, "gat1.W.weight")[1], core.weight_shape(data, "phi.weight")[1])
+    dims = (checkpoint_io.weight_shape(data, "gat1.W.weight")[1], checkpoint_io.weight_shape(data, "phi.weight")[1])
     if dims != (TASK_FEATURES, TEAM_FEATURES):
         raise InputError(
             "checkpoint",
@@ -260,9 +261,9 @@ def model_from_checkpoint(data: dict[str, Any]) -> DBGMNet:
             f"{TASK_FEATURES} / {TEAM_FEATURES}: retrain it (robosched train coalition)",
         )
     settings = data["settings"]
-    hidden = core.checked_setting(data, "hidden", None, core.MAX_HIDDEN)
+    hidden = checkpoint_io.checked_setting(data, "hidden", None, MAX_HIDDEN)
     context, waits = bool(settings.get("context", False)), bool(settings.get("wait", False))
-    return core.build_checked(lambda: DBGMNet(hidden=hidden, context=context, waits=waits), data["state_dict"])
+    return checkpoint_io.build_checked(lambda: DBGMNet(hidden=hidden, context=context, waits=waits), data["state_dict"])
 
 
 def train(
@@ -277,11 +278,8 @@ def train(
     s = settings or TrainSettings()
     if not experts:
         raise ValueError("no expert schedules to train on")
-    rng = core.seed_everything(s.seed)
-    order = rng.permutation(len(experts))
-    n_val = round(s.val_fraction * len(experts)) if len(experts) >= 10 else 0
-    val = [experts[i] for i in order[:n_val]]
-    fit_on = [experts[i] for i in order[n_val:]]
+    rng = imitation.seed_everything(s.seed)
+    val, fit_on = imitation.holdout(experts, s.val_fraction, rng)
     samples: list[Sample] = []
     for e in fit_on:
         samples += decompose(e.problem, e.schedule, s)
@@ -305,7 +303,7 @@ def train(
         s.extra = {**s.extra, "best_epoch": history[-1]["epoch"]}
         save(out, model, s, history)
 
-    spec = core.LoopSpec(
+    spec = imitation.LoopSpec(
         step=step,
         validate=(lambda: evaluate(model, val, s)) if val else (lambda: {"val_ratio": float("nan"), "val_within5": float("nan")}),
         better=better,
@@ -315,44 +313,28 @@ def train(
             f"validation objective/CP-SAT {row['val_ratio']:.4f}, within 5% {row['val_within5']:.2f}, "
             f"{row['seconds']:.1f} s"
         ),
-        curve=lambda h: core.write_curve(
+        curve=lambda h: training_curve.write_curve(
             curve, h, [("loss", "loss"), ("l_exp", "L_exp"), ("l_non", "L_non")],
             [("val_ratio", "objective / CP-SAT"), ("val_within5", "share within 5%")],
         ),
     )
     model.train()
-    history, best_row = core.fit(
+    history, best_row = imitation.fit(
         samples, model.parameters(), spec, epochs=s.epochs, batch_size=s.batch_size, lr=s.lr, rng=rng,
         show_progress=show_progress, label="training dbgm",
     )
-    for round_ in range(1, s.dagger_rounds + 1):
+    if s.dagger_rounds > 0:
         from robosched.learning.coalition import dagger
 
-        model.load_state_dict(load_checkpoint(out)["state_dict"])
-        model.eval()
-        states = dagger.visited_states(fit_on, model, s.dagger_states, rng)
-        labelled = dagger.label_states(states, s.dagger_expert_time, s.workers)
-        added = [
-            x
-            for state, completion in labelled
-            for x in decompose(
-                state.problem, completion, s, prefix={t: st for t, (_, st) in state.frozen.items()}, since=state.time
-            )
-        ]
-        samples += added
-        s.extra = {**s.extra, f"dagger_round_{round_}": {"states": len(states), "labelled": len(labelled),
-                                                         "samples_added": len(added), "train_states": len(samples)}}
-        if show_progress:
-            print(f"DAgger round {round_}: {len(labelled)} of {len(states)} visited states labelled by CP-SAT, "
-                  f"{len(added)} samples added ({len(samples)} in all)")
-        model.train()
-        history, best_row = core.fit(
-            samples, model.parameters(), spec, epochs=s.dagger_epochs, batch_size=s.batch_size, lr=s.lr, rng=rng,
-            show_progress=show_progress, label=f"dagger round {round_}", history=history, best=best_row,
+        def samples_of(state: dagger.State, completion: Schedule) -> list[Sample]:
+            prefix = {t: st for t, (_, st) in state.frozen.items()}
+            return decompose(state.problem, completion, s, prefix=prefix, since=state.time)
+
+        history, best_row = imitation.run_dagger(
+            samples, model, spec, s, kind=dagger, on=fit_on, samples_of=samples_of,
+            best_weights=lambda: load_checkpoint(out)["state_dict"], rng=rng, history=history, best=best_row,
+            show_progress=show_progress,
         )
-    best = load_checkpoint(out)
-    model.load_state_dict(best["state_dict"])
+    checkpoint_io.keep_best(out, CHECKPOINT_FORMAT, "coalition DBGM", model, history)  # the caller gets the best epoch
     model.eval()
-    best["history"] = history
-    core.atomic_save(best, out)
     return model, history

@@ -4,11 +4,11 @@ One simulator: the environment steps the rule dispatcher's own core
 (:class:`robosched.heuristics.transport_dispatch.Dispatcher`: ``start``, ``legal_hops``,
 ``apply``, ``wait``, ``done``, ``outcome``), so FIFO, the priority rules and the DQN differ only in
 which legal hop they pick. Modules: ``actions`` (the paper's 2n+1 actions over the
-dispatcher's hops), ``observation`` (the normalised global state), ``env``
+dispatcher's hops), ``state`` (the normalised global observation), ``env``
 (:class:`~robosched.learning.transport.env.TransportEnv`, Gymnasium id
 ``robosched/Transport-v0``), ``network`` (the Q-network and its checkpoint), ``train``
 (imitation of a pilot expert with value regression, DAgger, then Double DQN), ``policy`` (method ``dqn``),
-``pipeline`` (method ``dqn+cpsat``), ``command`` (``robosched train transport``).
+``pipelines`` (method ``dqn+cpsat``).
 
 Importing this package registers the Gymnasium id, so from anywhere::
 

@@ -14,7 +14,7 @@ validator accepts (tested), and the env cannot disagree with FIFO or the priorit
   them), for a schedule that CP-SAT's default transport model, which has no buffer
   visits, can hold.
   ``info["action_mask"]`` (int8) marks the legal ones.
-* Observation: ``Box(0, 1, (OBS_SIZE,))`` (see :mod:`.observation`).
+* Observation: ``Box(0, 1, (OBS_SIZE,))`` (see :mod:`.state`).
 * Rewards (the paper's Table 1): an action that cannot be executed (absent or finished
   job, no such hop at all) -2.5; one that cannot be executed *currently* (the job has
   such a hop, but not in the conflict set now; or a wait with nothing pending) -1.25; a
@@ -40,7 +40,7 @@ import numpy as np
 from robosched.errors import InputError
 from robosched.heuristics.transport_dispatch import Dispatcher, Hop
 from robosched.learning.transport.actions import action_table, wait_action
-from robosched.learning.transport.observation import MAX_JOBS, N_ACTIONS, OBS_SIZE, fits, observe
+from robosched.learning.transport.state import MAX_JOBS, N_ACTIONS, OBS_SIZE, fits, observe
 from robosched.problems import Schedule, TransportProblem
 
 R_CANNOT, R_NOT_NOW, R_WAIT, R_BUFFER, R_PLACE = -2.5, -1.25, -0.05, 0.04, 0.08

@@ -1,7 +1,7 @@
 """The Q-network and its checkpoint.
 
-Input: the padded observation (:data:`~.observation.OBS_SIZE`); output: one Q-value per
-action (:data:`~.observation.N_ACTIONS`). Two architectures (``arch``):
+Input: the padded observation (:data:`~.state.OBS_SIZE`); output: one Q-value per
+action (:data:`~.state.N_ACTIONS`). Two architectures (``arch``):
 
 * ``"shared"`` (default, the shipped one): one MLP (ReLU hidden layers, linear output, as
   in the paper) scores every job slot from that job's features plus the context (the
@@ -13,7 +13,7 @@ action (:data:`~.observation.N_ACTIONS`). Two architectures (``arch``):
 * ``"mlp"``: the paper's plain MLP over the whole vector.
  Masked actions get ``-inf`` before any argmax,
 so an illegal action is never taken at inference. Checkpoints go through
-:mod:`robosched.learning.core` (``weights_only=True`` on load).
+:mod:`robosched.learning.checkpoint_io` (``weights_only=True`` on load).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from typing import Any
 import torch
 from torch import nn
 
-from robosched.learning.transport.observation import JOB_FEATURES, MAX_JOBS, N_ACTIONS, OBS_SIZE
+from robosched.learning.transport.state import JOB_FEATURES, MAX_JOBS, N_ACTIONS, OBS_SIZE
 
 FORMAT = "robosched-transport-dqn"
 VERSION = 1
@@ -79,14 +79,14 @@ def masked(q: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
 
 
 def save(path: str | os.PathLike[str], net: QNet, settings: dict[str, Any], history: list[dict]) -> None:
-    from robosched.learning.core import save_checkpoint
+    from robosched.learning.checkpoint_io import save_checkpoint
 
     settings = {**settings, "hidden": net.hidden, "layers": net.layers, "arch": net.arch}
     save_checkpoint(path, FORMAT, VERSION, net.state_dict(), settings, history)
 
 
 def load_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
-    from robosched.learning.core import load_checkpoint as load
+    from robosched.learning.checkpoint_io import load_checkpoint as load
 
     return load(path, FORMAT, "transport DQN")
 
@@ -100,20 +100,21 @@ def model_from_checkpoint(data: dict[str, Any]) -> QNet:
             "retrain it with robosched train transport",
         )
     from robosched.errors import InputError
-    from robosched.learning import core
+    from robosched.learning import checkpoint_io
+    from robosched.learning.settings import MAX_HIDDEN, MAX_LAYERS
 
-    hidden = core.checked_setting(data, "hidden", 128, core.MAX_HIDDEN)
-    layers = core.checked_setting(data, "layers", 2, core.MAX_LAYERS)
+    hidden = checkpoint_io.checked_setting(data, "hidden", 128, MAX_HIDDEN)
+    layers = checkpoint_io.checked_setting(data, "layers", 2, MAX_LAYERS)
     arch = data["settings"].get("arch", "mlp")
     if arch not in ("mlp", "shared"):
         raise InputError("checkpoint", f"settings.arch must be 'mlp' or 'shared', got {arch!r}")
-    return core.build_checked(lambda: QNet(hidden, layers, arch), data["state_dict"])
+    return checkpoint_io.build_checked(lambda: QNet(hidden, layers, arch), data["state_dict"])
 
 
 def load_model(path: str | os.PathLike[str] | None = None) -> tuple[QNet, dict[str, Any]]:
     """The network of ``path`` (default: the shipped checkpoint for arbitrary cells;
     ``"fixed"``: the shipped one trained on the fixed IFAC cell only), cached per file version."""
-    from robosched.learning.core import load_model as load
+    from robosched.learning.checkpoint_io import load_model as load
 
     if isinstance(path, str) and path in ALIASES:
         path = ALIASES[path]

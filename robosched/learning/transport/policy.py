@@ -6,7 +6,7 @@ it). Masked actions are never taken. The rollout runs on one torch thread. Optio
 ``checkpoint``: another trained file (read with ``torch.load(..., weights_only=True)``),
 or ``fixed``: the shipped checkpoint of the paper's first regime, trained on the fixed
 IFAC cell only (the default one is trained on generated ``ifac-random`` cells). An instance larger than the network's
-padded sizes (see :mod:`.observation`) is refused as bad input.
+padded sizes (see :mod:`.state`) is refused as bad input.
 """
 
 from __future__ import annotations

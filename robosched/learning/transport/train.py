@@ -44,8 +44,8 @@ import torch.nn.functional as F
 from robosched.learning.transport.actions import wait_action
 from robosched.learning.transport.env import TransportEnv
 from robosched.learning.transport.network import QNet, masked, save
-from robosched.learning.transport.observation import MAX_JOBS, N_ACTIONS
 from robosched.learning.transport.rollout import Transition, greedy, rule_episode
+from robosched.learning.transport.state import MAX_JOBS, N_ACTIONS
 from robosched.problems import TransportProblem
 
 
@@ -267,7 +267,7 @@ def train(
     progress: Callable[[str], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Train, write the best checkpoint to ``out`` and its curve to ``out.png``; the history."""
-    from robosched.learning.core import seed_everything
+    from robosched.learning.imitation import seed_everything
 
     say = progress or (lambda _m: None)
     rng = seed_everything(s.seed)

@@ -14,7 +14,7 @@ the share of instances the greedy policy completes and its makespan; 10% of the 
 are held out and rolled out after every epoch, and the checkpoint kept is the best on
 them (solved share first, then mean makespan relative to the expert).
 
-``dagger_rounds > 0`` then runs DAgger (:mod:`robosched.learning.dagger`): each round
+``dagger_rounds > 0`` then runs DAgger (:mod:`robosched.learning.temporal.dagger`): each round
 rolls the best network so far out on the training instances (and on ``dagger_problems``,
 larger ones with no expert trajectory), has CP-SAT complete some of the partial schedules
 it built, adds the completions' state-action pairs, and trains on the union from the
@@ -22,8 +22,9 @@ best weights. ``val_extra`` experts (e.g. medium instances) join the validation 
 so the checkpoint kept is the best on the sizes DAgger trains on too.
 
 Deterministic per seed: one torch thread, seeded initialisation and shuffling, experts
-from the deterministic cache of :mod:`robosched.learning.experts`. The loop, the
-checkpoint format and the curve are the shared ones of :mod:`robosched.learning.core`.
+from the deterministic cache of :mod:`robosched.learning.temporal.experts`. The loops, the
+checkpoint format and the curve are the shared ones of :mod:`robosched.learning.imitation`,
+:mod:`robosched.learning.checkpoint_io` and :mod:`robosched.learning.training_curve`.
 """
 
 from __future__ import annotations
@@ -37,10 +38,11 @@ from typing import Any
 import numpy as np
 import torch
 
-from robosched.learning import core
-from robosched.learning.experts import Expert, Sample, decompose
-from robosched.learning.model import RoboGNN, collate
-from robosched.learning.rollout import greedy_rollout
+from robosched.learning import checkpoint_io, imitation, training_curve
+from robosched.learning.settings import MAX_HEADS, MAX_HIDDEN, MAX_LAYERS
+from robosched.learning.temporal.experts import Expert, Sample, decompose
+from robosched.learning.temporal.network import RoboGNN, collate
+from robosched.learning.temporal.rollout import greedy_rollout
 from robosched.problems.temporal import TemporalProblem
 
 CHECKPOINT_FORMAT = "robosched-temporal-gnn"
@@ -61,7 +63,7 @@ class TrainSettings:
     layers: int = 3
     seed: int = 0
     val_fraction: float = 0.1
-    dagger_rounds: int = 0  # rounds of DAgger after imitation (robosched.learning.dagger)
+    dagger_rounds: int = 0  # rounds of DAgger after imitation (robosched.learning.temporal.dagger)
     dagger_states: int = 4  # partial schedules labelled per instance and round
     dagger_epochs: int = 10  # epochs per round, from the best weights so far
     dagger_expert_time: float = 1.0  # CP-SAT deterministic seconds per label
@@ -99,7 +101,7 @@ def imitation_loss(
 ) -> tuple[torch.Tensor, float, float]:
     """Mean over states of ``L_ex + alt_weight * L_alt``; also the two parts (floats).
     ``ties``: per state, the pairs equivalent to the expert's (see
-    :attr:`~robosched.learning.experts.Sample.equivalent`), which are no alternatives."""
+    :attr:`~robosched.learning.temporal.experts.Sample.equivalent`), which are no alternatives."""
     ex_idx, state_of = _expert_rows(counts, experts)
     q_ex = q[ex_idx]
     l_ex = (q_ex - returns) ** 2
@@ -166,12 +168,12 @@ def evaluate_against(model: RoboGNN, cases: Sequence[tuple[TemporalProblem, floa
 def save_checkpoint(path: str | os.PathLike[str], model: RoboGNN, settings: Any, history: list[dict]) -> None:
     """Write the checkpoint atomically: state_dict + plain settings (a settings dataclass:
     :class:`TrainSettings`, or the distillation's) and history."""
-    core.save_checkpoint(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, model.state_dict(), asdict(settings), history)
+    checkpoint_io.save_checkpoint(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, model.state_dict(), asdict(settings), history)
 
 
 def write_curve(path: str | os.PathLike[str], history: list[dict]) -> None:
     """Training curve: loss per epoch, and the validation solved share and makespan ratio."""
-    core.write_curve(
+    training_curve.write_curve(
         path, history, [("loss", "loss"), ("l_ex", "L_ex"), ("l_alt", "L_alt")],
         [("val_solved", "solved share"), ("val_ratio", "makespan / expert")],
     )
@@ -192,11 +194,9 @@ def train(
     s = settings or TrainSettings()
     if not experts:
         raise ValueError("no expert schedules to train on")
-    rng = core.seed_everything(s.seed)
-    order = rng.permutation(len(experts))
-    n_val = round(s.val_fraction * len(experts)) if len(experts) >= 10 else 0
-    val = [experts[i] for i in order[:n_val]] + list(val_extra)
-    fit = [experts[i] for i in order[n_val:]]
+    rng = imitation.seed_everything(s.seed)
+    val, fit = imitation.holdout(experts, s.val_fraction, rng)
+    val += list(val_extra)
     samples: list[Sample] = []
     for e in fit:
         samples += [x for x in decompose(e.problem, e.schedule, s.gamma) if len(x.graph.pairs) > 1]
@@ -230,7 +230,7 @@ def train(
         }
         save_checkpoint(out, model, s, history)
 
-    spec = core.LoopSpec(
+    spec = imitation.LoopSpec(
         step=step,
         validate=lambda: evaluate(model, val) if val else {"val_solved": float("nan"), "val_ratio": float("nan")},
         better=lambda row, best: not (key(row) <= key(best)),
@@ -243,63 +243,52 @@ def train(
         curve=lambda h: write_curve(curve, h),
     )
     model.train()
-    history, best_row = core.fit(
+    history, best_row = imitation.fit(
         samples, model.parameters(), spec, epochs=s.epochs, batch_size=s.batch_size, lr=s.lr, rng=rng,
         show_progress=show_progress,
     )
-    on = [e.problem for e in fit] + list(dagger_problems)
-    for round_ in range(1, s.dagger_rounds + 1):
-        from robosched.learning import dagger
+    if s.dagger_rounds > 0:
+        from robosched.learning.temporal import dagger
 
-        model.load_state_dict(load_checkpoint(out)["state_dict"])
-        model.eval()
-        states = dagger.visited_states(on, model, s.dagger_states, rng)
-        labelled = dagger.label_states(states, s.dagger_expert_time, s.workers)
-        added = [
-            x
-            for state, completion in labelled
-            for x in decompose(state.problem, completion, s.gamma, prefix=state.prefix, strict=False,
-                               keep=s.dagger_steps or None)
-            if len(x.graph.pairs) > 1
-        ]
-        samples += added
-        s.extra = {**s.extra, f"dagger_round_{round_}": {
-            "states": len(states), "labelled": len(labelled), "samples_added": len(added), "train_states": len(samples),
-        }}
-        if show_progress:
-            print(f"DAgger round {round_}: {len(labelled)} of {len(states)} visited states labelled by CP-SAT, "
-                  f"{len(added)} samples added ({len(samples)} in all)", flush=True)
-        model.train()
-        history, best_row = core.fit(
-            samples, model.parameters(), spec, epochs=s.dagger_epochs, batch_size=s.batch_size, lr=s.lr, rng=rng,
-            show_progress=show_progress, label=f"dagger round {round_}", history=history, best=best_row,
+        def samples_of(state: dagger.VisitedState, completion: Any) -> list[Sample]:
+            return [
+                x
+                for x in decompose(state.problem, completion, s.gamma, prefix=state.prefix, strict=False,
+                                   keep=s.dagger_steps or None)
+                if len(x.graph.pairs) > 1
+            ]
+
+        history, best_row = imitation.run_dagger(
+            samples, model, spec, s, kind=dagger, on=[e.problem for e in fit] + list(dagger_problems),
+            samples_of=samples_of, best_weights=lambda: load_checkpoint(out)["state_dict"], rng=rng,
+            history=history, best=best_row, show_progress=show_progress,
         )
-    core.keep_best(out, CHECKPOINT_FORMAT, "temporal GNN", model, history)  # the caller gets the best epoch
+    checkpoint_io.keep_best(out, CHECKPOINT_FORMAT, "temporal GNN", model, history)  # the caller gets the best epoch
     return model, history
 
 
 def load_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Read a checkpoint safely (``weights_only=True``) and check its format."""
-    return core.load_checkpoint(path, CHECKPOINT_FORMAT, "temporal GNN")
+    return checkpoint_io.load_checkpoint(path, CHECKPOINT_FORMAT, "temporal GNN")
 
 
 def model_from_checkpoint(data: dict[str, Any]) -> RoboGNN:
     """The network of a checkpoint; refuses one built for other node features."""
     from robosched.errors import InputError
-    from robosched.learning.graphs import LEGACY_NODE_FEATURES, NODE_FEATURES
+    from robosched.learning.temporal.state import LEGACY_NODE_FEATURES, NODE_FEATURES
 
-    node_dim = core.weight_shape(data, "layers.0.W.weight")[1]
+    node_dim = checkpoint_io.weight_shape(data, "layers.0.W.weight")[1]
     if node_dim not in (LEGACY_NODE_FEATURES, NODE_FEATURES):
         raise InputError(
             "checkpoint",
             f"trained with {node_dim} node features, this robosched builds {NODE_FEATURES}: retrain it",
         )
-    hidden = core.checked_setting(data, "hidden", None, core.MAX_HIDDEN)
-    heads = core.checked_setting(data, "heads", None, core.MAX_HEADS)
-    layers = core.checked_setting(data, "layers", None, core.MAX_LAYERS)
+    hidden = checkpoint_io.checked_setting(data, "hidden", None, MAX_HIDDEN)
+    heads = checkpoint_io.checked_setting(data, "heads", None, MAX_HEADS)
+    layers = checkpoint_io.checked_setting(data, "layers", None, MAX_LAYERS)
     if hidden % heads:
         raise InputError("checkpoint", f"settings.hidden ({hidden}) is not a multiple of settings.heads ({heads})")
-    model = core.build_checked(
+    model = checkpoint_io.build_checked(
         lambda: RoboGNN(node_dim=node_dim, hidden=hidden, heads=heads, layers=layers), data["state_dict"]
     )
     return model

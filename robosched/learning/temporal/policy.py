@@ -6,7 +6,7 @@ distilled narrow network from :data:`FAST_FROM_TASKS` tasks on and the original 
 
 The policy's rollout recovers from dead ends by a bounded backtracking search over its
 own Q ranking (option ``max_backtracks``, default
-:data:`~robosched.learning.rollout.DEFAULT_BACKTRACKS`; ``max_backtracks=0`` is the plain
+:data:`~robosched.learning.temporal.rollout.DEFAULT_BACKTRACKS`; ``max_backtracks=0`` is the plain
 greedy rollout); the search also stops at ``time_limit``.
 
 The checkpoint (``checkpoints/temporal_gnn.pt``) is read with ``torch.load(...,
@@ -29,18 +29,18 @@ from typing import Any
 import numpy as np
 import torch  # noqa: F401  (imported with the method, like ortools for cpsat: not on the solve clock)
 
+from robosched.analysis.temporal import failure_infeasibility
 from robosched.errors import InputError, closest
-from robosched.formulations.temporal_common import failure_infeasibility
-from robosched.learning.rollout import DEFAULT_BACKTRACKS, rollout
+from robosched.learning.temporal.rollout import DEFAULT_BACKTRACKS, rollout
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, Status, TracePoint
 
 METHOD = "gnn"
-CHECKPOINT = Path(__file__).with_name("checkpoints") / "temporal_gnn.pt"
+CHECKPOINT = Path(__file__).parent.with_name("checkpoints") / "temporal_gnn.pt"
 #: the shipped checkpoints by name (option ``checkpoint``): ``default``, the imitation and
 #: DAgger network of width 64; ``fast``, a width-32, 4-head network distilled from it
-#: (:mod:`robosched.learning.distill`), whose forward pass takes under half the time
+#: (:mod:`robosched.learning.temporal.distill`), whose forward pass takes under half the time
 SHIPPED = {"default": CHECKPOINT, "fast": CHECKPOINT.with_name("temporal_gnn_fast.pt")}
 #: from this many tasks a caller that names no checkpoint gets ``fast``, below it ``default``.
 #: Why there: on ScheduleNet's large groups (80-100 tasks; 2, 5, 10 robots; 20 held-out
@@ -62,11 +62,11 @@ def default_checkpoint(problem: TemporalProblem) -> str:
 def load_model(path: str | os.PathLike[str] | None = None) -> tuple[Any, dict[str, Any]]:
     """The policy network of ``path`` (a shipped name of :data:`SHIPPED` or a file;
     default: the shipped checkpoint) and its settings."""
-    from robosched.learning.core import load_model as load_checkpoint_model
+    from robosched.learning.checkpoint_io import load_model as load_checkpoint_model
 
     if isinstance(path, str) and path in SHIPPED:
         path = SHIPPED[path]
-    return load_checkpoint_model(path, CHECKPOINT, "robosched.learning.train", "robosched train temporal")
+    return load_checkpoint_model(path, CHECKPOINT, "robosched.learning.temporal.train", "robosched train temporal")
 
 
 def solve(
@@ -90,7 +90,7 @@ def solve(
     rank by ``Q + noise * Gumbel`` (seeded by ``seed``), the best schedule kept, while time
     is left (0, the default: the policy's own deterministic schedule);
     ``refresh``: score the state every ``refresh`` decisions (see
-    :func:`~robosched.learning.rollout.rollout`; 1, the default, every decision);
+    :func:`~robosched.learning.temporal.rollout.rollout`; 1, the default, every decision);
     ``stop_at_first``: stop sampling at the first complete schedule (for a caller that
     needs any start where the deterministic rollout dead-ends, e.g. ``gnn+milp``)."""
     if isinstance(max_backtracks, bool) or not isinstance(max_backtracks, int) or max_backtracks < 0:

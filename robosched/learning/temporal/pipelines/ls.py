@@ -27,7 +27,7 @@ from typing import Any
 
 from robosched.errors import InputError, closest
 from robosched.heuristics import temporal_local_search as local_search
-from robosched.learning import policy
+from robosched.learning.temporal import policy
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, Status, TracePoint

@@ -38,7 +38,7 @@ def solve(
 ) -> Result:
     """DBGM (options ``matching``, ``subteams``, ``portfolio``, ``samples``, ``noise``), then CP-SAT (the other options are
     CP-SAT parameters)."""
-    from robosched.formulations.coalition_common import presolve_infeasible
+    from robosched.analysis.coalition import presolve_infeasible
     from robosched.formulations.cpsat.coalition import add_hint, build, solve_model
 
     t0 = time.perf_counter()

@@ -29,8 +29,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from robosched.learning import kernels
-from robosched.learning.graphs import NODE_FEATURES, StateGraph
+from robosched.learning.temporal import kernels
+from robosched.learning.temporal.state import NODE_FEATURES, StateGraph
 
 
 @dataclass
@@ -192,7 +192,7 @@ class FastScorer:
     and the batched training forward spends most of its time moving ``(edges, views,
     64)`` arrays through memory. Here the views share one edge list sorted by receiver,
     nodes are laid out node-major (``(n, R, .)``), and each layer's attention and message
-    sums run in one compiled pass (:mod:`robosched.learning.kernels`). The Q head's first
+    sums run in one compiled pass (:mod:`robosched.learning.temporal.kernels`). The Q head's first
     layer is split by its four inputs, so the robot and state parts are computed once per
     robot instead of once per pair. Build it after the weights are final (it snapshots
     derived constants); training keeps :meth:`RoboGNN.forward`.

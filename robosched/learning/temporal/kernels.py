@@ -11,7 +11,7 @@ the time. Here each is one loop nest:
 * :func:`edge_scores` and :func:`aggregate`: one graph-attention layer, with the edges
   sorted by receiver (CSR), so one loop per receiver computes its softmax and sums its
   messages in place. The arithmetic is the layer's own
-  (:class:`~robosched.learning.model.DirectedWeightedGAT`: one global shift of the
+  (:class:`~robosched.learning.temporal.network.DirectedWeightedGAT`: one global shift of the
   scores, clamped at -50, before the exponential, which here is a vectorised polynomial
   as accurate as numpy's), so the Q values equal the training forward's to float32
   rounding; the sums run in another order, so they are not bitwise the same
@@ -118,7 +118,7 @@ def aggregate(  # pragma: no cover - compiled
     """``ReLU(sum_j alpha_ij (W h_j + w_ji u))`` for every receiver ``i`` and view, with
     ``alpha_ij = ex_ji / sum_j ex_ji`` per (view, head) column and
     ``ex = exp(max(score - top, -50))``: one global shift, clamped so that nothing
-    underflows to 0/0, as in :class:`~robosched.learning.model.DirectedWeightedGAT`.
+    underflows to 0/0, as in :class:`~robosched.learning.temporal.network.DirectedWeightedGAT`.
 
     ``score``: ``(edges, views * heads)`` from :func:`edge_scores`, CSR order, with its
     largest value ``top``; ``hs``: as in :func:`edge_scores` (its first ``H*dh`` columns
@@ -183,7 +183,7 @@ def doomed_pairs(  # pragma: no cover - compiled
     D: np.ndarray, s: np.ndarray, f: np.ndarray, tp: np.ndarray, jp: np.ndarray, F: np.ndarray, ui: np.ndarray,
     conflict: np.ndarray, es: np.ndarray, best_latest: np.ndarray, others: np.ndarray, latest_k: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The lookahead of :meth:`~robosched.learning.graphs.ScheduleState._prune_doomed`
+    """The lookahead of :meth:`~robosched.learning.temporal.state.ScheduleState._prune_doomed`
     over every (candidate pair ``p``, unscheduled task ``q``): whether the pair dooms
     some task, ``(P,)``, and how many pairs doom each task, ``(U,)``.
 
@@ -240,7 +240,7 @@ def append_mask(  # pragma: no cover - compiled
     conflict: np.ndarray, fail_time: np.ndarray,
 ) -> np.ndarray:
     """The exact one-step validity test of
-    :meth:`~robosched.learning.graphs.ScheduleState.valid_mask` (lookahead aside), for
+    :meth:`~robosched.learning.temporal.state.ScheduleState.valid_mask` (lookahead aside), for
     every (unscheduled task ``t``, robot ``j``): ``t`` is ready (no unscheduled task must
     start strictly before it), ``j`` can do it, and appending it after ``j``'s last task
     and the scheduled tasks close to it keeps the STN consistent
@@ -320,9 +320,9 @@ def state_features(  # pragma: no cover - compiled
     clip: float,
 ) -> None:
     """Write the per-decision node features of
-    :meth:`~robosched.learning.graphs.ScheduleState.graph` into ``x`` (``(robots, nodes,
+    :meth:`~robosched.learning.temporal.state.ScheduleState.graph` into ``x`` (``(robots, nodes,
     features)``, holding the static features; see that method and the module docstring of
-    :mod:`robosched.learning.graphs` for what each one means). The array form's float64
+    :mod:`robosched.learning.temporal.state` for what each one means). The array form's float64
     arithmetic, in loops: one pass per (robot, task) instead of some sixty array
     operations, each over every (robot, task)."""
     R, n = x.shape[0], x.shape[1]
@@ -421,7 +421,7 @@ def lookahead(  # pragma: no cover - compiled
     mask: np.ndarray, D: np.ndarray, s: np.ndarray, f: np.ndarray, durations: np.ndarray, robot_of: np.ndarray,
     last: np.ndarray, conflict: np.ndarray, fail_time: np.ndarray, ui: np.ndarray,
 ) -> np.ndarray:
-    """:meth:`~robosched.learning.graphs.ScheduleState._prune_doomed` whole: clears in
+    """:meth:`~robosched.learning.temporal.state.ScheduleState._prune_doomed` whole: clears in
     ``mask`` the pairs after which some unscheduled task surely has no place left, and
     returns how many pairs doom each task of ``ui`` (see that method for the bounds).
 

@@ -29,12 +29,12 @@ import time
 from dataclasses import replace
 from typing import Any
 
-from robosched import errors
+from robosched import errors, seeded
 from robosched.errors import InputError
-from robosched.formulations.milp import temporal as milp_temporal
 from robosched.formulations.milp import temporal_lns
 from robosched.formulations.milp.common import check_highs_options
-from robosched.learning import handoff, policy
+from robosched.learning import handoff
+from robosched.learning.temporal import policy
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, Status, TracePoint
@@ -65,7 +65,7 @@ def solve(
         raise InputError("lns", f"must be true or false, got {lns!r}")
     share = errors.share(options.pop("bound_share", BOUND_SHARE), "bound_share")
     # the rest goes to the MILP: a misspelt name is refused before the GNN runs
-    check_highs_options(options, (*milp_temporal.OWN_OPTIONS, "max_backtracks", "lns", "bound_share"),
+    check_highs_options(options, (*seeded.OWN_OPTIONS, "max_backtracks", "lns", "bound_share"),
                         options.get("solver", "highs"))
     first = policy.solve(problem, time_limit=time_limit, seed=seed, threads=threads, log=log, checkpoint=checkpoint,
                          max_backtracks=max_backtracks)
@@ -86,8 +86,8 @@ def solve(
     start = first.schedule if first.schedule is not None else warm_start
     remaining = max(0.05, float(time_limit) - gnn_time)
     milp_time = max(share * remaining, min(3.0, 0.5 * remaining)) if lns else remaining
-    second = milp_temporal.solve(problem, time_limit=milp_time, warm_start=start, seed=seed, threads=threads,
-                                 log=log, **options)
+    second = seeded.temporal_milp(problem, time_limit=milp_time, warm_start=start, seed=seed, threads=threads,
+                                  log=log, **options)
     result = handoff.join(
         first, second, method=METHOD, stage="gnn", t0=t0, first_time=gnn_time, remaining=milp_time,
         metrics={"gnn_s": gnn_time, "gnn_objective": first.objective, "gnn_sampled_start": fallback}, solver="milp",

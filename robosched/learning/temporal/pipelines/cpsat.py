@@ -34,7 +34,7 @@ from robosched import errors
 from robosched.errors import InputError
 from robosched.formulations.cpsat import temporal as cpsat_temporal
 from robosched.heuristics import temporal_local_search as local_search
-from robosched.learning import policy
+from robosched.learning.temporal import policy
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, Status, TracePoint

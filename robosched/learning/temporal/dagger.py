@@ -8,11 +8,11 @@ some of the partial schedules it built, and asks the expert how it would go on *
 there*. The expert is CP-SAT's best completion with the policy's prefix frozen
 (:func:`complete_prefix`), hinted with the policy's own completion, so it is never worse
 than the policy. Each completion is decomposed from that state on
-(:func:`robosched.learning.experts.decompose` with ``prefix``) and added to the training
+(:func:`robosched.learning.temporal.experts.decompose` with ``prefix``) and added to the training
 set; the network is then retrained on the union.
 
 "Frozen prefix" means exactly what the rollout's appends mean
-(:class:`~robosched.learning.graphs.ScheduleState`): every prefix task keeps its robot,
+(:class:`~robosched.learning.temporal.state.ScheduleState`): every prefix task keeps its robot,
 each robot's prefix tasks keep their order, and every later task goes after its robot's
 last prefix task and after every prefix task close to it. So each completion replays as a
 sequence of valid rollout actions.
@@ -27,7 +27,6 @@ time limit, so the labels are the same on every run; rollouts stay in this proce
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -55,7 +54,7 @@ def visited_states(
     choice left (length 0 is the expert's own first state). A rollout that dead-ended
     gives states too, from the prefix it reached: those are the states imitation never
     showed it."""
-    from robosched.learning.rollout import greedy_rollout
+    from robosched.learning.temporal.rollout import greedy_rollout
 
     states: list[VisitedState] = []
     for p in problems:
@@ -132,8 +131,9 @@ def label_states(
 ) -> list[tuple[VisitedState, Schedule]]:
     """Each state with CP-SAT's completion (states it found none for are dropped); a
     RuntimeError when every label failed (a broken worker, not a hard state)."""
-    from robosched.learning.core import label_in_workers
+    from robosched.learning.imitation import label_states as label
 
-    jobs = [(s.problem.to_dict(), s.prefix, None if s.hint is None else s.hint.to_dict()) for s in states]
-    data = label_in_workers(functools.partial(_label, float(expert_time)), jobs, workers, progress)
-    return [(state, Schedule.from_dict(d)) for state, d in zip(states, data) if d is not None]
+    def job(s: VisitedState) -> tuple[dict, tuple[tuple[int, int], ...], dict | None]:
+        return s.problem.to_dict(), s.prefix, None if s.hint is None else s.hint.to_dict()
+
+    return label(states, _label, expert_time, workers, progress, job=job)

@@ -28,7 +28,7 @@ Deterministic per seed (one torch thread, seeded instances, noise and shuffling)
 numpy's BLAS runs one thread too (``OMP_NUM_THREADS=1``): the teacher's labels are numpy
 products, and more threads round them differently (checked: the first epoch's loss of
 ``robosched train temporal-distill`` equals the shipped checkpoint's only so). The
-checkpoint has the format of :mod:`robosched.learning.train`, so every temporal method
+checkpoint has the format of :mod:`robosched.learning.temporal.train`, so every temporal method
 reads it through ``-O checkpoint=...``.
 """
 
@@ -43,10 +43,11 @@ from typing import Any
 import numpy as np
 import torch
 
-from robosched.learning import core, train
-from robosched.learning.graphs import ScheduleState, StateGraph
-from robosched.learning.model import FastScorer, RoboGNN, collate
-from robosched.learning.rollout import greedy_rollout
+from robosched.learning import checkpoint_io, imitation, training_curve
+from robosched.learning.temporal import train
+from robosched.learning.temporal.network import FastScorer, RoboGNN, collate
+from robosched.learning.temporal.rollout import greedy_rollout
+from robosched.learning.temporal.state import ScheduleState, StateGraph
 from robosched.problems.temporal import TemporalProblem
 
 
@@ -156,7 +157,7 @@ def distill(
     s = settings or DistillSettings()
     if not problems:
         raise ValueError("no instances to distil on")
-    rng = core.seed_everything(s.seed)
+    rng = imitation.seed_everything(s.seed)
     teacher = teacher.eval()
     t_scorer = FastScorer(teacher)
     reference = []
@@ -182,7 +183,7 @@ def distill(
                    "train_instances": len(problems), "val_instances": len(val_problems)}
         train.save_checkpoint(out, model, s, history)
 
-    spec = core.LoopSpec(
+    spec = imitation.LoopSpec(
         step=step,
         validate=lambda: evaluate(model, val_problems, reference),
         better=lambda row, best: not (key(row) <= key(best)),
@@ -192,7 +193,7 @@ def distill(
             f"{row['mse']:.4g}), validation solved {row['val_solved']:.3f}, makespan/teacher {row['val_ratio']:.3f}, "
             f"{row['seconds']:.0f} s"
         ),
-        curve=lambda h: core.write_curve(
+        curve=lambda h: training_curve.write_curve(
             Path(out).with_suffix(".png"), h, [("loss", "loss"), ("ce", "cross-entropy"), ("mse", "squared error")],
             [("val_solved", "solved share"), ("val_ratio", "makespan / teacher")], "validation rollouts (student)",
         ),
@@ -210,11 +211,11 @@ def distill(
                 print(f"round {round_}: {len(added)} states the student reached, labelled by the teacher "
                       f"({len(samples)} in all)", flush=True)
         model.train()
-        history, best_row = core.fit(
+        history, best_row = imitation.fit(
             samples, model.parameters(), spec, epochs=s.epochs, batch_size=s.batch_size, lr=s.lr, rng=rng,
             show_progress=show_progress, label=f"distillation round {round_}", history=history, best=best_row,
         )
-    core.keep_best(out, train.CHECKPOINT_FORMAT, "temporal GNN", model, history)
+    checkpoint_io.keep_best(out, train.CHECKPOINT_FORMAT, "temporal GNN", model, history)
     model.eval()
     return model, history
 

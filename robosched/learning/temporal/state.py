@@ -11,7 +11,7 @@ would be trained on states it never meets. :class:`ScheduleState` keeps
   schedule that satisfies every constraint of the problem for the scheduled tasks;
 * the same edges as arrays (the STN's constraint graph, on which the GNN runs), and
 * an exact validity test for every (unscheduled task, robot) pair (compiled loops:
-  :mod:`robosched.learning.kernels`).
+  :mod:`robosched.learning.temporal.kernels`).
 
 Validity (exact, derived from the reduced graph on ``{s_t, f_t}``): appending ``t`` with
 duration ``d`` after the events ``X`` (the robot's last finish and the finishes of the
@@ -61,7 +61,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robosched.learning import kernels
+from robosched.learning.temporal import kernels
 from robosched.problems.schedule import Assignment, Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.stn import TemporalSTN

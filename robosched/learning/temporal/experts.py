@@ -4,13 +4,13 @@ Why a cache: CP-SAT is the expensive part of training; each instance's expert so
 written to its own JSON file (problem, status, schedule), so an interrupted run resumes
 and a second training run with other settings reuses the same experts. Instances are
 solved in parallel processes, or on a Dask cluster, by the shared cache of
-:func:`robosched.learning.core.cached_experts` (only the driver writes cache files);
+:func:`robosched.learning.expert_cache.cached_experts` (only the driver writes cache files);
 CP-SAT runs with one worker and a *deterministic* time limit, so the experts (and hence
 training) are the same on every run with the same seed.
 
 :func:`decompose` turns one expert schedule into the state-action pairs of the policy's
 own generation process: tasks sorted by start time are appended one by one with
-:class:`~robosched.learning.graphs.ScheduleState`; each step records the state graph,
+:class:`~robosched.learning.temporal.state.ScheduleState`; each step records the state graph,
 the expert's (task, robot) among the valid pairs, and the discounted return
 ``R_t = sum_k gamma^k r_{t+k}`` with ``r = -(increase of the partial makespan) / unit``.
 """
@@ -30,8 +30,8 @@ import numpy as np
 from robosched.executors import ClusterSpec, parse_cluster
 from robosched.generators import rng_for
 from robosched.generators import temporal as temporal_generator
-from robosched.learning.core import ExpertCacheError, cached_experts, expert_record
-from robosched.learning.graphs import ScheduleState, StateGraph
+from robosched.learning.expert_cache import ExpertCacheError, cached_experts, expert_record
+from robosched.learning.temporal.state import ScheduleState, StateGraph
 from robosched.problems.common import check_time_limit
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem

@@ -1,7 +1,7 @@
 """Rollout of a Q network: append the best valid (task, robot) pair, backtracking on dead ends.
 
 Why greedy over *valid* pairs only: the paper's policy is ``argmax_u Q(s, u)``; masking
-with the exact STN test of :class:`~robosched.learning.graphs.ScheduleState` means a pair
+with the exact STN test of :class:`~robosched.learning.temporal.state.ScheduleState` means a pair
 that would make the STN inconsistent is never taken, so the final earliest-time schedule
 always satisfies every constraint. The mask is exact for one step, not for the whole
 future: the greedy rollout can still reach a dead end (tasks left, no valid pair), and
@@ -29,7 +29,7 @@ an ancestor of the live state). A copy of the matrix per decision was a fifth of
 milliseconds per backtrack. At most :data:`KEPT_DECISIONS` decision points are kept, so
 memory stays bounded on large instances.
 
-All candidate pairs of a step are scored in one forward pass (:class:`~robosched.learning.model.FastScorer`,
+All candidate pairs of a step are scored in one forward pass (:class:`~robosched.learning.temporal.network.FastScorer`,
 compiled kernels, equal to the training forward to float32 rounding); torch runs on one thread.
 """
 
@@ -42,8 +42,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 import torch
 
-from robosched.learning.graphs import ScheduleState, StateGraph
-from robosched.learning.model import FastScorer, RoboGNN, collate
+from robosched.learning.temporal.network import FastScorer, RoboGNN, collate
+from robosched.learning.temporal.state import ScheduleState, StateGraph
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
 
