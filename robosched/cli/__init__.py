@@ -25,7 +25,7 @@ from typing import Annotated
 
 import typer
 
-from robosched.cli import adapt, generate, importing, info, methods, solve, validate
+from robosched.cli import adapt, generate, importing, info, methods, schema, solve, validate
 from robosched.cli.common import error_line, exit_interrupted, on_sigterm, swallowed_interrupt
 from robosched.errors import InputError
 
@@ -65,7 +65,7 @@ def _root(
     """The group's options (``--version``); each command does the work."""
 
 
-for _command in (generate, importing, info, validate, solve, adapt, methods):
+for _command in (generate, importing, info, validate, solve, adapt, methods, schema):
     _command.register(app)
 
 # The heavier commands register only where their modules import: a missing optional

@@ -28,8 +28,8 @@ T = TypeVar("T")
 
 def replan_help() -> str:
     """``simulate --replan``'s help, listed from the re-planners' registries so it cannot go stale."""
-    from robosched.execution.transport import REPLAN_METHODS as TRANSPORT
     from robosched.adapt import REPLAN_METHODS as COALITION
+    from robosched.execution.transport import REPLAN_METHODS as TRANSPORT
     from robosched.solve import methods_for
 
     listed = {"temporal": methods_for("temporal"), "coalition": COALITION, "transport": TRANSPORT}
