@@ -14,7 +14,7 @@ CP-SAT hand-off ``benchmarks/dbgm_handoff.py``.
   minimum-payload teams computed here; then the seven tasks as one instance.
 * **Failure adaptation**: 20 ``failure`` instances; each method plans without the
   failure, then robot R1 fails at the preset's time and the method re-plans: ``dbgm`` and
-  ``cpsat`` (exact) through :func:`robosched.formulations.coalition_adapt.adapt`, the list
+  ``cpsat`` (exact) through :func:`robosched.adapt.adapt`, the list
   heuristics on the same re-planning job (kept rows frozen, robots busy with kept tasks
   blocked) through :func:`robosched.learning.coalition.adapt.shifted_problem`.
 
@@ -252,7 +252,7 @@ def table2(methods: list[str], limit: float) -> list[dict]:
 def heuristic_adapt(problem: CoalitionProblem, schedule: Schedule, failure: RobotFailure, method: str):
     """A list heuristic's re-plan: the same job as ``adapt`` (kept, restarted, re-planned),
     solved by ``method`` on the shifted problem with the busy blocks first in task order."""
-    from robosched.formulations.coalition_adapt import split, with_failure
+    from robosched.adapt import split, with_failure
     from robosched.learning.coalition.adapt import shifted_problem
 
     new = with_failure(problem, failure)
@@ -277,7 +277,7 @@ def heuristic_adapt(problem: CoalitionProblem, schedule: Schedule, failure: Robo
 
 
 def adaptation(methods: list[str], count: int, limit: float, seed: int) -> tuple[list, list]:
-    from robosched.formulations.coalition_adapt import adapt
+    from robosched.adapt import adapt
 
     rows = []
     for p in generate("coalition", "failure", count, seed=seed):

@@ -72,8 +72,8 @@ def lattice_step(problem: Problem, result: Result) -> int | None:
     if result.metrics.get("objective_source") == CUSTOM:
         return None
     if problem.kind == "coalition":
+        from robosched.analysis.coalition import objective_scale
         from robosched.errors import InputError
-        from robosched.formulations.coalition_common import objective_scale
 
         try:
             return objective_scale(problem).divisor  # type: ignore[arg-type]

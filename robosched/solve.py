@@ -30,7 +30,7 @@ from robosched.result import Result
 #      threads: int | None, log: bool, **options) -> Result
 METHODS: dict[tuple[str, str], str] = {
     ("temporal", "cpsat"): "robosched.formulations.cpsat.temporal:solve",
-    ("temporal", "milp"): "robosched.formulations.milp.temporal:solve",
+    ("temporal", "milp"): "robosched.seeded:temporal_milp",
     ("temporal", "edf"): "robosched.heuristics.edf:solve",
     ("temporal", "tercio"): "robosched.heuristics.tercio:solve",
     ("temporal", "priority"): "robosched.heuristics.temporal_priority:solve",
@@ -119,7 +119,7 @@ def solve(
     check_time_options(options)  # -O horizon=... is a time: the instance's magnitude limits hold
     t0 = time.perf_counter()
     if problem.kind == "transport":  # a proof shared by every transport method
-        from robosched.formulations.transport_chain import failure_infeasibility
+        from robosched.analysis.transport import failure_infeasibility
 
         proof = failure_infeasibility(problem)  # type: ignore[arg-type]
         if proof is not None:

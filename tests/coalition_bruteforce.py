@@ -1,9 +1,9 @@
 """An independent exact optimum for tiny coalition instances (tests only).
 
 Written from the problem statement (the validator's rules), not from
-``robosched.formulations.coalition_common`` or ``CoalitionProblem.feasible_teams``: it
+``robosched.analysis.coalition`` or ``CoalitionProblem.feasible_teams``: it
 reads only the raw robot and task fields, so a bug shared by the CP-SAT and MILP models
-(which both use ``coalition_common``) cannot hide here.
+(which both use ``robosched.analysis.coalition``) cannot hide here.
 
 Why it is optimal (every objective is ``a * makespan + b * resource_cost``, a, b >= 0):
 

@@ -54,8 +54,8 @@ def test_generate_help_lists_every_registered_preset() -> None:
 
 
 def test_simulate_help_lists_every_replanner() -> None:
+    from robosched.adapt import REPLAN_METHODS as COALITION
     from robosched.execution.transport import REPLAN_METHODS as TRANSPORT
-    from robosched.formulations.coalition_adapt import REPLAN_METHODS as COALITION
 
     text = option_help(command("simulate"), "replan")
     assert all(m in text for m in (*COALITION, *TRANSPORT)) and "dbgm+cpsat" in text

@@ -11,9 +11,9 @@ import random
 
 import pytest
 
+from robosched.adapt import adapt, with_failure
+from robosched.analysis.coalition import explain_infeasible, objective_scale
 from robosched.errors import InputError
-from robosched.formulations.coalition_adapt import adapt, with_failure
-from robosched.formulations.coalition_common import explain_infeasible, objective_scale
 from robosched.formulations.cpsat import coalition as cpsat
 from robosched.formulations.milp import coalition as milp
 from robosched.problems.coalition import CoalitionProblem, CoalitionRobot, CoalitionTask, RobotFailure

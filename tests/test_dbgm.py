@@ -13,8 +13,8 @@ import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from robosched.formulations.coalition_adapt import adapt, with_failure
-from robosched.formulations.coalition_common import objective_value
+from robosched.adapt import adapt, with_failure
+from robosched.analysis.coalition import objective_value
 from robosched.generators import generate
 from robosched.learning import checkpoint_io
 from robosched.learning.coalition import policy

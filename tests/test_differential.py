@@ -2,7 +2,7 @@
 
 On small random instances where both exact models are exact (temporal: always, with the
 default horizon; transport: no buffers and fixed machines, see ``restriction()`` in
-robosched/formulations/transport_chain.py), the CP-SAT and MILP optima equal the
+robosched/analysis/transport.py), the CP-SAT and MILP optima equal the
 brute-force optimum of ``tests/bruteforce_temporal.py`` / ``tests/bruteforce_transport.py``
 (written from the problems' docstrings; they share no code with robosched/formulations),
 infeasibility is agreed on, no reported bound exceeds the optimum, and no heuristic or
@@ -23,8 +23,8 @@ from bruteforce_transport import solve_bruteforce as brute_transport
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
+from robosched.analysis.transport import restriction
 from robosched.errors import InputError
-from robosched.formulations.transport_chain import restriction
 from robosched.problems.temporal import Event, Proximity, STNEdge, TemporalProblem, TemporalTask, Wait
 from robosched.problems.transport import Job, Operation, Station, TransportProblem, TransportRobot
 from robosched.result import Status

@@ -18,8 +18,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from robosched.adapt import adapt, with_failure
 from robosched.errors import InputError
-from robosched.formulations.coalition_adapt import adapt, with_failure
 from robosched.generators import generate
 from robosched.io import problem_from_dict
 from robosched.problems import (

@@ -15,9 +15,9 @@ from robosched.generators import generate, rng_for
 from robosched.generators import temporal as temporal_generator
 from robosched.learning.temporal import policy
 from robosched.learning.temporal.experts import Expert, decompose, expert_dataset
-from robosched.learning.temporal.state import NODE_FEATURES, ScheduleState
 from robosched.learning.temporal.network import RoboGNN, collate
 from robosched.learning.temporal.rollout import greedy_rollout, rollout
+from robosched.learning.temporal.state import NODE_FEATURES, ScheduleState
 from robosched.learning.temporal.train import TrainSettings, load_checkpoint, train
 from robosched.problems import Proximity, TemporalProblem, TemporalTask, Wait
 from robosched.problems.schedule import Assignment, Schedule

@@ -12,9 +12,9 @@ from robosched.errors import InputError
 from robosched.generators import generate
 from robosched.learning.temporal import dagger, policy
 from robosched.learning.temporal.experts import decompose, expert_dataset
-from robosched.learning.temporal.state import ScheduleState
 from robosched.learning.temporal.network import RoboGNN
 from robosched.learning.temporal.rollout import greedy_rollout, rollout
+from robosched.learning.temporal.state import ScheduleState
 from robosched.learning.temporal.train import TrainSettings, load_checkpoint, train
 from robosched.validate import validate
 

@@ -8,8 +8,8 @@ import torch
 
 from robosched.generators import generate
 from robosched.learning.temporal import distill, policy
-from robosched.learning.temporal.state import ScheduleState
 from robosched.learning.temporal.network import FastScorer, RoboGNN, collate
+from robosched.learning.temporal.state import ScheduleState
 from robosched.learning.temporal.train import load_checkpoint
 from robosched.result import Status
 from robosched.solve import solve

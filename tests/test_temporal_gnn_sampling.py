@@ -10,9 +10,9 @@ import torch
 from robosched.errors import InputError
 from robosched.generators import generate
 from robosched.learning.temporal import policy
-from robosched.learning.temporal.state import LEGACY_NODE_FEATURES, NODE_FEATURES, ScheduleState
 from robosched.learning.temporal.network import FastScorer, RoboGNN, collate
 from robosched.learning.temporal.rollout import rollout
+from robosched.learning.temporal.state import LEGACY_NODE_FEATURES, NODE_FEATURES, ScheduleState
 from robosched.validate import validate
 
 

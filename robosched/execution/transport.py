@@ -47,10 +47,10 @@ from dataclasses import replace
 from itertools import pairwise
 from typing import Any
 
+from robosched.analysis.transport import handover_gap
 from robosched.errors import InputError
 from robosched.execution.disturbances import MachineDown, RobotDown, realised
 from robosched.execution.simulator import Activity, Execution
-from robosched.formulations.transport_chain import handover_gap
 from robosched.problems import Move, OperationRun, Schedule, TransportProblem
 from robosched.problems.transport import Breakdown, Job, Operation, RobotFailure
 

@@ -18,8 +18,8 @@ import time
 
 import numpy as np
 
+from robosched.analysis.temporal import failure_infeasibility
 from robosched.errors import InputError
-from robosched.formulations.temporal_common import failure_infeasibility
 from robosched.heuristics.common import deadline_of, heuristic_result, infeasible_result
 from robosched.heuristics.temporal_list import (
     Candidates,
