@@ -149,3 +149,20 @@ def test_local_search_near_cells_match_the_proximity_rule(metric: str) -> None:
 
     near = _near_cells(Stub(), points)  # type: ignore[arg-type]
     assert near == [[k for k, q in enumerate(points) if prox.distance(p, q) <= prox.threshold] for p in points]
+
+
+def test_large_stn_potentials_find_distances_and_negative_cycles(big_temporal: TemporalProblem) -> None:
+    """Above 400 events the distances come from Johnson's method on vectorised
+    Bellman-Ford potentials (scipy's took 2.6 s at 5000 tasks, before any deadline check)."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import shortest_path
+
+    stn = TemporalSTN.from_problem(big_temporal)
+    assert len(stn.events) > 400
+    best = stn._tightest()
+    rows, cols = zip(*best)
+    graph = csr_matrix(([e.weight for e in best.values()], (rows, cols)), shape=(len(stn.events),) * 2)
+    ref = shortest_path(graph, method="J", directed=True)
+    np.fill_diagonal(ref, np.minimum(np.diag(ref), 0.0))
+    assert np.array_equal(ref, stn.distances)
+    assert not TemporalSTN(stn.events, [*stn.edges, Edge(0, 1, -1, "start of 1 <= -1")]).is_consistent()
