@@ -25,7 +25,7 @@ or ``maximize``) is reported as written, in your units.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -95,12 +95,122 @@ class CoalitionCpModel:
         return [team for (t, team) in self.presence if t == task]
 
 
+@dataclass
+class _Build:
+    """What the constraint families share while building: the model, its horizon, the
+    failure times, the given robots and the variables made so far (filled in order)."""
+
+    problem: CoalitionProblem
+    m: cp_model.CpModel
+    h: int
+    fail: dict[str, int]
+    fixed: dict[str, tuple[str, ...]]
+    start: dict[str, cp_model.IntVar] = field(default_factory=dict)
+    end: dict[str, cp_model.IntVar] = field(default_factory=dict)
+    interval: dict[str, cp_model.IntervalVar] = field(default_factory=dict)
+    presence: dict[tuple[str, Team], cp_model.IntVar] = field(default_factory=dict)
+    busy: dict[tuple[str, str], cp_model.IntVar] = field(default_factory=dict)
+    robot_interval: dict[tuple[str, str], cp_model.IntervalVar] = field(default_factory=dict)
+    per_robot: dict[str, list[cp_model.IntervalVar]] = field(default_factory=dict)
+    rc_terms: list[tuple[int, cp_model.IntVar]] = field(default_factory=list)
+    makespan: cp_model.IntVar | None = None
+
+    @property
+    def cmax(self) -> cp_model.IntVar:
+        """The makespan variable (made by :func:`makespan`, which the later families follow)."""
+        assert self.makespan is not None
+        return self.makespan
+
+
+def tasks(b: _Build) -> None:
+    """Each task: its interval from its release, exactly one minimal covering team (with
+    the team's excess payload priced), a busy literal and optional interval per robot that
+    may do it, and the end before a busy robot's failure."""
+    problem, m, h, fail = b.problem, b.m, b.h, b.fail
+    b.per_robot = {r.id: [] for r in problem.robots}
+    for t in problem.tasks:
+        d, rel = t.duration, t.release
+        s = m.new_int_var(rel, max(rel, h - d), f"start[{t.id}]")
+        e = m.new_int_var(rel + d, max(rel + d, h), f"end[{t.id}]")
+        b.start[t.id], b.end[t.id] = s, e
+        b.interval[t.id] = m.new_interval_var(s, d, e, f"task[{t.id}]")
+        lits = []
+        given = b.fixed.get(t.id)
+        fixed_team = None if given is None else tuple(dict.fromkeys(given))
+        for team in problem.feasible_teams(t.id):
+            lit = m.new_bool_var(f"team[{t.id},{'+'.join(team)}]")
+            b.presence[(t.id, team)] = lit
+            lits.append(lit)
+            excess = problem.team_excess(fixed_team if fixed_team is not None else team, t.id)
+            if excess:
+                b.rc_terms.append((excess, lit))
+        m.add_exactly_one(lits)
+        members = sorted({r for team in problem.feasible_teams(t.id) for r in team})
+        for r in members:
+            busy = m.new_bool_var(f"busy[{t.id},{r}]")
+            b.busy[(t.id, r)] = busy
+            m.add(busy == sum(b.presence[(t.id, team)] for team in problem.feasible_teams(t.id) if r in team))
+            iv = m.new_optional_interval_var(s, d, e, busy, f"on[{t.id},{r}]")
+            b.robot_interval[(t.id, r)] = iv
+            b.per_robot[r].append(iv)
+            if r in fail:
+                if rel + d > fail[r]:  # it cannot end by the failure even started at its release
+                    m.add(busy == 0)
+                else:
+                    m.add(e <= fail[r]).only_enforce_if(busy)
+
+
+def robot_no_overlap(b: _Build) -> None:
+    """A robot works on one task at a time: ``NoOverlap`` over its optional intervals."""
+    for ivs in b.per_robot.values():
+        if len(ivs) > 1:
+            b.m.add_no_overlap(ivs)
+
+
+def precedence(b: _Build) -> None:
+    """A precedence pair: the later task starts after the earlier one ends."""
+    for before, after in b.problem.precedence:
+        b.m.add(b.start[after] >= b.end[before])
+
+
+def makespan(b: _Build) -> None:
+    """The makespan: the last end, within the horizon."""
+    b.makespan = b.m.new_int_var(0, max(0, b.h), "makespan")
+    b.m.add_max_equality(b.makespan, list(b.end.values()))
+
+
+def robot_loads(b: _Build) -> None:
+    """Redundant: a robot's total work fits before the makespan (and before it fails), which
+    gives the LP relaxation, hence the bound, the machine-load argument."""
+    for r in b.problem.robots:
+        work = [(t.duration, b.busy[(t.id, r.id)]) for t in b.problem.tasks if (t.id, r.id) in b.busy and t.duration]
+        if len(work) > 1:
+            load = cp_model.LinearExpr.weighted_sum([lit for _, lit in work], [d for d, _ in work])
+            b.m.add(load <= b.cmax)
+            if r.id in b.fail:
+                b.m.add(load <= b.fail[r.id])
+
+
+Family = Callable[[_Build], None]
+
+#: (name, function) of every constraint family, in the order :func:`build` adds them:
+#: later families use the variables of earlier ones
+FAMILIES: tuple[tuple[str, Family], ...] = (
+    ("tasks", tasks),
+    ("robot_no_overlap", robot_no_overlap),
+    ("precedence", precedence),
+    ("makespan", makespan),
+    ("robot_loads", robot_loads),
+)
+
+
 def build(
     problem: CoalitionProblem,
     horizon: int | None = None,
     fixed_robots: Mapping[str, tuple[str, ...]] | None = None,
 ) -> CoalitionCpModel:
-    """The CP-SAT model of ``problem`` (objective set per ``problem.objective``).
+    """The CP-SAT model of ``problem`` (objective set per ``problem.objective``): the
+    constraint families of :data:`FAMILIES`, in that order.
 
     ``fixed_robots`` gives tasks whose robots are given, not chosen (failure
     adaptation's kept part). Such a row may list more robots than a minimal team needs
@@ -114,70 +224,16 @@ def build(
     m = cp_model.CpModel()
     # Any feasible instance has a left-justified optimum finishing by the sum of durations.
     h = problem.horizon() if horizon is None else horizon
-    fail = failure_times(problem)
     fixed = {tid: tuple(robots) for tid, robots in (fixed_robots or {}).items()}
-    start: dict[str, cp_model.IntVar] = {}
-    end: dict[str, cp_model.IntVar] = {}
-    interval: dict[str, cp_model.IntervalVar] = {}
-    presence: dict[tuple[str, Team], cp_model.IntVar] = {}
-    busy: dict[tuple[str, str], cp_model.IntVar] = {}
-    robot_interval: dict[tuple[str, str], cp_model.IntervalVar] = {}
-    per_robot: dict[str, list[cp_model.IntervalVar]] = {r.id: [] for r in problem.robots}
-    rc_terms: list[tuple[int, cp_model.IntVar]] = []
-
-    for t in problem.tasks:
-        d, rel = t.duration, t.release
-        s = m.new_int_var(rel, max(rel, h - d), f"start[{t.id}]")
-        e = m.new_int_var(rel + d, max(rel + d, h), f"end[{t.id}]")
-        start[t.id], end[t.id] = s, e
-        interval[t.id] = m.new_interval_var(s, d, e, f"task[{t.id}]")
-        lits = []
-        given = fixed.get(t.id)
-        fixed_team = None if given is None else tuple(dict.fromkeys(given))
-        for team in problem.feasible_teams(t.id):
-            lit = m.new_bool_var(f"team[{t.id},{'+'.join(team)}]")
-            presence[(t.id, team)] = lit
-            lits.append(lit)
-            excess = problem.team_excess(fixed_team if fixed_team is not None else team, t.id)
-            if excess:
-                rc_terms.append((excess, lit))
-        m.add_exactly_one(lits)
-        members = sorted({r for team in problem.feasible_teams(t.id) for r in team})
-        for r in members:
-            b = m.new_bool_var(f"busy[{t.id},{r}]")
-            busy[(t.id, r)] = b
-            m.add(b == sum(presence[(t.id, team)] for team in problem.feasible_teams(t.id) if r in team))
-            iv = m.new_optional_interval_var(s, d, e, b, f"on[{t.id},{r}]")
-            robot_interval[(t.id, r)] = iv
-            per_robot[r].append(iv)
-            if r in fail:
-                if rel + d > fail[r]:  # it cannot end by the failure even started at its release
-                    m.add(b == 0)
-                else:
-                    m.add(e <= fail[r]).only_enforce_if(b)
-
-    for ivs in per_robot.values():
-        if len(ivs) > 1:
-            m.add_no_overlap(ivs)
-    for before, after in problem.precedence:
-        m.add(start[after] >= end[before])
-
-    makespan = m.new_int_var(0, max(0, h), "makespan")
-    m.add_max_equality(makespan, list(end.values()))
-    # Redundant: a robot's total work fits before the makespan (and before it fails).
-    # It gives the LP relaxation, hence the bound, the machine-load argument.
-    for r in problem.robots:
-        work = [(t.duration, busy[(t.id, r.id)]) for t in problem.tasks if (t.id, r.id) in busy and t.duration]
-        if len(work) > 1:
-            load = cp_model.LinearExpr.weighted_sum([b for _, b in work], [d for d, _ in work])
-            m.add(load <= makespan)
-            if r.id in fail:
-                m.add(load <= fail[r.id])
+    b = _Build(problem, m, h, failure_times(problem), fixed)
+    for _name, family in FAMILIES:
+        family(b)
+    rc_terms = b.rc_terms
     resource_cost = cp_model.LinearExpr.weighted_sum([lit for _, lit in rc_terms], [c for c, _ in rc_terms])
     scale = objective_scale(problem)
-    m.minimize(scale.ms * makespan + scale.rc * resource_cost)
+    m.minimize(scale.ms * b.cmax + scale.rc * resource_cost)
     cm = CoalitionCpModel(
-        problem, m, start, end, interval, presence, busy, robot_interval, makespan, resource_cost, scale, h
+        problem, m, b.start, b.end, b.interval, b.presence, b.busy, b.robot_interval, b.cmax, resource_cost, scale, h
     )
     cm.fixed_robots.update(fixed)
     cm.objective_fingerprint = objective_fingerprint(m)

@@ -1,14 +1,10 @@
-"""CP-SAT model of the temporal kind (per-robot durations, waits, deadlines, STN, proximity).
+"""CP-SAT for the temporal kind (per-robot durations, waits, deadlines, STN, proximity):
+solving the model of :mod:`~robosched.formulations.cpsat.temporal_model`.
 
-Why this shape: a master interval per task plus one optional fixed-size interval per
-eligible robot (exactly one present) lets CP-SAT reason on robots with ``NoOverlap`` and
-on proximity with ``NoOverlap`` over cliques of the conflict graph, while waits, releases,
-deadlines and general STN edges are plain linear constraints on the master start/end.
-A robot failing at ``T`` bounds the end of every task on it: ``start + d <= T`` enforced
-on the task's presence literal for that robot (fixed to 0 where even the earliest start
-cannot end by ``T``), and the robot's load is at most ``T``.
-Redundant constraints (a cumulative of capacity |robots|, per-robot load, per-clique
-work, STN-derived windows) give the strong lower bounds that prove optimality quickly.
+Why a module apart from the model: how CP-SAT is run on it (a horizon that grows for a
+changed model, a first schedule then LNS rounds on large instances, probing off where it
+costs more than it gives, the deadlines that explain an infeasibility) is policy, while
+the model is the formulation a user extends.
 
 Custom formulations: :func:`build` returns every variable, so a user can add constraints
 or change the objective before solving, e.g. "robot 2 may not do task 7 before time 10"
@@ -28,7 +24,7 @@ and "minimise makespan plus total finish time"::
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import Any
 
 from ortools.sat.python import cp_model
@@ -37,28 +33,23 @@ from robosched import errors
 from robosched.analysis.temporal import (
     heuristic_horizon,
     presolve_infeasible,
-    proximity_cliques,
     remaining,
     safe_horizon,
-    temporal_bounds,
     with_setup_time,
 )
-from robosched.errors import InputError
 from robosched.formulations.cpsat.run import (
     CpOutcome,
     is_maximization,
-    model_fingerprint,
     objective_changed,
-    objective_fingerprint,
     objective_on_solution,
     run,
 )
-from robosched.problems.schedule import Assignment, Schedule
+from robosched.formulations.cpsat.temporal_model import FAMILIES, METHOD, TemporalCpModel, build
+from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, Status
 from robosched.threads import resolve_threads
 
-METHOD = "cpsat"
 #: a model changed after build() that CP-SAT proves infeasible within the internal
 #: horizon is solved again with the horizon this many times larger, at most
 #: HORIZON_GROWTHS times (see :func:`solve_model`)
@@ -66,240 +57,6 @@ HORIZON_GROWTH = 8
 HORIZON_GROWTHS = 3
 #: never beyond this (README "Supported magnitudes": CP-SAT's int64 sums stay exact)
 MAX_GROWN_HORIZON = 2**40
-
-
-@dataclass(frozen=True)
-class HorizonRow:
-    """Where the horizon enters one task's part of the model: the upper bounds of its
-    start and end and its row ``end <= min(horizon, cap)`` (``cap``: its deadline or STN
-    latest finish, ``None`` when it has neither)."""
-
-    start: cp_model.IntVar
-    end: cp_model.IntVar
-    row: cp_model.Constraint
-    earliest_start: int
-    earliest_end: int
-    min_duration: int
-    cap: int | None
-
-    def bounds(self, horizon: int) -> tuple[int, int, int]:
-        """(start's upper bound, end's upper bound, the row's right-hand side) for ``horizon``."""
-        hi_e = horizon if self.cap is None else min(horizon, self.cap)
-        return max(self.earliest_start, hi_e - self.min_duration), max(self.earliest_end, hi_e), hi_e
-
-
-def _raise_top(values: Any, old: int, new: int) -> None:
-    """Raise the last value of a CP-SAT domain from ``old`` to ``new`` (a domain whose top
-    the user moved is left as they set it)."""
-    current = list(values)
-    if current and current[-1] == old and new > old:
-        values.clear()  # OR-Tools' repeated fields take no item assignment
-        values.extend([*current[:-1], new])
-
-
-@dataclass
-class TemporalCpModel:
-    """A built CP-SAT model and all its variables, keyed by task id / (task id, robot id)."""
-
-    problem: TemporalProblem
-    model: cp_model.CpModel
-    horizon: int
-    start: dict[str, cp_model.IntVar]
-    end: dict[str, cp_model.IntVar]
-    duration: dict[str, cp_model.IntVar]
-    interval: dict[str, cp_model.IntervalVar]
-    presence: dict[tuple[str, str], cp_model.IntVar]
-    robot_interval: dict[tuple[str, str], cp_model.IntervalVar]
-    makespan: cp_model.IntVar
-    proximity_cliques: list[tuple[str, ...]] = field(default_factory=list)
-    makespan_lb: int = 0
-    # (a, b, robot or None for proximity) -> "a ends before b starts"; only for pairs with
-    # a possibly zero-length task (NoOverlap handles all others)
-    order: dict[tuple[str, str, str | None], cp_model.IntVar] = field(default_factory=dict)
-    # the objective build() set, to tell a user's replaced objective (see solve_model)
-    objective_fingerprint: str = ""
-    # build()'s whole model (run.model_fingerprint), to tell a model the user changed
-    baseline: str = ""
-    # whether build() was given the horizon (then solve_model never grows it)
-    horizon_given: bool = False
-    horizon_rows: list[HorizonRow] = field(default_factory=list)
-
-    def changed(self) -> bool:
-        """Whether the model has variables, rows or domains build() did not make."""
-        return bool(self.baseline) and model_fingerprint(self.model) != self.baseline
-
-    def keep_as_built(self) -> None:
-        """Count the model as it is now as build()'s (for rows robosched itself adds)."""
-        self.baseline = model_fingerprint(self.model)
-
-    def grow_horizon(self, horizon: int) -> None:
-        """Raise the horizon in place to ``horizon``: every bound and row it set, and the
-        makespan's domain; the user's own rows and variables are kept as they are."""
-        old = self.horizon
-        if horizon <= old:
-            return
-        for r in self.horizon_rows:
-            (s_old, e_old, h_old), (s_new, e_new, h_new) = r.bounds(old), r.bounds(horizon)
-            _raise_top(r.start.proto.domain, s_old, s_new)
-            _raise_top(r.end.proto.domain, e_old, e_new)
-            _raise_top(r.row.proto.linear.domain, h_old, h_new)
-        _raise_top(self.makespan.proto.domain, max(old, 0), horizon)
-        self.horizon = horizon
-
-    def hint(self, schedule: Schedule) -> int:
-        """Replace the hints with ``schedule`` (every variable hinted); returns tasks hinted.
-
-        Tasks missing from ``schedule`` (or on a robot that cannot do them) stay unhinted,
-        so the hint is then partial and CP-SAT completes it.
-        """
-        self.model.clear_hints()
-        rows = schedule.by_task()
-        hinted = 0
-        ends = []
-        for t in self.problem.tasks:
-            a = rows.get(t.id)
-            if a is None or len(a.robots) != 1 or a.robots[0] not in t.durations:
-                continue
-            r = a.robots[0]
-            self.model.add_hint(self.start[t.id], a.start)
-            self.model.add_hint(self.end[t.id], a.start + t.durations[r])
-            self.model.add_hint(self.duration[t.id], t.durations[r])
-            for rr in t.durations:
-                self.model.add_hint(self.presence[t.id, rr], rr == r)
-            ends.append(a.start + t.durations[r])
-            hinted += 1
-        if hinted == len(self.problem.tasks):
-            self.model.add_hint(self.makespan, max(ends))
-            for (a, b, _), lit in self.order.items():
-                ra, rb = rows[a], rows[b]
-                end_a = ra.start + self.problem.task(a).durations[ra.robots[0]]
-                self.model.add_hint(lit, end_a <= rb.start)
-        return hinted
-
-    def schedule(self, solver: cp_model.CpSolver) -> Schedule:
-        """The solver's current solution as a :class:`Schedule`."""
-        rows = []
-        for t in self.problem.tasks:
-            robot = next(r for r in t.durations if solver.boolean_value(self.presence[t.id, r]))
-            rows.append(Assignment(t.id, (robot,), solver.value(self.start[t.id]), solver.value(self.end[t.id])))
-        return Schedule(tuple(rows), metadata={"method": METHOD})
-
-
-def build(problem: TemporalProblem, horizon: int | None = None) -> TemporalCpModel:
-    """Build the CP-SAT model; ``horizon`` caps every time (default: a provably safe one).
-
-    With a ``horizon`` smaller than :func:`safe_horizon`, "infeasible" only means "no
-    schedule within that horizon".
-    """
-    if not isinstance(problem, TemporalProblem):
-        raise InputError("problem", f"expected a temporal problem, got {getattr(problem, 'kind', type(problem).__name__)}")
-    h = safe_horizon(problem) if horizon is None else int(horizon)
-    if h < 0:
-        raise InputError("horizon", f"must be >= 0, got {h}")
-    bounds = temporal_bounds(problem)
-    m = cp_model.CpModel()
-    m.name = problem.name
-    start, end, dur, itv = {}, {}, {}, {}
-    rows: list[HorizonRow] = []
-    presence: dict[tuple[str, str], cp_model.IntVar] = {}
-    ritv: dict[tuple[str, str], cp_model.IntervalVar] = {}
-    for t in problem.tasks:
-        lo_s = max(t.release or 0, bounds.earliest_start[t.id] if bounds else 0)
-        caps = [c for c in (t.deadline, bounds.latest_finish[t.id] if bounds else None) if c is not None]
-        cap = min(caps) if caps else None
-        hi_e = h if cap is None else min(h, cap)
-        lo_e = lo_s + t.min_duration
-        # an empty window (lo_e > hi_e) keeps non-empty domains; "end <= hi_e" makes it infeasible
-        start[t.id] = m.new_int_var(lo_s, max(lo_s, hi_e - t.min_duration), f"start[{t.id}]")
-        end[t.id] = m.new_int_var(lo_e, max(lo_e, hi_e), f"end[{t.id}]")
-        values = sorted(set(t.durations.values()))
-        dur[t.id] = m.new_int_var_from_domain(cp_model.Domain.from_values(values), f"dur[{t.id}]")
-        rows.append(HorizonRow(start[t.id], end[t.id], m.add(end[t.id] <= hi_e), lo_s, lo_e, t.min_duration, cap))
-        itv[t.id] = m.new_interval_var(start[t.id], dur[t.id], end[t.id], f"itv[{t.id}]")
-        lits = []
-        for r, d in t.durations.items():
-            p = m.new_bool_var(f"x[{t.id},{r}]")
-            presence[t.id, r] = p
-            ritv[t.id, r] = m.new_optional_fixed_size_interval_var(start[t.id], d, p, f"itv[{t.id},{r}]")
-            m.add(dur[t.id] == d).only_enforce_if(p)
-            fail = problem.failure_time(r)
-            if fail is not None:
-                if lo_s + d > fail:  # cannot end before r stops even at its earliest start
-                    m.add(p == 0)
-                else:
-                    m.add(start[t.id] + d <= fail).only_enforce_if(p)
-            lits.append(p)
-        m.add_exactly_one(lits)
-        if len(values) == 1:
-            m.add(dur[t.id] == values[0])
-    for r in problem.robots:
-        mine = [ritv[t.id, r] for t in problem.tasks if r in t.durations]
-        if len(mine) > 1:
-            m.add_no_overlap(mine)
-    cliques = proximity_cliques(problem)
-    for c in cliques:
-        m.add_no_overlap([itv[t] for t in c])
-    # NoOverlap lets a zero-length interval sit inside another; robosched's semantics
-    # (half-open [start, end) clash if start_a < end_b and start_b < end_a) do not, so
-    # pairs with a possibly zero-length task get an explicit ordering literal.
-    order: dict[tuple[str, str, str | None], cp_model.IntVar] = {}
-    zero = {t.id for t in problem.tasks if t.min_duration == 0}
-    if zero:
-        prox = {frozenset(p) for p in problem.conflicting_pairs()}
-        ids = list(problem.task_ids)
-        for i, a in enumerate(ids):
-            for b in ids[i + 1 :]:
-                if a not in zero and b not in zero:
-                    continue
-                keys: list[tuple[str | None, list[Any]]] = []
-                if frozenset((a, b)) in prox:
-                    keys.append((None, []))
-                else:
-                    common = [r for r in problem.robots if r in problem.task(a).durations and r in problem.task(b).durations]
-                    keys += [(r, [presence[a, r], presence[b, r]]) for r in common]
-                for r, cond in keys:
-                    lit = m.new_bool_var(f"before[{a},{b},{r}]")
-                    order[a, b, r] = lit
-                    m.add(end[a] <= start[b]).only_enforce_if([lit, *cond])
-                    m.add(end[b] <= start[a]).only_enforce_if([~lit, *cond])
-    for w in problem.waits:
-        m.add(start[w.second] >= end[w.first] + w.wait)
-
-    def ev(task: str | None, point: str) -> Any:
-        if task is None:
-            return 0
-        return start[task] if point == "start" else end[task]
-
-    for e in problem.stn_edges:
-        if e.source.task is None and e.target.task is None:
-            if e.bound < 0:  # "0 - 0 <= negative": no schedule at all
-                m.add_bool_or([])
-            continue
-        m.add(ev(e.target.task, e.target.point) - ev(e.source.task, e.source.point) <= e.bound)
-    lb = bounds.makespan_lb if bounds else 0
-    makespan = m.new_int_var(min(lb, h), max(h, 0), "makespan")
-    m.add_max_equality(makespan, list(end.values()))
-    # Redundant constraints: they only cut off non-solutions but tighten the bound fast.
-    n_r = len(problem.robots)
-    if len(problem.tasks) > 1:
-        m.add_cumulative(list(itv.values()), [1] * len(itv), n_r)
-    m.add(sum(dur.values()) <= n_r * makespan)
-    for r in problem.robots:
-        load = [t.durations[r] * presence[t.id, r] for t in problem.tasks if r in t.durations]
-        if len(load) > 1:
-            m.add(sum(load) <= makespan)
-        fail = problem.failure_time(r)
-        if fail is not None and len(load) > 1:
-            m.add(sum(load) <= fail)  # everything r does ends by its failure, one task at a time
-    for c in cliques:
-        m.add(sum(dur[t] for t in c) <= makespan)
-    m.minimize(makespan)
-    built = TemporalCpModel(
-        problem, m, h, start, end, dur, itv, presence, ritv, makespan, cliques, lb, order, objective_fingerprint(m),
-        horizon_given=horizon is not None, horizon_rows=rows,
-    )
-    built.keep_as_built()
-    return built
 
 
 def solve_model(
@@ -738,4 +495,4 @@ def deadline_core(problem: TemporalProblem, time_limit: float = 3.0) -> list[str
     return core
 
 
-__all__ = ["TemporalCpModel", "build", "deadline_core", "solve", "solve_model"]
+__all__ = ["FAMILIES", "TemporalCpModel", "build", "deadline_core", "solve", "solve_model"]

@@ -24,8 +24,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping
-from dataclasses import replace
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import pyomo.environ as pyo
@@ -86,58 +86,77 @@ def horizon(problem: CoalitionProblem) -> int:
     return max(0, min(h, bound))
 
 
-def build(
-    problem: CoalitionProblem,
-    horizon_: int | None = None,
-    fixed_robots: Mapping[str, tuple[str, ...]] | None = None,
-) -> pyo.ConcreteModel:
-    """The Pyomo model; ``model.teams[t]`` lists task ``t``'s teams in ``z`` index order.
+@dataclass
+class _Build:
+    """What the constraint families share while building (the model is ``m``): the
+    big-M horizon, durations and releases, and the robots that may do each task."""
 
-    ``fixed_robots`` gives tasks whose robots are given, not chosen (failure
-    adaptation's kept part). Such a row may list more robots than a minimal team needs
-    (valid): its resource cost is priced from the listed robots whichever ``z`` is set,
-    so the model's objective equals the validator's objective of the schedule. The caller
-    fixes the team and start (and sets ``model.fixed``).
-    """
-    if not isinstance(problem, CoalitionProblem):
-        raise InputError("problem", f"expected a coalition problem, got {type(problem).__name__}")
-    H = horizon(problem) if horizon_ is None else horizon_
-    m = pyo.ConcreteModel(name=problem.name)
-    m.problem = problem
-    m.horizon = H
-    ids = [t.id for t in problem.tasks]
-    dur = {t.id: t.duration for t in problem.tasks}
-    m.teams = {t: list(problem.feasible_teams(t)) for t in ids}
-    zidx = [(t, k) for t in ids for k in range(len(m.teams[t]))]
+    problem: CoalitionProblem
+    m: pyo.ConcreteModel
+    H: int
+    ids: list[str]
+    dur: dict[str, int]
+    rel: dict[str, int]
+    zidx: list[tuple[str, int]]
+    robots_of: dict[str, list[str]] = field(default_factory=dict)
+    bidx: list[tuple[str, str]] = field(default_factory=list)
+
+
+def _variables(b: _Build) -> None:
+    """Team binaries ``z``, starts ``s`` from the releases, ``cmax``, and the expression
+    ``b[t, r]``: whether robot ``r`` works on ``t``."""
+    m, ids, dur, rel, H = b.m, b.ids, b.dur, b.rel, b.H
     m.T = pyo.Set(initialize=ids, ordered=True)
-    m.Z = pyo.Set(initialize=zidx, dimen=2, ordered=True)
+    m.Z = pyo.Set(initialize=b.zidx, dimen=2, ordered=True)
     m.z = pyo.Var(m.Z, within=pyo.Binary)
-    rel = {t.id: t.release for t in problem.tasks}
     m.s = pyo.Var(m.T, bounds=lambda _m, t: (rel[t], max(rel[t], H - dur[t])))
     m.cmax = pyo.Var(bounds=(0, H))
-
-    robots_of = {t: sorted({r for team in m.teams[t] for r in team}) for t in ids}
-    bidx = [(t, r) for t in ids for r in robots_of[t]]
-    m.B = pyo.Set(initialize=bidx, dimen=2, ordered=True)
+    b.robots_of = {t: sorted({r for team in m.teams[t] for r in team}) for t in ids}
+    b.bidx = [(t, r) for t in ids for r in b.robots_of[t]]
+    m.B = pyo.Set(initialize=b.bidx, dimen=2, ordered=True)
     m.b = pyo.Expression(
         m.B, rule=lambda _m, t, r: sum(_m.z[t, k] for k, team in enumerate(_m.teams[t]) if r in team)
     )
-    m.one_team = pyo.Constraint(m.T, rule=lambda _m, t: sum(_m.z[t, k] for k in range(len(_m.teams[t]))) == 1)
-    m.prec = pyo.Constraint(
+
+
+def _one_team(b: _Build) -> None:
+    """Each task is done by exactly one of its minimal covering teams."""
+    b.m.one_team = pyo.Constraint(b.m.T, rule=lambda _m, t: sum(_m.z[t, k] for k in range(len(_m.teams[t]))) == 1)
+
+
+def _precedence(b: _Build) -> None:
+    """A precedence pair: the later task starts after the earlier one ends."""
+    problem, dur = b.problem, b.dur
+    b.m.prec = pyo.Constraint(
         range(len(problem.precedence)),
         rule=lambda _m, i: _m.s[problem.precedence[i][1]] >= _m.s[problem.precedence[i][0]] + dur[problem.precedence[i][0]],
     )
-    m.makespan = pyo.Constraint(m.T, rule=lambda _m, t: _m.cmax >= _m.s[t] + dur[t])
-    robots = [r.id for r in problem.robots]
-    m.robot_load = pyo.Constraint(
+
+
+def _makespan(b: _Build) -> None:
+    """``cmax`` is at least every task's end."""
+    b.m.makespan = pyo.Constraint(b.m.T, rule=lambda _m, t: _m.cmax >= _m.s[t] + b.dur[t])
+
+
+def _robot_load(b: _Build) -> None:
+    """Redundant: a robot's total work fits before ``cmax`` (a valid cut that strengthens
+    the LP relaxation)."""
+    ids, dur, bidx = b.ids, b.dur, b.bidx
+    robots = [r.id for r in b.problem.robots]
+    b.m.robot_load = pyo.Constraint(
         robots,
         rule=lambda _m, r: sum(dur[t] * _m.b[t, r] for t in ids if (t, r) in bidx) <= _m.cmax
         if any((t, r) in bidx for t in ids)
         else pyo.Constraint.Skip,
     )
 
-    fail = failure_times(problem)
-    fidx = [(t, r) for (t, r) in bidx if r in fail]
+
+def _failures(b: _Build) -> None:
+    """A robot failing at ``f`` bounds the end of each task it does by ``f`` (big-M ``H``),
+    and rules it out of the tasks it cannot end by then."""
+    dur, rel, H = b.dur, b.rel, b.H
+    fail = failure_times(b.problem)
+    fidx = [(t, r) for (t, r) in b.bidx if r in fail]
 
     def fail_rule(_m: Any, t: str, r: str) -> Any:
         f = fail[r]
@@ -147,9 +166,14 @@ def build(
             return pyo.Constraint.Skip
         return _m.s[t] + dur[t] <= f + (H - f) * (1 - _m.b[t, r])
 
-    m.failure = pyo.Constraint(pyo.Set(initialize=fidx, dimen=2), rule=fail_rule)
+    b.m.failure = pyo.Constraint(pyo.Set(initialize=fidx, dimen=2), rule=fail_rule)
 
-    ordered = _precedence_closure(problem)
+
+def _disjunctions(b: _Build) -> None:
+    """Two tasks that share a robot and are not ordered by precedence already: one before
+    the other on that robot (binary ``y``, two big-M rows per shared robot)."""
+    m, ids, dur, H, robots_of = b.m, b.ids, b.dur, b.H, b.robots_of
+    ordered = _precedence_closure(b.problem)
     pairs = [
         (i, j)
         for a, i in enumerate(ids)
@@ -170,6 +194,49 @@ def build(
         rule=lambda _m, i, j, r: _m.s[i] >= _m.s[j] + dur[j] - H * _m.y[i, j] - H * (2 - _m.b[i, r] - _m.b[j, r]),
     )
 
+
+#: (name, function) of every constraint family, in the order :func:`build` adds them (as
+#: PyJobShop's ortools Constraints): later families use the components of earlier ones
+FAMILIES: tuple[tuple[str, Callable[[_Build], None]], ...] = (
+    ("variables", _variables),
+    ("one_team", _one_team),
+    ("precedence", _precedence),
+    ("makespan", _makespan),
+    ("robot_load", _robot_load),
+    ("failures", _failures),
+    ("disjunctions", _disjunctions),
+)
+
+
+def build(
+    problem: CoalitionProblem,
+    horizon_: int | None = None,
+    fixed_robots: Mapping[str, tuple[str, ...]] | None = None,
+) -> pyo.ConcreteModel:
+    """The Pyomo model; ``model.teams[t]`` lists task ``t``'s teams in ``z`` index order.
+    The model is the constraint families of :data:`FAMILIES`, in that order, and the
+    objective per ``problem.objective``.
+
+    ``fixed_robots`` gives tasks whose robots are given, not chosen (failure
+    adaptation's kept part). Such a row may list more robots than a minimal team needs
+    (valid): its resource cost is priced from the listed robots whichever ``z`` is set,
+    so the model's objective equals the validator's objective of the schedule. The caller
+    fixes the team and start (and sets ``model.fixed``).
+    """
+    if not isinstance(problem, CoalitionProblem):
+        raise InputError("problem", f"expected a coalition problem, got {type(problem).__name__}")
+    H = horizon(problem) if horizon_ is None else horizon_
+    m = pyo.ConcreteModel(name=problem.name)
+    m.problem = problem
+    m.horizon = H
+    ids = [t.id for t in problem.tasks]
+    m.teams = {t: list(problem.feasible_teams(t)) for t in ids}
+    zidx = [(t, k) for t in ids for k in range(len(m.teams[t]))]
+    b = _Build(
+        problem, m, H, ids, {t.id: t.duration for t in problem.tasks}, {t.id: t.release for t in problem.tasks}, zidx
+    )
+    for _name, family in FAMILIES:
+        family(b)
     given = {t: tuple(dict.fromkeys(robots)) for t, robots in (fixed_robots or {}).items()}
     excess = {(t, k): problem.team_excess(given.get(t, team), t) for t in ids for k, team in enumerate(m.teams[t])}
     m.resource_cost = pyo.Expression(expr=sum(excess[tk] * m.z[tk] for tk in zidx))

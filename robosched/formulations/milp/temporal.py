@@ -33,6 +33,8 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import pyomo.environ as pyo
@@ -76,16 +78,30 @@ def _windows(problem: TemporalProblem, horizon: int) -> tuple[TemporalSTN, dict[
     return stn, es, lf
 
 
-def build(problem: TemporalProblem, horizon: int | None = None) -> pyo.ConcreteModel:
-    """Build the Pyomo model (see the module docstring for its components)."""
-    if not isinstance(problem, TemporalProblem):
-        raise InputError("problem", f"expected a temporal problem, got {getattr(problem, 'kind', type(problem).__name__)}")
-    h = safe_horizon(problem) if horizon is None else int(horizon)
-    if h < 0:
-        raise InputError("horizon", f"must be >= 0, got {h}")
-    stn, es, lf = _windows(problem, h)
+@dataclass
+class _Build:
+    """What the constraint families share while building (the model is ``m``): the
+    horizon, the STN with each task's window, the eligible (task, robot) durations and
+    the pairs that need ordering binaries."""
+
+    problem: TemporalProblem
+    m: pyo.ConcreteModel
+    h: int
+    stn: TemporalSTN
+    es: dict[str, int]
+    lf: dict[str, int]
+    tasks: list[str]
+    dur: dict[tuple[str, str], int]
+    y_pairs: list[tuple[str, str]]
+    z_pairs: list[tuple[str, str]]
+
+
+def _pairs(
+    problem: TemporalProblem, stn: TemporalSTN, es: dict[str, int], lf: dict[str, int]
+) -> tuple[list[tuple[str, str]], list[tuple[str, str]]]:
+    """The pairs that may clash and whose order the STN or their windows do not force
+    (``y``), and among them those that clash only on a shared robot (``z``)."""
     tasks = list(problem.task_ids)
-    dur = {(t.id, r): d for t in problem.tasks for r, d in t.durations.items()}
     prox = {frozenset(p) for p in problem.conflicting_pairs()}
 
     def forced(a: str, b: str) -> bool:
@@ -105,35 +121,59 @@ def build(problem: TemporalProblem, horizon: int | None = None) -> pyo.ConcreteM
             y_pairs.append((a, b))
             if common and frozenset((a, b)) not in prox:
                 z_pairs.append((a, b))
+    return y_pairs, z_pairs
 
-    m = pyo.ConcreteModel(name=problem.name)
-    m.horizon = h
-    m.TASKS = pyo.Set(initialize=tasks, ordered=True)
+
+def _variables(b: _Build) -> None:
+    """The index sets, assignment binaries ``x``, start/end ``s``/``e`` within their
+    windows, ordering binaries ``y``, same-robot indicators ``z`` and ``Cmax``."""
+    problem, m, es, lf = b.problem, b.m, b.es, b.lf
+    m.horizon = b.h
+    m.TASKS = pyo.Set(initialize=b.tasks, ordered=True)
     m.ROBOTS = pyo.Set(initialize=list(problem.robots), ordered=True)
-    m.ELIGIBLE = pyo.Set(dimen=2, initialize=list(dur), ordered=True)
-    m.Y_PAIRS = pyo.Set(dimen=2, initialize=y_pairs, ordered=True)
-    m.Z_PAIRS = pyo.Set(dimen=2, initialize=z_pairs, ordered=True)
+    m.ELIGIBLE = pyo.Set(dimen=2, initialize=list(b.dur), ordered=True)
+    m.Y_PAIRS = pyo.Set(dimen=2, initialize=b.y_pairs, ordered=True)
+    m.Z_PAIRS = pyo.Set(dimen=2, initialize=b.z_pairs, ordered=True)
     m.x = pyo.Var(m.ELIGIBLE, within=pyo.Binary)
     m.s = pyo.Var(m.TASKS, bounds=lambda _, t: (es[t], max(es[t], lf[t] - problem.task(t).min_duration)))
     m.e = pyo.Var(m.TASKS, bounds=lambda _, t: (es[t] + problem.task(t).min_duration, max(lf[t], es[t])))
     m.y = pyo.Var(m.Y_PAIRS, within=pyo.Binary)
     m.z = pyo.Var(m.Z_PAIRS, bounds=(0, 1))
-    m.Cmax = pyo.Var(bounds=(0, h))
+    m.Cmax = pyo.Var(bounds=(0, b.h))
 
+
+def _assignment(b: _Build) -> None:
+    """One robot per task, and the task's duration is that robot's."""
+    problem, m = b.problem, b.m
     m.assign = pyo.Constraint(m.TASKS, rule=lambda m, t: sum(m.x[t, r] for r in problem.task(t).durations) == 1)
     m.duration = pyo.Constraint(
         m.TASKS, rule=lambda m, t: m.e[t] == m.s[t] + sum(d * m.x[t, r] for r, d in problem.task(t).durations.items())
     )
+
+
+def _time_windows(b: _Build) -> None:
+    """A task ends by its deadline and starts at or after its release."""
+    problem, m = b.problem, b.m
     m.deadline = pyo.Constraint(
         m.TASKS, rule=lambda m, t: m.e[t] <= problem.task(t).deadline if problem.task(t).deadline is not None else pyo.Constraint.Skip
     )
     m.release = pyo.Constraint(
         m.TASKS, rule=lambda m, t: m.s[t] >= problem.task(t).release if problem.task(t).release else pyo.Constraint.Skip
     )
+
+
+def _waits(b: _Build) -> None:
+    """A wait: the second task starts at least ``wait`` after the first ends."""
+    problem, m = b.problem, b.m
     m.WAITS = pyo.RangeSet(0, len(problem.waits) - 1) if problem.waits else pyo.Set(initialize=[])
     m.wait = pyo.Constraint(
         m.WAITS, rule=lambda m, k: m.s[problem.waits[k].second] >= m.e[problem.waits[k].first] + problem.waits[k].wait
     )
+
+
+def _stn_edges(b: _Build) -> None:
+    """Each STN edge ``target - source <= bound`` on the tasks' start/end (the origin is 0)."""
+    problem, m = b.problem, b.m
 
     def ev(task: str | None, point: str) -> Any:
         if task is None:
@@ -150,7 +190,17 @@ def build(problem: TemporalProblem, horizon: int | None = None) -> pyo.ConcreteM
         return lhs <= e.bound
 
     m.stn_edge = pyo.Constraint(m.EDGES, rule=edge_rule)
-    m.makespan = pyo.Constraint(m.TASKS, rule=lambda m, t: m.Cmax >= m.e[t])
+
+
+def _makespan(b: _Build) -> None:
+    """``Cmax`` is at least every task's end."""
+    b.m.makespan = pyo.Constraint(b.m.TASKS, rule=lambda m, t: m.Cmax >= m.e[t])
+
+
+def _ordering(b: _Build) -> None:
+    """Two tasks that may clash are ordered (big-M per pair from their windows): always
+    under proximity, only on the same robot otherwise (``z`` >= x[a, r] + x[b, r] - 1)."""
+    problem, m, es, lf = b.problem, b.m, b.es, b.lf
 
     def big_m(a: str, b: str) -> int:
         """A valid M for "b starts after a ends": e_a - s_b never exceeds lf[a] - es[b]."""
@@ -168,14 +218,19 @@ def build(problem: TemporalProblem, horizon: int | None = None) -> pyo.ConcreteM
     m.Z_ROWS = pyo.Set(
         dimen=3,
         initialize=[
-            (a, b, r)
-            for a, b in z_pairs
+            (a, c, r)
+            for a, c in b.z_pairs
             for r in problem.robots
-            if r in problem.task(a).durations and r in problem.task(b).durations
+            if r in problem.task(a).durations and r in problem.task(c).durations
         ],
     )
     m.same = pyo.Constraint(m.Z_ROWS, rule=lambda m, a, b, r: m.z[a, b] >= m.x[a, r] + m.x[b, r] - 1)
-    # Redundant rows: valid for every schedule, they lift the LP bound.
+
+
+def _work(b: _Build) -> None:
+    """Redundant: the total work fits in |robots| makespans and a robot's load in one;
+    valid for every schedule, they lift the LP bound."""
+    problem, m, dur = b.problem, b.m, b.dur
     n_r = len(problem.robots)
     m.work = pyo.Constraint(expr=sum(d * m.x[t, r] for (t, r), d in dur.items()) <= n_r * m.Cmax)
 
@@ -186,7 +241,12 @@ def build(problem: TemporalProblem, horizon: int | None = None) -> pyo.ConcreteM
         return sum(d * m.x[t, r] for t, d in mine) <= m.Cmax
 
     m.robot_load = pyo.Constraint(m.ROBOTS, rule=load_rule)
-    # robot failures: r's tasks end by its failure time T (big-M from the task's window)
+
+
+def _failures(b: _Build) -> None:
+    """A failing robot's tasks end by its failure time T (big-M from the task's window),
+    and its load is at most T."""
+    problem, m, es, lf, dur = b.problem, b.m, b.es, b.lf, b.dur
     fail = {r: problem.failure_time(r) for r in problem.robots}
     m.FAILING = pyo.Set(dimen=2, initialize=[(t, r) for (t, r) in dur if fail[r] is not None], ordered=True)
 
@@ -207,6 +267,12 @@ def build(problem: TemporalProblem, horizon: int | None = None) -> pyo.ConcreteM
         return sum(d * m.x[t, r] for t, d in mine) <= fail[r]
 
     m.failure_load = pyo.Constraint(m.ROBOTS, rule=failure_load_rule)
+
+
+def _clique_work(b: _Build) -> None:
+    """Redundant: the work of a proximity clique (one task at a time) fits between its
+    earliest start and the makespan."""
+    problem, m, es = b.problem, b.m, b.es
     cliques = [c for c in proximity_cliques(problem) if len(c) > 1]
     m.CLIQUES = pyo.RangeSet(0, len(cliques) - 1) if cliques else pyo.Set(initialize=[])
     m.clique_work = pyo.Constraint(
@@ -214,7 +280,46 @@ def build(problem: TemporalProblem, horizon: int | None = None) -> pyo.ConcreteM
         rule=lambda m, k: sum(d * m.x[t, r] for t in cliques[k] for r, d in problem.task(t).durations.items())
         <= m.Cmax - min(es[t] for t in cliques[k]),
     )
-    m.chain = pyo.Constraint(expr=m.Cmax >= max((es[t] + problem.task(t).min_duration for t in tasks), default=0))
+
+
+def _chain(b: _Build) -> None:
+    """Redundant: ``Cmax`` is at least the latest earliest finish the STN implies."""
+    problem, es = b.problem, b.es
+    b.m.chain = pyo.Constraint(expr=b.m.Cmax >= max((es[t] + problem.task(t).min_duration for t in b.tasks), default=0))
+
+
+#: (name, function) of every constraint family, in the order :func:`build` adds them (as
+#: PyJobShop's ortools Constraints): later families use the components of earlier ones
+FAMILIES: tuple[tuple[str, Callable[[_Build], None]], ...] = (
+    ("variables", _variables),
+    ("assignment", _assignment),
+    ("time_windows", _time_windows),
+    ("waits", _waits),
+    ("stn_edges", _stn_edges),
+    ("makespan", _makespan),
+    ("ordering", _ordering),
+    ("work", _work),
+    ("failures", _failures),
+    ("clique_work", _clique_work),
+    ("chain", _chain),
+)
+
+
+def build(problem: TemporalProblem, horizon: int | None = None) -> pyo.ConcreteModel:
+    """Build the Pyomo model (see the module docstring for its components): the
+    constraint families of :data:`FAMILIES`, in that order, minimising ``Cmax``."""
+    if not isinstance(problem, TemporalProblem):
+        raise InputError("problem", f"expected a temporal problem, got {getattr(problem, 'kind', type(problem).__name__)}")
+    h = safe_horizon(problem) if horizon is None else int(horizon)
+    if h < 0:
+        raise InputError("horizon", f"must be >= 0, got {h}")
+    stn, es, lf = _windows(problem, h)
+    dur = {(t.id, r): d for t in problem.tasks for r, d in t.durations.items()}
+    y_pairs, z_pairs = _pairs(problem, stn, es, lf)
+    m = pyo.ConcreteModel(name=problem.name)
+    b = _Build(problem, m, h, stn, es, lf, list(problem.task_ids), dur, y_pairs, z_pairs)
+    for _name, family in FAMILIES:
+        family(b)
     m.makespan_obj = pyo.Objective(expr=m.Cmax, sense=pyo.minimize)
     m.horizon_given = horizon is not None
     m.baseline = model_fingerprint(m)  # to tell a model the user changed (see solve_model)
@@ -470,4 +575,4 @@ def solve(
     return with_setup_time(result, t0, t_solver)
 
 
-__all__ = ["build", "extract", "first_of_pair", "repair_times", "set_start", "solve", "solve_model"]
+__all__ = ["FAMILIES", "build", "extract", "first_of_pair", "repair_times", "set_start", "solve", "solve_model"]
