@@ -122,7 +122,7 @@ def test_coalition_cpsat_custom_objective(coalition_6r18t) -> None:
 def test_heuristic_bound_above_its_schedule_is_reported(temporal_00374, monkeypatch) -> None:
     import robosched.heuristics.edf as edf
 
-    monkeypatch.setattr(edf, "lower_bound", lambda problem: 1000.0)
+    monkeypatch.setattr(edf, "lower_bound", lambda problem, stn=None: 1000.0)
     r = solve(temporal_00374, "edf", time_limit=5)
     assert r.status is Status.UNKNOWN
     assert "bound 1000" in r.message and "above the objective" in r.message
