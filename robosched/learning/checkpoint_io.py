@@ -146,17 +146,46 @@ def weight_shape(data: dict[str, Any], key: str, dims: int = 2) -> tuple[int, ..
     return tuple(tensor.shape)
 
 
+# In-place initialisers a layer may call on its fresh parameters (``torch.nn.init`` and
+# the tensor methods behind it). On a meta tensor they have nothing to fill.
+_INIT_OPS = frozenset({
+    "normal_", "uniform_", "xavier_uniform_", "xavier_normal_", "kaiming_uniform_", "kaiming_normal_",
+    "trunc_normal_", "orthogonal_", "sparse_", "constant_", "zeros_", "ones_", "eye_", "dirac_",
+    "fill_", "zero_", "copy_",
+})
+
+
+def _meta_probe(factory: Callable[[], Any]) -> Any:
+    """``factory()`` built on torch's ``meta`` device with its initialisers skipped.
+
+    Why skip them: a meta tensor holds no data, and some of torch's meta kernels (that of
+    ``normal_``, which the coalition GAT uses) are Python functions wrapped so that their
+    first call imports ``torch._dynamo`` and sympy: 1.5-6.5 s on two shared cores, which
+    made a 1 s dbgm limit end before the rollout began. The shapes are all the probe is for."""
+    import torch
+    from torch.overrides import TorchFunctionMode
+
+    class SkipInit(TorchFunctionMode):
+        def __torch_function__(self, func: Any, types: Any, args: tuple = (), kwargs: dict | None = None) -> Any:
+            kwargs = kwargs or {}
+            target = args[0] if args else kwargs.get("tensor", kwargs.get("self"))
+            if getattr(func, "__name__", "") in _INIT_OPS and isinstance(target, torch.Tensor) and target.is_meta:
+                return target
+            return func(*args, **kwargs)
+
+    with torch.device("meta"), SkipInit():
+        return factory()
+
+
 def build_checked(factory: Callable[[], Any], state_dict: dict[str, Any]) -> Any:
     """``factory()``'s network with ``state_dict`` loaded, in eval mode. The network is
-    first built on torch's ``meta`` device (no memory) and its parameter names and shapes
-    compared with the file's, so settings that disagree with the weights fail in
-    microseconds with a message instead of allocating first."""
-    import torch
-
+    first built on torch's ``meta`` device (no memory, no initialisation:
+    :func:`_meta_probe`) and its parameter names and shapes compared with the file's, so
+    settings that disagree with the weights fail in microseconds with a message instead of
+    allocating first."""
     from robosched.errors import InputError
 
-    with torch.device("meta"):
-        probe = factory()
+    probe = _meta_probe(factory)
     want = {k: tuple(v.shape) for k, v in probe.state_dict().items()}
     got = {k: tuple(v.shape) for k, v in state_dict.items()}
     if want != got:
