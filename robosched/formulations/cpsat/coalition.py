@@ -218,6 +218,21 @@ def build(
     from the listed robots whichever team literal the model sets, so the model's
     objective equals the validator's objective of the returned schedule. The caller
     fixes the team and start; ``cm.fixed_robots`` makes the schedule list the robots.
+
+    Parameters
+    ----------
+    problem
+        The coalition instance.
+    horizon
+        The latest time any variable may take; ``None``: a provably safe one.
+    fixed_robots
+        Task id -> the robots that do it, for tasks whose team is given.
+
+    Returns
+    -------
+    CoalitionCpModel
+        The CP-SAT model and its variables, for a user to extend before
+        :func:`solve_model`.
     """
     if not isinstance(problem, CoalitionProblem):
         raise InputError("problem", f"expected a coalition problem, got {type(problem).__name__}")
@@ -285,7 +300,33 @@ def solve_model(
     maximised (``metrics["objective_source"] == "custom"``, and ``metrics["objective_sense"]
     == "maximize"`` for a maximisation). A model changed after
     build() (rows, variables, domains) that CP-SAT proves infeasible within the internal
-    horizon is ``unknown``: that horizon is provably safe for the instance alone."""
+    horizon is ``unknown``: that horizon is provably safe for the instance alone.
+
+    Parameters
+    ----------
+    cm
+        The model from :func:`build`, possibly extended.
+    time_limit
+        Wall-clock seconds for CP-SAT.
+    seed
+        CP-SAT's random seed.
+    threads
+        CP-SAT workers; ``None``: :func:`robosched.threads.default_threads`.
+    log
+        Print CP-SAT's search log.
+    log_callback
+        A callable that receives each line of CP-SAT's log.
+    method
+        The method name the result reports.
+    **params
+        CP-SAT parameters.
+
+    Returns
+    -------
+    Result
+        Status, objective and bound of the model as solved, the schedule extracted
+        from the solution, trace and metrics.
+    """
     from robosched.contract import enforce
     from robosched.problems.common import check_time_limit
 

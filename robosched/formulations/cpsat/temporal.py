@@ -84,6 +84,31 @@ def solve_model(
     ``warm_start`` hints a model that has no hint yet (``metrics["warm_start"]`` says
     whether CP-SAT took it); if CP-SAT finds nothing and it is valid, it is returned
     with ``source="warm_start"``.
+
+    Parameters
+    ----------
+    built
+        The model from :func:`build`, possibly extended.
+    time_limit
+        Wall-clock seconds for CP-SAT.
+    seed
+        CP-SAT's random seed.
+    threads
+        CP-SAT workers; ``None``: :func:`robosched.threads.default_threads`.
+    log
+        Print CP-SAT's search log.
+    log_callback
+        A callable that receives each line of CP-SAT's log.
+    warm_start
+        A schedule to hint, where the model has no hint yet.
+    **options
+        CP-SAT parameters (e.g. ``relative_gap_limit=0.01``).
+
+    Returns
+    -------
+    Result
+        Status, objective and bound of the model as solved, the schedule extracted
+        from the solution, trace and metrics.
     """
     from robosched.contract import enforce
     from robosched.problems.common import check_time_limit
@@ -292,23 +317,10 @@ def probing_costs_more(problem: TemporalProblem, time_limit: float = 60.0) -> bo
     :data:`NO_PROBING_FROM_TASKS` tasks, and with a limit of at most
     :data:`NO_PROBING_UP_TO_LIMIT_S` seconds at any size.
 
-    Why: CP-SAT probes every Boolean of the model twice, in presolve and again when its
-    search starts, and on this model that costs far more wall time than its deterministic
-    clock says (500 tasks, 10 robots: 2.4 s + 1.9 s in presolve and 2.3 s at the search's
-    start, for 0.02 deterministic seconds each), so its time limit does not cut it short.
-    It learns a few hundred binary clauses. Without it that instance's first schedule
-    comes at 1.5 s instead of 7.6 s, with the same makespan. Measured over 60 s on one
-    thread, 10 instances each of 200 and 500 tasks with 10 and 20 robots
-    (``benchmarks/temporal_cpsat_ab.py``): the primal integral 0.16-0.40x (medians per
-    preset), the first schedule 4-7x sooner, 30 proofs against 26 (500 x 20: 4 of 10
-    against 1), finals better on 10 instances of 40 and worse on 4. On ScheduleNet's
-    sizes (up to 100 tasks) probing costs 0.1-0.3 s and some proofs need it (large-r2: 29
-    s against 4 s without it on one instance, the reverse on another), so it stays on
-    there for longer solves. Under a
-    re-planning budget it does not: with 0.2 s on 100 tasks and 10 robots CP-SAT with
-    probing found no schedule on any of 7 feasible instances, and 6 without it; on
-    medium-r10 at 0.2 s, 7 of 8 proven against 1; at 1 s on 100 tasks the primal integral
-    0.30-0.40x (``benchmarks/temporal_cpsat_ab.py --limit``)."""
+    Why: on this model CP-SAT's probing costs far more wall time than its deterministic
+    clock says, so its time limit does not cut it short and the first schedule comes late;
+    on small instances with a longer limit some proofs need it, so it stays on there. The
+    figures: see docs/studies/temporal-scale.md."""
     return len(problem.tasks) >= NO_PROBING_FROM_TASKS or time_limit <= NO_PROBING_UP_TO_LIMIT_S
 
 
@@ -320,10 +332,10 @@ LNS_MIN_LIMIT_S = 10.0
 #: CP-SAT runs its LNS neighbourhoods alone, before its tree searches join them (0: never).
 #: Why: with one worker the interleaved search gives each full-problem subsolver (a tree
 #: search, with or without the LP) its own slice of deterministic time, and on the
-#: temporal model a slice of ``no_lp`` took 16 s of wall time for 0.9 s of deterministic
-#: time (200 tasks, 10 robots, from a hint at 89): every LNS neighbourhood ran once in
-#: 22 s. Alone, the neighbourhoods reach the optimum 86 in 8 s. The tree searches are
-#: still needed for proofs, hence a share, not all of the time (benchmarks/README.md).
+#: temporal model one tree-search slice takes many times its deterministic time in wall
+#: time, so the neighbourhoods barely run; alone they reach the optimum far sooner. The
+#: tree searches are still needed for proofs, hence a share, not all of the time (see
+#: docs/studies/temporal-scale.md).
 LNS_SHARE = 0.5
 #: CP-SAT's full-problem subsolvers: what ``ignore_subsolvers`` leaves out while LNS runs
 #: alone (names CP-SAT does not run on one worker are ignored by it)
@@ -352,8 +364,8 @@ def lns_pays(problem: TemporalProblem, threads: int | None) -> bool:
     """Whether CP-SAT's interleaved search should improve a complete schedule of
     ``problem`` rather than one tree search: from :data:`LNS_FROM_TASKS` tasks, on one
     worker (where it was measured; more workers run CP-SAT's own portfolio, LNS
-    included). On ScheduleNet's sizes the tree search was better, both after a GNN hint
-    (10 s) and cold (100 tasks, 10 s): benchmarks/README.md."""
+    included). On ScheduleNet's sizes the tree search is better, both after a GNN hint
+    and cold (see docs/studies/temporal-scale.md)."""
     return len(problem.tasks) >= LNS_FROM_TASKS and resolve_threads(threads) == 1
 
 
@@ -366,11 +378,10 @@ def first_then_lns(
 
     Why: on one worker CP-SAT's only search is a tree search, which improves a large
     schedule a unit at a time; LNS needs a schedule to start from, and interleaving from
-    the start delays the first one (200 tasks: 7-25 s instead of 2-13 s). Measured on 200
-    tasks, 1 thread, 60 s: 9 of 10 optima proven on 10 robots against 1 with the tree
-    search, and all 6 on 120 and 150 tasks against 1 (benchmarks/README.md). Only where
-    it was measured: from :data:`LNS_FROM_TASKS` tasks (on 100 tasks at 10 s the tree
-    search alone was better), on one worker (more workers run CP-SAT's own
+    the start delays the first one; the two stages prove many more optima (see
+    docs/studies/temporal-scale.md). Only where it was measured: from
+    :data:`LNS_FROM_TASKS` tasks (below, the tree search alone is better), on one worker
+    (more workers run CP-SAT's own
     portfolio, LNS included), with a limit of :data:`LNS_MIN_LIMIT_S` or more (a
     re-planning budget of a fraction of a second is better spent in one search), and
     never when the caller set the search themselves."""
@@ -391,8 +402,8 @@ def _lns_rounds(
     the highest bound; ``optimal`` only at the bound).
 
     Why rounds: with one worker, CP-SAT's interleaved search ends before its time limit
-    without a proof (200 tasks, 60 s: after 46-54 s), which would leave a sixth of the
-    caller's time unused.
+    without a proof, which would leave part of the caller's time unused (see
+    docs/studies/temporal-scale.md).
 
     ``lns_alone_s`` > 0: the first round runs only the LNS neighbourhoods
     (:data:`LNS_SHARE`), for that many seconds. ``metrics.cpsat_search`` lists the stages

@@ -222,6 +222,20 @@ def build(
     (valid): its resource cost is priced from the listed robots whichever ``z`` is set,
     so the model's objective equals the validator's objective of the schedule. The caller
     fixes the team and start (and sets ``model.fixed``).
+
+    Parameters
+    ----------
+    problem
+        The coalition instance.
+    horizon_
+        The big-M horizon; ``None``: a provably safe one.
+    fixed_robots
+        Task id -> the robots that do it, for tasks whose team is given.
+
+    Returns
+    -------
+    pyomo.environ.ConcreteModel
+        The model, for a user to extend before :func:`solve_model`.
     """
     if not isinstance(problem, CoalitionProblem):
         raise InputError("problem", f"expected a coalition problem, got {type(problem).__name__}")
@@ -323,7 +337,37 @@ def solve_model(
     task) becomes a MIP start setting every variable. The objective's lattice step
     (``m.scale``) sets the absolute gap that proves optimality; a user objective that
     leaves the lattice should set ``m.scale`` to ``ObjectiveScale(1, 0, 10**6)`` or so.
-    ``trace_bounds`` also records dual-bound improvements in the trace (HiGHS)."""
+    ``trace_bounds`` also records dual-bound improvements in the trace (HiGHS).
+
+    Parameters
+    ----------
+    m
+        The model from :func:`build`, possibly extended.
+    start
+        ``(teams, starts)`` for every task, as a MIP start; ``None``: none.
+    time_limit
+        Wall-clock seconds for the solver.
+    seed
+        The solver's random seed.
+    threads
+        Solver threads; ``None``: :func:`robosched.threads.default_threads`.
+    log
+        Print the solver's log.
+    solver
+        A Pyomo solver name; ``"highs"`` by default.
+    method
+        The method name the result reports.
+    trace_bounds
+        Record dual-bound improvements in the trace.
+    **options
+        Solver options.
+
+    Returns
+    -------
+    Result
+        Status, objective and bound of the model as solved, the schedule extracted
+        from the solution, trace and metrics.
+    """
     from robosched.problems.common import check_time_limit
 
     time_limit = check_time_limit(time_limit, "time_limit")

@@ -307,7 +307,20 @@ FAMILIES: tuple[tuple[str, Callable[[_Build], None]], ...] = (
 
 def build(problem: TemporalProblem, horizon: int | None = None) -> pyo.ConcreteModel:
     """Build the Pyomo model (see the module docstring for its components): the
-    constraint families of :data:`FAMILIES`, in that order, minimising ``Cmax``."""
+    constraint families of :data:`FAMILIES`, in that order, minimising ``Cmax``.
+
+    Parameters
+    ----------
+    problem
+        The temporal instance.
+    horizon
+        The big-M horizon; ``None``: :func:`safe_horizon`.
+
+    Returns
+    -------
+    pyomo.environ.ConcreteModel
+        The model, for a user to extend before :func:`solve_model`.
+    """
     if not isinstance(problem, TemporalProblem):
         raise InputError("problem", f"expected a temporal problem, got {getattr(problem, 'kind', type(problem).__name__)}")
     h = safe_horizon(problem) if horizon is None else int(horizon)
@@ -444,6 +457,35 @@ def solve_model(
     least :func:`safe_horizon`: for a model the user changed (rows, variables, bounds or
     fixed values) that horizon is safe for the instance alone, so a proof
     within it gives ``unknown`` with the reason (pass a larger ``horizon`` to ``build``).
+
+    Parameters
+    ----------
+    m
+        The model from :func:`build`, possibly extended.
+    problem
+        The instance it was built for (to extract and check the schedule).
+    time_limit
+        Wall-clock seconds for the solver.
+    seed
+        The solver's random seed.
+    threads
+        Solver threads; ``None``: :func:`robosched.threads.default_threads`.
+    log
+        Print the solver's log.
+    solver
+        A Pyomo solver name; ``"highs"`` by default.
+    warm
+        Pass the variables' current values to the solver as a MIP start.
+    trace_bounds
+        Record dual-bound improvements in the trace.
+    **options
+        Solver options.
+
+    Returns
+    -------
+    Result
+        Status, objective and bound of the model as solved, the schedule extracted
+        from the solution, trace and metrics.
     """
     from robosched.problems.common import check_time_limit
 

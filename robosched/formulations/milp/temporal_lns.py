@@ -1,9 +1,8 @@
 """Large-neighbourhood search on the temporal MILP: HiGHS re-optimises a few tasks at a time.
 
-Why (issue 11 §3): HiGHS proves the temporal MILP's bound at the root (on ScheduleNet's
-medium and large sizes it equals CP-SAT's proven optimum on every instance measured), but
-its branch and bound barely improves a MIP start: 60 s lift the GNN's schedule by a unit
-or two, and on 90 tasks not at all. So the gap left is the start's own distance to the
+Why: HiGHS proves the temporal MILP's bound at the root (on ScheduleNet's medium and
+large sizes it equals CP-SAT's proven optimum), but its branch and bound barely improves a
+MIP start (see docs/studies/temporal-milp-start.md). So the gap left is the start's own distance to the
 optimum. A sub-MILP in which most tasks keep their robot and their order against each
 other, and a few (a window of the incumbent around one moment) may move to any robot and
 any place, is small enough for HiGHS to solve to optimality in a fraction of a second

@@ -122,6 +122,18 @@ def build(problem: TransportProblem, horizon: int | None = None) -> pyo.Concrete
     conflict pattern), ``makespan``. ``m._meta`` keeps the index structures and the
     objective build() set (so a solve can tell a replaced one). The model is the
     constraint families of :data:`FAMILIES`, in that order.
+
+    Parameters
+    ----------
+    problem
+        The transport instance.
+    horizon
+        The big-M horizon (see above); ``None``: the serial plan's makespan.
+
+    Returns
+    -------
+    pyomo.environ.ConcreteModel
+        The model, for a user to extend before :func:`solve_model`.
     """
     p = problem
     H = serial_upper_bound(p)  # bounds every event of an optimal schedule (far below horizon())
@@ -339,7 +351,7 @@ def _zones_and_conflicts(b: _Build) -> None:
 
 
 def _disruptions(b: _Build) -> None:
-    """Robot failures and machine breakdowns (issue 14; the problem module's rules), by
+    """Robot failures and machine breakdowns (the problem module's rules), by
     big-M: a failed robot picks nothing up at or after its failure; an operation, with
     the set-up of a new stay, lies before or after each down window of its machine."""
     p, m, M = b.p, b.m, b.M + max((bd.end for bd in b.p.breakdowns), default=0)
@@ -435,6 +447,33 @@ def solve_model(
     that objective (no lattice assumed: ``optimal`` needs a gap of at most 1e-6),
     ``metrics["objective_source"] == "custom"`` and
     ``metrics["custom_objective_on_schedule"]`` is the objective at the returned values.
+
+    Parameters
+    ----------
+    m
+        The model from :func:`build`, possibly extended.
+    time_limit
+        Wall-clock seconds for the solver.
+    seed
+        The solver's random seed.
+    threads
+        Solver threads; ``None``: :func:`robosched.threads.default_threads`.
+    log
+        Print the solver's log.
+    solver
+        A Pyomo solver name; ``"highs"`` by default.
+    warm_start
+        Pass the variables' current values to the solver as a MIP start.
+    lower_bound
+        A makespan bound valid for the instance (see above).
+    **options
+        Solver options.
+
+    Returns
+    -------
+    Result
+        Status, objective and bound of the model as solved, the schedule extracted
+        from the solution, trace and metrics.
     """
     from robosched.problems.common import check_time_limit
 

@@ -14,9 +14,9 @@ move conflicts are pairwise ``NoOverlap``.
 
 Buffers: with ``buffers=True`` a job may rest in one buffer between two consecutive
 operations (an optional pair of moves instead of the direct one, the stay in a
-``Cumulative`` of the buffer's capacity). Off by default: on the IFAC cell (ifac-fixed,
-1 thread, 30 s, hinted with the no-buffer optimum 425) the first solution came after 17 s
-and nothing better than 425 was found; the model has ~4x the robot-circuit nodes.
+``Cumulative`` of the buffer's capacity). Off by default: the model has several times the
+robot-circuit nodes, and on the IFAC cell it is slow to find anything better than the
+no-buffer optimum (see docs/studies/transport-exact.md).
 Either way, where an instance has buffers the model is a restriction, so the result is
 ``optimal`` only when it meets a bound valid for the instance itself (robot-free
 relaxation and robot workload, :mod:`.bounds`, added
@@ -24,7 +24,7 @@ as a redundant constraint by :func:`solve`).
 
 Warm start: the default hint is the always-feasible serial plan
 (:func:`~robosched.analysis.transport.serial_schedule`); with blocking, CP-SAT
-alone may find no schedule at all in 20 s on the IFAC cell. A classic job shop (no robots,
+alone may find no schedule at all on the IFAC cell. A classic job shop (no robots,
 no blocking) gets no default hint: there it only slows CP-SAT down (:func:`needs_serial_hint`).
 
 Modules, one job each: :mod:`.variables` (the model record), :mod:`.constraints` and

@@ -18,21 +18,19 @@ The return trip
 A lower bound and a first plan for transport instances with the return trip, from the
 model without it.
 
-Why: with ``return_to_end`` the CP-SAT model's bound is weak (Bilge-Ulusoy EX14, 60 s,
-1 thread: schedule 146, bound 97, although the instance *without* the return trip is
-proven at 103 in a second). Every schedule with the return trip, its final deliveries
+Why: with ``return_to_end`` the CP-SAT model's bound is weak, although the instance
+*without* the return trip is often proven at once. Every schedule with the return trip, its final deliveries
 removed, is a schedule of the instance without it; and each job's delivery ends at least
 its shortest loaded trip after its last operation. So the makespan is at least the
 optimum of the no-return model whose objective is ``max_j (end_j + shortest return_j)``
 ("tails"), and CP-SAT's bound on that model is a valid bound for the instance. It sees
-the robots' interplay up to the last operations, which the robot-free relaxation does not:
-EX14 122 (instead of 97), EX21 108 (92), EX84 177, each proven within 15 s.
+the robots' interplay up to the last operations, which the robot-free relaxation does not
+(see docs/studies/transport-exact.md).
 
 The tails model's best schedule is also a plan for everything but the final deliveries:
 :func:`hint_without_returns` hints the full model with it, and CP-SAT fills in the return
-trips. Why: the quarter of the time the bound costs otherwise costs schedules (issue 12:
-EX71 159 against 142 without the bound); with the hint, EX21's first schedules come in
-0.4 s instead of 8 s (benchmarks/README.md).
+trips. Why: the quarter of the time the bound costs otherwise costs schedules, and with
+the hint the first schedules come much sooner (see docs/studies/transport-exact.md).
 """
 
 from __future__ import annotations
@@ -128,8 +126,8 @@ def relaxation_helps(problem: TransportProblem) -> bool:
     the instance, and the relaxation's is). Without robots and unrestricted, every
     constraint of the relaxation is implied by the model (same machines, set-ups and
     precedences; blocking only lengthens occupancy), so solving it first repeats the
-    model's own work on the instance's clock: on ft10 it spent 2 s of a 30 s budget and
-    never moved the bound.
+    model's own work on the instance's clock and never moves the bound (see
+    docs/studies/transport-classic.md).
     """
     return problem.has_transport or bool(restriction(problem))
 
@@ -225,10 +223,9 @@ def tails_relaxation(
     trip, after the job's last operation, never overlapping that robot's other moves),
     floored at the plain bound and hinted with its plan. Still a relaxation (the empty
     drives to and from the deliveries are left out), and it sees that two robots carry
-    all of them. Measured (issue 12, 1 thread, 20 s, the 8 open return-trip instances the
-    plain model proves): EX24 120 -> 122, EX34 126 -> 135, EX54 114 -> 124, EX64 134 ->
-    138, EX73 80 -> 87; EX21, EX61 and EX72 unchanged. It proves more slowly (up to 19 s
-    against 1-12 s), hence plain first, so the plain bound is never lost."""
+    all of them, which raises the bound on most open return-trip instances. It proves more
+    slowly, hence plain first, so the plain bound is never lost (see
+    docs/studies/transport-exact.md)."""
     if not (problem.has_transport and problem.return_to_end):
         return TailsRelaxation(0, None)
     without = replace(problem, return_to_end=False)

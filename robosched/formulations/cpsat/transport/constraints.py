@@ -138,7 +138,7 @@ def machine_no_overlap(cm: TransportCpModel) -> None:
 
 
 def disruptions(cm: TransportCpModel) -> None:
-    """Robot failures and machine breakdowns (issue 14; the problem module's rules): a
+    """Robot failures and machine breakdowns (the problem module's rules): a
     failed robot picks nothing up at or after its failure; an operation, with the set-up
     of a new stay, is never worked on in a down window of its machine (before it or
     after it, on that machine's literal)."""
@@ -172,8 +172,8 @@ def makespan(cm: TransportCpModel) -> None:
     Without robots the trivial bound (longest job, busiest machine) is left out: CP-SAT
     derives both at the root anyway, and any bound on the makespan (a constraint or its
     domain) stops its presolve from rewriting ``makespan == max(ends)`` as precedences
-    ``makespan >= end``, which weakens its bound badly (abz5, 1 thread, 2 s: 894 against
-    1052; la16 proven in 0.6 s only without it)."""
+    ``makespan >= end``, which weakens its bound badly (see
+    docs/studies/transport-classic.md)."""
     p, m = cm.problem, cm.model
     ends: list[Any] = []
     for j, job in enumerate(p.jobs):

@@ -62,7 +62,7 @@ def solve(
     (:func:`~robosched.formulations.cpsat.transport.bounds.tails_relaxation`), a much
     stronger bound there (``metrics["return_bound"]``), whose schedule, when no usable
     warm start is given, hints everything but the final deliveries
-    (``metrics["return_hint"]``); measured in benchmarks/README.md.
+    (``metrics["return_hint"]``); see docs/studies/transport-exact.md.
 
     When CP-SAT finds no schedule in time, the hinted schedule (or the serial plan, hinted
     or not) is returned (it is valid): ``source="warm_start"`` for the user's,
@@ -137,11 +137,11 @@ def solve(
 def needs_serial_hint(problem: TransportProblem) -> bool:
     """Whether CP-SAT should start from the serial plan when the user gave no warm start.
 
-    With robots or blocking, CP-SAT alone may find no schedule at all in 20 s (the IFAC
-    cell), so the serial plan is hinted. A classic job shop (no robots, no blocking) has
-    schedules everywhere and CP-SAT finds one at once; hinting the serial plan, whose
-    makespan is the sum of all processing, only misleads it (la16, 1 thread: proven in
-    3.6 s with the hint, 0.6 s without). It stays the fallback schedule either way."""
+    With robots or blocking, CP-SAT alone may find no schedule at all for a long time (the
+    IFAC cell), so the serial plan is hinted. A classic job shop (no robots, no blocking)
+    has schedules everywhere and CP-SAT finds one at once; hinting the serial plan, whose
+    makespan is the sum of all processing, only misleads it (see
+    docs/studies/transport-classic.md). It stays the fallback schedule either way."""
     return problem.has_transport or problem.blocking
 
 

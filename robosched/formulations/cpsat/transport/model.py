@@ -42,7 +42,23 @@ def build(problem: TransportProblem, *, buffers: bool = False, robot_workload: b
     optional pair of moves machine -> buffer -> machine instead of the direct move).
     The model is the constraint families of :data:`FAMILIES`, in that order;
     ``robot_workload=True`` adds the redundant :func:`~.robots.robot_workload` (off by
-    default: measured in its docstring)."""
+    default: see docs/studies/transport-exact.md).
+
+    Parameters
+    ----------
+    problem
+        The transport instance (a job shop, with or without robots).
+    buffers
+        Offer buffer visits between consecutive operations.
+    robot_workload
+        Add the redundant per-robot workload family.
+
+    Returns
+    -------
+    TransportCpModel
+        The CP-SAT model and its operation, move and robot-route variables, for a user
+        to extend before :func:`solve_model`.
+    """
     cm = TransportCpModel(problem, cp_model.CpModel(), problem.horizon())
     cm.buffer_visits = buffers and problem.has_transport and bool(problem.buffers)
     cm.moves = job_moves(problem)

@@ -90,17 +90,13 @@ def robot_pairs(cm: TransportCpModel) -> None:
     stations the moves may use) between them. Per pair one "same robot" literal (it forces
     equal robot literals) and one order literal. Direct moves only: with buffer visits a
     direct move is optional (the pair counts when both are made), and the legs to and
-    from buffers are left to the circuit (they would make the IFAC cell's model 2.3x
-    larger).
+    from buffers are left to the circuit (they would make the model about twice as large).
 
     Why: the robots' circuits say the same for consecutive moves only, and the drive to a
     later move follows from the chain through every move in between, which the search
     sees only once the whole route is fixed. The pairwise form is the classic disjunctive
-    one: each order decided at once pushes the two moves' times. Measured (issue 12,
-    Bilge-Ulusoy with the return trip, all 40, 60 s, 2 threads, seed 0,
-    benchmarks/README.md): 35 proven against 26 without it (EX21, EX24, EX34, EX54, EX61,
-    EX64, EX72, EX73, EX84 newly, in 7-50 s), mean gap 3.5% against 8.0%, no schedule
-    worse. Left out above :data:`ROBOT_PAIRS_MAX` pairs x robots (the family grows with
+    one: each order decided at once pushes the two moves' times, and it proves many more
+    Bilge-Ulusoy instances (see docs/studies/transport-exact.md). Left out above :data:`ROBOT_PAIRS_MAX` pairs x robots (the family grows with
     the square of the moves)."""
     p, m = cm.problem, cm.model
     if not p.has_transport or not p.robots:
@@ -179,15 +175,9 @@ def robot_workload(cm: TransportCpModel) -> None:
     followed by the job's remaining set-ups, processing and moves.
 
     Not in :data:`~.model.FAMILIES` (opt-in: ``build(..., robot_workload=True)``,
-    ``solve(..., robot_workload=True)``). Measured (issue 12, Bilge-Ulusoy without the
-    return trip, 60 s, 2 threads, seed 0, another benchmark on the second core; two runs
-    each, benchmarks/results/transport_bilge_ulusoy_open_no-return_2t{,_workload}{,_run1}.csv):
-    on the 5 open instances the bound rises a little and steadily (EX41 92 -> 94, EX44
-    101 -> 102, EX71 92 -> 94; EX74 106 and EX104 136 unchanged), none closes; makespans
-    move within the run-to-run noise (EX41 112 -> 112-113, EX44 121-124 -> 124, EX71 116-117
-    -> 114-115, EX104 157-159 -> 157) except EX74, worse in every run (128-129 ->
-    130-135). The 5 proven samples (EX11, EX24, EX34, EX62, EX83) stay proven; times vary
-    as much between two default runs (EX24 38 s / 30 s) as with it (57 s / 23 s)."""
+    ``solve(..., robot_workload=True)``): on the open Bilge-Ulusoy instances it raises the
+    bound a little but closes none, and costs schedules on some (see
+    docs/studies/transport-exact.md)."""
     p, m = cm.problem, cm.model
     if not p.has_transport or cm.makespan is None:
         return

@@ -22,7 +22,7 @@ def schedule_values(
     """Every model variable's value in ``schedule``, keyed by variable index: a complete
     hint (raises KeyError/ValueError if the schedule does not fit the model's structure,
     e.g. a buffer visit the model does not offer, or a missing move). ``made_out``, if
-    given, receives which schedule move each robot slot is (to fix a prefix: issue 14)."""
+    given, receives which schedule move each robot slot is (to fix a prefix when re-planning)."""
     p = cm.problem
     jidx = {job.id: j for j, job in enumerate(p.jobs)}
     ridx = {r.id: i for i, r in enumerate(p.robots)}

@@ -44,6 +44,31 @@ def solve_model(
     A model whose objective was replaced after :func:`build` is reported as solved:
     objective and bound are that objective's, ``metrics["objective_source"] == "custom"``
     and ``metrics["custom_objective_on_schedule"]`` is it evaluated on the schedule.
+
+    Parameters
+    ----------
+    cm
+        The model from :func:`build`, possibly extended.
+    time_limit
+        Wall-clock seconds for CP-SAT.
+    seed
+        CP-SAT's random seed.
+    threads
+        CP-SAT workers; ``None``: :func:`robosched.threads.default_threads`.
+    log
+        Print CP-SAT's search log.
+    log_callback
+        A callable that receives each line of CP-SAT's log.
+    lower_bound
+        A makespan bound valid for the instance (see above).
+    **options
+        CP-SAT parameters, over :func:`default_parameters`.
+
+    Returns
+    -------
+    Result
+        Status, objective and bound of the model as solved, the schedule extracted
+        from the solution, trace and metrics.
     """
     from robosched.problems.common import check_time_limit
 
@@ -116,31 +141,21 @@ def default_parameters(problem: TransportProblem, threads: int = 1) -> dict[str,
     for a solve on ``threads`` workers.
 
     With robots: no LP relaxation in the search (``linearization_level=0``). The robots'
-    circuits and the enforced travel precedences give an LP that is large and weak (on
-    Bilge-Ulusoy EX41 its bound stays at the instance bound, 92, against the optimum 112)
-    and costs most of the search: 24k conflicts in 30 s with it. Without it the search
-    proves by exhaustion what the LP never bounds. Measured (issue 12, 1 thread, 60 s,
-    seed 0; benchmarks/README.md): EX41, EX44 and EX104 without the return trip proven in
-    15-22 s (open at 60 s with the LP, 1 or 2 threads), EX14 with the return trip proven
-    in 18 s; 10 s runs on generated cells (seed 4242): ifac-random 6 of 6 better (mean
-    515 against 1066), bilge-ulusoy-random 6 of 10 proven against 3, none worse.
+    circuits and the enforced travel precedences give an LP that is large and weak (its
+    bound stays at the instance bound) and costs most of the search. Without it the search
+    proves by exhaustion what the LP never bounds (see docs/studies/transport-exact.md).
 
     With robots and 2 workers: both run the full search (``num_full_subsolvers=2``, the
     ``fixed`` strategy left out: the model sets no search strategy), instead of CP-SAT's
-    one full search beside one thread of interleaved LNS. Measured (issue 12, 2 threads,
-    seed 0): Bilge-Ulusoy without the return trip at 60 s, EX41, EX44 and EX104 proven in
-    12-24 s (open with one full search); 10 s on the generated cells above, ifac-random
-    mean 526 against 574 (better on 4 of 6, equal on 1), bilge-ulusoy-random 6 of 10
-    proven against 4. Other worker counts keep CP-SAT's own portfolio (not measured).
+    one full search beside one thread of interleaved LNS: it proves more and finds better
+    schedules (see docs/studies/transport-exact.md). Other worker counts keep CP-SAT's
+    own portfolio (not measured).
 
     Without blocking: dynamic precedences in the ``NoOverlap`` constraints of machines and
     robots (``use_dynamic_precedence_in_disjunctive``): CP-SAT then reasons on "A before
-    B" literals it creates during search. Measured (1 thread, benchmarks/README.md,
-    issue 12): on 8 classic job shops open at 10 s it was better on every one, ft10 and
-    la36 proven in 4 s and 6 s (open without), geometric-mean gap to the optima 3.6%
-    instead of 5.9%; on 8 hard Bilge-Ulusoy runs at 60 s, better on 4 (EX71 118 vs 126,
-    EX21 with the return trip 119 vs 130), equal on 3, worse on 1 (157 vs 155), no proof
-    gained or lost. Not on small robot-free instances
+    B" literals it creates during search, which closes more classic job shops and helps
+    hard Bilge-Ulusoy runs more often than it hurts (see docs/studies/transport-classic.md
+    and docs/studies/transport-exact.md). Not on small robot-free instances
     (:data:`DYNAMIC_PRECEDENCE_MIN_OPERATIONS`), nor with blocking (not measured there).
     A classic job shop keeps its LP: there its bound is what proves optima."""
     params: dict[str, Any] = {}
