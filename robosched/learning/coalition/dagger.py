@@ -1,8 +1,8 @@
 """DAgger for DBGM: the expert labels the states the learned policy itself reaches.
 
 Imitation on expert states alone never shows the policy the states its own mistakes lead
-to, so a greedy rollout compounds its errors (on 6r-18t the imitation-only policy ends
-about 13-17% above CP-SAT, though each decision looks right on expert states). DAgger
+to, so a greedy rollout compounds its errors, though each decision looks right on expert
+states (see docs/studies/dbgm.md). DAgger
 (Ross et al., 2011) closes that gap: roll the current policy out on the training
 instances, pick some of the decision times it visited, and ask the expert what it would
 do *from there*: CP-SAT's best completion with the policy's prefix frozen

@@ -10,8 +10,8 @@ four in all, and keep the schedule with the best objective; still milliseconds),
 the best kept: a cheap search around the policy; ``0`` is the plain greedy rollout, and
 the default ``auto`` is :func:`auto_samples`: 31 at 18 tasks, 5 at 100, none from 600
 tasks on, so one schedule costs about 600 task placements or one rollout, whichever is
-more. Measured on 30 unseen 6r-18t instances, greedy alone ends 1.12x CP-SAT's optimum
-and ``auto`` 1.05x, in tens of milliseconds; see the README). The checkpoint is read with ``torch.load(..., weights_only=True)``.
+more; the search closes most of the greedy rollout's gap to CP-SAT in tens of
+milliseconds, see docs/studies/dbgm.md). The checkpoint is read with ``torch.load(..., weights_only=True)``.
 
 The schedule comes from the coalition heuristics' event core, so it is valid by
 construction; an instance proven infeasible is ``infeasible`` with the reason, a rollout

@@ -20,11 +20,10 @@ task at this decision time. When the matching hands out no free pair, the policy
 (returns ``None`` to the core) and the next event re-matches. Without waiting the core is
 non-delay: it never leaves a robot idle beside a task it could start, which a CP-SAT
 schedule often does (keeping the right robot for a task that will be ready soon): the
-expert's own choices replayed without waits reach only 1.076x its objective on 30
-6r-18t instances, with waits exactly 1.0 (``tests/test_dbgm.py``). A *learned* policy
-did not gain from it here: trained the same way, the waiting policy ended 1.155x CP-SAT
-against the non-delay one's 1.120x (30 unseen 6r-18t instances), because a wrong wait
-idles robots, which the non-delay core rules out.
+expert's own choices replayed without waits fall short of its objective, with waits they
+meet it. A *learned* policy does not gain from it: trained the same way, the waiting
+policy ends worse than the non-delay one, because a wrong wait idles robots, which the
+non-delay core rules out (see docs/studies/dbgm.md).
 
 Matching (option ``matching``):
 

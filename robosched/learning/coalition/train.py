@@ -9,7 +9,7 @@ is everything that started before ``t``; the expert pairs are the rows that star
 pair (the expert waits for it, so the policy learns to reserve it); the other pairs are
 the candidates the rollout would score at ``t`` (:func:`~robosched.learning.coalition.
 rollout.candidate_pairs`). Without ``wait`` (the default, and the shipped checkpoint's:
-it validated better, see the README) the samples are the expert's start times and the
+it validated better, see docs/studies/dbgm.md) the samples are the expert's start times and the
 candidates the non-delay core's offers (the paper's set-up). For an expert pair (team
 ``i``, task ``j``) the target is the accumulated reward
 

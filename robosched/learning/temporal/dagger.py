@@ -1,9 +1,8 @@
 """DAgger for the temporal RoboGNN: CP-SAT labels the states the greedy policy reaches.
 
 Why: imitation on expert states never shows the policy the states its own mistakes lead
-to, so the greedy rollout compounds its errors. On held-out instances the imitation-only
-checkpoint ended 8-25% above CP-SAT with 5 and 10 robots, while its single decisions on
-expert states look right. DAgger (Ross et al., 2011) rolls the current policy out, picks
+to, so the greedy rollout compounds its errors, while its single decisions on expert
+states look right (see docs/studies/temporal-gnn.md). DAgger (Ross et al., 2011) rolls the current policy out, picks
 some of the partial schedules it built, and asks the expert how it would go on *from
 there*. The expert is CP-SAT's best completion with the policy's prefix frozen
 (:func:`complete_prefix`), hinted with the policy's own completion, so it is never worse

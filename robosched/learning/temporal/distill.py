@@ -2,9 +2,9 @@
 
 Why: a rollout scores every valid (task, robot) pair at every decision, and three
 quarters of its time is the forward pass, whose dense products grow with the width
-squared (benchmarks/README.md, "Rollout speed"). A network of width 32 with 4 heads needs
-a quarter of the multiply-adds of the shipped width-64, 8-head one, and its forward pass
-takes 0.45x the time (100 tasks x 5 robots and 200 x 20, one core). Training that narrower
+squared. A network of width 32 with 4 heads needs a quarter of the multiply-adds of the
+shipped width-64, 8-head one, and its forward pass takes about half the time (see
+docs/studies/temporal-distilled.md). Training that narrower
 network by imitation of CP-SAT again would cost the experts and DAgger rounds of the
 shipped one; distilling it from the shipped network needs no solver: the teacher labels
 any state in milliseconds.

@@ -43,13 +43,9 @@ CHECKPOINT = Path(__file__).parent.with_name("checkpoints") / "temporal_gnn.pt"
 #: (:mod:`robosched.learning.temporal.distill`), whose forward pass takes under half the time
 SHIPPED = {"default": CHECKPOINT, "fast": CHECKPOINT.with_name("temporal_gnn_fast.pt")}
 #: from this many tasks a caller that names no checkpoint gets ``fast``, below it ``default``.
-#: Why there: on ScheduleNet's large groups (80-100 tasks; 2, 5, 10 robots; 20 held-out
-#: instances each) the distilled network is as good or better in every group (mean
-#: normalised makespan 1.076 against 1.090; 46 of 47 CP-SAT-feasible solved against 44),
-#: and on 200 tasks its schedules are 4-5 points closer to the best known, in 0.59-0.77x
-#: the time. Below, it is mixed: on medium-r5 the original network is 0.7% better and
-#: solves one more, on the small groups it is 0.4-3.6% better, and rollouts take under
-#: 0.1 s anyway (benchmarks/README.md, "The distilled narrow policy")
+#: Why there: from ScheduleNet's large groups on the distilled network is as good or
+#: better and faster; below, it is mixed and rollouts are fast anyway (see
+#: docs/studies/temporal-distilled.md)
 FAST_FROM_TASKS = 60
 
 

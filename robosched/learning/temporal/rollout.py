@@ -5,7 +5,7 @@ with the exact STN test of :class:`~robosched.learning.temporal.state.ScheduleSt
 that would make the STN inconsistent is never taken, so the final earliest-time schedule
 always satisfies every constraint. The mask is exact for one step, not for the whole
 future: the greedy rollout can still reach a dead end (tasks left, no valid pair), and
-on the harder instances (50-70 tasks, 5 robots) it did on a third of the feasible ones.
+on the harder instances it often does (see docs/studies/temporal-gnn.md).
 
 Why a bounded backtracking search and not more training: a dead end says *which* tasks
 were starved (ready, but no consistent place on any robot even without the lookahead;
@@ -187,9 +187,9 @@ def rollout(
 
     ``refresh``: score the state (graph and forward pass) every ``refresh`` decisions and
     rank the valid pairs of the decisions in between by the last scores (1: every decision,
-    the policy itself). Why: the forward pass is most of a step's time (200 tasks, 10
-    robots: 13 of 22 ms), and one commit changes the scores of far-away pairs little; the
-    cost in quality is measured in ``benchmarks/temporal_rollout_speed.py``. Pairs that
+    the policy itself). Why: the forward pass is most of a step's time, and one commit
+    changes the scores of far-away pairs little (see docs/studies/temporal-rollout-speed.md
+    and docs/studies/temporal-scale.md). Pairs that
     became valid since the last scoring, or a backtrack, force a fresh scoring.
 
     ``noise > 0`` samples instead of ranking greedily: the pairs are ranked by

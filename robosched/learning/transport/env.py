@@ -94,7 +94,7 @@ class TransportEnv(gym.Env):
             self._set_problem(options["problem"])
         elif self.preset is not None:
             self._set_problem(self._draw(self.np_random))
-        resume = (options or {}).get("resume")  # (operations, moves, now): re-plan from there (issue 14)
+        resume = (options or {}).get("resume")  # (operations, moves, now): re-plan from there
         self.state = self.core.start() if resume is None else self.core.resume(*resume)
         self.actions = 0
         self.waits = 0

@@ -3,12 +3,10 @@
 Like ``dbgm+cpsat``: the policy answers in milliseconds; CP-SAT (the transport model,
 its instance bound included) starts from that incumbent. The DQN may park jobs in
 buffers, which the default CP-SAT model cannot express (buffer visits are off by
-default). Measured on the fixed cell (1 thread, a busy 2-core machine, 30 s): with buffer
-visits on, the DQN's schedule is a complete hint (with its values fixed the model accepts
-it), but that model is slow: its first solution, the hint itself, comes after about 5 s
-and in 30 s it improved 624 to 623 (463: not at all), while the default model from its
-own serial plan reaches 425 in 30 s (issue 10; 493 on the busy machine, where the DQN's
-463 then stood). So by default (``buffers=false``) a DQN
+default). With buffer visits on, the DQN's schedule is a complete hint (with its values
+fixed the model accepts it), but that model is slow and barely improves it, while the
+default model from its own serial plan does much better (see
+docs/studies/transport-dqn.md). So by default (``buffers=false``) a DQN
 schedule that uses buffers is not the hint: the DQN rolls out once more with its buffer
 actions masked and deadlock avoidance planned without buffers (:func:`no_buffer_hint`,
 one more rollout of ~15 ms), and that schedule, which the default model can hold, is the

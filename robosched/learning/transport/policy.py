@@ -47,7 +47,7 @@ def rollout(
     net: Any, problem: TransportProblem, buffers: bool = True, resume: tuple | None = None,
 ) -> tuple[Schedule | None, int | None, str]:
     """The greedy rollout on one torch thread (a small MLP per step: intra-op threads only
-    add contention, 0.5 s vs 25 ms); ``buffers=False``: in the cell without its buffers;
+    add contention; see docs/studies/transport-dqn.md); ``buffers=False``: in the cell without its buffers;
     ``resume``: from an executed state (see :func:`~.rollout.greedy`)."""
     before = torch.get_num_threads()
     torch.set_num_threads(1)

@@ -12,10 +12,10 @@ every :data:`SCALE_REFRESH` decisions, the critical-path local search of ``gnn+l
 polishes its schedule (option ``polish``; stage ``"ls"`` in the trace), and CP-SAT runs
 its own cold search with the horizon at the polished makespan (``handoff="bound"``;
 the polish then takes :data:`BOUND_POLISH_SHARE` of the limit) instead of following it:
-there CP-SAT's own first schedule is closer to the best than the polished one, and a
-hinted run ended worse than cold CP-SAT on every 500-task instance, so the policy's
-schedule serves the early part of the anytime curve. With
-more robots per task (200 x 20) the hint stays; on one worker the schedule is polished
+there CP-SAT's own first schedule is closer to the best than the polished one and a
+hinted run ends worse than cold CP-SAT, so the policy's schedule serves the early part of
+the anytime curve (see docs/studies/temporal-scale.md). With more robots per task the
+hint stays; on one worker the schedule is polished
 first and CP-SAT improves it with its LNS neighbourhoods (``cpsat_temporal.lns_pays``,
 ``metrics.cpsat_search``).
 ``metrics.handoff`` and ``metrics.refresh`` say what ran. The rollout's
@@ -50,15 +50,9 @@ HANDOFFS = ("hint", "bound", "cut", "hint-cut")
 DEFAULT_HANDOFF = "hint"
 #: the hand-off and rollout refresh from ``cpsat_temporal.LNS_FROM_TASKS`` tasks where each
 #: robot has at least BOUND_FROM_TASKS_PER_ROBOT tasks (see :func:`scale_defaults`).
-#: Measured (60 s; benchmarks/README.md, "The policy's schedule as a bound"): primal
-#: integral against cold CP-SAT's, the median of the per-instance ratios, with the bound
-#: and every fourth decision scored -> with the hint and every decision scored. One
-#: thread, 10 instances per preset: 200 tasks x 10 robots 0.48 -> 0.70, 500 x 10 0.47 ->
-#: 0.82, 500 x 20 0.30 -> 0.51, the finals as cold CP-SAT's (the hinted runs ended worse
-#: on every 500-task instance); but 200 x 20 0.51 -> 0.32. Two threads, 3 instances per
-#: preset: 0.37 -> 0.83, 0.55 -> 1.04, 0.40 -> 0.64; 200 x 20 0.36 -> 0.30. So with 10
-#: tasks per robot the hint stays, with 20 or more the bound is better; the threshold
-#: lies between the two, fitted to these presets
+#: Why: with 10 tasks per robot the hint has the better primal integral, with 20 or more
+#: the bound; the threshold lies between the two, fitted to the scale presets (see
+#: docs/studies/temporal-scale.md)
 SCALE_HANDOFF = "bound"
 SCALE_REFRESH = 4
 BOUND_FROM_TASKS_PER_ROBOT = 15
@@ -70,18 +64,14 @@ GNN_SHARE = 0.5
 #: option ``polish``: the GNN's schedule goes through the critical-path local search
 #: (at most POLISH_SHARE of the limit, POLISH_PATIENCE fruitless perturbations) before
 #: CP-SAT; by default from ``cpsat_temporal.LNS_FROM_TASKS`` tasks as :func:`scale_defaults`
-#: says (200 tasks x 20 robots, 60 s, one thread: primal integral 0.42x cold CP-SAT's against
-#: 0.54x without, medians of 4; on ScheduleNet's sizes no difference: benchmarks/README.md)
+#: says (it pays at scale, and makes no difference on ScheduleNet's sizes: see
+#: docs/studies/temporal-scale.md)
 POLISH_SHARE = 0.1
 POLISH_PATIENCE = 20
 #: the polish's share under the bound hand-off (option ``polish_share``; :data:`POLISH_SHARE`
 #: elsewhere): there CP-SAT's own search, not the polished schedule, makes the rest of the
-#: curve, so every second of polish delays it. The polish gains most in its first second
-#: (500 x 10: 218 -> 208 in 1.3 s, then nothing more in its 6 s). Measured, 10 instances
-#: per preset, 60 s, one thread, primal integral against cold CP-SAT's (median of the
-#: per-instance ratios), 0.02 against 0.1: 200 x 10 0.41 against 0.48 (at most 0.5 on 9
-#: of 10 against 6), 500 x 10 0.40 against 0.47 (10 of 10 against 8), 500 x 20 0.30
-#: against 0.30 (no gain there; 2 of 10 proven against 0 with 0.1, a test run on the other core)
+#: curve, so every second of polish delays it, and the polish gains most in its first
+#: second (see docs/studies/temporal-scale.md)
 BOUND_POLISH_SHARE = 0.02
 
 
@@ -92,28 +82,13 @@ def scale_defaults(problem: TemporalProblem, threads: int | None) -> tuple[str, 
     decision, no polish. From there, with at least :data:`BOUND_FROM_TASKS_PER_ROBOT`
     tasks per robot: :data:`SCALE_HANDOFF`, :data:`SCALE_REFRESH` and the polish. With
     fewer: the hint, every decision scored, and the polish where CP-SAT's LNS follows
-    the hint (``cpsat_temporal.lns_pays``: one worker), as measured.
+    the hint (``cpsat_temporal.lns_pays``: one worker).
 
-    Why the bound: there cold CP-SAT's first schedule (1-18 s) is already within a few
-    percent of the best, while the policy's is 5-25% above it even after the polish, and
-    CP-SAT hinted with the policy's schedule does not catch up within a minute. So the
-    policy's schedule is the incumbent for the early part of the curve, CP-SAT gets its
-    makespan as the horizon (smaller domains, nothing worse allowed) and searches on its
-    own. With many robots per task (200 x 20) cold CP-SAT's first schedule is far from
-    the best, and the hinted search is what pays. Why the coarser refresh: the policy's
-    schedule only has to come early; scoring every fourth decision halves the rollout
-    (500 x 10: 2.1 s against 4.2 s), and the polish takes back part of what it costs.
-
-    Measured against cold CP-SAT with probing. Without it (the default from 150 tasks
-    since, ``cpsat_temporal.probing_costs_more``) cold CP-SAT's first schedule comes in
-    0.4-3 s (1-2% above the best on 500 x 10, 6-28% on 200 x 10), and the bound is
-    behind it in primal integral (10 instances per preset: 1.13x cold's on 200 x 10,
-    1.65x on 500 x 10, 1.25x on 500 x 20), but still the least bad: the hint is 2.6x
-    and 3.0x on the first two. On 500 x 20 it ends better on 4 of 10 instances, none
-    worse. With the hint, 200 x 20 still gains (0.69x). No rollout setting would reach
-    cold's curve with 10 robots: without its network the rollout takes as long as
-    CP-SAT's first schedule (benchmarks/README.md, "CP-SAT without probing" and "The
-    rollout's own floor")."""
+    Why: with many tasks per robot cold CP-SAT's own first schedule is already close to
+    the best and a hinted search does not catch up, so the policy's schedule only serves
+    the early part of the curve and hands CP-SAT its makespan as the horizon (a coarser
+    refresh, since it only has to come early); with many robots per task the hinted search
+    is what pays. The figures behind each default: see docs/studies/temporal-scale.md."""
     if len(problem.tasks) < cpsat_temporal.LNS_FROM_TASKS:
         return DEFAULT_HANDOFF, 1, False
     if len(problem.tasks) < BOUND_FROM_TASKS_PER_ROBOT * len(problem.robots):
@@ -143,8 +118,7 @@ def solve(
     ``handoff="hint"``, a complete GNN schedule and ``cpsat_temporal.lns_pays`` (150 tasks
     or more, one worker), CP-SAT's ``interleave_search`` is on unless the caller sets it.
     Why: the hint is already a schedule, so what is left is to improve it, which LNS does
-    far better than one tree search there (200 tasks, 1 thread, 60 s: final 86 / 77 / 46 /
-    51 against 91 / 92 / 56 / 58; benchmarks/README.md)."""
+    far better than one tree search there (see docs/studies/temporal-scale.md)."""
     t0 = time.perf_counter()
     max_backtracks = options.pop("max_backtracks", policy.DEFAULT_BACKTRACKS)
     scale_handoff, scale_refresh, scale_polish = scale_defaults(problem, threads)

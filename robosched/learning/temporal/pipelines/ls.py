@@ -1,7 +1,7 @@
 """Method ``gnn+ls``: the GNN's schedule, then the critical-path local search on it.
 
-Why: the policy's losses are spread over many decisions (issue 11: CP-SAT completions of
-its own partial schedules lose a little at every step of the second half), and one
+Why: the policy's losses are spread over many decisions (CP-SAT completions of its own
+partial schedules lose a little at every step of the second half), and one
 decision is never revisited by a rollout. A local search over whole schedules revisits
 them in milliseconds each (:mod:`robosched.heuristics.temporal_local_search`). It needs
 no solver, so the method stays a learned one: the policy's schedule, polished.

@@ -1,7 +1,8 @@
 """Method ``gnn+milp``: the GNN schedule as the temporal MILP's MIP start.
 
-Why (issue 11): the temporal MILP's bound is good but HiGHS finds poor incumbents or
-none from 40 tasks on, so its gap at 60 s is mostly the missing incumbent. The GNN's
+Why: the temporal MILP's bound is good but HiGHS finds poor incumbents or none on
+larger instances, so its gap is mostly the missing incumbent (see
+docs/studies/temporal-milp-start.md). The GNN's
 complete schedule (validated) gives HiGHS an incumbent at once and the big-M horizon of
 that schedule, so the gap becomes the distance from that incumbent (and what HiGHS
 improves on it) to the MILP's bound. Plain ``milp`` stays the formulation alone, so the
