@@ -131,7 +131,7 @@ def serial_schedule(problem: TransportProblem) -> Schedule:
     robot = problem.robots[0] if problem.has_transport else None
 
     def carry(job: str, where: str, to: str) -> int:
-        """One move by the first robot that can still make it (robot failures: issue 14)."""
+        """One move by the first robot that can still make it (robot failures)."""
         nonlocal robot
         usable = [r for r in problem.robots
                   if (problem.failure_time(r.id) or 10**12) > t + problem.empty_time(at[r.id], where)]

@@ -1,4 +1,4 @@
-"""Executing a schedule under disturbances, and re-planning from the executed state (issue 14).
+"""Executing a schedule under disturbances, and re-planning from the executed state.
 
 ``simulate(problem, plan, Disturbances(noise=0.1, failures=(RobotDown("R3", 40),)), runs=30,
 policies=("none", "cpsat"))`` runs the plan 30 times per re-planning policy on the same

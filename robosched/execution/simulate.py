@@ -260,8 +260,8 @@ def _predicted_makespan(problem: Any, rows: dict[str, Any], fixed: dict[str, tup
 
     Why: every re-planning policy weighs its new plan against the current one, which a
     disruption may have delayed but not broken (a breakdown, a delay): a dispatching rule
-    that re-plans a cell from scratch can be worse than the plan it replaces (measured on
-    the IFAC cell: rules re-planning after a breakdown 3% worse than keeping the plan)."""
+    that re-plans a cell from scratch can be worse than the plan it replaces (see
+    docs/studies/execution-robustness.md)."""
     acts, queues = kinds.activities(problem, rows, {}, fixed, tuple(b for b in downs if b.time <= t))
     run = execute(acts, queues, (), start_time=t, already_failed=failed)
     if not run.complete or any(i not in run.end for i in kinds.task_ids(problem)):
@@ -339,7 +339,40 @@ def simulate(
     """``runs`` runs per re-planning policy, on the same seeds (so policies meet the same
     noise and failures); ``progress(done, total)`` is called after each run. ``into``
     (where given) receives each record as its run finishes, so a caller interrupted
-    midway (Ctrl-C) still has the finished runs."""
+    midway (Ctrl-C) still has the finished runs.
+
+    Parameters
+    ----------
+    problem
+        The planned instance (temporal, coalition or transport).
+    plan
+        The schedule to execute, valid for ``problem``.
+    disturbances
+        What goes wrong: duration noise, robot failures, breakdowns, arrivals.
+    runs
+        Runs per policy, each with its own seed drawn from ``seed``.
+    seed
+        The base seed; run ``i`` meets the same disturbances under every policy.
+    policies
+        Re-planning policies: ``"none"`` (keep the plan) or a method name of the kind.
+    budget
+        Seconds each re-plan may take.
+    progress
+        ``progress(done, total)``, called after each run.
+    into
+        A list that receives each record as its run finishes.
+
+    Returns
+    -------
+    list of RunRecord
+        One record per run and policy: completion, makespan, the executed schedule,
+        the validator's verdict against the realised instance, and the re-plans.
+
+    Raises
+    ------
+    robosched.errors.InputError
+        ``runs`` below 1, or disturbances the kind cannot have.
+    """
     check_supported(problem, disturbances)
     if runs < 1:
         raise InputError("--runs", f"must be >= 1, got {runs}")
@@ -356,7 +389,8 @@ def simulate(
 
 def _warm_up(policies: Sequence[str]) -> None:
     """Load a learned policy's network before the first run, so that no re-plan's latency
-    includes importing torch and reading the checkpoint (measured: 1.2-1.6 s otherwise)."""
+    includes importing torch and reading the checkpoint (seconds otherwise; see
+    docs/studies/execution-robustness.md)."""
     if any(p.startswith("dbgm") for p in policies):
         from robosched.learning.coalition.policy import load_model
 

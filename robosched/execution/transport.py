@@ -1,5 +1,5 @@
 """The transport kind in execution: a plan's operations and moves as activities, the realised
-cell, and re-planning from an executed state (issue 14).
+cell, and re-planning from an executed state.
 
 Why a module of its own: a transport plan is not one row per task but operations on
 machines and moves by robots, and the cell's rules (set-up, blocking, buffers, zones,
@@ -467,9 +467,8 @@ def _fixed_prefix_milp(problem: TransportProblem, ops: list[OperationRun], moves
 def estimated_build_s(problem: TransportProblem, buffers: bool) -> float:
     """Seconds to build the transport CP-SAT model: its robot routes dominate, one arc per
     robot and pair of robot moves, and one order per robot and pair of direct moves
-    (``_robot_pairs``). Measured on the IFAC cell (2 robots) before the orders: 26 moves,
-    16 ms; with buffer visits 90, 0.16-0.3 s: about 2e-5 s per arc; the orders about as
-    much per pair (the cell without buffers: 77 -> 134 ms on a loaded machine)."""
+    (``_robot_pairs``); the cost per arc and per pair was measured on the IFAC cell (see
+    docs/studies/execution-robustness.md)."""
     transitions = sum(len(j.operations) + (1 if problem.return_to_end else 0) for j in problem.jobs)
     slots = transitions * (1 + 2 * len(problem.buffers)) if buffers else transitions
     return 2e-5 * max(1, len(problem.robots)) * (slots * slots + transitions * transitions)

@@ -15,7 +15,7 @@ Presets: ``small`` (16-20 tasks), ``medium`` (40-50), ``large`` (80-100). With a
 ``-r2``, ``-r5`` or ``-r10`` the team size is fixed; the plain name draws it per instance
 from U{2..5}, the range of the RoboGNN paper's experiments.
 
-Beyond ScheduleNet's sizes (issue 11: where CP-SAT's search is slow): ``xl`` (200 tasks)
+Beyond ScheduleNet's sizes (where CP-SAT's search is slow): ``xl`` (200 tasks)
 and ``xxl`` (500 tasks), with ``-r10`` or ``-r20`` robots (the plain name draws 10 or
 20). Drawn the same way, except that the map grows with the task count (a side of
 ``round(sqrt(N / 2))`` cells: 10x10 for 200 tasks, 16x16 for 500), so that the proximity

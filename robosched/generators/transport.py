@@ -19,7 +19,7 @@ So a schedule of ours never needs the 20-step detour; its moves are all 12.
 ``ifac-fixed``: the paper does not list its fixed instance's data, so we fix one draw of
 ``ifac-random`` (seed 2021, the year of the paper) and ship it; ``count`` must be 1.
 
-``bilge-ulusoy-random`` (issue 10's transfer set): cells of the Bilge-Ulusoy (1995)
+``bilge-ulusoy-random`` (the DQN's transfer set): cells of the Bilge-Ulusoy (1995)
 shape, for training a policy that must carry over to the 40 benchmark instances without
 seeing them: a load/unload station ``L/U`` (tray; every job starts there), machines
 ``M1..M4`` (no set-up, unlimited machine buffers: non-blocking), two vehicles ``V1``,

@@ -2,8 +2,8 @@
 
 Why: a constructive policy (the GNN's rollout, a dispatch rule) commits to each decision
 once. Its losses are spread over many decisions, so a search over whole schedules repairs
-them cheaply. Measured on ScheduleNet's sizes, the GNN's schedules end 8-15% above CP-SAT's
-60 s best. Most of that loss lies on the critical path.
+them cheaply, and most of the GNN's loss against CP-SAT lies on the critical path (see
+docs/studies/temporal-local-search.md).
 
 **The representation.** A schedule is a task order (a topological order of the waits) and a
 robot for every task. It is decoded into earliest times, in that order:

@@ -8,8 +8,8 @@ Rules (option ``rule``):
   among the pairs that can start earliest;
 * ``"edd"`` (default): earliest STN deadline (latest allowed finish) among the pairs that
   can start earliest. The default because, on ScheduleNet-style instances, deadlines are
-  what list schedulers get stuck on: it solved 60-95% of the presets where ``est`` solved
-  0-35% (``benchmarks/heuristics_temporal.py``).
+  what list schedulers get stuck on: it completes far more instances than ``est`` (see
+  docs/studies/temporal-baselines.md).
 
 ``spt``, ``mwkr`` and ``edd`` follow Giffler-Thompson: the rule picks among the pairs whose
 estimated start is the earliest of all, so a high-priority task never leaves robots idle

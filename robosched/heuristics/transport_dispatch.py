@@ -19,10 +19,8 @@ How it works (serial schedule generation, one *hop* of one job per step):
 * Each step lists the possible hops, keeps those after which the system is still
   deadlock-free (see :func:`_flushable`), keeps those of the generation scheme
   (:data:`SCHEMES`: non-delay, the hops that can start earliest; or active, the
-  Giffler-Thompson conflict set), and lets the rule pick among them. (This docstring used
-  to say "non-delay" while the code built the active set: that is why SPT was 48% above
-  the optima on classic job shops against job_shop_lib's 25%; issue 12.)
-* Stepping API (issue 10): :meth:`Dispatcher.start` (the initial state),
+  Giffler-Thompson conflict set), and lets the rule pick among them.
+* Stepping API (for learned policies): :meth:`Dispatcher.start` (the initial state),
   :meth:`~Dispatcher.legal_hops` (the decision point's hops under a scheme),
   :meth:`~Dispatcher.apply` (play one), :meth:`~Dispatcher.wait` (the paper's wait
   action: start nothing before the next event), :meth:`~Dispatcher.done`,
@@ -327,7 +325,7 @@ class Dispatcher:
                 start = max(ready, reach, ready_at_dest - length)
                 start = self._slot_start(r.id, js.loc, dest, start, length, st.moves)
                 if start >= self.fails.get(r.id, start + 1):
-                    continue  # the robot has failed by then (issue 14)
+                    continue  # the robot has failed by then
                 arrival = start + length
                 hops.append(
                     Hop(js.id, dest, slot, r.id, start, arrival, arrival, work, left, js.waiting_since, js.index,
@@ -400,7 +398,7 @@ class Dispatcher:
 
     def resume(self, operations: list[OperationRun], moves: list[Move], now: int) -> _State:
         """The state in which a partial schedule leaves the cell at ``now``, for re-planning
-        the rest from an executed state (issue 14).
+        the rest from an executed state (re-planning during execution).
 
         ``operations`` / ``moves``: what ran or is running (running ones with their
         expected ends), a valid prefix of a schedule. Every job is where its last move

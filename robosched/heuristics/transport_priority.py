@@ -13,8 +13,8 @@ Rules (option ``rule``), none needing due dates:
 
 Option ``scheme`` (see :data:`~robosched.heuristics.transport_dispatch.SCHEMES`): which
 hops the rule picks among. The default, :func:`default_scheme`, is ``"non-delay"``
-without robots and ``"active"`` with them, as measured (``benchmarks/transport_classic.py
---rules`` and the Bilge-Ulusoy set; see benchmarks/README.md).
+without robots and ``"active"`` with them, as measured (see
+docs/studies/transport-classic.md).
 """
 
 from __future__ import annotations
@@ -44,11 +44,10 @@ RULES: dict[str, Rule] = {
 
 
 def default_scheme(problem: TransportProblem) -> str:
-    """Non-delay without robots: on 24 classic job shops it is what job_shop_lib does and
-    is better for every rule (SPT 24.7% above the optima against 47.8% with the active
-    conflict set, MWKR 20.0% against 25.0%). Active with robots: there non-delay is
-    better for SPT but worse for MOR, FIFO and FDD/MWKR on Bilge-Ulusoy (without the
-    return trip), so the dispatcher's original scheme stays."""
+    """Non-delay without robots: on classic job shops it is what job_shop_lib does and
+    is better for every rule. Active with robots: there non-delay is better for SPT but
+    worse for MOR, FIFO and FDD/MWKR on Bilge-Ulusoy (without the return trip), so the
+    dispatcher's original scheme stays (see docs/studies/transport-classic.md)."""
     return "active" if problem.has_transport else "non-delay"
 
 

@@ -19,10 +19,10 @@ between operations.
   same zone may not overlap in time (e.g. the paper's shared tray).
 * ``move_conflicts``: pairs of moves (a->b, c->d) that two robots may not make at once
   (e.g. the two outer stations reached from opposite sides).
-* ``failures`` (issue 14): robot R stops at time T for good. A failing arm finishes the
+* ``failures``: robot R stops at time T for good. A failing arm finishes the
   move in hand (it sets its job down where it was going: a controlled stop, so the job
   is never lost in mid-air) and starts no move at or after T.
-* ``breakdowns`` (issue 14): machine M is down over ``[start, end)`` (a breakdown and its
+* ``breakdowns``: machine M is down over ``[start, end)`` (a breakdown and its
   repair); no processing, nor the set-up of a new stay, may overlap that window. A job
   may wait on (blocking: hold) a broken machine; it just cannot be worked on there.
 
@@ -146,7 +146,7 @@ class TransportProblem:
     zones: tuple[Zone, ...] = ()
     move_conflicts: tuple[MoveConflict, ...] = ()
     name: str = "transport"
-    # after ``name``, so that positional construction from before issue 14 still works
+    # after ``name``, so that positional construction without them still works
     failures: tuple[RobotFailure, ...] = ()
     breakdowns: tuple[Breakdown, ...] = ()
 
