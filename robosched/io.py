@@ -111,7 +111,25 @@ def problem_from_dict(data: Any) -> Problem:
 
 
 def load_problem(path: str | os.PathLike[str]) -> Problem:
-    """Read and validate an instance file; every error names the file and the field."""
+    """Read and validate an instance file; every error names the file and the field.
+
+    Parameters
+    ----------
+    path
+        A JSON instance file of any kind (its ``kind`` field says which).
+
+    Returns
+    -------
+    Problem
+        The validated instance.
+
+    Raises
+    ------
+    robosched.errors.InputError
+        A missing or unreadable file, malformed JSON, an unknown kind or format
+        version, or a field that breaks the kind's rules; the message names the file
+        and the field.
+    """
     data = read_json(path)
     try:
         return problem_from_dict(data)
@@ -120,6 +138,15 @@ def load_problem(path: str | os.PathLike[str]) -> Problem:
 
 
 def save_problem(problem: Problem, path: str | os.PathLike[str]) -> None:
+    """Write ``problem`` as an instance file that :func:`load_problem` reads back.
+
+    Parameters
+    ----------
+    problem
+        The instance.
+    path
+        The file to write (atomically: a temporary file, then a rename).
+    """
     write_json(path, problem_to_dict(problem))
 
 
@@ -147,7 +174,24 @@ def load_schedule(path: str | os.PathLike[str]) -> tuple[Schedule | None, Result
     """Read a schedule file or a result file; returns (schedule, result-or-None).
 
     An instance file given where a schedule is expected, and misspelt fields of the
-    schedule object, are refused (an empty schedule would otherwise "validate")."""
+    schedule object, are refused (an empty schedule would otherwise "validate").
+
+    Parameters
+    ----------
+    path
+        A schedule file, or a result file as :func:`save_result` writes it.
+
+    Returns
+    -------
+    tuple of (Schedule or None, Result or None)
+        The schedule (``None`` for a result without one) and, for a result file, the
+        result itself.
+
+    Raises
+    ------
+    robosched.errors.InputError
+        A missing or unreadable file, an instance file, or a misspelt field.
+    """
     data = read_json(path)
     try:
         if not isinstance(data, dict):
@@ -226,4 +270,13 @@ def check_out_dir(path: str | os.PathLike[str], option: str = "--out") -> None:
 
 
 def save_result(result: Result, path: str | os.PathLike[str]) -> None:
+    """Write ``result`` as a result file that :func:`load_schedule` reads back.
+
+    Parameters
+    ----------
+    result
+        A solve's result.
+    path
+        The file to write (atomically: a temporary file, then a rename).
+    """
     write_json(path, result.to_dict())

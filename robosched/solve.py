@@ -105,7 +105,43 @@ def solve(
     log: bool = False,
     **options: Any,
 ) -> Result:
-    """Solve ``problem`` with ``method``; the result obeys :mod:`robosched.contract`."""
+    """Solve ``problem`` with ``method``; the result obeys :mod:`robosched.contract`.
+
+    Why one entry point: every method, exact or heuristic, returns the same checked
+    :class:`~robosched.result.Result`, so methods compare like for like.
+
+    Parameters
+    ----------
+    problem
+        A temporal, coalition or transport instance (e.g. from
+        :func:`robosched.io.load_problem`).
+    method
+        A method registered for ``problem.kind`` (:func:`methods_for` lists them).
+    time_limit
+        Wall-clock seconds for the whole call, model building included.
+    warm_start
+        A schedule of ``problem`` to start from, where the method uses one.
+    seed
+        The solver's random seed.
+    threads
+        Solver workers; ``None``: :func:`robosched.threads.default_threads`.
+    log
+        Print the solver's log.
+    **options
+        The method's declared options (``robosched methods KIND`` lists them).
+
+    Returns
+    -------
+    Result
+        Status, objective, bound, schedule, trace and metrics; any schedule has passed
+        :func:`robosched.validate.validate`.
+
+    Raises
+    ------
+    robosched.errors.InputError
+        An unknown method, an undeclared or out-of-range option, a bad setting, or a
+        warm start that is not a schedule of ``problem``.
+    """
     from robosched.threads import resolve_threads
 
     time_limit = check_time_limit(time_limit, "time_limit")

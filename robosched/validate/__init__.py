@@ -17,7 +17,28 @@ from robosched.validate.violation import Violation
 
 
 def validate(problem: Problem, schedule: Schedule) -> list[Violation]:
-    """Every violated constraint of ``schedule`` for ``problem`` (empty: feasible)."""
+    """Every violated constraint of ``schedule`` for ``problem`` (empty: feasible).
+
+    Why independent: it shares no code with any solver, so a solver's claim is checked,
+    not repeated.
+
+    Parameters
+    ----------
+    problem
+        The instance the schedule is for.
+    schedule
+        A schedule of ``problem`` (from any method, or a file).
+
+    Returns
+    -------
+    list of Violation
+        One entry per violated constraint, each naming it; empty when feasible.
+
+    Raises
+    ------
+    TypeError
+        ``problem`` is not a robosched problem.
+    """
     if isinstance(problem, TemporalProblem):
         return validate_temporal(problem, schedule)
     if isinstance(problem, CoalitionProblem):
@@ -28,7 +49,21 @@ def validate(problem: Problem, schedule: Schedule) -> list[Violation]:
 
 
 def metrics(problem: Problem, schedule: Schedule) -> dict[str, Any]:
-    """Makespan for every kind; coalition adds resource cost, idle rate and weighted."""
+    """Makespan for every kind; coalition adds resource cost, idle rate and weighted.
+
+    Parameters
+    ----------
+    problem
+        The instance the schedule is for.
+    schedule
+        A schedule of ``problem`` (from any method, or a file).
+
+    Returns
+    -------
+    dict
+        ``makespan`` for every kind, plus the kind's own measures (coalition:
+        ``resource_cost``, ``idle_rate``, ``weighted`` and the paper's terms).
+    """
     if isinstance(problem, TemporalProblem):
         return temporal_metrics(problem, schedule)
     if isinstance(problem, CoalitionProblem):
@@ -37,11 +72,27 @@ def metrics(problem: Problem, schedule: Schedule) -> dict[str, Any]:
 
 
 def makespan(problem: Problem, schedule: Schedule) -> int:
+    """The schedule's makespan, as :func:`metrics` computes it."""
     return int(metrics(problem, schedule)["makespan"])
 
 
 def objective_value(problem: Problem, schedule: Schedule) -> float:
-    """The value of the kind's objective (coalition: per ``problem.objective``)."""
+    """The value of the kind's objective (coalition: per ``problem.objective``).
+
+    Why here: a method's reported objective must equal this recomputation.
+
+    Parameters
+    ----------
+    problem
+        The instance the schedule is for.
+    schedule
+        A schedule of ``problem`` (from any method, or a file).
+
+    Returns
+    -------
+    float
+        The makespan, or for coalition the metric ``problem.objective`` names.
+    """
     m = metrics(problem, schedule)
     if isinstance(problem, CoalitionProblem):
         key = {"makespan": "makespan", "resource_cost": "resource_cost", "weighted": "weighted"}[problem.objective]
