@@ -1,6 +1,6 @@
 """Coalition team enumeration: load + ``feasible_teams`` for every task, before and after.
 
-*Before*: the eager enumeration ``CoalitionProblem`` ran at load until issue 9 (every
+*Before*: the eager enumeration ``CoalitionProblem`` used to run at load (every
 combination of 1..max_team_size robots against every task, a drop-one minimality check),
 kept here verbatim as :func:`legacy_teams`. *After*: loading the instance (no team is
 enumerated; each task's team existence is checked by a search that stops at the first

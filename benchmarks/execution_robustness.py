@@ -1,4 +1,4 @@
-"""Issue 14: how a plan holds up under 10% duration noise and one disruption, per re-planning
+"""How a plan holds up under 10% duration noise and one disruption, per re-planning
 policy and budget, against a hindsight reference.
 
 Settings (the same seeds for every policy and budget, so all meet the same noise and disruptions):

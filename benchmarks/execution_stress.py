@@ -1,4 +1,4 @@
-"""Issue 14: a stress run of the transport executor and its re-planning policies.
+"""A stress run of the transport executor and its re-planning policies.
 
 Every combination of 3 presets (ifac-random, bilge-ulusoy-random, tiny) x 4 seeds x 3 plans
 (FIFO, DQN, CP-SAT 2 s) x 6 policies (none, fifo, priority, dqn, cpsat and milp at 100 ms)

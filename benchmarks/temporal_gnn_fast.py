@@ -1,6 +1,6 @@
 """The distilled, narrower temporal policy (``-O checkpoint=fast``) against the shipped one.
 
-Issue 11 §2 asks for a faster rollout; the forward pass is most of it, and its cost grows
+The aim is a faster rollout; the forward pass is most of it, and its cost grows
 with the network's width squared. ``checkpoints/temporal_gnn_fast.pt`` is a width-32,
 4-head network distilled from the shipped width-64, 8-head one
 (:mod:`robosched.learning.temporal.distill`). This script measures what the narrower network costs
@@ -12,7 +12,7 @@ the other, one thread:
   normalised by the reference CP-SAT makespan (60 s, 1 thread) that
   ``temporal_local_search.py`` reads or runs;
 * the rollout timing set of ``temporal_gnn.py`` (100 tasks x 5 robots, ``--timing``
-  instances): greedy and default rollout seconds, the §2 target's measure;
+  instances): greedy and default rollout seconds, the speed target's measure;
 * the 200-task presets of ``temporal_scale_handoff.py`` (seed 777, ``--scale``
   instances): rollout seconds and makespans, since that is where a rollout's time counts.
 

@@ -1,6 +1,6 @@
 """The GNN's schedules, and the same polished by the critical-path local search (``gnn+ls``).
 
-Issue 11 §1 asks for a mean normalised makespan <= 1.05 against CP-SAT's 60 s best in every
+The target: a mean normalised makespan <= 1.05 against CP-SAT's 60 s best in every
 group, with >= 95% of the CP-SAT-feasible instances solved. Held-out instances: the
 ``temporal_gnn.py`` ones (presets ``{small,medium,large}-r{2,5,10}``, seed 2026). The
 reference is cold CP-SAT, 1 worker, ``--reference`` seconds. Its rows are read from

@@ -1,4 +1,4 @@
-"""Issue 11: the temporal MILP with and without the GNN's schedule as MIP start (``milp`` vs ``gnn+milp``).
+"""The temporal MILP with and without the GNN's schedule as MIP start (``milp`` vs ``gnn+milp``).
 
 Why: HiGHS proves a good bound on the temporal MILP but finds poor incumbents or none
 from 40 tasks on; ``gnn+milp`` hands it the GNN's complete schedule at once, and then

@@ -1,4 +1,4 @@
-"""Issue 11 §2: the GNN rollout's speed, this tree against an earlier commit, in one run.
+"""The GNN rollout's speed, this tree against an earlier commit, in one run.
 
 Why a second script beside ``temporal_rollout_speed.py``: the machine is shared and
 noisy, so a speed-up is only worth reporting as a ratio measured in one run. This one
@@ -46,7 +46,7 @@ preset, count, seed, variants = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]),
 checkpoint = sys.argv[5]
 models = {}
 def model_for(p):
-    if checkpoint == "auto":  # what the gnn method runs (trees from the twelfth session on)
+    if checkpoint == "auto":  # what the gnn method runs (in trees that have default_checkpoint)
         from robosched.learning.temporal.policy import default_checkpoint
         name = default_checkpoint(p)
     else:
@@ -90,7 +90,7 @@ def main() -> None:
     ap.add_argument("--tag", default="")
     ap.add_argument("--checkpoint", default="default",
                     help="the network: default (the shipped one), auto (what gnn runs on each instance's size: "
-                         "policy.default_checkpoint, trees from the twelfth session on), or a name or path")
+                         "policy.default_checkpoint, in trees that have it), or a name or path")
     args = ap.parse_args()
     rows: list[dict] = []
     with tempfile.TemporaryDirectory() as tmp:

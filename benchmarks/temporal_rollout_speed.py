@@ -1,4 +1,4 @@
-"""Issue 11 §2: how long the GNN rollout takes, per decision, against the instance size.
+"""How long the GNN rollout takes, per decision, against the instance size.
 
 Per preset, ``--count`` held-out instances (seed 424242), one torch thread: the greedy
 rollout (``max_backtracks=0``) and the default one (backtracking), each with

@@ -1,10 +1,10 @@
-"""Issue 11 §3: CP-SAT at scale. Cold ``cpsat`` against ``gnn+cpsat`` on temporal instances
+"""CP-SAT at scale. Cold ``cpsat`` against ``gnn+cpsat`` on temporal instances
 beyond ScheduleNet's sizes (presets ``xl-r10``, ``xl-r20``: 200 tasks; ``xxl-r10``,
 ``xxl-r20``: 500 tasks; the map grows with the task count, see
 :mod:`robosched.generators.temporal`).
 
 Why: on ScheduleNet's sizes cold CP-SAT finds good schedules in a second, so a learned
-warm start has little room (benchmarks/README.md). The question is whether that still
+warm start has little room (docs/studies/temporal-gnn.md). The question is whether that still
 holds where CP-SAT's search is slow. Both runs: the same limit, ``--threads`` workers,
 the same CP-SAT seed, interleaved; the GNN stage of ``gnn+cpsat`` takes at most half of
 the limit (``gnn_share``). Clock, measures (time to the first solution, to within 1% and

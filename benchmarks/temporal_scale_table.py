@@ -1,7 +1,7 @@
-"""The per-preset table of benchmarks/README.md's scale sections, from ``temporal_scale_handoff.py`` runs.
+"""The per-preset tables of docs/studies/temporal-scale.md, from ``temporal_scale_handoff.py`` runs.
 
-Why a script: the hand-off study's own summary gives ratios of medians; the README's
-tables give the median of the per-instance ratios, how many instances meet §3's target
+Why a script: the hand-off study's own summary gives ratios of medians; the page's
+tables give the median of the per-instance ratios, how many instances meet the target
 (warm at most 0.5x cold's primal integral), proofs, finals and first schedules, which a
 reader should be able to recompute from the saved runs.
 

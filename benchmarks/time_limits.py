@@ -1,4 +1,4 @@
-"""Does every method return within its time limit, at every size? (issue 32, item 9)
+"""Does every method return within its time limit, at every size?
 
 Every registered method (``robosched.solve.METHODS``) on a ladder of instances per kind,
 at limits of 0.1, 1 and 10 s. Each run is a fresh subprocess (so one method's memory or a

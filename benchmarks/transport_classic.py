@@ -1,7 +1,7 @@
 """robosched's transport ``cpsat`` against a textbook CP-SAT job-shop model on classic instances.
 
-Why: issue 12 measured robosched's model proving fewer optima than a 40-line textbook
-model on classic job shops (no robots). This script is that comparison, reproducible:
+Why: robosched's model once proved fewer optima than a 40-line textbook model on classic
+job shops (no robots). This script is that comparison, reproducible:
 both models on the same instances, one thread, the same time limit, interleaved in one
 run (per instance the order alternates, so machine load hits both alike). Instances and
 their optima (or best known bounds, for the few open ones) come from job_shop_lib's
@@ -233,7 +233,7 @@ RULE_PAIRS = {
 
 def run_rules(instances: list[str], tag: str) -> None:
     """Each rule's makespan: robosched's dispatcher (default scheme, non-delay here, and
-    the active scheme it used before issue 12) against job_shop_lib's (its default
+    the active scheme) against job_shop_lib's (its default
     ready-operation filter: dominated, then non-immediate operations), same instances."""
     from job_shop_lib.benchmarking import load_benchmark_instance
     from job_shop_lib.dispatching.rules import DispatchingRuleSolver

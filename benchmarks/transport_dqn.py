@@ -1,4 +1,4 @@
-"""Issue 10: the transport DQN against FIFO, the priority rules and CP-SAT.
+"""The transport DQN against FIFO, the priority rules and CP-SAT.
 
 Two parts, every schedule through ``robosched.solve`` (so validator-clean or not counted):
 
@@ -124,8 +124,8 @@ def transfer() -> None:
 
 
 # CP-SAT's runs depend on the model and its defaults, not on the policy: a new file when
-# those change. ``transport_dqn_cpsat_cache.csv`` holds the runs before issue 12 made the
-# model search without its LP (the tables that cite "CP-SAT 651"); this one, after.
+# those change. ``transport_dqn_cpsat_cache.csv`` holds the runs of the model that searched
+# with its LP (the tables that cite "CP-SAT 651"); this one, after.
 CPSAT_CACHE = "transport_dqn_cpsat_cache_nolp.csv"
 
 

@@ -1,7 +1,7 @@
 """Does the DQN schedule speed CP-SAT up? Cold ``cpsat`` against ``dqn+cpsat`` on transport cells.
 
 Why: ``dqn+cpsat`` hands the DQN's greedy schedule (about 15 ms) to CP-SAT as a complete
-hint. Issue 10's target: within 1% of the best at least 2x sooner than cold CP-SAT on
+hint. The target: within 1% of the best at least 2x sooner than cold CP-SAT on
 arbitrary cells. The IFAC cells are where CP-SAT is weak: blocking, buffers, two robots
 in shared zones, and a horizon of a serial schedule, so a cold start often sits far
 above the optimum for seconds (ifac-fixed: 1495 at 3 s against the DQN's 13 ms ~600).

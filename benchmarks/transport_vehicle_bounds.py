@@ -1,4 +1,4 @@
-"""Issue 12: two relaxations screened for the bound the open Bilge-Ulusoy runs lack.
+"""Two relaxations screened for the bound the open Bilge-Ulusoy runs lack.
 
 Why: the runs left open at 60 s (without the return trip EX71 and EX74; with it EX41,
 EX44, EX71, EX74, EX104, sometimes EX64) end with CP-SAT's root bound. The question is
