@@ -102,8 +102,9 @@ def validate_coalition(problem: CoalitionProblem, schedule: Schedule) -> list[Vi
                 Violation("release", (a.task,), f"task {a.task!r} starts at {a.start} before its release {t.release}")
             )
         rows[a.task] = (team, a.start, a.end)
+    flagged = {v.ids[0] for v in out if v.ids}  # tasks with a violation of their own already
     for tid in tasks:
-        if tid not in rows and not any(v.ids[:1] == (tid,) for v in out):
+        if tid not in rows and tid not in flagged:
             out.append(Violation("missing_task", (tid,), f"task {tid!r} is not scheduled"))
 
     for before, after in problem.precedence:

@@ -7,20 +7,68 @@ instance fields.
 
 from __future__ import annotations
 
-import math
+from collections.abc import Iterator
+
+import numpy as np
 
 from robosched.problems.schedule import Schedule
-from robosched.problems.temporal import TemporalProblem
-from robosched.validate.violation import Violation, overlapping_pairs, overlaps
+from robosched.problems.temporal import Proximity, TemporalProblem
+from robosched.validate.violation import Violation, overlapping_index_pairs, overlapping_pairs, sorted_pairs
 
 
-def _distance(metric: str, a: tuple[float, ...], b: tuple[float, ...]) -> float:
-    diffs = [abs(x - y) for x, y in zip(a, b, strict=True)]
-    if metric == "manhattan":
-        return sum(diffs)
+def _distances(metric: str, xy: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """The ``metric`` distance of each pair ``(xy[i], xy[j])``, with the float operations of
+    a coordinate-by-coordinate loop (summed left to right), so that a pair at exactly the
+    threshold is judged as a scalar computation would judge it."""
+    diffs = [np.abs(xy[i, k] - xy[j, k]) for k in range(xy.shape[1])]
+    if not diffs:
+        return np.zeros(len(i))
     if metric == "chebyshev":
-        return max(diffs)
-    return math.sqrt(sum(d * d for d in diffs))
+        return np.maximum.reduce(diffs)
+    if metric == "manhattan":
+        total = diffs[0]
+        for d in diffs[1:]:
+            total = total + d
+        return total
+    total = diffs[0] * diffs[0]
+    for d in diffs[1:]:
+        total = total + d * d
+    return np.sqrt(total)
+
+
+def _near_overlapping(prox: Proximity, xy: np.ndarray, starts: list[int], ends: list[int]
+                      ) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """Blocks of the pairs that overlap in time (a sweep over start times) and lie within
+    ``prox.threshold``: the distance is computed only for pairs that overlap."""
+    for i, j in overlapping_index_pairs(starts, ends):
+        near = _distances(prox.metric, xy, i, j) <= prox.threshold
+        yield i[near], j[near]
+
+
+def _proximity_violations(
+    problem: TemporalProblem, rows: dict[str, tuple[str, int, int]], out: list[Violation]
+) -> None:
+    """Two located tasks within the threshold that overlap in time, in the order of a
+    pair-by-pair loop over the scheduled tasks."""
+    prox = problem.proximity
+    if prox is None:
+        return
+    location = {t.id: t.location for t in problem.tasks}
+    located = [tid for tid in rows if location[tid] is not None]
+    if len(located) < 2:
+        return
+    xy = np.array([location[tid] for tid in located], dtype=np.float64).reshape(len(located), -1)
+    starts = [rows[tid][1] for tid in located]
+    ends = [rows[tid][2] for tid in located]
+    for a, b in sorted_pairs(_near_overlapping(prox, xy, starts, ends)):
+        ta, tb = located[a], located[b]
+        out.append(
+            Violation(
+                "proximity",
+                (ta, tb),
+                f"tasks {ta!r} and {tb!r} are within {prox.threshold} of each other and overlap in time",
+            )
+        )
 
 
 def validate_temporal(problem: TemporalProblem, schedule: Schedule) -> list[Violation]:
@@ -73,8 +121,9 @@ def validate_temporal(problem: TemporalProblem, schedule: Schedule) -> list[Viol
                 Violation("deadline", (a.task,), f"task {a.task!r} ends at {a.end} after its deadline {t.deadline}")
             )
         rows[a.task] = (r, a.start, a.end)
+    flagged = {v.ids[0] for v in out if v.ids}  # tasks with a violation of their own already
     for tid in tasks:
-        if tid not in rows and not any(v.ids[:1] == (tid,) for v in out):
+        if tid not in rows and tid not in flagged:
             out.append(Violation("missing_task", (tid,), f"task {tid!r} is not scheduled"))
 
     for w in problem.waits:
@@ -126,23 +175,7 @@ def validate_temporal(problem: TemporalProblem, schedule: Schedule) -> list[Viol
         for a, b in overlapping_pairs(items):
             out.append(Violation("robot_overlap", (r, a, b), f"robot {r!r} does {a!r} and {b!r} at the same time"))
 
-    prox = problem.proximity
-    if prox is not None:
-        located = [(tid, tasks[tid].location) for tid in rows if tasks[tid].location is not None]
-        for i in range(len(located)):
-            for j in range(i + 1, len(located)):
-                (ta, la), (tb, lb) = located[i], located[j]
-                if _distance(prox.metric, la, lb) <= prox.threshold:  # type: ignore[arg-type]
-                    _, sa, fa = rows[ta]
-                    _, sb, fb = rows[tb]
-                    if overlaps(sa, fa, sb, fb):
-                        out.append(
-                            Violation(
-                                "proximity",
-                                (ta, tb),
-                                f"tasks {ta!r} and {tb!r} are within {prox.threshold} of each other and overlap in time",
-                            )
-                        )
+    _proximity_violations(problem, rows, out)
     return out
 
 
