@@ -1,4 +1,4 @@
-"""What a newcomer sees of the CLI (issue 32, item 24): help listed from the registries,
+"""What a newcomer sees of the CLI: help listed from the registries,
 --version and -h, one name per thing, required choices, outputs checked before solving."""
 
 from __future__ import annotations

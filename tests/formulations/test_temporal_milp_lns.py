@@ -1,4 +1,4 @@
-"""The temporal MILP's neighbourhood search (issue 11 §3) and ``gnn+milp`` around it."""
+"""The temporal MILP's neighbourhood search and ``gnn+milp`` around it."""
 
 from __future__ import annotations
 

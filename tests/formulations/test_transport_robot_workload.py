@@ -1,4 +1,4 @@
-"""The robots' workload constraint of the CP-SAT transport model (issue 12, Bilge-Ulusoy;
+"""The robots' workload constraint of the CP-SAT transport model (Bilge-Ulusoy;
 opt-in ``robot_workload=True``): valid, i.e. it never cuts off a feasible schedule, so
 optima are unchanged; the default model is unchanged."""
 

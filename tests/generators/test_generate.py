@@ -157,7 +157,7 @@ def test_transport_ifac() -> None:
 
 def test_transport_bilge_ulusoy_shape() -> None:
     """The transfer preset has the benchmark's shape, so a policy trained on it sees the
-    benchmark's sizes and conventions (issue 10)."""
+    benchmark's sizes and conventions."""
     problems: list[TransportProblem] = generate("transport", "bilge-ulusoy-random", 30, seed=2)  # type: ignore[assignment]
     shapes = set()
     for p in problems:

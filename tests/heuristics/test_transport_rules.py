@@ -1,5 +1,5 @@
 """Transport dispatch rules: generation schemes, MOR and FDD/MWKR, and agreement with
-job_shop_lib's dispatcher on classic job shops (issue 12)."""
+job_shop_lib's dispatcher on classic job shops."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""A checkpoint is untrusted input (issue 32, item 12): every bad file of every learned kind
+"""A checkpoint is untrusted input: every bad file of every learned kind
 gives one InputError naming the file, and its sizes are checked before a layer is built."""
 
 from __future__ import annotations

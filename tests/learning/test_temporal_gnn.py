@@ -332,7 +332,7 @@ def test_gnn_plus_cpsat_trace_has_both_stages() -> None:
 
 
 def test_gnn_plus_milp_starts_highs_from_the_gnn_schedule() -> None:
-    """Issue 11: the GNN's schedule is the MILP's incumbent from the start; the result is
+    """The GNN's schedule is the MILP's incumbent from the start; the result is
     never worse than it and its trace begins with the GNN point."""
     problem, gnn = completed_small_instance()
     res = solve(problem, "gnn+milp", time_limit=5.0, threads=1)
@@ -403,7 +403,7 @@ def test_gnn_plus_cpsat_rejects_an_unknown_handoff() -> None:
         solve(generated(10, 2, seed=1), "gnn+cpsat", time_limit=1.0, threads=1, handoff="magic")
 
 
-# Schedules of the shipped checkpoint (re-frozen when it was retrained with DAgger, issue 11; task:robot@start,
+# Schedules of the shipped checkpoint (re-frozen when it was retrained with DAgger; task:robot@start,
 # robots by index). A speed-up must not change a single choice; re-freeze only when the
 # checkpoint itself is retrained.
 FROZEN_GNN_SCHEDULES = {

@@ -1,4 +1,4 @@
-"""Issue 11: temporal presets beyond ScheduleNet's sizes, and the rollout's speed options."""
+"""Temporal presets beyond ScheduleNet's sizes, and the rollout's speed options."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Issue 10: the transport Gymnasium env on the dispatcher's core, the DQN and its methods."""
+"""The transport Gymnasium env on the dispatcher's core, the DQN and its methods."""
 
 from __future__ import annotations
 

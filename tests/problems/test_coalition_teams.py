@@ -169,7 +169,7 @@ def test_shared_requirements_share_one_enumeration() -> None:
     assert len(p._team_cache) == 1
 
 
-# ---------------------------------------------------------------- bounded team search (issue 32, item 11)
+# ---------------------------------------------------------------- bounded team search
 def crowd(n: int = 26, need: int = 13, failures: tuple = ()) -> CoalitionProblem:
     """``n`` unit-payload robots, one task needing ``need`` of them: C(26, 13) = 10,400,600
     minimal teams (a search listing them all ran past 15 s and grew by 45 MB/s)."""
