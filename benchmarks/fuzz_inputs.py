@@ -1,7 +1,7 @@
 """Counts for the input fuzzer: N seeded mutations per kind, outcome per mutation class.
 
 Each case mutates a valid instance (``instances/`` files and small generated ones) once
-(see ``tests/fuzz_mutations.py``: drop, rename, retype, duplicate, extreme) and runs the
+(see ``tests/helpers/fuzz_mutations.py``: drop, rename, retype, duplicate, extreme) and runs the
 CLI in-process: ``solve --method M --time-limit T --out OUT`` (M cycles through cpsat with
 one thread and the kind's heuristics), ``info`` and ``validate`` (against a heuristic's
 schedule of the unmutated instance). Each outcome is classified as ``exit2`` (one line,
@@ -38,9 +38,9 @@ import time
 from collections import Counter, defaultdict
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository root, for tests.helpers
 
-from fuzz_mutations import (
+from tests.helpers.fuzz_mutations import (
     HEURISTICS,
     MUTATIONS,
     base_instances,

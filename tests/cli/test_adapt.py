@@ -12,7 +12,7 @@ from robosched.io import load_problem, load_schedule
 from robosched.problems import RobotFailure
 from robosched.validate import validate
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 INSTANCE = ROOT / "instances" / "coalition" / "failure-0000.json"
 
 

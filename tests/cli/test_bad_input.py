@@ -14,7 +14,7 @@ import pytest
 from robosched import cli
 from robosched.solve import METHODS
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 BENCH = REPO.parent / "shared" / "benchmarks"
 needs_bench = pytest.mark.skipif(not BENCH.is_dir(), reason=f"benchmarks folder {BENCH} absent (a user's clone has no ../shared)")
 

@@ -15,15 +15,15 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from shell_start import AS_FROM_A_TERMINAL, start_robosched
 
 from robosched import cli, progress
 from robosched.cli.common import STOP_GRACE_S
 from robosched.cli.live import LiveStatus
 from robosched.errors import InputError
 from robosched.io import load_problem, load_schedule, problem_from_dict, problem_to_dict
+from tests.helpers.shell_start import AS_FROM_A_TERMINAL, start_robosched
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 INSTANCES = REPO / "instances"
 S374 = INSTANCES / "temporal" / "schedulenet-00374.json"
 COALITION = INSTANCES / "coalition" / "6r-18t-0000.json"
@@ -254,7 +254,7 @@ def _interrupt(args: list[str], after: float, cwd: Path) -> tuple[int, str, str,
     """Run ``robosched ARGS``, send SIGINT to its process group ``after`` s later."""
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     t0 = time.perf_counter()
-    proc = start_robosched(args, cwd=cwd, env=env)  # SIGINT as from a shell (tests/shell_start.py)
+    proc = start_robosched(args, cwd=cwd, env=env)  # SIGINT as from a shell (tests/helpers/shell_start.py)
     time.sleep(after)
     os.killpg(proc.pid, signal.SIGINT)
     out, err = proc.communicate(timeout=60)
@@ -272,7 +272,7 @@ def _interrupt_when(args: list[str], pattern: str, cwd: Path, wait: float = 90.0
 
     master, slave = pty.openpty()
     env = {**os.environ, "PYTHONPATH": str(REPO), "COLUMNS": "200", "TERM": "xterm"}
-    proc = subprocess.Popen(  # SIGINT as from a shell (tests/shell_start.py), stderr on the terminal
+    proc = subprocess.Popen(  # SIGINT as from a shell (tests/helpers/shell_start.py), stderr on the terminal
         [sys.executable, "-c", AS_FROM_A_TERMINAL, *args],
         cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=slave, start_new_session=True,
     )
@@ -378,7 +378,7 @@ def _interrupt_on_rows(args: list[str], rows: Path, cwd: Path, wait: float = 90.
     or loaded the machine is (a fixed delay once let a quick machine finish the sweep
     first). Returns (exit code, stdout, stderr, seconds from the interrupt to the exit)."""
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    proc = start_robosched(args, cwd=cwd, env=env)  # SIGINT as from a shell (tests/shell_start.py)
+    proc = start_robosched(args, cwd=cwd, env=env)  # SIGINT as from a shell (tests/helpers/shell_start.py)
     deadline = time.monotonic() + wait
     try:
         while not (rows.exists() and rows.read_text().strip()):

@@ -2,7 +2,7 @@
 
 Every example takes a valid instance (shipped in ``instances/`` or freshly generated),
 applies one or two mutations (drop / rename / retype / duplicate / extreme value, at any
-depth; see ``tests/fuzz_mutations.py``) and runs the real CLI in this process:
+depth; see ``tests/helpers/fuzz_mutations.py``) and runs the real CLI in this process:
 ``solve FILE --method M --time-limit 2 --out OUT`` (cpsat with one thread, or a
 heuristic), ``info FILE`` and ``validate FILE SCHEDULE``. The contract: exit 2 with
 exactly one line ``robosched: error: FILE: ...`` and nothing written, or exit 0 with a
@@ -20,7 +20,10 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from fuzz_mutations import (
+from hypothesis import HealthCheck, event, given, settings
+from hypothesis import strategies as st
+
+from tests.helpers.fuzz_mutations import (
     HEURISTICS,
     MUTATIONS,
     base_instances,
@@ -35,8 +38,6 @@ from fuzz_mutations import (
     run_cli,
     write_json,
 )
-from hypothesis import HealthCheck, event, given, settings
-from hypothesis import strategies as st
 
 KINDS = ("temporal", "coalition", "transport")
 FAST_HEURISTICS = {k: tuple(m for m in v if m != "tercio") for k, v in HEURISTICS.items()}  # tercio: ~1-2 s (HiGHS)
@@ -197,7 +198,7 @@ def test_runner_reports_tracebacks(monkeypatch: pytest.MonkeyPatch, tmp_path: Pa
 
 # ---------------------------------------------------------------------------- bugs the fuzzer found
 def _edited(rel: str, edit: Any, tmp_path: Path) -> Path:
-    doc = json.loads((Path(__file__).resolve().parents[1] / "instances" / rel).read_text())
+    doc = json.loads((Path(__file__).resolve().parents[2] / "instances" / rel).read_text())
     edit(doc)
     return write_json(tmp_path / "bad.json", doc)
 

@@ -8,12 +8,12 @@ import json
 from pathlib import Path
 
 import pytest
-from test_cli_bad_input import assert_one_line_error, call, write
 
 from robosched import generators
 from robosched.generators import MAX_GENERATE, iter_generate
 from robosched.importers.jssp import read_jssp
 from robosched.problems.common import MAX_COUNT
+from tests.cli.test_bad_input import assert_one_line_error, call, write
 
 
 def test_jssp_header_does_not_materialise_unused_machines(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -8,13 +8,13 @@ import json
 from pathlib import Path
 
 import pytest
-from test_cli_bad_input import COALITION, TEMPORAL, TRANSPORT, assert_one_line_error, call, edit, write
 
 from robosched.errors import InputError
 from robosched.importers.jssp import read_jssp
 from robosched.io import load_problem, load_schedule
 from robosched.solve import solve
 from robosched.validate import validate
+from tests.cli.test_bad_input import COALITION, TEMPORAL, TRANSPORT, assert_one_line_error, call, edit, write
 
 
 @pytest.mark.parametrize("content", ["", "\n  \n"])

@@ -1,7 +1,7 @@
 """Signals, worker processes and the files robosched writes into output folders (issue 32, section 3).
 
 Real signals go to a real ``robosched`` child process (started as a shell would, see
-tests/shell_start.py), on small generated or bundled instances.
+tests/helpers/shell_start.py), on small generated or bundled instances.
 """
 
 from __future__ import annotations
@@ -16,9 +16,10 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from shell_start import start_robosched
 
-REPO = Path(__file__).resolve().parents[1]
+from tests.helpers.shell_start import start_robosched
+
+REPO = Path(__file__).resolve().parents[2]
 ENV = {**os.environ, "PYTHONPATH": str(REPO)}
 S374 = REPO / "instances" / "temporal" / "schedulenet-00374.json"
 

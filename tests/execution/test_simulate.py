@@ -127,7 +127,7 @@ def test_simulate_command_writes_its_outputs_and_refuses_bad_input(tmp_path) -> 
     inst = "instances/coalition/failure-0000.json"
     from pathlib import Path
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     p = load_problem(root / inst)
     save_result(solve(p, "grp"), tmp_path / "plan.json")
     ok = _cli("simulate", str(root / inst), "plan.json", "--noise", "0.1", "--failures", "R5@9",

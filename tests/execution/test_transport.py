@@ -22,6 +22,7 @@ from robosched.problems import TransportProblem
 from robosched.problems.transport import Breakdown, RobotFailure
 from robosched.solve import solve
 from robosched.validate import makespan, validate
+from tests.helpers.paths import DATA
 
 IFAC = "instances/transport/ifac-fixed.json"
 PRESETS = ("ifac-random", "bilge-ulusoy-random", "tiny")
@@ -234,11 +235,9 @@ def test_a_move_held_at_a_full_station_during_a_replan_is_still_running() -> Non
     """Regression (found with a CP-SAT plan, whose handovers are tight): at a breakdown, a
     robot held J3 at the door of M5, which J4 occupied; the re-plan took J3's move as ended
     at its planned time, so the resumed state put both jobs on M5."""
-    from pathlib import Path
-
     from robosched.io import load_schedule
 
-    plan, _ = load_schedule(Path(__file__).parent / "data" / "execution" / "ifac-fixed-cpsat-plan.json")
+    plan, _ = load_schedule(DATA / "execution" / "ifac-fixed-cpsat-plan.json")
     p = load_problem(IFAC)
     assert validate(p, plan) == []
     for policy in ("priority", "milp"):
@@ -254,11 +253,9 @@ def test_a_plan_that_hands_a_blocking_station_over_inside_a_zone_runs() -> None:
     at one instant, and the executor once deadlocked on it at 502 (22 activities "waits
     for an activity that cannot start"). Kept so that it reproduces without a solver's
     timing."""
-    from pathlib import Path
-
     from robosched.io import load_schedule
 
-    data = Path(__file__).parent / "data" / "execution"
+    data = DATA / "execution"
     p = load_problem(data / "transport-executor-deadlock-instance.json")
     plan, _ = load_schedule(data / "transport-executor-deadlock-plan.json")
     assert validate(p, plan) == []

@@ -1,7 +1,7 @@
 """Coalition: CP-SAT, MILP and an independent brute force agree on tiny random instances.
 
 CP-SAT and MILP share ``analysis/coalition.py`` (team lists, objective scale,
-re-timing), so agreeing with each other is not enough; ``tests/coalition_bruteforce.py``
+re-timing), so agreeing with each other is not enough; ``tests/helpers/bruteforce_coalition.py``
 computes the optimum from the raw instance fields only (and is itself checked against
 plain enumeration of every team and every start below). The heuristics (rand, grp,
 priority) may never beat the optimum, and every returned schedule passes the validator.
@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 
-from coalition_bruteforce import exhaustive, optimum
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
@@ -21,6 +20,7 @@ from robosched.problems.coalition import CoalitionProblem, CoalitionRobot, Coali
 from robosched.result import Status
 from robosched.solve import solve
 from robosched.validate import objective_value, validate
+from tests.helpers.bruteforce_coalition import exhaustive, optimum
 
 CAPS = ("a", "b", "c")
 WEIGHTS = (0, 0.1, 0.25, 0.5, 1, 2)

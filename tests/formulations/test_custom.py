@@ -23,7 +23,7 @@ from robosched.problems import TemporalProblem, TemporalTask
 from robosched.result import Status
 from robosched.validate import validate
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")

@@ -3,7 +3,7 @@
 On small random instances where both exact models are exact (temporal: always, with the
 default horizon; transport: no buffers and fixed machines, see ``restriction()`` in
 robosched/analysis/transport.py), the CP-SAT and MILP optima equal the
-brute-force optimum of ``tests/bruteforce_temporal.py`` / ``tests/bruteforce_transport.py``
+brute-force optimum of ``tests/helpers/bruteforce_temporal.py`` / ``tests/helpers/bruteforce_transport.py``
 (written from the problems' docstrings; they share no code with robosched/formulations),
 infeasibility is agreed on, no reported bound exceeds the optimum, and no heuristic or
 learned method returns a schedule better than it. The brute force's own optimum schedule
@@ -17,9 +17,6 @@ from collections import Counter
 from typing import Any
 
 import pytest
-from bruteforce_temporal import solve_bruteforce as brute_temporal
-from bruteforce_transport import in_scope
-from bruteforce_transport import solve_bruteforce as brute_transport
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
@@ -30,6 +27,9 @@ from robosched.problems.transport import Job, Operation, Station, TransportProbl
 from robosched.result import Status
 from robosched.solve import solve
 from robosched.validate import makespan, validate
+from tests.helpers.bruteforce_temporal import solve_bruteforce as brute_temporal
+from tests.helpers.bruteforce_transport import in_scope
+from tests.helpers.bruteforce_transport import solve_bruteforce as brute_transport
 
 EXACT = ("cpsat", "milp")
 HAS_TORCH = importlib.util.find_spec("torch") is not None

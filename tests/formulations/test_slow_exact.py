@@ -16,7 +16,7 @@ from robosched.generators import generate
 from robosched.solve import solve
 
 pytestmark = pytest.mark.slow
-BENCH = Path(__file__).resolve().parents[2] / "shared" / "benchmarks"
+BENCH = Path(__file__).resolve().parents[3] / "shared" / "benchmarks"
 
 
 @pytest.mark.parametrize("preset", ["medium-r2", "medium-r5"])

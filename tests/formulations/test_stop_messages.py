@@ -15,7 +15,7 @@ from robosched.io import load_problem
 from robosched.result import Status
 from robosched.solve import solve
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")

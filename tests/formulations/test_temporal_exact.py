@@ -19,7 +19,7 @@ from robosched.result import Status
 from robosched.solve import solve
 from robosched.validate import validate
 
-BENCH = Path(__file__).resolve().parents[1] / ".." / "shared" / "benchmarks" / "schedulenet-r5t17-00374"
+BENCH = Path(__file__).resolve().parents[2] / ".." / "shared" / "benchmarks" / "schedulenet-r5t17-00374"
 FAST = {"threads": 1}
 
 

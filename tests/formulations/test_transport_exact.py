@@ -29,7 +29,7 @@ from robosched.result import Status
 from robosched.solve import solve
 from robosched.validate import makespan, validate
 
-BENCH = Path(__file__).resolve().parents[1] / ".." / "shared" / "benchmarks"
+BENCH = Path(__file__).resolve().parents[2] / ".." / "shared" / "benchmarks"
 FT06 = BENCH / "jssp" / "ft06.txt"
 BU = BENCH / "bilge-ulusoy" / "jobsets_and_layouts.txt"
 N_TINY = 24

@@ -5,10 +5,8 @@ the same models as before."""
 
 from __future__ import annotations
 
-import sys
 from collections import Counter
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pyomo.environ as pyo
@@ -22,10 +20,8 @@ from robosched.generators.transport import generate_one
 from robosched.problems import Job, Move, Operation, OperationRun, Schedule, Station, TransportProblem, TransportRobot
 from robosched.result import Status
 from robosched.validate import makespan, validate
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_transport_exact import BU, FT06, _swap_cell, tiny
-from test_validate_transport import MOVES, OPS, problem
+from tests.formulations.test_transport_exact import BU, FT06, _swap_cell, tiny
+from tests.validate.test_transport import MOVES, OPS, problem
 
 ROUTE = "job_route"
 
@@ -92,7 +88,7 @@ def test_makespan_without_robots_is_the_last_operation() -> None:
 
 
 # ---------------------------------------------------------------------- defect 3: exact models
-TINY13_OPTIMUM = 46  # tiny(13): proven by both models (tests/test_transport_exact.py)
+TINY13_OPTIMUM = 46  # tiny(13): proven by both models (tests/formulations/test_transport_exact.py)
 
 
 def _milp(p: TransportProblem) -> pyo.ConcreteModel:

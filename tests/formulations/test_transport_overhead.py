@@ -112,7 +112,7 @@ def test_robot_free_solve_never_imports_scipy_optimize() -> None:
 def _root() -> str:
     from pathlib import Path
 
-    return str(Path(__file__).resolve().parents[1])
+    return str(Path(__file__).resolve().parents[2])
 
 
 def _log(cm: cp.TransportCpModel, **options: object) -> list[str]:

@@ -19,7 +19,7 @@ from robosched.problems import Assignment, CoalitionProblem, CoalitionRobot, Coa
 from robosched.solve import solve
 from robosched.validate import metrics, validate
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def problem(failures: tuple[RobotFailure, ...] = ()) -> CoalitionProblem:

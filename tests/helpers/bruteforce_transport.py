@@ -29,10 +29,9 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass
 
-from bruteforce_temporal import least_solution
-
 from robosched.problems.schedule import Move, OperationRun, Schedule
 from robosched.problems.transport import TransportProblem
+from tests.helpers.bruteforce_temporal import least_solution
 
 Edge = tuple[int, int, int]
 

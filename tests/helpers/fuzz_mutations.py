@@ -1,6 +1,6 @@
 """Mutations of valid instance files and an in-process CLI runner that classifies outcomes.
 
-Shared by ``tests/test_fuzz_inputs.py`` (hypothesis drives the choices, so failures shrink)
+Shared by ``tests/cli/test_fuzz_inputs.py`` (hypothesis drives the choices, so failures shrink)
 and ``benchmarks/fuzz_inputs.py`` (a seeded ``random.Random`` drives them, for counts).
 
 A mutation is a pure function ``(data, choose) -> (new data, description)`` where
@@ -46,7 +46,7 @@ from robosched.io import load_problem, problem_to_dict
 Choose = Callable[[int], int]
 JsonPath = tuple[str | int, ...]
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 INSTANCES = REPO / "instances"
 
 MUTATIONS = ("drop", "rename", "retype", "duplicate", "extreme", "magnitude")
@@ -400,7 +400,7 @@ def reference_schedule(kind: str, data: dict[str, Any], folder: Path) -> Path:
 
 # ---------------------------------------------------------------------------- known bugs
 # Contract breaches already reported (see the xfail regression tests in
-# tests/test_fuzz_inputs.py). The hypothesis tests count them as events instead of failing,
+# tests/cli/test_fuzz_inputs.py). The hypothesis tests count them as events instead of failing,
 # so that they keep looking for new ones; the regression tests fail once they are fixed.
 # Both found so far are fixed (mixed 2-D/3-D locations; a machine as a job's end station).
 KNOWN_BUGS: dict[str, Callable[[Case], bool]] = {}

@@ -40,7 +40,7 @@ from robosched.result import Status
 from robosched.solve import solve
 from robosched.validate import objective_value, validate
 
-BENCH = Path(__file__).resolve().parents[1] / ".." / "shared" / "benchmarks"
+BENCH = Path(__file__).resolve().parents[2] / ".." / "shared" / "benchmarks"
 TEMPORAL = [
     ("edf", {}),
     ("tercio", {"max_iterations": 5}),

@@ -5,10 +5,8 @@ from __future__ import annotations
 import random
 
 import pytest
-from bruteforce_temporal import solve_bruteforce
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from test_learning import completed_small_instance
 
 from robosched.errors import InputError
 from robosched.generators import rng_for
@@ -21,6 +19,8 @@ from robosched.problems.temporal import Event, STNEdge
 from robosched.result import Status
 from robosched.solve import solve
 from robosched.validate import validate
+from tests.helpers.bruteforce_temporal import solve_bruteforce
+from tests.learning.test_temporal_gnn import completed_small_instance
 
 
 def generated(n_tasks: int, n_robots: int, seed: int) -> TemporalProblem:
@@ -239,7 +239,7 @@ def test_gnn_ls_options_are_checked() -> None:
     problem, _ = completed_small_instance()
     with pytest.raises(InputError, match="patience"):
         solve(problem, "gnn+ls", patience=0)
-    with pytest.raises(InputError, match="unknown gnn\\+ls option"):
+    with pytest.raises(InputError, match="has no option handoff"):
         solve(problem, "gnn+ls", handoff="hint")
 
 

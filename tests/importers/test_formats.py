@@ -11,7 +11,7 @@ from robosched.importers import FORMATS, read_bilge_ulusoy, read_jssp, read_sche
 from robosched.importers.bilge_ulusoy import instance_names, parse_instance_name
 from robosched.io import problem_from_dict, problem_to_dict
 
-BENCH = Path(__file__).resolve().parents[2] / "shared" / "benchmarks"
+BENCH = Path(__file__).resolve().parents[3] / "shared" / "benchmarks"
 needs_bench = pytest.mark.skipif(not BENCH.is_dir(), reason=f"benchmarks folder {BENCH} absent (a user's clone has no ../shared)")
 
 SCHEDULENET = BENCH / "schedulenet-r5t17-00374" / "00374"

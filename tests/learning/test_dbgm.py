@@ -34,7 +34,7 @@ from robosched.problems import CoalitionProblem, RobotFailure
 from robosched.solve import solve
 from robosched.validate import validate
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 FAILURE_INSTANCE = ROOT / "instances" / "coalition" / "failure-0000.json"
 
 

@@ -10,7 +10,6 @@ from typing import Any
 
 import pyomo.environ as pyo
 import pytest
-from test_cli_bad_input import COALITION, TEMPORAL, TRANSPORT, assert_one_line_error, call, edit, write
 
 from robosched.errors import InputError
 from robosched.formulations.milp.common import solve_pyomo
@@ -21,6 +20,7 @@ from robosched.problems.common import MAX_COUNT, MAX_HORIZON, MAX_TIME
 from robosched.problems.temporal import TemporalTask
 from robosched.result import Status
 from robosched.solve import solve
+from tests.cli.test_bad_input import COALITION, TEMPORAL, TRANSPORT, assert_one_line_error, call, edit, write
 
 HUGE = 10**19
 # (instance, field path to edit, the field the message names)
@@ -85,7 +85,7 @@ def test_fine_resource_weight_names_the_file(tmp_path: Path, capsys: pytest.Capt
     load_problem(inst)
 
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 FAILURE = ROOT / "instances" / "coalition" / "failure-0000.json"
 BIG = "99999999999999999999"
 

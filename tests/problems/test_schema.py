@@ -18,7 +18,7 @@ from robosched.problems.schema import SCHEMAS, schema
 
 jsonschema = pytest.importorskip("jsonschema")
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 BUNDLED = sorted((ROOT / "instances").glob("*/*.json"))
 
 

@@ -21,7 +21,6 @@ import pytest
 pytest.importorskip("distributed", reason="dask.distributed not installed (pip install 'robosched[distributed]')")
 
 from distributed import Client, LocalCluster
-from shell_start import start_robosched
 
 from robosched.errors import InputError
 from robosched.executors import ClusterSpec, parse_cluster, start_local_cluster
@@ -29,8 +28,9 @@ from robosched.io import write_json
 from robosched.report import ERROR, make_report, read_rows, run_jobs
 from robosched.report.instances import collect
 from robosched.report.pipeline import plan
+from tests.helpers.shell_start import start_robosched
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 # cpsat proves these within well under a second (the run ends before its limit), and the
 # heuristics are deterministic: the rows must be equal wherever they run
 METHODS = ["cpsat", "edf", "grp", "fifo"]
@@ -201,7 +201,7 @@ def test_ctrl_c_on_a_local_cluster_keeps_rows_and_closes_it(tmp_path: Path) -> N
     args = ["report", "-i", "coalition:6r-100t:4", "-m", "cpsat,grp", "-t", "3", "-o", str(out)]
     args += ["--cluster", "local:2", "--no-progress"]
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    proc = start_robosched(args, env=env)  # SIGINT as from a shell (tests/shell_start.py)
+    proc = start_robosched(args, env=env)  # SIGINT as from a shell (tests/helpers/shell_start.py)
     deadline = time.monotonic() + 90
     while not (out / "rows.jsonl").exists():
         assert time.monotonic() < deadline and proc.poll() is None

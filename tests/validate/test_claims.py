@@ -17,7 +17,7 @@ from robosched.result import Result, Status
 from robosched.solve import solve
 from robosched.validate.claims import false_claims, unverifiable
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 S374 = REPO / "instances" / "temporal" / "schedulenet-00374.json"
 COALITION = REPO / "instances" / "coalition" / "6r-18t-0000.json"
 

@@ -104,3 +104,58 @@ def test_temporal_validation_at_2000_tasks_is_fast() -> None:
     took = time.perf_counter() - began
     assert found and {v.constraint for v in found} == {"proximity"}
     assert took < 1.5, f"validation at 2000 tasks took {took:.2f} s"
+
+
+def naive_zones(problem, moves: list) -> list[Violation]:
+    """The former pair-by-pair zone and move-conflict checks, kept here as the reference."""
+    out = []
+    for z in problem.zones:
+        inside = [m for m in moves if m.origin in z.stations or m.destination in z.stations]
+        for i in range(len(inside)):
+            for j in range(i + 1, len(inside)):
+                a, b = inside[i], inside[j]
+                if a.robot != b.robot and overlaps(a.start, a.end, b.start, b.end):
+                    out.append(Violation("zone", (z.id, a.robot, b.robot),
+                                         f"robots {a.robot!r} and {b.robot!r} are in zone {z.id!r} at the same time"))
+    for c in problem.move_conflicts:
+        first = [m for m in moves if (m.origin, m.destination) == tuple(c.first)]
+        second = [m for m in moves if (m.origin, m.destination) == tuple(c.second)]
+        for a in first:
+            for b in second:
+                if a is not b and a.robot != b.robot and overlaps(a.start, a.end, b.start, b.end):
+                    out.append(Violation("move_conflict", (a.robot, b.robot, a.job, b.job),
+                                         f"moves {a.origin}->{a.destination} ({a.robot!r}) and "
+                                         f"{b.origin}->{b.destination} ({b.robot!r}) overlap"))
+    return out
+
+
+STATION_IDS = ("IN", "M1", "M2", "OUT")
+moves_strategy = st.lists(
+    st.tuples(st.sampled_from(["U1", "U2", "U3"]), st.sampled_from(STATION_IDS), st.sampled_from(STATION_IDS),
+              st.integers(0, 10), st.integers(-1, 4)),
+    max_size=16,
+)
+
+
+@settings(max_examples=100, deadline=None)
+@given(moves_strategy, st.sampled_from([1, 1 << 20]))
+def test_zone_and_move_conflict_sweeps_agree_with_the_pairwise_checks(rows, block) -> None:
+    from robosched.problems import Job, Move, MoveConflict, Operation, Station, TransportProblem, TransportRobot, Zone
+    from robosched.validate.transport import _check_zones
+
+    stations = (Station("IN", "tray"), Station("M1", "machine"), Station("M2", "machine"), Station("OUT", "tray"))
+    p = TransportProblem(
+        stations=stations,
+        jobs=(Job("J1", (Operation(("M1",), 1),), start="IN", end="OUT"),),
+        robots=tuple(TransportRobot(r, "IN") for r in ("U1", "U2", "U3")),
+        loaded=tuple(tuple(0 if i == j else 1 for j in range(4)) for i in range(4)),
+        empty=tuple(tuple(0 if i == j else 1 for j in range(4)) for i in range(4)),
+        zones=(Zone("trays", frozenset({"IN", "OUT"})), Zone("m1", frozenset({"M1"}))),
+        move_conflicts=(MoveConflict(("IN", "M1"), ("IN", "M2")), MoveConflict(("M1", "M2"), ("M1", "M2")),
+                        MoveConflict(("M2", "M1"), ("M1", "M2"))),
+    )
+    moves = [Move(r, f"J{k}", a, b, s, s + n) for k, (r, a, b, s, n) in enumerate(rows)]
+    found: list[Violation] = []
+    with mock.patch.object(violation, "PAIR_BLOCK", block):
+        _check_zones(p, moves, found)
+    assert found == naive_zones(p, moves)

@@ -19,7 +19,7 @@ from robosched.solve import solve
 from robosched.stn import TemporalSTN
 from robosched.validate import makespan, validate
 
-BASE = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "schedulenet-r5t17-00374"
+BASE = Path(__file__).resolve().parents[3] / "shared" / "benchmarks" / "schedulenet-r5t17-00374"
 pytestmark = pytest.mark.skipif(not BASE.is_dir(), reason=f"benchmark folder {BASE} is absent (it ships beside CI only)")
 
 

@@ -1,0 +1,1 @@
+"""Tests of the documentation (guide snippets, tour, site build)."""
