@@ -23,7 +23,7 @@ import itertools
 
 from robosched.problems.schedule import Move, OperationRun, Schedule
 from robosched.problems.transport import TransportProblem
-from robosched.validate.violation import Violation, overlaps
+from robosched.validate.violation import Violation, overlapping_index_pairs, sorted_pairs
 
 Stay = tuple[int, int, str]  # (from, to, job)
 
@@ -79,9 +79,10 @@ def _check_operations(
                 )
             )
         runs[key] = o
+    flagged = {v.ids[:2] for v in out}  # operations with a violation of their own already
     for j in problem.jobs:
         for k in range(len(j.operations)):
-            if (j.id, k) not in runs and not any(v.ids[:2] == (j.id, str(k)) for v in out):
+            if (j.id, k) not in runs and (j.id, str(k)) not in flagged:
                 out.append(
                     Violation("missing_operation", (j.id, str(k)), f"operation {k} of job {j.id!r} is not scheduled")
                 )
@@ -351,8 +352,9 @@ def _check_disruptions(
     problem: TransportProblem, schedule: Schedule, runs: dict[tuple[str, int], OperationRun], out: list[Violation]
 ) -> None:
     """Robot failures and machine breakdowns (see :mod:`robosched.problems.transport`)."""
+    robots = {r.id for r in problem.robots}
     for m in schedule.moves:
-        down = problem.failure_time(m.robot) if m.robot in {r.id for r in problem.robots} else None
+        down = problem.failure_time(m.robot) if m.robot in robots else None
         if down is not None and m.start >= down:
             out.append(
                 Violation("failure", (m.robot, m.job),
@@ -407,33 +409,51 @@ def _check_swaps(
                 )
 
 
+def _overlapping_moves(moves: list[Move]) -> list[tuple[int, int]]:
+    """Indices ``(i, j)``, ``i < j``, of the moves that share time, in double-loop order
+    (a sweep over start times, not every pair)."""
+    return sorted_pairs(overlapping_index_pairs([m.start for m in moves], [m.end for m in moves]))
+
+
+def _conflicting_pairs(first: list[Move], second: list[Move], same: bool) -> list[tuple[Move, Move]]:
+    """Every ``(a, b)``, ``a`` of ``first`` and ``b`` of ``second``, that overlap in time, in
+    the order ``for a in first: for b in second``; ``same``: the two lists are one route's
+    moves, so each overlapping pair comes both ways."""
+    if same:
+        pairs = _overlapping_moves(first)
+        both = sorted(pairs + [(j, i) for i, j in pairs])
+        return [(first[i], first[j]) for i, j in both]
+    joined = first + second
+    n = len(first)
+    cross = sorted((i, j - n) for i, j in _overlapping_moves(joined) if i < n <= j)
+    return [(first[i], second[j]) for i, j in cross]
+
+
 def _check_zones(problem: TransportProblem, moves: list[Move], out: list[Violation]) -> None:
     for z in problem.zones:
         inside = [m for m in moves if m.origin in z.stations or m.destination in z.stations]
-        for i in range(len(inside)):
-            for j in range(i + 1, len(inside)):
-                a, b = inside[i], inside[j]
-                if a.robot != b.robot and overlaps(a.start, a.end, b.start, b.end):
-                    out.append(
-                        Violation(
-                            "zone",
-                            (z.id, a.robot, b.robot),
-                            f"robots {a.robot!r} and {b.robot!r} are in zone {z.id!r} at the same time",
-                        )
+        for i, j in _overlapping_moves(inside):
+            a, b = inside[i], inside[j]
+            if a.robot != b.robot:
+                out.append(
+                    Violation(
+                        "zone",
+                        (z.id, a.robot, b.robot),
+                        f"robots {a.robot!r} and {b.robot!r} are in zone {z.id!r} at the same time",
                     )
+                )
     for c in problem.move_conflicts:
         first = [m for m in moves if (m.origin, m.destination) == tuple(c.first)]
         second = [m for m in moves if (m.origin, m.destination) == tuple(c.second)]
-        for a in first:
-            for b in second:
-                if a is not b and a.robot != b.robot and overlaps(a.start, a.end, b.start, b.end):
-                    out.append(
-                        Violation(
-                            "move_conflict",
-                            (a.robot, b.robot, a.job, b.job),
-                            f"moves {a.origin}->{a.destination} ({a.robot!r}) and {b.origin}->{b.destination} ({b.robot!r}) overlap",
-                        )
+        for a, b in _conflicting_pairs(first, second, tuple(c.first) == tuple(c.second)):
+            if a.robot != b.robot:
+                out.append(
+                    Violation(
+                        "move_conflict",
+                        (a.robot, b.robot, a.job, b.job),
+                        f"moves {a.origin}->{a.destination} ({a.robot!r}) and {b.origin}->{b.destination} ({b.robot!r}) overlap",
                     )
+                )
 
 
 def transport_metrics(problem: TransportProblem, schedule: Schedule) -> dict[str, float]:
