@@ -338,6 +338,24 @@ def build(problem: TemporalProblem, horizon: int | None = None) -> TemporalCpMod
     With a ``horizon`` smaller than :func:`safe_horizon`, "infeasible" only means "no
     schedule within that horizon". The model is the constraint families of
     :data:`FAMILIES`, in that order, and minimises the makespan.
+
+    Parameters
+    ----------
+    problem
+        The temporal instance.
+    horizon
+        The latest time any variable may take; ``None``: :func:`safe_horizon`.
+
+    Returns
+    -------
+    TemporalCpModel
+        The CP-SAT model and every variable (start, end, presence per task and robot,
+        makespan), for a user to extend before :func:`solve_model`.
+
+    Raises
+    ------
+    robosched.errors.InputError
+        ``problem`` is not a temporal problem.
     """
     if not isinstance(problem, TemporalProblem):
         raise InputError("problem", f"expected a temporal problem, got {getattr(problem, 'kind', type(problem).__name__)}")
