@@ -122,6 +122,8 @@ def _validated(problem: Problem, result: Result) -> Result:
 
     if result.schedule is None or not result.status.has_schedule:
         return result
+    # the one check of the result: where the method checked this same schedule object
+    # already (heuristic_result does), validate() gives that verdict instead of running again
     violations = validate(problem, result.schedule)
     if violations:
         listed = "; ".join(str(v) for v in violations[:10])

@@ -7,6 +7,8 @@ everywhere (results, reports, tests).
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from typing import Any
 
 from robosched.problems import CoalitionProblem, Problem, Schedule, TemporalProblem, TransportProblem
@@ -15,12 +17,23 @@ from robosched.validate.temporal import temporal_metrics, validate_temporal
 from robosched.validate.transport import transport_metrics, validate_transport
 from robosched.validate.violation import Violation
 
+#: How many recent verdicts :func:`validate` keeps. Why: a heuristic checks its schedule
+#: before it calls it feasible (so a direct call never returns an invalid one), and
+#: :func:`robosched.contract.enforce` checks every result again inside ``solve()``; both
+#: ask about the same two objects, so the second answer comes from here and each returned
+#: schedule is validated once. Problems and schedules are immutable; the entries hold
+#: them, so an id cannot be reused while its verdict is kept.
+RECENT_VERDICTS = 4
+_recent: OrderedDict[tuple[int, int], tuple[Problem, Schedule, tuple[Violation, ...]]] = OrderedDict()
+_recent_lock = threading.Lock()
+
 
 def validate(problem: Problem, schedule: Schedule) -> list[Violation]:
     """Every violated constraint of ``schedule`` for ``problem`` (empty: feasible).
 
     Why independent: it shares no code with any solver, so a solver's claim is checked,
-    not repeated.
+    not repeated. The same two objects asked about again get the verdict already found
+    (:data:`RECENT_VERDICTS`).
 
     Parameters
     ----------
@@ -39,6 +52,22 @@ def validate(problem: Problem, schedule: Schedule) -> list[Violation]:
     TypeError
         ``problem`` is not a robosched problem.
     """
+    key = (id(problem), id(schedule))
+    with _recent_lock:
+        hit = _recent.get(key)
+        if hit is not None and hit[0] is problem and hit[1] is schedule:
+            _recent.move_to_end(key)
+            return list(hit[2])
+    found = list(_check(problem, schedule))
+    with _recent_lock:
+        _recent[key] = (problem, schedule, tuple(found))
+        while len(_recent) > RECENT_VERDICTS:
+            _recent.popitem(last=False)
+    return found
+
+
+def _check(problem: Problem, schedule: Schedule) -> list[Violation]:
+    """The kind's validator, run now."""
     if isinstance(problem, TemporalProblem):
         return validate_temporal(problem, schedule)
     if isinstance(problem, CoalitionProblem):
