@@ -1,4 +1,5 @@
-"""Regression tests for the coalition defects of issue 8 (10, 13, 14).
+"""Coalition failures and adaptation: pricing a kept task and fixed robots, the saved failed
+instance, failures at time 0, dead ends and proven infeasibility.
 
 The instance files are copies of ``shared/regressions/coalition/`` (see its README), kept
 in ``tests/data/regressions/coalition/`` so the suite does not depend on that folder.
@@ -36,7 +37,7 @@ def _helper_case() -> tuple[CoalitionProblem, object, RobotFailure]:
     return load_problem(HELPER_INSTANCE), plan, RobotFailure("C", 4)
 
 
-# ------------------------------------------------------------------ defect 13
+# ------------------------------------------------------------------ adapt prices a kept task
 @pytest.mark.parametrize("method", ["cpsat", "milp"])
 def test_13_adapt_prices_a_kept_task_with_a_larger_team_than_needed(method: str) -> None:
     """Kept task W runs on [C, B] although C alone can do it: its excess payload is
@@ -83,7 +84,7 @@ def test_13_cli_command_of_the_report(tmp_path: Path) -> None:
     assert math.isclose(data["objective"], 8.7) and math.isclose(data["objective"], data["metrics"]["weighted"])
 
 
-# ------------------------------------------------------------------ defect 10
+# ------------------------------------------------------------------ adapt saves the failed instance
 @pytest.mark.parametrize("method", ["cpsat", "milp"])
 def test_10_adapt_saves_the_failed_instance_and_its_metrics_agree_with_validate(tmp_path: Path, method: str) -> None:
     out, failed = tmp_path / "adapted.json", tmp_path / "failed.json"
@@ -119,7 +120,7 @@ def test_10_adapt_saves_the_failed_instance_and_its_metrics_agree_with_validate(
     assert math.isclose(written["objective"], objective_value(saved, schedule))
 
 
-# ------------------------------------------------------------------ defect 14
+# ------------------------------------------------------------------ a failure at time 0
 @pytest.mark.parametrize("method", HEURISTICS)
 def test_14_a_failure_at_time_0_is_a_failure(method: str) -> None:
     problem = load_problem(DATA / "heuristic-fail-at-0.json")

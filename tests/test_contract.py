@@ -1,7 +1,6 @@
 """The enforced result contract (robosched.contract) and the shared CP-SAT run layer.
 
-Each test names the issue-8 defect it pins; every one failed on the code before the
-contract existed.
+Every test here failed on the code before the contract existed.
 """
 
 from __future__ import annotations
@@ -20,13 +19,10 @@ from robosched.formulations.cpsat import temporal as cp_temporal
 from robosched.formulations.milp import coalition as milp_coalition
 from robosched.formulations.milp import temporal as milp_temporal
 from robosched.generators import generate
-from robosched.io import load_problem
 from robosched.problems import TemporalProblem, TemporalTask
 from robosched.result import Result, Status, relative_gap
 from robosched.solve import solve
 from robosched.validate import objective_value, validate
-
-INSTANCE_00374 = "instances/temporal/schedulenet-00374.json"
 
 
 @pytest.fixture(scope="module")
@@ -34,14 +30,7 @@ def coalition_6r18t():
     return generate("coalition", "6r-18t", 1, 0)[0]
 
 
-@pytest.fixture(scope="module")
-def temporal_00374():
-    from pathlib import Path
-
-    return load_problem(Path(__file__).resolve().parents[1] / INSTANCE_00374)
-
-
-# ------------------------------------------------------------------ defect 1
+# ------------------------------------------------------------------ coalition cpsat gap limit stop
 def test_coalition_cpsat_gap_limit_stop_is_not_optimal(coalition_6r18t) -> None:
     r = solve(coalition_6r18t, "cpsat", time_limit=20, threads=1, relative_gap_limit=0.5)
     assert r.status is Status.FEASIBLE, r.message
@@ -56,10 +45,10 @@ def test_coalition_cpsat_optimum_is_proved_and_matches_the_validator(coalition_6
     assert r.objective == pytest.approx(objective_value(coalition_6r18t, r.schedule))
 
 
-# ------------------------------------------------------------------ defect 2
+# ------------------------------------------------------------------ short user horizon gives unknown
 @pytest.mark.parametrize("method", ["cpsat", "milp"])
-def test_short_user_horizon_gives_unknown_not_infeasible(temporal_00374, method) -> None:
-    r = solve(temporal_00374, method, time_limit=10, threads=1, horizon=20)
+def test_short_user_horizon_gives_unknown_not_infeasible(temporal_tiny, method) -> None:
+    r = solve(temporal_tiny, method, time_limit=10, threads=1, horizon=20)
     assert r.status is Status.UNKNOWN, r.message
     assert "horizon 20" in r.message
     # "nothing ends by 20" proves the optimum (34) is above 20
@@ -75,9 +64,9 @@ def test_safe_horizon_infeasibility_is_still_a_proof() -> None:
         assert solve(p, method, time_limit=10, threads=1).status is Status.INFEASIBLE
 
 
-# ------------------------------------------------------------------ defect 3 (temporal, coalition)
-def test_cpsat_custom_objective_is_reported_as_custom(temporal_00374) -> None:
-    m = cp_temporal.build(temporal_00374)
+# ------------------------------------------------------------------ infeasibility proofs, temporal and coalition
+def test_cpsat_custom_objective_is_reported_as_custom(temporal_tiny) -> None:
+    m = cp_temporal.build(temporal_tiny)
     m.model.minimize(10 * m.makespan + sum(m.end.values()))
     r = cp_temporal.solve_model(m, time_limit=20, threads=1)
     assert r.metrics["objective_source"] == "custom"
@@ -87,11 +76,11 @@ def test_cpsat_custom_objective_is_reported_as_custom(temporal_00374) -> None:
     assert r.objective == 10 * ms + sum(a.end for a in r.schedule.assignments)
 
 
-def test_milp_custom_objective_is_reported_as_custom(temporal_00374) -> None:
-    m = milp_temporal.build(temporal_00374)
+def test_milp_custom_objective_is_reported_as_custom(temporal_tiny) -> None:
+    m = milp_temporal.build(temporal_tiny)
     m.makespan_obj.deactivate()
     m.custom = pyo.Objective(expr=m.Cmax + 0.5)
-    r = milp_temporal.solve_model(m, temporal_00374, time_limit=30, threads=1)
+    r = milp_temporal.solve_model(m, temporal_tiny, time_limit=30, threads=1)
     assert r.metrics["objective_source"] == "custom"
     assert r.status is Status.OPTIMAL and r.objective == pytest.approx(34.5) == pytest.approx(r.bound)
 
@@ -118,35 +107,35 @@ def test_coalition_cpsat_custom_objective(coalition_6r18t) -> None:
     assert r.objective == pytest.approx(r.metrics["custom_objective_on_schedule"])
 
 
-# ------------------------------------------------------------------ defect 4
-def test_heuristic_bound_above_its_schedule_is_reported(temporal_00374, monkeypatch) -> None:
+# ------------------------------------------------------------------ heuristic bound above its schedule
+def test_heuristic_bound_above_its_schedule_is_reported(temporal_tiny, monkeypatch) -> None:
     import robosched.heuristics.edf as edf
 
     monkeypatch.setattr(edf, "lower_bound", lambda problem, stn=None: 1000.0)
-    r = solve(temporal_00374, "edf", time_limit=5)
+    r = solve(temporal_tiny, "edf", time_limit=5)
     assert r.status is Status.UNKNOWN
     assert "bound 1000" in r.message and "above the objective" in r.message
 
 
-# ------------------------------------------------------------------ defect 11 and the run layer
+# ------------------------------------------------------------------ the run layer
 @pytest.mark.parametrize("kind", ["temporal", "coalition"])
-def test_repeated_cpsat_parameter_is_set_not_a_traceback(kind, temporal_00374, coalition_6r18t) -> None:
-    p = temporal_00374 if kind == "temporal" else coalition_6r18t
+def test_repeated_cpsat_parameter_is_set_not_a_traceback(kind, temporal_tiny, coalition_6r18t) -> None:
+    p = temporal_tiny if kind == "temporal" else coalition_6r18t
     r = solve(p, "cpsat", time_limit=20, threads=2, subsolvers=["default_lp", "core"])
     assert r.status is Status.OPTIMAL
     with pytest.raises(InputError, match="subsolvers"):
         solve(p, "cpsat", time_limit=5, threads=2, subsolvers=[1, 2])
 
 
-def test_cpsat_text_format_parameters(temporal_00374) -> None:
-    r = solve(temporal_00374, "cpsat", time_limit=20, threads=1, parameters="linearization_level: 2 cp_model_probing_level: 1")
+def test_cpsat_text_format_parameters(temporal_tiny) -> None:
+    r = solve(temporal_tiny, "cpsat", time_limit=20, threads=1, parameters="linearization_level: 2 cp_model_probing_level: 1")
     assert r.status is Status.OPTIMAL and r.objective == 34
     with pytest.raises(InputError, match="text format"):
-        solve(temporal_00374, "cpsat", time_limit=5, threads=1, parameters="no_such_field: 3")
+        solve(temporal_tiny, "cpsat", time_limit=5, threads=1, parameters="no_such_field: 3")
 
 
-def test_cpsat_trace_is_anytime_and_monotone(temporal_00374) -> None:
-    r = solve(temporal_00374, "cpsat", time_limit=20, threads=1)
+def test_cpsat_trace_is_anytime_and_monotone(temporal_tiny) -> None:
+    r = solve(temporal_tiny, "cpsat", time_limit=20, threads=1)
     times = [p.time for p in r.trace]
     assert times == sorted(times)
     bounds = [p.bound for p in r.trace if p.bound is not None]
@@ -155,20 +144,20 @@ def test_cpsat_trace_is_anytime_and_monotone(temporal_00374) -> None:
     assert incumbents == sorted(incumbents, reverse=True) and incumbents[-1] == 34
 
 
-def test_cpsat_reports_whether_the_warm_start_was_accepted(temporal_00374) -> None:
-    opt = solve(temporal_00374, "cpsat", time_limit=20, threads=1)
-    r = solve(temporal_00374, "cpsat", time_limit=20, threads=1, warm_start=opt.schedule)
+def test_cpsat_reports_whether_the_warm_start_was_accepted(temporal_tiny) -> None:
+    opt = solve(temporal_tiny, "cpsat", time_limit=20, threads=1)
+    r = solve(temporal_tiny, "cpsat", time_limit=20, threads=1, warm_start=opt.schedule)
     assert r.metrics["warm_start"] == "accepted"
 
 
-def test_cpsat_warm_start_fallback_says_where_the_schedule_came_from(temporal_00374) -> None:
-    start = solve(temporal_00374, "edf", time_limit=5).schedule
-    r = solve(temporal_00374, "cpsat", time_limit=5, threads=1, warm_start=start, stop_after_presolve=True)
+def test_cpsat_warm_start_fallback_says_where_the_schedule_came_from(temporal_tiny) -> None:
+    start = solve(temporal_tiny, "edf", time_limit=5).schedule
+    r = solve(temporal_tiny, "cpsat", time_limit=5, threads=1, warm_start=start, stop_after_presolve=True)
     assert r.status is Status.FEASIBLE and r.source == "warm_start"
     assert Result.from_dict(r.to_dict()).source == "warm_start"
 
 
-def test_default_threads_are_explicit(temporal_00374, monkeypatch) -> None:
+def test_default_threads_are_explicit(temporal_tiny, monkeypatch) -> None:
     from robosched.threads import default_threads
 
     seen = {}
@@ -179,16 +168,16 @@ def test_default_threads_are_explicit(temporal_00374, monkeypatch) -> None:
         return real(*args, **kwargs)
 
     monkeypatch.setattr(cp_temporal, "solve_model", spy)
-    solve(temporal_00374, "cpsat", time_limit=10)
+    solve(temporal_tiny, "cpsat", time_limit=10)
     assert seen["threads"] == default_threads() >= 1
     with pytest.raises(InputError, match="threads"):
-        solve(temporal_00374, "cpsat", time_limit=10, threads=0)
+        solve(temporal_tiny, "cpsat", time_limit=10, threads=0)
 
 
 @pytest.mark.parametrize("bad", [0, -5, math.nan, math.inf])
-def test_solve_refuses_a_bad_time_limit(temporal_00374, bad) -> None:
+def test_solve_refuses_a_bad_time_limit(temporal_tiny, bad) -> None:
     with pytest.raises(InputError, match="time_limit"):
-        solve(temporal_00374, "edf", time_limit=bad)
+        solve(temporal_tiny, "edf", time_limit=bad)
 
 
 # ------------------------------------------------------------------ the central contract
@@ -206,7 +195,7 @@ def _honest(problem, **_):
     return solve(problem, "edf", time_limit=5)
 
 
-def test_contract_covers_a_newly_registered_method(temporal_00374, monkeypatch) -> None:
+def test_contract_covers_a_newly_registered_method(temporal_tiny, monkeypatch) -> None:
     def claims_optimal(problem, **kw):
         r = _honest(problem)
         return replace(r, status=Status.OPTIMAL, bound=r.objective - 3)
@@ -225,26 +214,26 @@ def test_contract_covers_a_newly_registered_method(temporal_00374, monkeypatch) 
 
     for fn in (claims_optimal, wrong_objective, bound_too_high, overwrites_metrics):
         _register(monkeypatch, fn.__name__, fn)
-    truth = _honest(temporal_00374)
+    truth = _honest(temporal_tiny)
 
-    r = solve(temporal_00374, "claims_optimal", time_limit=5)
+    r = solve(temporal_tiny, "claims_optimal", time_limit=5)
     assert r.status is Status.FEASIBLE and "not proved optimal" in r.message
 
-    r = solve(temporal_00374, "wrong_objective", time_limit=5)
+    r = solve(temporal_tiny, "wrong_objective", time_limit=5)
     assert r.status is Status.UNKNOWN
     assert f"objective {truth.objective - 1:g}" in r.message and f"is {truth.objective:g}" in r.message
 
-    r = solve(temporal_00374, "bound_too_high", time_limit=5)
+    r = solve(temporal_tiny, "bound_too_high", time_limit=5)
     assert r.status is Status.UNKNOWN and "above the objective" in r.message
     assert r.gap is not None and r.gap < 0  # shown, never hidden as a zero gap
 
-    r = solve(temporal_00374, "overwrites_metrics", time_limit=5)
+    r = solve(temporal_tiny, "overwrites_metrics", time_limit=5)
     assert r.metrics["makespan"] == truth.objective
 
 
-def test_contract_passes_an_honest_result_unchanged(temporal_00374) -> None:
-    r = solve(temporal_00374, "cpsat", time_limit=20, threads=1)
-    assert enforce(temporal_00374, r) == r
+def test_contract_passes_an_honest_result_unchanged(temporal_tiny) -> None:
+    r = solve(temporal_tiny, "cpsat", time_limit=20, threads=1)
+    assert enforce(temporal_tiny, r) == r
 
 
 def test_relative_gap_is_not_clipped() -> None:
@@ -266,7 +255,7 @@ def test_report_does_not_count_a_returned_warm_start_as_solved() -> None:
     assert solved == {"cpsat": False, "edf": True}
 
 
-def test_every_registered_method_goes_through_the_contract(monkeypatch, temporal_00374) -> None:
+def test_every_registered_method_goes_through_the_contract(monkeypatch, temporal_tiny) -> None:
     calls = []
     import robosched.contract as contract
 
@@ -278,6 +267,6 @@ def test_every_registered_method_goes_through_the_contract(monkeypatch, temporal
 
     monkeypatch.setattr(contract, "enforce", spy)
     for method in ("edf", "priority", "tercio"):
-        r = solve(temporal_00374, method, time_limit=60)
-        assert r.schedule is not None and validate(temporal_00374, r.schedule) == []
+        r = solve(temporal_tiny, method, time_limit=60)
+        assert r.schedule is not None and validate(temporal_tiny, r.schedule) == []
     assert calls[-3:] == ["edf", "priority", "tercio"]

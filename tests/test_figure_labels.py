@@ -1,5 +1,5 @@
-"""Gantt charts, simulate's chart and summary, and training curves say what they show
-(issue 32, item 23): axis labels, colours with a legend, deadlines on their task's row,
+"""Gantt charts, simulate's chart and summary, and training curves say what they show:
+axis labels, colours with a legend, deadlines on their task's row,
 zero-duration and lost tasks drawn, no Python None in the summary, integer epoch ticks,
 whole progress lines off a terminal."""
 

@@ -1,4 +1,4 @@
-"""Gantt charts say what they mean (issue 8, defect 17): neighbouring tasks differ in colour,
+"""Gantt charts say what they mean: neighbouring tasks differ in colour,
 a subteam shares colour and label, transport is coloured by job, failures, deadlines and the
 makespan are drawn, labels that do not fit are dropped, and the title carries the objective."""
 

@@ -1,5 +1,5 @@
-"""Objectives come back on their lattice, without float noise, for every method (issue
-32, item 8): the contract rounds them once, centrally."""
+"""Objectives come back on their lattice, without float noise, for every method:
+the contract rounds them once, centrally."""
 
 from __future__ import annotations
 

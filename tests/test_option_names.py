@@ -1,5 +1,5 @@
-"""Every method refuses an option it does not take, naming the closest one (issue 32,
-item 7): the MILPs used to pass any name to HiGHS, which ignored a misspelt one."""
+"""Every method refuses an option it does not take, naming the closest one
+: the MILPs used to pass any name to HiGHS, which ignored a misspelt one."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """Names and ids from files cannot drive the terminal, turn into Markdown links, or make a
-figure's title take minutes to lay out (issue 32, item 21)."""
+figure's title take minutes to lay out."""
 
 from __future__ import annotations
 

@@ -62,7 +62,7 @@ def test_adapt_a_robot_that_already_fails_keeps_the_earlier_failure(tmp_path: Pa
 def test_adapt_says_its_optimum_is_given_the_executed_prefix(tmp_path: Path) -> None:
     """tiny-0000, R2 failing at 9: the adapted plan is optimal at 25 with the kept tasks where
     they ran, but the saved instance solved alone reaches 21.1, so a bare "optimal 25" was
-    false for it (issue 32, item 4). The claim is now conditional, in message and metrics."""
+    false for it. The claim is now conditional, in message and metrics."""
     from robosched.solve import solve
 
     instance = ROOT / "instances" / "coalition" / "tiny-0000.json"

@@ -1,4 +1,4 @@
-"""Issue 8, input and command-line defects 5, 6, 7, 8, 9, 15 and 18: misspelt fields,
+"""The command line's contract: misspelt fields,
 time limits, Ctrl-C, validate's instance check, --out naming a folder, rich markup in
 user text, and the live status line."""
 
@@ -54,7 +54,7 @@ def renamed(data: Any, old: str, new: str) -> Any:
     return data
 
 
-# ---------------------------------------------------------------------------- defect 5
+# ---------------------------------------------------------------------------- misspelt fields are refused
 def test_misspelt_fields_are_refused_with_the_closest_name(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     base = json.loads(S374.read_text())
     bad = write(tmp_path / "bad.json", renamed(renamed(base, "deadline", "dedline"), "waits", "wiats"))
@@ -134,7 +134,7 @@ def test_misspelt_schedule_fields_are_refused(tmp_path: Path) -> None:
         load_schedule(row)
 
 
-# ---------------------------------------------------------------------------- defect 6
+# ---------------------------------------------------------------------------- bad time limits are refused everywhere
 @pytest.mark.parametrize("value", ["-5", "0", "nan", "inf", "-inf"])
 @pytest.mark.parametrize("command", ["solve", "adapt", "report"])
 def test_bad_time_limits_are_refused_everywhere(
@@ -159,7 +159,7 @@ def test_negative_threads_are_refused(tmp_path: Path, capsys: pytest.CaptureFixt
     assert not (tmp_path / "r.json").exists()
 
 
-# ---------------------------------------------------------------------------- defect 8
+# ---------------------------------------------------------------------------- validate refuses a result for another
 def test_validate_refuses_a_result_for_another_instance_or_kind(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -181,7 +181,7 @@ def test_validate_refuses_an_instance_file_as_the_schedule(capsys: pytest.Captur
     assert "instance file, not a schedule or result file" in err
 
 
-# ---------------------------------------------------------------------------- defect 9
+# ---------------------------------------------------------------------------- out naming a directory fails before
 @pytest.mark.parametrize("option", ["--out", "--gantt"])
 def test_out_naming_a_directory_fails_before_solving(
     option: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
@@ -201,7 +201,7 @@ def test_adapt_and_import_check_their_outputs_first(tmp_path: Path, capsys: pyte
     assert code == 2 and "is a directory" in err
 
 
-# ---------------------------------------------------------------------------- defect 15
+# ---------------------------------------------------------------------------- info shows coalition capabilities and payloads
 def test_info_shows_coalition_capabilities_and_payloads(capsys: pytest.CaptureFixture[str]) -> None:
     problem = load_problem(COALITION)
     code, out, _ = run_cli(["info", str(COALITION)], capsys)
@@ -220,7 +220,7 @@ def test_user_text_with_markup_is_printed_verbatim(tmp_path: Path, capsys: pytes
     assert "[bold]x[/bold] [red]" in out and "[weird].json" in out
 
 
-# ---------------------------------------------------------------------------- defect 18
+# ---------------------------------------------------------------------------- live status line shows incumbent bound
 def test_live_status_line_shows_incumbent_bound_gap_and_notes() -> None:
     from rich.console import Console
 
@@ -249,7 +249,7 @@ def test_no_status_line_off_a_terminal_and_quiet_accepted(capsys: pytest.Capture
     ]
 
 
-# ---------------------------------------------------------------------------- defect 7
+# ---------------------------------------------------------------------------- ctrl c during a milp solve
 def _interrupt(args: list[str], after: float, cwd: Path) -> tuple[int, str, str, float]:
     """Run ``robosched ARGS``, send SIGINT to its process group ``after`` s later."""
     env = {**os.environ, "PYTHONPATH": str(REPO)}

@@ -1,4 +1,4 @@
-"""Fuzzing the CLI with mutated instance files (issue 8, "Fuzzing and differential tests").
+"""Fuzzing the CLI with mutated instance files.
 
 Every example takes a valid instance (shipped in ``instances/`` or freshly generated),
 applies one or two mutations (drop / rename / retype / duplicate / extreme value, at any

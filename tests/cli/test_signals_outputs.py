@@ -1,4 +1,4 @@
-"""Signals, worker processes and the files robosched writes into output folders (issue 32, section 3).
+"""Signals, worker processes and the files robosched writes into output folders.
 
 Real signals go to a real ``robosched`` child process (started as a shell would, see
 tests/helpers/shell_start.py), on small generated or bundled instances.

@@ -1,4 +1,4 @@
-"""Issue 14: executing plans under noise and robot failures, with and without re-planning."""
+"""Executing plans under noise and robot failures, with and without re-planning."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Issue 14, transport: robot failures and machine breakdowns in the kind, the executor, re-planning."""
+"""Transport execution: robot failures and machine breakdowns in the kind, the executor, re-planning."""
 
 from __future__ import annotations
 

@@ -133,7 +133,7 @@ def test_brute_force_equals_plain_enumeration(problem: CoalitionProblem) -> None
 def test_adapt_cpsat_and_milp_agree_with_the_validator(problem: CoalitionProblem, data: st.DataObject) -> None:
     """Failure adaptation of a plan whose rows may list helper robots beyond a minimal
     team (valid, and priced by every listed robot): both back-ends give the same optimum,
-    equal to the validator's objective of their schedule (defect 13's class of bug)."""
+    equal to the validator's objective of their schedule."""
     from dataclasses import replace
 
     from robosched.adapt import adapt, with_failure

@@ -1,4 +1,4 @@
-"""What a result's message says is true (issue 32, item 6): a stop is named by its real
+"""What a result's message says is true: a stop is named by its real
 cause, and a rejection gives CP-SAT's reason."""
 
 from __future__ import annotations

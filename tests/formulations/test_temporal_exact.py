@@ -18,6 +18,7 @@ from robosched.problems import Assignment, Event, Schedule, STNEdge, TemporalPro
 from robosched.result import Status
 from robosched.solve import solve
 from robosched.validate import validate
+from tests.helpers.temporal import task, temporal
 
 BENCH = Path(__file__).resolve().parents[2] / ".." / "shared" / "benchmarks" / "schedulenet-r5t17-00374"
 FAST = {"threads": 1}
@@ -143,15 +144,9 @@ def test_invalid_warm_start_does_not_narrow_the_horizon() -> None:
 
 # ---------------------------------------------------------------------------- infeasibility
 def _chain_problem(deadline: int) -> TemporalProblem:
-    return TemporalProblem(
-        robots=("0", "1"),
-        tasks=(
-            TemporalTask("a", {"0": 4, "1": 5}),
-            TemporalTask("b", {"0": 3}),
-            TemporalTask("c", {"1": 2}, deadline=deadline),
-        ),
-        waits=(Wait("a", "b", 1), Wait("b", "c", 2)),
-        proximity=None,
+    return temporal(
+        (task("a", {"0": 4, "1": 5}), task("b", {"0": 3}), task("c", {"1": 2}, deadline=deadline)),
+        waits=[("a", "b", 1), ("b", "c", 2)],
     )
 
 
@@ -167,12 +162,10 @@ def test_deadline_below_chain_finish_is_explained() -> None:
 
 def test_negative_stn_cycle_is_named() -> None:
     # a must finish within 3 of b's start, but b waits 5 after a finishes
-    p = TemporalProblem(
-        robots=("0", "1"),
-        tasks=(TemporalTask("a", {"0": 2}), TemporalTask("b", {"1": 2})),
-        waits=(Wait("a", "b", 5),),
-        stn_edges=(STNEdge(Event("a", "finish"), Event("b", "start"), 3),),
-        proximity=None,
+    p = temporal(
+        (task("a", {"0": 2}), task("b", {"1": 2})),
+        waits=[("a", "b", 5)],
+        edges=[STNEdge(Event("a", "finish"), Event("b", "start"), 3)],
     )
     reason = explain_infeasibility(p)
     assert reason is not None and "negative cycle" in reason

@@ -1,6 +1,6 @@
-"""Issue 8, transport: the validator lists every violation and follows the problem's
-makespan definition (defect 12); the exact models report what the solver established,
-for the model that was solved (defect 3); the CP-SAT run layer; the split builders give
+"""Transport: the validator lists every violation and follows the problem's makespan
+definition; the exact models report what the solver established, for the model that was
+solved; the CP-SAT run layer; the split builders give
 the same models as before."""
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from tests.validate.test_transport import MOVES, OPS, problem
 ROUTE = "job_route"
 
 
-# ---------------------------------------------------------------------- defect 12: validator
+# ---------------------------------------------------------------------- validator
 def test_route_errors_of_every_job_are_listed() -> None:
     """Both jobs are picked up where they are not: each gets its violation (the old
     validator stopped at the first job)."""
@@ -87,7 +87,7 @@ def test_makespan_without_robots_is_the_last_operation() -> None:
     assert validate(p, s) == [] and makespan(p, s) == 5
 
 
-# ---------------------------------------------------------------------- defect 3: exact models
+# ---------------------------------------------------------------------- exact models
 TINY13_OPTIMUM = 46  # tiny(13): proven by both models (tests/formulations/test_transport_exact.py)
 
 
@@ -194,10 +194,10 @@ def test_cpsat_default_threads_come_from_the_shared_default() -> None:
     assert f"num_workers: {default_threads()}" in text or default_threads() == 1
 
 
-# ---------------------------------------------------------------------- item 4: split builders
+# ---------------------------------------------------------------------- split builders
 # (variables, constraints) of each model, and the proven optimum, recorded on the builders
 # before they were split into constraint families (commit a04d461). ft06: 181 constraints
-# since issue 12 (was 182): without robots the makespan no longer carries the trivial bound,
+# since the robot-free makespan changed (was 182): without robots the makespan no longer carries the trivial bound,
 # which kept CP-SAT's presolve from rewriting it as precedences.
 SIZES = {
     "tiny0": ((89, 109), (69, 147), 47),

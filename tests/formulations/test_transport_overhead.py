@@ -1,4 +1,4 @@
-"""Overhead of the transport CP-SAT method on instances without robots (issue 12).
+"""Overhead of the transport CP-SAT method on instances without robots.
 
 The robot-free relaxation must not run where it is the model itself, and the robot bound
 must not import scipy.optimize for an instance without robots. Checked through the

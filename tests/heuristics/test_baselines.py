@@ -74,7 +74,7 @@ def check(problem, method: str, **options):
         lb = cheap_bound(problem)
         assert lb is None or lb <= r.objective  # the bound a heuristic reports is valid
         assert len(r.trace) == 1 and r.trace[0].objective == r.objective
-    elif r.status is Status.INFEASIBLE:  # only where the coalition presolve proves it (issue 8, defect 14)
+    elif r.status is Status.INFEASIBLE:  # only where the coalition presolve proves it
         from robosched.analysis.coalition import explain_infeasible
 
         assert isinstance(problem, CoalitionProblem) and r.message == explain_infeasible(problem)

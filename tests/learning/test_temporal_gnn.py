@@ -19,11 +19,12 @@ from robosched.learning.temporal.network import RoboGNN, collate
 from robosched.learning.temporal.rollout import greedy_rollout, rollout
 from robosched.learning.temporal.state import NODE_FEATURES, ScheduleState
 from robosched.learning.temporal.train import TrainSettings, load_checkpoint, train
-from robosched.problems import Proximity, TemporalProblem, TemporalTask, Wait
+from robosched.problems import Proximity, TemporalProblem, TemporalTask
 from robosched.problems.schedule import Assignment, Schedule
 from robosched.result import Result, Status
 from robosched.solve import solve
 from robosched.validate import validate
+from tests.helpers.temporal import task, temporal
 
 
 def generated(n_tasks: int, n_robots: int, seed: int) -> TemporalProblem:
@@ -117,13 +118,8 @@ def test_valid_mask_is_exactly_the_consistent_appends(seed: int, n: int, r: int,
 
 def test_lookahead_prunes_a_sure_dead_end() -> None:
     # A (deadline 5) and B are close: after B, A could only start at 5 and end at 10
-    problem = TemporalProblem(
-        robots=("0", "1"),
-        tasks=(
-            TemporalTask("B", {"0": 5, "1": 5}, location=(1, 1)),
-            TemporalTask("A", {"0": 5, "1": 5}, deadline=5, location=(1, 2)),
-        ),
-        proximity=Proximity(1.0),
+    problem = temporal(
+        (task("B", 5, location=(1, 1)), task("A", 5, deadline=5, location=(1, 2))), proximity=Proximity(1.0)
     )
     plain = ScheduleState(problem, lookahead=False).valid_mask()
     pruned = ScheduleState(problem).valid_mask()
@@ -154,13 +150,8 @@ class _FirstPair(torch.nn.Module):
 
 def test_dead_end_is_reported_not_an_infeasible_schedule() -> None:
     # two close tasks that must both end by 5: consistent as an STN, impossible to order
-    problem = TemporalProblem(
-        robots=("0", "1"),
-        tasks=(
-            TemporalTask("A", {"0": 5, "1": 5}, deadline=5, location=(1, 1)),
-            TemporalTask("B", {"0": 5, "1": 5}, deadline=5, location=(1, 1)),
-        ),
-        proximity=Proximity(1.0),
+    problem = temporal(
+        (task("A", 5, deadline=5, location=(1, 1)), task("B", 5, deadline=5, location=(1, 1))), proximity=Proximity(1.0)
     )
     out = greedy_rollout(problem, _FirstPair())
     assert out.schedule is None and "dead end" in out.message and "A" in out.message
@@ -242,13 +233,8 @@ def test_backtracking_from_sparse_snapshots_takes_the_same_path(monkeypatch, pre
 
 def test_exhausted_search_and_time_limit_are_reported() -> None:
     # A and B close, both due by 5: every order dead-ends, the search runs out of pairs
-    problem = TemporalProblem(
-        robots=("0", "1"),
-        tasks=(
-            TemporalTask("A", {"0": 5, "1": 5}, deadline=5, location=(1, 1)),
-            TemporalTask("B", {"0": 5, "1": 5}, deadline=5, location=(1, 1)),
-        ),
-        proximity=Proximity(1.0),
+    problem = temporal(
+        (task("A", 5, deadline=5, location=(1, 1)), task("B", 5, deadline=5, location=(1, 1))), proximity=Proximity(1.0)
     )
     out = rollout(problem, _FirstPair(), max_backtracks=50)
     assert out.schedule is None and "dead end" in out.message and "tried every valid pair" in out.message
@@ -264,25 +250,19 @@ def test_exhausted_search_and_time_limit_are_reported() -> None:
 
 
 def test_inconsistent_temporal_constraints_are_infeasible() -> None:
-    problem = TemporalProblem(
-        robots=("0", "1"),
-        tasks=(TemporalTask("1", {"0": 4, "1": 4}), TemporalTask("2", {"0": 3, "1": 3}, deadline=6)),
-        waits=(Wait("1", "2", 1),),
-        proximity=None,
-    )
+    problem = temporal((task("1", 4), task("2", 3, deadline=6)), waits=[("1", "2", 1)])
     res = solve(problem, "gnn")
     assert res.status is Status.INFEASIBLE and "wait" in res.message
 
 
 def test_decompose_replays_the_expert_with_returns() -> None:
-    problem = TemporalProblem(
-        robots=("0", "1"),
-        tasks=(
-            TemporalTask("1", {"0": 3, "1": 4}, location=(1, 1)),
-            TemporalTask("2", {"0": 2, "1": 2}, location=(1, 2)),
-            TemporalTask("3", {"0": 5, "1": 1}, location=(3, 3)),
+    problem = temporal(
+        (
+            task("1", {"0": 3, "1": 4}, location=(1, 1)),
+            task("2", 2, location=(1, 2)),
+            task("3", {"0": 5, "1": 1}, location=(3, 3)),
         ),
-        waits=(Wait("1", "3", 1),),
+        waits=[("1", "3", 1)],
         proximity=Proximity(1.0),
     )
     expert = Schedule(

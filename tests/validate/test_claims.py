@@ -1,4 +1,4 @@
-"""``robosched validate`` checks a result file's claims (issue 32, item 5): objective,
+"""``robosched validate`` checks a result file's claims: objective,
 bound, status and metrics are recomputed or checked against the schedule, and each false
 claim is one line, exit 1. A plain schedule file validates as before."""
 
