@@ -34,7 +34,8 @@ def fingerprint(problem: Problem) -> str:
     Content only: the name is left out (a renamed copy is the same instance; the name is
     compared on its own), keys are sorted and integral floats written as integers, so the
     fingerprint survives a save and a load. Problems are immutable, so it is computed once
-    per problem object (tens of ms at 500 tasks; every result passing the contract needs it)."""
+    per problem object (every result passing the contract needs it; about 0.25 s at 5000
+    tasks x 50 robots, most of it ``to_dict`` and ``json.dumps``)."""
     key = id(problem)
     cached = _CACHE.get(key)
     if cached is None:
@@ -54,7 +55,24 @@ def _content_fingerprint(problem: Problem) -> str:
     return hashlib.sha256(text.encode("ascii")).hexdigest()[:FINGERPRINT_CHARS]
 
 
+#: leaves that JSON writes as they are: a container holding only these (and, for a dict,
+#: string keys) is already canonical
+_PLAIN = frozenset({str, int, bool, type(None)})
+_STR = frozenset({str})
+
+
 def _canonical(value: Any) -> Any:
+    """``value`` with integral floats as ints, tuples as lists and keys as strings.
+
+    Why the shortcuts: the walk visited every leaf in Python (a 5000-task instance holds
+    250,000 durations: 0.45 s of a 0.6 s fingerprint); a dict or list of plain leaves,
+    checked at C speed, is kept as it is, since JSON writes it exactly as its copy."""
+    kind = type(value)
+    if kind is dict:
+        if set(map(type, value)) <= _STR and set(map(type, value.values())) <= _PLAIN:
+            return value
+    elif (kind is list or kind is tuple) and set(map(type, value)) <= _PLAIN:
+        return value
     if isinstance(value, dict):
         return {str(k): _canonical(v) for k, v in value.items()}
     if isinstance(value, list | tuple):

@@ -8,6 +8,8 @@ import json
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from robosched import cli
 from robosched.errors import InputError
@@ -122,3 +124,61 @@ def test_a_schedule_of_another_kind_is_refused_as_a_warm_start(
     assert code == 2 and "operations or moves (a transport schedule), not a temporal schedule" in err
     with pytest.raises(InputError, match="a temporal or coalition schedule"):
         solve(load_problem(FT06), "cpsat", time_limit=1, warm_start=Schedule((Assignment("1", ("a",), 0, 1),)))
+
+
+def _reference_canonical(value):
+    """The fingerprint's canonical form, leaf by leaf (its first, slower definition)."""
+    if isinstance(value, dict):
+        return {str(k): _reference_canonical(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_reference_canonical(v) for v in value]
+    if isinstance(value, float) and value.is_integer():
+        return int(value)
+    return value
+
+
+def _text(value) -> str:
+    return json.dumps(value, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
+
+
+_leaves = st.one_of(st.none(), st.booleans(), st.integers(-10**20, 10**20), st.text(max_size=3),
+                    st.floats(allow_nan=False), st.sampled_from([0.0, -0.0, 2.0, 1e16, 0.5]))
+_values = st.recursive(
+    _leaves,
+    lambda inner: st.one_of(st.lists(inner, max_size=4), st.lists(inner, max_size=4).map(tuple),
+                            st.dictionaries(st.one_of(st.text(max_size=3), st.integers(0, 9)), inner, max_size=4)),
+    max_leaves=20,
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(_values)
+def test_the_canonical_form_writes_as_the_leaf_by_leaf_one(value) -> None:
+    from robosched.identity import _canonical
+
+    assert _text(_canonical(value)) == _text(_reference_canonical(value))
+
+
+@pytest.mark.parametrize(("kind", "preset"), [("temporal", "small"), ("coalition", "6r-18t"), ("transport", "ifac-random")])
+def test_fingerprint_keeps_its_value(kind: str, preset: str) -> None:
+    """The same digest as the leaf-by-leaf definition, so result files stay comparable."""
+    import hashlib
+
+    from robosched.identity import FINGERPRINT_CHARS, _content_fingerprint
+
+    p = generate(kind, preset, 1, seed=5)[0]
+    data = p.to_dict()
+    data.pop("name", None)
+    want = hashlib.sha256(_text(_reference_canonical(data)).encode("ascii")).hexdigest()[:FINGERPRINT_CHARS]
+    assert _content_fingerprint(p) == want
+
+
+def test_plain_containers_are_not_walked_leaf_by_leaf() -> None:
+    """A 5000-task instance holds 250,000 durations; walking each in Python took most of the
+    fingerprint's 0.6 s. Containers of plain leaves are kept as they are."""
+    from robosched.identity import _canonical
+
+    durations = {str(r): r + 1 for r in range(50)}
+    robots = [str(r) for r in range(50)]
+    assert _canonical(durations) is durations and _canonical(robots) is robots
+    assert _canonical({"d": durations, "loc": [1.0, 2.5]}) == {"d": durations, "loc": [1, 2.5]}
