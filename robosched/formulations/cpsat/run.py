@@ -217,21 +217,32 @@ def objective_changed(model: cp_model.CpModel, fingerprint: str) -> bool:
 
 
 def model_fingerprint(model: cp_model.CpModel) -> str:
-    """A digest of the model's variables (their domains) and its number of constraints,
-    recorded by ``build()``: a model whose fingerprint differs has rows, variables or
-    domains that ``build()`` did not make (hints and the objective do not count: they
-    change no schedule's feasibility).
+    """A digest of the model's variables (their domains) and constraints, recorded by
+    ``build()``: a model whose fingerprint differs has rows, variables or domains that
+    ``build()`` did not make (hints, assumptions, the name and the objective do not count:
+    they change no schedule's feasibility).
 
     Why: ``build()``'s internal horizon is provably safe for the instance alone, so an
-    infeasibility proof of a model the user changed may hold only within that horizon."""
+    infeasibility proof of a model the user changed may hold only within that horizon.
+    The digest is of the model's binary protobuf, written by OR-Tools' C++ side (reading
+    each domain from Python took 1 s at 1000 tasks x 50 robots, and counted against the
+    time limit)."""
     import hashlib
+    import os
+    import tempfile
 
-    pr = model.proto
-    h = hashlib.blake2b(digest_size=16)
-    h.update(f"{len(pr.variables)}:{len(pr.constraints)}:".encode())
-    for v in pr.variables:
-        h.update(repr(list(v.domain)).encode())
-    return h.hexdigest()
+    copy = cp_model.CpModel()
+    copy.proto.copy_from(model.proto)
+    copy.proto.clear_objective()
+    copy.proto.clear_floating_point_objective()
+    copy.proto.clear_solution_hint()
+    copy.proto.clear_name()
+    copy.clear_assumptions()
+    with tempfile.TemporaryDirectory(prefix="robosched-fp-") as tmp:
+        path = os.path.join(tmp, "model.pb")  # not .txt: OR-Tools writes the binary form
+        copy.export_to_file(path)
+        with open(path, "rb") as f:
+            return hashlib.blake2b(f.read(), digest_size=16).hexdigest()
 
 
 def objective_on_solution(model: cp_model.CpModel, solver: cp_model.CpSolver) -> float | None:

@@ -45,6 +45,7 @@ from robosched.formulations.cpsat.run import (
     run,
 )
 from robosched.formulations.cpsat.temporal_model import FAMILIES, METHOD, TemporalCpModel, build
+from robosched.formulations.deadline import BuildTimeout, timeout_result
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, Status
@@ -238,6 +239,8 @@ def solve(
     a negative cycle) gives ``infeasible`` with the reason, without searching. When the
     search proves infeasibility instead (robots, proximity) and ``explain`` is on, the
     message names a small set of deadlines that cannot all be met (:func:`deadline_core`).
+    Building the model counts towards ``time_limit``: a build that runs out of it gives
+    ``unknown`` ("time limit reached while building the model"), and CP-SAT gets the rest.
     """
     t0 = time.perf_counter()
     presolved = presolve_infeasible(problem, METHOD, t0)
@@ -249,7 +252,10 @@ def solve(
     probing_off = probing_costs_more(problem, time_limit) and "cp_model_probing_level" not in solver_options
     if probing_off:
         solver_options["cp_model_probing_level"] = 0
-    built = build(problem, horizon)
+    try:
+        built = build(problem, horizon, deadline=t0 + time_limit)
+    except BuildTimeout as exc:
+        return timeout_result(METHOD, "temporal", problem.name, t0, exc)
     if warm_start is not None:
         built.hint(warm_start)
     t_solver = time.perf_counter()
@@ -289,7 +295,7 @@ def solve(
         # a stop before presolve ends can leave CP-SAT's bound at 0; the model's own is valid
         result = replace(result, bound=float(built.makespan_lb))
     if result.status is Status.INFEASIBLE and horizon is None and explain:
-        core = deadline_core(problem, time_limit=min(3.0, remaining(time_limit, t0)))
+        core = deadline_core(problem, time_limit=min(3.0, remaining(time_limit, t0, floor=0.0)))
         if core:
             listed = ", ".join(f"{t} <= {problem.task(t).deadline}" for t in core)
             result = replace(
@@ -474,7 +480,10 @@ def deadline_core(problem: TemporalProblem, time_limit: float = 3.0) -> list[str
 
     def infeasible_with(subset: list[str]) -> list[str] | None:
         """The sufficient subset of ``subset`` if infeasible, [] if feasible, None if unknown."""
-        built = build(relaxed)
+        try:
+            built = build(relaxed, deadline=t0 + time_limit)
+        except BuildTimeout:
+            return None
         lits = {}
         for t in subset:
             lit = built.model.new_bool_var(f"deadline[{t}]")

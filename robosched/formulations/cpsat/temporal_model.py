@@ -24,6 +24,7 @@ from ortools.sat.python import cp_model
 from robosched.analysis.temporal import TemporalBounds, proximity_cliques, safe_horizon, temporal_bounds
 from robosched.errors import InputError
 from robosched.formulations.cpsat.run import model_fingerprint, objective_fingerprint
+from robosched.formulations.deadline import Deadline, deadline_of
 from robosched.problems.schedule import Assignment, Schedule
 from robosched.problems.temporal import TemporalProblem
 
@@ -167,6 +168,7 @@ class _Build:
     order: dict[tuple[str, str, str | None], cp_model.IntVar] = field(default_factory=dict)
     makespan: cp_model.IntVar | None = None
     lb: int = 0
+    deadline: Deadline = field(default_factory=lambda: Deadline(None))
 
     @property
     def cmax(self) -> cp_model.IntVar:
@@ -182,6 +184,7 @@ def tasks(b: _Build) -> None:
     problem, m, h, bounds = b.problem, b.m, b.h, b.bounds
     start, end, dur, itv, presence, ritv = b.start, b.end, b.dur, b.itv, b.presence, b.ritv
     for t in problem.tasks:
+        b.deadline.check()  # a task has a row per eligible robot: one check per task
         lo_s = max(t.release or 0, bounds.earliest_start[t.id] if bounds else 0)
         caps = [c for c in (t.deadline, bounds.latest_finish[t.id] if bounds else None) if c is not None]
         cap = min(caps) if caps else None
@@ -215,6 +218,7 @@ def tasks(b: _Build) -> None:
 def robot_no_overlap(b: _Build) -> None:
     """A robot does one task at a time: ``NoOverlap`` over its optional intervals."""
     for r in b.problem.robots:
+        b.deadline.check()
         mine = [b.ritv[t.id, r] for t in b.problem.tasks if r in t.durations]
         if len(mine) > 1:
             b.m.add_no_overlap(mine)
@@ -242,6 +246,7 @@ def zero_length_order(b: _Build) -> None:
     ids = list(problem.task_ids)
     for i, a in enumerate(ids):
         for c in ids[i + 1 :]:
+            b.deadline.tick()
             if a not in zero and c not in zero:
                 continue
             keys: list[tuple[str | None, list[Any]]] = []
@@ -300,6 +305,7 @@ def robot_loads(b: _Build) -> None:
     failure (it does one task at a time), which gives the bound the machine-load argument."""
     problem = b.problem
     for r in problem.robots:
+        b.deadline.check()
         load = [t.durations[r] * b.presence[t.id, r] for t in problem.tasks if r in t.durations]
         if len(load) > 1:
             b.m.add(sum(load) <= b.cmax)
@@ -332,12 +338,18 @@ FAMILIES: tuple[tuple[str, Family], ...] = (
 )
 
 
-def build(problem: TemporalProblem, horizon: int | None = None) -> TemporalCpModel:
+def build(
+    problem: TemporalProblem, horizon: int | None = None, *, deadline: Deadline | float | None = None
+) -> TemporalCpModel:
     """Build the CP-SAT model; ``horizon`` caps every time (default: a provably safe one).
 
     With a ``horizon`` smaller than :func:`safe_horizon`, "infeasible" only means "no
     schedule within that horizon". The model is the constraint families of
-    :data:`FAMILIES`, in that order, and minimises the makespan.
+    :data:`FAMILIES`, in that order, and minimises the makespan. ``deadline`` (a
+    ``time.perf_counter()`` time or a :class:`~robosched.formulations.deadline.Deadline`)
+    is checked between the families and inside the large ones: past it, the build raises
+    :class:`~robosched.formulations.deadline.BuildTimeout` (the method's time limit counts
+    the build); without one the build runs to the end.
 
     Parameters
     ----------
@@ -345,6 +357,8 @@ def build(problem: TemporalProblem, horizon: int | None = None) -> TemporalCpMod
         The temporal instance.
     horizon
         The latest time any variable may take; ``None``: :func:`safe_horizon`.
+    deadline
+        When the build must stop (see above); ``None``: no limit.
 
     Returns
     -------
@@ -356,6 +370,8 @@ def build(problem: TemporalProblem, horizon: int | None = None) -> TemporalCpMod
     ------
     robosched.errors.InputError
         ``problem`` is not a temporal problem.
+    robosched.formulations.deadline.BuildTimeout
+        The build ran past ``deadline``.
     """
     if not isinstance(problem, TemporalProblem):
         raise InputError("problem", f"expected a temporal problem, got {getattr(problem, 'kind', type(problem).__name__)}")
@@ -364,9 +380,11 @@ def build(problem: TemporalProblem, horizon: int | None = None) -> TemporalCpMod
         raise InputError("horizon", f"must be >= 0, got {h}")
     m = cp_model.CpModel()
     m.name = problem.name
-    b = _Build(problem, m, h, temporal_bounds(problem))
-    for _name, family in FAMILIES:
-        family(b)
+    dl = deadline_of(deadline)
+    dl.total = len(FAMILIES)
+    dl.check()
+    b = _Build(problem, m, h, temporal_bounds(problem), deadline=dl)
+    dl.run(FAMILIES, b)
     m.minimize(b.cmax)
     built = TemporalCpModel(
         problem, m, h, b.start, b.end, b.dur, b.itv, b.presence, b.ritv, b.cmax, b.cliques, b.lb, b.order,
