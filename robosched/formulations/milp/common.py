@@ -33,7 +33,7 @@ import functools
 import logging
 import math
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -41,6 +41,7 @@ import pyomo.environ as pyo
 
 from robosched import progress
 from robosched.errors import InputError
+from robosched.formulations.deadline import Deadline
 from robosched.result import Status, TracePoint
 from robosched.threads import reset_highs_scheduler
 
@@ -217,7 +218,13 @@ def _solve_highs(req: _Request) -> MilpOutcome:
     opt = Highs()
     if not opt.available():
         raise InputError("solver", "HiGHS (highspy) is not available to Pyomo")
-    opt.set_instance(req.model)  # translation to HiGHS counts against the time limit
+    # translation to HiGHS counts against the time limit, and stops at it
+    handed = _hand_off(opt, req.model, t_call + float(req.time_limit))
+    if handed is not None:
+        return MilpOutcome(
+            Status.UNKNOWN, "highs:not_started", None, None, time.perf_counter() - t_call, False,
+            f"time limit reached while handing the model to HiGHS ({handed[0]} of {handed[1]} rows handed over)",
+        )
     opt.config.time_limit = max(float(req.min_time), float(req.time_limit) - (time.perf_counter() - t_call))
     opt.config.load_solution = False
     opt.config.warmstart = bool(req.warm_start)
@@ -317,6 +324,44 @@ def _solve_highs(req: _Request) -> MilpOutcome:
         status, solver_status, incumbent, bound, runtime, has, message, _solution_tuples(points), tuple(points),
         interrupted,
     )
+
+
+#: rows handed to HiGHS between two looks at the clock (a model with fewer goes in one call)
+HAND_OFF_CHUNK = 2000
+
+
+def _hand_off(opt: Any, model: pyo.ConcreteModel, deadline: float) -> tuple[int, int] | None:
+    """``opt.set_instance(model)``, stopping at ``deadline`` (a ``time.perf_counter()``
+    time): ``None`` once HiGHS has the whole model, else (rows handed over, rows).
+
+    Why in chunks: appsi translates every row in Python (generate_standard_repn), about
+    0.1-0.3 ms a row on two shared cores, so at 45,000 rows the hand-off alone was 11 s
+    past a 1 s limit. The model goes in as ``set_instance`` would put it (the same rows
+    and columns in the same order): with its constraints set aside, then the rows in
+    chunks of :data:`HAND_OFF_CHUNK`, then the objective."""
+    cons = list(model.component_data_objects(pyo.Constraint, descend_into=True, active=True))
+    if len(cons) <= HAND_OFF_CHUNK:
+        opt.set_instance(model)
+        return None
+    components = list(model.component_objects(pyo.Constraint, descend_into=True, active=True))
+    objectives = list(model.component_objects(pyo.Objective, descend_into=True, active=True))
+    try:
+        for c in (*components, *objectives):
+            c.deactivate()
+        opt.set_instance(model)  # variables of no row yet; rows and objective below
+    finally:
+        for c in (*components, *objectives):
+            c.activate()
+    for lo in range(0, len(cons), HAND_OFF_CHUNK):
+        if time.perf_counter() > deadline:
+            return lo, len(cons)
+        opt.add_constraints(cons[lo : lo + HAND_OFF_CHUNK])
+    from pyomo.contrib.appsi.utils.get_objective import get_objective
+
+    objective = get_objective(model)
+    if objective is not None:
+        opt.set_objective(objective)
+    return None
 
 
 def _values_match(model: pyo.ConcreteModel, incumbent: float | None) -> bool:
@@ -568,6 +613,31 @@ def model_fingerprint(model: pyo.ConcreteModel) -> str:
         fixed = f"={v.value}" if v.fixed else ""
         h.update(f"v:{v.name}:{v.lb}:{v.ub}:{v.domain.name}{fixed};".encode())
     return h.hexdigest()
+
+
+def ticking(deadline: Deadline, rule: Callable[..., Any]) -> Callable[..., Any]:
+    """A Pyomo constraint ``rule`` that ticks ``deadline`` before each row (``rule`` itself
+    without an active deadline, so a custom formulation's build is unchanged)."""
+    if not deadline.active:
+        return rule
+
+    def ticked(m: Any, *index: Any) -> Any:
+        deadline.tick()
+        return rule(m, *index)
+
+    return ticked
+
+
+@contextlib.contextmanager
+def quiet_rule_errors(deadline: Deadline) -> Any:
+    """While a build with an active ``deadline`` runs, Pyomo's "Rule failed when
+    generating expression" log line is dropped: a rule that stops at the deadline raises
+    :class:`~robosched.formulations.deadline.BuildTimeout`, which is a result, not an error."""
+    if not deadline.active:
+        yield
+        return
+    with _quiet("pyomo.core"):
+        yield
 
 
 def _solution_tuples(points: list[TracePoint]) -> tuple[tuple[float, float | None, float | None], ...]:

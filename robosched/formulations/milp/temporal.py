@@ -37,6 +37,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import pyomo.environ as pyo
 
 from robosched.analysis.temporal import (
@@ -48,11 +49,19 @@ from robosched.analysis.temporal import (
     with_setup_time,
 )
 from robosched.errors import InputError
-from robosched.formulations.milp.common import check_highs_options, maximizing, model_fingerprint, solve_pyomo
+from robosched.formulations.deadline import BuildTimeout, Deadline, deadline_of, timeout_result
+from robosched.formulations.milp.common import (
+    check_highs_options,
+    maximizing,
+    model_fingerprint,
+    quiet_rule_errors,
+    solve_pyomo,
+    ticking,
+)
 from robosched.problems.schedule import Assignment, Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, Status, TracePoint
-from robosched.stn import TemporalSTN
+from robosched.stn import STNTimeoutError, TemporalSTN
 from robosched.threads import resolve_threads
 
 METHOD = "milp"
@@ -60,22 +69,50 @@ METHOD = "milp"
 OWN_OPTIONS = ("solver", "horizon")
 
 
-def _windows(problem: TemporalProblem, horizon: int) -> tuple[TemporalSTN, dict[str, int], dict[str, int]]:
-    """The problem's STN (min durations) with the horizon added, and each task's window."""
-    stn = TemporalSTN.from_problem(problem)
-    es: dict[str, int] = {}
-    lf: dict[str, int] = {}
-    if stn.is_consistent():
-        for t in problem.tasks:
-            stn.add_constraint("origin", f"{t.id}:finish", horizon, "horizon")
-    if not stn.is_consistent() or any(
-        stn.distance(f"{t.id}:finish", "origin") + horizon < 0 for t in problem.tasks
-    ):
-        return stn, {t.id: 0 for t in problem.tasks}, {t.id: horizon for t in problem.tasks}
-    for t in problem.tasks:
-        es[t.id] = math.ceil(stn.earliest(f"{t.id}:start") - 1e-9)
-        lf[t.id] = math.floor(stn.latest(f"{t.id}:finish") + 1e-9)
-    return stn, es, lf
+@dataclass(frozen=True)
+class _Windows:
+    """Each task's window ``[es, lf]`` within the horizon, and which task pairs the STN
+    orders: ``forced[i, j]`` when task ``i`` always finishes before task ``j`` starts."""
+
+    es: dict[str, int]
+    lf: dict[str, int]
+    forced: np.ndarray
+
+
+def _windows(
+    problem: TemporalProblem, horizon: int, deadline: Deadline | None = None
+) -> tuple[TemporalSTN, _Windows]:
+    """The problem's STN (min durations) and each task's window with the horizon added
+    (``finish - origin <= horizon`` for every task).
+
+    Why not adding those edges one by one: each is an ``O(n^2)`` pass over the all-pairs
+    matrix (15 s at 1000 tasks). They all leave the origin, so a shortest path uses at
+    most one of them and the new distances are ``min(D, D[:, o] + row)`` with ``row =
+    min(D[o, :], horizon + min_u D[finish_u, :])``; only the blocks the model reads are
+    computed. Where some task cannot finish by the horizon (its edge would close a
+    negative cycle, so it is left out), every window is the horizon itself."""
+    try:
+        stn = TemporalSTN.from_problem(problem, deadline=None if deadline is None else deadline.at)
+    except STNTimeoutError:
+        assert deadline is not None
+        deadline.stage = "computing the STN's windows"
+        raise BuildTimeout(0, deadline.total, deadline.stage) from None
+    ids = list(problem.task_ids)
+    n = len(ids)
+    if not stn.is_consistent():
+        return stn, _Windows({t: 0 for t in ids}, {t: horizon for t in ids}, np.zeros((n, n), dtype=bool))
+    d = stn.distances
+    st = np.array([stn.index[f"{t}:start"] for t in ids], dtype=np.int64)
+    fin = np.array([stn.index[f"{t}:finish"] for t in ids], dtype=np.int64)
+    fits = d[fin, 0] + horizon >= 0  # the task can finish by the horizon: its edge is consistent
+    row = np.minimum(d[0, :], horizon + d[fin[fits], :].min(axis=0)) if fits.any() else d[0, :]
+    # forced[i, j]: f_i - s_j <= 0, i.e. the distance from s_j to f_i is at most 0
+    forced = (np.minimum(d[np.ix_(st, fin)], d[st, 0][:, None] + row[fin][None, :]) <= 0).T
+    if not fits.all():  # no schedule within the horizon
+        return stn, _Windows({t: 0 for t in ids}, {t: horizon for t in ids}, forced)
+    es = {t: math.ceil(float(0.0 - d[st[k], 0]) - 1e-9) for k, t in enumerate(ids)}
+    lf = {t: math.floor(float(row[fin[k]]) + 1e-9) for k, t in enumerate(ids)}
+    return stn, _Windows(es, lf, forced)
 
 
 @dataclass
@@ -94,34 +131,87 @@ class _Build:
     dur: dict[tuple[str, str], int]
     y_pairs: list[tuple[str, str]]
     z_pairs: list[tuple[str, str]]
+    z_rows: list[tuple[str, str, str]]
+    deadline: Deadline
 
 
-def _pairs(
-    problem: TemporalProblem, stn: TemporalSTN, es: dict[str, int], lf: dict[str, int]
-) -> tuple[list[tuple[str, str]], list[tuple[str, str]]]:
+@dataclass(frozen=True)
+class _Pairs:
+    """The ordered pairs of the model, as index arrays into the task list: ``y`` those that
+    may clash and whose order the STN or their windows do not force, ``z`` those among
+    them that clash only on a shared robot; ``eligible`` the task x robot matrix."""
+
+    y: tuple[np.ndarray, np.ndarray]
+    z: tuple[np.ndarray, np.ndarray]
+    eligible: np.ndarray
+
+    def z_row_count(self) -> int:
+        """How many "same robot" rows the ``z`` pairs need (one per shared robot)."""
+        i, j = self.z
+        step = 1 << 16  # blocks: the boolean rows of 65536 pairs x robots at a time
+        return sum(
+            int((self.eligible[i[lo : lo + step]] & self.eligible[j[lo : lo + step]]).sum())
+            for lo in range(0, len(i), step)
+        )
+
+
+def _pairs(problem: TemporalProblem, w: _Windows) -> _Pairs:
     """The pairs that may clash and whose order the STN or their windows do not force
-    (``y``), and among them those that clash only on a shared robot (``z``)."""
-    tasks = list(problem.task_ids)
-    prox = {frozenset(p) for p in problem.conflicting_pairs()}
+    (``y``), and among them those that clash only on a shared robot (``z``), in the order
+    of the task list (row by row); all pairs at once, as boolean matrices (pair by pair
+    in Python it took 7 s at 1000 tasks)."""
+    ids = list(problem.task_ids)
+    pos = {t: k for k, t in enumerate(ids)}
+    robots = {r: k for k, r in enumerate(problem.robots)}
+    eligible = np.zeros((len(ids), len(robots)), dtype=bool)
+    for t in problem.tasks:
+        eligible[pos[t.id], [robots[r] for r in t.durations]] = True
+    common = (eligible.astype(np.int32) @ eligible.T.astype(np.int32)) > 0
+    prox = np.zeros((len(ids), len(ids)), dtype=bool)
+    for a, c in problem.conflicting_pairs():
+        prox[pos[a], pos[c]] = prox[pos[c], pos[a]] = True
+    es = np.array([w.es[t] for t in ids], dtype=np.float64)
+    lf = np.array([w.lf[t] for t in ids], dtype=np.float64)
+    apart = (lf[:, None] <= es[None, :]) | (lf[None, :] <= es[:, None])  # windows cannot overlap
+    y = np.triu((common | prox) & ~w.forced & ~w.forced.T & ~apart, k=1)
+    z = y & common & ~prox
+    return _Pairs(np.nonzero(y), np.nonzero(z), eligible)
 
-    def forced(a: str, b: str) -> bool:
-        """a always finishes before b starts (the STN implies f_a - s_b <= 0)."""
-        return stn.is_consistent() and stn.distance(f"{b}:start", f"{a}:finish") <= 0
 
-    y_pairs, z_pairs = [], []
-    for i, a in enumerate(tasks):
-        for b in tasks[i + 1 :]:
-            common = set(problem.task(a).durations) & set(problem.task(b).durations)
-            if not common and frozenset((a, b)) not in prox:
-                continue
-            if forced(a, b) or forced(b, a):
-                continue
-            if lf[a] <= es[b] or lf[b] <= es[a]:
-                continue  # windows cannot overlap
-            y_pairs.append((a, b))
-            if common and frozenset((a, b)) not in prox:
-                z_pairs.append((a, b))
-    return y_pairs, z_pairs
+#: a lower bound on the seconds one Pyomo row costs to build and hand to HiGHS (measured
+#: 60-300 us a row on two shared cores at 100 tasks x 10 robots; a floor, so a build is
+#: never skipped on a faster machine where it would have fitted)
+ROW_COST_S = 20e-6
+
+
+def _rows_estimate(problem: TemporalProblem, pairs: _Pairs) -> int:
+    """The model's rows: two ordering rows per ``y`` pair, a "same robot" row per shared
+    robot of each ``z`` pair, and about five per task (assignment, duration, makespan,
+    windows)."""
+    return 2 * len(pairs.y[0]) + pairs.z_row_count() + 5 * len(problem.tasks)
+
+
+def _check_fits(problem: TemporalProblem, pairs: _Pairs, deadline: Deadline) -> None:
+    """Give up before building rows that cannot be built and handed to HiGHS in the time left."""
+    if not deadline.active:
+        return
+    rows = _rows_estimate(problem, pairs)
+    need, left = rows * ROW_COST_S, deadline.left()
+    if need > left:
+        deadline.give_up(
+            f"time limit reached before building the model: its {rows} rows take at least {need:.1f} s to build "
+            f"and hand to HiGHS ({ROW_COST_S * 1e6:g} us a row), more than the {max(left, 0.0):.1f} s left"
+        )
+
+
+def _z_rows(problem: TemporalProblem, pairs: _Pairs, ids: list[str]) -> list[tuple[str, str, str]]:
+    """(a, b, robot) for each ``z`` pair and each robot both can use, in robot order."""
+    robots = list(problem.robots)
+    return [
+        (ids[i], ids[j], robots[k])
+        for i, j in zip(pairs.z[0].tolist(), pairs.z[1].tolist())
+        for k in np.flatnonzero(pairs.eligible[i] & pairs.eligible[j]).tolist()
+    ]
 
 
 def _variables(b: _Build) -> None:
@@ -200,7 +290,7 @@ def _makespan(b: _Build) -> None:
 def _ordering(b: _Build) -> None:
     """Two tasks that may clash are ordered (big-M per pair from their windows): always
     under proximity, only on the same robot otherwise (``z`` >= x[a, r] + x[b, r] - 1)."""
-    problem, m, es, lf = b.problem, b.m, b.es, b.lf
+    m, es, lf = b.m, b.es, b.lf
 
     def big_m(a: str, b: str) -> int:
         """A valid M for "b starts after a ends": e_a - s_b never exceeds lf[a] - es[b]."""
@@ -209,22 +299,17 @@ def _ordering(b: _Build) -> None:
     def same_robot(m: pyo.ConcreteModel, a: str, b: str) -> Any:
         return 0 if (a, b) not in m.Z_PAIRS else 1 - m.z[a, b]
 
+    dl = b.deadline
     m.before = pyo.Constraint(
-        m.Y_PAIRS, rule=lambda m, a, b: m.s[b] >= m.e[a] - big_m(a, b) * (1 - m.y[a, b] + same_robot(m, a, b))
+        m.Y_PAIRS,
+        rule=ticking(dl, lambda m, a, b: m.s[b] >= m.e[a] - big_m(a, b) * (1 - m.y[a, b] + same_robot(m, a, b))),
     )
     m.after = pyo.Constraint(
-        m.Y_PAIRS, rule=lambda m, a, b: m.s[a] >= m.e[b] - big_m(b, a) * (m.y[a, b] + same_robot(m, a, b))
+        m.Y_PAIRS,
+        rule=ticking(dl, lambda m, a, b: m.s[a] >= m.e[b] - big_m(b, a) * (m.y[a, b] + same_robot(m, a, b))),
     )
-    m.Z_ROWS = pyo.Set(
-        dimen=3,
-        initialize=[
-            (a, c, r)
-            for a, c in b.z_pairs
-            for r in problem.robots
-            if r in problem.task(a).durations and r in problem.task(c).durations
-        ],
-    )
-    m.same = pyo.Constraint(m.Z_ROWS, rule=lambda m, a, b, r: m.z[a, b] >= m.x[a, r] + m.x[b, r] - 1)
+    m.Z_ROWS = pyo.Set(dimen=3, initialize=b.z_rows)
+    m.same = pyo.Constraint(m.Z_ROWS, rule=ticking(dl, lambda m, a, b, r: m.z[a, b] >= m.x[a, r] + m.x[b, r] - 1))
 
 
 def _work(b: _Build) -> None:
@@ -305,7 +390,9 @@ FAMILIES: tuple[tuple[str, Callable[[_Build], None]], ...] = (
 )
 
 
-def build(problem: TemporalProblem, horizon: int | None = None) -> pyo.ConcreteModel:
+def build(
+    problem: TemporalProblem, horizon: int | None = None, *, deadline: Deadline | float | None = None
+) -> pyo.ConcreteModel:
     """Build the Pyomo model (see the module docstring for its components): the
     constraint families of :data:`FAMILIES`, in that order, minimising ``Cmax``.
 
@@ -315,6 +402,14 @@ def build(problem: TemporalProblem, horizon: int | None = None) -> pyo.ConcreteM
         The temporal instance.
     horizon
         The big-M horizon; ``None``: :func:`safe_horizon`.
+    deadline
+        A ``time.perf_counter()`` time (or a
+        :class:`~robosched.formulations.deadline.Deadline`) by which the build gives up
+        with :class:`~robosched.formulations.deadline.BuildTimeout`: it is checked while
+        the STN's windows are computed, between the families and every few rows inside
+        the pairwise ones, and the build stops at once where its row count times
+        :data:`ROW_COST_S` exceeds the time left (a method's time limit counts the
+        build). ``None``: the build runs to the end.
 
     Returns
     -------
@@ -326,13 +421,22 @@ def build(problem: TemporalProblem, horizon: int | None = None) -> pyo.ConcreteM
     h = safe_horizon(problem) if horizon is None else int(horizon)
     if h < 0:
         raise InputError("horizon", f"must be >= 0, got {h}")
-    stn, es, lf = _windows(problem, h)
+    dl = deadline_of(deadline)
+    dl.total = len(FAMILIES)
+    dl.check()
+    stn, w = _windows(problem, h, dl)
+    dl.check()
     dur = {(t.id, r): d for t in problem.tasks for r, d in t.durations.items()}
-    y_pairs, z_pairs = _pairs(problem, stn, es, lf)
+    pairs = _pairs(problem, w)
+    _check_fits(problem, pairs, dl)
+    ids = list(problem.task_ids)
+    y_pairs = [(ids[i], ids[j]) for i, j in zip(pairs.y[0].tolist(), pairs.y[1].tolist())]
+    z_pairs = [(ids[i], ids[j]) for i, j in zip(pairs.z[0].tolist(), pairs.z[1].tolist())]
+    dl.check()
     m = pyo.ConcreteModel(name=problem.name)
-    b = _Build(problem, m, h, stn, es, lf, list(problem.task_ids), dur, y_pairs, z_pairs)
-    for _name, family in FAMILIES:
-        family(b)
+    b = _Build(problem, m, h, stn, w.es, w.lf, ids, dur, y_pairs, z_pairs, _z_rows(problem, pairs, ids), dl)
+    with quiet_rule_errors(dl):
+        dl.run(FAMILIES, b)
     m.makespan_obj = pyo.Objective(expr=m.Cmax, sense=pyo.minimize)
     m.horizon_given = horizon is not None
     m.baseline = model_fingerprint(m)  # to tell a model the user changed (see solve_model)
@@ -600,7 +704,10 @@ def solve(
         return presolved
     if horizon is None:
         horizon = heuristic_horizon(problem, warm_start)
-    m = build(problem, horizon)
+    try:
+        m = build(problem, horizon, deadline=t0 + time_limit)
+    except BuildTimeout as exc:
+        return timeout_result(METHOD, "temporal", problem.name, t0, exc)
     warm = warm_start is not None and set_start(m, problem, warm_start)
     t_solver = time.perf_counter()
     result = solve_model(
