@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import os
 from collections import defaultdict
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from itertools import pairwise
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -85,18 +85,31 @@ def gantt_title(title: str, objective: float | None = None) -> str:
 
 
 def _rows(problem: Problem, schedule: Schedule) -> tuple[list[str], list[Bar]]:
-    """Row labels and bars (row, start, end, label, colour key, hatched)."""
+    """Row labels and bars (row, start, end, label, colour key, hatched), as the kind's
+    record says (:attr:`robosched.kinds.Kind.gantt_rows`)."""
+    from robosched.kinds import kind_of
+
+    rows_of: Callable[[Problem, Schedule], tuple[list[str], list[Bar]]] = kind_of(problem).load("gantt_rows")
+    return rows_of(problem, schedule)
+
+
+def transport_rows(problem: TransportProblem, schedule: Schedule) -> tuple[list[str], list[Bar]]:
+    """A row per machine (its setups hatched before each operation), then per robot (its moves)."""
     bars: list[Bar] = []
-    if isinstance(problem, TransportProblem):
-        rows = [s.id for s in problem.machines] + [r.id for r in problem.robots]
-        for op in schedule.operations:
-            setup = problem.station(op.machine).setup if op.machine in {s.id for s in problem.stations} else 0
-            if setup:
-                bars.append((op.machine, op.start - setup, op.start, "", op.job, True))
-            bars.append((op.machine, op.start, op.end, op.job, op.job, False))
-        for mv in schedule.moves:
-            bars.append((mv.robot, mv.start, mv.end, mv.job, mv.job, False))
-        return rows, bars
+    rows = [s.id for s in problem.machines] + [r.id for r in problem.robots]
+    for op in schedule.operations:
+        setup = problem.station(op.machine).setup if op.machine in {s.id for s in problem.stations} else 0
+        if setup:
+            bars.append((op.machine, op.start - setup, op.start, "", op.job, True))
+        bars.append((op.machine, op.start, op.end, op.job, op.job, False))
+    for mv in schedule.moves:
+        bars.append((mv.robot, mv.start, mv.end, mv.job, mv.job, False))
+    return rows, bars
+
+
+def task_rows(problem: Problem, schedule: Schedule) -> tuple[list[str], list[Bar]]:
+    """A row per robot, a bar per task on each of its robots (temporal, coalition)."""
+    bars: list[Bar] = []
     rows = [r if isinstance(r, str) else r.id for r in problem.robots]
     for a in schedule.assignments:
         for r in a.robots:

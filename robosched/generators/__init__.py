@@ -16,10 +16,10 @@ from collections.abc import Iterator
 import numpy as np
 
 from robosched.errors import InputError, require
-from robosched.generators import coalition, temporal, transport
+from robosched.kinds import KINDS
 from robosched.problems import Problem
 
-_MODULES = {"temporal": temporal, "coalition": coalition, "transport": transport}
+_MODULES = {name: kind.load("generator") for name, kind in KINDS.items()}  # each kind's generator module
 PRESETS: dict[str, dict[str, str]] = {kind: mod.presets() for kind, mod in _MODULES.items()}
 SINGLE_INSTANCE_PRESETS = {("transport", "ifac-fixed")}
 # The most instances one call draws: a folder of 100000 files is already more than a file

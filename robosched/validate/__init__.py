@@ -11,10 +11,8 @@ import threading
 from collections import OrderedDict
 from typing import Any
 
-from robosched.problems import CoalitionProblem, Problem, Schedule, TemporalProblem, TransportProblem
-from robosched.validate.coalition import coalition_metrics, validate_coalition
-from robosched.validate.temporal import temporal_metrics, validate_temporal
-from robosched.validate.transport import transport_metrics, validate_transport
+from robosched.kinds import kind_of
+from robosched.problems import CoalitionProblem, Problem, Schedule
 from robosched.validate.violation import Violation
 
 #: How many recent verdicts :func:`validate` keeps. Why: a heuristic checks its schedule
@@ -68,13 +66,8 @@ def validate(problem: Problem, schedule: Schedule) -> list[Violation]:
 
 def _check(problem: Problem, schedule: Schedule) -> list[Violation]:
     """The kind's validator, run now."""
-    if isinstance(problem, TemporalProblem):
-        return validate_temporal(problem, schedule)
-    if isinstance(problem, CoalitionProblem):
-        return validate_coalition(problem, schedule)
-    if isinstance(problem, TransportProblem):
-        return validate_transport(problem, schedule)
-    raise TypeError(f"not a robosched problem: {type(problem).__name__}")
+    result: list[Violation] = kind_of(problem).load("validator")(problem, schedule)
+    return result
 
 
 def metrics(problem: Problem, schedule: Schedule) -> dict[str, Any]:
@@ -93,11 +86,8 @@ def metrics(problem: Problem, schedule: Schedule) -> dict[str, Any]:
         ``makespan`` for every kind, plus the kind's own measures (coalition:
         ``resource_cost``, ``idle_rate``, ``weighted`` and the paper's terms).
     """
-    if isinstance(problem, TemporalProblem):
-        return temporal_metrics(problem, schedule)
-    if isinstance(problem, CoalitionProblem):
-        return coalition_metrics(problem, schedule)
-    return transport_metrics(problem, schedule)
+    result: dict[str, Any] = kind_of(problem).load("metrics")(problem, schedule)
+    return result
 
 
 def makespan(problem: Problem, schedule: Schedule) -> int:
