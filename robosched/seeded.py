@@ -33,6 +33,7 @@ def heuristic_start(
     return h.schedule if h.schedule is not None and h.status.has_schedule else None
 
 
+# registered in robosched.methods; the call is robosched.methods.registry.Method
 def temporal_milp(
     problem: TemporalProblem,
     *,

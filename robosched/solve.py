@@ -1,7 +1,8 @@
 """The one entry point: ``solve(problem, method, ...) -> Result``.
 
-Methods live in their own modules and are looked up here by (kind, name), imported only
-when used (so ``robosched validate`` never pays for torch). ``solve`` runs the method,
+Methods live in their own modules, each registered by one
+:class:`~robosched.methods.registry.MethodSpec` (kind, name, declared options) and
+imported only when used (so ``robosched validate`` never pays for torch). ``solve`` runs the method,
 then *always* passes its result through :func:`robosched.contract.enforce`: the schedule
 is checked by the kind's independent validator, the objective by the validator's
 recomputation, ``optimal`` against the bound, the bound against the objective. A method
@@ -13,79 +14,33 @@ every method, so each backend runs with an explicit thread count.
 
 from __future__ import annotations
 
-import importlib
-import inspect
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import replace
 from typing import Any
 
-from robosched.errors import InputError, closest
+from robosched.kinds import kind_of
+from robosched.methods.options import check
+from robosched.methods.registry import MethodSpec, SolveSettings, Targets, methods_for, spec
 from robosched.problems import Problem, Schedule
-from robosched.problems.common import check_time_limit, check_time_options
+from robosched.problems.common import check_time_options
 from robosched.result import Result
 
-# (kind, method) -> "module:function". Each function has the signature
-#   fn(problem, *, time_limit: float, warm_start: Schedule | None, seed: int,
-#      threads: int | None, log: bool, **options) -> Result
-METHODS: dict[tuple[str, str], str] = {
-    ("temporal", "cpsat"): "robosched.formulations.cpsat.temporal:solve",
-    ("temporal", "milp"): "robosched.seeded:temporal_milp",
-    ("temporal", "edf"): "robosched.heuristics.edf:solve",
-    ("temporal", "tercio"): "robosched.heuristics.tercio:solve",
-    ("temporal", "priority"): "robosched.heuristics.temporal_priority:solve",
-    ("temporal", "gnn"): "robosched.learning.temporal.policy:solve",
-    ("temporal", "gnn+cpsat"): "robosched.learning.temporal.pipelines.cpsat:solve",
-    ("temporal", "gnn+milp"): "robosched.learning.temporal.pipelines.milp:solve",
-    ("temporal", "gnn+ls"): "robosched.learning.temporal.pipelines.ls:solve",
-    ("coalition", "cpsat"): "robosched.formulations.cpsat.coalition:solve",
-    ("coalition", "milp"): "robosched.formulations.milp.coalition:solve",
-    ("coalition", "rand"): "robosched.heuristics.rand:solve",
-    ("coalition", "grp"): "robosched.heuristics.grp:solve",
-    ("coalition", "priority"): "robosched.heuristics.coalition_priority:solve",
-    ("coalition", "dbgm"): "robosched.learning.coalition.policy:solve",
-    ("coalition", "dbgm+cpsat"): "robosched.learning.coalition.pipelines:solve",
-    ("transport", "cpsat"): "robosched.formulations.cpsat.transport:solve",
-    ("transport", "milp"): "robosched.formulations.milp.transport:solve",
-    ("transport", "fifo"): "robosched.heuristics.fifo:solve",
-    ("transport", "priority"): "robosched.heuristics.transport_priority:solve",
-    ("transport", "dqn"): "robosched.learning.transport.policy:solve",
-    ("transport", "dqn+cpsat"): "robosched.learning.transport.pipelines:solve",
-}
-
-
-def methods_for(kind: str) -> list[str]:
-    """Names of the methods registered for ``kind``, in registration order."""
-    return [m for (k, m) in METHODS if k == kind]
+#: (kind, method) -> "module:function", a live view of :mod:`robosched.methods.registry`
+#: (each method answers :class:`~robosched.methods.registry.Method`)
+METHODS: Mapping[tuple[str, str], str] = Targets()
 
 
 def resolve(kind: str, method: str) -> Callable[..., Result]:
-    target = METHODS.get((kind, method))
-    if target is None:
-        raise InputError(
-            "method", f"unknown method {method!r} for kind {kind!r} (one of {', '.join(methods_for(kind))})"
-        )
-    module_name, func_name = target.split(":")
-    return getattr(importlib.import_module(module_name), func_name)
+    """The function of ``method`` for ``kind`` (its module imported now)."""
+    return spec(kind, method).load()
 
 
-_COMMON = {"problem", "time_limit", "warm_start", "seed", "threads", "log"}
-
-
-def check_options(fn: Callable[..., Result], method: str, options: dict[str, Any]) -> None:
-    """Refuse option names a method does not take (a method with ``**options`` passes
-    them on, e.g. to CP-SAT's parameters, and checks them there)."""
-    params = inspect.signature(fn).parameters
-    if any(p.kind is p.VAR_KEYWORD for p in params.values()):
-        return
-    unknown = sorted(set(options) - set(params))
-    if unknown:
-        accepted = sorted(set(params) - _COMMON)
-        raise InputError(
-            "option",
-            f"method {method!r} has no option {', '.join(unknown)} (its options: {', '.join(accepted) or 'none'}"
-            f"{closest(unknown[0], accepted)})",
-        )
+def check_options(method: MethodSpec, options: dict[str, Any]) -> None:
+    """Refuse options ``method`` does not declare (undeclared names go to its backend's
+    checker where it passes them on, e.g. CP-SAT's parameters), or a declared one's bad
+    value, in one line naming the closest name or the option."""
+    check(method, options)
 
 
 def checked(problem: Problem, result: Result) -> Result:
@@ -142,31 +97,31 @@ def solve(
         An unknown method, an undeclared or out-of-range option, a bad setting, or a
         warm start that is not a schedule of ``problem``.
     """
-    from robosched.threads import resolve_threads
-
-    time_limit = check_time_limit(time_limit, "time_limit")
-    threads = resolve_threads(threads)
-    fn = resolve(problem.kind, method)
-    check_options(fn, method, options)
+    settings = SolveSettings.checked(time_limit, warm_start, seed, threads, log)
+    method_spec = spec(problem.kind, method)
+    fn = method_spec.load()
+    check_options(method_spec, options)
     if warm_start is not None:
         from robosched.identity import check_warm_start
 
         check_warm_start(problem, warm_start)  # unknown ids or another kind's schedule: refused, not ignored
     check_time_options(options)  # -O horizon=... is a time: the instance's magnitude limits hold
     t0 = time.perf_counter()
-    if problem.kind == "transport":  # a proof shared by every transport method
-        from robosched.analysis.transport import failure_infeasibility
-
-        proof = failure_infeasibility(problem)  # type: ignore[arg-type]
+    kind = kind_of(problem)
+    if kind.presolve is not None:  # a proof shared by every method of the kind
+        proof = kind.load("presolve")(problem)
         if proof is not None:
             from robosched.result import Status
 
             return checked(problem, Result(method=method, status=Status.INFEASIBLE, kind=problem.kind,
                                            instance=problem.name, runtime_s=time.perf_counter() - t0,
                                            solver_status="presolve", message=proof))
-    result = fn(problem, time_limit=time_limit, warm_start=warm_start, seed=seed, threads=threads, log=log, **options)
+    result = fn(problem, **settings.keywords(), **options)
     runtime = result.runtime_s or (time.perf_counter() - t0)
     result = replace(
         result, kind=problem.kind, instance=result.instance or problem.name, method=method, runtime_s=runtime
     )
     return checked(problem, result)
+
+
+__all__ = ["METHODS", "check_options", "checked", "methods_for", "resolve", "solve"]

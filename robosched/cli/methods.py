@@ -1,4 +1,4 @@
-"""The ``methods`` command: the registered methods per kind, and whether each is installed."""
+"""The ``methods`` command: the registered methods per kind, their options, and whether each is installed."""
 
 from __future__ import annotations
 
@@ -11,29 +11,34 @@ from robosched.cli.common import console, esc
 from robosched.errors import InputError
 
 
+def _available(module: str) -> bool:
+    try:
+        return importlib.util.find_spec(module) is not None
+    except ModuleNotFoundError:
+        return False
+
+
 def methods(kind: Annotated[str | None, typer.Argument(help="Only this kind (temporal, coalition, transport).")] = None) -> None:
-    """List the registered methods per kind.
+    """List the registered methods and their options.
 
-    With whether each is installed.
+    Per kind, with whether each is installed; every line comes from the method registry.
     """
-    from rich.table import Table
-
+    from robosched.methods.docs import default_text
+    from robosched.methods.registry import specs
     from robosched.problems import KINDS
-    from robosched.solve import METHODS
 
     if kind is not None and kind not in KINDS:
         raise InputError("KIND", f"unknown kind {kind!r} (one of {', '.join(KINDS)})")
-    table = Table("kind", "method", "available", "module")
-    for (k, m), target in METHODS.items():
-        if kind is not None and k != kind:
-            continue
-        module = target.split(":")[0]
-        try:
-            available = importlib.util.find_spec(module) is not None
-        except ModuleNotFoundError:
-            available = False
-        table.add_row(esc(k), esc(m), "yes" if available else "no", esc(module))
-    console().print(table)
+    out = console()
+    for k in [kind] if kind is not None else list(KINDS):
+        out.print(f"{k} methods")
+        for s in specs(k):
+            note = "" if _available(s.module) else " (not installed)"
+            out.print(f"  {esc(s.name)}{note}: {esc(s.doc)}")
+            for o in s.options:
+                out.print(f"    {esc(o.name)}={esc(default_text(o))}  ({esc(o.domain())}) {esc(o.doc)}")
+            if s.passthrough is not None:
+                out.print(f"    any other name: one of the {esc(s.passthrough)}, checked there")
 
 
 def register(app: typer.Typer) -> None:

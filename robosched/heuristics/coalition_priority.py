@@ -19,6 +19,7 @@ from robosched.result import Result
 RULES = ("cp", "spt", "lpt")
 
 
+# registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: CoalitionProblem,
     *,

@@ -34,6 +34,7 @@ from robosched.result import Result
 from robosched.stn import STNTimeoutError
 
 
+# registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TemporalProblem,
     *,

@@ -22,6 +22,7 @@ def first_in(hop: Hop) -> tuple:
     return (hop.waiting_since,)
 
 
+# registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TransportProblem,
     *,

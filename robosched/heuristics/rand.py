@@ -16,6 +16,7 @@ from robosched.problems import CoalitionProblem, Schedule
 from robosched.result import Result
 
 
+# registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: CoalitionProblem,
     *,

@@ -40,6 +40,7 @@ from robosched.stn import STNTimeoutError
 RULES = ("est", "spt", "mwkr", "edd")
 
 
+# registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TemporalProblem,
     *,

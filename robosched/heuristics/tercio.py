@@ -151,6 +151,7 @@ def sequence(
     return out.schedule, out.message
 
 
+# registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TemporalProblem,
     *,

@@ -60,6 +60,7 @@ def check_scheme(problem: TransportProblem, scheme: str | None) -> str:
     return scheme
 
 
+# registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TransportProblem,
     *,

@@ -382,6 +382,7 @@ def solve_model(
     return enforce(cm.problem, result)
 
 
+# registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: CoalitionProblem,
     *,

@@ -220,6 +220,7 @@ def _grow_until_feasible(
     return out, f"the internal horizon grew from {first} to {built.horizon} for the rows build() did not make"
 
 
+# registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TemporalProblem,
     *,

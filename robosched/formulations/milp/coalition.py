@@ -278,6 +278,7 @@ def set_start(m: pyo.ConcreteModel, teams: dict[str, Team], starts: dict[str, in
         m.y[i, j].set_value(int(key_i <= key_j))
 
 
+# registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: CoalitionProblem,
     *,

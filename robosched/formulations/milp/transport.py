@@ -571,6 +571,7 @@ def _on_lattice(x: float) -> float:
     return float(r) if abs(x - r) <= 1e-3 else float(x)
 
 
+# registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TransportProblem,
     *,

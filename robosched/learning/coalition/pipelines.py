@@ -25,6 +25,7 @@ from robosched.result import Result, Status
 METHOD = "dbgm+cpsat"
 
 
+# registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: CoalitionProblem,
     *,

@@ -74,6 +74,7 @@ def check_options(matching: object, subteams: object) -> None:
         raise InputError("subteams", f"must be one of {', '.join(SUBTEAMS)}, got {subteams!r}")
 
 
+# registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: CoalitionProblem,
     *,

@@ -65,6 +65,7 @@ def load_model(path: str | os.PathLike[str] | None = None) -> tuple[Any, dict[st
     return load_checkpoint_model(path, CHECKPOINT, "robosched.learning.temporal.train", "robosched train temporal")
 
 
+# registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TemporalProblem,
     *,

@@ -53,6 +53,7 @@ def no_buffer_hint(problem: TransportProblem, checkpoint: str | os.PathLike[str]
     return schedule, "dqn without buffers (the DQN's own schedule uses buffers, which the model cannot express)"
 
 
+# registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TransportProblem,
     *,

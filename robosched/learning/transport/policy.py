@@ -27,6 +27,7 @@ from robosched.result import Result
 METHOD = "dqn"
 
 
+# registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TransportProblem,
     *,

@@ -30,6 +30,7 @@ from robosched.result import Result, Status, TracePoint
 from robosched.validate import objective_value, validate
 
 
+# registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TransportProblem,
     *,

@@ -96,6 +96,7 @@ def scale_defaults(problem: TemporalProblem, threads: int | None) -> tuple[str, 
     return SCALE_HANDOFF, SCALE_REFRESH, True
 
 
+# registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TemporalProblem,
     *,

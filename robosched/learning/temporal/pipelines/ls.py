@@ -43,6 +43,7 @@ FALLBACK_SHARE = 0.25
 _GNN_OPTIONS = ("max_backtracks", "refresh", "samples", "noise")
 
 
+# registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TemporalProblem,
     *,

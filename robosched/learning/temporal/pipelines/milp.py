@@ -45,6 +45,7 @@ BOUND_SHARE = 0.25  # of the time after the rollout, for the MILP's own solve (i
 FALLBACK_SAMPLES = 64  # sampled rollouts tried when the GNN's own rollout dead-ends
 
 
+# registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TemporalProblem,
     *,

@@ -1,0 +1,52 @@
+"""The coalition kind's registered methods and their declared options.
+
+Why data here: see :mod:`robosched.methods.temporal`.
+"""
+
+from __future__ import annotations
+
+from robosched.methods.registry import MethodSpec, Option
+from robosched.methods.temporal import CPSAT, HIGHS, LOG_CALLBACK, SOLVER
+
+CHECKPOINT = Option("checkpoint", "path", None, "a DBGM checkpoint file (default: the shipped one)", nullable=True)
+DBGM_OPTIONS = (
+    Option("matching", "str", "greedy", "how robots are matched to tasks per decision time",
+           choices=("greedy", "hungarian")),
+    Option("subteams", "str", "needed", "when subteams are formed", choices=("needed", "always")),
+    CHECKPOINT,
+    Option("portfolio", "bool", False, "run every matching and subteam variant, keep the best"),
+    Option("samples", "int", "auto", "noisy rollouts added, the best kept (auto: about 600 task placements)",
+           minimum=0, choices=("auto",)),
+    Option("noise", "number", 0.1, "scale of the sampled rollouts' Gumbel noise", minimum=0, maximum=100,
+           open_minimum=True, open_maximum=True),
+)
+
+SPECS: tuple[MethodSpec, ...] = (
+    MethodSpec(
+        "coalition", "cpsat", "CP-SAT: optional intervals per team, no-overlap per robot",
+        "robosched.formulations.cpsat.coalition:solve", (LOG_CALLBACK,), CPSAT,
+        notes="a warm start becomes a complete hint; anytime trace from a solution callback",
+    ),
+    MethodSpec(
+        "coalition", "milp", "Pyomo MILP (big-M disjunctions), HiGHS through highspy by default",
+        "robosched.formulations.milp.coalition:solve", (SOLVER,), HIGHS,
+        notes="MIP start from the warm start, else a greedy schedule",
+    ),
+    MethodSpec("coalition", "rand", "DBGM's random baseline, with subteams", "robosched.heuristics.rand:solve"),
+    MethodSpec("coalition", "grp", "DBGM's greedy-resource baseline, with subteams", "robosched.heuristics.grp:solve"),
+    MethodSpec(
+        "coalition", "priority", "list scheduler by a priority rule", "robosched.heuristics.coalition_priority:solve",
+        (Option("rule", "str", "cp", "the priority rule", choices=("cp", "spt", "lpt")),),
+    ),
+    MethodSpec(
+        "coalition", "dbgm", "DBGM: GAT task embeddings, robot/subteam MLP and Q-network, matched per decision time",
+        "robosched.learning.coalition.policy:solve", DBGM_OPTIONS,
+        notes="`samples=0` is the single greedy rollout; trained by imitation of CP-SAT plus DAgger, checkpoint "
+        "shipped; `robosched adapt --method dbgm` re-plans after a failure",
+    ),
+    MethodSpec(
+        "coalition", "dbgm+cpsat", "the DBGM schedule as a complete CP-SAT hint",
+        "robosched.learning.coalition.pipelines:solve", (*DBGM_OPTIONS, LOG_CALLBACK), CPSAT,
+        notes="both stages in the trace",
+    ),
+)

@@ -1,0 +1,55 @@
+"""The transport kind's registered methods and their declared options.
+
+Why data here: see :mod:`robosched.methods.temporal`.
+"""
+
+from __future__ import annotations
+
+from robosched.methods.registry import MethodSpec, Option
+from robosched.methods.temporal import CPSAT, HIGHS, LOG_CALLBACK, SOLVER
+
+CPSAT_OPTIONS = (
+    Option("relaxation", "bool", True, "a robot-free relaxation's bound first (with robots)"),
+    Option("return_bound", "bool", False, "the tails model's bound first (with the return trip only)"),
+    Option("buffers", "bool", False, "model buffer visits"),
+    Option("robot_workload", "bool", False, "add the redundant per-robot workload constraint"),
+    Option("robot_symmetry", "bool", True, "break the symmetry of identical robots"),
+    LOG_CALLBACK,
+)
+SCHEME = Option("scheme", "str", None, "the hops a rule picks among (default: non-delay without robots, active "
+                "with them)", choices=("active", "non-delay"), nullable=True)
+CHECKPOINT = Option("checkpoint", "path", None, "a DQN checkpoint file (default: the shipped one)", nullable=True)
+
+SPECS: tuple[MethodSpec, ...] = (
+    MethodSpec(
+        "transport", "cpsat", "CP-SAT: intervals per machine and robot, circuit constraints for robot travel",
+        "robosched.formulations.cpsat.transport:solve", CPSAT_OPTIONS, CPSAT,
+        notes="hinted by the warm start or the serial plan, which is also the fallback schedule",
+    ),
+    MethodSpec(
+        "transport", "milp", "Pyomo MILP (big-M disjunctions), HiGHS through highspy by default",
+        "robosched.formulations.milp.transport:solve", (SOLVER,), HIGHS,
+        notes="a complete MIP start from the warm start, else the serial plan",
+    ),
+    MethodSpec(
+        "transport", "fifo", "first in, first out, respecting robots, travel, blocking and zones",
+        "robosched.heuristics.fifo:solve", (SCHEME,), notes="the paper's FIFO did not respect them",
+    ),
+    MethodSpec(
+        "transport", "priority", "the same dispatcher with a priority rule", "robosched.heuristics.transport_priority:solve",
+        (Option("rule", "str", "mwkr", "the priority rule", choices=("mwkr", "spt", "lwkr", "mor", "fdd_mwkr")), SCHEME),
+    ),
+    MethodSpec(
+        "transport", "dqn", "deep Q-network, greedy over the legal actions of the Gymnasium env",
+        "robosched.learning.transport.policy:solve", (CHECKPOINT,),
+        notes="the env `robosched/Transport-v0` is the rule dispatcher's own core (the paper's 2n+1 actions: job j "
+        "to its next machine, to a buffer, or wait until the cell's next event); trained by imitation of a "
+        "rule-rollout expert, DAgger and Double DQN, checkpoint shipped",
+    ),
+    MethodSpec(
+        "transport", "dqn+cpsat", "the DQN schedule, then CP-SAT hinted with it, never worse than dqn",
+        "robosched.learning.transport.pipelines:solve", (CHECKPOINT, *CPSAT_OPTIONS), CPSAT,
+        notes="a DQN schedule that parks jobs in buffers is a complete hint only with `-O buffers=true` (much "
+        "slower), else CP-SAT starts from its serial plan; both stages in the trace",
+    ),
+)
