@@ -40,6 +40,7 @@ nav:
   - Which method when: which-method.md
   - Learned policies and training: training.md
   - Python API and custom formulations: python-api.md
+  - Adding a method or a kind: extending.md
   - Execution and simulation: execution.md
   - Distributed sweeps: distributed.md
   - Benchmark studies:
