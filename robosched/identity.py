@@ -34,8 +34,8 @@ def fingerprint(problem: Problem) -> str:
     Content only: the name is left out (a renamed copy is the same instance; the name is
     compared on its own), keys are sorted and integral floats written as integers, so the
     fingerprint survives a save and a load. Problems are immutable, so it is computed once
-    per problem object (every result passing the contract needs it; about 0.25 s at 5000
-    tasks x 50 robots, most of it ``to_dict`` and ``json.dumps``)."""
+    per problem object (every result passing the contract needs it; about 0.1 s at 5000
+    tasks x 50 robots, most of it ``to_dict`` and ``json.dumps`` of the 2 MB text)."""
     key = id(problem)
     cached = _CACHE.get(key)
     if cached is None:
@@ -65,8 +65,9 @@ def _canonical(value: Any) -> Any:
     """``value`` with integral floats as ints, tuples as lists and keys as strings.
 
     Why the shortcuts: the walk visited every leaf in Python (a 5000-task instance holds
-    250,000 durations: 0.45 s of a 0.6 s fingerprint); a dict or list of plain leaves,
-    checked at C speed, is kept as it is, since JSON writes it exactly as its copy."""
+    250,000 durations: most of the fingerprint's time); a dict or list of plain leaves,
+    checked at C speed, is kept as it is, since JSON writes it exactly as its copy, and a
+    plain value inside a container that must be copied is not visited."""
     kind = type(value)
     if kind is dict:
         if set(map(type, value)) <= _STR and set(map(type, value.values())) <= _PLAIN:
@@ -74,9 +75,9 @@ def _canonical(value: Any) -> Any:
     elif (kind is list or kind is tuple) and set(map(type, value)) <= _PLAIN:
         return value
     if isinstance(value, dict):
-        return {str(k): _canonical(v) for k, v in value.items()}
+        return {str(k): v if type(v) in _PLAIN else _canonical(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_canonical(v) for v in value]
+        return [v if type(v) in _PLAIN else _canonical(v) for v in value]
     if isinstance(value, float) and value.is_integer():
         return int(value)
     return value
