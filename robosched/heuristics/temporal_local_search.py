@@ -61,7 +61,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from robosched.problems import Assignment, Schedule, TemporalProblem
-from robosched.validate.temporal import validate_temporal
+from robosched.validate import validate
 
 #: perturbation rounds in a row without a better best before the search stops
 DEFAULT_PATIENCE = 100
@@ -536,6 +536,8 @@ def _search(
     if best.late > 0:
         return SearchOutcome(None, None, decodings, improvements, rounds, seconds, trace)
     result = to_schedule(cp, best_robot, best)
-    if validate_temporal(problem, result):  # the decoder and the validator disagree: nothing found
+    # the decoder and the validator disagree: nothing found (validate() keeps the verdict, so
+    # the contract's check of the same schedule object does not run the validator again)
+    if validate(problem, result):
         return SearchOutcome(None, None, decodings, 0, rounds, seconds, trace[:1])
     return SearchOutcome(result, best.makespan, decodings, improvements, rounds, seconds, trace)

@@ -65,3 +65,16 @@ def test_the_cached_verdict_is_a_copy(calls, temporal_tiny) -> None:
     found = validation.validate(temporal_tiny, r.schedule)
     found.append("not a violation")  # type: ignore[arg-type]
     assert validation.validate(temporal_tiny, r.schedule) == []
+
+
+def test_the_local_search_and_the_contract_share_one_validation(calls, temporal_tiny) -> None:
+    from robosched.heuristics import temporal_local_search as local_search
+
+    start = solve(temporal_tiny, "edf", time_limit=10)
+    assert start.schedule is not None and local_search.supported(temporal_tiny)
+    calls.clear()
+    out = local_search.improve(temporal_tiny, start.schedule, time_limit=1, seed=1)
+    assert out.schedule is not None and out.schedule is not start.schedule  # improved: 45 -> 35
+    checked = enforce(temporal_tiny, replace(start, schedule=out.schedule, objective=float(out.makespan)))
+    assert checked.status is Status.FEASIBLE, checked.message
+    assert len(calls) == 1
