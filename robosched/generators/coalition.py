@@ -62,7 +62,8 @@ from itertools import combinations
 
 import numpy as np
 
-from robosched.problems.coalition import CoalitionProblem, CoalitionRobot, CoalitionTask, RobotFailure, _minimal_teams
+from robosched.problems.coalition import CoalitionProblem, CoalitionRobot, CoalitionTask, RobotFailure
+from robosched.problems.coalition_teams import _minimal_teams
 
 CAPABILITIES = ("mobility", "manipulation")
 RANDOM_SIZES: dict[str, tuple[int, int]] = {"tiny": (3, 6), "6r-18t": (6, 18), "6r-100t": (6, 100), "10r-100t": (10, 100)}
