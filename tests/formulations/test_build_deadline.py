@@ -11,18 +11,22 @@ of time into ``unknown`` (never ``infeasible``). The wall-clock bounds are the a
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 import pyomo.environ as pyo
 import pytest
 
 from robosched.analysis.temporal import safe_horizon
+from robosched.formulations.cpsat import coalition as coalition_cpsat
 from robosched.formulations.cpsat import temporal_model
 from robosched.formulations.deadline import BuildTimeout, Deadline
+from robosched.formulations.milp import coalition as coalition_milp
 from robosched.formulations.milp import temporal as milp_temporal
 from robosched.formulations.milp.common import HAND_OFF_CHUNK, _hand_off, solve_pyomo
+from robosched.generators.coalition import scaling_instance
 from robosched.generators.temporal import sample
-from robosched.problems import TemporalProblem
+from robosched.problems import CoalitionProblem, TemporalProblem
 from robosched.result import Status
 from robosched.solve import solve
 from robosched.stn import TemporalSTN
@@ -152,3 +156,35 @@ def test_the_chunked_hand_off_gives_highs_the_same_model() -> None:
     assert list(a.a_matrix_.value_) == list(b.a_matrix_.value_)
     assert all(c.active for c in m.component_objects(pyo.Constraint))  # the model is as it was
     assert m.obj.active
+
+
+@pytest.fixture(scope="module")
+def big_coalition() -> CoalitionProblem:
+    """200 tasks, 10 robots: 336,000 disjunction rows in the MILP."""
+    return scaling_instance(np.random.default_rng(32), 10, 200, 3, "coalition-200")
+
+
+@pytest.mark.parametrize("build", [coalition_cpsat.build, coalition_milp.build])
+def test_coalition_builds_stop_at_a_past_deadline(build: Any, coalition_tiny: CoalitionProblem) -> None:
+    with pytest.raises(BuildTimeout) as err:
+        build(coalition_tiny, deadline=time.perf_counter() - 1)
+    assert err.value.message.startswith("time limit reached while building the model (0 of")
+    build(coalition_tiny, deadline=time.perf_counter() + 600)  # a far deadline: the whole model
+
+
+@pytest.mark.parametrize("method", ["cpsat", "milp"])
+def test_coalition_exact_methods_return_within_the_limit(method: str, big_coalition: CoalitionProblem) -> None:
+    t0 = time.perf_counter()
+    r = solve(big_coalition, method, time_limit=0.3)
+    assert time.perf_counter() - t0 <= allowance(0.3)
+    assert r.status in (Status.UNKNOWN, Status.FEASIBLE)  # never a false infeasible
+    if r.status is Status.UNKNOWN and r.solver_status == "BUILD_TIMEOUT":
+        assert r.message.startswith("time limit reached while building the model")
+
+
+def test_coalition_milp_gives_up_where_its_disjunctions_cannot_fit(big_coalition: CoalitionProblem) -> None:
+    t0 = time.perf_counter()
+    with pytest.raises(BuildTimeout) as err:
+        coalition_milp.build(big_coalition, deadline=time.perf_counter() + 1.0)
+    assert time.perf_counter() - t0 < 1.0 + 3.0
+    assert "disjunction rows take at least" in err.value.message

@@ -25,6 +25,7 @@ or ``maximize``) is reported as written, in your units.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -41,6 +42,7 @@ from robosched.analysis.coalition import (
     presolve_infeasible,
     solution_from_schedule,
 )
+from robosched.analysis.temporal import remaining, with_setup_time
 from robosched.errors import InputError
 from robosched.formulations.cpsat.run import (
     is_maximization,
@@ -50,6 +52,7 @@ from robosched.formulations.cpsat.run import (
     objective_on_solution,
     run,
 )
+from robosched.formulations.deadline import BuildTimeout, Deadline, deadline_of, timeout_result
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Schedule
 from robosched.result import Result, Status
@@ -114,6 +117,7 @@ class _Build:
     per_robot: dict[str, list[cp_model.IntervalVar]] = field(default_factory=dict)
     rc_terms: list[tuple[int, cp_model.IntVar]] = field(default_factory=list)
     makespan: cp_model.IntVar | None = None
+    deadline: Deadline = field(default_factory=lambda: Deadline(None))
 
     @property
     def cmax(self) -> cp_model.IntVar:
@@ -129,6 +133,7 @@ def tasks(b: _Build) -> None:
     problem, m, h, fail = b.problem, b.m, b.h, b.fail
     b.per_robot = {r.id: [] for r in problem.robots}
     for t in problem.tasks:
+        b.deadline.check()  # a task has a literal per team: one check per task
         d, rel = t.duration, t.release
         s = m.new_int_var(rel, max(rel, h - d), f"start[{t.id}]")
         e = m.new_int_var(rel + d, max(rel + d, h), f"end[{t.id}]")
@@ -137,19 +142,22 @@ def tasks(b: _Build) -> None:
         lits = []
         given = b.fixed.get(t.id)
         fixed_team = None if given is None else tuple(dict.fromkeys(given))
-        for team in problem.feasible_teams(t.id):
+        teams = problem.feasible_teams(t.id)
+        of_robot: dict[str, list[cp_model.IntVar]] = {}  # robot -> the literals of its teams, in team order
+        for team in teams:
             lit = m.new_bool_var(f"team[{t.id},{'+'.join(team)}]")
             b.presence[(t.id, team)] = lit
             lits.append(lit)
+            for r in team:
+                of_robot.setdefault(r, []).append(lit)
             excess = problem.team_excess(fixed_team if fixed_team is not None else team, t.id)
             if excess:
                 b.rc_terms.append((excess, lit))
         m.add_exactly_one(lits)
-        members = sorted({r for team in problem.feasible_teams(t.id) for r in team})
-        for r in members:
+        for r in sorted(of_robot):
             busy = m.new_bool_var(f"busy[{t.id},{r}]")
             b.busy[(t.id, r)] = busy
-            m.add(busy == sum(b.presence[(t.id, team)] for team in problem.feasible_teams(t.id) if r in team))
+            m.add(busy == sum(of_robot[r]))
             iv = m.new_optional_interval_var(s, d, e, busy, f"on[{t.id},{r}]")
             b.robot_interval[(t.id, r)] = iv
             b.per_robot[r].append(iv)
@@ -183,6 +191,7 @@ def robot_loads(b: _Build) -> None:
     """Redundant: a robot's total work fits before the makespan (and before it fails), which
     gives the LP relaxation, hence the bound, the machine-load argument."""
     for r in b.problem.robots:
+        b.deadline.check()
         work = [(t.duration, b.busy[(t.id, r.id)]) for t in b.problem.tasks if (t.id, r.id) in b.busy and t.duration]
         if len(work) > 1:
             load = cp_model.LinearExpr.weighted_sum([lit for _, lit in work], [d for d, _ in work])
@@ -208,6 +217,8 @@ def build(
     problem: CoalitionProblem,
     horizon: int | None = None,
     fixed_robots: Mapping[str, tuple[str, ...]] | None = None,
+    *,
+    deadline: Deadline | float | None = None,
 ) -> CoalitionCpModel:
     """The CP-SAT model of ``problem`` (objective set per ``problem.objective``): the
     constraint families of :data:`FAMILIES`, in that order.
@@ -227,6 +238,12 @@ def build(
         The latest time any variable may take; ``None``: a provably safe one.
     fixed_robots
         Task id -> the robots that do it, for tasks whose team is given.
+    deadline
+        A ``time.perf_counter()`` time (or a
+        :class:`~robosched.formulations.deadline.Deadline`) checked between the families
+        and per task and robot inside them: past it the build raises
+        :class:`~robosched.formulations.deadline.BuildTimeout` (a method's time limit
+        counts the build). ``None``: the build runs to the end.
 
     Returns
     -------
@@ -240,9 +257,11 @@ def build(
     # Any feasible instance has a left-justified optimum finishing by the sum of durations.
     h = problem.horizon() if horizon is None else horizon
     fixed = {tid: tuple(robots) for tid, robots in (fixed_robots or {}).items()}
-    b = _Build(problem, m, h, failure_times(problem), fixed)
-    for _name, family in FAMILIES:
-        family(b)
+    dl = deadline_of(deadline)
+    dl.total = len(FAMILIES)
+    dl.check()
+    b = _Build(problem, m, h, failure_times(problem), fixed, deadline=dl)
+    dl.run(FAMILIES, b)
     rc_terms = b.rc_terms
     resource_cost = cp_model.LinearExpr.weighted_sum([lit for _, lit in rc_terms], [c for c, _ in rc_terms])
     scale = objective_scale(problem)
@@ -393,11 +412,23 @@ def solve(
     log: bool = False,
     **options: Any,
 ) -> Result:
-    """Build and solve; ``warm_start`` becomes a complete hint; ``options`` go to CP-SAT."""
+    """Build and solve; ``warm_start`` becomes a complete hint; ``options`` go to CP-SAT.
+
+    Building the model counts towards ``time_limit``: a build that runs out of it gives
+    ``unknown`` ("time limit reached while building the model"), and CP-SAT gets the rest.
+    """
+    t0 = time.perf_counter()
     presolved = presolve_infeasible(problem, "cpsat")
     if presolved is not None:
         return presolved
-    cm = build(problem)
+    try:
+        cm = build(problem, deadline=t0 + time_limit)
+    except BuildTimeout as exc:
+        return timeout_result("cpsat", "coalition", problem.name, t0, exc)
     if warm_start is not None:
         cm.notes.extend(add_hint(cm, warm_start))
-    return solve_model(cm, time_limit=time_limit, seed=seed, threads=threads, log=log, **options)
+    t_solver = time.perf_counter()
+    result = solve_model(
+        cm, time_limit=remaining(time_limit, t0), seed=seed, threads=threads, log=log, **options
+    )
+    return with_setup_time(result, t0, t_solver)

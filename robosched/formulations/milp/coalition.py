@@ -28,6 +28,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+import numpy as np
 import pyomo.environ as pyo
 
 from robosched.analysis.coalition import (
@@ -43,7 +44,15 @@ from robosched.analysis.coalition import (
     solution_from_schedule,
 )
 from robosched.errors import InputError
-from robosched.formulations.milp.common import check_highs_options, maximizing, model_fingerprint, solve_pyomo
+from robosched.formulations.deadline import BuildTimeout, Deadline, deadline_of, timeout_result
+from robosched.formulations.milp.common import (
+    check_highs_options,
+    maximizing,
+    model_fingerprint,
+    quiet_rule_errors,
+    solve_pyomo,
+    ticking,
+)
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Schedule
 from robosched.result import Result, Status, TracePoint
@@ -100,6 +109,7 @@ class _Build:
     zidx: list[tuple[str, int]]
     robots_of: dict[str, list[str]] = field(default_factory=dict)
     bidx: list[tuple[str, str]] = field(default_factory=list)
+    deadline: Deadline = field(default_factory=lambda: Deadline(None))
 
 
 def _variables(b: _Build) -> None:
@@ -141,7 +151,8 @@ def _makespan(b: _Build) -> None:
 def _robot_load(b: _Build) -> None:
     """Redundant: a robot's total work fits before ``cmax`` (a valid cut that strengthens
     the LP relaxation)."""
-    ids, dur, bidx = b.ids, b.dur, b.bidx
+    ids, dur = b.ids, b.dur
+    bidx = set(b.bidx)  # a set: membership per (task, robot) was a scan of the list
     robots = [r.id for r in b.problem.robots]
     b.m.robot_load = pyo.Constraint(
         robots,
@@ -172,27 +183,62 @@ def _failures(b: _Build) -> None:
 def _disjunctions(b: _Build) -> None:
     """Two tasks that share a robot and are not ordered by precedence already: one before
     the other on that robot (binary ``y``, two big-M rows per shared robot)."""
-    m, ids, dur, H, robots_of = b.m, b.ids, b.dur, b.H, b.robots_of
-    ordered = _precedence_closure(b.problem)
-    pairs = [
-        (i, j)
-        for a, i in enumerate(ids)
-        for j in ids[a + 1 :]
-        if set(robots_of[i]) & set(robots_of[j]) and (i, j) not in ordered and (j, i) not in ordered
-    ]
-    m.P = pyo.Set(initialize=pairs, dimen=2, ordered=True)
+    m, ids, dur, H, dl = b.m, b.ids, b.dur, b.H, b.deadline
+    pairs, counts, eligible, robots = _pairs(b)
+    rows = 2 * int(counts[pairs].sum())  # two big-M rows per shared robot of each pair
+    need, left = rows * ROW_COST_S, dl.left()
+    if dl.active and need > left:
+        dl.give_up(
+            f"time limit reached while building the model ({dl.built} of {dl.total} constraint families built): "
+            f"its {rows} disjunction rows take at least {need:.1f} s to build and hand to HiGHS "
+            f"({ROW_COST_S * 1e6:g} us a row), more than the {max(left, 0.0):.1f} s left"
+        )
+    first, second = np.nonzero(pairs)
+    m.P = pyo.Set(initialize=[(ids[i], ids[j]) for i, j in zip(first.tolist(), second.tolist())], dimen=2, ordered=True)
     m.y = pyo.Var(m.P, within=pyo.Binary)
-    didx = [(i, j, r) for (i, j) in pairs for r in sorted(set(robots_of[i]) & set(robots_of[j]))]
+    didx = [
+        (ids[i], ids[j], robots[k])
+        for i, j in zip(first.tolist(), second.tolist())
+        for k in np.flatnonzero(eligible[i] & eligible[j]).tolist()
+    ]
     m.D = pyo.Set(initialize=didx, dimen=3, ordered=True)
     m.i_before_j = pyo.Constraint(
         m.D,
-        rule=lambda _m, i, j, r: _m.s[j]
-        >= _m.s[i] + dur[i] - H * (1 - _m.y[i, j]) - H * (2 - _m.b[i, r] - _m.b[j, r]),
+        rule=ticking(dl, lambda _m, i, j, r: _m.s[j]
+                     >= _m.s[i] + dur[i] - H * (1 - _m.y[i, j]) - H * (2 - _m.b[i, r] - _m.b[j, r])),
     )
     m.j_before_i = pyo.Constraint(
         m.D,
-        rule=lambda _m, i, j, r: _m.s[i] >= _m.s[j] + dur[j] - H * _m.y[i, j] - H * (2 - _m.b[i, r] - _m.b[j, r]),
+        rule=ticking(dl, lambda _m, i, j, r: _m.s[i]
+                     >= _m.s[j] + dur[j] - H * _m.y[i, j] - H * (2 - _m.b[i, r] - _m.b[j, r])),
     )
+
+
+#: a lower bound on the seconds one Pyomo row costs to build and hand to HiGHS (as the
+#: temporal MILP's :data:`~robosched.formulations.milp.temporal.ROW_COST_S`; 14 s for
+#: 336,000 disjunction rows at 200 tasks, 40 us a row, before the hand-off)
+ROW_COST_S = 20e-6
+
+
+def _pairs(b: _Build) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
+    """The task pairs to order (a boolean upper triangle, in task order: they share a
+    robot and no precedence orders them), how many robots each pair shares, the task x
+    robot eligibility and the robot ids of its columns (sorted). As arrays: pair by pair
+    with set intersections in Python it was quadratic before any row was built."""
+    ids = b.ids
+    robots = sorted({r for t in ids for r in b.robots_of[t]})
+    col = {r: k for k, r in enumerate(robots)}
+    pos = {t: k for k, t in enumerate(ids)}
+    eligible = np.zeros((len(ids), len(robots)), dtype=bool)
+    for t in ids:
+        eligible[pos[t], [col[r] for r in b.robots_of[t]]] = True
+    ordered = np.zeros((len(ids), len(ids)), dtype=bool)
+    for i, j in _precedence_closure(b.problem):
+        ordered[pos[i], pos[j]] = True
+    b.deadline.check()
+    counts = eligible.astype(np.int32) @ eligible.T.astype(np.int32)
+    pairs = np.triu((counts > 0) & ~ordered & ~ordered.T, k=1)
+    return pairs, counts, eligible, robots
 
 
 #: (name, function) of every constraint family, in the order :func:`build` adds them (as
@@ -212,6 +258,8 @@ def build(
     problem: CoalitionProblem,
     horizon_: int | None = None,
     fixed_robots: Mapping[str, tuple[str, ...]] | None = None,
+    *,
+    deadline: Deadline | float | None = None,
 ) -> pyo.ConcreteModel:
     """The Pyomo model; ``model.teams[t]`` lists task ``t``'s teams in ``z`` index order.
     The model is the constraint families of :data:`FAMILIES`, in that order, and the
@@ -231,6 +279,13 @@ def build(
         The big-M horizon; ``None``: a provably safe one.
     fixed_robots
         Task id -> the robots that do it, for tasks whose team is given.
+    deadline
+        A ``time.perf_counter()`` time (or a
+        :class:`~robosched.formulations.deadline.Deadline`) checked between the families
+        and every few rows of the disjunctions; the build also stops at once where their
+        row count times :data:`ROW_COST_S` exceeds the time left. Past it the build raises
+        :class:`~robosched.formulations.deadline.BuildTimeout` (a method's time limit
+        counts the build). ``None``: the build runs to the end.
 
     Returns
     -------
@@ -246,11 +301,14 @@ def build(
     ids = [t.id for t in problem.tasks]
     m.teams = {t: list(problem.feasible_teams(t)) for t in ids}
     zidx = [(t, k) for t in ids for k in range(len(m.teams[t]))]
+    dl = deadline_of(deadline)
+    dl.total = len(FAMILIES)
     b = _Build(
-        problem, m, H, ids, {t.id: t.duration for t in problem.tasks}, {t.id: t.release for t in problem.tasks}, zidx
+        problem, m, H, ids, {t.id: t.duration for t in problem.tasks}, {t.id: t.release for t in problem.tasks}, zidx,
+        deadline=dl,
     )
-    for _name, family in FAMILIES:
-        family(b)
+    with quiet_rule_errors(dl):
+        dl.run(FAMILIES, b)
     given = {t: tuple(dict.fromkeys(robots)) for t, robots in (fixed_robots or {}).items()}
     excess = {(t, k): problem.team_excess(given.get(t, team), t) for t in ids for k, team in enumerate(m.teams[t])}
     m.resource_cost = pyo.Expression(expr=sum(excess[tk] * m.z[tk] for tk in zidx))
@@ -299,7 +357,10 @@ def solve(
     presolved = presolve_infeasible(problem, "milp")
     if presolved is not None:
         return presolved
-    m = build(problem)
+    try:
+        m = build(problem, deadline=t0 + time_limit)
+    except BuildTimeout as exc:
+        return timeout_result("milp", "coalition", problem.name, t0, exc)
     notes: list[str] = []
     start = None
     if warm_start is not None:
@@ -310,7 +371,7 @@ def solve(
             notes.append("warm start incomplete; greedy MIP start used instead")
     if start is None:
         start = greedy(problem)
-    remaining = max(0.5, time_limit - (time.perf_counter() - t0))  # the limit covers building the model
+    remaining = max(0.05, time_limit - (time.perf_counter() - t0))  # the limit covers building the model
     result = solve_model(
         m, start=start, time_limit=remaining, seed=seed, threads=threads, log=log, solver=solver, **options
     )
