@@ -20,13 +20,15 @@ import pytest
 from robosched.analysis.temporal import safe_horizon
 from robosched.formulations.cpsat import coalition as coalition_cpsat
 from robosched.formulations.cpsat import temporal_model
+from robosched.formulations.cpsat import transport as transport_cpsat
 from robosched.formulations.deadline import BuildTimeout, Deadline
 from robosched.formulations.milp import coalition as coalition_milp
 from robosched.formulations.milp import temporal as milp_temporal
+from robosched.formulations.milp import transport as transport_milp
 from robosched.formulations.milp.common import HAND_OFF_CHUNK, _hand_off, solve_pyomo
 from robosched.generators.coalition import scaling_instance
 from robosched.generators.temporal import sample
-from robosched.problems import CoalitionProblem, TemporalProblem
+from robosched.problems import CoalitionProblem, TemporalProblem, TransportProblem
 from robosched.result import Status
 from robosched.solve import solve
 from robosched.stn import TemporalSTN
@@ -188,3 +190,37 @@ def test_coalition_milp_gives_up_where_its_disjunctions_cannot_fit(big_coalition
         coalition_milp.build(big_coalition, deadline=time.perf_counter() + 1.0)
     assert time.perf_counter() - t0 < 1.0 + 3.0
     assert "disjunction rows take at least" in err.value.message
+
+
+@pytest.fixture(scope="module")
+def big_transport() -> TransportProblem:
+    """The IFAC cell with its job set ten times over (50 jobs): 150,000 CP-SAT variables."""
+    from robosched.generators import generate
+    from robosched.io import problem_from_dict, problem_to_dict
+
+    d = problem_to_dict(generate("transport", "ifac-random", 1, seed=32)[0])
+    d["jobs"] = [{**j, "id": f"{j['id']}-{k}"} for k in range(10) for j in d["jobs"]]
+    d["name"] = "transport-large"
+    problem = problem_from_dict(d)
+    assert isinstance(problem, TransportProblem)
+    return problem
+
+
+@pytest.mark.parametrize("build", [transport_cpsat.build, transport_milp.build])
+def test_transport_builds_stop_at_a_past_deadline(build: Any, big_transport: TransportProblem) -> None:
+    with pytest.raises(BuildTimeout) as err:
+        build(big_transport, deadline=time.perf_counter() - 1)
+    assert err.value.message.startswith("time limit reached while building the model (0 of")
+
+
+@pytest.mark.parametrize("method", ["cpsat", "milp"])
+def test_transport_exact_methods_return_the_serial_plan_when_the_build_runs_out(
+    method: str, big_transport: TransportProblem
+) -> None:
+    t0 = time.perf_counter()
+    r = solve(big_transport, method, time_limit=0.3)
+    assert time.perf_counter() - t0 <= allowance(0.3)
+    assert r.status is Status.FEASIBLE  # the serial plan is always valid
+    assert r.source == "fallback"
+    assert r.message.startswith("time limit reached while building the model"), r.message
+    assert r.message.endswith("returning the serial plan")

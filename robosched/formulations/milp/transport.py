@@ -23,6 +23,7 @@ beyond tiny instances; see ``benchmarks/transport_exact.py``.
 from __future__ import annotations
 
 import math
+import time
 from collections import defaultdict
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -43,6 +44,7 @@ from robosched.analysis.transport import (
     trivial_lower_bound,
 )
 from robosched.contract import CUSTOM, enforce
+from robosched.formulations.deadline import BuildTimeout, Deadline, deadline_of
 from robosched.formulations.milp.common import check_highs_options, maximizing, model_fingerprint, solve_pyomo
 from robosched.formulations.milp.transport_solution import extract, set_start
 from robosched.problems.schedule import Schedule
@@ -85,6 +87,7 @@ class _Build:
     R: list[int]
     dep: list[tuple[int, int]] = field(default_factory=list)
     meta: dict[str, Any] = field(default_factory=dict)
+    deadline: Deadline = field(default_factory=lambda: Deadline(None))
 
     def proc(self, j: int, o: int) -> int:
         return self.p.jobs[j].operations[o].processing
@@ -109,7 +112,9 @@ class _Build:
         return m.S[j, o] - setup, (m.D[j, o] if o < n - 1 else end)
 
 
-def build(problem: TransportProblem, horizon: int | None = None) -> pyo.ConcreteModel:
+def build(
+    problem: TransportProblem, horizon: int | None = None, *, deadline: Deadline | float | None = None
+) -> pyo.ConcreteModel:
     """The Pyomo model (minimise ``m.makespan``); add constraints before :func:`solve_model`.
 
     ``horizon``: a makespan every schedule of interest stays within, when the serial plan's
@@ -129,6 +134,12 @@ def build(problem: TransportProblem, horizon: int | None = None) -> pyo.Concrete
         The transport instance.
     horizon
         The big-M horizon (see above); ``None``: the serial plan's makespan.
+    deadline
+        A ``time.perf_counter()`` time (or a
+        :class:`~robosched.formulations.deadline.Deadline`) checked between the families
+        and every few rows inside the pairwise ones: past it the build raises
+        :class:`~robosched.formulations.deadline.BuildTimeout` (a method's time limit
+        counts the build). ``None``: the build runs to the end.
 
     Returns
     -------
@@ -150,10 +161,10 @@ def build(problem: TransportProblem, horizon: int | None = None) -> pyo.Concrete
         p, m, H, M, ops,
         xidx=[(j, o, mach) for j, o in ops for mach in p.jobs[j].operations[o].machines],
         moves=moves, specs=specs, keys=[s.key for s in specs], spec_of={s.key: s for s in specs},
-        R=list(range(len(p.robots))),
+        R=list(range(len(p.robots))), deadline=deadline_of(deadline),
     )
-    for _name, family in FAMILIES:
-        family(b)
+    b.deadline.total = len(FAMILIES)
+    b.deadline.run(FAMILIES, b)
     m._meta = {"problem": p, "moves": moves, "specs": specs, "dep": b.dep, **b.meta,
                "objective": m.obj, "objective_expr": m.obj.expr,
                "constraints": sum(1 for _ in m.component_data_objects(pyo.Constraint, active=True)),
@@ -236,6 +247,7 @@ def _machine_no_overlap(b: _Build) -> None:
     m.u = pyo.Var(uidx, within=pyo.Binary)
     m.c_machines = pyo.ConstraintList()
     for ja, oa, jb, ob, mach in uidx:
+        b.deadline.tick()
         lo_a, hi_a = b.occupancy(ja, oa, mach)
         lo_b, hi_b = b.occupancy(jb, ob, mach)
         both = M * (2 - m.x[ja, oa, mach] - m.x[jb, ob, mach])
@@ -260,9 +272,11 @@ def _robot_routes(b: _Build) -> None:
     preds: dict[Any, list[Any]] = defaultdict(list)
     succs: dict[Any, list[Any]] = defaultdict(list)
     for a, c in arcs:
+        b.deadline.tick()
         succs[a].append(m.succ[a, c])
         preds[c].append(m.succ[a, c])
     for key in keys:
+        b.deadline.check()  # a move has rows per robot and origin
         s = spec_of[key]
         m.c_robots.add(sum(m.w[key, r] for r in R) == 1)
         m.c_robots.add(sum(preds[key]) + sum(m.first[r, key] for r in R) == 1)
@@ -280,6 +294,7 @@ def _robot_routes(b: _Build) -> None:
         m.c_robots.add(sum(m.first[r, key] for key in keys) <= 1)
         m.c_robots.add(sum(m.last[r, key] for key in keys) <= 1)
     for a, c in arcs:
+        b.deadline.tick()
         sa, sc = spec_of[a], spec_of[c]
         arc = m.succ[a, c]
         for r in R:  # consecutive moves are on the same robot
@@ -323,6 +338,7 @@ def _zones_and_conflicts(b: _Build) -> None:
                 touch_def[(tag, key[0], key[1])] = conds
         for ka, _ in left:
             for kb, _ in right:
+                b.deadline.tick()
                 if ka[0] == kb[0]:
                     continue  # a job's moves never overlap
                 pair = (ka, kb) if ka < kb else (kb, ka)
@@ -341,6 +357,7 @@ def _zones_and_conflicts(b: _Build) -> None:
         for cc in conds:  # touch >= AND(cc)
             m.c_zones.add(m.touch[tag, j, k] >= sum(cc) - (len(cc) - 1))
     for a, c, tag in pair_rows:
+        b.deadline.tick()
         off = 0
         for key in (a, c):
             if (tag, key[0], key[1]) in touch_def:
@@ -584,21 +601,33 @@ def solve(
     **options: Any,
 ) -> Result:
     """Build, set a complete MIP start from ``warm_start`` (default, or when it does not
-    fit: the serial plan), solve with ``solver``."""
+    fit: the serial plan), solve with ``solver``.
+
+    Building the model counts towards ``time_limit``: where the build runs out of it, the
+    warm start (where valid) or the serial plan comes back, the message saying how far
+    the build got, and HiGHS gets what is left."""
     from dataclasses import replace
 
+    t0 = time.perf_counter()
     check_highs_options(options, ("solver",), solver)  # before any work
     lb = None
     if restriction(problem):  # the model's own bound is not valid for the instance then
         from robosched.formulations.cpsat.transport.bounds import instance_lower_bound
 
         lb = instance_lower_bound(problem, time_limit=min(2.0, 0.1 * time_limit), threads=threads, seed=seed)
-    m = build(problem)
+    try:
+        m = build(problem, deadline=t0 + time_limit)
+    except BuildTimeout as exc:
+        from robosched.formulations.cpsat.transport.method import without_model
+
+        return without_model(problem, warm_start, t0, exc, lb, {}, method="milp")
     note = set_start(m, warm_start) if warm_start is not None else ""
     if warm_start is None or note:  # start from the always-feasible serial plan
         set_start(m, serial_schedule(problem))
-    res = solve_model(m, time_limit=time_limit, seed=seed, threads=threads, log=log, solver=solver,
+    left = max(0.05, time_limit - (time.perf_counter() - t0))  # the limit covers building the model
+    res = solve_model(m, time_limit=left, seed=seed, threads=threads, log=log, solver=solver,
                       warm_start=True, lower_bound=lb, **options)
+    res = replace(res, runtime_s=time.perf_counter() - t0)
     if note:
         res = replace(res, message="; ".join(x for x in (res.message, note) if x))
     return res

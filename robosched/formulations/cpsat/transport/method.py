@@ -24,6 +24,7 @@ from robosched.formulations.cpsat.transport.model import build
 from robosched.formulations.cpsat.transport.solution import add_hint
 from robosched.formulations.cpsat.transport.solving import solve_model
 from robosched.formulations.cpsat.transport.symmetry import break_robot_symmetry, canonical_robots
+from robosched.formulations.deadline import BuildTimeout, timeout_result
 from robosched.problems.schedule import Schedule
 from robosched.problems.transport import TransportProblem
 from robosched.result import Result, Status, TracePoint
@@ -68,6 +69,8 @@ def solve(
     When CP-SAT finds no schedule in time, the hinted schedule (or the serial plan, hinted
     or not) is returned (it is valid): ``source="warm_start"`` for the user's,
     ``"fallback"`` for the serial plan; it is ``optimal`` only when it meets the bound.
+    Building the model counts towards ``time_limit``: where the build runs out of it, the
+    same schedule comes back, the message saying how far the build got.
     """
     t0 = time.perf_counter()
     lb = None
@@ -85,8 +88,11 @@ def solve(
         tails = tails_relaxation(problem, time_limit=0.25 * time_limit, threads=threads, seed=seed)
         lb = tails.bound if lb is None else max(lb, tails.bound)
         bound_metrics.update(return_bound=tails.bound, return_bound_s=round(time.perf_counter() - t1, 3))
-    cm = build(problem, buffers=bool(options.pop("buffers", False)),
-               robot_workload=bool(options.pop("robot_workload", False)))
+    buffers, workload = bool(options.pop("buffers", False)), bool(options.pop("robot_workload", False))
+    try:
+        cm = build(problem, buffers=buffers, robot_workload=workload, deadline=t0 + time_limit)
+    except BuildTimeout as exc:
+        return without_model(problem, warm_start, t0, exc, lb, bound_metrics)
     if options.pop("robot_symmetry", True):
         bound_metrics["robot_symmetry"] = "broken" if break_robot_symmetry(cm) else "none"
         cm.keep_as_built()  # ours, not the user's
@@ -133,6 +139,41 @@ def solve(
     if note:
         res = replace(res, message="; ".join(x for x in (res.message, note) if x))
     return res
+
+
+def without_model(
+    problem: TransportProblem,
+    warm_start: Schedule | None,
+    t0: float,
+    exc: BuildTimeout,
+    lb: int | None,
+    bound_metrics: dict[str, Any],
+    method: str = "cpsat",
+) -> Result:
+    """The result of a solve whose model did not build in time: the warm start where it
+    is valid, else the serial plan (always valid), ``feasible`` (``optimal`` only at the
+    instance bound ``lb``); ``unknown`` if neither validates. (The transport MILP's too.)"""
+    own = warm_start is not None and _valid(problem, warm_start)
+    start = warm_start if own else serial_schedule(problem)
+    if start is None or not (own or _valid(problem, start)):
+        return replace(timeout_result(method, "transport", problem.name, t0, exc, bound=lb), metrics=bound_metrics)
+    obj = float(objective_value(problem, start))
+    status = Status.OPTIMAL if lb is not None and obj <= lb else Status.FEASIBLE
+    return Result(
+        method=method,
+        status=status,
+        kind="transport",
+        instance=problem.name,
+        objective=obj,
+        bound=None if lb is None else float(lb),
+        runtime_s=time.perf_counter() - t0,
+        schedule=start,
+        solver_status="BUILD_TIMEOUT",
+        message=f"{exc.message}: returning the {'warm start' if own else 'serial plan'}",
+        trace=(TracePoint(time.perf_counter() - t0, obj, None if lb is None else float(lb), "hint"),),
+        metrics={**bound_metrics, "families_built": exc.built, "families": exc.total},
+        source="warm_start" if own else "fallback",
+    )
 
 
 def needs_serial_hint(problem: TransportProblem) -> bool:

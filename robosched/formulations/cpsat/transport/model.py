@@ -14,6 +14,7 @@ from ortools.sat.python import cp_model
 from robosched.analysis.transport import job_moves
 from robosched.formulations.cpsat.transport import constraints, robots
 from robosched.formulations.cpsat.transport.variables import TransportCpModel, objective_signature
+from robosched.formulations.deadline import Deadline, deadline_of
 from robosched.problems.transport import TransportProblem
 
 Family = Callable[[TransportCpModel], None]
@@ -35,7 +36,13 @@ FAMILIES: tuple[tuple[str, Family], ...] = (
 )
 
 
-def build(problem: TransportProblem, *, buffers: bool = False, robot_workload: bool = False) -> TransportCpModel:
+def build(
+    problem: TransportProblem,
+    *,
+    buffers: bool = False,
+    robot_workload: bool = False,
+    deadline: Deadline | float | None = None,
+) -> TransportCpModel:
     """The CP-SAT model with makespan minimisation set; add constraints before solving.
 
     ``buffers``: let a job rest in one buffer between two consecutive operations (an
@@ -52,6 +59,12 @@ def build(problem: TransportProblem, *, buffers: bool = False, robot_workload: b
         Offer buffer visits between consecutive operations.
     robot_workload
         Add the redundant per-robot workload family.
+    deadline
+        A ``time.perf_counter()`` time (or a
+        :class:`~robosched.formulations.deadline.Deadline`) checked between the families
+        and every few arcs of the robots' routes and pairs: past it the build raises
+        :class:`~robosched.formulations.deadline.BuildTimeout` (a method's time limit
+        counts the build). ``None``: the build runs to the end.
 
     Returns
     -------
@@ -62,10 +75,14 @@ def build(problem: TransportProblem, *, buffers: bool = False, robot_workload: b
     cm = TransportCpModel(problem, cp_model.CpModel(), problem.horizon())
     cm.buffer_visits = buffers and problem.has_transport and bool(problem.buffers)
     cm.moves = job_moves(problem)
-    for _name, family in FAMILIES:
-        family(cm)
+    dl = deadline_of(deadline)
+    dl.total = len(FAMILIES)
+    cm.deadline = dl
+    dl.run(FAMILIES, cm)
     if robot_workload:
+        dl.check()
         robots.robot_workload(cm)
+    cm.deadline = Deadline(None)
     cm.built_objective = objective_signature(cm.model)
     cm.keep_as_built()
     return cm

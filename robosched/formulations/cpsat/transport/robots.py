@@ -59,6 +59,7 @@ def robot_travel(cm: TransportCpModel) -> None:
         return
     slots = cm.slots
     for r, robot in enumerate(p.robots):
+        cm.deadline.check()
         m.add_no_overlap([cm.robot_interval[sl.key][r] for sl in slots])
         arcs: dict[tuple[int, int], cp_model.IntVar] = {}
         unused = m.new_bool_var(f"unused_{r}")
@@ -75,6 +76,7 @@ def robot_travel(cm: TransportCpModel) -> None:
             arcs[(u, DEPOT)] = m.new_bool_var(f"last_{r}_{u}")
         for s1 in slots:
             for s2 in slots:
+                cm.deadline.tick()
                 if s1 is s2 or not follows(s1, s2):
                     continue
                 lit = m.new_bool_var(f"arc_{r}_{cm.node[s1.key]}_{cm.node[s2.key]}")
@@ -107,6 +109,7 @@ def robot_pairs(cm: TransportCpModel) -> None:
         return
     robots = range(len(p.robots))
     for s1, s2 in pairs:
+        cm.deadline.tick()
         c1, c2 = cm.carrier[s1.key], cm.carrier[s2.key]
         if len(robots) == 1:  # one robot makes every move that is made (``made`` below says which)
             same = c1[0]

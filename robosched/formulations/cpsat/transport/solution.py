@@ -149,8 +149,10 @@ def add_hint(cm: TransportCpModel, schedule: Schedule) -> str:
         vals = schedule_values(cm, schedule)
     except (KeyError, ValueError) as exc:
         return f"warm start not usable as a hint: {exc}"
-    for index, v in sorted(vals.items()):
-        cm.model.add_hint(cm.model.get_int_var_from_proto_index(index), v)
+    items = sorted(vals.items())  # (variable index, value): in one call each, not one per variable
+    hint = cm.model.proto.solution_hint
+    hint.vars.extend([index for index, _ in items])
+    hint.values.extend([int(v) for _, v in items])
     return ""
 
 

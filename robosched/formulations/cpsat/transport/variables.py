@@ -14,6 +14,7 @@ from ortools.sat.python import cp_model
 
 from robosched.analysis.transport import MoveSpec
 from robosched.formulations.cpsat.run import model_fingerprint
+from robosched.formulations.deadline import Deadline
 from robosched.problems.transport import TransportProblem
 
 OpKey = tuple[int, int]  # (job index, operation index)
@@ -101,6 +102,8 @@ class TransportCpModel:
     # build()'s model (run.model_fingerprint): rows, variables or domains added after it
     # make an infeasibility proof one within the internal horizon only
     built_fingerprint: str = ""
+    # the build's deadline while build() runs (its families tick it); none afterwards
+    deadline: Deadline = field(default_factory=lambda: Deadline(None))
 
     def keep_as_built(self) -> None:
         """Count the model as it is now as build()'s (for rows robosched itself adds)."""
