@@ -224,3 +224,14 @@ def test_transport_exact_methods_return_the_serial_plan_when_the_build_runs_out(
     assert r.source == "fallback"
     assert r.message.startswith("time limit reached while building the model"), r.message
     assert r.message.endswith("returning the serial plan")
+
+
+def test_milp_lns_keeps_its_input_when_the_model_does_not_build_in_time(big_temporal: TemporalProblem) -> None:
+    from robosched.formulations.milp import temporal_lns
+
+    start = solve(big_temporal, "edf", time_limit=60).schedule
+    assert start is not None
+    t0 = time.perf_counter()
+    out = temporal_lns.improve(big_temporal, start, time_limit=0.2)
+    assert time.perf_counter() - t0 <= allowance(0.2)
+    assert out.schedule is start and out.rounds == 0

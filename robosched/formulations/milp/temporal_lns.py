@@ -32,7 +32,9 @@ from typing import Any
 import pyomo.environ as pyo
 
 from robosched import progress
+from robosched.formulations.deadline import BuildTimeout
 from robosched.formulations.milp import temporal as milp_temporal
+from robosched.formulations.milp.common import _hand_off
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import TracePoint
@@ -146,7 +148,10 @@ def improve(
     if n < 2 or (target is not None and best_key[0] <= target):
         out.stopped_at_bound = target is not None
         return out
-    m = milp_temporal.build(problem, int(best_key[0]))
+    try:  # building the model counts towards the limit: where it does not fit, the input stands
+        m = milp_temporal.build(problem, int(best_key[0]), deadline=t0 + time_limit)
+    except BuildTimeout:
+        return out
     horizon = max(1, int(best_key[0]))
     eps = 1.0 / (n * (horizon + 1))  # eps * sum(e) < 1: the makespan decides first
     m.makespan_obj.deactivate()
@@ -168,7 +173,8 @@ def improve(
     rng = random.Random(seed)
     size = min(n, FIRST_WINDOW)
     reset_highs_scheduler()
-    opt.set_instance(m)
+    if _hand_off(opt, m, t0 + time_limit) is not None:  # the time ran out handing the model to HiGHS
+        return out
     stopped = [False]
 
     def stop() -> None:
