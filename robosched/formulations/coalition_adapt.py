@@ -7,11 +7,13 @@ a formulation never imports the learned policy or the method registry.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Any
 
 from robosched.analysis.coalition import Team, team_for
 from robosched.errors import InputError
+from robosched.formulations.deadline import BuildTimeout, timeout_result
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Schedule
 from robosched.result import Result
@@ -103,7 +105,12 @@ def replan_cpsat(job: ReplanJob, **solve_kw: Any) -> Result:
     dur = {t.id: t.duration for t in job.problem.tasks}
     # Kept rows are priced from the robots they list, which may be more than a minimal
     # team (the model's team literal is only the minimal team inside them).
-    cm = build(job.problem, horizon=job.horizon, fixed_robots={t: robots for t, (robots, _) in job.frozen.items()})
+    t0 = time.perf_counter()
+    try:
+        cm = build(job.problem, horizon=job.horizon, fixed_robots={t: robots for t, (robots, _) in job.frozen.items()},
+                   deadline=t0 + _limit(solve_kw))
+    except BuildTimeout as exc:
+        return timeout_result("cpsat", "coalition", job.problem.name, t0, exc)
     m = cm.model
     for tid, (_robots, s) in job.frozen.items():
         m.add(cm.start[tid] == s)
@@ -116,7 +123,7 @@ def replan_cpsat(job: ReplanJob, **solve_kw: Any) -> Result:
         teams, starts = job.hint
         rows = [Assignment(t, teams[t], starts[t], starts[t] + dur[t]) for t in teams]
         cm.notes.extend(add_hint(cm, Schedule(tuple(rows))))
-    return solve_model(cm, **solve_kw)
+    return solve_model(cm, **_left(solve_kw, t0))
 
 
 def replan_milp(job: ReplanJob, **solve_kw: Any) -> Result:
@@ -124,7 +131,12 @@ def replan_milp(job: ReplanJob, **solve_kw: Any) -> Result:
 
     from robosched.formulations.milp.coalition import build, solve_model
 
-    m = build(job.problem, horizon_=job.horizon, fixed_robots={t: robots for t, (robots, _) in job.frozen.items()})
+    t0 = time.perf_counter()
+    try:
+        m = build(job.problem, horizon_=job.horizon, fixed_robots={t: robots for t, (robots, _) in job.frozen.items()},
+                  deadline=t0 + _limit(solve_kw))
+    except BuildTimeout as exc:
+        return timeout_result("milp", "coalition", job.problem.name, t0, exc)
     H = m.horizon
     m.fixed = job.frozen
     m.release = job.release
@@ -143,4 +155,14 @@ def replan_milp(job: ReplanJob, **solve_kw: Any) -> Result:
     if job.hint is not None:
         teams, starts = job.hint
         start = ({t: _model_team(job.problem, t, teams[t]) for t in teams}, starts)
-    return solve_model(m, start=start, **solve_kw)
+    return solve_model(m, start=start, **_left(solve_kw, t0))
+
+
+def _limit(solve_kw: dict[str, Any]) -> float:
+    """The re-plan's time limit (``solve_model``'s default where none is given)."""
+    return float(solve_kw.get("time_limit", 10.0))
+
+
+def _left(solve_kw: dict[str, Any], t0: float) -> dict[str, Any]:
+    """``solve_kw`` with the time limit less what building the model took since ``t0``."""
+    return {**solve_kw, "time_limit": max(0.05, _limit(solve_kw) - (time.perf_counter() - t0))}

@@ -235,3 +235,15 @@ def test_milp_lns_keeps_its_input_when_the_model_does_not_build_in_time(big_temp
     out = temporal_lns.improve(big_temporal, start, time_limit=0.2)
     assert time.perf_counter() - t0 <= allowance(0.2)
     assert out.schedule is start and out.rounds == 0
+
+
+@pytest.mark.parametrize("backend", ["replan_cpsat", "replan_milp"])
+def test_coalition_replans_count_their_build_towards_the_limit(backend: str, big_coalition: CoalitionProblem) -> None:
+    from robosched.formulations import coalition_adapt
+
+    job = coalition_adapt.replan_job(big_coalition, {}, [t.id for t in big_coalition.tasks], 0, None)
+    t0 = time.perf_counter()
+    r = getattr(coalition_adapt, backend)(job, time_limit=0.01)
+    assert time.perf_counter() - t0 <= allowance(0.01)
+    assert r.status is Status.UNKNOWN
+    assert r.message.startswith("time limit reached"), r.message
