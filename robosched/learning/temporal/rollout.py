@@ -42,6 +42,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import torch
 
+from robosched.heuristics.common import TIME_LIMIT_MESSAGE
 from robosched.learning.temporal.network import FastScorer, RoboGNN, collate
 from robosched.learning.temporal.state import ScheduleState, StateGraph
 from robosched.problems.schedule import Schedule
@@ -203,17 +204,32 @@ def rollout(
     def perturbed(q: np.ndarray) -> np.ndarray:
         return q + noise * rng.gumbel(size=q.shape) if noise > 0 and rng is not None else q
 
-    state = ScheduleState(problem)
+    deadline = None if time_limit is None else t0 + float(time_limit)
+    n_tasks = len(problem.tasks)
+
+    def out_of_time(placed: int, where: str = "") -> RolloutOutcome:
+        # the limit, not the instance, ended the rollout: no dead end is claimed
+        detail = f"gnn rollout: {placed} of {n_tasks} tasks placed" + (f", {where}" if where else "")
+        return RolloutOutcome(
+            None, None, placed, time.perf_counter() - t0, f"{TIME_LIMIT_MESSAGE} ({detail})",
+            backtracks=backtracks, commits=commits, order=tuple(state.order) if state is not None else (),
+            timed_out=True,
+        )
+
+    state: ScheduleState | None = None
+    backtracks = commits = 0
+    try:
+        state = ScheduleState(problem, deadline=deadline)
+    except TimeoutError:  # the STN's distances or the state's arrays (13 s at 5000 tasks)
+        return out_of_time(0, "while its state was built")
     if not state.consistent:
         cycle = state.stn.negative_cycle() or []
         return RolloutOutcome(
             None, None, 0, time.perf_counter() - t0,
             "the temporal constraints alone are inconsistent: " + "; ".join(cycle), inconsistent=True,
         )
-    deadline = None if time_limit is None else t0 + float(time_limit)
     stack: list[_Decision] = []
     snapshots = _Snapshots()
-    backtracks = commits = 0
     dropped = False  # whether old decision points were let go (KEPT_DECISIONS)
     scores: np.ndarray | None = None  # (tasks, robots) Q of the last scoring; nan: not scored
     since = 0  # decisions since that scoring
@@ -231,21 +247,17 @@ def rollout(
             order=tuple(deepest.order),
         )
 
+    step_s = 0.0  # the last decision's time: one that cannot end by the deadline is not begun
     try:
         with torch.inference_mode():
             scorer = _scorer(model)
             while not state.done:
-                if deadline is not None and time.perf_counter() > deadline:
+                step_t = time.perf_counter()
+                if deadline is not None and step_t + step_s > deadline:
                     if deepest is None:  # it ran out of time, not into a dead end
-                        return RolloutOutcome(
-                            None, None, len(state.order), time.perf_counter() - t0,
-                            f"gnn rollout reached its time limit of {float(time_limit):g} s after "  # type: ignore[arg-type]
-                            f"{len(state.order)} of {state.n_tasks} tasks, before any dead end",
-                            backtracks=backtracks, commits=commits, order=tuple(state.order), timed_out=True,
-                        )
-                    return replace(  # type: ignore[arg-type]
-                        failure(f"time limit of {float(time_limit):g} s reached while backtracking"), timed_out=True
-                    )
+                        return out_of_time(len(state.order))
+                    return replace(out_of_time(len(deepest.order), "backtracking from a dead end"),
+                                   order=tuple(deepest.order))
                 mask = state.valid_mask()
                 if not mask.any():
                     if deepest is None or len(state.order) > len(deepest.order):
@@ -306,6 +318,7 @@ def rollout(
                 # no snapshot shares the live state's STN: it is updated in place
                 state.commit(int(ranked[0, 0]), int(ranked[0, 1]), in_place=True)
                 commits += 1
+                step_s = time.perf_counter() - step_t
     finally:
         torch.set_num_threads(previous)
         model.train(was_training)

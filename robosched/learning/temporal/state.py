@@ -57,6 +57,7 @@ depend on the size of the instance.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -116,14 +117,29 @@ class DeadEnd(Exception):
     """No valid (task, robot) pair remains although tasks are unscheduled."""
 
 
+def _check(deadline: float | None) -> None:
+    """Raise :class:`TimeoutError` once ``deadline`` has passed (between the state's parts)."""
+    if deadline is not None and time.perf_counter() >= deadline:
+        raise TimeoutError("the time limit passed while the rollout's state was built")
+
+
 class ScheduleState:
     """A partial schedule built by appending tasks to robots, with its STN."""
 
-    def __init__(self, problem: TemporalProblem, stn: TemporalSTN | None = None, lookahead: bool = True) -> None:
+    def __init__(
+        self, problem: TemporalProblem, stn: TemporalSTN | None = None, lookahead: bool = True,
+        deadline: float | None = None,
+    ) -> None:
+        """``deadline`` (a :func:`time.perf_counter` value; ``None``: none): raise
+        :class:`TimeoutError` (the STN's :class:`~robosched.stn.STNTimeoutError` while its
+        distances are computed) once it has passed. Why: at 5000 tasks the STN alone takes
+        13 s and the rest of the state 2 s, all before a rollout's first decision."""
         self.problem = problem
         self.lookahead = lookahead
-        self.stn = stn if stn is not None else TemporalSTN.from_problem(problem)
+        self.stn = stn if stn is not None else TemporalSTN.from_problem(problem, deadline=deadline)
         self.consistent = self.stn.is_consistent()
+        if self.consistent:  # an inconsistent STN is a proof, however late it came
+            _check(deadline)
         self.task_ids = list(problem.task_ids)
         self.robots = list(problem.robots)
         T, R = len(self.task_ids), len(self.robots)
@@ -145,6 +161,7 @@ class ScheduleState:
         pos = {t: i for i, t in enumerate(self.task_ids)}
         for a, b in problem.conflicting_pairs():
             self.conflict[pos[a], pos[b]] = self.conflict[pos[b], pos[a]] = True
+        _check(deadline)
         self.robot_of = np.full(T, -1)  # robot index per task, -1: unscheduled
         self.last = np.full(R, -1)  # last task index per robot
         self.order: list[tuple[int, int]] = []
