@@ -52,6 +52,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from robosched.heuristics.coalition_list import CoalitionOutcome, Option, run
+from robosched.heuristics.common import TIME_LIMIT_MESSAGE
 from robosched.learning.coalition.network import DBGMNet, FastScorer
 from robosched.learning.coalition.state import Pair, Static, individually_completable, masked_rewards
 from robosched.problems.coalition import CoalitionProblem
@@ -169,6 +170,7 @@ class DBGMPolicy:
     seed: int = 0
     stats: RolloutStats = field(default_factory=RolloutStats)
     wait: bool | None = None  # None: as the network was trained (``model.waits``)
+    deadline: float | None = None  # a time.perf_counter() value: a decision past it raises TimeoutError
 
     def __post_init__(self) -> None:
         if self.wait is None:
@@ -228,7 +230,9 @@ class DBGMPolicy:
     def _match(self, options: list[Option]) -> list[tuple[str, tuple[str, ...]]]:
         t0 = time.perf_counter()
         pairs = self.candidates(options)
-        dec = self.static.decision(self.t, self.started, self.finish, self.free_at, pairs)
+        dec = self.static.decision(self.t, self.started, self.finish, self.free_at, pairs, deadline=self.deadline)
+        if self.deadline is not None and time.perf_counter() >= self.deadline:
+            raise TimeoutError("the time limit passed before a DBGM decision was scored")
         r = self.scorer(dec, self.adj)
         if self.noise > 0:
             r = r + self.noise * self.rng.gumbel(size=len(r))
@@ -251,7 +255,12 @@ def rollout(
     """The DBGM schedule of ``problem`` (through the coalition event core) and its stats;
     ``noise > 0`` samples: Gumbel noise of that scale on the rewards, seeded by ``seed``;
     ``wait``: whether busy teams compete (``None``: as the network was trained);
-    ``deadline`` (a :func:`time.perf_counter` value): the core stops there (no schedule)."""
-    policy = DBGMPolicy(problem, model, matching, subteams, capabilities, forced, noise, seed, wait=wait)
-    out = run(problem, policy, name="dbgm", deadline=deadline)
+    ``deadline`` (a :func:`time.perf_counter` value): the core stops there, and so does a
+    decision being built or scored (no schedule, the core's time-limit message)."""
+    policy = DBGMPolicy(problem, model, matching, subteams, capabilities, forced, noise, seed, wait=wait,
+                        deadline=deadline)
+    try:
+        out = run(problem, policy, name="dbgm", deadline=deadline)
+    except TimeoutError:  # inside one decision (1000 tasks: about a second each on two shared cores)
+        out = CoalitionOutcome(None, TIME_LIMIT_MESSAGE, timed_out=True)
     return out, policy.stats

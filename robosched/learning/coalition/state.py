@@ -31,6 +31,7 @@ masked entry to ``-inf`` (the product of Eq. 3 with rewards that may be negative
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
@@ -44,6 +45,7 @@ TIME_SCALE = 10.0  # generated durations are U{1..10}
 FAIL_CAP = 5.0  # time to failure, in TIME_SCALE units, is capped here
 TASK_FEATURES = 3 + K_MAX + 4
 TEAM_FEATURES = K_MAX + 5
+DEADLINE_EVERY = 4096  # candidate pairs between two deadline checks of :meth:`Static.decision`
 Team = tuple[str, ...]
 Pair = tuple[str, Team]  # (task, team)
 
@@ -103,6 +105,20 @@ class Static:
         self._team_base: dict[Team, np.ndarray] = {}
         self._covers: dict[Team, np.ndarray] = {}
         self._task_teams: dict[str, Sequence[Team] | None] = {}  # None: too many, offered lazily
+        # capabilities as bits, so that a team's cover of every task is one array test
+        # (1000 tasks: 1,200 new teams took 0.5 s of the first decision one task at a time)
+        bits = {c: 1 << i for i, c in enumerate(sorted({c for t in problem.tasks for c in t.capabilities}))}
+        self._cap_bit = bits
+        self._need_bits = None if len(bits) > 62 else np.array(
+            [sum(bits[c] for c in t.capabilities) for t in problem.tasks], dtype=np.int64)
+        self._need_w = np.array([t.payload for t in problem.tasks], dtype=np.float64)
+
+    def _covers_all(self, team: Team) -> np.ndarray:
+        """Over every task (bit masks, see ``__init__``): ``team`` covers its need and payload."""
+        caps = sum(self._cap_bit.get(c, 0) for c in set().union(*(self.robot_caps[r] for r in team)))
+        load = sum(self.payload[r] for r in team)
+        assert self._need_bits is not None
+        return ((self._need_bits & ~np.int64(caps)) == 0) & (load >= self._need_w)
 
     def singles(self, tid: str) -> list[str]:
         """The robots that can do ``tid`` alone (cached: the subteam rule asks per pair).
@@ -153,6 +169,8 @@ class Static:
 
     def capability_mask(self, teams: Sequence[Team], tasks: Sequence[str]) -> np.ndarray:
         """``M^c`` (teams x tasks): the team's capabilities cover the need and its payload suffices."""
+        if self._need_bits is not None and tasks is self.task_ids:  # every task: as bit masks, vectorised
+            return np.array([self._covers_all(team) for team in teams], dtype=bool).reshape(len(teams), len(tasks))
         out = np.zeros((len(teams), len(tasks)), dtype=bool)
         for i, team in enumerate(teams):
             caps = set().union(*(self.robot_caps[r] for r in team))
@@ -165,9 +183,12 @@ class Static:
     # ------------------------------------------------------------------ state
     def decision(
         self, t: float, started: dict[str, float], finish: dict[str, float], free_at: dict[str, float],
-        pairs: list[Pair],
+        pairs: list[Pair], deadline: float | None = None,
     ) -> Decision:
-        """The state at ``t`` (tasks ``started`` at their start, ``finish`` times) for ``pairs``."""
+        """The state at ``t`` (tasks ``started`` at their start, ``finish`` times) for ``pairs``.
+        ``deadline`` (a :func:`time.perf_counter` value): raise :class:`TimeoutError` once it
+        has passed (checked every :data:`DEADLINE_EVERY` pairs: 1000 tasks offer about
+        140,000 pairs at the first decision)."""
         x = self.base.copy()
         for i, tid in enumerate(self.task_ids):
             is_started = tid in started and started[tid] < t + 1e-9 and tid in finish
@@ -184,12 +205,18 @@ class Static:
         team_x = np.zeros((len(pairs), TEAM_FEATURES), dtype=np.float32)
         task_of = np.zeros(len(pairs), dtype=np.int64)
         excess = np.zeros(len(pairs), dtype=np.float32)
+        share: dict[Team, float] = {}  # per team, once: a team has a pair per task it may do
         for k, (tid, team) in enumerate(pairs):
+            if k % DEADLINE_EVERY == DEADLINE_EVERY - 1 and deadline is not None and time.perf_counter() >= deadline:
+                raise TimeoutError("the time limit passed while a DBGM decision was built")
             team_x[k] = self.team_base(team)
             team_x[k, K_MAX + 2] = max(0.0, max(free_at.get(r, 0.0) for r in team) - t) / TIME_SCALE
             to_fail = min(self.fail[r] for r in team) - t
             team_x[k, K_MAX + 3] = min(FAIL_CAP, to_fail / TIME_SCALE)
-            team_x[k, K_MAX + 4] = float(self.covers(team) @ waiting) / n_waiting
+            wanted = share.get(team)
+            if wanted is None:
+                wanted = share[team] = float(self.covers(team) @ waiting) / n_waiting
+            team_x[k, K_MAX + 4] = wanted
             task_of[k] = self.index[tid]
             excess[k] = (sum(self.payload[r] for r in team) - self.need[tid][1]) / PAYLOAD_SCALE
         return Decision(x, self.src, self.dst, team_x, task_of, excess, list(pairs))
