@@ -17,7 +17,7 @@ from typing import Any
 
 import torch
 
-from robosched.heuristics.common import heuristic_result
+from robosched.heuristics.common import deadline_of, heuristic_result
 from robosched.heuristics.transport_dispatch import lower_bound
 from robosched.learning.transport.network import load_model
 from robosched.learning.transport.rollout import greedy
@@ -38,21 +38,22 @@ def solve(
     log: bool = False,
     checkpoint: str | os.PathLike[str] | None = None,
 ) -> Result:
+    t0 = time.perf_counter()  # the checkpoint's load counts (torch's import does not: it comes with this module)
     net, _info = load_model(checkpoint)
-    t0 = time.perf_counter()
-    schedule, _makespan, message = rollout(net, problem)
+    schedule, _makespan, message = rollout(net, problem, deadline=deadline_of(t0, time_limit))
     return heuristic_result(problem, METHOD, schedule, t0, message=message, bound=lower_bound(problem))
 
 
 def rollout(
     net: Any, problem: TransportProblem, buffers: bool = True, resume: tuple | None = None,
+    deadline: float | None = None,
 ) -> tuple[Schedule | None, int | None, str]:
     """The greedy rollout on one torch thread (a small MLP per step: intra-op threads only
     add contention; see docs/studies/transport-dqn.md); ``buffers=False``: in the cell without its buffers;
-    ``resume``: from an executed state (see :func:`~.rollout.greedy`)."""
+    ``resume``: from an executed state; ``deadline``: stop there (see :func:`~.rollout.greedy`)."""
     before = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        return greedy(net, problem, buffers=buffers, resume=resume)
+        return greedy(net, problem, buffers=buffers, resume=resume, deadline=deadline)
     finally:
         torch.set_num_threads(before)

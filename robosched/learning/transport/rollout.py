@@ -10,6 +10,7 @@ from collections.abc import Callable
 import numpy as np
 import torch
 
+from robosched.heuristics.common import TIME_LIMIT_MESSAGE, past
 from robosched.heuristics.transport_dispatch import Hop
 from robosched.learning.transport.env import TransportEnv
 from robosched.learning.transport.network import QNet, masked
@@ -20,14 +21,19 @@ Transition = tuple[np.ndarray, np.ndarray, int, float, np.ndarray, np.ndarray, b
 
 def greedy(
     net: QNet, problem: TransportProblem, buffers: bool = True, resume: tuple | None = None,
+    deadline: float | None = None,
 ) -> tuple[Schedule | None, int | None, str]:
     """(schedule, makespan, message): the argmax legal action at every step (``buffers=False``:
     never a buffer action, see :class:`TransportEnv`; ``resume``: (operations, moves, now),
-    continue an executed state, see :meth:`Dispatcher.resume`)."""
+    continue an executed state, see :meth:`Dispatcher.resume`); ``deadline`` (a
+    :func:`time.perf_counter` value): past it, no schedule and the heuristics' time-limit
+    message, checked before every step."""
     env = TransportEnv(problem, buffers=buffers)
     obs, info = env.reset(options={"resume": resume} if resume is not None else None)
     with torch.no_grad():
         while True:
+            if past(deadline):
+                return None, None, TIME_LIMIT_MESSAGE
             q = masked(net(torch.from_numpy(obs)), torch.from_numpy(info["action_mask"]))
             obs, _, term, trunc, info = env.step(int(torch.argmax(q)))
             if term or trunc:
