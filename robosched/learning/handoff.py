@@ -14,7 +14,36 @@ import time
 from dataclasses import replace
 from typing import Any
 
+from robosched.heuristics.common import TIME_LIMIT_MESSAGE
 from robosched.result import Result, Status, TracePoint
+
+#: a solver stage is not begun with less than this left of the limit: building its model
+#: alone takes longer, so it could only end past the limit (and find nothing)
+EXACT_MIN_S = 0.05
+
+
+def time_left(t0: float, time_limit: float) -> float:
+    """Seconds left of ``time_limit`` for a run begun at ``t0`` (a :func:`time.perf_counter`
+    value), never negative. Why no floor: a stage given more than is left ends past the
+    caller's limit; one given too little is not started (:data:`EXACT_MIN_S`)."""
+    return max(0.0, float(time_limit) - (time.perf_counter() - t0))
+
+
+def without_solver(
+    first: Result, *, method: str, stage: str, t0: float, left: float, metrics: dict[str, Any], solver: str = "cpsat",
+) -> Result:
+    """The ``method`` result when the policy stage ``first`` left less than
+    :data:`EXACT_MIN_S` for the ``solver`` stage, which is then not started: the policy's
+    schedule (``feasible``), or ``unknown`` with the heuristics' time-limit message (the
+    instance may well be feasible: running out of time proves nothing)."""
+    skipped = f"{solver} not started: {left:.2f} s of the limit left after {stage}"
+    base = {"method": method, "runtime_s": time.perf_counter() - t0, "metrics": {**dict(first.metrics), **metrics}}
+    if first.schedule is not None:
+        return replace(first, status=Status.FEASIBLE, bound=None, message=skipped, **base)
+    reason = first.message or "no schedule"
+    message = reason if reason.startswith(TIME_LIMIT_MESSAGE) else f"{TIME_LIMIT_MESSAGE} ({stage}: {reason})"
+    return replace(first, status=Status.UNKNOWN, objective=None, bound=None, solver_status="TIME_LIMIT",
+                   message=f"{message}; {skipped}", **base)
 
 
 def join(

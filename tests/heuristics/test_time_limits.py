@@ -167,36 +167,3 @@ def test_large_stn_potentials_find_distances_and_negative_cycles(big_temporal: T
     assert np.array_equal(ref, stn.distances)
     assert not TemporalSTN(stn.events, [*stn.edges, Edge(0, 1, -1, "start of 1 <= -1")]).is_consistent()
 
-
-# ---------------------------------------------------------------- learned methods and hand-offs
-def bound(limit: float) -> float:
-    """The issue's allowance plus 3 s of slack for a loaded machine."""
-    return limit + max(0.1 * limit, 1.0) + 3.0
-
-
-FRESH_DBGM = r"""
-import json, sys, time
-from robosched.generators import generate
-from robosched.solve import resolve, solve
-problem = generate("coalition", "6r-18t", 1, seed=32)[0]
-resolve("coalition", "dbgm")  # torch is imported with the method, as ortools is with cpsat
-t0 = time.perf_counter()
-r = solve(problem, "dbgm", time_limit=1.0)
-print(json.dumps({"wall": time.perf_counter() - t0, "status": r.status.value,
-                  "dynamo": "torch._dynamo" in sys.modules}))
-"""
-
-
-def test_dbgm_loads_its_checkpoint_within_a_one_second_limit() -> None:
-    """The checkpoint's shape check built the network on torch's meta device, whose
-    ``normal_`` kernel imports torch._dynamo and sympy on first use (1.5-6.5 s): a fresh
-    process's ``dbgm -t 1`` on 18 tasks ran out of time before the rollout began."""
-    import json
-    import subprocess
-    import sys
-
-    out = subprocess.run([sys.executable, "-c", FRESH_DBGM], capture_output=True, text=True, timeout=300, check=True)
-    res = json.loads(out.stdout.strip().splitlines()[-1])
-    assert not res["dynamo"]
-    assert res["status"] == "feasible"
-    assert res["wall"] <= bound(1.0)

@@ -16,6 +16,7 @@ import time
 from dataclasses import replace
 from typing import Any
 
+from robosched.formulations.cpsat import coalition as cpsat_coalition
 from robosched.learning import handoff
 from robosched.learning.coalition import policy
 from robosched.problems.coalition import CoalitionProblem
@@ -23,6 +24,10 @@ from robosched.problems.schedule import Schedule
 from robosched.result import Result, Status
 
 METHOD = "dbgm+cpsat"
+#: the most of the time limit the DBGM stage (its rollout and sampled rollouts) may take;
+#: CP-SAT gets the rest. Why: sampling alone may fill any limit (18 tasks: 32 rollouts took
+#: 0.5-1 s on two shared cores), which left CP-SAT nothing and ended past the limit
+DBGM_SHARE = 0.5
 
 
 # registered in robosched.methods; the call is robosched.methods.registry.Method
@@ -38,10 +43,8 @@ def solve(
     **options: Any,
 ) -> Result:
     """DBGM (options ``matching``, ``subteams``, ``portfolio``, ``samples``, ``noise``), then CP-SAT (the other options are
-    CP-SAT parameters)."""
-    from robosched.analysis.coalition import presolve_infeasible
-    from robosched.formulations.cpsat.coalition import add_hint, build, solve_model
-
+    CP-SAT parameters). DBGM gets at most :data:`DBGM_SHARE` of the limit, CP-SAT what is
+    left (not started with less than :data:`~robosched.learning.handoff.EXACT_MIN_S`)."""
     t0 = time.perf_counter()
     matching = options.pop("matching", policy.DEFAULT_MATCHING)
     subteams = options.pop("subteams", policy.DEFAULT_SUBTEAMS)
@@ -50,22 +53,23 @@ def solve(
     noise = options.pop("noise", policy.DEFAULT_NOISE)
     policy.check_options(matching, subteams)
     first = policy.solve(
-        problem, time_limit=time_limit, seed=seed, threads=threads, log=log, matching=matching, subteams=subteams,
-        checkpoint=checkpoint, portfolio=portfolio, samples=samples, noise=noise,
+        problem, time_limit=float(time_limit) * DBGM_SHARE, seed=seed, threads=threads, log=log, matching=matching,
+        subteams=subteams, checkpoint=checkpoint, portfolio=portfolio, samples=samples, noise=noise,
     )
     dbgm_time = time.perf_counter() - t0
     if first.status is Status.INFEASIBLE:
         return replace(first, method=METHOD, runtime_s=dbgm_time)
-    presolved = presolve_infeasible(problem, "cpsat")
-    if presolved is not None:
-        return replace(presolved, method=METHOD)
+    metrics = {"dbgm_s": dbgm_time, "dbgm_objective": first.objective, "matching": matching, "subteams": subteams}
+    remaining = handoff.time_left(t0, time_limit)
+    if remaining < handoff.EXACT_MIN_S:
+        return handoff.without_solver(first, method=METHOD, stage="dbgm", t0=t0, left=remaining, metrics=metrics)
+    # the cpsat method's own path (presolve, build, the hint, the search): its time limit
+    # covers the model's building too
     hint = first.schedule if first.schedule is not None else warm_start
-    cm = build(problem)
-    if hint is not None:
-        cm.notes.extend(add_hint(cm, hint))
-    remaining = max(0.05, float(time_limit) - (time.perf_counter() - t0))
-    second = solve_model(cm, time_limit=remaining, seed=seed, threads=threads, log=log, **options)
+    second = cpsat_coalition.solve(problem, time_limit=remaining, warm_start=hint, seed=seed, threads=threads,
+                                   log=log, **options)
+    if second.status is Status.INFEASIBLE and second.solver_status == "presolve":
+        return replace(second, method=METHOD)
     return handoff.join(
-        first, second, method=METHOD, stage="dbgm", t0=t0, first_time=dbgm_time, remaining=remaining,
-        metrics={"dbgm_s": dbgm_time, "dbgm_objective": first.objective, "matching": matching, "subteams": subteams},
+        first, second, method=METHOD, stage="dbgm", t0=t0, first_time=dbgm_time, remaining=remaining, metrics=metrics,
     )

@@ -27,6 +27,7 @@ import os
 import time
 from typing import Any
 
+from robosched.formulations.cpsat import transport as cpsat
 from robosched.learning import handoff
 from robosched.learning.transport import policy
 from robosched.problems import Schedule, TransportProblem
@@ -40,14 +41,16 @@ def uses_buffers(problem: TransportProblem, schedule: Schedule) -> bool:
     return any(m.destination in buffers for m in schedule.moves)
 
 
-def no_buffer_hint(problem: TransportProblem, checkpoint: str | os.PathLike[str] | None) -> tuple[Schedule | None, str]:
+def no_buffer_hint(
+    problem: TransportProblem, checkpoint: str | os.PathLike[str] | None, deadline: float | None = None,
+) -> tuple[Schedule | None, str]:
     """(hint, note): the DQN's greedy rollout in the cell without its buffers, a schedule
     the default model can hold (None only if the rollout fails, which the core's deadlock
-    avoidance rules out)."""
+    avoidance rules out, or ``deadline`` passes)."""
     from robosched.learning.transport.network import load_model
 
     net, _ = load_model(checkpoint)
-    schedule, _, why = policy.rollout(net, problem, buffers=False)
+    schedule, _, why = policy.rollout(net, problem, buffers=False, deadline=deadline)
     if schedule is None:
         return None, f"dropped: the DQN schedule uses buffers (the model has none) and without them {why.split('rollout ')[-1]}"
     return schedule, "dqn without buffers (the DQN's own schedule uses buffers, which the model cannot express)"
@@ -65,9 +68,9 @@ def solve(
     checkpoint: str | os.PathLike[str] | None = None,
     **options: Any,
 ) -> Result:
-    """DQN (option ``checkpoint``), then CP-SAT (the other options go to the cpsat method)."""
-    from robosched.formulations.cpsat import transport as cpsat
-
+    """DQN (option ``checkpoint``), then CP-SAT (the other options go to the cpsat method)
+    with what is left of the limit (not started with less than
+    :data:`~robosched.learning.handoff.EXACT_MIN_S`)."""
     t0 = time.perf_counter()
     first = policy.solve(problem, time_limit=time_limit, seed=seed, threads=threads, log=log, checkpoint=checkpoint)
     dqn_time = time.perf_counter() - t0
@@ -75,13 +78,16 @@ def solve(
     hint_note = "dqn" if first.schedule is not None else "warm_start" if warm_start is not None else "none"
     buffers = bool(options.pop("buffers", False))
     if hint is not None and not buffers and uses_buffers(problem, hint):
-        hint, hint_note = no_buffer_hint(problem, checkpoint)
-    remaining = max(0.05, float(time_limit) - dqn_time)
+        hint, hint_note = no_buffer_hint(problem, checkpoint, deadline=t0 + float(time_limit))
+    metrics = {"dqn_s": dqn_time, "dqn_objective": first.objective, "buffers": buffers, "hint": hint_note}
+    remaining = handoff.time_left(t0, time_limit)
+    if remaining < handoff.EXACT_MIN_S:
+        return handoff.without_solver(first, method=METHOD, stage="dqn", t0=t0, left=remaining, metrics=metrics)
     second = cpsat.solve(
         problem, time_limit=remaining, warm_start=hint, seed=seed, threads=threads, log=log, buffers=buffers,
         **options,
     )
     return handoff.join(
         first, second, method=METHOD, stage="dqn", t0=t0, first_time=dqn_time, remaining=remaining,
-        metrics={"dqn_s": dqn_time, "dqn_objective": first.objective, "buffers": buffers, "hint": hint_note},
+        metrics=metrics,
     )

@@ -34,6 +34,7 @@ from robosched import errors
 from robosched.errors import InputError
 from robosched.formulations.cpsat import temporal as cpsat_temporal
 from robosched.heuristics import temporal_local_search as local_search
+from robosched.learning.handoff import EXACT_MIN_S, time_left, without_solver
 from robosched.learning.temporal import policy
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
@@ -147,14 +148,15 @@ def solve(
     trace = [TracePoint(gnn_time, first.objective, None, "gnn")] if first.objective is not None else []
     gnn_makespan, rollout_time = first.objective, gnn_time
     polished, repaired = None, False
-    if polish and (first.schedule is not None or warm_start is None) and local_search.supported(problem):
+    if (polish and (first.schedule is not None or warm_start is None) and local_search.supported(problem)
+            and time_left(t0, time_limit) >= EXACT_MIN_S):
         # the GNN's schedule is improved; where the rollout dead-ended, the search repairs a
         # greedy list schedule instead, so that CP-SAT still starts from a schedule (500
         # tasks x 20 robots: the rollout's 30 s share ran out, and cold CP-SAT needs 30-40 s
         # to its first). A caller's warm start is kept for that case.
         polished = local_search.search(
-            problem, first.schedule, time_limit=float(time_limit) * polish_share, patience=POLISH_PATIENCE,
-            seed=seed,
+            problem, first.schedule, time_limit=min(float(time_limit) * polish_share, time_left(t0, time_limit)),
+            patience=POLISH_PATIENCE, seed=seed,
         )
         if polished.schedule is not None:
             trace += [TracePoint(gnn_time + s, float(m), None, "ls") for s, m in polished.found]
@@ -162,7 +164,14 @@ def solve(
             first = replace(first, schedule=polished.schedule, objective=float(polished.makespan))
         gnn_time = time.perf_counter() - t0
     hint = first.schedule if first.schedule is not None else warm_start
-    remaining = max(0.05, float(time_limit) - gnn_time)
+    remaining = time_left(t0, time_limit)
+    if remaining < EXACT_MIN_S:  # the rollout (and polish) took the limit: CP-SAT could only overrun
+        return replace(
+            without_solver(first, method=METHOD, stage="gnn", t0=t0, left=remaining,
+                           metrics={"gnn_s": rollout_time, "gnn_makespan": gnn_makespan, "handoff": handoff,
+                                    "refresh": refresh}),
+            trace=tuple(trace),
+        )
     cut = first.schedule is not None and handoff in ("cut", "hint-cut")
     if first.schedule is not None and handoff != "hint":
         incumbent = int(max(a.end for a in first.schedule.assignments))  # the polished one, if polished

@@ -27,6 +27,7 @@ from typing import Any
 
 from robosched.errors import InputError, closest
 from robosched.heuristics import temporal_local_search as local_search
+from robosched.learning.handoff import EXACT_MIN_S, time_left, without_solver
 from robosched.learning.temporal import policy
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
@@ -75,10 +76,11 @@ def solve(
         checkpoint=checkpoint, **options,
     )
     start = "gnn"
-    if first.schedule is None and first.status is Status.UNKNOWN:
+    if first.schedule is None and first.status is Status.UNKNOWN and first.solver_status != "TIME_LIMIT":
         # the policy's own rollout dead-ended: its sampled rollouts look for a start (the
-        # policy still, with Gumbel noise on Q), in up to FALLBACK_SHARE of the limit
-        budget = float(time_limit) * FALLBACK_SHARE
+        # policy still, with Gumbel noise on Q), in up to FALLBACK_SHARE of the limit (not
+        # where it ran out of time: a sampled rollout would too)
+        budget = min(float(time_limit) * FALLBACK_SHARE, time_left(t0, time_limit))
         if budget > 0.05:
             gnn_options = {k: v for k, v in options.items() if k in ("max_backtracks", "noise")}
             sampled = policy.solve_sampled(problem, time_limit=budget, seed=seed, threads=threads,
@@ -94,13 +96,15 @@ def solve(
             metrics={**dict(first.metrics), "gnn_s": gnn_time, "gnn_makespan": first.objective, "start": start},
             message="the local search does not cover general STN edges; the GNN's schedule as it is",
         )
+    left = time_left(t0, time_limit)
+    if left < EXACT_MIN_S:  # a search (or a repair) begun now could only end past the limit
+        return without_solver(first, method=METHOD, stage="gnn", t0=t0, left=left, solver="the local search",
+                              metrics={"gnn_s": gnn_time, "gnn_makespan": first.objective, "start": start})
     if first.schedule is None:
         # no rollout of the policy completed: the search repairs a greedy list schedule
         # (its moves, with the deadline overruns first in its key); the policy played no part
         start = "repair"
-    out = local_search.search(
-        problem, first.schedule, time_limit=max(0.0, float(time_limit) - gnn_time), patience=patience, seed=seed
-    )
+    out = local_search.search(problem, first.schedule, time_limit=left, patience=patience, seed=seed)
     if out.schedule is None:
         return replace(
             first, method=METHOD, runtime_s=time.perf_counter() - t0,

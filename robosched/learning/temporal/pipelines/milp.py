@@ -43,6 +43,9 @@ from robosched.result import Result, Status, TracePoint
 METHOD = "gnn+milp"
 BOUND_SHARE = 0.25  # of the time after the rollout, for the MILP's own solve (its bound)
 FALLBACK_SAMPLES = 64  # sampled rollouts tried when the GNN's own rollout dead-ends
+#: the most of the time limit the GNN's own rollout may take (its backtracking search can
+#: spend a whole limit on a dead end, which left the MILP nothing and ended past the limit)
+GNN_SHARE = 0.5
 
 
 # registered in robosched.methods; the call is robosched.methods.registry.Method
@@ -69,10 +72,10 @@ def solve(
     # the rest goes to the MILP: a misspelt name is refused before the GNN runs
     check_highs_options(options, (*seeded.OWN_OPTIONS, "max_backtracks", "lns", "bound_share"),
                         options.get("solver", "highs"))
-    first = policy.solve(problem, time_limit=time_limit, seed=seed, threads=threads, log=log, checkpoint=checkpoint,
-                         max_backtracks=max_backtracks)
+    first = policy.solve(problem, time_limit=float(time_limit) * GNN_SHARE, seed=seed, threads=threads, log=log,
+                         checkpoint=checkpoint, max_backtracks=max_backtracks)
     fallback = False
-    if first.status is Status.UNKNOWN and lns and warm_start is None:
+    if first.status is Status.UNKNOWN and first.solver_status != "TIME_LIMIT" and lns and warm_start is None:
         # a dead end: sampled rollouts (up to half the time left) until one completes, since
         # the search needs a start and HiGHS alone rarely finds one from 90 tasks on
         budget = 0.5 * (float(time_limit) - (time.perf_counter() - t0))
@@ -86,13 +89,17 @@ def solve(
     if first.status is Status.INFEASIBLE:  # a proof (the STN alone is inconsistent): nothing to start
         return replace(first, method=METHOD, runtime_s=gnn_time)
     start = first.schedule if first.schedule is not None else warm_start
-    remaining = max(0.05, float(time_limit) - gnn_time)
+    metrics = {"gnn_s": gnn_time, "gnn_objective": first.objective, "gnn_sampled_start": fallback}
+    remaining = handoff.time_left(t0, time_limit)
+    if remaining < handoff.EXACT_MIN_S:
+        return handoff.without_solver(first, method=METHOD, stage="gnn", t0=t0, left=remaining, metrics=metrics,
+                                      solver="milp")
     milp_time = max(share * remaining, min(3.0, 0.5 * remaining)) if lns else remaining
     second = seeded.temporal_milp(problem, time_limit=milp_time, warm_start=start, seed=seed, threads=threads,
                                   log=log, **options)
     result = handoff.join(
         first, second, method=METHOD, stage="gnn", t0=t0, first_time=gnn_time, remaining=milp_time,
-        metrics={"gnn_s": gnn_time, "gnn_objective": first.objective, "gnn_sampled_start": fallback}, solver="milp",
+        metrics=metrics, solver="milp",
     )
     if lns and result.status is Status.FEASIBLE:
         result = _neighbourhood_search(problem, result, t0=t0, time_limit=float(time_limit), seed=seed, threads=threads)
