@@ -98,7 +98,7 @@ def test_robot_free_solve_never_imports_scipy_optimize() -> None:
     scipy.optimize unimported (it is the robot bound's, ~0.5 s on a first call)."""
     code = (
         "import sys\n"
-        "from tests.test_transport_overhead import job_shop\n"
+        "from tests.formulations.test_transport_overhead import job_shop\n"
         "from robosched.formulations.cpsat.transport.bounds import robot_bound\n"
         "from robosched.solve import solve\n"
         "assert robot_bound(job_shop()) == 0\n"
