@@ -55,13 +55,6 @@ class Deadline:
         self.stage = ""
         self._n = 0
 
-    @classmethod
-    def after(cls, seconds: float | None, start: float | None = None) -> Deadline:
-        """The deadline ``seconds`` after ``start`` (default: now); ``None``: never."""
-        if seconds is None:
-            return cls(None)
-        return cls((time.perf_counter() if start is None else start) + float(seconds))
-
     @property
     def active(self) -> bool:
         return self.at is not None
@@ -98,15 +91,6 @@ class Deadline:
             self.check()
             family(b)
         self.built = len(families)
-
-    def rows(self, items: Iterable[Any]) -> Iterable[Any]:
-        """``items``, with :meth:`tick` before each (for a Pyomo rule's index set)."""
-        if self.at is None:
-            yield from items
-            return
-        for item in items:
-            self.tick()
-            yield item
 
 
 def deadline_of(deadline: Deadline | float | None) -> Deadline:
