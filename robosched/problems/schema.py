@@ -255,7 +255,7 @@ def transport_schema() -> Schema:
                 "description": "Eligible machine ids (one id may be given as a string).",
                 "anyOf": [
                     {"type": "string"},
-                    {"type": "array", "items": {"type": "string"}, "minItems": 1},
+                    {"type": "array", "items": {"type": "string"}, "minItems": 1, "uniqueItems": True},
                 ],
             },
             "processing": _int("Processing time."),
