@@ -43,9 +43,6 @@ from robosched.result import Result, Status, TracePoint
 METHOD = "gnn+milp"
 BOUND_SHARE = 0.25  # of the time after the rollout, for the MILP's own solve (its bound)
 FALLBACK_SAMPLES = 64  # sampled rollouts tried when the GNN's own rollout dead-ends
-#: the most of the time limit the GNN's own rollout may take (its backtracking search can
-#: spend a whole limit on a dead end, which left the MILP nothing and ended past the limit)
-GNN_SHARE = 0.5
 
 
 # registered in robosched.methods; the call is robosched.methods.registry.Method
@@ -72,8 +69,10 @@ def solve(
     # the rest goes to the MILP: a misspelt name is refused before the GNN runs
     check_highs_options(options, (*seeded.OWN_OPTIONS, "max_backtracks", "lns", "bound_share"),
                         options.get("solver", "highs"))
-    first = policy.solve(problem, time_limit=float(time_limit) * GNN_SHARE, seed=seed, threads=threads, log=log,
-                         checkpoint=checkpoint, max_backtracks=max_backtracks)
+    # the whole limit: the MILP needs a start more than time (HiGHS alone rarely finds one
+    # from 90 tasks on), and gets what the rollout leaves (not started with under EXACT_MIN_S)
+    first = policy.solve(problem, time_limit=time_limit, seed=seed, threads=threads, log=log, checkpoint=checkpoint,
+                         max_backtracks=max_backtracks)
     fallback = False
     if first.status is Status.UNKNOWN and first.solver_status != "TIME_LIMIT" and lns and warm_start is None:
         # a dead end: sampled rollouts (up to half the time left) until one completes, since
