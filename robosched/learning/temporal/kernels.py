@@ -15,11 +15,11 @@ the time. Here each is one loop nest:
   scores, clamped at -50, before the exponential, which here is a vectorised polynomial
   as accurate as numpy's), so the Q values equal the training forward's to float32
   rounding; the sums run in another order, so they are not bitwise the same
-  (``tests/test_learning.py`` checks the agreement and the greedy choice).
+  (``tests/learning/test_temporal_gnn.py`` checks the agreement and the greedy choice).
 * :func:`append_mask`, :func:`doomed_pairs`, :func:`state_features`, :func:`tighten`: the
   move mask, its lookahead, the node features and the STN update, with the array forms'
   float64 arithmetic, so their results are exactly the same
-  (``tests/test_learning_kernels.py`` checks them against independent references).
+  (``tests/learning/test_temporal_kernels.py`` checks them against independent references).
 
 The kernels are compiled on first use and cached on disk (``cache=True``, beside this
 file), so only the first process after an install pays the compilation (a few seconds).

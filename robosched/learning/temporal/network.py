@@ -186,7 +186,7 @@ class RoboGNN(nn.Module):
 
 class FastScorer:
     """Inference-only Q values of one state, equal to ``model(collate([g]))`` to float32
-    rounding (``tests/test_learning.py`` checks it on the shipped and a random model).
+    rounding (``tests/learning/test_temporal_gnn.py`` checks it on the shipped and a random model).
 
     Why a second code path: a rollout scores one state per decision, hundreds of times,
     and the batched training forward spends most of its time moving ``(edges, views,
