@@ -327,6 +327,19 @@ def run(
     scaled weighted objectives). The search runs in a worker thread so that the main
     thread keeps handling signals: a Ctrl-C stops the search, and the best result so far
     comes back instead of nothing.
+
+    Parameters
+    ----------
+    time_limit
+        Wall-clock seconds for CP-SAT.
+    seed
+        CP-SAT's random seed.
+    threads
+        CP-SAT workers; ``None``: :func:`robosched.threads.default_threads`.
+    log
+        Print CP-SAT's search log.
+    log_callback
+        A callable that receives each line of CP-SAT's log.
     """
     solver = cp_model.CpSolver()
     set_parameters(

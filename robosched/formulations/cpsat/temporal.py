@@ -90,16 +90,9 @@ def solve_model(
     ----------
     built
         The model from :func:`build`, possibly extended.
-    time_limit
-        Wall-clock seconds for CP-SAT.
-    seed
-        CP-SAT's random seed.
-    threads
-        CP-SAT workers; ``None``: :func:`robosched.threads.default_threads`.
-    log
-        Print CP-SAT's search log.
-    log_callback
-        A callable that receives each line of CP-SAT's log.
+    time_limit, seed, threads, log, log_callback
+        CP-SAT's seconds, random seed, workers, log switch and log-line callback, as
+        :func:`robosched.formulations.cpsat.run.run` documents them.
     warm_start
         A schedule to hint, where the model has no hint yet.
     **options
@@ -108,8 +101,7 @@ def solve_model(
     Returns
     -------
     Result
-        Status, objective and bound of the model as solved, the schedule extracted
-        from the solution, trace and metrics.
+        The model as solved, with the task starts read from CP-SAT's solution.
     """
     from robosched.contract import enforce
     from robosched.problems.common import check_time_limit

@@ -109,6 +109,21 @@ def solve_pyomo(
     incumbents within float noise of that lattice are snapped onto it.
     ``time_limit`` includes handing the model to HiGHS (at least ``min_time`` s stay for
     solving).
+
+    Parameters
+    ----------
+    time_limit
+        Wall-clock seconds for the solver.
+    seed
+        The solver's random seed.
+    threads
+        Solver threads; ``None``: :func:`robosched.threads.default_threads`.
+    log
+        Print the solver's log.
+    solver
+        A Pyomo solver name; ``"highs"`` by default.
+    trace_bounds
+        Record dual-bound improvements in the trace.
     """
     check_highs_options(options or {}, solver=solver)
     options = dict(options or {})

@@ -253,28 +253,18 @@ def solve_model(
         The model from :func:`build`, possibly extended.
     problem
         The instance it was built for (to extract and check the schedule).
-    time_limit
-        Wall-clock seconds for the solver.
-    seed
-        The solver's random seed.
-    threads
-        Solver threads; ``None``: :func:`robosched.threads.default_threads`.
-    log
-        Print the solver's log.
-    solver
-        A Pyomo solver name; ``"highs"`` by default.
+    time_limit, seed, threads, log, solver, trace_bounds
+        The solver's seconds, random seed, threads, log switch, Pyomo name and bound tracing, as
+        :func:`robosched.formulations.milp.common.solve_pyomo` documents them.
     warm
         Pass the variables' current values to the solver as a MIP start.
-    trace_bounds
-        Record dual-bound improvements in the trace.
     **options
         Solver options.
 
     Returns
     -------
     Result
-        Status, objective and bound of the model as solved, the schedule extracted
-        from the solution, trace and metrics.
+        The model as solved, with the task starts read from the MILP's values.
     """
     from robosched.problems.common import check_time_limit
 

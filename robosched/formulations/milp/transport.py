@@ -149,16 +149,9 @@ def solve_model(
     ----------
     m
         The model from :func:`build`, possibly extended.
-    time_limit
-        Wall-clock seconds for the solver.
-    seed
-        The solver's random seed.
-    threads
-        Solver threads; ``None``: :func:`robosched.threads.default_threads`.
-    log
-        Print the solver's log.
-    solver
-        A Pyomo solver name; ``"highs"`` by default.
+    time_limit, seed, threads, log, solver
+        The solver's seconds, random seed, threads, log switch and Pyomo name, as
+        :func:`robosched.formulations.milp.common.solve_pyomo` documents them.
     warm_start
         Pass the variables' current values to the solver as a MIP start.
     lower_bound
@@ -169,8 +162,7 @@ def solve_model(
     Returns
     -------
     Result
-        Status, objective and bound of the model as solved, the schedule extracted
-        from the solution, trace and metrics.
+        The model as solved, with the hops and operations read from the MILP's values.
     """
     from robosched.problems.common import check_time_limit
 
