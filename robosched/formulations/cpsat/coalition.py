@@ -44,6 +44,7 @@ from robosched.analysis.coalition import (
 )
 from robosched.analysis.temporal import remaining, with_setup_time
 from robosched.errors import InputError
+from robosched.formulations.cpsat.record import MakespanRecord
 from robosched.formulations.cpsat.run import (
     is_maximization,
     model_fingerprint,
@@ -99,7 +100,7 @@ class CoalitionCpModel:
 
 
 @dataclass
-class _Build:
+class _Build(MakespanRecord):
     """What the constraint families share while building: the model, its horizon, the
     failure times, the given robots and the variables made so far (filled in order)."""
 
@@ -118,12 +119,6 @@ class _Build:
     rc_terms: list[tuple[int, cp_model.IntVar]] = field(default_factory=list)
     makespan: cp_model.IntVar | None = None
     deadline: Deadline = field(default_factory=lambda: Deadline(None))
-
-    @property
-    def cmax(self) -> cp_model.IntVar:
-        """The makespan variable (made by :func:`makespan`, which the later families follow)."""
-        assert self.makespan is not None
-        return self.makespan
 
 
 def tasks(b: _Build) -> None:

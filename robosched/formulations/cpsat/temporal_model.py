@@ -23,6 +23,7 @@ from ortools.sat.python import cp_model
 
 from robosched.analysis.temporal import TemporalBounds, proximity_cliques, safe_horizon, temporal_bounds
 from robosched.errors import InputError
+from robosched.formulations.cpsat.record import MakespanRecord
 from robosched.formulations.cpsat.run import model_fingerprint, objective_fingerprint
 from robosched.formulations.deadline import Deadline, deadline_of
 from robosched.problems.schedule import Assignment, Schedule
@@ -149,7 +150,7 @@ class TemporalCpModel:
 
 
 @dataclass
-class _Build:
+class _Build(MakespanRecord):
     """What the constraint families share while building: the model, its horizon, the
     STN's windows and the variables made so far (the families fill them in order)."""
 
@@ -169,12 +170,6 @@ class _Build:
     makespan: cp_model.IntVar | None = None
     lb: int = 0
     deadline: Deadline = field(default_factory=lambda: Deadline(None))
-
-    @property
-    def cmax(self) -> cp_model.IntVar:
-        """The makespan variable (made by :func:`makespan`, which the later families follow)."""
-        assert self.makespan is not None
-        return self.makespan
 
 
 def tasks(b: _Build) -> None:
