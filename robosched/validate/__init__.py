@@ -73,12 +73,7 @@ def _check(problem: Problem, schedule: Schedule) -> list[Violation]:
 def metrics(problem: Problem, schedule: Schedule) -> dict[str, Any]:
     """Makespan for every kind; coalition adds resource cost, idle rate and weighted.
 
-    Parameters
-    ----------
-    problem
-        The instance the schedule is for.
-    schedule
-        A schedule of ``problem`` (from any method, or a file).
+    ``problem`` and ``schedule`` are as for :func:`validate`.
 
     Returns
     -------
@@ -98,14 +93,8 @@ def makespan(problem: Problem, schedule: Schedule) -> int:
 def objective_value(problem: Problem, schedule: Schedule) -> float:
     """The value of the kind's objective (coalition: per ``problem.objective``).
 
-    Why here: a method's reported objective must equal this recomputation.
-
-    Parameters
-    ----------
-    problem
-        The instance the schedule is for.
-    schedule
-        A schedule of ``problem`` (from any method, or a file).
+    Why here: a method's reported objective must equal this recomputation. ``problem`` and
+    ``schedule`` are as for :func:`validate`.
 
     Returns
     -------
