@@ -13,7 +13,7 @@ from typing import Any
 
 from robosched.analysis.coalition import Team, team_for
 from robosched.errors import InputError
-from robosched.formulations.deadline import BuildTimeout, timeout_result
+from robosched.formulations.deadline import build_or_timeout
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Schedule
 from robosched.result import Result
@@ -63,6 +63,11 @@ class ReplanJob:
     # per frozen task: (re-planned task, robot, until) where that robot is still busy
     blocks: dict[str, list[tuple[str, str, int]]]
 
+    @property
+    def fixed_robots(self) -> dict[str, tuple[str, ...]]:
+        """Each frozen task's robots, as both backends' ``build`` takes them."""
+        return {t: robots for t, (robots, _) in self.frozen.items()}
+
 
 def replan_job(
     problem: CoalitionProblem,
@@ -106,11 +111,12 @@ def replan_cpsat(job: ReplanJob, **solve_kw: Any) -> Result:
     # Kept rows are priced from the robots they list, which may be more than a minimal
     # team (the model's team literal is only the minimal team inside them).
     t0 = time.perf_counter()
-    try:
-        cm = build(job.problem, horizon=job.horizon, fixed_robots={t: robots for t, (robots, _) in job.frozen.items()},
-                   deadline=t0 + _limit(solve_kw))
-    except BuildTimeout as exc:
-        return timeout_result("cpsat", "coalition", job.problem.name, t0, exc)
+    cm = build_or_timeout(
+        lambda at: build(job.problem, horizon=job.horizon, fixed_robots=job.fixed_robots, deadline=at),
+        t0 + _limit(solve_kw), "cpsat", "coalition", job.problem.name, t0,
+    )
+    if isinstance(cm, Result):
+        return cm
     m = cm.model
     for tid, (_robots, s) in job.frozen.items():
         m.add(cm.start[tid] == s)
@@ -132,11 +138,12 @@ def replan_milp(job: ReplanJob, **solve_kw: Any) -> Result:
     from robosched.formulations.milp.coalition import build, solve_model
 
     t0 = time.perf_counter()
-    try:
-        m = build(job.problem, horizon_=job.horizon, fixed_robots={t: robots for t, (robots, _) in job.frozen.items()},
-                  deadline=t0 + _limit(solve_kw))
-    except BuildTimeout as exc:
-        return timeout_result("milp", "coalition", job.problem.name, t0, exc)
+    m = build_or_timeout(
+        lambda at: build(job.problem, horizon_=job.horizon, fixed_robots=job.fixed_robots, deadline=at),
+        t0 + _limit(solve_kw), "milp", "coalition", job.problem.name, t0,
+    )
+    if isinstance(m, Result):
+        return m
     H = m.horizon
     m.fixed = job.frozen
     m.release = job.release

@@ -119,4 +119,17 @@ def timeout_result(
     )
 
 
-__all__ = ["EVERY", "BuildTimeout", "Deadline", "deadline_of", "timeout_result"]
+def build_or_timeout(
+    build: Callable[[float], B], at: float, method: str, kind: str, instance: str, t0: float
+) -> B | Result:
+    """``build(at)``, or where that build ran out of time its :func:`timeout_result`.
+
+    Why: every method that builds under its limit answers a build cut short the same way,
+    so the caller only tells a model from a :class:`~robosched.result.Result`."""
+    try:
+        return build(at)
+    except BuildTimeout as exc:
+        return timeout_result(method, kind, instance, t0, exc)
+
+
+__all__ = ["EVERY", "BuildTimeout", "Deadline", "build_or_timeout", "deadline_of", "timeout_result"]
