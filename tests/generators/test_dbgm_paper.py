@@ -18,38 +18,9 @@ from robosched.generators.coalition import (
 from robosched.problems import Assignment, CoalitionProblem, CoalitionRobot, CoalitionTask, RobotFailure, Schedule
 from robosched.solve import solve
 from robosched.validate import metrics, validate
+from tests.helpers.coalition import good, problem
 
 ROOT = Path(__file__).resolve().parents[2]
-
-
-def problem(failures: tuple[RobotFailure, ...] = ()) -> CoalitionProblem:
-    return CoalitionProblem(
-        capabilities=("move", "grasp"),
-        robots=(
-            CoalitionRobot("big", {"move", "grasp"}, 14),
-            CoalitionRobot("small", {"move"}, 5),
-            CoalitionRobot("arm", {"grasp"}, 10),
-        ),
-        tasks=(
-            CoalitionTask("t1", 4, {"move", "grasp"}, 12),
-            CoalitionTask("t2", 3, {"move"}, 4),
-            CoalitionTask("t3", 2, {"grasp"}, 18),
-        ),
-        precedence=(("t1", "t3"),),
-        max_team_size=2,
-        failures=failures,
-        resource_weight=0.5,
-    )
-
-
-def good() -> Schedule:
-    return Schedule(
-        (
-            Assignment("t1", ("big",), 0, 4),
-            Assignment("t2", ("small",), 0, 3),
-            Assignment("t3", ("big", "small"), 4, 6),
-        )
-    )
 
 
 def test_paper_metrics_hand_checked() -> None:
