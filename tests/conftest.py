@@ -5,6 +5,7 @@ hand-made temporal instance factory."""
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TypeVar
 
 import pytest
 
@@ -15,45 +16,44 @@ from tests.helpers.temporal import temporal
 
 INSTANCES = REPO / "instances"
 
+P = TypeVar("P", TemporalProblem, CoalitionProblem, TransportProblem)
+
+
+def _bundled(path: str, cls: type[P]) -> P:
+    """The bundled instance at ``instances/path``, checked to be of its kind."""
+    problem = load_problem(INSTANCES / path)
+    assert isinstance(problem, cls)
+    return problem
+
 
 @pytest.fixture(scope="session")
 def temporal_tiny() -> TemporalProblem:
     """ScheduleNet instance 00374 (17 tasks, 5 robots), the bundled temporal example."""
-    problem = load_problem(INSTANCES / "temporal" / "schedulenet-00374.json")
-    assert isinstance(problem, TemporalProblem)
-    return problem
+    return _bundled("temporal/schedulenet-00374.json", TemporalProblem)
 
 
 @pytest.fixture(scope="session")
 def coalition_tiny() -> CoalitionProblem:
     """The bundled tiny coalition instance."""
-    problem = load_problem(INSTANCES / "coalition" / "tiny-0000.json")
-    assert isinstance(problem, CoalitionProblem)
-    return problem
+    return _bundled("coalition/tiny-0000.json", CoalitionProblem)
 
 
 @pytest.fixture(scope="session")
 def transport_tiny() -> TransportProblem:
     """The bundled tiny transport instance."""
-    problem = load_problem(INSTANCES / "transport" / "tiny-0000.json")
-    assert isinstance(problem, TransportProblem)
-    return problem
+    return _bundled("transport/tiny-0000.json", TransportProblem)
 
 
 @pytest.fixture(scope="session")
 def ft06() -> TransportProblem:
     """Fisher and Thompson's 6 x 6 job shop (optimum 55), as a robot-free transport instance."""
-    problem = load_problem(INSTANCES / "transport" / "ft06.json")
-    assert isinstance(problem, TransportProblem)
-    return problem
+    return _bundled("transport/ft06.json", TransportProblem)
 
 
 @pytest.fixture(scope="session")
 def bilge_ulusoy_cell() -> TransportProblem:
     """Bilge and Ulusoy's job set 1 in layout 1 (EX11), with its transport robots."""
-    problem = load_problem(INSTANCES / "transport" / "bilge-ulusoy-EX11.json")
-    assert isinstance(problem, TransportProblem)
-    return problem
+    return _bundled("transport/bilge-ulusoy-EX11.json", TransportProblem)
 
 
 @pytest.fixture(scope="session")
