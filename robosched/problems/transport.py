@@ -184,10 +184,10 @@ class TransportProblem:
             for o, op in enumerate(job.operations):
                 ow = f"{where}.operations[{o}]"
                 require(len(op.machines) > 0, f"{ow}.machines", "an operation needs an eligible machine")
-                check_unique(op.machines, f"{ow}.machines")  # the exact models index choices by machine
                 for m in op.machines:
                     check_known(m, by_id, f"{ow}.machines", "station")
                     require(m in machines, f"{ow}.machines", f"station {m!r} is not a machine")
+                check_unique(op.machines, f"{ow}.machines")  # the exact models index choices by machine
                 check_int(op.processing, f"{ow}.processing")
             for end in ("start", "end"):
                 sid = getattr(job, end)
