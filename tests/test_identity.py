@@ -11,7 +11,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from robosched import cli
 from robosched.errors import InputError
 from robosched.generators import generate
 from robosched.identity import fingerprint
@@ -19,19 +18,10 @@ from robosched.io import load_problem, problem_from_dict, problem_to_dict, save_
 from robosched.problems import Assignment, Schedule
 from robosched.result import Result
 from robosched.solve import solve
+from tests.helpers.cli import run_cli
 
 REPO = Path(__file__).resolve().parents[1]
 FT06 = REPO / "instances" / "transport" / "ft06.json"
-
-
-def run_cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    code = 0
-    try:
-        cli.main(args)
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.fixture

@@ -9,21 +9,13 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from robosched import cli
 from robosched.io import load_problem
 from robosched.report import document as doc
 from robosched.textsafe import figure, markdown, markdown_code, short, terminal
+from tests.helpers.cli import exit_code
 
 ESCAPES = "\x1b]0;pwned\x07\x1b[2J\x1b[31m"
 LINK = "[f](javascript:alert(2))"
-
-
-def rc_of(args: list[str]) -> int:
-    try:
-        cli.main(args)
-    except SystemExit as exc:
-        return int(exc.code or 0)
-    return 0
 
 
 def test_terminal_shows_every_control_character() -> None:
@@ -47,13 +39,13 @@ def _evil_instance(tmp_path: Path) -> Path:
 
 def test_info_solve_validate_and_errors_print_no_raw_escape(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     instance, result = _evil_instance(tmp_path), tmp_path / "r.json"
-    assert rc_of(["info", str(instance)]) == 0
-    assert rc_of(["solve", str(instance), "-m", "edf", "-q", "-o", str(result)]) == 0
-    assert rc_of(["validate", str(instance), str(result)]) == 0
+    assert exit_code(["info", str(instance)]) == 0
+    assert exit_code(["solve", str(instance), "-m", "edf", "-q", "-o", str(result)]) == 0
+    assert exit_code(["validate", str(instance), str(result)]) == 0
     coalition = "instances/coalition/tiny-0000.json"
     plan = tmp_path / "plan.json"
-    assert rc_of(["solve", coalition, "-m", "grp", "-q", "-o", str(plan)]) == 0
-    assert rc_of(["adapt", coalition, str(plan), "--robot", "R" + ESCAPES, "--at", "3"]) == 2  # names the id
+    assert exit_code(["solve", coalition, "-m", "grp", "-q", "-o", str(plan)]) == 0
+    assert exit_code(["adapt", coalition, str(plan), "--robot", "R" + ESCAPES, "--at", "3"]) == 2  # names the id
     out = capsys.readouterr()
     assert "\x1b" not in out.out + out.err and "\x07" not in out.out + out.err
     assert "evil\\x1b]0;pwned\\x07" in out.out and "R\\x1b]0;pwned" in out.err

@@ -13,6 +13,7 @@ import pytest
 
 from robosched import cli
 from robosched.solve import METHODS
+from tests.helpers.cli import exit_code
 
 REPO = Path(__file__).resolve().parents[2]
 BENCH = REPO.parent / "shared" / "benchmarks"
@@ -224,17 +225,9 @@ def test_unavailable_method(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, cap
 
 
 # ---------------------------------------------------------------------------- happy paths
-def main_rc(args: list[str]) -> int:
-    try:
-        cli.main(args)
-    except SystemExit as exc:
-        return int(exc.code or 0)
-    return 0
-
-
 @pytest.mark.parametrize("command", ["generate", "import", "info", "validate", "solve", "methods"])
 def test_help(command: str, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main_rc([command, "--help"]) == 0
+    assert exit_code([command, "--help"]) == 0
     text = capsys.readouterr().out
     assert "Usage" in text and len(text) > 200
 
@@ -244,7 +237,7 @@ def test_generate_writes_named_files(tmp_path: Path) -> None:
     assert proc.returncode == 0, proc.stderr
     names = sorted(p.name for p in (tmp_path / "a").iterdir())
     assert names == ["small-r5-0000.json", "small-r5-0001.json", "small-r5-0002.json"]
-    assert main_rc(["generate", "temporal", "--preset", "small-r5", "--count", "3", "--seed", "5", "--out", str(tmp_path / "b")]) == 0
+    assert exit_code(["generate", "temporal", "--preset", "small-r5", "--count", "3", "--seed", "5", "--out", str(tmp_path / "b")]) == 0
     for n in names:
         assert (tmp_path / "a" / n).read_bytes() == (tmp_path / "b" / n).read_bytes()
 
@@ -252,7 +245,7 @@ def test_generate_writes_named_files(tmp_path: Path) -> None:
 def test_import_jssp(tmp_path: Path) -> None:
     src = write(tmp_path / "mini.txt", "# tiny\n2 2\n0 3 1 2\n1 4 0 1\n")
     out = tmp_path / "mini.json"
-    assert main_rc(["import", "jssp", str(src), "--out", str(out)]) == 0
+    assert exit_code(["import", "jssp", str(src), "--out", str(out)]) == 0
     data = json.loads(out.read_text())
     assert data["kind"] == "transport" and [j["id"] for j in data["jobs"]] == ["J1", "J2"]
 
@@ -260,18 +253,18 @@ def test_import_jssp(tmp_path: Path) -> None:
 @needs_bench
 def test_import_benchmarks(tmp_path: Path) -> None:
     out = tmp_path / "s.json"
-    assert main_rc(["import", "schedulenet", str(BENCH / "schedulenet-r5t17-00374" / "00374"), "--out", str(out)]) == 0
+    assert exit_code(["import", "schedulenet", str(BENCH / "schedulenet-r5t17-00374" / "00374"), "--out", str(out)]) == 0
     assert json.loads(out.read_text()) == json.loads((REPO / "instances/temporal/schedulenet-00374.json").read_text())
     bu = BENCH / "bilge-ulusoy" / "jobsets_and_layouts.txt"
-    assert main_rc(["import", "bilge-ulusoy", str(bu), "--instance", "EX11", "--out", str(out)]) == 0
+    assert exit_code(["import", "bilge-ulusoy", str(bu), "--instance", "EX11", "--out", str(out)]) == 0
     assert json.loads(out.read_text()) == json.loads((REPO / "instances/transport/bilge-ulusoy-EX11.json").read_text())
-    assert main_rc(["import", "bilge-ulusoy", str(bu), "--instance", "EX23", "--return-to-end", "--out", str(out)]) == 0
+    assert exit_code(["import", "bilge-ulusoy", str(bu), "--instance", "EX23", "--return-to-end", "--out", str(out)]) == 0
     assert json.loads(out.read_text())["return_to_end"] is True
 
 
 @pytest.mark.parametrize("path", sorted((REPO / "instances").glob("*/*.json")), ids=lambda p: p.name)
 def test_info_bundled(path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main_rc(["info", str(path)]) == 0
+    assert exit_code(["info", str(path)]) == 0
     out = capsys.readouterr().out
     assert path.parent.name in out and "horizon" in out
 
@@ -299,10 +292,10 @@ def test_validate_exit_codes(tmp_path: Path, capsys: pytest.CaptureFixture[str])
 
 
 def test_methods(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main_rc(["methods", "temporal"]) == 0
+    assert exit_code(["methods", "temporal"]) == 0
     out = capsys.readouterr().out
     assert "cpsat" in out and "fifo" not in out
-    assert main_rc(["methods"]) == 0
+    assert exit_code(["methods"]) == 0
     assert "fifo" in capsys.readouterr().out
 
 

@@ -16,11 +16,12 @@ from typing import Any
 
 import pytest
 
-from robosched import cli, progress
+from robosched import progress
 from robosched.cli.common import STOP_GRACE_S
 from robosched.cli.live import LiveStatus
 from robosched.errors import InputError
 from robosched.io import load_problem, load_schedule, problem_from_dict, problem_to_dict
+from tests.helpers.cli import run_cli
 from tests.helpers.shell_start import AS_FROM_A_TERMINAL, start_robosched
 
 REPO = Path(__file__).resolve().parents[2]
@@ -28,16 +29,6 @@ INSTANCES = REPO / "instances"
 S374 = INSTANCES / "temporal" / "schedulenet-00374.json"
 COALITION = INSTANCES / "coalition" / "6r-18t-0000.json"
 TRANSPORT = INSTANCES / "transport" / "ifac-fixed.json"
-
-
-def run_cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    code = 0
-    try:
-        cli.main(args)
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def write(path: Path, data: Any) -> Path:

@@ -12,16 +12,9 @@ import typer
 
 from robosched import __version__, cli
 from robosched.errors import InputError
+from tests.helpers.cli import exit_code
 
 TEMPORAL = "instances/temporal/small-r5-0001.json"
-
-
-def rc_of(args: list[str]) -> int:
-    try:
-        cli.main(args)
-    except SystemExit as exc:
-        return int(exc.code or 0)
-    return 0
 
 
 def command(*path: str) -> typer.core.TyperCommand:
@@ -36,10 +29,10 @@ def option_help(cmd: typer.core.TyperCommand, name: str) -> str:
 
 
 def test_version_and_short_help_flag(capsys: pytest.CaptureFixture[str]) -> None:
-    assert rc_of(["--version"]) == 0
+    assert exit_code(["--version"]) == 0
     assert capsys.readouterr().out.strip() == f"robosched {__version__}"
     for args in (["-h"], ["solve", "-h"], ["train", "-h"], ["train", "temporal", "-h"], ["simulate", "-h"]):
-        assert rc_of(args) == 0, args
+        assert exit_code(args) == 0, args
         assert "Usage" in capsys.readouterr().out
 
 
@@ -87,7 +80,7 @@ def test_train_commands_take_o_and_jobs_with_workers_as_hidden_alias() -> None:
 
 def test_import_bilge_ulusoy_requires_an_instance(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "bu.json"
-    assert rc_of(["import", "bilge-ulusoy", str(tmp_path / "any.txt"), "-o", str(out)]) == 2
+    assert exit_code(["import", "bilge-ulusoy", str(tmp_path / "any.txt"), "-o", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--instance" in err[0] and "EX11" in err[0] and "EX104" in err[0]
     assert not out.exists()
@@ -107,11 +100,11 @@ def test_a_figure_suffix_matplotlib_cannot_write_is_refused_before_solving(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "r.json"
-    assert rc_of(["solve", TEMPORAL, "-m", "edf", "-o", str(out), "--gantt", str(tmp_path / "g.txt")]) == 2
+    assert exit_code(["solve", TEMPORAL, "-m", "edf", "-o", str(out), "--gantt", str(tmp_path / "g.txt")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("robosched: error: --gantt:") and "png" in err[0]
     assert not out.exists()  # nothing solved, nothing written
-    assert rc_of(["solve", TEMPORAL, "-m", "edf", "--gantt", str(tmp_path / "g.svg")]) == 0
+    assert exit_code(["solve", TEMPORAL, "-m", "edf", "--gantt", str(tmp_path / "g.svg")]) == 0
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc is Linux's")

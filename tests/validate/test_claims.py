@@ -11,25 +11,15 @@ from typing import Any
 
 import pytest
 
-from robosched import cli
 from robosched.io import load_problem
 from robosched.result import Result, Status
 from robosched.solve import solve
 from robosched.validate.claims import false_claims, unverifiable
+from tests.helpers.cli import run_cli
 
 REPO = Path(__file__).resolve().parents[2]
 S374 = REPO / "instances" / "temporal" / "schedulenet-00374.json"
 COALITION = REPO / "instances" / "coalition" / "6r-18t-0000.json"
-
-
-def run_cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    code = 0
-    try:
-        cli.main(args)
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.fixture(scope="module")
