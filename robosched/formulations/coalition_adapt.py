@@ -8,8 +8,9 @@ a formulation never imports the learned policy or the method registry.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 from robosched.analysis.coalition import Team, team_for
 from robosched.errors import InputError
@@ -17,6 +18,8 @@ from robosched.formulations.deadline import build_or_timeout
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Schedule
 from robosched.result import Result
+
+M = TypeVar("M")
 
 
 def continue_plan(
@@ -111,10 +114,7 @@ def replan_cpsat(job: ReplanJob, **solve_kw: Any) -> Result:
     # Kept rows are priced from the robots they list, which may be more than a minimal
     # team (the model's team literal is only the minimal team inside them).
     t0 = time.perf_counter()
-    cm = build_or_timeout(
-        lambda at: build(job.problem, horizon=job.horizon, fixed_robots=job.fixed_robots, deadline=at),
-        t0 + _limit(solve_kw), "cpsat", "coalition", job.problem.name, t0,
-    )
+    cm = _build(job, build, "cpsat", t0, solve_kw)
     if isinstance(cm, Result):
         return cm
     m = cm.model
@@ -138,10 +138,7 @@ def replan_milp(job: ReplanJob, **solve_kw: Any) -> Result:
     from robosched.formulations.milp.coalition import build, solve_model
 
     t0 = time.perf_counter()
-    m = build_or_timeout(
-        lambda at: build(job.problem, horizon_=job.horizon, fixed_robots=job.fixed_robots, deadline=at),
-        t0 + _limit(solve_kw), "milp", "coalition", job.problem.name, t0,
-    )
+    m = _build(job, build, "milp", t0, solve_kw)
     if isinstance(m, Result):
         return m
     H = m.horizon
@@ -163,6 +160,15 @@ def replan_milp(job: ReplanJob, **solve_kw: Any) -> Result:
         teams, starts = job.hint
         start = ({t: _model_team(job.problem, t, teams[t]) for t in teams}, starts)
     return solve_model(m, start=start, **_left(solve_kw, t0))
+
+
+def _build(job: ReplanJob, build: Callable[..., M], method: str, t0: float, solve_kw: dict[str, Any]) -> M | Result:
+    """``build(problem, horizon, fixed_robots)`` of either backend under the re-plan's
+    limit from ``t0``, or ``unknown`` where the build ran out of it."""
+    return build_or_timeout(
+        lambda at: build(job.problem, job.horizon, job.fixed_robots, deadline=at),
+        t0 + _limit(solve_kw), method, "coalition", job.problem.name, t0,
+    )
 
 
 def _limit(solve_kw: dict[str, Any]) -> float:
