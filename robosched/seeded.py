@@ -8,7 +8,7 @@ job (:mod:`robosched.solve`), so a formulation only ever receives the schedule, 
 
 from __future__ import annotations
 
-import time
+from dataclasses import replace
 from typing import Any
 
 from robosched.formulations.milp import temporal as milp_temporal
@@ -16,6 +16,7 @@ from robosched.formulations.milp.common import check_highs_options
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result
+from robosched.settings import SolveSettings
 
 #: the options of :func:`temporal_milp` that are not HiGHS's
 OWN_OPTIONS = (*milp_temporal.OWN_OPTIONS, "start_heuristic")
@@ -36,12 +37,8 @@ def heuristic_start(
 # registered in robosched.methods; the call is robosched.methods.registry.Method
 def temporal_milp(
     problem: TemporalProblem,
+    settings: SolveSettings,
     *,
-    time_limit: float = 10.0,
-    warm_start: Schedule | None = None,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
     solver: str = "highs",
     horizon: int | None = None,
     start_heuristic: str | None = None,
@@ -56,12 +53,11 @@ def temporal_milp(
     often proves a tight bound early but struggles to find incumbents on this model, so
     this helps a lot; it is off by default so that "milp" measures the formulation alone.
     """
-    t0 = time.perf_counter()  # the heuristic's time counts against the limit
     check_highs_options(solver_options, OWN_OPTIONS, solver)  # before any work
-    if warm_start is None and start_heuristic:
-        warm_start = heuristic_start(problem, start_heuristic, time_limit=time_limit, seed=seed)
-    return milp_temporal.solve(problem, time_limit=time_limit, warm_start=warm_start, seed=seed, threads=threads,
-                               log=log, solver=solver, horizon=horizon, started=t0, **solver_options)
+    if settings.warm_start is None and start_heuristic:  # its time counts against the limit (settings.started)
+        start = heuristic_start(problem, start_heuristic, time_limit=settings.time_limit, seed=settings.seed)
+        settings = replace(settings, warm_start=start)
+    return milp_temporal.solve(problem, settings, solver=solver, horizon=horizon, **solver_options)
 
 
 __all__ = ["OWN_OPTIONS", "heuristic_start", "temporal_milp"]

@@ -116,7 +116,8 @@ def solve(
             return checked(problem, Result(method=method, status=Status.INFEASIBLE, kind=problem.kind,
                                            instance=problem.name, runtime_s=time.perf_counter() - t0,
                                            solver_status="presolve", message=proof))
-    result = fn(problem, **settings.keywords(), **options)
+    # the method's clock starts here, after its module's import and the kind's presolve
+    result = fn(problem, replace(settings, started=time.perf_counter()), **options)
     runtime = result.runtime_s or (time.perf_counter() - t0)
     result = replace(
         result, kind=problem.kind, instance=result.instance or problem.name, method=method, runtime_s=runtime

@@ -109,9 +109,9 @@ def test_coalition_cpsat_custom_objective(coalition_6r18t) -> None:
 
 # ------------------------------------------------------------------ heuristic bound above its schedule
 def test_heuristic_bound_above_its_schedule_is_reported(temporal_tiny, monkeypatch) -> None:
-    import robosched.heuristics.edf as edf
+    import robosched.heuristics.temporal_list as temporal_list  # edf's run, bound included
 
-    monkeypatch.setattr(edf, "lower_bound", lambda problem, stn=None: 1000.0)
+    monkeypatch.setattr(temporal_list, "lower_bound", lambda problem, stn=None: 1000.0)
     r = solve(temporal_tiny, "edf", time_limit=5)
     assert r.status is Status.UNKNOWN
     assert "bound 1000" in r.message and "above the objective" in r.message
@@ -191,24 +191,24 @@ def _register(monkeypatch, name: str, fn) -> None:
     monkeypatch.setitem(solving.METHODS, ("temporal", name), f"{module.__name__}:solve")
 
 
-def _honest(problem, **_):
+def _honest(problem, *_, **__):
     return solve(problem, "edf", time_limit=5)
 
 
 def test_contract_covers_a_newly_registered_method(temporal_tiny, monkeypatch) -> None:
-    def claims_optimal(problem, **kw):
+    def claims_optimal(problem, settings, **kw):
         r = _honest(problem)
         return replace(r, status=Status.OPTIMAL, bound=r.objective - 3)
 
-    def wrong_objective(problem, **kw):
+    def wrong_objective(problem, settings, **kw):
         r = _honest(problem)
         return replace(r, objective=r.objective - 1)
 
-    def bound_too_high(problem, **kw):
+    def bound_too_high(problem, settings, **kw):
         r = _honest(problem)
         return replace(r, bound=r.objective + 2)
 
-    def overwrites_metrics(problem, **kw):
+    def overwrites_metrics(problem, settings, **kw):
         r = _honest(problem)
         return replace(r, metrics={**r.metrics, "makespan": -1})
 

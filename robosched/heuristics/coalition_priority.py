@@ -8,13 +8,11 @@ available team starts now, so they all finish at the same time).
 
 from __future__ import annotations
 
-import time
-
 from robosched.errors import InputError
 from robosched.heuristics.coalition_list import Option, critical_tail, outcome_result, run
-from robosched.heuristics.common import deadline_of
-from robosched.problems import CoalitionProblem, Schedule
+from robosched.problems import CoalitionProblem
 from robosched.result import Result
+from robosched.settings import SolveSettings
 
 RULES = ("cp", "spt", "lpt")
 
@@ -22,17 +20,13 @@ RULES = ("cp", "spt", "lpt")
 # registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: CoalitionProblem,
+    settings: SolveSettings,
     *,
-    time_limit: float = 10.0,
-    warm_start: Schedule | None = None,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
     rule: str = "cp",
 ) -> Result:
     if rule not in RULES:
         raise InputError("rule", f"unknown priority rule {rule!r} (one of {', '.join(RULES)})")
-    t0 = time.perf_counter()
+    t0 = settings.started
     order = {t.id: i for i, t in enumerate(problem.tasks)}
     robot_pos = {r.id: i for i, r in enumerate(problem.robots)}
     tail = critical_tail(problem)
@@ -47,5 +41,5 @@ def solve(
     def policy(opts: list[Option]) -> Option:
         return min(opts, key=lambda o: (*task_key(o), o.excess, len(o.team), [robot_pos[r] for r in o.team]))
 
-    out = run(problem, policy, name="priority", deadline=deadline_of(t0, time_limit))
+    out = run(problem, policy, name="priority", deadline=settings.deadline())
     return outcome_result(problem, "priority", out, t0, metrics={"rule": rule})

@@ -22,14 +22,6 @@ from robosched.result import Result, Status, TracePoint
 TIME_LIMIT_MESSAGE = "time limit reached before a complete schedule"
 
 
-def deadline_of(started: float, time_limit: float) -> float:
-    """The :func:`time.perf_counter` value at which a run begun at ``started`` must stop.
-
-    Every heuristic checks it inside its loops (model building counts too), so each
-    returns within its limit with its best schedule so far or ``unknown``."""
-    return started + float(time_limit)
-
-
 def past(deadline: float | None) -> bool:
     """Whether ``deadline`` (a :func:`time.perf_counter` value; ``None``: none) has passed."""
     return deadline is not None and time.perf_counter() >= deadline

@@ -14,58 +14,42 @@ skipped for the next-ranked pair; when none is left the run fails with the reaso
 
 from __future__ import annotations
 
-import time
+from collections.abc import Callable
 
 import numpy as np
 
-from robosched.analysis.temporal import failure_infeasibility
 from robosched.errors import InputError
-from robosched.heuristics.common import deadline_of, heuristic_result, infeasible_result
 from robosched.heuristics.temporal_list import (
     Candidates,
-    TemporalListScheduler,
-    by_columns,
-    lower_bound,
     robot_mean_durations,
-    timed_out,
+    robot_name_ranks,
+    run_ranked,
 )
-from robosched.problems import Schedule, TemporalProblem
+from robosched.problems import TemporalProblem
 from robosched.result import Result
-from robosched.stn import STNTimeoutError
+from robosched.settings import SolveSettings
 
 
 # registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TemporalProblem,
+    settings: SolveSettings,
     *,
-    time_limit: float = 10.0,
-    warm_start: Schedule | None = None,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
     key: str = "deadline",
 ) -> Result:
     """EDF list scheduling; deterministic (``seed`` unused), no warm start."""
     if key not in ("finish", "deadline"):
         raise InputError("key", f"unknown EDF key {key!r} (finish or deadline)")
-    t0 = time.perf_counter()
-    proof = failure_infeasibility(problem)  # robot failures leave some task no robot: a proof
-    if proof is not None:
-        return infeasible_result(problem, "edf", t0, proof)
-    deadline = deadline_of(t0, time_limit)
-    mean = robot_mean_durations(problem)
-    robot_mean = np.array([mean[r] for r in problem.robots])
-    by_name = sorted(problem.robots)
-    robot_name = np.array([by_name.index(r) for r in problem.robots])
 
-    def rank(c: Candidates) -> list[np.ndarray]:
-        task_key = [c.est_finish, c.deadline] if key == "finish" else [c.deadline, c.est_finish]
-        return [c.robot_free, robot_mean[c.robot], robot_name[c.robot], *task_key, c.task]
+    def ranking() -> Callable[[Candidates], list[np.ndarray]]:
+        mean = robot_mean_durations(problem)
+        robot_mean = np.array([mean[r] for r in problem.robots])
+        robot_name = robot_name_ranks(problem)
 
-    try:
-        sched = TemporalListScheduler(problem, deadline=deadline)
-    except STNTimeoutError:
-        return timed_out(problem, "edf", t0)
-    bound = lower_bound(problem, sched.stn)
-    out = sched.run(by_columns(rank), deadline)
-    return heuristic_result(problem, "edf", out.schedule, t0, message=out.message, bound=bound)
+        def rank(c: Candidates) -> list[np.ndarray]:
+            task_key = [c.est_finish, c.deadline] if key == "finish" else [c.deadline, c.est_finish]
+            return [c.robot_free, robot_mean[c.robot], robot_name[c.robot], *task_key, c.task]
+
+        return rank
+
+    return run_ranked(problem, settings, "edf", ranking)

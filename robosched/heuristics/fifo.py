@@ -9,13 +9,12 @@ move conflicts, so its schedules pass the validator (the paper's could not be ex
 
 from __future__ import annotations
 
-import time
-
-from robosched.heuristics.common import deadline_of, heuristic_result
+from robosched.heuristics.common import heuristic_result
 from robosched.heuristics.transport_dispatch import Hop, dispatch, lower_bound
 from robosched.heuristics.transport_priority import check_scheme
-from robosched.problems import Schedule, TransportProblem
+from robosched.problems import TransportProblem
 from robosched.result import Result
+from robosched.settings import SolveSettings
 
 
 def first_in(hop: Hop) -> tuple:
@@ -25,19 +24,15 @@ def first_in(hop: Hop) -> tuple:
 # registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TransportProblem,
+    settings: SolveSettings,
     *,
-    time_limit: float = 10.0,
-    warm_start: Schedule | None = None,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
     scheme: str | None = None,
 ) -> Result:
     """``scheme``: which hops FIFO picks among (as for the priority rules; on classic job
     shops both schemes gave the same schedules)."""
     scheme = check_scheme(problem, scheme)
-    t0 = time.perf_counter()
-    out = dispatch(problem, first_in, scheme, deadline=deadline_of(t0, time_limit))
+    t0 = settings.started
+    out = dispatch(problem, first_in, scheme, deadline=settings.deadline())
     return heuristic_result(
         problem, "fifo", out.schedule, t0, message=out.message, bound=lower_bound(problem), metrics={"scheme": scheme}
     )

@@ -8,25 +8,18 @@ ties in payload go to the smaller team, then the robots' order.
 
 from __future__ import annotations
 
-import time
-
 from robosched.heuristics.coalition_list import Option, outcome_result, run
-from robosched.heuristics.common import deadline_of
-from robosched.problems import CoalitionProblem, Schedule
+from robosched.problems import CoalitionProblem
 from robosched.result import Result
+from robosched.settings import SolveSettings
 
 
 # registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: CoalitionProblem,
-    *,
-    time_limit: float = 10.0,
-    warm_start: Schedule | None = None,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
+    settings: SolveSettings,
 ) -> Result:
-    t0 = time.perf_counter()
+    t0 = settings.started
     order = {t.id: i for i, t in enumerate(problem.tasks)}
     robot_pos = {r.id: i for i, r in enumerate(problem.robots)}
 
@@ -37,5 +30,5 @@ def solve(
             key=lambda o: (o.payload, len(o.team), [robot_pos[r] for r in o.team]),
         )
 
-    out = run(problem, policy, name="grp", deadline=deadline_of(t0, time_limit))
+    out = run(problem, policy, name="grp", deadline=settings.deadline())
     return outcome_result(problem, "grp", out, t0)

@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -31,7 +32,10 @@ from robosched.problems import Assignment, Schedule, TemporalProblem
 from robosched.problems.common import topological_order
 from robosched.problems.temporal import ORIGIN
 from robosched.result import Result
-from robosched.stn import Edge, TemporalSTN
+from robosched.stn import Edge, STNTimeoutError, TemporalSTN
+
+if TYPE_CHECKING:
+    from robosched.settings import SolveSettings
 
 
 @dataclass(frozen=True, slots=True)
@@ -315,6 +319,49 @@ def timed_out(problem: TemporalProblem, method: str, started: float, bound: floa
     """``unknown`` with :data:`TIME_LIMIT_MESSAGE`: the limit passed before a schedule
     (for instance while the STN's distances were still being computed)."""
     return heuristic_result(problem, method, None, started, message=TIME_LIMIT_MESSAGE, bound=bound)
+
+
+def failure_refusal(problem: TemporalProblem, method: str, started: float) -> Result | None:
+    """``infeasible`` with the proof where robot failures leave some task no robot, else
+    None: the check every temporal heuristic makes before it searches."""
+    from robosched.analysis.temporal import failure_infeasibility
+    from robosched.heuristics.common import infeasible_result
+
+    proof = failure_infeasibility(problem)
+    return None if proof is None else infeasible_result(problem, method, started, proof)
+
+
+def run_ranked(
+    problem: TemporalProblem,
+    settings: SolveSettings,
+    method: str,
+    ranking: Callable[[], Callable[[Candidates], list[np.ndarray]]],
+    metrics: Mapping[str, object] | None = None,
+) -> Result:
+    """One list-scheduling run of ``method`` within ``settings``' limit, its candidates
+    ranked column by column by what ``ranking()`` returns (built only once the failure
+    check has passed); why one function: EDF and the priority rules differ only there."""
+    t0 = settings.started
+    refused = failure_refusal(problem, method, t0)
+    if refused is not None:
+        return refused
+    deadline = settings.deadline()
+    rank = ranking()
+    try:
+        sched = TemporalListScheduler(problem, deadline=deadline)
+    except STNTimeoutError:
+        return timed_out(problem, method, t0)
+    bound = lower_bound(problem, sched.stn)
+    out = sched.run(by_columns(rank), deadline)
+    extra = {} if metrics is None else {"metrics": dict(metrics)}
+    return heuristic_result(problem, method, out.schedule, t0, message=out.message, bound=bound, **extra)
+
+
+def robot_name_ranks(problem: TemporalProblem) -> np.ndarray:
+    """Each robot's (by index) rank in name order: the list heuristics' last tie-break, so
+    the instance's robot order never decides."""
+    by_name = sorted(problem.robots)
+    return np.array([by_name.index(r) for r in problem.robots])
 
 
 def robot_mean_durations(problem: TemporalProblem) -> dict[str, float]:

@@ -18,24 +18,20 @@ that another task could use; later-starting pairs are tried only if none of thos
 
 from __future__ import annotations
 
-import time
+from collections.abc import Callable
 
 import numpy as np
 
-from robosched.analysis.temporal import failure_infeasibility
 from robosched.errors import InputError
-from robosched.heuristics.common import deadline_of, heuristic_result, infeasible_result
 from robosched.heuristics.temporal_list import (
     Candidates,
-    TemporalListScheduler,
-    by_columns,
-    lower_bound,
+    robot_name_ranks,
+    run_ranked,
     tail_work,
-    timed_out,
 )
-from robosched.problems import Schedule, TemporalProblem
+from robosched.problems import TemporalProblem
 from robosched.result import Result
-from robosched.stn import STNTimeoutError
+from robosched.settings import SolveSettings
 
 RULES = ("est", "spt", "mwkr", "edd")
 
@@ -43,44 +39,30 @@ RULES = ("est", "spt", "mwkr", "edd")
 # registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TemporalProblem,
+    settings: SolveSettings,
     *,
-    time_limit: float = 10.0,
-    warm_start: Schedule | None = None,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
     rule: str = "edd",
 ) -> Result:
     """List scheduling by ``rule``; deterministic."""
     if rule not in RULES:
         raise InputError("rule", f"unknown priority rule {rule!r} (one of {', '.join(RULES)})")
-    t0 = time.perf_counter()
-    proof = failure_infeasibility(problem)  # robot failures leave some task no robot: a proof
-    if proof is not None:
-        return infeasible_result(problem, "priority", t0, proof)
-    deadline = deadline_of(t0, time_limit)
-    tails = tail_work(problem)
-    tail = np.array([tails[t] for t in problem.task_ids])
-    by_name = sorted(problem.robots)
-    robot_name = np.array([by_name.index(r) for r in problem.robots])
 
-    def rank(c: Candidates) -> list[np.ndarray]:
-        late = c.est_start > c.est_start.min()
-        name = robot_name[c.robot]
-        if rule == "est":
-            return [c.est_start, c.est_finish, c.task, name]
-        if rule == "spt":
-            return [late, c.duration, c.est_start, c.task, name]
-        if rule == "edd":
-            return [late, c.deadline, c.est_start, c.est_finish, c.task, name]
-        return [late, -tail[c.task], c.est_start, c.duration, c.task, name]
+    def ranking() -> Callable[[Candidates], list[np.ndarray]]:
+        tails = tail_work(problem)
+        tail = np.array([tails[t] for t in problem.task_ids])
+        robot_name = robot_name_ranks(problem)
 
-    try:
-        sched = TemporalListScheduler(problem, deadline=deadline)
-    except STNTimeoutError:
-        return timed_out(problem, "priority", t0)
-    bound = lower_bound(problem, sched.stn)
-    out = sched.run(by_columns(rank), deadline)
-    return heuristic_result(
-        problem, "priority", out.schedule, t0, message=out.message, bound=bound, metrics={"rule": rule}
-    )
+        def rank(c: Candidates) -> list[np.ndarray]:
+            late = c.est_start > c.est_start.min()
+            name = robot_name[c.robot]
+            if rule == "est":
+                return [c.est_start, c.est_finish, c.task, name]
+            if rule == "spt":
+                return [late, c.duration, c.est_start, c.task, name]
+            if rule == "edd":
+                return [late, c.deadline, c.est_start, c.est_finish, c.task, name]
+            return [late, -tail[c.task], c.est_start, c.duration, c.task, name]
+
+        return rank
+
+    return run_ranked(problem, settings, "priority", ranking, metrics={"rule": rule})

@@ -35,12 +35,19 @@ import cvxpy as cp
 import numpy as np
 from scipy import sparse
 
-from robosched.analysis.temporal import failure_infeasibility
 from robosched.errors import require
-from robosched.heuristics.common import TIME_LIMIT_MESSAGE, deadline_of, heuristic_result, infeasible_result, past
-from robosched.heuristics.temporal_list import Candidates, TemporalListScheduler, by_columns, lower_bound, timed_out
+from robosched.heuristics.common import TIME_LIMIT_MESSAGE, heuristic_result, past
+from robosched.heuristics.temporal_list import (
+    Candidates,
+    TemporalListScheduler,
+    by_columns,
+    failure_refusal,
+    lower_bound,
+    timed_out,
+)
 from robosched.problems import Schedule, TemporalProblem
 from robosched.result import Result
+from robosched.settings import SolveSettings
 from robosched.stn import STNTimeoutError, TemporalSTN
 from robosched.threads import reset_highs_scheduler
 
@@ -154,12 +161,8 @@ def sequence(
 # registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TemporalProblem,
+    settings: SolveSettings,
     *,
-    time_limit: float = 10.0,
-    warm_start: Schedule | None = None,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
     max_iterations: int = 20,
     tolerance: float = 0.0,
 ) -> Result:
@@ -168,11 +171,11 @@ def solve(
 
     require(isinstance(max_iterations, int) and max_iterations >= 1, "max_iterations", "must be an integer >= 1")
     require(tolerance >= 0, "tolerance", "must be >= 0")
-    t0 = time.perf_counter()
-    proof = failure_infeasibility(problem)  # robot failures leave some task no robot: a proof
-    if proof is not None:
-        return infeasible_result(problem, "tercio", t0, proof)
-    deadline = deadline_of(t0, time_limit)
+    t0 = settings.started
+    refused = failure_refusal(problem, "tercio", t0)
+    if refused is not None:
+        return refused
+    deadline = settings.deadline()
     try:
         base = TemporalSTN.from_problem(problem, deadline=deadline)
     except STNTimeoutError:
@@ -182,7 +185,7 @@ def solve(
         return heuristic_result(
             problem, "tercio", None, t0, message=sequence(problem, {})[1] or "temporal constraints inconsistent"
         )
-    model = AllocationMILP(problem, threads=threads, seed=seed)
+    model = AllocationMILP(problem, threads=settings.threads, seed=settings.seed)
     best: Schedule | None = None
     best_ms = math.inf
     last_reason = TIME_LIMIT_MESSAGE

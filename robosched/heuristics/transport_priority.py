@@ -19,13 +19,12 @@ docs/studies/transport-classic.md).
 
 from __future__ import annotations
 
-import time
-
 from robosched.errors import InputError
-from robosched.heuristics.common import deadline_of, heuristic_result
+from robosched.heuristics.common import heuristic_result
 from robosched.heuristics.transport_dispatch import SCHEMES, Hop, Rule, dispatch, lower_bound
-from robosched.problems import Schedule, TransportProblem
+from robosched.problems import TransportProblem
 from robosched.result import Result
+from robosched.settings import SolveSettings
 
 
 def _fdd_mwkr(h: Hop) -> tuple:
@@ -63,12 +62,8 @@ def check_scheme(problem: TransportProblem, scheme: str | None) -> str:
 # registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TransportProblem,
+    settings: SolveSettings,
     *,
-    time_limit: float = 10.0,
-    warm_start: Schedule | None = None,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
     rule: str = "mwkr",
     scheme: str | None = None,
 ) -> Result:
@@ -76,8 +71,8 @@ def solve(
     if key is None:
         raise InputError("rule", f"unknown priority rule {rule!r} (one of {', '.join(RULES)})")
     scheme = check_scheme(problem, scheme)
-    t0 = time.perf_counter()
-    out = dispatch(problem, key, scheme, deadline=deadline_of(t0, time_limit))
+    t0 = settings.started
+    out = dispatch(problem, key, scheme, deadline=settings.deadline())
     return heuristic_result(
         problem, "priority", out.schedule, t0, message=out.message, bound=lower_bound(problem),
         metrics={"rule": rule, "scheme": scheme},

@@ -22,13 +22,6 @@ from robosched.result import Result, Status, TracePoint
 EXACT_MIN_S = 0.05
 
 
-def time_left(t0: float, time_limit: float) -> float:
-    """Seconds left of ``time_limit`` for a run begun at ``t0`` (a :func:`time.perf_counter`
-    value), never negative. Why no floor: a stage given more than is left ends past the
-    caller's limit; one given too little is not started (:data:`EXACT_MIN_S`)."""
-    return max(0.0, float(time_limit) - (time.perf_counter() - t0))
-
-
 def without_solver(
     first: Result, *, method: str, stage: str, t0: float, left: float, metrics: dict[str, Any], solver: str = "cpsat",
 ) -> Result:

@@ -17,68 +17,23 @@ from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, Protocol
 
 from robosched.errors import InputError
+from robosched.settings import SolveSettings
 
 if TYPE_CHECKING:
-    from robosched.problems import Problem, Schedule
+    from robosched.problems import Problem
     from robosched.result import Result
 
 
 class Method(Protocol):
-    """The call every registered method answers: the problem, the common settings as
-    keywords, then the method's own declared options (and its backend's parameters where
-    it declares a passthrough).
+    """The call every registered method answers: the problem, the common settings as one
+    :class:`SolveSettings`, then the method's own declared options as keywords (and its
+    backend's parameters where it declares a passthrough).
 
     A method may type ``problem`` as its own kind's class; :func:`robosched.solve.solve`
     only ever passes it a problem of the kind it is registered for.
     """
 
-    def __call__(
-        self,
-        problem: Problem,
-        *,
-        time_limit: float,
-        warm_start: Schedule | None,
-        seed: int,
-        threads: int | None,
-        log: bool,
-        **options: Any,
-    ) -> Result: ...
-
-
-@dataclass(frozen=True)
-class SolveSettings:
-    """The arguments every method takes, checked once by :func:`robosched.solve.solve`.
-
-    ``threads`` is explicit here (``None`` already resolved to
-    :func:`robosched.threads.default_threads`), so every backend runs with a known count.
-    """
-
-    time_limit: float = 10.0
-    warm_start: Schedule | None = None
-    seed: int = 0
-    threads: int = 1
-    log: bool = False
-
-    @classmethod
-    def checked(
-        cls,
-        time_limit: float = 10.0,
-        warm_start: Schedule | None = None,
-        seed: int = 0,
-        threads: int | None = None,
-        log: bool = False,
-    ) -> SolveSettings:
-        """The settings with the time limit and thread count checked (``threads=None``:
-        the default count); bad values raise :class:`~robosched.errors.InputError`."""
-        from robosched.problems.common import check_time_limit
-        from robosched.threads import resolve_threads
-
-        return cls(check_time_limit(time_limit, "time_limit"), warm_start, seed, resolve_threads(threads), log)
-
-    def keywords(self) -> dict[str, Any]:
-        """The settings as the keyword arguments of :class:`Method`."""
-        return {"time_limit": self.time_limit, "warm_start": self.warm_start, "seed": self.seed,
-                "threads": self.threads, "log": self.log}
+    def __call__(self, problem: Problem, settings: SolveSettings, /, **options: Any) -> Result: ...
 
 
 #: the value types an :class:`Option` may declare, as the docs name them

@@ -21,6 +21,7 @@ from robosched.cli.common import STOP_GRACE_S
 from robosched.cli.live import LiveStatus
 from robosched.errors import InputError
 from robosched.io import load_problem, load_schedule, problem_from_dict, problem_to_dict
+from robosched.settings import SolveSettings
 from tests.helpers.cli import run_cli
 from tests.helpers.shell_start import AS_FROM_A_TERMINAL, start_robosched
 
@@ -409,5 +410,5 @@ def test_highs_solves_again_with_another_thread_count() -> None:
 
     problem = load_problem(S374)
     for threads in (2, 1):
-        result = milp.solve(problem, time_limit=60, threads=threads)  # ends at the optimum; headroom for a loaded machine
+        result = milp.solve(problem, SolveSettings(time_limit=60, threads=threads))  # ends at the optimum; headroom for a loaded machine
         assert result.solver_status != "highs:unknown" and result.objective == 34

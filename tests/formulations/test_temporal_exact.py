@@ -16,6 +16,7 @@ from robosched.formulations.milp import temporal as milp_temporal
 from robosched.generators.temporal import sample
 from robosched.problems import Assignment, Event, Schedule, STNEdge, TemporalProblem, TemporalTask, Wait
 from robosched.result import Status
+from robosched.settings import SolveSettings
 from robosched.solve import solve
 from robosched.validate import validate
 from tests.helpers.temporal import task, temporal
@@ -97,7 +98,7 @@ def test_cpsat_accepts_a_schedule_as_complete_feasible_hint_and_keeps_it() -> No
     p = read_00374()
     best = solve(p, "cpsat", time_limit=30, threads=1)
     lines: list[str] = []
-    r = cpsat_temporal.solve(p, time_limit=5, warm_start=best.schedule, threads=1, log_callback=lines.append)
+    r = cpsat_temporal.solve(p, SolveSettings(time_limit=5, warm_start=best.schedule, threads=1), log_callback=lines.append)
     log = "\n".join(lines)
     assert "The solution hint is complete and is feasible" in log
     first = next(t for t in r.trace if t.objective is not None)

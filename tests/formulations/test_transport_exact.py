@@ -26,6 +26,7 @@ from robosched.problems.transport import (
     Zone,
 )
 from robosched.result import Status
+from robosched.settings import SolveSettings
 from robosched.solve import solve
 from robosched.validate import makespan, validate
 
@@ -158,8 +159,8 @@ def test_zone_and_conflict_constraints_bite() -> None:
         if len(p.robots) < 2:
             continue
         free = dataclasses.replace(p, zones=(), move_conflicts=())
-        a = cp.solve(p, time_limit=10, threads=1)
-        b = cp.solve(free, time_limit=10, threads=1)
+        a = cp.solve(p, SolveSettings(time_limit=10, threads=1))
+        b = cp.solve(free, SolveSettings(time_limit=10, threads=1))
         assert b.objective <= a.objective
         if b.objective < a.objective:
             improved = True
@@ -173,7 +174,7 @@ def test_cpsat_hint_complete_and_feasible_ft06() -> None:
     from robosched.importers.jssp import read_jssp
 
     p = read_jssp(FT06)
-    best = cp.solve(p, time_limit=30, threads=1)
+    best = cp.solve(p, SolveSettings(time_limit=30, threads=1))
     assert complete_hint(hint_log(cp.build(p), best.schedule))
     again = solve(p, "cpsat", time_limit=5, threads=1, warm_start=best.schedule)
     assert next(t.objective for t in again.trace if t.objective is not None) <= best.objective
@@ -183,10 +184,10 @@ def test_cpsat_hint_complete_and_feasible_ft06() -> None:
 def test_cpsat_hint_complete_and_feasible_with_robots(i: int) -> None:
     """Robots, zones, conflicts, flexible choices, merged operations: every variable hinted."""
     p = tiny(i)
-    best = cp.solve(p, time_limit=10, threads=1)
+    best = cp.solve(p, SolveSettings(time_limit=10, threads=1))
     lines = hint_log(cp.build(p), best.schedule)
     assert complete_hint(lines), [ln for ln in lines if "hint" in ln.lower()]
-    again = cp.solve(p, time_limit=5, threads=1, warm_start=best.schedule)
+    again = cp.solve(p, SolveSettings(time_limit=5, threads=1, warm_start=best.schedule))
     assert next(t.objective for t in again.trace if t.objective is not None) <= best.objective
     assert again.objective == best.objective
 
@@ -200,20 +201,20 @@ def test_cpsat_hint_blocking_without_robots() -> None:
         ),
         blocking=True,
     )
-    best = cp.solve(p, time_limit=5, threads=1)
+    best = cp.solve(p, SolveSettings(time_limit=5, threads=1))
     assert best.status is Status.OPTIMAL and validate(p, best.schedule) == []
     assert complete_hint(hint_log(cp.build(p), best.schedule))
-    m = milp.solve(p, time_limit=10, threads=1)
+    m = milp.solve(p, SolveSettings(time_limit=10, threads=1))
     assert m.objective == best.objective and validate(p, m.schedule) == []
 
 
 def test_unusable_warm_start_is_reported_not_fatal() -> None:
     p = tiny(1)
-    good = cp.solve(p, time_limit=10, threads=1).schedule
+    good = cp.solve(p, SolveSettings(time_limit=10, threads=1)).schedule
     broken = dataclasses.replace(good, moves=good.moves[1:])
-    res = cp.solve(p, time_limit=5, threads=1, warm_start=broken)
+    res = cp.solve(p, SolveSettings(time_limit=5, threads=1, warm_start=broken))
     assert res.status is Status.OPTIMAL and "warm start not usable" in res.message
-    res = milp.solve(p, time_limit=20, threads=1, warm_start=broken)
+    res = milp.solve(p, SolveSettings(time_limit=20, threads=1, warm_start=broken))
     assert res.status is Status.OPTIMAL and "warm start not usable" in res.message
 
 
@@ -231,7 +232,7 @@ def _start_violations(m: pyo.ConcreteModel, tol: float = 1e-6) -> list[str]:
 @pytest.mark.parametrize("i", [0, 1, 2, 4])
 def test_milp_start_complete_and_feasible(i: int) -> None:
     p = tiny(i)
-    best = cp.solve(p, time_limit=10, threads=1)
+    best = cp.solve(p, SolveSettings(time_limit=10, threads=1))
     m = milp.build(p)
     assert milp.set_start(m, best.schedule) == ""
     assert _start_violations(m) == []
@@ -261,7 +262,7 @@ def test_buffers_with_blocking_are_reported_as_restriction() -> None:
         empty=(*((*r, 1) for r in p.empty), (1,) * (len(p.stations) + 1)),
     )
     assert "buffers" in restriction(buffered)
-    for res in (cp.solve(buffered, time_limit=10, threads=1), milp.solve(buffered, time_limit=20, threads=1)):
+    for res in (cp.solve(buffered, SolveSettings(time_limit=10, threads=1)), milp.solve(buffered, SolveSettings(time_limit=20, threads=1))):
         # "optimal" only when the schedule meets a bound valid for the instance itself
         assert res.bound is not None and res.bound <= res.objective
         assert res.status is Status.FEASIBLE or res.bound == res.objective
@@ -278,20 +279,20 @@ def test_flexible_shared_choice_is_reported_as_restriction() -> None:
         loaded=((0, 1, 1), (1, 0, 1), (1, 1, 0)),
         empty=((0, 1, 1), (1, 0, 1), (1, 1, 0)),
     )
-    res = cp.solve(p, time_limit=5, threads=1)
+    res = cp.solve(p, SolveSettings(time_limit=5, threads=1))
     assert res.status is Status.FEASIBLE and "consecutive" in res.message
     assert validate(p, res.schedule) == []
 
 
 def test_unknown_milp_solver_is_an_input_error() -> None:
     with pytest.raises(InputError) as err:
-        milp.solve(tiny(1), time_limit=1, solver="no_such_solver_xyz")
+        milp.solve(tiny(1), SolveSettings(time_limit=1), solver="no_such_solver_xyz")
     assert err.value.field == "solver"
 
 
 def test_unknown_cpsat_parameter_is_an_input_error() -> None:
     with pytest.raises(InputError) as err:
-        cp.solve(tiny(1), time_limit=1, no_such_parameter=3)
+        cp.solve(tiny(1), SolveSettings(time_limit=1), no_such_parameter=3)
     assert err.value.field.endswith("no_such_parameter")  # the shared run layer names the option
 
 
@@ -341,8 +342,8 @@ def _swap_cell() -> TransportProblem:
 
 def test_cpsat_buffer_visits_validate_and_hint_completely() -> None:
     p = _swap_cell()
-    with_buffers = cp.solve(p, time_limit=10, threads=1, buffers=True)
-    without = cp.solve(p, time_limit=10, threads=1)
+    with_buffers = cp.solve(p, SolveSettings(time_limit=10, threads=1), buffers=True)
+    without = cp.solve(p, SolveSettings(time_limit=10, threads=1))
     assert with_buffers.objective <= without.objective
     for res in (with_buffers, without):
         assert validate(p, res.schedule) == []
@@ -377,10 +378,10 @@ def test_return_trip_bound_is_valid(i: int) -> None:
 
     p = tiny(i)
     assert p.return_to_end
-    best = cp.solve(p, time_limit=20, threads=1)
+    best = cp.solve(p, SolveSettings(time_limit=20, threads=1))
     assert best.status is Status.OPTIMAL
     assert return_trip_bound(p, time_limit=5) <= best.objective
-    res = cp.solve(p, time_limit=20, threads=1, return_bound=True)
+    res = cp.solve(p, SolveSettings(time_limit=20, threads=1), return_bound=True)
     assert res.metrics["return_bound"] <= res.objective == best.objective
     assert res.status is Status.OPTIMAL and validate(p, res.schedule) == []
     assert res.metrics["return_hint"] is True  # the tails model's plan was the hint
@@ -393,7 +394,7 @@ def test_return_trip_deliveries_on_robots_never_lose_the_plain_bound(i: int) -> 
     from robosched.formulations.cpsat.transport.bounds import tails_relaxation
 
     p = tiny(i)
-    best = cp.solve(p, time_limit=20, threads=1)
+    best = cp.solve(p, SolveSettings(time_limit=20, threads=1))
     assert best.status is Status.OPTIMAL
     plain = tails_relaxation(p, time_limit=5, deliveries=False)
     strong = tails_relaxation(p, time_limit=5)
@@ -419,7 +420,7 @@ def test_return_trip_plan_hints_all_but_the_final_deliveries() -> None:
         assert final.dest_op is None and cm.pickup[final.key].index not in hinted
         assert all(cm.pickup[s.key].index in hinted and cm.dropoff[s.key].index in hinted for s in before)
     # a schedule with the return trip already has a move too many for the plan's chain
-    full = cp.solve(p, time_limit=5, threads=1).schedule
+    full = cp.solve(p, SolveSettings(time_limit=5, threads=1)).schedule
     other = cp.build(p)
     assert hint_without_returns(other, full) == 0 and not other.model.proto.solution_hint.vars
 
@@ -429,7 +430,7 @@ def test_return_trip_bound_needs_a_return_trip() -> None:
 
     p = dataclasses.replace(tiny(0), return_to_end=False)
     assert return_trip_bound(p) == 0
-    assert "return_bound" not in cp.solve(p, time_limit=5, threads=1, return_bound=True).metrics
+    assert "return_bound" not in cp.solve(p, SolveSettings(time_limit=5, threads=1), return_bound=True).metrics
 
 
 @pytest.mark.slow

@@ -19,6 +19,7 @@ from robosched.formulations.milp import transport as milp
 from robosched.generators.transport import generate_one
 from robosched.problems import Job, Move, Operation, OperationRun, Schedule, Station, TransportProblem, TransportRobot
 from robosched.result import Status
+from robosched.settings import SolveSettings
 from robosched.validate import makespan, validate
 from tests.formulations.test_transport_exact import BU, FT06, _swap_cell, tiny
 from tests.validate.test_transport import MOVES, OPS, problem
@@ -167,13 +168,13 @@ def test_cpsat_fallback_says_where_the_schedule_came_from() -> None:
     result says so; it is not optimal since the bound does not prove it."""
     p = tiny(13)
     serial = serial_schedule(p)
-    res = cp.solve(p, time_limit=5, threads=1, relaxation=False, max_time_in_seconds=0.0)
+    res = cp.solve(p, SolveSettings(time_limit=5, threads=1), relaxation=False, max_time_in_seconds=0.0)
     assert res.source == "fallback" and res.schedule == serial
     assert res.status is Status.FEASIBLE and res.objective == makespan(p, serial)
     assert "serial plan" in res.message
-    res = cp.solve(p, time_limit=5, threads=1, relaxation=False, warm_start=serial, max_time_in_seconds=0.0)
+    res = cp.solve(p, SolveSettings(time_limit=5, threads=1, warm_start=serial), relaxation=False, max_time_in_seconds=0.0)
     assert res.source == "warm_start" and res.status is Status.FEASIBLE
-    found = cp.solve(p, time_limit=10, threads=1)
+    found = cp.solve(p, SolveSettings(time_limit=10, threads=1))
     assert found.source == "solver"
 
 
@@ -181,7 +182,7 @@ def test_cpsat_fallback_optimal_only_when_the_bound_proves_it() -> None:
     """Without robots one job's serial plan meets the trivial bound: that is a proof."""
     p = TransportProblem(stations=(Station("M1"), Station("M2")),
                          jobs=(Job("a", (Operation(("M1",), 3), Operation(("M2",), 2))),))
-    res = cp.solve(p, time_limit=5, threads=1, relaxation=False, max_time_in_seconds=0.0)
+    res = cp.solve(p, SolveSettings(time_limit=5, threads=1), relaxation=False, max_time_in_seconds=0.0)
     assert res.source == "fallback" and res.status is Status.OPTIMAL and res.objective == res.bound == 5
 
 

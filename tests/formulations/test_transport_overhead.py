@@ -19,6 +19,7 @@ from robosched.formulations.cpsat.transport.bounds import relaxation_helps
 from robosched.formulations.milp import transport as milp
 from robosched.problems.transport import Job, Operation, Station, TransportProblem, TransportRobot
 from robosched.result import Status
+from robosched.settings import SolveSettings
 from robosched.solve import solve
 from robosched.validate import validate
 
@@ -84,7 +85,7 @@ def test_flexible_robot_free_instance_is_exact_and_skips_relaxation() -> None:
     assert res.metrics["relaxation"].startswith("skipped")
     assert res.status is Status.OPTIMAL and res.bound == res.objective
     assert validate(p, res.schedule) == []
-    assert res.objective == milp.solve(p, time_limit=10, threads=1).objective  # an independent model agrees
+    assert res.objective == milp.solve(p, SolveSettings(time_limit=10, threads=1)).objective  # an independent model agrees
 
 
 def test_relaxation_off_is_reported() -> None:
@@ -206,6 +207,6 @@ def test_robot_free_without_solution_falls_back_to_the_serial_plan() -> None:
         for j in range(30)
     )
     p = TransportProblem(stations=st, jobs=jobs, name="big")
-    res = cp.solve(p, time_limit=0.01, threads=1)
+    res = cp.solve(p, SolveSettings(time_limit=0.01, threads=1))
     assert res.source == "fallback" and "serial plan" in res.message
     assert res.schedule == serial_schedule(p) and validate(p, res.schedule) == []

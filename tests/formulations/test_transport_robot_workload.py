@@ -13,6 +13,7 @@ from robosched.analysis.transport import serial_schedule
 from robosched.formulations.cpsat import transport as cp
 from robosched.generators import generate
 from robosched.problems.transport import TransportProblem
+from robosched.settings import SolveSettings
 from robosched.validate import makespan
 
 
@@ -80,8 +81,8 @@ def test_workload_keeps_the_serial_plan(i: int) -> None:
 
 def test_solve_option_keeps_the_optimum() -> None:
     p = next(q for q in PROBLEMS if q.has_transport)
-    a = cp.solve(p, time_limit=20, threads=1)
-    b = cp.solve(p, time_limit=20, threads=1, robot_workload=True)
+    a = cp.solve(p, SolveSettings(time_limit=20, threads=1))
+    b = cp.solve(p, SolveSettings(time_limit=20, threads=1), robot_workload=True)
     assert a.status == b.status  # "optimal", or "feasible" where the model is a restriction
     assert a.objective == b.objective
     assert b.bound is not None and b.objective is not None and b.bound <= b.objective

@@ -251,7 +251,7 @@ def test_gnn_ls_falls_back_to_the_policys_sampled_rollouts_at_a_dead_end(monkeyp
 
     problem, _ = completed_small_instance()
 
-    def dead_end(p: TemporalProblem, **_: object) -> Result:
+    def dead_end(p: TemporalProblem, *_: object, **__: object) -> Result:
         return Result(status=Status.UNKNOWN, method="gnn", kind="temporal", instance=p.name, message="dead end")
 
     monkeypatch.setattr(policy, "solve", dead_end)
@@ -325,7 +325,7 @@ def test_gnn_ls_repairs_a_greedy_start_when_no_rollout_completes(monkeypatch: py
 
     problem, _ = completed_small_instance()
 
-    def dead_end(p: TemporalProblem, **_: object) -> Result:
+    def dead_end(p: TemporalProblem, *_: object, **__: object) -> Result:
         return Result(status=Status.UNKNOWN, method="gnn", kind="temporal", instance=p.name, message="dead end")
 
     monkeypatch.setattr(policy, "solve", dead_end)
@@ -375,7 +375,7 @@ def test_gnn_cpsat_starts_from_a_repaired_schedule_when_the_rollout_dead_ends(mo
 
     problem, _ = completed_small_instance()
 
-    def dead_end(p: TemporalProblem, **_: object) -> Result:
+    def dead_end(p: TemporalProblem, *_: object, **__: object) -> Result:
         return Result(status=Status.UNKNOWN, method="gnn", kind="temporal", instance=p.name, message="dead end")
 
     monkeypatch.setattr(policy, "solve", dead_end)

@@ -471,9 +471,9 @@ def test_gnn_plus_cpsat_hands_over_a_bound_on_large_instances(monkeypatch) -> No
     rollouts: list[object] = []
     real_cpsat, real_gnn = pipeline.cpsat_temporal.solve, policy.solve
 
-    def cpsat_spy(*args, **kwargs):  # type: ignore[no-untyped-def]
-        calls.append(kwargs)
-        return real_cpsat(*args, **kwargs)
+    def cpsat_spy(problem, settings, **kwargs):  # type: ignore[no-untyped-def]
+        calls.append({**kwargs, "warm_start": settings.warm_start})
+        return real_cpsat(problem, settings, **kwargs)
 
     def gnn_spy(*args, **kwargs):  # type: ignore[no-untyped-def]
         rollouts.append(kwargs.get("refresh"))

@@ -13,14 +13,15 @@ from robosched.learning.temporal import policy
 from robosched.learning.temporal.network import FastScorer, RoboGNN, collate
 from robosched.learning.temporal.rollout import rollout
 from robosched.learning.temporal.state import LEGACY_NODE_FEATURES, NODE_FEATURES, ScheduleState
+from robosched.settings import SolveSettings
 from robosched.validate import validate
 
 
 def test_samples_are_never_worse_and_deterministic_per_seed() -> None:
     for p in generate("temporal", "small-r5", 3, seed=77):
-        base = policy.solve(p, threads=1)
-        more = policy.solve(p, threads=1, samples=4, noise=0.3, seed=5)
-        again = policy.solve(p, threads=1, samples=4, noise=0.3, seed=5)
+        base = policy.solve(p, SolveSettings(threads=1))
+        more = policy.solve(p, SolveSettings(threads=1, seed=5), samples=4, noise=0.3)
+        again = policy.solve(p, SolveSettings(threads=1, seed=5), samples=4, noise=0.3)
         assert more.status.has_schedule and validate(p, more.schedule) == []
         if base.objective is not None:
             assert more.objective <= base.objective
@@ -43,7 +44,7 @@ def test_noise_changes_the_rollout_and_zero_noise_is_the_policy() -> None:
 def test_bad_sampling_options_are_bad_input(option: str, value: object) -> None:
     p = generate("temporal", "small-r2", 1, seed=79)[0]
     with pytest.raises(InputError) as err:
-        policy.solve(p, **{option: value})
+        policy.solve(p, SolveSettings(), **{option: value})
     assert err.value.field == option
 
 

@@ -13,19 +13,11 @@ from robosched.methods import MethodSpec, Option, register, unregister
 from robosched.problems import Schedule, TemporalProblem, TemporalTask
 from robosched.problems.schedule import Assignment
 from robosched.result import Result, Status
+from robosched.settings import SolveSettings
 
 
 # --8<-- [start:method]
-def serial(
-    problem: TemporalProblem,
-    *,
-    time_limit: float,
-    warm_start: Schedule | None,
-    seed: int,
-    threads: int | None,
-    log: bool,
-    order: str = "given",
-) -> Result:
+def serial(problem: TemporalProblem, settings: SolveSettings, *, order: str = "given") -> Result:
     """A :class:`robosched.methods.registry.Method`: every task on its fastest robot, one after another."""
     tasks = list(problem.tasks)
     if order == "shortest":

@@ -14,7 +14,8 @@ from robosched.methods.registry import SolveSettings, specs
 from robosched.solve import METHODS
 from tests.helpers.paths import REPO
 
-COMMON = {"problem", "time_limit", "warm_start", "seed", "threads", "log"}
+COMMON = ("problem", "settings")
+SETTINGS = {"time_limit", "warm_start", "seed", "threads", "log"}
 
 
 def test_every_method_is_registered_once_with_a_doc() -> None:
@@ -26,15 +27,17 @@ def test_every_method_is_registered_once_with_a_doc() -> None:
 
 @pytest.mark.parametrize("spec", specs(), ids=lambda s: f"{s.kind}-{s.name}")
 def test_declared_options_match_the_signature(spec) -> None:
-    """A keyword the function names is declared, with the same default where the
-    declaration gives a concrete one; a function without ``**options`` takes every
-    declared name."""
+    """The function takes ``(problem, settings)``, then keyword-only options: a keyword it
+    names is declared, with the same default where the declaration gives a concrete one;
+    a function without ``**options`` takes every declared name."""
     try:
         fn = spec.load()
     except ModuleNotFoundError as exc:  # torch absent: the learned methods
         pytest.skip(f"{spec.target}: {exc.name} missing")
     params = inspect.signature(fn).parameters
-    assert set(params) >= COMMON, spec.target
+    first = [p for p in params.values() if p.kind is p.POSITIONAL_OR_KEYWORD]
+    assert tuple(p.name for p in first) == COMMON, spec.target  # the common five arrive in one SolveSettings
+    assert not SETTINGS & set(params), f"{spec.target}: a setting taken apart from SolveSettings"
     own = {n: p for n, p in params.items() if n not in COMMON and p.kind is p.KEYWORD_ONLY}
     declared = {o.name: o for o in spec.options}
     assert set(own) <= set(declared), f"{spec.target}: undeclared {sorted(set(own) - set(declared))}"
@@ -88,7 +91,7 @@ def test_a_misspelt_cpsat_parameter_names_the_closest() -> None:
 
 def test_settings_are_checked_once() -> None:
     s = SolveSettings.checked(time_limit=2, threads=None)
-    assert s.threads >= 1 and s.keywords()["time_limit"] == 2
+    assert s.threads >= 1 and s.time_limit == 2 and s.deadline() == s.started + 2
     with pytest.raises(InputError, match="time_limit"):
         SolveSettings.checked(time_limit=-1)
 

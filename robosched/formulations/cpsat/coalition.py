@@ -57,6 +57,7 @@ from robosched.formulations.deadline import BuildTimeout, Deadline, deadline_of,
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Schedule
 from robosched.result import Result, Status
+from robosched.settings import SolveSettings
 
 # Full linearisation (no-overlap precedences, team literals in the LP) gives the bound
 # that proves these optima: 6r-18t instances 10-20x faster than CP-SAT's default.
@@ -391,12 +392,7 @@ def solve_model(
 # registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: CoalitionProblem,
-    *,
-    time_limit: float = 10.0,
-    warm_start: Schedule | None = None,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
+    settings: SolveSettings,
     **options: Any,
 ) -> Result:
     """Build and solve; ``warm_start`` becomes a complete hint; ``options`` go to CP-SAT.
@@ -404,18 +400,19 @@ def solve(
     Building the model counts towards ``time_limit``: a build that runs out of it gives
     ``unknown`` ("time limit reached while building the model"), and CP-SAT gets the rest.
     """
-    t0 = time.perf_counter()
+    t0 = settings.started
     presolved = presolve_infeasible(problem, "cpsat")
     if presolved is not None:
         return presolved
     try:
-        cm = build(problem, deadline=t0 + time_limit)
+        cm = build(problem, deadline=settings.deadline())
     except BuildTimeout as exc:
         return timeout_result("cpsat", "coalition", problem.name, t0, exc)
-    if warm_start is not None:
-        cm.notes.extend(add_hint(cm, warm_start))
+    if settings.warm_start is not None:
+        cm.notes.extend(add_hint(cm, settings.warm_start))
     t_solver = time.perf_counter()
     result = solve_model(
-        cm, time_limit=remaining(time_limit, t0), seed=seed, threads=threads, log=log, **options
+        cm, time_limit=remaining(settings.time_limit, t0), seed=settings.seed, threads=settings.threads,
+        log=settings.log, **options,
     )
     return with_setup_time(result, t0, t_solver)

@@ -49,6 +49,7 @@ from robosched.formulations.deadline import BuildTimeout, timeout_result
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, Status
+from robosched.settings import SolveSettings
 from robosched.threads import resolve_threads
 
 #: a model changed after build() that CP-SAT proves infeasible within the internal
@@ -215,12 +216,8 @@ def _grow_until_feasible(
 # registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TemporalProblem,
+    settings: SolveSettings,
     *,
-    time_limit: float = 10.0,
-    warm_start: Schedule | None = None,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
     horizon: int | None = None,
     log_callback: Any = None,
     explain: bool = True,
@@ -235,50 +232,55 @@ def solve(
     Building the model counts towards ``time_limit``: a build that runs out of it gives
     ``unknown`` ("time limit reached while building the model"), and CP-SAT gets the rest.
     """
-    t0 = time.perf_counter()
+    t0 = settings.started
     presolved = presolve_infeasible(problem, METHOD, t0)
     if presolved is not None:
         return presolved
-    if horizon is None and warm_start is not None:
-        horizon = heuristic_horizon(problem, warm_start)
+    if horizon is None and settings.warm_start is not None:
+        horizon = heuristic_horizon(problem, settings.warm_start)
     share = errors.share(solver_options.pop("lns_share", LNS_SHARE), "lns_share", zero_ok=True)
-    probing_off = probing_costs_more(problem, time_limit) and "cp_model_probing_level" not in solver_options
+    probing_off = probing_costs_more(problem, settings.time_limit) and "cp_model_probing_level" not in solver_options
     if probing_off:
         solver_options["cp_model_probing_level"] = 0
     try:
-        built = build(problem, horizon, deadline=t0 + time_limit)
+        built = build(problem, horizon, deadline=settings.deadline())
     except BuildTimeout as exc:
         return timeout_result(METHOD, "temporal", problem.name, t0, exc)
-    if warm_start is not None:
-        built.hint(warm_start)
+    if settings.warm_start is not None:
+        built.hint(settings.warm_start)
     t_solver = time.perf_counter()
-    staged = warm_start is None and first_then_lns(problem, threads, solver_options, time_limit)
+    staged = settings.warm_start is None and first_then_lns(
+        problem, settings.threads, solver_options, settings.time_limit
+    )
     interleaved = solver_options.get("interleave_search") is True
     # LNS alone first, unless the caller picked the subsolvers or more than one worker runs
-    lns_alone = share > 0 and resolve_threads(threads) == 1 and not {"subsolvers", "ignore_subsolvers"} & set(solver_options)
+    lns_alone = (share > 0 and resolve_threads(settings.threads) == 1
+                 and not {"subsolvers", "ignore_subsolvers"} & set(solver_options))
     first_options: dict[str, Any] = {"stop_after_first_solution": True} if staged else {}
     lns_s = 0.0
-    if lns_alone and interleaved and warm_start is not None and _complete_schedule(problem, warm_start):
+    warm = settings.warm_start
+    if lns_alone and interleaved and warm is not None and _complete_schedule(problem, warm):
         # LNS needs a schedule to start from: a partial or invalid warm start leaves it out
-        lns_s = share * remaining(time_limit, t0)
+        lns_s = share * remaining(settings.time_limit, t0)
         first_options = lns_alone_options()
     result = solve_model(
         built,
-        time_limit=lns_s or remaining(time_limit, t0),
-        seed=seed,
-        threads=threads,
-        log=log,
+        time_limit=lns_s or remaining(settings.time_limit, t0),
+        seed=settings.seed,
+        threads=settings.threads,
+        log=settings.log,
         log_callback=log_callback,
-        warm_start=warm_start,
+        warm_start=settings.warm_start,
         **solver_options,
         **first_options,
     )
     if staged or interleaved:
         rest = {k: v for k, v in solver_options.items() if k != "interleave_search"}
-        lns_left = share * remaining(time_limit, t0) if lns_alone and staged else 0.0
+        lns_left = share * remaining(settings.time_limit, t0) if lns_alone and staged else 0.0
         done = "first solution" if staged else "LNS alone" if lns_s > 0 else "interleaved"
         result = _lns_rounds(
-            built, result, t_solver, time_limit, t0, seed, threads, log, log_callback, rest, done, lns_left,
+            built, result, t_solver, settings.time_limit, t0, settings.seed, settings.threads, settings.log,
+            log_callback, rest, done, lns_left,
         )
     else:
         result = replace(result, metrics={**dict(result.metrics), "cpsat_search": "tree"})
@@ -288,7 +290,7 @@ def solve(
         # a stop before presolve ends can leave CP-SAT's bound at 0; the model's own is valid
         result = replace(result, bound=float(built.makespan_lb))
     if result.status is Status.INFEASIBLE and horizon is None and explain:
-        core = deadline_core(problem, time_limit=min(3.0, remaining(time_limit, t0, floor=0.0)))
+        core = deadline_core(problem, time_limit=min(3.0, remaining(settings.time_limit, t0, floor=0.0)))
         if core:
             listed = ", ".join(f"{t} <= {problem.task(t).deadline}" for t in core)
             result = replace(

@@ -54,8 +54,8 @@ from robosched.formulations.milp.common import (
     ticking,
 )
 from robosched.problems.coalition import CoalitionProblem
-from robosched.problems.schedule import Schedule
 from robosched.result import Result, Status, TracePoint
+from robosched.settings import SolveSettings
 from robosched.threads import resolve_threads
 
 
@@ -339,12 +339,8 @@ def set_start(m: pyo.ConcreteModel, teams: dict[str, Team], starts: dict[str, in
 # registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: CoalitionProblem,
+    settings: SolveSettings,
     *,
-    time_limit: float = 10.0,
-    warm_start: Schedule | None = None,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
     solver: str = "highs",
     **options: Any,
 ) -> Result:
@@ -352,28 +348,29 @@ def solve(
 
     ``time_limit`` covers building the Pyomo model too. ``solver`` names any Pyomo solver; ``options`` are passed to it as solver options.
     """
-    t0 = time.perf_counter()
+    t0 = settings.started
     check_highs_options(options, ("solver",), solver)  # before any work
     presolved = presolve_infeasible(problem, "milp")
     if presolved is not None:
         return presolved
     try:
-        m = build(problem, deadline=t0 + time_limit)
+        m = build(problem, deadline=settings.deadline())
     except BuildTimeout as exc:
         return timeout_result("milp", "coalition", problem.name, t0, exc)
     notes: list[str] = []
     start = None
-    if warm_start is not None:
-        teams, starts, notes = solution_from_schedule(problem, warm_start)
+    if settings.warm_start is not None:
+        teams, starts, notes = solution_from_schedule(problem, settings.warm_start)
         if len(teams) == len(problem.tasks) and len(starts) == len(problem.tasks):
             start = (teams, starts)
         else:
             notes.append("warm start incomplete; greedy MIP start used instead")
     if start is None:
         start = greedy(problem)
-    remaining = max(0.05, time_limit - (time.perf_counter() - t0))  # the limit covers building the model
+    remaining = max(0.05, settings.time_limit - (time.perf_counter() - t0))  # the limit covers building the model
     result = solve_model(
-        m, start=start, time_limit=remaining, seed=seed, threads=threads, log=log, solver=solver, **options
+        m, start=start, time_limit=remaining, seed=settings.seed, threads=settings.threads, log=settings.log,
+        solver=solver, **options,
     )
     return replace(
         result,

@@ -67,6 +67,7 @@ from robosched.formulations.milp.temporal_families import (
 from robosched.problems.schedule import Assignment, Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, Status, TracePoint
+from robosched.settings import SolveSettings
 from robosched.stn import TemporalSTN
 from robosched.threads import resolve_threads
 
@@ -355,43 +356,38 @@ def solve_model(
 
 def solve(
     problem: TemporalProblem,
+    settings: SolveSettings,
     *,
-    time_limit: float = 10.0,
-    warm_start: Schedule | None = None,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
     solver: str = "highs",
     horizon: int | None = None,
-    started: float | None = None,
     **solver_options: Any,
 ) -> Result:
     """Minimise the makespan with the MILP; ``solver_options`` go to the solver (HiGHS options).
 
-    ``started``: the ``time.perf_counter()`` the time limit counts from, when a caller
-    spent part of it already (the ``start_heuristic`` of :func:`robosched.seeded.temporal_milp`,
-    the registered ``milp`` method, which seeds this model with another method's schedule).
+    The time limit counts from ``settings.started``, so a caller that spent part of it
+    already (the ``start_heuristic`` of :func:`robosched.seeded.temporal_milp`) passes its
+    own settings on.
     """
-    t0 = time.perf_counter() if started is None else started
+    t0 = settings.started
     check_highs_options(solver_options, OWN_OPTIONS, solver)  # before any work
     presolved = presolve_infeasible(problem, METHOD, t0)
     if presolved is not None:
         return presolved
     if horizon is None:
-        horizon = heuristic_horizon(problem, warm_start)
+        horizon = heuristic_horizon(problem, settings.warm_start)
     try:
-        m = build(problem, horizon, deadline=t0 + time_limit)
+        m = build(problem, horizon, deadline=settings.deadline())
     except BuildTimeout as exc:
         return timeout_result(METHOD, "temporal", problem.name, t0, exc)
-    warm = warm_start is not None and set_start(m, problem, warm_start)
+    warm = settings.warm_start is not None and set_start(m, problem, settings.warm_start)
     t_solver = time.perf_counter()
     result = solve_model(
         m,
         problem,
-        time_limit=remaining(time_limit, t0),
-        seed=seed,
-        threads=threads,
-        log=log,
+        time_limit=remaining(settings.time_limit, t0),
+        seed=settings.seed,
+        threads=settings.threads,
+        log=settings.log,
         solver=solver,
         warm=warm,
         **solver_options,

@@ -42,9 +42,9 @@ from robosched.formulations.deadline import BuildTimeout, Deadline, deadline_of
 from robosched.formulations.milp.common import check_highs_options, maximizing, model_fingerprint, solve_pyomo
 from robosched.formulations.milp.transport_families import FAMILIES, _Build
 from robosched.formulations.milp.transport_solution import extract, set_start
-from robosched.problems.schedule import Schedule
 from robosched.problems.transport import TransportProblem
 from robosched.result import Result, Status, TracePoint
+from robosched.settings import SolveSettings
 from robosched.validate import validate
 
 
@@ -263,12 +263,8 @@ def _on_lattice(x: float) -> float:
 # registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TransportProblem,
+    settings: SolveSettings,
     *,
-    time_limit: float = 10.0,
-    warm_start: Schedule | None = None,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
     solver: str = "highs",
     **options: Any,
 ) -> Result:
@@ -280,24 +276,26 @@ def solve(
     the build got, and HiGHS gets what is left."""
     from dataclasses import replace
 
-    t0 = time.perf_counter()
+    t0 = settings.started
     check_highs_options(options, ("solver",), solver)  # before any work
     lb = None
     if restriction(problem):  # the model's own bound is not valid for the instance then
         from robosched.formulations.cpsat.transport.bounds import instance_lower_bound
 
-        lb = instance_lower_bound(problem, time_limit=min(2.0, 0.1 * time_limit), threads=threads, seed=seed)
+        lb = instance_lower_bound(
+            problem, time_limit=min(2.0, 0.1 * settings.time_limit), threads=settings.threads, seed=settings.seed
+        )
     try:
-        m = build(problem, deadline=t0 + time_limit)
+        m = build(problem, deadline=settings.deadline())
     except BuildTimeout as exc:
         from robosched.formulations.cpsat.transport.method import without_model
 
-        return without_model(problem, warm_start, t0, exc, lb, {}, method="milp")
-    note = set_start(m, warm_start) if warm_start is not None else ""
-    if warm_start is None or note:  # start from the always-feasible serial plan
+        return without_model(problem, settings.warm_start, t0, exc, lb, {}, method="milp")
+    note = set_start(m, settings.warm_start) if settings.warm_start is not None else ""
+    if settings.warm_start is None or note:  # start from the always-feasible serial plan
         set_start(m, serial_schedule(problem))
-    left = max(0.05, time_limit - (time.perf_counter() - t0))  # the limit covers building the model
-    res = solve_model(m, time_limit=left, seed=seed, threads=threads, log=log, solver=solver,
+    left = max(0.05, settings.time_limit - (time.perf_counter() - t0))  # the limit covers building the model
+    res = solve_model(m, time_limit=left, seed=settings.seed, threads=settings.threads, log=settings.log, solver=solver,
                       warm_start=True, lower_bound=lb, **options)
     res = replace(res, runtime_s=time.perf_counter() - t0)
     if note:

@@ -20,8 +20,8 @@ from robosched.formulations.cpsat import coalition as cpsat_coalition
 from robosched.learning import handoff
 from robosched.learning.coalition import policy
 from robosched.problems.coalition import CoalitionProblem
-from robosched.problems.schedule import Schedule
 from robosched.result import Result, Status
+from robosched.settings import SolveSettings
 
 METHOD = "dbgm+cpsat"
 #: the most of the time limit the DBGM stage (its rollout and sampled rollouts) may take;
@@ -33,19 +33,15 @@ DBGM_SHARE = 0.5
 # registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: CoalitionProblem,
+    settings: SolveSettings,
     *,
-    time_limit: float = 10.0,
-    warm_start: Schedule | None = None,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
     checkpoint: str | os.PathLike[str] | None = None,
     **options: Any,
 ) -> Result:
     """DBGM (options ``matching``, ``subteams``, ``portfolio``, ``samples``, ``noise``), then CP-SAT (the other options are
     CP-SAT parameters). DBGM gets at most :data:`DBGM_SHARE` of the limit, CP-SAT what is
     left (not started with less than :data:`~robosched.learning.handoff.EXACT_MIN_S`)."""
-    t0 = time.perf_counter()
+    t0 = settings.started
     matching = options.pop("matching", policy.DEFAULT_MATCHING)
     subteams = options.pop("subteams", policy.DEFAULT_SUBTEAMS)
     portfolio = options.pop("portfolio", False)
@@ -53,21 +49,20 @@ def solve(
     noise = options.pop("noise", policy.DEFAULT_NOISE)
     policy.check_options(matching, subteams)
     first = policy.solve(
-        problem, time_limit=float(time_limit) * DBGM_SHARE, seed=seed, threads=threads, log=log, matching=matching,
+        problem, settings.stage(float(settings.time_limit) * DBGM_SHARE), matching=matching,
         subteams=subteams, checkpoint=checkpoint, portfolio=portfolio, samples=samples, noise=noise,
     )
     dbgm_time = time.perf_counter() - t0
     if first.status is Status.INFEASIBLE:
         return replace(first, method=METHOD, runtime_s=dbgm_time)
     metrics = {"dbgm_s": dbgm_time, "dbgm_objective": first.objective, "matching": matching, "subteams": subteams}
-    remaining = handoff.time_left(t0, time_limit)
+    remaining = settings.left()
     if remaining < handoff.EXACT_MIN_S:
         return handoff.without_solver(first, method=METHOD, stage="dbgm", t0=t0, left=remaining, metrics=metrics)
     # the cpsat method's own path (presolve, build, the hint, the search): its time limit
     # covers the model's building too
-    hint = first.schedule if first.schedule is not None else warm_start
-    second = cpsat_coalition.solve(problem, time_limit=remaining, warm_start=hint, seed=seed, threads=threads,
-                                   log=log, **options)
+    hint = first.schedule if first.schedule is not None else settings.warm_start
+    second = cpsat_coalition.solve(problem, settings.stage(remaining, warm_start=hint), **options)
     if second.status is Status.INFEASIBLE and second.solver_status == "presolve":
         return replace(second, method=METHOD)
     return handoff.join(

@@ -32,8 +32,8 @@ from robosched.errors import InputError
 from robosched.heuristics.coalition_list import outcome_result
 from robosched.learning.coalition.rollout import MATCHINGS, SUBTEAMS, RolloutStats, rollout
 from robosched.problems.coalition import CoalitionProblem
-from robosched.problems.schedule import Schedule
 from robosched.result import Result
+from robosched.settings import SolveSettings
 
 METHOD = "dbgm"
 CHECKPOINT = Path(__file__).resolve().parent.parent / "checkpoints" / "dbgm-coalition.pt"
@@ -77,12 +77,8 @@ def check_options(matching: object, subteams: object) -> None:
 # registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: CoalitionProblem,
+    settings: SolveSettings,
     *,
-    time_limit: float = 10.0,
-    warm_start: Schedule | None = None,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
     matching: str = DEFAULT_MATCHING,
     subteams: str = DEFAULT_SUBTEAMS,
     checkpoint: str | os.PathLike[str] | None = None,
@@ -103,7 +99,7 @@ def solve(
     samples = resolve_samples(samples, len(problem.tasks))
     if isinstance(noise, bool) or not isinstance(noise, int | float) or not 0 < noise < 100:
         raise InputError("noise", f"must be a number in (0, 100), got {noise!r}")
-    t0 = time.perf_counter()
+    t0 = settings.started
     model, info = load_model(checkpoint)
     variants = [(m, t) for m in MATCHINGS for t in SUBTEAMS] if portfolio else [(matching, subteams)]
     best = None
@@ -111,10 +107,10 @@ def solve(
     runs = 0
     for m, t in variants:
         for k in range(samples + 1):
-            if k > 0 and time.perf_counter() - t0 > time_limit:
+            if k > 0 and time.perf_counter() - t0 > settings.time_limit:
                 break
             out, stats = rollout(problem, model, matching=m, subteams=t, noise=noise if k else 0.0,
-                                 seed=seed * 1_000_003 + k, deadline=t0 + time_limit)
+                                 seed=settings.seed * 1_000_003 + k, deadline=settings.deadline())
             runs += 1
             total.decisions += stats.decisions
             total.pairs_scored += stats.pairs_scored
@@ -123,7 +119,7 @@ def solve(
             if best is None or (value is not None and (best[0] is None or value < best[0] - 1e-9)):
                 best = (value, out, m, t, k)
     _, out, matching, subteams, sample = best
-    if log:
+    if settings.log:
         print(f"dbgm: {runs} rollouts, {total.decisions} matchings over {total.pairs_scored} pairs "
               f"in {total.seconds:.3f} s")
     metrics = {

@@ -72,13 +72,12 @@ def _solve_one(preset: str, seed: int, time_limit: float, index: int) -> dict[st
     Runs where the engine puts it (a local process or a cluster worker); only the
     instance's recipe (preset, seed, index) travels, and only the driver writes files."""
     from robosched.formulations.cpsat.temporal import solve
+    from robosched.settings import SolveSettings
 
     problem = temporal_generator.generate_one(preset, rng_for(seed, index), f"{preset}-{index:04d}")
     result = solve(
         problem,
-        time_limit=4.0 * time_limit,  # wall-clock safety net; the deterministic limit decides
-        seed=0,
-        threads=1,
+        SolveSettings(time_limit=4.0 * time_limit, seed=0, threads=1),  # a safety net: the deterministic limit decides
         max_deterministic_time=float(time_limit),
     )
     return expert_record(problem, result)

@@ -32,9 +32,9 @@ import torch  # noqa: F401  (imported with the method, like ortools for cpsat: n
 from robosched.analysis.temporal import failure_infeasibility
 from robosched.errors import InputError, closest
 from robosched.learning.temporal.rollout import DEFAULT_BACKTRACKS, rollout
-from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, Status, TracePoint
+from robosched.settings import SolveSettings
 
 METHOD = "gnn"
 CHECKPOINT = Path(__file__).parent.with_name("checkpoints") / "temporal_gnn.pt"
@@ -68,12 +68,8 @@ def load_model(path: str | os.PathLike[str] | None = None) -> tuple[Any, dict[st
 # registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TemporalProblem,
+    settings: SolveSettings,
     *,
-    time_limit: float = 10.0,
-    warm_start: Schedule | None = None,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
     checkpoint: str | os.PathLike[str] | None = None,
     max_backtracks: int = DEFAULT_BACKTRACKS,
     refresh: int = 1,
@@ -106,8 +102,8 @@ def solve(
         raise InputError("options", f"unknown gnn option(s): {', '.join(sorted(options))}{closest(first, names)}")
     if not isinstance(problem, TemporalProblem):
         raise InputError("kind", "the gnn method schedules temporal problems only")
-    return _run(problem, time_limit=time_limit, seed=seed, threads=threads, log=log, checkpoint=checkpoint,
-                max_backtracks=max_backtracks, refresh=refresh, samples=samples, noise=noise,
+    return _run(problem, time_limit=settings.time_limit, seed=settings.seed, threads=settings.threads, log=settings.log,
+                checkpoint=checkpoint, max_backtracks=max_backtracks, refresh=refresh, samples=samples, noise=noise,
                 stop_at_first=stop_at_first, deterministic=True)
 
 

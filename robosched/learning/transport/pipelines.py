@@ -32,6 +32,7 @@ from robosched.learning import handoff
 from robosched.learning.transport import policy
 from robosched.problems import Schedule, TransportProblem
 from robosched.result import Result
+from robosched.settings import SolveSettings
 
 METHOD = "dqn+cpsat"
 
@@ -59,32 +60,28 @@ def no_buffer_hint(
 # registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TransportProblem,
+    settings: SolveSettings,
     *,
-    time_limit: float = 10.0,
-    warm_start: Schedule | None = None,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
     checkpoint: str | os.PathLike[str] | None = None,
     **options: Any,
 ) -> Result:
     """DQN (option ``checkpoint``), then CP-SAT (the other options go to the cpsat method)
     with what is left of the limit (not started with less than
     :data:`~robosched.learning.handoff.EXACT_MIN_S`)."""
-    t0 = time.perf_counter()
-    first = policy.solve(problem, time_limit=time_limit, seed=seed, threads=threads, log=log, checkpoint=checkpoint)
+    t0 = settings.started
+    first = policy.solve(problem, settings.stage(settings.time_limit), checkpoint=checkpoint)
     dqn_time = time.perf_counter() - t0
-    hint = first.schedule if first.schedule is not None else warm_start
-    hint_note = "dqn" if first.schedule is not None else "warm_start" if warm_start is not None else "none"
+    hint = first.schedule if first.schedule is not None else settings.warm_start
+    hint_note = "dqn" if first.schedule is not None else "warm_start" if settings.warm_start is not None else "none"
     buffers = bool(options.pop("buffers", False))
     if hint is not None and not buffers and uses_buffers(problem, hint):
-        hint, hint_note = no_buffer_hint(problem, checkpoint, deadline=t0 + float(time_limit))
+        hint, hint_note = no_buffer_hint(problem, checkpoint, deadline=settings.deadline())
     metrics = {"dqn_s": dqn_time, "dqn_objective": first.objective, "buffers": buffers, "hint": hint_note}
-    remaining = handoff.time_left(t0, time_limit)
+    remaining = settings.left()
     if remaining < handoff.EXACT_MIN_S:
         return handoff.without_solver(first, method=METHOD, stage="dqn", t0=t0, left=remaining, metrics=metrics)
     second = cpsat.solve(
-        problem, time_limit=remaining, warm_start=hint, seed=seed, threads=threads, log=log, buffers=buffers,
+        problem, settings.stage(remaining, warm_start=hint), buffers=buffers,
         **options,
     )
     return handoff.join(

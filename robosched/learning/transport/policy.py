@@ -12,17 +12,17 @@ padded sizes (see :mod:`.state`) is refused as bad input.
 from __future__ import annotations
 
 import os
-import time
 from typing import Any
 
 import torch
 
-from robosched.heuristics.common import deadline_of, heuristic_result
+from robosched.heuristics.common import heuristic_result
 from robosched.heuristics.transport_dispatch import lower_bound
 from robosched.learning.transport.network import load_model
 from robosched.learning.transport.rollout import greedy
 from robosched.problems import Schedule, TransportProblem
 from robosched.result import Result
+from robosched.settings import SolveSettings
 
 METHOD = "dqn"
 
@@ -30,17 +30,13 @@ METHOD = "dqn"
 # registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TransportProblem,
+    settings: SolveSettings,
     *,
-    time_limit: float = 10.0,
-    warm_start: Schedule | None = None,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
     checkpoint: str | os.PathLike[str] | None = None,
 ) -> Result:
-    t0 = time.perf_counter()  # the checkpoint's load counts (torch's import does not: it comes with this module)
+    t0 = settings.started  # the checkpoint's load counts (torch's import does not: it comes with this module)
     net, _info = load_model(checkpoint)
-    schedule, _makespan, message = rollout(net, problem, deadline=deadline_of(t0, time_limit))
+    schedule, _makespan, message = rollout(net, problem, deadline=settings.deadline())
     return heuristic_result(problem, METHOD, schedule, t0, message=message, bound=lower_bound(problem))
 
 

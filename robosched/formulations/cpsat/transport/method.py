@@ -28,18 +28,14 @@ from robosched.formulations.deadline import BuildTimeout, timeout_result
 from robosched.problems.schedule import Schedule
 from robosched.problems.transport import TransportProblem
 from robosched.result import Result, Status, TracePoint
+from robosched.settings import SolveSettings
 from robosched.validate import objective_value, validate
 
 
 # registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TransportProblem,
-    *,
-    time_limit: float = 10.0,
-    warm_start: Schedule | None = None,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
+    settings: SolveSettings,
     **options: Any,
 ) -> Result:
     """Build, hint from ``warm_start`` (complete hint; default: the serial plan of
@@ -72,7 +68,7 @@ def solve(
     Building the model counts towards ``time_limit``: where the build runs out of it, the
     same schedule comes back, the message saying how far the build got.
     """
-    t0 = time.perf_counter()
+    t0 = settings.started
     lb = None
     bound_metrics: dict[str, Any] = {}
     if not options.pop("relaxation", True):
@@ -80,26 +76,30 @@ def solve(
     elif not relaxation_helps(problem):
         bound_metrics["relaxation"] = "skipped: no robots and an exact model (the relaxation is the model itself)"
     else:
-        lb = instance_lower_bound(problem, time_limit=min(2.0, 0.1 * time_limit), threads=threads, seed=seed)
+        lb = instance_lower_bound(
+            problem, time_limit=min(2.0, 0.1 * settings.time_limit), threads=settings.threads, seed=settings.seed
+        )
         bound_metrics.update(relaxation="ran", relaxation_bound=lb, relaxation_s=round(time.perf_counter() - t0, 3))
     tails = None
     if options.pop("return_bound", False) and problem.has_transport and problem.return_to_end:
         t1 = time.perf_counter()
-        tails = tails_relaxation(problem, time_limit=0.25 * time_limit, threads=threads, seed=seed)
+        tails = tails_relaxation(
+            problem, time_limit=0.25 * settings.time_limit, threads=settings.threads, seed=settings.seed
+        )
         lb = tails.bound if lb is None else max(lb, tails.bound)
         bound_metrics.update(return_bound=tails.bound, return_bound_s=round(time.perf_counter() - t1, 3))
     buffers, workload = bool(options.pop("buffers", False)), bool(options.pop("robot_workload", False))
     try:
-        cm = build(problem, buffers=buffers, robot_workload=workload, deadline=t0 + time_limit)
+        cm = build(problem, buffers=buffers, robot_workload=workload, deadline=settings.deadline())
     except BuildTimeout as exc:
-        return without_model(problem, warm_start, t0, exc, lb, bound_metrics)
+        return without_model(problem, settings.warm_start, t0, exc, lb, bound_metrics)
     if options.pop("robot_symmetry", True):
         bound_metrics["robot_symmetry"] = "broken" if break_robot_symmetry(cm) else "none"
         cm.keep_as_built()  # ours, not the user's
     else:
         bound_metrics["robot_symmetry"] = "off"
-    start = warm_start
-    note = add_hint(cm, canonical_robots(cm, warm_start)) if warm_start is not None else "unused"
+    start = settings.warm_start
+    note = add_hint(cm, canonical_robots(cm, settings.warm_start)) if settings.warm_start is not None else "unused"
     if note:  # no usable warm start: the serial plan, always feasible
         start = serial_schedule(problem)
         if tails is not None and tails.schedule is not None and not cm.buffer_visits:
@@ -108,13 +108,15 @@ def solve(
             bound_metrics["return_hint"] = hint_without_returns(cm, canonical_robots(cm, tails.schedule)) > 0
         if needs_serial_hint(problem) and not bound_metrics.get("return_hint"):
             add_hint(cm, canonical_robots(cm, start))
-        note = "" if warm_start is None else note
-    left = max(0.01, time_limit - (time.perf_counter() - t0))
-    res = solve_model(cm, time_limit=left, seed=seed, threads=threads, log=log, lower_bound=lb, **options)
+        note = "" if settings.warm_start is None else note
+    left = max(0.01, settings.time_limit - (time.perf_counter() - t0))
+    res = solve_model(
+        cm, time_limit=left, seed=settings.seed, threads=settings.threads, log=settings.log, lower_bound=lb, **options
+    )
     if res.status is Status.UNKNOWN and res.schedule is None and start is not None and _valid(problem, start):
         # no CP-SAT solution (time limit, interrupt): the hinted schedule is still one
         obj = float(objective_value(problem, start))
-        own = start is warm_start
+        own = start is settings.warm_start
         if res.solver_status == "MODEL_INVALID":  # CP-SAT refused to search at all
             why = res.message or "CP-SAT rejected the model"
             when = ""
@@ -131,7 +133,7 @@ def solve(
             trace=(TracePoint(time.perf_counter() - t0, obj, res.bound, "hint"),),
         )
     metrics = {**dict(res.metrics), **bound_metrics}
-    if warm_start is None:  # the hint was robosched's own (the serial or tails plan), not a warm start
+    if settings.warm_start is None:  # the hint was robosched's own (the serial or tails plan), not a warm start
         metrics.pop("warm_start", None)
     elif note:  # the warm start could not be turned into a hint
         metrics["warm_start"] = "not used"

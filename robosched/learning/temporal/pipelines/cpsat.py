@@ -34,11 +34,11 @@ from robosched import errors
 from robosched.errors import InputError
 from robosched.formulations.cpsat import temporal as cpsat_temporal
 from robosched.heuristics import temporal_local_search as local_search
-from robosched.learning.handoff import EXACT_MIN_S, time_left, without_solver
+from robosched.learning.handoff import EXACT_MIN_S, without_solver
 from robosched.learning.temporal import policy
-from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, Status, TracePoint
+from robosched.settings import SolveSettings
 
 METHOD = "gnn+cpsat"
 # How the GNN schedule reaches CP-SAT (option ``handoff``):
@@ -100,12 +100,8 @@ def scale_defaults(problem: TemporalProblem, threads: int | None) -> tuple[str, 
 # registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TemporalProblem,
+    settings: SolveSettings,
     *,
-    time_limit: float = 10.0,
-    warm_start: Schedule | None = None,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
     checkpoint: str | os.PathLike[str] | None = None,
     **options: Any,
 ) -> Result:
@@ -121,15 +117,15 @@ def solve(
     or more, one worker), CP-SAT's ``interleave_search`` is on unless the caller sets it.
     Why: the hint is already a schedule, so what is left is to improve it, which LNS does
     far better than one tree search there (see docs/studies/temporal-scale.md)."""
-    t0 = time.perf_counter()
+    t0 = settings.started
     max_backtracks = options.pop("max_backtracks", policy.DEFAULT_BACKTRACKS)
-    scale_handoff, scale_refresh, scale_polish = scale_defaults(problem, threads)
+    scale_handoff, scale_refresh, scale_polish = scale_defaults(problem, settings.threads)
     refresh = options.pop("refresh", scale_refresh)
     share = errors.share(options.pop("gnn_share", GNN_SHARE), "gnn_share")
     polish = options.pop("polish", None)
     if polish is not None and not isinstance(polish, bool):
         raise InputError("polish", f"must be true or false, got {polish!r}")
-    lns = cpsat_temporal.lns_pays(problem, threads)  # CP-SAT's LNS will follow a hint (150+ tasks, one worker)
+    lns = cpsat_temporal.lns_pays(problem, settings.threads)  # CP-SAT's LNS will follow a hint (150+ tasks, one worker)
     if polish is None:
         polish = scale_polish
     handoff = options.pop("handoff", scale_handoff)
@@ -139,7 +135,7 @@ def solve(
         options.pop("polish_share", BOUND_POLISH_SHARE if handoff == "bound" else POLISH_SHARE), "polish_share"
     )
     first = policy.solve(
-        problem, time_limit=float(time_limit) * share, seed=seed, threads=threads, log=log,
+        problem, settings.stage(float(settings.time_limit) * share),
         checkpoint=checkpoint, max_backtracks=max_backtracks, refresh=refresh,
     )
     gnn_time = time.perf_counter() - t0
@@ -148,23 +144,23 @@ def solve(
     trace = [TracePoint(gnn_time, first.objective, None, "gnn")] if first.objective is not None else []
     gnn_makespan, rollout_time = first.objective, gnn_time
     polished, repaired = None, False
-    if (polish and (first.schedule is not None or warm_start is None) and local_search.supported(problem)
-            and time_left(t0, time_limit) >= EXACT_MIN_S):
+    if (polish and (first.schedule is not None or settings.warm_start is None) and local_search.supported(problem)
+            and settings.left() >= EXACT_MIN_S):
         # the GNN's schedule is improved; where the rollout dead-ended, the search repairs a
         # greedy list schedule instead, so that CP-SAT still starts from a schedule (500
         # tasks x 20 robots: the rollout's 30 s share ran out, and cold CP-SAT needs 30-40 s
         # to its first). A caller's warm start is kept for that case.
         polished = local_search.search(
-            problem, first.schedule, time_limit=min(float(time_limit) * polish_share, time_left(t0, time_limit)),
-            patience=POLISH_PATIENCE, seed=seed,
+            problem, first.schedule, time_limit=min(float(settings.time_limit) * polish_share, settings.left()),
+            patience=POLISH_PATIENCE, seed=settings.seed,
         )
         if polished.schedule is not None:
             trace += [TracePoint(gnn_time + s, float(m), None, "ls") for s, m in polished.found]
             repaired = first.schedule is None
             first = replace(first, schedule=polished.schedule, objective=float(polished.makespan))
         gnn_time = time.perf_counter() - t0
-    hint = first.schedule if first.schedule is not None else warm_start
-    remaining = time_left(t0, time_limit)
+    hint = first.schedule if first.schedule is not None else settings.warm_start
+    remaining = settings.left()
     if remaining < EXACT_MIN_S:  # the rollout (and polish) took the limit: CP-SAT could only overrun
         return replace(
             without_solver(first, method=METHOD, stage="gnn", t0=t0, left=remaining,
@@ -178,7 +174,7 @@ def solve(
         horizon = incumbent - 1 if cut else incumbent
         give = hint if handoff == "hint-cut" else None
         second = cpsat_temporal.solve(
-            problem, time_limit=remaining, warm_start=give, seed=seed, threads=threads, log=log,
+            problem, settings.stage(remaining, warm_start=give),
             horizon=max(0, horizon), **options,
         )
         nothing_below = second.schedule is None and second.bound is not None and second.bound >= incumbent
@@ -201,7 +197,7 @@ def solve(
         if first.schedule is not None and "interleave_search" not in options and lns:
             options["interleave_search"] = True
         second = cpsat_temporal.solve(
-            problem, time_limit=remaining, warm_start=hint, seed=seed, threads=threads, log=log, **options
+            problem, settings.stage(remaining, warm_start=hint), **options
         )
     trace += [TracePoint(gnn_time + p.time, p.objective, p.bound, "cpsat") for p in second.trace]
     runtime = time.perf_counter() - t0

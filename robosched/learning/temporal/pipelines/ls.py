@@ -27,11 +27,12 @@ from typing import Any
 
 from robosched.errors import InputError, closest
 from robosched.heuristics import temporal_local_search as local_search
-from robosched.learning.handoff import EXACT_MIN_S, time_left, without_solver
+from robosched.learning.handoff import EXACT_MIN_S, without_solver
 from robosched.learning.temporal import policy
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, Status, TracePoint
+from robosched.settings import SolveSettings
 
 METHOD = "gnn+ls"
 #: the most of the time limit the GNN stage may take (its backtracking search can use a
@@ -47,12 +48,8 @@ _GNN_OPTIONS = ("max_backtracks", "refresh", "samples", "noise")
 # registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TemporalProblem,
+    settings: SolveSettings,
     *,
-    time_limit: float = 10.0,
-    warm_start: Schedule | None = None,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
     checkpoint: str | os.PathLike[str] | None = None,
     patience: int = local_search.DEFAULT_PATIENCE,
     **options: Any,
@@ -70,9 +67,9 @@ def solve(
         raise InputError("options", f"unknown gnn+ls option(s): {', '.join(unknown)}{closest(unknown[0], names)}")
     if not isinstance(problem, TemporalProblem):
         raise InputError("kind", "the gnn+ls method schedules temporal problems only")
-    t0 = time.perf_counter()
+    t0 = settings.started
     first = policy.solve(
-        problem, time_limit=float(time_limit) * GNN_SHARE, seed=seed, threads=threads, log=log,
+        problem, settings.stage(float(settings.time_limit) * GNN_SHARE),
         checkpoint=checkpoint, **options,
     )
     start = "gnn"
@@ -80,10 +77,10 @@ def solve(
         # the policy's own rollout dead-ended: its sampled rollouts look for a start (the
         # policy still, with Gumbel noise on Q), in up to FALLBACK_SHARE of the limit (not
         # where it ran out of time: a sampled rollout would too)
-        budget = min(float(time_limit) * FALLBACK_SHARE, time_left(t0, time_limit))
+        budget = min(float(settings.time_limit) * FALLBACK_SHARE, settings.left())
         if budget > 0.05:
             gnn_options = {k: v for k, v in options.items() if k in ("max_backtracks", "noise")}
-            sampled = policy.solve_sampled(problem, time_limit=budget, seed=seed, threads=threads,
+            sampled = policy.solve_sampled(problem, time_limit=budget, seed=settings.seed, threads=settings.threads,
                                            checkpoint=checkpoint, samples=FALLBACK_SAMPLES, **gnn_options)
             if sampled.schedule is not None:
                 first, start = sampled, "gnn-sampled"
@@ -96,7 +93,7 @@ def solve(
             metrics={**dict(first.metrics), "gnn_s": gnn_time, "gnn_makespan": first.objective, "start": start},
             message="the local search does not cover general STN edges; the GNN's schedule as it is",
         )
-    left = time_left(t0, time_limit)
+    left = settings.left()
     if left < EXACT_MIN_S:  # a search (or a repair) begun now could only end past the limit
         return without_solver(first, method=METHOD, stage="gnn", t0=t0, left=left, solver="the local search",
                               metrics={"gnn_s": gnn_time, "gnn_makespan": first.objective, "start": start})
@@ -104,7 +101,7 @@ def solve(
         # no rollout of the policy completed: the search repairs a greedy list schedule
         # (its moves, with the deadline overruns first in its key); the policy played no part
         start = "repair"
-    out = local_search.search(problem, first.schedule, time_limit=left, patience=patience, seed=seed)
+    out = local_search.search(problem, first.schedule, time_limit=left, patience=patience, seed=settings.seed)
     if out.schedule is None:
         return replace(
             first, method=METHOD, runtime_s=time.perf_counter() - t0,
@@ -114,7 +111,7 @@ def solve(
     gnn_trace = [TracePoint(p.time, p.objective, p.bound, "gnn") for p in first.trace]
     trace = gnn_trace + [TracePoint(gnn_time + s, float(m), None, "ls") for s, m in out.found]
     assert out.makespan is not None
-    if log:
+    if settings.log:
         print(f"gnn+ls ({start}): {first.objective} -> {out.makespan} in {out.seconds:.3f} s "
               f"({out.decodings} decodings, {out.rounds} perturbations)")
     metrics.update(ls_s=out.seconds, ls_decodings=out.decodings, ls_rounds=out.rounds,

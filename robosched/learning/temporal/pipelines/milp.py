@@ -36,9 +36,9 @@ from robosched.formulations.milp import temporal_lns
 from robosched.formulations.milp.common import check_highs_options
 from robosched.learning import handoff
 from robosched.learning.temporal import policy
-from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, Status, TracePoint
+from robosched.settings import SolveSettings
 
 METHOD = "gnn+milp"
 BOUND_SHARE = 0.25  # of the time after the rollout, for the MILP's own solve (its bound)
@@ -48,19 +48,15 @@ FALLBACK_SAMPLES = 64  # sampled rollouts tried when the GNN's own rollout dead-
 # registered in robosched.methods; the call is robosched.methods.registry.Method
 def solve(
     problem: TemporalProblem,
+    settings: SolveSettings,
     *,
-    time_limit: float = 10.0,
-    warm_start: Schedule | None = None,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
     checkpoint: str | os.PathLike[str] | None = None,
     **options: Any,
 ) -> Result:
     """GNN rollout (option ``max_backtracks``), then the MILP with its schedule as MIP
     start (a caller's ``warm_start`` when the GNN fails), then the MILP's neighbourhood
     search (options ``lns``, ``bound_share``); other options go to the MILP."""
-    t0 = time.perf_counter()
+    t0 = settings.started
     max_backtracks = options.pop("max_backtracks", policy.DEFAULT_BACKTRACKS)
     lns = options.pop("lns", True)
     if not isinstance(lns, bool):
@@ -71,15 +67,15 @@ def solve(
                         options.get("solver", "highs"))
     # the whole limit: the MILP needs a start more than time (HiGHS alone rarely finds one
     # from 90 tasks on), and gets what the rollout leaves (not started with under EXACT_MIN_S)
-    first = policy.solve(problem, time_limit=time_limit, seed=seed, threads=threads, log=log, checkpoint=checkpoint,
+    first = policy.solve(problem, settings.stage(settings.time_limit), checkpoint=checkpoint,
                          max_backtracks=max_backtracks)
     fallback = False
-    if first.status is Status.UNKNOWN and first.solver_status != "TIME_LIMIT" and lns and warm_start is None:
+    if first.status is Status.UNKNOWN and first.solver_status != "TIME_LIMIT" and lns and settings.warm_start is None:
         # a dead end: sampled rollouts (up to half the time left) until one completes, since
         # the search needs a start and HiGHS alone rarely finds one from 90 tasks on
-        budget = 0.5 * (float(time_limit) - (time.perf_counter() - t0))
+        budget = 0.5 * (float(settings.time_limit) - (time.perf_counter() - t0))
         if budget > 0.5:
-            sampled = policy.solve_sampled(problem, time_limit=budget, seed=seed, threads=threads,
+            sampled = policy.solve_sampled(problem, time_limit=budget, seed=settings.seed, threads=settings.threads,
                                            checkpoint=checkpoint, max_backtracks=max_backtracks,
                                            samples=FALLBACK_SAMPLES)
             if sampled.schedule is not None:
@@ -87,21 +83,21 @@ def solve(
     gnn_time = time.perf_counter() - t0
     if first.status is Status.INFEASIBLE:  # a proof (the STN alone is inconsistent): nothing to start
         return replace(first, method=METHOD, runtime_s=gnn_time)
-    start = first.schedule if first.schedule is not None else warm_start
+    start = first.schedule if first.schedule is not None else settings.warm_start
     metrics = {"gnn_s": gnn_time, "gnn_objective": first.objective, "gnn_sampled_start": fallback}
-    remaining = handoff.time_left(t0, time_limit)
+    remaining = settings.left()
     if remaining < handoff.EXACT_MIN_S:
         return handoff.without_solver(first, method=METHOD, stage="gnn", t0=t0, left=remaining, metrics=metrics,
                                       solver="milp")
     milp_time = max(share * remaining, min(3.0, 0.5 * remaining)) if lns else remaining
-    second = seeded.temporal_milp(problem, time_limit=milp_time, warm_start=start, seed=seed, threads=threads,
-                                  log=log, **options)
+    second = seeded.temporal_milp(problem, settings.stage(milp_time, warm_start=start), **options)
     result = handoff.join(
         first, second, method=METHOD, stage="gnn", t0=t0, first_time=gnn_time, remaining=milp_time,
         metrics=metrics, solver="milp",
     )
     if lns and result.status is Status.FEASIBLE:
-        result = _neighbourhood_search(problem, result, t0=t0, time_limit=float(time_limit), seed=seed, threads=threads)
+        result = _neighbourhood_search(problem, result, t0=t0, time_limit=float(settings.time_limit), seed=settings.seed,
+                                       threads=settings.threads)
     return result
 
 
