@@ -116,8 +116,9 @@ def solve(
             return checked(problem, Result(method=method, status=Status.INFEASIBLE, kind=problem.kind,
                                            instance=problem.name, runtime_s=time.perf_counter() - t0,
                                            solver_status="presolve", message=proof))
-    # the method's clock starts here, after its module's import and the kind's presolve
-    result = fn(problem, replace(settings, started=time.perf_counter()), **options)
+    # the method's clock started before the kind's presolve (after its module's import), so the
+    # limit covers the whole call as documented
+    result = fn(problem, replace(settings, started=t0), **options)
     runtime = result.runtime_s or (time.perf_counter() - t0)
     result = replace(
         result, kind=problem.kind, instance=result.instance or problem.name, method=method, runtime_s=runtime
