@@ -127,14 +127,15 @@ def solve_pyomo(
     """
     check_highs_options(options or {}, solver=solver)
     options = dict(options or {})
+    scale = _time_scale(model)  # one pass over the variables serves the tolerance and the claims
     if solver.lower() in HIGHS_NAMES:
-        options = _integrality_for_scale(model, options)
+        options = _integrality_for_scale(scale, options)
     req = _Request(
         model, solver, time_limit, threads, seed, warm_start, log, abs_gap, rel_gap, bounded, options,
         trace_bounds, divisor, min_time,
     )
     outcome = _solve_highs(req) if solver.lower() in HIGHS_NAMES else _solve_legacy(req)
-    return _within_tolerance(model, outcome, req.options)
+    return _within_tolerance(scale, outcome, req.options)
 
 
 def _first_line(exc: BaseException) -> str:
@@ -218,9 +219,9 @@ def _time_scale(model: pyo.ConcreteModel) -> float:
 _FINEST_INTEGRALITY_TOL = 1e-10
 
 
-def _integrality_for_scale(model: pyo.ConcreteModel, options: dict[str, Any]) -> dict[str, Any]:
+def _integrality_for_scale(scale: float, options: dict[str, Any]) -> dict[str, Any]:
     """``options`` with HiGHS's integrality tolerance tightened to a quarter time unit over
-    the model's big-Ms, unless the user set one.
+    the model's big-Ms (``scale``, from :func:`_time_scale`), unless the user set one.
 
     Why: at HiGHS's default (1e-6), a binary of 1 - 1e-6 in a big-M row of 10**7 leaves 10
     time units of slack, and the "solution" overlaps tasks the rounded binaries separate
@@ -229,13 +230,12 @@ def _integrality_for_scale(model: pyo.ConcreteModel, options: dict[str, Any]) ->
     :func:`_within_tolerance` keeps no proof."""
     if "mip_feasibility_tolerance" in options:
         return options
-    scale = _time_scale(model)
     if scale * _INTEGRALITY_TOL < 0.5:
         return options
     return {**options, "mip_feasibility_tolerance": max(_FINEST_INTEGRALITY_TOL, 0.25 / scale)}
 
 
-def _within_tolerance(model: pyo.ConcreteModel, outcome: MilpOutcome, options: dict[str, Any]) -> MilpOutcome:
+def _within_tolerance(scale: float, outcome: MilpOutcome, options: dict[str, Any]) -> MilpOutcome:
     """``outcome`` with ``infeasible`` made ``unknown`` and ``optimal`` made ``feasible``
     (bound dropped) when the solver's integrality tolerance cannot prove them.
 
@@ -250,7 +250,6 @@ def _within_tolerance(model: pyo.ConcreteModel, outcome: MilpOutcome, options: d
         tol = float(options.get("mip_feasibility_tolerance", _INTEGRALITY_TOL))
     except (TypeError, ValueError):
         tol = _INTEGRALITY_TOL
-    scale = _time_scale(model)
     if scale * tol < 0.5:
         return outcome
     why = (
