@@ -19,6 +19,7 @@ from robosched.report import document as doc
 from robosched.report import table as tb
 from robosched.report.instances import collect
 from robosched.report.pipeline import plan
+from robosched.report.runner import ROW_FIELDS
 from robosched.solve import METHODS
 
 SPECS = ["temporal:small-r2:2", "coalition:tiny:2", "transport:tiny:2"]
@@ -58,24 +59,13 @@ def test_csv_has_one_row_per_instance_and_method(report: tuple[Path, list[str]])
     got = list(zip(df["instance"], df["method"]))
     assert len(got) == len(set(got)) == len(expected)
     assert set(got) == expected
-    for col in (
-        "instance",
-        "kind",
-        "group",
-        "n_tasks",
-        "n_robots",
-        "method",
-        "status",
-        "objective",
-        "bound",
-        "gap",
-        "runtime_s",
-        "makespan",
-        "resource_cost",
-        "idle_rate",
-        "trace",
-    ):
-        assert col in df.columns, col
+    # every field a result row declares is a column, and so is the trace; the names the rest of
+    # this test (and every reader of runs.csv) relies on are spelled out so that dropping one from
+    # the declaration fails here too
+    assert set(ROW_FIELDS) | {"trace"} <= set(df.columns), set(ROW_FIELDS) - set(df.columns)
+    relied_on = "instance kind group n_tasks n_robots method status objective bound gap runtime_s makespan"
+    relied_on += " resource_cost idle_rate trace"
+    assert set(relied_on.split()) <= set(df.columns), set(relied_on.split()) - set(df.columns)
     assert set(df["kind"]) == {"temporal", "coalition", "transport"}
     assert set(df["status"]) <= {"optimal", "feasible", "infeasible", "unknown", ERROR}
     # solved rows carry the validator's makespan; coalition rows its resource metrics
@@ -275,52 +265,18 @@ def test_markdown_table_escapes_and_flattens_multiindex() -> None:
     assert "a\\|b" in text
 
 
+def temporal_row(instance: str, method: str, status: str, objective: float | None, **extra: object) -> dict[str, object]:
+    """A result row of a one-robot temporal instance in group ``g``, as the runner writes it."""
+    row = {"instance": instance, "kind": "temporal", "group": "g", "n_tasks": 3, "n_robots": 1}
+    return row | {"method": method, "status": status, "objective": objective} | extra
+
+
 def test_consistency_flags_disagreements() -> None:
     rows = [
-        {
-            "instance": "i",
-            "kind": "temporal",
-            "group": "g",
-            "n_tasks": 3,
-            "n_robots": 1,
-            "method": "a",
-            "status": "optimal",
-            "objective": 10.0,
-            "bound": 10.0,
-        },
-        {
-            "instance": "i",
-            "kind": "temporal",
-            "group": "g",
-            "n_tasks": 3,
-            "n_robots": 1,
-            "method": "b",
-            "status": "feasible",
-            "objective": 9.0,
-            "bound": None,
-        },
-        {
-            "instance": "j",
-            "kind": "temporal",
-            "group": "g",
-            "n_tasks": 3,
-            "n_robots": 1,
-            "method": "a",
-            "status": "infeasible",
-            "objective": None,
-            "bound": None,
-        },
-        {
-            "instance": "j",
-            "kind": "temporal",
-            "group": "g",
-            "n_tasks": 3,
-            "n_robots": 1,
-            "method": "b",
-            "status": "feasible",
-            "objective": 4.0,
-            "bound": None,
-        },
+        temporal_row("i", "a", "optimal", 10.0, bound=10.0),
+        temporal_row("i", "b", "feasible", 9.0, bound=None),
+        temporal_row("j", "a", "infeasible", None, bound=None),
+        temporal_row("j", "b", "feasible", 4.0, bound=None),
     ]
     d = tb.with_normalised(tb.frame(rows))
     issues = tb.consistency(d)
@@ -355,18 +311,7 @@ def test_normalised_is_at_least_one_and_best_is_one(runs: list[tuple[str, str, s
     for inst, method, status, obj in runs:
         solved = status in ("optimal", "feasible")
         value = best[inst] if status == "optimal" else obj  # a claimed optimum is the best value
-        rows.append(
-            {
-                "instance": inst,
-                "kind": "temporal",
-                "group": "g",
-                "n_tasks": 1,
-                "n_robots": 1,
-                "method": method,
-                "status": status,
-                "objective": value if solved else None,
-            }
-        )
+        rows.append(temporal_row(inst, method, status, value if solved else None, n_tasks=1))
     d = tb.with_normalised(tb.frame(rows))
     for inst, g in d.groupby("instance"):
         norm = g["normalised"].dropna()
