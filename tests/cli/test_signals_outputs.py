@@ -17,6 +17,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from tests.helpers.processes import signal_after
 from tests.helpers.shell_start import start_robosched
 
 REPO = Path(__file__).resolve().parents[2]
@@ -72,14 +73,7 @@ def test_sigterm_during_solve_writes_the_best_result(tmp_path: Path) -> None:
     (instance,) = _generate(tmp_path, "temporal", "large-r5")
     out = tmp_path / "r.json"
     proc = start_robosched(["solve", str(instance), "-m", "cpsat", "-t", "60", "-o", str(out)], cwd=tmp_path, env=ENV)
-    try:
-        time.sleep(4.0)
-        assert proc.poll() is None, proc.communicate()
-        proc.send_signal(signal.SIGTERM)
-        stdout, err = proc.communicate(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    stdout, err = signal_after(proc, signal.SIGTERM, after=4.0, timeout=30)
     assert proc.returncode == 143, (stdout, err)
     assert "Traceback" not in err and "SIGTERM" in err
     data = json.loads(out.read_text())
@@ -92,14 +86,7 @@ def test_sigterm_during_train_is_one_line_and_143(tmp_path: Path) -> None:
     entry point says which stop it was and exits as the shell expects."""
     proc = start_robosched(["train", "temporal", "--instances", "3", "--epochs", "100000", "-o", str(tmp_path / "m.pt"),
                             "--cache", str(tmp_path / "cache")], cwd=tmp_path, env=ENV)
-    try:
-        time.sleep(10.0)
-        assert proc.poll() is None, proc.communicate()
-        proc.send_signal(signal.SIGTERM)
-        _, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    _, err = signal_after(proc, signal.SIGTERM, after=10.0, timeout=60)
     assert proc.returncode == 143 and err.rstrip().endswith("terminated (SIGTERM)") and "Traceback" not in err
 
 
@@ -384,14 +371,7 @@ def test_an_interrupted_simulation_keeps_its_finished_runs(
     out = tmp_path / "sim"
     proc = start_robosched(["simulate", str(COALITION), str(coalition_plan), "--noise", "0.1", "--runs", "100000",
                             "--out", str(out)], cwd=tmp_path, env=ENV)
-    try:
-        time.sleep(8.0)
-        assert proc.poll() is None
-        proc.send_signal(sig)
-        _, err = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    _, err = signal_after(proc, sig, after=8.0, timeout=120)
     assert proc.returncode == 128 + sig and "Traceback" not in err
     summary = json.loads((out / "summary.json").read_text())
     assert summary["interrupted"] and 0 < summary["runs_finished"] < 100000

@@ -19,11 +19,12 @@ import os
 import re
 import shlex
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+from tests.helpers.processes import run_captured
 
 ROOT = Path(__file__).resolve().parents[2]
 SHARED = ROOT.parent / "shared"
@@ -122,15 +123,7 @@ def _run_lines(lines: list[str], repo: Path, timeout: float) -> None:
             assert path.exists() or any(path.parent.glob(f"{path.name}*")), (
                 f"the tour reads {f} before it exists: {line}"
             )
-        run = subprocess.run(
-            ["bash", "-c", f"set -o pipefail; {first}\n{line}"],
-            cwd=repo,
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=timeout,
-            check=False,
-        )
+        run = run_captured(["bash", "-c", f"set -o pipefail; {first}\n{line}"], cwd=repo, env=env, timeout=timeout)
         assert run.returncode == 0, f"{line}\nexit {run.returncode}\n{run.stdout[-2000:]}\n{run.stderr[-2000:]}"
         assert "Traceback" not in run.stderr, line
         for f in _outputs(line):

@@ -50,18 +50,10 @@ def instances(draw: st.DrawFn, max_tasks: int = 5, max_duration: int = 5) -> Coa
     precedence = draw(st.lists(st.sampled_from(pairs), unique=True, max_size=3)) if pairs else []
     failed = draw(st.lists(st.sampled_from([r.id for r in robots]), unique=True, max_size=2))
     failures = [RobotFailure(r, draw(st.integers(0, 12))) for r in failed]
-    try:
-        return CoalitionProblem(
-            capabilities=caps,
-            robots=robots,
-            tasks=tasks,
-            precedence=precedence,
-            max_team_size=team_size,
-            failures=failures,
-            objective=draw(st.sampled_from(["makespan", "resource_cost", "weighted"])),
-            resource_weight=draw(st.sampled_from(WEIGHTS)),
-            name="diff",
-        )
+    objective = draw(st.sampled_from(["makespan", "resource_cost", "weighted"]))
+    weight = draw(st.sampled_from(WEIGHTS))
+    try:  # the fields in CoalitionProblem's order
+        return CoalitionProblem(caps, robots, tasks, precedence, team_size, failures, objective, weight, name="diff")
     except InputError:  # cannot happen (every task is doable by construction), but be explicit
         assume(False)
         raise
