@@ -32,6 +32,7 @@ from robosched.problems import CoalitionProblem, TemporalProblem, TransportProbl
 from robosched.result import Status
 from robosched.solve import solve
 from robosched.stn import TemporalSTN
+from tests.helpers.timing import timed_solve
 
 
 def allowance(limit: float) -> float:
@@ -86,24 +87,12 @@ def test_cpsat_model_fingerprint_sees_rows_and_domains_but_not_hints(temporal_ti
 
 @pytest.mark.parametrize("method", ["cpsat", "milp"])
 def test_an_exact_method_returns_unknown_when_its_build_runs_out(method: str, big_temporal: TemporalProblem) -> None:
-    solve(big_temporal, method, time_limit=0.01)  # imports and warm-up outside the measured run
-    t0 = time.perf_counter()
-    r = solve(big_temporal, method, time_limit=0.05)
-    wall = time.perf_counter() - t0
+    r, wall = timed_solve(big_temporal, method, 0.05, warm_up=True)  # imports outside the measured run
     assert wall <= allowance(0.05)
     assert r.status is Status.UNKNOWN
     assert r.schedule is None
     assert r.message.startswith("time limit reached"), r.message
     assert "build" in r.message
-
-
-def test_milp_gives_up_at_once_where_its_rows_cannot_fit(big_temporal: TemporalProblem) -> None:
-    """300 x 20: tens of thousands of pairwise rows, more than 20 us each can build in 0.2 s."""
-    t0 = time.perf_counter()
-    with pytest.raises(BuildTimeout) as err:
-        milp_temporal.build(big_temporal, deadline=time.perf_counter() + 0.2)
-    assert time.perf_counter() - t0 < 0.2 + 3.0
-    assert "rows take at least" in err.value.message
 
 
 def _windows_edge_by_edge(problem: TemporalProblem, horizon: int) -> tuple[dict, dict, np.ndarray]:
@@ -176,20 +165,32 @@ def test_coalition_builds_stop_at_a_past_deadline(build: Any, coalition_tiny: Co
 
 @pytest.mark.parametrize("method", ["cpsat", "milp"])
 def test_coalition_exact_methods_return_within_the_limit(method: str, big_coalition: CoalitionProblem) -> None:
-    t0 = time.perf_counter()
-    r = solve(big_coalition, method, time_limit=0.3)
-    assert time.perf_counter() - t0 <= allowance(0.3)
+    r, wall = timed_solve(big_coalition, method, 0.3)
+    assert wall <= allowance(0.3)
     assert r.status in (Status.UNKNOWN, Status.FEASIBLE)  # never a false infeasible
     if r.status is Status.UNKNOWN and r.solver_status == "BUILD_TIMEOUT":
         assert r.message.startswith("time limit reached while building the model")
 
 
-def test_coalition_milp_gives_up_where_its_disjunctions_cannot_fit(big_coalition: CoalitionProblem) -> None:
+@pytest.mark.parametrize(
+    ("build", "instance", "seconds", "says"),
+    [
+        # 300 x 20: tens of thousands of pairwise rows, more than 20 us each can build in 0.2 s
+        (milp_temporal.build, "big_temporal", 0.2, "rows take at least"),
+        (coalition_milp.build, "big_coalition", 1.0, "disjunction rows take at least"),
+    ],
+    ids=["temporal", "coalition"],
+)
+def test_milp_gives_up_at_once_where_its_rows_cannot_fit(
+    build: Any, instance: str, seconds: float, says: str, request: pytest.FixtureRequest
+) -> None:
+    """The MILP estimates its rows' build time and stops before building what cannot fit."""
+    problem = request.getfixturevalue(instance)
     t0 = time.perf_counter()
     with pytest.raises(BuildTimeout) as err:
-        coalition_milp.build(big_coalition, deadline=time.perf_counter() + 1.0)
-    assert time.perf_counter() - t0 < 1.0 + 3.0
-    assert "disjunction rows take at least" in err.value.message
+        build(problem, deadline=time.perf_counter() + seconds)
+    assert time.perf_counter() - t0 < seconds + 3.0
+    assert says in err.value.message
 
 
 @pytest.fixture(scope="module")
@@ -217,9 +218,8 @@ def test_transport_builds_stop_at_a_past_deadline(build: Any, big_transport: Tra
 def test_transport_exact_methods_return_the_serial_plan_when_the_build_runs_out(
     method: str, big_transport: TransportProblem
 ) -> None:
-    t0 = time.perf_counter()
-    r = solve(big_transport, method, time_limit=0.3)
-    assert time.perf_counter() - t0 <= allowance(0.3)
+    r, wall = timed_solve(big_transport, method, 0.3)
+    assert wall <= allowance(0.3)
     assert r.status is Status.FEASIBLE  # the serial plan is always valid
     assert r.source == "fallback"
     assert r.message.startswith("time limit reached while building the model"), r.message

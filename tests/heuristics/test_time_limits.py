@@ -21,6 +21,7 @@ from robosched.problems import TemporalProblem
 from robosched.result import Status
 from robosched.solve import solve
 from robosched.stn import Edge, STNTimeoutError, TemporalSTN
+from tests.helpers.timing import timed_solve
 
 
 def allowance(limit: float) -> float:
@@ -35,10 +36,7 @@ def big_temporal() -> TemporalProblem:
 
 @pytest.mark.parametrize("method", ["edf", "priority", "tercio"])
 def test_temporal_heuristics_stop_at_the_limit_with_unknown(method: str, big_temporal: TemporalProblem) -> None:
-    solve(big_temporal, method, time_limit=0.01)  # imports and warm-up outside the measured run
-    t0 = time.perf_counter()
-    r = solve(big_temporal, method, time_limit=0.05)
-    wall = time.perf_counter() - t0
+    r, wall = timed_solve(big_temporal, method, 0.05, warm_up=True)  # imports outside the measured run
     assert wall <= allowance(0.05)
     assert r.status in (Status.UNKNOWN, Status.FEASIBLE)
     if r.status is Status.UNKNOWN:
@@ -110,9 +108,8 @@ def test_dispatch_work_is_independent_of_the_buffer_capacity(method: str) -> Non
 
     huge = _with_buffer_capacity(10**6)
     assert len(Dispatcher(huge).slots) <= len(huge.buffers) * (len(huge.jobs) + 1)
-    t0 = time.perf_counter()
-    big = solve(huge, method, time_limit=1)
-    assert time.perf_counter() - t0 <= allowance(1)
+    big, wall = timed_solve(huge, method, 1)
+    assert wall <= allowance(1)
     same = solve(_with_buffer_capacity(len(huge.jobs) + 1), method, time_limit=1)
     assert big.status is Status.FEASIBLE and big.objective == same.objective
     assert big.schedule == same.schedule
@@ -124,9 +121,8 @@ def test_coalition_heuristics_stop_at_the_limit(method: str) -> None:
     from robosched.generators.coalition import scaling_instance
 
     p = scaling_instance(np.random.default_rng(1), 20, 1000, 3, "c1000")
-    t0 = time.perf_counter()
-    r = solve(p, method, time_limit=0.05)
-    assert time.perf_counter() - t0 <= allowance(0.05)
+    r, wall = timed_solve(p, method, 0.05)
+    assert wall <= allowance(0.05)
     assert r.status in (Status.UNKNOWN, Status.FEASIBLE)
     if r.status is Status.UNKNOWN:
         assert r.message.startswith(TIME_LIMIT_MESSAGE)
