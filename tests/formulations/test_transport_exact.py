@@ -16,15 +16,7 @@ from robosched.formulations.cpsat import transport as cp
 from robosched.formulations.cpsat.transport.bounds import relaxation_bound, robot_bound
 from robosched.formulations.milp import transport as milp
 from robosched.problems.schedule import Schedule
-from robosched.problems.transport import (
-    Job,
-    MoveConflict,
-    Operation,
-    Station,
-    TransportProblem,
-    TransportRobot,
-    Zone,
-)
+from robosched.problems.transport import Job, MoveConflict, Operation, Station, TransportProblem, TransportRobot, Zone
 from robosched.result import Status
 from robosched.settings import SolveSettings
 from robosched.solve import solve

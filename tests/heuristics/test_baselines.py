@@ -17,25 +17,9 @@ from robosched.generators import generate
 from robosched.generators.temporal import sample
 from robosched.heuristics.temporal_list import lower_bound as temporal_lower_bound
 from robosched.heuristics.transport_dispatch import lower_bound as transport_lower_bound
-from robosched.problems import (
-    CoalitionProblem,
-    CoalitionRobot,
-    CoalitionTask,
-    Event,
-    Job,
-    MoveConflict,
-    Operation,
-    Proximity,
-    RobotFailure,
-    Station,
-    STNEdge,
-    TemporalProblem,
-    TemporalTask,
-    TransportProblem,
-    TransportRobot,
-    Wait,
-    Zone,
-)
+from robosched.problems.coalition import CoalitionProblem, CoalitionRobot, CoalitionTask, RobotFailure
+from robosched.problems.temporal import Event, Proximity, STNEdge, TemporalProblem, TemporalTask, Wait
+from robosched.problems.transport import Job, MoveConflict, Operation, Station, TransportProblem, TransportRobot, Zone
 from robosched.result import Status
 from robosched.solve import solve
 from robosched.validate import objective_value, validate
@@ -289,14 +273,7 @@ def coalition_problems(draw) -> CoalitionProblem:
     fails = []
     if draw(st.booleans()):
         fails.append(RobotFailure(draw(st.sampled_from(robots)).id, draw(st.integers(0, 20))))
-    return CoalitionProblem(
-        capabilities=caps,
-        robots=tuple(robots),
-        tasks=tuple(tasks),
-        precedence=tuple(prec),
-        max_team_size=max_team,
-        failures=tuple(fails),
-    )
+    return CoalitionProblem(caps, robots, tasks, prec, max_team_size=max_team, failures=fails)  # it makes the tuples
 
 
 @SETTINGS

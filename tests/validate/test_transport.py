@@ -108,10 +108,10 @@ def test_blocking_holds_the_machine_until_pick_up() -> None:
 
 
 def test_buffer_capacity_and_left_in_buffer() -> None:
-    ops = [OperationRun("J1", 0, "M1", 5, 10), OperationRun("J2", 0, "M2", 6, 9), OperationRun("J1", 1, "M2", 18, 22)]
+    # the hand-checked schedule with both jobs passing through the one-place buffer B1
+    ops = swap(OPS, 2, OperationRun("J1", 1, "M2", 18, 22))
     moves = [
-        Move("U1", "J1", "IN", "M1", 0, 3),
-        Move("U2", "J2", "IN", "M2", 3, 6),
+        *MOVES[:2],
         Move("U2", "J2", "M2", "B1", 9, 12),
         Move("U1", "J1", "M1", "B1", 10, 13),
         Move("U1", "J1", "B1", "M2", 14, 17),
