@@ -40,21 +40,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository root, for tests.helpers
 
-from tests.helpers.fuzz_mutations import (
-    HEURISTICS,
-    MUTATIONS,
-    base_instances,
-    check_info,
-    check_linked_outputs,
-    check_solve,
-    check_validate,
-    false_claims,
-    known_bug,
-    mutate,
-    past_limit,
-    reference_schedule,
-    write_json,
-)
+from tests.helpers import fuzz_mutations as fz  # the mutations and checks the tests use
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -73,34 +59,34 @@ def main(argv: list[str] | None = None) -> int:
         root = Path(tmp)
         for kind in args.kinds:
             rng = random.Random(f"{args.seed}-{kind}")
-            bases = base_instances(kind)
-            refs = [reference_schedule(kind, doc, root / f"ref-{kind}-{i}") for i, (_, doc) in enumerate(bases)]
-            methods = args.methods or ["cpsat", *HEURISTICS[kind]]
+            bases = fz.base_instances(kind)
+            refs = [fz.reference_schedule(kind, doc, root / f"ref-{kind}-{i}") for i, (_, doc) in enumerate(bases)]
+            methods = args.methods or ["cpsat", *fz.HEURISTICS[kind]]
             table: dict[str, Counter[str]] = defaultdict(Counter)
             breaches: list[str] = []
             t0 = time.perf_counter()
             for n in range(args.cases):
-                cls = MUTATIONS[n % len(MUTATIONS)]
+                cls = fz.MUTATIONS[n % len(fz.MUTATIONS)]
                 index = rng.randrange(len(bases))
-                doc, what = mutate(bases[index][1], cls, rng.randrange)
+                doc, what = fz.mutate(bases[index][1], cls, rng.randrange)
                 folder = root / f"{kind}-{n}"
-                inst = write_json(folder / "mutated.json", doc)
+                inst = fz.write_json(folder / "mutated.json", doc)
                 method = methods[n % len(methods)]
-                solved = check_solve(inst, method, folder, args.time_limit)
-                cases = [solved, check_info(inst), check_validate(inst, refs[index])]
+                solved = fz.check_solve(inst, method, folder, args.time_limit)
+                cases = [solved, fz.check_info(inst), fz.check_validate(inst, refs[index])]
                 totals["solves"] += 1
-                if past_limit(solved, args.time_limit):
+                if fz.past_limit(solved, args.time_limit):
                     totals["past limit + slack"] += 1
                     solved.problems.append(f"ran {solved.wall_s:.1f} s at --time-limit {args.time_limit}")
                 result_file = folder / "out" / "result.json"
                 if solved.outcome.startswith("exit0") and result_file.exists():
-                    claims = false_claims(inst, result_file, folder)
+                    claims = fz.false_claims(inst, result_file, folder)
                     totals["false claims"] += len(claims)
                     solved.problems += claims
                 totals["tracebacks"] += sum(c.outcome.startswith("traceback") for c in cases)
                 for c in cases:
                     label = c.command.split(" --method ")[0]
-                    bug = known_bug(c)
+                    bug = fz.known_bug(c)
                     if bug:
                         outcome = f"KNOWN-BUG({bug})"
                     elif c.problems:
@@ -114,13 +100,13 @@ def main(argv: list[str] | None = None) -> int:
             known = sum(v for row in table.values() for k, v in row.items() if "KNOWN-BUG" in k)
             elapsed = time.perf_counter() - t0
             print(f"\n== {kind}: {args.cases} mutated files ({len(bases)} bases), {elapsed:.0f} s; solve methods {methods}")
-            for cls in MUTATIONS:
+            for cls in fz.MUTATIONS:
                 row = ", ".join(f"{k} {v}" for k, v in sorted(table[cls].items()))
                 print(f"  {cls:10s} {row}")
             print(f"  known-bug cases: {known}; new contract breaches: {len(breaches)}")
             for b in breaches[: args.show_breaches]:
                 print(f"    {b}")
-            linked = check_linked_outputs(kind, Path(bases_file(root, kind, bases)), refs[0], root / f"links-{kind}")
+            linked = fz.check_linked_outputs(kind, Path(bases_file(root, kind, bases)), refs[0], root / f"links-{kind}")
             for c in linked:
                 totals["output checks"] += 1
                 totals["tracebacks"] += c.outcome.startswith("traceback")

@@ -37,6 +37,7 @@ from typing import Any
 
 from ortools.sat.python import cp_model
 
+from robosched.formulations.cpsat.transport.bounds import minimise_latest_end
 from robosched.problems.schedule import OperationRun, Schedule
 from robosched.problems.transport import Job, Operation, Station, TransportProblem
 from robosched.solve import solve
@@ -94,11 +95,7 @@ def textbook(problem: TransportProblem, time_limit: float, seed: int) -> dict[st
                 m.add(s >= prev)
             prev = s + op.processing
         ends.append(prev)
-    for ivs in by_machine.values():
-        m.add_no_overlap(ivs)
-    mk = m.new_int_var(0, horizon, "makespan")
-    m.add_max_equality(mk, ends)
-    m.minimize(mk)
+    minimise_latest_end(m, by_machine, ends, horizon)  # NoOverlap per machine, makespan minimised
     solver = cp_model.CpSolver()
     solver.parameters.max_time_in_seconds = time_limit
     solver.parameters.num_workers = 1

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import time
 from collections import defaultdict
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 
 from ortools.sat.python import cp_model
@@ -62,6 +63,25 @@ def _shortest(problem: TransportProblem) -> dict[tuple[str, str], int]:
                 if d[(a, k)] + d[(k, b)] < d[(a, b)]:
                     d[(a, b)] = d[(a, k)] + d[(k, b)]
     return d
+
+
+def minimise_latest_end(
+    m: cp_model.CpModel,
+    by_machine: Mapping[str, list[cp_model.IntervalVar]],
+    ends: list[cp_model.LinearExprT],
+    horizon: int,
+) -> cp_model.IntVar:
+    """Close a job-shop model: one NoOverlap per machine, and the makespan (the latest of
+    the jobs' ``ends``, at most ``horizon``) minimised; returns the makespan variable.
+
+    Why here: the robot-free relaxation ends this way, and so does the textbook model that
+    ``benchmarks/transport_classic.py`` holds robosched's model against."""
+    for ivs in by_machine.values():
+        m.add_no_overlap(ivs)
+    makespan = m.new_int_var(0, horizon, "makespan")
+    m.add_max_equality(makespan, ends)
+    m.minimize(makespan)
+    return makespan
 
 
 def relaxation_bound(
@@ -107,11 +127,7 @@ def relaxation_bound(
             ends.append(prev_end + min(sp[(a, job.end)] for a in job.operations[-1].machines))
         else:
             ends.append(prev_end)
-    for ivs in by_machine.values():
-        m.add_no_overlap(ivs)
-    mk = m.new_int_var(0, H, "makespan")
-    m.add_max_equality(mk, ends)
-    m.minimize(mk)
+    minimise_latest_end(m, by_machine, ends, H)
     out = run_cpsat(m, time_limit=time_limit, seed=seed, threads=threads, source="transport-relaxation")
     if out.bound is not None:  # CP-SAT's bound on the relaxation, rounded up: still valid
         best = max(best, int(out.bound))
