@@ -2,7 +2,7 @@
 
 *Before*: the eager enumeration ``CoalitionProblem`` used to run at load (every
 combination of 1..max_team_size robots against every task, a drop-one minimality check),
-kept here verbatim as :func:`legacy_teams`. *After*: loading the instance (no team is
+kept verbatim as ``tests/helpers/legacy_teams.py``'s :func:`legacy_teams`. *After*: loading the instance (no team is
 enumerated; each task's team existence is checked by a search that stops at the first
 team), then ``feasible_teams`` for every task (pruned search, cached per requirement).
 
@@ -23,39 +23,21 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import sys
 import time
-from itertools import combinations
 from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository root, for tests.helpers
+
 from robosched.generators.coalition import scaling_instance
 from robosched.problems.coalition import CoalitionProblem
+from tests.helpers.legacy_teams import legacy_teams
 
 RESULTS = Path(__file__).resolve().parent / "results"
 # (robots, tasks, max_team_size)
 CONFIGS = [(6, 18, 2), (10, 100, 2), (30, 100, 4), (50, 100, 3), (100, 100, 2), (100, 100, 3), (100, 100, 4)]
-
-
-def legacy_teams(problem: CoalitionProblem, budget: float) -> tuple[dict | None, float, float]:
-    """The pre-issue-9 eager enumeration. Returns (teams or None if stopped, seconds, share
-    of the combinations done)."""
-    ids = [r.id for r in problem.robots]
-    total = sum(math.comb(len(ids), k) for k in range(1, min(problem.max_team_size, len(ids)) + 1))
-    out: dict[str, list[tuple[str, ...]]] = {t.id: [] for t in problem.tasks}
-    done = 0
-    t0 = time.perf_counter()
-    for k in range(1, min(problem.max_team_size, len(ids)) + 1):
-        for team in combinations(ids, k):
-            for t in problem.tasks:
-                if problem.team_covers(team, t.id) and not any(
-                    problem.team_covers(tuple(m for m in team if m != x), t.id) for x in team if k > 1
-                ):
-                    out[t.id].append(team)
-            done += 1
-            if done % 2000 == 0 and time.perf_counter() - t0 > budget:
-                return None, time.perf_counter() - t0, done / total
-    return {k: tuple(v) for k, v in out.items()}, time.perf_counter() - t0, 1.0
 
 
 def measure(n_robots: int, n_tasks: int, k: int, heavy: bool, seed: int, budget: float) -> dict:

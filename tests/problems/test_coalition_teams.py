@@ -19,6 +19,7 @@ import pytest
 from robosched.errors import InputError
 from robosched.generators import generate
 from robosched.problems.coalition import CoalitionProblem, CoalitionRobot, CoalitionTask
+from tests.helpers.legacy_teams import Teams, legacy_teams
 
 CAPS = ("a", "b", "c")
 
@@ -46,18 +47,11 @@ def reference_teams(problem: CoalitionProblem, task_id: str) -> tuple[tuple[str,
     return tuple(out)
 
 
-def legacy_teams(problem: CoalitionProblem) -> dict[str, tuple[tuple[str, ...], ...]]:
-    """The eager enumeration ``feasible_teams`` used before (kept verbatim as a reference)."""
-    ids = [r.id for r in problem.robots]
-    out: dict[str, list[tuple[str, ...]]] = {t.id: [] for t in problem.tasks}
-    for k in range(1, min(problem.max_team_size, len(ids)) + 1):
-        for team in combinations(ids, k):
-            for t in problem.tasks:
-                if problem.team_covers(team, t.id) and not any(
-                    problem.team_covers(tuple(m for m in team if m != x), t.id) for x in team if k > 1
-                ):
-                    out[t.id].append(team)
-    return {k: tuple(v) for k, v in out.items()}
+def legacy(problem: CoalitionProblem) -> Teams:
+    """The eager enumeration ``feasible_teams`` replaced, run to its end."""
+    teams, _, share = legacy_teams(problem)  # no budget: it is never stopped
+    assert teams is not None and share == 1.0
+    return teams
 
 
 def random_problem(rng: np.random.Generator) -> CoalitionProblem | None:
@@ -93,11 +87,11 @@ def test_matches_references_on_random_small_instances() -> None:
         if p is None:
             refused += 1
             continue
-        legacy = legacy_teams(p)
+        eager = legacy(p)
         for t in p.tasks:
             got = p.feasible_teams(t.id)
             assert got == reference_teams(p, t.id), (p.to_dict(), t.id)
-            assert got == legacy[t.id], (p.to_dict(), t.id)
+            assert got == eager[t.id], (p.to_dict(), t.id)
             assert got, "a loaded problem has a team for every task"
         checked += 1
     assert refused > 20  # the random draws also exercise tasks no team can do
@@ -130,8 +124,8 @@ def test_refusal_matches_reference() -> None:
 @pytest.mark.parametrize("preset", ["tiny", "6r-18t", "failure", "dbgm-table1-6r-18t"])
 def test_matches_legacy_on_presets(preset: str) -> None:
     for p in generate("coalition", preset, 5, seed=3):
-        legacy = legacy_teams(p)
-        assert {t.id: p.feasible_teams(t.id) for t in p.tasks} == legacy
+        eager = legacy(p)
+        assert {t.id: p.feasible_teams(t.id) for t in p.tasks} == eager
 
 
 def test_team_size_four_larger_instance_matches_reference() -> None:
