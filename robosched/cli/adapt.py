@@ -7,17 +7,7 @@ from typing import Annotated
 
 import typer
 
-from robosched.cli.common import (
-    QUIET_HELP,
-    check_figure,
-    check_threads,
-    check_time_limit_option,
-    finish_interrupted,
-    interrupted_result,
-    note_interrupt,
-    run_interruptibly,
-    show_and_write,
-)
+from robosched.cli.common import QUIET_HELP, check_run_options, finish_interrupted, run_method, show_and_write
 from robosched.errors import InputError
 from robosched.textsafe import terminal
 
@@ -82,13 +72,14 @@ def adapt(
     if plan is None:
         raise InputError("schedule", "holds no schedule to adapt", file=str(schedule))
     failure = RobotFailure(robot, at)
-    result, interrupted = run_interruptibly(  # Ctrl-C: the best re-plan so far, exit 130
+    result, interrupted = run_method(  # Ctrl-C: the best re-plan so far, exit 130
+        problem,
+        method,
         lambda: replan(problem, plan, failure, method=method, time_limit=time_limit, threads=threads),
-        lambda elapsed: interrupted_result(problem, method, elapsed),
         live=not quiet,
     )
     adapted_problem = with_failure(problem, failure)
-    result = checked(adapted_problem, note_interrupt(result) if interrupted else result)
+    result = checked(adapted_problem, result)
     if save_instance is not None:  # first: a result file never refers to an instance not written
         from robosched.io import save_problem
 
@@ -107,11 +98,7 @@ def _check_adapt_args(
     """``adapt``'s option checks, before any work (time limit, threads, output paths)."""
     from robosched.io import check_writable
 
-    check_time_limit_option(time_limit)
-    check_threads(threads)
-    check_writable(out, "--out")
-    check_writable(gantt, "--gantt", "gantt.png")
-    check_figure(gantt, "--gantt")
+    check_run_options(time_limit, threads, out, gantt)
     check_writable(save_instance, "--save-instance", "instance.json")
 
 

@@ -82,6 +82,19 @@ def check_figure(path: Path | None, option: str) -> None:
         raise InputError(option, f"cannot draw a figure as {path.suffix!r} (one of {', '.join(sorted(formats))})")
 
 
+def check_run_options(time_limit: float, threads: int | None, out: Path | None, gantt: Path | None) -> None:
+    """The options every command that runs a method takes (``--time-limit``, ``--threads``,
+    ``--out``, ``--gantt``), checked before any work, in this order, so ``solve`` and
+    ``adapt`` refuse the same input with the same line."""
+    from robosched.io import check_writable
+
+    check_time_limit_option(time_limit)
+    check_threads(threads)
+    check_writable(out, "--out")
+    check_writable(gantt, "--gantt", "gantt.png")
+    check_figure(gantt, "--gantt")
+
+
 # ---------------------------------------------------------------------------- the result summary
 def show_and_write(problem: Any, result: Any, out: Path | None, gantt: Path | None, title: str) -> None:
     """Print a result's summary, then write its JSON and Gantt chart where asked
@@ -191,18 +204,23 @@ def run_interruptibly(run: Callable[[], Any], on_interrupt: Callable[[float], An
         return result, progress.stop_requested()
 
 
+def run_method(problem: Any, method: str, run: Callable[[], Any], *, live: bool) -> tuple[Any, bool]:
+    """``run()``, the result of ``method`` on ``problem``, under :func:`run_interruptibly`:
+    (result, interrupted). A stopped run's result says which signal stopped it
+    (:func:`note_interrupt`); one stopped before its solver returned is
+    :func:`interrupted_result`."""
+    result, interrupted = run_interruptibly(run, lambda elapsed: interrupted_result(problem, method, elapsed), live=live)
+    return (note_interrupt(result) if interrupted else result), interrupted
+
+
 def interrupted_result(problem: Any, method: str, elapsed: float) -> Any:
     """The result of a run stopped before its solver returned one: unknown, no schedule."""
+    from robosched.heuristics.common import no_schedule_result
     from robosched.identity import fingerprint
-    from robosched.result import Result, Status
+    from robosched.result import Status
 
-    return Result(
-        method=method,
-        status=Status.UNKNOWN,
-        kind=problem.kind,
-        instance=problem.name,
-        runtime_s=elapsed,
-        message="interrupted before the solver returned a result",
+    return no_schedule_result(
+        problem, method, Status.UNKNOWN, elapsed, "interrupted before the solver returned a result",
         instance_fingerprint=fingerprint(problem),
     )
 

@@ -7,17 +7,7 @@ from typing import Annotated, Any
 
 import typer
 
-from robosched.cli.common import (
-    QUIET_HELP,
-    check_figure,
-    check_threads,
-    check_time_limit_option,
-    finish_interrupted,
-    interrupted_result,
-    note_interrupt,
-    run_interruptibly,
-    show_and_write,
-)
+from robosched.cli.common import QUIET_HELP, check_run_options, finish_interrupted, run_method, show_and_write
 from robosched.errors import InputError
 
 
@@ -92,13 +82,9 @@ def solve(
       robosched solve instances/temporal/schedulenet-00374.json --method cpsat \\
           --time-limit 10 --out r.json --gantt r.png
     """
-    from robosched.io import check_result_for, check_writable, load_problem, load_schedule
+    from robosched.io import check_result_for, load_problem, load_schedule
 
-    check_time_limit_option(time_limit)
-    check_threads(threads)
-    check_writable(out, "--out")
-    check_writable(gantt, "--gantt", "gantt.png")
-    check_figure(gantt, "--gantt")
+    check_run_options(time_limit, threads, out, gantt)
     options = parse_options(option or [])
     problem = load_problem(instance)
     warm = None
@@ -120,11 +106,7 @@ def solve(
         except ModuleNotFoundError as exc:
             raise _method_error(method, problem.kind, exc) from None
 
-    result, interrupted = run_interruptibly(
-        run, lambda elapsed: interrupted_result(problem, method, elapsed), live=not (quiet or log)
-    )
-    if interrupted:
-        result = note_interrupt(result)
+    result, interrupted = run_method(problem, method, run, live=not (quiet or log))
     show_and_write(problem, result, out, gantt, title=f"{problem.name}: {method}, {result.status}")
     if interrupted:
         finish_interrupted()

@@ -27,22 +27,29 @@ def past(deadline: float | None) -> bool:
     return deadline is not None and time.perf_counter() >= deadline
 
 
+def no_schedule_result(
+    problem: Problem, method: str, status: Status, elapsed: float, message: str, **fields: Any
+) -> Result:
+    """A result without a schedule: ``method`` on ``problem`` ended with ``status`` after
+    ``elapsed`` seconds, ``message`` saying why; ``fields`` fill the rest of the
+    :class:`~robosched.result.Result` (``solver_status``, ``trace``, ...). One constructor,
+    so a heuristic that proves or finds nothing and a command stopped before its solver
+    returned name the instance, kind and runtime the same way."""
+    return Result(
+        method=method, status=status, kind=problem.kind, instance=problem.name, runtime_s=elapsed, message=message,
+        **fields,
+    )
+
+
 def infeasible_result(problem: Problem, method: str, started: float, reason: str,
                       metrics: dict | None = None) -> Result:
     """``infeasible`` with ``reason``: only for a reason that is a proof (a cheap presolve
     check such as a task no robot can end before it fails), never for a heuristic that
     got stuck (that is ``unknown``, see :func:`heuristic_result`)."""
     elapsed = time.perf_counter() - started
-    return Result(
-        method=method,
-        status=Status.INFEASIBLE,
-        kind=problem.kind,
-        instance=problem.name,
-        runtime_s=elapsed,
-        solver_status="presolve",
-        message=reason,
-        trace=(TracePoint(elapsed, None, None, method),),
-        metrics=dict(metrics or {}),
+    return no_schedule_result(
+        problem, method, Status.INFEASIBLE, elapsed, reason,
+        solver_status="presolve", trace=(TracePoint(elapsed, None, None, method),), metrics=dict(metrics or {}),
     )
 
 
@@ -65,17 +72,9 @@ def heuristic_result(
     elapsed = time.perf_counter() - started
     extra = dict(metrics or {})
     if schedule is None:
-        return Result(
-            method=method,
-            status=Status.UNKNOWN,
-            kind=problem.kind,
-            instance=problem.name,
-            bound=bound,
-            runtime_s=elapsed,
-            solver_status="no_schedule",
-            message=message or "the heuristic found no schedule",
-            trace=(TracePoint(elapsed, None, bound, method),),
-            metrics=extra,
+        return no_schedule_result(
+            problem, method, Status.UNKNOWN, elapsed, message or "the heuristic found no schedule",
+            bound=bound, solver_status="no_schedule", trace=(TracePoint(elapsed, None, bound, method),), metrics=extra,
         )
     violations = validate(problem, schedule)
     if violations:  # a bug in the heuristic: never label it feasible
