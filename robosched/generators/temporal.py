@@ -22,6 +22,9 @@ and ``xxl`` (500 tasks), with ``-r10`` or ``-r20`` robots (the plain name draws 
 rule does not serialise the whole instance, and deadlines are drawn from
 U{round(5N/R)..round(10N/R)} (ScheduleNet's upper end; its lower end of 1 would make
 most large instances infeasible: a mean duration of 5.5 gives a mean load of 5.5N/R).
+
+Warehouse scale (1,000-10,000 tasks, feasible by construction): ``t1k-r50``, ``t2k-r100``,
+``t5k-r100`` and ``t10k-r200``, drawn by :mod:`robosched.generators.temporal_scale`.
 """
 
 from __future__ import annotations
@@ -46,14 +49,16 @@ def presets() -> dict[str, str]:
         for r in TEAM_SIZES:
             out[f"{size}-r{r}"] = f"ScheduleNet {size}: {lo}-{hi} tasks, {r} robots"
     for size, (lo, _hi) in SCALE_SIZES.items():
-        side = _side(lo)
+        side = map_side(lo)
         out[size] = f"beyond ScheduleNet: {lo} tasks, 10 or 20 robots, {side}x{side} map"
         for r in SCALE_TEAM_SIZES:
             out[f"{size}-r{r}"] = f"beyond ScheduleNet: {lo} tasks, {r} robots, {side}x{side} map"
-    return out
+    from robosched.generators import temporal_scale  # it imports map_side from here: imported at call time
+
+    return out | temporal_scale.presets()
 
 
-def _side(n_tasks: int) -> int:
+def map_side(n_tasks: int) -> int:
     """The map's side: ScheduleNet's 3 up to its sizes, growing with the task count beyond."""
     return max(3, round(float(np.sqrt(n_tasks / 2))))
 
@@ -82,7 +87,7 @@ def _consistent(n: int, durations: list[list[int]], deadlines: dict[int, int], w
 def sample(rng: np.random.Generator, n_tasks: int, n_robots: int, name: str, scale: bool = False) -> TemporalProblem:
     """One instance with ``n_tasks`` tasks and ``n_robots`` robots (``scale``: the map and
     deadlines of the presets beyond ScheduleNet's sizes, see the module docstring)."""
-    side = _side(n_tasks) if scale else 3
+    side = map_side(n_tasks) if scale else 3
     robots = tuple(str(r) for r in range(n_robots))
     for _ in range(MAX_TRIES):
         durations = []
@@ -132,6 +137,10 @@ def sample(rng: np.random.Generator, n_tasks: int, n_robots: int, name: str, sca
 
 
 def generate_one(preset: str, rng: np.random.Generator, name: str) -> TemporalProblem:
+    from robosched.generators import temporal_scale
+
+    if preset in temporal_scale.SCALE_PRESETS:  # warehouse scale, feasible by construction
+        return temporal_scale.generate_one(preset, rng, name)
     (lo, hi), robots = _parse(preset)
     scale = preset.partition("-r")[0] in SCALE_SIZES
     n_tasks = int(rng.integers(lo, hi + 1))

@@ -15,7 +15,9 @@ from robosched.io import problem_from_dict, problem_to_dict
 from robosched.problems import CoalitionProblem, TemporalProblem, TransportProblem
 from robosched.problems.common import topological_order
 
-ALL = [(k, p) for k, ps in PRESETS.items() for p in ps]
+# the largest warehouse-scale draws take seconds each (most of it the problem's own validation)
+BIG = {("temporal", "t5k-r100"), ("temporal", "t10k-r200")}
+ALL = [pytest.param(k, p, marks=pytest.mark.slow) if (k, p) in BIG else (k, p) for k, ps in PRESETS.items() for p in ps]
 
 
 @pytest.mark.parametrize(("kind", "preset"), ALL)
