@@ -5,7 +5,7 @@ hand-made temporal instance factory."""
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import pytest
 
@@ -19,41 +19,38 @@ INSTANCES = REPO / "instances"
 P = TypeVar("P", TemporalProblem, CoalitionProblem, TransportProblem)
 
 
-def _bundled(path: str, cls: type[P]) -> P:
-    """The bundled instance at ``instances/path``, checked to be of its kind."""
-    problem = load_problem(INSTANCES / path)
-    assert isinstance(problem, cls)
-    return problem
+def _bundled(name: str, path: str, cls: type[P], doc: str) -> Any:
+    """A session fixture ``name`` holding the bundled instance at ``instances/path``,
+    checked to be of its kind."""
+
+    def load() -> P:
+        problem = load_problem(INSTANCES / path)
+        assert isinstance(problem, cls)
+        return problem
+
+    load.__name__ = load.__qualname__ = name
+    load.__doc__ = doc
+    return pytest.fixture(scope="session", name=name)(load)
 
 
-@pytest.fixture(scope="session")
-def temporal_tiny() -> TemporalProblem:
-    """ScheduleNet instance 00374 (17 tasks, 5 robots), the bundled temporal example."""
-    return _bundled("temporal/schedulenet-00374.json", TemporalProblem)
-
-
-@pytest.fixture(scope="session")
-def coalition_tiny() -> CoalitionProblem:
-    """The bundled tiny coalition instance."""
-    return _bundled("coalition/tiny-0000.json", CoalitionProblem)
-
-
-@pytest.fixture(scope="session")
-def transport_tiny() -> TransportProblem:
-    """The bundled tiny transport instance."""
-    return _bundled("transport/tiny-0000.json", TransportProblem)
-
-
-@pytest.fixture(scope="session")
-def ft06() -> TransportProblem:
-    """Fisher and Thompson's 6 x 6 job shop (optimum 55), as a robot-free transport instance."""
-    return _bundled("transport/ft06.json", TransportProblem)
-
-
-@pytest.fixture(scope="session")
-def bilge_ulusoy_cell() -> TransportProblem:
-    """Bilge and Ulusoy's job set 1 in layout 1 (EX11), with its transport robots."""
-    return _bundled("transport/bilge-ulusoy-EX11.json", TransportProblem)
+temporal_tiny = _bundled(
+    "temporal_tiny", "temporal/schedulenet-00374.json", TemporalProblem,
+    "ScheduleNet instance 00374 (17 tasks, 5 robots), the bundled temporal example.",
+)
+coalition_tiny = _bundled(
+    "coalition_tiny", "coalition/tiny-0000.json", CoalitionProblem, "The bundled tiny coalition instance."
+)
+transport_tiny = _bundled(
+    "transport_tiny", "transport/tiny-0000.json", TransportProblem, "The bundled tiny transport instance."
+)
+ft06 = _bundled(
+    "ft06", "transport/ft06.json", TransportProblem,
+    "Fisher and Thompson's 6 x 6 job shop (optimum 55), as a robot-free transport instance.",
+)
+bilge_ulusoy_cell = _bundled(
+    "bilge_ulusoy_cell", "transport/bilge-ulusoy-EX11.json", TransportProblem,
+    "Bilge and Ulusoy's job set 1 in layout 1 (EX11), with its transport robots.",
+)
 
 
 @pytest.fixture(scope="session")

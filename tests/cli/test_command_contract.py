@@ -297,26 +297,25 @@ def _interrupt_when(args: list[str], pattern: str, cwd: Path, wait: float = 90.0
     return proc.returncode, out.decode(), with_rest.decode(errors="replace"), elapsed
 
 
-@pytest.fixture(scope="module")
-def big_coalition(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def _generated_file(tmp_path_factory: pytest.TempPathFactory, kind: str, preset: str) -> Path:
+    """The first instance of ``preset`` (seed 0), saved in a folder of its own."""
     from robosched.generators import generate
     from robosched.io import save_problem
 
-    folder = tmp_path_factory.mktemp("big")
-    (p,) = generate("coalition", "10r-100t", 1, 0)
-    save_problem(p, folder / "c.json")
-    return folder / "c.json"
+    (p,) = generate(kind, preset, 1, 0)
+    path = tmp_path_factory.mktemp(kind) / f"{preset}.json"
+    save_problem(p, path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def big_coalition(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return _generated_file(tmp_path_factory, "coalition", "10r-100t")
 
 
 @pytest.fixture(scope="module")
 def medium_temporal(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from robosched.generators import generate
-    from robosched.io import save_problem
-
-    folder = tmp_path_factory.mktemp("temporal")
-    (p,) = generate("temporal", "medium-r5", 1, 0)
-    save_problem(p, folder / "t.json")
-    return folder / "t.json"
+    return _generated_file(tmp_path_factory, "temporal", "medium-r5")
 
 
 def test_ctrl_c_during_a_milp_solve_keeps_the_bound(tmp_path: Path, medium_temporal: Path) -> None:

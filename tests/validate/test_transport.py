@@ -52,13 +52,21 @@ def problem(**changes: object) -> TransportProblem:
 
 
 OPS = [OperationRun("J1", 0, "M1", 5, 10), OperationRun("J2", 0, "M2", 6, 9), OperationRun("J1", 1, "M2", 13, 17)]
-MOVES = [
-    Move("U1", "J1", "IN", "M1", 0, 3),
-    Move("U2", "J2", "IN", "M2", 3, 6),
-    Move("U2", "J2", "M2", "OUT", 9, 12),
-    Move("U1", "J1", "M1", "M2", 10, 13),
-    Move("U1", "J1", "M2", "OUT", 17, 20),
-]
+
+
+def move_table(table: str) -> list[Move]:
+    """Moves written as a table, one a line: robot, job, origin, destination, start, end."""
+    rows = [line.split() for line in table.strip().splitlines()]
+    return [Move(robot, job, origin, to, int(start), int(end)) for robot, job, origin, to, start, end in rows]
+
+
+MOVES = move_table("""
+    U1 J1 IN M1   0  3
+    U2 J2 IN M2   3  6
+    U2 J2 M2 OUT  9 12
+    U1 J1 M1 M2  10 13
+    U1 J1 M2 OUT 17 20
+""")
 
 
 def sched(ops: list[OperationRun] | None = None, moves: list[Move] | None = None) -> Schedule:
@@ -110,14 +118,9 @@ def test_blocking_holds_the_machine_until_pick_up() -> None:
 def test_buffer_capacity_and_left_in_buffer() -> None:
     # the hand-checked schedule with both jobs passing through the one-place buffer B1
     ops = swap(OPS, 2, OperationRun("J1", 1, "M2", 18, 22))
-    moves = [
-        *MOVES[:2],
-        Move("U2", "J2", "M2", "B1", 9, 12),
-        Move("U1", "J1", "M1", "B1", 10, 13),
-        Move("U1", "J1", "B1", "M2", 14, 17),
-        Move("U2", "J2", "B1", "OUT", 20, 23),
-        Move("U1", "J1", "M2", "OUT", 23, 26),
-    ]
+    to_buffer = [replace(m, destination="B1") for m in MOVES[2:4]]  # J2 off M2, then J1 off M1
+    from_buffer = [Move("U1", "J1", "B1", "M2", 14, 17), Move("U2", "J2", "B1", "OUT", 20, 23)]
+    moves = [*MOVES[:2], *to_buffer, *from_buffer, replace(MOVES[4], start=23, end=26)]
     found = validate(problem(), sched(ops, moves))
     assert [v.constraint for v in found] == ["buffer_capacity"]
     assert found[0].ids == ("B1", "J2", "J1")
@@ -180,13 +183,13 @@ def test_one_robot_cannot_swap_jobs_on_a_blocking_machine() -> None:
         )
     )
     ops = [OperationRun("J1", 0, "M2", 3, 6), OperationRun("J2", 0, "M2", 12, 15)]
-    swap_moves = [
-        Move("U1", "J1", "IN", "M2", 0, 3),
-        Move("U2", "J2", "IN", "B1", 3, 6),
-        Move("U1", "J2", "B1", "M2", 9, 12),
-        Move("U1", "J1", "M2", "OUT", 12, 15),
-        Move("U2", "J2", "M2", "OUT", 15, 18),
-    ]
+    swap_moves = move_table("""
+        U1 J1 IN M2   0  3
+        U2 J2 IN B1   3  6
+        U1 J2 B1 M2   9 12
+        U1 J1 M2 OUT 12 15
+        U2 J2 M2 OUT 15 18
+    """)
     found = validate(p, sched(ops, swap_moves))
     assert [(v.constraint, v.ids) for v in found] == [("robot_swap", ("U1", "M2", "J2", "J1"))]
     assert validate(replace(p, blocking=False), sched(ops, swap_moves)) == []
