@@ -11,30 +11,25 @@ from typing import Annotated, Any
 
 import typer
 
-from robosched.cli.train import DEFAULT_CACHE, jobs_option
+from robosched.cli.train import DEFAULT_CACHE, Experts, jobs_option, trained_line
 
 
 def train_coalition(
-    instances: int,
+    experts: Experts,
     epochs: int,
     out: str | Path,
     *,
-    seed: int = 0,
-    cache: str | Path = DEFAULT_CACHE,
-    expert_time: float = 2.0,
-    workers: int = 2,
     lr: float = 1e-3,
     preset: str = "6r-18t",
     show_progress: bool = True,
-    cluster: str | None = None,
     **settings: Any,
 ) -> list[dict[str, Any]]:
-    """Generate (or reuse) ``instances`` CP-SAT experts of each preset in ``preset`` (a
-    comma-separated list: one training set over several distributions), train, write
+    """Generate (or reuse) ``experts.instances`` CP-SAT experts of each preset in ``preset``
+    (a comma-separated list: one training set over several distributions), train, write
     ``out`` and its PNG."""
-    from robosched.learning.expert_cache import check_train_arguments, experts_with_status
+    from robosched.learning.expert_cache import experts_with_status
 
-    expert_time, spec = check_train_arguments(instances, epochs, expert_time, cluster)
+    experts = experts.checked(epochs)
     from robosched.errors import InputError
     from robosched.generators import coalition as gen
     from robosched.learning.coalition.experts import expert_dataset
@@ -45,29 +40,25 @@ def train_coalition(
     unknown = [p for p in presets if p not in known]
     if not presets or unknown:
         raise InputError("--preset", f"unknown coalition preset {(unknown or [preset])[0]!r} (known: {', '.join(known)})")
+    count = experts.instances
 
     def solve_all(progress: Any) -> list[Any]:
         out: list[Any] = []
         for k, name in enumerate(presets):
-            out += expert_dataset(
-                instances, seed=seed, cache_dir=cache, preset=name, time_limit=expert_time, workers=workers,
-                cluster=spec, progress=progress and (lambda done, _total, k=k: progress(k * instances + done, total)),
-            )
+            out += expert_dataset(count, **experts.dataset_options(
+                preset=name, progress=progress and (lambda done, _total, k=k: progress(k * count + done, total)),
+            ))
         return out
 
-    total = instances * len(presets)
-    experts, console = experts_with_status(solve_all, total, show_progress)
+    total = count * len(presets)
+    solved, console = experts_with_status(solve_all, total, show_progress)
     s = TrainSettings(
-        epochs=epochs, lr=lr, seed=seed, workers=workers,
-        extra={"instances": instances, "expert_time": expert_time, "preset": preset, "expert_seed": seed,
-               "expert_optimal": sum(e.optimal for e in experts)},
+        epochs=epochs, lr=lr, seed=experts.seed, workers=experts.workers,
+        extra={**experts.record(preset), "expert_optimal": sum(e.optimal for e in solved)},
         **settings,
     )
-    _, history = train(experts, out, s, show_progress=show_progress)
-    console.print(
-        f"wrote {out} and {Path(out).with_suffix('.png')}: best epoch {s.extra.get('best_epoch')}, "
-        f"last loss {history[-1]['loss']:.4g}"
-    )
+    _, history = train(solved, out, s, show_progress=show_progress)
+    console.print(trained_line(out, s.extra.get("best_epoch"), history))
     return history
 
 
@@ -119,8 +110,7 @@ def register(group: typer.Typer) -> None:
         By imitation of CP-SAT schedules, then DAgger.
         """
         train_coalition(
-            instances, epochs, out, seed=seed, cache=cache, expert_time=expert_time,
-            workers=jobs_option(jobs, workers), lr=lr,
-            preset=preset, cluster=cluster, lam=lam, wait=wait, dagger_rounds=dagger_rounds,
+            Experts(instances, seed, cache, expert_time, jobs_option(jobs, workers), cluster), epochs, out, lr=lr,
+            preset=preset, lam=lam, wait=wait, dagger_rounds=dagger_rounds,
             dagger_states=dagger_states, dagger_epochs=dagger_epochs,
         )

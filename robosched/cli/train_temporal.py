@@ -11,22 +11,17 @@ from typing import Annotated, Any
 
 import typer
 
-from robosched.cli.train import DEFAULT_CACHE, jobs_option
+from robosched.cli.train import DEFAULT_CACHE, Experts, jobs_option, trained_line
 
 
 def train_temporal(
-    instances: int,
+    experts: Experts,
     epochs: int,
     out: str | Path,
     *,
-    seed: int = 0,
-    cache: str | Path = DEFAULT_CACHE,
-    expert_time: float = 5.0,
-    workers: int = 2,
     lr: float = 1e-4,
     batch_size: int = 8,
     show_progress: bool = True,
-    cluster: str | None = None,
     dagger_rounds: int = 0,
     dagger_states: int = 4,
     dagger_epochs: int = 10,
@@ -40,22 +35,22 @@ def train_temporal(
     choice_weight: float = 0.0,
     equivalent_labels: bool = False,
 ) -> list[dict[str, Any]]:
-    """Generate (or reuse) ``instances`` CP-SAT experts, train, write ``out`` and its PNG.
+    """Generate (or reuse) ``experts.instances`` CP-SAT experts, train, write ``out`` and its PNG.
 
-    ``cluster`` (``tcp://host:port`` or ``local:N``) solves the experts on Dask instead of
-    ``workers`` local processes; the cached experts, and so the training, are the same.
-    ``dagger_rounds`` rounds of DAgger follow the imitation (see
+    ``experts.cluster`` (``tcp://host:port`` or ``local:N``) solves the experts on Dask
+    instead of ``experts.workers`` local processes; the cached experts, and so the
+    training, are the same. ``dagger_rounds`` rounds of DAgger follow the imitation (see
     :mod:`robosched.learning.temporal.train`), on the training instances and on
-    ``dagger_sizes`` (``PRESET:COUNT,...``, generated with seed ``seed + 1``);
-    ``val_sizes`` (same form, seed ``seed + 2``) adds CP-SAT experts of those presets to
-    the validation rollouts that choose the checkpoint.
+    ``dagger_sizes`` (``PRESET:COUNT,...``, generated with seed ``experts.seed + 1``);
+    ``val_sizes`` (same form, seed ``experts.seed + 2``) adds CP-SAT experts of those
+    presets to the validation rollouts that choose the checkpoint.
     """
     from robosched.errors import InputError
     from robosched.generators import generate
-    from robosched.learning.expert_cache import check_train_arguments, experts_with_status
+    from robosched.learning.expert_cache import experts_with_status
     from robosched.problems.common import check_time_limit
 
-    expert_time, spec = check_train_arguments(instances, epochs, expert_time, cluster)
+    experts = experts.checked(epochs)
     if dagger_rounds < 0:
         raise InputError("--dagger-rounds", f"must be >= 0, got {dagger_rounds}")
     if dagger_states < 1:
@@ -73,38 +68,33 @@ def train_temporal(
     from robosched.learning.temporal.experts import expert_dataset
     from robosched.learning.temporal.train import TrainSettings, train
 
-    experts, console = experts_with_status(
-        lambda progress: expert_dataset(
-            instances, seed=seed, cache_dir=cache, time_limit=expert_time, workers=workers, progress=progress,
-            cluster=spec,
-        ),
-        instances,
+    seed = experts.seed
+    solved, console = experts_with_status(
+        lambda progress: expert_dataset(experts.instances, **experts.dataset_options(progress=progress)),
+        experts.instances,
         show_progress,
     )
     val_extra = []
     for preset, count in validation_sizes:
-        val_extra += expert_dataset(
-            count, seed=seed + 2, cache_dir=cache, preset=preset, time_limit=expert_time, workers=workers, cluster=spec,
-        )
+        val_extra += expert_dataset(count, **experts.dataset_options(seed=seed + 2, preset=preset))
     dagger_problems = [p for preset, count in extra_sizes for p in generate("temporal", preset, count, seed=seed + 1)]
     settings = TrainSettings(
         epochs=epochs, lr=lr, batch_size=batch_size, seed=seed, hidden=hidden, heads=heads, layers=layers,
         dagger_rounds=dagger_rounds, dagger_steps=dagger_steps, choice_weight=choice_weight,
         equivalent_labels=equivalent_labels,
         dagger_states=dagger_states, dagger_epochs=dagger_epochs, dagger_expert_time=dagger_expert_time,
-        workers=workers,
+        workers=experts.workers,
         extra={
-            "instances": instances, "expert_time": expert_time, "preset": "small", "expert_seed": seed,
+            **experts.record("small"),
             "mask": "stn-exact+ready+lookahead(capacity)", "dagger_sizes": dagger_sizes, "val_sizes": val_sizes,
         },
     )
     _, history = train(
-        experts, out, settings, show_progress=show_progress, dagger_problems=dagger_problems, val_extra=val_extra,
+        solved, out, settings, show_progress=show_progress, dagger_problems=dagger_problems, val_extra=val_extra,
     )
-    last = history[-1]
     console.print(
-        f"wrote {out} and {Path(out).with_suffix('.png')}: best epoch {settings.extra.get('best_epoch')}, "
-        f"last loss {last['loss']:.4g}, validation solved {last['val_solved']:.2f}"
+        f"{trained_line(out, settings.extra.get('best_epoch'), history)}, "
+        f"validation solved {history[-1]['val_solved']:.2f}"
     )
     return history
 
@@ -277,8 +267,8 @@ def register(group: typer.Typer) -> None:
         By imitation of CP-SAT schedules (then DAgger).
         """
         train_temporal(
-            instances, epochs, out, seed=seed, cache=cache, expert_time=expert_time, workers=jobs_option(jobs, workers),
-            lr=lr, cluster=cluster, dagger_rounds=dagger_rounds, dagger_states=dagger_states, dagger_epochs=dagger_epochs,
+            Experts(instances, seed, cache, expert_time, jobs_option(jobs, workers), cluster), epochs, out,
+            lr=lr, dagger_rounds=dagger_rounds, dagger_states=dagger_states, dagger_epochs=dagger_epochs,
             dagger_expert_time=dagger_expert_time, dagger_sizes=dagger_sizes, val_sizes=val_sizes,
             hidden=hidden, heads=heads, layers=layers, dagger_steps=dagger_steps, choice_weight=choice_weight,
             equivalent_labels=equivalent_labels,

@@ -11,9 +11,11 @@ schedule into the (state, action) steps of an event-driven policy.
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import os
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -130,6 +132,56 @@ def cached_experts(
             "the others are cached, run again to retry these"
         )
     return paths
+
+
+@dataclass(frozen=True)
+class ExpertRecipe:
+    """How one kind's experts are made and read back, for :func:`solved_experts`.
+
+    ``solve_one(preset, seed, time_limit, index)`` (module-level, so it pickles to a
+    worker) generates instance ``index`` and returns its cache record
+    (:func:`expert_record`); ``expert(record)`` turns a solved record into the kind's
+    expert; ``kind`` names the cache folders; ``preset`` and ``time_limit`` are the
+    kind's defaults."""
+
+    kind: str
+    solve_one: Callable[[str, int, float, int], dict[str, Any]]
+    expert: Callable[[dict[str, Any]], Any]
+    preset: str
+    time_limit: float
+
+
+def solved_experts(
+    recipe: ExpertRecipe,
+    count: int,
+    *,
+    seed: int = 0,
+    cache_dir: str | os.PathLike[str] = ".robosched-cache/experts",
+    preset: str | None = None,
+    time_limit: float | None = None,
+    workers: int = 2,
+    cluster: Any = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[Any]:
+    """The experts of instances ``0..count-1`` of ``preset`` under ``seed`` (default: the
+    recipe's preset and time limit), solved by :func:`cached_experts` into
+    ``cache_dir/KIND-PRESET-seedSEED-dtTIME``; instances CP-SAT found no schedule for are
+    skipped. ``workers`` local processes (``<= 1``: one by one here) or the Dask
+    ``cluster`` (``tcp://host:port`` or ``local:N``, see :mod:`robosched.executors`) solve
+    them; the cache files, written here only, are the same either way. Raises
+    :class:`ExpertCacheError` after the others are cached when some could not be solved."""
+    from robosched.executors import parse_cluster
+    from robosched.problems.common import check_time_limit
+
+    time_limit = check_time_limit(recipe.time_limit if time_limit is None else time_limit, "expert_time")
+    spec = parse_cluster(cluster, "cluster")
+    preset = recipe.preset if preset is None else preset
+    paths = cached_experts(
+        Path(cache_dir) / f"{recipe.kind}-{preset}-seed{seed}-dt{time_limit:g}", count,
+        functools.partial(recipe.solve_one, preset, seed, float(time_limit)),
+        workers=workers, cluster=spec, progress=progress,
+    )
+    return [recipe.expert(data) for data in map(read_cached, paths) if data is not None]
 
 
 def read_cached(path: str | os.PathLike[str]) -> dict[str, Any] | None:

@@ -7,14 +7,10 @@ stored as one JSON file by :func:`robosched.learning.expert_cache.cached_experts
 
 from __future__ import annotations
 
-import functools
-import os
-from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
-from robosched.learning.expert_cache import cached_experts, expert_record, read_cached
+from robosched.learning.expert_cache import ExpertRecipe, expert_record, solved_experts
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Schedule
 
@@ -27,10 +23,6 @@ class CoalitionExpert:
     schedule: Schedule
     objective: float
     optimal: bool
-
-
-def cache_folder(cache_dir: str | os.PathLike[str], preset: str, seed: int, time_limit: float) -> Path:
-    return Path(cache_dir) / f"coalition-{preset}-seed{seed}-dt{time_limit:g}"
 
 
 def solve_one(preset: str, seed: int, time_limit: float, index: int) -> dict[str, Any]:
@@ -46,39 +38,21 @@ def solve_one(preset: str, seed: int, time_limit: float, index: int) -> dict[str
     return expert_record(problem, result)
 
 
-def expert_dataset(
-    count: int,
-    *,
-    seed: int = 0,
-    cache_dir: str | os.PathLike[str] = ".robosched-cache/experts",
-    preset: str = DEFAULT_PRESET,
-    time_limit: float = 2.0,
-    workers: int = 2,
-    cluster: Any = None,
-    progress: Callable[[int, int], None] | None = None,
-) -> list[CoalitionExpert]:
+def expert_dataset(count: int, **options: Any) -> list[CoalitionExpert]:
     """The experts of instances ``0..count-1`` (those CP-SAT found no schedule for skipped).
 
-    ``cluster``: ``tcp://host:port`` or ``local:N`` (see :mod:`robosched.executors`)."""
-    from robosched.executors import parse_cluster
-    from robosched.problems.common import check_time_limit
+    ``options`` are those of :func:`~robosched.learning.expert_cache.solved_experts`
+    (``seed``, ``cache_dir``, ``preset`` (default ``6r-18t``), ``time_limit`` (default
+    2 s), ``workers``, ``cluster``: ``tcp://host:port`` or ``local:N``, ``progress``)."""
+    return solved_experts(RECIPE, count, **options)
 
-    time_limit = check_time_limit(time_limit, "expert_time")
-    cluster = parse_cluster(cluster, "cluster")
-    paths = cached_experts(
-        cache_folder(cache_dir, preset, seed, time_limit), count,
-        functools.partial(solve_one, preset, seed, float(time_limit)),
-        workers=workers, cluster=cluster, progress=progress,
+
+def _expert(data: dict[str, Any]) -> CoalitionExpert:
+    """A solved cache record's expert."""
+    return CoalitionExpert(
+        CoalitionProblem.from_dict(data["problem"]), Schedule.from_dict(data["schedule"]),
+        float(data["objective"]), data["status"] == "optimal",
     )
-    out = []
-    for p in paths:
-        data = read_cached(p)
-        if data is None:
-            continue
-        out.append(
-            CoalitionExpert(
-                CoalitionProblem.from_dict(data["problem"]), Schedule.from_dict(data["schedule"]),
-                float(data["objective"]), data["status"] == "optimal",
-            )
-        )
-    return out
+
+
+RECIPE = ExpertRecipe("coalition", solve_one, _expert, DEFAULT_PRESET, 2.0)

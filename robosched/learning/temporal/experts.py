@@ -17,22 +17,17 @@ the expert's (task, robot) among the valid pairs, and the discounted return
 
 from __future__ import annotations
 
-import functools
-import json
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from robosched.executors import ClusterSpec, parse_cluster
 from robosched.generators import rng_for
 from robosched.generators import temporal as temporal_generator
-from robosched.learning.expert_cache import ExpertCacheError, cached_experts, expert_record
+from robosched.learning.expert_cache import ExpertCacheError, ExpertRecipe, expert_record, read_cached, solved_experts
 from robosched.learning.temporal.state import ScheduleState, StateGraph
-from robosched.problems.common import check_time_limit
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import TemporalProblem
 
@@ -62,10 +57,6 @@ class Sample:
     equivalent: tuple[int, ...] = ()
 
 
-def _cache_folder(cache_dir: str | os.PathLike[str], preset: str, seed: int, time_limit: float) -> Path:
-    return Path(cache_dir) / f"temporal-{preset}-seed{seed}-dt{time_limit:g}"
-
-
 def _solve_one(preset: str, seed: int, time_limit: float, index: int) -> dict[str, Any]:
     """Generate instance ``index`` and solve it with CP-SAT; the cache file's content.
 
@@ -83,38 +74,20 @@ def _solve_one(preset: str, seed: int, time_limit: float, index: int) -> dict[st
     return expert_record(problem, result)
 
 
-def expert_dataset(
-    count: int,
-    *,
-    seed: int = 0,
-    cache_dir: str | os.PathLike[str] = ".robosched-cache/experts",
-    preset: str = DEFAULT_PRESET,
-    time_limit: float = 5.0,
-    workers: int = 2,
-    progress: Callable[[int, int], None] | None = None,
-    cluster: str | ClusterSpec | None = None,
-) -> list[Expert]:
-    """CP-SAT expert schedules for instances ``0..count-1`` of ``preset`` under ``seed``.
+def expert_dataset(count: int, **options: Any) -> list[Expert]:
+    """CP-SAT expert schedules for instances ``0..count-1`` of a preset under a seed.
 
-    Instances CP-SAT finds infeasible (or without a schedule in time) are skipped.
-    ``progress(done, total)`` is called as instances finish. ``workers`` local processes
-    solve them (``workers <= 1``: one by one in this process), or the Dask ``cluster``
-    (``tcp://host:port`` or ``local:N``, see :mod:`robosched.executors`) does; the cache
-    files, written here only, are the same either way. An instance whose worker died
-    (or that the cluster gave up on) is not cached: :class:`ExpertGenerationError` after
-    the others are done, and the next run retries it.
+    ``options`` are those of :func:`~robosched.learning.expert_cache.solved_experts`
+    (``seed``, ``cache_dir``, ``preset`` (default ``small``), ``time_limit`` (default 5 s),
+    ``workers``, ``cluster``, ``progress``). Instances CP-SAT finds infeasible (or without
+    a schedule in time) are skipped. An instance whose worker died (or that the cluster
+    gave up on) is not cached: :class:`ExpertGenerationError` after the others are done,
+    and the next run retries it.
     """
-    time_limit = check_time_limit(time_limit, "expert_time")
-    spec = parse_cluster(cluster, "cluster")
     try:
-        paths = cached_experts(
-            _cache_folder(cache_dir, preset, seed, time_limit), count,
-            functools.partial(_solve_one, preset, seed, float(time_limit)),
-            workers=workers, cluster=spec, progress=progress,
-        )
+        return solved_experts(RECIPE, count, **options)
     except ExpertCacheError as exc:
         raise ExpertGenerationError(str(exc)) from None
-    return [e for e in (load_expert(p) for p in paths) if e is not None]
 
 
 class ExpertGenerationError(ExpertCacheError):
@@ -123,15 +96,21 @@ class ExpertGenerationError(ExpertCacheError):
 
 def load_expert(path: str | os.PathLike[str]) -> Expert | None:
     """The cached expert of ``path``; ``None`` when CP-SAT found no schedule."""
-    data = json.loads(Path(path).read_text(encoding="utf-8"))
-    if data.get("schedule") is None or data.get("status") not in ("optimal", "feasible"):
-        return None
+    data = read_cached(path)
+    return None if data is None else _expert(data)
+
+
+def _expert(data: dict[str, Any]) -> Expert:
+    """A solved cache record's expert."""
     return Expert(
         problem=TemporalProblem.from_dict(data["problem"]),
         schedule=Schedule.from_dict(data["schedule"]),
         makespan=float(data["objective"]),
         optimal=data["status"] == "optimal",
     )
+
+
+RECIPE = ExpertRecipe("temporal", _solve_one, _expert, DEFAULT_PRESET, 5.0)
 
 
 def decompose(
