@@ -110,42 +110,7 @@ class TemporalSTN:
         Raises :class:`InputError` for an assignment naming an unknown task or a robot that
         cannot do the task.
         """
-        assignment = dict(assignment or {})
-        events = [ORIGIN]
-        for t in problem.tasks:
-            events += [f"{t.id}:start", f"{t.id}:finish"]
-        idx = {e: i for i, e in enumerate(events)}
-        edges: list[Edge] = []
-
-        def add(u: str, v: str, w: float, label: str) -> None:
-            edges.append(Edge(idx[u], idx[v], w, label))
-
-        ids = set(problem.task_ids)
-        for task_id, robot in assignment.items():
-            if task_id not in ids:
-                raise InputError("assignment", f"unknown task id {task_id!r}")
-            if robot not in problem.task(task_id).durations:
-                raise InputError(f"assignment.{task_id}", f"robot {robot!r} cannot do task {task_id!r}")
-        for t in problem.tasks:
-            s, f = f"{t.id}:start", f"{t.id}:finish"
-            if t.id in assignment:
-                r = assignment[t.id]
-                d = t.durations[r]
-                add(s, f, d, f"duration of {t.id} on {r} = {d}")
-                add(f, s, -d, f"duration of {t.id} on {r} = {d}")
-            else:
-                lo, hi = min(t.durations.values()), max(t.durations.values())
-                add(s, f, hi, f"duration of {t.id} <= {hi}")
-                add(f, s, -lo, f"duration of {t.id} >= {lo}")
-            release_label = f"release of {t.id} >= {t.release}" if t.release else f"start of {t.id} >= 0"
-            add(s, ORIGIN, -(t.release or 0), release_label)
-            if t.deadline is not None:
-                add(ORIGIN, f, t.deadline, f"deadline of {t.id} <= {t.deadline}")
-        for w in problem.waits:
-            # s_second - f_first >= w  <=>  f_first - s_second <= -w
-            add(f"{w.second}:start", f"{w.first}:finish", -w.wait, f"wait {w.first}->{w.second} >= {w.wait}")
-        for e in problem.stn_edges:
-            add(str(e.source), str(e.target), e.bound, f"stn {e.target} - {e.source} <= {e.bound}")
+        events, edges = problem_network(problem, assignment)
         return cls(events, edges, deadline)
 
     def copy(self) -> TemporalSTN:
@@ -204,6 +169,15 @@ class TemporalSTN:
     def latest_times(self) -> dict[str, float]:
         d = self._require()
         return {e: float(d[0, i]) for i, e in enumerate(self.events)}
+
+    def earliest_of(self, events: np.ndarray) -> np.ndarray:
+        """Earliest times of the events at indices ``events`` (an array read, the same
+        call as :meth:`robosched.stn_sparse.SparseSTN.earliest_of`)."""
+        return 0.0 - self._require()[events, 0]
+
+    def latest_of(self, events: np.ndarray) -> np.ndarray:
+        """Latest times of the events at indices ``events`` (``inf``: unbounded)."""
+        return self._require()[0, events]
 
     # ------------------------------------------------------------------ updates
     def can_add(self, u: EventLike, v: EventLike, bound: float) -> bool:
@@ -372,6 +346,52 @@ class TemporalSTN:
         return labels
 
 
+def problem_network(
+    problem: TemporalProblem, assignment: Mapping[str, str] | None = None
+) -> tuple[list[str], list[Edge]]:
+    """The events and edges of ``problem``'s STN (see the module docstring), shared by the
+    dense :class:`TemporalSTN` and :class:`robosched.stn_sparse.SparseSTN` so that both
+    cores solve the same network. Raises :class:`InputError` for an assignment naming an
+    unknown task or a robot that cannot do the task."""
+    assignment = dict(assignment or {})
+    events = [ORIGIN]
+    for t in problem.tasks:
+        events += [f"{t.id}:start", f"{t.id}:finish"]
+    idx = {e: i for i, e in enumerate(events)}
+    edges: list[Edge] = []
+
+    def add(u: str, v: str, w: float, label: str) -> None:
+        edges.append(Edge(idx[u], idx[v], w, label))
+
+    ids = set(problem.task_ids)
+    for task_id, robot in assignment.items():
+        if task_id not in ids:
+            raise InputError("assignment", f"unknown task id {task_id!r}")
+        if robot not in problem.task(task_id).durations:
+            raise InputError(f"assignment.{task_id}", f"robot {robot!r} cannot do task {task_id!r}")
+    for t in problem.tasks:
+        s, f = f"{t.id}:start", f"{t.id}:finish"
+        if t.id in assignment:
+            r = assignment[t.id]
+            d = t.durations[r]
+            add(s, f, d, f"duration of {t.id} on {r} = {d}")
+            add(f, s, -d, f"duration of {t.id} on {r} = {d}")
+        else:
+            lo, hi = min(t.durations.values()), max(t.durations.values())
+            add(s, f, hi, f"duration of {t.id} <= {hi}")
+            add(f, s, -lo, f"duration of {t.id} >= {lo}")
+        release_label = f"release of {t.id} >= {t.release}" if t.release else f"start of {t.id} >= 0"
+        add(s, ORIGIN, -(t.release or 0), release_label)
+        if t.deadline is not None:
+            add(ORIGIN, f, t.deadline, f"deadline of {t.id} <= {t.deadline}")
+    for w in problem.waits:
+        # s_second - f_first >= w  <=>  f_first - s_second <= -w
+        add(f"{w.second}:start", f"{w.first}:finish", -w.wait, f"wait {w.first}->{w.second} >= {w.wait}")
+    for e in problem.stn_edges:
+        add(str(e.source), str(e.target), e.bound, f"stn {e.target} - {e.source} <= {e.bound}")
+    return events, edges
+
+
 def _johnson(graph: csr_matrix, deadline: float | None) -> np.ndarray:
     """All-pairs shortest paths by Johnson's method, with a deadline check between chunks
     of Dijkstra runs: Bellman-Ford potentials ``h`` from a virtual source make every
@@ -448,4 +468,4 @@ def _through(d: np.ndarray, p: int, block: int = 512) -> None:
         np.minimum(part, col[k:k + block, None] + row[None, :], out=part)
 
 
-__all__ = ["Edge", "InconsistentSTNError", "STNTimeoutError", "TemporalSTN"]
+__all__ = ["Edge", "InconsistentSTNError", "STNTimeoutError", "TemporalSTN", "problem_network"]

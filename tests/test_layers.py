@@ -16,7 +16,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "robosched"
 
 # robosched modules every layer may use: no domain logic of a higher layer inside
-FOUNDATION = {"errors", "result", "stn", "textsafe", "threads", "identity", "progress"}
+FOUNDATION = {"errors", "result", "stn", "stn_sparse", "textsafe", "threads", "identity", "progress"}
 
 
 def _module_name(path: Path) -> str:

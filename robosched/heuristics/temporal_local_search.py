@@ -61,6 +61,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from robosched.problems import Assignment, Schedule, TemporalProblem
+from robosched.problems.proximity import near_pairs, pair_distances
 from robosched.validate import validate
 
 #: perturbation rounds in a row without a better best before the search stops
@@ -174,29 +175,28 @@ def compile_problem(problem: TemporalProblem) -> CompiledProblem:
     )
 
 
-def _near_cells(problem: TemporalProblem, points: list[tuple[float, ...]], block: int = 512) -> list[list[int]]:
-    """Per cell, the cells within the proximity threshold (itself included), by arrays in
-    row blocks: the same float operations as ``Proximity.distance``, coordinate by
-    coordinate in order, so the same cells (pair by pair in Python it took 2 s at 1000
-    tasks, before the search's deadline was ever checked)."""
+def _near_cells(problem: TemporalProblem, points: list[tuple[float, ...]]) -> list[list[int]]:
+    """Per cell, the cells within the proximity threshold (itself included), ascending: the
+    pairs of :func:`~robosched.problems.proximity.near_pairs` (grid buckets, the same float
+    operations as ``Proximity.distance``), so memory and time grow with the near pairs, not
+    with all pairs of cells (pair by pair in Python it took 2 s at 1000 tasks, before the
+    search's deadline was ever checked)."""
     prox = problem.proximity
     if prox is None or not points:
         return [[] for _ in points]
     xy = np.array(points, dtype=np.float64)
-    near: list[list[int]] = []
-    for start in range(0, len(points), block):
-        part = xy[start:start + block]
-        gaps = [np.abs(part[:, None, k] - xy[None, :, k]) for k in range(xy.shape[1])]
-        if prox.metric == "chebyshev":
-            dist = np.maximum.reduce(gaps)
-        else:
-            dist = gaps[0] if prox.metric == "manhattan" else gaps[0] * gaps[0]
-            for g in gaps[1:]:
-                dist = dist + (g if prox.metric == "manhattan" else g * g)
-            if prox.metric == "euclidean":
-                dist = np.sqrt(dist)
-        near += [np.flatnonzero(row <= prox.threshold).tolist() for row in dist]
-    return near
+    i, j = near_pairs(xy, prox.metric, prox.threshold)
+    n = len(points)
+    self_near = pair_distances(prox.metric, xy, np.arange(n), np.arange(n)) <= prox.threshold
+    own = np.flatnonzero(self_near)
+    # both directions and the point itself, sorted by (cell, near cell)
+    a = np.concatenate((i, j, own))
+    b = np.concatenate((j, i, own))
+    order = np.lexsort((b, a))
+    a, b = a[order], b[order]
+    ends = np.searchsorted(a, np.arange(n + 1))
+    flat = b.tolist()
+    return [flat[ends[k]:ends[k + 1]] for k in range(n)]
 
 
 #: positions between two saved decoder states (see :attr:`Decoded.snapshots`)

@@ -34,6 +34,7 @@ from robosched.problems.common import (
     check_unique,
     find_cycle,
 )
+from robosched.problems.proximity import near_pairs
 
 KIND = "temporal"
 ORIGIN = "origin"
@@ -257,20 +258,10 @@ class TemporalProblem:
         located = [t for t in self.tasks if t.location is not None]
         if len(located) < 2:
             return []
-        # all pairs at once (a 500-task instance has 125k): the same float operations as
-        # Proximity.distance, coordinate by coordinate in order, so the same pairs
+        # grid buckets, not all pairs (n^2 memory: gigabytes at 10,000 tasks); the same pairs
+        # in the same order, by the float operations of Proximity.distance
         xy = np.array([t.location for t in located], dtype=np.float64)
-        gaps = [np.abs(xy[:, None, k] - xy[None, :, k]) for k in range(xy.shape[1])]
-        metric = self.proximity.metric
-        if metric == "chebyshev":
-            dist = np.maximum.reduce(gaps)
-        else:
-            dist = gaps[0] if metric == "manhattan" else gaps[0] * gaps[0]
-            for g in gaps[1:]:
-                dist = dist + (g if metric == "manhattan" else g * g)
-            if metric == "euclidean":
-                dist = np.sqrt(dist)
-        a, b = np.nonzero(np.triu(dist <= self.proximity.threshold, k=1))
+        a, b = near_pairs(xy, self.proximity.metric, self.proximity.threshold)
         return [(located[i].id, located[j].id) for i, j in zip(a.tolist(), b.tolist(), strict=True)]
 
     def horizon(self) -> int:

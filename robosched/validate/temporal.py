@@ -2,7 +2,10 @@
 
 It shares no code with any solver: durations, deadlines, waits, STN edges, robot
 overlaps, robot failures and the proximity rule are all re-derived here from the
-instance fields.
+instance fields (the proximity distance is the problem definition's own,
+:func:`robosched.problems.proximity.pair_distances`). Each constraint is checked
+directly, so a check costs ``O(n log n)`` plus the pairs that overlap in time: no
+structure over all pairs of tasks.
 """
 
 from __future__ import annotations
@@ -11,29 +14,10 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from robosched.problems.proximity import pair_distances
 from robosched.problems.schedule import Schedule
 from robosched.problems.temporal import Proximity, TemporalProblem
 from robosched.validate.violation import Violation, overlapping_index_pairs, overlapping_pairs, sorted_pairs
-
-
-def _distances(metric: str, xy: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """The ``metric`` distance of each pair ``(xy[i], xy[j])``, with the float operations of
-    a coordinate-by-coordinate loop (summed left to right), so that a pair at exactly the
-    threshold is judged as a scalar computation would judge it."""
-    diffs = [np.abs(xy[i, k] - xy[j, k]) for k in range(xy.shape[1])]
-    if not diffs:
-        return np.zeros(len(i))
-    if metric == "chebyshev":
-        return np.maximum.reduce(diffs)
-    if metric == "manhattan":
-        total = diffs[0]
-        for d in diffs[1:]:
-            total = total + d
-        return total
-    total = diffs[0] * diffs[0]
-    for d in diffs[1:]:
-        total = total + d * d
-    return np.sqrt(total)
 
 
 def _near_overlapping(prox: Proximity, xy: np.ndarray, starts: list[int], ends: list[int]
@@ -41,7 +25,7 @@ def _near_overlapping(prox: Proximity, xy: np.ndarray, starts: list[int], ends: 
     """Blocks of the pairs that overlap in time (a sweep over start times) and lie within
     ``prox.threshold``: the distance is computed only for pairs that overlap."""
     for i, j in overlapping_index_pairs(starts, ends):
-        near = _distances(prox.metric, xy, i, j) <= prox.threshold
+        near = pair_distances(prox.metric, xy, i, j) <= prox.threshold
         yield i[near], j[near]
 
 
