@@ -51,34 +51,33 @@ def _load(target: str) -> Any:
     return getattr(module, attr) if attr else module
 
 
+def _kind(
+    name: str, problem: type, gantt_rows: str, presolve: str | None = None, importers: tuple[str, ...] = ()
+) -> Kind:
+    """The record of a kind whose modules follow the package's naming: ``validate.NAME``
+    (``validate_NAME``, ``NAME_metrics``), ``generators.NAME`` and the adapter ``NAME.upper()``
+    in :mod:`robosched.execution.kinds`. A kind laid out otherwise builds its :class:`Kind`
+    directly."""
+    return Kind(
+        name, problem,
+        validator=f"robosched.validate.{name}:validate_{name}",
+        metrics=f"robosched.validate.{name}:{name}_metrics",
+        generator=f"robosched.generators.{name}",
+        execution=f"robosched.execution.kinds:{name.upper()}",
+        gantt_rows=gantt_rows, presolve=presolve, importers=importers,
+    )
+
+
 KINDS: dict[str, Kind] = {
-    "temporal": Kind(
-        "temporal", TemporalProblem,
-        validator="robosched.validate.temporal:validate_temporal",
-        metrics="robosched.validate.temporal:temporal_metrics",
-        generator="robosched.generators.temporal",
-        execution="robosched.execution.kinds:TEMPORAL",
-        gantt_rows="robosched.plotting:task_rows",
-        importers=("schedulenet",),
-    ),
-    "coalition": Kind(
-        "coalition", CoalitionProblem,
-        validator="robosched.validate.coalition:validate_coalition",
-        metrics="robosched.validate.coalition:coalition_metrics",
-        generator="robosched.generators.coalition",
-        execution="robosched.execution.kinds:COALITION",
-        gantt_rows="robosched.plotting:task_rows",
-    ),
-    "transport": Kind(
-        "transport", TransportProblem,
-        validator="robosched.validate.transport:validate_transport",
-        metrics="robosched.validate.transport:transport_metrics",
-        generator="robosched.generators.transport",
-        execution="robosched.execution.kinds:TRANSPORT",
-        gantt_rows="robosched.plotting:transport_rows",
-        presolve="robosched.analysis.transport:failure_infeasibility",
-        importers=("jssp", "bilge-ulusoy"),
-    ),
+    kind.name: kind
+    for kind in (
+        _kind("temporal", TemporalProblem, "robosched.plotting:task_rows", importers=("schedulenet",)),
+        _kind("coalition", CoalitionProblem, "robosched.plotting:task_rows"),
+        _kind(
+            "transport", TransportProblem, "robosched.plotting:transport_rows",
+            presolve="robosched.analysis.transport:failure_infeasibility", importers=("jssp", "bilge-ulusoy"),
+        ),
+    )
 }
 
 
