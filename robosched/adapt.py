@@ -110,13 +110,27 @@ def adapt(
     schedule: Schedule,
     failure: RobotFailure,
     method: str = "cpsat",
-    time_limit: float = 10.0,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
-    **options: Any,
+    **settings: Any,
 ) -> Result:
-    """Re-plan ``schedule`` after ``failure`` (see the module docstring)."""
+    """Re-plan ``schedule`` after ``failure`` (see the module docstring).
+
+    Parameters
+    ----------
+    problem, schedule, failure
+        The coalition instance, the schedule being executed and the robot failure.
+    method
+        One of :data:`REPLAN_METHODS`.
+    **settings
+        :func:`replan_state`'s run settings and options (``time_limit``, ``seed``,
+        ``threads``, ``log`` and the method's own), passed on unchanged: the one-failure
+        case is that function on the executed schedule's split.
+
+    Returns
+    -------
+    Result
+        The full schedule (kept and re-planned) for ``problem`` with the failure added,
+        marked as conditional on the executed prefix.
+    """
     if method == "dbgm":  # torch is imported with the method, not on its clock (as ortools for cpsat)
         import robosched.learning.coalition.adapt  # noqa: F401
     t0 = time.perf_counter()
@@ -134,7 +148,7 @@ def adapt(
     }
     label = f"adapt:{method}"
     # the one-disruption case of the execution simulator's re-planning (robosched.execution)
-    result = replan_state(new, frozen, replanned, release, method, time_limit, seed, threads, log=log, **options)
+    result = replan_state(new, frozen, replanned, release, method, **settings)
     result = replace(result, method=label)
     if result.schedule is not None:
         result = replace(result, schedule=replace(result.schedule, metadata={**result.schedule.metadata, **meta}))
