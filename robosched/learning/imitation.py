@@ -34,6 +34,17 @@ def holdout(experts: Sequence[T], fraction: float, rng: np.random.Generator) -> 
     return [experts[i] for i in order[:n_val]], [experts[i] for i in order[n_val:]]
 
 
+def begin(experts: Sequence[T], s: Any) -> tuple[np.random.Generator, list[T], list[T]]:
+    """How every imitation ``train`` starts: no experts is an error, everything is seeded
+    with ``s.seed``, and ``s.val_fraction`` of the experts are held out (:func:`holdout`).
+
+    Returns (the shuffling generator, the validation experts, the training experts)."""
+    if not experts:
+        raise ValueError("no expert schedules to train on")
+    rng = seed_everything(s.seed)
+    return (rng, *holdout(experts, s.val_fraction, rng))
+
+
 def label_in_workers(
     fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int = 2,
     progress: Callable[[int, int], None] | None = None,
@@ -107,6 +118,36 @@ class LoopSpec:
     curve: Callable[[list[dict]], None] | None = None
 
 
+@dataclass(frozen=True)
+class EpochFigures:
+    """The figures of a kind's epoch rows, named once for the progress line and the curve.
+
+    A row holds ``epoch``, ``loss`` and ``seconds``, the loss parts ``losses`` names as
+    (key, name), and the validation figures ``validation`` names as (key, name in the
+    line, format, name on the curve); ``seconds`` is the format of the epoch's time and
+    ``title`` the validation panel's (``None``: the curve's default)."""
+
+    losses: tuple[tuple[str, str], ...]
+    validation: tuple[tuple[str, str, str, str], ...]
+    seconds: str = ".0f"
+    title: str | None = None
+
+    def describe(self, row: dict) -> str:
+        """The epoch's progress line (:attr:`LoopSpec.describe`)."""
+        parts = ", ".join(f"{name} {row[key]:.4g}" for key, name in self.losses)
+        figures = ", ".join(f"{name} {row[key]:{form}}" for key, name, form, _ in self.validation)
+        return f"epoch {row['epoch']}: loss {row['loss']:.4g} ({parts}), validation {figures}, {row['seconds']:{self.seconds}} s"
+
+    def draw(self, path: Any, history: list[dict]) -> None:
+        """The training curve of ``history``, written to ``path`` (PNG)."""
+        from robosched.learning import training_curve
+
+        title = () if self.title is None else (self.title,)
+        training_curve.write_curve(
+            path, history, [("loss", "loss"), *self.losses], [(key, name) for key, _, _, name in self.validation], *title
+        )
+
+
 def fit(
     samples: Sequence[Any],
     params: Any,
@@ -174,6 +215,19 @@ def fit(
                 best = row
                 spec.save(history)
     return history, best
+
+
+def imitate(
+    samples: Sequence[Any], model: Any, spec: LoopSpec, s: LoopSettings, *, rng: np.random.Generator,
+    show_progress: bool = True, label: str = "training",
+) -> tuple[list[dict], dict | None]:
+    """The imitation phase of a kind's ``train``: ``model`` in training mode, then
+    :func:`fit` for ``s.epochs`` epochs of ``s.batch_size`` samples at ``s.lr``; (history, best row)."""
+    model.train()
+    return fit(
+        samples, model.parameters(), spec, epochs=s.epochs, batch_size=s.batch_size, lr=s.lr, rng=rng,
+        show_progress=show_progress, label=label,
+    )
 
 
 class DaggerStates(Protocol):

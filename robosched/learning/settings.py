@@ -18,9 +18,11 @@ MAX_HEADS = 64
 
 
 class LoopSettings(Protocol):
-    """The fields of a kind's training settings that :func:`~robosched.learning.imitation.run_dagger`
-    reads and writes (each kind's ``TrainSettings`` dataclass has them)."""
+    """The fields of a kind's training settings that :func:`~robosched.learning.imitation.imitate`
+    and :func:`~robosched.learning.imitation.run_dagger` read and write (each kind's
+    ``TrainSettings`` dataclass has them)."""
 
+    epochs: int
     batch_size: int
     lr: float
     dagger_rounds: int

@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from robosched.learning import checkpoint_io, expert_cache, imitation, training_curve
+from robosched.learning import checkpoint_io, expert_cache, imitation
 from robosched.learning.coalition.experts import CoalitionExpert
 from robosched.learning.coalition.network import HIDDEN, DBGMNet, collate
 from robosched.learning.coalition.state import Decision, Static
@@ -266,6 +266,14 @@ def model_from_checkpoint(data: dict[str, Any]) -> DBGMNet:
     return checkpoint_io.build_checked(lambda: DBGMNet(hidden=hidden, context=context, waits=waits), data["state_dict"])
 
 
+#: an epoch's loss parts and validation figures, for its progress line and the curve
+FIGURES = imitation.EpochFigures(
+    (("l_exp", "L_exp"), ("l_non", "L_non")),
+    (("val_ratio", "objective/CP-SAT", ".4f", "objective / CP-SAT"), ("val_within5", "within 5%", ".2f", "share within 5%")),
+    seconds=".1f",
+)
+
+
 def train(
     experts: Sequence[CoalitionExpert],
     out: str | os.PathLike[str],
@@ -276,10 +284,7 @@ def train(
 ) -> tuple[DBGMNet, list[dict]]:
     """Train on ``experts``; the best epoch's checkpoint at ``out``, the curve PNG beside it."""
     s = settings or TrainSettings()
-    if not experts:
-        raise ValueError("no expert schedules to train on")
-    rng = imitation.seed_everything(s.seed)
-    val, fit_on = imitation.holdout(experts, s.val_fraction, rng)
+    rng, val, fit_on = imitation.begin(experts, s)
     samples: list[Sample] = []
     for e in fit_on:
         samples += decompose(e.problem, e.schedule, s)
@@ -308,20 +313,11 @@ def train(
         validate=(lambda: evaluate(model, val, s)) if val else (lambda: {"val_ratio": float("nan"), "val_within5": float("nan")}),
         better=better,
         save=save_now,
-        describe=lambda row: (
-            f"epoch {row['epoch']}: loss {row['loss']:.4g} (L_exp {row['l_exp']:.4g}, L_non {row['l_non']:.4g}), "
-            f"validation objective/CP-SAT {row['val_ratio']:.4f}, within 5% {row['val_within5']:.2f}, "
-            f"{row['seconds']:.1f} s"
-        ),
-        curve=lambda h: training_curve.write_curve(
-            curve, h, [("loss", "loss"), ("l_exp", "L_exp"), ("l_non", "L_non")],
-            [("val_ratio", "objective / CP-SAT"), ("val_within5", "share within 5%")],
-        ),
+        describe=FIGURES.describe,
+        curve=lambda h: FIGURES.draw(curve, h),
     )
-    model.train()
-    history, best_row = imitation.fit(
-        samples, model.parameters(), spec, epochs=s.epochs, batch_size=s.batch_size, lr=s.lr, rng=rng,
-        show_progress=show_progress, label="training dbgm",
+    history, best_row = imitation.imitate(
+        samples, model, spec, s, rng=rng, show_progress=show_progress, label="training dbgm"
     )
     if s.dagger_rounds > 0:
         from robosched.learning.coalition import dagger

@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from robosched.learning import checkpoint_io, imitation, training_curve
+from robosched.learning import checkpoint_io, imitation
 from robosched.learning.temporal import train
 from robosched.learning.temporal.network import FastScorer, RoboGNN, collate
 from robosched.learning.temporal.rollout import greedy_rollout
@@ -143,6 +143,14 @@ def evaluate(model: RoboGNN, problems: Sequence[TemporalProblem], reference: Seq
     return train.evaluate_against(model, cases)
 
 
+#: an epoch's loss parts and validation figures, for its progress line and the curve
+FIGURES = imitation.EpochFigures(
+    (("ce", "cross-entropy"), ("mse", "squared error")),
+    (("val_solved", "solved", ".3f", "solved share"), ("val_ratio", "makespan/teacher", ".3f", "makespan / teacher")),
+    title="validation rollouts (student)",
+)
+
+
 def distill(
     teacher: RoboGNN,
     problems: Sequence[TemporalProblem],
@@ -188,15 +196,8 @@ def distill(
         validate=lambda: evaluate(model, val_problems, reference),
         better=lambda row, best: not (key(row) <= key(best)),
         save=save_now,
-        describe=lambda row: (
-            f"epoch {row['epoch']}: loss {row['loss']:.4g} (cross-entropy {row['ce']:.4g}, squared error "
-            f"{row['mse']:.4g}), validation solved {row['val_solved']:.3f}, makespan/teacher {row['val_ratio']:.3f}, "
-            f"{row['seconds']:.0f} s"
-        ),
-        curve=lambda h: training_curve.write_curve(
-            Path(out).with_suffix(".png"), h, [("loss", "loss"), ("ce", "cross-entropy"), ("mse", "squared error")],
-            [("val_solved", "solved share"), ("val_ratio", "makespan / teacher")], "validation rollouts (student)",
-        ),
+        describe=FIGURES.describe,
+        curve=lambda h: FIGURES.draw(Path(out).with_suffix(".png"), h),
     )
     history: list[dict] = []
     best_row = None

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from robosched.learning import checkpoint_io, imitation, training_curve
+from robosched.learning import checkpoint_io, imitation
 from robosched.learning.settings import MAX_HEADS, MAX_HIDDEN, MAX_LAYERS
 from robosched.learning.temporal.experts import Expert, Sample, decompose
 from robosched.learning.temporal.network import RoboGNN, collate
@@ -171,12 +171,16 @@ def save_checkpoint(path: str | os.PathLike[str], model: RoboGNN, settings: Any,
     checkpoint_io.save_checkpoint(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, model.state_dict(), asdict(settings), history)
 
 
+#: an epoch's loss parts and validation figures, for its progress line and the curve
+FIGURES = imitation.EpochFigures(
+    (("l_ex", "L_ex"), ("l_alt", "L_alt")),
+    (("val_solved", "solved", ".3f", "solved share"), ("val_ratio", "makespan/expert", ".3f", "makespan / expert")),
+)
+
+
 def write_curve(path: str | os.PathLike[str], history: list[dict]) -> None:
     """Training curve: loss per epoch, and the validation solved share and makespan ratio."""
-    training_curve.write_curve(
-        path, history, [("loss", "loss"), ("l_ex", "L_ex"), ("l_alt", "L_alt")],
-        [("val_solved", "solved share"), ("val_ratio", "makespan / expert")],
-    )
+    FIGURES.draw(path, history)
 
 
 def train(
@@ -192,10 +196,7 @@ def train(
     """Train on ``experts`` (then DAgger, see the module docstring); write the best
     checkpoint to ``out`` and the curve PNG."""
     s = settings or TrainSettings()
-    if not experts:
-        raise ValueError("no expert schedules to train on")
-    rng = imitation.seed_everything(s.seed)
-    val, fit = imitation.holdout(experts, s.val_fraction, rng)
+    rng, val, fit = imitation.begin(experts, s)
     val += list(val_extra)
     samples: list[Sample] = []
     for e in fit:
@@ -235,18 +236,10 @@ def train(
         validate=lambda: evaluate(model, val) if val else {"val_solved": float("nan"), "val_ratio": float("nan")},
         better=lambda row, best: not (key(row) <= key(best)),
         save=save_now,
-        describe=lambda row: (
-            f"epoch {row['epoch']}: loss {row['loss']:.4g} (L_ex {row['l_ex']:.4g}, L_alt {row['l_alt']:.4g}), "
-            f"validation solved {row['val_solved']:.3f}, makespan/expert {row['val_ratio']:.3f}, "
-            f"{row['seconds']:.0f} s"
-        ),
-        curve=lambda h: write_curve(curve, h),
+        describe=FIGURES.describe,
+        curve=lambda h: FIGURES.draw(curve, h),
     )
-    model.train()
-    history, best_row = imitation.fit(
-        samples, model.parameters(), spec, epochs=s.epochs, batch_size=s.batch_size, lr=s.lr, rng=rng,
-        show_progress=show_progress,
-    )
+    history, best_row = imitation.imitate(samples, model, spec, s, rng=rng, show_progress=show_progress)
     if s.dagger_rounds > 0:
         from robosched.learning.temporal import dagger
 
