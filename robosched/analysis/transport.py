@@ -17,6 +17,7 @@ only bounds that are valid for the instance itself.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from robosched.problems.schedule import Move, OperationRun, Schedule
 from robosched.problems.transport import TransportProblem
@@ -36,6 +37,21 @@ class MoveSpec:
     @property
     def key(self) -> tuple[int, int]:
         return (self.job, self.index)
+
+
+def station_choice(spec: Any, end: str, station: str) -> list[tuple[int, int]] | None:
+    """The operations ``(job, op)`` whose machine choice decides that the move's origin
+    (``end="origin"``) or destination is ``station``: ``[]`` when that is certain, ``None``
+    when impossible. ``spec`` is a :class:`MoveSpec` or anything with its attributes (the
+    CP-SAT model's robot slots); both exact models turn the answer into their own
+    variables (CP-SAT's assignment literal, the MILP's binary)."""
+    op = spec.origin_op if end == "origin" else spec.dest_op
+    candidates = spec.origins if end == "origin" else spec.destinations
+    if station not in candidates:
+        return None
+    if op is None or len(candidates) == 1:
+        return []
+    return [(spec.job, op)]
 
 
 def job_moves(problem: TransportProblem) -> list[list[MoveSpec]]:

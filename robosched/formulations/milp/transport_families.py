@@ -20,6 +20,7 @@ from robosched.analysis.transport import (
     handover_gap,
     merged,
     shared_machines,
+    station_choice,
     trivial_lower_bound,
 )
 from robosched.formulations.deadline import Deadline
@@ -29,13 +30,8 @@ from robosched.problems.transport import TransportProblem
 def _station_terms(m: pyo.ConcreteModel, spec: MoveSpec, end: str, station: str) -> list[Any] | None:
     """Binaries whose product means "the move's origin/destination is ``station``":
     ``[]`` when certain, ``None`` when impossible."""
-    op = spec.origin_op if end == "origin" else spec.dest_op
-    candidates = spec.origins if end == "origin" else spec.destinations
-    if station not in candidates:
-        return None
-    if op is None or len(candidates) == 1:
-        return []
-    return [m.x[spec.job, op, station]]
+    choice = station_choice(spec, end, station)
+    return None if choice is None else [m.x[job, op, station] for job, op in choice]
 
 
 def _relax(M: int, terms: list[Any]) -> Any:

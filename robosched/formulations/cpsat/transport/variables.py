@@ -12,7 +12,7 @@ from typing import Any
 
 from ortools.sat.python import cp_model
 
-from robosched.analysis.transport import MoveSpec
+from robosched.analysis.transport import MoveSpec, station_choice
 from robosched.formulations.cpsat.run import model_fingerprint
 from robosched.formulations.deadline import Deadline
 from robosched.problems.transport import TransportProblem
@@ -122,13 +122,8 @@ class TransportCpModel:
     def station_literals(self, spec: MoveSpec | Slot, end: str, station: str) -> list[cp_model.IntVar] | None:
         """Literals meaning "the move's origin (end='origin') / destination is ``station``":
         ``[]`` when that is certain, ``None`` when impossible."""
-        op = spec.origin_op if end == "origin" else spec.dest_op
-        candidates = spec.origins if end == "origin" else spec.destinations
-        if station not in candidates:
-            return None
-        if op is None or len(candidates) == 1:
-            return []
-        return [self.assign[(spec.job, op)][station]]
+        choice = station_choice(spec, end, station)
+        return None if choice is None else [self.assign[key][station] for key in choice]
 
 
 def objective_signature(model: cp_model.CpModel) -> tuple[str, bool]:
