@@ -45,8 +45,8 @@ from robosched.formulations.milp.outcome import (
     _GAP_OPTIONS,
     MilpOutcome,
     _classify,
+    _classify_request,
     _finite,
-    _gap_loosened,
     _quiet,
     _Request,
     _snap,
@@ -184,16 +184,14 @@ def _solve_legacy(req: _Request) -> MilpOutcome:
     if has:
         req.model.solutions.load_from(res)
         objective = pyo.value(next(req.model.component_data_objects(pyo.Objective, active=True)))
-    status, bound, message = _classify(
+    status, bound, message = _classify_request(
+        req,
         optimal=tc == TerminationCondition.optimal,
         infeasible=tc == TerminationCondition.infeasible
         or (tc == TerminationCondition.infeasibleOrUnbounded and req.bounded and not has),
         has=has,
         incumbent=objective,
         bound=_finite(getattr(res.problem, "lower_bound", None)),
-        abs_gap=req.abs_gap,
-        maximize=maximizing(req.model),
-        loosened=_gap_loosened(req),
     )
     return MilpOutcome(status, f"{name}:{tc}", objective, bound, runtime, has, message)
 

@@ -31,14 +31,12 @@ from robosched import progress
 from robosched.errors import InputError
 from robosched.formulations.milp.outcome import (
     MilpOutcome,
-    _classify,
+    _classify_request,
     _finite,
-    _gap_loosened,
     _quiet,
     _Request,
     _snap,
     _solution_tuples,
-    maximizing,
 )
 from robosched.result import Status, TracePoint
 from robosched.threads import reset_highs_scheduler
@@ -182,16 +180,14 @@ def _solve_highs(req: _Request) -> MilpOutcome:
             retry = _solve_highs(replace(req, warm_start=False, time_limit=max(float(req.min_time), left)))
             note = "HiGHS returned values inconsistent with its objective after the MIP start; solved again without it"
             return replace(retry, message="; ".join(x for x in (retry.message, note) if x))
-    status, bound, message = _classify(
+    status, bound, message = _classify_request(
+        req,
         optimal=tc == TC.optimal or interrupted,
         infeasible=not interrupted
         and (tc == TC.infeasible or (tc == TC.infeasibleOrUnbounded and req.bounded and not has)),
         has=has,
         incumbent=incumbent,
         bound=_finite(res.best_objective_bound),
-        abs_gap=req.abs_gap,
-        maximize=maximizing(req.model),
-        loosened=_gap_loosened(req),
     )
     solver_status = f"highs:{tc.name}"
     if interrupted:

@@ -126,6 +126,23 @@ def _classify(
     return Status.FEASIBLE, bound, ""
 
 
+def _classify_request(
+    req: _Request, *, optimal: bool, infeasible: bool, has: bool, incumbent: float | None, bound: float | None
+) -> tuple[Status, float | None, str]:
+    """:func:`_classify` for a solve of ``req``: the absolute gap it declared a proof, its
+    model's sense and whether its options set a gap, read the same way by both drivers."""
+    return _classify(
+        optimal=optimal,
+        infeasible=infeasible,
+        has=has,
+        incumbent=incumbent,
+        bound=bound,
+        abs_gap=req.abs_gap,
+        maximize=maximizing(req.model),
+        loosened=_gap_loosened(req),
+    )
+
+
 def _solution_tuples(points: list[TracePoint]) -> tuple[tuple[float, float | None, float | None], ...]:
     return tuple((p.time, p.objective, p.bound) for p in points if p.stage == "solution")
 
