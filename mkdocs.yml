@@ -53,6 +53,7 @@ nav:
       - Temporal rollout speed: studies/temporal-rollout-speed.md
       - Temporal MILP with the GNN start: studies/temporal-milp-start.md
       - Temporal at scale: studies/temporal-scale.md
+      - Temporal bounds at warehouse scale: studies/temporal-bounds.md
       - Coalition exact models: studies/coalition-exact.md
       - DBGM protocol: studies/dbgm.md
       - Transport exact models: studies/transport-exact.md
