@@ -41,17 +41,8 @@ from robosched.problems.coalition_teams import (
     TeamSearchLimitError,
     _minimal_teams,
 )
-from robosched.problems.common import (
-    MAX_COUNT,
-    check_count,
-    check_fields,
-    check_horizon,
-    check_id,
-    check_int,
-    check_known,
-    check_unique,
-    find_cycle,
-)
+from robosched.problems.common import check_failures, check_fields, check_id, check_known, check_unique, find_cycle
+from robosched.problems.limits import MAX_COUNT, check_count, check_horizon, check_int
 
 KIND = "coalition"
 # The fields an instance file may hold (anything else is refused as a likely misspelling).
@@ -151,13 +142,7 @@ class CoalitionProblem:
         if cycle:
             raise InputError("precedence", "precedence cycle " + " -> ".join(cycle))
         robot_ids = {r.id for r in self.robots}
-        failed: set[str] = set()
-        for i, f in enumerate(self.failures):
-            check_known(f.robot, robot_ids, f"failures[{i}].robot", "robot")
-            check_int(f.time, f"failures[{i}].time")
-            # as in the temporal and transport kinds: a second time for one robot is a typo, not a rule
-            require(f.robot not in failed, f"failures[{i}].robot", f"robot {f.robot!r} already fails earlier in the list")
-            failed.add(f.robot)
+        check_failures(self.failures, robot_ids)
         require(
             self.objective in ("makespan", "resource_cost", "weighted"),
             "objective",

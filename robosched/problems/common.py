@@ -1,16 +1,8 @@
-"""Checks shared by the problem kinds' constructors.
+"""Checks shared by the problem kinds' constructors: ids, fields, failures and graphs.
 
-Time is integral everywhere in robosched (durations, deadlines, travel times are ``int``):
-the papers' instances are integral and CP-SAT needs integers. Ids are non-empty strings.
-
-Supported magnitudes (README "Supported magnitudes"): every time in an instance is at
-most :data:`MAX_TIME` in absolute value, an instance's horizon (its kind's ``horizon()``,
-about the sum of all the work plus the latest release) at most :data:`MAX_HORIZON`, and
-capacities, payloads and counts at most :data:`MAX_COUNT`. CP-SAT's domains and linear
-sums are int64, and the MILP's times are doubles that HiGHS compares within tolerances of
-1e-6 to 1e-9; inside these limits both hold every value and sum exactly. Anything larger
-is refused at load (:func:`check_int`, :func:`check_horizon`), naming the field, so no
-method can give a false answer on it.
+Ids are non-empty strings. The supported magnitudes and their checks (:func:`check_int`,
+:func:`check_count`, :func:`check_horizon`) are :mod:`robosched.problems.limits`; they
+stay importable from here.
 """
 
 from __future__ import annotations
@@ -21,6 +13,7 @@ from collections.abc import Iterable, Mapping
 from typing import Any
 
 from robosched.errors import InputError, require
+from robosched.problems.limits import MAX_COUNT, MAX_HORIZON, MAX_TIME, check_count, check_horizon, check_int
 
 
 def check_id(value: object, field: str) -> str:
@@ -34,67 +27,6 @@ def check_unique(ids: Iterable[str], field: str) -> None:
         if i in seen:
             raise InputError(field, f"duplicate id {i!r}")
         seen.add(i)
-
-
-# The largest time (duration, release, deadline, wait, |STN bound|, travel, set-up,
-# processing, failure or breakdown time) robosched accepts.
-MAX_TIME = 10**9
-# The largest horizon (a kind's ``horizon()``): far inside int64 (CP-SAT's sums of a few
-# thousand such terms) and inside 2**53 (the doubles a MILP's times are).
-MAX_HORIZON = 2**40
-# The largest capacity, payload, team size or number of anything.
-MAX_COUNT = 10**6
-_WHAT = {MAX_TIME: "time", MAX_COUNT: "count", MAX_HORIZON: "horizon"}
-
-
-def _too_large(field: str, limit: int, value: int, bound: str = "at most") -> InputError:
-    what = _WHAT.get(limit, "value")
-    return InputError(
-        field,
-        f"must be {bound} {limit} (robosched's {'smallest' if bound == 'at least' else 'largest'} supported "
-        f'{what}; see README "Supported magnitudes"), got {value}',
-    )
-
-
-def check_int(value: object, field: str, *, minimum: int | None = 0, maximum: int = MAX_TIME) -> int:
-    """An integer (bools refused) in ``[minimum, maximum]`` (``minimum`` ``None``: down to
-    ``-maximum``). The default ``maximum`` is :data:`MAX_TIME`: use :data:`MAX_COUNT` for
-    capacities and counts. Larger values are refused rather than solved, because beyond
-    them CP-SAT's int64 sums and the MILP's doubles are no longer exact."""
-    require(
-        isinstance(value, int) and not isinstance(value, bool),
-        field,
-        f"must be an integer, got {value!r}",
-    )
-    if minimum is None:
-        if value < -maximum:  # type: ignore[operator]
-            raise _too_large(field, -maximum, value, "at least")  # type: ignore[arg-type]
-    elif value < minimum:  # type: ignore[operator]
-        raise InputError(field, f"must be >= {minimum}, got {value}")
-    if value > maximum:  # type: ignore[operator]
-        raise _too_large(field, maximum, value)  # type: ignore[arg-type]
-    return value  # type: ignore[return-value]
-
-
-def check_count(items: Iterable[object], field: str) -> None:
-    """At most :data:`MAX_COUNT` entries in ``items`` (tasks, robots, jobs, ...)."""
-    n = sum(1 for _ in items)
-    if n > MAX_COUNT:
-        raise InputError(
-            field, f'has {n} entries; robosched supports at most {MAX_COUNT} (see README "Supported magnitudes")'
-        )
-
-
-def check_horizon(horizon: int, field: str = "horizon") -> None:
-    """Refuse an instance whose horizon (its kind's ``horizon()``) exceeds :data:`MAX_HORIZON`:
-    each time may be in range while their sum, which the models' domains and big-Ms span,
-    is not."""
-    if horizon > MAX_HORIZON:
-        raise InputError(
-            field,
-            f"the instance's horizon (all the work plus the latest release) is {horizon}, more than "
-            f'{MAX_HORIZON} (robosched\'s largest supported horizon; see README "Supported magnitudes")',
-        )
 
 
 def check_time_options(options: Mapping[str, object]) -> None:
@@ -124,6 +56,21 @@ def check_fields(data: Any, known: Iterable[str], where: str = "") -> None:
         close = difflib.get_close_matches(str(key), names, n=1)
         hint = f"did you mean {close[0]!r}?" if close else f"known fields: {', '.join(sorted(names))}"
         raise InputError(f"{where}.{key}" if where else str(key), f"unknown field ({hint})")
+
+
+def check_failures(failures: Iterable[Any], robots: Mapping[str, object] | set[str], *, once_each: bool = True) -> None:
+    """Each robot failure names a known robot and a time in range. ``once_each``: a robot
+    failing a second time further down the list is refused at that entry ("stops for good"
+    happens once: a second time would be a misspelt robot or a merge of two records, and
+    which one holds would be a silent guess); without it the kind checks that itself."""
+    failed: set[str] = set()
+    for i, f in enumerate(failures):
+        check_known(f.robot, robots, f"failures[{i}].robot", "robot")
+        check_int(f.time, f"failures[{i}].time")
+        if once_each:
+            repeated = f"robot {f.robot!r} already fails earlier in the list"
+            require(f.robot not in failed, f"failures[{i}].robot", repeated)
+            failed.add(f.robot)
 
 
 def check_time_limit(value: object, field: str = "--time-limit") -> float:
@@ -201,3 +148,23 @@ def first_clear_start(windows: Iterable[tuple[int, int]], t: int, lead: int, len
         if hit is None:
             return t
         t = hit + lead
+
+
+__all__ = [
+    "MAX_COUNT",
+    "MAX_HORIZON",
+    "MAX_TIME",
+    "check_count",
+    "check_failures",
+    "check_fields",
+    "check_horizon",
+    "check_id",
+    "check_int",
+    "check_known",
+    "check_time_limit",
+    "check_time_options",
+    "check_unique",
+    "find_cycle",
+    "first_clear_start",
+    "topological_order",
+]

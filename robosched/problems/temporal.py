@@ -24,16 +24,8 @@ import numpy as np
 
 from robosched.errors import InputError, require
 from robosched.problems.coalition import RobotFailure
-from robosched.problems.common import (
-    check_count,
-    check_fields,
-    check_horizon,
-    check_id,
-    check_int,
-    check_known,
-    check_unique,
-    find_cycle,
-)
+from robosched.problems.common import check_failures, check_fields, check_id, check_known, check_unique, find_cycle
+from robosched.problems.limits import check_count, check_horizon, check_int
 from robosched.problems.proximity import near_pairs
 
 KIND = "temporal"
@@ -214,14 +206,7 @@ class TemporalProblem:
                 "proximity.threshold",
                 f"must be a number >= 0, got {threshold!r}",
             )
-        failed: set[str] = set()
-        for i, f in enumerate(self.failures):
-            check_known(f.robot, robots, f"failures[{i}].robot", "robot")
-            check_int(f.time, f"failures[{i}].time")
-            # "stops for good" happens once: a second time would be a misspelt robot or a
-            # merge of two records, and which one holds would be a silent guess
-            require(f.robot not in failed, f"failures[{i}].robot", f"robot {f.robot!r} already fails earlier in the list")
-            failed.add(f.robot)
+        check_failures(self.failures, robots)
         check_horizon(self.horizon())
 
     # ------------------------------------------------------------------ helpers

@@ -40,16 +40,14 @@ from typing import Any, Literal
 
 from robosched.errors import InputError, require
 from robosched.problems.common import (
-    MAX_COUNT,
-    check_count,
+    check_failures,
     check_fields,
-    check_horizon,
     check_id,
-    check_int,
     check_known,
     check_unique,
     first_clear_start,
 )
+from robosched.problems.limits import MAX_COUNT, check_count, check_horizon, check_int
 
 KIND = "transport"
 # The fields an instance file may hold (anything else is refused as a likely misspelling).
@@ -230,9 +228,7 @@ class TransportProblem:
                 for s in mv:
                     check_known(s, by_id, f"move_conflicts[{i}].{part}", "station")
         robot_ids = {r.id for r in self.robots}
-        for i, f in enumerate(self.failures):
-            check_known(f.robot, robot_ids, f"failures[{i}].robot", "robot")
-            check_int(f.time, f"failures[{i}].time")
+        check_failures(self.failures, robot_ids, once_each=False)
         require(len({f.robot for f in self.failures}) == len(self.failures), "failures", "a robot can fail only once")
         for i, b in enumerate(self.breakdowns):
             check_known(b.machine, by_id, f"breakdowns[{i}].machine", "station")
