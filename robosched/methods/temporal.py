@@ -85,6 +85,17 @@ SPECS: tuple[MethodSpec, ...] = (
         "picks, `fast` from 60 tasks on, `default` below (`metrics.checkpoint` says which ran)",
     ),
     MethodSpec(
+        "temporal", "dispatch", "learned dispatcher: a shared-weight network scores the list core's candidate pairs",
+        "robosched.learning.temporal.dispatch_policy:solve",
+        (Option("checkpoint", "path", None, "a checkpoint file (default: the shipped one)", nullable=True),
+         Option("samples", "int", 0, "extra rollouts ranked by score plus Gumbel noise, the best kept", minimum=0),
+         NOISE,
+         Option("window", "int", 24, "ready tasks scored per decision (the most urgent)", minimum=1),
+         Option("per_task", "int", 6, "robots scored per task (those that finish it first)", minimum=1)),
+        notes="per-decision cost grows with the window, not with n^2; trained by imitation of CP-SAT on ScheduleNet "
+        "small to large and xl, then self-improvement ([learned dispatcher](studies/temporal-dispatch.md))",
+    ),
+    MethodSpec(
         "temporal", "gnn+cpsat", "the GNN schedule at once, then CP-SAT from it",
         "robosched.learning.temporal.pipelines.cpsat:solve",
         (CHECKPOINT, MAX_BACKTRACKS,

@@ -1,0 +1,98 @@
+"""``robosched train temporal-dispatch``: CP-SAT experts on several sizes + imitation (then
+self-improvement) of the learned temporal dispatcher.
+
+The training itself is imported only when the command runs, so the CLI starts without torch.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from robosched.cli.train import DEFAULT_CACHE, jobs_option
+from robosched.cli.train_temporal import parse_sizes
+
+#: the experts the shipped dispatcher was trained on (ScheduleNet small to large, and xl)
+DISPATCH_SIZES = "small:120,medium:60,large:30,xl:12"
+
+
+def train_dispatch(
+    out: str | Path,
+    *,
+    sizes: str = DISPATCH_SIZES,
+    epochs: int = 12,
+    seed: int = 0,
+    cache: str | Path = DEFAULT_CACHE,
+    expert_time: float = 2.0,
+    workers: int = 2,
+    lr: float = 3e-3,
+    hidden: int = 32,
+    improve_rounds: int = 1,
+    improve_samples: int = 8,
+    show_progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Solve (or reuse) the CP-SAT experts of ``sizes`` (``PRESET:COUNT,...``, seed ``seed``),
+    train the dispatcher on them, write ``out`` and its PNG; the epoch history."""
+    from robosched.errors import InputError
+    from robosched.learning.expert_cache import check_train_arguments, experts_with_status
+    from robosched.learning.settings import MAX_HIDDEN
+
+    presets = parse_sizes(sizes, "--sizes")
+    if not presets:
+        raise InputError("--sizes", "names no instances to train on")
+    expert_time, _ = check_train_arguments(sum(c for _, c in presets), epochs, expert_time, None)
+    if not 1 <= hidden <= MAX_HIDDEN:
+        raise InputError("--hidden", f"must be in [1, {MAX_HIDDEN}], got {hidden}")
+    if improve_rounds < 0 or improve_samples < 1:
+        raise InputError("--improve-rounds", "rounds must be >= 0 and samples >= 1")
+    if not lr > 0:
+        raise InputError("--lr", f"must be > 0, got {lr}")
+    from robosched.learning.temporal.dispatch_train import DispatchSettings, train
+    from robosched.learning.temporal.experts import expert_dataset
+
+    def generate(progress: Any) -> list[Any]:
+        return [e for preset, count in presets for e in expert_dataset(
+            count, seed=seed, cache_dir=cache, preset=preset, time_limit=expert_time, workers=workers,
+            progress=progress)]
+
+    experts, console = experts_with_status(generate, sum(c for _, c in presets), show_progress)
+    settings = DispatchSettings(
+        epochs=epochs, lr=lr, hidden=hidden, seed=seed, improve_rounds=improve_rounds, improve_samples=improve_samples,
+        extra={"sizes": sizes, "expert_time": expert_time, "expert_seed": seed},
+    )
+    _, history = train(experts, out, settings, show_progress=show_progress)
+    best = settings.extra.get("best_epoch")
+    row = next((h for h in history if h["epoch"] == best), history[-1])
+    console.print(f"wrote {out} and {Path(out).with_suffix('.png')}: best epoch {best}, validation solved "
+                  f"{row['val_solved']:.2f}, makespan / expert {row['val_ratio']:.3f}")
+    return history
+
+
+def register(group: typer.Typer) -> None:
+    """Add ``temporal-dispatch`` to the ``train`` group."""
+
+    @group.command("temporal-dispatch")
+    def temporal_dispatch(
+        out: Annotated[Path, typer.Option("--out", "-o", help="Checkpoint to write (and OUT.png).")] = Path(
+            "temporal_dispatch.pt"),
+        sizes: str = typer.Option(DISPATCH_SIZES, "--sizes", help="Expert instances, PRESET:COUNT,..."),
+        epochs: int = typer.Option(12, "--epochs", help="Passes over the expert decisions."),
+        seed: int = typer.Option(0, "--seed", help="Seeds instances, initialisation and shuffling."),
+        cache: Annotated[Path, typer.Option("--cache", help="Folder for cached expert schedules.")] = Path(DEFAULT_CACHE),
+        expert_time: float = typer.Option(2.0, "--expert-time", help="CP-SAT deterministic time per instance."),
+        jobs: int | None = typer.Option(None, "--jobs", "-j", help="Parallel processes solving experts [default: 2]."),
+        lr: float = typer.Option(3e-3, "--lr", help="Adam learning rate."),
+        hidden: int = typer.Option(32, "--hidden", help="Width of the pair encoder and the head."),
+        improve_rounds: int = typer.Option(1, "--improve-rounds", help="Self-improvement rounds: noisy rollouts "
+                                           "shorter than the expert's become the targets."),
+        improve_samples: int = typer.Option(8, "--improve-samples", help="Noisy rollouts per instance and round."),
+    ) -> None:
+        """Train the learned temporal dispatcher (method dispatch).
+
+        By imitation of CP-SAT schedules on several sizes, then self-improvement.
+        """
+        train_dispatch(out, sizes=sizes, epochs=epochs, seed=seed, cache=cache, expert_time=expert_time,
+                       workers=jobs_option(jobs, None), lr=lr, hidden=hidden, improve_rounds=improve_rounds,
+                       improve_samples=improve_samples)

@@ -1,0 +1,255 @@
+"""Method ``dispatch``: the learned dispatcher's list schedule for a temporal problem.
+
+Each step the list core (:class:`~robosched.heuristics.temporal_list.TemporalListScheduler`)
+offers its candidate (task, robot) pairs; the dispatcher scores a window of them
+(:mod:`~robosched.learning.temporal.dispatch_features`, :mod:`~robosched.learning.temporal.dispatch_network`)
+and the core appends the best-scored pair it accepts (a pair that would make the network
+inconsistent is skipped for the next; after the scored pairs the rest follow by earliest
+finish, so the window never makes a rollout fail that the full table would finish).
+Greedy by default; ``samples`` more rollouts rank by score plus Gumbel noise (seeded by
+``seed``) while time is left, and the best schedule is kept. Where every rollout so far
+dead-ended (a deadline missed by the greedy order), up to :data:`RETRIES` more noisy ones
+look for a schedule (``metrics.rollouts`` counts them all).
+
+Each decision's regret (how far the chosen pair's score was above the best pair of another
+task) is recorded in :class:`Decision` rows, so a neighbourhood search can revisit the
+choices the policy was least sure of (``dispatch+lns``).
+
+The checkpoint (``checkpoints/temporal_dispatch.pt``) is read with ``torch.load(...,
+weights_only=True)`` through :mod:`robosched.learning.checkpoint_io`; the scoring itself
+runs on numpy (:class:`~robosched.learning.temporal.dispatch_network.NumpyNet`). torch is
+imported with this module, as for ``gnn``, so its import is not on the solve clock.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch  # noqa: F401  (imported with the method, like ortools for cpsat: not on the solve clock)
+
+from robosched.errors import InputError, closest
+from robosched.heuristics.common import heuristic_result, past
+from robosched.heuristics.temporal_list import (
+    Candidates,
+    ListOutcome,
+    TemporalListScheduler,
+    failure_refusal,
+    lower_bound,
+    problem_stn,
+    timed_out,
+)
+from robosched.learning.temporal.dispatch_features import (
+    PER_TASK,
+    WINDOW,
+    Static,
+    Tracker,
+    features,
+    select,
+    static_info,
+)
+from robosched.learning.temporal.dispatch_network import NumpyNet
+from robosched.problems.temporal import TemporalProblem
+from robosched.result import Result, TracePoint
+from robosched.settings import SolveSettings
+from robosched.stn import STNTimeoutError
+
+METHOD = "dispatch"
+CHECKPOINT = Path(__file__).parent.with_name("checkpoints") / "temporal_dispatch.pt"
+TRAIN_MODULE = "robosched.learning.temporal.dispatch_train"
+TRAIN_COMMAND = "robosched train temporal-dispatch"
+#: noisy rollouts tried after the greedy one (and the ``samples``) dead-ended, while time is left
+RETRIES = 8
+
+
+def load_model(path: str | os.PathLike[str] | None = None) -> tuple[NumpyNet, dict[str, Any]]:
+    """The dispatcher's network of ``path`` (default: the shipped checkpoint) and its settings."""
+    from robosched.learning.checkpoint_io import load_model as load_checkpoint_model
+
+    return load_checkpoint_model(path, CHECKPOINT, TRAIN_MODULE, TRAIN_COMMAND)
+
+
+@dataclass(frozen=True, slots=True)
+class Decision:
+    """One appended pair: task and robot (indices of the problem's tasks and robots), and the
+    regret: its score minus the best score of a pair of another task (0: a tie; inf: alone)."""
+
+    task: int
+    robot: int
+    regret: float
+
+
+@dataclass
+class DispatchOrder:
+    """The list core's :data:`~robosched.heuristics.temporal_list.Order` of the dispatcher.
+
+    Why a class: the core asks for a ranking each step and appends the first pair it
+    accepts; the pair last yielded before the next call is the one it took, so the order
+    records the decisions (and their regret) without a hook in the core."""
+
+    net: NumpyNet
+    static: Static
+    tracker: Tracker
+    noise: float = 0.0
+    rng: np.random.Generator | None = None
+    window: int = WINDOW
+    per_task: int = PER_TASK
+    decisions: list[Decision] = field(default_factory=list)
+    _last: tuple[int, int, float] | None = None
+
+    def __call__(self, cands: Candidates) -> Iterator[int]:
+        self.commit()
+        self.tracker.sync()
+        rows = select(cands, self.window, self.per_task)
+        batch = features(cands, rows, self.static, self.tracker)
+        score = self.net.scores(batch.x, batch.task_group, batch.robot_group).astype(float)
+        if self.noise > 0 and self.rng is not None:
+            score = score + self.noise * self.rng.gumbel(size=len(score))
+        ranked = np.argsort(-score, kind="stable")
+        for k in ranked.tolist():
+            other = score[batch.task_group != batch.task_group[k]]
+            regret = float(score[k] - other.max()) if len(other) else float("inf")
+            self._last = (int(cands.task[rows[k]]), int(cands.robot[rows[k]]), regret)
+            yield int(rows[k])
+        rest = np.setdiff1d(np.arange(len(cands)), rows)
+        for k in rest[np.lexsort((cands.deadline[rest], cands.est_finish[rest]))].tolist():
+            self._last = (int(cands.task[k]), int(cands.robot[k]), float("-inf"))
+            yield int(k)
+
+    def commit(self) -> None:
+        """Record the pair the core took last (call once more after the run ends)."""
+        if self._last is not None:
+            self.decisions.append(Decision(*self._last))
+            self._last = None
+
+
+@dataclass(frozen=True)
+class Rollout:
+    outcome: ListOutcome
+    decisions: tuple[Decision, ...]
+    seconds: float
+
+    @property
+    def makespan(self) -> float:
+        s = self.outcome.schedule
+        return float(max(a.end for a in s.assignments)) if s is not None else float("inf")
+
+
+def rollout(
+    problem: TemporalProblem, net: NumpyNet, *, base: Any = None, deadline: float | None = None, noise: float = 0.0,
+    rng: np.random.Generator | None = None, window: int = WINDOW, per_task: int = PER_TASK,
+) -> Rollout:
+    """One rollout of ``net`` on ``problem`` (``base``: the problem's own network, copied
+    instead of built again; ``deadline``: a :func:`time.perf_counter` value, past which the
+    outcome is ``timed_out``)."""
+    t0 = time.perf_counter()
+    sched = TemporalListScheduler(problem, base=base, deadline=deadline)
+    static = static_info(sched)
+    order = DispatchOrder(net, static, Tracker(sched, static), noise, rng, window, per_task)
+    out = sched.run(order, deadline)
+    if out.schedule is not None:
+        order.commit()
+    return Rollout(out, tuple(order.decisions), time.perf_counter() - t0)
+
+
+def _check(samples: Any, noise: Any, window: Any, per_task: Any, options: dict[str, Any]) -> None:
+    for name, value in (("samples", samples), ("window", window), ("per_task", per_task)):
+        low = 0 if name == "samples" else 1
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise InputError(name, f"must be an integer >= {low}, got {value!r}")
+    if isinstance(noise, bool) or not isinstance(noise, int | float) or not noise > 0:
+        raise InputError("noise", f"must be a number > 0, got {noise!r}")
+    if options:
+        names = ("checkpoint", "samples", "noise", "window", "per_task")
+        first = sorted(options)[0]
+        raise InputError("options", f"unknown dispatch option(s): {', '.join(sorted(options))}{closest(first, names)}")
+
+
+# registered in robosched.methods; the call is robosched.methods.registry.Method
+def solve(
+    problem: TemporalProblem,
+    settings: SolveSettings,
+    *,
+    checkpoint: str | os.PathLike[str] | None = None,
+    samples: int = 0,
+    noise: float = 1.0,
+    window: int = WINDOW,
+    per_task: int = PER_TASK,
+    **options: Any,
+) -> Result:
+    """The dispatcher's greedy schedule, then up to ``samples`` noisy rollouts while time is left.
+
+    Parameters
+    ----------
+    problem, settings
+        The instance and the common settings (``seed`` seeds the sampled rollouts).
+    checkpoint
+        A checkpoint file (default: the shipped one).
+    samples, noise
+        Extra rollouts ranked by score plus ``noise`` times Gumbel noise; the best is kept.
+    window, per_task
+        Ready tasks scored per step, robots scored per task.
+
+    Returns
+    -------
+    Result
+        ``feasible`` with the best validated schedule, or ``unknown`` with the reason (a
+        dead end or the time limit); ``infeasible`` only with a proof (robot failures, or
+        temporal constraints inconsistent on their own). ``metrics["decisions"]`` is not
+        kept; :func:`best_rollout` gives the decisions to a caller that wants them.
+    """
+    _check(samples, noise, window, per_task, options)
+    if not isinstance(problem, TemporalProblem):
+        raise InputError("kind", "the dispatch method schedules temporal problems only")
+    result, _ = best_rollout(problem, settings, checkpoint=checkpoint, samples=samples, noise=noise, window=window,
+                             per_task=per_task)
+    return result
+
+
+def best_rollout(
+    problem: TemporalProblem, settings: SolveSettings, *, checkpoint: str | os.PathLike[str] | None = None,
+    samples: int = 0, noise: float = 1.0, window: int = WINDOW, per_task: int = PER_TASK, method: str = METHOD,
+) -> tuple[Result, Rollout | None]:
+    """:func:`solve`'s result and the rollout that gave it (``None`` without a schedule)."""
+    t0 = settings.started
+    refused = failure_refusal(problem, method, t0)
+    if refused is not None:
+        return refused, None
+    net, info = load_model(checkpoint)
+    deadline = settings.deadline()
+    try:
+        base = problem_stn(problem, deadline=deadline)
+    except STNTimeoutError:
+        return timed_out(problem, method, t0), None
+    bound = lower_bound(problem, base)
+    if bound is None:
+        cycle = base.negative_cycle() or []
+        from robosched.heuristics.common import infeasible_result
+
+        return infeasible_result(problem, method, t0, "the temporal constraints alone are inconsistent: "
+                                 + "; ".join(cycle)), None
+    best = rollout(problem, net, base=base, deadline=deadline, window=window, per_task=per_task)
+    trace = [TracePoint(time.perf_counter() - t0, best.makespan, bound, method)] if best.outcome.schedule else []
+    rng, kept, greedy_s, k = np.random.default_rng(settings.seed), 0, best.seconds, 0
+    while not past(deadline) and not best.outcome.timed_out:
+        if k >= samples and (best.outcome.schedule is not None or k >= samples + RETRIES):
+            break
+        k += 1
+        other = rollout(problem, net, base=base, deadline=deadline, noise=float(noise), rng=rng, window=window,
+                        per_task=per_task)
+        if other.outcome.schedule is not None and other.makespan < best.makespan:
+            best, kept = other, k
+            trace.append(TracePoint(time.perf_counter() - t0, best.makespan, bound, method))
+    metrics = {"checkpoint": str(checkpoint or "default"), "checkpoint_version": info.get("version"),
+               "rollout_s": greedy_s, "samples": samples, "rollouts": 1 + k, "best_sample": kept,
+               "window": window, "per_task": per_task}
+    result = heuristic_result(problem, method, best.outcome.schedule, t0, message=best.outcome.message, bound=bound,
+                              metrics=metrics)
+    if best.outcome.schedule is not None and result.schedule is not None:
+        result = replace(result, trace=tuple(trace))
+    return result, best if result.schedule is not None else None
