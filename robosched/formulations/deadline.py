@@ -93,6 +93,13 @@ class Deadline:
         self.built = len(families)
 
 
+def families(*functions: Callable[[B], Any]) -> tuple[tuple[str, Callable[[B], Any]], ...]:
+    """A build's ``FAMILIES`` table, ``(name, function)`` in the order given: each name is
+    its function's, a leading underscore dropped, so the table cannot name a family other
+    than the function it runs."""
+    return tuple((f.__name__.lstrip("_"), f) for f in functions)
+
+
 def deadline_of(deadline: Deadline | float | None) -> Deadline:
     """A :class:`Deadline` from what a ``build()`` was given: one, a ``perf_counter``
     time, or ``None`` (a fresh one that never expires, so it can count families)."""

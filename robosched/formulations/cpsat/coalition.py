@@ -53,7 +53,7 @@ from robosched.formulations.cpsat.run import (
     objective_on_solution,
     run,
 )
-from robosched.formulations.deadline import BuildTimeout, Deadline, deadline_of, timeout_result
+from robosched.formulations.deadline import BuildTimeout, Deadline, deadline_of, families, timeout_result
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Schedule
 from robosched.result import Result, Status
@@ -200,13 +200,7 @@ Family = Callable[[_Build], None]
 
 #: (name, function) of every constraint family, in the order :func:`build` adds them:
 #: later families use the variables of earlier ones
-FAMILIES: tuple[tuple[str, Family], ...] = (
-    ("tasks", tasks),
-    ("robot_no_overlap", robot_no_overlap),
-    ("precedence", precedence),
-    ("makespan", makespan),
-    ("robot_loads", robot_loads),
-)
+FAMILIES: tuple[tuple[str, Family], ...] = families(tasks, robot_no_overlap, precedence, makespan, robot_loads)
 
 
 def build(

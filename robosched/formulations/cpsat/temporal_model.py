@@ -25,7 +25,7 @@ from robosched.analysis.temporal import TemporalBounds, proximity_cliques, safe_
 from robosched.errors import InputError
 from robosched.formulations.cpsat.record import MakespanRecord
 from robosched.formulations.cpsat.run import model_fingerprint, objective_fingerprint
-from robosched.formulations.deadline import Deadline, deadline_of
+from robosched.formulations.deadline import Deadline, deadline_of, families
 from robosched.problems.schedule import Assignment, Schedule
 from robosched.problems.temporal import TemporalProblem
 
@@ -319,17 +319,9 @@ Family = Callable[[_Build], None]
 
 #: (name, function) of every constraint family, in the order :func:`build` adds them:
 #: later families use the variables of earlier ones
-FAMILIES: tuple[tuple[str, Family], ...] = (
-    ("tasks", tasks),
-    ("robot_no_overlap", robot_no_overlap),
-    ("proximity", proximity),
-    ("zero_length_order", zero_length_order),
-    ("waits", waits),
-    ("stn_edges", stn_edges),
-    ("makespan", makespan),
-    ("capacity", capacity),
-    ("robot_loads", robot_loads),
-    ("clique_work", clique_work),
+FAMILIES: tuple[tuple[str, Family], ...] = families(
+    tasks, robot_no_overlap, proximity, zero_length_order, waits, stn_edges, makespan, capacity, robot_loads,
+    clique_work,
 )
 
 

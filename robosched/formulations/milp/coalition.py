@@ -44,7 +44,7 @@ from robosched.analysis.coalition import (
     solution_from_schedule,
 )
 from robosched.errors import InputError
-from robosched.formulations.deadline import BuildTimeout, Deadline, deadline_of, timeout_result
+from robosched.formulations.deadline import BuildTimeout, Deadline, deadline_of, families, timeout_result
 from robosched.formulations.milp.common import (
     check_highs_options,
     maximizing,
@@ -243,14 +243,8 @@ def _pairs(b: _Build) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
 
 #: (name, function) of every constraint family, in the order :func:`build` adds them (as
 #: PyJobShop's ortools Constraints): later families use the components of earlier ones
-FAMILIES: tuple[tuple[str, Callable[[_Build], None]], ...] = (
-    ("variables", _variables),
-    ("one_team", _one_team),
-    ("precedence", _precedence),
-    ("makespan", _makespan),
-    ("robot_load", _robot_load),
-    ("failures", _failures),
-    ("disjunctions", _disjunctions),
+FAMILIES: tuple[tuple[str, Callable[[_Build], None]], ...] = families(
+    _variables, _one_team, _precedence, _makespan, _robot_load, _failures, _disjunctions,
 )
 
 

@@ -14,25 +14,25 @@ from ortools.sat.python import cp_model
 from robosched.analysis.transport import job_moves
 from robosched.formulations.cpsat.transport import constraints, robots
 from robosched.formulations.cpsat.transport.variables import TransportCpModel, objective_signature
-from robosched.formulations.deadline import Deadline, deadline_of
+from robosched.formulations.deadline import Deadline, deadline_of, families
 from robosched.problems.transport import TransportProblem
 
 Family = Callable[[TransportCpModel], None]
 
 #: (name, function) of every constraint family, in the order :func:`build` adds them
-FAMILIES: tuple[tuple[str, Family], ...] = (
-    ("operations", constraints.operations),
-    ("job_flow", constraints.job_flow),
-    ("moves", constraints.moves),
-    ("buffers", constraints.buffers),
-    ("machine_no_overlap", constraints.machine_no_overlap),
-    ("robot_assignment", robots.robot_assignment),
-    ("robot_travel", robots.robot_travel),
-    ("robot_pairs", robots.robot_pairs),
-    ("zones", robots.zones),
-    ("move_conflicts", robots.move_conflicts),
-    ("disruptions", constraints.disruptions),
-    ("makespan", constraints.makespan),
+FAMILIES: tuple[tuple[str, Family], ...] = families(
+    constraints.operations,
+    constraints.job_flow,
+    constraints.moves,
+    constraints.buffers,
+    constraints.machine_no_overlap,
+    robots.robot_assignment,
+    robots.robot_travel,
+    robots.robot_pairs,
+    robots.zones,
+    robots.move_conflicts,
+    constraints.disruptions,
+    constraints.makespan,
 )
 
 
