@@ -280,7 +280,6 @@ def train(
     settings: TrainSettings | None = None,
     *,
     show_progress: bool = True,
-    curve: str | os.PathLike[str] | None = None,
 ) -> tuple[DBGMNet, list[dict]]:
     """Train on ``experts``; the best epoch's checkpoint at ``out``, the curve PNG beside it."""
     s = settings or TrainSettings()
@@ -291,7 +290,7 @@ def train(
     if not samples:
         raise ValueError("the experts give no decision time to learn from")
     model = DBGMNet(hidden=s.hidden, context=s.context, waits=s.wait)
-    curve = curve if curve is not None else Path(out).with_suffix(".png")
+    curve = Path(out).with_suffix(".png")
     s.extra = {**s.extra, "train_instances": len(fit_on), "val_instances": len(val), "train_states": len(samples)}
 
     def step(chunk: list[Sample]) -> tuple[torch.Tensor, dict[str, float]]:

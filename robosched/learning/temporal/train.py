@@ -189,12 +189,11 @@ def train(
     settings: TrainSettings | None = None,
     *,
     show_progress: bool = True,
-    curve: str | os.PathLike[str] | None = None,
     dagger_problems: Sequence[TemporalProblem] = (),
     val_extra: Sequence[Expert] = (),
 ) -> tuple[RoboGNN, list[dict]]:
     """Train on ``experts`` (then DAgger, see the module docstring); write the best
-    checkpoint to ``out`` and the curve PNG."""
+    checkpoint to ``out`` and the curve PNG beside it."""
     s = settings or TrainSettings()
     rng, val, fit = imitation.begin(experts, s)
     val += list(val_extra)
@@ -204,7 +203,7 @@ def train(
     if not samples:
         raise ValueError("the experts give no state with a choice to learn from")
     model = RoboGNN(hidden=s.hidden, heads=s.heads, layers=s.layers)
-    curve = curve if curve is not None else Path(out).with_suffix(".png")
+    curve = Path(out).with_suffix(".png")
 
     def step(chunk: list[Sample]) -> tuple[torch.Tensor, dict[str, float]]:
         batch = collate([x.graph for x in chunk])
