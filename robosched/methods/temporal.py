@@ -57,6 +57,22 @@ SPECS: tuple[MethodSpec, ...] = (
         notes="`-O solver=NAME` for any Pyomo solver; `start_heuristic` seeds it with another method's schedule",
     ),
     MethodSpec(
+        "temporal", "cpsat-lns", "a start method's schedule, then CP-SAT sub-models re-optimise neighbourhoods",
+        "robosched.seeded_lns:solve",
+        (Option("start", "str", "priority", "the registered temporal method whose schedule starts the search"),
+         _share("start_share", 0.5, "most of the limit the start may take"),
+         Option("workers", "int", 1, "neighbourhoods solved at once (more than 1: a process pool)", minimum=1),
+         Option("cluster", "str", None, "run the neighbourhoods on a Dask cluster: tcp://HOST:PORT or local:N",
+                nullable=True),
+         Option("neighbourhood_size", "int", 15, "free tasks per neighbourhood at first (it adapts)", minimum=2),
+         Option("sub_time_limit", "number", 0.5, "CP-SAT's seconds per sub-model", minimum=0, open_minimum=True),
+         Option("choose", "callable", None, "proposes the next neighbourhood (Python API)", nullable=True)),
+        notes="the whole model is never built: each neighbourhood (a time window, a few robots, a region, tasks "
+        "tied by waits) is re-optimised with the rest fixed, kept when it validates and is not worse; the bound is "
+        "`makespan_lower_bound`'s (optimal only there); where the start has no schedule, up to 200 tasks the full "
+        "model runs ([neighbourhood search](studies/temporal-lns.md))",
+    ),
+    MethodSpec(
         "temporal", "edf", "earliest deadline first over the STN, as ScheduleNet's benchmark runs it",
         "robosched.heuristics.edf:solve",
         (Option("key", "str", "deadline", "order tasks by deadline or by earliest finish",
