@@ -9,7 +9,9 @@ the earliest possible finish, then the instance order. ``key="finish"`` ranks by
 earliest possible finish first (deadline as the tie-break): its makespans are shorter but
 it solves far fewer instances, because deadline tasks are left until too late (see
 ``benchmarks/heuristics_temporal.py``). A choice that makes the STN inconsistent is
-skipped for the next-ranked pair; when none is left the run fails with the reason.
+skipped for the next-ranked pair; when none is left the run fails with the reason. At
+scale the candidate window keeps the ready tasks with the earliest deadlines (or earliest
+finishes, by ``key``; see :mod:`robosched.heuristics.temporal_window`).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from robosched.heuristics.temporal_list import (
     robot_name_ranks,
     run_ranked,
 )
+from robosched.heuristics.temporal_window import Ready
 from robosched.problems import TemporalProblem
 from robosched.result import Result
 from robosched.settings import SolveSettings
@@ -52,4 +55,8 @@ def solve(
 
         return rank
 
-    return run_ranked(problem, settings, "edf", ranking)
+    def urgency(ready: Ready) -> list[np.ndarray]:
+        finish = np.maximum(ready.finish, np.maximum(ready.start, ready.robot_free) + ready.min_duration)
+        return [finish, ready.deadline] if key == "finish" else [ready.deadline, finish]
+
+    return run_ranked(problem, settings, "edf", ranking, urgency=urgency)

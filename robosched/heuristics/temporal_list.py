@@ -16,6 +16,13 @@ instead. When no pair can be appended the run fails with the reason (the constra
 negative cycle of the best-ranked attempt). Only tasks whose wait-predecessors are already
 scheduled are candidates, so the append order follows the precedence graph. The final
 times are the STN's earliest consistent times, integral because every bound is.
+
+Two cores keep the STN, behind one interface (``core=``): the dense all-pairs matrix
+(:class:`~robosched.stn.TemporalSTN`), fastest on small instances, and the sparse
+incremental one (:class:`~robosched.stn_sparse.SparseSTN`), ``O(affected edges)`` per append;
+both give the same times and the same accept/reject, so the same schedules. At scale the
+table keeps a window of the most urgent ready tasks (see
+:mod:`robosched.heuristics.temporal_window` for both choices and their defaults).
 """
 
 from __future__ import annotations
@@ -23,19 +30,38 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
+from itertools import chain
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from robosched.heuristics.common import TIME_LIMIT_MESSAGE, heuristic_result, past
+from robosched.heuristics.temporal_window import (
+    Ready,
+    Urgency,
+    earliest_start,
+    most_urgent,
+    pick_core,
+    pick_window,
+)
 from robosched.problems import Assignment, Schedule, TemporalProblem
 from robosched.problems.common import topological_order
 from robosched.problems.temporal import ORIGIN
 from robosched.result import Result
 from robosched.stn import Edge, STNTimeoutError, TemporalSTN
+from robosched.stn_sparse import SparseSTN
 
 if TYPE_CHECKING:
     from robosched.settings import SolveSettings
+
+STN = TemporalSTN | SparseSTN
+
+
+def problem_stn(problem: TemporalProblem, core: str = "auto", deadline: float | None = None) -> STN:
+    """The problem's own STN in the core ``core`` picks for its size (see
+    :func:`~robosched.heuristics.temporal_window.pick_core`), to copy into schedulers."""
+    cls = SparseSTN if pick_core(len(problem.tasks), core) == "sparse" else TemporalSTN
+    return cls.from_problem(problem, deadline=deadline)
 
 
 @dataclass(frozen=True, slots=True)
@@ -111,12 +137,12 @@ class ListOutcome:
     timed_out: bool = False  # the deadline came before a complete schedule
 
 
-def lower_bound(problem: TemporalProblem, stn: TemporalSTN | None = None) -> float | None:
+def lower_bound(problem: TemporalProblem, stn: STN | None = None) -> float | None:
     """A valid makespan lower bound: the STN's earliest finish of any task, or the total
     shortest work spread evenly over the robots (whichever is larger). Cheap by design;
     pass the problem's own ``stn`` (before any append) to skip building it again.
     ``None`` when the temporal constraints alone are inconsistent (nothing to bound)."""
-    stn = stn if stn is not None else TemporalSTN.from_problem(problem)
+    stn = stn if stn is not None else problem_stn(problem)
     if not stn.is_consistent():
         return None
     latest_finish = max(stn.earliest(f"{t.id}:finish") for t in problem.tasks)
@@ -129,20 +155,26 @@ class TemporalListScheduler:
 
     ``allocation`` (task -> robot), when given, restricts every task to that robot
     (Tercio's sequencer); otherwise each task may go to any robot that can do it.
-    ``base``: the problem's own STN (:meth:`TemporalSTN.from_problem`, nothing appended),
-    copied instead of computed again (an all-pairs solve: 0.4 s at 1000 tasks).
+    ``base``: the problem's own STN (:func:`problem_stn`, nothing appended), copied instead
+    of computed again (an all-pairs solve: 0.4 s at 1000 tasks); its class is the core then.
     ``deadline`` (a :func:`time.perf_counter` value) bounds that solve: past it,
     :class:`~robosched.stn.STNTimeoutError` (see :func:`timed_out`).
+    ``core``: ``"dense"``, ``"sparse"`` or ``"auto"`` (by size); ``window``: the ready tasks
+    :meth:`table` offers, ``"auto"`` (by size), ``None`` (all) or a width, ranked by
+    ``urgency`` (default :func:`~robosched.heuristics.temporal_window.earliest_start`).
     """
 
     def __init__(
-        self, problem: TemporalProblem, allocation: Mapping[str, str] | None = None, base: TemporalSTN | None = None,
-        deadline: float | None = None,
+        self, problem: TemporalProblem, allocation: Mapping[str, str] | None = None, base: STN | None = None,
+        deadline: float | None = None, *, core: str = "auto", window: int | str | None = "auto",
+        urgency: Urgency | None = None,
     ) -> None:
         self.problem = problem
         self.allocation = dict(allocation or {})
         self.fail = {r: problem.failure_time(r) for r in problem.robots}
-        self.stn = base.copy() if base is not None else TemporalSTN.from_problem(problem, deadline=deadline)
+        self.stn: STN = base.copy() if base is not None else problem_stn(problem, core, deadline)
+        self.window = pick_window(len(problem.tasks), window)
+        self.urgency = urgency or earliest_start
         self.last: dict[str, str | None] = dict.fromkeys(problem.robots)
         self.robot_of: dict[str, str] = {}
         self.preds: dict[str, set[str]] = {t: set() for t in problem.task_ids}
@@ -161,13 +193,11 @@ class TemporalListScheduler:
         self.robots = list(problem.robots)
         self.task_pos = {t: i for i, t in enumerate(self.task_ids)}
         self.robot_pos = {r: i for i, r in enumerate(self.robots)}
-        pairs = [
-            (i, self.robot_pos[r], task.durations[r])
-            for i, task in enumerate(problem.tasks)
-            for r in ([self.allocation[task.id]] if task.id in self.allocation else task.durations)
-        ]
-        arr = np.array(pairs, dtype=np.int64).reshape(-1, 3)
-        self.pair_task, self.pair_robot, self.pair_dur = arr[:, 0], arr[:, 1], arr[:, 2].astype(float)
+        sizes, self.pair_robot, self.pair_dur = duration_pairs(problem, self.allocation)
+        self.pair_task = np.repeat(np.arange(len(sizes)), sizes)
+        self.pair_ptr = np.concatenate(([0], np.cumsum(sizes)))  # task i's pairs: pair_ptr[i]:pair_ptr[i + 1]
+        self.min_duration = np.array([min(t.durations.values()) for t in problem.tasks], dtype=float)
+        self.last_idx = np.full(len(self.robots), -1, dtype=np.int64)  # each robot's last task (-1: none)
         self.start_ev = np.array([idx[f"{t}:start"] for t in self.task_ids], dtype=np.int64)
         self.finish_ev = np.array([idx[f"{t}:finish"] for t in self.task_ids], dtype=np.int64)
         self.fail_at = np.array([math.inf if self.fail[r] is None else float(self.fail[r]) for r in self.robots])
@@ -181,34 +211,73 @@ class TemporalListScheduler:
         rows = [sorted(self.task_pos[c] for c in self.conflicts[t]) for t in self.task_ids]
         self.conflict_ptr = np.cumsum([0] + [len(r) for r in rows])
         self.conflict_idx = np.array([c for r in rows for c in r], dtype=np.int64)
-        self.has_conflicts = np.diff(self.conflict_ptr) > 0
 
     # ------------------------------------------------------------------ candidates
-    def table(self) -> Candidates:
-        """Every (robot, task) pair that could be appended now, with estimated times."""
-        d = self.stn.distances
-        earliest_finish = -d[self.finish_ev, 0]
+    def table(self, full: bool = False) -> Candidates:
+        """Every (robot, task) pair that could be appended now, with estimated times; only
+        the window's tasks when a window is set, unless ``full``."""
+        ready = np.flatnonzero(~self.placed & (self.waiting_on == 0))
+        free = self.robot_free()
+        if self.window is not None and not full and len(ready) > self.window:
+            ready = ready[most_urgent(self.urgency(self.ready_tasks(ready, free)), self.window)]
+        return self.pairs_of(ready, free)
+
+    def robot_free(self) -> np.ndarray:
+        """Each robot's earliest finish of its last task (0 if idle)."""
         free = np.zeros(len(self.robots))
-        for r, t in self.last.items():
-            if t is not None:
-                free[self.robot_pos[r]] = earliest_finish[self.task_pos[t]]
-        ready = ~self.placed & (self.waiting_on == 0)
-        after = np.zeros(len(self.task_ids))  # the latest earliest finish of a placed conflicting task
-        if len(self.conflict_idx):
-            vals = np.where(self.placed[self.conflict_idx], earliest_finish[self.conflict_idx], 0.0)
-            rows = np.flatnonzero(self.has_conflicts)
-            after[rows] = np.maximum(np.maximum.reduceat(vals, self.conflict_ptr[rows]), 0.0)
-        sel = np.flatnonzero(ready[self.pair_task])
+        busy = np.flatnonzero(self.last_idx >= 0)
+        if len(busy):
+            free[busy] = self.stn.earliest_of(self.finish_ev[self.last_idx[busy]])
+        return free
+
+    def ready_tasks(self, tasks: np.ndarray, free: np.ndarray | None = None) -> Ready:
+        """The :class:`~robosched.heuristics.temporal_window.Ready` view of ``tasks``
+        (``free``: :meth:`robot_free`, if the caller has it)."""
+        stn = self.stn
+        free = self.robot_free() if free is None else free
+        return Ready(
+            tasks, stn.earliest_of(self.start_ev[tasks]), stn.earliest_of(self.finish_ev[tasks]),
+            stn.latest_of(self.finish_ev[tasks]), self.min_duration[tasks], float(free.min()) if len(free) else 0.0,
+        )
+
+    def _after(self, tasks: np.ndarray) -> np.ndarray:
+        """Per task of ``tasks``, the latest earliest finish of a placed task it may not
+        overlap (0 if none): the proximity rows of these tasks only."""
+        after = np.zeros(len(tasks))
+        first = self.conflict_ptr[tasks]
+        count = self.conflict_ptr[tasks + 1] - first
+        total = int(count.sum())
+        if not total:
+            return after
+        offset = np.cumsum(count) - count
+        idx = self.conflict_idx[np.repeat(first - offset, count) + np.arange(total)]
+        vals = np.zeros(total)
+        done = self.placed[idx]
+        vals[done] = self.stn.earliest_of(self.finish_ev[idx[done]])
+        rows = np.flatnonzero(count)
+        after[rows] = np.maximum(np.maximum.reduceat(vals, offset[rows]), 0.0)
+        return after
+
+    def pairs_of(self, tasks: np.ndarray, free: np.ndarray | None = None) -> Candidates:
+        """The candidate pairs of ``tasks`` (ascending indices into ``task_ids``); ``free``:
+        :meth:`robot_free`, if the caller has it. Task-level times are read once per task."""
+        stn = self.stn
+        first = self.pair_ptr[tasks]
+        count = self.pair_ptr[tasks + 1] - first
+        offset = np.cumsum(count) - count
+        sel = np.repeat(first - offset, count) + np.arange(int(count.sum()))
         task, robot, dur = self.pair_task[sel], self.pair_robot[sel], self.pair_dur[sel]
-        start0 = -d[self.start_ev[task], 0]
-        finish0 = earliest_finish[task]
-        est = np.maximum(np.maximum(start0, free[robot]), after[task])
+        free = self.robot_free() if free is None else free
+        start0 = np.repeat(np.maximum(stn.earliest_of(self.start_ev[tasks]), self._after(tasks)), count)
+        finish0 = np.repeat(stn.earliest_of(self.finish_ev[tasks]), count)
+        late = np.repeat(stn.latest_of(self.finish_ev[tasks]), count)
+        robot_free = free[robot]
+        est = np.maximum(start0, robot_free)
         finish = np.maximum(finish0, est + dur)
         ok = finish <= self.fail_at[robot]  # a robot that stops before it could end the task is not offered
-        task, robot = task[ok], robot[ok]
-        return Candidates(
-            task, robot, dur[ok], est[ok], finish[ok], d[0, self.finish_ev[task]], free[robot]
-        )
+        if ok.all():
+            return Candidates(task, robot, dur, est, finish, late, robot_free)
+        return Candidates(task[ok], robot[ok], dur[ok], est[ok], finish[ok], late[ok], robot_free[ok])
 
     def candidate(self, cands: Candidates, k: int) -> Candidate:
         """Pair ``k`` of ``cands`` as a :class:`Candidate`."""
@@ -241,6 +310,7 @@ class TemporalListScheduler:
         if not self.stn.add_constraints(self._constraints(c)):
             return False
         self.last[c.robot] = c.task
+        self.last_idx[self.robot_pos[c.robot]] = self.task_pos[c.task]
         self.robot_of[c.task] = c.robot
         self.placed[self.task_pos[c.task]] = True
         for s in self.successors[c.task]:
@@ -249,10 +319,15 @@ class TemporalListScheduler:
 
     def explain(self, c: Candidate) -> str:
         """Why appending ``c`` is impossible: the constraints on a negative cycle."""
+        cons = self._constraints(c)
+        labels = [f"append {c.task} to robot {c.robot}: {v} - {u} <= {b}" for u, v, b in cons]
+        if isinstance(self.stn, SparseSTN):
+            trial = self.stn.copy()
+            cycle = [] if trial.add_constraints(cons, labels) else trial.refusal()
+            return "; ".join(cycle[:8])
         idx = self.stn.index
         edges = list(self.stn.edges) + [
-            Edge(idx[u], idx[v], b, f"append {c.task} to robot {c.robot}: {v} - {u} <= {b}")
-            for u, v, b in self._constraints(c)
+            Edge(idx[u], idx[v], b, label) for (u, v, b), label in zip(cons, labels, strict=True)
         ]
         cycle = TemporalSTN(self.stn.events, edges).negative_cycle() or []
         return "; ".join(cycle[:8])
@@ -272,15 +347,12 @@ class TemporalListScheduler:
         while len(self.robot_of) < n:
             if past(deadline):
                 return self._timed_out(steps)
-            cands = self.table()
-            placed, best = False, None
-            for tries, k in enumerate(order(cands)):
-                c = self.candidate(cands, int(k))
-                best = best or c
-                if self.try_append(c):
-                    placed = True
-                    break
-                if tries % 16 == 15 and past(deadline):
+            placed, best = self._step(order, self.table(), deadline)
+            if placed is None:
+                return self._timed_out(steps)
+            if not placed and self.window is not None:  # nothing in the window fits: every ready task
+                placed, best = self._step(order, self.table(full=True), deadline)
+                if placed is None:
                     return self._timed_out(steps)
             if not placed:
                 left = [t for t in self.problem.task_ids if t not in self.robot_of]
@@ -298,6 +370,19 @@ class TemporalListScheduler:
                 )
             steps += 1
         return ListOutcome(self.schedule(), steps=steps)
+
+    def _step(self, order: Order, cands: Candidates, deadline: float | None) -> tuple[bool | None, Candidate | None]:
+        """Append the best pair of ``cands`` that fits: (appended, the best-ranked pair);
+        ``None`` when ``deadline`` passed between refused tries."""
+        best = None
+        for tries, k in enumerate(order(cands)):
+            c = self.candidate(cands, int(k))
+            best = best or c
+            if self.try_append(c):
+                return True, best
+            if tries % 16 == 15 and past(deadline):
+                return None, best
+        return False, best
 
     def _timed_out(self, steps: int) -> ListOutcome:
         n = len(self.problem.tasks)
@@ -337,10 +422,15 @@ def run_ranked(
     method: str,
     ranking: Callable[[], Callable[[Candidates], list[np.ndarray]]],
     metrics: Mapping[str, object] | None = None,
+    urgency: Urgency | None = None,
+    core: str = "auto",
+    window: int | str | None = "auto",
 ) -> Result:
     """One list-scheduling run of ``method`` within ``settings``' limit, its candidates
     ranked column by column by what ``ranking()`` returns (built only once the failure
-    check has passed); why one function: EDF and the priority rules differ only there."""
+    check has passed), the window (at scale) by ``urgency``; why one function: EDF and the
+    priority rules differ only there. ``core`` and ``window``: as for
+    :class:`TemporalListScheduler`."""
     t0 = settings.started
     refused = failure_refusal(problem, method, t0)
     if refused is not None:
@@ -348,7 +438,7 @@ def run_ranked(
     deadline = settings.deadline()
     rank = ranking()
     try:
-        sched = TemporalListScheduler(problem, deadline=deadline)
+        sched = TemporalListScheduler(problem, deadline=deadline, core=core, window=window, urgency=urgency)
     except STNTimeoutError:
         return timed_out(problem, method, t0)
     bound = lower_bound(problem, sched.stn)
@@ -364,13 +454,35 @@ def robot_name_ranks(problem: TemporalProblem) -> np.ndarray:
     return np.array([by_name.index(r) for r in problem.robots])
 
 
+def duration_pairs(
+    problem: TemporalProblem, allocation: Mapping[str, str] | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every (task, robot) pair as flat arrays, task by task in instance order, each task's
+    robots in the order of its durations (only its robot in ``allocation``, if it has one):
+    (pairs per task, robot index, duration). Built by iterators, not a Python loop per
+    pair: 2 million pairs at 10,000 tasks x 200 robots."""
+    pos = {r: i for i, r in enumerate(problem.robots)}
+    alloc = allocation or {}
+    robots_of = [(alloc[t.id],) if t.id in alloc else t.durations for t in problem.tasks]
+    names = list(chain.from_iterable(robots_of))
+    robot = np.fromiter(map(pos.__getitem__, names), dtype=np.int64, count=len(names))
+    dur = np.fromiter(
+        chain.from_iterable(
+            (t.durations[alloc[t.id]],) if t.id in alloc else t.durations.values() for t in problem.tasks
+        ),
+        dtype=float, count=len(names),
+    )
+    sizes = np.fromiter(map(len, robots_of), dtype=np.int64, count=len(robots_of))
+    return sizes, robot, dur
+
+
 def robot_mean_durations(problem: TemporalProblem) -> dict[str, float]:
-    """Mean duration of the tasks each robot can do (EDF's robot order)."""
-    out: dict[str, float] = {}
-    for r in problem.robots:
-        ds = [t.durations[r] for t in problem.tasks if r in t.durations]
-        out[r] = sum(ds) / len(ds) if ds else math.inf
-    return out
+    """Mean duration of the tasks each robot can do (EDF's robot order); integral sums, so
+    the same means as a sum per robot."""
+    _, robot, dur = duration_pairs(problem)
+    total = np.bincount(robot, weights=dur, minlength=len(problem.robots))
+    count = np.bincount(robot, minlength=len(problem.robots))
+    return {r: float(total[i] / count[i]) if count[i] else math.inf for i, r in enumerate(problem.robots)}
 
 
 def tail_work(problem: TemporalProblem) -> dict[str, float]:

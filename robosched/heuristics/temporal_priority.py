@@ -13,7 +13,9 @@ Rules (option ``rule``):
 
 ``spt``, ``mwkr`` and ``edd`` follow Giffler-Thompson: the rule picks among the pairs whose
 estimated start is the earliest of all, so a high-priority task never leaves robots idle
-that another task could use; later-starting pairs are tried only if none of those fits.
+that another task could use; later-starting pairs are tried only if none of those fits. At scale the candidate window
+keeps the ready tasks that can start first, ranked next by the rule's own key (see
+:mod:`robosched.heuristics.temporal_window`).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from robosched.heuristics.temporal_list import (
     run_ranked,
     tail_work,
 )
+from robosched.heuristics.temporal_window import Ready
 from robosched.problems import TemporalProblem
 from robosched.result import Result
 from robosched.settings import SolveSettings
@@ -47,7 +50,10 @@ def solve(
     if rule not in RULES:
         raise InputError("rule", f"unknown priority rule {rule!r} (one of {', '.join(RULES)})")
 
+    tail = np.zeros(0)  # most work remaining per task, set by ranking() (the window's mwkr key reads it too)
+
     def ranking() -> Callable[[Candidates], list[np.ndarray]]:
+        nonlocal tail
         tails = tail_work(problem)
         tail = np.array([tails[t] for t in problem.task_ids])
         robot_name = robot_name_ranks(problem)
@@ -65,4 +71,15 @@ def solve(
 
         return rank
 
-    return run_ranked(problem, settings, "priority", ranking, metrics={"rule": rule})
+    def urgency(ready: Ready) -> list[np.ndarray]:
+        start = np.maximum(ready.start, ready.robot_free)
+        if rule == "est":
+            return [start, np.maximum(ready.finish, start + ready.min_duration)]
+        if rule == "spt":
+            return [start, ready.min_duration]
+        if rule == "edd":
+            return [start, ready.deadline]
+        return [start, -tail[ready.task]]
+
+    return run_ranked(problem, settings, "priority", ranking, metrics={"rule": rule}, urgency=urgency)
+

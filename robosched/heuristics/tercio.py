@@ -38,21 +38,28 @@ from scipy import sparse
 from robosched.errors import require
 from robosched.heuristics.common import TIME_LIMIT_MESSAGE, heuristic_result, past
 from robosched.heuristics.temporal_list import (
+    STN,
     Candidates,
     TemporalListScheduler,
     by_columns,
     failure_refusal,
     lower_bound,
+    problem_stn,
     timed_out,
 )
+from robosched.heuristics.temporal_window import Ready
 from robosched.problems import Schedule, TemporalProblem
 from robosched.result import Result
 from robosched.settings import SolveSettings
-from robosched.stn import STNTimeoutError, TemporalSTN
+from robosched.stn import STNTimeoutError
 from robosched.threads import reset_highs_scheduler
 
 #: the share of the time left that one allocation MILP may use (the rest sequences it)
 ALLOCATION_SHARE = 0.5
+#: cvxpy's work around a HiGHS solve (canonicalising, unpacking the solution), outside
+#: HiGHS's time limit, in multiples of the model's build time (measured: 3 s to build and
+#: 9 s around a 5 s solve at 10,000 tasks x 200 robots)
+SOLVE_OVERHEAD = 3.0
 
 
 @contextlib.contextmanager
@@ -145,16 +152,26 @@ class AllocationMILP:
 
 
 def sequence(
-    problem: TemporalProblem, alloc: dict[str, str], deadline: float | None = None, base: TemporalSTN | None = None
+    problem: TemporalProblem, alloc: dict[str, str], deadline: float | None = None, base: STN | None = None
 ) -> tuple[Schedule | None, str]:
     """Sequence an allocation in STN order; (schedule, "") or (None, why it failed,
     :data:`TIME_LIMIT_MESSAGE` when ``deadline`` came first). ``base``: the problem's STN,
-    copied instead of computed again."""
+    copied instead of computed again (its class picks the core). At scale the window keeps
+    the tasks whose own robot lets them start first."""
 
     def key(c: Candidates) -> list[np.ndarray]:
         return [c.est_start, c.deadline, c.est_finish, c.task]
 
-    out = TemporalListScheduler(problem, allocation=alloc, base=base).run(by_columns(key), deadline)
+    sched = TemporalListScheduler(problem, allocation=alloc, base=base)
+    own = np.array([sched.robot_pos[alloc[t]] if t in alloc else -1 for t in sched.task_ids], dtype=np.int64)
+
+    def urgency(ready: Ready) -> list[np.ndarray]:
+        robot = own[ready.task]
+        free = np.where(robot >= 0, sched.robot_free()[np.maximum(robot, 0)], ready.robot_free)
+        return [np.maximum(ready.start, free), ready.deadline, ready.finish]
+
+    sched.urgency = urgency
+    out = sched.run(by_columns(key), deadline)
     return out.schedule, out.message
 
 
@@ -177,7 +194,7 @@ def solve(
         return refused
     deadline = settings.deadline()
     try:
-        base = TemporalSTN.from_problem(problem, deadline=deadline)
+        base = problem_stn(problem, deadline=deadline)
     except STNTimeoutError:
         return timed_out(problem, "tercio", t0)
     bound = lower_bound(problem, base)
@@ -185,7 +202,9 @@ def solve(
         return heuristic_result(
             problem, "tercio", None, t0, message=sequence(problem, {})[1] or "temporal constraints inconsistent"
         )
+    built = time.perf_counter()
     model = AllocationMILP(problem, threads=settings.threads, seed=settings.seed)
+    overhead = SOLVE_OVERHEAD * (time.perf_counter() - built)
     best: Schedule | None = None
     best_ms = math.inf
     last_reason = TIME_LIMIT_MESSAGE
@@ -200,7 +219,8 @@ def solve(
             break
         # the allocation gets a share of what is left, so its sequencing has time too
         # (HiGHS may take all of it to prove a large allocation's optimum)
-        alloc, workload, proven = model.solve(left * ALLOCATION_SHARE)
+        # HiGHS's limit leaves room for cvxpy's own work around it (seconds at scale)
+        alloc, workload, proven = model.solve(max(left * ALLOCATION_SHARE - overhead, 0.0))
         if alloc is None:
             if not (model.stopped or past(deadline)):
                 last_reason = last_reason if iterations else "no allocation found"
