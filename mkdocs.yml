@@ -57,6 +57,7 @@ nav:
       - Coalition exact models: studies/coalition-exact.md
       - DBGM protocol: studies/dbgm.md
       - Transport exact models: studies/transport-exact.md
+      - Learned temporal dispatcher: studies/temporal-dispatch.md
       - Classic job shops: studies/transport-classic.md
       - Transport DQN: studies/transport-dqn.md
       - Execution under disturbances: studies/execution-robustness.md

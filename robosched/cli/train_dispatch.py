@@ -14,8 +14,11 @@ import typer
 from robosched.cli.train import DEFAULT_CACHE, jobs_option
 from robosched.cli.train_temporal import parse_sizes
 
-#: the experts the shipped dispatcher was trained on (ScheduleNet small to large, and xl)
-DISPATCH_SIZES = "small:120,medium:60,large:30,xl:12"
+#: the experts the shipped dispatcher was trained on (ScheduleNet small to large; CP-SAT's xl schedules at 2 s were
+#: worse than the dispatcher's own, and imitating them made it worse on xl)
+DISPATCH_SIZES = "small:120,medium:60,large:30"
+DEFAULT_OUT = Path("temporal_dispatch.pt")
+CACHE = Path(DEFAULT_CACHE)
 
 
 def train_dispatch(
@@ -70,29 +73,29 @@ def train_dispatch(
     return history
 
 
+def temporal_dispatch(
+    out: Annotated[Path, typer.Option("--out", "-o", help="Checkpoint to write (and OUT.png).")] = DEFAULT_OUT,
+    sizes: str = typer.Option(DISPATCH_SIZES, "--sizes", help="Expert instances, PRESET:COUNT,..."),
+    epochs: int = typer.Option(12, "--epochs", help="Passes over the expert decisions."),
+    seed: int = typer.Option(0, "--seed", help="Seeds instances, initialisation and shuffling."),
+    cache: Annotated[Path, typer.Option("--cache", help="Folder for cached expert schedules.")] = CACHE,
+    expert_time: float = typer.Option(2.0, "--expert-time", help="CP-SAT deterministic time per instance."),
+    jobs: int | None = typer.Option(None, "--jobs", "-j", help="Parallel processes solving experts [default: 2]."),
+    lr: float = typer.Option(3e-3, "--lr", help="Adam learning rate."),
+    hidden: int = typer.Option(32, "--hidden", help="Width of the pair encoder and the head."),
+    improve_rounds: int = typer.Option(1, "--improve-rounds", help="Self-improvement rounds: noisy rollouts "
+                                       "shorter than the expert's become the targets."),
+    improve_samples: int = typer.Option(8, "--improve-samples", help="Noisy rollouts per instance and round."),
+) -> None:
+    """Train the learned temporal dispatcher (method dispatch).
+
+    By imitation of CP-SAT schedules on several sizes, then self-improvement.
+    """
+    train_dispatch(out, sizes=sizes, epochs=epochs, seed=seed, cache=cache, expert_time=expert_time,
+                   workers=jobs_option(jobs, None), lr=lr, hidden=hidden, improve_rounds=improve_rounds,
+                   improve_samples=improve_samples)
+
+
 def register(group: typer.Typer) -> None:
-    """Add ``temporal-dispatch`` to the ``train`` group."""
-
-    @group.command("temporal-dispatch")
-    def temporal_dispatch(
-        out: Annotated[Path, typer.Option("--out", "-o", help="Checkpoint to write (and OUT.png).")] = Path(
-            "temporal_dispatch.pt"),
-        sizes: str = typer.Option(DISPATCH_SIZES, "--sizes", help="Expert instances, PRESET:COUNT,..."),
-        epochs: int = typer.Option(12, "--epochs", help="Passes over the expert decisions."),
-        seed: int = typer.Option(0, "--seed", help="Seeds instances, initialisation and shuffling."),
-        cache: Annotated[Path, typer.Option("--cache", help="Folder for cached expert schedules.")] = Path(DEFAULT_CACHE),
-        expert_time: float = typer.Option(2.0, "--expert-time", help="CP-SAT deterministic time per instance."),
-        jobs: int | None = typer.Option(None, "--jobs", "-j", help="Parallel processes solving experts [default: 2]."),
-        lr: float = typer.Option(3e-3, "--lr", help="Adam learning rate."),
-        hidden: int = typer.Option(32, "--hidden", help="Width of the pair encoder and the head."),
-        improve_rounds: int = typer.Option(1, "--improve-rounds", help="Self-improvement rounds: noisy rollouts "
-                                           "shorter than the expert's become the targets."),
-        improve_samples: int = typer.Option(8, "--improve-samples", help="Noisy rollouts per instance and round."),
-    ) -> None:
-        """Train the learned temporal dispatcher (method dispatch).
-
-        By imitation of CP-SAT schedules on several sizes, then self-improvement.
-        """
-        train_dispatch(out, sizes=sizes, epochs=epochs, seed=seed, cache=cache, expert_time=expert_time,
-                       workers=jobs_option(jobs, None), lr=lr, hidden=hidden, improve_rounds=improve_rounds,
-                       improve_samples=improve_samples)
+    """Add ``temporal-dispatch`` (:func:`temporal_dispatch`) to the ``train`` group."""
+    group.command("temporal-dispatch")(temporal_dispatch)

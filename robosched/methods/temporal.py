@@ -109,7 +109,7 @@ SPECS: tuple[MethodSpec, ...] = (
          Option("window", "int", 24, "ready tasks scored per decision (the most urgent)", minimum=1),
          Option("per_task", "int", 6, "robots scored per task (those that finish it first)", minimum=1)),
         notes="per-decision cost grows with the window, not with n^2; trained by imitation of CP-SAT on ScheduleNet "
-        "small to large and xl, then self-improvement ([learned dispatcher](studies/temporal-dispatch.md))",
+        "small to large, then a round of self-improvement ([learned dispatcher](studies/temporal-dispatch.md))",
     ),
     MethodSpec(
         "temporal", "gnn+cpsat", "the GNN schedule at once, then CP-SAT from it",

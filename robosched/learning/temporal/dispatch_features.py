@@ -117,10 +117,22 @@ def _firsts(sorted_keys: np.ndarray) -> np.ndarray:
     return np.flatnonzero(np.concatenate(([True], sorted_keys[1:] != sorted_keys[:-1])))
 
 
+def _window(task: np.ndarray, start: np.ndarray, slack: np.ndarray, window: int) -> np.ndarray:
+    """Positions (ascending) of the window's tasks: the least-slack third (a deadline task
+    whose start proximity keeps pushing back must still be seen before its deadline
+    passes), then the earliest starts (ties: the least slack)."""
+    urgent = np.lexsort((task, start, slack))[:window // 3]
+    urgent = urgent[np.isfinite(slack[urgent])]
+    rest = np.ones(len(task), dtype=bool)
+    rest[urgent] = False
+    early = np.flatnonzero(rest)[np.lexsort((task[rest], slack[rest], start[rest]))[:window - len(urgent)]]
+    return np.sort(np.concatenate([urgent, early]))
+
+
 def select(cands: Candidates, window: int = WINDOW, per_task: int = PER_TASK) -> np.ndarray:
-    """The rows of ``cands`` to score: the ``window`` ready tasks that can start earliest
-    (ties: the least slack), each with the ``per_task`` robots that finish it first (ties:
-    the table's order). Sorted by task, then by earliest finish."""
+    """The rows of ``cands`` to score: the ``window`` most urgent ready tasks (:func:`_window`),
+    each with the ``per_task`` robots that finish it first (ties: the table's order).
+    Sorted by task, then by earliest finish."""
     if not len(cands):
         return np.zeros(0, dtype=np.int64)
     task = cands.task
@@ -130,7 +142,7 @@ def select(cands: Candidates, window: int = WINDOW, per_task: int = PER_TASK) ->
     if len(first) > window:
         start = np.minimum.reduceat(cands.est_start[by_task], first)
         slack = np.minimum.reduceat((cands.deadline - cands.est_finish)[by_task], first)
-        keep = np.sort(np.lexsort((task[by_task[first]], slack, start))[:window])
+        keep = _window(task[by_task[first]], start, slack, window)
         starts, sizes = first[keep], sizes[keep]
         by_task = by_task[np.repeat(starts - np.cumsum(sizes) + sizes, sizes) + np.arange(int(sizes.sum()))]
         first = np.cumsum(sizes) - sizes

@@ -1,0 +1,127 @@
+"""The learned dispatcher (``dispatch``) at warehouse scale and on the ScheduleNet sizes.
+
+Why: the dispatcher's promise is a greedy rollout whose per-decision cost does not grow
+with n^2, with schedules close to the best known. This script measures both in one run:
+
+* scale: the presets given to ``--scale`` (``--instances`` each, generator seed
+  ``--seed``), every method of ``--methods`` at ``--time-limit``, plus CP-SAT at
+  ``--cpsat-time`` on the presets of ``--cpsat-on``; the best known is the best makespan
+  of this run, and item 4's bound (:func:`~robosched.analysis.temporal_bounds.makespan_lower_bound`)
+  gives the gap;
+* ScheduleNet: the presets of ``--small`` (``--small-instances`` each), ``dispatch``,
+  ``gnn`` and ``edf`` at 30 s: solved share, makespan over the best of the three on the
+  instances all three solve, mean time.
+
+    nice .venv/bin/python benchmarks/temporal_dispatch.py
+
+writes ``benchmarks/results/temporal_dispatch.csv`` (one row per instance and method) and
+``temporal_dispatch.md`` (the two tables).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from robosched.analysis.temporal_bounds import makespan_lower_bound
+from robosched.generators import generate
+from robosched.solve import solve
+
+RESULTS = Path(__file__).resolve().parent / "results"
+FIELDS = ["part", "preset", "instance", "tasks", "robots", "method", "status", "makespan", "runtime_s", "bound",
+          "best_known", "ratio_to_best", "gap_to_bound_pct"]
+
+
+def run_rows(part: str, preset: str, problems: list, methods: list[tuple[str, float]], bound: bool) -> list[dict]:
+    """One row per (instance, method), with the best known of this run and the bound's gap."""
+    rows = []
+    for p in problems:
+        lb = makespan_lower_bound(p, time_limit=10.0).value if bound else None
+        mine = []
+        for method, limit in methods:
+            r = solve(p, method, time_limit=limit, threads=1)
+            mine.append({"part": part, "preset": preset, "instance": p.name, "tasks": len(p.tasks),
+                         "robots": len(p.robots), "method": method, "status": str(r.status),
+                         "makespan": r.objective, "runtime_s": round(r.runtime_s, 3), "bound": lb})
+            print(preset, p.name, method, r.status, r.objective, f"{r.runtime_s:.2f} s", flush=True)
+        best = min((x["makespan"] for x in mine if x["makespan"] is not None), default=None)
+        for x in mine:
+            x["best_known"] = best
+            x["ratio_to_best"] = round(x["makespan"] / best, 4) if x["makespan"] is not None and best else None
+            x["gap_to_bound_pct"] = (round(100 * (x["makespan"] / lb - 1), 1)
+                                     if x["makespan"] is not None and lb else None)
+        rows += mine
+    return rows
+
+
+def scale_table(rows: list[dict]) -> list[str]:
+    out = ["| preset | method | solved | makespan / best known | gap to bound | mean time (s) |",
+           "|---|---|---|---|---|---|"]
+    for preset in dict.fromkeys(r["preset"] for r in rows):
+        for method in dict.fromkeys(r["method"] for r in rows if r["preset"] == preset):
+            sel = [r for r in rows if r["preset"] == preset and r["method"] == method]
+            done = [r for r in sel if r["makespan"] is not None]
+            ratio = f"{np.mean([r['ratio_to_best'] for r in done]):.3f}" if done else "-"
+            gaps = [r["gap_to_bound_pct"] for r in done if r["gap_to_bound_pct"] is not None]
+            gap = f"{np.mean(gaps):.1f}%" if gaps else "-"
+            out.append(f"| {preset} | {method} | {len(done)}/{len(sel)} | {ratio} | {gap} | "
+                       f"{np.mean([r['runtime_s'] for r in sel]):.2f} |")
+    return out
+
+
+def small_table(rows: list[dict]) -> list[str]:
+    out = ["| preset | method | solved | makespan / best of the three (all solved) | mean time (s) |",
+           "|---|---|---|---|---|"]
+    for preset in dict.fromkeys(r["preset"] for r in rows):
+        sel = [r for r in rows if r["preset"] == preset]
+        methods = list(dict.fromkeys(r["method"] for r in sel))
+        common = [i for i in dict.fromkeys(r["instance"] for r in sel)
+                  if all(r["makespan"] is not None for r in sel if r["instance"] == i)]
+        for method in methods:
+            mine = [r for r in sel if r["method"] == method]
+            ratios = [r["ratio_to_best"] for r in mine if r["instance"] in common]
+            ratio = f"{np.mean(ratios):.3f} ({len(common)})" if ratios else "-"
+            solved = sum(r["makespan"] is not None for r in mine)
+            out.append(f"| {preset} | {method} | {solved}/{len(mine)} | {ratio} | "
+                       f"{np.mean([r['runtime_s'] for r in mine]):.2f} |")
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--scale", default="t1k-r50,t2k-r100,t10k-r200")
+    ap.add_argument("--instances", type=int, default=2)
+    ap.add_argument("--methods", default="dispatch,edf,priority")
+    ap.add_argument("--time-limit", type=float, default=60.0)
+    ap.add_argument("--cpsat-on", default="t1k-r50")
+    ap.add_argument("--cpsat-time", type=float, default=60.0)
+    ap.add_argument("--small", default="small,medium,large")
+    ap.add_argument("--small-instances", type=int, default=10)
+    ap.add_argument("--seed", type=int, default=900)
+    args = ap.parse_args()
+    rows: list[dict] = []
+    for preset in filter(None, args.scale.split(",")):
+        methods = [(m, args.time_limit) for m in args.methods.split(",")]
+        if preset in args.cpsat_on.split(","):
+            methods.append(("cpsat", args.cpsat_time))
+        rows += run_rows("scale", preset, generate("temporal", preset, args.instances, seed=args.seed), methods, True)
+    scale_rows = list(rows)
+    for preset in filter(None, args.small.split(",")):
+        problems = generate("temporal", preset, args.small_instances, seed=args.seed)
+        rows += run_rows("schedulenet", preset, problems, [("dispatch", 30.0), ("gnn", 30.0), ("edf", 30.0)], False)
+    RESULTS.mkdir(exist_ok=True)
+    with open(RESULTS / "temporal_dispatch.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+    text = ["## Scale", "", *scale_table(scale_rows), "", "## ScheduleNet sizes", "",
+            *small_table([r for r in rows if r["part"] == "schedulenet"]), ""]
+    (RESULTS / "temporal_dispatch.md").write_text("\n".join(text), encoding="utf-8")
+    print("\n".join(text))
+
+
+if __name__ == "__main__":
+    main()
