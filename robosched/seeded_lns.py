@@ -125,12 +125,11 @@ def solve(
     schedule: Schedule = settings.warm_start if first is None else first.schedule  # type: ignore[assignment]
     start_s = time.perf_counter() - t0
     bound = makespan_lower_bound(problem, time_limit=max(0.05, min(settings.left(), BOUND_SHARE * settings.time_limit)))
-    t_lns = time.perf_counter()
     out = _search(problem, settings, schedule, bound.value, workers, cluster, neighbourhood_size, sub_time_limit,
                   choose)
     start_obj = max(a.end for a in schedule.assignments)
     trace = [TracePoint(start_s, float(start_obj), bound.value, f"start:{start_name}")]
-    trace += [TracePoint(t_lns - t0 + s, float(m), bound.value, "lns") for s, m in out.trace[1:]]
+    trace += [TracePoint(s, float(m), bound.value, "lns") for s, m in out.trace[1:]]
     optimal = out.makespan <= bound.value
     metrics: dict[str, Any] = {
         "start": start_name, "start_s": start_s, "start_makespan": start_obj, "bound_parts": dict(bound.parts),
@@ -160,7 +159,7 @@ def _search(problem: TemporalProblem, settings: SolveSettings, schedule: Schedul
             slots, _ = engine.slots()
             workers = max(workers, slots or workers)
         return improve(problem, schedule, time_limit=left, seed=settings.seed, bound=bound, choose=choose,
-                       engine=engine, workers=workers, size=size, sub_time_limit=sub_limit)
+                       engine=engine, workers=workers, size=size, sub_time_limit=sub_limit, started=settings.started)
 
 
 __all__ = ["DEFAULT_START", "METHOD", "solve"]

@@ -63,8 +63,8 @@ Choose = Callable[[ScheduleView, int, random.Random], "Neighbourhood | None"]
 
 @dataclass
 class LnsOutcome:
-    """The best schedule, its makespan, the trace of lower makespans ((seconds since the
-    search began, makespan), the start first) and the search's counters."""
+    """The best schedule, its makespan, the trace of lower makespans ((seconds on the
+    caller's clock, makespan), the start first) and the search's counters."""
 
     schedule: Schedule
     makespan: int
@@ -124,7 +124,7 @@ class _Search:
                 return nb, sub
         return None
 
-    def merge(self, nb: Neighbourhood, sub: SubProblem, sol: SubSolution, limit: float, alone: bool) -> None:
+    def merge(self, nb: Neighbourhood, sub: SubProblem, sol: SubSolution, limit: float) -> None:
         """Apply ``sol`` to the incumbent if it validates and is not worse; score its kind."""
         self.out.rounds += 1
         self.out.closed += sol.optimal
@@ -212,6 +212,7 @@ def improve(
     size: int = DEFAULT_SIZE,
     sub_time_limit: float = SUB_LIMIT_S,
     kinds: tuple[str, ...] = KINDS,
+    started: float | None = None,
 ) -> LnsOutcome:
     """Improve ``schedule`` (complete and valid for ``problem``) by neighbourhood search
     for ``time_limit`` seconds.
@@ -235,6 +236,11 @@ def improve(
         it solves at once; ``None``: one at a time, in this process.
     size, sub_time_limit
         The neighbourhoods' first size in tasks, and CP-SAT's seconds per sub-model.
+    kinds
+        The neighbourhood kinds the adaptive choice draws from.
+    started
+        The :func:`time.perf_counter` value the trace counts from (default: now; a
+        method passes its own clock's start, so the trace is on it).
 
     Returns
     -------
@@ -242,6 +248,7 @@ def improve(
         The best schedule (validated; never worse than ``schedule``) and the trace.
     """
     t0 = time.perf_counter()
+    clock = t0 if started is None else started
     if validate(problem, schedule):
         raise InputError("schedule", "the neighbourhood search needs a complete, valid schedule to start from")
     unknown = sorted(set(kinds) - set(PROPOSERS))
@@ -249,12 +256,12 @@ def improve(
         raise InputError("kinds", f"unknown neighbourhood kind(s) {unknown}; known: {', '.join(PROPOSERS)}")
     index = ProblemIndex.of(problem)
     view = ScheduleView.of(index, schedule)
-    out = LnsOutcome(schedule, view.makespan, [(0.0, view.makespan)])
+    out = LnsOutcome(schedule, view.makespan, [(t0 - clock, view.makespan)])
     rng = random.Random(seed)
     target = None if bound is None else math.ceil(bound - 1e-9)
     search = _Search(index, view, out, rng, AdaptiveChooser(rng, tuple(kinds)), choose,
                      {k: max(MIN_SIZE, int(size)) for k in (*kinds, "custom")},
-                     decoder.compile_problem(problem) if decoder.supported(problem) else None, t0, target)
+                     decoder.compile_problem(problem) if decoder.supported(problem) else None, clock, target)
     search._take(search._settled(schedule), None)
     _loop(search, engine or InlineEngine(), max(1, workers) if engine is not None else 1,
           t0 + float(time_limit), float(sub_time_limit))
@@ -275,7 +282,7 @@ def _loop(search: _Search, engine: Engine, workers: int, deadline: float, sub_li
                 sol = fut.result()
             except Exception:  # a worker lost: a round without a result
                 sol = SubSolution(status="ERROR")
-            search.merge(nb, sub, sol, limit, alone=not pending)
+            search.merge(nb, sub, sol, limit)
 
     while True:
         left = deadline - time.perf_counter()
