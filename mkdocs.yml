@@ -3,6 +3,8 @@ site_description: Optimisation-first scheduling for teams of robots
 docs_dir: docs
 site_dir: site
 strict: true
+exclude_docs: |
+  *.py
 theme:
   name: readthedocs
   navigation_depth: 3
@@ -20,6 +22,7 @@ plugins:
         python:
           paths: [.]
           options:
+            extensions: [docs/griffe_shared.py]
             docstring_style: numpy
             show_source: false
             show_root_heading: true

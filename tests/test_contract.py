@@ -163,9 +163,9 @@ def test_default_threads_are_explicit(temporal_tiny, monkeypatch) -> None:
     seen = {}
     real = cp_temporal.solve_model
 
-    def spy(*args, **kwargs):
-        seen["threads"] = kwargs.get("threads")
-        return real(*args, **kwargs)
+    def spy(built, settings=None, **kwargs):
+        seen["threads"] = kwargs.get("threads") if settings is None else settings.threads
+        return real(built, settings, **kwargs)
 
     monkeypatch.setattr(cp_temporal, "solve_model", spy)
     solve(temporal_tiny, "cpsat", time_limit=10)

@@ -42,12 +42,14 @@ from robosched.analysis.coalition import (
     presolve_infeasible,
     solution_from_schedule,
 )
-from robosched.analysis.temporal import remaining, with_setup_time
+from robosched.analysis.temporal import with_setup_time
+from robosched.docstrings import shared
 from robosched.errors import InputError
 from robosched.formulations.cpsat.record import MakespanRecord
 from robosched.formulations.cpsat.run import (
     is_maximization,
     model_fingerprint,
+    model_run,
     objective_changed,
     objective_fingerprint,
     objective_on_solution,
@@ -290,16 +292,10 @@ def add_hint(cm: CoalitionCpModel, schedule: Schedule) -> list[str]:
     return notes
 
 
+@shared(passthrough="CP-SAT parameters over :data:`DEFAULT_PARAMETERS`", read="the teams and starts",
+        source="CP-SAT's solution")
 def solve_model(
-    cm: CoalitionCpModel,
-    *,
-    time_limit: float = 10.0,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
-    log_callback: Any = None,
-    method: str = "cpsat",
-    **params: Any,
+    cm: CoalitionCpModel, settings: SolveSettings | None = None, *, method: str = "cpsat", **options: Any
 ) -> Result:
     """Solve a (possibly user-modified) built model through the shared CP-SAT run layer;
     extra keyword arguments are CP-SAT parameters (e.g. ``relative_gap_limit=0.01``).
@@ -314,28 +310,21 @@ def solve_model(
     Parameters
     ----------
     cm
-        The model from :func:`build`, possibly extended.
-    time_limit, seed, threads, log, log_callback
-        CP-SAT's seconds, random seed, workers, log switch and log-line callback, as
-        :func:`robosched.formulations.cpsat.run.run` documents them.
+        The model from :func:`build`, possibly extended (hinted by :func:`add_hint`).
+    {settings}
     method
         The method name the result reports.
-    **params
-        CP-SAT parameters.
+    {run_options}
 
-    Returns
-    -------
-    Result
-        The model as solved, with the teams and starts read from CP-SAT's solution.
+    {solved}
     """
     from robosched.contract import enforce
-    from robosched.problems.common import check_time_limit
 
-    time_limit = check_time_limit(time_limit, "time_limit")
+    _, run_keywords = model_run(settings, options)
     custom = objective_changed(cm.model, cm.objective_fingerprint)
     out = run(
-        cm.model, time_limit=time_limit, seed=seed, threads=threads, log=log, log_callback=log_callback,
-        divisor=1 if custom else cm.scale.divisor, defaults=DEFAULT_PARAMETERS, options=params, source=method,
+        cm.model, **run_keywords, divisor=1 if custom else cm.scale.divisor, defaults=DEFAULT_PARAMETERS,
+        options=options, source=method,
     )
     schedule = None
     status, message, bound = out.status, out.message, out.bound
@@ -405,8 +394,5 @@ def solve(
     if settings.warm_start is not None:
         cm.notes.extend(add_hint(cm, settings.warm_start))
     t_solver = time.perf_counter()
-    result = solve_model(
-        cm, time_limit=remaining(settings.time_limit, t0), seed=settings.seed, threads=settings.threads,
-        log=settings.log, **options,
-    )
+    result = solve_model(cm, settings.rest(), **options)
     return with_setup_time(result, t0, t_solver)

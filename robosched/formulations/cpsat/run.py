@@ -39,6 +39,7 @@ from ortools.sat.python import cp_model
 from robosched import progress
 from robosched.errors import InputError, closest
 from robosched.result import Status, TracePoint
+from robosched.settings import SolveSettings, run_settings
 from robosched.threads import resolve_threads
 
 # options that are not SatParameters fields but CP-SAT text-format parameter strings
@@ -383,6 +384,22 @@ def run(
     return CpOutcome(status, code, name, objective, bound, runtime, message, tuple(points), solver, interrupted, hint)
 
 
+def model_run(
+    settings: SolveSettings | None, options: dict[str, Any], *, warm_start: bool = False
+) -> tuple[SolveSettings, dict[str, Any]]:
+    """What a built CP-SAT model's ``solve_model`` runs with: the settings
+    (:func:`robosched.settings.run_settings`, which takes them out of ``options``) and the
+    keywords of :func:`run` for them, ``log_callback`` included (a callable given each line
+    of CP-SAT's log, read from ``options`` too: it is no :class:`SolveSettings` field).
+    What stays in ``options`` is CP-SAT's parameters."""
+    run_with = run_settings(settings, options, warm_start=warm_start)
+    keywords = {
+        "time_limit": run_with.time_limit, "seed": run_with.seed, "threads": run_with.threads, "log": run_with.log,
+        "log_callback": options.pop("log_callback", None),
+    }
+    return run_with, keywords
+
+
 def _solve_stoppable(solver: cp_model.CpSolver, model: cp_model.CpModel, rec: _Recorder) -> Any:
     """``solver.solve`` in a worker thread, stoppable through :mod:`robosched.progress`.
 
@@ -474,6 +491,7 @@ __all__ = [
     "lattice_bound",
     "lattice_value",
     "model_fingerprint",
+    "model_run",
     "objective_changed",
     "objective_fingerprint",
     "objective_on_solution",

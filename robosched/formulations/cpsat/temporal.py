@@ -37,9 +37,11 @@ from robosched.analysis.temporal import (
     safe_horizon,
     with_setup_time,
 )
+from robosched.docstrings import shared
 from robosched.formulations.cpsat.run import (
     CpOutcome,
     is_maximization,
+    model_run,
     objective_changed,
     objective_on_solution,
     run,
@@ -61,17 +63,9 @@ HORIZON_GROWTHS = 3
 MAX_GROWN_HORIZON = 2**40
 
 
-def solve_model(
-    built: TemporalCpModel,
-    *,
-    time_limit: float = 10.0,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
-    log_callback: Any = None,
-    warm_start: Schedule | None = None,
-    **options: Any,
-) -> Result:
+@shared(passthrough="CP-SAT parameters (e.g. ``relative_gap_limit=0.01``)", read="the task starts",
+        source="CP-SAT's solution")
+def solve_model(built: TemporalCpModel, settings: SolveSettings | None = None, **options: Any) -> Result:
     """Solve a (possibly user-modified) built model through the shared CP-SAT run layer.
 
     Objective and bound are the *model's*: the makespan, unless the user replaced the
@@ -83,31 +77,24 @@ def solve_model(
     is safe for the instance only, not for the additions: a proof of infeasibility
     within it makes the horizon grow (:data:`HORIZON_GROWTH`) and CP-SAT run again in
     the time left, and where none is found the result is ``unknown`` with the reason.
-    ``warm_start`` hints a model that has no hint yet (``metrics["warm_start"]`` says
-    whether CP-SAT took it); if CP-SAT finds nothing and it is valid, it is returned
-    with ``source="warm_start"``.
+    The warm start (``settings.warm_start``, or the keyword ``warm_start``) hints a model
+    that has no hint yet (``metrics["warm_start"]`` says whether CP-SAT took it); if
+    CP-SAT finds nothing and it is valid, it is returned with ``source="warm_start"``.
 
     Parameters
     ----------
     built
         The model from :func:`build`, possibly extended.
-    time_limit, seed, threads, log, log_callback
-        CP-SAT's seconds, random seed, workers, log switch and log-line callback, as
-        :func:`robosched.formulations.cpsat.run.run` documents them.
-    warm_start
-        A schedule to hint, where the model has no hint yet.
-    **options
-        CP-SAT parameters (e.g. ``relative_gap_limit=0.01``).
+    {settings}
+        Its warm start, or the run keyword ``warm_start``, is read as above.
+    {run_options}
 
-    Returns
-    -------
-    Result
-        The model as solved, with the task starts read from CP-SAT's solution.
+    {solved}
     """
     from robosched.contract import enforce
-    from robosched.problems.common import check_time_limit
 
-    time_limit = check_time_limit(time_limit, "time_limit")
+    run_with, run_keywords = model_run(settings, options, warm_start=True)
+    time_limit, warm_start = run_with.time_limit, run_with.warm_start
     if warm_start is not None:
         from robosched.identity import check_warm_start
 
@@ -118,10 +105,7 @@ def solve_model(
     changed = built.changed()
 
     def solve_once(limit: float) -> CpOutcome:
-        return run(
-            built.model, time_limit=limit, seed=seed, threads=threads, log=log, log_callback=log_callback,
-            options=options, source=METHOD,
-        )
+        return run(built.model, **{**run_keywords, "time_limit": limit}, options=options, source=METHOD)
 
     out = solve_once(time_limit)
     grown = ""
@@ -265,12 +249,8 @@ def solve(
         first_options = lns_alone_options()
     result = solve_model(
         built,
-        time_limit=lns_s or remaining(settings.time_limit, t0),
-        seed=settings.seed,
-        threads=settings.threads,
-        log=settings.log,
+        settings.stage(lns_s or remaining(settings.time_limit, t0), warm_start=settings.warm_start),
         log_callback=log_callback,
-        warm_start=settings.warm_start,
         **solver_options,
         **first_options,
     )

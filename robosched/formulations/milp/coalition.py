@@ -43,6 +43,7 @@ from robosched.analysis.coalition import (
     presolve_infeasible,
     solution_from_schedule,
 )
+from robosched.docstrings import shared
 from robosched.errors import InputError
 from robosched.formulations.deadline import BuildTimeout, Deadline, deadline_of, families, timeout_result
 from robosched.formulations.milp.common import (
@@ -55,8 +56,7 @@ from robosched.formulations.milp.common import (
 )
 from robosched.problems.coalition import CoalitionProblem
 from robosched.result import Result, Status, TracePoint
-from robosched.settings import SolveSettings
-from robosched.threads import resolve_threads
+from robosched.settings import SolveSettings, run_settings
 
 
 def _precedence_closure(problem: CoalitionProblem) -> set[tuple[str, str]]:
@@ -248,6 +248,7 @@ FAMILIES: tuple[tuple[str, Callable[[_Build], None]], ...] = families(
 )
 
 
+@shared()
 def build(
     problem: CoalitionProblem,
     horizon_: int | None = None,
@@ -265,6 +266,10 @@ def build(
     so the model's objective equals the validator's objective of the schedule. The caller
     fixes the team and start (and sets ``model.fixed``).
 
+    The deadline is checked between the families and every few rows of the
+    disjunctions, and the build stops at once where their row count times
+    :data:`ROW_COST_S` exceeds the time left.
+
     Parameters
     ----------
     problem
@@ -273,18 +278,9 @@ def build(
         The big-M horizon; ``None``: a provably safe one.
     fixed_robots
         Task id -> the robots that do it, for tasks whose team is given.
-    deadline
-        A ``time.perf_counter()`` time (or a
-        :class:`~robosched.formulations.deadline.Deadline`) checked between the families
-        and every few rows of the disjunctions; the build also stops at once where their
-        row count times :data:`ROW_COST_S` exceeds the time left. Past it the build raises
-        :class:`~robosched.formulations.deadline.BuildTimeout` (a method's time limit
-        counts the build). ``None``: the build runs to the end.
+    {deadline}
 
-    Returns
-    -------
-    pyomo.environ.ConcreteModel
-        The model, for a user to extend before :func:`solve_model`.
+    {pyomo_model}
     """
     if not isinstance(problem, CoalitionProblem):
         raise InputError("problem", f"expected a coalition problem, got {type(problem).__name__}")
@@ -361,11 +357,7 @@ def solve(
             notes.append("warm start incomplete; greedy MIP start used instead")
     if start is None:
         start = greedy(problem)
-    remaining = max(0.05, settings.time_limit - (time.perf_counter() - t0))  # the limit covers building the model
-    result = solve_model(
-        m, start=start, time_limit=remaining, seed=settings.seed, threads=settings.threads, log=settings.log,
-        solver=solver, **options,
-    )
+    result = solve_model(m, settings.rest(), start=start, solver=solver, **options)  # the limit covers the build
     return replace(
         result,
         runtime_s=time.perf_counter() - t0,
@@ -373,14 +365,12 @@ def solve(
     )
 
 
+@shared(passthrough="the solver's options", read="the teams and starts", source="the MILP's values")
 def solve_model(
     m: pyo.ConcreteModel,
+    settings: SolveSettings | None = None,
     *,
     start: tuple[dict[str, Team], dict[str, int]] | None = None,
-    time_limit: float = 10.0,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
     solver: str = "highs",
     method: str = "milp",
     trace_bounds: bool = True,
@@ -396,24 +386,20 @@ def solve_model(
     ----------
     m
         The model from :func:`build`, possibly extended.
+    {settings}
     start
         ``(teams, starts)`` for every task, as a MIP start; ``None``: none.
-    time_limit, seed, threads, log, solver, trace_bounds
-        The solver's seconds, random seed, threads, log switch, Pyomo name and bound tracing, as
+    solver, trace_bounds
+        The Pyomo solver's name and the bound tracing, as
         :func:`robosched.formulations.milp.common.solve_pyomo` documents them.
     method
         The method name the result reports.
-    **options
-        Solver options.
+    {run_options}
 
-    Returns
-    -------
-    Result
-        The model as solved, with the teams and starts read from the MILP's values.
+    {solved}
     """
-    from robosched.problems.common import check_time_limit
-
-    time_limit = check_time_limit(time_limit, "time_limit")
+    run_with = run_settings(settings, options)
+    time_limit = run_with.time_limit
     problem: CoalitionProblem = m.problem
     t0 = time.perf_counter()
     if start is not None:
@@ -424,10 +410,10 @@ def solve_model(
         m,
         solver=solver,
         time_limit=time_limit,
-        threads=resolve_threads(threads),
-        seed=seed,
+        threads=run_with.threads,
+        seed=run_with.seed,
         warm_start=start is not None,
-        log=log,
+        log=run_with.log,
         # the standard objective lies on a lattice of step 1/divisor: a gap below half a
         # step is a proof; a user's objective gets no such assumption
         abs_gap=None if custom else 0.5 / sc.divisor,

@@ -42,10 +42,10 @@ import pyomo.environ as pyo
 from robosched.analysis.temporal import (
     heuristic_horizon,
     presolve_infeasible,
-    remaining,
     safe_horizon,
     with_setup_time,
 )
+from robosched.docstrings import shared
 from robosched.errors import InputError
 from robosched.formulations.deadline import BuildTimeout, Deadline, deadline_of, timeout_result
 from robosched.formulations.milp.common import (
@@ -67,20 +67,24 @@ from robosched.formulations.milp.temporal_families import (
 from robosched.problems.schedule import Assignment, Schedule
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, Status, TracePoint
-from robosched.settings import SolveSettings
+from robosched.settings import SolveSettings, run_settings
 from robosched.stn import TemporalSTN
-from robosched.threads import resolve_threads
 
 METHOD = "milp"
 #: the options of :func:`solve` that are not HiGHS's
 OWN_OPTIONS = ("solver", "horizon")
 
 
+@shared()
 def build(
     problem: TemporalProblem, horizon: int | None = None, *, deadline: Deadline | float | None = None
 ) -> pyo.ConcreteModel:
     """Build the Pyomo model (see the module docstring for its components): the
     constraint families of :data:`FAMILIES`, in that order, minimising ``Cmax``.
+
+    The deadline is checked while the STN's windows are computed, between the families
+    and every few rows inside the pairwise ones, and the build stops at once where its
+    row count times :data:`ROW_COST_S` exceeds the time left.
 
     Parameters
     ----------
@@ -88,19 +92,9 @@ def build(
         The temporal instance.
     horizon
         The big-M horizon; ``None``: :func:`safe_horizon`.
-    deadline
-        A ``time.perf_counter()`` time (or a
-        :class:`~robosched.formulations.deadline.Deadline`) by which the build gives up
-        with :class:`~robosched.formulations.deadline.BuildTimeout`: it is checked while
-        the STN's windows are computed, between the families and every few rows inside
-        the pairwise ones, and the build stops at once where its row count times
-        :data:`ROW_COST_S` exceeds the time left (a method's time limit counts the
-        build). ``None``: the build runs to the end.
+    {deadline}
 
-    Returns
-    -------
-    pyomo.environ.ConcreteModel
-        The model, for a user to extend before :func:`solve_model`.
+    {pyomo_model}
     """
     if not isinstance(problem, TemporalProblem):
         raise InputError("problem", f"expected a temporal problem, got {getattr(problem, 'kind', type(problem).__name__)}")
@@ -224,14 +218,12 @@ def repair_times(problem: TemporalProblem, robot: dict[str, str], start: dict[st
     return Schedule(tuple(rows), metadata={"method": METHOD, "repaired": True})
 
 
+@shared(passthrough="HiGHS options (or the named solver's)", read="the task starts", source="the MILP's values")
 def solve_model(
     m: pyo.ConcreteModel,
     problem: TemporalProblem,
+    settings: SolveSettings | None = None,
     *,
-    time_limit: float = 10.0,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
     solver: str = "highs",
     warm: bool = False,
     trace_bounds: bool = True,
@@ -254,22 +246,18 @@ def solve_model(
         The model from :func:`build`, possibly extended.
     problem
         The instance it was built for (to extract and check the schedule).
-    time_limit, seed, threads, log, solver, trace_bounds
-        The solver's seconds, random seed, threads, log switch, Pyomo name and bound tracing, as
-        :func:`robosched.formulations.milp.common.solve_pyomo` documents them.
+    {settings}
+    solver
+        The Pyomo solver's name, as :func:`robosched.formulations.milp.common.solve_pyomo` takes it.
     warm
-        Pass the variables' current values to the solver as a MIP start.
-    **options
-        Solver options.
+        Pass the variables' current values to the solver as a MIP start (:func:`set_start` sets them).
+    trace_bounds
+        Record the dual-bound improvements between solutions in the trace (HiGHS).
+    {run_options}
 
-    Returns
-    -------
-    Result
-        The model as solved, with the task starts read from the MILP's values.
+    {solved}
     """
-    from robosched.problems.common import check_time_limit
-
-    time_limit = check_time_limit(time_limit, "time_limit")
+    run_with = run_settings(settings, options)
     _check_model_of(m, problem)
     t0 = time.perf_counter()
     user_changed = changed(m)
@@ -279,11 +267,11 @@ def solve_model(
     out = solve_pyomo(
         m,
         solver=solver,
-        time_limit=time_limit,
-        threads=resolve_threads(threads),
-        seed=seed,
+        time_limit=run_with.time_limit,
+        threads=run_with.threads,
+        seed=run_with.seed,
         warm_start=warm,
-        log=log,
+        log=run_with.log,
         abs_gap=0.999 if standard else 1e-6,
         rel_gap=0.0,
         options=options,
@@ -381,17 +369,7 @@ def solve(
         return timeout_result(METHOD, "temporal", problem.name, t0, exc)
     warm = settings.warm_start is not None and set_start(m, problem, settings.warm_start)
     t_solver = time.perf_counter()
-    result = solve_model(
-        m,
-        problem,
-        time_limit=remaining(settings.time_limit, t0),
-        seed=settings.seed,
-        threads=settings.threads,
-        log=settings.log,
-        solver=solver,
-        warm=warm,
-        **solver_options,
-    )
+    result = solve_model(m, problem, settings.rest(), solver=solver, warm=warm, **solver_options)
     return with_setup_time(result, t0, t_solver)
 
 

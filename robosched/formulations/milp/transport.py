@@ -38,16 +38,18 @@ from robosched.analysis.transport import (
     trivial_lower_bound,
 )
 from robosched.contract import CUSTOM, enforce
+from robosched.docstrings import shared
 from robosched.formulations.deadline import BuildTimeout, Deadline, deadline_of
 from robosched.formulations.milp.common import check_highs_options, maximizing, model_fingerprint, solve_pyomo
 from robosched.formulations.milp.transport_families import FAMILIES, _Build
 from robosched.formulations.milp.transport_solution import extract, set_start
 from robosched.problems.transport import TransportProblem
 from robosched.result import Result, Status, TracePoint
-from robosched.settings import SolveSettings
+from robosched.settings import SolveSettings, run_settings
 from robosched.validate import validate
 
 
+@shared()
 def build(
     problem: TransportProblem, horizon: int | None = None, *, deadline: Deadline | float | None = None
 ) -> pyo.ConcreteModel:
@@ -62,7 +64,8 @@ def build(
     (machine / zone-or-conflict ordering), ``touch`` (a move touches a zone or matches a
     conflict pattern), ``makespan``. ``m._meta`` keeps the index structures and the
     objective build() set (so a solve can tell a replaced one). The model is the
-    constraint families of :data:`FAMILIES`, in that order.
+    constraint families of :data:`FAMILIES`, in that order. The deadline is checked
+    between the families and every few rows inside the pairwise ones.
 
     Parameters
     ----------
@@ -70,17 +73,9 @@ def build(
         The transport instance.
     horizon
         The big-M horizon (see above); ``None``: the serial plan's makespan.
-    deadline
-        A ``time.perf_counter()`` time (or a
-        :class:`~robosched.formulations.deadline.Deadline`) checked between the families
-        and every few rows inside the pairwise ones: past it the build raises
-        :class:`~robosched.formulations.deadline.BuildTimeout` (a method's time limit
-        counts the build). ``None``: the build runs to the end.
+    {deadline}
 
-    Returns
-    -------
-    pyomo.environ.ConcreteModel
-        The model, for a user to extend before :func:`solve_model`.
+    {pyomo_model}
     """
     p = problem
     H = serial_upper_bound(p)  # bounds every event of an optimal schedule (far below horizon())
@@ -120,13 +115,12 @@ def objective_replaced(m: pyo.ConcreteModel) -> bool:
     return obj.expr is not meta.get("objective_expr") or obj.sense != pyo.minimize
 
 
+@shared(passthrough="the solver's options (HiGHS options by default)", read="the hops and operations",
+        source="the MILP's values")
 def solve_model(
     m: pyo.ConcreteModel,
+    settings: SolveSettings | None = None,
     *,
-    time_limit: float = 10.0,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
     solver: str = "highs",
     warm_start: bool = False,
     lower_bound: int | None = None,
@@ -149,29 +143,25 @@ def solve_model(
     ----------
     m
         The model from :func:`build`, possibly extended.
-    time_limit, seed, threads, log, solver
-        The solver's seconds, random seed, threads, log switch and Pyomo name, as
-        :func:`robosched.formulations.milp.common.solve_pyomo` documents them.
+    {settings}
+        A warm start is the model's own values here (see ``warm_start``).
+    solver
+        Any Pyomo solver name, as :func:`robosched.formulations.milp.common.solve_pyomo` takes it.
     warm_start
-        Pass the variables' current values to the solver as a MIP start.
+        Pass the variables' current values (:func:`set_start` sets them) to the solver as a MIP start.
     lower_bound
         A makespan bound valid for the instance (see above).
-    **options
-        Solver options.
+    {run_options}
 
-    Returns
-    -------
-    Result
-        The model as solved, with the hops and operations read from the MILP's values.
+    {solved}
     """
-    from robosched.problems.common import check_time_limit
-
-    time_limit = check_time_limit(time_limit, "time_limit")
+    run_with = run_settings(settings, options)
+    time_limit = run_with.time_limit
     p: TransportProblem = m._meta["problem"]
     custom = objective_replaced(m)
-    out = solve_pyomo(m, solver=solver, time_limit=time_limit, threads=threads, seed=seed, warm_start=warm_start,
-                      log=log, abs_gap=None if custom else 1 - 1e-3, rel_gap=0.0, options=options or None,
-                      divisor=None if custom else 1)
+    out = solve_pyomo(m, solver=solver, time_limit=time_limit, threads=run_with.threads, seed=run_with.seed,
+                      warm_start=warm_start, log=run_with.log, abs_gap=None if custom else 1 - 1e-3, rel_gap=0.0,
+                      options=options or None, divisor=None if custom else 1)
     status, bound, obj = out.status, out.bound, out.objective
     restricted = restriction(p)
     notes = [out.message]
@@ -294,9 +284,8 @@ def solve(
     note = set_start(m, settings.warm_start) if settings.warm_start is not None else ""
     if settings.warm_start is None or note:  # start from the always-feasible serial plan
         set_start(m, serial_schedule(problem))
-    left = max(0.05, settings.time_limit - (time.perf_counter() - t0))  # the limit covers building the model
-    res = solve_model(m, time_limit=left, seed=settings.seed, threads=settings.threads, log=settings.log, solver=solver,
-                      warm_start=True, lower_bound=lb, **options)
+    # the limit covers building the model
+    res = solve_model(m, settings.rest(), solver=solver, warm_start=True, lower_bound=lb, **options)
     res = replace(res, runtime_s=time.perf_counter() - t0)
     if note:
         res = replace(res, message="; ".join(x for x in (res.message, note) if x))

@@ -109,10 +109,7 @@ def solve(
         if needs_serial_hint(problem) and not bound_metrics.get("return_hint"):
             add_hint(cm, canonical_robots(cm, start))
         note = "" if settings.warm_start is None else note
-    left = max(0.01, settings.time_limit - (time.perf_counter() - t0))
-    res = solve_model(
-        cm, time_limit=left, seed=settings.seed, threads=settings.threads, log=settings.log, lower_bound=lb, **options
-    )
+    res = solve_model(cm, settings.rest(0.01), lower_bound=lb, **options)
     if res.status is Status.UNKNOWN and res.schedule is None and start is not None and _valid(problem, start):
         # no CP-SAT solution (time limit, interrupt): the hinted schedule is still one
         obj = float(objective_value(problem, start))

@@ -12,30 +12,25 @@ from typing import Any
 
 from robosched.analysis.transport import restriction, trivial_lower_bound
 from robosched.contract import CUSTOM, enforce
-from robosched.formulations.cpsat.run import is_maximization
+from robosched.docstrings import shared
+from robosched.formulations.cpsat.run import is_maximization, model_run
 from robosched.formulations.cpsat.run import run as run_cpsat
 from robosched.formulations.cpsat.transport.solution import extract, objective_on_values
 from robosched.formulations.cpsat.transport.variables import TransportCpModel
 from robosched.problems.transport import TransportProblem
 from robosched.result import Result, Status
-from robosched.threads import resolve_threads
+from robosched.settings import SolveSettings
 
 
+@shared(passthrough="CP-SAT parameters over :func:`default_parameters`", read="the hops and operations",
+        source="CP-SAT's solution")
 def solve_model(
-    cm: TransportCpModel,
-    *,
-    time_limit: float = 10.0,
-    seed: int = 0,
-    threads: int | None = None,
-    log: bool = False,
-    log_callback: Any = None,
-    lower_bound: int | None = None,
-    **options: Any,
+    cm: TransportCpModel, settings: SolveSettings | None = None, *, lower_bound: int | None = None, **options: Any
 ) -> Result:
     """Solve a built (possibly user-modified) model; the status is honest about the bound.
 
-    Runs through :func:`robosched.formulations.cpsat.run.run` (parameters, trace, status;
-    ``threads=None``: :func:`robosched.threads.default_threads`). ``lower_bound``: a
+    Runs through :func:`robosched.formulations.cpsat.run.run` (parameters, trace,
+    status). ``lower_bound``: a
     makespan bound valid for the *instance* (e.g. from
     :func:`~robosched.formulations.cpsat.transport.bounds.relaxation_bound`); it is added to
     the model as a redundant constraint and is the reported bound where the model is a
@@ -48,23 +43,15 @@ def solve_model(
     Parameters
     ----------
     cm
-        The model from :func:`build`, possibly extended.
-    time_limit, seed, threads, log, log_callback
-        CP-SAT's seconds, random seed, workers, log switch and log-line callback, as
-        :func:`robosched.formulations.cpsat.run.run` documents them.
+        The model from :func:`build`, possibly extended or hinted (:func:`add_hint`).
+    {settings}
     lower_bound
         A makespan bound valid for the instance (see above).
-    **options
-        CP-SAT parameters, over :func:`default_parameters`.
+    {run_options}
 
-    Returns
-    -------
-    Result
-        The model as solved, with the hops and operations read from CP-SAT's solution.
+    {solved}
     """
-    from robosched.problems.common import check_time_limit
-
-    time_limit = check_time_limit(time_limit, "time_limit")
+    run_with, run_keywords = model_run(settings, options)
     p = cm.problem
     assert cm.makespan is not None
     custom = cm.objective_replaced()
@@ -75,8 +62,8 @@ def solve_model(
         cm.model.add(cm.makespan >= instance_lb)  # valid for every schedule of the instance
     # (without a lower_bound, the trivial one is not added: see makespan; it still counts
     # below, where a schedule that meets it is proven optimal)
-    out = run_cpsat(cm.model, time_limit=time_limit, seed=seed, threads=threads, log=log, log_callback=log_callback,
-              defaults=default_parameters(p, resolve_threads(threads)), options=options, source="cpsat")
+    out = run_cpsat(cm.model, **run_keywords, defaults=default_parameters(p, run_with.threads), options=options,
+                    source="cpsat")
     restricted = restriction(p, cm.buffer_visits)
     status, bound, trace, notes = out.status, out.bound, out.trace, [out.message]
     schedule = extract(cm, out.solver) if out.has_solution else None
