@@ -5,7 +5,7 @@ Why data here: see :mod:`robosched.methods.temporal`.
 
 from __future__ import annotations
 
-from robosched.methods.registry import MethodSpec, Option
+from robosched.methods.registry import MethodSpec, Option, milp_method
 from robosched.methods.temporal import CPSAT, HIGHS, LOG_CALLBACK, SOLVER
 
 CHECKPOINT = Option("checkpoint", "path", None, "a DBGM checkpoint file (default: the shipped one)", nullable=True)
@@ -27,11 +27,7 @@ SPECS: tuple[MethodSpec, ...] = (
         "robosched.formulations.cpsat.coalition:solve", (LOG_CALLBACK,), CPSAT,
         notes="a warm start becomes a complete hint; anytime trace from a solution callback",
     ),
-    MethodSpec(
-        "coalition", "milp", "Pyomo MILP (big-M disjunctions), HiGHS through highspy by default",
-        "robosched.formulations.milp.coalition:solve", (SOLVER,), HIGHS,
-        notes="MIP start from the warm start, else a greedy schedule",
-    ),
+    milp_method("coalition", (SOLVER,), HIGHS, "MIP start from the warm start, else a greedy schedule"),
     MethodSpec("coalition", "rand", "DBGM's random baseline, with subteams", "robosched.heuristics.rand:solve"),
     MethodSpec("coalition", "grp", "DBGM's greedy-resource baseline, with subteams", "robosched.heuristics.grp:solve"),
     MethodSpec(

@@ -106,6 +106,20 @@ class MethodSpec:
         return self.target.split(":")[0]
 
 
+#: the one-line doc of a kind's plain MILP (its model in :mod:`robosched.formulations.milp`)
+MILP_DOC = "Pyomo MILP (big-M disjunctions), HiGHS through highspy by default"
+
+
+def milp_method(kind: str, options: tuple[Option, ...], passthrough: str, notes: str) -> MethodSpec:
+    """A kind's plain MILP: the method ``milp``, :data:`MILP_DOC`, and the function
+    ``solve`` of ``robosched.formulations.milp.<kind>``.
+
+    Why one helper: the kinds' MILP records differ only in their options and notes, so the
+    name, the doc and where the method lives are written once."""
+    return MethodSpec(kind, "milp", MILP_DOC, f"robosched.formulations.milp.{kind}:solve", options, passthrough,
+                      notes=notes)
+
+
 _SPECS: dict[tuple[str, str], MethodSpec] = {}
 _BUILTIN_LOADED: list[bool] = []
 
@@ -194,5 +208,5 @@ class Targets(MutableMapping[tuple[str, str], str]):
         return len(_table())
 
 
-__all__ = ["Method", "MethodSpec", "OPTION_TYPES", "Option", "SolveSettings", "Targets", "methods_for", "register",
-           "spec", "specs", "unregister"]
+__all__ = ["MILP_DOC", "Method", "MethodSpec", "OPTION_TYPES", "Option", "SolveSettings", "Targets", "methods_for",
+           "milp_method", "register", "spec", "specs", "unregister"]

@@ -5,7 +5,7 @@ Why data here: see :mod:`robosched.methods.temporal`.
 
 from __future__ import annotations
 
-from robosched.methods.registry import MethodSpec, Option
+from robosched.methods.registry import MethodSpec, Option, milp_method
 from robosched.methods.temporal import CPSAT, HIGHS, LOG_CALLBACK, SOLVER
 
 CPSAT_OPTIONS = (
@@ -26,11 +26,7 @@ SPECS: tuple[MethodSpec, ...] = (
         "robosched.formulations.cpsat.transport:solve", CPSAT_OPTIONS, CPSAT,
         notes="hinted by the warm start or the serial plan, which is also the fallback schedule",
     ),
-    MethodSpec(
-        "transport", "milp", "Pyomo MILP (big-M disjunctions), HiGHS through highspy by default",
-        "robosched.formulations.milp.transport:solve", (SOLVER,), HIGHS,
-        notes="a complete MIP start from the warm start, else the serial plan",
-    ),
+    milp_method("transport", (SOLVER,), HIGHS, "a complete MIP start from the warm start, else the serial plan"),
     MethodSpec(
         "transport", "fifo", "first in, first out, respecting robots, travel, blocking and zones",
         "robosched.heuristics.fifo:solve", (SCHEME,), notes="the paper's FIFO did not respect them",
