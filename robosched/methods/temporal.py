@@ -65,7 +65,7 @@ SPECS: tuple[MethodSpec, ...] = (
          Option("cluster", "str", None, "run the neighbourhoods on a Dask cluster: tcp://HOST:PORT or local:N",
                 nullable=True),
          Option("neighbourhood_size", "int", 15, "free tasks per neighbourhood at first (it adapts)", minimum=2),
-         Option("sub_time_limit", "number", 0.5, "CP-SAT's seconds per sub-model", minimum=0, open_minimum=True),
+         Option("sub_time_limit", "number", 0.2, "CP-SAT's seconds per sub-model", minimum=0, open_minimum=True),
          Option("choose", "callable", None, "proposes the next neighbourhood (Python API)", nullable=True)),
         notes="the whole model is never built: each neighbourhood (a time window, a few robots, a region, tasks "
         "tied by waits) is re-optimised with the rest fixed, kept when it validates and is not worse; the bound is "

@@ -50,7 +50,7 @@ from robosched.validate import validate
 DEFAULT_SIZE = 15
 MIN_SIZE = 6
 MAX_SIZE = 400
-SUB_LIMIT_S = 0.5
+SUB_LIMIT_S = 0.2
 #: no sub-model is started with less time than this left
 MIN_SUB_S = 0.05
 #: proposals tried for one disjoint from those in flight, before waiting for one to end
