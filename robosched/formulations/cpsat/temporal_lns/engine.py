@@ -21,7 +21,7 @@ The neighbourhood comes from ``choose`` where given (a learned proposer plugs in
 :class:`~robosched.formulations.cpsat.temporal_lns.neighbourhoods.Neighbourhood`, or
 ``None`` for the default), else from the adaptive choice between the four kinds. A
 ``choose`` with a ``feedback(neighbourhood, score)`` method hears each outcome.
-Each kind's size adapts: a sub-model CP-SAT closes in under half its time grows, one it
+Each kind's size adapts: a sub-model CP-SAT closes in under a quarter of its time grows, one it
 cannot close shrinks.
 """
 
