@@ -57,6 +57,7 @@ nav:
       - Temporal MILP with the GNN start: studies/temporal-milp-start.md
       - Temporal at scale: studies/temporal-scale.md
       - Temporal bounds at warehouse scale: studies/temporal-bounds.md
+      - Temporal sparse core: studies/temporal-sparse-core.md
       - Temporal neighbourhood search (cpsat-lns): studies/temporal-lns.md
       - Coalition exact models: studies/coalition-exact.md
       - DBGM protocol: studies/dbgm.md

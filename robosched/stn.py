@@ -74,7 +74,35 @@ def _event_name(e: EventLike) -> str:
     return str(e)
 
 
-class TemporalSTN:
+class EventNetwork:
+    """The events of an STN by name and index, and its consistency flag: what the dense
+    :class:`TemporalSTN` and the sparse :class:`robosched.stn_sparse.SparseSTN` share."""
+
+    events: list[str]
+    index: dict[str, int]
+    _consistent: bool | None
+
+    def _set_events(self, events: Iterable[str]) -> None:
+        self.events = list(events)
+        if not self.events or self.events[0] != ORIGIN:
+            raise ValueError("the first event must be 'origin'")
+        self.index = {e: i for i, e in enumerate(self.events)}
+        if len(self.index) != len(self.events):
+            raise ValueError("duplicate event names")
+
+    def _i(self, event: EventLike) -> int:
+        name = _event_name(event)
+        try:
+            return self.index[name]
+        except KeyError:
+            raise InputError("event", f"unknown event {name!r} (expected 'origin', 'T:start' or 'T:finish')") from None
+
+    def is_consistent(self) -> bool:
+        """True iff some assignment of times satisfies every edge."""
+        return bool(self._consistent)
+
+
+class TemporalSTN(EventNetwork):
     """An STN over ``origin`` and the start/finish events of a problem's tasks.
 
     Build with :meth:`from_problem` (or the constructor with explicit events and edges).
@@ -82,12 +110,7 @@ class TemporalSTN:
     """
 
     def __init__(self, events: Iterable[str], edges: Iterable[Edge] = (), deadline: float | None = None) -> None:
-        self.events: list[str] = list(events)
-        if not self.events or self.events[0] != ORIGIN:
-            raise ValueError("the first event must be 'origin'")
-        self.index: dict[str, int] = {e: i for i, e in enumerate(self.events)}
-        if len(self.index) != len(self.events):
-            raise ValueError("duplicate event names")
+        self._set_events(events)
         self.edges: list[Edge] = list(edges)
         self._dist: np.ndarray | None = None
         self._consistent: bool | None = None
@@ -124,17 +147,6 @@ class TemporalSTN:
         return new
 
     # ------------------------------------------------------------------ queries
-    def _i(self, event: EventLike) -> int:
-        name = _event_name(event)
-        try:
-            return self.index[name]
-        except KeyError:
-            raise InputError("event", f"unknown event {name!r} (expected 'origin', 'T:start' or 'T:finish')") from None
-
-    def is_consistent(self) -> bool:
-        """True iff some assignment of times satisfies every edge."""
-        return bool(self._consistent)
-
     @property
     def distances(self) -> np.ndarray:
         """The all-pairs shortest-path matrix ``D`` (read-only view; ``inf`` = unbounded)."""
@@ -468,4 +480,4 @@ def _through(d: np.ndarray, p: int, block: int = 512) -> None:
         np.minimum(part, col[k:k + block, None] + row[None, :], out=part)
 
 
-__all__ = ["Edge", "InconsistentSTNError", "STNTimeoutError", "TemporalSTN", "problem_network"]
+__all__ = ["Edge", "EventNetwork", "InconsistentSTNError", "STNTimeoutError", "TemporalSTN", "problem_network"]

@@ -43,9 +43,8 @@ from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 
-from robosched.errors import InputError
-from robosched.problems.temporal import ORIGIN, Event, TemporalProblem
-from robosched.stn import Edge, InconsistentSTNError, STNTimeoutError, problem_network
+from robosched.problems.temporal import Event, TemporalProblem
+from robosched.stn import Edge, EventNetwork, InconsistentSTNError, STNTimeoutError, problem_network
 
 INF = math.inf
 EventLike = str | Event
@@ -55,7 +54,7 @@ Constraint = tuple[EventLike, EventLike, float]
 CYCLE_CHECK_EVERY = 16
 
 
-class SparseSTN:
+class SparseSTN(EventNetwork):
     """Earliest and latest times of an STN over adjacency lists (see the module docstring).
 
     Build with :meth:`from_problem` (or the constructor with explicit events and edges);
@@ -65,12 +64,7 @@ class SparseSTN:
     """
 
     def __init__(self, events: Iterable[str], edges: Iterable[Edge] = (), deadline: float | None = None) -> None:
-        self.events: list[str] = list(events)
-        if not self.events or self.events[0] != ORIGIN:
-            raise ValueError("the first event must be 'origin'")
-        self.index: dict[str, int] = {e: i for i, e in enumerate(self.events)}
-        if len(self.index) != len(self.events):
-            raise ValueError("duplicate event names")
+        self._set_events(events)
         n = len(self.events)
         self._src: list[int] = []
         self._dst: list[int] = []
@@ -157,17 +151,6 @@ class SparseSTN:
         return label
 
     # ------------------------------------------------------------------ queries
-    def _i(self, event: EventLike) -> int:
-        name = str(event)
-        try:
-            return self.index[name]
-        except KeyError:
-            raise InputError("event", f"unknown event {name!r} (expected 'origin', 'T:start' or 'T:finish')") from None
-
-    def is_consistent(self) -> bool:
-        """True iff some assignment of times satisfies every edge."""
-        return bool(self._consistent)
-
     def _require(self) -> None:
         if not self._consistent:
             raise InconsistentSTNError("the STN is inconsistent: " + "; ".join(self.negative_cycle() or []))
@@ -293,28 +276,22 @@ class SparseSTN:
         changed: set[int] = set()
         queue: deque[int] = deque()
         queued: set[int] = set()
-        for k in pushed:
-            v = self._dst[k]
-            c = lst[self._src[k]] + self._w[k]
-            if c < lst[v]:
-                lst[v] = c
-                changed.add(v)
-                if v not in queued:
-                    queued.add(v)
-                    queue.append(v)
-        while queue:
-            x = queue.popleft()
-            queued.discard(x)
-            lx = lst[x]
-            for y, wy, _ in out[x]:
-                c = lx + wy
+        # the new edges first, then every edge out of an event whose latest time dropped
+        arcs: Iterable[tuple[int, float, int]] = ((self._dst[k], lst[self._src[k]] + self._w[k], k) for k in pushed)
+        while True:
+            for y, c, _ in arcs:
                 if c < lst[y]:
                     lst[y] = c
                     changed.add(y)
                     if y not in queued:
                         queued.add(y)
                         queue.append(y)
-        return sorted(changed)
+            if not queue:
+                return sorted(changed)
+            x = queue.popleft()
+            queued.discard(x)
+            lx = lst[x]
+            arcs = ((y, lx + wy, k) for y, wy, k in out[x])
 
     def add_constraint(self, u: EventLike, v: EventLike, bound: float, label: str | None = None) -> bool:
         """Add ``X_v - X_u <= bound``; False (network unchanged) if it makes a negative cycle."""

@@ -8,21 +8,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from robosched.generators.temporal import sample
-from robosched.problems import TemporalProblem, TemporalTask, Wait
+from robosched.problems import TemporalProblem
 from robosched.stn import Edge, InconsistentSTNError, STNTimeoutError, TemporalSTN
 from robosched.stn_sparse import SparseSTN
-
-
-def chain_problem(deadline: int = 8) -> TemporalProblem:
-    return TemporalProblem(
-        robots=("0", "1"),
-        tasks=(
-            TemporalTask("1", {"0": 3, "1": 5}),
-            TemporalTask("2", {"0": 2}, deadline=deadline),
-            TemporalTask("3", {"1": 4}, release=2),
-        ),
-        waits=(Wait("1", "2", 2),),
-    )
+from tests.test_stn import small_problem
 
 
 def same_times(sparse: SparseSTN, dense: TemporalSTN) -> None:
@@ -32,15 +21,15 @@ def same_times(sparse: SparseSTN, dense: TemporalSTN) -> None:
 
 
 def test_times_follow_durations_waits_releases_and_deadlines() -> None:
-    stn = SparseSTN.from_problem(chain_problem())
+    stn = SparseSTN.from_problem(small_problem())
     assert stn.is_consistent() and stn.negative_cycle() is None
     assert stn.earliest("2:start") == 5 and stn.latest("1:start") == 1
     assert stn.latest("3:start") == np.inf and stn.earliest("3:start") == 2
-    same_times(stn, TemporalSTN.from_problem(chain_problem()))
+    same_times(stn, TemporalSTN.from_problem(small_problem()))
 
 
 def test_an_inconsistent_problem_names_its_cycle_in_order() -> None:
-    stn = SparseSTN.from_problem(chain_problem(deadline=6))
+    stn = SparseSTN.from_problem(small_problem(deadline=6))
     assert not stn.is_consistent()
     cycle = stn.negative_cycle()
     assert cycle is not None
@@ -51,7 +40,7 @@ def test_an_inconsistent_problem_names_its_cycle_in_order() -> None:
 
 
 def test_a_refused_batch_changes_nothing_and_says_why() -> None:
-    stn = SparseSTN.from_problem(chain_problem(deadline=30))
+    stn = SparseSTN.from_problem(small_problem(deadline=30))
     before = (stn.earliest_times(), stn.latest_times(), stn.edge_count)
     assert stn.refusal() == []
     cons = [("3:start", "2:finish", 0), ("2:start", "3:finish", 0)]  # 3 after 2 and 2 after 3
@@ -63,7 +52,7 @@ def test_a_refused_batch_changes_nothing_and_says_why() -> None:
 
 
 def test_copy_is_independent() -> None:
-    stn = SparseSTN.from_problem(chain_problem(deadline=30))
+    stn = SparseSTN.from_problem(small_problem(deadline=30))
     other = stn.copy()
     assert other.fix_duration("1", 5) and other.add_precedence("2", "3")
     assert other.earliest("3:start") == 9

@@ -9,11 +9,15 @@ that rank first by the rule's task-level key (:data:`Urgency`) and costs
 appended, the core tries the full table before it gives up, so the window never makes a run
 fail that the full table could continue.
 
-Defaults (measured in ``benchmarks/temporal_sparse_core.py``, see
-docs/studies/temporal-sparse-core.md): the sparse core from :data:`SPARSE_FROM` tasks on,
-the window above :data:`WINDOW_FROM` tasks, :data:`WINDOW` tasks wide. At and below
-:data:`WINDOW_FROM` tasks (every ScheduleNet size, xl and xxl) the table holds every ready
-task, and the dense and sparse cores give identical schedules.
+Defaults (measured, see docs/studies/temporal-sparse-core.md): ``core="auto"`` takes the
+sparse core at every size (:data:`SPARSE_FROM` is 0: it was the faster one on every
+ScheduleNet size, xl and xxl, since an append touches a few events where the dense core
+updates a matrix); the dense core stays for ``core="dense"`` and for the learned rollout,
+which reads the distance matrix. The window applies above :data:`WINDOW_FROM` tasks,
+:data:`WINDOW` tasks wide: at 1,000 x 50 EDF's schedules with it equalled those of the full
+table, narrower windows gave longer ones, wider ones were only slower.
+At and below :data:`WINDOW_FROM` tasks (every ScheduleNet size, xl and xxl) the table holds
+every ready task, and the dense and sparse cores give identical schedules.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: tasks from which ``core="auto"`` picks the sparse STN (below it the dense matrix is faster)
+#: tasks from which ``core="auto"`` picks the sparse STN (0: at every size, see the module docstring)
 SPARSE_FROM = 0
 #: tasks above which ``window="auto"`` restricts the candidate table (xxl's 500 keep every ready task)
 WINDOW_FROM = 500
