@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robosched.heuristics.temporal_list import Candidates, TemporalListScheduler, tail_work
+from robosched.learning.temporal.dispatch_kernels import pair_columns, select_rows
 
 #: the pair features, in column order
 FEATURES = (
@@ -65,6 +66,7 @@ class Static:
     own_deadline: np.ndarray  # 1.0 where the task has its own deadline
     nb_ptr: np.ndarray  # proximity neighbours as CSR rows
     nb_idx: np.ndarray
+    log_open: np.ndarray  # log1p(k) for k = 0 .. the most neighbours of a task (the fast path's table)
 
 
 def static_info(sched: TemporalListScheduler) -> Static:
@@ -81,7 +83,8 @@ def static_info(sched: TemporalListScheduler) -> Static:
     tail = np.log1p(np.array([tails[t] - problem.task(t).mean_duration for t in ids]) / unit)
     own = np.array([problem.task(t).deadline is not None for t in ids], dtype=float)
     ptr, idx = np.asarray(sched.conflict_ptr, dtype=np.int64), np.asarray(sched.conflict_idx, dtype=np.int64)
-    return Static(unit, task_min, np.minimum(succ, 5.0), tail, own, ptr, idx)
+    log_open = np.log1p(np.arange(int(np.diff(ptr).max(initial=0)) + 1, dtype=float))
+    return Static(unit, task_min, np.minimum(succ, 5.0), tail, own, ptr, idx, log_open)
 
 
 class Tracker:
@@ -211,3 +214,23 @@ def features(cands: Candidates, rows: np.ndarray, static: Static, tracker: Track
     ]
     x = np.clip(np.stack(cols, axis=1), -50.0, 50.0).astype(np.float32)
     return PairBatch(x, tg, robot.astype(np.int64), rows)
+
+
+def fast_batch(cands: Candidates, static: Static, tracker: Tracker, window: int = WINDOW,
+               per_task: int = PER_TASK) -> PairBatch:
+    """``features(cands, select(cands, window, per_task), static, tracker)`` by the compiled
+    kernels of :mod:`~robosched.learning.temporal.dispatch_kernels`: the same rows, groups
+    and float32 features (bitwise), in a few calls instead of about a hundred."""
+    rows = select_rows(cands.task, cands.est_start, cands.est_finish, cands.deadline, window, per_task)
+    if not len(rows):
+        return features(cands, rows, static, tracker)
+    placed = int(tracker.placed.sum())
+    mean_queue = max(1.0, placed / max(1, len(tracker.queue)))
+    x, tg, groups, robots = pair_columns(
+        rows, cands.task, cands.robot, cands.est_start, cands.est_finish, cands.duration, cands.robot_free,
+        cands.deadline, static.unit, static.task_min, static.own_deadline, static.successors, static.tail,
+        static.log_open, tracker.open_nb, tracker.queue, mean_queue, placed / max(1, len(static.task_min)),
+        SLACK_SCALE, N_FEATURES,
+    )
+    x[:, N_FEATURES - 1] = np.clip(np.log1p(groups / robots), -50.0, 50.0)
+    return PairBatch(x, tg, cands.robot[rows].astype(np.int64), rows)

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from robosched.learning.temporal.dispatch_features import N_FEATURES
+from robosched.learning.temporal.dispatch_kernels import group_max
 
 #: contexts concatenated to a pair's encoding before the head: task max, robot max, step max, step mean
 CONTEXTS = 4
@@ -69,20 +70,6 @@ def _relu(a: np.ndarray) -> np.ndarray:
     return np.maximum(a, 0.0)
 
 
-def _group_max(h: np.ndarray, group: np.ndarray, grouped: bool = False) -> np.ndarray:
-    """Per-row max of ``h`` over the rows sharing ``group``, broadcast back (``grouped``:
-    the rows are sorted by group already, as the task groups are)."""
-    order = None if grouped else np.argsort(group, kind="stable")
-    g = group if order is None else group[order]
-    first = np.flatnonzero(np.concatenate(([True], g[1:] != g[:-1])))
-    pooled = np.maximum.reduceat(h if order is None else h[order], first, axis=0)
-    if grouped:
-        return np.repeat(pooled, np.diff(np.append(first, len(g))), axis=0)
-    out = np.empty((int(g[-1]) + 1, h.shape[1]), dtype=h.dtype)
-    out[g[first]] = pooled
-    return out[group]
-
-
 class NumpyNet:
     """:class:`DispatchNet`'s forward pass on numpy (one step at a time), from a state_dict."""
 
@@ -93,15 +80,18 @@ class NumpyNet:
         self.w2, self.b2 = w["enc2.weight"].T.copy(), w["enc2.bias"]
         self.w3, self.b3 = w["head1.weight"].T.copy(), w["head1.bias"]
         self.w4, self.b4 = w["head2.weight"].T.copy(), w["head2.bias"]
-        self.hidden = self.w1.shape[1]
+        self.hidden = k = self.w1.shape[1]
+        # the head's first layer as its five blocks: own, task max, robot max, step max, step mean
+        self.w3_blocks = tuple(self.w3[i * k:(i + 1) * k] for i in range(1 + CONTEXTS))
 
     def scores(self, x: np.ndarray, task_group: np.ndarray, robot_group: np.ndarray) -> np.ndarray:
         """The scores of one step's pairs (higher: better)."""
         if not len(x):
             return np.zeros(0, dtype=np.float32)
         h = _relu(_relu(x @ self.w1 + self.b1) @ self.w2 + self.b2)
-        k = self.hidden
+        own, by_task, by_robot, step_max, step_mean = self.w3_blocks
+        task_max, robot_max = group_max(h, task_group, robot_group)  # rows grouped by task (select)
         # the head's first layer on [h, task max, robot max, step max, step mean], block by block
-        z = h @ self.w3[:k] + _group_max(h, task_group, grouped=True) @ self.w3[k:2 * k] + _group_max(h, robot_group) @ self.w3[
-            2 * k:3 * k] + (h.max(axis=0) @ self.w3[3 * k:4 * k] + h.mean(axis=0) @ self.w3[4 * k:] + self.b3)
+        z = h @ own + task_max @ by_task + robot_max @ by_robot + (
+            h.max(axis=0) @ step_max + h.mean(axis=0) @ step_mean + self.b3)
         return (_relu(z) @ self.w4 + self.b4)[:, 0]

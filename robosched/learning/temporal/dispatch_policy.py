@@ -49,6 +49,7 @@ from robosched.learning.temporal.dispatch_features import (
     WINDOW,
     Static,
     Tracker,
+    fast_batch,
     features,
     select,
     static_info,
@@ -101,19 +102,23 @@ class DispatchOrder:
     per_task: int = PER_TASK
     decisions: list[Decision] = field(default_factory=list)
     _last: tuple[int, int, float] | None = None
+    _reference: bool = False  # the numpy select and features (the tests' reference), not the kernels
 
     def __call__(self, cands: Candidates) -> Iterator[int]:
         self.commit()
         self.tracker.sync()
-        rows = select(cands, self.window, self.per_task)
-        batch = features(cands, rows, self.static, self.tracker)
+        if self._reference:
+            batch = features(cands, select(cands, self.window, self.per_task), self.static, self.tracker)
+        else:
+            batch = fast_batch(cands, self.static, self.tracker, self.window, self.per_task)
+        rows = batch.rows
         score = self.net.scores(batch.x, batch.task_group, batch.robot_group).astype(float)
         if self.noise > 0 and self.rng is not None:
             score = score + self.noise * self.rng.gumbel(size=len(score))
         ranked = np.argsort(-score, kind="stable")
+        other_best = _other_task_best(score, batch.task_group)
         for k in ranked.tolist():
-            other = score[batch.task_group != batch.task_group[k]]
-            regret = float(score[k] - other.max()) if len(other) else float("inf")
+            regret = float(score[k] - other_best[k])
             self._last = (int(cands.task[rows[k]]), int(cands.robot[rows[k]]), regret)
             yield int(rows[k])
         rest = np.setdiff1d(np.arange(len(cands)), rows)
@@ -126,6 +131,19 @@ class DispatchOrder:
         if self._last is not None:
             self.decisions.append(Decision(*self._last))
             self._last = None
+
+
+def _other_task_best(score: np.ndarray, task_group: np.ndarray) -> np.ndarray:
+    """Per pair, the best score of a pair of another task (``-inf`` when there is none, so
+    the regret is ``inf``): the best task's best, or the runner-up task's for its own pairs.
+    ``task_group``: dense ids from 0, rows sorted by them."""
+    if not len(score):
+        return score
+    first = np.flatnonzero(np.diff(task_group, prepend=-1))
+    best = np.maximum.reduceat(score, first)
+    top = int(np.argmax(best))
+    runner_up = float(np.max(np.delete(best, top))) if len(best) > 1 else -np.inf
+    return np.where(task_group == top, runner_up, best[top])
 
 
 @dataclass(frozen=True)
