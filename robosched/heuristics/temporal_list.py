@@ -203,6 +203,8 @@ class TemporalListScheduler:
         self.fail_at = np.array([math.inf if self.fail[r] is None else float(self.fail[r]) for r in self.robots])
         self.placed = np.zeros(len(self.task_ids), dtype=bool)
         self.waiting_on = np.array([len(self.preds[t]) for t in self.task_ids], dtype=np.int64)
+        self.ready = self.waiting_on == 0  # not placed, every wait-predecessor placed: kept by try_append
+        self.any_failure = bool(np.isfinite(self.fail_at).any())
         self.successors: dict[str, list[str]] = {t: [] for t in self.task_ids}
         for w in problem.waits:
             self.successors[w.first].append(w.second)
@@ -216,7 +218,7 @@ class TemporalListScheduler:
     def table(self, full: bool = False) -> Candidates:
         """Every (robot, task) pair that could be appended now, with estimated times; only
         the window's tasks when a window is set, unless ``full``."""
-        ready = np.flatnonzero(~self.placed & (self.waiting_on == 0))
+        ready = np.flatnonzero(self.ready)
         free = self.robot_free()
         if self.window is not None and not full and len(ready) > self.window:
             ready = ready[most_urgent(self.urgency(self.ready_tasks(ready, free)), self.window)]
@@ -274,6 +276,8 @@ class TemporalListScheduler:
         robot_free = free[robot]
         est = np.maximum(start0, robot_free)
         finish = np.maximum(finish0, est + dur)
+        if not self.any_failure:
+            return Candidates(task, robot, dur, est, finish, late, robot_free)
         ok = finish <= self.fail_at[robot]  # a robot that stops before it could end the task is not offered
         if ok.all():
             return Candidates(task, robot, dur, est, finish, late, robot_free)
@@ -313,8 +317,11 @@ class TemporalListScheduler:
         self.last_idx[self.robot_pos[c.robot]] = self.task_pos[c.task]
         self.robot_of[c.task] = c.robot
         self.placed[self.task_pos[c.task]] = True
+        self.ready[self.task_pos[c.task]] = False
         for s in self.successors[c.task]:
-            self.waiting_on[self.task_pos[s]] -= 1
+            j = self.task_pos[s]
+            self.waiting_on[j] -= 1
+            self.ready[j] = self.waiting_on[j] == 0
         return True
 
     def explain(self, c: Candidate) -> str:

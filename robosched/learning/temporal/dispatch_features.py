@@ -99,12 +99,22 @@ class Tracker:
         self.queue = np.zeros(len(sched.robots))
         self.open_nb = np.diff(static.nb_ptr).astype(float)
         self.robot_pos = {r: j for j, r in enumerate(sched.robots)}
+        self.count = 0  # tasks placed
 
     def sync(self) -> None:
-        new = np.flatnonzero(np.asarray(self.sched.placed) & ~self.placed)
-        for i in new.tolist():
+        """Count what the core placed since the last call: the one task of a step is the
+        core's last ``robot_of`` entry (O(1)); more, by the ``placed`` mask."""
+        robot_of = self.sched.robot_of
+        if len(robot_of) == self.count + 1:
+            new = [self.sched.task_pos[next(reversed(robot_of))]]
+        elif len(robot_of) != self.count:
+            new = np.flatnonzero(np.asarray(self.sched.placed) & ~self.placed).tolist()
+        else:
+            return
+        for i in new:
             self.placed[i] = True
-            self.queue[self.robot_pos[self.sched.robot_of[self.sched.task_ids[i]]]] += 1
+            self.count += 1
+            self.queue[self.robot_pos[robot_of[self.sched.task_ids[i]]]] += 1
             nb = self.static.nb_idx[self.static.nb_ptr[i]:self.static.nb_ptr[i + 1]]
             self.open_nb[nb] -= 1
 
@@ -224,7 +234,7 @@ def fast_batch(cands: Candidates, static: Static, tracker: Tracker, window: int 
     rows = select_rows(cands.task, cands.est_start, cands.est_finish, cands.deadline, window, per_task)
     if not len(rows):
         return features(cands, rows, static, tracker)
-    placed = int(tracker.placed.sum())
+    placed = tracker.count
     mean_queue = max(1.0, placed / max(1, len(tracker.queue)))
     x, tg, groups, robots = pair_columns(
         rows, cands.task, cands.robot, cands.est_start, cands.est_finish, cands.duration, cands.robot_free,

@@ -192,3 +192,27 @@ def group_max(h: np.ndarray, task_group: np.ndarray, robot: np.ndarray) -> tuple
     for c in range(p):
         rmax[c] = pooled[robot[c]]
     return tmax, rmax
+
+
+@njit(cache=True)
+def other_task_best(score: np.ndarray, task_group: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """Per pair, the best score of a pair of another task (``-inf`` when there is none, so
+    its regret is ``inf``): the best task's best, or the runner-up task's for the best
+    task's own pairs. ``task_group``: rows sorted by it."""
+    p = score.shape[0]
+    out = np.empty(p)
+    top, top_group, second = -np.inf, -1, -np.inf
+    a = 0
+    while a < p:
+        b, best = a, -np.inf
+        while b < p and task_group[b] == task_group[a]:
+            best = max(best, score[b])
+            b += 1
+        if best > top:
+            top, top_group, second = best, task_group[a], top
+        elif best > second:
+            second = best
+        a = b
+    for c in range(p):
+        out[c] = second if task_group[c] == top_group else top
+    return out

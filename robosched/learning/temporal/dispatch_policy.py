@@ -54,6 +54,7 @@ from robosched.learning.temporal.dispatch_features import (
     select,
     static_info,
 )
+from robosched.learning.temporal.dispatch_kernels import other_task_best
 from robosched.learning.temporal.dispatch_network import NumpyNet
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, TracePoint
@@ -116,7 +117,7 @@ class DispatchOrder:
         if self.noise > 0 and self.rng is not None:
             score = score + self.noise * self.rng.gumbel(size=len(score))
         ranked = np.argsort(-score, kind="stable")
-        other_best = _other_task_best(score, batch.task_group)
+        other_best = other_task_best(score, batch.task_group)
         for k in ranked.tolist():
             regret = float(score[k] - other_best[k])
             self._last = (int(cands.task[rows[k]]), int(cands.robot[rows[k]]), regret)
@@ -127,23 +128,12 @@ class DispatchOrder:
             yield int(k)
 
     def commit(self) -> None:
-        """Record the pair the core took last (call once more after the run ends)."""
-        if self._last is not None:
+        """Record the pair the core took last (call once more after the run ends); none
+        when the last pair yielded was refused (the window's pairs all were, and the core
+        asks again with the full table)."""
+        if self._last is not None and self.tracker.sched.placed[self._last[0]]:
             self.decisions.append(Decision(*self._last))
-            self._last = None
-
-
-def _other_task_best(score: np.ndarray, task_group: np.ndarray) -> np.ndarray:
-    """Per pair, the best score of a pair of another task (``-inf`` when there is none, so
-    the regret is ``inf``): the best task's best, or the runner-up task's for its own pairs.
-    ``task_group``: dense ids from 0, rows sorted by them."""
-    if not len(score):
-        return score
-    first = np.flatnonzero(np.diff(task_group, prepend=-1))
-    best = np.maximum.reduceat(score, first)
-    top = int(np.argmax(best))
-    runner_up = float(np.max(np.delete(best, top))) if len(best) > 1 else -np.inf
-    return np.where(task_group == top, runner_up, best[top])
+        self._last = None
 
 
 @dataclass(frozen=True)
