@@ -140,3 +140,14 @@ def test_at_scale_a_short_limit_still_holds(method: str, warehouse: TemporalProb
     r = solve(warehouse, method, time_limit=0.5)
     assert time.perf_counter() - t0 <= allowance(0.5)
     assert r.status in (Status.FEASIBLE, Status.UNKNOWN)
+
+
+def test_the_cores_ready_mask_follows_the_appends() -> None:
+    p = sample(np.random.default_rng(3), 60, 4, "r")
+    sched = TemporalListScheduler(p)
+    for _ in range(40):
+        assert np.array_equal(sched.ready, ~sched.placed & (sched.waiting_on == 0))
+        cands = sched.table()
+        if not len(cands) or not any(sched.try_append(sched.candidate(cands, k)) for k in range(len(cands))):
+            break
+    assert sched.placed.sum() >= 20

@@ -103,12 +103,12 @@ class DispatchOrder:
     per_task: int = PER_TASK
     decisions: list[Decision] = field(default_factory=list)
     _last: tuple[int, int, float] | None = None
-    _reference: bool = False  # the numpy select and features (the tests' reference), not the kernels
+    reference: bool = False  # the numpy select and features (the tests' reference), not the kernels
 
     def __call__(self, cands: Candidates) -> Iterator[int]:
         self.commit()
         self.tracker.sync()
-        if self._reference:
+        if self.reference:
             batch = features(cands, select(cands, self.window, self.per_task), self.static, self.tracker)
         else:
             batch = fast_batch(cands, self.static, self.tracker, self.window, self.per_task)
@@ -150,15 +150,17 @@ class Rollout:
 
 def rollout(
     problem: TemporalProblem, net: NumpyNet, *, base: Any = None, deadline: float | None = None, noise: float = 0.0,
-    rng: np.random.Generator | None = None, window: int = WINDOW, per_task: int = PER_TASK,
+    rng: np.random.Generator | None = None, window: int = WINDOW, per_task: int = PER_TASK, reference: bool = False,
 ) -> Rollout:
     """One rollout of ``net`` on ``problem`` (``base``: the problem's own network, copied
     instead of built again; ``deadline``: a :func:`time.perf_counter` value, past which the
-    outcome is ``timed_out``)."""
+    outcome is ``timed_out``; ``reference``: score through the numpy ``select`` and
+    ``features`` instead of the compiled kernels, the same decisions more slowly: the tests'
+    and the benchmark's reference)."""
     t0 = time.perf_counter()
     sched = TemporalListScheduler(problem, base=base, deadline=deadline)
     static = static_info(sched)
-    order = DispatchOrder(net, static, Tracker(sched, static), noise, rng, window, per_task)
+    order = DispatchOrder(net, static, Tracker(sched, static), noise, rng, window, per_task, reference=reference)
     out = sched.run(order, deadline)
     if out.schedule is not None:
         order.commit()
