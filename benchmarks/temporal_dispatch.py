@@ -8,30 +8,42 @@ with n^2, with schedules close to the best known. This script measures both in o
   ``--cpsat-time`` on the presets of ``--cpsat-on``; the best known is the best makespan
   of this run, and item 4's bound (:func:`~robosched.analysis.temporal_bounds.makespan_lower_bound`)
   gives the gap;
+* rollout: on the same scale instances, the greedy rollout alone through the compiled
+  kernels and through the numpy reference path (``rollout(..., reference=True)``), one
+  after the other in this run: seconds, ms per decision, the speed-up, and whether both
+  give the same schedule; with ``--baseline DIR`` (a source tree of an earlier commit, e.g.
+  ``git archive 856a0e8 | tar -x -C DIR``) also that tree's greedy rollout on the same
+  instance, in a subprocess right after, and the speed-up over it;
 * ScheduleNet: the presets of ``--small`` (``--small-instances`` each), ``dispatch``,
   ``gnn`` and ``edf`` at 30 s: solved share, makespan over the best of the three on the
   instances all three solve, mean time.
 
     nice .venv/bin/python benchmarks/temporal_dispatch.py
 
-writes ``benchmarks/results/temporal_dispatch.csv`` (one row per instance and method) and
-``temporal_dispatch.md`` (the two tables).
+writes ``benchmarks/results/temporal_dispatch.csv`` (one row per instance and method),
+``temporal_dispatch_rollout.csv`` (one row per scale instance) and ``temporal_dispatch.md``
+(the three tables).
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 
 from robosched.analysis.temporal_bounds import makespan_lower_bound
 from robosched.generators import generate
+from robosched.heuristics.temporal_list import problem_stn
+from robosched.learning.temporal import dispatch_policy
 from robosched.solve import solve
 
 RESULTS = Path(__file__).resolve().parent / "results"
-FIELDS = ["part", "preset", "instance", "tasks", "robots", "method", "status", "makespan", "runtime_s", "bound",
+FIELDS = ["part", "preset", "instance", "tasks", "robots", "method", "status", "makespan", "runtime_s", "rollout_s", "bound",
           "best_known", "ratio_to_best", "gap_to_bound_pct"]
 
 
@@ -45,7 +57,8 @@ def run_rows(part: str, preset: str, problems: list, methods: list[tuple[str, fl
             r = solve(p, method, time_limit=limit, threads=1)
             mine.append({"part": part, "preset": preset, "instance": p.name, "tasks": len(p.tasks),
                          "robots": len(p.robots), "method": method, "status": str(r.status),
-                         "makespan": r.objective, "runtime_s": round(r.runtime_s, 3), "bound": lb})
+                         "makespan": r.objective, "runtime_s": round(r.runtime_s, 3),
+                         "rollout_s": r.metrics.get("rollout_s") if method == "dispatch" else None, "bound": lb})
             print(preset, p.name, method, r.status, r.objective, f"{r.runtime_s:.2f} s", flush=True)
         best = min((x["makespan"] for x in mine if x["makespan"] is not None), default=None)
         for x in mine:
@@ -55,6 +68,67 @@ def run_rows(part: str, preset: str, problems: list, methods: list[tuple[str, fl
                                      if x["makespan"] is not None and lb else None)
         rows += mine
     return rows
+
+
+ROLLOUT_FIELDS = ["preset", "instance", "tasks", "robots", "kernels_s", "reference_s", "ms_per_decision",
+                  "speedup", "same_schedule", "makespan", "baseline_s", "baseline_makespan", "speedup_vs_baseline"]
+BASELINE = """
+import json, sys, time
+from robosched.generators import generate
+from robosched.heuristics.temporal_list import problem_stn
+from robosched.learning.temporal import dispatch_policy as dp
+preset, k, seed = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+p = generate("temporal", preset, k + 1, seed=seed)[k]
+net, _ = dp.load_model()
+r = dp.rollout(p, net, base=problem_stn(p))
+print(json.dumps([r.seconds, r.makespan if r.outcome.schedule is not None else None]))
+"""
+
+
+def baseline_rollout(tree: str, preset: str, k: int, seed: int) -> tuple[float, float | None]:
+    """The greedy rollout of the source tree ``tree`` on instance ``k`` of ``preset``: (seconds, makespan)."""
+    out = subprocess.run([sys.executable, "-c", BASELINE, preset, str(k), str(seed)], capture_output=True, text=True,
+                         check=True, env={"PYTHONPATH": tree, "PATH": "/usr/bin:/bin"}, cwd=tree)
+    seconds, makespan = json.loads(out.stdout.strip().splitlines()[-1])
+    return seconds, makespan
+
+
+def rollout_rows(preset: str, problems: list, baseline: str | None, seed: int) -> list[dict]:
+    """The greedy rollout alone, by the kernels and by the numpy reference (and ``baseline``'s), on each instance."""
+    net, _ = dispatch_policy.load_model()
+    rows = []
+    for k, p in enumerate(problems):
+        base = problem_stn(p)
+        fast = dispatch_policy.rollout(p, net, base=base)
+        slow = dispatch_policy.rollout(p, net, base=base, reference=True)
+        rows.append({"preset": preset, "instance": p.name, "tasks": len(p.tasks), "robots": len(p.robots),
+                     "kernels_s": round(fast.seconds, 3), "reference_s": round(slow.seconds, 3),
+                     "ms_per_decision": round(1000 * fast.seconds / max(1, fast.outcome.steps), 3),
+                     "speedup": round(slow.seconds / fast.seconds, 2),
+                     "same_schedule": fast.outcome.schedule == slow.outcome.schedule and fast.decisions == slow.decisions,
+                     "makespan": fast.makespan if fast.outcome.schedule is not None else None})
+        if baseline:
+            seconds, makespan = baseline_rollout(baseline, preset, k, seed)
+            rows[-1].update(baseline_s=round(seconds, 3), baseline_makespan=makespan,
+                            speedup_vs_baseline=round(seconds / fast.seconds, 2))
+        print(preset, p.name, "rollout", rows[-1], flush=True)
+    return rows
+
+
+def rollout_table(rows: list[dict]) -> list[str]:
+    out = ["| preset | greedy rollout, kernels (s) | numpy reference (s) | speed-up | ms per decision | same schedule "
+           "| baseline tree (s) | speed-up over it | same makespan as it |", "|---|---|---|---|---|---|---|---|---|"]
+    for preset in dict.fromkeys(r["preset"] for r in rows):
+        sel = [r for r in rows if r["preset"] == preset]
+        based = [r for r in sel if r.get("baseline_s") is not None]
+        base = (f"{np.mean([r['baseline_s'] for r in based]):.2f} | "
+                f"{np.mean([r['speedup_vs_baseline'] for r in based]):.2f}x | "
+                f"{sum(r['baseline_makespan'] == r['makespan'] for r in based)}/{len(based)}") if based else "- | - | -"
+        out.append(f"| {preset} | {np.mean([r['kernels_s'] for r in sel]):.2f} | "
+                   f"{np.mean([r['reference_s'] for r in sel]):.2f} | {np.mean([r['speedup'] for r in sel]):.2f}x | "
+                   f"{np.mean([r['ms_per_decision'] for r in sel]):.2f} | "
+                   f"{sum(r['same_schedule'] for r in sel)}/{len(sel)} | {base} |")
+    return out
 
 
 def scale_table(rows: list[dict]) -> list[str]:
@@ -101,13 +175,17 @@ def main() -> None:
     ap.add_argument("--small", default="small,medium,large")
     ap.add_argument("--small-instances", type=int, default=10)
     ap.add_argument("--seed", type=int, default=900)
+    ap.add_argument("--baseline", default=None, help="a source tree whose greedy rollout to time on the same instances")
     args = ap.parse_args()
     rows: list[dict] = []
+    speed: list[dict] = []
     for preset in filter(None, args.scale.split(",")):
         methods = [(m, args.time_limit) for m in args.methods.split(",")]
         if preset in args.cpsat_on.split(","):
             methods.append(("cpsat", args.cpsat_time))
-        rows += run_rows("scale", preset, generate("temporal", preset, args.instances, seed=args.seed), methods, True)
+        problems = generate("temporal", preset, args.instances, seed=args.seed)
+        rows += run_rows("scale", preset, problems, methods, True)
+        speed += rollout_rows(preset, problems, args.baseline, args.seed)
     scale_rows = list(rows)
     for preset in filter(None, args.small.split(",")):
         problems = generate("temporal", preset, args.small_instances, seed=args.seed)
@@ -117,7 +195,12 @@ def main() -> None:
         writer = csv.DictWriter(fh, fieldnames=FIELDS)
         writer.writeheader()
         writer.writerows(rows)
-    text = ["## Scale", "", *scale_table(scale_rows), "", "## ScheduleNet sizes", "",
+    with open(RESULTS / "temporal_dispatch_rollout.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=ROLLOUT_FIELDS)
+        writer.writeheader()
+        writer.writerows(speed)
+    text = ["## Scale", "", *scale_table(scale_rows), "", "## Greedy rollout", "", *rollout_table(speed), "",
+            "## ScheduleNet sizes", "",
             *small_table([r for r in rows if r["part"] == "schedulenet"]), ""]
     (RESULTS / "temporal_dispatch.md").write_text("\n".join(text), encoding="utf-8")
     print("\n".join(text))
