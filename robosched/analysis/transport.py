@@ -210,13 +210,16 @@ def serial_upper_bound(problem: TransportProblem) -> int:
 
 def trivial_lower_bound(problem: TransportProblem) -> int:
     """A bound valid for every feasible schedule: the longest job's processing + least set-up,
-    and the busiest machine among operations that have no alternative."""
+    and the busiest machine among operations that have no alternative. With robots an
+    operation that may follow the previous one on its machine has no certain set-up (the
+    job stays there: the validator's rule)."""
     best = 0
     load: dict[str, int] = {}
     for job in problem.jobs:
         total = 0
-        for op in job.operations:
-            setup = min(problem.station(m).setup for m in op.machines)
+        for k, op in enumerate(job.operations):
+            stays = problem.has_transport and k > 0 and bool(set(op.machines) & set(job.operations[k - 1].machines))
+            setup = 0 if stays else min(problem.station(m).setup for m in op.machines)
             total += op.processing + setup
             if len(op.machines) == 1:
                 load[op.machines[0]] = load.get(op.machines[0], 0) + op.processing + setup

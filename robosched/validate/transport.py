@@ -4,7 +4,8 @@ Re-derives from the instance alone, for every job, the walk its moves make throu
 stations: it must start at the job's start station, reach each operation's machine in
 order (resting only at buffers in between), leave a station only when it may (after the
 operation there), and end at its end station when ``return_to_end``. Then it checks
-machines (capacity 1; occupancy per the blocking rule), buffers (capacity), robots (one
+machines (capacity 1; occupancy per the blocking rule; a zero-length stay may touch another
+job's stay at its start or end, not fall inside it, as in the exact models), buffers (capacity), robots (one
 move at a time, loaded travel, empty travel between moves, start station), zones and
 move conflicts, robot failures (no move starts at or after its robot's failure) and
 machine breakdowns (no processing, nor the set-up of a new stay, in a down window).
@@ -145,6 +146,7 @@ def _walk_with_robots(
         ready = 0  # when the job may leave loc
         arrived = 0  # when the job came to loc
         k = 0
+        first = 0  # the job's first operation at loc (its stay there runs ops[first:k])
         lost = False  # the route broke: later moves of this job cannot be checked against it
         for mv in sorted(moves_by_job.get(j.id, []), key=lambda m: (m.start, m.end)):
             if mv.origin != loc:
@@ -167,12 +169,12 @@ def _walk_with_robots(
                 )
             if kinds.get(loc) == "machine":
                 stay_end = mv.start if problem.blocking else None
-                _close_machine_stay(problem, machine_stays, loc, j.id, arrived, stay_end, ops, k)
+                _close_machine_stay(problem, machine_stays, loc, j.id, arrived, stay_end, ops[first:k])
             elif kinds.get(loc) == "buffer":
                 buffer_stays.setdefault(loc, []).append((arrived, mv.start, j.id))
             dest = mv.destination
             kind = kinds.get(dest)
-            loc, arrived, ready = dest, mv.end, mv.end
+            loc, arrived, ready, first = dest, mv.end, mv.end, k
             if kind == "machine":
                 if k >= n or ops[k].machine != dest:
                     want = f"{ops[k].machine!r} for operation {k}" if k < n else "no machine (all operations done)"
@@ -181,20 +183,18 @@ def _walk_with_robots(
                     )
                     lost = True
                     break
-                first = True
                 while k < n and ops[k].machine == dest:
                     o = ops[k]
-                    earliest = arrived + _setup(problem, dest) if first else ops[k - 1].end
+                    earliest = arrived + _setup(problem, dest) if k == first else ops[k - 1].end
                     if o.start < earliest:
                         out.append(
                             Violation(
-                                "setup" if first else "job_order",
+                                "setup" if k == first else "job_order",
                                 (j.id, str(k)),
                                 f"operation {k} of job {j.id!r} starts at {o.start}, the job is ready on {dest!r} at {earliest}",
                             )
                         )
                     ready = o.end
-                    first = False
                     k += 1
             elif kind == "tray" and k < n:
                 out.append(
@@ -216,7 +216,7 @@ def _walk_with_robots(
             )
             continue
         if kinds.get(loc) == "machine":
-            _close_machine_stay(problem, machine_stays, loc, j.id, arrived, None, ops, k)
+            _close_machine_stay(problem, machine_stays, loc, j.id, arrived, None, ops[first:k])
         elif kinds.get(loc) == "buffer":
             out.append(Violation("job_route", (j.id, loc), f"job {j.id!r} is left in buffer {loc!r}"))
         if problem.return_to_end and loc != j.end:
@@ -232,11 +232,11 @@ def _close_machine_stay(
     job: str,
     arrived: int,
     left: int | None,
-    ops: list[OperationRun],
-    k_after: int,
+    here: list[OperationRun],
 ) -> None:
-    """Record when ``machine`` was busy with ``job`` during the stay that just ended."""
-    here = [o for o in ops[:k_after] if o.machine == machine and o.start >= arrived]
+    """Record when ``machine`` was busy with ``job`` during the stay that just ended;
+    ``here``: the operations of that stay (by index, not by time: an earlier stay's
+    zero-length operation may start at this stay's arrival)."""
     if not here:
         return
     last_end = max(o.end for o in here)
@@ -248,8 +248,12 @@ def _close_machine_stay(
 
 
 def _check_capacity(
-    stays: dict[str, list[Stay]], capacity: dict[str, int | None], what: str, out: list[Violation]
+    stays: dict[str, list[Stay]], capacity: dict[str, int | None], what: str, out: list[Violation], instants: bool
 ) -> None:
+    """Stays are half-open ``[from, to)``. ``instants``: a zero-length stay at ``t`` still
+    needs a place at ``t`` (machines: the exact models' ``NoOverlap``/disjunctions, where
+    it may touch another stay's start or end but not fall inside it); otherwise it takes
+    none (buffers: CP-SAT's cumulative ignores zero-size intervals)."""
     for station, items in stays.items():
         cap = capacity.get(station)
         if cap is None:
@@ -259,10 +263,13 @@ def _check_capacity(
             if f > s:
                 events.append((s, 1, job))
                 events.append((f, -1, job))
-        events.sort(key=lambda e: (e[0], e[1]))  # leaving before arriving at the same time
+            elif f == s and instants:
+                events.append((s, 0, job))
+        # at one time: who leaves, then the instants (inside: the stays with s < t < f), then who arrives
+        events.sort(key=lambda e: (e[0], e[1]))
         inside: list[str] = []
         for t, delta, job in events:
-            if delta > 0:
+            if delta >= 0:
                 inside.append(job)
                 if len(inside) > cap:
                     out.append(
@@ -272,6 +279,8 @@ def _check_capacity(
                             f"{what} {station!r} holds {len(inside)} jobs {inside} at time {t} (capacity {cap})",
                         )
                     )
+                if delta == 0:
+                    inside.pop()
             else:
                 inside.remove(job)
 
@@ -343,8 +352,8 @@ def validate_transport(problem: TransportProblem, schedule: Schedule) -> list[Vi
 
     _check_disruptions(problem, schedule, runs, out)
     capacity = {s.id: s.effective_capacity for s in problem.stations}
-    _check_capacity(machine_stays, capacity, "machine", out)
-    _check_capacity(buffer_stays, capacity, "buffer", out)
+    _check_capacity(machine_stays, capacity, "machine", out, instants=True)
+    _check_capacity(buffer_stays, capacity, "buffer", out, instants=False)
     return out
 
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import pyomo.environ as pyo
 import pytest
 
-from robosched.analysis.transport import restriction
+from robosched.analysis.transport import restriction, trivial_lower_bound
 from robosched.errors import InputError
 from robosched.formulations.cpsat import transport as cp
 from robosched.formulations.cpsat.transport.bounds import relaxation_bound, robot_bound
@@ -21,6 +21,7 @@ from robosched.result import Status
 from robosched.settings import SolveSettings
 from robosched.solve import solve
 from robosched.validate import makespan, validate
+from tests.helpers.transport_zero import inside, inside_schedule, revisit
 
 BENCH = Path(__file__).resolve().parents[2] / ".." / "shared" / "benchmarks"
 FT06 = BENCH / "jssp" / "ft06.txt"
@@ -447,3 +448,38 @@ def test_return_trip_deliveries_on_robots_lift_ex73() -> None:
     p = read_bilge_ulusoy(BU, "EX73", return_to_end=True)
     assert tails_relaxation(p, time_limit=40, deliveries=False).bound == 80
     assert tails_relaxation(p, time_limit=40).bound >= 87
+
+
+# ---------------------------------------------------------------------- zero-length operations
+@pytest.mark.parametrize("blocking", [False, True])
+def test_models_and_validator_agree_on_a_zero_length_operation(blocking: bool) -> None:
+    """Makespan 2 needs B's zero-length operation inside A's: the validator rejects it, so
+    the models' proven optimum 3 is the instance's."""
+    p = inside(blocking)
+    assert validate(p, inside_schedule(0, 1)) != []
+    for solver in (cp, milp):
+        r = solver.solve(p, SolveSettings(time_limit=10, threads=1))
+        assert (r.status, r.objective) == (Status.OPTIMAL, 3) and validate(p, r.schedule) == []
+
+
+def test_cpsat_solves_zero_length_revisits() -> None:
+    p = revisit(False)
+    r = cp.solve(p, SolveSettings(time_limit=10, threads=1))
+    assert (r.status, r.objective) == (Status.OPTIMAL, 1) and validate(p, r.schedule) == []
+
+
+def test_a_job_staying_on_its_machine_has_no_second_set_up_in_the_bound() -> None:
+    """Two operations on M0 (set-up 5) with a robot: the job stays, so 5 + 1 + 1 = 7 (the
+    bound counted 12 and CP-SAT then "proved" 12)."""
+    zero = ((0, 0, 0), (0, 0, 0), (0, 0, 0))
+    p = TransportProblem(
+        stations=(Station("IN", "tray"), Station("OUT", "tray"), Station("M0", setup=5)),
+        jobs=(Job("J", (Operation(("M0",), 1), Operation(("M0",), 1)), "IN", "OUT"),),
+        robots=(TransportRobot("R0", "IN"),),
+        loaded=zero,
+        empty=zero,
+    )
+    assert trivial_lower_bound(p) == 7
+    r = cp.solve(p, SolveSettings(time_limit=10, threads=1))
+    assert (r.status, r.objective) == (Status.OPTIMAL, 7) and validate(p, r.schedule) == []
+    assert milp.solve(p, SolveSettings(time_limit=10, threads=1)).objective == 7

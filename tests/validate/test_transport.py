@@ -19,6 +19,7 @@ from robosched.problems import (
     Zone,
 )
 from robosched.validate import makespan, validate
+from tests.helpers.transport_zero import inside, inside_schedule, revisit, revisit_schedule
 
 STATIONS = (
     Station("IN", "tray"),
@@ -196,3 +197,22 @@ def test_one_robot_cannot_swap_jobs_on_a_blocking_machine() -> None:
     handed = [*swap_moves[:3], Move("U2", "J1", "M2", "OUT", 12, 15), Move("U1", "J2", "M2", "OUT", 15, 18)]
     assert validate(p, sched(ops, handed)) == []
     assert validate(p, sched(ops, handed)) == []
+
+
+def test_an_earlier_zero_length_stay_is_not_part_of_the_next_one() -> None:
+    # J1 leaves M0 at 0 after a zero-length operation and is back at 0 for another at 1:
+    # its second stay is [1, 1], not [0, 1] (which would overlap J2's [0, 1)).
+    assert validate(revisit(False), revisit_schedule()) == []
+
+
+@pytest.mark.parametrize("blocking", [False, True])
+@pytest.mark.parametrize(
+    ("a_start", "zero_at", "clash"),
+    [(0, 1, True), (1, 2, True), (1, 1, False), (0, 2, False), (0, 3, False)],
+)
+def test_a_zero_length_operation_touches_a_stay_but_never_falls_inside(
+    blocking: bool, a_start: int, zero_at: int, clash: bool
+) -> None:
+    # the exact models' rule (NoOverlap, disjunctions): A on M0 over [a_start, a_start + 2)
+    found = validate(inside(blocking), inside_schedule(a_start, zero_at))
+    assert [(v.constraint, v.ids) for v in found] == ([("machine_capacity", ("M0", "A", "B"))] if clash else [])
