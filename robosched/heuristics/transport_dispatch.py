@@ -12,7 +12,10 @@ How it works (serial schedule generation, one *hop* of one job per step):
   operation, to its end station. With robots a hop is a :class:`Move`: the chosen robot
   drives empty from its last drop-off, picks the job up no earlier than it is free, and
   drives loaded; the pick-up is delayed past any move of another robot it would overlap in
-  a shared zone or in a move-conflict pair. Without robots a hop is instantaneous.
+  a shared zone or in a move-conflict pair, and never takes another job away from a buffer
+  or blocking machine at the instant the robot dropped one there (one gripper:
+  :func:`~robosched.analysis.transport.handover_gap`, the validator's ``robot_swap``).
+  Without robots a hop is instantaneous.
 * Every resource is used in time order (robots, machines, buffer slots), so a committed hop
   never invalidates an earlier one. A blocking machine is *held* by its job until the job
   is picked up; a non-blocking machine is busy for set-up + processing only.
@@ -39,6 +42,7 @@ How it works (serial schedule generation, one *hop* of one job per step):
 
 from __future__ import annotations
 
+from robosched.analysis.transport import handover_gap
 from robosched.heuristics.common import TIME_LIMIT_MESSAGE, past
 from robosched.heuristics.transport_resume import ResumeMixin
 from robosched.heuristics.transport_state import (
@@ -267,7 +271,8 @@ class Dispatcher(ResumeMixin):
             assert js.loc is not None
             length = self.p.loaded_time(js.loc, dest)
             for r in self.p.robots:
-                reach = st.robot_free[r.id] + self.p.empty_time(st.robot_pos[r.id], js.loc)
+                same_job = st.robot_job.get(r.id, js.id) == js.id
+                reach = st.robot_free[r.id] + handover_gap(self.p, st.robot_pos[r.id], js.loc, same_job)
                 start = max(ready, reach, ready_at_dest - length)
                 start = self._slot_start(r.id, js.loc, dest, start, length, st.moves)
                 if start >= self.fails.get(r.id, start + 1):
@@ -287,6 +292,7 @@ class Dispatcher(ResumeMixin):
             st.moves.append(Move(hop.robot, hop.job, origin, hop.dest, hop.start, hop.arrival))
             st.robot_pos[hop.robot] = hop.dest
             st.robot_free[hop.robot] = hop.arrival
+            st.robot_job[hop.robot] = hop.job
         leave = hop.start  # the job leaves its station at pick-up (or at once without robots)
         if js.holds is not None:
             if js.holds in st.machine_holder:

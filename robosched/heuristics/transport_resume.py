@@ -54,6 +54,7 @@ class ResumeMixin:
                 st.machine_free[m.origin] = max(st.machine_free[m.origin], m.start)
             if m.end >= st.robot_free[m.robot]:
                 st.robot_free[m.robot], st.robot_pos[m.robot] = m.end, m.destination
+                st.robot_job[m.robot] = m.job
         ran: dict[str, dict[int, OperationRun]] = {}
         for o in st.runs:
             ran.setdefault(o.job, {})[o.operation] = o

@@ -70,6 +70,7 @@ class _State:
     slot_holder: dict[str, str | None]
     robot_pos: dict[str, str]
     robot_free: dict[str, int]
+    robot_job: dict[str, str] = field(default_factory=dict)  # the job each robot dropped last
     moves: list[Move] = field(default_factory=list)
     runs: list[OperationRun] = field(default_factory=list)
     floor: int = 0  # the clock after a wait: no hop starts before it (0 for the rules, which never wait)

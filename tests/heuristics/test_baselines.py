@@ -23,6 +23,7 @@ from robosched.problems.transport import Job, MoveConflict, Operation, Station, 
 from robosched.result import Status
 from robosched.solve import solve
 from robosched.validate import objective_value, validate
+from tests.helpers.transport_zero import buffer_swap, revisit
 
 BENCH = Path(__file__).resolve().parents[2] / ".." / "shared" / "benchmarks"
 TEMPORAL = [
@@ -347,6 +348,19 @@ def test_blocking_cross_routes_do_not_deadlock() -> None:
     )
     r = check(with_buffer, "fifo")
     assert r.status is Status.FEASIBLE
+
+
+@pytest.mark.parametrize("blocking", [False, True])
+def test_zero_length_revisits_of_a_machine_give_valid_schedules(blocking: bool) -> None:
+    # J1 leaves M0 and comes back at time 0 while J2 starts there (found by the property test)
+    for method, options in TRANSPORT:
+        assert check(revisit(blocking), method, **options).status is Status.FEASIBLE
+
+
+def test_a_robot_never_swaps_jobs_at_a_full_buffer() -> None:
+    # one gripper: it may not drop a job at B0 and take another away at that instant
+    for method, options in TRANSPORT:
+        assert check(buffer_swap(), method, **options).status is Status.FEASIBLE
 
 
 def test_classic_job_shop_fifo_is_earliest_arrival_first() -> None:
