@@ -59,10 +59,10 @@ nav:
       - Temporal bounds at warehouse scale: studies/temporal-bounds.md
       - Temporal sparse core: studies/temporal-sparse-core.md
       - Temporal neighbourhood search (cpsat-lns): studies/temporal-lns.md
+      - Learned temporal dispatcher: studies/temporal-dispatch.md
       - Coalition exact models: studies/coalition-exact.md
       - DBGM protocol: studies/dbgm.md
       - Transport exact models: studies/transport-exact.md
-      - Learned temporal dispatcher: studies/temporal-dispatch.md
       - Classic job shops: studies/transport-classic.md
       - Transport DQN: studies/transport-dqn.md
       - Execution under disturbances: studies/execution-robustness.md
