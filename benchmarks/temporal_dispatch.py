@@ -32,6 +32,7 @@ import csv
 import json
 import subprocess
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -115,11 +116,21 @@ def rollout_rows(preset: str, problems: list, baseline: str | None, seed: int) -
     return rows
 
 
-def rollout_table(rows: list[dict]) -> list[str]:
-    out = ["| preset | greedy rollout, kernels (s) | numpy reference (s) | speed-up | ms per decision | same schedule "
-           "| baseline tree (s) | speed-up over it | same makespan as it |", "|---|---|---|---|---|---|---|---|---|"]
+def header(*columns: str) -> list[str]:
+    """A markdown table's header and rule."""
+    return ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+
+
+def by_preset(rows: list[dict]) -> Iterator[tuple[str, list[dict]]]:
+    """Each preset (in first-seen order) with its rows."""
     for preset in dict.fromkeys(r["preset"] for r in rows):
-        sel = [r for r in rows if r["preset"] == preset]
+        yield preset, [r for r in rows if r["preset"] == preset]
+
+
+def rollout_table(rows: list[dict]) -> list[str]:
+    out = header("preset", "greedy rollout, kernels (s)", "numpy reference (s)", "speed-up", "ms per decision",
+                 "same schedule", "baseline tree (s)", "speed-up over it", "same makespan as it")
+    for preset, sel in by_preset(rows):
         based = [r for r in sel if r.get("baseline_s") is not None]
         base = (f"{np.mean([r['baseline_s'] for r in based]):.2f} | "
                 f"{np.mean([r['speedup_vs_baseline'] for r in based]):.2f}x | "
@@ -132,11 +143,10 @@ def rollout_table(rows: list[dict]) -> list[str]:
 
 
 def scale_table(rows: list[dict]) -> list[str]:
-    out = ["| preset | method | solved | makespan / best known | gap to bound | mean time (s) |",
-           "|---|---|---|---|---|---|"]
-    for preset in dict.fromkeys(r["preset"] for r in rows):
-        for method in dict.fromkeys(r["method"] for r in rows if r["preset"] == preset):
-            sel = [r for r in rows if r["preset"] == preset and r["method"] == method]
+    out = header("preset", "method", "solved", "makespan / best known", "gap to bound", "mean time (s)")
+    for preset, mine in by_preset(rows):
+        for method in dict.fromkeys(r["method"] for r in mine):
+            sel = [r for r in mine if r["method"] == method]
             done = [r for r in sel if r["makespan"] is not None]
             ratio = f"{np.mean([r['ratio_to_best'] for r in done]):.3f}" if done else "-"
             gaps = [r["gap_to_bound_pct"] for r in done if r["gap_to_bound_pct"] is not None]
@@ -147,10 +157,8 @@ def scale_table(rows: list[dict]) -> list[str]:
 
 
 def small_table(rows: list[dict]) -> list[str]:
-    out = ["| preset | method | solved | makespan / best of the three (all solved) | mean time (s) |",
-           "|---|---|---|---|---|"]
-    for preset in dict.fromkeys(r["preset"] for r in rows):
-        sel = [r for r in rows if r["preset"] == preset]
+    out = header("preset", "method", "solved", "makespan / best of the three (all solved)", "mean time (s)")
+    for preset, sel in by_preset(rows):
         methods = list(dict.fromkeys(r["method"] for r in sel))
         common = [i for i in dict.fromkeys(r["instance"] for r in sel)
                   if all(r["makespan"] is not None for r in sel if r["instance"] == i)]
