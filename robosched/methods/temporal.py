@@ -35,6 +35,14 @@ MAX_BACKTRACKS = Option("max_backtracks", "int", 20, "dead-end recoveries of the
 REFRESH = Option("refresh", "int", 1, "score the state every N decisions", minimum=1)
 SAMPLES = Option("samples", "int", 0, "extra rollouts ranked by Q plus Gumbel noise, the best kept", minimum=0)
 NOISE = Option("noise", "number", 1.0, "scale of the sampled rollouts' Gumbel noise", minimum=0, open_minimum=True)
+#: the neighbourhood search's own options, of cpsat-lns and of dispatch+lns
+LNS_OPTIONS = (
+    Option("workers", "int", 1, "neighbourhoods solved at once (more than 1: a process pool)", minimum=1),
+    Option("cluster", "str", None, "run the neighbourhoods on a Dask cluster: tcp://HOST:PORT or local:N",
+           nullable=True),
+    Option("neighbourhood_size", "int", 15, "free tasks per neighbourhood at first (it adapts)", minimum=2),
+    Option("sub_time_limit", "number", 0.2, "CP-SAT's seconds per sub-model", minimum=0, open_minimum=True),
+)
 
 
 def _share(name: str, default: object, doc: str) -> Option:
@@ -61,11 +69,7 @@ SPECS: tuple[MethodSpec, ...] = (
         "robosched.seeded_lns:solve",
         (Option("start", "str", "priority", "the registered temporal method whose schedule starts the search"),
          _share("start_share", 0.5, "most of the limit the start may take"),
-         Option("workers", "int", 1, "neighbourhoods solved at once (more than 1: a process pool)", minimum=1),
-         Option("cluster", "str", None, "run the neighbourhoods on a Dask cluster: tcp://HOST:PORT or local:N",
-                nullable=True),
-         Option("neighbourhood_size", "int", 15, "free tasks per neighbourhood at first (it adapts)", minimum=2),
-         Option("sub_time_limit", "number", 0.2, "CP-SAT's seconds per sub-model", minimum=0, open_minimum=True),
+         *LNS_OPTIONS,
          Option("choose", "callable", None, "proposes the next neighbourhood (Python API)", nullable=True)),
         notes="the whole model is never built: each neighbourhood (a time window, a few robots, a region, tasks "
         "tied by waits) is re-optimised with the rest fixed, kept when it validates and is not worse; the bound is "
@@ -110,6 +114,18 @@ SPECS: tuple[MethodSpec, ...] = (
          Option("per_task", "int", 6, "robots scored per task (those that finish it first)", minimum=1)),
         notes="per-decision cost grows with the window, not with n^2; trained by imitation of CP-SAT on ScheduleNet "
         "small to large, then a round of self-improvement ([learned dispatcher](studies/temporal-dispatch.md))",
+    ),
+    MethodSpec(
+        "temporal", "dispatch+lns", "the learned dispatcher's schedule, then cpsat-lns's search steered by its regrets",
+        "robosched.learning.temporal.pipelines.lns:solve",
+        (Option("checkpoint", "path", None, "the dispatcher's checkpoint (default: the shipped one)", nullable=True),
+         Option("steer", "bool", True, "neighbourhoods grown from the decisions the dispatcher was least sure of, "
+                "sharing the rounds with the engine's own choice (false: the engine's choice alone)"),
+         _share("dispatch_share", 0.5, "most of the limit the dispatcher may take"),
+         *LNS_OPTIONS),
+        notes="where the dispatcher has no schedule the search starts from `priority` (`metrics.start`); "
+        "`metrics.steered` counts the neighbourhoods the dispatcher proposed "
+        "([learned start and steering](studies/temporal-lns-learned.md))",
     ),
     MethodSpec(
         "temporal", "gnn+cpsat", "the GNN schedule at once, then CP-SAT from it",
