@@ -305,9 +305,9 @@ def transport_schema() -> Schema:
             "jobs": _array(job, "The jobs.", min_items=1),
             "robots": _nullable(_array(robot, "Transport robots (none: a classic job shop).")),
             "loaded": _nullable({**ragged, "description": "Loaded travel times, stations x stations in station "
-                                 "order (integers; needed with robots)."}),
+                                 "order (integers; needed with robots; a robot takes the quickest route)."}),
             "empty": _nullable({**ragged, "description": "Empty travel times, stations x stations in station "
-                                "order (integers; needed with robots)."}),
+                                "order (integers; needed with robots; a robot takes the quickest route)."}),
             "blocking": {"type": "boolean", "description": "A job stays on its machine until picked up (default "
                          "false)."},
             "return_to_end": {"type": "boolean", "description": "Jobs must be carried to their end station (default "

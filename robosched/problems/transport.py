@@ -9,7 +9,12 @@ station after its last operation.
 
 Robots carry one job at a time. A *move* takes a job from station ``a`` to ``b`` and lasts
 at least ``loaded[a][b]``; a robot drives empty from where it dropped its last job to the
-next pick-up (``empty[x][a]``), starting at its ``start`` station. Jobs may rest at buffers
+next pick-up (``empty[x][a]``), starting at its ``start`` station. A robot drives by the
+quickest route, loaded or empty: the times are those of the matrices' metric closures
+(:meth:`TransportProblem.loaded_time`, :meth:`TransportProblem.empty_time`), the entries
+themselves where the matrices keep the triangle inequality. Why: a robot may pass other
+stations, and one rule read the same way by the validator, the dispatcher and the exact
+models leaves no schedule one of them allows and another cuts. Jobs may rest at buffers
 between operations.
 
 * ``blocking``: a job occupies its machine from its arrival until a robot picks it up;
@@ -258,10 +263,39 @@ class TransportProblem:
         return {j.id: j for j in self.jobs}
 
     def loaded_time(self, a: str, b: str) -> int:
-        return self.loaded[self._position[a]][self._position[b]]
+        """The least time a robot carrying a job takes from ``a`` to ``b``: the quickest
+        route over the ``loaded`` matrix (it may drive through other stations without
+        setting the job down), so ``loaded[a][b]`` where the matrix keeps the triangle
+        inequality."""
+        return self._closures[0][self._position[a]][self._position[b]]
 
     def empty_time(self, a: str, b: str) -> int:
-        return self.empty[self._position[a]][self._position[b]]
+        """The least time an empty robot takes from ``a`` to ``b``: the quickest route over
+        the ``empty`` matrix (a robot drives empty through other stations when that is
+        quicker), so ``empty[a][b]`` where the matrix keeps the triangle inequality."""
+        return self._closures[1][self._position[a]][self._position[b]]
+
+    def chain_time(self, a: str, b: str) -> int:
+        """A lower bound on the time from a robot's drop-off at ``a`` to a later pick-up of
+        its at ``b`` with other moves in between (each between two different stations, as
+        in the exact models): the quickest route over the least of the loaded and empty
+        times (between ``a`` and itself: a round trip through another station).
+
+        Why: the exact models' pairwise rows separate two moves of one robot that need not
+        be consecutive; the direct empty drive would cut routes through moves whose
+        loaded time is below the empty one (see
+        :func:`~robosched.formulations.cpsat.transport.robots.robot_pairs`)."""
+        return self._closures[2][self._position[a]][self._position[b]]
+
+    @cached_property
+    def _closures(self) -> tuple[tuple[tuple[int, ...], ...], ...]:
+        """The quickest-route matrices (loaded, empty, least of both) of :meth:`loaded_time`,
+        :meth:`empty_time` and :meth:`chain_time`."""
+        if not self.loaded:
+            return (), (), ()
+        loaded, empty = quickest_routes(self.loaded), quickest_routes(self.empty)
+        least = quickest_routes(tuple(tuple(map(min, a, b)) for a, b in zip(loaded, empty)), stay=False)
+        return loaded, empty, least
 
     def failure_time(self, robot_id: str) -> int | None:
         """When ``robot_id`` fails (no move starts then or later), or None."""
@@ -430,6 +464,24 @@ class TransportProblem:
             breakdowns=tuple(breakdowns),
             name=str(data.get("name", "transport")),
         )
+
+
+def quickest_routes(matrix: tuple[tuple[int, ...], ...], *, stay: bool = True) -> tuple[tuple[int, ...], ...]:
+    """The metric closure of a travel ``matrix``: entry (a, b) is the quickest route from
+    ``a`` to ``b`` through any stations, entry (a, a) the quickest round trip through
+    another station, or ``matrix[a][a]`` when that is less and ``stay`` is set. (Zero
+    entries are drives of no time, not missing edges: the graph has ``inf`` as "no edge".)"""
+    import numpy as np  # here, not at the top: loading an instance needs neither
+    from scipy.sparse.csgraph import csgraph_from_dense, shortest_path
+
+    raw = np.asarray(matrix, dtype=float)
+    if len(raw) < 2:  # one station: no route through another
+        return tuple(tuple(int(v) for v in row) for row in matrix)
+    dist = shortest_path(csgraph_from_dense(raw, null_value=np.inf), method="auto", directed=True)
+    off = dist + np.where(np.eye(len(raw), dtype=bool), np.inf, 0)
+    round_trip = (off + off.T).min(axis=1)
+    np.fill_diagonal(dist, np.minimum(np.diag(raw), round_trip) if stay else round_trip)
+    return tuple(tuple(int(v) for v in row) for row in dist)
 
 
 def zone_of(problem: TransportProblem, station_id: str) -> list[str]:

@@ -293,7 +293,6 @@ def validate_transport(problem: TransportProblem, schedule: Schedule) -> list[Vi
     stations = {s.id: s for s in problem.stations}
     jobs = {j.id for j in problem.jobs}
     robots = {r.id: r for r in problem.robots}
-    pos = {s.id: i for i, s in enumerate(problem.stations)}
     machine_stays: dict[str, list[Stay]] = {}
     buffer_stays: dict[str, list[Stay]] = {}
 
@@ -315,7 +314,7 @@ def validate_transport(problem: TransportProblem, schedule: Schedule) -> list[Vi
                     )
                 )
                 continue
-            need = problem.loaded[pos[m.origin]][pos[m.destination]]
+            need = problem.loaded_time(m.origin, m.destination)  # the quickest route (docs/kinds.md)
             if m.end - m.start < need:
                 out.append(
                     Violation(
@@ -337,7 +336,7 @@ def validate_transport(problem: TransportProblem, schedule: Schedule) -> list[Vi
             items.sort(key=lambda m: (m.start, m.end))
             here, free = robots[rid].start, 0
             for m in items:
-                empty = problem.empty[pos[here]][pos[m.origin]]
+                empty = problem.empty_time(here, m.origin)  # the quickest empty route
                 if m.start < free + empty:
                     out.append(
                         Violation(

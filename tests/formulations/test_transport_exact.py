@@ -9,11 +9,13 @@ from pathlib import Path
 
 import pyomo.environ as pyo
 import pytest
+from hypothesis import HealthCheck, assume, given, settings
 
 from robosched.analysis.transport import restriction, trivial_lower_bound
 from robosched.errors import InputError
 from robosched.formulations.cpsat import transport as cp
 from robosched.formulations.cpsat.transport.bounds import relaxation_bound, robot_bound
+from robosched.formulations.cpsat.transport.robots import pair_gap
 from robosched.formulations.milp import transport as milp
 from robosched.problems.schedule import Schedule
 from robosched.problems.transport import Job, MoveConflict, Operation, Station, TransportProblem, TransportRobot, Zone
@@ -21,7 +23,9 @@ from robosched.result import Status
 from robosched.settings import SolveSettings
 from robosched.solve import solve
 from robosched.validate import makespan, validate
+from tests.helpers.transport_routes import detour, loaded_shortcut, zero_instant_one_robot, zero_instant_two_robots
 from tests.helpers.transport_zero import inside, inside_schedule, revisit
+from tests.heuristics.test_baselines import transport_problems
 
 BENCH = Path(__file__).resolve().parents[2] / ".." / "shared" / "benchmarks"
 FT06 = BENCH / "jssp" / "ft06.txt"
@@ -483,3 +487,43 @@ def test_a_job_staying_on_its_machine_has_no_second_set_up_in_the_bound() -> Non
     r = cp.solve(p, SolveSettings(time_limit=10, threads=1))
     assert (r.status, r.objective) == (Status.OPTIMAL, 7) and validate(p, r.schedule) == []
     assert milp.solve(p, SolveSettings(time_limit=10, threads=1)).objective == 7
+
+
+@pytest.mark.parametrize("method", ["cpsat", "milp"])
+@pytest.mark.parametrize(
+    ("make", "optimum"),
+    [(loaded_shortcut, 4), (detour, 7), (zero_instant_two_robots, 0), (zero_instant_one_robot, 2)],
+)
+def test_routes_through_other_moves_and_one_instant_keep_the_true_optimum(make, optimum: int, method: str) -> None:
+    """The quickest-route travel, pairwise rows that allow a route through other moves
+    (CP-SAT proved 11 on ``loaded_shortcut``), and moves at one instant listed as the
+    model sequenced them (the validator rejected CP-SAT's own schedule: ``unknown``)."""
+    p = make()
+    r = solve(p, method, time_limit=10, threads=1)
+    assert (r.status, r.objective) == (Status.OPTIMAL, optimum), r.message
+    assert validate(p, r.schedule) == []
+
+
+def test_pair_gap_is_below_every_route_through_another_move() -> None:
+    # drop-off at M0, pick-up at IN: 8 empty directly, 1 through a delivery to OUT
+    p = loaded_shortcut()
+    assert p.empty_time("M0", "IN") == 8 and p.chain_time("M0", "IN") == 1
+    assert pair_gap(p, "M0", "IN") == 1
+
+
+def _moves(p: TransportProblem) -> int:
+    return sum(len(j.operations) + 1 for j in p.jobs)
+
+
+@settings(max_examples=12, deadline=None, database=None, suppress_health_check=list(HealthCheck))
+@given(transport_problems())
+def test_no_optimum_is_beaten_by_a_validated_schedule(p: TransportProblem) -> None:
+    """Differential: on the drawn instances (travel that breaks the triangle inequality,
+    zero times) every exact schedule validates and no proven optimum is above a
+    schedule of the other exact model or of the dispatcher."""
+    assume(p.robots and _moves(p) <= 9)
+    found = [solve(p, m, time_limit=3, threads=1) for m in ("cpsat", "milp")]
+    best = min(r.objective for r in (*found, solve(p, "fifo", time_limit=3, threads=1)) if r.schedule is not None)
+    for r in found:
+        assert r.schedule is None or validate(p, r.schedule) == []
+        assert r.status is not Status.OPTIMAL or r.objective <= best, r.method

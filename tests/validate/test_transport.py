@@ -18,7 +18,9 @@ from robosched.problems import (
     TransportRobot,
     Zone,
 )
+from robosched.problems.transport import quickest_routes
 from robosched.validate import makespan, validate
+from tests.helpers.transport_routes import detour, detour_schedule
 from tests.helpers.transport_zero import inside, inside_schedule, revisit, revisit_schedule
 
 STATIONS = (
@@ -216,3 +218,21 @@ def test_a_zero_length_operation_touches_a_stay_but_never_falls_inside(
     # the exact models' rule (NoOverlap, disjunctions): A on M0 over [a_start, a_start + 2)
     found = validate(inside(blocking), inside_schedule(a_start, zero_at))
     assert [(v.constraint, v.ids) for v in found] == ([("machine_capacity", ("M0", "A", "B"))] if clash else [])
+
+
+@pytest.mark.parametrize(
+    ("pick", "length", "broken"),
+    [(2, 4, []), (1, 4, ["robot_travel"]), (2, 3, ["loaded_travel"]), (9, 7, [])],
+)
+def test_robots_drive_by_the_quickest_route(pick: int, length: int, broken: list[str]) -> None:
+    # empty M0 -> IN: 9 directly, 2 through OUT; loaded IN -> M0: 7 directly, 4 through OUT
+    found = validate(detour(), detour_schedule(pick, length))
+    assert [v.constraint for v in found] == broken
+
+
+def test_quickest_routes_keep_zero_drives_and_round_trips() -> None:
+    # zero entries are drives of no time (not missing edges); the diagonal stays unless a
+    # round trip through another station is quicker
+    assert quickest_routes(((0, 5, 0), (0, 0, 9), (1, 0, 3))) == ((0, 0, 0), (0, 0, 0), (0, 0, 0))
+    assert quickest_routes(((4, 2), (1, 0))) == ((3, 2), (1, 0))
+    assert quickest_routes(((4, 2), (1, 0)), stay=False) == ((3, 2), (1, 3))

@@ -11,8 +11,9 @@ as a disjunctive big-M model, so the two can check each other:
 * robots: ``w[i,r]`` assigns move ``i`` to robot ``r``; the robots' routes are successor
   arcs (``first[r,i]`` from robot ``r``'s start, ``succ[i,k]`` between moves) that carry
   the sequence-dependent empty travel, exactly like the CP-SAT circuit (pairwise ordering
-  would silently add empty travel between non-consecutive moves when travel times break
-  the triangle inequality).
+  with the empty drive would cut routes through the moves in between where a loaded move
+  is quicker than the empty drive; the travel times themselves are the quickest routes,
+  :meth:`~robosched.problems.transport.TransportProblem.empty_time`).
 * zones and move conflicts: pairwise ordering binaries on the move intervals.
 
 Why a MILP at all: it is the formulation users can hand to Gurobi/CPLEX by name, and it

@@ -20,6 +20,7 @@ from robosched.formulations.cpsat.transport.variables import (
     follows,
     sized_interval,
 )
+from robosched.problems.transport import TransportProblem
 
 #: the most (pairs of moves of different jobs) x robots for which :func:`robot_pairs` is
 #: added: Bilge-Ulusoy with the return trip has at most 28 moves (about 700 on 2 robots)
@@ -88,8 +89,7 @@ def robot_travel(cm: TransportCpModel) -> None:
 
 def robot_pairs(cm: TransportCpModel) -> None:
     """Redundant: two moves of different jobs on one robot are ordered, with the empty
-    drive (:func:`~robosched.analysis.transport.handover_gap`, least over the
-    stations the moves may use) between them. Per pair one "same robot" literal (it forces
+    drive between them (:func:`pair_gap`, least over the stations the moves may use). Per pair one "same robot" literal (it forces
     equal robot literals) and one order literal. Direct moves only: with buffer visits a
     direct move is optional (the pair counts when both are made), and the legs to and
     from buffers are left to the circuit (they would make the model about twice as large).
@@ -121,10 +121,23 @@ def robot_pairs(cm: TransportCpModel) -> None:
         made = [cm.present[k] for k in (s1.key, s2.key) if k in cm.present]
         first = m.new_bool_var(f"before_{s1.key}_{s2.key}")
         cm.pair_orders.append((same, first, s1.key, s2.key))
-        g12 = min(handover_gap(p, x, y, False) for x in s1.destinations for y in s2.origins)
-        g21 = min(handover_gap(p, x, y, False) for x in s2.destinations for y in s1.origins)
+        g12 = min(pair_gap(p, x, y) for x in s1.destinations for y in s2.origins)
+        g21 = min(pair_gap(p, x, y) for x in s2.destinations for y in s1.origins)
         m.add(cm.slot_pickup[s2.key] >= cm.slot_dropoff[s1.key] + g12).only_enforce_if([same, first, *made])
         m.add(cm.slot_pickup[s1.key] >= cm.slot_dropoff[s2.key] + g21).only_enforce_if([same, ~first, *made])
+
+
+def pair_gap(p: TransportProblem, x: str, y: str) -> int:
+    """The least time between a robot's drop-off at ``x`` and a later pick-up at ``y`` of
+    another job, whether the two moves are consecutive (the handover gap: the quickest
+    empty route, 1 for a swap at a one-job station) or other moves come between
+    (:meth:`~robosched.problems.transport.TransportProblem.chain_time`).
+
+    Why not the handover gap alone: a pairwise row cannot tell whether the two moves are
+    consecutive, and a route through other moves may be quicker than the empty drive
+    (when loaded times are below empty ones, or the swap's 1 at a zero-time round trip);
+    the direct time there would cut valid schedules and prove a wrong optimum."""
+    return min(handover_gap(p, x, y, False), p.chain_time(x, y))
 
 
 def zones(cm: TransportCpModel) -> None:

@@ -7,6 +7,7 @@ schedules and the model's variables, and must change together.
 
 from __future__ import annotations
 
+import graphlib
 from collections import defaultdict
 from typing import Any
 
@@ -75,7 +76,8 @@ def schedule_values(
             raise ValueError(f"job {p.jobs[j].id} has {len(got)} moves, more than the model's chain")
     if made_out is not None:
         made_out.update(made)
-    robot_moves: dict[int, list[tuple[int, int, SlotKey]]] = defaultdict(list)
+    robot_moves: dict[int, list[tuple[int, int, int, SlotKey]]] = defaultdict(list)
+    listed = {id(mv): i for i, mv in enumerate(schedule.moves)}
     for sl in cm.slots:
         k = sl.key
         mv = made.get(k)
@@ -91,9 +93,9 @@ def schedule_values(
         for rr, lit in cm.carrier[k].items():
             vals[lit.index] = int(rr == r)
         if mv is not None and r is not None:
-            robot_moves[r].append((mv.start, mv.end, k))
-    for r in range(len(p.robots)):
-        seq = [key for _, _, key in sorted(robot_moves.get(r, []))]
+            robot_moves[r].append((mv.start, mv.end, listed[id(mv)], k))
+    for r in range(len(p.robots)):  # ties in time: in the schedule's order, as the validator reads it
+        seq = [key for *_, key in sorted(robot_moves.get(r, []))]
         vals[cm.unused[r].index] = int(not seq)
         on = set()
         prev = DEPOT
@@ -166,10 +168,12 @@ def extract(cm: TransportCpModel, solver: cp_model.CpSolver) -> Schedule:
         ops.append(OperationRun(p.jobs[j].id, o, mach, st, st + p.jobs[j].operations[o].processing))
     machine_of = {(r.job, r.operation): r.machine for r in ops}
     moves = []
+    keys = []
     for sl in cm.slots:
         k = sl.key
         if k in cm.present and not solver.boolean_value(cm.present[k]):
             continue
+        keys.append(k)
         job = p.jobs[sl.job]
         origin = (sl.buffer if sl.leg == 2 else job.start) if sl.origin_op is None else machine_of[(job.id, sl.origin_op)]
         dest = (sl.buffer if sl.leg == 1 else job.end) if sl.dest_op is None else machine_of[(job.id, sl.dest_op)]
@@ -178,8 +182,38 @@ def extract(cm: TransportCpModel, solver: cp_model.CpSolver) -> Schedule:
             Move(p.robots[r].id, job.id, str(origin), str(dest), solver.value(cm.slot_pickup[k]), solver.value(cm.slot_dropoff[k]))
         )
     ops.sort(key=lambda r: (r.start, r.job, r.operation))
-    moves.sort(key=lambda mv: (mv.start, mv.robot))
-    return Schedule(operations=tuple(ops), moves=tuple(moves), metadata={"method": "cpsat"})
+    rank = _sequence(cm, solver, keys)
+    order = sorted(range(len(moves)), key=lambda i: (moves[i].start, rank[keys[i]]))
+    return Schedule(operations=tuple(ops), moves=tuple(moves[i] for i in order), metadata={"method": "cpsat"})
+
+
+def _sequence(cm: TransportCpModel, solver: cp_model.CpSolver, keys: list[SlotKey]) -> dict[SlotKey, int]:
+    """A rank per made move that follows each robot's route (its circuit arcs) and each
+    job's chain (slot order), so that moves at one instant are listed in the order the
+    model sequenced them.
+
+    Why: the validator rebuilds a robot's route and a job's trip from the moves sorted by
+    (start, end), keeping the listed order on ties; several zero-length moves at one
+    instant listed in slot order could give another route than the model's, and the validator
+    would reject CP-SAT's own schedule. (Both orders agree with the times, so a
+    topological order of the two exists; slot order should the values form a cycle.)"""
+    made = set(keys)
+    after: dict[SlotKey, set[SlotKey]] = {k: set() for k in keys}
+    by_node = {cm.node[k]: k for k in made if k in cm.node}
+    for arcs in cm.arcs.values():
+        for (u, v), lit in arcs.items():
+            if u != DEPOT and v != DEPOT and u in by_node and v in by_node and solver.boolean_value(lit):
+                after[by_node[v]].add(by_node[u])
+    last: dict[int, SlotKey] = {}
+    for k in sorted(keys, key=lambda k: k[:3]):  # (job, transition, leg): a job's moves in chain order
+        if k[0] in last:
+            after[k].add(last[k[0]])
+        last[k[0]] = k
+    try:
+        order = list(graphlib.TopologicalSorter(after).static_order())
+    except graphlib.CycleError:
+        order = keys
+    return {k: i for i, k in enumerate(order)}
 
 
 def objective_on_values(cm: TransportCpModel, solver: cp_model.CpSolver) -> float:
