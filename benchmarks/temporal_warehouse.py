@@ -49,7 +49,7 @@ RESULTS = Path(__file__).resolve().parent / "results"
 RUNS_CSV = RESULTS / "temporal_warehouse_runs.csv"
 BOUNDS_CSV = RESULTS / "temporal_warehouse_bounds.csv"
 PRESETS = ("t1k-r50", "t2k-r100", "t5k-r100", "t10k-r200", "xl-r10", "xxl-r20")
-#: seconds within which a validated schedule counts as coverage (the issue's; xl/xxl as 1k)
+#: seconds within which a validated schedule counts as coverage (the targets'; xl/xxl as 1k)
 COVER = {"t1k-r50": 10.0, "t2k-r100": 30.0, "t5k-r100": 60.0, "t10k-r200": 120.0}
 COVER_DEFAULT = 10.0
 METHODS = ("edf", "priority", "tercio", "dispatch", "cpsat-lns", "dispatch+lns", "cpsat", "gnn+ls", "gnn")
@@ -276,6 +276,7 @@ def summary(rows: list[dict[str, str]], bounds: dict[str, float]) -> list[dict[s
         gaps = [m["gap_best"] for m in ms if m["gap_best"] is not None]
         out.append({
             "preset": preset, "method": method, "limit_s": _fmt(float(limit), digits=0),
+            "solved": f"{sum(m['objective'] is not None for m in ms)}/{n}",
             "coverage": f"{sum(m['covered'] for m in ms)}/{n}", "first_s": _fmt(_med([m["first_s"] for m in ms]), digits=2),
             "makespan": _fmt(_med([m["objective"] for m in ms])), "gap_best": _fmt(_med(gaps), pct=True),
             "gap_best_max": _fmt(max(gaps) if len(gaps) == n else None, pct=True),
