@@ -111,6 +111,18 @@ def handover_gap(problem: TransportProblem, x: str, y: str, same_job: bool) -> i
     return t
 
 
+def reach_time(problem: TransportProblem, start: str, station: str) -> int:
+    """The least time before a robot that starts at ``start`` can pick up a job at
+    ``station``, whatever it carries first: the direct empty drive, or a route through
+    other moves (:meth:`~robosched.problems.transport.TransportProblem.chain_time`), which
+    is quicker where loaded times are below the empty ones.
+
+    Why not the empty drive alone: a job's first pick-up need not be its robot's first
+    move, so a bound or an infeasibility proof that took the empty drive would be wrong
+    on such instances."""
+    return min(problem.empty_time(start, station), problem.chain_time(start, station))
+
+
 def restriction(problem: TransportProblem, buffer_visits: bool = False) -> str:
     """Why the exact models may miss schedules of ``problem`` ("" when they are exact).
 
@@ -194,7 +206,7 @@ def failure_infeasibility(problem: TransportProblem) -> str | None:
         return None
     for job in problem.jobs:
         assert job.start is not None
-        reach = {r.id: problem.empty_time(r.start, job.start) for r in problem.robots}
+        reach = {r.id: reach_time(problem, r.start, job.start) for r in problem.robots}
         fails = {f.robot: f.time for f in problem.failures}
         if all(fails[r] <= reach[r] for r in reach):
             detail = ", ".join(f"{r} at {fails[r]}" for r in reach)
@@ -229,4 +241,4 @@ def trivial_lower_bound(problem: TransportProblem) -> int:
 
 
 
-__all__ = ["MoveSpec", "failure_infeasibility", "handover_gap", "job_moves", "merged", "restriction", "serial_schedule", "serial_upper_bound", "shared_machines", "trivial_lower_bound"]
+__all__ = ["MoveSpec", "failure_infeasibility", "handover_gap", "job_moves", "merged", "reach_time", "restriction", "serial_schedule", "serial_upper_bound", "shared_machines", "trivial_lower_bound"]

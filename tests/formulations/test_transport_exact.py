@@ -4,6 +4,7 @@ warm starts are complete, classic job shops are solved to their known optima."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 import random
 from pathlib import Path
 
@@ -11,7 +12,7 @@ import pyomo.environ as pyo
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 
-from robosched.analysis.transport import restriction, trivial_lower_bound
+from robosched.analysis.transport import failure_infeasibility, reach_time, restriction, trivial_lower_bound
 from robosched.errors import InputError
 from robosched.formulations.cpsat import transport as cp
 from robosched.formulations.cpsat.transport.bounds import relaxation_bound, robot_bound
@@ -23,7 +24,13 @@ from robosched.result import Status
 from robosched.settings import SolveSettings
 from robosched.solve import solve
 from robosched.validate import makespan, validate
-from tests.helpers.transport_routes import detour, loaded_shortcut, zero_instant_one_robot, zero_instant_two_robots
+from tests.helpers.transport_routes import (
+    detour,
+    loaded_shortcut,
+    reach_through_a_move,
+    zero_instant_one_robot,
+    zero_instant_two_robots,
+)
 from tests.helpers.transport_zero import inside, inside_schedule, revisit
 from tests.heuristics.test_baselines import transport_problems
 
@@ -492,12 +499,21 @@ def test_a_job_staying_on_its_machine_has_no_second_set_up_in_the_bound() -> Non
 @pytest.mark.parametrize("method", ["cpsat", "milp"])
 @pytest.mark.parametrize(
     ("make", "optimum"),
-    [(loaded_shortcut, 4), (detour, 7), (zero_instant_two_robots, 0), (zero_instant_one_robot, 2)],
+    [
+        (loaded_shortcut, 4),
+        (detour, 7),
+        (zero_instant_two_robots, 0),
+        (zero_instant_one_robot, 2),
+        (reach_through_a_move, 3),
+        (functools.partial(reach_through_a_move, 5), 3),
+    ],
 )
 def test_routes_through_other_moves_and_one_instant_keep_the_true_optimum(make, optimum: int, method: str) -> None:
     """The quickest-route travel, pairwise rows that allow a route through other moves
-    (CP-SAT proved 11 on ``loaded_shortcut``), and moves at one instant listed as the
-    model sequenced them (the validator rejected CP-SAT's own schedule: ``unknown``)."""
+    (CP-SAT proved 11 on ``loaded_shortcut``), a job's first pick-up after its robot's
+    other moves (CP-SAT proved 10, and every method "proved" infeasibility when the robot
+    fails at 5), and moves at one instant listed as the model sequenced them (the
+    validator rejected CP-SAT's own schedule: ``unknown``)."""
     p = make()
     r = solve(p, method, time_limit=10, threads=1)
     assert (r.status, r.objective) == (Status.OPTIMAL, optimum), r.message
@@ -527,3 +543,12 @@ def test_no_optimum_is_beaten_by_a_validated_schedule(p: TransportProblem) -> No
     for r in found:
         assert r.schedule is None or validate(p, r.schedule) == []
         assert r.status is not Status.OPTIMAL or r.objective <= best, r.method
+
+
+def test_reaching_a_job_through_another_move_is_no_infeasibility() -> None:
+    # the presolve every method shares: the robot fails at 5, J0 is 8 away by the empty
+    # drive but reached at 1 through J1's move
+    p = reach_through_a_move(5)
+    assert failure_infeasibility(p) is None and reach_time(p, "IN2", "IN") == 1
+    r = solve(p, "fifo", time_limit=5, threads=1)
+    assert r.status is Status.FEASIBLE and validate(p, r.schedule) == []

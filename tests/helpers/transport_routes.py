@@ -7,7 +7,7 @@ validator and exact-model tests."""
 from __future__ import annotations
 
 from robosched.problems.schedule import Move, OperationRun, Schedule
-from robosched.problems.transport import Job, Operation, Station, TransportProblem, TransportRobot
+from robosched.problems.transport import Job, Operation, RobotFailure, Station, TransportProblem, TransportRobot
 
 TRAYS_AND_M0 = (Station("IN", "tray"), Station("OUT", "tray"), Station("M0"))
 
@@ -88,4 +88,21 @@ def zero_instant_one_robot() -> TransportProblem:
         empty=mat,
         blocking=True,
         return_to_end=True,
+    )
+
+
+def reach_through_a_move(failure: int | None = None) -> TransportProblem:
+    """J1 waits at IN2 where the robot starts, J0 at IN; both run 1 on M0. The empty drive
+    IN2 -> IN takes 8, but carrying J1 to M0 takes 1 and M0 is next to IN (0): J0 is
+    picked up at 1 and the optimum is 3. Taking the empty drive as J0's earliest pick-up
+    gave the bound 10 and, with the robot failing at ``failure`` (5), a false "no robot
+    can reach J0" infeasibility."""
+    eight = tuple(tuple(0 if a == b else 8 for b in range(3)) for a in range(3))
+    return TransportProblem(
+        stations=(Station("IN", "tray"), Station("IN2", "tray"), Station("M0")),
+        jobs=(Job("J0", (Operation(("M0",), 1),), "IN"), Job("J1", (Operation(("M0",), 1),), "IN2")),
+        robots=(TransportRobot("R0", "IN2"),),
+        loaded=tuple(tuple(0 if a == b else 1 for b in range(3)) for a in range(3)),
+        empty=(*eight[:2], (0, 8, 0)),
+        failures=() if failure is None else (RobotFailure("R0", failure),),
     )

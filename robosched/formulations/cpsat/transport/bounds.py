@@ -42,7 +42,14 @@ from dataclasses import dataclass, replace
 
 from ortools.sat.python import cp_model
 
-from robosched.analysis.transport import job_moves, merged, restriction, shared_machines, trivial_lower_bound
+from robosched.analysis.transport import (
+    job_moves,
+    merged,
+    reach_time,
+    restriction,
+    shared_machines,
+    trivial_lower_bound,
+)
 from robosched.formulations.cpsat.run import run as run_cpsat
 from robosched.formulations.cpsat.transport.model import build
 from robosched.formulations.cpsat.transport.solution import add_hint
@@ -111,7 +118,7 @@ def relaxation_bound(
                     lag = 0
                     if problem.has_transport:
                         assert job.start is not None
-                        reach = min(problem.empty_time(r.start, job.start) for r in problem.robots)
+                        reach = min(reach_time(problem, r.start, job.start) for r in problem.robots)
                         lag = reach + sp[(job.start, mach)]
                     m.add(s - setup >= lag).only_enforce_if(lit)
                 else:

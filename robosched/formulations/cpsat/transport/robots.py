@@ -11,7 +11,7 @@ from typing import Any
 
 from ortools.sat.python import cp_model
 
-from robosched.analysis.transport import handover_gap, merged
+from robosched.analysis.transport import handover_gap, merged, reach_time
 from robosched.formulations.cpsat.transport.variables import (
     DEPOT,
     Slot,
@@ -219,7 +219,7 @@ def robot_workload(cm: TransportCpModel) -> None:
             return 0
         job = p.jobs[sl.job]
         assert job.start is not None
-        t = min(p.empty_time(rb.start, job.start) for rb in p.robots)
+        t = min(reach_time(p, rb.start, job.start) for rb in p.robots)  # any robot, after any moves
         for k in range(sl.origin_op + 1):
             t += direct.get((sl.job, k), 0) + setup_min(sl.job, k) + ops_of[sl.job][k].processing
         return t
