@@ -59,6 +59,7 @@ nav:
       - Temporal bounds at warehouse scale: studies/temporal-bounds.md
       - Temporal sparse core: studies/temporal-sparse-core.md
       - Temporal neighbourhood search (cpsat-lns): studies/temporal-lns.md
+      - Learned start and steering for cpsat-lns (dispatch+lns): studies/temporal-lns-learned.md
       - Learned temporal dispatcher: studies/temporal-dispatch.md
       - Coalition exact models: studies/coalition-exact.md
       - DBGM protocol: studies/dbgm.md

@@ -111,7 +111,9 @@ SPECS: tuple[MethodSpec, ...] = (
          Option("samples", "int", 0, "extra rollouts ranked by score plus Gumbel noise, the best kept", minimum=0),
          NOISE,
          Option("window", "int", 24, "ready tasks scored per decision (the most urgent)", minimum=1),
-         Option("per_task", "int", 6, "robots scored per task (those that finish it first)", minimum=1)),
+         Option("per_task", "int", 6, "robots scored per task (those that finish it first)", minimum=1),
+         Option("max_backtracks", "int", 32, "backtracks after a dead end, undoing at most 16 n decisions in all "
+                "(0: greedy, then the noisy retries)", minimum=0)),
         notes="per-decision cost grows with the window, not with n^2; trained by imitation of CP-SAT on ScheduleNet "
         "small to large, then a round of self-improvement ([learned dispatcher](studies/temporal-dispatch.md))",
     ),

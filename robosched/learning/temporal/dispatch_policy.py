@@ -7,9 +7,12 @@ and the core appends the best-scored pair it accepts (a pair that would make the
 inconsistent is skipped for the next; after the scored pairs the rest follow by earliest
 finish, so the window never makes a rollout fail that the full table would finish).
 Greedy by default; ``samples`` more rollouts rank by score plus Gumbel noise (seeded by
-``seed``) while time is left, and the best schedule is kept. Where every rollout so far
-dead-ended (a deadline missed by the greedy order), up to :data:`RETRIES` more noisy ones
-look for a schedule (``metrics.rollouts`` counts them all).
+``seed``) while time is left, and the best schedule is kept. Where the greedy rollout
+dead-ends (a deadline missed by the greedy order), it first backtracks, bounded by
+``max_backtracks`` (:mod:`~robosched.learning.temporal.dispatch_backtrack`: the stuck task
+promoted to an earlier decision that competes with it; ``metrics.backtracks`` and
+``metrics.undone``); where that finds none either, up to :data:`RETRIES` more noisy
+rollouts look for a schedule (``metrics.rollouts`` counts them all).
 
 Each decision's regret (how far the chosen pair's score was above the best pair of another
 task) is recorded in :class:`Decision` rows, so a neighbourhood search can revisit the
@@ -34,7 +37,7 @@ import numpy as np
 import torch  # noqa: F401  (imported with the method, like ortools for cpsat: not on the solve clock)
 
 from robosched.errors import InputError, closest
-from robosched.heuristics.common import heuristic_result, past
+from robosched.heuristics.common import TIME_LIMIT_MESSAGE, heuristic_result, past
 from robosched.heuristics.temporal_list import (
     Candidates,
     ListOutcome,
@@ -44,6 +47,7 @@ from robosched.heuristics.temporal_list import (
     problem_stn,
     timed_out,
 )
+from robosched.learning.temporal.dispatch_backtrack import DEFAULT_BACKTRACKS, search
 from robosched.learning.temporal.dispatch_features import (
     PER_TASK,
     WINDOW,
@@ -141,6 +145,8 @@ class Rollout:
     outcome: ListOutcome
     decisions: tuple[Decision, ...]
     seconds: float
+    backtracks: int = 0  # backtracks taken after a dead end (see dispatch_backtrack)
+    undone: int = 0  # decisions they undid in all
 
     @property
     def makespan(self) -> float:
@@ -151,12 +157,15 @@ class Rollout:
 def rollout(
     problem: TemporalProblem, net: NumpyNet, *, base: Any = None, deadline: float | None = None, noise: float = 0.0,
     rng: np.random.Generator | None = None, window: int = WINDOW, per_task: int = PER_TASK, reference: bool = False,
+    max_backtracks: int = 0,
 ) -> Rollout:
     """One rollout of ``net`` on ``problem`` (``base``: the problem's own network, copied
     instead of built again; ``deadline``: a :func:`time.perf_counter` value, past which the
     outcome is ``timed_out``; ``reference``: score through the numpy ``select`` and
     ``features`` instead of the compiled kernels, the same decisions more slowly: the tests'
-    and the benchmark's reference)."""
+    and the benchmark's reference; ``max_backtracks``: after a dead end, at most this many
+    backtracks of :mod:`~robosched.learning.temporal.dispatch_backtrack` (0: none), which
+    roll on greedily; a rollout without a dead end is the same either way)."""
     t0 = time.perf_counter()
     sched = TemporalListScheduler(problem, base=base, deadline=deadline)
     static = static_info(sched)
@@ -164,18 +173,40 @@ def rollout(
     out = sched.run(order, deadline)
     if out.schedule is not None:
         order.commit()
-    return Rollout(out, tuple(order.decisions), time.perf_counter() - t0)
+    if out.schedule is not None or out.timed_out or max_backtracks <= 0:
+        return Rollout(out, tuple(order.decisions), time.perf_counter() - t0)
+    if base is None:
+        base = problem_stn(problem, deadline=deadline)
+
+    def resume(at: TemporalListScheduler, prefix: list[tuple[int, int, float]]) -> tuple[
+            ListOutcome, list[tuple[int, int, float]], TemporalListScheduler]:
+        more = DispatchOrder(net, static, Tracker(at, static), window=window, per_task=per_task, reference=reference,
+                             decisions=[Decision(*d) for d in prefix])
+        got = at.run(more, deadline)
+        if got.schedule is not None:
+            more.commit()
+        return got, [(d.task, d.robot, d.regret) for d in more.decisions], at
+
+    found, decisions, info = search(problem, base, sched, [(d.task, d.robot, d.regret) for d in order.decisions],
+                                    resume, max_backtracks, deadline)
+    seconds = time.perf_counter() - t0
+    if found is None:
+        timed = past(deadline)
+        return Rollout(replace(out, timed_out=timed, message=(TIME_LIMIT_MESSAGE if timed else out.message)),
+                       tuple(order.decisions), seconds, info.backtracks, info.undone)
+    return Rollout(found, tuple(Decision(*d) for d in decisions), seconds, info.backtracks, info.undone)
 
 
-def _check(samples: Any, noise: Any, window: Any, per_task: Any, options: dict[str, Any]) -> None:
-    for name, value in (("samples", samples), ("window", window), ("per_task", per_task)):
-        low = 0 if name == "samples" else 1
+def _check(samples: Any, noise: Any, window: Any, per_task: Any, max_backtracks: Any, options: dict[str, Any]) -> None:
+    for name, value in (("samples", samples), ("window", window), ("per_task", per_task),
+                        ("max_backtracks", max_backtracks)):
+        low = 0 if name in ("samples", "max_backtracks") else 1
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
             raise InputError(name, f"must be an integer >= {low}, got {value!r}")
     if isinstance(noise, bool) or not isinstance(noise, int | float) or not noise > 0:
         raise InputError("noise", f"must be a number > 0, got {noise!r}")
     if options:
-        names = ("checkpoint", "samples", "noise", "window", "per_task")
+        names = ("checkpoint", "samples", "noise", "window", "per_task", "max_backtracks")
         first = sorted(options)[0]
         raise InputError("options", f"unknown dispatch option(s): {', '.join(sorted(options))}{closest(first, names)}")
 
@@ -190,6 +221,7 @@ def solve(
     noise: float = 1.0,
     window: int = WINDOW,
     per_task: int = PER_TASK,
+    max_backtracks: int = DEFAULT_BACKTRACKS,
     **options: Any,
 ) -> Result:
     """The dispatcher's greedy schedule, then up to ``samples`` noisy rollouts while time is left.
@@ -204,6 +236,10 @@ def solve(
         Extra rollouts ranked by score plus ``noise`` times Gumbel noise; the best is kept.
     window, per_task
         Ready tasks scored per step, robots scored per task.
+    max_backtracks
+        After the greedy rollout dead-ends, at most this many backtracks, undoing at most
+        :data:`~robosched.learning.temporal.dispatch_backtrack.UNDO_ROLLOUTS` times n
+        decisions in all (0: none); the noisy retries follow only where they found no schedule.
 
     Returns
     -------
@@ -213,17 +249,18 @@ def solve(
         temporal constraints inconsistent on their own). ``metrics["decisions"]`` is not
         kept; :func:`best_rollout` gives the decisions to a caller that wants them.
     """
-    _check(samples, noise, window, per_task, options)
+    _check(samples, noise, window, per_task, max_backtracks, options)
     if not isinstance(problem, TemporalProblem):
         raise InputError("kind", "the dispatch method schedules temporal problems only")
     result, _ = best_rollout(problem, settings, checkpoint=checkpoint, samples=samples, noise=noise, window=window,
-                             per_task=per_task)
+                             per_task=per_task, max_backtracks=max_backtracks)
     return result
 
 
 def best_rollout(
     problem: TemporalProblem, settings: SolveSettings, *, checkpoint: str | os.PathLike[str] | None = None,
     samples: int = 0, noise: float = 1.0, window: int = WINDOW, per_task: int = PER_TASK, method: str = METHOD,
+    max_backtracks: int = DEFAULT_BACKTRACKS,
 ) -> tuple[Result, Rollout | None]:
     """:func:`solve`'s result and the rollout that gave it (``None`` without a schedule)."""
     t0 = settings.started
@@ -243,7 +280,9 @@ def best_rollout(
 
         return infeasible_result(problem, method, t0, "the temporal constraints alone are inconsistent: "
                                  + "; ".join(cycle)), None
-    best = rollout(problem, net, base=base, deadline=deadline, window=window, per_task=per_task)
+    best = rollout(problem, net, base=base, deadline=deadline, window=window, per_task=per_task,
+                   max_backtracks=max_backtracks)
+    backtracks, undone = best.backtracks, best.undone
     trace = [TracePoint(time.perf_counter() - t0, best.makespan, bound, method)] if best.outcome.schedule else []
     rng, kept, greedy_s, k = np.random.default_rng(settings.seed), 0, best.seconds, 0
     while not past(deadline) and not best.outcome.timed_out:
@@ -257,7 +296,7 @@ def best_rollout(
             trace.append(TracePoint(time.perf_counter() - t0, best.makespan, bound, method))
     metrics = {"checkpoint": str(checkpoint or "default"), "checkpoint_version": info.get("version"),
                "rollout_s": greedy_s, "samples": samples, "rollouts": 1 + k, "best_sample": kept,
-               "window": window, "per_task": per_task}
+               "window": window, "per_task": per_task, "backtracks": backtracks, "undone": undone}
     result = heuristic_result(problem, method, best.outcome.schedule, t0, message=best.outcome.message, bound=bound,
                               metrics=metrics)
     if best.outcome.schedule is not None and result.schedule is not None:
