@@ -122,7 +122,7 @@ def summary(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def plot(rows: list[dict[str, Any]], limit: float, path: Path) -> None:
+def plot(rows: list[dict[str, Any]], limit: float, path: Path, title: str | None = None) -> None:
     """The primal gap to the best of all runs over time, one panel per instance."""
     import matplotlib
 
@@ -142,7 +142,7 @@ def plot(rows: list[dict[str, Any]], limit: float, path: Path) -> None:
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
     axes[0][0].set_ylabel("primal gap to the best of all runs")
-    fig.suptitle(f"cpsat-lns against the full model, 1 CP-SAT thread, {limit:g} s")
+    fig.suptitle(title or f"cpsat-lns against the full model, 1 CP-SAT thread, {limit:g} s")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

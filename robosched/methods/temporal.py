@@ -118,11 +118,11 @@ SPECS: tuple[MethodSpec, ...] = (
         "small to large, then a round of self-improvement ([learned dispatcher](studies/temporal-dispatch.md))",
     ),
     MethodSpec(
-        "temporal", "dispatch+lns", "the learned dispatcher's schedule, then cpsat-lns's search steered by its regrets",
+        "temporal", "dispatch+lns", "the learned dispatcher's schedule, then cpsat-lns's search from it",
         "robosched.learning.temporal.pipelines.lns:solve",
         (Option("checkpoint", "path", None, "the dispatcher's checkpoint (default: the shipped one)", nullable=True),
-         Option("steer", "bool", True, "neighbourhoods grown from the decisions the dispatcher was least sure of, "
-                "sharing the rounds with the engine's own choice (false: the engine's choice alone)"),
+         Option("steer", "bool", False, "neighbourhoods grown from the decisions the dispatcher was least sure of, "
+                "sharing the rounds with the engine's own choice (off: not measured to pay)"),
          _share("dispatch_share", 0.5, "most of the limit the dispatcher may take"),
          *LNS_OPTIONS),
         notes="where the dispatcher has no schedule the search starts from `priority` (`metrics.start`); "

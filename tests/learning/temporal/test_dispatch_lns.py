@@ -39,7 +39,7 @@ def _within(result: Result, limit: float) -> bool:
 def test_validates_never_worse_than_its_start_within_its_limit(problem: TemporalProblem) -> None:
     res = solve(problem, "dispatch+lns", time_limit=LIMIT_S, threads=1, seed=2)
     assert res.status.has_schedule and res.schedule is not None and validate(problem, res.schedule) == []
-    assert res.metrics["start"] == "dispatch" and res.metrics["steer"] is True
+    assert res.metrics["start"] == "dispatch" and res.metrics["steer"] is False
     assert res.objective is not None and res.objective <= res.metrics["start_makespan"]
     assert res.bound is not None and res.bound <= res.objective
     assert _within(res, LIMIT_S)
@@ -49,10 +49,12 @@ def test_validates_never_worse_than_its_start_within_its_limit(problem: Temporal
     assert [p.objective for p in res.trace][-1] == res.objective
 
 
-def test_unsteered_is_the_engine_choice_from_the_same_start(problem: TemporalProblem) -> None:
-    res = solve(problem, "dispatch+lns", time_limit=1.0, threads=1, seed=2, steer=False)
-    assert res.metrics["steered"] == 0 and KIND not in res.metrics["lns_by_kind"]
-    assert res.schedule is not None and validate(problem, res.schedule) == []
+@pytest.mark.parametrize("steer", [False, True])
+def test_steer_decides_who_proposes_neighbourhoods(problem: TemporalProblem, steer: bool) -> None:
+    res = solve(problem, "dispatch+lns", time_limit=1.0, threads=1, seed=2, steer=steer)
+    assert (res.metrics["steered"] > 0) is steer and (KIND in res.metrics["lns_by_kind"]) is steer
+    assert res.schedule is not None and validate(problem, res.schedule) == [] and _within(res, 1.0)
+    assert res.objective is not None and res.objective <= res.metrics["start_makespan"]
 
 
 def test_falls_back_to_priority_when_the_dispatcher_has_no_schedule(

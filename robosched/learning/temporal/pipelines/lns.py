@@ -1,12 +1,13 @@
 """Method ``dispatch+lns``: the learned dispatcher's schedule as the start of the CP-SAT
-neighbourhood search (``cpsat-lns``), and the dispatcher's regrets steering which
-neighbourhoods it re-optimises (:mod:`.steer`).
+neighbourhood search (``cpsat-lns``), optionally with the dispatcher's regrets steering
+which neighbourhoods it re-optimises (:mod:`.steer`).
 
 Why: at warehouse sizes the dispatcher's greedy rollout gives a better first schedule in a
 few seconds than the list rules (see docs/studies/temporal-dispatch.md), and the search
 only ever improves what it starts from. The decisions the policy was least sure of are
-where the search looks first (``steer``, on by default; ``-O steer=false`` leaves the
-engine's own adaptive choice, the same start). Where the dispatcher has no schedule (a
+where the search may look first (``-O steer=true``; off by default: on ``t1k-r50`` and
+``t2k-r100`` at 60 s it did not lower the primal integral against the same start with the
+engine's own adaptive choice, see docs/studies/temporal-lns-learned.md). Where the dispatcher has no schedule (a
 dead end, or its share of the limit ran out), the search starts from ``priority`` as
 ``cpsat-lns`` does, unsteered, and the message says so.
 
@@ -42,7 +43,7 @@ def solve(
     settings: SolveSettings,
     *,
     checkpoint: str | os.PathLike[str] | None = None,
-    steer: bool = True,
+    steer: bool = False,
     dispatch_share: float = DISPATCH_SHARE,
     **options: Any,
 ) -> Result:
@@ -57,7 +58,7 @@ def solve(
         The dispatcher's checkpoint (default: the shipped one).
     steer
         Whether the dispatcher's regrets propose neighbourhoods (:class:`.steer.DoubtChooser`);
-        ``False``: the engine's default choice from the same start.
+        ``False`` (default): the engine's own choice from the same start.
     dispatch_share
         The most of the limit the dispatcher may take.
     **options
