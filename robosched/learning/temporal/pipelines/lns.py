@@ -18,7 +18,6 @@ method's clock (the dispatcher's point first).
 
 from __future__ import annotations
 
-import os
 from dataclasses import replace
 from typing import Any
 
@@ -42,7 +41,6 @@ def solve(
     problem: TemporalProblem,
     settings: SolveSettings,
     *,
-    checkpoint: str | os.PathLike[str] | None = None,
     steer: bool = False,
     dispatch_share: float = DISPATCH_SHARE,
     **options: Any,
@@ -54,14 +52,13 @@ def solve(
     problem, settings
         The instance and the common settings (one thread for the dispatcher; ``seed``
         seeds the search and its steering).
-    checkpoint
-        The dispatcher's checkpoint (default: the shipped one).
     steer
         Whether the dispatcher's regrets propose neighbourhoods (:class:`.steer.DoubtChooser`);
         ``False`` (default): the engine's own choice from the same start.
     dispatch_share
         The most of the limit the dispatcher may take.
     **options
+        Each stage's own: ``checkpoint`` of the dispatcher (default: the shipped one);
         ``workers``, ``cluster``, ``neighbourhood_size``, ``sub_time_limit`` of ``cpsat-lns``.
 
     Returns
@@ -72,6 +69,7 @@ def solve(
         ``metrics.steered`` how many neighbourhoods the dispatcher proposed.
     """
     _check(problem, steer, dispatch_share, options)
+    checkpoint = options.pop("checkpoint", None)
     first, roll = dispatch_policy.best_rollout(problem, replace(settings, time_limit=dispatch_share
                                                                 * float(settings.time_limit)),
                                                checkpoint=checkpoint, method=METHOD)
@@ -102,7 +100,7 @@ def _check(problem: Any, steer: Any, share: Any, options: dict[str, Any]) -> Non
         raise InputError("steer", f"must be true or false, got {steer!r}")
     if isinstance(share, bool) or not isinstance(share, int | float) or not 0 < share <= 1:
         raise InputError("dispatch_share", f"must be a number in (0, 1], got {share!r}")
-    unknown = sorted(set(options) - set(_LNS_OPTIONS))
+    unknown = sorted(set(options) - {*_LNS_OPTIONS, "checkpoint"})
     if unknown:
         names = (*_LNS_OPTIONS, "checkpoint", "steer", "dispatch_share")
         raise InputError("options", f"unknown dispatch+lns option(s): {', '.join(unknown)}{closest(unknown[0], names)}")
