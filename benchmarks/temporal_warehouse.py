@@ -296,6 +296,36 @@ def _markdown(rows: list[dict[str, str]], cols: list[str]) -> str:
     return "\n".join(lines)
 
 
+#: (learned, non-learned) pairs compared instance by instance: the learned pipeline against the same search
+#: from the default non-learned start, and the policy alone against the rule that start is
+PAIRS = (("dispatch+lns", "cpsat-lns"), ("dispatch", "priority"))
+
+
+def pair_rows(rows: list[dict[str, str]], bounds: dict[str, float]) -> list[dict[str, str]]:
+    """Per preset and pair, the instances both ran, the median ratio of primal integrals (learned over
+    the other) and of times to within 1% (never: the limit), and on how many the learned final was shorter."""
+    best = best_known(rows)
+    by = {(r["instance"], r["method"]): (r, measures(r, best.get(r["instance"]), bounds.get(r["instance"])))
+          for r in rows if r["status"] != "skipped" and r["instance"] in best}
+    out = []
+    for preset in dict.fromkeys(r["preset"] for r in rows):
+        for a, b in PAIRS:
+            both = [(by[i, a][1], by[i, b][1]) for i in dict.fromkeys(r["instance"] for r in rows
+                    if r["preset"] == preset) if (i, a) in by and (i, b) in by]
+            if not both:
+                continue
+            pi = [x["pi"] / y["pi"] for x, y in both if y["pi"]]
+            t1 = [x["t1"] / y["t1"] for x, y in both if y["t1"]]
+            shorter = sum(x["objective"] is not None and (y["objective"] is None or x["objective"] < y["objective"])
+                          for x, y in both)
+            longer = sum(y["objective"] is not None and (x["objective"] is None or x["objective"] > y["objective"])
+                         for x, y in both)
+            out.append({"preset": preset, "learned": a, "against": b, "instances": str(len(both)),
+                        "primal_integral_ratio": _fmt(_med(pi), digits=2), "t_1pct_ratio": _fmt(_med(t1), digits=2),
+                        "finals_shorter_longer": f"{shorter} / {longer}"})
+    return out
+
+
 def table() -> None:
     """Print the study page's tables (Markdown) from the CSVs."""
     rows = _read(RUNS_CSV)
@@ -319,6 +349,10 @@ def table() -> None:
         r["best_known"] = _fmt(best.get(r["instance"]), digits=0)
         r["gap"] = _fmt(None if r["instance"] not in best else (best[r["instance"]] - float(r["bound"]))
                         / best[r["instance"]], pct=True)
+    pairs = pair_rows(rows, bounds)
+    if pairs:
+        print("\n#### learned against non-learned, instance by instance\n")
+        print(_markdown(pairs, list(pairs[0])))
     print("\n#### bounds\n")
     print(_markdown(bound_rows, ["instance", "bound", "bound_s", "best_known", "gap", "parts"]))
 
