@@ -87,7 +87,7 @@ def temporal_dispatch(
                                        "shorter than the expert's become the targets."),
     improve_samples: int = typer.Option(8, "--improve-samples", help="Noisy rollouts per instance and round."),
 ) -> None:
-    """Train the learned temporal dispatcher (method dispatch).
+    """Train the size-agnostic temporal dispatcher.
 
     By imitation of CP-SAT schedules on several sizes, then self-improvement.
     """
