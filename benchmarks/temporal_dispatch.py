@@ -44,8 +44,8 @@ from robosched.learning.temporal import dispatch_policy
 from robosched.solve import solve
 
 RESULTS = Path(__file__).resolve().parent / "results"
-FIELDS = ["part", "preset", "instance", "tasks", "robots", "method", "status", "makespan", "runtime_s", "rollout_s", "bound",
-          "best_known", "ratio_to_best", "gap_to_bound_pct"]
+FIELDS = ["part", "preset", "instance", "tasks", "robots", "method", "status", "makespan", "runtime_s", "rollout_s", "backtracks",
+          "bound", "best_known", "ratio_to_best", "gap_to_bound_pct"]
 
 
 def run_rows(part: str, preset: str, problems: list, methods: list[tuple[str, float]], bound: bool) -> list[dict]:
@@ -59,7 +59,8 @@ def run_rows(part: str, preset: str, problems: list, methods: list[tuple[str, fl
             mine.append({"part": part, "preset": preset, "instance": p.name, "tasks": len(p.tasks),
                          "robots": len(p.robots), "method": method, "status": str(r.status),
                          "makespan": r.objective, "runtime_s": round(r.runtime_s, 3),
-                         "rollout_s": r.metrics.get("rollout_s") if method == "dispatch" else None, "bound": lb})
+                         "rollout_s": r.metrics.get("rollout_s") if method == "dispatch" else None,
+                         "backtracks": r.metrics.get("backtracks") if method == "dispatch" else None, "bound": lb})
             print(preset, p.name, method, r.status, r.objective, f"{r.runtime_s:.2f} s", flush=True)
         best = min((x["makespan"] for x in mine if x["makespan"] is not None), default=None)
         for x in mine:
@@ -142,8 +143,15 @@ def rollout_table(rows: list[dict]) -> list[str]:
     return out
 
 
+def backtracks(sel: list[dict]) -> str:
+    """Instances that needed the dispatcher's backtracking (and backtracks in all), or '-'."""
+    used = [int(r["backtracks"]) for r in sel if r.get("backtracks")]
+    return f"{len(used)} ({sum(used)})" if any(r.get("backtracks") is not None for r in sel) else "-"
+
+
 def scale_table(rows: list[dict]) -> list[str]:
-    out = header("preset", "method", "solved", "makespan / best known", "gap to bound", "mean time (s)")
+    out = header("preset", "method", "solved", "makespan / best known", "gap to bound", "mean time (s)",
+                 "backtracked (backtracks)")
     for preset, mine in by_preset(rows):
         for method in dict.fromkeys(r["method"] for r in mine):
             sel = [r for r in mine if r["method"] == method]
@@ -152,12 +160,13 @@ def scale_table(rows: list[dict]) -> list[str]:
             gaps = [r["gap_to_bound_pct"] for r in done if r["gap_to_bound_pct"] is not None]
             gap = f"{np.mean(gaps):.1f}%" if gaps else "-"
             out.append(f"| {preset} | {method} | {len(done)}/{len(sel)} | {ratio} | {gap} | "
-                       f"{np.mean([r['runtime_s'] for r in sel]):.2f} |")
+                       f"{np.mean([r['runtime_s'] for r in sel]):.2f} | {backtracks(sel)} |")
     return out
 
 
 def small_table(rows: list[dict]) -> list[str]:
-    out = header("preset", "method", "solved", "makespan / best of the three (all solved)", "mean time (s)")
+    out = header("preset", "method", "solved", "makespan / best of the three (all solved)", "mean time (s)",
+                 "backtracked (backtracks)")
     for preset, sel in by_preset(rows):
         methods = list(dict.fromkeys(r["method"] for r in sel))
         common = [i for i in dict.fromkeys(r["instance"] for r in sel)
@@ -168,7 +177,7 @@ def small_table(rows: list[dict]) -> list[str]:
             ratio = f"{np.mean(ratios):.3f} ({len(common)})" if ratios else "-"
             solved = sum(r["makespan"] is not None for r in mine)
             out.append(f"| {preset} | {method} | {solved}/{len(mine)} | {ratio} | "
-                       f"{np.mean([r['runtime_s'] for r in mine]):.2f} |")
+                       f"{np.mean([r['runtime_s'] for r in mine]):.2f} | {backtracks(mine)} |")
     return out
 
 
