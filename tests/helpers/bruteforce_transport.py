@@ -8,9 +8,9 @@ machines (so every job's route is fixed), no zones or move conflicts (they only 
 Semantics (robosched/problems/transport.py and its validator): operation ``(j, k)`` runs
 ``processing`` on its machine and starts at least ``setup`` after the job arrives there.
 With a robot, job ``j`` is carried start -> machine(op 0) -> ... -> machine(op n-1)
-(-> end when ``return_to_end``); a move lasts at least ``loaded[a][b]``, is picked up only
-after the operation it leaves has ended, and the robot drives ``empty[x][a]`` from its
-last drop-off (or its start station) to the next pick-up, one move at a time. Machines
+(-> end when ``return_to_end``); a move lasts at least the quickest route from ``a`` to ``b``
+over ``loaded``, is picked up only after the operation it leaves has ended, and the robot
+drives empty by the quickest route over ``empty`` from ``x`` to ``a`` from its last drop-off (or its start station) to the next pick-up, one move at a time. Machines
 hold one job: non-blocking, busy ``[start - setup, end)``; blocking, from the job's
 arrival to its pick-up (its last operation's end when nothing picks it up). A robot
 cannot drop a job at a full blocking machine and pick another up there at the same
@@ -54,6 +54,18 @@ def in_scope(problem: TransportProblem) -> bool:
     return True
 
 
+def quickest(matrix: tuple[tuple[int, ...], ...]) -> list[list[int]]:
+    """The quickest route between every two stations (Floyd-Warshall): a robot may drive
+    through other stations, written here again so the oracle does not read the models' own."""
+    n = len(matrix)
+    d = [list(row) for row in matrix]
+    for k in range(n):
+        for i in range(n):
+            for j in range(n):
+                d[i][j] = min(d[i][j], d[i][k] + d[k][j])
+    return d
+
+
 def _interleavings(chains: list[list[int]]) -> list[list[int]]:
     """Every merge of the chains that keeps each chain's order."""
     out: list[list[int]] = []
@@ -78,6 +90,7 @@ def solve_bruteforce(problem: TransportProblem) -> BruteResult:
     assert in_scope(problem), "outside the enumeration's scope"
     setup = {s.id: s.setup for s in problem.stations}
     pos = {s.id: i for i, s in enumerate(problem.stations)}
+    loaded, empty = quickest(problem.loaded), quickest(problem.empty)
     jobs = problem.jobs
     nodes = 1
     S: dict[tuple[int, int], int] = {}
@@ -109,7 +122,7 @@ def solve_bruteforce(problem: TransportProblem) -> BruteResult:
                 D.append(nodes + 1)
                 nodes += 2
         for i, (j, k, a, b) in enumerate(moves):
-            fixed.append((P[i], D[i], problem.loaded[pos[a]][pos[b]]))
+            fixed.append((P[i], D[i], loaded[pos[a]][pos[b]]))
             if k > 0:
                 fixed.append((E[j, k - 1], P[i], 0))  # leave only after the operation
             if k < len(jobs[j].operations):
@@ -169,7 +182,7 @@ def solve_bruteforce(problem: TransportProblem) -> BruteResult:
                     if problem.blocking and pb == a and pj != j:
                         ok = False  # drop at a full blocking machine, then pick up there: a swap
                         break
-                robot_edges.append((0 if prev is None else D[prev], P[i], problem.empty[pos[here]][pos[a]]))
+                robot_edges.append((0 if prev is None else D[prev], P[i], empty[pos[here]][pos[a]]))
                 here, prev = b, i
             if not ok:
                 continue
