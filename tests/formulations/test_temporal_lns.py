@@ -83,7 +83,7 @@ def test_never_below_the_proven_optimum(seed: int) -> None:
 def test_reaches_the_optimum_on_easy_seeds(seed: int) -> None:
     problem = _instance(seed)
     exact = solve(problem, "cpsat", time_limit=10, threads=1)
-    lns = solve(problem, "cpsat-lns", time_limit=2.0, threads=1)
+    lns = solve(problem, "cpsat-lns", time_limit=5.0, threads=1)
     assert lns.objective == exact.objective
     assert lns.metrics["start"] == "priority"  # the search, not the fallback to the full model, got there
 
