@@ -1,6 +1,6 @@
 """Docstring sections that several public functions share, written once.
 
-Why: the six ``solve_model`` functions (CP-SAT and MILP, each kind) take the same run
+Why: the registered methods open their Parameters the same way, the six ``solve_model`` functions (CP-SAT and MILP, each kind) take the same run
 settings and end in the same Parameters and Returns entries, and the MILP builds take the
 same ``deadline``; copied into each docstring, the texts drift apart. A docstring names a
 shared part on a line of its own, ``{name}`` (a key of :data:`PARTS`), and
@@ -20,6 +20,12 @@ F = TypeVar("F", bound=Callable[..., object])
 
 #: name -> the text a ``{name}`` line stands for (``{value}`` fields come from :func:`shared`)
 PARTS: dict[str, str] = {
+    "method": """\
+Parameters
+----------
+problem, settings
+    The instance and the run's settings (:class:`~robosched.settings.SolveSettings`,
+    checked by :func:`robosched.solve.solve`); {note}.""",
     "settings": """\
 settings
     The run's settings (:class:`~robosched.settings.SolveSettings`); ``None``: the run

@@ -21,6 +21,7 @@ from dataclasses import replace
 from typing import Any
 
 from robosched.analysis.temporal_bounds import makespan_lower_bound
+from robosched.docstrings import shared
 from robosched.errors import InputError
 from robosched.formulations.cpsat.temporal_lns import DEFAULT_SIZE, SUB_LIMIT_S, improve
 from robosched.formulations.cpsat.temporal_lns.engine import Choose, LnsOutcome
@@ -81,6 +82,7 @@ def _check(start: str, workers: int, neighbourhood_size: int, sub_time_limit: fl
 
 
 # registered in robosched.methods; the call is robosched.methods.registry.Method
+@shared(note="the start runs on one thread")
 def solve(
     problem: TemporalProblem,
     settings: SolveSettings,
@@ -96,10 +98,7 @@ def solve(
     """The ``cpsat-lns`` method: ``start``'s schedule (or a valid ``warm_start``), then
     :func:`~robosched.formulations.cpsat.temporal_lns.improve` for the rest of the limit.
 
-    Parameters
-    ----------
-    problem, settings
-        The instance and the common settings (the start runs on one thread).
+    {method}
     start
         A registered temporal method whose schedule starts the search; it may take up to
         ``start_share`` of the limit.

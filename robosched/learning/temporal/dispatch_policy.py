@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 import torch  # noqa: F401  (imported with the method, like ortools for cpsat: not on the solve clock)
 
+from robosched.docstrings import shared
 from robosched.errors import InputError, closest
 from robosched.heuristics.common import TIME_LIMIT_MESSAGE, heuristic_result, past
 from robosched.heuristics.temporal_list import (
@@ -212,6 +213,7 @@ def _check(samples: Any, noise: Any, window: Any, per_task: Any, max_backtracks:
 
 
 # registered in robosched.methods; the call is robosched.methods.registry.Method
+@shared(note="``seed`` seeds the sampled rollouts")
 def solve(
     problem: TemporalProblem,
     settings: SolveSettings,
@@ -226,10 +228,7 @@ def solve(
 ) -> Result:
     """The dispatcher's greedy schedule, then up to ``samples`` noisy rollouts while time is left.
 
-    Parameters
-    ----------
-    problem, settings
-        The instance and the common settings (``seed`` seeds the sampled rollouts).
+    {method}
     checkpoint
         A checkpoint file (default: the shipped one).
     samples, noise

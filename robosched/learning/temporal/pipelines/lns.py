@@ -22,6 +22,7 @@ from dataclasses import replace
 from typing import Any
 
 from robosched import seeded_lns
+from robosched.docstrings import shared
 from robosched.errors import InputError, closest
 from robosched.learning.temporal import dispatch_policy
 from robosched.learning.temporal.pipelines.steer import DoubtChooser, doubts
@@ -37,6 +38,7 @@ _LNS_OPTIONS = ("workers", "cluster", "neighbourhood_size", "sub_time_limit")
 
 
 # registered in robosched.methods; the call is robosched.methods.registry.Method
+@shared(note="one thread for the dispatcher; ``seed`` seeds the search and its steering")
 def solve(
     problem: TemporalProblem,
     settings: SolveSettings,
@@ -47,11 +49,7 @@ def solve(
 ) -> Result:
     """The ``dispatch`` method's greedy schedule, then ``cpsat-lns``'s search from it.
 
-    Parameters
-    ----------
-    problem, settings
-        The instance and the common settings (one thread for the dispatcher; ``seed``
-        seeds the search and its steering).
+    {method}
     steer
         Whether the dispatcher's regrets propose neighbourhoods (:class:`.steer.DoubtChooser`);
         ``False`` (default): the engine's own choice from the same start.
