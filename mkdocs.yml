@@ -61,6 +61,7 @@ nav:
       - Temporal neighbourhood search (cpsat-lns): studies/temporal-lns.md
       - Learned start and steering for cpsat-lns (dispatch+lns): studies/temporal-lns-learned.md
       - Learned temporal dispatcher: studies/temporal-dispatch.md
+      - Temporal methods at warehouse scale: studies/temporal-warehouse.md
       - Coalition exact models: studies/coalition-exact.md
       - DBGM protocol: studies/dbgm.md
       - Transport exact models: studies/transport-exact.md
