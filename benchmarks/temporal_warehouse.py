@@ -84,10 +84,9 @@ def instance(preset: str, seed: int, k: int) -> Any:
 # ---------------------------------------------------------------- one run, in a child process
 
 
-def _curve(res: Any, cpsat_points: list[tuple[float, float]], wall: float) -> list[tuple[float, float]]:
-    """The improving incumbents: the trace (CP-SAT's own events for ``cpsat``), ending at the result."""
-    points = cpsat_points if res.method == "cpsat" else [
-        (tp.time, float(tp.objective)) for tp in res.trace if tp.objective is not None]
+def _with_end(points: list[tuple[float, float]], res: Any, wall: float) -> list[tuple[float, float]]:
+    """The improving incumbents of ``points``, ending at the result (a method without a trace
+    has its one schedule at its end)."""
     if res.objective is not None and res.schedule is not None:
         points = [*points, (min(wall, res.runtime_s or wall), float(res.objective))]
     curve: list[tuple[float, float]] = []
@@ -98,30 +97,20 @@ def _curve(res: Any, cpsat_points: list[tuple[float, float]], wall: float) -> li
 
 
 def child(spec: dict[str, Any], out: str) -> None:
-    """Run one method on one instance and write its row's fields to ``out`` (JSON)."""
+    """Run one method on one instance and write its row's fields to ``out`` (JSON): the solve and
+    its incumbent curve are ``temporal_lns.run``'s (CP-SAT's incumbents as emitted, else the trace)."""
     import resource
 
-    from robosched import progress
-    from robosched.solve import solve
-    from robosched.validate import validate
+    from temporal_lns import run
 
     problem = instance(spec["preset"], spec["gen_seed"], spec["k"])
     instance_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    points: list[tuple[float, float]] = []
-    t0 = time.perf_counter()
-
-    def listen(p: progress.Progress) -> None:
-        if p.objective is not None and p.source == "cpsat":
-            points.append((time.perf_counter() - t0, float(p.objective)))
-
-    with progress.listening(listen):
-        res = solve(problem, spec["method"], time_limit=spec["limit_s"], threads=1, seed=0)
-    wall = time.perf_counter() - t0
-    valid = None if res.schedule is None else not validate(problem, res.schedule)
+    r = run(problem, spec["method"], {}, spec["limit_s"], 0)
+    res, wall, valid = r["result"], r["wall"], r["valid"]
     row = {"status": str(res.status), "objective": res.objective if valid else None, "valid": valid,
            "wall_s": round(wall, 2), "within_limit": wall <= spec["limit_s"] + max(0.1 * spec["limit_s"], 1.0),
            "instance_rss_mib": round(instance_rss), "message": (res.message or "")[:160].replace("\n", " "),
-           "curve": json.dumps(_curve(res, points, wall) if valid else [])}
+           "curve": json.dumps(_with_end(r["curve"], res, wall) if valid else [])}
     Path(out).write_text(json.dumps(row))
 
 
