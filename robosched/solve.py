@@ -106,7 +106,9 @@ def solve(
 
         check_warm_start(problem, warm_start)  # unknown ids or another kind's schedule: refused, not ignored
     check_time_options(options)  # -O horizon=... is a time: the instance's magnitude limits hold
-    t0 = time.perf_counter()
+    # the method's clock is the settings' (started before the method module's import: torch or
+    # numba take seconds in a fresh process, and the limit covers the whole call)
+    t0 = settings.started
     kind = kind_of(problem)
     if kind.presolve is not None:  # a proof shared by every method of the kind
         proof = kind.load("presolve")(problem)
@@ -116,9 +118,8 @@ def solve(
             return checked(problem, Result(method=method, status=Status.INFEASIBLE, kind=problem.kind,
                                            instance=problem.name, runtime_s=time.perf_counter() - t0,
                                            solver_status="presolve", message=proof))
-    # the method's clock started before the kind's presolve (after its module's import), so the
-    # limit covers the whole call as documented
-    result = fn(problem, replace(settings, started=t0), **options)
+    # the kind's presolve is on the same clock, so the limit covers the whole call as documented
+    result = fn(problem, settings, **options)
     runtime = result.runtime_s or (time.perf_counter() - t0)
     result = replace(
         result, kind=problem.kind, instance=result.instance or problem.name, method=method, runtime_s=runtime

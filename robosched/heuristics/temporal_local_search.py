@@ -510,7 +510,9 @@ def _search(
             if cand is not None:
                 order, robot, current, improved = cand_order, cand_robot, cand, True
                 break
-            if decodings % 64 == 0 and time.perf_counter() >= deadline:
+            # every decoding: at 2,000 tasks one takes milliseconds (tens on a loaded machine), so a
+            # check every few dozen ended the search seconds past its limit
+            if time.perf_counter() >= deadline:
                 break
         if improved:
             if current.key < best.key:
@@ -524,6 +526,8 @@ def _search(
         rounds += 1  # a local optimum: perturb the best and search again
         stale += 1
         for _ in range(PERTURB_TRIES):
+            if time.perf_counter() >= deadline:
+                break
             o, r = _perturbed(cp, best_order, best_robot, rng)
             cand = decode(cp, o, r)
             decodings += 1

@@ -1,8 +1,9 @@
 """A solve timed on the wall clock, for the tests that hold a method to its time limit.
 
 Why a helper: the first call of a method in a process pays for imports and one-off set-up
-that the method's limit does not cover, so a test that measures the limit itself warms up
-first, the same way every time; and the measured span is the ``solve`` call alone."""
+(on the method's clock, so its limit leaves less time for the search), so a test that measures
+the limit itself warms up first, the same way every time; and the measured span is the
+``solve`` call alone."""
 
 from __future__ import annotations
 

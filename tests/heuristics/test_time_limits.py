@@ -163,3 +163,25 @@ def test_large_stn_potentials_find_distances_and_negative_cycles(big_temporal: T
     assert np.array_equal(ref, stn.distances)
     assert not TemporalSTN(stn.events, [*stn.edges, Edge(0, 1, -1, "start of 1 <= -1")]).is_consistent()
 
+
+
+def test_the_local_search_checks_its_deadline_at_every_decoding(
+    big_temporal: TemporalProblem, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Slow decodings (milliseconds each at 2,000 tasks, more on a loaded machine) must not
+    carry the search past its limit: a clock check once per 64 decodings, and none while
+    perturbing, left gnn+ls's repair that many decodings past it."""
+    from robosched.heuristics import temporal_local_search as ls
+
+    decode = ls.decode
+
+    def slow_decode(*args: object, **kwargs: object) -> object:
+        if "beat" in kwargs:  # a neighbour's decoding: slow, and never better
+            time.sleep(0.01)
+            return None
+        return decode(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(ls, "decode", slow_decode)
+    limit = 0.2
+    out = ls.search(big_temporal, None, time_limit=limit, patience=10**6)
+    assert out.seconds <= limit + 0.4  # 64 slow decodings between checks took 0.66 s

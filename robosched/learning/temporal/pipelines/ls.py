@@ -43,6 +43,9 @@ GNN_SHARE = 0.5
 FALLBACK_SAMPLES = 64
 FALLBACK_SHARE = 0.25
 _GNN_OPTIONS = ("max_backtracks", "refresh", "samples", "noise")
+#: seconds per task the search leaves for what follows it (its schedule's and the
+#: contract's validation: about 0.1 s each at 2,000 tasks)
+TAIL_S_PER_TASK = 1e-4
 
 
 # registered in robosched.methods; the call is robosched.methods.registry.Method
@@ -101,6 +104,7 @@ def solve(
         # no rollout of the policy completed: the search repairs a greedy list schedule
         # (its moves, with the deadline overruns first in its key); the policy played no part
         start = "repair"
+    left = max(0.0, settings.left() - TAIL_S_PER_TASK * len(problem.tasks))
     out = local_search.search(problem, first.schedule, time_limit=left, patience=patience, seed=settings.seed)
     if out.schedule is None:
         return replace(
