@@ -245,19 +245,31 @@ def test_gnn_ls_options_are_checked() -> None:
 
 def test_gnn_ls_falls_back_to_the_policys_sampled_rollouts_at_a_dead_end(monkeypatch: pytest.MonkeyPatch) -> None:
     """Where the deterministic rollout dead-ends (simulated here), the sampled rollouts of
-    the same policy give the search its start, and the result says so."""
+    the same policy are asked, within their share of the limit, and their schedule gives
+    the search its start, and the result says so. The sampled rollouts stand in with the
+    policy's own schedule, so the test reads the hand-off's choice whatever the machine's
+    load (their search is tested in tests/learning/test_temporal_sampling.py)."""
     from robosched.learning.temporal import policy
+    from robosched.learning.temporal.pipelines import ls
     from robosched.result import Result
 
-    problem, _ = completed_small_instance()
+    problem, completed = completed_small_instance()
+    budgets: list[float] = []
 
     def dead_end(p: TemporalProblem, *_: object, **__: object) -> Result:
         return Result(status=Status.UNKNOWN, method="gnn", kind="temporal", instance=p.name, message="dead end")
 
+    def sampled(p: TemporalProblem, *, time_limit: float, **_: object) -> Result:
+        budgets.append(time_limit)
+        return completed
+
     monkeypatch.setattr(policy, "solve", dead_end)
+    monkeypatch.setattr(policy, "solve_sampled", sampled)
     result = solve(problem, "gnn+ls", time_limit=5)
     assert result.status is Status.FEASIBLE and validate(problem, result.schedule) == []
     assert result.metrics["start"] == "gnn-sampled"
+    assert len(budgets) == 1 and 0.05 < budgets[0] <= 5 * ls.FALLBACK_SHARE
+    assert result.objective <= completed.objective
 
 
 def test_gnn_cpsat_can_polish_the_gnn_schedule_before_cpsat() -> None:
