@@ -60,18 +60,6 @@ from robosched.problems.schedule import Move, Schedule
 from robosched.problems.transport import TransportProblem
 
 
-def _shortest(problem: TransportProblem) -> dict[tuple[str, str], int]:
-    """All-pairs shortest loaded travel (Floyd-Warshall): any walk a job may take."""
-    ids = [s.id for s in problem.stations]
-    d = {(a, b): problem.loaded_time(a, b) for a in ids for b in ids}
-    for k in ids:
-        for a in ids:
-            for b in ids:
-                if d[(a, k)] + d[(k, b)] < d[(a, b)]:
-                    d[(a, b)] = d[(a, k)] + d[(k, b)]
-    return d
-
-
 def minimise_latest_end(
     m: cp_model.CpModel,
     by_machine: Mapping[str, list[cp_model.IntervalVar]],
@@ -101,7 +89,6 @@ def relaxation_bound(
     best = trivial_lower_bound(problem)
     m = cp_model.CpModel()
     H = problem.horizon()
-    sp = _shortest(problem) if problem.has_transport else {}
     by_machine: dict[str, list[cp_model.IntervalVar]] = defaultdict(list)
     ends = []
     for j, job in enumerate(problem.jobs):
@@ -119,11 +106,11 @@ def relaxation_bound(
                     if problem.has_transport:
                         assert job.start is not None
                         reach = min(reach_time(problem, r.start, job.start) for r in problem.robots)
-                        lag = reach + sp[(job.start, mach)]
+                        lag = reach + problem.loaded_time(job.start, mach)
                     m.add(s - setup >= lag).only_enforce_if(lit)
                 else:
                     prev_ops = job.operations[k - 1].machines
-                    lag = min(sp[(a, mach)] for a in prev_ops) if problem.has_transport else 0
+                    lag = min(problem.loaded_time(a, mach) for a in prev_ops) if problem.has_transport else 0
                     if may_stay:
                         lag = 0
                     m.add(s - setup >= prev_end + lag).only_enforce_if(lit)
@@ -131,7 +118,7 @@ def relaxation_bound(
         assert prev_end is not None
         if problem.has_transport and problem.return_to_end:
             assert job.end is not None
-            ends.append(prev_end + min(sp[(a, job.end)] for a in job.operations[-1].machines))
+            ends.append(prev_end + min(problem.loaded_time(a, job.end) for a in job.operations[-1].machines))
         else:
             ends.append(prev_end)
     minimise_latest_end(m, by_machine, ends, H)
