@@ -426,6 +426,11 @@ def transport_problems(draw) -> TransportProblem:
         else []
     )
     mat = [[0 if a == b else draw(st.integers(0, 4)) for b in range(n)] for a in range(n)] if with_robots else []
+    # An empty robot may drive faster or slower than a loaded one (and a route through
+    # another station may be quicker than the direct one): draw its own matrix half the time.
+    empty = mat
+    if with_robots and draw(st.booleans()):
+        empty = [[0 if a == b else draw(st.integers(0, 4)) for b in range(n)] for a in range(n)]
     ids = [s.id for s in stations]
     zones = [Zone("z", frozenset(draw(st.sets(st.sampled_from(ids), min_size=1))))] if draw(st.booleans()) else []
     conflicts = [MoveConflict(("M0", "IN"), ("IN", "M0"))] if draw(st.booleans()) else []
@@ -434,7 +439,7 @@ def transport_problems(draw) -> TransportProblem:
         jobs=tuple(jobs),
         robots=tuple(robots),
         loaded=tuple(map(tuple, mat)),
-        empty=tuple(map(tuple, mat)),
+        empty=tuple(map(tuple, empty)),
         blocking=draw(st.booleans()),
         return_to_end=draw(st.booleans()),
         zones=tuple(zones),
