@@ -54,6 +54,9 @@ of 3, since without R1 no pair carries 28 (14 + 12 = 26).
 :func:`scaling_instance`: instances of any size for speed and team-enumeration
 measurements (Fig. 4): the Table I distributions with subteams of up to ``max_team_size``
 and a share of heavy tasks that need a subteam.
+
+Fleet scale (50-200 robots, teams of 3-4, mixed objectives, feasible by construction):
+``50r-500t``, ``100r-1000t`` and ``200r-2000t``, drawn by :mod:`robosched.generators.coalition_scale`.
 """
 
 from __future__ import annotations
@@ -85,7 +88,9 @@ def presets() -> dict[str, str]:
     out["failure"] = "DBGM Table II: payloads 14,14,12,5,5,10, tasks needing 16..28, robot R1 fails"
     for name, (r, t) in TABLE_I_SIZES.items():
         out[name] = f"DBGM Table I setting: {r} robots, {t} unit tasks, one robot per task"
-    return out
+    from robosched.generators import coalition_scale  # it imports _robots from here: imported at call time
+
+    return out | coalition_scale.presets()
 
 
 def _robots(rng: np.random.Generator, n: int) -> list[CoalitionRobot]:
@@ -250,6 +255,10 @@ def scaling_instance(
 
 
 def generate_one(preset: str, rng: np.random.Generator, name: str) -> CoalitionProblem:
+    from robosched.generators import coalition_scale
+
+    if preset in coalition_scale.FLEET_PRESETS:  # fleet scale, feasible by construction
+        return coalition_scale.generate_one(preset, rng, name)
     if preset == "failure":
         return failure_instance(rng, name)
     if preset in TABLE_I_SIZES:

@@ -16,7 +16,7 @@ from robosched.problems import CoalitionProblem, TemporalProblem, TransportProbl
 from robosched.problems.common import topological_order
 
 # the largest warehouse-scale draws take seconds each (most of it the problem's own validation)
-BIG = {("temporal", "t5k-r100"), ("temporal", "t10k-r200")}
+BIG = {("temporal", "t5k-r100"), ("temporal", "t10k-r200"), ("coalition", "200r-2000t")}
 ALL = [pytest.param(k, p, marks=pytest.mark.slow) if (k, p) in BIG else (k, p) for k, ps in PRESETS.items() for p in ps]
 
 
