@@ -164,6 +164,19 @@ class CoalitionProblem:
         return {r.id: r for r in self.robots}
 
     @cached_property
+    def _robot_position(self) -> dict[str, int]:
+        """Each robot's index in ``robots`` (team searches work on positions)."""
+        return {r.id: i for i, r in enumerate(self.robots)}
+
+    @cached_property
+    def _robot_ids(self) -> tuple[str, ...]:
+        return tuple(r.id for r in self.robots)
+
+    @cached_property
+    def _robot_payloads(self) -> tuple[int, ...]:
+        return tuple(r.payload for r in self.robots)
+
+    @cached_property
     def _task_index(self) -> dict[str, CoalitionTask]:
         return {t.id: t for t in self.tasks}
 
