@@ -13,15 +13,19 @@ programme over the robots gives (:func:`team_table`). From that table:
   - ``critical_path``: the longest chain of releases, precedence and durations;
   - ``workload``: every task occupies at least its least team size s_t robots for its
     duration; the robots' capacity up to M, sum_r min(M, fail_r), must hold that work;
-  - ``release_workload`` / ``tail_workload``: the same for the tasks that cannot start
-    before a time rho (their earliest start) in [rho, M], and for those whose chain of
-    successors lasts at least q, in [0, M - q].
+  - ``payload_workload``: the same in payload: a task's team carries at least its payload
+    plus its least excess for its duration, against sum_r payload_r min(M, fail_r);
+  - windows (``release_``, ``tail_``, ``window_`` prefixes): the tasks that cannot start
+    before rho (their earliest start) and whose successors last at least q run inside
+    [rho, M - q], so each capacity there holds their work;
+  - ``lp`` (also for ``weighted``): the workload LP below, for the objective.
 
-* ``weighted`` (makespan + w resource_cost): the workload LP, in HiGHS, choosing a
-  fraction of each team size per task (identical tasks aggregated) to trade excess
-  payload against work, with M at least the makespan bound and the capacity lines of
-  the workload parts; at least makespan bound + w * resource-cost bound, and rounded up to
-  the objective's lattice (:func:`robosched.analysis.coalition.objective_scale`).
+* ``weighted`` (makespan + w resource_cost), and ``makespan`` through ``lp``: the workload
+  LP, in HiGHS, choosing a fraction of each team size per task (identical tasks one
+  group) to trade excess payload against work, under the count and payload capacities of
+  the windows that bound the makespan most, with M at least the makespan bound; at least
+  makespan bound + w * resource-cost bound, and rounded up to the objective's lattice
+  (:func:`robosched.analysis.coalition.objective_scale`).
 
 A robot failing at f cannot take part in a task whose earliest finish is after f, so
 each task's table is built over the robots that last until then (a relaxation when a
@@ -84,21 +88,20 @@ def objective_lower_bound(problem: CoalitionProblem, *, time_limit: float = 10.0
     parts: dict[str, float] = {}
     rc = float(sum(min(row) for row in table.values()))
     parts["resource_cost"] = rc
-    makespan_parts, lines = makespan_bounds(problem, est, table)
+    need = demand(problem, est, table)
+    makespan_parts, windows = makespan_bounds(need)
     parts |= makespan_parts
     ms = max(makespan_parts.values())
     parts["makespan"] = ms
     scale = objective_scale(problem)
-    if problem.objective == "makespan":
-        value = ms
-    elif problem.objective == "resource_cost":
+    if problem.objective == "resource_cost":
         value = rc
     else:
-        w = scale.rc / scale.divisor
+        w = scale.rc / scale.divisor  # 0 for makespan
         value = ms + w * rc
         left = time_limit - (time.perf_counter() - clock)
-        if w > 0 and left > 0.05:
-            lp = workload_lp(problem, table, lines, ms, w, time_limit=left)
+        if left > 0.05:
+            lp = workload_lp(problem, table, need, windows, ms, w, time_limit=left)
             if lp is not None:
                 parts["lp"] = lp
                 value = max(value, lp)
@@ -190,27 +193,64 @@ def _row(
 
 
 # ---------------------------------------------------------------------- makespan
-def _capacity(fail_sorted: np.ndarray, n_robots: int, start: float, end: float) -> float:
-    """Robot-time available in [start, end]: sum_r max(0, min(end, fail_r) - start)."""
+@dataclass(frozen=True)
+class Demand:
+    """What the tasks ask of the fleet, for the workload parts and the LP: per task its
+    earliest start, its tail, and per resource (robot count, payload) its least demand
+    (duration x least team size; duration x (payload + least excess)); per robot its
+    failure time (``inf``: never) and per resource its weight (1; its payload)."""
+
+    dur: np.ndarray
+    est: np.ndarray
+    tail: np.ndarray
+    need: dict[str, np.ndarray]
+    fail: np.ndarray
+    weight: dict[str, np.ndarray]
+
+
+def demand(problem: CoalitionProblem, est: dict[str, int], table: dict[str, list[float]]) -> Demand:
+    """The :class:`Demand` of ``problem`` (tasks and robots in the problem's order)."""
+    tail = tails(problem)
+    ids = [t.id for t in problem.tasks]
+    dur = np.array([t.duration for t in problem.tasks], dtype=float)
+    least = np.array([next(s for s, e in enumerate(table[i], 1) if e < math.inf) for i in ids], dtype=float)
+    excess = np.array([min(table[i]) for i in ids], dtype=float)
+    payload = np.array([t.payload for t in problem.tasks], dtype=float)
+    fail = failure_times(problem)
+    return Demand(
+        dur=dur,
+        est=np.array([est[i] for i in ids], dtype=float),
+        tail=np.array([tail[i] for i in ids], dtype=float),
+        need={"count": dur * least, "payload": dur * (payload + excess)},
+        fail=np.array([fail.get(r.id, math.inf) for r in problem.robots], dtype=float),
+        weight={"count": np.ones(len(problem.robots)), "payload": np.array([float(r.payload) for r in problem.robots])},
+    )
+
+
+def _capacity(fail: np.ndarray, weight: np.ndarray, start: float, end: float) -> float:
+    """Weighted robot-time in [start, end]: sum_r weight_r max(0, min(end, fail_r) - start)."""
     if end <= start:
         return 0.0
-    alive_to = np.minimum(fail_sorted, end) - start
-    return float(np.clip(alive_to, 0, None).sum()) + (n_robots - len(fail_sorted)) * (end - start)
+    return float((weight * np.clip(np.minimum(fail, end) - start, 0, None)).sum())
 
 
-def _least_end(fail_sorted: np.ndarray, n_robots: int, start: int, work: float) -> int:
-    """The least integer M with capacity in [start, M] >= work (binary search; capacity
-    grows with M). ``start`` when there is no work."""
+def _least_end(fail: np.ndarray, weight: np.ndarray, start: float, work: float) -> float:
+    """The least integer M >= start with capacity in [start, M] >= work (closed form without
+    failures, else a binary search: capacity grows with M); ``inf`` if it never fits."""
     if work <= 0:
         return start
+    finite = np.isfinite(fail)
+    if not finite.any():
+        total = float(weight.sum())
+        return start + math.ceil(work / total - 1e-9) if total > 0 else math.inf
+    if float(weight[~finite].sum()) <= 0 and _capacity(fail, weight, start, float(fail[finite].max())) < work:
+        return math.inf  # the robots that carry weight all fail before the work fits
     lo, hi = start, start + 1
-    while _capacity(fail_sorted, n_robots, start, hi) < work:
-        if hi - start > 1 << 40:  # the robots all fail before the work fits: nothing larger helps
-            return hi
+    while _capacity(fail, weight, start, hi) < work:
         lo, hi = hi, start + 2 * (hi - start)
     while hi - lo > 1:
         mid = (lo + hi) // 2
-        lo, hi = (lo, mid) if _capacity(fail_sorted, n_robots, start, mid) >= work else (mid, hi)
+        lo, hi = (lo, mid) if _capacity(fail, weight, start, mid) >= work else (mid, hi)
     return hi
 
 
@@ -225,93 +265,92 @@ def tails(problem: CoalitionProblem) -> dict[str, int]:
     return out
 
 
-def _thresholds(values: list[int]) -> list[int]:
-    """At most :data:`MAX_THRESHOLDS` distinct values, spread by quantile (0 first)."""
-    distinct = sorted(set(values))
+def _thresholds(values: np.ndarray) -> list[float]:
+    """At most :data:`MAX_THRESHOLDS` distinct values, spread by quantile (the least first)."""
+    distinct = np.unique(values)
     if len(distinct) <= MAX_THRESHOLDS:
-        return distinct
+        return [float(v) for v in distinct]
     picks = np.linspace(0, len(distinct) - 1, MAX_THRESHOLDS).round().astype(int)
-    return sorted({distinct[int(i)] for i in picks})
+    return sorted({float(distinct[i]) for i in picks})
 
 
-def makespan_bounds(
-    problem: CoalitionProblem, est: dict[str, int], table: dict[str, list[float]]
-) -> tuple[dict[str, float], list[tuple[int, int, int]]]:
-    """The makespan parts (module docstring) and the thresholds the LP reuses:
-    ``(rho, q, ...)`` pairs as ``(kind, threshold, 0)`` rows (kind 0: release, 1: tail)."""
-    fail = np.array(sorted(failure_times(problem).values()), dtype=float)
-    n = len(problem.robots)
-    tail = tails(problem)
-    least = {tid: next(s for s, e in enumerate(row, 1) if e < math.inf) for tid, row in table.items()}
-    work = {t.id: t.duration * least[t.id] for t in problem.tasks}
-    parts = {"critical_path": float(max(est[t.id] + t.duration + tail[t.id] for t in problem.tasks))}
-    parts["workload"] = float(_least_end(fail, n, 0, sum(work.values())))
-    best_release = 0
-    for rho in _thresholds([est[t.id] for t in problem.tasks]):
-        w = sum(v for tid, v in work.items() if est[tid] >= rho)
-        best_release = max(best_release, _least_end(fail, n, rho, w))
-    parts["release_workload"] = float(best_release)
-    best_tail = 0
-    for q in _thresholds(list(tail.values())):
-        w = sum(v for tid, v in work.items() if tail[tid] >= q)
-        best_tail = max(best_tail, _least_end(fail, n, 0, w) + q)
-    parts["tail_workload"] = float(best_tail)
-    lines = [(0, rho, 0) for rho in _thresholds([est[t.id] for t in problem.tasks])]
-    lines += [(1, q, 0) for q in _thresholds(list(tail.values())) if q > 0]
-    return parts, lines
+def makespan_bounds(d: Demand) -> tuple[dict[str, float], list[tuple[float, float]]]:
+    """The makespan parts (module docstring) and the windows the LP reuses.
+
+    A window (rho, q): the tasks that cannot start before rho and whose successors last at
+    least q run inside [rho, M - q], so each resource's capacity there holds their demand;
+    (0, 0) is the plain workload. Returns the parts by name and the windows that bound the
+    makespan most (at most :data:`MAX_THRESHOLDS`), for the LP's constraints."""
+    parts = {"critical_path": float((d.est + d.dur + d.tail).max())}
+    first = float(d.est.min())
+    windows: list[tuple[float, float, float]] = []
+    for rho in _thresholds(d.est):
+        for q in _thresholds(d.tail):
+            inside = (d.est >= rho) & (d.tail >= q)
+            if not inside.any():
+                continue
+            name = ("workload", "tail_workload", "release_workload", "window_workload")[2 * (rho > first) + (q > 0)]
+            for res in ("count", "payload"):
+                value = q + _least_end(d.fail, d.weight[res], rho, float(d.need[res][inside].sum()))
+                if value == math.inf:  # no capacity ever holds it (an infeasible instance): no part
+                    continue
+                windows.append((value, rho, q))
+                key = name if res == "count" else f"payload_{name}"
+                parts[key] = max(parts.get(key, 0.0), value)
+    windows.sort(reverse=True)
+    return parts, list(dict.fromkeys((rho, q) for _, rho, q in windows))[:MAX_THRESHOLDS]
 
 
 # ---------------------------------------------------------------------- LP
 def workload_lp(
     problem: CoalitionProblem,
     table: dict[str, list[float]],
-    lines: list[tuple[int, int, int]],
+    d: Demand,
+    windows: list[tuple[float, float]],
     makespan_lb: float,
     weight: float,
     *,
     time_limit: float,
 ) -> float | None:
     """min M + weight * sum excess over fractional team sizes (module docstring), or
-    ``None`` when HiGHS does not finish. Capacity with failures enters as its tangent
-    lines (the capacity is concave in M), so every constraint is implied by any schedule."""
+    ``None`` when HiGHS does not finish. Per window and resource, the capacity (concave in
+    M) enters as tangent lines at a spread of failure times, so every constraint is implied
+    by any schedule; identical tasks are one group (the LP is symmetric in them)."""
     from scipy.optimize import linprog
     from scipy.sparse import coo_matrix
 
-    est = earliest_starts(problem)
-    tail = tails(problem)
-    groups: Counter[tuple[int, tuple[float, ...], tuple[bool, ...]]] = Counter()
-    for t in problem.tasks:
-        flags = tuple(est[t.id] >= th if kind == 0 else tail[t.id] >= th for kind, th, _ in lines)
-        groups[(t.duration, tuple(table[t.id]), flags)] += 1
-    cols: list[tuple[int, int, float, float]] = []  # (group, size, cost, work) per variable
+    windows = list(dict.fromkeys([(float(d.est.min()), 0.0), *windows]))
+    groups: Counter[tuple[float, float, tuple[float, ...], tuple[bool, ...]]] = Counter()
+    for i, t in enumerate(problem.tasks):
+        flags = tuple(bool(d.est[i] >= rho and d.tail[i] >= q) for rho, q in windows)
+        groups[(float(t.duration), float(t.payload), tuple(table[t.id]), flags)] += 1
     keys = list(groups)
-    for g, (d, row, _flags) in enumerate(keys):
-        cols += [(g, s, e, float(d * s)) for s, e in enumerate(row, 1) if e < math.inf]
+    # one variable per (group, team size): (group, cost, count demand, payload demand)
+    cols = [(g, e, dur * s, dur * (pay + e)) for g, (dur, pay, row, _f) in enumerate(keys)
+            for s, e in enumerate(row, 1) if e < math.inf]
     nv = len(cols) + 1  # the last variable is M
-    c = np.array([weight * e for _, _, e, _ in cols] + [1.0])
-    a_eq = coo_matrix(([1.0] * len(cols), ([g for g, *_ in cols], list(range(len(cols))))), shape=(len(keys), nv))
-    b_eq = np.array([float(groups[k]) for k in keys])
-    fail = sorted(failure_times(problem).values())
-    taus = [-math.inf, *_thresholds([int(f) for f in fail])]  # tangent lines at a spread of failure times
-    n = len(problem.robots)
-    data, rows_i, cols_j, b_ub = [], [], [], []
-    for li, (kind, th, _) in enumerate([(0, 0, 0), *lines]):
-        inside = [j for j, col in enumerate(cols) if li == 0 or keys[col[0]][2][li - 1]]
-        start, shift = (th, 0) if kind == 0 else (0, th)
-        # capacity in [start, M - shift] <= sum_{f_r <= tau} max(0, f_r - start) + #{f_r > tau} (M - shift - start)
-        for tau in taus:
-            done = [f for f in fail if f <= tau]
-            lasting = n - len(done)
-            i = len(b_ub)
-            data += [cols[j][3] for j in inside] + [-float(lasting)]
-            rows_i += [i] * (len(inside) + 1)
-            cols_j += [*inside, nv - 1]
-            b_ub.append(sum(max(0.0, f - start) for f in done) - lasting * (shift + start))
+    a_eq = coo_matrix(([1.0] * len(cols), ([c[0] for c in cols], list(range(len(cols))))), shape=(len(keys), nv))
+    taus = [-math.inf, *_thresholds(d.fail[np.isfinite(d.fail)])] if np.isfinite(d.fail).any() else [-math.inf]
+    data: list[float] = []
+    rows_i: list[int] = []
+    cols_j: list[int] = []
+    b_ub: list[float] = []
+    for wi, (rho, q) in enumerate(windows):
+        inside = [j for j, c in enumerate(cols) if keys[c[0]][3][wi]]
+        for res, at in (("count", 2), ("payload", 3)):
+            w = d.weight[res]
+            for tau in taus:
+                done = d.fail <= tau  # capacity <= sum_done w max(0, f - rho) + sum_rest w (M - q - rho)
+                rest = float(w[~done].sum())
+                data += [cols[j][at] for j in inside] + [-rest]
+                rows_i += [len(b_ub)] * (len(inside) + 1)
+                cols_j += [*inside, nv - 1]
+                b_ub.append(float((w[done] * np.clip(d.fail[done] - rho, 0, None)).sum()) - rest * (q + rho))
     a_ub = coo_matrix((data, (rows_i, cols_j)), shape=(len(b_ub), nv)).tocsr()
-    bounds = [(0, None)] * len(cols) + [(makespan_lb, None)]
     res = linprog(
-        c, A_ub=a_ub, b_ub=np.array(b_ub), A_eq=a_eq, b_eq=b_eq, bounds=bounds, method="highs",
-        options={"time_limit": max(0.05, time_limit)},
+        np.array([weight * c[1] for c in cols] + [1.0]), A_ub=a_ub, b_ub=np.array(b_ub), A_eq=a_eq,
+        b_eq=np.array([float(groups[k]) for k in keys]), bounds=[(0, None)] * len(cols) + [(makespan_lb, None)],
+        method="highs", options={"time_limit": max(0.05, time_limit)},
     )
     if res.status != 0:
         return None

@@ -117,6 +117,18 @@ def test_failures_shrink_the_capacity(fails: tuple[RobotFailure, ...], expected:
     assert solve(problem, "cpsat", time_limit=20, threads=1).objective == expected
 
 
+def test_payload_capacity_binds_where_robot_count_does_not() -> None:
+    """Four tasks needing 10 on robots carrying 10 and 1: only the strong robot can take any, so 4."""
+    problem = CoalitionProblem(
+        capabilities=CAPS,
+        robots=(CoalitionRobot("A", frozenset(CAPS), 10), CoalitionRobot("B", frozenset(CAPS), 1)),
+        tasks=tuple(CoalitionTask(f"T{i}", 1, frozenset({"a"}), 10) for i in range(4)),
+        max_team_size=1, objective="makespan",
+    )
+    bound = objective_lower_bound(problem)
+    assert (bound.parts["workload"], bound.parts["payload_workload"], bound.value) == (2, 4, 4)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("objective", ["makespan", "resource_cost", "weighted"])
 def test_largest_preset_small_and_below_the_witness(objective: str) -> None:
