@@ -59,6 +59,9 @@ FIELDS = ["preset", "instance", "k", "gen_seed", "objective_kind", "tasks", "rob
           "message", "curve"]
 BOUND_FIELDS = ["preset", "instance", "gen_seed", "objective_kind", "resource_weight", "bound", "bound_s", "parts"]
 WITHIN = 0.01
+#: the generator seed: its first two instances of each preset have two different objectives
+#: (50r-500t weighted 0.25 and makespan, 100r-1000t resource_cost and makespan, 200r-2000t weighted 1 and makespan)
+SEED = 3503
 
 
 def instance(preset: str, seed: int, k: int) -> Any:
@@ -284,7 +287,7 @@ def main() -> None:
     ap.add_argument("--presets", default=",".join(PRESETS), help="comma-separated fleet presets")
     ap.add_argument("--methods", default=",".join(METHODS), help="comma-separated coalition methods")
     ap.add_argument("--count", type=int, default=2, help="instances per preset")
-    ap.add_argument("--seed", type=int, default=3500, help="generator seed")
+    ap.add_argument("--seed", type=int, default=SEED, help="generator seed")
     ap.add_argument("--limit", type=float, default=60.0, help="seconds per run")
     ap.add_argument("--table", action="store_true", help="print the Markdown tables from the CSVs")
     ap.add_argument("--plot", action="store_true", help="draw the anytime plots from the CSV")
