@@ -7,11 +7,14 @@ becomes free or a task is released) the core offers a policy every pair where
 
 * the task is not started, has been released by ``t`` (``release <= t``) and all its
   predecessors have finished by ``t``;
-* the team is one of ``problem.feasible_teams(task)`` (capabilities, payload, size), all
-  of whose members are free at ``t`` (a task with more than :data:`HEURISTIC_TEAMS`
-  minimal teams is offered up to :data:`OFFERED_TEAMS` of them, found among the free
-  robots by a bounded search at each event);
-* no member fails before the task would end (``t + duration <= failure time``).
+* the team is a minimal covering team (capabilities, payload, size) all of whose members
+  are free at ``t`` and none of whom fails before the task would end (``t + duration <=
+  failure time``), one of those :func:`~robosched.problems.coalition_offers.offer_search`
+  offers among those robots: the policy's ``offer_k`` cheapest (default
+  :data:`~robosched.problems.coalition_offers.OFFER_K`, more than a 10-robot instance's
+  teams of 2, so every team there), plus with ``offer_around`` a team around each other
+  free robot. No task's teams are listed: a search per (requirement, free robots), cached,
+  redone for a task after a pick took robots it was offered.
 
 The policy picks one pair, which starts at ``t`` and keeps every member busy for the whole
 task, or waits (returns ``None``): nothing more starts at ``t``. Waiting makes the core
@@ -42,6 +45,7 @@ from robosched.errors import InputError
 from robosched.heuristics.common import TIME_LIMIT_MESSAGE, heuristic_result, infeasible_result, past
 from robosched.problems import Assignment, CoalitionProblem, Schedule
 from robosched.problems.coalition import CoalitionTask
+from robosched.problems.coalition_offers import OFFER_K, offer_search
 from robosched.problems.common import topological_order
 from robosched.result import Result
 
@@ -63,7 +67,10 @@ Policy = Callable[[list[Option]], Option | None]
 event and let time advance to the next one (allowed only while some robot is busy or a
 task is still to arrive, so that a next event exists). RAND, GRP and priority never wait; DBGM may, to keep a robot
 free for a task it will be best at (see :mod:`robosched.learning.coalition.rollout`).
-A stateful policy may define ``restart()``: the core calls it before each pass."""
+A stateful policy may define ``restart()``: the core calls it before each pass. It may set
+``offer_k`` (teams offered per task by cost; 1 for a policy that only ever starts a task's
+cheapest team, as GRP and priority) and ``offer_around`` (also a team around every free
+robot, for a policy that may want any robot)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -74,24 +81,90 @@ class CoalitionOutcome:
     timed_out: bool = False  # the deadline came before a complete schedule
 
 
-#: A task with more minimal teams than this is offered teams lazily: at each event, up to
-#: :data:`OFFERED_TEAMS` minimal teams among its free robots (a bounded search), instead
-#: of every team it has (13 of 26 robots: 10,400,600 teams).
+#: Kept for callers that still list a task's teams (DBGM's state reads them): a task
+#: with more minimal teams than this is served by a bounded search instead.
 HEURISTIC_TEAMS = 2_000
-#: The most teams offered for one lazily-served task at one event.
+#: The most teams such a bounded search returns for one task at one event.
 OFFERED_TEAMS = 200
 
 
 def task_teams(problem: CoalitionProblem, task: str) -> tuple[tuple[str, ...], ...] | None:
     """Every minimal team of ``task`` (``feasible_teams``) when it has at most
-    :data:`HEURISTIC_TEAMS` of them, else ``None``: offer them lazily
-    (:meth:`~robosched.problems.coalition.CoalitionProblem.teams_among`)."""
+    :data:`HEURISTIC_TEAMS` of them, else ``None``. The core itself no longer lists teams
+    (it asks :func:`~robosched.problems.coalition_offers.offer_search`)."""
     if not problem.few_teams(task, HEURISTIC_TEAMS):
         return None
     try:
         return problem.feasible_teams(task)
     except InputError:  # the quick search was cut short of a count above the exact models' limit
         return None
+
+
+class _TimeUp(Exception):
+    """The deadline passed while the core was building an offer."""
+
+
+class _Teams:
+    """The teams the core offers a task: among the robots free now that last until it
+    would end, from :func:`~robosched.problems.coalition_offers.offer_search`, cached per
+    (requirement, robots) so tasks with the same need share one search. Each task's teams
+    come in size, then robot order (``combinations`` order, what a full list gave)."""
+
+    def __init__(self, problem: CoalitionProblem, k: int, around: bool, deadline: float | None) -> None:
+        self.problem, self.k, self.around, self.deadline = problem, k, around, deadline
+        self.fail = [_failure_or_inf(problem, r.id) for r in problem.robots]
+        self.any_failure = any(math.isfinite(f) for f in self.fail)
+        self.everyone = (1 << len(self.fail)) - 1
+        self.bit = {r.id: 1 << i for i, r in enumerate(problem.robots)}
+        self.req = {t.id: problem._requirement(t.id) for t in problem.tasks}
+        self._offers: dict[tuple[tuple[int, int], int], list[tuple[tuple[str, ...], int]]] = {}
+        self._lasting: dict[float, int] = {}
+        self._top: dict[tuple[int, int], float] = {}
+
+    def lasting(self, until: float) -> int:
+        """The robots (a bit mask by position) that do not fail before ``until``."""
+        if not self.any_failure:
+            return self.everyone
+        mask = self._lasting.get(until)
+        if mask is None:
+            mask = self._lasting[until] = sum(1 << i for i, f in enumerate(self.fail) if f >= until)
+        return mask
+
+    def offered(self, task: CoalitionTask, free: int, now: int) -> list[tuple[tuple[str, ...], int]]:
+        """(team, summed payload) for ``task`` among the ``free`` robots lasting until it would end."""
+        key = (self.req[task.id], free & self.lasting(now + task.duration))
+        teams = self._offers.get(key)
+        if teams is None:
+            if past(self.deadline):
+                raise _TimeUp
+            pool = [r for i, r in enumerate(self.problem._robot_ids) if key[1] >> i & 1]
+            offer = offer_search(self.problem, task.id, pool, k=self.k, around=self.around)
+            pos = self.problem._robot_position
+            teams = sorted(zip(offer.teams, offer.payloads, strict=True), key=lambda x: (len(x[0]), [pos[r] for r in x[0]]))
+            self._offers[key] = teams
+        return teams
+
+    def top_fail(self, task: CoalitionTask) -> float:
+        """The latest failure time ``f`` (inf: never) such that the robots lasting until
+        ``f`` hold a team for ``task``: the earliest member failure of its best team. A
+        search cut short counts as a team (it proves nothing), as does every task without failures."""
+        req = self.req[task.id]
+        if req not in self._top:
+            self._top[req] = -math.inf
+            for f in sorted(set(self.fail), reverse=True):
+                pool = [r for i, r in enumerate(self.problem._robot_ids) if self.fail[i] >= f]
+                offer = offer_search(self.problem, task.id, pool, k=1, around=False)
+                if offer.teams or not offer.complete:
+                    self._top[req] = f
+                    break
+        return self._top[req]
+
+    def mask(self, robots: Iterable[str]) -> int:
+        """The bit mask of ``robots`` (repeats allowed)."""
+        out = 0
+        for r in robots:
+            out |= self.bit[r]
+        return out
 
 
 def _failure_or_inf(problem: CoalitionProblem, robot: str) -> float:
@@ -111,8 +184,8 @@ def run(
     member fails), one more pass offers the policy only the urgent tasks with the
     earliest latest start (earliest deadline first); if that gets stuck too, the
     message says that ``name`` got stuck, not that the instance is infeasible.
-    ``deadline`` (a :func:`time.perf_counter` value) is checked at every event and pick:
-    past it, no schedule and :data:`~robosched.heuristics.common.TIME_LIMIT_MESSAGE`.
+    ``deadline`` (a :func:`time.perf_counter` value) is checked at every event, pick and
+    team search: past it, no schedule and :data:`~robosched.heuristics.common.TIME_LIMIT_MESSAGE`.
     """
     from robosched.analysis.coalition import explain_infeasible
 
@@ -120,14 +193,15 @@ def run(
     if reason is not None:
         return CoalitionOutcome(None, reason, infeasible=True)
     restart = getattr(policy, "restart", None)
+    teams = _Teams(problem, getattr(policy, "offer_k", OFFER_K), getattr(policy, "offer_around", False), deadline)
     if restart is not None:
         restart()
-    first = _run(problem, policy, edf=False, deadline=deadline)
+    first = _guarded(problem, policy, teams, edf=False)
     if first.schedule is not None or first.timed_out:
         return first
     if restart is not None:
         restart()
-    second = _run(problem, policy, edf=True, deadline=deadline)
+    second = _guarded(problem, policy, teams, edf=True)
     if second.timed_out:
         return CoalitionOutcome(None, f"{TIME_LIMIT_MESSAGE} (the first pass got stuck: {first.message})",
                                 timed_out=True)
@@ -138,72 +212,40 @@ def run(
     return CoalitionOutcome(None, f"{name} got stuck: {first.message}; the instance may still be feasible (try cpsat)")
 
 
-def _run(problem: CoalitionProblem, policy: Policy, edf: bool, deadline: float | None = None) -> CoalitionOutcome:
+def _guarded(problem: CoalitionProblem, policy: Policy, teams: _Teams, edf: bool) -> CoalitionOutcome:
+    try:
+        return _run(problem, policy, teams, edf)
+    except _TimeUp:
+        return CoalitionOutcome(None, TIME_LIMIT_MESSAGE, timed_out=True)
+
+
+def _run(problem: CoalitionProblem, policy: Policy, teams: _Teams, edf: bool) -> CoalitionOutcome:
     preds: dict[str, set[str]] = {t.id: set() for t in problem.tasks}
     for a, b in problem.precedence:
         preds[b].add(a)
-    fail = {r.id: _failure_or_inf(problem, r.id) for r in problem.robots}
-    any_failure = any(math.isfinite(f) for f in fail.values())
-    payload = {r.id: r.payload for r in problem.robots}
-    free_at = dict.fromkeys(fail, 0)
+    deadline = teams.deadline
+    free_at = dict.fromkeys(teams.bit, 0)
     finish: dict[str, int] = {}
     rows: list[Assignment] = []
-    robots = [r.id for r in problem.robots]
 
-    def with_sums(teams: Iterable[tuple[str, ...]]) -> list[tuple[tuple[str, ...], int, float]]:
-        return [(team, sum(payload[r] for r in team), min(fail[r] for r in team)) for team in teams]
-
-    # per task, once: (team, summed payload, earliest member failure); the option loop
-    # below runs after every start and must not redo these sums (100 robots: ~1000 teams a
-    # task). None: too many teams, offered lazily among the free robots (see task_teams).
-    teams_of: dict[str, list[tuple[tuple[str, ...], int, float]] | None] = {}
-    for task in problem.tasks:
-        if past(deadline):
-            return CoalitionOutcome(None, TIME_LIMIT_MESSAGE, timed_out=True)
-        listed = task_teams(problem, task.id)
-        teams_of[task.id] = None if listed is None else with_sums(listed)
-
-    def lasting(until: float) -> list[str]:
-        """The robots that do not fail before ``until``."""
-        return [r for r in robots if fail[r] >= until]
-
-    def can_finish(task: CoalitionTask, now: int) -> bool:
-        """Whether some team can still do ``task`` from ``now`` with no member failing first."""
-        listed = teams_of[task.id]
-        if listed is not None:
-            return any(first_fail >= now + task.duration for _, _, first_fail in listed)
-        return problem.has_team_among(task.id, lasting(now + task.duration)) is not False  # undecided: go on
-
-    def latest_start(task: str, now: int) -> float:
+    def latest_start(task: CoalitionTask, now: int) -> float:
         """The last start of ``task`` with a team none of whose members fails first, among
         teams still able to finish it from ``now`` (inf: never forced)."""
-        d = problem.task(task).duration
-        listed = teams_of[task]
-        if listed is not None:
-            return max((first_fail - d for _, _, first_fail in listed if first_fail >= now + d), default=-math.inf)
-        # the best team's earliest failure is the largest failure time f such that the
-        # robots lasting until f still hold a team (one bounded search per distinct time)
-        for f in sorted({v for v in fail.values() if v >= now + d}, reverse=True):
-            if problem.has_team_among(task, lasting(f)) is not False:
-                return f - d
-        return -math.inf
+        top = teams.top_fail(task)
+        return top - task.duration if top >= now + task.duration else -math.inf
 
-    def offered(task: CoalitionTask, busy: set[str], now: int) -> list[tuple[tuple[str, ...], int, float]]:
-        """``task``'s teams all free at ``now`` whose members last until it would end."""
-        listed = teams_of[task.id]
-        if listed is not None:
-            return [x for x in listed if x[2] >= now + task.duration and busy.isdisjoint(x[0])]
-        free = [r for r in lasting(now + task.duration) if r not in busy]
-        return with_sums(problem.teams_among(task.id, free, OFFERED_TEAMS))
+    def options_of(task: CoalitionTask, free: int, now: int) -> list[Option]:
+        return [Option(task.id, team, task.duration, load - task.payload, load, now)
+                for team, load in teams.offered(task, free, now)]
 
     release = {task.id: task.release for task in problem.tasks}
     t = 0
     while len(finish) < len(problem.tasks):
-        options: list[Option] | None = None  # the options at t, kept from one pick to the next
+        per_task: dict[str, list[Option]] | None = None  # the options at t, kept from one pick to the next
         while True:
             if past(deadline):
                 return CoalitionOutcome(None, TIME_LIMIT_MESSAGE, timed_out=True)
-            if options is None:  # readiness is re-read after a zero-duration task: it ends at once
+            if per_task is None:  # readiness is re-read after a zero-duration task: it ends at once
                 ready = [
                     task
                     for task in problem.tasks
@@ -212,24 +254,23 @@ def _run(problem: CoalitionProblem, policy: Policy, edf: bool, deadline: float |
                     and all(p in finish and finish[p] <= t for p in preds[task.id])
                 ]
                 for task in ready:  # dead end: every team able to do it has a member failing too early
-                    if not can_finish(task, t):
+                    if teams.any_failure and teams.top_fail(task) < t + task.duration:
                         return CoalitionOutcome(
                             None,
                             f"no robot or subteam it can still choose can do task {task.id!r} (ready at {t}, duration "
                             f"{task.duration}): every team able to do it has a robot that fails before it could finish",
                         )
-                busy = {r for r, v in free_at.items() if v > t}
-                options = [
-                    Option(task.id, team, task.duration, load - task.payload, load, t)
-                    for task in ready
-                    for team, load, _ in offered(task, busy, t)
-                ]
+                free = teams.everyone & ~teams.mask(r for r, v in free_at.items() if v > t)
+                per_task = {task.id: options_of(task, free, t) for task in ready}
+                uses = {tid: teams.mask(r for o in opts for r in o.team) for tid, opts in per_task.items()}
+            options = [o for task in ready for o in per_task.get(task.id, ())]
             if not options:
                 break
             urgent: list[Option] = []
-            if any_failure:  # without failures every latest start is unbounded: nothing is urgent
+            if teams.any_failure:  # without failures every latest start is unbounded: nothing is urgent
                 # once per ready task, not per option (a task has as many options as teams)
-                latest = {task: latest_start(task, t) for task in {o.task for o in options}}
+                by_id = {task.id: task for task in ready}
+                latest = {tid: latest_start(by_id[tid], t) for tid in {o.task for o in options}}
                 urgent = [o for o in options if latest[o.task] < math.inf]
                 if edf and urgent:
                     first = min(latest[o.task] for o in urgent)
@@ -249,11 +290,17 @@ def _run(problem: CoalitionProblem, policy: Policy, edf: bool, deadline: float |
             for r in pick.team:
                 free_at[r] = end
             rows.append(Assignment(pick.task, pick.team, t, end))
-            if pick.duration > 0:  # nothing new is ready at t: drop the options the pick used up
-                used = set(pick.team)
-                options = [o for o in options if o.task != pick.task and used.isdisjoint(o.team)]
+            if pick.duration > 0:  # nothing new is ready at t: re-offer the tasks whose teams the pick used
+                per_task.pop(pick.task, None)
+                uses.pop(pick.task, None)
+                used = teams.mask(pick.team)
+                free &= ~used
+                for task in ready:
+                    if uses.get(task.id, 0) & used:
+                        per_task[task.id] = opts = options_of(task, free, t)
+                        uses[task.id] = teams.mask(r for o in opts for r in o.team)
             else:
-                options = None
+                per_task = None
         if len(finish) == len(problem.tasks):
             break
         arrivals = (release[tid] for tid in release if tid not in finish)

@@ -41,5 +41,6 @@ def solve(
     def policy(opts: list[Option]) -> Option:
         return min(opts, key=lambda o: (*task_key(o), o.excess, len(o.team), [robot_pos[r] for r in o.team]))
 
+    policy.offer_k = 1  # type: ignore[attr-defined]  # it starts a task's cheapest team: offer that one
     out = run(problem, policy, name="priority", deadline=settings.deadline())
     return outcome_result(problem, "priority", out, t0, metrics={"rule": rule})

@@ -30,5 +30,6 @@ def solve(
             key=lambda o: (o.payload, len(o.team), [robot_pos[r] for r in o.team]),
         )
 
+    policy.offer_k = 1  # type: ignore[attr-defined]  # it starts a task's cheapest team: offer that one
     out = run(problem, policy, name="grp", deadline=settings.deadline())
     return outcome_result(problem, "grp", out, t0)
