@@ -40,6 +40,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from typing import Any
 
 from robosched.errors import InputError
 from robosched.heuristics.common import TIME_LIMIT_MESSAGE, heuristic_result, infeasible_result, past
@@ -220,76 +221,124 @@ def _guarded(problem: CoalitionProblem, policy: Policy, teams: _Teams, edf: bool
 
 
 def _run(problem: CoalitionProblem, policy: Policy, teams: _Teams, edf: bool) -> CoalitionOutcome:
-    preds: dict[str, set[str]] = {t.id: set() for t in problem.tasks}
-    for a, b in problem.precedence:
-        preds[b].add(a)
-    deadline = teams.deadline
-    free_at = dict.fromkeys(teams.bit, 0)
-    finish: dict[str, int] = {}
-    rows: list[Assignment] = []
-
-    def latest_start(task: CoalitionTask, now: int) -> float:
-        """The last start of ``task`` with a team none of whose members fails first, among
-        teams still able to finish it from ``now`` (inf: never forced)."""
-        top = teams.top_fail(task)
-        return top - task.duration if top >= now + task.duration else -math.inf
-
-    def options_of(task: CoalitionTask, free: int, now: int) -> list[Option]:
-        return [Option(task.id, team, task.duration, load - task.payload, load, now)
-                for team, load in teams.offered(task, free, now)]
-
-    release = {task.id: task.release for task in problem.tasks}
+    """One pass of the core: events in time order until every task has started."""
+    run_ = _Pass(problem, policy, teams, edf)
+    rank = getattr(policy, "task_rank", None)
+    lazy = rank is not None and not teams.any_failure
     t = 0
-    while len(finish) < len(problem.tasks):
+    while len(run_.finish) < len(problem.tasks):
+        stuck = run_.lazy_event(t, rank) if lazy else run_.event(t)
+        if stuck is not None:
+            return stuck
+        if len(run_.finish) == len(problem.tasks):
+            break
+        arrivals = (run_.release[tid] for tid in run_.release if tid not in run_.finish)
+        future = [v for v in (*run_.free_at.values(), *run_.finish.values(), *arrivals) if v > t]
+        if not future:
+            left = [task.id for task in problem.tasks if task.id not in run_.finish]
+            return CoalitionOutcome(None, f"no event left at time {t} but tasks {left[:10]} are not scheduled")
+        t = min(future)
+    return CoalitionOutcome(Schedule(assignments=tuple(run_.rows)))
+
+
+class _Pass:
+    """The state of one pass: which tasks have started, when each robot is free."""
+
+    def __init__(self, problem: CoalitionProblem, policy: Policy, teams: _Teams, edf: bool) -> None:
+        self.problem, self.policy, self.teams, self.edf = problem, policy, teams, edf
+        self.preds: dict[str, set[str]] = {t.id: set() for t in problem.tasks}
+        for a, b in problem.precedence:
+            self.preds[b].add(a)
+        self.free_at = dict.fromkeys(teams.bit, 0)
+        self.finish: dict[str, int] = {}
+        self.rows: list[Assignment] = []
+        self.release = {task.id: task.release for task in problem.tasks}
+
+    def ready(self, t: int) -> list[CoalitionTask]:
+        """The tasks not started, released by ``t``, whose predecessors have all ended by ``t``."""
+        finish, preds = self.finish, self.preds
+        return [
+            task for task in self.problem.tasks
+            if task.id not in finish and self.release[task.id] <= t
+            and all(p in finish and finish[p] <= t for p in preds[task.id])
+        ]
+
+    def free(self, t: int) -> int:
+        return self.teams.everyone & ~self.teams.mask(r for r, v in self.free_at.items() if v > t)
+
+    def options_of(self, task: CoalitionTask, free: int, now: int) -> list[Option]:
+        return [Option(task.id, team, task.duration, load - task.payload, load, now)
+                for team, load in self.teams.offered(task, free, now)]
+
+    def start(self, pick: Option, t: int) -> None:
+        end = t + pick.duration
+        self.finish[pick.task] = end
+        for r in pick.team:
+            self.free_at[r] = end
+        self.rows.append(Assignment(pick.task, pick.team, t, end))
+
+    def waited(self, t: int) -> CoalitionOutcome | None:
+        """``None`` where a later event exists (a robot becomes free or an unstarted task arrives)."""
+        if any(v > t for v in self.free_at.values()) or any(
+            self.release[tid] > t for tid in self.release if tid not in self.finish
+        ):
+            return None
+        return CoalitionOutcome(
+            None, f"the policy waited at time {t} with no robot busy and no task to arrive: no event would follow"
+        )
+
+    def dead_end(self, ready: list[CoalitionTask], t: int) -> CoalitionOutcome | None:
+        """A ready task every team of which has a member failing before it could end."""
+        if not self.teams.any_failure:
+            return None
+        for task in ready:
+            if self.teams.top_fail(task) < t + task.duration:
+                return CoalitionOutcome(
+                    None,
+                    f"no robot or subteam it can still choose can do task {task.id!r} (ready at {t}, duration "
+                    f"{task.duration}): every team able to do it has a robot that fails before it could finish",
+                )
+        return None
+
+    def urgent(self, ready: list[CoalitionTask], options: list[Option], t: int) -> list[Option]:
+        """The options of tasks with a latest start (a member of each of their teams fails),
+        with ``edf`` only those of the earliest; none without failures."""
+        if not self.teams.any_failure:
+            return []
+        by_id = {task.id: task for task in ready}
+        latest = {}
+        for tid in {o.task for o in options}:  # once per ready task, not per option
+            task = by_id[tid]
+            top = self.teams.top_fail(task)
+            latest[tid] = top - task.duration if top >= t + task.duration else -math.inf
+        urgent = [o for o in options if latest[o.task] < math.inf]
+        if self.edf and urgent:
+            first = min(latest[o.task] for o in urgent)
+            urgent = [o for o in urgent if latest[o.task] == first]
+        return urgent
+
+    def event(self, t: int) -> CoalitionOutcome | None:
+        """Offer every ready task's teams and start the policy's picks until none is left or it waits."""
+        teams = self.teams
         per_task: dict[str, list[Option]] | None = None  # the options at t, kept from one pick to the next
         while True:
-            if past(deadline):
+            if past(teams.deadline):
                 return CoalitionOutcome(None, TIME_LIMIT_MESSAGE, timed_out=True)
             if per_task is None:  # readiness is re-read after a zero-duration task: it ends at once
-                ready = [
-                    task
-                    for task in problem.tasks
-                    if task.id not in finish
-                    and release[task.id] <= t
-                    and all(p in finish and finish[p] <= t for p in preds[task.id])
-                ]
-                for task in ready:  # dead end: every team able to do it has a member failing too early
-                    if teams.any_failure and teams.top_fail(task) < t + task.duration:
-                        return CoalitionOutcome(
-                            None,
-                            f"no robot or subteam it can still choose can do task {task.id!r} (ready at {t}, duration "
-                            f"{task.duration}): every team able to do it has a robot that fails before it could finish",
-                        )
-                free = teams.everyone & ~teams.mask(r for r, v in free_at.items() if v > t)
-                per_task = {task.id: options_of(task, free, t) for task in ready}
+                ready = self.ready(t)
+                stuck = self.dead_end(ready, t)
+                if stuck is not None:
+                    return stuck
+                free = self.free(t)
+                per_task = {task.id: self.options_of(task, free, t) for task in ready}
                 uses = {tid: teams.mask(r for o in opts for r in o.team) for tid, opts in per_task.items()}
             options = [o for task in ready for o in per_task.get(task.id, ())]
             if not options:
-                break
-            urgent: list[Option] = []
-            if teams.any_failure:  # without failures every latest start is unbounded: nothing is urgent
-                # once per ready task, not per option (a task has as many options as teams)
-                by_id = {task.id: task for task in ready}
-                latest = {tid: latest_start(by_id[tid], t) for tid in {o.task for o in options}}
-                urgent = [o for o in options if latest[o.task] < math.inf]
-                if edf and urgent:
-                    first = min(latest[o.task] for o in urgent)
-                    urgent = [o for o in urgent if latest[o.task] == first]
-            pick = policy(urgent or options)
+                return None
+            pick = self.policy(self.urgent(ready, options, t) or options)
             if pick is None:
-                # a later event exists: a robot becomes free or an unstarted task arrives
-                if any(v > t for v in free_at.values()) or any(
-                    release[tid] > t for tid in release if tid not in finish
-                ):
-                    break
-                return CoalitionOutcome(
-                None, f"the policy waited at time {t} with no robot busy and no task to arrive: no event would follow"
-            )
-            end = t + pick.duration
-            finish[pick.task] = end
-            for r in pick.team:
-                free_at[r] = end
-            rows.append(Assignment(pick.task, pick.team, t, end))
+                return self.waited(t)
+            self.start(pick, t)
             if pick.duration > 0:  # nothing new is ready at t: re-offer the tasks whose teams the pick used
                 per_task.pop(pick.task, None)
                 uses.pop(pick.task, None)
@@ -297,19 +346,43 @@ def _run(problem: CoalitionProblem, policy: Policy, teams: _Teams, edf: bool) ->
                 free &= ~used
                 for task in ready:
                     if uses.get(task.id, 0) & used:
-                        per_task[task.id] = opts = options_of(task, free, t)
+                        per_task[task.id] = opts = self.options_of(task, free, t)
                         uses[task.id] = teams.mask(r for o in opts for r in o.team)
             else:
                 per_task = None
-        if len(finish) == len(problem.tasks):
-            break
-        arrivals = (release[tid] for tid in release if tid not in finish)
-        future = [v for v in (*free_at.values(), *finish.values(), *arrivals) if v > t]
-        if not future:
-            left = [task.id for task in problem.tasks if task.id not in finish]
-            return CoalitionOutcome(None, f"no event left at time {t} but tasks {left[:10]} are not scheduled")
-        t = min(future)
-    return CoalitionOutcome(Schedule(assignments=tuple(rows)))
+
+    def lazy_event(self, t: int, rank: Callable[[str], Any]) -> CoalitionOutcome | None:
+        """:meth:`event` for a policy that starts the cheapest team of the best-ranked task
+        having one (``task_rank``; no failures, so nothing is urgent): tasks are offered in
+        rank order and the first with a team is the policy's only choice, so no other
+        task's teams are searched. A task with no team stays without one until the event
+        ends (robots only become busy within it)."""
+        dead: set[str] = set()
+        order: list[CoalitionTask] | None = None
+        while True:
+            if past(self.teams.deadline):
+                return CoalitionOutcome(None, TIME_LIMIT_MESSAGE, timed_out=True)
+            if order is None:
+                order = sorted(self.ready(t), key=lambda task: rank(task.id))
+                free = self.free(t)
+            options: list[Option] = []
+            for task in order:
+                if task.id in self.finish or task.id in dead:
+                    continue
+                options = self.options_of(task, free, t)
+                if options:
+                    break
+                dead.add(task.id)
+            if not options:
+                return None
+            pick = self.policy(options)
+            if pick is None:
+                return self.waited(t)
+            self.start(pick, t)
+            if pick.duration > 0:
+                free &= ~self.teams.mask(pick.team)
+            else:
+                order = None
 
 
 def outcome_result(

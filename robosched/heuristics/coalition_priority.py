@@ -31,16 +31,19 @@ def solve(
     robot_pos = {r.id: i for i, r in enumerate(problem.robots)}
     tail = critical_tail(problem)
 
-    def task_key(o: Option) -> tuple:
+    duration = {t.id: t.duration for t in problem.tasks}
+
+    def task_key(task: str) -> tuple:
         if rule == "cp":
-            return (-tail[o.task], order[o.task])
+            return (-tail[task], order[task])
         if rule == "spt":
-            return (o.duration, order[o.task])
-        return (-o.duration, order[o.task])
+            return (duration[task], order[task])
+        return (-duration[task], order[task])
 
     def policy(opts: list[Option]) -> Option:
-        return min(opts, key=lambda o: (*task_key(o), o.excess, len(o.team), [robot_pos[r] for r in o.team]))
+        return min(opts, key=lambda o: (*task_key(o.task), o.excess, len(o.team), [robot_pos[r] for r in o.team]))
 
     policy.offer_k = 1  # type: ignore[attr-defined]  # it starts a task's cheapest team: offer that one
+    policy.task_rank = task_key  # type: ignore[attr-defined]  # the best-ranked task that has a team
     out = run(problem, policy, name="priority", deadline=settings.deadline())
     return outcome_result(problem, "priority", out, t0, metrics={"rule": rule})

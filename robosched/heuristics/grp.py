@@ -31,5 +31,6 @@ def solve(
         )
 
     policy.offer_k = 1  # type: ignore[attr-defined]  # it starts a task's cheapest team: offer that one
+    policy.task_rank = order.__getitem__  # type: ignore[attr-defined]  # the first task that has a team
     out = run(problem, policy, name="grp", deadline=settings.deadline())
     return outcome_result(problem, "grp", out, t0)
