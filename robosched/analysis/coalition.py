@@ -7,11 +7,13 @@ tests compare the two models' optima.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 
 from robosched.errors import InputError
-from robosched.problems.coalition import MAX_TEAMS_PER_TASK, CoalitionProblem
+from robosched.problems.coalition import CoalitionProblem
+from robosched.problems.coalition_offers import has_team, offer_teams
 from robosched.problems.common import topological_order
 from robosched.problems.schedule import Assignment, Schedule
 from robosched.result import Result, Status
@@ -63,15 +65,15 @@ def objective_value(problem: CoalitionProblem, schedule: Schedule) -> float:
 
 
 def team_for(problem: CoalitionProblem, task: str, robots: tuple[str, ...]) -> Team | None:
-    """The minimal team (one of ``feasible_teams``) a schedule row means.
+    """The minimal team a schedule row means.
 
     A row may list a non-minimal team (a heuristic or a file may add a helper): dropping
     the extra robots keeps the schedule feasible and cheaper, so the cheapest minimal
     team inside the row's robots is used. ``None`` if no minimal team fits inside.
     """
-    # the minimal teams inside the row's robots, searched among them (bounded: a row lists
-    # a team, not the whole fleet), not filtered out of every team the task has
-    inside = problem.teams_among(task, dict.fromkeys(robots), MAX_TEAMS_PER_TASK)
+    # the minimal teams inside the row's robots, the cheapest first, searched among them
+    # (bounded), not filtered out of every team the task has
+    inside = offer_teams(problem, task, robots, around=False)
     if not inside:
         return None
     return min(inside, key=lambda t: (problem.team_excess(t, task), len(t), t))
@@ -110,12 +112,6 @@ def earliest_starts(problem: CoalitionProblem) -> dict[str, int]:
     return est
 
 
-def usable_teams(problem: CoalitionProblem, task: str, earliest: int = 0) -> list[Team]:
-    """Minimal teams none of whose members fails before ``task`` could finish."""
-    finish = earliest + problem.task(task).duration
-    return [t for t in problem.feasible_teams(task) if team_can_finish_by(problem, t, finish)]
-
-
 def explain_infeasible(problem: CoalitionProblem) -> str | None:
     """A one-line reason the instance is infeasible, when a cheap one exists.
 
@@ -125,7 +121,7 @@ def explain_infeasible(problem: CoalitionProblem) -> str | None:
     cannot end by its failure time.
 
     Each check is a bounded search for one team among the robots that last long enough
-    (:meth:`~robosched.problems.coalition.CoalitionProblem.has_team_among`), never a list
+    (:func:`~robosched.problems.coalition_offers.has_team`), never a list
     of every team (a task may have millions); an undecided search proves nothing.
     """
     est = earliest_starts(problem)
@@ -137,7 +133,7 @@ def explain_infeasible(problem: CoalitionProblem) -> str | None:
 
     for t in problem.tasks:
         finish = est[t.id] + t.duration
-        if problem.has_team_among(t.id, lasting(finish)) is not False:  # a team, or undecided: no proof
+        if has_team(problem, t.id, lasting(finish)) is not False:  # a team, or undecided: no proof
             continue
         # the failing robots that could be in one of its teams (all robots, no failure
         # filter: a team among them exists, as loading checked)
@@ -152,7 +148,7 @@ def explain_infeasible(problem: CoalitionProblem) -> str | None:
         # tasks every usable team of which includes r: no team among the others lasting
         needed = [
             t for t in problem.tasks
-            if problem.has_team_among(t.id, lasting(est[t.id] + t.duration, without=r)) is False
+            if has_team(problem, t.id, lasting(est[t.id] + t.duration, without=r)) is False
         ]
         load = sum(t.duration for t in needed)
         if load > t_fail:
@@ -230,6 +226,7 @@ def greedy(
     problem: CoalitionProblem,
     fixed: dict[str, tuple[tuple[str, ...], int]] | None = None,
     release: int = 0,
+    choices: Mapping[str, Sequence[Team]] | None = None,
 ) -> tuple[dict[str, Team], dict[str, int]] | None:
     """A quick feasible solution (big-M, default MIP start, adaptation hint), or ``None``.
 
@@ -237,7 +234,8 @@ def greedy(
     excess payload), after every member is free and within every member's failure time.
     ``fixed`` tasks (robots, start) are kept as they are; the others start at ``release``
     (the re-plan time) or later, and never before their own task release. Returned teams
-    of fixed tasks are their robots as given.
+    of fixed tasks are their robots as given. ``choices``: the teams per task (a restricted
+    model's); ``None``: every minimal team, searched for (:func:`_earliest_team`), not listed.
     """
     fixed = fixed or {}
     ids = [t.id for t in problem.tasks]
@@ -245,6 +243,7 @@ def greedy(
     for a, b in problem.precedence:
         preds[b].append(a)
     free = {r.id: 0 for r in problem.robots}
+    fail = failure_times(problem)
     teams: dict[str, Team] = {}
     starts: dict[str, int] = {}
     for tid, (robots, s) in fixed.items():
@@ -257,7 +256,9 @@ def greedy(
         d = problem.task(tid).duration
         ready = max([release, problem.task(tid).release] + [starts[p] + problem.task(p).duration for p in preds[tid]])
         best: tuple[int, int, Team] | None = None
-        for team in problem.feasible_teams(tid):
+        if choices is None:
+            best = _earliest_team(problem, tid, ready, free, fail)
+        for team in () if choices is None else choices[tid]:
             s = max([ready] + [free[r] for r in team])
             if not team_can_finish_by(problem, team, s + d):
                 continue
@@ -271,6 +272,26 @@ def greedy(
         for r in best[2]:
             free[r] = best[0]
     return teams, starts
+
+
+def _earliest_team(
+    problem: CoalitionProblem, tid: str, ready: int, free: dict[str, int], fail: dict[str, int]
+) -> tuple[int, int, Team] | None:
+    """(finish, excess, team) of the minimal team finishing ``tid`` earliest after ``ready``
+    (ties: least excess, then the team's ids), its members free by then and lasting until
+    it ends. Candidate starts in increasing order, ``ready`` and the times robots become
+    free: the first at which the robots free by then (and lasting) hold a team is the
+    earliest start, and every team starting then is among them, so one bounded search
+    per candidate (:func:`~robosched.problems.coalition_offers.offer_teams`) replaces the
+    list of every team."""
+    d = problem.task(tid).duration
+    for tau in sorted({ready, *(v for v in free.values() if v > ready)}):
+        pool = [r for r, v in free.items() if v <= tau and fail.get(r, tau + d) >= tau + d]
+        found = offer_teams(problem, tid, pool, around=False)  # the cheapest first: least excess among them
+        if found:
+            team = min(found, key=lambda t: (problem.team_excess(t, tid), t))
+            return tau + d, problem.team_excess(team, tid), team
+    return None
 
 
 def solution_from_schedule(

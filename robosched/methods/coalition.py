@@ -21,6 +21,18 @@ DBGM_OPTIONS = (
            open_minimum=True, open_maximum=True),
 )
 
+#: the coalition neighbourhood search's own options, of cpsat-lns and of dbgm+lns
+LNS_OPTIONS = (
+    Option("start_share", "number", 0.5, "most of the limit the start may take", minimum=0, maximum=1,
+           open_minimum=True),
+    Option("neighbourhood_size", "int", 24, "free tasks per neighbourhood at first (it adapts)", minimum=2),
+    Option("sub_time_limit", "number", 0.5, "CP-SAT's seconds per sub-model", minimum=0, open_minimum=True),
+)
+LNS_NOTES = ("the whole model is never built: each neighbourhood (a time window, tasks tied by precedence, a few "
+             "robots, a costly task and the holders of its cheapest team) is re-optimised with the rest fixed, its "
+             "team choices offered by `offer_teams`, kept when it validates and is not worse; the bound is "
+             "`objective_lower_bound`'s (optimal only there)")
+
 SPECS: tuple[MethodSpec, ...] = (
     MethodSpec(
         "coalition", "cpsat", "CP-SAT: optional intervals per team, no-overlap per robot",
@@ -44,5 +56,18 @@ SPECS: tuple[MethodSpec, ...] = (
         "coalition", "dbgm+cpsat", "the DBGM schedule as a complete CP-SAT hint",
         "robosched.learning.coalition.pipelines:solve", (*DBGM_OPTIONS, LOG_CALLBACK), CPSAT,
         notes="both stages in the trace",
+    ),
+    MethodSpec(
+        "coalition", "cpsat-lns", "a start method's schedule, then CP-SAT sub-models re-optimise neighbourhoods",
+        "robosched.coalition_lns:solve",
+        (Option("start", "str", "grp", "the registered coalition method whose schedule starts the search"),
+         *LNS_OPTIONS),
+        notes=LNS_NOTES + "; where the start has no schedule in its share of the limit, a list schedule on the "
+        "earliest-free covering robots (one capability per task, no failures), else up to 200 tasks the full model",
+    ),
+    MethodSpec(
+        "coalition", "dbgm+lns", "the DBGM schedule, then cpsat-lns's neighbourhood search from it",
+        "robosched.coalition_lns:solve_dbgm", (*DBGM_OPTIONS, *LNS_OPTIONS),
+        notes=LNS_NOTES + "; DBGM may take `start_share` of the limit",
     ),
 )

@@ -180,17 +180,18 @@ def crowd(n: int = 26, need: int = 13, failures: tuple = ()) -> CoalitionProblem
     )
 
 
-def test_exact_models_refuse_a_task_with_too_many_teams_in_one_line() -> None:
-    from robosched.problems.coalition import MAX_TEAMS_PER_TASK
+def test_exact_models_restrict_a_task_with_too_many_teams_to_offered_ones() -> None:
+    """13 of 26 robots: too many minimal teams to list, so the models take offered teams
+    and claim optimal only at the bound over all teams (here met: 2 + 3, no excess)."""
+    from robosched.result import Status
     from robosched.solve import solve
 
     p = crowd()
     assert p.many_teams("T1") and not p.many_teams("T2")
     for method in ("cpsat", "milp"):
-        with pytest.raises(InputError) as e:
-            solve(p, method, time_limit=1)
-        assert e.value.field == "tasks[1]"
-        assert f"more than {MAX_TEAMS_PER_TASK} minimal teams" in str(e.value) and "\n" not in str(e.value)
+        r = solve(p, method, time_limit=10)
+        assert r.metrics["restricted_teams"] and "restricted team sets" in r.message
+        assert r.status is Status.OPTIMAL and r.objective == r.bound == 5.0
 
 
 @pytest.mark.parametrize("method", ["grp", "priority", "rand"])

@@ -1,8 +1,9 @@
 """CP-SAT model for the coalition kind (DBGM Eq. 7-14, made exact and linear).
 
 Variables: one master interval per task; one presence literal per (task, team) for every
-minimal covering team (``problem.feasible_teams``), so capability and payload hold by
-construction; a busy literal per (task, robot) equal to the sum of the presences of the
+minimal covering team (``problem.feasible_teams``; a restricted set of offered teams where
+they cannot all be listed, see :mod:`robosched.formulations.coalition_teams`: then no
+proof over all teams is claimed), so capability and payload hold by construction; a busy literal per (task, robot) equal to the sum of the presences of the
 teams containing that robot (exactly one team is present, so the sum is 0 or 1); an
 optional interval per (task, robot) sharing the master's start and end, present when the
 robot is busy, in one ``AddNoOverlap`` per robot. A robot failing at ``t`` makes every
@@ -45,6 +46,7 @@ from robosched.analysis.coalition import (
 from robosched.analysis.temporal import with_setup_time
 from robosched.docstrings import shared
 from robosched.errors import InputError
+from robosched.formulations.coalition_teams import model_teams, restricted_result, valid_bound
 from robosched.formulations.cpsat.record import MakespanRecord
 from robosched.formulations.cpsat.run import (
     is_maximization,
@@ -93,6 +95,10 @@ class CoalitionCpModel:
     # horizon only (see solve_model)
     baseline: str = ""
     horizon_given: bool = False
+    # the team choices are a restricted set (robosched.formulations.coalition_teams): no
+    # proof over all teams, and the bound is valid_bound's, computed on first solve
+    restricted: str = ""
+    valid_bound: float | None = None
 
     def changed(self) -> bool:
         """Whether the model has variables, rows or domains build() did not make."""
@@ -122,6 +128,7 @@ class _Build(MakespanRecord):
     rc_terms: list[tuple[int, cp_model.IntVar]] = field(default_factory=list)
     makespan: cp_model.IntVar | None = None
     deadline: Deadline = field(default_factory=lambda: Deadline(None))
+    teams: dict[str, tuple[Team, ...]] = field(default_factory=dict)  # the choices per task (model_teams)
 
 
 def tasks(b: _Build) -> None:
@@ -140,7 +147,7 @@ def tasks(b: _Build) -> None:
         lits = []
         given = b.fixed.get(t.id)
         fixed_team = None if given is None else tuple(dict.fromkeys(given))
-        teams = problem.feasible_teams(t.id)
+        teams = b.teams[t.id] if t.id in b.teams else problem.feasible_teams(t.id)
         of_robot: dict[str, list[cp_model.IntVar]] = {}  # robot -> the literals of its teams, in team order
         for team in teams:
             lit = m.new_bool_var(f"team[{t.id},{'+'.join(team)}]")
@@ -253,6 +260,8 @@ def build(
     dl.total = len(FAMILIES)
     dl.check()
     b = _Build(problem, m, h, failure_times(problem), fixed, deadline=dl)
+    choice = model_teams(problem, dl)
+    b.teams = choice.teams
     dl.run(FAMILIES, b)
     rc_terms = b.rc_terms
     resource_cost = cp_model.LinearExpr.weighted_sum([lit for _, lit in rc_terms], [c for c, _ in rc_terms])
@@ -262,6 +271,7 @@ def build(
         problem, m, b.start, b.end, b.interval, b.presence, b.busy, b.robot_interval, b.cmax, resource_cost, scale, h
     )
     cm.fixed_robots.update(fixed)
+    cm.restricted = choice.reason if choice.restricted else ""
     cm.objective_fingerprint = objective_fingerprint(m)
     cm.horizon_given = horizon is not None
     cm.baseline = model_fingerprint(m)
@@ -369,6 +379,10 @@ def solve_model(
         trace=out.trace,
         metrics=metrics,
     )
+    if cm.restricted:
+        if cm.valid_bound is None:
+            cm.valid_bound = valid_bound(cm.problem, 1.0)
+        result = restricted_result(result, cm.valid_bound, cm.restricted)
     return enforce(cm.problem, result)
 
 
@@ -393,6 +407,8 @@ def solve(
         return timeout_result("cpsat", "coalition", problem.name, t0, exc)
     if settings.warm_start is not None:
         cm.notes.extend(add_hint(cm, settings.warm_start))
+    if cm.restricted:  # the bound over all teams, before the solver gets the rest of the limit
+        cm.valid_bound = valid_bound(problem, min(settings.left(), 0.1 * settings.time_limit))
     t_solver = time.perf_counter()
     result = solve_model(cm, settings.rest(), **options)
     return with_setup_time(result, t0, t_solver)

@@ -1,7 +1,9 @@
 """MILP (Pyomo) for the coalition kind: DBGM Eq. 7-14 with teams and a linear objective.
 
 Variables: ``z[t, k]`` binary, task ``t`` done by its ``k``-th minimal covering team
-(``problem.feasible_teams(t)[k]``, so capability and payload hold by construction);
+(``problem.feasible_teams(t)[k]``, so capability and payload hold by construction; a
+restricted set of offered teams where they cannot all be listed, see
+:mod:`robosched.formulations.coalition_teams`: then no proof over all teams is claimed);
 ``s[t]`` start; ``cmax``; ``y[i, j]`` binary ordering (1: ``i`` before ``j``) for each
 pair of tasks that could share a robot and are not ordered by precedence already. The
 expression ``b[t, r]`` (sum of ``z`` over the teams with robot ``r``) says whether ``r``
@@ -45,6 +47,7 @@ from robosched.analysis.coalition import (
 )
 from robosched.docstrings import shared
 from robosched.errors import InputError
+from robosched.formulations.coalition_teams import model_teams, restricted_result, valid_bound
 from robosched.formulations.deadline import BuildTimeout, Deadline, deadline_of, families, timeout_result
 from robosched.formulations.milp.common import (
     check_highs_options,
@@ -130,8 +133,10 @@ def _variables(b: _Build) -> None:
 
 
 def _one_team(b: _Build) -> None:
-    """Each task is done by exactly one of its minimal covering teams."""
-    b.m.one_team = pyo.Constraint(b.m.T, rule=lambda _m, t: sum(_m.z[t, k] for k in range(len(_m.teams[t]))) == 1)
+    """Each task is done by exactly one of its minimal covering teams (a restricted model
+    may offer a task none: then no schedule)."""
+    b.m.one_team = pyo.Constraint(b.m.T, rule=lambda _m, t: sum(_m.z[t, k] for k in range(len(_m.teams[t]))) == 1
+                                  if _m.teams[t] else pyo.Constraint.Infeasible)
 
 
 def _precedence(b: _Build) -> None:
@@ -284,14 +289,17 @@ def build(
     """
     if not isinstance(problem, CoalitionProblem):
         raise InputError("problem", f"expected a coalition problem, got {type(problem).__name__}")
-    H = horizon(problem) if horizon_ is None else horizon_
+    dl = deadline_of(deadline)
+    choice = model_teams(problem, dl)
+    # a restricted model claims no proof, and its greedy big-M would need every team: the safe horizon
+    H = (problem.horizon() if choice.restricted else horizon(problem)) if horizon_ is None else horizon_
     m = pyo.ConcreteModel(name=problem.name)
     m.problem = problem
     m.horizon = H
     ids = [t.id for t in problem.tasks]
-    m.teams = {t: list(problem.feasible_teams(t)) for t in ids}
+    m.teams = {t: list(choice.teams[t]) for t in ids}
+    m.restricted = choice.reason if choice.restricted else ""
     zidx = [(t, k) for t in ids for k in range(len(m.teams[t]))]
-    dl = deadline_of(deadline)
     dl.total = len(FAMILIES)
     b = _Build(
         problem, m, H, ids, {t.id: t.duration for t in problem.tasks}, {t.id: t.release for t in problem.tasks}, zidx,
@@ -356,7 +364,9 @@ def solve(
         else:
             notes.append("warm start incomplete; greedy MIP start used instead")
     if start is None:
-        start = greedy(problem)
+        start = greedy(problem, choices=m.teams if m.restricted else None)
+    if m.restricted:  # the bound over all teams, before the solver gets the rest of the limit
+        m.valid_bound = valid_bound(problem, min(settings.left(), 0.1 * settings.time_limit))
     result = solve_model(m, settings.rest(), start=start, solver=solver, **options)  # the limit covers the build
     return replace(
         result,
@@ -492,7 +502,7 @@ def solve_model(
     runtime = time.perf_counter() - t0
     from robosched.contract import enforce
 
-    return enforce(problem, Result(
+    result = Result(
         method=method,
         status=status,
         kind=problem.kind,
@@ -508,7 +518,12 @@ def solve_model(
             TracePoint(runtime, objective, bound, "final"),
         ),
         metrics=metrics,
-    ))
+    )
+    if getattr(m, "restricted", ""):
+        if getattr(m, "valid_bound", None) is None:
+            m.valid_bound = valid_bound(problem, 1.0)
+        result = restricted_result(result, m.valid_bound, m.restricted)
+    return enforce(problem, result)
 
 
 def _changed(m: pyo.ConcreteModel) -> bool:

@@ -1,0 +1,142 @@
+"""Coalition cpsat-lns and dbgm+lns, and the full models' restricted team sets: every
+returned schedule validates, the result is never worse than its start, never below CP-SAT's
+proven optimum and optimal only at it, within its limit; a restricted model claims
+optimal only at the bound over all teams and never infeasible."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from robosched.analysis.coalition_bounds import objective_lower_bound
+from robosched.errors import InputError
+from robosched.formulations import coalition_teams
+from robosched.formulations.cpsat.coalition_lns import improve
+from robosched.generators.coalition import random_instance, scaling_instance
+from robosched.problems.coalition import CoalitionProblem
+from robosched.result import Status
+from robosched.solve import solve
+from robosched.validate import objective_value, validate
+
+LIMIT_S = 2.0
+
+
+def _small(seed: int, objective: str = "weighted") -> CoalitionProblem:
+    p = random_instance(np.random.default_rng(seed), 4, 8, f"lns-{seed}")
+    return CoalitionProblem(p.capabilities, p.robots, p.tasks, p.precedence, p.max_team_size, p.failures,
+                            objective, p.resource_weight, p.name)  # type: ignore[arg-type]
+
+
+@pytest.fixture(scope="module")
+def optima() -> dict[tuple[int, str], float]:
+    """CP-SAT's proven optima of the small instances."""
+    out = {}
+    for seed in (1, 2):
+        for objective in ("makespan", "resource_cost", "weighted"):
+            r = solve(_small(seed, objective), "cpsat", time_limit=20, threads=1)
+            assert r.status is Status.OPTIMAL
+            out[(seed, objective)] = float(r.objective)  # type: ignore[arg-type]
+    return out
+
+
+@pytest.mark.parametrize("objective", ["makespan", "resource_cost", "weighted"])
+@pytest.mark.parametrize("seed", [1, 2])
+def test_cpsat_lns_is_valid_never_below_the_optimum_and_optimal_only_there(
+    seed: int, objective: str, optima: dict[tuple[int, str], float]
+) -> None:
+    p = _small(seed, objective)
+    t0 = time.perf_counter()
+    r = solve(p, "cpsat-lns", time_limit=LIMIT_S, threads=1)
+    assert time.perf_counter() - t0 <= LIMIT_S + max(0.1 * LIMIT_S, 1.0)
+    assert r.status.has_schedule and r.schedule is not None and validate(p, r.schedule) == []
+    best = optima[(seed, objective)]
+    assert r.objective >= best - 1e-9 and r.bound <= best + 1e-9
+    assert r.objective <= r.metrics["start_objective"]
+    if r.status is Status.OPTIMAL:
+        assert r.objective == pytest.approx(best) == pytest.approx(r.bound)
+
+
+def test_the_search_reaches_the_optimum_of_an_easy_instance_and_stops_at_the_bound() -> None:
+    p = _small(1, "resource_cost")  # the bound is exact for resource_cost without failures
+    start = solve(p, "priority", time_limit=5, threads=1).schedule
+    bound = objective_lower_bound(p).value
+    out = improve(p, start, time_limit=5, bound=bound)
+    assert validate(p, out.schedule) == [] and out.objective == pytest.approx(objective_value(p, out.schedule))
+    assert out.objective == pytest.approx(bound) and out.stopped == "bound"
+    values = [v for _, v in out.trace]
+    assert values == sorted(values, reverse=True)
+
+
+def test_cpsat_lns_improves_a_fleet_instance_within_its_limit() -> None:
+    p = scaling_instance(np.random.default_rng(3), 30, 150, 3, "fleet-lite")
+    t0 = time.perf_counter()
+    r = solve(p, "cpsat-lns", time_limit=6, threads=1)
+    assert time.perf_counter() - t0 <= 6 + 1.0
+    assert r.status.has_schedule and validate(p, r.schedule) == []
+    assert r.objective < r.metrics["start_objective"] and r.bound <= r.objective
+    assert r.trace[0].stage == "start:grp" and r.trace[-1].objective == r.objective
+
+
+def test_a_valid_warm_start_replaces_the_start_method(coalition_tiny: CoalitionProblem) -> None:
+    first = solve(coalition_tiny, "rand", time_limit=2, threads=1)
+    r = solve(coalition_tiny, "cpsat-lns", time_limit=1, threads=1, warm_start=first.schedule)
+    assert r.metrics["start"] == "warm_start" and r.objective <= first.objective
+
+
+def test_cpsat_lns_refuses_itself_or_an_unknown_method_as_its_start(coalition_tiny: CoalitionProblem) -> None:
+    for start in ("cpsat-lns", "dbgm+lns", "nope"):
+        with pytest.raises(InputError):
+            solve(coalition_tiny, "cpsat-lns", time_limit=1, start=start)
+
+
+def test_dbgm_lns_starts_from_dbgm(coalition_tiny: CoalitionProblem) -> None:
+    r = solve(coalition_tiny, "dbgm+lns", time_limit=2, threads=1, samples=0)
+    assert r.status.has_schedule and validate(coalition_tiny, r.schedule) == []
+    assert r.metrics["start"] == "dbgm" and r.trace[0].stage == "start:dbgm"
+    assert r.objective <= r.metrics["start_objective"]
+
+
+# ---------------------------------------------------------------- restricted full models
+@pytest.fixture()
+def restricted(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every full model restricted (as if its teams could not be listed), one offered team a task."""
+    monkeypatch.setattr(coalition_teams, "MAX_MODEL_TEAMS", -1)
+    monkeypatch.setattr(coalition_teams, "RESTRICTED_K", 1)
+    real = coalition_teams.offer_teams
+    monkeypatch.setattr(coalition_teams, "offer_teams", lambda *a, **k: real(*a, **{**k, "around": False}))
+
+
+@pytest.mark.parametrize("method", ["cpsat", "milp"])
+def test_a_restricted_model_claims_optimal_only_at_the_bound_over_all_teams(
+    method: str, restricted: None, optima: dict[tuple[int, str], float]
+) -> None:
+    for seed in (1, 2):
+        p = _small(seed, "weighted")
+        r = solve(p, method, time_limit=10, threads=1)
+        bound = objective_lower_bound(p).value
+        assert r.metrics["restricted_teams"] and "restricted team sets" in r.message
+        assert r.status is not Status.INFEASIBLE and r.bound == pytest.approx(bound)
+        assert r.status.has_schedule and validate(p, r.schedule) == []
+        assert r.objective >= optima[(seed, "weighted")] - 1e-9
+        assert (r.status is Status.OPTIMAL) == (r.objective == pytest.approx(bound))
+        assert all(pt.bound is None or pt.bound == pytest.approx(bound) for pt in r.trace)
+
+
+@pytest.mark.parametrize("method", ["cpsat", "milp"])
+def test_a_restricted_model_without_a_schedule_is_unknown_not_infeasible(
+    method: str, restricted: None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    p = _small(1, "weighted")
+    monkeypatch.setattr(coalition_teams, "offer_teams", lambda problem, task, *a, **k: ())  # no choice at all
+    r = solve(p, method, time_limit=5, threads=1)
+    assert r.status is Status.UNKNOWN and r.schedule is None and "proves nothing" in r.message
+
+
+def test_the_full_models_are_unrestricted_where_every_team_is_listed(coalition_tiny: CoalitionProblem) -> None:
+    choice = coalition_teams.model_teams(coalition_tiny)
+    assert not choice.restricted
+    assert choice.teams == {t.id: coalition_tiny.feasible_teams(t.id) for t in coalition_tiny.tasks}
+    r = solve(coalition_tiny, "cpsat", time_limit=10, threads=1)
+    assert r.status is Status.OPTIMAL and "restricted_teams" not in r.metrics
