@@ -7,6 +7,9 @@ which fleet size, how far from optimal" is answered from one table. Instances ar
 ``50r-500t``, ``100r-1000t`` and ``200r-2000t`` presets
 (:mod:`robosched.generators.coalition_scale`), drawn as ``robosched generate`` draws them;
 each keeps its own objective (``makespan``, ``resource_cost`` or ``weighted``).
+``--presets 6r-18t-mixed`` adds the held-out mixed-objective 6r-18t set of
+``benchmarks/dbgm_objectives.py`` (:func:`robosched.learning.coalition.objectives.heldout_problem`,
+under the same ``--seed``), where CP-SAT proves optima.
 
 Each run is its own process with one thread for CP-SAT, HiGHS, torch and the numeric
 libraries; the process reports its own high-water resident memory (``peak_rss_mib``: the
@@ -53,6 +56,7 @@ RESULTS = Path(__file__).resolve().parent / "results"
 RUNS_CSV = RESULTS / "coalition_fleet_runs.csv"
 BOUNDS_CSV = RESULTS / "coalition_fleet_bounds.csv"
 PRESETS = ("50r-500t", "100r-1000t", "200r-2000t")
+MIXED = "6r-18t-mixed"  # not a generator preset: see :func:`instance`
 METHODS = ("rand", "grp", "priority", "dbgm", "cpsat", "milp", "cpsat-lns", "dbgm+lns")
 FIELDS = ["preset", "instance", "k", "gen_seed", "objective_kind", "tasks", "robots", "method", "limit_s", "status",
           "objective", "method_bound", "valid", "first_s", "wall_s", "within_limit", "peak_rss_mib", "load_1min",
@@ -65,10 +69,15 @@ SEED = 3503
 
 
 def instance(preset: str, seed: int, k: int) -> Any:
-    """Instance ``k`` of ``preset`` under generator ``seed`` (the file ``robosched generate`` writes)."""
+    """Instance ``k`` of ``preset`` under generator ``seed`` (the file ``robosched generate`` writes);
+    :data:`MIXED` is the held-out mixed-objective 6r-18t set of ``benchmarks/dbgm_objectives.py``."""
     from robosched.generators import rng_for
     from robosched.generators.coalition import generate_one
 
+    if preset == MIXED:
+        from robosched.learning.coalition.objectives import heldout_problem
+
+        return heldout_problem("6r-18t", seed, k)
     return generate_one(preset, rng_for(seed, k), f"{preset}-{k:04d}")
 
 
@@ -195,7 +204,7 @@ def summary(rows: list[dict[str, str]], bounds: dict[str, float]) -> list[dict[s
     for r in rows:
         key = (r["preset"], r["method"], r["limit_s"])
         groups.setdefault(key, []).append(figures(r, best.get(r["instance"]), bounds.get(r["instance"])))
-    order = {p: i for i, p in enumerate(PRESETS)} | {m: i for i, m in enumerate(METHODS)}
+    order = {p: i for i, p in enumerate((MIXED, *PRESETS))} | {m: i for i, m in enumerate(METHODS)}
     out = []
     for (preset, method, limit), fs in sorted(groups.items(), key=lambda kv: (order.get(kv[0][0], 99),
                                                                              order.get(kv[0][1], 99))):
