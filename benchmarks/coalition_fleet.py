@@ -58,7 +58,7 @@ BOUNDS_CSV = RESULTS / "coalition_fleet_bounds.csv"
 PRESETS = ("50r-500t", "100r-1000t", "200r-2000t")
 MIXED = "6r-18t-mixed"  # not a generator preset: see :func:`instance`
 METHODS = ("rand", "grp", "priority", "dbgm", "cpsat", "milp", "cpsat-lns", "dbgm+lns")
-FIELDS = ["preset", "instance", "k", "gen_seed", "objective_kind", "tasks", "robots", "method", "limit_s", "status",
+FIELDS = ["head", "preset", "instance", "k", "gen_seed", "objective_kind", "tasks", "robots", "method", "limit_s", "status",
           "objective", "method_bound", "valid", "first_s", "wall_s", "within_limit", "peak_rss_mib", "load_1min",
           "message", "curve"]
 BOUND_FIELDS = ["preset", "instance", "gen_seed", "objective_kind", "resource_weight", "bound", "bound_s", "parts"]
@@ -153,6 +153,8 @@ def registered(methods: list[str]) -> list[str]:
 def drive(presets: list[str], methods: list[str], count: int, seed: int, limit: float) -> None:
     """Every (preset, instance, method) not yet in the runs CSV, one process each."""
     RESULTS.mkdir(exist_ok=True)
+    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                          cwd=RESULTS.parent, check=False).stdout.strip()  # the commit the run saw (others may edit)
     for preset in presets:
         for k in range(count):
             problem = instance(preset, seed, k)
@@ -165,7 +167,7 @@ def drive(presets: list[str], methods: list[str], count: int, seed: int, limit: 
                 fields = in_process(spec)
                 say(f"    {fields['status']} {fields.get('objective')} in {fields.get('wall_s')} s, "
                     f"{fields.get('peak_rss_mib')} MiB")
-                _append(RUNS_CSV, FIELDS, {**spec, "instance": problem.name, "objective_kind": problem.objective,
+                _append(RUNS_CSV, FIELDS, {**spec, "head": head, "instance": problem.name, "objective_kind": problem.objective,
                                            "tasks": len(problem.tasks), "robots": len(problem.robots), **fields})
 
 
