@@ -36,6 +36,7 @@ from robosched.analysis.coalition import failure_times, greedy, objective_value
 from robosched.errors import InputError
 from robosched.formulations.coalition_adapt import replan_cpsat, replan_job, replan_milp
 from robosched.problems.coalition import CoalitionProblem, RobotFailure
+from robosched.problems.coalition_offers import has_team
 from robosched.problems.schedule import Schedule
 from robosched.result import Result, Status
 
@@ -95,7 +96,8 @@ def _replan_reason(problem: CoalitionProblem, replanned: list[str], release: int
     for tid in replanned:
         d = problem.task(tid).duration
         first = max(release, problem.task(tid).release)  # neither before the re-plan nor before the task arrives
-        if not any(all(first + d <= fail.get(r, first + d) for r in team) for team in problem.feasible_teams(tid)):
+        lasting = [r.id for r in problem.robots if first + d <= fail.get(r.id, first + d)]
+        if has_team(problem, tid, lasting) is False:  # a bounded search; undecided proves nothing
             t = problem.task(tid)
             return (
                 f"after the failure no robot or subteam can do task {tid!r} (capabilities {sorted(t.capabilities)}, "

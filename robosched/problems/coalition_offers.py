@@ -27,6 +27,7 @@ class of robots) visits at most ``max_nodes`` partial teams (:data:`OFFER_NODES`
 that it returns what it found, valid minimal teams that may not be the cheapest, and
 :attr:`Offer.complete` is false: an empty incomplete offer proves nothing.
 
+:func:`has_team` decides whether a team exists among some robots (stopping at the first);
 :func:`team_covers` and :func:`is_minimal_team` check one given team (never a list).
 """
 
@@ -69,6 +70,10 @@ class Offer:
 
 class _Stop(Exception):
     """A search passed its node bound."""
+
+
+class _Found(Exception):
+    """An existence search met a minimal team."""
 
 
 @dataclass(slots=True)
@@ -125,7 +130,7 @@ def offer_search(
 ) -> Offer:
     """:func:`offer_teams` with the teams' payloads and whether every search was complete."""
     pos = problem._robot_position
-    positions = sorted({pos[r] for r in free})
+    positions = sorted({pos[r] for r in free if r in pos})  # an unknown id is in no team
     need_mask, need = problem._requirement(task_id)
     found, complete = search_positions(
         problem._robot_masks, problem._robot_payloads, positions, need_mask, need, problem.max_team_size,
@@ -225,8 +230,23 @@ class _Search:
             for s in range(1, size + 1):
                 row[s] = sum(top[:s]) + rest[max(0, s - len(top))]
         self.nodes = 0
+        self.first = False  # stop at the first minimal team (an existence check)
 
     # ---------------------------------------------------------------- searches
+    def any_team(self) -> bool | None:
+        """Whether some combination of classes covers (None: the node bound came first)."""
+        self.found, self.tally, self.k, self.nodes = {}, {}, 1, 0
+        self.cut, self.first = (_INF, _INF), True
+        try:
+            self._dfs(0, [], 0, 0, 0)
+        except _Found:
+            return True
+        except _Stop:
+            return None
+        finally:
+            self.first = False
+        return False
+
     def cheapest(self, found: dict[Cost, list[tuple[tuple[int, int], ...]]], k: int) -> bool:
         """Add the class combinations of the ``k`` cheapest concrete teams to ``found``; False if cut short."""
         self.found, self.k, self.nodes = found, k, 0
@@ -298,6 +318,8 @@ class _Search:
                     break  # more robots of this class only cost more
                 chosen.append((j, m))
                 if covering:
+                    if self.first:
+                        raise _Found
                     if self._minimal(chosen, new_pay):
                         combo = tuple(chosen)
                         self.found.setdefault(lower, []).append(combo)
@@ -369,6 +391,25 @@ def _around_team(
         members = [r for r in classes[j].members if r != robot] if j == ci else classes[j].members
         team += members[:m]
     return tuple(sorted(team)), sum(classes[j].pay * m for j, m in combo)
+
+
+def has_team(
+    problem: CoalitionProblem, task_id: str, robots: Iterable[str], *, max_nodes: int = OFFER_NODES
+) -> bool | None:
+    """Whether some team of at most ``max_team_size`` of ``robots`` covers ``task_id`` (then a
+    minimal one does); ``None`` when the search passed ``max_nodes`` undecided (no proof
+    either way). Stops at the first team: visiting classes by decreasing payload, the
+    first branch usually is one."""
+    pos = problem._robot_position
+    positions = sorted({pos[r] for r in robots if r in pos})
+    need_mask, need = problem._requirement(task_id)
+    singles, classes = _classes(problem._robot_masks, problem._robot_payloads, positions, need_mask, need)
+    if singles:
+        return True
+    size = min(problem.max_team_size, len(positions))
+    if size < 2:
+        return False
+    return _Search(singles, classes, need_mask, need, size, max_nodes).any_team()
 
 
 def team_covers(problem: CoalitionProblem, task_id: str, team: Iterable[str]) -> bool:
