@@ -17,7 +17,7 @@ import pytest
 from robosched.generators import generate
 from robosched.generators.coalition import scaling_instance
 from robosched.problems.coalition import CoalitionProblem
-from robosched.problems.coalition_offers import is_minimal_team, offer_search, offer_teams, team_covers
+from robosched.problems.coalition_offers import has_team, is_minimal_team, offer_search, offer_teams, team_covers
 from tests.problems.test_coalition_teams import crowd, random_problem, reference_teams
 
 
@@ -97,3 +97,14 @@ def test_checks_read_one_team() -> None:
 def test_no_team_among_too_few_robots(free: list[str]) -> None:
     offer = offer_search(crowd(), "T1", free)
     assert offer.teams == () and offer.complete
+
+
+def test_has_team_agrees_with_the_list() -> None:
+    rng = np.random.default_rng(9)
+    for p in small_problems():
+        ids = [r.id for r in p.robots]
+        for t in p.tasks:
+            some = {r for r in ids if rng.random() < 0.5}
+            assert has_team(p, t.id, some) is bool(cheapest_first(p, t.id, some))
+    assert has_team(crowd(), "T1", [f"R{i}" for i in range(12)]) is False
+    assert has_team(crowd(), "T1", [f"R{i}" for i in range(13)]) is True
