@@ -13,8 +13,10 @@ becomes free or a task is released) the core offers a policy every pair where
   offers among those robots: the policy's ``offer_k`` cheapest (default
   :data:`~robosched.problems.coalition_offers.OFFER_K`, more than a 10-robot instance's
   teams of 2, so every team there), plus with ``offer_around`` a team around each other
-  free robot. No task's teams are listed: a search per (requirement, free robots), cached,
-  redone for a task after a pick took robots it was offered.
+  free robot. No task's teams are listed: a search per (requirement, free robots), cached;
+  after a pick, a task keeps the offered teams the pick left whole (still its cheapest
+  among the robots left free) and is searched again only when none is left and its offer
+  was not already every minimal team there.
 
 The policy picks one pair, which starts at ``t`` and keeps every member busy for the whole
 task, or waits (returns ``None``): nothing more starts at ``t``. Waiting makes the core
@@ -131,19 +133,21 @@ class _Teams:
             mask = self._lasting[until] = sum(1 << i for i, f in enumerate(self.fail) if f >= until)
         return mask
 
-    def offered(self, task: CoalitionTask, free: int, now: int) -> list[tuple[tuple[str, ...], int]]:
-        """(team, summed payload) for ``task`` among the ``free`` robots lasting until it would end."""
+    def offered(self, task: CoalitionTask, free: int, now: int) -> tuple[list[tuple[tuple[str, ...], int]], bool]:
+        """(team, summed payload) for ``task`` among the ``free`` robots lasting until it
+        would end, and whether they are all its minimal teams there (fewer than ``k``, the
+        search complete): then a subset of those robots holds exactly the teams inside it."""
         key = (self.req[task.id], free & self.lasting(now + task.duration))
-        teams = self._offers.get(key)
-        if teams is None:
+        got = self._offers.get(key)
+        if got is None:
             if past(self.deadline):
                 raise _TimeUp
             pool = [r for i, r in enumerate(self.problem._robot_ids) if key[1] >> i & 1]
             offer = offer_search(self.problem, task.id, pool, k=self.k, around=self.around)
             pos = self.problem._robot_position
             teams = sorted(zip(offer.teams, offer.payloads, strict=True), key=lambda x: (len(x[0]), [pos[r] for r in x[0]]))
-            self._offers[key] = teams
-        return teams
+            got = self._offers[key] = (teams, offer.complete and len(teams) < self.k)
+        return got
 
     def top_fail(self, task: CoalitionTask) -> float:
         """The latest failure time ``f`` (inf: never) such that the robots lasting until
@@ -241,6 +245,17 @@ def _run(problem: CoalitionProblem, policy: Policy, teams: _Teams, edf: bool) ->
     return CoalitionOutcome(Schedule(assignments=tuple(run_.rows)))
 
 
+@dataclass(slots=True)
+class _Offered:
+    """A task's options at one event, their robots' bit masks and union, and whether they
+    were every minimal team among the robots free when offered."""
+
+    options: list[Option]
+    masks: list[int]
+    union: int
+    every: bool
+
+
 class _Pass:
     """The state of one pass: which tasks have started, when each robot is free."""
 
@@ -268,7 +283,36 @@ class _Pass:
 
     def options_of(self, task: CoalitionTask, free: int, now: int) -> list[Option]:
         return [Option(task.id, team, task.duration, load - task.payload, load, now)
-                for team, load in self.teams.offered(task, free, now)]
+                for team, load in self.teams.offered(task, free, now)[0]]
+
+    def offer(self, task: CoalitionTask, free: int, now: int) -> _Offered:
+        teams, every = self.teams.offered(task, free, now)
+        options = [Option(task.id, team, task.duration, load - task.payload, load, now) for team, load in teams]
+        masks = [self.teams.mask(o.team) for o in options]
+        union = 0
+        for m in masks:
+            union |= m
+        return _Offered(options, masks, union, every)
+
+    def after_pick(self, per_task: dict[str, _Offered], ready: list[CoalitionTask], used: int, free: int,
+                   t: int) -> None:
+        """Drop the options that use a robot the pick took. What is left of a task's offer is
+        still the cheapest of its teams among the free robots (a cheaper one would have been
+        offered), so only an offer left empty is searched again, and not even that one when
+        it held every team (no team is left then)."""
+        for task in ready:
+            got = per_task.get(task.id)
+            if got is None or not got.union & used:
+                continue
+            keep = [i for i, m in enumerate(got.masks) if not m & used]
+            if keep or got.every:
+                masks = [got.masks[i] for i in keep]
+                union = 0
+                for m in masks:
+                    union |= m
+                per_task[task.id] = _Offered([got.options[i] for i in keep], masks, union, got.every)
+            else:
+                per_task[task.id] = self.offer(task, free, t)
 
     def start(self, pick: Option, t: int) -> None:
         end = t + pick.duration
@@ -320,7 +364,7 @@ class _Pass:
     def event(self, t: int) -> CoalitionOutcome | None:
         """Offer every ready task's teams and start the policy's picks until none is left or it waits."""
         teams = self.teams
-        per_task: dict[str, list[Option]] | None = None  # the options at t, kept from one pick to the next
+        per_task: dict[str, _Offered] | None = None  # the options at t, kept from one pick to the next
         while True:
             if past(teams.deadline):
                 return CoalitionOutcome(None, TIME_LIMIT_MESSAGE, timed_out=True)
@@ -330,24 +374,19 @@ class _Pass:
                 if stuck is not None:
                     return stuck
                 free = self.free(t)
-                per_task = {task.id: self.options_of(task, free, t) for task in ready}
-                uses = {tid: teams.mask(r for o in opts for r in o.team) for tid, opts in per_task.items()}
-            options = [o for task in ready for o in per_task.get(task.id, ())]
+                per_task = {task.id: self.offer(task, free, t) for task in ready}
+            options = [o for task in ready if task.id in per_task for o in per_task[task.id].options]
             if not options:
                 return None
             pick = self.policy(self.urgent(ready, options, t) or options)
             if pick is None:
                 return self.waited(t)
             self.start(pick, t)
-            if pick.duration > 0:  # nothing new is ready at t: re-offer the tasks whose teams the pick used
+            if pick.duration > 0:  # nothing new is ready at t: drop the options the pick used up
                 per_task.pop(pick.task, None)
-                uses.pop(pick.task, None)
                 used = teams.mask(pick.team)
                 free &= ~used
-                for task in ready:
-                    if uses.get(task.id, 0) & used:
-                        per_task[task.id] = opts = self.options_of(task, free, t)
-                        uses[task.id] = teams.mask(r for o in opts for r in o.team)
+                self.after_pick(per_task, ready, used, free, t)
             else:
                 per_task = None
 

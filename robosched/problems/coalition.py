@@ -22,7 +22,10 @@ Objectives (``objective`` field):
   10 units of excess payload.
 
 Teams (:meth:`CoalitionProblem.feasible_teams`) are enumerated lazily, per requirement,
-by a pruned search; loading a problem only checks that every task has some team.
+by a pruned search, for the exact models on instances where they can all be listed;
+heuristics, the learned policy and checks ask
+:func:`~robosched.problems.coalition_offers.offer_teams` for a few among the robots free
+at the time instead. Loading a problem only checks that every task has some team.
 """
 
 from __future__ import annotations

@@ -34,6 +34,7 @@ that it returns what it found, valid minimal teams that may not be the cheapest,
 from __future__ import annotations
 
 import math
+from bisect import bisect_left
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from itertools import combinations, islice
@@ -218,17 +219,17 @@ class _Search:
         self.classes, self.need_mask, self.need, self.size, self.max_nodes = classes, need_mask, need, size, max_nodes
         n = len(classes)
         self.count = [len(c.members) for c in classes]
+        self.lighter = [-c.pay for c in classes]  # ascending: bisect finds the first class at most so heavy
         self.suffix = [0] * (n + 1)
         for j in range(n - 1, -1, -1):
             self.suffix[j] = self.suffix[j + 1] | classes[j].mask
         # fill[j][s]: the most payload s robots of classes j.. bring (classes by decreasing payload)
         self.fill: list[list[int]] = [[0] * (size + 1) for _ in range(n + 1)]
         for j in range(n - 1, -1, -1):
-            top = [classes[j].pay] * min(self.count[j], size)
-            rest = self.fill[j + 1]
-            row = self.fill[j]
+            pay, count, rest, row = classes[j].pay, self.count[j], self.fill[j + 1], self.fill[j]
             for s in range(1, size + 1):
-                row[s] = sum(top[:s]) + rest[max(0, s - len(top))]
+                own = min(count, s)
+                row[s] = pay * own + rest[s - own]
         self.nodes = 0
         self.first = False  # stop at the first minimal team (an existence check)
 
@@ -301,6 +302,8 @@ class _Search:
         need, need_mask, classes = self.need, self.need_mask, self.classes
         slots = self.size - size
         missing = need_mask & ~mask
+        if self.cut[0] < _INF:  # a robot heavier than need + cut excess - pay costs more than the cut
+            start = max(start, bisect_left(self.lighter, pay - need - self.cut[0]))
         for j in range(start, len(classes)):
             if pay + self.fill[j][slots] < need or (mask | self.suffix[j]) & need_mask != need_mask:
                 break
@@ -362,6 +365,9 @@ def _expand(
             parts = sorted((cls(ci) for ci, _ in combo), key=lambda c: c.members[0])
             mult = {id(cls(ci)): m for ci, m in combo}
             pay = sum(cls(ci).pay * m for ci, m in combo)
+            if want == 1:  # the combination's first team: each class's earliest robots
+                group.append((tuple(sorted(r for c in parts for r in c.members[: mult[id(c)]])), pay))
+                continue
             for pick in islice(_product([(c.members, mult[id(c)]) for c in parts]), want):
                 group.append((tuple(sorted(pick)), pay))
         group.sort()
