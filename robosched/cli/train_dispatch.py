@@ -17,6 +17,10 @@ from robosched.cli.train_temporal import parse_sizes
 #: the experts the shipped dispatcher was trained on (ScheduleNet small to large; CP-SAT's xl schedules at 2 s were
 #: worse than the dispatcher's own, and imitating them made it worse on xl)
 DISPATCH_SIZES = "small:120,medium:60,large:30"
+#: the scale experts (``dispatch+lns`` schedules, see :mod:`robosched.learning.temporal.dispatch_experts`) of the
+#: shipped dispatcher, and the seconds of search each
+SCALE_SIZES = "xxl-r20:10,t1k-r50:6"
+SCALE_TIME = 20.0
 DEFAULT_OUT = Path("temporal_dispatch.pt")
 CACHE = Path(DEFAULT_CACHE)
 
@@ -34,15 +38,22 @@ def train_dispatch(
     hidden: int = 32,
     improve_rounds: int = 1,
     improve_samples: int = 8,
+    scale_sizes: str = SCALE_SIZES,
+    scale_time: float = SCALE_TIME,
     show_progress: bool = True,
 ) -> list[dict[str, Any]]:
-    """Solve (or reuse) the CP-SAT experts of ``sizes`` (``PRESET:COUNT,...``, seed ``seed``),
-    train the dispatcher on them, write ``out`` and its PNG; the epoch history."""
+    """Solve (or reuse) the CP-SAT experts of ``sizes`` (``PRESET:COUNT,...``, seed ``seed``)
+    and the ``dispatch+lns`` experts of ``scale_sizes`` (``scale_time`` seconds each, with
+    the dispatcher shipped before), train the dispatcher on them, write ``out`` and its PNG
+    (and its weights readable without torch); the epoch history."""
     from robosched.errors import InputError
     from robosched.learning.expert_cache import check_train_arguments, experts_with_status
     from robosched.learning.settings import MAX_HIDDEN
 
     presets = parse_sizes(sizes, "--sizes")
+    scale = parse_sizes(scale_sizes, "--scale-sizes")
+    if not scale_time > 0:
+        raise InputError("--scale-time", f"must be > 0, got {scale_time}")
     if not presets:
         raise InputError("--sizes", "names no instances to train on")
     expert_time, _ = check_train_arguments(sum(c for _, c in presets), epochs, expert_time, None)
@@ -52,18 +63,23 @@ def train_dispatch(
         raise InputError("--improve-rounds", "rounds must be >= 0 and samples >= 1")
     if not lr > 0:
         raise InputError("--lr", f"must be > 0, got {lr}")
+    from robosched.learning.temporal.dispatch_experts import scale_experts
     from robosched.learning.temporal.dispatch_train import DispatchSettings, train
     from robosched.learning.temporal.experts import expert_dataset
 
     def generate(progress: Any) -> list[Any]:
-        return [e for preset, count in presets for e in expert_dataset(
+        small = [e for preset, count in presets for e in expert_dataset(
             count, seed=seed, cache_dir=cache, preset=preset, time_limit=expert_time, workers=workers,
             progress=progress)]
+        return small + [e for preset, count in scale for e in scale_experts(
+            count, seed=seed, cache_dir=cache, preset=preset, time_limit=scale_time, workers=workers,
+            progress=progress)]
 
-    experts, console = experts_with_status(generate, sum(c for _, c in presets), show_progress)
+    experts, console = experts_with_status(generate, sum(c for _, c in presets + scale), show_progress)
     settings = DispatchSettings(
         epochs=epochs, lr=lr, hidden=hidden, seed=seed, improve_rounds=improve_rounds, improve_samples=improve_samples,
-        extra={"sizes": sizes, "expert_time": expert_time, "expert_seed": seed},
+        extra={"sizes": sizes, "expert_time": expert_time, "expert_seed": seed, "scale_sizes": scale_sizes,
+               "scale_time": scale_time},
     )
     _, history = train(experts, out, settings, show_progress=show_progress)
     best = settings.extra.get("best_epoch")
@@ -86,6 +102,9 @@ def temporal_dispatch(
     improve_rounds: int = typer.Option(1, "--improve-rounds", help="Self-improvement rounds: noisy rollouts "
                                        "shorter than the expert's become the targets."),
     improve_samples: int = typer.Option(8, "--improve-samples", help="Noisy rollouts per instance and round."),
+    scale_sizes: str = typer.Option(SCALE_SIZES, "--scale-sizes", help="Large instances whose experts are "
+                                    "dispatch+lns schedules, PRESET:COUNT,... ('' for none)."),
+    scale_time: float = typer.Option(SCALE_TIME, "--scale-time", help="Seconds of search per scale expert."),
 ) -> None:
     """Train the size-agnostic temporal dispatcher.
 
@@ -93,7 +112,7 @@ def temporal_dispatch(
     """
     train_dispatch(out, sizes=sizes, epochs=epochs, seed=seed, cache=cache, expert_time=expert_time,
                    workers=jobs_option(jobs, None), lr=lr, hidden=hidden, improve_rounds=improve_rounds,
-                   improve_samples=improve_samples)
+                   improve_samples=improve_samples, scale_sizes=scale_sizes, scale_time=scale_time)
 
 
 def register(group: typer.Typer) -> None:

@@ -25,7 +25,7 @@ import numpy as np
 from robosched.errors import InputError, require
 from robosched.problems.coalition import RobotFailure
 from robosched.problems.common import check_failures, check_fields, check_id, check_known, check_unique, find_cycle
-from robosched.problems.limits import check_count, check_horizon, check_int
+from robosched.problems.limits import MAX_TIME, check_count, check_horizon, check_int
 from robosched.problems.proximity import near_pairs
 
 KIND = "temporal"
@@ -154,9 +154,14 @@ class TemporalProblem:
             where = f"tasks[{i}]"
             check_id(t.id, f"{where}.id")
             require(len(t.durations) > 0, f"{where}.durations", f"no robot can do task {t.id!r}")
-            for r, d in t.durations.items():
-                check_known(r, robots, f"{where}.durations", "robot")
-                check_int(d, f"{where}.durations.{r}")
+            durations = t.durations.values()
+            # each entry checked (and its field named) only where the task's whole row, checked at
+            # C speed, may fail: at 10,000 tasks x 200 robots the per-entry loop was most of a load
+            if not (robots.issuperset(t.durations) and set(map(type, durations)) == {int}
+                    and min(durations) >= 0 and max(durations) <= MAX_TIME):
+                for r, d in t.durations.items():
+                    check_known(r, robots, f"{where}.durations", "robot")
+                    check_int(d, f"{where}.durations.{r}")
             if t.release is not None:
                 check_int(t.release, f"{where}.release")
             if t.deadline is not None:

@@ -18,14 +18,17 @@ Each decision's regret (how far the chosen pair's score was above the best pair 
 task) is recorded in :class:`Decision` rows, so a neighbourhood search can revisit the
 choices the policy was least sure of (``dispatch+lns``).
 
-The checkpoint (``checkpoints/temporal_dispatch.pt``) is read with ``torch.load(...,
-weights_only=True)`` through :mod:`robosched.learning.checkpoint_io`; the scoring itself
-runs on numpy (:class:`~robosched.learning.temporal.dispatch_network.NumpyNet`). torch is
-imported with this module, as for ``gnn``, so its import is not on the solve clock.
+The checkpoint (``checkpoints/temporal_dispatch.pt``) is read from its side file of
+float32 weights (:mod:`~robosched.learning.temporal.dispatch_weights`) while that matches
+the ``.pt``, else with ``torch.load(..., weights_only=True)`` through
+:mod:`robosched.learning.checkpoint_io`; the scoring itself runs on numpy
+(:class:`~robosched.learning.temporal.dispatch_network.NumpyNet`), so a fresh process
+that solves with the shipped checkpoint never imports torch.
 """
 
 from __future__ import annotations
 
+import functools
 import os
 import time
 from collections.abc import Iterator
@@ -34,7 +37,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch  # noqa: F401  (imported with the method, like ortools for cpsat: not on the solve clock)
 
 from robosched.docstrings import shared
 from robosched.errors import InputError, closest
@@ -61,6 +63,7 @@ from robosched.learning.temporal.dispatch_features import (
 )
 from robosched.learning.temporal.dispatch_kernels import other_task_best
 from robosched.learning.temporal.dispatch_network import NumpyNet
+from robosched.learning.temporal.dispatch_weights import read as read_side_file
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, TracePoint
 from robosched.settings import SolveSettings
@@ -75,10 +78,39 @@ RETRIES = 8
 
 
 def load_model(path: str | os.PathLike[str] | None = None) -> tuple[NumpyNet, dict[str, Any]]:
-    """The dispatcher's network of ``path`` (default: the shipped checkpoint) and its settings."""
+    """The dispatcher's network of ``path`` (default: the shipped checkpoint) and its settings:
+    from the side file of weights where it matches the checkpoint (no torch), else through torch."""
     from robosched.learning.checkpoint_io import load_model as load_checkpoint_model
 
+    p = Path(path) if path is not None else CHECKPOINT
+    if p.is_file():
+        found = _side_model(str(p.resolve()), p.stat().st_mtime)
+        if found is not None:
+            return found
     return load_checkpoint_model(path, CHECKPOINT, TRAIN_MODULE, TRAIN_COMMAND)
+
+
+@functools.lru_cache(maxsize=8)
+def _side_model(path: str, mtime: float) -> tuple[NumpyNet, dict[str, Any]] | None:
+    """The network of ``path``'s side file (cached per checkpoint version ``mtime``), or None
+    where there is none or its weights do not fit this robosched's network (the torch path
+    then says why)."""
+    from robosched.learning.settings import MAX_HIDDEN
+    from robosched.learning.temporal.dispatch_features import N_FEATURES
+
+    got = read_side_file(path)
+    if got is None:
+        return None
+    state, info = got
+    enc = state.get("enc1.weight")
+    if enc is None or enc.ndim != 2 or enc.shape[1] != N_FEATURES or not 1 <= enc.shape[0] <= MAX_HIDDEN:
+        return None
+    try:
+        net = NumpyNet(state)
+        net.scores(np.zeros((1, N_FEATURES), np.float32), np.zeros(1, np.int64), np.zeros(1, np.int64))
+    except (KeyError, ValueError, IndexError):
+        return None
+    return net, info
 
 
 @dataclass(frozen=True, slots=True)

@@ -30,6 +30,7 @@ import numpy as np
 from robosched.heuristics.temporal_list import TemporalListScheduler
 from robosched.learning import checkpoint_io, imitation
 from robosched.learning.settings import MAX_HIDDEN
+from robosched.learning.temporal import dispatch_weights
 from robosched.learning.temporal.dispatch_features import (
     N_FEATURES,
     PER_TASK,
@@ -99,8 +100,15 @@ def decision_steps(
         tracker.sync()
         t, r = pos[a.task], rpos[a.robots[0]]
         hit = np.flatnonzero((cands.task == t) & (cands.robot == r))
-        if not len(hit):
-            raise ValueError(f"expert step ({a.task}, {a.robots[0]}) of {problem.name} is not a candidate")
+        if not len(hit):  # outside the core's window of urgent tasks (at scale): a miss, appended all the same
+            cands = sched.pairs_of(np.array([t], dtype=np.int64))
+            hit = np.flatnonzero(cands.robot == r)
+            if not len(hit):
+                raise ValueError(f"expert step ({a.task}, {a.robots[0]}) of {problem.name} is not a candidate")
+            misses += 1
+            if not sched.try_append(sched.candidate(cands, int(hit[0]))):
+                raise ValueError(f"expert step ({a.task}, {a.robots[0]}) of {problem.name} is refused by the core")
+            continue
         sel = select(cands, window, per_task)
         same = {(pos[b.task], rpos[b.robots[0]]) for b in rows[i:] if b.start == a.start}
         labels = np.array([j for j, k in enumerate(sel.tolist())
@@ -148,13 +156,16 @@ def choice_loss(model: Any, chunk: Sequence[Step]) -> tuple[Any, float]:
 
 def evaluate(net: NumpyNet, cases: Sequence[tuple[TemporalProblem, float]], window: int, per_task: int
              ) -> dict[str, float]:
-    """Greedy rollouts on ``(problem, reference makespan)`` cases: solved share, mean
-    makespan / reference over the solved ones, mean seconds."""
+    """Greedy rollouts on ``(problem, reference makespan)`` cases, with the method's bounded
+    backtracking (without it the solved share of a few small instances swings from epoch to
+    epoch and picked an epoch-1 network as the best): solved share, mean makespan /
+    reference over the solved ones, mean seconds."""
+    from robosched.learning.temporal.dispatch_backtrack import DEFAULT_BACKTRACKS
     from robosched.learning.temporal.dispatch_policy import rollout
 
     solved, ratios, seconds = 0, [], []
     for problem, reference in cases:
-        out = rollout(problem, net, window=window, per_task=per_task)
+        out = rollout(problem, net, window=window, per_task=per_task, max_backtracks=DEFAULT_BACKTRACKS)
         seconds.append(out.seconds)
         if out.outcome.schedule is not None:
             solved += 1
@@ -243,6 +254,7 @@ def train(
                                       batch_size=s.batch_size, lr=s.lr / 3, rng=rng, show_progress=show_progress,
                                       label=f"improve round {round_}", history=history, best=best)
     checkpoint_io.keep_best(out, CHECKPOINT_FORMAT, WHAT, model, history)
+    dispatch_weights.export(out, load_checkpoint(out))  # the same weights, readable without torch
     return model, history
 
 

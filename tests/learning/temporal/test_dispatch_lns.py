@@ -25,10 +25,13 @@ LIMIT_S = 2.0
 
 @pytest.fixture(scope="module")
 def problem() -> TemporalProblem:
-    """A 60-task, 4-robot instance the dispatcher schedules (once here, so that no timed run
-    pays for compiling its kernels)."""
+    """A 60-task, 4-robot instance the dispatcher schedules (once here, and the search once, so
+    that no timed run pays for compiling the kernels or importing the search's modules: the
+    method's clock starts before its import, and scipy's alone took over a second of a 2 s
+    limit on a loaded machine)."""
     p = sample(np.random.default_rng(11), 60, 4, "dispatch-lns")
     assert solve(p, "dispatch", time_limit=30.0).schedule is not None
+    assert solve(p, "dispatch+lns", time_limit=10.0, threads=1).schedule is not None
     return p
 
 
