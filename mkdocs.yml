@@ -63,6 +63,7 @@ nav:
       - Learned temporal dispatcher: studies/temporal-dispatch.md
       - Temporal methods at warehouse scale: studies/temporal-warehouse.md
       - Coalition exact models: studies/coalition-exact.md
+      - Coalition methods at fleet scale: studies/coalition-fleet.md
       - DBGM protocol: studies/dbgm.md
       - Transport exact models: studies/transport-exact.md
       - Classic job shops: studies/transport-classic.md

@@ -32,7 +32,7 @@ seconds, 1 before a first schedule), how many runs reached within 1% of the best
 the peak memory, and how many runs reported a bound of their own; then one row per
 instance (objective, bound and its parts, best known); then DBGM's decisions (matchings) per
 second against the number of robots (the DBGM paper's Fig. 4, here up to 200 robots, teams of
-3-4); then issue 35's targets, each with its measured value and whether it is met.
+3-4); then the fleet-scale targets, each with its measured value and whether it is met.
 ``--plot`` draws the anytime curves and the speed figure; ``--page`` writes the tables into
 ``docs/studies/coalition-fleet.md`` between its two ``fleet-tables`` markers, so the page's
 numbers are always the CSV's.
@@ -41,9 +41,11 @@ Each row names the commit it ran on (``head``, with ``+dirty`` where the tree ha
 changes under ``robosched/`` or ``benchmarks/``); a later run of the same instance, method and
 limit at another commit replaces the earlier one in the tables (the best known still counts
 every run). Runs at the current commit already in the file are skipped, so an interrupted
-study resumes. ``--results DIR`` writes the CSVs and plots elsewhere (a smoke run).
+study resumes. ``--results DIR`` writes the CSVs and plots elsewhere (a smoke run). ``--at REV``
+runs the study from commit ``REV`` exported to a temporary folder, so others' uncommitted work
+in a shared tree does not enter it.
 
-    nice -n 10 .venv/bin/python benchmarks/coalition_fleet.py --count 2 --limit 60
+    nice -n 10 .venv/bin/python benchmarks/coalition_fleet.py --at HEAD --count 2 --limit 60
     nice -n 10 .venv/bin/python benchmarks/coalition_fleet.py --presets 50r-500t --methods grp,dbgm --limit 30
     .venv/bin/python benchmarks/coalition_fleet.py --table --plot --page
 """
@@ -76,7 +78,7 @@ BOUND_FIELDS = ["preset", "instance", "gen_seed", "objective_kind", "resource_we
 WITHIN = 0.01
 PAGE = Path(__file__).resolve().parent.parent / "docs" / "studies" / "coalition-fleet.md"
 MARKERS = ("<!-- fleet-tables:start (written by benchmarks/coalition_fleet.py --page) -->", "<!-- fleet-tables:end -->")
-#: issue 35's targets: DBGM's time to a schedule per preset, its ratio to the best known and to GRP,
+#: the fleet-scale targets: DBGM's time to a schedule per preset, its ratio to the best known and to GRP,
 #: the exact path's coverage, the hand-off's primal integral and time to 1% against the exact path, memory
 TARGET_S = {"50r-500t": 2.0, "100r-1000t": 5.0, "200r-2000t": 20.0}
 EXACT = "cpsat-lns"  # the exact path started from GRP (its default start)
@@ -155,6 +157,23 @@ def source_head(root: Path) -> str:
     dirty = subprocess.run([*git, "status", "--porcelain", "--", "robosched", "benchmarks"], capture_output=True,
                            text=True, check=False).stdout.strip()
     return head.stdout.strip() + ("+dirty" if dirty else "")
+
+
+def at_commit(rev: str, argv: list[str], results: Path) -> int:
+    """This study as of commit ``rev``: the commit exported (``git archive``) to a temporary
+    folder and this script's command line run from there (its ``robosched`` first on the path),
+    so uncommitted work in a shared tree does not enter the runs; rows are labelled ``rev``."""
+    root = Path(__file__).resolve().parent.parent
+    sha = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", rev], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    with tempfile.TemporaryDirectory(prefix=f"fleet-{sha}-") as tmp:
+        archive = subprocess.run(["git", "-C", str(root), "archive", sha], capture_output=True, check=True).stdout
+        subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
+        say(f"running from commit {sha} exported to {tmp}")
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join([tmp, *filter(None, [os.environ.get("PYTHONPATH")])])}
+        cmd = [sys.executable, str(Path(tmp) / "benchmarks" / Path(__file__).name), *argv,
+               "--results", str(results.resolve()), "--head", sha]
+        return subprocess.run(cmd, env=env, check=False).returncode
 
 
 def ensure_bound(preset: str, seed: int, k: int, problem: Any, results: Path) -> None:
@@ -331,7 +350,7 @@ def _verdict(value: float | None, ok: bool | None) -> str:
 
 
 def target_rows(rows: list[dict[str, str]], bounds: dict[str, float]) -> list[dict[str, str]]:
-    """Issue 35's targets per fleet preset, each with the measured value (worst instance where
+    """The fleet-scale targets per preset, each with the measured value (worst instance where
     the target says "every", the median ratio where it compares methods) and met or missed."""
     figs = all_figures(rows, bounds)
     out: list[dict[str, str]] = []
@@ -352,7 +371,8 @@ def target_rows(rows: list[dict[str, str]], bounds: dict[str, float]) -> list[di
         lost = f"no schedule on {firsts.count(None)}/{len(firsts)}"
         worst = None if not firsts else max(firsts, key=lambda t: float("inf") if t is None else t)
         add(preset, f"dbgm schedule in <= {TARGET_S[preset]:g} s (slowest)", len(firsts) or None,
-            lost if None in firsts else f"{worst:.2f} s", None not in firsts and worst <= TARGET_S[preset], len(dbgm))
+            lost if None in firsts else f"{worst or 0:.2f} s",
+            bool(firsts) and None not in firsts and worst <= TARGET_S[preset], len(dbgm))
         ratios = [f["to_best"] for f in dbgm.values()]
         worst = None if not ratios or None in ratios else max(ratios)
         add(preset, "dbgm within 5% of the best known (worst)", len(ratios) or None,
@@ -478,6 +498,7 @@ def main() -> None:
     ap.add_argument("--limit", type=float, default=60.0, help="seconds per run")
     ap.add_argument("--results", type=Path, default=RESULTS, help="folder of the CSVs and plots")
     ap.add_argument("--head", help="the commit label of the runs (default: this tree's, see source_head)")
+    ap.add_argument("--at", metavar="REV", help="run from commit REV exported to a temporary folder (see at_commit)")
     ap.add_argument("--table", action="store_true", help="print the Markdown tables from the CSVs")
     ap.add_argument("--plot", action="store_true", help="draw the anytime and speed plots from the CSV")
     ap.add_argument("--page", action="store_true", help="write the tables into docs/studies/coalition-fleet.md")
@@ -493,6 +514,10 @@ def main() -> None:
             write_page(text)
         if args.plot:
             plot(args.results)
+    elif args.at:
+        keep = ("--presets", "--methods", "--count", "--seed", "--limit")
+        argv = [f"{flag}={getattr(args, flag[2:])}" for flag in keep]
+        sys.exit(at_commit(args.at, argv, args.results))
     else:
         presets = [p for p in args.presets.split(",") if p]
         head = args.head or source_head(Path(__file__).resolve().parent.parent)
