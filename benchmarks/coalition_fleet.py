@@ -13,7 +13,9 @@ under the same ``--seed``), where CP-SAT proves optima.
 
 Each run is its own process with one thread for CP-SAT, HiGHS, torch and the numeric
 libraries; the process reports its own high-water resident memory (``peak_rss_mib``: the
-interpreter, the instance and the method) and is killed at twice its limit plus 120 s.
+interpreter, the instance and the method) and the CPU seconds of the solve and its check
+(``cpu_s``: on a machine shared with other jobs the wall time is longer by the load), and is
+killed at twice its limit plus 120 s.
 The solve and its incumbent curve are ``temporal_lns.run``'s (CP-SAT's incumbents as
 emitted, else the method's trace; a method without a trace gets one point at its end); the
 schedule is checked by the validator there.
@@ -53,6 +55,7 @@ in a shared tree does not enter it.
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import os
 import subprocess
@@ -63,7 +66,7 @@ from pathlib import Path
 from typing import Any
 
 from handoff_study import incumbent, primal_gap, primal_integral, time_to
-from temporal_warehouse import ONE_THREAD, _append, _curve_of, _f, _fmt, _markdown, _med, _read, _with_end, say
+from temporal_warehouse import ONE_THREAD, _curve_of, _f, _fmt, _markdown, _med, _read, _with_end, say
 
 RESULTS = Path(__file__).resolve().parent / "results"
 RUNS_CSV = RESULTS / "coalition_fleet_runs.csv"
@@ -73,7 +76,7 @@ MIXED = "6r-18t-mixed"  # not a generator preset: see :func:`instance`
 METHODS = ("rand", "grp", "priority", "dbgm", "cpsat", "milp", "cpsat-lns", "dbgm+lns", "dbgm+cpsat")
 FIELDS = ["head", "preset", "instance", "k", "gen_seed", "objective_kind", "tasks", "robots", "max_team", "method",
           "limit_s", "status", "objective", "method_bound", "valid", "first_s", "wall_s", "within_limit", "peak_rss_mib",
-          "load_1min", "decisions", "rollouts", "policy_s", "message", "curve"]
+          "cpu_s", "load_1min", "decisions", "rollouts", "policy_s", "message", "curve"]
 BOUND_FIELDS = ["preset", "instance", "gen_seed", "objective_kind", "resource_weight", "bound", "bound_s", "parts"]
 WITHIN = 0.01
 PAGE = Path(__file__).resolve().parent.parent / "docs" / "studies" / "coalition-fleet.md"
@@ -102,6 +105,23 @@ def instance(preset: str, seed: int, k: int) -> Any:
     return generate_one(preset, rng_for(seed, k), f"{preset}-{k:04d}")
 
 
+def _append(path: Path, fields: list[str], row: dict[str, Any]) -> None:
+    """``row`` added to the CSV at ``path``; a file written with other columns is first rewritten
+    with ``fields`` (a column it lacks left empty), so rows of an older script still read."""
+    rows = _read(path)
+    if rows and list(rows[0]) != fields:
+        with path.open("w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore", restval="")
+            w.writeheader()
+            w.writerows(rows)
+    new = not path.exists()
+    with path.open("a", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore", restval="")
+        if new:
+            w.writeheader()
+        w.writerow(row)
+
+
 # ---------------------------------------------------------------- one run, in a child process
 
 
@@ -112,7 +132,9 @@ def child(spec: dict[str, Any], out: str) -> None:
     from temporal_lns import run
 
     problem = instance(spec["preset"], spec["gen_seed"], spec["k"])
+    cpu0 = time.process_time()
     r = run(problem, spec["method"], {}, spec["limit_s"], 0)
+    cpu = time.process_time() - cpu0  # the solve's and validation's CPU seconds: load on a shared machine aside
     res, wall, ok = r["result"], r["wall"], bool(r["valid"])
     curve = _with_end(r["curve"], res, wall) if ok else []
     fields = {
@@ -120,6 +142,7 @@ def child(spec: dict[str, Any], out: str) -> None:
         "first_s": curve[0][0] if curve else None, "wall_s": round(wall, 2),
         "within_limit": wall <= spec["limit_s"] + max(0.1 * spec["limit_s"], 1.0),
         "peak_rss_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024),
+        "cpu_s": round(cpu, 2),
         "decisions": res.metrics.get("decisions"), "rollouts": res.metrics.get("rollouts"),
         "policy_s": None if res.metrics.get("policy_s") is None else round(res.metrics["policy_s"], 3),
         "message": " ".join((res.message or "").split())[:160], "curve": json.dumps(curve),
@@ -267,7 +290,7 @@ def figures(row: dict[str, str], best: float | None, bound: float | None) -> dic
             "to_best": _ratio(obj, best), "to_bound": _ratio(obj, bound),
             "own_gap": None if obj is None or own is None or obj <= 0 else (obj - own) / obj,
             "pi": None if best is None else primal_integral(curve, best, limit), "hit": hit is not None,
-            "t1": hit, "rss": _f(row["peak_rss_mib"]), "on_time": on_time, "bounded": own is not None}
+            "t1": hit, "rss": _f(row["peak_rss_mib"]), "cpu": _f(row.get("cpu_s")), "on_time": on_time, "bounded": own is not None}
 
 
 def all_figures(rows: list[dict[str, str]], bounds: dict[str, float]) -> dict[tuple[str, str, str], list[dict]]:
@@ -298,6 +321,7 @@ def summary(rows: list[dict[str, str]], bounds: dict[str, float]) -> list[dict[s
             "ratio_best": _fmt(_med(to_best), digits=3), "ratio_best_max": _fmt(max(to_best, default=None), digits=3),
             "ratio_bound": _fmt(_med([f["to_bound"] for f in fs]), digits=3),
             "first_s": _fmt(_med([f["first"] for f in fs]), digits=2),
+            "cpu_s": _fmt(_med([f["cpu"] for f in fs]), digits=1),
             "primal_integral": _fmt(_med([f["pi"] for f in fs]), digits=2), "within_1pct": count("hit"),
             "peak_mib": _fmt(max((f["rss"] for f in fs if f["rss"] is not None), default=None), digits=0),
             "in_limit": count("on_time"), "own_bound": count("bounded"),
@@ -370,9 +394,13 @@ def target_rows(rows: list[dict[str, str]], bounds: dict[str, float]) -> list[di
         firsts = [f["first"] for f in dbgm.values()]
         lost = f"no schedule on {firsts.count(None)}/{len(firsts)}"
         worst = None if not firsts else max(firsts, key=lambda t: float("inf") if t is None else t)
-        add(preset, f"dbgm schedule in <= {TARGET_S[preset]:g} s (slowest)", len(firsts) or None,
+        add(preset, f"dbgm schedule in <= {TARGET_S[preset]:g} s (slowest, wall)", len(firsts) or None,
             lost if None in firsts else f"{worst or 0:.2f} s",
             bool(firsts) and None not in firsts and worst <= TARGET_S[preset], len(dbgm))
+        cpus = [f["cpu"] for f in dbgm.values()]
+        slowest = None if not cpus or None in cpus or None in firsts else max(cpus)
+        add(preset, f"dbgm schedule in <= {TARGET_S[preset]:g} CPU s (slowest; the load aside)", slowest,
+            f"{slowest or 0:.2f} CPU s", slowest is not None and slowest <= TARGET_S[preset], len(dbgm))
         ratios = [f["to_best"] for f in dbgm.values()]
         worst = None if not ratios or None in ratios else max(ratios)
         add(preset, "dbgm within 5% of the best known (worst)", len(ratios) or None,

@@ -37,7 +37,7 @@ def row(method: str, objective: float | None, *, instance: str = "50r-500t-0000"
             "limit_s": "60.0", "status": "feasible" if objective is not None else "unknown",
             "objective": "" if objective is None else str(objective), "method_bound": "" if bound is None else str(bound),
             "valid": str(objective is not None), "first_s": "", "wall_s": "2.0", "within_limit": "True",
-            "peak_rss_mib": str(rss), "load_1min": "1.0", "decisions": "", "rollouts": "", "policy_s": "",
+            "peak_rss_mib": str(rss), "cpu_s": "", "load_1min": "1.0", "decisions": "", "rollouts": "", "policy_s": "",
             "message": "", "curve": json.dumps(curve)}
     return {**base, **{k: str(v) for k, v in extra.items()}}
 
@@ -54,11 +54,12 @@ def test_a_rerun_replaces_the_earlier_row_but_the_best_known_keeps_every_run(fle
 
 def test_targets_say_met_and_missed_from_the_rows(fleet: ModuleType) -> None:
     rows = [row("grp", 200.0, first=0.5),
-            row("dbgm", 101.0, first=1.5, decisions=500, rollouts=1, policy_s=1.0, wall_s=1.5),
+            row("dbgm", 101.0, first=1.5, decisions=500, rollouts=1, policy_s=1.0, wall_s=1.5, cpu_s=2.5),
             row("cpsat-lns", 100.0, curve=[(1.0, 200.0), (50.0, 100.0)], bound=90.0, rss=5000),
             row("dbgm+lns", 100.0, curve=[(1.5, 101.0), (5.0, 100.0)], bound=90.0)]
     targets = {t["target"].split(" (")[0]: t for t in fleet.target_rows(rows, {})}
     assert targets["dbgm schedule in <= 2 s"]["verdict"] == "met"
+    assert targets["dbgm schedule in <= 2 CPU s"]["verdict"] == "missed"
     assert targets["dbgm within 5% of the best known"]["verdict"] == "met"
     assert targets["dbgm >= 25% better than grp"]["measured"] == "0.505"
     assert targets["cpsat-lns: schedule and bound on 100%"]["verdict"] == "met"
