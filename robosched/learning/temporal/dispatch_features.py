@@ -24,7 +24,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from robosched.heuristics.temporal_list import Candidates, TemporalListScheduler, tail_work
-from robosched.learning.temporal.dispatch_kernels import pair_columns, select_rows
 
 #: the pair features, in column order
 FEATURES = (
@@ -230,7 +229,11 @@ def fast_batch(cands: Candidates, static: Static, tracker: Tracker, window: int 
                per_task: int = PER_TASK) -> PairBatch:
     """``features(cands, select(cands, window, per_task), static, tracker)`` by the compiled
     kernels of :mod:`~robosched.learning.temporal.dispatch_kernels`: the same rows, groups
-    and float32 features (bitwise), in a few calls instead of about a hundred."""
+    and float32 features (bitwise), in a few calls instead of about a hundred. The kernels
+    (and numba) are imported here, on first use, not with this module: see
+    :func:`~robosched.learning.temporal.dispatch_policy.compiled_pays`."""
+    from robosched.learning.temporal.dispatch_kernels import pair_columns, select_rows
+
     rows = select_rows(cands.task, cands.est_start, cands.est_finish, cands.deadline, window, per_task)
     if not len(rows):
         return features(cands, rows, static, tracker)

@@ -20,7 +20,6 @@ from typing import Any
 import numpy as np
 
 from robosched.learning.temporal.dispatch_features import N_FEATURES
-from robosched.learning.temporal.dispatch_kernels import group_max
 
 #: contexts concatenated to a pair's encoding before the head: task max, robot max, step max, step mean
 CONTEXTS = 4
@@ -70,6 +69,22 @@ def _relu(a: np.ndarray) -> np.ndarray:
     return np.maximum(a, 0.0)
 
 
+def group_max_numpy(h: np.ndarray, task_group: np.ndarray, robot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`~robosched.learning.temporal.dispatch_kernels.group_max` on numpy (a max is
+    exact in any order, so the same values): per row of ``h`` the column-wise max over its
+    task group (rows sorted by it) and over its robot's rows."""
+    first = np.flatnonzero(np.concatenate(([True], task_group[1:] != task_group[:-1])))
+    sizes = np.diff(np.append(first, len(task_group)))
+    tmax = np.repeat(np.maximum.reduceat(h, first, axis=0), sizes, axis=0)
+    by_robot = np.argsort(robot, kind="stable")
+    r = robot[by_robot]
+    rfirst = np.flatnonzero(np.concatenate(([True], r[1:] != r[:-1])))
+    pooled = np.maximum.reduceat(h[by_robot], rfirst, axis=0)
+    rmax = np.empty_like(h)
+    rmax[by_robot] = np.repeat(pooled, np.diff(np.append(rfirst, len(r))), axis=0)
+    return tmax, rmax
+
+
 class NumpyNet:
     """:class:`DispatchNet`'s forward pass on numpy (one step at a time), from a state_dict."""
 
@@ -84,12 +99,18 @@ class NumpyNet:
         # the head's first layer as its five blocks: own, task max, robot max, step max, step mean
         self.w3_blocks = tuple(self.w3[i * k:(i + 1) * k] for i in range(1 + CONTEXTS))
 
-    def scores(self, x: np.ndarray, task_group: np.ndarray, robot_group: np.ndarray) -> np.ndarray:
-        """The scores of one step's pairs (higher: better)."""
+    def scores(self, x: np.ndarray, task_group: np.ndarray, robot_group: np.ndarray, compiled: bool = False
+               ) -> np.ndarray:
+        """The scores of one step's pairs (higher: better); ``compiled``: pool through the
+        numba kernel (the same values; numba is imported only then)."""
         if not len(x):
             return np.zeros(0, dtype=np.float32)
         h = _relu(_relu(x @ self.w1 + self.b1) @ self.w2 + self.b2)
         own, by_task, by_robot, step_max, step_mean = self.w3_blocks
+        if compiled:
+            from robosched.learning.temporal.dispatch_kernels import group_max
+        else:
+            group_max = group_max_numpy
         task_max, robot_max = group_max(h, task_group, robot_group)  # rows grouped by task (select)
         # the head's first layer on [h, task max, robot max, step max, step mean], block by block
         z = h @ own + task_max @ by_task + robot_max @ by_robot + (

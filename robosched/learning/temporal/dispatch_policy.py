@@ -24,6 +24,14 @@ the ``.pt``, else with ``torch.load(..., weights_only=True)`` through
 :mod:`robosched.learning.checkpoint_io`; the scoring itself runs on numpy
 (:class:`~robosched.learning.temporal.dispatch_network.NumpyNet`), so a fresh process
 that solves with the shipped checkpoint never imports torch.
+
+Two paths give the same decisions (bitwise the same features and scores): the numpy
+``select``/``features`` and pooling, and the numba kernels of
+:mod:`~robosched.learning.temporal.dispatch_kernels`. The kernels cost less per decision
+but importing numba and loading its cached kernels is a fixed cost of a fresh process
+(about as long as the whole greedy rollout at 1,000 tasks), so :func:`compiled_pays`
+takes them only from :data:`COMPILED_FROM_PAIRS` task-robot pairs, and numba is imported
+only then.
 """
 
 from __future__ import annotations
@@ -61,7 +69,6 @@ from robosched.learning.temporal.dispatch_features import (
     select,
     static_info,
 )
-from robosched.learning.temporal.dispatch_kernels import other_task_best
 from robosched.learning.temporal.dispatch_network import NumpyNet
 from robosched.learning.temporal.dispatch_weights import read as read_side_file
 from robosched.problems.temporal import TemporalProblem
@@ -75,6 +82,28 @@ TRAIN_MODULE = "robosched.learning.temporal.dispatch_train"
 TRAIN_COMMAND = "robosched train temporal-dispatch"
 #: noisy rollouts tried after the greedy one (and the ``samples``) dead-ended, while time is left
 RETRIES = 8
+#: tasks x robots from which the rollout runs on the compiled kernels (see :func:`compiled_pays`)
+COMPILED_FROM_PAIRS = 150_000
+
+
+def compiled_pays(problem: TemporalProblem) -> bool:
+    """Whether the numba kernels pay for their fixed cost on ``problem``: from
+    :data:`COMPILED_FROM_PAIRS` tasks x robots (the candidate table, and so the numpy
+    path's cost per decision, grows with the robots; the decisions grow with the tasks).
+    Why a size rule: in a fresh process numba's import and cached kernels cost about as
+    much as the whole numpy rollout at 1,000 tasks x 50 robots (docs/studies/temporal-dispatch.md)."""
+    return len(problem.tasks) * len(problem.robots) >= COMPILED_FROM_PAIRS
+
+
+def other_task_best_numpy(score: np.ndarray, task_group: np.ndarray) -> np.ndarray:
+    """:func:`~robosched.learning.temporal.dispatch_kernels.other_task_best` on numpy (the
+    same values): per pair the best score of a pair of another task, ``-inf`` where none;
+    rows sorted by ``task_group``."""
+    first = np.flatnonzero(np.concatenate(([True], task_group[1:] != task_group[:-1])))
+    best = np.maximum.reduceat(score, first)
+    top = int(np.argmax(best))
+    second = float(np.max(np.delete(best, top))) if len(best) > 1 else -np.inf
+    return np.where(task_group == task_group[first[top]], second, float(best[top]))
 
 
 def load_model(path: str | os.PathLike[str] | None = None) -> tuple[NumpyNet, dict[str, Any]]:
@@ -140,7 +169,7 @@ class DispatchOrder:
     per_task: int = PER_TASK
     decisions: list[Decision] = field(default_factory=list)
     _last: tuple[int, int, float] | None = None
-    reference: bool = False  # the numpy select and features (the tests' reference), not the kernels
+    reference: bool = False  # the numpy select, features and pooling, not the kernels (see compiled_pays)
 
     def __call__(self, cands: Candidates) -> Iterator[int]:
         self.commit()
@@ -150,11 +179,19 @@ class DispatchOrder:
         else:
             batch = fast_batch(cands, self.static, self.tracker, self.window, self.per_task)
         rows = batch.rows
-        score = self.net.scores(batch.x, batch.task_group, batch.robot_group).astype(float)
+        score = self.net.scores(batch.x, batch.task_group, batch.robot_group, compiled=not self.reference
+                                ).astype(float)
         if self.noise > 0 and self.rng is not None:
             score = score + self.noise * self.rng.gumbel(size=len(score))
         ranked = np.argsort(-score, kind="stable")
-        other_best = other_task_best(score, batch.task_group)
+        if not len(score):
+            other_best = score
+        elif self.reference:
+            other_best = other_task_best_numpy(score, batch.task_group)
+        else:
+            from robosched.learning.temporal.dispatch_kernels import other_task_best
+
+            other_best = other_task_best(score, batch.task_group)
         for k in ranked.tolist():
             regret = float(score[k] - other_best[k])
             self._last = (int(cands.task[rows[k]]), int(cands.robot[rows[k]]), regret)
@@ -311,8 +348,9 @@ def best_rollout(
 
         return infeasible_result(problem, method, t0, "the temporal constraints alone are inconsistent: "
                                  + "; ".join(cycle)), None
+    reference = not compiled_pays(problem)
     best = rollout(problem, net, base=base, deadline=deadline, window=window, per_task=per_task,
-                   max_backtracks=max_backtracks)
+                   max_backtracks=max_backtracks, reference=reference)
     backtracks, undone = best.backtracks, best.undone
     trace = [TracePoint(time.perf_counter() - t0, best.makespan, bound, method)] if best.outcome.schedule else []
     rng, kept, greedy_s, k = np.random.default_rng(settings.seed), 0, best.seconds, 0
@@ -321,13 +359,14 @@ def best_rollout(
             break
         k += 1
         other = rollout(problem, net, base=base, deadline=deadline, noise=float(noise), rng=rng, window=window,
-                        per_task=per_task)
+                        per_task=per_task, reference=reference)
         if other.outcome.schedule is not None and other.makespan < best.makespan:
             best, kept = other, k
             trace.append(TracePoint(time.perf_counter() - t0, best.makespan, bound, method))
     metrics = {"checkpoint": str(checkpoint or "default"), "checkpoint_version": info.get("version"),
                "rollout_s": greedy_s, "samples": samples, "rollouts": 1 + k, "best_sample": kept,
-               "window": window, "per_task": per_task, "backtracks": backtracks, "undone": undone}
+               "window": window, "per_task": per_task, "backtracks": backtracks, "undone": undone,
+               "compiled": not reference}
     result = heuristic_result(problem, method, best.outcome.schedule, t0, message=best.outcome.message, bound=bound,
                               metrics=metrics)
     if best.outcome.schedule is not None and result.schedule is not None:

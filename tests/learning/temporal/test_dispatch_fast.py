@@ -9,6 +9,8 @@ from how it was validated.
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -18,6 +20,8 @@ from robosched.heuristics.temporal_list import TemporalListScheduler, problem_st
 from robosched.learning.temporal import dispatch_policy
 from robosched.learning.temporal.dispatch_features import Tracker, fast_batch, features, select, static_info
 from robosched.learning.temporal.dispatch_kernels import group_max, other_task_best
+from robosched.learning.temporal.dispatch_network import group_max_numpy
+from robosched.learning.temporal.dispatch_policy import other_task_best_numpy
 from robosched.problems import TemporalProblem
 
 
@@ -65,19 +69,28 @@ def test_fast_batches_equal_the_reference_bitwise(instances: list[TemporalProble
     assert step > 100
 
 
-def test_pooling_and_regret_kernels_match_their_definitions() -> None:
+@pytest.mark.parametrize("pool, regret", [(group_max, other_task_best), (group_max_numpy, other_task_best_numpy)],
+                         ids=["kernels", "numpy"])
+def test_pooling_and_regret_match_their_definitions(pool, regret) -> None:
     rng = np.random.default_rng(0)
     groups = np.sort(rng.integers(0, 6, 40))
     groups = np.unique(groups, return_inverse=True)[1]
     robot = rng.integers(0, 5, 40)
     h = rng.integers(-3, 3, (40, 4)).astype(np.float32)  # many ties
-    task_max, robot_max = group_max(h, groups, robot)
+    task_max, robot_max = pool(h, groups, robot)
+    assert task_max.dtype == robot_max.dtype == np.float32
     for i in range(40):
         assert np.array_equal(task_max[i], h[groups == groups[i]].max(axis=0))
         assert np.array_equal(robot_max[i], h[robot == robot[i]].max(axis=0))
     score = rng.integers(0, 4, 40).astype(float)
-    best = other_task_best(score, groups)
+    best = regret(score, groups)
     for i in range(40):
         assert best[i] == score[groups != groups[i]].max()
-    assert other_task_best(np.array([1.0, 2.0]), np.array([0, 0]))[0] == -np.inf
+    assert regret(np.array([1.0, 2.0]), np.array([0, 0]))[0] == -np.inf
+
+
+def test_the_rollout_takes_the_kernels_from_a_size() -> None:
+    small, = generate("temporal", "small", 1, seed=11)
+    assert not dispatch_policy.compiled_pays(small)
+    assert dispatch_policy.compiled_pays(SimpleNamespace(tasks=range(3000), robots=range(60)))  # only sizes read
 
