@@ -14,6 +14,11 @@ dead end, or its share of the limit ran out), the search starts from ``priority`
 The result is ``cpsat-lns``'s: validated, never worse than its start, the bound of
 :func:`robosched.analysis.temporal_bounds.makespan_lower_bound`, the trace on this
 method's clock (the dispatcher's point first).
+
+The search's modules (CP-SAT, scipy's LP for the bound) are imported after the
+dispatcher's rollout, not with this module: the method's clock starts before its
+module's import, and in a fresh process their import takes about as long as the rollout
+at 1,000 tasks, so the dispatcher's schedule comes that much sooner.
 """
 
 from __future__ import annotations
@@ -21,11 +26,9 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any
 
-from robosched import seeded_lns
 from robosched.docstrings import shared
 from robosched.errors import InputError, closest
 from robosched.learning.temporal import dispatch_policy
-from robosched.learning.temporal.pipelines.steer import DoubtChooser, doubts
 from robosched.problems.temporal import TemporalProblem
 from robosched.result import Result, TracePoint
 from robosched.settings import SolveSettings
@@ -71,6 +74,9 @@ def solve(
     first, roll = dispatch_policy.best_rollout(problem, replace(settings, time_limit=dispatch_share
                                                                 * float(settings.time_limit)),
                                                checkpoint=checkpoint, method=METHOD)
+    from robosched import seeded_lns  # after the rollout: see the module docstring
+    from robosched.learning.temporal.pipelines.steer import DoubtChooser, doubts
+
     if roll is None or first.schedule is None:
         res = seeded_lns.solve(problem, settings, start=FALLBACK_START, **options)
         note = f"the dispatcher gave no schedule ({first.message or first.status}); the search started from " \
