@@ -5,6 +5,7 @@ optimal only at the bound over all teams and never infeasible."""
 
 from __future__ import annotations
 
+import random
 import time
 
 import numpy as np
@@ -14,6 +15,9 @@ from robosched.analysis.coalition_bounds import objective_lower_bound
 from robosched.errors import InputError
 from robosched.formulations import coalition_teams
 from robosched.formulations.cpsat.coalition_lns import improve
+from robosched.formulations.cpsat.coalition_lns.construct import _earliest, serial
+from robosched.formulations.cpsat.coalition_lns.teams import Offers
+from robosched.formulations.cpsat.coalition_lns.view import CoalitionIndex, Incumbent
 from robosched.generators.coalition import random_instance, scaling_instance
 from robosched.problems.coalition import CoalitionProblem
 from robosched.result import Status
@@ -97,6 +101,47 @@ def test_dbgm_lns_starts_from_dbgm(coalition_tiny: CoalitionProblem) -> None:
     assert r.metrics["start"] == "dbgm" and r.trace[0].stage == "start:dbgm"
     assert r.objective <= r.metrics["start_objective"]
 
+
+
+# ---------------------------------------------------------------- the serial schedule
+def test_the_earliest_common_free_time_matches_a_scan_of_every_time() -> None:
+    rng = random.Random(1)
+
+    def scan(busy: dict[str, list[tuple[int, int]]], team: tuple[str, ...], at: int, d: int) -> int:
+        t = at
+        while any((d > 0 and s < t + d and e > t) or (d == 0 and s < t < e) for r in team for s, e in busy[r]):
+            t += 1
+        return t
+
+    for _ in range(2000):
+        busy: dict[str, list[tuple[int, int]]] = {}
+        for r in "abcd":
+            items, t = [], 0
+            for _ in range(rng.randrange(8)):
+                t += rng.randrange(4)
+                d = rng.randrange(4)
+                items.append((t, t + d))
+                t += d
+            busy[r] = items
+        team = tuple(rng.sample("abcd", rng.randrange(1, 4)))
+        at, d = rng.randrange(20), rng.randrange(4)
+        assert _earliest(busy, team, at, d) == scan(busy, team, at, d)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_the_serial_schedule_is_valid_and_reaches_the_least_resource_cost(seed: int) -> None:
+    p = scaling_instance(np.random.default_rng(seed), 12, 40, 3, f"serial-{seed}")
+    p = CoalitionProblem(p.capabilities, p.robots, p.tasks, p.precedence, p.max_team_size, (),
+                         "resource_cost", p.resource_weight, p.name)
+    start = solve(p, "grp", time_limit=5, threads=1).schedule
+    inc = Incumbent.from_schedule(CoalitionIndex.of(p), start)
+    listed = serial(inc, Offers(p))
+    assert listed is not None
+    out = Incumbent.of(inc.index, *listed)
+    assert validate(p, out.schedule()) == []
+    # without failures every task can take its cheapest team: the bound's resource cost
+    assert out.objective == pytest.approx(objective_lower_bound(p).parts["resource_cost"])
+    assert serial(inc, Offers(p), deadline=time.perf_counter() - 1) is None
 
 # ---------------------------------------------------------------- restricted full models
 @pytest.fixture()

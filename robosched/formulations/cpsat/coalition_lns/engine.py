@@ -1,6 +1,11 @@
 """The anytime loop of the coalition decomposition: propose a neighbourhood, re-optimise
 it by a CP-SAT sub-model, keep the result when it validates and is not worse.
 
+Before the loop, once: the serial schedule of :mod:`.construct` (the start's order, each
+task on the offered team that adds least to the objective), kept when its key is not
+worse. Why first: small neighbourhoods cannot trade the many teams a list schedule took
+for cheaper ones, and on the fleet presets this one pass is most of the gain.
+
 Why a loop over sub-models: see :mod:`.submodel`. The incumbent's key is the instance's
 own objective as an integer, then the sum of ends (:class:`.view.Incumbent`): a
 neighbourhood that cannot lower the objective still makes room by ending its tasks
@@ -21,6 +26,7 @@ from dataclasses import dataclass, field
 from robosched import progress
 from robosched.analysis.coalition import left_shift
 from robosched.errors import InputError
+from robosched.formulations.cpsat.coalition_lns.construct import serial
 from robosched.formulations.cpsat.coalition_lns.neighbourhoods import KINDS, PROPOSERS, Cheapest, Neighbourhood
 from robosched.formulations.cpsat.coalition_lns.submodel import SubSolution, solve_neighbourhood
 from robosched.formulations.cpsat.coalition_lns.teams import Offers
@@ -184,6 +190,10 @@ def improve(
                      Cheapest(Offers(problem)), clock, target)
     search.take(inc.teams, inc.starts)
     deadline = t0 + float(time_limit)
+    listed = serial(search.inc, search.cheap.offers, deadline)  # the objective's own greedy, once
+    before = search.inc.main
+    taken = listed is not None and search.take(*listed)
+    out.by_kind["serial"] = [1, int(taken), int(search.inc.main < before)]
     while True:
         if search.target is not None and search.inc.main <= search.target:
             out.stopped = "bound"

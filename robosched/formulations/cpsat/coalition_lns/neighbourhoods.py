@@ -8,9 +8,9 @@
 * ``robots``: a few robots (a seed task's team and some with room near it) and their
   tasks nearest the seed in time; the freed tasks re-form their teams among these robots
   and the freed tasks' own members (work traded inside a group);
-* ``costly``: a task whose team carries far more payload than its cheapest team, with the
-  tasks that hold that cheapest team's robots around its time, so the cheap team can be
-  freed for it (resource cost traded against time).
+* ``costly``: tasks whose teams carry far more payload than the cheapest could, near one
+  another in time, with the tasks that hold their cheapest teams' robots at their times,
+  so the cheap teams can be freed for them (resource cost traded against time).
 
 A task that takes no time is never freed (see :mod:`.submodel`). The kinds are drawn by
 :class:`~robosched.formulations.cpsat.temporal_lns.neighbourhoods.AdaptiveChooser`, the
@@ -32,8 +32,8 @@ KINDS = ("window", "chain", "robots", "costly")
 LATE_SEED = 0.5
 #: the robots of a ``robots`` neighbourhood beside the seed's team
 EXTRA_ROBOTS = 3
-#: tasks sampled for the ``costly`` seed (the one whose team costs most above its cheapest wins)
-COSTLY_SAMPLE = 8
+#: a ``costly`` neighbourhood takes one costly task per this many tasks of its size (the rest hold their cheap teams)
+COSTLY_PER_SEED = 4
 
 
 @dataclass(frozen=True)
@@ -48,13 +48,23 @@ class Neighbourhood:
 
 @dataclass
 class Cheapest:
-    """The cheapest team and its excess per task, read off the kept offers (:class:`.teams.Offers`)."""
+    """What a task's team costs above the least any team could (the bound's team table,
+    :func:`robosched.analysis.coalition_bounds.team_table`, read once), and its cheapest
+    offered team (:class:`.teams.Offers`)."""
 
     offers: Offers
+    least: dict[str, float] | None = None
 
-    def of(self, inc: Incumbent, task: str) -> tuple[tuple[str, ...], int] | None:
+    def gap(self, inc: Incumbent, task: str) -> float:
+        if self.least is None:
+            from robosched.analysis.coalition_bounds import team_table
+
+            self.least = {t: min(row) for t, row in team_table(inc.index.problem).items()}
+        return inc.index.excess(task, inc.teams[task]) - self.least[task]
+
+    def team(self, task: str) -> tuple[str, ...] | None:
         teams = self.offers.of(task)
-        return (teams[0], inc.index.excess(task, teams[0])) if teams else None
+        return teams[0] if teams else None
 
 
 def _movable(inc: Incumbent, tasks: list[str]) -> list[str]:
@@ -132,29 +142,28 @@ def robots(inc: Incumbent, size: int, rng: random.Random, cheap: Cheapest) -> Ne
 
 
 def costly(inc: Incumbent, size: int, rng: random.Random, cheap: Cheapest) -> Neighbourhood:
-    """The sampled task furthest above its cheapest team's cost, and the tasks that hold that team around it."""
+    """Tasks whose teams cost most above the least any team could, near one another in time
+    (a seed drawn by that gap, then the costly tasks nearest it), with the tasks that hold
+    their cheapest teams' robots at their times, so the cheap teams can be freed for them."""
     index = inc.index
-    sample = rng.sample([t for t in inc.starts if index.dur[t] > 0], min(COSTLY_SAMPLE, len(inc.starts)))
-    best: tuple[int, str, tuple[str, ...]] | None = None
-    for t in sample:
-        found = cheap.of(inc, t)
-        if found is None:
-            continue
-        gap = index.excess(t, inc.teams[t]) - found[1]
-        if best is None or gap > best[0]:
-            best = (gap, t, found[0])
-    if best is None or best[0] <= 0:
+    movable = [t for _, t in inc.starts_sorted if index.dur[t] > 0]
+    gaps = {t: cheap.gap(inc, t) for t in movable}
+    costly_tasks = [t for t in movable if gaps[t] > 0]
+    if not costly_tasks:
         return window(inc, size, rng, cheap)
-    _, seed, team = best
-    s, e = inc.starts[seed], inc.end(seed)
-    holders = [t for r in team for _, _, t in inc.near(r, s, max(e, s + 1))]
-    chosen = list(dict.fromkeys([seed, *holders]))
-    if len(chosen) < size:  # then the tasks of the cheap team's robots nearest in time
-        group = set(team) | set(inc.teams[seed])
-        rest = _around(inc, seed, size, lambda t: not group.isdisjoint(inc.teams[t]))
-        chosen = list(dict.fromkeys([*chosen, *rest]))[:size]
-    tasks = _movable(inc, chosen)
-    return Neighbourhood("costly", frozenset(tasks), frozenset(team))
+    seed = rng.choices(costly_tasks, weights=[gaps[t] for t in costly_tasks])[0]
+    near = _around(inc, seed, max(1, size // COSTLY_PER_SEED), lambda t: gaps.get(t, 0) > 0)
+    chosen: list[str] = []
+    pool: set[str] = set()
+    for t in near:
+        team = cheap.team(t)
+        if team is None:
+            continue
+        pool.update(team)
+        s, e = inc.starts[t], inc.end(t)
+        chosen += [t, *(h for r in team for _, _, h in inc.near(r, s, max(e, s + 1)))]
+    chosen = list(dict.fromkeys(chosen))[: 2 * size]
+    return Neighbourhood("costly", frozenset(_movable(inc, chosen)), frozenset(pool))
 
 
 Proposer = Callable[[Incumbent, int, random.Random, Cheapest], Neighbourhood]

@@ -21,8 +21,10 @@ from robosched.problems.coalition import CoalitionProblem
 Team = tuple[str, ...]
 #: teams offered per free task in a sub-model (the current team comes on top)
 SUB_TEAMS = 12
-#: the cheapest teams searched once per requirement (teams around the other robots come on top)
+#: the cheapest teams searched once per requirement, and whether teams around the robots they
+#: leave out come on top
 OFFER_K = 32
+AROUND = True
 
 
 @dataclass
@@ -38,7 +40,7 @@ class Offers:
 
         key = self.problem._requirement(task)
         if key not in self.cache:
-            teams = offer_teams(self.problem, task, (r.id for r in self.problem.robots), k=OFFER_K, around=True)
+            teams = offer_teams(self.problem, task, (r.id for r in self.problem.robots), k=OFFER_K, around=AROUND)
             need = self.problem.task(task).payload
             pay = {r.id: r.payload for r in self.problem.robots}
             self.cache[key] = tuple(sorted(teams, key=lambda t: (sum(pay[r] for r in t) - need, len(t))))
