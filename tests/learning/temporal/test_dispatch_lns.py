@@ -54,9 +54,9 @@ def test_validates_never_worse_than_its_start_within_its_limit(problem: Temporal
 
 @pytest.mark.parametrize("steer", [False, True])
 def test_steer_decides_who_proposes_neighbourhoods(problem: TemporalProblem, steer: bool) -> None:
-    res = solve(problem, "dispatch+lns", time_limit=1.0, threads=1, seed=2, steer=steer)
+    res = solve(problem, "dispatch+lns", time_limit=LIMIT_S, threads=1, seed=2, steer=steer)
     assert (res.metrics["steered"] > 0) is steer and (KIND in res.metrics["lns_by_kind"]) is steer
-    assert res.schedule is not None and validate(problem, res.schedule) == [] and _within(res, 1.0)
+    assert res.schedule is not None and validate(problem, res.schedule) == [] and _within(res, LIMIT_S)
     assert res.objective is not None and res.objective <= res.metrics["start_makespan"]
 
 
