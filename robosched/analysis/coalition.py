@@ -231,7 +231,7 @@ def greedy(
     """A quick feasible solution (big-M, default MIP start, adaptation hint), or ``None``.
 
     Tasks in precedence order; each takes the team that finishes it earliest (ties: least
-    excess payload), after every member is free and within every member's failure time.
+    excess payload, fewest robots, then the robots' order), after every member is free and within every member's failure time.
     ``fixed`` tasks (robots, start) are kept as they are; the others start at ``release``
     (the re-plan time) or later, and never before their own task release. Returned teams
     of fixed tasks are their robots as given. ``choices``: the teams per task (a restricted
@@ -258,13 +258,16 @@ def greedy(
         best: tuple[int, int, Team] | None = None
         if choices is None:
             best = _earliest_team(problem, tid, ready, free, fail)
+        pos = problem._robot_position
+        key = None
         for team in () if choices is None else choices[tid]:
             s = max([ready] + [free[r] for r in team])
             if not team_can_finish_by(problem, team, s + d):
                 continue
-            cand = (s + d, problem.team_excess(team, tid), team)
-            if best is None or cand < best:
-                best = cand
+            excess = problem.team_excess(team, tid)
+            cand_key = (s + d, excess, len(team), sorted(pos[r] for r in team))
+            if key is None or cand_key < key:
+                best, key = (s + d, excess, team), cand_key
         if best is None:
             return None
         teams[tid] = best[2]
@@ -278,19 +281,23 @@ def _earliest_team(
     problem: CoalitionProblem, tid: str, ready: int, free: dict[str, int], fail: dict[str, int]
 ) -> tuple[int, int, Team] | None:
     """(finish, excess, team) of the minimal team finishing ``tid`` earliest after ``ready``
-    (ties: least excess, then the team's ids), its members free by then and lasting until
+    (ties: least excess, then the fewest robots, then the robots' order in the instance: the
+    offer's cheapest), its members free by then and lasting until
     it ends. Candidate starts in increasing order, ``ready`` and the times robots become
     free: the first at which the robots free by then (and lasting) hold a team is the
     earliest start, and every team starting then is among them, so one bounded search
-    per candidate (:func:`~robosched.problems.coalition_offers.offer_teams`) replaces the
-    list of every team."""
+    per candidate replaces the list of every team: an existence check
+    (:func:`~robosched.problems.coalition_offers.has_team`, stopping at the first team)
+    skips the candidates without one, and only the first with one is offered its cheapest
+    team (:func:`~robosched.problems.coalition_offers.offer_teams` with ``k=1``)."""
     d = problem.task(tid).duration
     for tau in sorted({ready, *(v for v in free.values() if v > ready)}):
         pool = [r for r, v in free.items() if v <= tau and fail.get(r, tau + d) >= tau + d]
-        found = offer_teams(problem, tid, pool, around=False)  # the cheapest first: least excess among them
+        if has_team(problem, tid, pool) is False:  # undecided (None): the offer decides
+            continue
+        found = offer_teams(problem, tid, pool, k=1, around=False)  # the cheapest: least excess, fewest, first robots
         if found:
-            team = min(found, key=lambda t: (problem.team_excess(t, tid), t))
-            return tau + d, problem.team_excess(team, tid), team
+            return tau + d, problem.team_excess(found[0], tid), found[0]
     return None
 
 

@@ -82,6 +82,9 @@ class CoalitionOutcome:
     message: str = ""
     infeasible: bool = False  # proven (``explain_infeasible``), not a heuristic dead end
     timed_out: bool = False  # the deadline came before a complete schedule
+    #: timed out: the rows started before the deadline (precedence-closed: a task starts only
+    #: after its predecessors), for a caller that completes them another way (adaptation)
+    partial: Schedule | None = None
 
 
 #: Kept for callers that still list a task's teams (DBGM's state reads them): a task
@@ -190,7 +193,9 @@ def run(
     earliest latest start (earliest deadline first); if that gets stuck too, the
     message says that ``name`` got stuck, not that the instance is infeasible.
     ``deadline`` (a :func:`time.perf_counter` value) is checked at every event, pick and
-    team search: past it, no schedule and :data:`~robosched.heuristics.common.TIME_LIMIT_MESSAGE`.
+    team search: past it, no schedule and :data:`~robosched.heuristics.common.TIME_LIMIT_MESSAGE`,
+    with the rows started so far as ``partial`` (a policy raising :class:`TimeoutError`
+    inside a decision ends the pass the same way).
     """
     from robosched.analysis.coalition import explain_infeasible
 
@@ -209,7 +214,7 @@ def run(
     second = _guarded(problem, policy, teams, edf=True)
     if second.timed_out:
         return CoalitionOutcome(None, f"{TIME_LIMIT_MESSAGE} (the first pass got stuck: {first.message})",
-                                timed_out=True)
+                                timed_out=True, partial=second.partial)
     if second.schedule is not None:
         return CoalitionOutcome(
             second.schedule, f"{name}: first pass got stuck ({first.message}); re-ran with earliest-deadline urgency"
@@ -218,15 +223,18 @@ def run(
 
 
 def _guarded(problem: CoalitionProblem, policy: Policy, teams: _Teams, edf: bool) -> CoalitionOutcome:
-    try:
-        return _run(problem, policy, teams, edf)
-    except _TimeUp:
-        return CoalitionOutcome(None, TIME_LIMIT_MESSAGE, timed_out=True)
-
-
-def _run(problem: CoalitionProblem, policy: Policy, teams: _Teams, edf: bool) -> CoalitionOutcome:
-    """One pass of the core: events in time order until every task has started."""
+    """One pass; past the deadline (the core's, or a policy's :class:`TimeoutError`) the
+    timed-out outcome with the rows started so far."""
     run_ = _Pass(problem, policy, teams, edf)
+    try:
+        return _run(problem, run_)
+    except (_TimeUp, TimeoutError):
+        return CoalitionOutcome(None, TIME_LIMIT_MESSAGE, timed_out=True, partial=Schedule(assignments=tuple(run_.rows)))
+
+
+def _run(problem: CoalitionProblem, run_: _Pass) -> CoalitionOutcome:
+    """One pass of the core: events in time order until every task has started."""
+    policy, teams = run_.policy, run_.teams
     rank = getattr(policy, "task_rank", None)
     lazy = rank is not None and not teams.any_failure
     t = 0
@@ -367,7 +375,7 @@ class _Pass:
         per_task: dict[str, _Offered] | None = None  # the options at t, kept from one pick to the next
         while True:
             if past(teams.deadline):
-                return CoalitionOutcome(None, TIME_LIMIT_MESSAGE, timed_out=True)
+                raise _TimeUp
             if per_task is None:  # readiness is re-read after a zero-duration task: it ends at once
                 ready = self.ready(t)
                 stuck = self.dead_end(ready, t)
@@ -400,7 +408,7 @@ class _Pass:
         order: list[CoalitionTask] | None = None
         while True:
             if past(self.teams.deadline):
-                return CoalitionOutcome(None, TIME_LIMIT_MESSAGE, timed_out=True)
+                raise _TimeUp
             if order is None:
                 order = sorted(self.ready(t), key=lambda task: rank(task.id))
                 free = self.free(t)
