@@ -48,6 +48,17 @@ from robosched.problems.common import check_failures, check_fields, check_id, ch
 from robosched.problems.limits import MAX_COUNT, check_count, check_horizon, check_int
 
 KIND = "coalition"
+#: The most partial teams (search nodes) the load-time check that a task has some team may
+#: visit, about a second of Python: a requirement it cannot decide within them is refused
+#: with a message saying so, never searched without end (13 of 26 robots is decided at once;
+#: 10 distinct capabilities, each held by robots of distinct payloads, with teams of at most
+#: 9 is where the bound bites).
+LOAD_TEAM_NODES = 200_000
+#: Team existence per robot set (capability masks, payloads, max_team_size) and requirement,
+#: shared by the copies of a problem (a failure added, a task's release moved) so that
+#: building one does not search again; at most this many robot sets are kept.
+_EXISTS_SETS = 8
+_EXISTS: dict[tuple, dict[tuple[int, int], bool | None]] = {}
 # The fields an instance file may hold (anything else is refused as a likely misspelling).
 TOP_FIELDS = (
     "kind", "format_version", "name", "capabilities", "robots", "tasks", "precedence", "max_team_size", "failures",
@@ -219,12 +230,32 @@ class CoalitionProblem:
 
     def _has_team(self, task_id: str) -> bool:
         """Whether some team of at most ``max_team_size`` covers the task (then a minimal
-        one does too); stops at the first, so loading a problem enumerates nothing."""
+        one does too); stops at the first, so loading a problem enumerates nothing.
+        Bounded (:data:`LOAD_TEAM_NODES`): undecided there, the task is refused with a
+        message saying so. Memoised per robot set and requirement (:data:`_EXISTS`)."""
+        from robosched.problems.coalition_offers import has_team
+
         key = self._requirement(task_id)
         if key in self._team_cache:
             return bool(self._team_cache[key])
-        payloads = [r.payload for r in self.robots]
-        return bool(_minimal_teams(self._robot_masks, payloads, self.max_team_size, *key, first_only=True))
+        robots = (self._robot_masks, self._robot_payloads, self.max_team_size)
+        known = _EXISTS.get(robots)
+        if known is None:
+            if len(_EXISTS) >= _EXISTS_SETS:
+                _EXISTS.pop(next(iter(_EXISTS)))
+            known = _EXISTS[robots] = {}
+        if key not in known:
+            known[key] = has_team(self, task_id, self._robot_ids, max_nodes=LOAD_TEAM_NODES)
+        if known[key] is None:
+            t = self.task(task_id)
+            raise InputError(
+                f"tasks[{self._task_pos[task_id]}]",
+                f"could not decide within {LOAD_TEAM_NODES} search steps whether some team of at most "
+                f"{self.max_team_size} of the {len(self.robots)} robots has capabilities {sorted(t.capabilities)} "
+                f"and payload {t.payload} for task {task_id!r}: robosched refuses a requirement it cannot search "
+                "(lower max_team_size, or give fewer robots distinct payloads and capabilities)",
+            )
+        return bool(known[key])
 
     def feasible_teams(self, task_id: str) -> tuple[tuple[str, ...], ...]:
         """Minimal teams (no member can be dropped) of at most ``max_team_size`` that cover
@@ -327,6 +358,12 @@ class CoalitionProblem:
             max_nodes=max(10_000, 50 * limit) if max_nodes is None else max_nodes, truncate=True,
         )
         return tuple(tuple(self.robots[idx[i]].id for i in team) for team in found)
+
+    @cached_property
+    def _has_team_memo(self) -> dict[tuple[int, int, int, int], bool | None]:
+        """:func:`~robosched.problems.coalition_offers.has_team` answers per (requirement,
+        robot bit mask): re-planning asks the same question for many tasks."""
+        return {}
 
     def has_team_among(self, task_id: str, robots: Iterable[str]) -> bool | None:
         """Whether some minimal team covering the task has all its members in ``robots``;

@@ -409,6 +409,19 @@ def has_team(
     pos = problem._robot_position
     positions = sorted({pos[r] for r in robots if r in pos})
     need_mask, need = problem._requirement(task_id)
+    bits = 0
+    for i in positions:
+        bits |= 1 << i
+    memo = problem._has_team_memo
+    key = (need_mask, need, bits, max_nodes)
+    if key not in memo:
+        if len(memo) > 100_000:
+            memo.clear()
+        memo[key] = _has_team(problem, positions, need_mask, need, max_nodes)
+    return memo[key]
+
+
+def _has_team(problem: CoalitionProblem, positions: list[int], need_mask: int, need: int, max_nodes: int) -> bool | None:
     singles, classes = _classes(problem._robot_masks, problem._robot_payloads, positions, need_mask, need)
     if singles:
         return True

@@ -108,3 +108,27 @@ def test_has_team_agrees_with_the_list() -> None:
             assert has_team(p, t.id, some) is bool(cheapest_first(p, t.id, some))
     assert has_team(crowd(), "T1", [f"R{i}" for i in range(12)]) is False
     assert has_team(crowd(), "T1", [f"R{i}" for i in range(13)]) is True
+
+
+def ten_capabilities(distinct_payloads: bool, max_team_size: int) -> dict:
+    """40 robots, each with one of 10 capabilities; a task needing all 10 (teams of 10)."""
+    caps = [f"c{i}" for i in range(10)]
+    robots = [{"id": f"R{i + 1}", "capabilities": [caps[i % 10]], "payload": i + 1 if distinct_payloads else 1}
+              for i in range(40)]
+    return {"capabilities": caps, "robots": robots, "max_team_size": max_team_size,
+            "tasks": [{"id": "T1", "duration": 5, "capabilities": caps, "payload": 5}]}
+
+
+@pytest.mark.parametrize("distinct", [False, True])
+def test_loading_decides_or_refuses_a_requirement_within_its_bound(distinct: bool) -> None:
+    from robosched.errors import InputError
+    from robosched.io import problem_from_dict
+
+    t0 = time.perf_counter()
+    with pytest.raises(InputError) as e:  # teams of at most 9 cannot hold 10 capabilities
+        problem_from_dict({"kind": "coalition", "format_version": 1, **ten_capabilities(distinct, 9)})
+    assert time.perf_counter() - t0 < 10.0
+    # interchangeable robots are decided (no team); distinct payloads pass the search bound: refused, says so
+    assert ("could not decide within" in str(e.value)) == distinct
+    p = problem_from_dict({"kind": "coalition", "format_version": 1, **ten_capabilities(distinct, 10)})
+    assert has_team(p, "T1", [r.id for r in p.robots]) is True
