@@ -346,11 +346,18 @@ def instance_rows(rows: list[dict[str, str]], bound_rows: list[dict[str, str]]) 
     return out
 
 
+def _sig(x: float | None) -> str:
+    """Three significant digits (speeds span 0.01 to 1,000 per second)."""
+    return "-" if x is None else f"{x:.3g}"
+
+
 def speed_rows(rows: list[dict[str, str]]) -> list[dict[str, str]]:
     """DBGM's speed per preset, fewest robots first (the paper's Fig. 4): medians over the
     instances of decisions (matchings) per rollout, seconds per rollout, decisions per second
     over the whole solve (checkpoint load, team offers and validation in it) and per second
-    of the policy's own share (``metrics["policy_s"]``: scoring, masks, matching)."""
+    of the policy's own share (``metrics["policy_s"]``: scoring, masks, matching). A run stopped
+    at its limit before its rollout ended counts the decisions it made (``scheduled`` says how
+    many ended with a schedule)."""
     groups: dict[str, list[dict[str, str]]] = {}
     for r in latest(rows):
         if r["method"] == "dbgm" and _f(r["decisions"]) and _f(r["rollouts"]):
@@ -361,11 +368,12 @@ def speed_rows(rows: list[dict[str, str]]) -> list[dict[str, str]]:
         wall, pol = [float(r["wall_s"]) for r in rs], [_f(r["policy_s"]) for r in rs]
         out.append({
             "preset": preset, "robots": rs[0]["robots"], "tasks": rs[0]["tasks"], "max_team": rs[0].get("max_team", "-"),
-            "instances": str(len(rs)), "rollouts": _fmt(_med(roll), digits=0),
+            "instances": str(len(rs)), "scheduled": f"{sum(r['valid'] == 'True' for r in rs)}/{len(rs)}",
+            "rollouts": _fmt(_med(roll), digits=0),
             "decisions_per_rollout": _fmt(_med([d / n for d, n in zip(dec, roll, strict=True)]), digits=0),
             "s_per_rollout": _fmt(_med([w / n for w, n in zip(wall, roll, strict=True)]), digits=2),
-            "decisions_per_s": _fmt(_med([d / w for d, w in zip(dec, wall, strict=True) if w > 0]), digits=1),
-            "policy_decisions_per_s": _fmt(_med([d / p for d, p in zip(dec, pol, strict=True) if p]), digits=1)})
+            "decisions_per_s": _sig(_med([d / w for d, w in zip(dec, wall, strict=True) if w > 0])),
+            "policy_decisions_per_s": _sig(_med([d / p for d, p in zip(dec, pol, strict=True) if p]))})
     return out
 
 

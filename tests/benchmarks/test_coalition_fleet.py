@@ -67,7 +67,7 @@ def test_targets_say_met_and_missed_from_the_rows(fleet: ModuleType) -> None:
     assert targets["dbgm+lns within 1% >= 3x sooner than cpsat-lns"]["measured"] == "33.3x"
     assert targets["peak memory <= 4096 MiB"]["verdict"] == "missed"
     speed = fleet.speed_rows(rows)
-    assert speed[0]["decisions_per_s"] == "333.3" and speed[0]["policy_decisions_per_s"] == "500.0"
+    assert speed[0]["decisions_per_s"] == "333" and speed[0]["policy_decisions_per_s"] == "500"
 
 
 def test_a_method_without_a_schedule_misses_its_targets(fleet: ModuleType) -> None:
