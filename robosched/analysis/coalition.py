@@ -7,6 +7,7 @@ tests compare the two models' optima.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
@@ -127,12 +128,16 @@ def explain_infeasible(problem: CoalitionProblem) -> str | None:
     est = earliest_starts(problem)
     fail = failure_times(problem)
     robots = [r.id for r in problem.robots]
+    first_failure = min(fail.values(), default=math.inf)
+    work = sum(t.duration for t in problem.tasks)
 
     def lasting(finish: int, without: str | None = None) -> list[str]:
         return [r for r in robots if r != without and fail.get(r, finish) >= finish]
 
     for t in problem.tasks:
         finish = est[t.id] + t.duration
+        if finish <= first_failure:  # every robot lasts: loading found a team among them
+            continue
         if has_team(problem, t.id, lasting(finish)) is not False:  # a team, or undecided: no proof
             continue
         # the failing robots that could be in one of its teams (all robots, no failure
@@ -145,9 +150,16 @@ def explain_infeasible(problem: CoalitionProblem) -> str | None:
             f"then ({detail})"
         )
     for r, t_fail in sorted(fail.items()):
-        # tasks every usable team of which includes r: no team among the others lasting
+        # tasks every usable team of which includes r: no team among the others lasting.
+        # Only tasks r can take part in (for the others the robots without r hold a team,
+        # as the first check found), and none if all of those together end by t_fail.
+        if work <= t_fail:  # all the work ends by then, whatever needs r
+            continue
+        usable = [t for t in problem.tasks if _useful(problem, r, t.id)]
+        if sum(t.duration for t in usable) <= t_fail:
+            continue
         needed = [
-            t for t in problem.tasks
+            t for t in usable
             if has_team(problem, t.id, lasting(est[t.id] + t.duration, without=r)) is False
         ]
         load = sum(t.duration for t in needed)

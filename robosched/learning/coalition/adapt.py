@@ -16,6 +16,14 @@ robot free; the re-planning job is handed to it as an equivalent *shifted* probl
   a re-planned successor of a kept task waits for the busy task;
 * failure times shifted by the release time.
 
+The rollout is bounded (``time_limit``, :data:`REPLAN_S` by default): a re-plan is for a
+cell that is waiting. Past it, the rows the policy started by then (the core hands them
+back, precedence-closed) are kept, and the greedy list scheduler
+(:func:`~robosched.analysis.coalition.greedy`: each task, in precedence order, the team
+finishing it earliest) completes the rest after them; the message says how many tasks
+the policy placed. At fleet scale (a 100-robot, 1,000-task plan re-planned from its first
+quarter on) the rollout places a few dozen tasks in that time.
+
 The shifted schedule, moved back and joined with the kept rows, is checked by the
 validator on the problem with the failure added; should it fail (a robot that failed
 *before* the release time can still do zero-duration work in the shifted problem), the
@@ -28,9 +36,14 @@ import time
 from dataclasses import replace
 
 from robosched.analysis.coalition import objective_value
+from robosched.learning.coalition import policy  # torch with the module: imported before a re-plan's clock
 from robosched.problems.coalition import CoalitionProblem, CoalitionRobot, CoalitionTask, RobotFailure
 from robosched.problems.schedule import Assignment, Schedule
 from robosched.result import Result, Status, TracePoint
+
+#: Seconds the DBGM rollout of a re-plan may take by default before the greedy list
+#: scheduler completes what it placed.
+REPLAN_S = 0.3
 
 
 def _fresh(prefix: str, taken: set[str]) -> str:
@@ -94,6 +107,25 @@ def shifted_problem(
     return shifted, frozenset(t.id for t in busy_tasks)
 
 
+def _complete(
+    problem: CoalitionProblem, frozen: dict[str, tuple[tuple[str, ...], int]], rows: list[Assignment],
+    release: int, total: int,
+) -> tuple[list[Assignment] | None, str]:
+    """The rollout's ``rows`` (it timed out) and the greedy list scheduler's rows for the
+    re-planned tasks it did not reach, after them; ``None`` where greedy finds no team."""
+    from robosched.analysis.coalition import greedy
+
+    fixed = {**frozen, **{a.task: (tuple(a.robots), a.start) for a in rows}}
+    got = greedy(problem, fixed=fixed, release=release)
+    if got is None:
+        return None, f"the dbgm rollout ran out of time after {len(rows)} of {total} tasks and greedy found no team"
+    teams, starts = got
+    dur = {t.id: t.duration for t in problem.tasks}
+    rest = [Assignment(t, tuple(teams[t]), starts[t], starts[t] + dur[t]) for t in teams if t not in fixed]
+    return rows + rest, (f"the dbgm rollout placed {len(rows)} of {total} re-planned tasks in its time; "
+                         "the greedy list scheduler placed the rest after them")
+
+
 def replan(
     problem: CoalitionProblem,
     frozen: dict[str, tuple[tuple[str, ...], int]],
@@ -105,9 +137,11 @@ def replan(
     subteams: str | None = None,
     checkpoint: str | None = None,
     label: str = "adapt:dbgm",
+    time_limit: float | None = None,
 ) -> Result:
-    """The DBGM re-plan of ``replanned`` after ``release`` on ``problem`` (failure added)."""
-    from robosched.learning.coalition import policy
+    """The DBGM re-plan of ``replanned`` after ``release`` on ``problem`` (failure added);
+    the rollout stops after ``time_limit`` seconds (:data:`REPLAN_S` if ``None``) and the
+    greedy list scheduler completes it (see the module docstring)."""
     from robosched.learning.coalition.rollout import rollout
     from robosched.validate import validate
 
@@ -123,22 +157,30 @@ def replan(
     if replanned:
         model, _ = policy.load_model(checkpoint)
         shifted, busy = shifted_problem(problem, frozen, replanned, release)
+        deadline = t0 + (REPLAN_S if time_limit is None else time_limit)
         out, stats = rollout(shifted, model, matching=matching, subteams=subteams,
-                             capabilities=problem.capabilities, forced=busy)
-        if out.schedule is not None:
+                             capabilities=problem.capabilities, forced=busy, deadline=deadline)
+        placed = out.schedule if out.schedule is not None else out.partial if out.timed_out else None
+        if placed is not None:
             rows = [
                 Assignment(a.task, a.robots, a.start + release, a.end + release)
-                for a in out.schedule.assignments if a.task not in busy
+                for a in placed.assignments if a.task not in busy
             ]
-            schedule = Schedule(tuple(sorted(kept + rows, key=lambda a: (a.start, a.task))))
-            if validate(problem, schedule):
-                schedule, message = None, "the dbgm re-plan broke a constraint of the kept part"
+            if out.schedule is None and not rows and hint is not None:  # greedy from the same state: the hint
+                rows, message = None, f"the dbgm rollout placed none of {len(replanned)} re-planned tasks in its time"
+            elif out.schedule is None:
+                rows, message = _complete(problem, frozen, rows, release, len(replanned))
+            if rows is not None:
+                schedule = Schedule(tuple(sorted(kept + rows, key=lambda a: (a.start, a.task))))
+                if validate(problem, schedule):
+                    schedule, message = None, "the dbgm re-plan broke a constraint of the kept part"
         else:
             message = out.message
     else:
         schedule = Schedule(tuple(sorted(kept, key=lambda a: (a.start, a.task))))
     elapsed = time.perf_counter() - t0
-    metrics = {"matching": matching, "subteams": subteams, "replan_s": elapsed}
+    metrics = {"matching": matching, "subteams": subteams, "replan_s": elapsed,
+               "rollout_limit_s": REPLAN_S if time_limit is None else time_limit}
     if stats is not None:
         metrics.update(decisions=stats.decisions, pairs_scored=stats.pairs_scored)
     if schedule is None and hint is not None:
