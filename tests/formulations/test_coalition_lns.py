@@ -15,7 +15,7 @@ from robosched.analysis.coalition_bounds import objective_lower_bound
 from robosched.errors import InputError
 from robosched.formulations import coalition_teams
 from robosched.formulations.cpsat.coalition_lns import improve
-from robosched.formulations.cpsat.coalition_lns.construct import _earliest, serial
+from robosched.formulations.cpsat.coalition_lns.construct import _earliest, improve_serial, serial
 from robosched.formulations.cpsat.coalition_lns.teams import Offers
 from robosched.formulations.cpsat.coalition_lns.view import CoalitionIndex, Incumbent
 from robosched.generators.coalition import random_instance, scaling_instance
@@ -142,6 +142,18 @@ def test_the_serial_schedule_is_valid_and_reaches_the_least_resource_cost(seed: 
     # without failures every task can take its cheapest team: the bound's resource cost
     assert out.objective == pytest.approx(objective_lower_bound(p).parts["resource_cost"])
     assert serial(inc, Offers(p), deadline=time.perf_counter() - 1) is None
+
+
+@pytest.mark.parametrize("objective", ["weighted", "makespan"])
+def test_forward_backward_passes_are_valid_and_never_worse_than_the_first(objective: str) -> None:
+    p = scaling_instance(np.random.default_rng(5), 12, 40, 3, "fb")
+    p = CoalitionProblem(p.capabilities, p.robots, p.tasks, p.precedence, p.max_team_size, p.failures,
+                         objective, 0.25, p.name)  # type: ignore[arg-type]
+    inc = Incumbent.from_schedule(CoalitionIndex.of(p), solve(p, "grp", time_limit=5, threads=1).schedule)
+    first, best = serial(inc, Offers(p)), improve_serial(inc, Offers(p))
+    assert first is not None and best is not None
+    a, b = Incumbent.of(inc.index, *first), Incumbent.of(inc.index, *best)
+    assert validate(p, b.schedule()) == [] and b.main <= a.main
 
 # ---------------------------------------------------------------- restricted full models
 @pytest.fixture()

@@ -1,10 +1,16 @@
 """The anytime loop of the coalition decomposition: propose a neighbourhood, re-optimise
 it by a CP-SAT sub-model, keep the result when it validates and is not worse.
 
-Before the loop, once: the serial schedule of :mod:`.construct` (the start's order, each
-task on the offered team that adds least to the objective), kept when its key is not
-worse. Why first: small neighbourhoods cannot trade the many teams a list schedule took
-for cheaper ones, and on the fleet presets this one pass is most of the gain.
+Before the loop, once, where the objective prices resource cost: the forward-backward
+serial schedules of :mod:`.construct` (each task on the offered team that adds least to
+the objective), the best kept when its key is not worse, within :data:`SERIAL_SHARE` of
+the limit. Why first: small neighbourhoods cannot trade the many teams a list schedule
+took for cheaper ones, and on the fleet presets these passes are most of the gain. Why
+not for the makespan alone: on offered teams a serial pass waits for a few team
+combinations where a list scheduler takes whichever robots are free, and comes out worse
+than the start at 100 robots. Above :data:`SERIAL_FULL_TASKS` tasks the passes read a
+lean offer (:data:`SERIAL_LEAN_K` cheapest teams, none around the other robots): the full
+one's search alone would take a large share of the limit at 200 robots.
 
 Why a loop over sub-models: see :mod:`.submodel`. The incumbent's key is the instance's
 own objective as an integer, then the sum of ends (:class:`.view.Incumbent`): a
@@ -26,7 +32,7 @@ from dataclasses import dataclass, field
 from robosched import progress
 from robosched.analysis.coalition import left_shift
 from robosched.errors import InputError
-from robosched.formulations.cpsat.coalition_lns.construct import serial
+from robosched.formulations.cpsat.coalition_lns.construct import improve_serial
 from robosched.formulations.cpsat.coalition_lns.neighbourhoods import KINDS, PROPOSERS, Cheapest, Neighbourhood
 from robosched.formulations.cpsat.coalition_lns.submodel import SubSolution, solve_neighbourhood
 from robosched.formulations.cpsat.coalition_lns.teams import Offers
@@ -43,6 +49,11 @@ MAX_SIZE = 300
 SUB_LIMIT_S = 0.5
 #: no sub-model is started with less time than this left
 MIN_SUB_S = 0.05
+#: the most of the limit the serial passes take, the largest instance (tasks) on the
+#: search's own offers, and the cheapest teams of the lean offer above it
+SERIAL_SHARE = 0.3
+SERIAL_FULL_TASKS = 600
+SERIAL_LEAN_K = 8
 #: what an outcome scores for its kind: a lower objective, earlier ends only, nothing
 SCORE_BETTER, SCORE_ENDS = 1.0, 0.3
 
@@ -190,10 +201,13 @@ def improve(
                      Cheapest(Offers(problem)), clock, target)
     search.take(inc.teams, inc.starts)
     deadline = t0 + float(time_limit)
-    listed = serial(search.inc, search.cheap.offers, deadline)  # the objective's own greedy, once
-    before = search.inc.main
-    taken = listed is not None and search.take(*listed)
-    out.by_kind["serial"] = [1, int(taken), int(search.inc.main < before)]
+    if index.scale.rc:  # the objective's own greedy, once (module docstring)
+        offers = (search.cheap.offers if len(problem.tasks) <= SERIAL_FULL_TASKS
+                  else Offers(problem, k=SERIAL_LEAN_K, around=False))
+        listed = improve_serial(search.inc, offers, min(deadline, t0 + SERIAL_SHARE * float(time_limit)))
+        before = search.inc.main
+        taken = listed is not None and search.take(*listed)
+        out.by_kind["serial"] = [1, int(taken), int(search.inc.main < before)]
     while True:
         if search.target is not None and search.inc.main <= search.target:
             out.stopped = "bound"

@@ -33,6 +33,9 @@ class Offers:
 
     problem: CoalitionProblem
     cache: dict[tuple[int, int], tuple[Team, ...]] = field(default_factory=dict)
+    #: the cheapest teams searched per requirement, and whether teams around the robots they leave out come on top
+    k: int = OFFER_K
+    around: bool = AROUND
 
     def of(self, task: str) -> tuple[Team, ...]:
         """The kept offer of ``task``'s requirement, cheapest first (excess, size, robot order)."""
@@ -40,7 +43,7 @@ class Offers:
 
         key = self.problem._requirement(task)
         if key not in self.cache:
-            teams = offer_teams(self.problem, task, (r.id for r in self.problem.robots), k=OFFER_K, around=AROUND)
+            teams = offer_teams(self.problem, task, (r.id for r in self.problem.robots), k=self.k, around=self.around)
             need = self.problem.task(task).payload
             pay = {r.id: r.payload for r in self.problem.robots}
             self.cache[key] = tuple(sorted(teams, key=lambda t: (sum(pay[r] for r in t) - need, len(t))))
