@@ -33,11 +33,13 @@ def train_coalition(
     from robosched.errors import InputError
     from robosched.generators import coalition as gen
     from robosched.learning.coalition.experts import expert_dataset
+    from robosched.learning.coalition.objectives import MIX_SUFFIX
     from robosched.learning.coalition.train import TrainSettings, train
 
     presets = [p.strip() for p in preset.split(",") if p.strip()]
     known = gen.presets()
-    unknown = [p for p in presets if p not in known]
+    # a "-mix" preset is its base preset's instances asked for every objective in turn
+    unknown = [p for p in presets if p.removesuffix(MIX_SUFFIX) not in known]
     if not presets or unknown:
         raise InputError("--preset", f"unknown coalition preset {(unknown or [preset])[0]!r} (known: {', '.join(known)})")
     count = experts.instances
@@ -91,12 +93,23 @@ def register(group: typer.Typer) -> None:
         ),
         preset: str = typer.Option(
             "6r-18t", "--preset",
-            help="Generator preset(s) of the training instances, comma-separated (--instances of each).",
+            help="Generator preset(s) of the training instances, comma-separated (--instances of each); "
+            "PRESET-mix asks each instance for makespan, resource_cost and weighted in turn (one checkpoint for "
+            "every objective).",
         ),
         wait: bool = typer.Option(
             False, "--wait/--no-wait",
             help="--wait lets busy robots and subteams compete, so the policy may keep a robot free for a task "
             "(as CP-SAT does); --no-wait (the default, the shipped checkpoint's) is the paper's non-delay rollout.",
+        ),
+        both: bool = typer.Option(
+            False, "--both/--no-both",
+            help="With --wait, each expert also gives its non-delay decision times (a waiting network rolls out "
+            "both ways and keeps the better schedule).",
+        ),
+        subteams: str = typer.Option(
+            "needed", "--subteams",
+            help="Which teams compete in the training decision times: needed (the paper's rule) or always.",
         ),
         dagger_rounds: int = typer.Option(
             3, "--dagger-rounds", min=0,
@@ -111,6 +124,6 @@ def register(group: typer.Typer) -> None:
         """
         train_coalition(
             Experts(instances, seed, cache, expert_time, jobs_option(jobs, workers), cluster), epochs, out, lr=lr,
-            preset=preset, lam=lam, wait=wait, dagger_rounds=dagger_rounds,
+            preset=preset, lam=lam, wait=wait, both=both, subteams=subteams, dagger_rounds=dagger_rounds,
             dagger_states=dagger_states, dagger_epochs=dagger_epochs,
         )

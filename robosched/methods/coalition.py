@@ -12,7 +12,7 @@ CHECKPOINT = Option("checkpoint", "path", None, "a DBGM checkpoint file (default
 DBGM_OPTIONS = (
     Option("matching", "str", "greedy", "how robots are matched to tasks per decision time",
            choices=("greedy", "hungarian")),
-    Option("subteams", "str", "needed", "when subteams are formed", choices=("needed", "always")),
+    Option("subteams", "str", "always", "when subteams compete (needed: the paper's rule)", choices=("needed", "always")),
     CHECKPOINT,
     Option("portfolio", "bool", False, "run every matching and subteam variant, keep the best"),
     Option("samples", "int", "auto", "noisy rollouts added, the best kept (auto: about 600 task placements)",

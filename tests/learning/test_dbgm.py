@@ -208,8 +208,9 @@ def test_shipped_checkpoint_records_settings_and_validation() -> None:
 
 def test_dbgm_cpsat_never_worse_and_traces_both_stages() -> None:
     p = generate("coalition", "6r-18t", 1, seed=7)[0]
-    first = solve(p, "dbgm")
-    both = solve(p, "dbgm+cpsat", time_limit=3, threads=1)
+    # one rollout (never cut short): the default search stops at dbgm+cpsat's share of the limit
+    first = solve(p, "dbgm", samples=0)
+    both = solve(p, "dbgm+cpsat", time_limit=5, threads=1, samples=0)
     assert both.status.has_schedule and validate(p, both.schedule) == []
     assert both.objective <= first.objective + 1e-9
     stages = [x.stage for x in both.trace]

@@ -63,9 +63,10 @@ def visited_states(
 def _label(expert_time: float, state: State) -> dict | None:
     """Worker: CP-SAT's completion of ``state`` (a schedule dict), or ``None``."""
     from robosched.formulations.coalition_adapt import continue_plan
+    from robosched.learning.coalition.objectives import expert_problem
 
-    result = continue_plan(
-        state.problem, state.frozen, state.time, hint=state.policy_schedule,
+    result = continue_plan(  # tie-broken like the experts (compact completions to imitate)
+        expert_problem(state.problem), state.frozen, state.time, hint=state.policy_schedule,
         time_limit=8.0 * expert_time, threads=1, seed=0, max_deterministic_time=float(expert_time),
     )
     return None if result.schedule is None else result.schedule.to_dict()

@@ -6,7 +6,8 @@
   and itself;
 * ``Phi`` (robot / subteam embedding): one linear layer over the team features
   (capabilities, payload, size, availability, time to failure);
-* ``psi`` (Q-network): two linear layers with a ReLU on ``[h_r || h_t || excess]``.
+* ``psi`` (Q-network): two linear layers with a ReLU on ``[h_r || h_t || excess]`` (the
+  pair features: excess payload and its regret, see :mod:`~robosched.learning.coalition.state`).
 
 No weight depends on the number of tasks, robots or teams. Plain PyTorch: a batch of
 decision times is one big graph (:func:`collate`), so the rollout's single step and a
@@ -22,7 +23,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from robosched.learning.coalition.state import TASK_FEATURES, TEAM_FEATURES, Decision
+from robosched.learning.coalition.state import PAIR_FEATURES, TASK_FEATURES, TEAM_FEATURES, Decision
 
 HIDDEN = 32
 
@@ -60,7 +61,7 @@ def collate(decisions: Sequence[Decision]) -> Batch:
         torch.from_numpy(np.concatenate(dsts)),
         torch.from_numpy(np.concatenate(teams)),
         torch.from_numpy(np.concatenate(task_of)),
-        torch.from_numpy(np.concatenate(excess))[:, None],
+        torch.from_numpy(np.concatenate(excess)),
         counts,
         torch.from_numpy(np.repeat(np.arange(len(decisions)), [len(d.x) for d in decisions])),
         torch.from_numpy(np.repeat(np.arange(len(decisions)), counts)),
@@ -112,7 +113,7 @@ class DBGMNet(nn.Module):
         self.gat1 = GATLayer(TASK_FEATURES, hidden)
         self.gat2 = GATLayer(hidden, hidden)
         self.phi = nn.Linear(TEAM_FEATURES, hidden)
-        self.q1 = nn.Linear((4 if context else 2) * hidden + 1, hidden)
+        self.q1 = nn.Linear((4 if context else 2) * hidden + PAIR_FEATURES, hidden)
         self.q2 = nn.Linear(hidden, 1)
 
     def forward(self, b: Batch) -> torch.Tensor:
@@ -130,45 +131,75 @@ class DBGMNet(nn.Module):
         return self.q2(torch.relu(self.q1(z))).squeeze(-1)
 
 
+@dataclass(frozen=True)
+class Graph:
+    """The task graph's edges sorted by destination, for segment reductions
+    (``np.*.reduceat`` over ``starts``): every node has a self-loop, so no segment is
+    empty. Sparse, so a decision costs O(edges), not O(tasks^2): at 2,000 tasks a dense
+    attention matrix is 4 million entries per layer and decision."""
+
+    src: np.ndarray
+    dst: np.ndarray
+    starts: np.ndarray
+
+
 class FastScorer:
     """Inference-only numpy copy of a :class:`DBGMNet` (same numbers, far less overhead).
 
     One rollout step scores a few dozen pairs on a graph of tens of tasks, where
-    PyTorch's per-operator overhead dominates; the GAT runs here as dense masked
-    attention over the (static) neighbourhood matrix of the task graph."""
+    PyTorch's per-operator overhead dominates; the GAT runs here as sparse attention
+    over the (static) edges of the task graph (:class:`Graph`)."""
 
     def __init__(self, net: DBGMNet) -> None:
-        sd = {k: v.detach().double().numpy() for k, v in net.state_dict().items()}
+        # float32 like the network itself (a float64 matmul costs several times more here)
+        sd = {k: np.ascontiguousarray(v.detach().float().numpy()) for k, v in net.state_dict().items()}
         self.context = net.context
-        self.layers = [(sd[f"{g}.W.weight"].T, sd[f"{g}.a_src"], sd[f"{g}.a_dst"]) for g in ("gat1", "gat2")]
-        self.phi_w, self.phi_b = sd["phi.weight"].T, sd["phi.bias"]
-        self.q1_w, self.q1_b = sd["q1.weight"].T, sd["q1.bias"]
+        self.layers = [(np.ascontiguousarray(sd[f"{g}.W.weight"].T), sd[f"{g}.a_src"], sd[f"{g}.a_dst"])
+                       for g in ("gat1", "gat2")]
+        hid = net.hidden
+        q1 = sd["q1.weight"].T  # rows: [hr | h_task | pair features | ctx_tasks | ctx_teams]
+        cut = np.cumsum([hid, hid, PAIR_FEATURES, hid])
+        q_team, q_task, q_pair, q_ctx, q_mean = np.split(q1, cut, axis=0)
+        phi_w, phi_b = sd["phi.weight"].T, sd["phi.bias"]
+        # psi's first layer folded into Phi (both linear): team_x @ (phi_w @ q_team) + phi_b @ q_team
+        self.team_w = np.ascontiguousarray(phi_w @ q_team)
+        self.team_b = phi_b @ q_team + sd["q1.bias"]
+        self.task_w, self.pair_w = np.ascontiguousarray(q_task), np.ascontiguousarray(q_pair)
+        self.phi_w, self.phi_b = np.ascontiguousarray(phi_w), phi_b
+        self.ctx_w, self.mean_w = (np.ascontiguousarray(q_ctx), np.ascontiguousarray(q_mean)) if self.context \
+            else (None, None)
         self.q2_w, self.q2_b = sd["q2.weight"][0], float(sd["q2.bias"][0])
 
     @staticmethod
-    def adjacency(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
-        """``adj[i, j]``: node ``i`` attends to node ``j`` (an edge ``j -> i``)."""
-        adj = np.zeros((n, n), dtype=bool)
-        adj[dst, src] = True
-        return adj
+    def adjacency(n: int, src: np.ndarray, dst: np.ndarray) -> Graph:
+        """The :class:`Graph` of ``n`` nodes and edges ``src -> dst`` (node ``dst`` attends
+        to ``src``), self-loops included."""
+        order = np.argsort(dst, kind="stable")
+        s, d = np.asarray(src)[order], np.asarray(dst)[order]
+        starts = np.searchsorted(d, np.arange(n))
+        if n and (len(d) == 0 or not np.array_equal(np.unique(d), np.arange(n))):
+            raise ValueError("every node needs an incoming edge (a self-loop)")
+        return Graph(s, d, starts)
 
-    def __call__(self, d: Decision, adj: np.ndarray) -> np.ndarray:
-        h = d.x.astype(np.float64)
+    def __call__(self, d: Decision, g: Graph) -> np.ndarray:
+        """The rewards of ``d``'s pairs. psi's first layer is applied block by block: the
+        task block on the nodes before the gather, the context blocks once per decision."""
+        h = np.asarray(d.x, dtype=np.float32)
         for W, a_src, a_dst in self.layers:
             wh = h @ W
-            e = (wh @ a_dst)[:, None] + (wh @ a_src)[None, :]
-            e = np.where(e > 0, e, 0.2 * e)
-            e = np.where(adj, e, -np.inf)
-            e -= e.max(axis=1, keepdims=True)
+            e = (wh @ a_dst)[g.dst] + (wh @ a_src)[g.src]
+            e = np.where(e > 0, e, np.float32(0.2) * e)
+            e -= np.maximum.reduceat(e, g.starts)[g.dst]
             w = np.exp(e)
-            out = (w / w.sum(axis=1, keepdims=True)) @ wh
+            out = np.add.reduceat(w[:, None] * wh[g.src], g.starts, axis=0) / np.add.reduceat(w, g.starts)[:, None]
             h = np.where(out > 0, out, np.expm1(np.minimum(out, 0)))
-        hr = d.team_x.astype(np.float64) @ self.phi_w + self.phi_b
-        parts = [hr, h[d.task_of], d.excess.astype(np.float64)[:, None]]
+        team_x = np.asarray(d.team_x, dtype=np.float32)
+        z = team_x @ self.team_w + (h @ self.task_w)[d.task_of] + np.asarray(d.excess, dtype=np.float32) @ self.pair_w
+        bias = self.team_b
         if self.context:
-            waiting = d.x[:, 2] * (1.0 - d.x[:, 1])
+            waiting = np.asarray(d.x[:, 2] * (1.0 - d.x[:, 1]), dtype=np.float32)
             ctx = (waiting @ h) / max(1.0, float(waiting.sum()))
-            parts.append(np.broadcast_to(ctx, (len(hr), len(ctx))))
-            parts.append(np.broadcast_to(hr.mean(axis=0), hr.shape))
-        z = np.concatenate(parts, axis=1) @ self.q1_w + self.q1_b
-        return np.maximum(z, 0.0) @ self.q2_w + self.q2_b
+            hr_mean = team_x.mean(axis=0) @ self.phi_w + self.phi_b
+            bias = bias + ctx @ self.ctx_w + hr_mean @ self.mean_w
+        z += bias
+        return np.maximum(z, 0.0) @ self.q2_w + np.float32(self.q2_b)

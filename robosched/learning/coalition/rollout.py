@@ -61,8 +61,16 @@ MATCHINGS = ("greedy", "hungarian")
 SUBTEAMS = ("needed", "always")
 
 
-def greedy_match(rewards: np.ndarray, pairs: list[tuple[str, tuple[str, ...]]]) -> list[int]:
-    """Algorithm 2's traversal: indices of the chosen pairs, best first."""
+def greedy_match(
+    rewards: np.ndarray, pairs: list[tuple[str, tuple[str, ...]]], busy: np.ndarray | None = None
+) -> list[int]:
+    """Algorithm 2's traversal: indices of the chosen pairs, best first.
+
+    ``busy`` (bool per pair: a member is still busy) is the waiting matching: each task
+    follows its best pair; if that team is busy, or a better pair took one of its robots,
+    the task *waits* for it (no index returned, no robot claimed), so several tasks may
+    wait for one robot and a robot no task ranks first stays free. Without ``busy`` a
+    task whose pair conflicts moves on to its next pair (non-delay)."""
     order = np.argsort(-rewards, kind="stable")
     used_t: set[str] = set()
     used_r: set[str] = set()
@@ -71,11 +79,15 @@ def greedy_match(rewards: np.ndarray, pairs: list[tuple[str, tuple[str, ...]]]) 
         if not np.isfinite(rewards[k]):
             break
         tid, team = pairs[k]
-        if tid in used_t or used_r.intersection(team):
+        if tid in used_t:
             continue
-        out.append(int(k))
+        blocked = used_r.intersection(team)
+        if busy is None and blocked:
+            continue
         used_t.add(tid)
-        used_r.update(team)
+        if busy is None or not (blocked or busy[k]):
+            out.append(int(k))
+            used_r.update(team)
     return out
 
 
@@ -148,6 +160,36 @@ def candidate_pairs(
     return pairs
 
 
+#: robots above which the core offers DBGM only :data:`FLEET_OFFER_K` teams per task
+FLEET_ROBOTS = 20
+#: teams offered per task at fleet scale, cheapest first: at 50 robots and 500 tasks the
+#: 64 of :data:`~robosched.problems.coalition_offers.OFFER_K` make most of a schedule's
+#: time (the searches, then scoring and matching some 3,000 pairs per decision), and the
+#: network rarely ranks a task's 9th-cheapest team first
+FLEET_OFFER_K = 8
+
+
+def fleet_offer_k(problem: CoalitionProblem) -> int:
+    """Teams offered per task: :data:`~robosched.problems.coalition_offers.OFFER_K` (every
+    team on the paper's instances, up to 10 robots) up to :data:`FLEET_ROBOTS` robots,
+    :data:`FLEET_OFFER_K` above."""
+    from robosched.problems.coalition_offers import OFFER_K
+
+    return OFFER_K if len(problem.robots) <= FLEET_ROBOTS else FLEET_OFFER_K
+
+
+class Shared:
+    """What every rollout of one problem with one network shares: the problem's
+    :class:`~robosched.learning.coalition.state.Static` (its caches: team features,
+    covers, least excess), the network's numpy copy and the task graph's adjacency. A
+    sampled search rolls out tens of times; building these once saves most of each."""
+
+    def __init__(self, problem: CoalitionProblem, model: DBGMNet, capabilities: tuple[str, ...] | None = None) -> None:
+        self.static = Static(problem, capabilities)
+        self.scorer = FastScorer(model)
+        self.adj = FastScorer.adjacency(len(self.static.task_ids), self.static.src, self.static.dst)
+
+
 @dataclass
 class RolloutStats:
     decisions: int = 0  # matchings computed
@@ -171,13 +213,16 @@ class DBGMPolicy:
     stats: RolloutStats = field(default_factory=RolloutStats)
     wait: bool | None = None  # None: as the network was trained (``model.waits``)
     deadline: float | None = None  # a time.perf_counter() value: a decision past it raises TimeoutError
+    shared: Shared | None = None  # the per-problem precomputation, reused across rollouts (built if None)
+    offer_k: int | None = None  # teams the core offers per task (None: :func:`fleet_offer_k`); the core reads it
 
     def __post_init__(self) -> None:
         if self.wait is None:
             self.wait = bool(getattr(self.model, "waits", False))
-        self.static = Static(self.problem, self.capabilities)
-        self.scorer = FastScorer(self.model)
-        self.adj = FastScorer.adjacency(len(self.static.task_ids), self.static.src, self.static.dst)
+        if self.offer_k is None:
+            self.offer_k = fleet_offer_k(self.problem)
+        shared = self.shared or Shared(self.problem, self.model, self.capabilities)
+        self.static, self.scorer, self.adj = shared.static, shared.scorer, shared.adj
         self.rng = np.random.default_rng(self.seed)
         self._reset()
 
@@ -237,8 +282,13 @@ class DBGMPolicy:
         if self.noise > 0:
             r = r + self.noise * self.rng.gumbel(size=len(r))
         r = masked_rewards(self.static, dec, r, self.t, self.finish)
-        chosen = greedy_match(r, pairs) if self.matching == "greedy" else hungarian_match(r, pairs)
-        if not chosen:  # cannot happen (offered pairs pass the masks); keep the core going
+        if self.matching == "greedy":
+            busy = np.array([any(self.free_at.get(m, 0.0) > self.t for m in team) for _, team in pairs]) if self.wait \
+                else None
+            chosen = greedy_match(r, pairs, busy)
+        else:
+            chosen = hungarian_match(r, pairs)
+        if not chosen and not self.wait:  # cannot happen (offered pairs pass the masks); keep the core going
             chosen = [0]
         self.stats.decisions += 1
         self.stats.times.append(self.t)
@@ -250,17 +300,23 @@ class DBGMPolicy:
 def rollout(
     problem: CoalitionProblem, model: DBGMNet, *, matching: str = "greedy", subteams: str = "needed",
     capabilities: tuple[str, ...] | None = None, forced: frozenset[str] = frozenset(), noise: float = 0.0,
-    seed: int = 0, wait: bool | None = None, deadline: float | None = None,
+    seed: int = 0, wait: bool | None = None, deadline: float | None = None, shared: Shared | None = None,
 ) -> tuple[CoalitionOutcome, RolloutStats]:
     """The DBGM schedule of ``problem`` (through the coalition event core) and its stats;
     ``noise > 0`` samples: Gumbel noise of that scale on the rewards, seeded by ``seed``;
     ``wait``: whether busy teams compete (``None``: as the network was trained);
     ``deadline`` (a :func:`time.perf_counter` value): the core stops there, and so does a
-    decision being built or scored (no schedule, the core's time-limit message)."""
+    decision being built or scored (no schedule, the core's time-limit message);
+    ``shared``: a :class:`Shared` of this problem and model (rollouts of one search)."""
     policy = DBGMPolicy(problem, model, matching, subteams, capabilities, forced, noise, seed, wait=wait,
-                        deadline=deadline)
+                        deadline=deadline, shared=shared)
+    from robosched.learning.coalition.fleet import applies, fleet_run
+
     try:
-        out = run(problem, policy, name="dbgm", deadline=deadline)
+        if matching == "greedy" and applies(problem, forced, bool(policy.wait)):
+            out = fleet_run(policy, deadline=deadline)
+        else:
+            out = run(problem, policy, name="dbgm", deadline=deadline)
     except TimeoutError:  # inside one decision (1000 tasks: about a second each on two shared cores)
         out = CoalitionOutcome(None, TIME_LIMIT_MESSAGE, timed_out=True)
     return out, policy.stats

@@ -15,8 +15,15 @@ The state is
   single robot or a subteam from ``problem.feasible_teams``; team features: union of
   the members' capabilities, summed payload, size, availability (time until all members
   are free, 0 for offered teams), time until the first member fails (capped) and the
-  share of the waiting tasks the team could do (how much else wants it);
-* one pair feature, the excess payload ``(team payload - task payload) / scale``.
+  share of the waiting tasks the team could do (how much else wants it), then the
+  instance's objective (:func:`~robosched.learning.coalition.objectives.objective_features`:
+  one-hot and cost share, the same for every team, so the Q-network weighs excess payload
+  against time as the instance asks);
+* two pair features, the excess payload ``(team payload - task payload) / scale`` and
+  its *regret*, the excess above the least any team of the task has (among every robot,
+  :meth:`Static.least_excess`): 0 for the task's cheapest team, which is what a cost
+  objective wants each task to get (the excess alone does not say whether a better team
+  exists).
 
 A task not yet released (``release > t``) is neither schedulable nor offered: it has not
 arrived. Without releases (all 0) this changes nothing.
@@ -37,6 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robosched.learning.coalition.objectives import OBJECTIVE_FEATURES, objective_features
 from robosched.problems.coalition import CoalitionProblem
 
 K_MAX = 4  # capability slots; a problem's capability i goes to slot i % K_MAX
@@ -44,7 +52,8 @@ PAYLOAD_SCALE = 20.0  # the paper's payloads are U(2, 20)
 TIME_SCALE = 10.0  # generated durations are U{1..10}
 FAIL_CAP = 5.0  # time to failure, in TIME_SCALE units, is capped here
 TASK_FEATURES = 3 + K_MAX + 4
-TEAM_FEATURES = K_MAX + 5
+TEAM_FEATURES = K_MAX + 5 + OBJECTIVE_FEATURES
+PAIR_FEATURES = 2
 DEADLINE_EVERY = 4096  # candidate pairs between two deadline checks of :meth:`Static.decision`
 Team = tuple[str, ...]
 Pair = tuple[str, Team]  # (task, team)
@@ -59,7 +68,7 @@ class Decision:
     dst: np.ndarray
     team_x: np.ndarray  # (P, TEAM_FEATURES)
     task_of: np.ndarray  # (P,) node index of each candidate's task
-    excess: np.ndarray  # (P,)
+    excess: np.ndarray  # (P, PAIR_FEATURES): excess payload and its regret, scaled
     pairs: list[Pair]
 
 
@@ -102,6 +111,9 @@ class Static:
         self.any_failure = any(math.isfinite(v) for v in self.fail.values())
         self.duration = {t.id: t.duration for t in problem.tasks}
         self.release = {t.id: t.release for t in problem.tasks}
+        self.objective = objective_features(problem)
+        self._least: dict[tuple[frozenset[str], int], int] = {}
+        self._least_arr: np.ndarray | None = None
         self._team_base: dict[Team, np.ndarray] = {}
         self._covers: dict[Team, np.ndarray] = {}
         self._task_teams: dict[str, Sequence[Team] | None] = {}  # None: too many, offered lazily
@@ -130,6 +142,20 @@ class Static:
             v = self._singles[tid] = [r.id for r in self.problem.robots if need <= r.capabilities and r.payload >= w]
         return v
 
+    def least_excess(self, tid: str) -> int:
+        """The least excess payload of any team for ``tid`` among all robots (cached per
+        requirement; a bounded search, see :func:`~robosched.problems.coalition_offers.offer_search`:
+        0 when it found none)."""
+        need, w = self.need[tid]
+        key = (need, w)
+        v = self._least.get(key)
+        if v is None:
+            from robosched.problems.coalition_offers import offer_search
+
+            offer = offer_search(self.problem, tid, self.payload, k=1, around=False)
+            v = self._least[key] = (offer.payloads[0] - w) if offer.payloads else 0
+        return v
+
     def cap_vector(self, caps: Iterable[str]) -> np.ndarray:
         v = np.zeros(K_MAX, dtype=np.float32)
         for c in caps:
@@ -145,8 +171,15 @@ class Static:
             v[:K_MAX] = self.cap_vector(set().union(*(self.robot_caps[r] for r in team)))
             v[K_MAX] = sum(self.payload[r] for r in team) / PAYLOAD_SCALE
             v[K_MAX + 1] = len(team)
+            v[K_MAX + 5:] = self.objective
             self._team_base[team] = v
         return v
+
+    def least_array(self) -> np.ndarray:
+        """:meth:`least_excess` of every task, in task order (computed once)."""
+        if self._least_arr is None:
+            self._least_arr = np.array([self.least_excess(tid) for tid in self.task_ids], dtype=np.float64)
+        return self._least_arr
 
     def covers(self, team: Team) -> np.ndarray:
         """Over the tasks: whether ``team`` has their capabilities and payload."""
@@ -200,25 +233,37 @@ class Static:
                 and self.release[tid] <= t
                 and all(p in finish and finish[p] <= t for p in self.preds[tid])
             )
+        return self.with_pairs(x, t, free_at, pairs, deadline)
+
+    def with_pairs(
+        self, x: np.ndarray, t: float, free_at: dict[str, float], pairs: list[Pair], deadline: float | None = None,
+    ) -> Decision:
+        """The :class:`Decision` of task features ``x`` (as :meth:`decision` builds them) and
+        ``pairs``: the team and pair features, once per distinct team and then gathered."""
         waiting = x[:, 2] * (1.0 - x[:, 1])
         n_waiting = max(1.0, float(waiting.sum()))
-        team_x = np.zeros((len(pairs), TEAM_FEATURES), dtype=np.float32)
-        task_of = np.zeros(len(pairs), dtype=np.int64)
-        excess = np.zeros(len(pairs), dtype=np.float32)
-        share: dict[Team, float] = {}  # per team, once: a team has a pair per task it may do
+        # per distinct team once (a team has a pair per task it may do), then gathered
+        slot: dict[Team, int] = {}
+        team_of = np.empty(len(pairs), dtype=np.int64)
+        task_of = np.empty(len(pairs), dtype=np.int64)
         for k, (tid, team) in enumerate(pairs):
             if k % DEADLINE_EVERY == DEADLINE_EVERY - 1 and deadline is not None and time.perf_counter() >= deadline:
                 raise TimeoutError("the time limit passed while a DBGM decision was built")
-            team_x[k] = self.team_base(team)
-            team_x[k, K_MAX + 2] = max(0.0, max(free_at.get(r, 0.0) for r in team) - t) / TIME_SCALE
-            to_fail = min(self.fail[r] for r in team) - t
-            team_x[k, K_MAX + 3] = min(FAIL_CAP, to_fail / TIME_SCALE)
-            wanted = share.get(team)
-            if wanted is None:
-                wanted = share[team] = float(self.covers(team) @ waiting) / n_waiting
-            team_x[k, K_MAX + 4] = wanted
+            j = slot.get(team)
+            if j is None:
+                j = slot[team] = len(slot)
+            team_of[k] = j
             task_of[k] = self.index[tid]
-            excess[k] = (sum(self.payload[r] for r in team) - self.need[tid][1]) / PAYLOAD_SCALE
+        teams = list(slot)
+        rows = np.array([self.team_base(team) for team in teams], dtype=np.float32).reshape(len(teams), TEAM_FEATURES)
+        rows[:, K_MAX + 2] = [max(0.0, max(free_at.get(r, 0.0) for r in team) - t) / TIME_SCALE for team in teams]
+        rows[:, K_MAX + 3] = [min(FAIL_CAP, (min(self.fail[r] for r in team) - t) / TIME_SCALE) for team in teams]
+        if teams:
+            rows[:, K_MAX + 4] = np.array([self.covers(team) for team in teams]) @ waiting / n_waiting
+        team_x = rows[team_of]
+        over = np.array([sum(self.payload[r] for r in team) for team in teams], dtype=np.float64)[team_of]
+        over -= self._need_w[task_of]
+        excess = (np.stack([over, over - self.least_array()[task_of]], axis=1) / PAYLOAD_SCALE).astype(np.float32)
         return Decision(x, self.src, self.dst, team_x, task_of, excess, list(pairs))
 
     def offered(self, t: float, started: dict[str, float], finish: dict[str, float], free_at: dict[str, float]) -> list[Pair]:

@@ -38,7 +38,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -48,13 +48,14 @@ import torch
 from robosched.learning import checkpoint_io, expert_cache, imitation
 from robosched.learning.coalition.experts import CoalitionExpert
 from robosched.learning.coalition.network import HIDDEN, DBGMNet, collate
+from robosched.learning.coalition.objectives import coverage
 from robosched.learning.coalition.state import Decision, Static
 from robosched.learning.settings import MAX_HIDDEN
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Schedule
 
 CHECKPOINT_FORMAT = "robosched-coalition-dbgm"
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2  # 2: the objective among the team features, ``extra.objectives`` recorded
 
 
 @dataclass
@@ -74,6 +75,7 @@ class TrainSettings:
     subteams: str = "needed"
     teacher: str = "expert"  # "core": the expert re-timed through the event core (see retimed; wait=False only)
     wait: bool = False  # True: busy teams compete and a policy may wait (see rollout); False: non-delay, the paper's
+    both: bool = False  # with wait: each expert also gives its non-delay samples (a waiting network rolls out both ways)
     dagger_rounds: int = 0  # rounds of DAgger after imitation (see robosched.learning.coalition.dagger)
     dagger_states: int = 4  # decision times labelled per training instance and round
     dagger_epochs: int = 15  # epochs per round, from the best weights so far
@@ -175,8 +177,8 @@ def decompose(
             continue
         pairs = candidate_pairs(static, t, offered, s.subteams, s.wait, started, finish, free_at)
         chosen = [(rows[i].task, teams[i]) for i in idx]
-        if s.wait:  # a ready task whose expert team is still busy waits for it: reserve it
-            waiting = set(static.reservable(t, started, finish, free_at))
+        if s.wait:  # a ready task whose expert team is busy, or taken by a start at t, waits for it
+            waiting = set(static.reservable(t, started, finish, free_at)) | set(offered)
             chosen += [
                 (a.task, teams[i]) for i, a in enumerate(rows) if a.start > t and (a.task, teams[i]) in waiting
             ]
@@ -191,6 +193,14 @@ def decompose(
             expert[pos[p]] = True
             target[pos[p]] = expert_target(static, p[0], p[1], s.beta)
         out.append(Sample(dec, expert, target))
+    return out
+
+
+def both_ways(problem: CoalitionProblem, schedule: Schedule, s: TrainSettings, **kw: Any) -> list[Sample]:
+    """:func:`decompose`, and with ``s.both`` (and ``s.wait``) the non-delay samples too."""
+    out = decompose(problem, schedule, s, **kw)
+    if s.wait and s.both:
+        out += decompose(problem, schedule, replace(s, wait=False), **kw)
     return out
 
 
@@ -221,24 +231,33 @@ def imitation_loss(r: torch.Tensor, samples: Sequence[Sample], s: TrainSettings)
 
 
 def evaluate(model: DBGMNet, experts: Sequence[CoalitionExpert], s: TrainSettings) -> dict[str, float]:
-    """Rollouts on ``experts``' problems: objective / CP-SAT objective, share within 5%."""
+    """Greedy rollouts on ``experts``' problems (a waiting network's best of waiting and
+    non-delay, as :func:`~robosched.learning.coalition.policy.rollout_plan` uses it):
+    objective / CP-SAT objective, share within 5%, and each objective's mean."""
     from robosched.analysis.coalition import objective_value
     from robosched.learning.coalition.rollout import rollout
 
     model.eval()
     ratios = []
+    by_objective: dict[str, list[float]] = {}
+    modes = (True, False) if model.waits else (False,)  # a waiting network is used in both modes
     for e in experts:
-        out, _ = rollout(e.problem, model, matching=s.matching, subteams=s.subteams)
-        if out.schedule is None:
-            ratios.append(float("inf"))
-            continue
-        ratios.append(objective_value(e.problem, out.schedule) / max(1e-9, e.objective))
+        ratio = float("inf")
+        for wait in modes:
+            out, _ = rollout(e.problem, model, matching=s.matching, subteams=s.subteams, wait=wait)
+            if out.schedule is not None:
+                ratio = min(ratio, objective_value(e.problem, out.schedule) / max(1e-9, e.objective))
+        ratios.append(ratio)
+        by_objective.setdefault(e.problem.objective, []).append(ratio)
     model.train()
     arr = np.asarray(ratios)
-    return {
+    row = {
         "val_ratio": float(arr.mean()) if len(arr) else float("nan"),
         "val_within5": float((arr <= 1.05 + 1e-9).mean()) if len(arr) else float("nan"),
     }
+    if len(by_objective) > 1:  # a mixed validation set: each objective's mean too
+        row.update({f"val_ratio_{k}": float(np.mean(v)) for k, v in sorted(by_objective.items())})
+    return row
 
 
 def save(path: str | os.PathLike[str], model: DBGMNet, s: TrainSettings, history: list[dict]) -> None:
@@ -286,12 +305,13 @@ def train(
     rng, val, fit_on = imitation.begin(experts, s)
     samples: list[Sample] = []
     for e in fit_on:
-        samples += decompose(e.problem, e.schedule, s)
+        samples += both_ways(e.problem, e.schedule, s)
     if not samples:
         raise ValueError("the experts give no decision time to learn from")
     model = DBGMNet(hidden=s.hidden, context=s.context, waits=s.wait)
     curve = Path(out).with_suffix(".png")
-    s.extra = {**s.extra, "train_instances": len(fit_on), "val_instances": len(val), "train_states": len(samples)}
+    s.extra = {**s.extra, "train_instances": len(fit_on), "val_instances": len(val), "train_states": len(samples),
+               "objectives": coverage(e.problem for e in experts)}
 
     def step(chunk: list[Sample]) -> tuple[torch.Tensor, dict[str, float]]:
         r = model(collate([x.decision for x in chunk]))
@@ -323,7 +343,7 @@ def train(
 
         def samples_of(state: dagger.State, completion: Schedule) -> list[Sample]:
             prefix = {t: st for t, (_, st) in state.frozen.items()}
-            return decompose(state.problem, completion, s, prefix=prefix, since=state.time)
+            return both_ways(state.problem, completion, s, prefix=prefix, since=state.time)
 
         history, best_row = imitation.run_dagger(
             samples, model, spec, s, kind=dagger, on=fit_on, samples_of=samples_of,

@@ -1,0 +1,218 @@
+"""DBGM's own event loop for fleets: the same decisions as the core's, without its per-pick offers.
+
+Why: at fleet scale (50-200 robots, 500-2,000 tasks) the coalition event core
+(:func:`robosched.heuristics.coalition_list.run`) spends most of a DBGM schedule outside
+the policy: it offers every ready task its cheapest teams among the robots free *now*
+and searches again after every pick that took one of them, although DBGM decides a
+whole matching per decision time. This loop keeps DBGM's decision (the candidates, the
+state, the network, the greedy matching) and replaces the offers:
+
+* per requirement (capabilities, payload) the :data:`GLOBAL_K` cheapest teams among all
+  robots are searched once (:func:`~robosched.problems.coalition_offers.offer_search`)
+  and kept as a teams x robots matrix; at a decision time a task's candidates are those
+  of them whose members are all free, the :data:`~robosched.learning.coalition.rollout.FLEET_OFFER_K`
+  cheapest first;
+* only a requirement none of whose kept teams is free is searched among the free robots
+  (bounded like every offer search; a search that finds nothing leaves the task for a
+  later decision time, as the core does);
+* a decision time matches once, starts every matched pair, and matches again while a
+  ready task has a team among the robots left (non-delay, as the core).
+
+It runs where the core's extra cases cannot arise: no robot fails, no task is forced
+(adaptation), no waiting (see :func:`applies`); elsewhere the rollout uses the core. Its
+schedule goes through the same validation as every heuristic's (``heuristic_result``).
+"""
+
+from __future__ import annotations
+
+import heapq
+import time
+from typing import Any
+
+import numpy as np
+
+from robosched.heuristics.coalition_list import CoalitionOutcome
+from robosched.heuristics.common import TIME_LIMIT_MESSAGE
+from robosched.learning.coalition.state import Pair, Team
+from robosched.problems.coalition import CoalitionProblem
+from robosched.problems.schedule import Assignment, Schedule
+
+#: teams kept per requirement from one search among all robots (filtered per decision time)
+GLOBAL_K = 32
+
+
+def applies(problem: CoalitionProblem, forced: frozenset[str], wait: bool) -> bool:
+    """Whether :func:`fleet_run` may replace the core: fleet size (more robots than
+    :data:`~robosched.learning.coalition.rollout.FLEET_ROBOTS`), no failures, nothing
+    forced, no waiting."""
+    from robosched.learning.coalition.rollout import FLEET_ROBOTS
+
+    return (
+        len(problem.robots) > FLEET_ROBOTS and not forced and not wait
+        and all(problem.failure_time(r.id) is None for r in problem.robots)
+    )
+
+
+class _Offers:
+    """Candidate teams per requirement: the kept cheapest teams filtered to the free robots,
+    a search among the free robots when none of them is free."""
+
+    def __init__(self, problem: CoalitionProblem, k: int) -> None:
+        self.problem, self.k = problem, k
+        self.ids = [r.id for r in problem.robots]
+        self.pos = {r: i for i, r in enumerate(self.ids)}
+        self.kept: dict[Any, tuple[list[Team], np.ndarray]] = {}
+        self.searches = 0
+        self.masks = [int(m) for m in problem._robot_masks]
+        self.payloads = np.asarray(problem._robot_payloads, dtype=np.int64)
+        self.size = problem.max_team_size
+        self._free_key: bytes | None = None
+        self._free_caps = 0
+        self._free_top = 0
+
+    def may_cover(self, req: Any, free: np.ndarray) -> bool:
+        """A necessary condition for a team among the ``free`` robots: together they have
+        every capability, and the ``max_team_size`` strongest carry the payload. Most
+        searches among the few robots free at a decision time would find nothing; this
+        rules them out at no cost."""
+        key = free.tobytes()
+        if key != self._free_key:
+            idx = np.flatnonzero(free)
+            caps = 0
+            for i in idx:
+                caps |= self.masks[i]
+            self._free_key, self._free_caps = key, caps
+            self._free_top = int(np.sort(self.payloads[idx])[::-1][: self.size].sum()) if len(idx) else 0
+        need_mask, need = req
+        return need_mask & ~self._free_caps == 0 and self._free_top >= need
+
+    def teams(self, tid: str, req: Any, free: np.ndarray) -> list[Team]:
+        """Up to ``k`` teams for ``tid`` (requirement ``req``) whose members are all ``free``."""
+        from robosched.problems.coalition_offers import offer_search
+
+        got = self.kept.get(req)
+        if got is None:
+            offer = offer_search(self.problem, tid, self.ids, k=GLOBAL_K, around=True)
+            self.searches += 1
+            teams = list(offer.teams)
+            member = np.zeros((len(teams), len(self.ids)), dtype=bool)
+            for i, team in enumerate(teams):
+                member[i, [self.pos[r] for r in team]] = True
+            got = self.kept[req] = (teams, member)
+        teams, member = got
+        if teams:
+            ok = np.flatnonzero(~(member & ~free).any(axis=1))
+            if len(ok):
+                return [teams[i] for i in ok[: self.k]]
+        if not self.may_cover(req, free):
+            return []
+        pool = [self.ids[i] for i in np.flatnonzero(free)]
+        self.searches += 1
+        return list(offer_search(self.problem, tid, pool, k=self.k, around=False).teams)
+
+
+def fleet_run(policy: Any, deadline: float | None = None) -> CoalitionOutcome:
+    """The schedule of ``policy`` (a :class:`~robosched.learning.coalition.rollout.DBGMPolicy`:
+    its problem, shared state, scorer, noise, subteam rule, stats) by this module's loop."""
+    from robosched.analysis.coalition import explain_infeasible
+    from robosched.learning.coalition.rollout import candidate_pairs, greedy_match
+
+    problem: CoalitionProblem = policy.problem
+    reason = explain_infeasible(problem)
+    if reason is not None:
+        return CoalitionOutcome(None, reason, infeasible=True)
+    static = policy.static
+    offers = _Offers(problem, int(policy.offer_k))
+    tasks = static.task_ids
+    n, nr = len(tasks), len(offers.ids)
+    req = {t.id: problem._requirement(t.id) for t in problem.tasks}
+    duration = {t.id: t.duration for t in problem.tasks}
+    succ: dict[str, list[str]] = {t: [] for t in tasks}
+    waiting_preds = {t: len(static.preds[t]) for t in tasks}
+    for a, b in problem.precedence:
+        succ[a].append(b)
+    release = static.release
+    free_at = np.zeros(nr)
+    free_at_id: dict[str, float] = {}
+    started: dict[str, float] = {}
+    finish: dict[str, float] = {}
+    x = static.base.copy()
+    x[:, 2] = 1.0  # not done (column 1: started, column 0: ready and not started; see Static.decision)
+    ends: list[tuple[float, str]] = []  # (end, task) of started tasks not yet finished
+    arrivals = sorted((release[t], t) for t in tasks if waiting_preds[t] == 0)
+    ready: set[str] = set()
+    rows: list[Assignment] = []
+    t = 0.0
+    while len(started) < n:
+        if deadline is not None and time.perf_counter() >= deadline:
+            return CoalitionOutcome(None, TIME_LIMIT_MESSAGE, timed_out=True)
+        # tasks finishing by t free their successors; released ones become ready
+        while ends and ends[0][0] <= t:
+            _, done = heapq.heappop(ends)
+            x[static.index[done], 2] = 0.0
+            for s in succ[done]:
+                waiting_preds[s] -= 1
+                if waiting_preds[s] == 0:
+                    if release[s] <= t:
+                        ready.add(s)
+                    else:
+                        heapq.heappush(arrivals, (release[s], s))
+        while arrivals and arrivals[0][0] <= t:
+            ready.add(heapq.heappop(arrivals)[1])
+        x[:, 0] = 0.0
+        x[[static.index[tid] for tid in ready], 0] = 1.0
+        matched_any = True
+        while ready and matched_any:
+            matched_any = False
+            free = free_at <= t + 1e-9
+            if not free.any():
+                break
+            offered: list[Pair] = []
+            per_req: dict[Any, list[Team]] = {}
+            for tid in sorted(ready, key=static.index.__getitem__):
+                teams = per_req.get(req[tid])
+                if teams is None:
+                    teams = per_req[req[tid]] = offers.teams(tid, req[tid], free)
+                offered += [(tid, team) for team in teams]
+            if not offered:
+                break
+            pairs = candidate_pairs(static, t, offered, policy.subteams, False, started, finish, free_at_id)
+            t0 = time.perf_counter()
+            dec = static.with_pairs(x, t, free_at_id, pairs, deadline=deadline)
+            r = policy.scorer(dec, policy.adj)
+            if policy.noise > 0:
+                r = r + policy.noise * policy.rng.gumbel(size=len(r))
+            chosen = greedy_match(r, pairs) or [int(np.argmax(r))]
+            policy.stats.decisions += 1
+            policy.stats.times.append(t)
+            policy.stats.pairs_scored += len(pairs)
+            policy.stats.seconds += time.perf_counter() - t0
+            for k in chosen:
+                tid, team = pairs[k]
+                end = t + duration[tid]
+                rows.append(Assignment(tid, team, int(t), int(end)))
+                started[tid] = t
+                finish[tid] = end
+                ready.discard(tid)
+                i = static.index[tid]
+                x[i, 0], x[i, 1] = 0.0, 1.0
+                for r_id in team:
+                    free_at[offers.pos[r_id]] = end
+                    free_at_id[r_id] = end
+                heapq.heappush(ends, (end, tid))
+                matched_any = True
+            if any(duration[pairs[k][0]] == 0 for k in chosen):
+                break  # a zero-duration task ends at t: its successors may be ready now
+        if len(started) == n:
+            break
+        if ends and ends[0][0] <= t:
+            continue  # a zero-duration task ended at t: read readiness at t again
+        future = [v[0][0] for v in (ends, arrivals) if v]
+        busy = free_at[free_at > t + 1e-9]
+        if len(busy):
+            future.append(float(busy.min()))
+        if not future:
+            left = [tid for tid in tasks if tid not in started]
+            return CoalitionOutcome(None, f"no event left at time {t:g} but tasks {left[:10]} are not scheduled")
+        t = min(future)
+    return CoalitionOutcome(Schedule(assignments=tuple(rows)))
