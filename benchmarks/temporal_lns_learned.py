@@ -99,6 +99,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=2027, help="generator seed")
     ap.add_argument("--limit", type=float, default=60.0)
     ap.add_argument("--solver-seed", type=int, default=0)
+    ap.add_argument("--arms", default=f"{LEARNED},{UNSTEERED},{BASELINE}",
+                    help="the labels to run, comma-separated (e.g. leave out the steered arm for time)")
     ap.add_argument("--table", action="store_true", help="print the Markdown tables of an earlier run")
     ap.add_argument("--plot", action="store_true", help="draw the plots of an earlier run again")
     args = ap.parse_args()
@@ -117,7 +119,8 @@ def main() -> None:
             start, spans = best_start(problem, args.solver_seed)
             plan = [(LEARNED, "dispatch+lns", {"steer": True}), (UNSTEERED, "dispatch+lns", {"steer": False}),
                     (BASELINE, "cpsat-lns", {"start": start})]
-            plan = plan[turn % 3:] + plan[:turn % 3]
+            plan = [arm for arm in plan if arm[0] in args.arms.split(",")]
+            plan = plan[turn % len(plan):] + plan[:turn % len(plan)]
             turn += 1
             runs = {}
             for label, method, options in plan:
