@@ -29,7 +29,7 @@ Two paths give the same decisions (bitwise the same features and scores): the nu
 ``select``/``features`` and pooling, and the numba kernels of
 :mod:`~robosched.learning.temporal.dispatch_kernels`. The kernels cost less per decision
 but importing numba and loading its cached kernels is a fixed cost of a fresh process
-(about as long as the whole greedy rollout at 1,000 tasks), so :func:`compiled_pays`
+that outweighs what they save at 1,000 tasks x 50 robots, so :func:`compiled_pays`
 takes them only from :data:`COMPILED_FROM_PAIRS` task-robot pairs, and numba is imported
 only then.
 """
@@ -90,8 +90,9 @@ def compiled_pays(problem: TemporalProblem) -> bool:
     """Whether the numba kernels pay for their fixed cost on ``problem``: from
     :data:`COMPILED_FROM_PAIRS` tasks x robots (the candidate table, and so the numpy
     path's cost per decision, grows with the robots; the decisions grow with the tasks).
-    Why a size rule: in a fresh process numba's import and cached kernels cost about as
-    much as the whole numpy rollout at 1,000 tasks x 50 robots (docs/studies/temporal-dispatch.md)."""
+    Why a size rule: in a fresh process numba's import and cached kernels cost more than
+    they save at 1,000 tasks x 50 robots, and less at 2,000 x 100
+    (``benchmarks/temporal_dispatch_fresh.py``, docs/studies/temporal-dispatch.md)."""
     return len(problem.tasks) * len(problem.robots) >= COMPILED_FROM_PAIRS
 
 
