@@ -73,7 +73,11 @@ free for a task it will be best at (see :mod:`robosched.learning.coalition.rollo
 A stateful policy may define ``restart()``: the core calls it before each pass. It may set
 ``offer_k`` (teams offered per task by cost; 1 for a policy that only ever starts a task's
 cheapest team, as GRP and priority) and ``offer_around`` (also a team around every free
-robot, for a policy that may want any robot)."""
+robot, for a policy that may want any robot). A policy that first draws a task among those
+having a team, then one of its teams (RAND), may define ``task_choice(ids)`` (sorted task
+ids, returns one) and ``team_choice(options)`` (that task's options): without failures the
+core then searches one team per ready task, as a witness that it has one, and offers the
+teams of the drawn task only."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -126,6 +130,7 @@ class _Teams:
         self._offers: dict[tuple[tuple[int, int], int], list[tuple[tuple[str, ...], int]]] = {}
         self._lasting: dict[float, int] = {}
         self._top: dict[tuple[int, int], float] = {}
+        self._first: dict[tuple[tuple[int, int], int], int | None] = {}
 
     def lasting(self, until: float) -> int:
         """The robots (a bit mask by position) that do not fail before ``until``."""
@@ -151,6 +156,18 @@ class _Teams:
             teams = sorted(zip(offer.teams, offer.payloads, strict=True), key=lambda x: (len(x[0]), [pos[r] for r in x[0]]))
             got = self._offers[key] = (teams, offer.complete and len(teams) < self.k)
         return got
+
+    def witness(self, task: CoalitionTask, free: int, now: int) -> int | None:
+        """The bit mask of one team for ``task`` among the ``free`` robots lasting until it
+        would end (the cheapest), ``None`` where the search found none; cached like :meth:`offered`."""
+        key = (self.req[task.id], free & self.lasting(now + task.duration))
+        if key not in self._first:
+            if past(self.deadline):
+                raise _TimeUp
+            pool = [r for i, r in enumerate(self.problem._robot_ids) if key[1] >> i & 1]
+            offer = offer_search(self.problem, task.id, pool, k=1, around=False)
+            self._first[key] = self.mask(offer.teams[0]) if offer.teams else None
+        return self._first[key]
 
     def top_fail(self, task: CoalitionTask) -> float:
         """The latest failure time ``f`` (inf: never) such that the robots lasting until
@@ -237,9 +254,10 @@ def _run(problem: CoalitionProblem, run_: _Pass) -> CoalitionOutcome:
     policy, teams = run_.policy, run_.teams
     rank = getattr(policy, "task_rank", None)
     lazy = rank is not None and not teams.any_failure
+    drawn = hasattr(policy, "task_choice") and hasattr(policy, "team_choice") and not teams.any_failure
     t = 0
     while len(run_.finish) < len(problem.tasks):
-        stuck = run_.lazy_event(t, rank) if lazy else run_.event(t)
+        stuck = run_.lazy_event(t, rank) if lazy else run_.drawn_event(t) if drawn else run_.event(t)
         if stuck is not None:
             return stuck
         if len(run_.finish) == len(problem.tasks):
@@ -397,6 +415,45 @@ class _Pass:
                 self.after_pick(per_task, ready, used, free, t)
             else:
                 per_task = None
+
+    def drawn_event(self, t: int) -> CoalitionOutcome | None:
+        """:meth:`event` for a policy that draws a task among those with a team, then one
+        of its teams (``task_choice``, ``team_choice``; no failures, so nothing is urgent):
+        each ready task keeps one team as a witness that it has one, searched again only
+        after a pick took one of its robots, and only the drawn task's teams are offered."""
+        policy: Any = self.policy
+        ready: list[CoalitionTask] | None = None
+        while True:
+            if past(self.teams.deadline):
+                raise _TimeUp
+            if ready is None:  # readiness is re-read after a zero-duration task: it ends at once
+                ready = self.ready(t)
+                by_id = {task.id: task for task in ready}
+                free = self.free(t)
+                witness = {task.id: w for task in ready if (w := self.teams.witness(task, free, t)) is not None}
+            if not witness:
+                return None
+            task = by_id[policy.task_choice(sorted(witness))]
+            options = self.options_of(task, free, t)
+            if not options:  # a search stopped at its bound without a team: not on offer now
+                del witness[task.id]
+                continue
+            pick = policy.team_choice(options)
+            if pick is None:
+                return self.waited(t)
+            self.start(pick, t)
+            del witness[pick.task]
+            if pick.duration > 0:
+                used = self.teams.mask(pick.team)
+                free &= ~used
+                for tid in [tid for tid, w in witness.items() if w & used]:
+                    w = self.teams.witness(by_id[tid], free, t)
+                    if w is None:
+                        del witness[tid]
+                    else:
+                        witness[tid] = w
+            else:
+                ready = None
 
     def lazy_event(self, t: int, rank: Callable[[str], Any]) -> CoalitionOutcome | None:
         """:meth:`event` for a policy that starts the cheapest team of the best-ranked task

@@ -41,3 +41,31 @@ def test_fleet_scale_gives_a_checked_schedule(method: str, shape: tuple[int, int
     assert r.status is Status.FEASIBLE and r.schedule is not None
     assert len(r.schedule.assignments) == shape[1]
     assert max(len(a.robots) for a in r.schedule.assignments) >= 3  # subteams were formed
+
+
+def test_drawn_task_then_team_is_the_same_pass_as_drawing_among_every_option() -> None:
+    """RAND's two draws, with ``task_choice``/``team_choice`` (the core searches one witness
+    team per ready task and offers the drawn task's teams only) and without (every ready
+    task's teams offered): the same schedule wherever the offers hold every team."""
+    import random
+
+    from robosched.generators import generate
+    from robosched.heuristics.coalition_list import Option, run
+
+    def make(drawn: bool, seed: int):
+        rng = random.Random(seed)
+
+        def policy(opts: list[Option]) -> Option:
+            task = rng.choice(sorted({o.task for o in opts}))
+            return rng.choice([o for o in opts if o.task == task])
+
+        if drawn:
+            policy.task_choice = rng.choice  # type: ignore[attr-defined]
+            policy.team_choice = rng.choice  # type: ignore[attr-defined]
+        return policy
+
+    problems = [*generate("coalition", "6r-18t", 2, seed=4), scaling_instance(np.random.default_rng(2), 10, 40, 4, "d")]
+    for p in problems:
+        for seed in (0, 3):
+            a, b = run(p, make(False, seed)), run(p, make(True, seed))
+            assert a.schedule is not None and a.schedule == b.schedule, (p.name, seed)
