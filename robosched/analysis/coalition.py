@@ -131,8 +131,13 @@ def explain_infeasible(problem: CoalitionProblem) -> str | None:
     first_failure = min(fail.values(), default=math.inf)
     work = sum(t.duration for t in problem.tasks)
 
+    memo: dict[tuple[int, str | None], list[str]] = {}
+
     def lasting(finish: int, without: str | None = None) -> list[str]:
-        return [r for r in robots if r != without and fail.get(r, finish) >= finish]
+        key = (finish, without)
+        if key not in memo:
+            memo[key] = [r for r in robots if r != without and fail.get(r, finish) >= finish]
+        return memo[key]
 
     for t in problem.tasks:
         finish = est[t.id] + t.duration

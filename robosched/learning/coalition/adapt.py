@@ -154,6 +154,7 @@ def replan(
     message = ""
     schedule: Schedule | None = None
     stats = None
+    by_dbgm = 0  # re-planned tasks the rollout placed (the greedy list scheduler the rest)
     if replanned:
         model, _ = policy.load_model(checkpoint)
         shifted, busy = shifted_problem(problem, frozen, replanned, release)
@@ -166,6 +167,7 @@ def replan(
                 Assignment(a.task, a.robots, a.start + release, a.end + release)
                 for a in placed.assignments if a.task not in busy
             ]
+            by_dbgm = len(rows)
             if out.schedule is None and not rows and hint is not None:  # greedy from the same state: the hint
                 rows, message = None, f"the dbgm rollout placed none of {len(replanned)} re-planned tasks in its time"
             elif out.schedule is None:
@@ -183,6 +185,8 @@ def replan(
                "rollout_limit_s": REPLAN_S if time_limit is None else time_limit}
     if stats is not None:
         metrics.update(decisions=stats.decisions, pairs_scored=stats.pairs_scored)
+    if replanned:
+        metrics["dbgm_tasks"] = by_dbgm
     if schedule is None and hint is not None:
         teams, starts = hint
         schedule = Schedule(tuple(sorted(
@@ -190,6 +194,7 @@ def replan(
             key=lambda a: (a.start, a.task),
         )))
         message = f"{message}; returned the greedy re-plan instead"
+        metrics["dbgm_tasks"] = 0
     if schedule is None:
         return Result(label, Status.UNKNOWN, kind=problem.kind, instance=problem.name, runtime_s=elapsed,
                       solver_status="no_schedule", message=message or "the dbgm re-plan got stuck",
