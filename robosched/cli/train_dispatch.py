@@ -17,9 +17,11 @@ from robosched.cli.train_temporal import parse_sizes
 #: the experts the shipped dispatcher was trained on (ScheduleNet small to large; CP-SAT's xl schedules at 2 s were
 #: worse than the dispatcher's own, and imitating them made it worse on xl)
 DISPATCH_SIZES = "small:120,medium:60,large:30"
-#: the scale experts (``dispatch+lns`` schedules, see :mod:`robosched.learning.temporal.dispatch_experts`) of the
-#: shipped dispatcher, and the seconds of search each
-SCALE_SIZES = "xxl-r20:10,t1k-r50:6"
+#: scale experts (``dispatch+lns`` schedules, see :mod:`robosched.learning.temporal.dispatch_experts`): none for the
+#: shipped dispatcher. With ``xxl-r20:10,t1k-r50:6`` at 20 s each its held-out greedy schedules were no shorter
+#: (t1k-r50 1.196 against 1.175 times the best known, t2k-r100 1.107 both; benchmarks/temporal_dispatch_compare.py)
+SCALE_SIZES = ""
+#: seconds of search per scale expert
 SCALE_TIME = 20.0
 DEFAULT_OUT = Path("temporal_dispatch.pt")
 CACHE = Path(DEFAULT_CACHE)
