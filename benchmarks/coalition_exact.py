@@ -12,6 +12,15 @@ CP-SAT/MILP ratios compare like with like.
 
 Writes ``benchmarks/results/coalition_exact_runs.csv`` (one row per run) and
 ``coalition_exact_summary.csv``; prints the summary table.
+
+``--fleet``: the exact path at fleet scale instead, ``cpsat-lns`` (from GRP) against the
+hand-off ``dbgm+lns`` on the ``50r-500t``, ``100r-1000t`` and ``200r-2000t`` presets,
+through ``coalition_fleet.py`` (one process and one thread per run, its peak memory, the
+instance's bound, the tables and the targets' verdicts), into
+``benchmarks/results/coalition_exact_fleet/``; ``--fleet --table`` prints the tables again.
+
+    nice -n 10 .venv/bin/python benchmarks/coalition_exact.py --fleet --large-count 2 --large-limit 60
+    .venv/bin/python benchmarks/coalition_exact.py --fleet --table
 """
 
 from __future__ import annotations
@@ -19,6 +28,7 @@ from __future__ import annotations
 import argparse
 import csv
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -28,6 +38,18 @@ from robosched.solve import solve
 
 RESULTS = Path(__file__).resolve().parent / "results"
 METHODS = ("cpsat", "milp")
+FLEET_RESULTS = RESULTS / "coalition_exact_fleet"
+FLEET_PRESETS = ("50r-500t", "100r-1000t", "200r-2000t")
+FLEET_METHODS = ("cpsat-lns", "dbgm+lns")
+
+
+def fleet(count: int, limit: float, table_only: bool) -> None:
+    """The fleet study of :mod:`coalition_fleet` for the exact path and its hand-off (module docstring)."""
+    script = [sys.executable, str(Path(__file__).resolve().parent / "coalition_fleet.py"), "--results", str(FLEET_RESULTS)]
+    if not table_only:
+        subprocess.run([*script, "--presets", ",".join(FLEET_PRESETS), "--methods", ",".join(FLEET_METHODS),
+                        "--count", str(count), "--limit", str(limit)], check=True)
+    subprocess.run([*script, "--table"], check=True)
 
 
 def run(groups: list[tuple[str, int, float]], seed: int, methods: tuple[str, ...]) -> list[dict]:
@@ -129,7 +151,12 @@ def main() -> None:
     ap.add_argument("--methods", default=",".join(METHODS))
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--tag", default="coalition_exact")
+    ap.add_argument("--fleet", action="store_true", help="cpsat-lns against dbgm+lns on the fleet presets instead")
+    ap.add_argument("--table", action="store_true", help="with --fleet: only print the tables from the CSVs")
     args = ap.parse_args()
+    if args.fleet:
+        fleet(args.large_count if args.large_count is not None else 2, args.large_limit or 60.0, args.table)
+        return
     small = args.small_count if args.small_count is not None else (200 if args.full else 20)
     large = args.large_count if args.large_count is not None else (20 if args.full else 2)
     large_limit = args.large_limit if args.large_limit is not None else 60.0
