@@ -164,7 +164,7 @@ def test_unknown_option_is_refused() -> None:
 
 def test_fast_scorer_equals_the_network() -> None:
     p = generate("coalition", "6r-18t", 1, seed=2)[0]
-    r = solve(p, "cpsat", time_limit=5, threads=1)
+    r = solve(p, "grp")  # any valid schedule gives decision times (CP-SAT's may not come in time on a busy machine)
     m = model()
     f = FastScorer(m)
     for smp in decompose(p, r.schedule, TrainSettings())[:6]:

@@ -39,6 +39,8 @@ from robosched.problems.schedule import Assignment, Schedule
 
 #: teams kept per requirement from one search among all robots (filtered per decision time)
 GLOBAL_K = 32
+#: the most teams kept per requirement (with those later searches among free robots found)
+KEPT_MAX = 128
 
 
 def applies(problem: CoalitionProblem, forced: frozenset[str], wait: bool) -> bool:
@@ -51,6 +53,47 @@ def applies(problem: CoalitionProblem, forced: frozenset[str], wait: bool) -> bo
         len(problem.robots) > FLEET_ROBOTS and not forced and not wait
         and all(problem.failure_time(r.id) is None for r in problem.robots)
     )
+
+
+def built_teams(
+    caps: np.ndarray, payload: np.ndarray, idx: np.ndarray, need: np.ndarray, w: int, size: int
+) -> list[tuple[tuple[int, ...], int]]:
+    """Teams for one requirement (capabilities ``need`` as a bool vector, payload ``w``)
+    built around each robot of ``idx`` (positions), all seeds at once: each step adds to
+    every unfinished team the robot covering most of its missing capabilities, then the
+    one whose payload covers the rest with the least excess (the strongest if none does),
+    up to ``size`` robots. (positions, summed payload) of the finished ones, distinct,
+    least payload first. Bounded: ``size - 1`` steps over a seeds x robots matrix, so at
+    most ``len(idx)`` teams in O(size * len(idx)^2) array work; a team may not be minimal
+    (the validator asks for a covering team of at most ``size`` robots)."""
+    n = len(idx)
+    if n == 0:
+        return []
+    c, p = caps[idx], payload[idx].astype(np.int64)
+    member = np.eye(n, dtype=bool)
+    cover = c.copy()
+    load = p.copy()
+    for _ in range(size - 1):
+        done = (cover | ~need).all(axis=1) & (load >= w)
+        if done.all():
+            break
+        missing = need & ~cover  # seeds x caps
+        gain = missing.astype(np.int64) @ c.T.astype(np.int64)  # seeds x robots: missing caps each covers
+        rest = np.maximum(0, w - load)[:, None]
+        over = p[None, :] - rest
+        cost = np.where(over >= 0, over, 1_000_000 - over)  # fits with least excess, else the strongest
+        score = gain * 10_000_000 - cost
+        score[member | done[:, None]] = np.iinfo(np.int64).min
+        pick = score.argmax(axis=1)
+        grow = ~done & (score[np.arange(n), pick] > np.iinfo(np.int64).min)
+        member[grow, pick[grow]] = True
+        cover[grow] |= c[pick[grow]]
+        load[grow] += p[pick[grow]]
+    ok = (cover | ~need).all(axis=1) & (load >= w)
+    out: dict[tuple[int, ...], int] = {}
+    for i in np.flatnonzero(ok):
+        out.setdefault(tuple(int(j) for j in idx[np.flatnonzero(member[i])]), int(load[i]))
+    return sorted(out.items(), key=lambda kv: (kv[1], len(kv[0]), kv[0]))
 
 
 class _Offers:
@@ -66,6 +109,8 @@ class _Offers:
         self.masks = [int(m) for m in problem._robot_masks]
         self.payloads = np.asarray(problem._robot_payloads, dtype=np.int64)
         self.size = problem.max_team_size
+        self.caps = np.array([[bool(m >> b & 1) for b in range(len(problem.capabilities))] for m in self.masks],
+                             dtype=bool).reshape(len(self.masks), len(problem.capabilities))
         self._free_key: bytes | None = None
         self._free_caps = 0
         self._free_top = 0
@@ -86,29 +131,71 @@ class _Offers:
         need_mask, need = req
         return need_mask & ~self._free_caps == 0 and self._free_top >= need
 
-    def teams(self, tid: str, req: Any, free: np.ndarray) -> list[Team]:
-        """Up to ``k`` teams for ``tid`` (requirement ``req``) whose members are all ``free``."""
-        from robosched.problems.coalition_offers import offer_search
+    def build(self, tid: str, free: np.ndarray | None) -> tuple[tuple[Team, ...], tuple[int, ...]]:
+        """:func:`built_teams` for ``tid`` among the ``free`` robots (``None``: all)."""
+        need_mask, w = self.problem._requirement(tid)
+        need = np.array([bool(need_mask >> b & 1) for b in range(self.caps.shape[1])])
+        idx = np.arange(len(self.ids)) if free is None else np.flatnonzero(free)
+        found = built_teams(self.caps, self.payloads, idx, need, w, self.size)
+        return tuple(tuple(self.ids[j] for j in team) for team, _ in found), tuple(p for _, p in found)
 
+    def teams(self, tid: str, req: Any, free: np.ndarray) -> list[Team]:
+        """Up to ``k`` teams for ``tid`` (requirement ``req``) whose members are all
+        ``free``, the least payload first: from the kept teams (built around every robot
+        once, then those built among free robots later), else built among the free
+        robots and kept (a team built and not chosen is usually still free at the next
+        decision time)."""
         got = self.kept.get(req)
         if got is None:
-            offer = offer_search(self.problem, tid, self.ids, k=GLOBAL_K, around=True)
+            got = self.kept[req] = _Kept(len(self.ids))
+            got.add(*self.build(tid, None), self.pos)
             self.searches += 1
-            teams = list(offer.teams)
-            member = np.zeros((len(teams), len(self.ids)), dtype=bool)
-            for i, team in enumerate(teams):
-                member[i, [self.pos[r] for r in team]] = True
-            got = self.kept[req] = (teams, member)
-        teams, member = got
-        if teams:
-            ok = np.flatnonzero(~(member & ~free).any(axis=1))
-            if len(ok):
-                return [teams[i] for i in ok[: self.k]]
+        ok = got.free(free)
+        if len(ok):
+            return [got.teams[i] for i in ok[: self.k]]
         if not self.may_cover(req, free):
             return []
-        pool = [self.ids[i] for i in np.flatnonzero(free)]
         self.searches += 1
-        return list(offer_search(self.problem, tid, pool, k=self.k, around=False).teams)
+        teams, payloads = self.build(tid, free)
+        got.add(teams, payloads, self.pos)
+        return list(teams[: self.k])
+
+
+class _Kept:
+    """One requirement's kept teams: their robots as a teams x robots matrix and payloads,
+    at most :data:`KEPT_MAX` (the searches' first, then the latest found)."""
+
+    def __init__(self, n_robots: int) -> None:
+        self.teams: list[Team] = []
+        self.member = np.zeros((0, n_robots), dtype=bool)
+        self.payload = np.zeros(0, dtype=np.int64)
+        self.seen: set[Team] = set()
+        self.first = 0
+
+    def add(self, teams: tuple[Team, ...], payloads: tuple[int, ...], pos: dict[str, int]) -> None:
+        new = [(t, p) for t, p in zip(teams, payloads, strict=True) if t not in self.seen]
+        if not new:
+            return
+        rows = np.zeros((len(new), self.member.shape[1]), dtype=bool)
+        for i, (team, _) in enumerate(new):
+            rows[i, [pos[r] for r in team]] = True
+            self.seen.add(team)
+        if not self.teams:
+            self.first = len(new)
+        self.teams += [t for t, _ in new]
+        self.member = np.concatenate([self.member, rows])
+        self.payload = np.concatenate([self.payload, np.array([p for _, p in new], dtype=np.int64)])
+        over = len(self.teams) - KEPT_MAX
+        if over > 0:  # drop the oldest found ones, keep the cheapest among all robots
+            keep = np.r_[np.arange(self.first), np.arange(self.first + over, len(self.teams))]
+            self.seen.difference_update(self.teams[i] for i in range(self.first, self.first + over))
+            self.teams = [self.teams[i] for i in keep]
+            self.member, self.payload = self.member[keep], self.payload[keep]
+
+    def free(self, free: np.ndarray) -> np.ndarray:
+        """Indices of the teams all of whose robots are ``free``, the least payload first."""
+        ok = np.flatnonzero(~(self.member & ~free).any(axis=1))
+        return ok[np.argsort(self.payload[ok], kind="stable")]
 
 
 def fleet_run(policy: Any, deadline: float | None = None) -> CoalitionOutcome:
