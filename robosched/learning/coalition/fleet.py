@@ -56,44 +56,57 @@ def applies(problem: CoalitionProblem, forced: frozenset[str], wait: bool) -> bo
 
 
 def built_teams(
-    caps: np.ndarray, payload: np.ndarray, idx: np.ndarray, need: np.ndarray, w: int, size: int
-) -> list[tuple[tuple[int, ...], int]]:
-    """Teams for one requirement (capabilities ``need`` as a bool vector, payload ``w``)
-    built around each robot of ``idx`` (positions), all seeds at once: each step adds to
-    every unfinished team the robot covering most of its missing capabilities, then the
-    one whose payload covers the rest with the least excess (the strongest if none does),
-    up to ``size`` robots. (positions, summed payload) of the finished ones, distinct,
-    least payload first. Bounded: ``size - 1`` steps over a seeds x robots matrix, so at
-    most ``len(idx)`` teams in O(size * len(idx)^2) array work; a team may not be minimal
-    (the validator asks for a covering team of at most ``size`` robots)."""
-    n = len(idx)
-    if n == 0:
-        return []
+    caps: np.ndarray, payload: np.ndarray, idx: np.ndarray, need: np.ndarray, w: np.ndarray, size: int,
+    keep: int = 0,
+) -> list[list[tuple[tuple[int, ...], int]]]:
+    """Teams for each of ``G`` requirements (capabilities ``need``, bool ``G x C``;
+    payloads ``w``) built around each robot of ``idx`` (positions), every requirement
+    and seed at once: each step adds to every unfinished team the robot covering most of
+    its missing capabilities, then the one whose payload covers the rest with the least
+    excess (the strongest if none does), up to ``size`` robots. Per requirement, the
+    (positions, summed payload) of the finished ones, distinct, least payload first
+    (``keep > 0``: only that many). Bounded: ``size - 1`` steps over a (G x seeds) x
+    robots matrix; a team may not be minimal (the validator asks for a covering team of
+    at most ``size`` robots)."""
+    n, g = len(idx), len(w)
+    if n == 0 or g == 0:
+        return [[] for _ in range(g)]
     c, p = caps[idx], payload[idx].astype(np.int64)
-    member = np.eye(n, dtype=bool)
-    cover = c.copy()
-    load = p.copy()
+    seeds = np.tile(np.arange(n), g)  # seed robot of each row, requirement by requirement
+    group = np.repeat(np.arange(g), n)
+    need_r, w_r = need[group], np.asarray(w, dtype=np.int64)[group]
+    member = np.zeros((g * n, n), dtype=bool)
+    member[np.arange(g * n), seeds] = True
+    cover = c[seeds].copy()
+    load = p[seeds].copy()
+    floor = np.iinfo(np.int64).min
     for _ in range(size - 1):
-        done = (cover | ~need).all(axis=1) & (load >= w)
+        done = (cover | ~need_r).all(axis=1) & (load >= w_r)
         if done.all():
             break
-        missing = need & ~cover  # seeds x caps
-        gain = missing.astype(np.int64) @ c.T.astype(np.int64)  # seeds x robots: missing caps each covers
-        rest = np.maximum(0, w - load)[:, None]
-        over = p[None, :] - rest
-        cost = np.where(over >= 0, over, 1_000_000 - over)  # fits with least excess, else the strongest
-        score = gain * 10_000_000 - cost
-        score[member | done[:, None]] = np.iinfo(np.int64).min
+        missing = (need_r & ~cover).astype(np.int64)
+        gain = missing @ c.T.astype(np.int64)  # rows x robots: missing capabilities each covers
+        over = p[None, :] - np.maximum(0, w_r - load)[:, None]
+        score = gain * 10_000_000 - np.where(over >= 0, over, 1_000_000 - over)
+        score[member | done[:, None]] = floor
         pick = score.argmax(axis=1)
-        grow = ~done & (score[np.arange(n), pick] > np.iinfo(np.int64).min)
+        grow = ~done & (score[np.arange(g * n), pick] > floor)
         member[grow, pick[grow]] = True
         cover[grow] |= c[pick[grow]]
         load[grow] += p[pick[grow]]
-    ok = (cover | ~need).all(axis=1) & (load >= w)
-    out: dict[tuple[int, ...], int] = {}
-    for i in np.flatnonzero(ok):
-        out.setdefault(tuple(int(j) for j in idx[np.flatnonzero(member[i])]), int(load[i]))
-    return sorted(out.items(), key=lambda kv: (kv[1], len(kv[0]), kv[0]))
+    ok = np.flatnonzero((cover | ~need_r).all(axis=1) & (load >= w_r))
+    ok = ok[np.lexsort((member[ok].sum(axis=1), load[ok], group[ok]))]  # per requirement: least payload, smallest
+    out: list[list[tuple[tuple[int, ...], int]]] = [[] for _ in range(g)]
+    seen: list[set[tuple[int, ...]]] = [set() for _ in range(g)]
+    for i in ok:
+        gi = group[i]
+        if keep and len(out[gi]) >= keep:
+            continue
+        team = tuple(int(j) for j in idx[np.flatnonzero(member[i])])
+        if team not in seen[gi]:
+            seen[gi].add(team)
+            out[gi].append((team, int(load[i])))
+    return out
 
 
 class _Offers:
@@ -131,34 +144,41 @@ class _Offers:
         need_mask, need = req
         return need_mask & ~self._free_caps == 0 and self._free_top >= need
 
-    def build(self, tid: str, free: np.ndarray | None) -> tuple[tuple[Team, ...], tuple[int, ...]]:
-        """:func:`built_teams` for ``tid`` among the ``free`` robots (``None``: all)."""
-        need_mask, w = self.problem._requirement(tid)
-        need = np.array([bool(need_mask >> b & 1) for b in range(self.caps.shape[1])])
+    def build(self, reqs: list[Any], free: np.ndarray | None) -> list[tuple[tuple[Team, ...], tuple[int, ...]]]:
+        """:func:`built_teams` for the requirements ``reqs`` among the ``free`` robots (``None``: all)."""
+        need = np.array([[bool(m >> b & 1) for b in range(self.caps.shape[1])] for m, _ in reqs],
+                        dtype=bool).reshape(len(reqs), self.caps.shape[1])
         idx = np.arange(len(self.ids)) if free is None else np.flatnonzero(free)
-        found = built_teams(self.caps, self.payloads, idx, need, w, self.size)
-        return tuple(tuple(self.ids[j] for j in team) for team, _ in found), tuple(p for _, p in found)
+        found = built_teams(self.caps, self.payloads, idx, need, np.array([w for _, w in reqs]), self.size,
+                            keep=KEPT_MAX)
+        return [(tuple(tuple(self.ids[j] for j in team) for team, _ in f), tuple(p for _, p in f)) for f in found]
 
-    def teams(self, tid: str, req: Any, free: np.ndarray) -> list[Team]:
-        """Up to ``k`` teams for ``tid`` (requirement ``req``) whose members are all
-        ``free``, the least payload first: from the kept teams (built around every robot
-        once, then those built among free robots later), else built among the free
-        robots and kept (a team built and not chosen is usually still free at the next
-        decision time)."""
-        got = self.kept.get(req)
-        if got is None:
-            got = self.kept[req] = _Kept(len(self.ids))
-            got.add(*self.build(tid, None), self.pos)
-            self.searches += 1
-        ok = got.free(free)
-        if len(ok):
-            return [got.teams[i] for i in ok[: self.k]]
-        if not self.may_cover(req, free):
-            return []
-        self.searches += 1
-        teams, payloads = self.build(tid, free)
-        got.add(teams, payloads, self.pos)
-        return list(teams[: self.k])
+    def round(self, reqs: list[Any], free: np.ndarray) -> dict[Any, list[Team]]:
+        """Up to ``k`` teams per requirement of ``reqs`` whose members are all ``free``, the
+        least payload first: from the kept teams (built around every robot once, then those
+        built among free robots later), else built among the free robots, all such
+        requirements at once, and kept (a team built and not chosen is usually still free
+        at the next decision time)."""
+        new = [q for q in reqs if q not in self.kept]
+        for q, (teams, payloads) in zip(new, self.build(new, None) if new else [], strict=True):
+            self.kept[q] = _Kept(len(self.ids))
+            self.kept[q].add(teams, payloads, self.pos)
+        out: dict[Any, list[Team]] = {}
+        short = []
+        for q in reqs:
+            got = self.kept[q]
+            ok = got.free(free)
+            if len(ok):
+                out[q] = [got.teams[i] for i in ok[: self.k]]
+            elif self.may_cover(q, free):
+                short.append(q)
+            else:
+                out[q] = []
+        self.searches += len(new) + len(short)
+        for q, (teams, payloads) in zip(short, self.build(short, free) if short else [], strict=True):
+            self.kept[q].add(teams, payloads, self.pos)
+            out[q] = list(teams[: self.k])
+        return out
 
 
 class _Kept:
@@ -254,18 +274,14 @@ def fleet_run(policy: Any, deadline: float | None = None) -> CoalitionOutcome:
             free = free_at <= t + 1e-9
             if not free.any():
                 break
-            offered: list[Pair] = []
-            per_req: dict[Any, list[Team]] = {}
-            for tid in sorted(ready, key=static.index.__getitem__):
-                teams = per_req.get(req[tid])
-                if teams is None:
-                    teams = per_req[req[tid]] = offers.teams(tid, req[tid], free)
-                offered += [(tid, team) for team in teams]
+            order = sorted(ready, key=static.index.__getitem__)
+            per_req = offers.round(list(dict.fromkeys(req[tid] for tid in order)), free)
+            offered: list[Pair] = [(tid, team) for tid in order for team in per_req[req[tid]]]
             if not offered:
                 break
             pairs = candidate_pairs(static, t, offered, policy.subteams, False, started, finish, free_at_id)
             t0 = time.perf_counter()
-            dec = static.with_pairs(x, t, free_at_id, pairs, deadline=deadline)
+            dec = static.with_pairs(x, t, free_at_id, pairs, deadline=deadline, all_free=True)
             r = policy.scorer(dec, policy.adj)
             if policy.noise > 0:
                 r = r + policy.noise * policy.rng.gumbel(size=len(r))

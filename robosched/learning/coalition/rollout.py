@@ -75,7 +75,10 @@ def greedy_match(
     used_t: set[str] = set()
     used_r: set[str] = set()
     out = []
+    n_tasks = len({tid for tid, _ in pairs}) if busy is None else -1  # non-delay: stop once every task is matched
     for k in order:
+        if len(used_t) == n_tasks:
+            break
         if not np.isfinite(rewards[k]):
             break
         tid, team = pairs[k]

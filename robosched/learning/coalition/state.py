@@ -237,9 +237,12 @@ class Static:
 
     def with_pairs(
         self, x: np.ndarray, t: float, free_at: dict[str, float], pairs: list[Pair], deadline: float | None = None,
+        all_free: bool = False,
     ) -> Decision:
         """The :class:`Decision` of task features ``x`` (as :meth:`decision` builds them) and
-        ``pairs``: the team and pair features, once per distinct team and then gathered."""
+        ``pairs``: the team and pair features, once per distinct team and then gathered.
+        ``all_free``: every team is free at ``t`` (availability 0), which spares a loop
+        over the teams, as does a problem without failures (time to failure capped)."""
         waiting = x[:, 2] * (1.0 - x[:, 1])
         n_waiting = max(1.0, float(waiting.sum()))
         # per distinct team once (a team has a pair per task it may do), then gathered
@@ -256,8 +259,10 @@ class Static:
             task_of[k] = self.index[tid]
         teams = list(slot)
         rows = np.array([self.team_base(team) for team in teams], dtype=np.float32).reshape(len(teams), TEAM_FEATURES)
-        rows[:, K_MAX + 2] = [max(0.0, max(free_at.get(r, 0.0) for r in team) - t) / TIME_SCALE for team in teams]
-        rows[:, K_MAX + 3] = [min(FAIL_CAP, (min(self.fail[r] for r in team) - t) / TIME_SCALE) for team in teams]
+        rows[:, K_MAX + 2] = 0.0 if all_free else \
+            [max(0.0, max(free_at.get(r, 0.0) for r in team) - t) / TIME_SCALE for team in teams]
+        rows[:, K_MAX + 3] = FAIL_CAP if not self.any_failure else \
+            [min(FAIL_CAP, (min(self.fail[r] for r in team) - t) / TIME_SCALE) for team in teams]
         if teams:
             rows[:, K_MAX + 4] = np.array([self.covers(team) for team in teams]) @ waiting / n_waiting
         team_x = rows[team_of]
