@@ -99,16 +99,18 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=2027, help="generator seed")
     ap.add_argument("--limit", type=float, default=60.0)
     ap.add_argument("--solver-seed", type=int, default=0)
+    ap.add_argument("--tag", default="", help="appended to the file names (a run beside the earlier ones)")
     ap.add_argument("--arms", default=f"{LEARNED},{UNSTEERED},{BASELINE}",
                     help="the labels to run, comma-separated (e.g. leave out the steered arm for time)")
     ap.add_argument("--table", action="store_true", help="print the Markdown tables of an earlier run")
     ap.add_argument("--plot", action="store_true", help="draw the plots of an earlier run again")
     args = ap.parse_args()
+    suffix = SUFFIX + (f"_{args.tag}" if args.tag else "")
     if args.table:
-        table(SUFFIX)
+        table(suffix)
         return
     if args.plot:
-        replot(args.limit)
+        replot(args.limit, suffix)
         return
     RESULTS.mkdir(exist_ok=True)
     warm_up(args.solver_seed)
@@ -133,27 +135,27 @@ def main() -> None:
                 rows.append({"preset": preset, **row, "start": m.get("start", ""), "steered": m.get("steered", ""),
                              "runtime_s": round(runs[row["method"]]["result"].runtime_s, 2),
                              **{f"{s}_makespan": spans[s] for s in STARTS}})
-            write(RESULTS / f"temporal_lns_runs{SUFFIX}.csv", rows)
-    write(RESULTS / f"temporal_lns_summary{SUFFIX}.csv", summary(rows, args.limit))
-    plots(rows, args.limit)
+            write(RESULTS / f"temporal_lns_runs{suffix}.csv", rows)
+    write(RESULTS / f"temporal_lns_summary{suffix}.csv", summary(rows, args.limit))
+    plots(rows, args.limit, suffix)
     for r in summary(rows, args.limit):
         print(r)
 
 
-def plots(rows: list[dict[str, Any]], limit: float) -> None:
+def plots(rows: list[dict[str, Any]], limit: float, suffix: str = SUFFIX) -> None:
     """One anytime plot per preset, each method in the same place (and colour) in every panel."""
     order = {LEARNED: 0, UNSTEERED: 1, BASELINE: 2}
     for preset in sorted({r["preset"] for r in rows}):
         mine = sorted((r for r in rows if r["preset"] == preset), key=lambda r: (r["instance"], order[r["method"]]))
-        plot(mine, limit, RESULTS / f"{NAME}_{preset}.png",
+        plot(mine, limit, RESULTS / f"{NAME}{suffix.removeprefix(SUFFIX)}_{preset}.png",
              title=f"{preset}: dispatch+lns against cpsat-lns from the best list start, 1 thread, {limit:g} s")
 
 
-def replot(limit: float) -> None:
+def replot(limit: float, suffix: str = SUFFIX) -> None:
     """The plots again from the runs' CSV."""
-    with (RESULTS / f"temporal_lns_runs{SUFFIX}.csv").open() as f:
+    with (RESULTS / f"temporal_lns_runs{suffix}.csv").open() as f:
         rows = [{**r, "best_of_all": float(r["best_of_all"])} for r in csv.DictReader(f)]
-    plots(rows, limit)
+    plots(rows, limit, suffix)
 
 
 if __name__ == "__main__":

@@ -393,7 +393,12 @@ def main() -> None:
     ap.add_argument("--limit", default="60", help="seconds per run: one number, or PRESET=S,...,*=S")
     ap.add_argument("--table", action="store_true", help="print the Markdown tables from the CSVs")
     ap.add_argument("--plot", action="store_true", help="draw the anytime plots from the CSV")
+    ap.add_argument("--tag", default="", help="runs into temporal_warehouse_runs_TAG.csv (a new set beside the "
+                    "earlier one; the bounds stay shared)")
     args = ap.parse_args()
+    if args.tag:
+        global RUNS_CSV
+        RUNS_CSV = RESULTS / f"temporal_warehouse_runs_{args.tag}.csv"
     if args.table or args.plot:
         if args.table:
             table()
