@@ -16,13 +16,14 @@ robot free; the re-planning job is handed to it as an equivalent *shifted* probl
   a re-planned successor of a kept task waits for the busy task;
 * failure times shifted by the release time.
 
-The rollout is bounded (``time_limit``, :data:`REPLAN_S` by default): a re-plan is for a
-cell that is waiting. Past it, the rows the policy started by then (the core hands them
+The rollout is bounded (``time_limit`` seconds from its start, :data:`REPLAN_S` by
+default): a re-plan is for a cell that is waiting. Past it, the rows the policy started by then (the core hands them
 back, precedence-closed) are kept, and the greedy list scheduler
 (:func:`~robosched.analysis.coalition.greedy`: each task, in precedence order, the team
-finishing it earliest) completes the rest after them; the message says how many tasks
-the policy placed. At fleet scale (a 100-robot, 1,000-task plan re-planned from its first
-quarter on) the rollout places a few dozen tasks in that time.
+finishing it earliest) completes the rest after them; the message and
+``metrics.dbgm_tasks`` say how many tasks the policy placed. At fleet scale (100 robots,
+1,000 tasks, 400-860 of them re-planned) the rollout's first decision alone takes longer
+than that, so the re-plan is the greedy one.
 
 The shifted schedule, moved back and joined with the kept rows, is checked by the
 validator on the problem with the failure added; should it fail (a robot that failed
@@ -42,8 +43,10 @@ from robosched.problems.schedule import Assignment, Schedule
 from robosched.result import Result, Status, TracePoint
 
 #: Seconds the DBGM rollout of a re-plan may take by default before the greedy list
-#: scheduler completes what it placed.
-REPLAN_S = 0.3
+#: scheduler completes what it placed: a 6-robot re-plan takes milliseconds, a process's
+#: first one up to a few tenths of a second more (the policy's set-up), which must not
+#: cut it short.
+REPLAN_S = 1.0
 
 
 def _fresh(prefix: str, taken: set[str]) -> str:
@@ -158,7 +161,9 @@ def replan(
     if replanned:
         model, _ = policy.load_model(checkpoint)
         shifted, busy = shifted_problem(problem, frozen, replanned, release)
-        deadline = t0 + (REPLAN_S if time_limit is None else time_limit)
+        # from the rollout's start: loading the network (once per process, cached by the OS
+        # after) and building the shifted job are not the policy's time
+        deadline = time.perf_counter() + (REPLAN_S if time_limit is None else time_limit)
         out, stats = rollout(shifted, model, matching=matching, subteams=subteams,
                              capabilities=problem.capabilities, forced=busy, deadline=deadline)
         placed = out.schedule if out.schedule is not None else out.partial if out.timed_out else None
