@@ -130,9 +130,11 @@ def serial(inc: Incumbent, offers: Offers, deadline: float = math.inf, order: li
     return _pass(inc, offers, order, deadline, backward=False)
 
 
-def improve_serial(inc: Incumbent, offers: Offers, deadline: float = math.inf, rounds: int = FB_ROUNDS
+def improve_serial(inc: Incumbent, offers: Offers, deadline: float = math.inf, rounds: int = FB_ROUNDS,
+                   first: tuple[dict[str, Team], dict[str, int]] | None = None
                    ) -> tuple[dict[str, Team], dict[str, int]] | None:
-    """The best serial schedule of forward-backward passes, or ``None`` where the first fails.
+    """The best serial schedule of forward-backward passes, or ``None`` where the first fails
+    (``first``: that first pass, already made by :func:`serial`, so a caller can keep it at once).
 
     Why: a serial pass in one order leaves each task where its predecessors in the list
     pushed it. A backward pass (the mirrored instance, in the order of the last forward
@@ -141,7 +143,7 @@ def improve_serial(inc: Incumbent, offers: Offers, deadline: float = math.inf, r
     justification of project scheduling; each round's forward schedule is a candidate, and
     the rounds stop when one does not lower the objective, after ``rounds``, or at ``deadline``."""
     index = inc.index
-    best = serial(inc, offers, deadline)
+    best = serial(inc, offers, deadline) if first is None else first
     if best is None:
         return None
     best_main = Incumbent.of(index, *best).main

@@ -3,9 +3,10 @@ it by a CP-SAT sub-model, keep the result when it validates and is not worse.
 
 Before the loop, once, where the objective prices resource cost: the forward-backward
 serial schedules of :mod:`.construct` (each task on the offered team that adds least to
-the objective), the best kept when its key is not worse, within :data:`SERIAL_SHARE` of
-the limit. Why first: small neighbourhoods cannot trade the many teams a list schedule
-took for cheaper ones, and on the fleet presets these passes are most of the gain. Why
+the objective), each kept when its key is not worse (the first pass at once, so the
+trace has it before the other rounds), within :data:`SERIAL_SHARE` of the limit. Why
+first: small neighbourhoods cannot trade the many teams a list schedule took for cheaper
+ones, and on the fleet presets these passes are most of the gain. Why
 not for the makespan alone: on offered teams a serial pass waits for a few team
 combinations where a list scheduler takes whichever robots are free, and comes out worse
 than the start at 100 robots. Above :data:`SERIAL_FULL_TASKS` tasks the passes read a
@@ -32,7 +33,7 @@ from dataclasses import dataclass, field
 from robosched import progress
 from robosched.analysis.coalition import left_shift
 from robosched.errors import InputError
-from robosched.formulations.cpsat.coalition_lns.construct import improve_serial
+from robosched.formulations.cpsat.coalition_lns.construct import improve_serial, serial
 from robosched.formulations.cpsat.coalition_lns.neighbourhoods import KINDS, PROPOSERS, Cheapest, Neighbourhood
 from robosched.formulations.cpsat.coalition_lns.submodel import SubSolution, solve_neighbourhood
 from robosched.formulations.cpsat.coalition_lns.teams import Offers
@@ -204,9 +205,12 @@ def improve(
     if index.scale.rc:  # the objective's own greedy, once (module docstring)
         offers = (search.cheap.offers if len(problem.tasks) <= SERIAL_FULL_TASKS
                   else Offers(problem, k=SERIAL_LEAN_K, around=False))
-        listed = improve_serial(search.inc, offers, min(deadline, t0 + SERIAL_SHARE * float(time_limit)))
+        until = min(deadline, t0 + SERIAL_SHARE * float(time_limit))
         before = search.inc.main
-        taken = listed is not None and search.take(*listed)
+        first = serial(search.inc, offers, until)  # kept at once, so the trace has it before the rounds
+        taken = first is not None and search.take(*first)
+        listed = None if first is None else improve_serial(inc, offers, until, first=first)
+        taken = (listed is not None and listed is not first and search.take(*listed)) or taken
         out.by_kind["serial"] = [1, int(taken), int(search.inc.main < before)]
     while True:
         if search.target is not None and search.inc.main <= search.target:
