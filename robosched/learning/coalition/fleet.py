@@ -37,10 +37,13 @@ from robosched.learning.coalition.state import Pair, Team
 from robosched.problems.coalition import CoalitionProblem
 from robosched.problems.schedule import Assignment, Schedule
 
-#: teams kept per requirement from one search among all robots (filtered per decision time)
-GLOBAL_K = 32
-#: the most teams kept per requirement (with those later searches among free robots found)
-KEPT_MAX = 128
+#: teams kept per requirement from the first build, among all robots (filtered per decision time)
+GLOBAL_K = 128
+#: teams kept from one build among the free robots (more than are offered: the rest may
+#: still be free at the next decision time)
+BUILT_K = 16
+#: the most teams kept per requirement (with those later builds among free robots found)
+KEPT_MAX = 192
 
 
 def applies(problem: CoalitionProblem, forced: frozenset[str], wait: bool) -> bool:
@@ -94,18 +97,22 @@ def built_teams(
         member[grow, pick[grow]] = True
         cover[grow] |= c[pick[grow]]
         load[grow] += p[pick[grow]]
-    ok = np.flatnonzero((cover | ~need_r).all(axis=1) & (load >= w_r))
-    ok = ok[np.lexsort((member[ok].sum(axis=1), load[ok], group[ok]))]  # per requirement: least payload, smallest
     out: list[list[tuple[tuple[int, ...], int]]] = [[] for _ in range(g)]
-    seen: list[set[tuple[int, ...]]] = [set() for _ in range(g)]
-    for i in ok:
-        gi = group[i]
-        if keep and len(out[gi]) >= keep:
-            continue
-        team = tuple(int(j) for j in idx[np.flatnonzero(member[i])])
-        if team not in seen[gi]:
-            seen[gi].add(team)
-            out[gi].append((team, int(load[i])))
+    ok = np.flatnonzero((cover | ~need_r).all(axis=1) & (load >= w_r))
+    if len(ok) == 0:
+        return out
+    sizes = member[ok].sum(axis=1)
+    order = np.lexsort((sizes, load[ok], group[ok]))  # per requirement: least payload, then smallest
+    ok, sizes = ok[order], sizes[order]
+    rows, cols = np.nonzero(member[ok])  # row by row, members in position order
+    pad = np.full((len(ok), size), -1, dtype=np.int64)
+    pad[rows, np.arange(len(rows)) - np.r_[0, np.cumsum(sizes)[:-1]][rows]] = idx[cols]
+    _, first = np.unique(np.column_stack([group[ok], pad]), axis=0, return_index=True)
+    first.sort()  # the first (cheapest) row of each distinct team, in the sorted order
+    grp = group[ok][first]
+    rank = np.arange(len(first)) - np.searchsorted(grp, grp, side="left")
+    for i in first[rank < keep] if keep else first:
+        out[group[ok[i]]].append((tuple(int(j) for j in pad[i, : sizes[i]]), int(load[ok[i]])))
     return out
 
 
@@ -144,13 +151,14 @@ class _Offers:
         need_mask, need = req
         return need_mask & ~self._free_caps == 0 and self._free_top >= need
 
-    def build(self, reqs: list[Any], free: np.ndarray | None) -> list[tuple[tuple[Team, ...], tuple[int, ...]]]:
-        """:func:`built_teams` for the requirements ``reqs`` among the ``free`` robots (``None``: all)."""
+    def build(self, reqs: list[Any], free: np.ndarray | None, keep: int) -> list[tuple[tuple[Team, ...], tuple[int, ...]]]:
+        """:func:`built_teams` (the ``keep`` cheapest) for the requirements ``reqs`` among the
+        ``free`` robots (``None``: all)."""
         need = np.array([[bool(m >> b & 1) for b in range(self.caps.shape[1])] for m, _ in reqs],
                         dtype=bool).reshape(len(reqs), self.caps.shape[1])
         idx = np.arange(len(self.ids)) if free is None else np.flatnonzero(free)
         found = built_teams(self.caps, self.payloads, idx, need, np.array([w for _, w in reqs]), self.size,
-                            keep=KEPT_MAX)
+                            keep=keep)
         return [(tuple(tuple(self.ids[j] for j in team) for team, _ in f), tuple(p for _, p in f)) for f in found]
 
     def round(self, reqs: list[Any], free: np.ndarray) -> dict[Any, list[Team]]:
@@ -160,7 +168,7 @@ class _Offers:
         requirements at once, and kept (a team built and not chosen is usually still free
         at the next decision time)."""
         new = [q for q in reqs if q not in self.kept]
-        for q, (teams, payloads) in zip(new, self.build(new, None) if new else [], strict=True):
+        for q, (teams, payloads) in zip(new, self.build(new, None, GLOBAL_K) if new else [], strict=True):
             self.kept[q] = _Kept(len(self.ids))
             self.kept[q].add(teams, payloads, self.pos)
         out: dict[Any, list[Team]] = {}
@@ -175,7 +183,7 @@ class _Offers:
             else:
                 out[q] = []
         self.searches += len(new) + len(short)
-        for q, (teams, payloads) in zip(short, self.build(short, free) if short else [], strict=True):
+        for q, (teams, payloads) in zip(short, self.build(short, free, BUILT_K) if short else [], strict=True):
             self.kept[q].add(teams, payloads, self.pos)
             out[q] = list(teams[: self.k])
         return out
