@@ -96,6 +96,8 @@ def test_cpsat_lns_refuses_itself_or_an_unknown_method_as_its_start(coalition_ti
 
 
 def test_dbgm_lns_starts_from_dbgm(coalition_tiny: CoalitionProblem) -> None:
+    # DBGM once first: importing torch and reading the checkpoint can take longer than the start's second
+    solve(coalition_tiny, "dbgm", time_limit=10, threads=1, samples=0)
     r = solve(coalition_tiny, "dbgm+lns", time_limit=2, threads=1, samples=0)
     assert r.status.has_schedule and validate(coalition_tiny, r.schedule) == []
     assert r.metrics["start"] == "dbgm" and r.trace[0].stage == "start:dbgm"
