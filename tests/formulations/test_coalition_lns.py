@@ -175,7 +175,7 @@ def test_a_restricted_model_claims_optimal_only_at_the_bound_over_all_teams(
         p = _small(seed, "weighted")
         r = solve(p, method, time_limit=10, threads=1)
         bound = objective_lower_bound(p).value
-        assert r.metrics["restricted_teams"] and "restricted team sets" in r.message
+        assert r.metrics.get("restricted_teams") and "restricted team sets" in r.message, (r.status, r.message)
         assert r.status is not Status.INFEASIBLE and r.bound == pytest.approx(bound)
         assert r.status.has_schedule and validate(p, r.schedule) == []
         assert r.objective >= optima[(seed, "weighted")] - 1e-9
