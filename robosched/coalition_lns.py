@@ -32,9 +32,9 @@ from robosched.settings import SolveSettings
 
 METHOD = "cpsat-lns"
 DBGM_METHOD = "dbgm+lns"
-#: the start by default: the list scheduler with the better schedules at the fleet presets
-#: (see docs/studies/coalition-lns.md)
-DEFAULT_START = "grp"
+#: the starts by default: both list schedulers, the better schedule kept (GRP is the better
+#: on resource cost, the priority rule on makespan; see docs/studies/coalition-fleet.md)
+DEFAULT_START = "grp,priority"
 #: the most of the limit the start may take, and the bound
 START_SHARE = 0.5
 BOUND_SHARE = 0.1
@@ -47,15 +47,45 @@ DBGM_KEYS = ("matching", "subteams", "checkpoint", "portfolio", "samples", "nois
 
 
 def _start(problem: CoalitionProblem, settings: SolveSettings, start: str, share: float,
-           options: dict[str, Any]) -> tuple[Result | None, str]:
-    """The start's result (``None`` when the user's warm start is used) and its name."""
+           options: dict[str, Any]) -> tuple[Result | None, str, dict[str, float | None]]:
+    """The start's result (``None`` when the user's warm start is used), its name, and each
+    start method's objective. ``start`` may name several methods (comma-separated): each
+    runs in what is left of the start's share, and the best schedule starts the search,
+    because no one list rule is best on every objective (GRP on resource cost, the priority
+    rule on makespan; docs/studies/coalition-fleet.md)."""
     from robosched.solve import solve
     from robosched.validate import validate
 
     if settings.warm_start is not None and not validate(problem, settings.warm_start):
-        return None, "warm_start"
-    budget = max(0.05, min(settings.left(), share * float(settings.time_limit)))
-    return solve(problem, start, time_limit=budget, seed=settings.seed, threads=1, **options), start
+        return None, "warm_start", {}
+    names = start_names(start)
+    end = min(settings.left(), share * float(settings.time_limit))
+    t_start = time.perf_counter()
+    best: tuple[Result, str] | None = None
+    failed: Result | None = None
+    seen: dict[str, float | None] = {}
+    for i, name in enumerate(names):
+        budget = end - (time.perf_counter() - t_start)
+        if i and budget < 0.05:
+            break
+        res = solve(problem, name, time_limit=max(0.05, budget), seed=settings.seed, threads=1, **options)
+        ok = res.schedule is not None and res.status.has_schedule
+        seen[name] = res.objective if ok else None
+        if not ok:
+            if failed is None or res.status is Status.INFEASIBLE:
+                failed = res
+            if res.status is Status.INFEASIBLE:  # a proof: no other start can have a schedule
+                break
+        elif best is None or res.objective < best[0].objective:  # type: ignore[operator]
+            best = (res, name)
+    if best is not None:
+        return best[0], best[1], seen
+    return failed, ",".join(names), seen  # type: ignore[return-value]
+
+
+def start_names(start: str) -> list[str]:
+    """The start methods named in ``start`` (comma-separated), in order, without repeats."""
+    return list(dict.fromkeys(n.strip() for n in start.split(",") if n.strip()))
 
 
 def _fallback(problem: CoalitionProblem, settings: SolveSettings, method: str, start: str, first: Result) -> Result:
@@ -92,9 +122,12 @@ def _check(start: str, neighbourhood_size: int, sub_time_limit: float, start_sha
     from robosched.methods.registry import methods_for
 
     own = (METHOD, DBGM_METHOD)
-    if start in own or start not in methods_for("coalition"):
+    names = start_names(start)
+    bad = [n for n in names if n in own or n not in methods_for("coalition")]
+    if bad or not names:
         known = ", ".join(m for m in methods_for("coalition") if m not in own)
-        raise InputError("start", f"expected another registered coalition method ({known}), got {start!r}")
+        raise InputError("start", f"expected other registered coalition methods, comma-separated ({known}), "
+                         f"got {start!r}")
     if neighbourhood_size < 2 or not sub_time_limit > 0 or not 0 < start_share <= 1:
         raise InputError("options", "neighbourhood_size >= 2, sub_time_limit > 0 and 0 < start_share <= 1 are needed")
 
@@ -103,7 +136,7 @@ def run(problem: CoalitionProblem, settings: SolveSettings, *, method: str, star
         neighbourhood_size: int, sub_time_limit: float, start_options: dict[str, Any]) -> Result:
     """The start, the bound, then the search for the rest of the limit (both methods)."""
     t0 = settings.started
-    first, start_name = _start(problem, settings, start, start_share, start_options)
+    first, start_name, starts = _start(problem, settings, start, start_share, start_options)
     if first is not None and (first.schedule is None or not first.status.has_schedule):
         witness = None if first.status is Status.INFEASIBLE else _witness(problem)
         if witness is None:
@@ -115,7 +148,10 @@ def run(problem: CoalitionProblem, settings: SolveSettings, *, method: str, star
     left = max(0.0, settings.left() - MARGIN_S)
     out = improve(problem, schedule, time_limit=left, seed=settings.seed, bound=bound.value,
                   size=neighbourhood_size, sub_time_limit=sub_time_limit, started=t0)
-    return _result(problem, method, start_name, start_s, first, bound.value, dict(bound.parts), out, t0)
+    result = _result(problem, method, start_name, start_s, first, bound.value, dict(bound.parts), out, t0)
+    if len(starts) > 1:
+        result = replace(result, metrics={**result.metrics, "start_objectives": starts})
+    return result
 
 
 def _result(problem: CoalitionProblem, method: str, start_name: str, start_s: float, first: Result | None,
@@ -160,8 +196,10 @@ def solve(
     settings
         The common settings; the start runs on one thread, and so does each sub-model.
     start
-        A registered coalition method whose schedule starts the search; it may take up
-        to ``start_share`` of the limit.
+        The registered coalition method whose schedule starts the search, or several
+        (comma-separated), each run in turn and the best schedule kept
+        (``metrics.start_objectives``); together they may take up to ``start_share`` of
+        the limit.
     neighbourhood_size, sub_time_limit
         The neighbourhoods' first size in tasks (it adapts) and CP-SAT's seconds per sub-model.
 

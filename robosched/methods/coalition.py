@@ -60,7 +60,8 @@ SPECS: tuple[MethodSpec, ...] = (
     MethodSpec(
         "coalition", "cpsat-lns", "a start method's schedule, then CP-SAT sub-models re-optimise neighbourhoods",
         "robosched.coalition_lns:solve",
-        (Option("start", "str", "grp", "the registered coalition method whose schedule starts the search"),
+        (Option("start", "str", "grp,priority", "the registered coalition method(s) whose best schedule starts the "
+                "search (comma-separated)"),
          *LNS_OPTIONS),
         notes=LNS_NOTES + "; where the start has no schedule in its share of the limit, a list schedule on the "
         "earliest-free covering robots (one capability per task, no failures), else up to 200 tasks the full model",

@@ -80,7 +80,21 @@ def test_cpsat_lns_improves_a_fleet_instance_within_its_limit() -> None:
     assert time.perf_counter() - t0 <= 6 + 1.0
     assert r.status.has_schedule and validate(p, r.schedule) == []
     assert r.objective < r.metrics["start_objective"] and r.bound <= r.objective
-    assert r.trace[0].stage == "start:grp" and r.trace[-1].objective == r.objective
+    assert r.trace[0].stage == f"start:{r.metrics['start']}" and r.trace[-1].objective == r.objective
+
+
+@pytest.mark.parametrize("objective", ["makespan", "resource_cost"])
+def test_the_default_start_is_the_better_of_both_list_schedulers(objective: str) -> None:
+    p = scaling_instance(np.random.default_rng(4), 30, 150, 3, "two-starts")
+    p = CoalitionProblem(p.capabilities, p.robots, p.tasks, p.precedence, p.max_team_size, p.failures,
+                         objective, p.resource_weight, p.name)  # type: ignore[arg-type]
+    alone = {m: solve(p, m, time_limit=5, threads=1).objective for m in ("grp", "priority")}
+    r = solve(p, "cpsat-lns", time_limit=3, threads=1)
+    assert r.metrics["start_objectives"] == pytest.approx(alone)
+    assert alone[r.metrics["start"]] == min(alone.values())
+    assert r.trace[0].objective <= min(alone.values()) and validate(p, r.schedule) == []
+    one = solve(p, "cpsat-lns", time_limit=3, threads=1, start="grp")
+    assert one.metrics["start"] == "grp" and "start_objectives" not in one.metrics
 
 
 def test_a_valid_warm_start_replaces_the_start_method(coalition_tiny: CoalitionProblem) -> None:
@@ -90,7 +104,7 @@ def test_a_valid_warm_start_replaces_the_start_method(coalition_tiny: CoalitionP
 
 
 def test_cpsat_lns_refuses_itself_or_an_unknown_method_as_its_start(coalition_tiny: CoalitionProblem) -> None:
-    for start in ("cpsat-lns", "dbgm+lns", "nope"):
+    for start in ("cpsat-lns", "dbgm+lns", "nope", "grp,nope", ","):
         with pytest.raises(InputError):
             solve(coalition_tiny, "cpsat-lns", time_limit=1, start=start)
 
