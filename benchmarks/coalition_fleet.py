@@ -409,10 +409,14 @@ def target_rows(rows: list[dict[str, str]], bounds: dict[str, float]) -> list[di
         slowest = None if not cpus or None in cpus or None in firsts else max(cpus)
         add(preset, f"dbgm schedule in <= {TARGET_S[preset]:g} CPU s (slowest; the load aside)", slowest,
             f"{slowest or 0:.2f} CPU s", slowest is not None and slowest <= TARGET_S[preset], len(dbgm))
-        ratios = [f["to_best"] for f in dbgm.values()]
-        worst = None if not ratios or None in ratios else max(ratios)
-        add(preset, "dbgm within 5% of the best known (worst)", len(ratios) or None,
-            lost if None in firsts else f"{worst or 0:.3f}", worst is not None and worst <= 1.05, len(dbgm))
+        # a zero best known (a resource_cost optimum of 0) has no ratio: within 5% there is 0 itself
+        ratios = [f["to_best"] for f in dbgm.values() if f["to_best"] is not None]
+        zero = [f for f in dbgm.values() if f["objective"] is not None and f["to_best"] is None]
+        above = sum(f["objective"] > 0 for f in zero)
+        worst = max(ratios, default=None)
+        shown = f"{worst or 0:.3f}" + (f"; best known 0 on {len(zero)}, dbgm above it on {above}" if zero else "")
+        add(preset, "dbgm within 5% of the best known (worst)", len(dbgm) or None,
+            lost if None in firsts else shown, None not in firsts and (worst or 0) <= 1.05 and not above, len(dbgm))
         pairs = [dbgm[i]["objective"] / grp[i]["objective"] for i in dbgm
                  if i in grp and dbgm[i]["objective"] is not None and grp[i]["objective"]]
         worst = max(pairs, default=None)

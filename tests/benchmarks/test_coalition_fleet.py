@@ -102,3 +102,14 @@ def test_one_run_end_to_end(fleet: ModuleType, tmp_path: Path) -> None:
     assert [(r["method"], r["valid"], r["head"]) for r in runs] == [("grp", "True", "test")]
     assert float(runs[0]["peak_rss_mib"]) > 0 and fleet._read(tmp_path / fleet.BOUNDS_CSV.name)
     assert "#### targets" in fleet.tables(tmp_path)
+
+
+def test_a_zero_best_known_is_met_only_at_zero(fleet: ModuleType) -> None:
+    """A resource_cost optimum of 0 has no ratio: dbgm meets "within 5%" there only at 0 itself."""
+    rows = [row("cpsat-lns", 0.0, bound=0.0), row("dbgm", 12.0)]
+    targets = {t["target"].split(" (")[0]: t for t in fleet.target_rows(rows, {})}
+    assert targets["dbgm within 5% of the best known"]["verdict"] == "missed"
+    assert "best known 0 on 1, dbgm above it on 1" in targets["dbgm within 5% of the best known"]["measured"]
+    rows = [row("cpsat-lns", 0.0, bound=0.0), row("dbgm", 0.0)]
+    targets = {t["target"].split(" (")[0]: t for t in fleet.target_rows(rows, {})}
+    assert targets["dbgm within 5% of the best known"]["verdict"] == "met"
