@@ -329,6 +329,27 @@ def summary(rows: list[dict[str, str]], bounds: dict[str, float]) -> list[dict[s
     return out
 
 
+def objective_rows(rows: list[dict[str, str]], bounds: dict[str, float]) -> list[dict[str, str]]:
+    """Per (preset, objective, method): the median and worst ratio to the best known, and on
+    instances whose best known is 0 (a resource_cost optimum) how many runs are at 0. Why:
+    the methods rank differently by objective (a list rule and DBGM on makespan against
+    resource cost), which a median over mixed objectives hides."""
+    kind = {r["instance"]: r["objective_kind"] for r in rows}
+    out = []
+    for (preset, method, limit), fs in all_figures(rows, bounds).items():
+        for objective in dict.fromkeys(kind[f["instance"]] for f in fs):
+            sel = [f for f in fs if kind[f["instance"]] == objective]
+            ratios = [f["to_best"] for f in sel if f["to_best"] is not None]
+            zero = [f for f in sel if f["objective"] is not None and f["to_best"] is None]
+            out.append({"preset": preset, "objective": objective, "method": method, "limit_s": _fmt(float(limit), digits=0),
+                        "instances": str(len(sel)), "scheduled": f"{sum(f['objective'] is not None for f in sel)}/{len(sel)}",
+                        "ratio_best": _fmt(_med(ratios), digits=3), "ratio_best_max": _fmt(max(ratios, default=None), digits=3),
+                        "at_zero_best": f"{sum(f['objective'] == 0 for f in zero)}/{len(zero)}" if zero else "-"})
+    order = {o: i for i, o in enumerate(("makespan", "weighted", "resource_cost"))}
+    presets = {p: i for i, p in enumerate((MIXED, *PRESETS))}
+    return sorted(out, key=lambda r: (presets.get(r["preset"], 99), order.get(r["objective"], 9)))
+
+
 def instance_rows(rows: list[dict[str, str]], bound_rows: list[dict[str, str]]) -> list[dict[str, str]]:
     """One row per instance: its objective, the bound and its parts, the best known and who found it."""
     best = best_known(rows)
@@ -457,6 +478,9 @@ def tables(results: Path) -> str:
     parts = [f"Runs at commit {', '.join(heads) or '-'}; {len(rows)} rows in `{RUNS_CSV.name}`."]
     for preset in dict.fromkeys(r["preset"] for r in summ):
         parts += [f"#### {preset}", _markdown([r for r in summ if r["preset"] == preset], list(summ[0])[1:])]
+    by_objective = objective_rows(rows, bounds)
+    if by_objective:
+        parts += ["#### ratio to the best known by objective", _markdown(by_objective, list(by_objective[0]))]
     inst = instance_rows(rows, bound_rows)
     if inst:
         parts += ["#### instances", _markdown(inst, list(inst[0]))]
