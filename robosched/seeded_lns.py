@@ -34,6 +34,10 @@ METHOD = "cpsat-lns"
 #: the start method by default: the fastest list scheduler with a complete schedule at
 #: 1,000 tasks (see docs/studies/temporal-lns.md)
 DEFAULT_START = "priority"
+#: list schedulers tried in turn where the start gives no schedule: one rule's dead end is
+#: not another's (on t1k-r50-0008 of seed 3400 ``priority`` is stuck after 997 of 1,000
+#: tasks and ``edf`` schedules all of them; docs/studies/temporal-warehouse.md)
+FALLBACK_STARTS = ("priority", "edf")
 #: the most of the limit the start may take, and the bound's LP
 START_SHARE = 0.5
 BOUND_SHARE = 0.05
@@ -50,8 +54,22 @@ def _start(problem: TemporalProblem, settings: SolveSettings, start: str, share:
 
     if settings.warm_start is not None and not validate(problem, settings.warm_start):
         return None, "warm_start"
-    budget = max(0.05, min(settings.left(), share * float(settings.time_limit)))
-    return solve(problem, start, time_limit=budget, seed=settings.seed, threads=1), start
+    end = min(settings.left(), share * float(settings.time_limit))
+    t_start = time.perf_counter()
+    first = solve(problem, start, time_limit=max(0.05, end), seed=settings.seed, threads=1)
+    tried = [start]
+    for name in (n for n in FALLBACK_STARTS if n != start):
+        if (first.schedule is not None and first.status.has_schedule) or first.status is Status.INFEASIBLE:
+            break
+        budget = end - (time.perf_counter() - t_start)
+        if budget < 0.05:
+            break
+        res = solve(problem, name, time_limit=budget, seed=settings.seed, threads=1)
+        if res.schedule is not None and res.status.has_schedule:
+            why = f"{', '.join(tried)} gave no schedule ({first.message or first.status}), so {name} started the search"
+            return replace(res, message="; ".join(x for x in (why, res.message) if x)), f"{name} ({start} gave none)"
+        tried.append(name)
+    return first, start
 
 
 def _fallback(problem: TemporalProblem, settings: SolveSettings, start: str, first: Result) -> Result:
@@ -101,7 +119,8 @@ def solve(
     {method}
     start
         A registered temporal method whose schedule starts the search; it may take up to
-        ``start_share`` of the limit.
+        ``start_share`` of the limit. Where it gives no schedule, the list schedulers of
+        :data:`FALLBACK_STARTS` are tried in turn in what is left of that share.
     workers, cluster
         Neighbourhoods solved at once; more than one (or a ``cluster``: a Dask scheduler
         address or ``local:N``) runs them as jobs on :mod:`robosched.executors`.
@@ -121,6 +140,8 @@ def solve(
     first, start_name = _start(problem, settings, start, start_share)
     if first is not None and (first.schedule is None or not first.status.has_schedule):
         return _fallback(problem, settings, start, first)
+    # where a fallback started the search, its result's message says why
+    message = first.message if first is not None and start_name != start else ""
     schedule: Schedule = settings.warm_start if first is None else first.schedule  # type: ignore[assignment]
     start_s = time.perf_counter() - t0
     bound = makespan_lower_bound(problem, time_limit=max(0.05, min(settings.left(), BOUND_SHARE * settings.time_limit)))
@@ -138,7 +159,7 @@ def solve(
     }
     return Result(
         method=METHOD, status=Status.OPTIMAL if optimal else Status.FEASIBLE, kind="temporal", instance=problem.name,
-        objective=float(out.makespan), bound=bound.value, runtime_s=time.perf_counter() - t0,
+        objective=float(out.makespan), bound=bound.value, runtime_s=time.perf_counter() - t0, message=message,
         schedule=Schedule(out.schedule.assignments, metadata={"method": METHOD}),
         solver_status="BOUND" if optimal else "TIME_LIMIT", trace=tuple(trace), metrics=metrics,
     )

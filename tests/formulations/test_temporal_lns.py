@@ -145,6 +145,12 @@ def test_no_start_schedule_small_runs_the_full_model_large_is_unknown(monkeypatc
     from tests.helpers.paths import REPO
 
     problem = load_problem(REPO / "instances" / "temporal" / "small-r5-0001.json")  # priority dead-ends on it
+    assert not solve(problem, "priority", time_limit=3, threads=1).status.has_schedule
+    other = solve(problem, "cpsat-lns", time_limit=3, threads=1)  # edf, the next list rule, has one
+    assert other.metrics["start"] == "edf (priority gave none)" and "priority gave no schedule" in other.message
+    assert other.status.has_schedule and validate(problem, other.schedule) == []
+    assert other.trace[0].stage == "start:edf (priority gave none)"
+    monkeypatch.setattr(seeded_lns, "FALLBACK_STARTS", ())
     full = solve(problem, "cpsat-lns", time_limit=3, threads=1)
     assert full.status is Status.OPTIMAL and full.metrics["start"] == "cpsat (full model)"
     monkeypatch.setattr(seeded_lns, "FULL_MODEL_MAX_TASKS", 0)
