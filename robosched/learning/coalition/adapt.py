@@ -129,6 +129,69 @@ def _complete(
                          "the greedy list scheduler placed the rest after them")
 
 
+def _sampled(
+    problem: CoalitionProblem, shifted: CoalitionProblem, busy: frozenset[str], kept: list[Assignment],
+    frozen: dict[str, tuple[tuple[str, ...], int]], release: int, replanned: list[str], model: object,
+    matching: str, subteams: str, deadline: float, hint: tuple[dict, dict] | None,
+) -> tuple[Schedule | None, str, int, object, int]:
+    """The best re-plan of the policy's rollouts until ``deadline``: the first as the network
+    was trained (completed by the greedy list scheduler where it ran out of time), then the
+    samples of the ``dbgm`` method's default sampling (:func:`~robosched.learning.coalition.policy.rollout_plan`,
+    :data:`~robosched.learning.coalition.policy.DEFAULT_NOISE`), each kept only where it is
+    complete, valid and better. Why the samples: one greedy rollout of the objective-aware
+    checkpoint is 1.16x the optimum on held-out 6r-18t instances, its default sampling 1.04x
+    (docs/studies/dbgm.md), and a re-plan of a few robots has the time for them.
+    Returns (schedule, message, tasks the policy placed, stats, rollouts)."""
+    from robosched.learning.coalition.rollout import RolloutStats, Shared, rollout
+    from robosched.validate import validate
+
+    samples = policy.resolve_samples(policy.DEFAULT_SAMPLES, len(replanned))
+    shared = Shared(shifted, model)
+    total = RolloutStats()
+    best: tuple[float, Schedule] | None = None
+    message, by_dbgm, runs = "", 0, 0
+    for k in range(samples + 1):
+        if k and time.perf_counter() >= deadline:
+            break
+        wait, noisy = policy.rollout_plan(model, k, len(shifted.tasks), len(shifted.robots))
+        out, stats = rollout(shifted, model, matching=matching, subteams=subteams, capabilities=problem.capabilities,
+                             forced=busy, noise=policy.DEFAULT_NOISE if noisy else 0.0, seed=k,
+                             wait=None if k == 0 else wait, deadline=deadline, shared=shared)
+        runs += 1
+        total.decisions += stats.decisions
+        total.pairs_scored += stats.pairs_scored
+        if k and out.schedule is None:
+            continue  # a sample cut short by the deadline is not completed: the first rollout was
+        placed = out.schedule if out.schedule is not None else out.partial if out.timed_out else None
+        if placed is None:
+            message = out.message
+            break
+        rows: list[Assignment] | None = [
+            Assignment(a.task, a.robots, a.start + release, a.end + release)
+            for a in placed.assignments if a.task not in busy
+        ]
+        why = ""
+        if out.schedule is None and not rows and hint is not None:  # greedy from the same state: the hint
+            rows, why = None, f"the dbgm rollout placed none of {len(replanned)} re-planned tasks in its time"
+        elif out.schedule is None:
+            rows, why = _complete(problem, frozen, rows, release, len(replanned))  # type: ignore[arg-type]
+        if rows is None:
+            message = why
+            break
+        schedule = Schedule(tuple(sorted(kept + rows, key=lambda a: (a.start, a.task))))
+        if validate(problem, schedule):
+            if k == 0:
+                message = "the dbgm re-plan broke a constraint of the kept part"
+            continue
+        value = objective_value(problem, schedule)
+        if best is None or value < best[0] - 1e-9:
+            best, message = (value, schedule), why
+            by_dbgm = len([a for a in placed.assignments if a.task not in busy])
+        if out.schedule is None:
+            break  # the first rollout ran out of time: no time for samples
+    return (None if best is None else best[1]), message, by_dbgm, total, runs
+
+
 def replan(
     problem: CoalitionProblem,
     frozen: dict[str, tuple[tuple[str, ...], int]],
@@ -145,8 +208,6 @@ def replan(
     """The DBGM re-plan of ``replanned`` after ``release`` on ``problem`` (failure added);
     the rollout stops after ``time_limit`` seconds (:data:`REPLAN_S` if ``None``) and the
     greedy list scheduler completes it (see the module docstring)."""
-    from robosched.learning.coalition.rollout import rollout
-    from robosched.validate import validate
 
     matching = matching or policy.DEFAULT_MATCHING
     subteams = subteams or policy.DEFAULT_SUBTEAMS
@@ -157,6 +218,7 @@ def replan(
     message = ""
     schedule: Schedule | None = None
     stats = None
+    rollouts = 0
     by_dbgm = 0  # re-planned tasks the rollout placed (the greedy list scheduler the rest)
     if replanned:
         model, _ = policy.load_model(checkpoint)
@@ -164,32 +226,15 @@ def replan(
         # from the rollout's start: loading the network (once per process, cached by the OS
         # after) and building the shifted job are not the policy's time
         deadline = time.perf_counter() + (REPLAN_S if time_limit is None else time_limit)
-        out, stats = rollout(shifted, model, matching=matching, subteams=subteams,
-                             capabilities=problem.capabilities, forced=busy, deadline=deadline)
-        placed = out.schedule if out.schedule is not None else out.partial if out.timed_out else None
-        if placed is not None:
-            rows = [
-                Assignment(a.task, a.robots, a.start + release, a.end + release)
-                for a in placed.assignments if a.task not in busy
-            ]
-            by_dbgm = len(rows)
-            if out.schedule is None and not rows and hint is not None:  # greedy from the same state: the hint
-                rows, message = None, f"the dbgm rollout placed none of {len(replanned)} re-planned tasks in its time"
-            elif out.schedule is None:
-                rows, message = _complete(problem, frozen, rows, release, len(replanned))
-            if rows is not None:
-                schedule = Schedule(tuple(sorted(kept + rows, key=lambda a: (a.start, a.task))))
-                if validate(problem, schedule):
-                    schedule, message = None, "the dbgm re-plan broke a constraint of the kept part"
-        else:
-            message = out.message
+        schedule, message, by_dbgm, stats, rollouts = _sampled(
+            problem, shifted, busy, kept, frozen, release, replanned, model, matching, subteams, deadline, hint)
     else:
         schedule = Schedule(tuple(sorted(kept, key=lambda a: (a.start, a.task))))
     elapsed = time.perf_counter() - t0
     metrics = {"matching": matching, "subteams": subteams, "replan_s": elapsed,
                "rollout_limit_s": REPLAN_S if time_limit is None else time_limit}
     if stats is not None:
-        metrics.update(decisions=stats.decisions, pairs_scored=stats.pairs_scored)
+        metrics.update(decisions=stats.decisions, pairs_scored=stats.pairs_scored, rollouts=rollouts)
     if replanned:
         metrics["dbgm_tasks"] = by_dbgm
     if schedule is None and hint is not None:
