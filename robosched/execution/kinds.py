@@ -103,7 +103,11 @@ class TaskKind:
         return list(acts.values()), queues
 
     def edges(self, problem: Any, pos: dict[str, Assignment], acts: dict[str, Activity]) -> None:
-        """The kind's own time lags between planned tasks (coalition: precedence)."""
+        """The kind's own time lags between planned tasks (coalition: precedence) and release
+        times: a task whose predecessors and robots are done early still waits for its release."""
+        for t in problem.tasks:
+            if t.id in acts and getattr(t, "release", 0):
+                acts[t.id].release = max(acts[t.id].release, int(t.release))
         for first, second in problem.precedence:
             if first in acts and second in acts:
                 acts[second].after.append((first, 0))

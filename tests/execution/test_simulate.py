@@ -227,3 +227,23 @@ def test_an_arrived_coalition_task_is_released_at_its_arrival() -> None:
     assert rec.completed and rec.valid, (rec.broken, rec.violations)
     starts = {a.task: a.start for a in rec.schedule.assignments}
     assert all(starts[a.id] >= a.time for a in rec.arrivals)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_coalition_task_never_starts_before_its_release_under_noise(seed: int) -> None:
+    """A task whose predecessors and robots are done early still waits for its release: the
+    plan's every third task is released at its planned start, so shorter realised
+    durations would start it earlier if the executor forgot its release."""
+    from dataclasses import replace
+
+    p, plan = _plan("coalition", "6r-18t", "grp", seed)
+    start = {a.task: a.start for a in plan.assignments}
+    tasks = tuple(replace(t, release=start[t.id]) if i % 3 == 0 else t for i, t in enumerate(p.tasks))
+    p = replace(p, tasks=tasks)
+    assert validate(p, plan) == []
+    release = {t.id: t.release for t in p.tasks}
+    for run in range(4):
+        for policy in ("none", "greedy"):
+            rec = simulate_run(p, plan, Disturbances(0.3, "uniform"), run=run, seed=seed, policy=policy)
+            assert rec.completed and rec.valid, (rec.broken, rec.violations[:2])
+            assert all(a.start >= release[a.task] for a in rec.schedule.assignments)
