@@ -52,6 +52,8 @@ PRESETS = ("t1k-r50", "t2k-r100", "t5k-r100", "t10k-r200", "xl-r10", "xxl-r20")
 #: seconds within which a validated schedule counts as coverage (the targets'; xl/xxl as 1k)
 COVER = {"t1k-r50": 10.0, "t2k-r100": 30.0, "t5k-r100": 60.0, "t10k-r200": 120.0}
 COVER_DEFAULT = 10.0
+#: the most instances drawn one panel each; above, one panel of the median gap
+MAX_PANELS = 4
 METHODS = ("edf", "priority", "tercio", "dispatch", "cpsat-lns", "dispatch+lns", "cpsat", "gnn+ls", "gnn")
 #: method -> (first task count it is not run at, why)
 SKIP = {
@@ -357,9 +359,32 @@ def plot() -> None:
 
     rows = [r for r in _read(RUNS_CSV) if r["status"] != "skipped"]
     best = best_known(rows)
+    suffix = RUNS_CSV.stem.removeprefix("temporal_warehouse_runs")  # "" or "_TAG"
     for preset in dict.fromkeys(r["preset"] for r in rows):
         mine = [r for r in rows if r["preset"] == preset]
         names = sorted({r["instance"] for r in mine})
+        if len(names) > MAX_PANELS:  # one panel: each method's median gap over the instances
+            fig, ax = plt.subplots(figsize=(6.5, 4.0))
+            for method in dict.fromkeys(r["method"] for r in mine):
+                runs = [r for r in mine if r["method"] == method and r["instance"] in best]
+                if not runs:
+                    continue
+                grid = np.geomspace(0.05, max(float(r["limit_s"]) for r in runs), 200)
+                gaps = np.array([[primal_gap(incumbent(_curve_of(r), t), best[r["instance"]]) for t in grid]
+                                 for r in runs])
+                ax.plot(grid, np.median(gaps, axis=0), label=f"{method} ({len(runs)} runs)")
+            ax.axhline(WITHIN, color="grey", lw=0.6, ls=":")
+            ax.set(xscale="log", xlabel="seconds", ylabel="median primal gap to the best known", ylim=(0, 1.05))
+            ax.set_yscale("symlog", linthresh=1e-2)
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend(fontsize=7, loc="upper right")
+            ax.set_title(f"{preset}: median over {len(names)} instances, one thread (1 = no schedule yet)", fontsize=9)
+            fig.tight_layout()
+            path = RESULTS / f"temporal_warehouse_{preset}{suffix}.png"
+            fig.savefig(path, dpi=100)
+            plt.close(fig)
+            say(f"wrote {path}")
+            continue
         fig, axes = plt.subplots(1, len(names), figsize=(4.5 * len(names), 3.6), squeeze=False)
         for ax, name in zip(axes[0], names, strict=True):
             for r in (r for r in mine if r["instance"] == name and name in best):
@@ -375,7 +400,7 @@ def plot() -> None:
         axes[0][-1].legend(fontsize=7, loc="upper right")
         fig.suptitle(f"{preset}: every temporal method, one thread (1 = no schedule yet)")
         fig.tight_layout()
-        path = RESULTS / f"temporal_warehouse_{preset}.png"
+        path = RESULTS / f"temporal_warehouse_{preset}{suffix}.png"
         fig.savefig(path, dpi=100)
         plt.close(fig)
         say(f"wrote {path}")
