@@ -207,6 +207,7 @@ def replan_state(
     if method not in REPLAN_METHODS:
         raise InputError("method", f"unknown re-planning method {method!r} (one of {', '.join(REPLAN_METHODS)})")
     label = f"replan:{method}"
+    t_start = time.perf_counter()
     reason = _replan_reason(problem, replanned, release)
     if reason is not None:
         return Result(label, Status.INFEASIBLE, solver_status="presolve", message=reason)
@@ -225,10 +226,15 @@ def replan_state(
         return Result(label, Status.FEASIBLE, objective=objective_value(problem, schedule), schedule=schedule,
                       source="greedy")
     if method in ("dbgm", "dbgm+cpsat"):
+        from robosched.learning.coalition.adapt import REPLAN_S
         from robosched.learning.coalition.adapt import replan as dbgm_replan
 
         t0 = time.perf_counter()
-        learned = dbgm_replan(problem, frozen, replanned, release, hint=hint, label=label, **options)
+        # the rollout within the re-plan's own limit (what the checks and the greedy hint left
+        # of it), and at most REPLAN_S: a re-plan is for a cell that is waiting
+        rollout_s = max(0.0, min(REPLAN_S, time_limit - (t0 - t_start)))
+        learned = dbgm_replan(problem, frozen, replanned, release, hint=hint, label=label,
+                              time_limit=rollout_s, **options)
         if method == "dbgm" or learned.schedule is None:
             return learned
         rows = learned.schedule.assignments  # the policy's plan seeds CP-SAT for the time left

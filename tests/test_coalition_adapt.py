@@ -196,3 +196,15 @@ def test_14_a_proven_infeasibility_is_reported_as_infeasible(method: str) -> Non
     result = solve(problem, method, threads=1)
     assert result.status is Status.INFEASIBLE and result.schedule is None
     assert "'T'" in result.message and "R0 at 3" in result.message
+
+
+@pytest.mark.parametrize("limit", [0.05, 0.3, 10.0])
+def test_the_dbgm_rollout_keeps_within_the_replans_limit(limit: float) -> None:
+    """The learned re-plan's rollout gets what the checks and the greedy hint left of the
+    re-plan's own limit, at most REPLAN_S: a 100 ms re-plan budget is not a 1 s rollout."""
+    from robosched.learning.coalition.adapt import REPLAN_S
+
+    problem, plan, failure = _helper_case()
+    result = adapt(problem, plan, failure, method="dbgm", time_limit=limit, threads=1)
+    assert result.schedule is not None and validate(with_failure(problem, failure), result.schedule) == []
+    assert result.metrics["rollout_limit_s"] <= min(limit, REPLAN_S)
