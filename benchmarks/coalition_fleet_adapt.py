@@ -1,8 +1,9 @@
 """Failure adaptation at fleet scale: ``adapt`` and ``simulate --replan`` on the fleet presets.
 
-Why: issue 35's last two targets are about re-planning, not planning. ``adapt --method dbgm``
-must re-plan a ``100r-1000t`` plan after a robot failure in at most 1 s, and ``simulate``
-with ``--replan dbgm`` at a 100 ms budget must finish every run where a continuation exists.
+Why: at fleet scale re-planning has its own targets, apart from planning: ``adapt --method
+dbgm`` should re-plan a ``100r-1000t`` plan after a robot failure in at most 1 s, and
+``simulate`` with ``--replan dbgm`` at a 100 ms budget should finish every run where a
+continuation exists.
 The fleet study (``coalition_fleet.py``) times planning only; this script times the
 re-plans, on the same instances (the fleet presets under seed 3503).
 
