@@ -67,6 +67,7 @@ nav:
       - DBGM protocol: studies/dbgm.md
       - Transport exact models: studies/transport-exact.md
       - Classic job shops: studies/transport-classic.md
+      - Taillard against the learned anchors: studies/transport-taillard.md
       - Transport DQN: studies/transport-dqn.md
       - Execution under disturbances: studies/execution-robustness.md
       - Distributed throughput: studies/distributed-throughput.md
