@@ -31,7 +31,6 @@ Files (``benchmarks/results/``): ``coalition_fleet_adapt.csv`` and
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
 import subprocess
@@ -40,6 +39,8 @@ import tempfile
 import time
 from pathlib import Path
 from typing import Any
+
+from coalition_fleet import _append  # the fleet study's CSV writer (a changed column set is rewritten)
 
 for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
@@ -83,15 +84,6 @@ def cli_seconds(problem: Any, planned: Any, robot: str, at: int, method: str, li
                         "-t", str(limit), "--threads", "1", "-q", "-o", str(Path(tmp) / "out.json")],
                        check=True, capture_output=True)
         return round(time.perf_counter() - t0, 3)
-
-
-def _append(path: Path, fields: list[str], row: dict[str, Any]) -> None:
-    new = not path.exists()
-    with path.open("a", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
-        if new:
-            w.writeheader()
-        w.writerow(row)
 
 
 def run(presets: list[str], count: int, methods: list[str], limit: float, runs: int, budget: float,
