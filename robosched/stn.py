@@ -36,13 +36,15 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import NegativeCycleError, dijkstra, shortest_path
 
 from robosched.errors import InputError
 from robosched.problems.temporal import ORIGIN, Event, TemporalProblem
+
+if TYPE_CHECKING:
+    from scipy.sparse import csr_matrix
 
 INF = np.inf
 EventLike = str | Event
@@ -290,6 +292,12 @@ class TemporalSTN(EventNetwork):
         return best
 
     def _recompute(self, deadline: float | None = None) -> None:
+        # scipy with the dense core's first distances, not with the module: the sparse core
+        # (the scale path) shares this module's types and never needs it (0.2-0.3 s of a
+        # fresh process's import)
+        from scipy.sparse import csr_matrix
+        from scipy.sparse.csgraph import NegativeCycleError, shortest_path
+
         best = self._tightest()
         if any(k[0] == k[1] for k in best):
             self._dist, self._consistent = None, False
@@ -411,6 +419,9 @@ def _johnson(graph: csr_matrix, deadline: float | None) -> np.ndarray:
     :func:`_potentials`), then
     Dijkstra from a chunk of sources at a time (see :data:`DIJKSTRA_WORK`). Raises
     :class:`NegativeCycleError` for an inconsistent network."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
     n = graph.shape[0]
     coo = graph.tocoo()
     h = _potentials(coo.row, coo.col, coo.data, n, deadline)
@@ -441,6 +452,8 @@ def _potentials(src: np.ndarray, dst: np.ndarray, w: np.ndarray, n: int, deadlin
         if np.array_equal(new, h):
             return h
         h = new
+    from scipy.sparse.csgraph import NegativeCycleError
+
     raise NegativeCycleError("negative cycle")
 
 

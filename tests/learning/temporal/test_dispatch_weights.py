@@ -40,11 +40,12 @@ def test_a_changed_checkpoint_is_read_through_torch(tmp_path: Path) -> None:
     assert dispatch_weights.read(ck) is None
 
 
-def test_a_fresh_process_solves_without_importing_torch_or_numba() -> None:
-    """Below the kernels' size (``compiled_pays``) neither is imported: each costs about as
-    much as the whole rollout at 1,000 tasks in a fresh process."""
+def test_a_fresh_process_solves_without_importing_torch_numba_or_scipy() -> None:
+    """Below the kernels' size (``compiled_pays``) neither torch nor numba is imported: each
+    costs about as much as the whole rollout at 1,000 tasks in a fresh process; nor is
+    scipy, which only the dense STN core's distances need (0.2-0.3 s of an import)."""
     code = ("import sys; from robosched.generators import generate; from robosched.solve import solve; "
             "r = solve(generate('temporal', 'small', 1, seed=3)[0], 'dispatch', time_limit=20.0); "
-            "print(r.objective is not None, 'torch' in sys.modules, 'numba' in sys.modules)")
+            "print(r.objective is not None, 'torch' in sys.modules, 'numba' in sys.modules, 'scipy' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
-    assert out.stdout.split() == ["True", "False", "False"]
+    assert out.stdout.split() == ["True", "False", "False", "False"]
