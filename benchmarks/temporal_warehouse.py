@@ -360,6 +360,12 @@ def plot() -> None:
     rows = [r for r in _read(RUNS_CSV) if r["status"] != "skipped"]
     best = best_known(rows)
     suffix = RUNS_CSV.stem.removeprefix("temporal_warehouse_runs")  # "" or "_TAG"
+    def gap_axes(ax: Any) -> None:  # the y axis every panel shares: primal gap, 1 = no schedule
+        ax.axhline(WITHIN, color="grey", lw=0.6, ls=":")
+        ax.set(xscale="log", xlabel="seconds", ylim=(0, 1.05))
+        ax.set_yscale("symlog", linthresh=1e-2)
+        ax.grid(True, which="both", alpha=0.3)
+
     for preset in dict.fromkeys(r["preset"] for r in rows):
         mine = [r for r in rows if r["preset"] == preset]
         names = sorted({r["instance"] for r in mine})
@@ -373,32 +379,23 @@ def plot() -> None:
                 gaps = np.array([[primal_gap(incumbent(_curve_of(r), t), best[r["instance"]]) for t in grid]
                                  for r in runs])
                 ax.plot(grid, np.median(gaps, axis=0), label=f"{method} ({len(runs)} runs)")
-            ax.axhline(WITHIN, color="grey", lw=0.6, ls=":")
-            ax.set(xscale="log", xlabel="seconds", ylabel="median primal gap to the best known", ylim=(0, 1.05))
-            ax.set_yscale("symlog", linthresh=1e-2)
-            ax.grid(True, which="both", alpha=0.3)
+            gap_axes(ax)
+            ax.set_ylabel("median primal gap to the best known")
             ax.legend(fontsize=7, loc="upper right")
             ax.set_title(f"{preset}: median over {len(names)} instances, one thread (1 = no schedule yet)", fontsize=9)
-            fig.tight_layout()
-            path = RESULTS / f"temporal_warehouse_{preset}{suffix}.png"
-            fig.savefig(path, dpi=100)
-            plt.close(fig)
-            say(f"wrote {path}")
-            continue
-        fig, axes = plt.subplots(1, len(names), figsize=(4.5 * len(names), 3.6), squeeze=False)
-        for ax, name in zip(axes[0], names, strict=True):
-            for r in (r for r in mine if r["instance"] == name and name in best):
-                grid = np.geomspace(0.05, float(r["limit_s"]), 200)
-                curve = _curve_of(r)
-                ax.plot(grid, [primal_gap(incumbent(curve, t), best[name]) for t in grid],
-                        label=f"{r['method']} ({float(r['limit_s']):g} s)")
-            ax.axhline(WITHIN, color="grey", lw=0.6, ls=":")
-            ax.set(xscale="log", xlabel="seconds", title=name, ylim=(0, 1.05))
-            ax.set_yscale("symlog", linthresh=1e-2)
-            ax.grid(True, which="both", alpha=0.3)
-        axes[0][0].set_ylabel("primal gap to the best known")
-        axes[0][-1].legend(fontsize=7, loc="upper right")
-        fig.suptitle(f"{preset}: every temporal method, one thread (1 = no schedule yet)")
+        else:
+            fig, axes = plt.subplots(1, len(names), figsize=(4.5 * len(names), 3.6), squeeze=False)
+            for ax, name in zip(axes[0], names, strict=True):
+                for r in (r for r in mine if r["instance"] == name and name in best):
+                    grid = np.geomspace(0.05, float(r["limit_s"]), 200)
+                    curve = _curve_of(r)
+                    ax.plot(grid, [primal_gap(incumbent(curve, t), best[name]) for t in grid],
+                            label=f"{r['method']} ({float(r['limit_s']):g} s)")
+                gap_axes(ax)
+                ax.set_title(name)
+            axes[0][0].set_ylabel("primal gap to the best known")
+            axes[0][-1].legend(fontsize=7, loc="upper right")
+            fig.suptitle(f"{preset}: every temporal method, one thread (1 = no schedule yet)")
         fig.tight_layout()
         path = RESULTS / f"temporal_warehouse_{preset}{suffix}.png"
         fig.savefig(path, dpi=100)

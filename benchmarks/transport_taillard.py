@@ -61,20 +61,12 @@ def bounds() -> dict[str, dict[str, str]]:
 
 
 def parse_method(spec: str) -> tuple[str, dict[str, Any]]:
-    """``name`` or ``name:key=value,...`` -> (name, options); values as int, float or text."""
+    """``name`` or ``name:key=value,...`` -> (name, options), the values read as the
+    command line's ``-O key=value`` reads them (:func:`robosched.cli.solve.parse_options`)."""
+    from robosched.cli.solve import parse_options
+
     name, _, rest = spec.partition(":")
-    options: dict[str, Any] = {}
-    for item in filter(None, rest.split(",")):
-        key, _, value = item.partition("=")
-        for cast in (int, float):
-            try:
-                options[key] = cast(value)
-                break
-            except ValueError:
-                continue
-        else:
-            options[key] = value
-    return name, options
+    return name, dict(parse_options([item for item in rest.split(",") if item]))
 
 
 def _read(path: Path) -> list[dict[str, str]]:

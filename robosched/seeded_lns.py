@@ -57,10 +57,10 @@ def _start(problem: TemporalProblem, settings: SolveSettings, start: str, share:
     end = min(settings.left(), share * float(settings.time_limit))
     t_start = time.perf_counter()
     first = solve(problem, start, time_limit=max(0.05, end), seed=settings.seed, threads=1)
+    if (first.schedule is not None and first.status.has_schedule) or first.status is Status.INFEASIBLE:
+        return first, start
     tried = [start]
     for name in (n for n in FALLBACK_STARTS if n != start):
-        if (first.schedule is not None and first.status.has_schedule) or first.status is Status.INFEASIBLE:
-            break
         budget = end - (time.perf_counter() - t_start)
         if budget < 0.05:
             break

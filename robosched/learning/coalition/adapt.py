@@ -170,7 +170,7 @@ def _sampled(
             Assignment(a.task, a.robots, a.start + release, a.end + release)
             for a in placed.assignments if a.task not in busy
         ]
-        why = ""
+        own, why = len(rows), ""  # the rows the policy placed, before any greedy completion
         if out.schedule is None and not rows and hint is not None:  # greedy from the same state: the hint
             rows, why = None, f"the dbgm rollout placed none of {len(replanned)} re-planned tasks in its time"
         elif out.schedule is None:
@@ -185,8 +185,7 @@ def _sampled(
             continue
         value = objective_value(problem, schedule)
         if best is None or value < best[0] - 1e-9:
-            best, message = (value, schedule), why
-            by_dbgm = len([a for a in placed.assignments if a.task not in busy])
+            best, message, by_dbgm = (value, schedule), why, own
         if out.schedule is None:
             break  # the first rollout ran out of time: no time for samples
     return (None if best is None else best[1]), message, by_dbgm, total, runs
