@@ -85,6 +85,9 @@ class Dispatcher(ResumeMixin):
             else {}
         )
         self.fails = {f.robot: f.time for f in problem.failures}  # robot -> failure time
+        self._zone_cache: dict[tuple[str, str], frozenset[str]] = {}
+        # per job: each operation's eligible machines (the deadlock test reads them in its inner loop)
+        self.op_machines = {j.id: [op.machines for op in j.operations] for j in problem.jobs}
         self.work_left = {
             j.id: [sum(op.processing for op in j.operations[k:]) for k in range(len(j.operations) + 1)]
             for j in problem.jobs
@@ -138,47 +141,65 @@ class Dispatcher(ResumeMixin):
         """
         holds = dict(holds)
         ks = dict(ks)
-        budget = 4 * sum(len(self.p.job(j).operations) + 1 for j in holds) + 4
+        op_machines = self.op_machines
+        slots = self.slots
+        chained = self.p.has_transport  # with robots a stay runs every consecutive operation on its machine
+        keep_last = self._holds_after_last()
+        held: dict[str, int] = {}  # machine or slot -> how many jobs of the plan hold it
+        for v in holds.values():
+            held[v] = held.get(v, 0) + 1
+        budget = 4 * sum(len(op_machines[j]) + 1 for j in holds) + 4
         while holds and budget > 0:
             budget -= 1
-            held = set(holds.values())
             moved = False
-            for j in list(holds):
-                ops = self.p.job(j).operations
-                if ks[j] >= len(ops):
+            for j in holds:
+                ops = op_machines[j]
+                k = ks[j]
+                here = holds[j]
+                if k >= len(ops):
                     del holds[j]
+                    held[here] -= 1
                     moved = True
                     break
-                free = [m for m in ops[ks[j]].machines if m not in held or holds[j] == m]
-                if free:
-                    ks[j] = self._served(j, ks[j], free[0])
-                    if ks[j] >= len(ops) and not self._holds_after_last():
+                to = None
+                for m in ops[k]:
+                    if not held.get(m) or here == m:
+                        to = m
+                        break
+                if to is not None:
+                    k += 1
+                    while chained and k < len(ops) and to in ops[k]:
+                        k += 1
+                    ks[j] = k
+                    held[here] -= 1
+                    if k >= len(ops) and not keep_last:
                         del holds[j]
                     else:
-                        holds[j] = free[0]
+                        holds[j] = to
+                        held[to] = held.get(to, 0) + 1
                     moved = True
                     break
             if moved:
                 continue
-            free_slots = [s for s in self.slots if s not in held]
-            if not free_slots:
+            free_slot = next((x for x in slots if not held.get(x)), None)
+            if free_slot is None:
                 return False
+            needed = {m for o in holds if ks[o] < len(op_machines[o]) for m in op_machines[o][ks[o]]}
             park = next(
                 (
                     j
                     for j in holds
-                    if holds[j] not in self.slots
-                    and any(
-                        holds[j] in self.p.job(o).operations[ks[o]].machines
-                        for o in holds
-                        if o != j and ks[o] < len(self.p.job(o).operations)
-                    )
+                    if holds[j] not in slots
+                    and holds[j] in needed
+                    and any(holds[j] in op_machines[o][ks[o]] for o in holds if o != j and ks[o] < len(op_machines[o]))
                 ),
                 None,
             )
             if park is None:
                 return False
-            holds[park] = free_slots[0]
+            held[holds[park]] -= 1
+            holds[park] = free_slot
+            held[free_slot] = held.get(free_slot, 0) + 1
         return not holds
 
     def _safe_after(self, st: _State, job: str, dest: str, slot: str | None) -> bool:
@@ -200,17 +221,41 @@ class Dispatcher(ResumeMixin):
         return self._flushable(holds, ks)
 
     # ------------------------------------------------------------------ hops
-    def _slot_start(self, robot: str, origin: str, dest: str, start: int, length: int, moves: list[Move]) -> int:
+    def _live_moves(self, st: _State) -> list[tuple[str, frozenset[str], tuple[str, str], int, int]]:
+        """The committed moves a new one could still overlap, with their zones: (robot,
+        zones, (origin, destination), start, end). Why pruned: every new pick-up starts
+        no earlier than its robot is free and than the clock's floor, so a move that ends
+        by then (the earliest robot's free time, or the floor) can never conflict; the
+        list is cached until a move is added (keyed by the count and the last move, which
+        the cache holds, so a rebuilt list cannot pass for it), so each step scans only the moves in flight,
+        not the whole schedule (a 50-job cell has ~500)."""
+        last = st.moves[-1] if st.moves else None
+        if st.live_count != len(st.moves) or st.live_last is not last:
+            floor = max(st.floor, min(st.robot_free.values(), default=0))
+            st.live_moves = [
+                (m.robot, self._move_zones(m.origin, m.destination), (m.origin, m.destination), m.start, m.end)
+                for m in st.moves
+                if m.end > floor
+            ]
+            st.live_count, st.live_last = len(st.moves), last
+        return st.live_moves
+
+    def _move_zones(self, origin: str, dest: str) -> frozenset[str]:
+        key = (origin, dest)
+        zones = self._zone_cache.get(key)
+        if zones is None:
+            zones = frozenset(self.zones.get(origin, set()) | self.zones.get(dest, set()))
+            self._zone_cache[key] = zones
+        return zones
+
+    def _slot_start(self, robot: str, origin: str, dest: str, start: int, length: int, st: _State) -> int:
         """Earliest pick-up >= ``start`` whose move overlaps no conflicting move of another robot."""
-        zones = self.zones.get(origin, set()) | self.zones.get(dest, set())
+        zones = self._move_zones(origin, dest)
+        pair = (origin, dest)
         blocked = [
-            (m.start, m.end)
-            for m in moves
-            if m.robot != robot
-            and (
-                zones & (self.zones.get(m.origin, set()) | self.zones.get(m.destination, set()))
-                or ((origin, dest), (m.origin, m.destination)) in self.conflict_pairs
-            )
+            (s, e)
+            for r, z, od, s, e in self._live_moves(st)
+            if r != robot and ((zones and zones & z) or (pair, od) in self.conflict_pairs)
         ]
         changed = True
         while changed:
@@ -245,13 +290,14 @@ class Dispatcher(ResumeMixin):
                 out += [(b, s, 0) for b, s in by_buffer.items()]
         return out
 
-    def _hops(self, st: _State, js: JobState) -> list[Hop]:
+    def _hops(self, st: _State, js: JobState, checked: bool = True) -> list[Hop]:
+        """The job's hops; ``checked=False``: deadlock-safe or not (see :meth:`legal_hops`)."""
         hops: list[Hop] = []
         left = self.work_left[js.id][js.k]
         ops_left = len(self.p.job(js.id).operations) - js.k
         done_work = self.work_left[js.id][0] - left
         for dest, slot, work in self._destinations(st, js):
-            if not self._safe_after(st, js.id, dest, slot):
+            if checked and not self._safe_after(st, js.id, dest, slot):
                 continue
             ready = max(js.ready, st.floor)
             if slot is not None:
@@ -274,7 +320,7 @@ class Dispatcher(ResumeMixin):
                 same_job = st.robot_job.get(r.id, js.id) == js.id
                 reach = st.robot_free[r.id] + handover_gap(self.p, st.robot_pos[r.id], js.loc, same_job)
                 start = max(ready, reach, ready_at_dest - length)
-                start = self._slot_start(r.id, js.loc, dest, start, length, st.moves)
+                start = self._slot_start(r.id, js.loc, dest, start, length, st)
                 if start >= self.fails.get(r.id, start + 1):
                     continue  # the robot has failed by then
                 arrival = start + length
@@ -360,7 +406,7 @@ class Dispatcher(ResumeMixin):
     def legal_hops(self, st: _State, scheme: str = "active", hops: list[Hop] | None = None) -> list[Hop]:
         """The hops of ``scheme`` at this decision point (empty only if stuck)."""
         if hops is None:
-            hops = self.all_hops(st)
+            return self._legal_lazily(st, scheme)
         if not hops:
             return []
         first_start = min(h.start for h in hops)
@@ -369,6 +415,33 @@ class Dispatcher(ResumeMixin):
         # Giffler-Thompson conflict set: hops that could start before the earliest finish
         first_finish = min(h.finish for h in hops)
         return [h for h in hops if h.start < first_finish or h.start == first_start]
+
+    def _legal_lazily(self, st: _State, scheme: str) -> list[Hop]:
+        """:meth:`legal_hops` of :meth:`all_hops`, the same hops in the same order, with the
+        deadlock test run only where it can change the answer. Why: the test is the costly
+        part (a 50-job cell spent 85% of its time in it), and the scheme keeps only the
+        hops that start before the earliest safe finish, so the test runs on the hops in
+        order of start (and of finish) until the first safe one fixes the window, then on
+        the hops inside it, not on every hop of every job."""
+        if not self.p.blocking:  # nothing can deadlock: every hop is safe
+            return self.legal_hops(st, scheme, self.all_hops(st))
+        cand = [h for js in st.jobs.values() if not js.done for h in self._hops(st, js, checked=False)]
+        verdict: dict[tuple[str, str, str | None], bool] = {}
+
+        def safe(h: Hop) -> bool:
+            key = (h.job, h.dest, h.slot)
+            ok = verdict.get(key)
+            if ok is None:
+                ok = verdict[key] = self._safe_after(st, h.job, h.dest, h.slot)
+            return ok
+
+        first_start = next((h.start for h in sorted(cand, key=lambda h: h.start) if safe(h)), None)
+        if first_start is None:
+            return []
+        if scheme == "non-delay":
+            return [h for h in cand if h.start == first_start and safe(h)]
+        first_finish = next(h.finish for h in sorted(cand, key=lambda h: h.finish) if safe(h))
+        return [h for h in cand if (h.start < first_finish or h.start == first_start) and safe(h)]
 
     def apply(self, st: _State, hop: Hop) -> None:
         """Play ``hop`` (one of :meth:`legal_hops`) on ``st`` in place."""

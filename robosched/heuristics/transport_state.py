@@ -74,6 +74,10 @@ class _State:
     moves: list[Move] = field(default_factory=list)
     runs: list[OperationRun] = field(default_factory=list)
     floor: int = 0  # the clock after a wait: no hop starts before it (0 for the rules, which never wait)
+    # the dispatcher's cache of the moves still in flight (see Dispatcher._live_moves)
+    live_count: int = -1
+    live_last: Move | None = None
+    live_moves: list = field(default_factory=list)
 
 
 __all__ = ["SCHEMES", "DispatchOutcome", "Hop", "JobState", "Rule", "StuckState", "_State"]
