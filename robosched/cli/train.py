@@ -79,9 +79,10 @@ def register(app: typer.Typer) -> None:
         group = typer.Typer(help="Train learned policies.", no_args_is_help=True)
         app.add_typer(group, name="train")
 
-    from robosched.cli import train_coalition, train_dispatch, train_temporal, train_transport
+    from robosched.cli import train_coalition, train_dispatch, train_hop, train_temporal, train_transport
 
     train_coalition.register(group)  # ``train coalition`` (DBGM)
     train_transport.register(group)  # ``train transport`` (DQN)
+    train_hop.register(group)  # ``train transport-hop`` (the size-agnostic hop policy)
     train_temporal.register(group)  # ``train temporal-distill`` and ``train temporal`` (RoboGNN)
     train_dispatch.register(group)  # ``train temporal-dispatch`` (the learned dispatcher)

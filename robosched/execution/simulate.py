@@ -403,6 +403,10 @@ def _warm_up(policies: Sequence[str]) -> None:
         from robosched.learning.transport.network import load_model as load_dqn
 
         load_dqn(None)
+    if any(p.startswith("hopnet") for p in policies):
+        from robosched.learning.transport.hop_network import load_model as load_hop
+
+        load_hop(None)
     if any("cpsat" in p for p in policies):  # CP-SAT's first model (measured: 0.3 s of imports on the IFAC cell)
         from ortools.sat.python import cp_model
 

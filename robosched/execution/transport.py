@@ -33,9 +33,10 @@ Re-planning (:func:`replan`) builds the *known* cell at the disruption: processi
 it ran, running as planned (at least until just after now), the rest as planned; robots
 failed so far; breakdowns begun so far. The executed prefix (done and running items) is
 resumed by the dispatcher's core (:meth:`~robosched.heuristics.transport_dispatch.Dispatcher.resume`),
-and the rest is planned by a rule (``fifo``, ``priority``), the DQN (``dqn``), CP-SAT
-with the prefix fixed (``cpsat``: hinted with the best resumed rule; ``dqn+cpsat``: hinted
-with the resumed DQN), or the MILP with the prefix fixed (``milp``, HiGHS: started from
+and the rest is planned by a rule (``fifo``, ``priority``), the DQN (``dqn``), the hop
+policy (``hopnet``: greedy and :data:`REPLAN_SAMPLES` seeded samples, the best kept), CP-SAT
+with the prefix fixed (``cpsat``: hinted with the best resumed rule; ``dqn+cpsat`` and
+``hopnet+cpsat``: hinted with the resumed policy), or the MILP with the prefix fixed (``milp``, HiGHS: started from
 the best buffer-free resumed rule; it has no buffer visits, so a prefix with one keeps
 the best resumed rule).
 """
@@ -58,7 +59,10 @@ Row = OperationRun | Move
 # CP-SAT's own work around its time limit (loading, presolve, extraction), measured on the
 # IFAC cell: kept out of the limit so that a re-plan ends within its budget
 CPSAT_OVERHEAD_S = 0.05
-REPLAN_METHODS = ("fifo", "priority", "dqn", "cpsat", "dqn+cpsat", "milp")
+REPLAN_METHODS = ("fifo", "priority", "dqn", "hopnet", "cpsat", "dqn+cpsat", "hopnet+cpsat", "milp")
+# the hop policy's sampled rollouts after its greedy one when re-planning (seeded, so a
+# re-plan is reproducible; the IFAC cell's ~8 ms rollouts keep the eight well within 100 ms)
+REPLAN_SAMPLES = 7
 
 
 def op_id(job: str, k: int) -> str:
@@ -399,6 +403,19 @@ def _plan_rest(problem: TransportProblem, ops: list[OperationRun], moves: list[M
             except StuckState:
                 hint = None
         return _fixed_prefix_cpsat(problem, ops, moves, t, hint or sched, deadline, seed, fallback=sched)
+    if method in ("hopnet", "hopnet+cpsat"):
+        from robosched.learning.transport.hop_policy import rollouts
+
+        ep, _ = rollouts(problem, None, samples=REPLAN_SAMPLES, seed=seed, resume=(ops, moves, t), deadline=deadline)
+        if method == "hopnet" or ep.schedule is None:
+            return ep.schedule, ep.message, None
+        hint = None
+        if buffer_free:
+            try:
+                hint = rollouts(problem, None, buffers=False, resume=(ops, moves, t), deadline=deadline)[0].schedule
+            except StuckState:
+                hint = None
+        return _fixed_prefix_cpsat(problem, ops, moves, t, hint or ep.schedule, deadline, seed, fallback=ep.schedule)
     if method in ("cpsat", "milp"):
         rules = (first_in, *RULES.values())
         found = best([x for x, _ in (by_rule(r) for r in rules) if x is not None])

@@ -12,6 +12,7 @@ CPSAT_OPTIONS = (
     Option("relaxation", "bool", True, "a robot-free relaxation's bound first (with robots)"),
     Option("return_bound", "bool", False, "the tails model's bound first (with the return trip only)"),
     Option("buffers", "bool", False, "model buffer visits"),
+    Option("hint_visits", "bool", False, "with buffers and a warm start: only the buffer visits the warm start makes"),
     Option("robot_workload", "bool", False, "add the redundant per-robot workload constraint"),
     Option("robot_symmetry", "bool", True, "break the symmetry of identical robots"),
     LOG_CALLBACK,
@@ -19,6 +20,11 @@ CPSAT_OPTIONS = (
 SCHEME = Option("scheme", "str", None, "the hops a rule picks among (default: non-delay without robots, active "
                 "with them)", choices=("active", "non-delay"), nullable=True)
 CHECKPOINT = Option("checkpoint", "path", None, "a DQN checkpoint file (default: the shipped one)", nullable=True)
+HOP_CHECKPOINT = Option("checkpoint", "path", None, "a hopnet checkpoint file (default: the shipped one)",
+                        nullable=True)
+HOP_BUFFERS = Option("buffers", "any", "hint", "buffer visits in the model: hint (exactly the policy's), true (all), "
+                     "false (none: the policy re-plans without buffers for the hint)")
+SAMPLES = Option("samples", "int", 0, "sampled rollouts after the greedy one (best kept; stops at the limit)")
 
 SPECS: tuple[MethodSpec, ...] = (
     MethodSpec(
@@ -47,5 +53,21 @@ SPECS: tuple[MethodSpec, ...] = (
         "robosched.learning.transport.pipelines:solve", (CHECKPOINT, *CPSAT_OPTIONS), CPSAT,
         notes="a DQN schedule that parks jobs in buffers is a complete hint only with `-O buffers=true` (much "
         "slower), else CP-SAT starts from its serial plan; both stages in the trace",
+    ),
+    MethodSpec(
+        "transport", "hopnet", "size-agnostic learned dispatcher: attention over the legal hops, any cell or shop",
+        "robosched.learning.transport.hop_policy:solve",
+        (HOP_CHECKPOINT, SAMPLES,
+         Option("temperature", "number", 1.0, "softmax temperature of the sampled rollouts")),
+        notes="scores every legal (job, destination, robot) hop of the dispatcher's core with shared weights, "
+        "no padding or size cap; trained by rule imitation then self-labelling, checkpoint shipped; the "
+        "paper's padded DQN stays method `dqn`",
+    ),
+    MethodSpec(
+        "transport", "hopnet+cpsat", "the hopnet schedule, then CP-SAT hinted with it, never worse than hopnet",
+        "robosched.learning.transport.hop_pipelines:solve",
+        (HOP_CHECKPOINT, SAMPLES, HOP_BUFFERS, *(o for o in CPSAT_OPTIONS if o.name != "buffers")), CPSAT,
+        notes="a schedule that parks jobs in buffers is hinted whole: the model offers exactly its buffer "
+        "visits (`-O buffers=hint`, the default); both stages in the trace",
     ),
 )

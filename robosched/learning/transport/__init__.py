@@ -10,6 +10,15 @@ dispatcher's hops), ``state`` (the normalised global observation), ``env``
 (imitation of a pilot expert with value regression, DAgger, then Double DQN), ``policy`` (method ``dqn``),
 ``pipelines`` (method ``dqn+cpsat``).
 
+The size-agnostic policy (method ``hopnet``), on the same core with nothing padded:
+``hop_features`` (one relative feature row per legal hop), ``hop_network`` (shared-weight
+attention over the hops, and its checkpoint), ``hop_rollout`` (greedy, sampled and rule
+rollouts through the dispatcher's decision points), ``hop_env``
+(:class:`~robosched.learning.transport.hop_env.HopEnv`, Gymnasium id
+``robosched/TransportHops-v0``: a graph observation of the hops, actions over them with a
+mask), ``hop_train`` (rule imitation, then self-labelling), ``hop_policy`` (method
+``hopnet``), ``hop_pipelines`` (method ``hopnet+cpsat``).
+
 Importing this package registers the Gymnasium id, so from anywhere::
 
     gymnasium.make("robosched.learning.transport:robosched/Transport-v0", preset="ifac-random")
@@ -17,14 +26,17 @@ Importing this package registers the Gymnasium id, so from anywhere::
 """
 
 ENV_ID = "robosched/Transport-v0"
+HOP_ENV_ID = "robosched/TransportHops-v0"
 
 
 def register_env() -> None:
-    """Register :data:`ENV_ID` with Gymnasium (idempotent)."""
+    """Register :data:`ENV_ID` and :data:`HOP_ENV_ID` with Gymnasium (idempotent)."""
     import gymnasium
 
     if ENV_ID not in gymnasium.registry:
         gymnasium.register(id=ENV_ID, entry_point="robosched.learning.transport.env:TransportEnv")
+    if HOP_ENV_ID not in gymnasium.registry:
+        gymnasium.register(id=HOP_ENV_ID, entry_point="robosched.learning.transport.hop_env:HopEnv")
 
 
 register_env()

@@ -96,7 +96,7 @@ def moves(cm: TransportCpModel) -> None:
             if spec.origin_op is not None:  # picks the job up after the op there ends
                 o = spec.origin_op
                 m.add(a >= cm.start[(j, o)] + job.operations[o].processing)
-            _add_slots(cm, spec, cm.buffer_visits and buffer_visits_allowed(p, spec))
+            _add_slots(cm, spec, cm.buffer_visits and buffer_visits_allowed(p, spec) and bool(_visit_buffers(cm, spec)))
 
 
 def buffers(cm: TransportCpModel) -> None:
@@ -214,6 +214,14 @@ def buffer_visits_allowed(problem: TransportProblem, spec: MoveSpec) -> bool:
     return bool(problem.buffers) and spec.origin_op is not None and spec.dest_op is not None
 
 
+def _visit_buffers(cm: TransportCpModel, spec: MoveSpec) -> list[str]:
+    """The buffers transition ``spec`` may visit: all, or those of ``cm.visits_only``."""
+    ids = [b.id for b in cm.problem.buffers]
+    if cm.visits_only is None:
+        return ids
+    return [b for b in ids if (spec.job, spec.dest_op, b) in cm.visits_only]
+
+
 def _add_slots(cm: TransportCpModel, spec: MoveSpec, with_buffers: bool) -> None:
     """The robot moves of transition ``spec``: the direct move, or via one buffer."""
     p, m, H = cm.problem, cm.model, cm.horizon
@@ -227,12 +235,13 @@ def _add_slots(cm: TransportCpModel, spec: MoveSpec, with_buffers: bool) -> None
     tp, td = cm.pickup[key], cm.dropoff[key]
     options = [m.new_bool_var(f"direct_{key[0]}_{key[1]}")]
     legs: list[tuple[Slot, Any]] = [(direct, options[0])]
-    for buf in p.buffers:
-        v = m.new_bool_var(f"visit_{key[0]}_{key[1]}_{buf.id}")
-        cm.visit[(key[0], key[1], buf.id)] = v
+    allowed = _visit_buffers(cm, spec)
+    for buf_id in allowed:
+        v = m.new_bool_var(f"visit_{key[0]}_{key[1]}_{buf_id}")
+        cm.visit[(key[0], key[1], buf_id)] = v
         options.append(v)
-        to_b = Slot(spec.job, spec.index, 1, buf.id, spec.origin_op, None, spec.origins, (buf.id,))
-        from_b = Slot(spec.job, spec.index, 2, buf.id, None, spec.dest_op, (buf.id,), spec.destinations)
+        to_b = Slot(spec.job, spec.index, 1, buf_id, spec.origin_op, None, spec.origins, (buf_id,))
+        from_b = Slot(spec.job, spec.index, 2, buf_id, None, spec.dest_op, (buf_id,), spec.destinations)
         cm.slots.extend([to_b, from_b])
         legs += [(to_b, v), (from_b, v)]
     m.add_exactly_one(options)
@@ -250,6 +259,6 @@ def _add_slots(cm: TransportCpModel, spec: MoveSpec, with_buffers: bool) -> None
             m.add(a == tp).only_enforce_if(lit)
         if sl.leg in (0, 2):
             m.add(b == td).only_enforce_if(lit)
-    for buf in p.buffers:  # the job rests in the buffer between the two legs
-        k1, k2 = (key[0], key[1], 1, buf.id), (key[0], key[1], 2, buf.id)
+    for buf_id in allowed:  # the job rests in the buffer between the two legs
+        k1, k2 = (key[0], key[1], 1, buf_id), (key[0], key[1], 2, buf_id)
         m.add(cm.slot_pickup[k2] >= cm.slot_dropoff[k1]).only_enforce_if(cm.present[k1])

@@ -20,7 +20,7 @@ from robosched.formulations.cpsat.transport.bounds import (
     relaxation_helps,
     tails_relaxation,
 )
-from robosched.formulations.cpsat.transport.model import build
+from robosched.formulations.cpsat.transport.model import build, schedule_visits
 from robosched.formulations.cpsat.transport.solution import add_hint
 from robosched.formulations.cpsat.transport.solving import solve_model
 from robosched.formulations.cpsat.transport.symmetry import break_robot_symmetry, canonical_robots
@@ -42,7 +42,10 @@ def solve(
     :func:`~robosched.analysis.transport.serial_schedule` where
     :func:`needs_serial_hint`), solve; see :func:`solve_model`. Options
     ``relaxation=False`` and ``buffers=False`` switch off the instance bound and the buffer
-    visits; ``robot_workload=True`` adds the redundant per-robot workload constraint
+    visits; ``hint_visits=True`` (with ``buffers=True`` and a warm start) offers only the
+    buffer visits the warm start makes (:func:`~.model.schedule_visits`): a model that
+    holds a buffered hint exactly at little more than the buffer-free model's size
+    (``metrics["hint_visits"]``: how many); ``robot_workload=True`` adds the redundant per-robot workload constraint
     (:func:`robot_workload`, off by default); ``robot_symmetry=False`` leaves out
     :func:`break_robot_symmetry` (``metrics["robot_symmetry"]``: "broken", "none" where no
     two robots are alike, "off"); other options are CP-SAT parameters (over
@@ -89,8 +92,12 @@ def solve(
         lb = tails.bound if lb is None else max(lb, tails.bound)
         bound_metrics.update(return_bound=tails.bound, return_bound_s=round(time.perf_counter() - t1, 3))
     buffers, workload = bool(options.pop("buffers", False)), bool(options.pop("robot_workload", False))
+    visits = None
+    if options.pop("hint_visits", False) and buffers and settings.warm_start is not None:
+        visits = schedule_visits(problem, settings.warm_start)
+        bound_metrics["hint_visits"] = len(visits)
     try:
-        cm = build(problem, buffers=buffers, robot_workload=workload, deadline=settings.deadline())
+        cm = build(problem, buffers=buffers, robot_workload=workload, deadline=settings.deadline(), visits=visits)
     except BuildTimeout as exc:
         return without_model(problem, settings.warm_start, t0, exc, lb, bound_metrics)
     if options.pop("robot_symmetry", True):
@@ -101,13 +108,17 @@ def solve(
     start = settings.warm_start
     note = add_hint(cm, canonical_robots(cm, settings.warm_start)) if settings.warm_start is not None else "unused"
     if note:  # no usable warm start: the serial plan, always feasible
-        start = serial_schedule(problem)
+        serial = serial_schedule(problem)
+        # a valid warm start the model cannot hold (a buffer visit the model does not
+        # offer) is still the fallback: never answer worse than the caller's own schedule
+        own_valid = settings.warm_start is not None and _valid(problem, settings.warm_start)
+        start = settings.warm_start if own_valid else serial
         if tails is not None and tails.schedule is not None and not cm.buffer_visits:
             # the tails model's plan, CP-SAT adding the final deliveries, is hinted instead
             # of the serial plan (which stays the fallback schedule)
             bound_metrics["return_hint"] = hint_without_returns(cm, canonical_robots(cm, tails.schedule)) > 0
         if needs_serial_hint(problem) and not bound_metrics.get("return_hint"):
-            add_hint(cm, canonical_robots(cm, start))
+            add_hint(cm, canonical_robots(cm, serial))
         note = "" if settings.warm_start is None else note
     res = solve_model(cm, settings.rest(0.01), lower_bound=lb, **options)
     if res.status is Status.UNKNOWN and res.schedule is None and start is not None and _valid(problem, start):
@@ -135,6 +146,13 @@ def solve(
     elif note:  # the warm start could not be turned into a hint
         metrics["warm_start"] = "not used"
     res = replace(res, runtime_s=time.perf_counter() - t0, metrics=metrics)
+    given = settings.warm_start
+    if (res.schedule is not None and given is not None and start is given and res.objective is not None
+            and float(objective_value(problem, given)) < res.objective):
+        # CP-SAT's best is worse than the caller's valid (unhintable) warm start: that stands
+        res = replace(res, status=Status.FEASIBLE, objective=float(objective_value(problem, given)), schedule=given,
+                      source="warm_start",
+                      message="; ".join(x for x in (res.message, "CP-SAT found nothing better than the warm start") if x))
     if note:
         res = replace(res, message="; ".join(x for x in (res.message, note) if x))
     return res

@@ -15,6 +15,7 @@ from robosched.analysis.transport import job_moves
 from robosched.formulations.cpsat.transport import constraints, robots
 from robosched.formulations.cpsat.transport.variables import TransportCpModel, objective_signature
 from robosched.formulations.deadline import Deadline, deadline_of, families
+from robosched.problems.schedule import Schedule
 from robosched.problems.transport import TransportProblem
 
 Family = Callable[[TransportCpModel], None]
@@ -36,12 +37,30 @@ FAMILIES: tuple[tuple[str, Family], ...] = families(
 )
 
 
+def schedule_visits(problem: TransportProblem, schedule: Schedule) -> frozenset[tuple[int, int, str]]:
+    """The buffer visits ``schedule`` makes, as :func:`build`'s ``visits``: per move into a
+    buffer, (job index, index of the job's first operation after it, buffer id)."""
+    kinds = {s.id: s.kind for s in problem.stations}
+    jidx = {j.id: i for i, j in enumerate(problem.jobs)}
+    runs: dict[str, list[tuple[int, int]]] = {}
+    for r in schedule.operations:
+        runs.setdefault(r.job, []).append((r.start, r.operation))
+    out = set()
+    for mv in schedule.moves:
+        if kinds.get(mv.destination) == "buffer":
+            after = [op for start, op in runs.get(mv.job, []) if start >= mv.end]
+            if after:
+                out.add((jidx[mv.job], min(after), mv.destination))
+    return frozenset(out)
+
+
 def build(
     problem: TransportProblem,
     *,
     buffers: bool = False,
     robot_workload: bool = False,
     deadline: Deadline | float | None = None,
+    visits: frozenset[tuple[int, int, str]] | None = None,
 ) -> TransportCpModel:
     """The CP-SAT model with makespan minimisation set; add constraints before solving.
 
@@ -59,6 +78,11 @@ def build(
         Offer buffer visits between consecutive operations.
     robot_workload
         Add the redundant per-robot workload family.
+    visits
+        With ``buffers``: offer only these visits, (job index, index of the operation
+        after the visit, buffer id), e.g. :func:`schedule_visits` of a hint, so that the
+        model holds that schedule at little more than the buffer-free model's size;
+        ``None``: every buffer between every two operations.
     deadline
         A ``time.perf_counter()`` time (or a
         :class:`~robosched.formulations.deadline.Deadline`) checked between the families
@@ -74,6 +98,7 @@ def build(
     """
     cm = TransportCpModel(problem, cp_model.CpModel(), problem.horizon())
     cm.buffer_visits = buffers and problem.has_transport and bool(problem.buffers)
+    cm.visits_only = visits
     cm.moves = job_moves(problem)
     dl = deadline_of(deadline)
     dl.total = len(FAMILIES)

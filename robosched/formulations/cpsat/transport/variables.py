@@ -95,6 +95,8 @@ class TransportCpModel:
     sizes: list[tuple[cp_model.IntVar, Any, Any]] = field(default_factory=list)
     makespan: cp_model.IntVar | None = None
     buffer_visits: bool = False  # built with optional buffer visits
+    # with buffer visits: only these (job index, operation index after the visit, buffer), or all when None
+    visits_only: frozenset[tuple[int, int, str]] | None = None
     # what build() left: the objective (text, floating-point?) and the constraint count,
     # so that a solve can tell a user-replaced objective and added constraints
     built_objective: tuple[str, bool] | None = None

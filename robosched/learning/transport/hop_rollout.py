@@ -1,0 +1,133 @@
+"""Rollouts of the hop policy on the dispatcher's core: greedy, sampled, or by a rule.
+
+Why one driver (:func:`play`): the greedy method, the sampling method, the training
+loop's self-labelling rollouts and the rules' demonstrations all walk the same decision
+points, :meth:`Dispatcher.legal_hops` under the active scheme (the Giffler-Thompson
+conflict set, which holds an optimal schedule of a job shop), and differ only in the
+chooser. A chooser sees the candidate rows and returns an index; the driver applies the
+hop with the rules' own code, so every schedule is one the validator re-derives.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TypeVar
+
+import numpy as np
+import torch
+
+from robosched.heuristics.common import TIME_LIMIT_MESSAGE, past
+from robosched.heuristics.transport_dispatch import Dispatcher, Hop
+from robosched.learning.transport.hop_features import HopFeatures
+from robosched.problems import Schedule, TransportProblem
+
+Chooser = Callable[[np.ndarray, list[Hop]], int]
+T = TypeVar("T")
+
+
+@dataclass
+class Episode:
+    """One rollout: its schedule (None if it failed), makespan, and, when recorded, the
+    decision points' feature rows with the index chosen at each."""
+
+    schedule: Schedule | None
+    makespan: int | None
+    message: str = ""
+    states: list[np.ndarray] = field(default_factory=list)
+    choices: list[int] = field(default_factory=list)
+
+
+def makespan_of(schedule: Schedule) -> int:
+    return max([*(r.end for r in schedule.operations), *(m.end for m in schedule.moves)], default=0)
+
+
+def play(
+    problem: TransportProblem, choose: Chooser, *, buffers: bool = True, resume: tuple | None = None,
+    deadline: float | None = None, record: bool = False, core: Dispatcher | None = None,
+) -> Episode:
+    """Dispatch ``problem`` with ``choose`` picking among the active conflict set's hops.
+
+    ``buffers=False``: the cell planned without its buffers (a schedule CP-SAT's default
+    model can hold); ``resume``: (operations, moves, now), continue an executed state;
+    ``deadline`` (a :func:`time.perf_counter` value), checked before every step."""
+    core = core or Dispatcher(problem, buffers=buffers)
+    st = core.start() if resume is None else core.resume(*resume)
+    feats = HopFeatures(core)
+    ep = Episode(None, None)
+    limit = core.step_limit()
+    while not core.done(st):
+        if past(deadline):
+            ep.message = TIME_LIMIT_MESSAGE
+            return ep
+        limit -= 1
+        hops = core.legal_hops(st, "active")
+        if not hops or limit < 0:
+            ep.message = core.stuck(st).message
+            return ep
+        if len(hops) == 1:
+            i = 0
+        else:
+            x = feats.rows(st, hops)
+            i = choose(x, hops)
+            if record:
+                ep.states.append(x)
+                ep.choices.append(i)
+        core.apply(st, hops[i])
+    ep.schedule = core.outcome(st).schedule
+    assert ep.schedule is not None
+    ep.makespan = makespan_of(ep.schedule)
+    return ep
+
+
+def greedy_chooser(net: torch.nn.Module) -> Chooser:
+    """The highest-scoring hop (first of equals), scored by :func:`~.hop_network.numpy_scorer`."""
+    from robosched.learning.transport.hop_network import numpy_scorer
+
+    score = numpy_scorer(net)  # type: ignore[arg-type]
+
+    def choose(x: np.ndarray, _hops: list[Hop]) -> int:
+        return int(np.argmax(score(x)))
+
+    return choose
+
+
+def sampling_chooser(net: torch.nn.Module, rng: np.random.Generator, temperature: float = 1.0) -> Chooser:
+    """Draws each hop from the softmax of the scores (Self-Labeling's sampling)."""
+    from robosched.learning.transport.hop_network import numpy_scorer
+
+    score = numpy_scorer(net)  # type: ignore[arg-type]
+
+    def choose(x: np.ndarray, _hops: list[Hop]) -> int:
+        s = score(x) / temperature
+        p = np.exp(s - s.max())
+        return int(rng.choice(len(p), p=p / p.sum()))
+
+    return choose
+
+
+def rule_chooser(rule: Callable[[Hop], tuple], scheme: str = "active") -> Chooser:
+    """The rule dispatcher's own pick (``scheme="non-delay"``: among the hops that start
+    earliest, a subset of the active set), as an index into the active set."""
+
+    def choose(_x: np.ndarray, hops: list[Hop]) -> int:
+        pool = range(len(hops))
+        if scheme == "non-delay":
+            first = min(h.start for h in hops)
+            pool = [i for i in pool if hops[i].start == first]
+        return min(pool, key=lambda i: (*rule(hops[i]), hops[i].start, hops[i].job_index, hops[i].robot or ""))
+
+    return choose
+
+
+def one_thread(fn: Callable[[], T]) -> T:
+    """``fn()`` on one torch thread (a small network per step: more threads only contend)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return fn()
+    finally:
+        torch.set_num_threads(before)
+
+
+__all__ = ["Episode", "greedy_chooser", "makespan_of", "one_thread", "play", "rule_chooser", "sampling_chooser"]
