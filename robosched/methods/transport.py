@@ -34,6 +34,20 @@ SPECS: tuple[MethodSpec, ...] = (
     ),
     milp_method("transport", (SOLVER,), HIGHS, "a complete MIP start from the warm start, else the serial plan"),
     MethodSpec(
+        "transport", "cpsat-lns", "the best rule schedule, then CP-SAT re-optimises a few jobs at a time, the rest fixed",
+        "robosched.formulations.cpsat.transport_lns:solve",
+        (Option("neighbourhood_size", "int", 4, "free jobs per neighbourhood at first (it adapts)", minimum=2),
+         Option("sub_time_limit", "number", 2.0, "CP-SAT's seconds per neighbourhood at first (doubled, to 8, "
+                "after one that found no schedule)", minimum=0, open_minimum=True),
+         Option("start_share", "number", 0.2, "most of the limit the rule schedules may take", minimum=0, maximum=1,
+                open_minimum=True)),
+        notes="start: fifo and the priority rules, with and without buffers (or a better valid warm start); the "
+        "full model is built once with the start's buffer visits, then each round fixes every other job's times, "
+        "machines and robots by domains; kept when it validates and lowers (makespan, sum of starts); bound: "
+        "cpsat's instance bound; where the full model would take most of the limit to build (cell-50j at 60 s), "
+        "the start schedule ([large cells](studies/transport-cells.md))",
+    ),
+    MethodSpec(
         "transport", "fifo", "first in, first out, respecting robots, travel, blocking and zones",
         "robosched.heuristics.fifo:solve", (SCHEME,), notes="the paper's FIFO did not respect them",
     ),

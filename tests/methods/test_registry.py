@@ -19,7 +19,7 @@ SETTINGS = {"time_limit", "warm_start", "seed", "threads", "log"}
 
 
 def test_every_method_is_registered_once_with_a_doc() -> None:
-    assert len(specs()) == len(METHODS) == 29
+    assert len(specs()) == len(METHODS) == 30
     for s in specs():
         assert s.doc and "\n" not in s.doc and ":" in s.target
         assert METHODS[(s.kind, s.name)] == s.target
