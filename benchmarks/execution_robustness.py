@@ -12,8 +12,8 @@ Settings (the same seeds for every policy and budget, so all meet the same noise
   ``gnn+cpsat`` per budget.
 * **transport**: the IFAC cell (``ifac-fixed``); the plan is the best of CP-SAT (10 s) and
   the DQN (both checkpoints); one random machine breakdown, repaired after a tenth of the
-  planned makespan. Policies: ``none``, ``fifo``, ``priority``, ``dqn``; ``cpsat``,
-  ``dqn+cpsat`` and ``milp`` per budget.
+  planned makespan. Policies: ``none``, ``fifo``, ``priority``, ``dqn``, ``hopnet``;
+  ``cpsat``, ``dqn+cpsat``, ``hopnet+cpsat`` and ``milp`` per budget.
 
 Budgets: a heuristic or a learned policy has no time limit (it answers when done), so it
 runs once and its latency says which budgets it meets; the CP-SAT policies (the budget
@@ -52,7 +52,8 @@ RESULTS = Path(__file__).resolve().parent / "results"
 SETTINGS = {
     "coalition": ("failure", ("none", "greedy", "dbgm"), ("cpsat", "dbgm+cpsat"), {"random_failures": 1}),
     "temporal": ("medium-r5", ("none", "edf", "gnn"), ("cpsat", "gnn+cpsat"), {"random_failures": 1}),
-    "transport": ("ifac-fixed", ("none", "fifo", "priority", "dqn"), ("cpsat", "dqn+cpsat", "milp"), {"random_breakdowns": 1}),
+    "transport": ("ifac-fixed", ("none", "fifo", "priority", "dqn", "hopnet"), ("cpsat", "dqn+cpsat", "hopnet+cpsat", "milp"),
+                  {"random_breakdowns": 1}),
 }
 
 

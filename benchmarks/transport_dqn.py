@@ -43,7 +43,7 @@ from robosched.solve import solve
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 RULES = ("mwkr", "spt", "lwkr", "mor", "fdd_mwkr")
-FAST = ["fifo", *(f"priority:{r}" for r in RULES), "dqn"]
+FAST = ["fifo", *(f"priority:{r}" for r in RULES), "dqn", "hopnet"]
 
 
 def run(problem: Any, method: str, limit: float) -> dict[str, Any]:

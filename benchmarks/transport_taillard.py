@@ -84,6 +84,13 @@ def run(methods: list[str], limit: float, groups: list[str], per_group: int | No
 
     known = bounds()
     done = {(r["instance"], r["method"], r["limit_s"]) for r in _read(out)}
+    warm_up = read_jssp(DATA / "ta01.txt")
+    for spec in methods:  # imports and checkpoint loads before any clock starts (a refusal is fine here)
+        method, options = parse_method(spec)
+        try:
+            solve(warm_up, method, time_limit=1, threads=1, **options)
+        except InputError:
+            pass
     names = [n for n in sorted(known) if known[n]["size"] in groups]
     if per_group is not None:
         names = [n for g in groups for n in [m for m in names if known[m]["size"] == g][:per_group]]

@@ -69,7 +69,7 @@ def test_the_validator_checks_failures_and_breakdowns() -> None:
     assert validate(ok, plan) == []
 
 
-@pytest.mark.parametrize("method", ["fifo", "priority", "dqn", "cpsat", "milp"])
+@pytest.mark.parametrize("method", ["fifo", "priority", "dqn", "hopnet", "cpsat", "milp"])
 def test_every_method_plans_around_failures_and_breakdowns(method: str) -> None:
     p = load_problem(IFAC) if method != "milp" else _instance("tiny", 3)
     machine = p.machines[0].id
@@ -121,7 +121,7 @@ def test_without_disturbances_a_plan_runs_as_planned_or_earlier(preset: str) -> 
 
 @settings(max_examples=10, deadline=None)
 @given(preset=st.sampled_from(PRESETS), seed=st.integers(0, 300), noise=st.sampled_from([0.1, 0.3]),
-       breakdowns=st.integers(0, 2), policy=st.sampled_from(["none", "fifo", "priority", "dqn"]))
+       breakdowns=st.integers(0, 2), policy=st.sampled_from(["none", "fifo", "priority", "dqn", "hopnet"]))
 def test_noisy_runs_with_breakdowns_are_valid_for_their_realised_cell(
     preset: str, seed: int, noise: float, breakdowns: int, policy: str,
 ) -> None:

@@ -183,12 +183,12 @@ def test_training_writes_a_loadable_checkpoint_that_is_no_worse_than_its_start(t
     assert dispatch(p, RULES["mwkr"]).schedule is not None
 
 
-def test_numpy_scorer_matches_the_network() -> None:
-    from robosched.learning.transport.hop_network import numpy_scorer
+def test_fast_scorer_matches_the_network() -> None:
+    from robosched.learning.transport.hop_network import fast_scorer
 
     torch.manual_seed(3)
     net = HopNet(32, 2, 4).eval()
-    score = numpy_scorer(net)
+    score = fast_scorer(net)
     for n in (1, 2, 17):
         x = torch.randn(n, N_FEATURES)
         with torch.no_grad():

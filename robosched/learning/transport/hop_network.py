@@ -86,44 +86,46 @@ class HopNet(nn.Module):
         return s[0] if flat else s
 
 
-def numpy_scorer(net: HopNet) -> Callable[[np.ndarray], np.ndarray]:
-    """The network's forward pass on one decision point in NumPy, from a snapshot of its
-    weights: the same scores as ``net(x)`` (tested to 1e-5) at a fraction of the cost.
-    Why: a rollout scores one small candidate set per step, thousands of times (2000 at
-    100x20), where torch's per-module dispatch costs ~1 ms a step and the arithmetic
-    microseconds."""
-    w = {k: v.detach().double().numpy() for k, v in net.state_dict().items()}
+def fast_scorer(net: HopNet) -> Callable[[np.ndarray], np.ndarray]:
+    """The network's forward pass on one decision point, from a snapshot of its weights,
+    as plain functional torch calls: the same scores as ``net(x)`` (tested to 1e-5) at a
+    fraction of the cost. Why: a rollout scores one small candidate set per step,
+    thousands of times (2000 at 100x20), where the modules' per-call dispatch (and
+    ``nn.MultiheadAttention``'s checks) cost ~1 ms a step and the arithmetic microseconds.
+    Why torch and not NumPy: NumPy's BLAS starts its own threads for a 50-hop step, which
+    on two busy cores made one step 30 ms; torch runs on the caller's one thread
+    (:func:`~.hop_rollout.one_thread`)."""
+    import torch.nn.functional as F
+
+    w = {k: v.detach().clone() for k, v in net.state_dict().items()}
     heads, hidden = net.heads, net.hidden
     dh = hidden // heads
+    scale = 1.0 / float(np.sqrt(dh))
 
-    def lin(x: np.ndarray, name: str) -> np.ndarray:
-        return x @ w[f"{name}.weight"].T + w[f"{name}.bias"]
-
-    def norm(x: np.ndarray, name: str) -> np.ndarray:
-        mu = x.mean(-1, keepdims=True)
-        var = ((x - mu) ** 2).mean(-1, keepdims=True)
-        return (x - mu) / np.sqrt(var + 1e-5) * w[f"{name}.weight"] + w[f"{name}.bias"]
-
-    def relu(x: np.ndarray) -> np.ndarray:
-        return np.maximum(x, 0.0)
+    def norm(x: torch.Tensor, name: str) -> torch.Tensor:
+        return F.layer_norm(x, (hidden,), w[f"{name}.weight"], w[f"{name}.bias"])
 
     def score(x: np.ndarray) -> np.ndarray:
-        h = lin(relu(lin(x.astype(np.float64), "embed.0")), "embed.2")
-        n = h.shape[0]
-        for b in range(net.blocks):
-            pre = f"layers.{b}"
-            z = norm(h, f"{pre}.norm1")
-            qkv = z @ w[f"{pre}.attn.in_proj_weight"].T + w[f"{pre}.attn.in_proj_bias"]
-            q, k, v = (qkv[:, i * hidden:(i + 1) * hidden].reshape(n, heads, dh).transpose(1, 0, 2) for i in range(3))
-            att = q @ k.transpose(0, 2, 1) / np.sqrt(dh)
-            att = np.exp(att - att.max(-1, keepdims=True))
-            att /= att.sum(-1, keepdims=True)
-            a = (att @ v).transpose(1, 0, 2).reshape(n, hidden)
-            h = h + lin(a, f"{pre}.attn.out_proj")
-            h = h + lin(relu(lin(norm(h, f"{pre}.norm2"), f"{pre}.ff.0")), f"{pre}.ff.2")
-        h = norm(h, "norm")
-        ctx = np.broadcast_to(h.mean(0, keepdims=True), h.shape)
-        return lin(relu(lin(np.concatenate([h, ctx], 1), "score.0")), "score.2")[:, 0]
+        with torch.no_grad():
+            t = torch.from_numpy(x)
+            h = F.linear(F.relu(F.linear(t, w["embed.0.weight"], w["embed.0.bias"])), w["embed.2.weight"],
+                         w["embed.2.bias"])
+            n = h.shape[0]
+            for b in range(net.blocks):
+                pre = f"layers.{b}"
+                z = norm(h, f"{pre}.norm1")
+                qkv = F.linear(z, w[f"{pre}.attn.in_proj_weight"], w[f"{pre}.attn.in_proj_bias"])
+                q, k, v = qkv.view(n, 3, heads, dh).permute(1, 2, 0, 3)
+                att = torch.softmax(q @ k.transpose(1, 2) * scale, -1)
+                a = (att @ v).transpose(0, 1).reshape(n, hidden)
+                h = h + F.linear(a, w[f"{pre}.attn.out_proj.weight"], w[f"{pre}.attn.out_proj.bias"])
+                f = F.relu(F.linear(norm(h, f"{pre}.norm2"), w[f"{pre}.ff.0.weight"], w[f"{pre}.ff.0.bias"]))
+                h = h + F.linear(f, w[f"{pre}.ff.2.weight"], w[f"{pre}.ff.2.bias"])
+            h = norm(h, "norm")
+            both = torch.cat([h, h.mean(0, keepdim=True).expand_as(h)], 1)
+            s = F.linear(F.relu(F.linear(both, w["score.0.weight"], w["score.0.bias"])), w["score.2.weight"],
+                         w["score.2.bias"])
+            return s[:, 0].numpy()
 
     return score
 
@@ -166,4 +168,4 @@ def load_model(path: str | os.PathLike[str] | None = None) -> tuple[HopNet, dict
     return load(path, DEFAULT_CHECKPOINT, "robosched.learning.transport.hop_network", "robosched train transport-hop")
 
 
-__all__ = ["DEFAULT_CHECKPOINT", "HopNet", "load_model", "numpy_scorer", "save"]
+__all__ = ["DEFAULT_CHECKPOINT", "HopNet", "load_model", "fast_scorer", "save"]

@@ -17,7 +17,7 @@ import numpy as np
 
 from robosched.errors import InputError
 from robosched.heuristics.common import heuristic_result, past
-from robosched.heuristics.transport_dispatch import lower_bound
+from robosched.heuristics.transport_dispatch import Dispatcher, lower_bound
 from robosched.learning.transport.hop_network import load_model
 from robosched.learning.transport.hop_rollout import Episode, greedy_chooser, one_thread, play, sampling_chooser
 from robosched.problems import TransportProblem
@@ -35,16 +35,16 @@ def rollouts(
     """(the best episode, how many sampled rollouts ran): greedy first, then ``samples``
     sampled ones while ``deadline`` allows."""
     net, _ = load_model(checkpoint)
+    core = Dispatcher(problem, buffers=buffers)  # built once: every rollout starts from its start or resume
 
     def run() -> tuple[Episode, int]:
-        best = play(problem, greedy_chooser(net), buffers=buffers, resume=resume, deadline=deadline)
+        best = play(problem, greedy_chooser(net), resume=resume, deadline=deadline, core=core)
         rng = np.random.default_rng(seed)
         done = 0
         for _ in range(samples):
             if past(deadline):
                 break
-            ep = play(problem, sampling_chooser(net, rng, temperature), buffers=buffers, resume=resume,
-                      deadline=deadline)
+            ep = play(problem, sampling_chooser(net, rng, temperature), resume=resume, deadline=deadline, core=core)
             if ep.makespan is not None:
                 done += 1
                 if best.makespan is None or ep.makespan < best.makespan:

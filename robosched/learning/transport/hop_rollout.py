@@ -81,10 +81,10 @@ def play(
 
 
 def greedy_chooser(net: torch.nn.Module) -> Chooser:
-    """The highest-scoring hop (first of equals), scored by :func:`~.hop_network.numpy_scorer`."""
-    from robosched.learning.transport.hop_network import numpy_scorer
+    """The highest-scoring hop (first of equals), scored by :func:`~.hop_network.fast_scorer`."""
+    from robosched.learning.transport.hop_network import fast_scorer
 
-    score = numpy_scorer(net)  # type: ignore[arg-type]
+    score = fast_scorer(net)  # type: ignore[arg-type]
 
     def choose(x: np.ndarray, _hops: list[Hop]) -> int:
         return int(np.argmax(score(x)))
@@ -94,9 +94,9 @@ def greedy_chooser(net: torch.nn.Module) -> Chooser:
 
 def sampling_chooser(net: torch.nn.Module, rng: np.random.Generator, temperature: float = 1.0) -> Chooser:
     """Draws each hop from the softmax of the scores (Self-Labeling's sampling)."""
-    from robosched.learning.transport.hop_network import numpy_scorer
+    from robosched.learning.transport.hop_network import fast_scorer
 
-    score = numpy_scorer(net)  # type: ignore[arg-type]
+    score = fast_scorer(net)  # type: ignore[arg-type]
 
     def choose(x: np.ndarray, _hops: list[Hop]) -> int:
         s = score(x) / temperature

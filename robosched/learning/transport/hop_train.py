@@ -50,12 +50,12 @@ DEFAULT_MIX: tuple[tuple[str, float], ...] = (
 
 @dataclass
 class HopSettings:
-    instances: int = 300
-    val_instances: int = 8  # per family of the mix
-    rounds: int = 6
+    instances: int = 240
+    val_instances: int = 6  # per family of the mix
+    rounds: int = 5
     samples: int = 16
     imitation_epochs: int = 8
-    epochs: int = 2  # per self-labelling round
+    epochs: int = 3  # per self-labelling round
     lr: float = 5e-4
     batch_size: int = 128
     hidden: int = 64
