@@ -24,6 +24,7 @@ it ends; a run already in the file is skipped, so an interrupted run resumes).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import os
 import statistics
@@ -87,10 +88,8 @@ def run(methods: list[str], limit: float, groups: list[str], per_group: int | No
     warm_up = read_jssp(DATA / "ta01.txt")
     for spec in methods:  # imports and checkpoint loads before any clock starts (a refusal is fine here)
         method, options = parse_method(spec)
-        try:
+        with contextlib.suppress(InputError):
             solve(warm_up, method, time_limit=1, threads=1, **options)
-        except InputError:
-            pass
     names = [n for n in sorted(known) if known[n]["size"] in groups]
     if per_group is not None:
         names = [n for g in groups for n in [m for m in names if known[m]["size"] == g][:per_group]]
