@@ -69,6 +69,7 @@ nav:
       - Classic job shops: studies/transport-classic.md
       - Taillard against the learned anchors: studies/transport-taillard.md
       - Transport DQN: studies/transport-dqn.md
+      - Size-agnostic transport policy: studies/transport-hopnet.md
       - Large robot cells: studies/transport-cells.md
       - Execution under disturbances: studies/execution-robustness.md
       - Distributed throughput: studies/distributed-throughput.md

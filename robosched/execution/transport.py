@@ -61,8 +61,8 @@ Row = OperationRun | Move
 CPSAT_OVERHEAD_S = 0.05
 REPLAN_METHODS = ("fifo", "priority", "dqn", "hopnet", "cpsat", "dqn+cpsat", "hopnet+cpsat", "milp")
 # the hop policy's sampled rollouts after its greedy one when re-planning (seeded, so a
-# re-plan is reproducible; the IFAC cell's ~8 ms rollouts keep the eight well within 100 ms)
-REPLAN_SAMPLES = 7
+# re-plan is reproducible; four of the IFAC cell's ~8 ms rollouts fit 100 ms on a busy core)
+REPLAN_SAMPLES = 3
 
 
 def op_id(job: str, k: int) -> str:
