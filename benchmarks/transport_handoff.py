@@ -73,6 +73,8 @@ def main() -> None:
     ap.add_argument("--policy", default="dqn", choices=("dqn", "hopnet"), help="the learned stage (POLICY+cpsat)")
     ap.add_argument("--seed", type=int, default=777, help="generator seed (unseen in training)")
     ap.add_argument("--solver-seed", type=int, default=0, help="CP-SAT seed (the same for both runs)")
+    ap.add_argument("--skip", type=int, default=0,
+                    help="leave out each set's first SKIP instances (another run's; with --count: the next ones)")
     ap.add_argument("--tag", default=None)
     ap.add_argument("--replot", action="store_true", help="only redraw the PNG from the runs CSV")
     args = ap.parse_args()
@@ -89,7 +91,7 @@ def main() -> None:
         replot(study)
         return
     torch.set_num_threads(1)
-    study.problems = {s: problems(s, count, args.seed) for s in sets}
+    study.problems = {s: problems(s, args.skip + count, args.seed)[args.skip:] for s in sets}
     run_study(study, generate("transport", "tiny", 1, seed=1)[0])
 
 

@@ -113,6 +113,24 @@ def test_dqn_rollout_stops_at_its_deadline(transport_tiny) -> None:
     assert r.status in (Status.FEASIBLE, Status.UNKNOWN) and "cpsat not started" in r.message
 
 
+def test_hopnet_returns_within_its_limit_on_a_100_job_shop() -> None:
+    """ta71 (100x20): a greedy rollout takes about 2 s; at 0.5 s the limit stops it, and
+    sampling stops at the limit with the greedy schedule kept."""
+    from robosched.importers.jssp import read_jssp
+
+    problem = read_jssp("instances/transport/taillard/ta71.txt")
+    solve(problem, "hopnet", time_limit=0.01)  # the checkpoint's load, before the clock
+    t0 = time.perf_counter()
+    r = solve(problem, "hopnet", time_limit=0.5)
+    assert time.perf_counter() - t0 <= bound(0.5)
+    assert r.status is Status.UNKNOWN and r.message.startswith(TIME_LIMIT_MESSAGE)
+    small = read_jssp("instances/transport/taillard/ta01.txt")
+    t0 = time.perf_counter()
+    r = solve(small, "hopnet", time_limit=1.0, samples=100_000)
+    assert time.perf_counter() - t0 <= bound(1.0)
+    assert r.status is Status.FEASIBLE and 0 <= r.metrics["samples"] < 100_000
+
+
 @pytest.mark.slow
 def test_gnn_on_5000_tasks_returns_within_its_limit() -> None:
     """5000 tasks x 50 robots: the STN alone took 13 s (16.6 s in all at -t 1)."""
