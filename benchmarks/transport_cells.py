@@ -31,7 +31,6 @@ ends; a run already in the file is skipped, so an interrupted run resumes).
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import statistics
 import time
@@ -41,6 +40,9 @@ from typing import Any
 for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):  # before numpy is imported
     os.environ.setdefault(_var, "1")
 
+# the Taillard study's run helpers: one parser of method specs, one resumable CSV writer
+from transport_taillard import append_row, parse_method, read_rows, say  # noqa: E402
+
 RESULTS = Path(__file__).resolve().parent / "results"
 #: the seed of every held-out draw (far from the small seeds training uses)
 HELD_OUT_SEED = 900_000
@@ -48,19 +50,6 @@ PRESETS = "ifac-fixed:1,ifac-random:50,cell-20j:10,cell-50j:5,agv-30j:10"
 RULES = "fifo,priority:rule=mwkr,priority:rule=spt,priority:rule=lwkr,priority:rule=mor,priority:rule=fdd_mwkr"
 FIELDS = ["preset", "instance", "seed", "jobs", "robots", "method", "limit_s", "status", "makespan", "bound",
           "first_s", "runtime_s", "source", "message"]
-
-
-def say(msg: str) -> None:
-    print(msg, flush=True)
-
-
-def parse_method(spec: str) -> tuple[str, dict[str, Any]]:
-    """``name`` or ``name:key=value,...`` -> (name, options), the values read as the
-    command line's ``-O key=value`` reads them (:func:`robosched.cli.solve.parse_options`)."""
-    from robosched.cli.solve import parse_options
-
-    name, _, rest = spec.partition(":")
-    return name, dict(parse_options([item for item in rest.split(",") if item]))
 
 
 def parse_presets(text: str) -> list[tuple[str, int]]:
@@ -76,13 +65,6 @@ def is_rule(spec: str) -> bool:
     return spec.partition(":")[0] in ("fifo", "priority")
 
 
-def _read(path: Path) -> list[dict[str, str]]:
-    if not path.exists():
-        return []
-    with path.open() as f:
-        return list(csv.DictReader(f))
-
-
 def instances(presets: list[tuple[str, int]]) -> list[tuple[str, Any]]:
     """(preset, problem) of the held-out set, in the order given."""
     from robosched.generators import generate
@@ -95,7 +77,7 @@ def run(methods: list[str], limit: float, presets: list[tuple[str, int]], out: P
     from robosched.errors import InputError
     from robosched.solve import solve
 
-    done = {(r["instance"], r["method"], r["limit_s"]) for r in _read(out)}
+    done = {(r["instance"], r["method"], r["limit_s"]) for r in read_rows(out)}
     for preset, problem in instances(presets):
         for spec in methods:
             if (problem.name, spec, f"{limit:g}") in done:
@@ -115,12 +97,7 @@ def run(methods: list[str], limit: float, presets: list[tuple[str, int]], out: P
                    "jobs": len(problem.jobs), "robots": len(problem.robots), "method": spec, "limit_s": f"{limit:g}",
                    "status": status, "makespan": makespan, "bound": bound, "first_s": first,
                    "runtime_s": round(took, 3), "source": source, "message": message[:200]}
-            new = not out.exists()
-            with out.open("a", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=FIELDS)
-                if new:
-                    w.writeheader()
-                w.writerow(row)
+            append_row(out, FIELDS, row)
             say(f"{problem.name} {spec}: {status} {makespan} (bound {bound}) in {took:.2f} s")
 
 
@@ -144,8 +121,8 @@ def best_rules(rows: list[dict[str, str]]) -> dict[str, tuple[str, dict[str, flo
 def table(out: Path, rules_out: Path) -> str:
     """Per preset and method: solved, mean makespan, mean ratio to the best rule, mean
     bound, mean first-schedule and run seconds."""
-    rows = _read(out)
-    best = best_rules(_read(rules_out))
+    rows = read_rows(out)
+    best = best_rules(read_rows(rules_out))
     lines = ["| preset | method | limit (s) | solved | mean makespan | ratio to best rule | mean bound | first schedule (s) | runtime (s) |",
              "|---|---|---|---|---|---|---|---|---|"]
     for preset in dict.fromkeys(r["preset"] for r in rows):

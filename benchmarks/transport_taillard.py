@@ -70,11 +70,23 @@ def parse_method(spec: str) -> tuple[str, dict[str, Any]]:
     return name, dict(parse_options([item for item in rest.split(",") if item]))
 
 
-def _read(path: Path) -> list[dict[str, str]]:
+def read_rows(path: Path) -> list[dict[str, str]]:
+    """The rows of a runs CSV (none if it does not exist yet)."""
     if not path.exists():
         return []
     with path.open() as f:
         return list(csv.DictReader(f))
+
+
+def append_row(out: Path, fields: list[str], row: dict[str, Any]) -> None:
+    """Append one run's row to ``out`` (its header first when new), so an interrupted
+    study keeps every run that ended and resumes after it."""
+    new = not out.exists()
+    with out.open("a", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fields)
+        if new:
+            w.writeheader()
+        w.writerow(row)
 
 
 def run(methods: list[str], limit: float, groups: list[str], per_group: int | None, out: Path) -> None:
@@ -84,7 +96,7 @@ def run(methods: list[str], limit: float, groups: list[str], per_group: int | No
     from robosched.solve import solve
 
     known = bounds()
-    done = {(r["instance"], r["method"], r["limit_s"]) for r in _read(out)}
+    done = {(r["instance"], r["method"], r["limit_s"]) for r in read_rows(out)}
     warm_up = read_jssp(DATA / "ta01.txt")
     for spec in methods:  # imports and checkpoint loads before any clock starts (a refusal is fine here)
         method, options = parse_method(spec)
@@ -112,18 +124,13 @@ def run(methods: list[str], limit: float, groups: list[str], per_group: int | No
                    "status": status, "makespan": makespan, "upper_bound": ub,
                    "gap_pct": None if gap is None else round(gap, 3), "runtime_s": round(took, 3),
                    "message": message[:200]}
-            new = not out.exists()
-            with out.open("a", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=FIELDS)
-                if new:
-                    w.writeheader()
-                w.writerow(row)
+            append_row(out, FIELDS, row)
             say(f"{name} {spec}: {status} {makespan} ({'-' if gap is None else f'{gap:.2f}%'}) in {took:.2f} s")
 
 
 def table(out: Path) -> str:
     """Per method, the mean gap (and mean seconds per instance) per size group, then the anchors."""
-    rows = _read(out)
+    rows = read_rows(out)
     lines = ["| method | " + " | ".join(GROUPS) + " |", "|---" * (len(GROUPS) + 1) + "|"]
     for spec in dict.fromkeys(r["method"] for r in rows):
         cells = []

@@ -41,7 +41,7 @@ def test_run_resumes_and_tabulates(cells: ModuleType, tmp_path: Path) -> None:
     out = tmp_path / "runs.csv"
     cells.run(["fifo", "priority:rule=spt"], 5.0, [("tiny", 2)], out)
     cells.run(["fifo", "priority:rule=spt"], 5.0, [("tiny", 2)], out)  # already there: nothing added
-    rows = cells._read(out)
+    rows = cells.read_rows(out)
     assert len(rows) == 4 and all(r["makespan"] and r["seed"] == str(cells.HELD_OUT_SEED) for r in rows)
     text = cells.table(out, out)
     assert "(best rule) | 5 | 2/2 | " in text and "| 1.000 |" in text and text.count("| tiny |") == 2
