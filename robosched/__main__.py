@@ -1,5 +1,5 @@
 """``python -m robosched`` runs the command line."""
 
-from robosched.cli import main
+from robosched.launch import main
 
 main()

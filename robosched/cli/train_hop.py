@@ -43,7 +43,7 @@ def parse_mix(text: str) -> tuple[tuple[str, float], ...]:
 
 def register(group: typer.Typer) -> None:
     """Add ``transport-hop`` to the ``train`` group."""
-    from robosched.learning.transport.hop_train import DEFAULT_MIX
+    from robosched.learning.transport.hop_mix import DEFAULT_MIX
 
     default_mix = ",".join(f"{f}:{w}" for f, w in DEFAULT_MIX)
 

@@ -242,17 +242,6 @@ def test_no_status_line_off_a_terminal_and_quiet_accepted(capsys: pytest.Capture
 
 
 # ---------------------------------------------------------------------------- ctrl c during a milp solve
-def _interrupt(args: list[str], after: float, cwd: Path) -> tuple[int, str, str, float]:
-    """Run ``robosched ARGS``, send SIGINT to its process group ``after`` s later."""
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
-    t0 = time.perf_counter()
-    proc = start_robosched(args, cwd=cwd, env=env)  # SIGINT as from a shell (tests/helpers/shell_start.py)
-    time.sleep(after)
-    os.killpg(proc.pid, signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
-    return proc.returncode, out, err, time.perf_counter() - t0
-
-
 def _interrupt_when(args: list[str], pattern: str, cwd: Path, wait: float = 90.0) -> tuple[int, str, str, float]:
     """Run ``robosched ARGS`` with stderr on a terminal (so the live status line shows)
     and send SIGINT to its process group once that line matches ``pattern``: the
@@ -352,13 +341,16 @@ def test_ctrl_c_during_cpsat_keeps_the_best_result(tmp_path: Path, big_coalition
 
 def test_ctrl_c_before_the_solver_starts_still_writes_a_result(tmp_path: Path, big_coalition: Path) -> None:
     out = tmp_path / "r.json"
-    # the MILP of 10r-100t takes longer than this to build: the Ctrl-C lands before HiGHS runs
-    code, stdout, err, elapsed = _interrupt(
-        ["solve", str(big_coalition), "-m", "milp", "-t", "60", "-o", str(out)], 2.0, tmp_path
+    # the live line appears 2 s into the solve, with no incumbent or bound yet, and the
+    # MILP of 10r-100t takes longer than that to build: the Ctrl-C lands before HiGHS
+    # runs, after start-up however slow the machine's imports (a fixed delay from the
+    # process start once landed in the imports on a slow disk)
+    code, stdout, err, elapsed = _interrupt_when(
+        ["solve", str(big_coalition), "-m", "milp", "-t", "60", "-o", str(out)], r"incumbent -", tmp_path
     )
     assert code == 130, (stdout, err)
     assert "interrupted" in err and "Traceback" not in err
-    assert elapsed < 2.0 + STOP_GRACE_S + 5  # the build is cut short after the grace
+    assert elapsed < STOP_GRACE_S + 5  # the build is cut short after the grace
     data = json.loads(out.read_text())
     assert data["status"] == "unknown" and "interrupted" in data["message"]
 

@@ -36,16 +36,11 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from robosched.learning.transport.hop_mix import DEFAULT_MIX
 from robosched.learning.transport.hop_network import HopNet, save
 from robosched.learning.transport.hop_rollout import Episode, greedy_chooser, play, rule_chooser, sampling_chooser
 from robosched.problems import TransportProblem
 from robosched.problems.transport import Job, Operation, Station
-
-#: (preset or "jobshop-NxM", share of the training mix)
-DEFAULT_MIX: tuple[tuple[str, float], ...] = (
-    ("jobshop-10x10", 0.2), ("jobshop-15x10", 0.15), ("jobshop-15x15", 0.15), ("jobshop-20x10", 0.1),
-    ("ifac-random", 0.2), ("bilge-ulusoy-random", 0.1), ("cell-20j", 0.05), ("agv-30j", 0.05),
-)
 
 
 @dataclass
