@@ -30,7 +30,10 @@ SPECS: tuple[MethodSpec, ...] = (
     MethodSpec(
         "transport", "cpsat", "CP-SAT: intervals per machine and robot, circuit constraints for robot travel",
         "robosched.formulations.cpsat.transport:solve", CPSAT_OPTIONS, CPSAT,
-        notes="hinted by the warm start or the serial plan, which is also the fallback schedule",
+        notes="hinted by the warm start or the serial plan, which is also the fallback schedule; a robot-free "
+        "shop of 600 operations or more on one worker (limit 10 s or more): the first schedule (or the complete "
+        "warm start), then CP-SAT's LNS neighbourhoods alone for 80% of the time left, then interleaved rounds "
+        "(`metrics.cpsat_search`; `-O interleave_search=false` keeps the tree search)",
     ),
     milp_method("transport", (SOLVER,), HIGHS, "a complete MIP start from the warm start, else the serial plan"),
     MethodSpec(

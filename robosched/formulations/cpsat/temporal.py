@@ -46,6 +46,7 @@ from robosched.formulations.cpsat.run import (
     objective_on_solution,
     run,
 )
+from robosched.formulations.cpsat.subsolvers import lns_alone_options
 from robosched.formulations.cpsat.temporal_model import FAMILIES, METHOD, TemporalCpModel, build
 from robosched.formulations.deadline import BuildTimeout, timeout_result
 from robosched.problems.schedule import Schedule
@@ -318,22 +319,6 @@ LNS_MIN_LIMIT_S = 10.0
 #: tree searches are still needed for proofs, hence a share, not all of the time (see
 #: docs/studies/temporal-scale.md).
 LNS_SHARE = 0.5
-#: CP-SAT's full-problem subsolvers: what ``ignore_subsolvers`` leaves out while LNS runs
-#: alone (names CP-SAT does not run on one worker are ignored by it)
-FULL_SUBSOLVERS = (
-    "default_lp", "fixed", "max_lp", "no_lp", "pseudo_costs", "quick_restart", "quick_restart_no_lp",
-    "reduced_costs", "core", "lb_tree_search", "probing", "probing_max_lp", "probing_no_lp",
-    "objective_lb_search", "objective_lb_search_no_lp", "objective_lb_search_max_lp", "objective_shaving",
-    "objective_shaving_no_lp", "objective_shaving_max_lp", "less_encoding", "max_hs",
-)
-
-
-def lns_alone_options() -> dict[str, Any]:
-    """CP-SAT options that leave only the LNS neighbourhoods (and the first-solution
-    heuristics) to run: every full-problem subsolver ignored."""
-    return {"ignore_subsolvers": list(FULL_SUBSOLVERS)}
-
-
 def _complete_schedule(problem: TemporalProblem, schedule: Schedule) -> bool:
     """Whether ``schedule`` passes the validator (every task placed, every constraint met)."""
     from robosched.validate import validate

@@ -11,7 +11,10 @@ rather than hinting a buffer-free schedule that is much worse). ``-O buffers=fal
 policy rolls out once more in the cell planned without its buffers and that schedule is
 the hint (the default model); ``-O buffers=true``: every buffer visit in the model and the
 policy's own schedule as the hint. ``metrics["hint"]`` says which. Option ``samples``: the policy's
-sampled rollouts before CP-SAT (see :mod:`.hop_policy`).
+sampled rollouts before CP-SAT (see :mod:`.hop_policy`). On a large robot-free shop on one
+worker, CP-SAT runs its LNS neighbourhoods from the policy's schedule
+(:mod:`robosched.formulations.cpsat.transport.lns_stages`), as cold ``cpsat`` does from its
+own first schedule: a hint alone only pins CP-SAT's single tree search near it.
 """
 
 from __future__ import annotations

@@ -12,11 +12,12 @@ is kept, and sampling stops at the time limit with the best so far. Option
 from __future__ import annotations
 
 import os
+import time
 
 import numpy as np
 
 from robosched.errors import InputError
-from robosched.heuristics.common import heuristic_result, past
+from robosched.heuristics.common import heuristic_result
 from robosched.heuristics.transport_dispatch import Dispatcher, lower_bound
 from robosched.learning.transport.hop_network import load_model
 from robosched.learning.transport.hop_rollout import Episode, greedy_chooser, one_thread, play, sampling_chooser
@@ -33,18 +34,26 @@ def rollouts(
     resume: tuple | None = None,
 ) -> tuple[Episode, int]:
     """(the best episode, how many sampled rollouts ran): greedy first, then ``samples``
-    sampled ones while ``deadline`` allows."""
+    sampled ones while ``deadline`` allows.
+
+    A sample starts only where the time left holds one more rollout as long as the
+    longest so far: one cut off at the deadline is time spent for nothing, and a caller
+    with a budget (a re-plan at 100 ms) gets its answer within it rather than just after."""
     net, _ = load_model(checkpoint)
     core = Dispatcher(problem, buffers=buffers)  # built once: every rollout starts from its start or resume
 
     def run() -> tuple[Episode, int]:
+        started = time.perf_counter()
         best = play(problem, greedy_chooser(net), resume=resume, deadline=deadline, core=core)
+        longest = time.perf_counter() - started
         rng = np.random.default_rng(seed)
         done = 0
         for _ in range(samples):
-            if past(deadline):
+            began = time.perf_counter()
+            if deadline is not None and began + longest > deadline:
                 break
             ep = play(problem, sampling_chooser(net, rng, temperature), resume=resume, deadline=deadline, core=core)
+            longest = max(longest, time.perf_counter() - began)
             if ep.makespan is not None:
                 done += 1
                 if best.makespan is None or ep.makespan < best.makespan:

@@ -20,6 +20,7 @@ from robosched.formulations.cpsat.transport.bounds import (
     relaxation_helps,
     tails_relaxation,
 )
+from robosched.formulations.cpsat.transport.lns_stages import lns_pays, staged_solve
 from robosched.formulations.cpsat.transport.model import build, schedule_visits
 from robosched.formulations.cpsat.transport.solution import add_hint
 from robosched.formulations.cpsat.transport.solving import solve_model
@@ -107,6 +108,7 @@ def solve(
         bound_metrics["robot_symmetry"] = "off"
     start = settings.warm_start
     note = add_hint(cm, canonical_robots(cm, settings.warm_start)) if settings.warm_start is not None else "unused"
+    hinted = settings.warm_start is not None and not note
     if note:  # no usable warm start: the serial plan, always feasible
         serial = serial_schedule(problem)
         # a valid warm start the model cannot hold (a buffer visit the model does not
@@ -120,7 +122,11 @@ def solve(
         if needs_serial_hint(problem) and not bound_metrics.get("return_hint"):
             add_hint(cm, canonical_robots(cm, serial))
         note = "" if settings.warm_start is None else note
-    res = solve_model(cm, settings.rest(0.01), lower_bound=lb, **options)
+    if lns_pays(problem, settings.threads, options, settings.time_limit):  # large shop, one worker: LNS stages
+        complete = settings.warm_start if hinted and _valid(problem, settings.warm_start) else None
+        res = staged_solve(cm, settings, lower_bound=lb, hint=complete, options=options)
+    else:
+        res = solve_model(cm, settings.rest(0.01), lower_bound=lb, **options)
     if res.status is Status.UNKNOWN and res.schedule is None and start is not None and _valid(problem, start):
         # no CP-SAT solution (time limit, interrupt): the hinted schedule is still one
         obj = float(objective_value(problem, start))
