@@ -34,7 +34,8 @@ it ran, running as planned (at least until just after now), the rest as planned;
 failed so far; breakdowns begun so far. The executed prefix (done and running items) is
 resumed by the dispatcher's core (:meth:`~robosched.heuristics.transport_dispatch.Dispatcher.resume`),
 and the rest is planned by a rule (``fifo``, ``priority``), the DQN (``dqn``), the hop
-policy (``hopnet``: greedy and :data:`REPLAN_SAMPLES` seeded samples, the best kept), CP-SAT
+policy (``hopnet``: greedy, :data:`REPLAN_SAMPLES` seeded samples and the greedy rollout
+without buffers, the best kept), CP-SAT
 with the prefix fixed (``cpsat``: hinted with the best resumed rule; ``dqn+cpsat`` and
 ``hopnet+cpsat``: hinted with the resumed policy), or the MILP with the prefix fixed (``milp``, HiGHS: started from
 the best buffer-free resumed rule; it has no buffer visits, so a prefix with one keeps
@@ -407,14 +408,21 @@ def _plan_rest(problem: TransportProblem, ops: list[OperationRun], moves: list[M
         from robosched.learning.transport.hop_policy import rollouts
 
         ep, _ = rollouts(problem, None, samples=REPLAN_SAMPLES, seed=seed, resume=(ops, moves, t), deadline=deadline)
-        if method == "hopnet" or ep.schedule is None:
-            return ep.schedule, ep.message, None
-        hint = None
+        # and the greedy rollout of the cell without its buffers (where the prefix holds no
+        # buffer visit): parking a job can cost more than it frees in a half-run plan (on
+        # the IFAC cell with a breakdown, 2 of 30 re-plans end 2 lower this way); it is
+        # also the hint CP-SAT's buffer-free model can hold
+        plain = None
         if buffer_free:
             try:
-                hint = rollouts(problem, None, buffers=False, resume=(ops, moves, t), deadline=deadline)[0].schedule
+                plain = rollouts(problem, None, buffers=False, resume=(ops, moves, t), deadline=deadline)[0]
             except StuckState:
-                hint = None
+                plain = None
+        hint = plain.schedule if plain is not None else None
+        if plain is not None and plain.makespan is not None and (ep.makespan is None or plain.makespan < ep.makespan):
+            ep = plain
+        if method == "hopnet" or ep.schedule is None:
+            return ep.schedule, ep.message, None
         return _fixed_prefix_cpsat(problem, ops, moves, t, hint or ep.schedule, deadline, seed, fallback=ep.schedule)
     if method in ("cpsat", "milp"):
         rules = (first_in, *RULES.values())
