@@ -265,3 +265,27 @@ def test_a_plan_that_hands_a_blocking_station_over_inside_a_zone_runs() -> None:
     for seed in range(4):  # noisy runs keep the handover (each executed schedule checked)
         rec = simulate_run(p, plan, Disturbances(0.2), run=0, seed=seed)
         assert rec.completed and rec.valid, (seed, rec.broken, rec.violations)
+
+
+def test_a_hopnet_replan_is_no_worse_than_either_of_its_greedy_rollouts() -> None:
+    """The re-plan keeps the best of the buffered rollouts and the greedy rollout of the
+    cell without buffers (where the executed prefix parks no job): never worse than either."""
+    import time
+
+    from robosched.execution.transport import _plan_rest
+    from robosched.learning.transport.hop_policy import rollouts
+
+    for seed in range(3):
+        (p,) = generate("transport", "ifac-random", 1, seed=900 + seed)
+        plan = Dispatcher(p, buffers=False).run(RULES["mwkr"], "active").schedule
+        assert plan is not None
+        t = makespan(p, plan) // 3
+        ops = [r for r in plan.operations if r.end <= t]
+        moves = [m for m in plan.moves if m.end <= t]
+        sched, why, _ = _plan_rest(p, ops, moves, t, "hopnet", time.perf_counter() + 5.0, 0)
+        assert sched is not None, why
+        assert validate(p, sched) == []
+        buffered, _ = rollouts(p, resume=(ops, moves, t), samples=3)
+        plain, _ = rollouts(p, resume=(ops, moves, t), buffers=False)
+        found = [e.makespan for e in (buffered, plain) if e.makespan is not None]
+        assert makespan(p, sched) <= min(found)
