@@ -11,8 +11,9 @@ stays free of work (pydantic models, NumPy) and an early Ctrl-C gets one line an
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from robosched.lazy import lazy_attributes
 
 if TYPE_CHECKING:
     from robosched.errors import InputError
@@ -35,18 +36,7 @@ _HOME = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    home = _HOME.get(name)
-    if home is None:
-        raise AttributeError(f"module 'robosched' has no attribute {name!r}")
-    value = getattr(importlib.import_module(home), name)
-    globals()[name] = value  # later lookups skip this function
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *_HOME})
-
+__getattr__, __dir__ = lazy_attributes(__name__, _HOME, globals())
 
 __all__ = [
     "CoalitionProblem",

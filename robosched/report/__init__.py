@@ -11,8 +11,7 @@ importing pandas and matplotlib for that would slow every other command down.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from robosched.lazy import lazy_attributes
 
 _EXPORTS = {
     "ReportInstance": "robosched.report.instances",
@@ -31,11 +30,6 @@ _EXPORTS = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'robosched.report' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
-
+__getattr__, __dir__ = lazy_attributes(__name__, _EXPORTS, globals())
 
 __all__ = sorted(_EXPORTS)
