@@ -68,3 +68,25 @@ def test_staged_and_tree_search_agree_on_a_proven_optimum(small_thresholds: None
     assert staged.objective == tree.objective
     if staged.status is Status.OPTIMAL:
         assert staged.bound == staged.objective
+
+
+def test_a_stop_request_ends_the_stages_with_the_schedule_so_far(small_thresholds: None) -> None:
+    import time
+
+    from robosched import progress
+
+    p = _shop(5, 10, 6)
+
+    def stop_at_first(event: progress.Progress) -> None:
+        if event.objective is not None:
+            progress.request_stop()
+
+    t0 = time.perf_counter()
+    try:
+        with progress.listening(stop_at_first):
+            res = solve(p, "cpsat", time_limit=30.0, threads=1, seed=0)
+    finally:
+        progress.reset_stop()
+    assert time.perf_counter() - t0 < 10  # no further stage after the stop
+    assert res.schedule is not None and not validate(p, res.schedule)
+    assert "interleaved" not in res.metrics["cpsat_search"]

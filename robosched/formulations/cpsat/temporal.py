@@ -29,7 +29,7 @@ from typing import Any
 
 from ortools.sat.python import cp_model
 
-from robosched import errors
+from robosched import errors, progress
 from robosched.analysis.temporal import (
     heuristic_horizon,
     presolve_infeasible,
@@ -379,6 +379,8 @@ def _lns_rounds(
     rounds = 0
     while rounds < MAX_LNS_ROUNDS + (lns_alone_s > 0):
         left = remaining(time_limit, t0)
+        if progress.stop_requested():  # Ctrl-C or SIGTERM: no further round
+            break
         if result.schedule is None or result.status is not Status.FEASIBLE or left < (0.5 if staged else 1.0):
             break
         built.hint(result.schedule)

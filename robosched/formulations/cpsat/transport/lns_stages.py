@@ -29,6 +29,7 @@ import time
 from dataclasses import replace
 from typing import Any
 
+from robosched import progress
 from robosched.formulations.cpsat.subsolvers import lns_alone_options
 from robosched.formulations.cpsat.transport.solution import add_hint
 from robosched.formulations.cpsat.transport.solving import solve_model
@@ -74,14 +75,14 @@ def staged_solve(cm: TransportCpModel, settings: SolveSettings, *, lower_bound: 
         best = solve_model(cm, settings.rest(0.01), lower_bound=lower_bound,
                            **{**options, "stop_after_first_solution": True})
         stages.append("first solution")
-        if best.schedule is None or best.status is not Status.FEASIBLE:
+        if best.schedule is None or best.status is not Status.FEASIBLE or progress.stop_requested():
             return _with_stages(best, stages)
         hint = best.schedule
     incumbent = hint
     rounds = 0
     while rounds <= MAX_ROUNDS:
         left = settings.left()
-        if left < 1.0:
+        if left < 1.0 or progress.stop_requested():  # Ctrl-C or SIGTERM: no further stage
             break
         alone = rounds == 0
         add_hint(cm, incumbent)
