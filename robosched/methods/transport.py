@@ -31,7 +31,7 @@ SPECS: tuple[MethodSpec, ...] = (
         "transport", "cpsat", "CP-SAT: intervals per machine and robot, circuit constraints for robot travel",
         "robosched.formulations.cpsat.transport:solve", CPSAT_OPTIONS, CPSAT,
         notes="hinted by the warm start or the serial plan, which is also the fallback schedule; a robot-free "
-        "shop of 600 operations or more on one worker (limit 10 s or more): the first schedule (or the complete "
+        "shop of 400 operations or more on one worker (limit 10 s or more): the first schedule (or the complete "
         "warm start), then CP-SAT's LNS neighbourhoods alone for 80% of the time left, then interleaved rounds "
         "(`metrics.cpsat_search`; `-O interleave_search=false` keeps the tree search)",
     ),

@@ -32,6 +32,8 @@ def test_the_stages_run_only_on_large_shops_one_worker_and_the_callers_own_searc
     small = _shop(0)
     assert lns_stages.lns_pays(big, 1, {}, 60.0)
     assert not lns_stages.lns_pays(small, 1, {}, 60.0)
+    assert lns_stages.lns_pays(random_jobshop(20, 20, np.random.default_rng(0), "20x20"), 1, {}, 60.0)
+    assert not lns_stages.lns_pays(random_jobshop(15, 15, np.random.default_rng(0), "15x15"), 1, {}, 60.0)
     assert not lns_stages.lns_pays(big, 2, {}, 60.0)  # more workers: CP-SAT's own portfolio, LNS in it
     assert not lns_stages.lns_pays(big, 1, {}, 5.0)  # a short limit is spent on one search
     assert not lns_stages.lns_pays(big, 1, {"interleave_search": False}, 60.0)

@@ -40,8 +40,11 @@ from robosched.result import Result, Status
 from robosched.settings import SolveSettings
 from robosched.threads import resolve_threads
 
-#: from this many operations (Taillard 30x20 and up; measured at 15x15 to 100x20)
-LNS_FROM_OPERATIONS = 600
+#: from this many operations (Taillard 20x20 and up). At 60 s, one worker: 20x15 (300
+#: operations) even (ta11 1396 against 1404, ta12 1421 against 1420), 20x20 1.3-2.7%
+#: lower, 30x15 5.4-5.7% lower, and more from 30x20 up; 15x15 keeps the tree search, which
+#: proves its optima
+LNS_FROM_OPERATIONS = 400
 #: the shortest limit the stages are used with
 LNS_MIN_LIMIT_S = 10.0
 #: the part of the time left after the first schedule in which the neighbourhoods run alone
