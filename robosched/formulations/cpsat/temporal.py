@@ -46,6 +46,7 @@ from robosched.formulations.cpsat.run import (
     objective_on_solution,
     run,
 )
+from robosched.formulations.cpsat.stage_join import join_stage
 from robosched.formulations.cpsat.subsolvers import lns_alone_options
 from robosched.formulations.cpsat.temporal_model import FAMILIES, METHOD, TemporalCpModel, build
 from robosched.formulations.deadline import BuildTimeout, timeout_result
@@ -396,21 +397,9 @@ def _lns_rounds(
         rounds += 1
         if stages[-1] != (kind := "LNS alone" if alone else "interleaved"):
             stages.append(kind)
-        offset = t_round - t_solver
-        trace = (*result.trace, *(replace(p, time=p.time + offset) for p in second.trace))
-        bounds = [b for b in (result.bound, second.bound) if b is not None]
-        better = second.schedule is not None and second.objective is not None and second.objective < result.objective
-        chosen = second if better else result
-        bound = max(bounds) if bounds else None
-        status = chosen.status
-        if bound is not None and chosen.objective is not None and bound >= chosen.objective - 1e-9:
-            status = Status.OPTIMAL
-        if status is Status.OPTIMAL and chosen is result:
-            chosen = replace(result, message=second.message)
-        result = replace(
-            chosen, status=status, bound=bound, trace=trace, runtime_s=time.perf_counter() - t_solver,
-            metrics={**dict(result.metrics), **dict(second.metrics)},
-        )
+        joined = join_stage(result, second, t_round - t_solver)
+        result = replace(joined, runtime_s=time.perf_counter() - t_solver,
+                         metrics={**dict(result.metrics), **dict(second.metrics)})
     search = "tree" if stages == ["first solution"] else ", then ".join(stages)
     metrics = {**dict(result.metrics), "cpsat_search": search, "lns_rounds": rounds}
     return replace(result, metrics=metrics)

@@ -30,6 +30,7 @@ from dataclasses import replace
 from typing import Any
 
 from robosched import progress
+from robosched.formulations.cpsat.stage_join import join_stage
 from robosched.formulations.cpsat.subsolvers import lns_alone_options
 from robosched.formulations.cpsat.transport.solution import add_hint
 from robosched.formulations.cpsat.transport.solving import solve_model
@@ -100,30 +101,13 @@ def staged_solve(cm: TransportCpModel, settings: SolveSettings, *, lower_bound: 
         kind = "LNS alone" if alone else "interleaved"
         if not stages or stages[-1] != kind:
             stages.append(kind)
-        best = _join(best, got, t_round - t_first)
+        best = join_stage(best, got, t_round - t_first)
         if best.status is Status.OPTIMAL or best.status is Status.INFEASIBLE:
             break
         if best.schedule is not None:
             incumbent = best.schedule
     assert best is not None
     return _with_stages(best, stages)
-
-
-def _join(best: Result | None, got: Result, offset: float) -> Result:
-    """``got`` (a stage started ``offset`` s after the first) joined to the stages so far."""
-    shifted = tuple(replace(p, time=p.time + offset) for p in got.trace)
-    if best is None:
-        return replace(got, trace=shifted)
-    better = got.schedule is not None and got.objective is not None and (
-        best.objective is None or got.objective < best.objective)
-    chosen = got if better else best
-    bounds = [b for b in (best.bound, got.bound) if b is not None]
-    bound = max(bounds) if bounds else None
-    # a stage's optimum under the cap (makespan <= the incumbent, which it holds) is the optimum
-    proved = got.status is Status.OPTIMAL or (bound is not None and chosen.objective is not None
-                                               and bound >= chosen.objective - 1e-9)
-    status = Status.OPTIMAL if proved else Status.FEASIBLE
-    return replace(chosen, status=status, bound=bound, trace=(*best.trace, *shifted))
 
 
 def _with_stages(res: Result, stages: list[str]) -> Result:
