@@ -19,9 +19,9 @@ from typing import Any
 import typer
 
 from robosched.errors import InputError
+from robosched.launch import INTERRUPTED  # the shell's exit status for SIGINT (one definition)
 from robosched.textsafe import terminal
 
-INTERRUPTED = 130  # the shell's exit status for SIGINT
 STOP_GRACE_S = 2.0  # after a Ctrl-C, how long a solve may take to return its best so far
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)  # both stop a solve politely (exit 130 or 143)
 QUIET_HELP = "No live status line on the terminal (it shows only when stderr is a terminal)."
