@@ -111,7 +111,7 @@ def staged_solve(cm: TransportCpModel, settings: SolveSettings, *, lower_bound: 
 
 
 def _with_stages(res: Result, stages: list[str]) -> Result:
-    return replace(res, metrics={**dict(res.metrics), "cpsat_search": " + ".join(stages)})
+    return replace(res, metrics={**dict(res.metrics), "cpsat_search": ", then ".join(stages)})
 
 
 __all__ = ["LNS_FROM_OPERATIONS", "LNS_MIN_LIMIT_S", "LNS_SHARE", "lns_pays", "staged_solve"]
