@@ -70,3 +70,23 @@ def test_unavailable_solver_is_an_input_error_naming_solver() -> None:
     with pytest.raises(InputError) as info:
         solve_pyomo(_tiny(), solver="no-such-solver", time_limit=1)
     assert info.value.field == "solver"
+
+
+def test_highspy_unavailable_after_a_stop_request_is_the_stop_not_a_missing_solver(monkeypatch) -> None:
+    """A Ctrl-C inside highspy's import comes out of it as an ImportError, and Pyomo then
+    reports HiGHS as not installed: with a stop requested that is the stop (exit 130 at the
+    command line), without one the one-line input error."""
+    from pyomo.contrib.appsi.solvers import Highs
+
+    from robosched import progress
+
+    monkeypatch.setattr(Highs, "available", lambda self: Highs.Availability.NotFound)
+    with pytest.raises(InputError) as info:
+        solve_pyomo(_tiny(), time_limit=1)
+    assert info.value.field == "solver"
+    progress.request_stop()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            solve_pyomo(_tiny(), time_limit=1)
+    finally:
+        progress.reset_stop()

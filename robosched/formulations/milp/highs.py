@@ -27,6 +27,13 @@ from typing import Any
 
 import pyomo.environ as pyo
 
+# highspy is imported with its driver, before any model is built, and not first by Pyomo's
+# availability check after the build: a Ctrl-C's KeyboardInterrupt that lands inside
+# highspy's extension init comes out of it as an ImportError, which Pyomo then takes (and
+# keeps, for the process) as "highspy is not installed"
+with contextlib.suppress(ImportError):
+    import highspy  # noqa: F401
+
 from robosched import progress
 from robosched.errors import InputError
 from robosched.formulations.milp.outcome import (
@@ -95,6 +102,8 @@ def _solve_highs(req: _Request) -> MilpOutcome:
     t_call = time.perf_counter()
     opt = Highs()
     if not opt.available():
+        if progress.stop_requested():  # the stop broke highspy's import: it is a stop, not a missing solver
+            raise KeyboardInterrupt
         raise InputError("solver", "HiGHS (highspy) is not available to Pyomo")
     # translation to HiGHS counts against the time limit, and stops at it
     handed = _hand_off(opt, req.model, t_call + float(req.time_limit))
