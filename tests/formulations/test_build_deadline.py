@@ -186,6 +186,11 @@ def test_milp_gives_up_at_once_where_its_rows_cannot_fit(
 ) -> None:
     """The MILP estimates its rows' build time and stops before building what cannot fit."""
     problem = request.getfixturevalue(instance)
+    # a small instance of the same kind first: the first build in a process pays for lazy
+    # imports (the STN's shortest paths), which alone once took more than the 0.2 s
+    small = (sample(np.random.default_rng(0), 6, 2, "t6") if isinstance(problem, TemporalProblem)
+             else scaling_instance(np.random.default_rng(0), 2, 4, 2, "c4"))
+    build(small)
     t0 = time.perf_counter()
     with pytest.raises(BuildTimeout) as err:
         build(problem, deadline=time.perf_counter() + seconds)
