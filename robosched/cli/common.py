@@ -215,12 +215,14 @@ def run_method(problem: Any, method: str, run: Callable[[], Any], *, live: bool)
 
 def interrupted_result(problem: Any, method: str, elapsed: float) -> Any:
     """The result of a run stopped before its solver returned one: unknown, no schedule."""
+    from robosched import progress
     from robosched.heuristics.common import no_schedule_result
     from robosched.identity import fingerprint
     from robosched.result import Status
 
     return no_schedule_result(
-        problem, method, Status.UNKNOWN, elapsed, "interrupted before the solver returned a result",
+        problem, method, Status.UNKNOWN, elapsed,
+        f"interrupted by {progress.signal_words()} before the solver returned a result",
         instance_fingerprint=fingerprint(problem),
     )
 

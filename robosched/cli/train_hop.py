@@ -1,6 +1,7 @@
 """``robosched train transport-hop``: the size-agnostic hop policy (method ``hopnet``).
 
-Rule imitation, then self-labelling rounds (see :mod:`robosched.learning.transport.hop_train`)
+Imitation of the best demonstration (the rules', CP-SAT's on job shops), then
+self-labelling rounds (see :mod:`robosched.learning.transport.hop_train`)
 on a mix of generated job shops and robot cells; the benchmark sets (Taillard, the fixed
 IFAC cell, Bilge-Ulusoy's instances) are never trained on. :func:`register` adds the
 command to the ``train`` group that :mod:`robosched.cli.train` creates.
@@ -56,7 +57,10 @@ def register(group: typer.Typer) -> None:
         val: int = typer.Option(6, "--val", min=1, help="Validation instances per family (other seeds)."),
         rounds: int = typer.Option(5, "--rounds", min=0, help="Self-labelling rounds after imitation."),
         samples: int = typer.Option(16, "--samples", min=1, help="Sampled rollouts per instance and round."),
-        imitation_epochs: int = typer.Option(8, "--imitation-epochs", min=0, help="Epochs of rule imitation."),
+        imitation_epochs: int = typer.Option(8, "--imitation-epochs", min=0,
+                                             help="Epochs of imitation of the best demonstration."),
+        expert_time: float = typer.Option(0.02, "--expert-time", min=0.0, max=10.0,
+                                          help="CP-SAT's seconds per operation of a job shop's demonstration (0: none)."),
         epochs: int = typer.Option(3, "--epochs", min=1, help="Epochs per self-labelling round."),
         hidden: int = typer.Option(64, "--hidden", min=4, max=1024, help="Embedding width."),
         blocks: int = typer.Option(2, "--blocks", min=0, max=8, help="Attention blocks."),
@@ -65,7 +69,8 @@ def register(group: typer.Typer) -> None:
     ) -> None:
         """Train hopnet, the size-agnostic transport policy.
 
-        Rule imitation, then self-labelling rounds on generated job shops and robot cells.
+        Imitation of the best rule or CP-SAT schedule, then self-labelling rounds on
+        generated job shops and robot cells.
         """
         import time
 
@@ -78,14 +83,15 @@ def register(group: typer.Typer) -> None:
             raise InputError("--hidden", f"must be a multiple of 4 (the attention heads), got {hidden}")
         console = Console(stderr=True, soft_wrap=True)
         s = HopSettings(instances=instances, val_instances=val, rounds=rounds, samples=samples,
-                        imitation_epochs=imitation_epochs, epochs=epochs, hidden=hidden, blocks=blocks, seed=seed,
-                        mix=parse_mix(mix), init=None if init is None else str(init))
+                        imitation_epochs=imitation_epochs, expert_time=expert_time, epochs=epochs, hidden=hidden,
+                        blocks=blocks, seed=seed, mix=parse_mix(mix), init=None if init is None else str(init))
         t0 = time.perf_counter()
         history = train(s, out, progress=lambda m: console.print(m))
         best = min(history, key=lambda r: r["val_ratio"])
         summary = {
             "command": f"robosched train transport-hop --mix {mix} --instances {instances} --val {val} "
-            f"--rounds {rounds} --samples {samples} --imitation-epochs {imitation_epochs} --epochs {epochs} "
+            f"--rounds {rounds} --samples {samples} --imitation-epochs {imitation_epochs} --expert-time {expert_time:g} "
+            f"--epochs {epochs} "
             f"--hidden {hidden} --blocks {blocks} --seed {seed} --out {out}" + (f" --init {init}" if init else ""),
             "train_s": round(time.perf_counter() - t0, 1),
             "best_phase": best["phase"], "validation_vs_best_rule": best["val_ratio"],

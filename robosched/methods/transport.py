@@ -77,8 +77,8 @@ SPECS: tuple[MethodSpec, ...] = (
         (HOP_CHECKPOINT, SAMPLES,
          Option("temperature", "number", 1.0, "softmax temperature of the sampled rollouts")),
         notes="scores every legal (job, destination, robot) hop of the dispatcher's core with shared weights, "
-        "no padding or size cap; trained by rule imitation then self-labelling, checkpoint shipped; the "
-        "paper's padded DQN stays method `dqn`",
+        "no padding or size cap; trained by imitation of the best rule or CP-SAT schedule, then "
+        "self-labelling, checkpoint shipped; the paper's padded DQN stays method `dqn`",
     ),
     MethodSpec(
         "transport", "hopnet+cpsat", "the hopnet schedule, then CP-SAT hinted with it, never worse than hopnet",

@@ -70,7 +70,9 @@ def _is_worker(pid: int) -> bool:
 
 # ---------------------------------------------------------------------------- 14: SIGTERM is a stop
 def test_sigterm_during_solve_writes_the_best_result(tmp_path: Path) -> None:
-    (instance,) = _generate(tmp_path, "temporal", "large-r5")
+    # a 50-job robot cell: CP-SAT's search runs for a minute, so the signal lands in it (the
+    # generated temporal instances, up to 500 tasks, are proven optimal within 4 s on a quiet machine)
+    (instance,) = _generate(tmp_path, "transport", "cell-50j")
     out = tmp_path / "r.json"
     proc = start_robosched(["solve", str(instance), "-m", "cpsat", "-t", "60", "-o", str(out)], cwd=tmp_path, env=ENV)
     stdout, err = signal_after(proc, signal.SIGTERM, after=4.0, timeout=30)

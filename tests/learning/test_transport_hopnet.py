@@ -24,7 +24,7 @@ from robosched.learning.transport.hop_network import (
     model_from_checkpoint,
     save,
 )
-from robosched.learning.transport.hop_rollout import play, rule_chooser
+from robosched.learning.transport.hop_rollout import decision_hops, play, rule_chooser
 from robosched.learning.transport.hop_train import HopSettings, random_jobshop, train
 from robosched.solve import solve
 from robosched.validate import makespan, validate
@@ -72,11 +72,46 @@ def test_env_illegal_action_is_penalised_and_changes_nothing() -> None:
 
 @pytest.mark.parametrize("rule", ["mwkr", "spt", "mor"])
 @pytest.mark.parametrize("scheme", ["active", "non-delay"])
-def test_rule_replayed_through_the_hop_driver_is_the_rule(rule: str, scheme: str) -> None:
-    """One core: a rule's picks among the hop candidates give the rule's own schedule."""
+def test_rule_replayed_through_the_hop_driver_is_the_rule_in_a_cell(rule: str, scheme: str) -> None:
+    """One core: with robots, a rule's picks among the hop candidates give the rule's own schedule."""
     for p in problems():
+        if not p.robots:
+            continue
         ep = play(p, rule_chooser(RULES[rule], scheme))
         assert ep.makespan == makespan(p, Dispatcher(p).run(RULES[rule], scheme).schedule)
+
+
+def test_a_shop_without_robots_decides_on_giffler_thompsons_conflict_set() -> None:
+    """Without robots the candidates are the active hops to the machine of the hop that
+    finishes first, each able to start before that finish; with robots, the whole active set."""
+    for p in problems():
+        d = Dispatcher(p)
+        st = d.start()
+        while not d.done(st):
+            active = d.legal_hops(st, "active")
+            hops = decision_hops(d, st)
+            assert hops and all(h in active for h in hops)
+            if p.robots:
+                assert hops == active
+            else:
+                first = min(active, key=lambda h: h.finish)
+                assert {h.dest for h in hops} == {first.dest}
+                assert all(h.start < first.finish or h.start == first.start for h in hops)
+                assert [h for h in active if h.dest == first.dest] == hops
+            d.apply(st, hops[-1])
+
+
+def test_cpsat_demonstration_replays_to_cpsat_makespan_or_better() -> None:
+    """A job shop's CP-SAT schedule, replayed through the decision points, loses nothing."""
+    from robosched.learning.transport.hop_experts import demonstrable, expert_episode
+
+    p = random_jobshop(6, 4, np.random.default_rng(5), "js")
+    ep = expert_episode(p, 0.05)
+    assert ep is not None and ep.states and len(ep.states) == len(ep.choices)
+    assert ep.makespan <= solve(p, "cpsat", time_limit=5, threads=1).objective
+    assert not validate(p, ep.schedule)
+    cell = load_problem(FIXED)
+    assert not demonstrable(cell) and expert_episode(cell) is None
 
 
 def test_features_are_finite_relative_and_size_free() -> None:
@@ -165,7 +200,7 @@ def test_hop_bound_covers_every_decision_point() -> None:
         d = Dispatcher(p)
         st = d.start()
         while not d.done(st):
-            hops = d.legal_hops(st, "active")
+            hops = decision_hops(d, st)
             assert len(hops) <= hop_bound(p)
             d.apply(st, hops[0])
 

@@ -16,7 +16,8 @@ attention over the hops, and its checkpoint), ``hop_rollout`` (greedy, sampled a
 rollouts through the dispatcher's decision points), ``hop_env``
 (:class:`~robosched.learning.transport.hop_env.HopEnv`, Gymnasium id
 ``robosched/TransportHops-v0``: a graph observation of the hops, actions over them with a
-mask), ``hop_train`` (rule imitation, then self-labelling), ``hop_policy`` (method
+mask), ``hop_train`` (imitation of the best rule or CP-SAT schedule, then
+self-labelling; CP-SAT's demonstrations in ``hop_experts``), ``hop_policy`` (method
 ``hopnet``), ``hop_pipelines`` (method ``hopnet+cpsat``).
 
 Importing this package registers the Gymnasium id, so from anywhere::

@@ -3,10 +3,11 @@
 Why a second env beside :class:`~.env.TransportEnv` (the paper's padded 2n+1 actions,
 kept for method ``dqn``): here nothing is padded to a fixed shop. Every step it asks
 :class:`~robosched.heuristics.transport_dispatch.Dispatcher` for the decision point's
-hops (the active conflict set: robots, travel, set-up, blocking, buffers, zones, move
-conflicts, deadlock-safe) and applies the chosen one with the rules' own code, so a
-finished episode's schedule is one the validator accepts and the env cannot disagree
-with the rules or with method ``hopnet``.
+hops (:func:`~.hop_rollout.decision_hops`, the policy's own: the active set with
+robots, travel, set-up, blocking, buffers, zones, move conflicts, deadlock-safe, or
+Giffler and Thompson's conflict set in a shop without robots) and applies the chosen
+one with the rules' own code, so a finished episode's schedule is one the validator
+accepts and the env cannot disagree with the rules or with method ``hopnet``.
 
 * Observation: a :class:`gymnasium.spaces.Graph` whose nodes are the legal hops, one
   :data:`~.hop_features.N_FEATURES` row each (:mod:`.hop_features`), and no edges (the
@@ -32,7 +33,7 @@ import numpy as np
 from robosched.errors import InputError
 from robosched.heuristics.transport_dispatch import Dispatcher
 from robosched.learning.transport.hop_features import N_FEATURES, HopFeatures
-from robosched.learning.transport.hop_rollout import makespan_of
+from robosched.learning.transport.hop_rollout import decision_hops, makespan_of
 from robosched.problems import Schedule, TransportProblem
 
 R_ILLEGAL = -1.0
@@ -113,7 +114,7 @@ class HopEnv(gym.Env):
         return max([*(r.end for r in self.state.runs), *(m.end for m in self.state.moves)], default=0)
 
     def _refresh(self) -> None:
-        self.hops = [] if self.core.done(self.state) else self.core.legal_hops(self.state, "active")
+        self.hops = [] if self.core.done(self.state) else decision_hops(self.core, self.state)
         self.rows = self.features.rows(self.state, self.hops)
 
     def _obs(self) -> Any:

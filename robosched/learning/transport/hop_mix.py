@@ -10,8 +10,8 @@ from __future__ import annotations
 
 #: (preset or "jobshop-NxM", share of the training mix)
 DEFAULT_MIX: tuple[tuple[str, float], ...] = (
-    ("jobshop-10x10", 0.2), ("jobshop-15x10", 0.15), ("jobshop-15x15", 0.15), ("jobshop-20x10", 0.1),
-    ("ifac-random", 0.2), ("bilge-ulusoy-random", 0.1), ("cell-20j", 0.05), ("agv-30j", 0.05),
+    ("jobshop-10x10", 0.15), ("jobshop-15x10", 0.1), ("jobshop-15x15", 0.15), ("jobshop-20x10", 0.1),
+    ("jobshop-20x15", 0.1), ("ifac-random", 0.2), ("bilge-ulusoy-random", 0.1), ("cell-20j", 0.05), ("agv-30j", 0.05),
 )
 
 __all__ = ["DEFAULT_MIX"]

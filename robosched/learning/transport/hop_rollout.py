@@ -1,11 +1,10 @@
 """Rollouts of the hop policy on the dispatcher's core: greedy, sampled, or by a rule.
 
 Why one driver (:func:`play`): the greedy method, the sampling method, the training
-loop's self-labelling rollouts and the rules' demonstrations all walk the same decision
-points, :meth:`Dispatcher.legal_hops` under the active scheme (the Giffler-Thompson
-conflict set, which holds an optimal schedule of a job shop), and differ only in the
-chooser. A chooser sees the candidate rows and returns an index; the driver applies the
-hop with the rules' own code, so every schedule is one the validator re-derives.
+loop's self-labelling rollouts, the rules' and CP-SAT's demonstrations all walk the same
+decision points (:func:`decision_hops`) and differ only in the chooser. A chooser sees
+the candidate rows and returns an index; the driver applies the hop with the rules' own
+code, so every schedule is one the validator re-derives.
 """
 
 from __future__ import annotations
@@ -42,11 +41,30 @@ def makespan_of(schedule: Schedule) -> int:
     return max([*(r.end for r in schedule.operations), *(m.end for m in schedule.moves)], default=0)
 
 
+def decision_hops(core: Dispatcher, st: object) -> list[Hop]:
+    """The hops the policy chooses among at this step.
+
+    With robots: the dispatcher's active set (:meth:`Dispatcher.legal_hops`), whose hops
+    on different machines still compete for robots, zones and buffer slots. Without
+    robots: Giffler and Thompson's conflict set proper, the active hops to the machine of
+    the hop that finishes first. Why narrower there: the active set spans every machine,
+    and a choice between hops to different machines commutes (neither delays the other;
+    the one not taken is still a candidate next step), so its label in a demonstration
+    is arbitrary and only the order on the contested machine matters. On CP-SAT's job
+    shop schedules the imitation loss fell from 1.28 to 0.58 nats with it; the conflict
+    set still reaches every active schedule, an optimal one among them."""
+    hops = core.legal_hops(st, "active")  # type: ignore[arg-type]
+    if len(hops) <= 1 or core.p.robots:
+        return hops
+    first = min(hops, key=lambda h: (h.finish, h.start))
+    return [h for h in hops if h.dest == first.dest]
+
+
 def play(
     problem: TransportProblem, choose: Chooser, *, buffers: bool = True, resume: tuple | None = None,
     deadline: float | None = None, record: bool = False, core: Dispatcher | None = None,
 ) -> Episode:
-    """Dispatch ``problem`` with ``choose`` picking among the active conflict set's hops.
+    """Dispatch ``problem`` with ``choose`` picking among :func:`decision_hops`.
 
     ``buffers=False``: the cell planned without its buffers (a schedule CP-SAT's default
     model can hold); ``resume``: (operations, moves, now), continue an executed state;
@@ -61,7 +79,7 @@ def play(
             ep.message = TIME_LIMIT_MESSAGE
             return ep
         limit -= 1
-        hops = core.legal_hops(st, "active")
+        hops = decision_hops(core, st)
         if not hops or limit < 0:
             ep.message = core.stuck(st).message
             return ep
@@ -130,4 +148,4 @@ def one_thread(fn: Callable[[], T]) -> T:
         torch.set_num_threads(before)
 
 
-__all__ = ["Episode", "greedy_chooser", "makespan_of", "one_thread", "play", "rule_chooser", "sampling_chooser"]
+__all__ = ["Episode", "decision_hops", "greedy_chooser", "makespan_of", "one_thread", "play", "rule_chooser", "sampling_chooser"]

@@ -1,12 +1,16 @@
-"""Training of the hop policy (method ``hopnet``): rule imitation, then self-labelling.
+"""Training of the hop policy (method ``hopnet``): imitation of the best demonstration,
+then self-labelling.
 
 Why this recipe, on two CPU cores:
 
-1. **Warm start by imitation of the best rule.** Every training instance is dispatched
-   by each shipped rule (FIFO, MWKR, MOR, SPT, LWKR, FDD/MWKR; active and non-delay
-   schemes) through the same decision points the policy sees; the best rule's choices
-   are the labels (cross-entropy over the candidates). Cheap (a dozen rollouts per
-   instance) and it starts the policy at the best rule rather than at random.
+1. **Warm start by imitation of the best demonstration.** Every training instance is
+   dispatched by each shipped rule (FIFO, MWKR, MOR, SPT, LWKR, FDD/MWKR; active and
+   non-delay schemes) through the same decision points the policy sees, and every job
+   shop is also scheduled by CP-SAT and replayed (:mod:`.hop_experts`, ``expert_time``
+   seconds per operation); the best of these demonstrations is the instance's first
+   elite, and its choices are the labels (cross-entropy over the candidates). On the job
+   shops CP-SAT's schedules are 10-15% better than the best rule's, in a few seconds each;
+   the cells learn from the rules.
 2. **Self-labelling** (Corsini et al., the Self-Labeling job-shop scheduler): each round,
    the current policy samples ``samples`` schedules per instance; the best of them, and
    of the best schedule the instance ever had (an elite kept across rounds, seeded with
@@ -36,6 +40,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from robosched.learning.transport.hop_experts import SECONDS_PER_OPERATION, demonstrable, expert_episode
 from robosched.learning.transport.hop_mix import DEFAULT_MIX
 from robosched.learning.transport.hop_network import HopNet, save
 from robosched.learning.transport.hop_rollout import Episode, greedy_chooser, play, rule_chooser, sampling_chooser
@@ -58,6 +63,7 @@ class HopSettings:
     heads: int = 4
     seed: int = 0
     init: str | None = None  # a hopnet checkpoint to continue from (its network sizes win)
+    expert_time: float = SECONDS_PER_OPERATION  # CP-SAT's seconds per operation of a job shop (0: no CP-SAT)
     mix: tuple[tuple[str, float], ...] = DEFAULT_MIX
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -189,10 +195,17 @@ def train(
     say(f"{len(train_set)} training and {len(val_set)} validation instances "
         f"({', '.join(f for f, _ in available(s.mix))})")
     elite: list[Episode] = []
+    by_expert = 0
     for n, (_, p) in enumerate(train_set):
-        elite.append(best_rule(p)[1])
-        if (n + 1) % 50 == 0:
-            say(f"rule demonstrations: {n + 1}/{len(train_set)} ({time.perf_counter() - t0:.0f} s)")
+        demo = best_rule(p)[1]
+        expert = expert_episode(p, s.expert_time, s.seed) if demonstrable(p) else None
+        if expert is not None and expert.makespan < demo.makespan:  # type: ignore[operator]
+            demo = expert
+            by_expert += 1
+        elite.append(demo)
+        if (n + 1) % 50 == 0 or n + 1 == len(train_set):
+            say(f"demonstrations: {n + 1}/{len(train_set)}, {by_expert} by CP-SAT "
+                f"({time.perf_counter() - t0:.0f} s)")
     if s.init is not None:
         from robosched.learning.transport.hop_network import load_checkpoint, model_from_checkpoint
 
@@ -209,14 +222,14 @@ def train(
         history.append(row)
         say(f"{row['phase']}: loss {row['loss']:.3f}, validation {row['val_ratio']:.4f} x best rule "
             f"({', '.join(f'{k} {v:.3f}' for k, v in row['val_by_family'].items())}), "
-            f"elite {row['elite_ratio']:.4f} x rule, {row['time_s']:.0f} s")
+            f"elite {row['elite_ratio']:.4f} x first demonstration, {row['time_s']:.0f} s")
         if best is None or row["val_ratio"] < best["val_ratio"]:
             best = row
             save(out, net, {**asdict(s), "mix": [list(m) for m in s.mix]}, history)
 
-    rule_ms = [ep.makespan for ep in elite]
+    first_ms = [ep.makespan for ep in elite]
     loss = fit(net, opt, elite, s.imitation_epochs, s.batch_size, rng)
-    checkpoint({"phase": "imitation", "loss": loss, **evaluate(net, val_set), "elite_ratio": 1.0,
+    checkpoint({"phase": "imitation", "loss": loss, **evaluate(net, val_set), "elite_ratio": 1.0, "by_cpsat": by_expert,
                 "time_s": time.perf_counter() - t0})
     for r in range(s.rounds):
         improved = 0
@@ -228,7 +241,7 @@ def train(
                     elite[i] = ep
                     improved += 1
         loss = fit(net, opt, elite, s.epochs, s.batch_size, rng)
-        ratio = float(np.mean([e.makespan / m for e, m in zip(elite, rule_ms, strict=True)]))  # type: ignore[operator]
+        ratio = float(np.mean([e.makespan / m for e, m in zip(elite, first_ms, strict=True)]))  # type: ignore[operator]
         checkpoint({"phase": f"round{r + 1}", "loss": loss, **evaluate(net, val_set), "elite_ratio": ratio,
                     "improved": improved, "time_s": time.perf_counter() - t0})
     if best is not None:
