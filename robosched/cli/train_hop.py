@@ -96,6 +96,7 @@ def register(group: typer.Typer) -> None:
             "train_s": round(time.perf_counter() - t0, 1),
             "best_phase": best["phase"], "validation_vs_best_rule": best["val_ratio"],
             "validation_by_family": best["val_by_family"],
+            "history": history,
         }
         Path(out).with_suffix(".json").write_text(json.dumps(summary, indent=2) + "\n")
         console.print(f"wrote {out} and {Path(out).with_suffix('.json')}: best {best['phase']}, validation "
