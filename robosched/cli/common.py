@@ -215,25 +215,28 @@ def run_method(problem: Any, method: str, run: Callable[[], Any], *, live: bool)
 
 def interrupted_result(problem: Any, method: str, elapsed: float) -> Any:
     """The result of a run stopped before its solver returned one: unknown, no schedule."""
-    from robosched import progress
     from robosched.heuristics.common import no_schedule_result
     from robosched.identity import fingerprint
     from robosched.result import Status
 
     return no_schedule_result(
-        problem, method, Status.UNKNOWN, elapsed,
-        f"interrupted by {progress.signal_words()} before the solver returned a result",
+        problem, method, Status.UNKNOWN, elapsed, f"{interruption()} before the solver returned a result",
         instance_fingerprint=fingerprint(problem),
     )
+
+
+def interruption() -> str:
+    """How a message names the stop signal received: by the user (Ctrl-C) or by SIGTERM."""
+    from robosched import progress
+
+    return "interrupted by the user (Ctrl-C)" if progress.signal_words() == "Ctrl-C" else "interrupted by SIGTERM"
 
 
 def note_interrupt(result: Any) -> Any:
     """``result`` with its message saying which signal stopped it (unless it says so already)."""
     from dataclasses import replace
 
-    from robosched import progress
-
-    note = "interrupted by the user (Ctrl-C)" if progress.signal_words() == "Ctrl-C" else "interrupted by SIGTERM"
+    note = interruption()
     if "interrupted" in result.message:  # the run layer said so already
         return result
     return replace(result, message=f"{result.message}; {note}" if result.message else note)

@@ -40,7 +40,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from robosched.learning.transport.hop_experts import SECONDS_PER_OPERATION, demonstrable, expert_episode
+from robosched.learning.transport.hop_experts import SECONDS_PER_OPERATION, expert_episode
 from robosched.learning.transport.hop_mix import DEFAULT_MIX
 from robosched.learning.transport.hop_network import HopNet, save
 from robosched.learning.transport.hop_rollout import Episode, greedy_chooser, play, rule_chooser, sampling_chooser
@@ -198,7 +198,7 @@ def train(
     by_expert = 0
     for n, (_, p) in enumerate(train_set):
         demo = best_rule(p)[1]
-        expert = expert_episode(p, s.expert_time, s.seed) if demonstrable(p) else None
+        expert = expert_episode(p, s.expert_time, s.seed)  # None for a cell
         if expert is not None and expert.makespan < demo.makespan:  # type: ignore[operator]
             demo = expert
             by_expert += 1
